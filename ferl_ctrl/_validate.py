@@ -1,0 +1,93 @@
+"""Input checks shared by every module (internal).
+
+Each helper raises a typed error from :mod:`ferl_ctrl.exceptions` whose message
+shows the bad value and what is accepted.
+"""
+
+import numbers
+
+import numpy as np
+
+from .exceptions import FerlArgument, FerlDimension, FerlValueError
+
+
+def _show(value, limit=60):
+    text = np.array2string(np.asarray(value), threshold=6) if not isinstance(value, str) \
+        else repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def finite_array(value, name, dtype=float):
+    """Return ``value`` as a float array, rejecting NaN/inf and non-numbers."""
+    try:
+        arr = np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError) as err:
+        raise FerlArgument(
+            f"{name} must be numeric (array-like of numbers), got {_show(value)}"
+        ) from err
+    if not np.all(np.isfinite(arr)):
+        raise FerlValueError(f"{name} must be finite (no NaN or inf), got {_show(arr)}")
+    return arr
+
+
+def batch(value, width, name, allow_nan=False):
+    """Return ``value`` as an (N, width) float array.
+
+    A 1-D input of length ``width`` becomes one row; a scalar is accepted when
+    ``width == 1``.  The second element of the result tells whether the input
+    was a single row (so callers can return the same shape they were given).
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise FerlArgument(f"{name} must be numeric, got {_show(value)}") from err
+    single = arr.ndim <= 1
+    if arr.ndim == 0 and width == 1:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1 and arr.shape[0] == width:
+        arr = arr.reshape(1, width)
+    elif arr.ndim == 1 and width == 1:
+        arr, single = arr.reshape(-1, 1), False
+    if arr.ndim != 2 or arr.shape[1] != width:
+        raise FerlDimension(
+            f"{name} must have shape ({width},) or (N, {width}), got shape {np.shape(value)}"
+        )
+    if not allow_nan and not np.all(np.isfinite(arr)):
+        raise FerlValueError(f"{name} must be finite (no NaN or inf), got {_show(arr)}")
+    return arr, single
+
+
+def positive(value, name, strict=True):
+    """Return ``value`` as a float, checking it is finite and (strictly) positive."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        try:
+            value = float(np.asarray(value).item())
+        except (TypeError, ValueError) as err:
+            raise FerlArgument(f"{name} must be a real number, got {_show(value)}") from err
+    value = float(value)
+    if not np.isfinite(value) or (value <= 0 if strict else value < 0):
+        bound = "> 0" if strict else ">= 0"
+        raise FerlValueError(f"{name} must be finite and {bound}, got {value!r}")
+    return value
+
+
+def positive_int(value, name, minimum=1):
+    """Return ``value`` as an int >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise FerlArgument(f"{name} must be an integer >= {minimum}, got {_show(value)}")
+    if value < minimum:
+        raise FerlValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def choice(value, name, accepted):
+    """Check that ``value`` is one of ``accepted``."""
+    if value not in accepted:
+        raise FerlValueError(f"{name} must be one of {sorted(accepted)!r}, got {value!r}")
+    return value
+
+
+def no_extra_kwargs(kwargs, where):
+    """Raise :class:`FerlArgument` (a ``TypeError``) for unknown keywords."""
+    if kwargs:
+        raise FerlArgument(f"{where}() got unknown keyword(s) {sorted(kwargs)!r}")

@@ -1,0 +1,437 @@
+"""One CasADi model, every use: the :class:`Plant` class.
+
+A plant model is written once, symbolically, as ``rhs(x, u, p)`` in CasADi
+(see ``ferl_ctrl.models``).  From it this module generates
+
+* the continuous right-hand side as a ``ca.Function`` (:attr:`Plant.rhs_function`);
+* a discrete step at sample time ``dt`` with zero-order hold on ``u`` and ``p``
+  (fixed-step RK4 with ``substeps`` substeps, angle states wrapped to
+  [-pi, pi)), as a ``ca.Function`` (:meth:`Plant.step_function`) and as a
+  vectorised NumPy function generated from the same graph for N plants at once;
+* the Jacobian linearisation as a ``ct.StateSpace`` (continuous or ZOH-sampled);
+* a discrete ``ct.NonlinearIOSystem`` with named signals (:meth:`Plant.to_iosys`).
+
+.. math::
+
+    x_{k+1} = F(x_k, u_k, p_k), \\qquad
+    F = \\underbrace{\\Phi_{h} \\circ \\dots \\circ \\Phi_{h}}_{\\text{substeps}},\\;
+    h = dt / \\text{substeps}
+
+with :math:`\\Phi_h` one classical RK4 step of :math:`\\dot x = f(x, u, p)`.
+"""
+
+import casadi as ca
+import control as ct
+import numpy as np
+
+from ._codegen import numpy_function
+from ._validate import _show, batch, positive, positive_int
+from .exceptions import FerlDimension, FerlValueError
+from .params import ParameterSpace, as_param_array
+
+__all__ = ["Plant"]
+
+_TWO_PI = 2.0 * np.pi
+
+
+def _wrap_sx(theta):
+    return theta - _TWO_PI * ca.floor((theta + np.pi) / _TWO_PI)
+
+
+class Plant:
+    """A plant model written once in CasADi, with every front end generated.
+
+    Usually made by a model module, e.g. ``ferl_ctrl.models.pendulum.plant()``.
+
+    Parameters
+    ----------
+    name : str
+        Model name.
+    x, u, p : casadi.SX
+        Column symbols of the state, the input and the parameters.
+    xdot : casadi.SX
+        Right-hand side ``f(x, u, p)``, same length as ``x``.  Input
+        saturation belongs in this expression.
+    state_names, input_names, param_names : sequence of str
+        Signal names, in symbol order.
+    default_params : dict
+        Value of every parameter when a caller gives none.
+    default_space : ParameterSpace
+        The uncertain box; its names must be ``param_names`` in order.
+    dt : float, optional
+        Default sample time of the discrete step (the agent rate).
+    substeps : int, optional
+        RK4 substeps per sample.
+    wrap_states : sequence of str, optional
+        Angle states wrapped to [-pi, pi) after every discrete step.
+    outputs : dict, optional
+        Extra named outputs ``name -> SX expression of (x, u, p)`` (e.g. cable tension).
+    input_bounds : (array_like, array_like), optional
+        Saturation limits of the input (documentation for controllers and
+        environments; apply the saturation inside ``xdot``).
+    valid : casadi.SX, optional
+        Scalar expression of ``x`` that is > 0 where the model is valid (a
+        chart singularity, say); :meth:`step` raises outside it and
+        :func:`ferl_ctrl.rollout` ends those episodes.
+    description : str, optional
+        One line for reprs.
+    """
+
+    def __init__(self, name, x, u, p, xdot, state_names, input_names, param_names,
+                 default_params, default_space, dt=0.05, substeps=2, wrap_states=(),
+                 outputs=None, input_bounds=None, valid=None, description=""):
+        self.name = str(name)
+        self.state_names = tuple(state_names)
+        self.input_names = tuple(input_names)
+        self.param_names = tuple(param_names)
+        n_x, n_u, n_p = len(self.state_names), len(self.input_names), len(self.param_names)
+        if (x.numel(), u.numel(), p.numel(), xdot.numel()) != (n_x, n_u, n_p, n_x):
+            raise FerlDimension(
+                f"symbol sizes (x {x.numel()}, u {u.numel()}, p {p.numel()}, xdot "
+                f"{xdot.numel()}) do not match the names ({n_x}, {n_u}, {n_p}, {n_x})"
+            )
+        if not isinstance(default_space, ParameterSpace) or \
+                default_space.names != self.param_names:
+            raise FerlDimension(
+                f"default_space must be a ParameterSpace over {self.param_names}, "
+                f"got {default_space!r}"
+            )
+        self.default_space = default_space
+        self.default_params = {n: float(default_params[n]) for n in self.param_names}
+        self.dt = positive(dt, "dt")
+        self.substeps = positive_int(substeps, "substeps")
+        self.description = description
+        unknown = sorted(set(wrap_states) - set(self.state_names))
+        if unknown:
+            raise FerlDimension(f"wrap_states {unknown} are not states {self.state_names}")
+        self.wrap_states = tuple(wrap_states)
+        if input_bounds is None:
+            lo, hi = np.full(n_u, -np.inf), np.full(n_u, np.inf)
+        else:
+            lo = np.broadcast_to(np.asarray(input_bounds[0], float), (n_u,)).copy()
+            hi = np.broadcast_to(np.asarray(input_bounds[1], float), (n_u,)).copy()
+        self.input_bounds = (lo, hi)
+
+        self._x, self._u, self._p = x, u, p
+        self._xdot = xdot
+        self.rhs_function = ca.Function(
+            f"{self.name}_rhs", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"]
+        )
+        self.output_names = tuple(outputs or {})
+        out_exprs = [outputs[k] for k in self.output_names]
+        self.output_function = ca.Function(
+            f"{self.name}_out", [x, u, p], [ca.vertcat(*out_exprs) if out_exprs
+                                            else ca.SX(0, 1)], ["x", "u", "p"], ["y"]
+        )
+        self.valid_function = None if valid is None else ca.Function(
+            f"{self.name}_valid", [x], [valid], ["x"], ["valid"]
+        )
+        self._np_rhs = numpy_function(self.rhs_function, "rhs")
+        self._np_out = numpy_function(self.output_function, "out") if out_exprs else None
+        self._np_valid = numpy_function(self.valid_function, "valid") if valid is not None \
+            else None
+        self._step_fun = self._build_step()
+        self._np_step = numpy_function(self._step_fun, "step")
+        self._maps = {}
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def n_states(self):
+        """Number of states."""
+        return len(self.state_names)
+
+    @property
+    def n_inputs(self):
+        """Number of inputs."""
+        return len(self.input_names)
+
+    @property
+    def n_params(self):
+        """Number of parameters."""
+        return len(self.param_names)
+
+    @property
+    def u_max(self):
+        """Symmetric input bound (upper limits), shape (n_u,)."""
+        return self.input_bounds[1].copy()
+
+    def __repr__(self):
+        return (f"Plant({self.name!r}, states={self.state_names}, inputs={self.input_names}, "
+                f"params={self.param_names}, dt={self.dt})")
+
+    def param_array(self, p=None, n=1):
+        """Parameters as an (N, n_p) array; missing dict entries take the defaults.
+
+        Parameters
+        ----------
+        p : dict or array_like or None
+            ``{name: value or (N,) array}`` (names a subset of
+            :attr:`param_names`) or an array (n_p,) / (N, n_p).
+        n : int, optional
+            Number of rows wanted when ``p`` describes one plant.
+
+        Returns
+        -------
+        ndarray, shape (N, n_p)
+        """
+        if p is None:
+            p = {}
+        if isinstance(p, dict):
+            unknown = sorted(set(p) - set(self.param_names))
+            if unknown:
+                raise FerlDimension(
+                    f"unknown parameter name(s) {unknown}; {self.name} has {self.param_names}"
+                )
+            p = {**self.default_params, **p}
+        arr, _ = as_param_array(p, self.param_names, where=f"{self.name} parameters")
+        if np.any(arr <= 0):
+            bad = {self.param_names[j]: float(arr[i, j]) for i, j in zip(*np.nonzero(arr <= 0))}
+            raise FerlValueError(
+                f"{self.name} parameters must be > 0, got {bad} (names {self.param_names})"
+            )
+        if arr.shape[0] == 1 and n > 1:
+            arr = np.repeat(arr, n, axis=0)
+        elif arr.shape[0] != n and n > 1:
+            raise FerlDimension(
+                f"parameters have {arr.shape[0]} rows but the states have {n}"
+            )
+        return arr
+
+    def _xup(self, x, u, p):
+        xb, single = batch(x, self.n_states, "x")
+        ub, single_u = batch(u, self.n_inputs, "u")
+        n = max(xb.shape[0], ub.shape[0])
+        if xb.shape[0] != n:
+            if xb.shape[0] != 1:
+                raise FerlDimension(f"x has {xb.shape[0]} rows but u has {ub.shape[0]}")
+            xb = np.repeat(xb, n, axis=0)
+        if ub.shape[0] != n:
+            if ub.shape[0] != 1:
+                raise FerlDimension(f"u has {ub.shape[0]} rows but x has {xb.shape[0]}")
+            ub = np.repeat(ub, n, axis=0)
+        pb = self.param_array(p, n)
+        if pb.shape[0] != n:
+            if n != 1:
+                raise FerlDimension(f"parameters have {pb.shape[0]} rows, states {n}")
+            n = pb.shape[0]
+            xb, ub = np.repeat(xb, n, axis=0), np.repeat(ub, n, axis=0)
+            single = False
+        return xb, ub, pb, single and single_u
+
+    # ------------------------------------------------------------------ numerics
+    def rhs(self, x, u, p=None):
+        """Continuous dynamics dx/dt.
+
+        Parameters
+        ----------
+        x : array_like, (n_x,) or (N, n_x); or casadi symbols
+        u : array_like, (n_u,) or (N, n_u)
+        p : dict or array_like, optional
+            Parameters (see :meth:`param_array`); defaults when omitted.
+
+        Returns
+        -------
+        ndarray
+            Same shape as ``x`` (symbolic if the inputs are CasADi symbols).
+        """
+        if isinstance(x, (ca.SX, ca.MX)) or isinstance(u, (ca.SX, ca.MX)):
+            return self.rhs_function(x, u, p)
+        xb, ub, pb, single = self._xup(x, u, p)
+        out = self._np_rhs(xb.T, ub.T, pb.T)[0].T
+        return out[0] if single else out
+
+    def outputs(self, x, u, p=None):
+        """Extra outputs (:attr:`output_names`, e.g. tension), shape (N, n_y)."""
+        xb, ub, pb, single = self._xup(x, u, p)
+        if self._np_out is None:
+            out = np.zeros((xb.shape[0], 0))
+        else:
+            out = self._np_out(xb.T, ub.T, pb.T)[0].T
+        return out[0] if single else out
+
+    def is_valid(self, x):
+        """Boolean mask telling which states lie where the model is valid."""
+        xb, single = batch(x, self.n_states, "x", allow_nan=True)
+        ok = np.all(np.isfinite(xb), axis=1)
+        if self._np_valid is not None:
+            with np.errstate(invalid="ignore"):
+                ok &= self._np_valid(np.nan_to_num(xb).T)[0][0] > 0
+        return bool(ok[0]) if single else ok
+
+    def _build_step(self):
+        x, u, p = self._x, self._u, self._p
+        dt = ca.SX.sym("dt")
+        h = dt / self.substeps
+        f = self.rhs_function
+        xk = x
+        for _ in range(self.substeps):
+            k1 = f(xk, u, p)
+            k2 = f(xk + h / 2 * k1, u, p)
+            k3 = f(xk + h / 2 * k2, u, p)
+            k4 = f(xk + h * k3, u, p)
+            xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        rows = [xk[i] for i in range(self.n_states)]
+        for name in self.wrap_states:
+            i = self.state_names.index(name)
+            rows[i] = _wrap_sx(rows[i])
+        return ca.Function(f"{self.name}_step", [x, u, p, dt], [ca.vertcat(*rows)],
+                           ["x", "u", "p", "dt"], ["x_next"])
+
+    def step_function(self):
+        """The discrete step as a ``ca.Function`` of (x, u, p, dt) -> x_next."""
+        return self._step_fun
+
+    def step(self, x, u, p=None, dt=None, backend="numpy"):
+        """Advance one sample with zero-order hold on ``u`` and ``p``.
+
+        Parameters
+        ----------
+        x : array_like, (n_x,) or (N, n_x)
+        u : array_like, (n_u,) or (N, n_u)
+        p : dict or array_like, optional
+            One parameter vector for all rows, or one per row.
+        dt : float, optional
+            Sample time; :attr:`dt` by default.
+        backend : {"numpy", "casadi", "casadi-map"}, optional
+            ``"numpy"``: the vectorised NumPy translation of the CasADi graph
+            (fastest here); ``"casadi"``: the ``ca.Function`` evaluated on all
+            columns; ``"casadi-map"``: ``Function.map(N)``.  All agree to 1e-12.
+
+        Returns
+        -------
+        ndarray
+            Next state(s), same shape as ``x``.
+
+        Raises
+        ------
+        FerlValueError
+            If a resulting state leaves the model's valid region.
+        """
+        dt = self.dt if dt is None else positive(dt, "dt")
+        xb, ub, pb, single = self._xup(x, u, p)
+        out = self._step_batch(xb, ub, pb, dt, backend)
+        if self._np_valid is not None or not np.all(np.isfinite(out)):
+            ok = self.is_valid(out)
+            if not np.all(ok):
+                raise FerlValueError(
+                    f"{self.name}: state left the model's valid region at rows "
+                    f"{np.flatnonzero(~ok)[:5].tolist()}: {_show(out[~ok][:1])}"
+                )
+        return out[0] if single else out
+
+    def _step_batch(self, xb, ub, pb, dt, backend="numpy"):
+        """Unchecked batched step on (N, .) arrays (used by rollout)."""
+        if backend == "numpy":
+            return self._np_step(xb.T, ub.T, pb.T, np.full((1, xb.shape[0]), dt))[0].T
+        if backend == "casadi":
+            return np.array(self._step_fun(xb.T, ub.T, pb.T, dt)).T
+        if backend == "casadi-map":
+            n = xb.shape[0]
+            if n not in self._maps:
+                self._maps[n] = self._step_fun.map(n)
+            return np.array(self._maps[n](xb.T, ub.T, pb.T, dt)).T
+        raise FerlValueError(
+            f"backend must be one of ['casadi', 'casadi-map', 'numpy'], got {backend!r}"
+        )
+
+    # ------------------------------------------------------------------ analysis
+    def linearize(self, x0, u0, p=None, dt=None):
+        """Jacobian linearisation about (x0, u0) as a ``ct.StateSpace``.
+
+        Parameters
+        ----------
+        x0 : array_like, (n_x,)
+        u0 : array_like, (n_u,)
+        p : dict or array_like, optional
+            One parameter vector.
+        dt : float, optional
+            If given, the zero-order-hold sampled system (exact discretisation
+            of the linearisation, ``ct.c2d(..., "zoh")``).
+
+        Returns
+        -------
+        control.StateSpace
+            Outputs are the states (C = I, D = 0), signals named.
+        """
+        xb, ub, pb, single = self._xup(x0, u0, p)
+        if xb.shape[0] != 1:
+            raise FerlDimension("linearize takes one operating point (x0 of shape (n_x,))")
+        jac = ca.Function(f"{self.name}_jacobian", [self._x, self._u, self._p],
+                          [ca.jacobian(self._xdot, self._x), ca.jacobian(self._xdot, self._u)])
+        A, B = (np.array(m) for m in jac(xb[0], ub[0], pb[0]))
+        sys = ct.ss(A, B, np.eye(self.n_states), np.zeros((self.n_states, self.n_inputs)),
+                    inputs=list(self.input_names), outputs=list(self.state_names),
+                    states=list(self.state_names), name=f"{self.name}_lin")
+        if dt is not None:
+            sys = ct.c2d(sys, positive(dt, "dt"), "zoh")
+        return sys
+
+    # ------------------------------------------------------------------ python-control
+    def to_iosys(self, dt=None, params=None, varying=(), name=None, inputs=None,
+                 outputs=None, states=None):
+        """Discrete ``ct.NonlinearIOSystem`` of the plant at sample time ``dt``.
+
+        Parameters
+        ----------
+        dt : float, optional
+            Sample time (:attr:`dt` by default).
+        params : dict, optional
+            Values of the parameters that are not varying (defaults otherwise);
+            they are the system's ``params`` and can be overridden in
+            ``ct.input_output_response(..., params=...)``.
+        varying : sequence of str, optional
+            Parameters that become extra inputs (after the plant inputs), so a
+            time-varying m(t), l(t) can be fed in.
+        name : str, optional
+            System name (the model name by default).
+        inputs, outputs, states : list of str, optional
+            Signal names (plant inputs + varying; states + extra outputs; states).
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+        """
+        dt = self.dt if dt is None else positive(dt, "dt")
+        varying = tuple(varying)
+        unknown = sorted(set(varying) - set(self.param_names))
+        if unknown:
+            raise FerlDimension(f"varying {unknown} are not parameters {self.param_names}")
+        fixed = self.param_array(params)[0]
+        sys_params = dict(zip(self.param_names, fixed.tolist()))
+        n_u, vidx = self.n_inputs, [self.param_names.index(v) for v in varying]
+        names = self.param_names
+
+        def params_of(u, prm):
+            vec = np.array([float(prm.get(k, sys_params[k])) for k in names])
+            for j, i in enumerate(vidx):
+                vec[i] = u[n_u + j]
+            return vec
+
+        def updfcn(t, x, u, prm):
+            u = np.asarray(u, float).reshape(-1)
+            pv = params_of(u, prm)
+            return self._np_step(np.reshape(x, (-1, 1)), u[:n_u].reshape(-1, 1),
+                                 pv.reshape(-1, 1), np.full((1, 1), dt))[0][:, 0]
+
+        def outfcn(t, x, u, prm):
+            x = np.asarray(x, float).reshape(-1)
+            if self._np_out is None:
+                return x
+            u = np.asarray(u, float).reshape(-1)
+            pv = params_of(u, prm)
+            y = self._np_out(x.reshape(-1, 1), u[:n_u].reshape(-1, 1), pv.reshape(-1, 1))
+            return np.concatenate([x, y[0][:, 0]])
+
+        in_names = list(inputs) if inputs is not None else list(self.input_names) + list(varying)
+        out_names = list(outputs) if outputs is not None else \
+            list(self.state_names) + list(self.output_names)
+        st_names = list(states) if states is not None else list(self.state_names)
+        if len(in_names) != n_u + len(varying) or len(st_names) != self.n_states or \
+                len(out_names) != self.n_states + len(self.output_names):
+            raise FerlDimension(
+                f"signal names: expected {n_u + len(varying)} inputs, {self.n_states} states, "
+                f"{self.n_states + len(self.output_names)} outputs; got {len(in_names)}, "
+                f"{len(st_names)}, {len(out_names)}"
+            )
+        return ct.nlsys(updfcn, outfcn, inputs=in_names, outputs=out_names, states=st_names,
+                        dt=dt, params=sys_params, name=name or self.name)

@@ -1,0 +1,299 @@
+"""Batched closed-loop simulation of N plants: :func:`rollout`.
+
+``ct.input_output_response`` advances one trajectory in Python; the paper's
+statistics need thousands.  :func:`rollout` advances N plants at once with the
+vectorised step generated from the plant's CasADi model, calling the controller
+once per sample on all N states.  A test shows both front ends give the same
+trajectory.
+
+The loop, at sample k (time :math:`t_k = k\\,dt`), is
+
+.. math::
+
+    \\psi_k = \\text{schedule}(t_k), \\quad
+    u_k = \\text{controller}(x_k + v_k, \\psi_k), \\quad
+    x_{k+1} = F(x_k, u_k, \\psi_k)
+
+with zero-order hold on :math:`u` and :math:`\\psi` and optional measurement
+noise :math:`v_k`.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._validate import _show, batch, positive, positive_int
+from .exceptions import FerlArgument, FerlDimension, FerlValueError
+from .params import as_param_array
+
+__all__ = ["RolloutResult", "rollout", "evaluate_schedule"]
+
+
+@dataclass
+class RolloutResult:
+    """Trajectories of a batched closed loop.
+
+    Attributes
+    ----------
+    time : ndarray, shape (T+1,)
+    states : ndarray, shape (N, T+1, n_x)
+        True plant states.  After a plant leaves its model's valid region the
+        remaining states are NaN (see ``terminated``).
+    actions : ndarray, shape (N, T, n_u)
+        Controller outputs (before the plant's own saturation).
+    params : ndarray, shape (N, T+1, d)
+        Parameters in force at each sample (columns ``param_names``).
+    terminated : ndarray of int, shape (N,)
+        Sample at which a plant left its valid region, or -1.
+    measurements : ndarray or None
+        What the controller saw, when measurement noise was added.
+    state_names, input_names, param_names : tuple of str
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    actions: np.ndarray
+    params: np.ndarray
+    terminated: np.ndarray
+    state_names: tuple
+    input_names: tuple
+    param_names: tuple
+    measurements: np.ndarray = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n(self):
+        """Number of plants N."""
+        return self.states.shape[0]
+
+    def state(self, name):
+        """Trajectory of one named state, shape (N, T+1)."""
+        return self.states[:, :, self.state_names.index(name)]
+
+    def param(self, name):
+        """Trajectory of one named parameter, shape (N, T+1)."""
+        return self.params[:, :, self.param_names.index(name)]
+
+    def trajectory(self, i=0):
+        """Dict of named 1-D arrays for plant ``i`` (time, states, inputs, params).
+
+        Inputs have one sample fewer than states; they are padded with NaN at
+        the end so every column has length T+1.
+        """
+        out = {"time": self.time}
+        for j, n in enumerate(self.state_names):
+            out[n] = self.states[i, :, j]
+        for j, n in enumerate(self.input_names):
+            out[n] = np.append(self.actions[i, :, j], np.nan)
+        for j, n in enumerate(self.param_names):
+            out[n] = self.params[i, :, j]
+        return out
+
+    def to_pandas(self, i=0):
+        """Plant ``i`` as a ``pandas.DataFrame`` indexed by time (needs pandas)."""
+        from .exceptions import require
+
+        pd = require("pandas", "dev")
+        data = self.trajectory(i)
+        return pd.DataFrame(data).set_index("time")
+
+
+def evaluate_schedule(schedule, t, base):
+    """Parameters in force at time ``t`` under ``schedule``.
+
+    Parameters
+    ----------
+    schedule : None, dict or callable
+        ``None``: ``base``.  Dict ``{name: [(t0, value), ...]}``: piecewise
+        constant; from ``t0`` on (inclusive) the parameter takes ``value``
+        (scalar or (N,)).  Callable ``f(t, base) -> (N, d) array``.
+    t : float
+    base : ndarray, shape (N, d)
+        Parameters at t = 0 (columns ``names`` order is the caller's).
+
+    Returns
+    -------
+    ndarray, shape (N, d)
+    """
+    if schedule is None:
+        return base
+    if callable(schedule):
+        out = np.asarray(schedule(t, base), dtype=float)
+        if out.ndim == 1 and out.shape == base.shape[1:]:
+            out = np.broadcast_to(out, base.shape).copy()
+        if out.shape != base.shape or not np.all(np.isfinite(out)):
+            raise FerlDimension(
+                f"schedule(t={t}) must return finite parameters of shape {base.shape}, "
+                f"got {_show(out)} of shape {np.shape(out)}"
+            )
+        return out
+    raise FerlArgument("schedule must be None, a dict or a callable")
+
+
+def _compile_schedule(schedule, names, base):
+    """Turn a dict schedule into a callable; validate callables lazily."""
+    if schedule is None or callable(schedule):
+        return schedule
+    if not isinstance(schedule, dict):
+        raise FerlArgument(
+            f"schedule must be None, a dict {{name: [(t, value), ...]}} or a callable "
+            f"f(t, psi0), got {type(schedule).__name__}"
+        )
+    unknown = sorted(set(schedule) - set(names))
+    if unknown:
+        raise FerlDimension(f"schedule names {unknown} are not parameters {list(names)}")
+    events = []
+    for name, steps in schedule.items():
+        j = names.index(name)
+        for item in steps:
+            try:
+                t0, value = item
+            except (TypeError, ValueError) as err:
+                raise FerlArgument(
+                    f"schedule[{name!r}] entries must be (time, value) pairs, got {item!r}"
+                ) from err
+            value = np.asarray(value, dtype=float)
+            if not np.all(np.isfinite(value)) or np.any(value <= 0):
+                raise FerlValueError(
+                    f"schedule[{name!r}] values must be finite and > 0, got {_show(value)}"
+                )
+            events.append((float(t0), j, np.broadcast_to(value, base.shape[:1]).copy()))
+    events.sort(key=lambda e: e[0])
+
+    def f(t, psi0):
+        out = psi0.copy()
+        for t0, j, value in events:
+            if t >= t0 - 1e-9:
+                out[:, j] = value
+        return out
+
+    return f
+
+
+def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_std=None,
+            seed=None, backend="numpy", **kwargs):
+    """Simulate N closed loops at once with zero-order hold.
+
+    Parameters
+    ----------
+    plant : ferl_ctrl.Plant
+    controller : callable
+        ``controller(x, psi) -> u`` with ``x`` the (measured) plant states
+        (N, n_x) and ``psi`` the parameters (N, d) in ``plant.param_names``
+        order; returns (N, n_u) (or (N,) when n_u = 1).  If it has a
+        ``reset(x0, psi0)`` method, that is called first (stateful
+        controllers such as an estimator-scheduled ensemble).
+    params : dict or array_like
+        Parameters at t = 0: one vector for all plants or one row per plant.
+    x0 : array_like, (n_x,) or (N, n_x)
+        Initial states.
+    steps : int
+        Number of samples T.
+    dt : float, optional
+        Sample time (``plant.dt`` by default).
+    schedule : dict or callable, optional
+        Time-varying parameters (see :func:`evaluate_schedule`), e.g.
+        ``{"m": [(2.0, 3.0)]}`` steps the mass to 3 kg at t = 2 s.
+    noise_std : array_like, optional
+        Standard deviation of Gaussian measurement noise per state; the
+        controller sees the noisy state.
+    seed : int, optional
+        Seed of the measurement noise.
+    backend : str, optional
+        Plant stepping backend (see :meth:`ferl_ctrl.Plant.step`).
+
+    Returns
+    -------
+    RolloutResult
+
+    Examples
+    --------
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> plant = pendulum.plant()
+    >>> res = fc.rollout(plant, lambda x, psi: (-x @ [60.0, 30.0])[:, None],
+    ...                  {"l": 7.0, "m": 1.0}, [0.2, 0.0], steps=200)
+    >>> res.states.shape, bool(abs(res.states[0, -1, 0]) < 1e-3)
+    ((1, 201, 2), True)
+    """
+    if kwargs:
+        raise FerlArgument(f"rollout() got unknown keyword(s) {sorted(kwargs)!r}")
+    if not callable(controller):
+        raise FerlArgument(
+            f"controller must be callable (x, psi) -> u, got {type(controller).__name__}"
+        )
+    steps = positive_int(steps, "steps")
+    dt = plant.dt if dt is None else positive(dt, "dt")
+    xb, _ = batch(x0, plant.n_states, "x0")
+    pb = plant.param_array(params) if isinstance(params, dict) else \
+        plant.param_array(as_param_array(params, plant.param_names)[0])
+    n = max(xb.shape[0], pb.shape[0])
+    for arr, what in ((xb, "x0"), (pb, "params")):
+        if arr.shape[0] not in (1, n):
+            raise FerlDimension(
+                f"x0 has {xb.shape[0]} rows and params {pb.shape[0]}; they must match "
+                f"(or one of them be a single row), {what} is off"
+            )
+    xb = np.repeat(xb, n, axis=0) if xb.shape[0] == 1 else xb.copy()
+    pb = np.repeat(pb, n, axis=0) if pb.shape[0] == 1 else pb
+    sched = _compile_schedule(schedule, plant.param_names, pb)
+    if noise_std is not None:
+        noise_std = np.broadcast_to(np.asarray(noise_std, float), (plant.n_states,))
+        if np.any(noise_std < 0) or not np.all(np.isfinite(noise_std)):
+            raise FerlValueError(f"noise_std must be finite and >= 0, got {_show(noise_std)}")
+    rng = np.random.default_rng(seed)
+
+    n_x, n_u, d = plant.n_states, plant.n_inputs, plant.n_params
+    time = np.arange(steps + 1) * dt
+    states = np.full((n, steps + 1, n_x), np.nan)
+    actions = np.full((n, steps, n_u), np.nan)
+    params_t = np.empty((n, steps + 1, d))
+    meas = None if noise_std is None else np.full((n, steps + 1, n_x), np.nan)
+    terminated = np.full(n, -1, dtype=int)
+    alive = plant.is_valid(xb) if n > 1 else np.atleast_1d(plant.is_valid(xb))
+    if not np.all(alive):
+        raise FerlValueError(
+            f"x0 rows {np.flatnonzero(~alive)[:5].tolist()} lie outside the valid region "
+            f"of {plant.name}"
+        )
+    x = xb
+    psi = evaluate_schedule(sched, 0.0, pb)
+    if hasattr(controller, "reset"):
+        controller.reset(x, psi)
+    states[:, 0] = x
+    params_t[:, 0] = psi
+    for k in range(steps):
+        y = x if noise_std is None else x + rng.standard_normal(x.shape) * noise_std
+        if meas is not None:
+            meas[:, k] = y
+        u = np.asarray(controller(y, psi), dtype=float)
+        if u.ndim == 1 and n_u == 1 and u.shape[0] == n:
+            u = u[:, None]
+        if u.shape != (n, n_u):
+            raise FerlDimension(
+                f"controller returned shape {u.shape}; expected ({n}, {n_u}) "
+                f"(N plants x inputs {plant.input_names})"
+            )
+        bad = ~np.isfinite(u).all(axis=1) & alive
+        if np.any(bad):
+            raise FerlValueError(
+                f"controller returned non-finite actions at t = {time[k]:g} s for plants "
+                f"{np.flatnonzero(bad)[:5].tolist()}: {_show(u[bad][:1])}"
+            )
+        actions[:, k] = u
+        x_next = plant._step_batch(x, np.nan_to_num(u), psi, dt, backend)
+        psi = evaluate_schedule(sched, time[k + 1], pb)
+        ok = plant.is_valid(x_next) if n > 1 else np.atleast_1d(plant.is_valid(x_next))
+        newly = alive & ~ok
+        if np.any(newly):
+            terminated[newly] = k + 1
+            alive = alive & ok
+        x_next[~alive] = np.nan
+        states[:, k + 1] = x_next
+        params_t[:, k + 1] = psi
+        # frozen rows keep a finite placeholder so the controller never sees NaN
+        x = np.where(alive[:, None], x_next, xb)
+    if meas is not None:
+        meas[:, steps] = x if noise_std is None else x + rng.standard_normal(x.shape) * noise_std
+    return RolloutResult(time, states, actions, params_t, terminated, plant.state_names,
+                         plant.input_names, plant.param_names, meas)
