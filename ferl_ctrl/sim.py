@@ -211,7 +211,7 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     >>> import numpy as np, ferl_ctrl as fc
     >>> from ferl_ctrl.models import pendulum
     >>> plant = pendulum.plant()
-    >>> res = fc.rollout(plant, lambda x, psi: (-x @ [60.0, 30.0])[:, None],
+    >>> res = fc.rollout(plant, lambda x, psi: (-x @ [300.0, 150.0])[:, None],
     ...                  {"l": 7.0, "m": 1.0}, [0.2, 0.0], steps=200)
     >>> res.states.shape, bool(abs(res.states[0, -1, 0]) < 1e-3)
     ((1, 201, 2), True)
