@@ -1,0 +1,1 @@
+"""Experiments: one module per result; each returns data and writes figures/JSON."""
