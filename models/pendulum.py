@@ -37,7 +37,11 @@ __all__ = [
     "DT",
     "default_space",
     "plant",
+    "swingup_task",
     "wrap",
+    "params_to_rls",
+    "rls_regression",
+    "rls_to_params",
 ]
 
 G = 9.81
@@ -118,3 +122,274 @@ def plant(u_max=U_MAX_SIM, dt=DT, substeps=2, g=G, **kwargs):
     )
     pl.g = g
     return pl
+
+
+def swingup_task(u_max=U_MAX_TRAIN, steps=400, observation="pendulum_cos_sin", dt=DT,
+                 success_tol=0.1, success_time=5.0, **kwargs):
+    """The paper's swing-up training task (start hanging, 20 s episodes).
+
+    Reward :math:`r = -(\\theta^2 + 0.1\\dot\\theta^2 + 0.0001 u_{t-1}^2)`,
+    start :math:`\\theta = \\pi, \\dot\\theta = 0`; success when
+    :math:`|\\theta| \\le` ``success_tol`` over the last ``success_time`` seconds.
+
+    Parameters
+    ----------
+    u_max : float, optional
+        Torque limit (N m); the paper trains at 30.
+    steps : int, optional
+        Steps per episode (400 = 20 s at 0.05 s).
+    observation : {"pendulum_cos_sin", "pendulum_wrap"}, optional
+        What the policy sees: ``[cos θ, sin θ, θ̇]`` or ``[wrap(θ), θ̇]``.
+    dt : float, optional
+        Agent sample time (s).
+    success_tol : float, optional
+        Angle bound of the success test (rad).
+    success_time : float, optional
+        Final window of the success test (s).
+
+    Returns
+    -------
+    ferl_ctrl.rl.Task
+
+    Examples
+    --------
+    >>> task = swingup_task()
+    >>> task.steps, task.observation, float(task.u_max[0])
+    (400, 'pendulum_cos_sin', 30.0)
+    """
+    from ferl_ctrl.rl.task import Task
+
+    no_extra_kwargs(kwargs, "pendulum.swingup_task")
+    u_max = positive(u_max, "u_max")
+    window = int(round(positive(success_time, "success_time") / positive(dt, "dt")))
+    factory = ("ferl_ctrl.models.pendulum", "swingup_task",
+               {"u_max": u_max, "steps": steps, "observation": observation, "dt": dt,
+                "success_tol": success_tol, "success_time": success_time})
+    return Task(name="pendulum-swingup", plant=plant(u_max=u_max, dt=dt),
+                x0=np.array([np.pi, 0.0]), steps=steps, observation=observation,
+                state_cost=np.array([1.0, 0.1]), input_cost=np.array([1e-4]),
+                success_tol=positive(success_tol, "success_tol"), success_window=window,
+                factory=factory)
+
+
+# ---------------------------------------------------------------- online identification
+def _rls_pair(params):
+    """(l, m) arrays from a dict or an (.., 2) array in ``("l", "m")`` order."""
+    from ferl_ctrl._validate import _show
+    from ferl_ctrl.exceptions import FerlDimension, FerlValueError
+
+    if isinstance(params, dict):
+        unknown = sorted(set(params) - {"l", "m"})
+        if unknown or not {"l", "m"} <= set(params):
+            raise FerlDimension(
+                f"pendulum parameters must be a dict with keys 'l' and 'm', got keys "
+                f"{sorted(params)}"
+            )
+        l, m = np.asarray(params["l"], float), np.asarray(params["m"], float)
+    else:
+        arr = np.asarray(params, float)
+        if arr.shape[-1:] != (2,):
+            raise FerlDimension(
+                f"pendulum parameters as an array must have shape (2,) or (N, 2) in "
+                f"('l', 'm') order, got shape {arr.shape}"
+            )
+        l, m = arr[..., 0], arr[..., 1]
+    if not (np.all(np.isfinite(l)) and np.all(np.isfinite(m))) or np.any(l <= 0) \
+            or np.any(m <= 0):
+        raise FerlValueError(
+            f"pendulum l and m must be finite and > 0, got l={_show(l)}, m={_show(m)}"
+        )
+    return np.broadcast_arrays(l, m)
+
+
+def params_to_rls(params, g=G):
+    """Physical (l, m) to the RLS parameter vector psi'.
+
+    .. math::
+
+        \\psi' = \\left[\\frac{1}{m l^2},\\; \\frac{g}{l}\\right]
+
+    Parameters
+    ----------
+    params : dict or array_like
+        ``{"l": .., "m": ..}`` (scalars or (N,) arrays) or an array (2,) /
+        (N, 2) in ``("l", "m")`` order.
+    g : float, optional
+        Gravitational acceleration.
+
+    Returns
+    -------
+    ndarray, shape (2,) or (N, 2)
+
+    Examples
+    --------
+    >>> params_to_rls({"l": 7.0, "m": 2.0}).round(6)
+    array([0.010204, 1.401429])
+    """
+    l, m = _rls_pair(params)
+    return np.stack([1.0 / (m * l**2), positive(g, "g") / l], axis=-1)
+
+
+def rls_regression(x_prev, x, u_prev, dt, scheme="midpoint", u_max=None, g=G):
+    """One RLS regression sample from two measured states.
+
+    The paper's linear regression of the pendulum is
+
+    .. math::
+
+        y = \\ddot\\theta = \\varphi^T \\psi', \\qquad
+        \\varphi = [u,\\; \\sin\\theta], \\quad \\psi' = [1/(m l^2),\\; g/l].
+
+    ``y`` is the finite difference of the measured rate over one sample,
+    :math:`y_k = (\\omega_k - \\omega_{k-1}) / dt`, which is the *mean* of
+    :math:`\\ddot\\theta` over the interval.  Under zero-order hold the torque
+    term is then exact (``u_prev`` is constant over the interval); the
+    gravity term needs the mean of :math:`\\sin\\theta`, approximated by
+
+    * ``"midpoint"`` (default): :math:`\\sin\\bigl(\\theta_{k-1} +
+      \\operatorname{wrap}(\\theta_k - \\theta_{k-1})/2\\bigr)`, bias
+      :math:`O(dt^2)`: the relative error of the gravity term is about
+      :math:`(\\omega\\,dt)^2/24 + |\\ddot\\theta|\\,dt^2/8` (< 0.1 % for
+      :math:`|\\omega| < 3` rad/s at dt = 0.05 s);
+    * ``"start"``: :math:`\\sin\\theta_{k-1}`, bias :math:`O(dt)`: about
+      :math:`\\tfrac{dt}{2}\\,\\omega\\cos\\theta` in the regressor, i.e. up to
+      7 % of the gravity term at 3 rad/s.
+
+    Parameters
+    ----------
+    x_prev, x : array_like, (2,) or (N, 2)
+        Measured ``[theta, omega]`` at samples k-1 and k (theta may be
+        wrapped; the difference is unwrapped).
+    u_prev : array_like, scalar, (1,), (N,) or (N, 1)
+        Torque applied over the interval (held).
+    dt : float
+        Sample time (s).
+    scheme : {"midpoint", "start"}, optional
+        Where :math:`\\sin\\theta` is evaluated.
+    u_max : float, optional
+        If given, ``u_prev`` is saturated to +-u_max first (pass the plant's
+        limit when ``u_prev`` is the controller's request, not the applied
+        torque).
+    g : float, optional
+        Unused by the regression; accepted for symmetry with
+        :func:`params_to_rls`.
+
+    Returns
+    -------
+    phi : ndarray, shape (2,) or (N, 2)
+    y : float or ndarray (N,)
+        NaN in a measurement gives NaN in ``phi``/``y`` (the estimator skips
+        and counts such samples).
+
+    Examples
+    --------
+    >>> p = plant()
+    >>> x0, u0 = np.array([1.0, 0.5]), np.array([10.0])
+    >>> x1 = p.step(x0, u0, {"l": 7.0, "m": 2.0})
+    >>> phi, y = rls_regression(x0, x1, u0, 0.05)
+    >>> theta = params_to_rls({"l": 7.0, "m": 2.0})
+    >>> bool(abs(phi @ theta - y) < 1e-3 * abs(y))
+    True
+    """
+    from ferl_ctrl._validate import _show, choice
+    from ferl_ctrl.exceptions import FerlDimension, FerlValueError
+
+    dt = positive(dt, "dt")
+    choice(scheme, "scheme", {"midpoint", "start"})
+    xp, xk = np.asarray(x_prev, float), np.asarray(x, float)
+    single = xp.ndim == 1 and xk.ndim == 1
+    xp, xk = np.atleast_2d(xp), np.atleast_2d(xk)
+    if xp.shape[-1] != 2 or xk.shape[-1] != 2 or xp.ndim != 2 or xk.ndim != 2:
+        raise FerlDimension(
+            f"x_prev and x must have shape (2,) or (N, 2) ([theta, omega]), got "
+            f"{np.shape(x_prev)} and {np.shape(x)}"
+        )
+    n = max(xp.shape[0], xk.shape[0])
+    u = np.asarray(u_prev, float).reshape(-1)
+    if u.shape[0] not in (1, n) or (xp.shape[0] not in (1, n)) or (xk.shape[0] not in (1, n)):
+        raise FerlDimension(
+            f"u_prev has {u.shape[0]} values and the states {xp.shape[0]} and {xk.shape[0]} "
+            f"rows; expected 1 or N of each"
+        )
+    if u_max is not None:
+        u_max = positive(u_max, "u_max")
+        u = np.clip(u, -u_max, u_max)
+    elif np.any(np.isinf(u)):
+        raise FerlValueError(f"u_prev must not be infinite, got {_show(u)}")
+    dtheta = np.mod(xk[:, 0] - xp[:, 0] + np.pi, 2 * np.pi) - np.pi
+    s = np.sin(xp[:, 0] + 0.5 * dtheta) if scheme == "midpoint" else np.sin(xp[:, 0])
+    y = (xk[:, 1] - xp[:, 1]) / dt
+    phi = np.stack(np.broadcast_arrays(u, s), axis=-1)
+    y = np.broadcast_to(y, (phi.shape[0],)).copy()
+    return (phi[0], float(y[0])) if single else (phi, y)
+
+
+def rls_to_params(theta, g=G, bounds=None):
+    """RLS parameter vector psi' back to physical (l, m).
+
+    .. math::
+
+        l = g / \\psi'_2, \\qquad m = 1 / (\\psi'_1 l^2)
+
+    Parameters
+    ----------
+    theta : array_like, (2,) or (N, 2)
+        ``[1/(m l^2), g/l]``.
+    g : float, optional
+        Gravitational acceleration.
+    bounds : dict, optional
+        ``{"l": (lo, hi), "m": (lo, hi)}``: clip the physical estimates (a
+        non-positive psi' component then maps to the bound it tends to).
+        Without bounds a non-positive or non-finite psi' raises.
+
+    Returns
+    -------
+    dict
+        ``{"l": .., "m": ..}``, floats or (N,) arrays.
+
+    Raises
+    ------
+    FerlValueError
+        A component of ``theta`` is <= 0 or not finite and no ``bounds``.
+
+    Examples
+    --------
+    >>> est = rls_to_params(params_to_rls({"l": 8.0, "m": 3.0}))
+    >>> round(est["l"], 12), round(est["m"], 12)
+    (8.0, 3.0)
+    >>> rls_to_params([-1.0, 1.0], bounds={"l": (3, 16), "m": (0.25, 5)})["m"]
+    5.0
+    """
+    from ferl_ctrl._validate import _show
+    from ferl_ctrl.exceptions import FerlDimension, FerlValueError
+
+    g = positive(g, "g")
+    th = np.asarray(theta, float)
+    if th.shape[-1:] != (2,) or th.ndim > 2:
+        raise FerlDimension(f"theta must have shape (2,) or (N, 2), got {th.shape}")
+    a, b = th[..., 0], th[..., 1]
+    if bounds is None:
+        if not np.all(np.isfinite(th)) or np.any(th <= 0):
+            raise FerlValueError(
+                f"psi' = [1/(m l^2), g/l] must be finite and > 0 to give physical "
+                f"parameters, got {_show(th)}; pass bounds=... to clip instead"
+            )
+        l = g / b
+        m = 1.0 / (a * l**2)
+    else:
+        try:
+            (l_lo, l_hi), (m_lo, m_hi) = bounds["l"], bounds["m"]
+        except (KeyError, TypeError, ValueError) as err:
+            raise FerlDimension(
+                f"bounds must be {{'l': (lo, hi), 'm': (lo, hi)}}, got {bounds!r}"
+            ) from err
+        if not 0 < l_lo <= l_hi or not 0 < m_lo <= m_hi:
+            raise FerlValueError(f"bounds must satisfy 0 < lo <= hi, got {bounds!r}")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            l = np.where(b > 0, g / np.where(b > 0, b, 1.0), l_hi)
+            l = np.clip(np.nan_to_num(l, nan=l_hi, posinf=l_hi), l_lo, l_hi)
+            m = np.where(a > 0, 1.0 / (np.where(a > 0, a, 1.0) * l**2), m_hi)
+            m = np.clip(np.nan_to_num(m, nan=m_hi, posinf=m_hi), m_lo, m_hi)
+    if np.ndim(l) == 0:
+        return {"l": float(l), "m": float(m)}
+    return {"l": l, "m": m}
