@@ -13,6 +13,16 @@ from .exceptions import (
 )
 from .params import ParameterSpace
 from .plant import Plant
+from .policy import (
+    OBSERVATIONS,
+    CallablePolicy,
+    LinearPolicy,
+    MLPPolicy,
+    Policy,
+    PolicyBank,
+    TabularPolicy,
+    register_observation,
+)
 from .sim import RolloutResult, rollout
 
 __version__ = "0.1.0"
@@ -25,6 +35,14 @@ __all__ = [
     "FerlValueError",
     "ParameterSpace",
     "Plant",
+    "OBSERVATIONS",
+    "CallablePolicy",
+    "LinearPolicy",
+    "MLPPolicy",
+    "Policy",
+    "PolicyBank",
+    "TabularPolicy",
+    "register_observation",
     "RolloutResult",
     "rollout",
 ]

@@ -1,0 +1,697 @@
+"""Policies as static maps of the plant state, and the batched bank.
+
+A :class:`Policy` maps plant states ``x`` (N, n_x) to actions (N, n_act): it
+applies its own observation function first (looked up by name in
+:data:`OBSERVATIONS`, so a saved policy records only the name) and knows its
+action bounds.  :class:`PolicyBank` evaluates K policies on N states in one
+call; same-architecture MLPs are stacked and run as batched matmuls in
+float32 (hand-written because the stacking is the method's hot path: torch
+offers no "K different small MLPs" layer).  Persistence is data only:
+weights in safetensors, everything else in JSON, so loading never runs code.
+
+.. math::
+
+    \\pi_i(x) = u_{\\max} \\tanh\\big(W_L\\,\\sigma(\\dots\\sigma(W_1\\,o(x) + b_1)
+    \\dots) + b_L\\big), \\qquad o(x) = [\\cos\\theta, \\sin\\theta, \\dot\\theta]
+"""
+
+import numpy as np
+import torch
+
+from ._validate import _show, batch, choice, finite_array, positive_int
+from .exceptions import FerlArgument, FerlDimension, FerlValueError
+
+__all__ = [
+    "OBSERVATIONS",
+    "register_observation",
+    "observe",
+    "discretize",
+    "Policy",
+    "LinearPolicy",
+    "MLPPolicy",
+    "TabularPolicy",
+    "CallablePolicy",
+    "PolicyBank",
+]
+
+
+# ----------------------------------------------------------------------------- observations
+def _identity(x):
+    return x
+
+
+def _pendulum_cos_sin(x):
+    if isinstance(x, torch.Tensor):
+        return torch.stack([torch.cos(x[:, 0]), torch.sin(x[:, 0]), x[:, 1]], dim=1)
+    return np.stack([np.cos(x[:, 0]), np.sin(x[:, 0]), x[:, 1]], axis=1)
+
+
+def _pendulum_wrap(x):
+    if isinstance(x, torch.Tensor):
+        th = torch.remainder(x[:, 0] + np.pi, 2 * np.pi) - np.pi
+        return torch.stack([th, x[:, 1]], dim=1)
+    return np.stack([np.mod(x[:, 0] + np.pi, 2 * np.pi) - np.pi, x[:, 1]], axis=1)
+
+
+OBSERVATIONS = {
+    "identity": _identity,
+    "pendulum_cos_sin": _pendulum_cos_sin,
+    "pendulum_wrap": _pendulum_wrap,
+}
+"""Observation functions by name: ``fn(x (N, n_x)) -> obs (N, obs_dim)``."""
+
+_OBS_SHAPES = {"identity": (None, None), "pendulum_cos_sin": (2, 3), "pendulum_wrap": (2, 2)}
+
+
+def register_observation(name, fn, n_x=None, obs_dim=None, overwrite=False):
+    """Register an observation function under ``name``.
+
+    Parameters
+    ----------
+    name : str
+        Name recorded by policies (and in saved banks).
+    fn : callable
+        ``fn(x) -> obs`` on (N, n_x) arrays; may also accept torch tensors,
+        which enables exact autograd Jacobians.
+    n_x, obs_dim : int, optional
+        Expected state width and produced width (checked when given).
+    overwrite : bool, optional
+        Allow replacing an existing entry.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> register_observation("first_state", lambda x: x[:, :1], obs_dim=1, overwrite=True)
+    >>> observe("first_state", np.array([[1.0, 2.0]]))
+    array([[1.]])
+    """
+    if not isinstance(name, str) or not name:
+        raise FerlArgument(f"observation name must be a non-empty str, got {name!r}")
+    if not callable(fn):
+        raise FerlArgument(f"observation function must be callable, got {type(fn).__name__}")
+    if name in OBSERVATIONS and not overwrite:
+        raise FerlValueError(f"observation {name!r} is already registered (overwrite=True)")
+    OBSERVATIONS[name] = fn
+    _OBS_SHAPES[name] = (n_x, obs_dim)
+
+
+def _check_observation(name):
+    if not isinstance(name, str) or name not in OBSERVATIONS:
+        raise FerlValueError(
+            f"observation must be one of {sorted(OBSERVATIONS)} (see register_observation), "
+            f"got {name!r}"
+        )
+    return name
+
+
+def observe(name, x):
+    """Apply the registered observation ``name`` to states ``x`` (N, n_x)."""
+    fn = OBSERVATIONS[_check_observation(name)]
+    n_x, width = _OBS_SHAPES.get(name, (None, None))
+    if n_x is not None and x.shape[1] != n_x:
+        raise FerlDimension(
+            f"observation {name!r} takes states with {n_x} columns, got shape {x.shape}"
+        )
+    obs = fn(x)
+    if width is not None and obs.shape[1] != width:
+        raise FerlDimension(f"observation {name!r} returned shape {obs.shape}, not (N, {width})")
+    return obs
+
+
+def discretize(obs, bins):
+    """Cell indices of observations in a grid of bin edges.
+
+    Parameters
+    ----------
+    obs : ndarray, shape (N, D)
+    bins : sequence of D increasing arrays
+        ``bins[d]`` holds the ``n_d + 1`` edges of the ``n_d`` cells of axis d
+        (outer edges included, as in ``np.histogramdd``); values outside
+        fall into the outermost cell.
+
+    Returns
+    -------
+    ndarray of int, shape (N, D)
+
+    Examples
+    --------
+    >>> discretize(np.array([[-5.0], [0.2], [9.0]]), [np.array([-1.0, 0.0, 1.0])])
+    array([[0],
+           [1],
+           [1]])
+    """
+    idx = np.empty(obs.shape, dtype=np.intp)
+    for d, edges in enumerate(bins):
+        idx[:, d] = np.clip(np.searchsorted(edges, obs[:, d], side="right") - 1,
+                            0, len(edges) - 2)
+    return idx
+
+
+# ----------------------------------------------------------------------------- base class
+def _u_max_array(u_max, n_act):
+    if u_max is None:
+        return None
+    arr = finite_array(u_max, "u_max").reshape(-1)
+    if arr.size == 1:
+        arr = np.repeat(arr, n_act)
+    if arr.shape != (n_act,) or np.any(arr <= 0):
+        raise FerlValueError(f"u_max must be > 0, a scalar or ({n_act},), got {_show(u_max)}")
+    return arr
+
+
+class Policy:
+    """A deterministic static map from plant states to actions.
+
+    Subclasses implement ``_act_obs(obs) -> (N, n_act)`` on observations.
+
+    Attributes
+    ----------
+    n_act : int
+        Number of actions.
+    u_max : ndarray of shape (n_act,) or None
+        Symmetric action bound (actions lie in [-u_max, u_max]).
+    observation : str
+        Name of the observation function in :data:`OBSERVATIONS`.
+    obs_dim : int or None
+        Width of the observation (None when not known).
+    metadata : dict
+        Free JSON-serialisable data (centre, training config, seed, ...).
+    """
+
+    n_act = 1
+    u_max = None
+    observation = "identity"
+    obs_dim = None
+
+    def _init_common(self, n_act, u_max, observation, metadata):
+        self.n_act = positive_int(n_act, "n_act")
+        self.u_max = _u_max_array(u_max, self.n_act)
+        self.observation = _check_observation(observation)
+        if metadata is not None and not isinstance(metadata, dict):
+            raise FerlArgument(f"metadata must be a dict, got {type(metadata).__name__}")
+        self.metadata = dict(metadata or {})
+
+    def observe(self, x):
+        """Observation of states ``x`` (N, n_x), width checked."""
+        xb = np.asarray(x, dtype=float)
+        if xb.ndim != 2:
+            raise FerlDimension(f"states must have shape (N, n_x), got {xb.shape}")
+        obs = observe(self.observation, xb)
+        if self.obs_dim is not None and obs.shape[1] != self.obs_dim:
+            raise FerlDimension(
+                f"{type(self).__name__} takes observations of width {self.obs_dim} "
+                f"({self.observation!r}), got width {obs.shape[1]} from states {xb.shape}"
+            )
+        return obs
+
+    def act(self, x):
+        """Actions (N, n_act) for plant states ``x`` (N, n_x) or (n_x,)."""
+        xb = finite_array(x, "states")
+        single = xb.ndim == 1
+        out = np.asarray(self._act_obs(self.observe(xb[None] if single else xb)), dtype=float)
+        return out[0] if single else out
+
+    def __call__(self, x, psi=None):
+        """Same as :meth:`act`; ``psi`` is accepted (for rollout) and ignored."""
+        return self.act(x)
+
+    def _clip(self, u):
+        return u if self.u_max is None else np.clip(u, -self.u_max, self.u_max)
+
+    def _torch_act_obs(self, obs):  # differentiable float64 version, where available
+        raise NotImplementedError
+
+    def jacobian(self, x, psi=None):
+        """Jacobian du/dx (n_act, n_x) at one state (autograd or central differences)."""
+        x0 = finite_array(x, "state").reshape(-1)
+        try:
+            xt = torch.tensor(x0[None], dtype=torch.float64)
+            obs = OBSERVATIONS[self.observation](xt)
+            if not isinstance(obs, torch.Tensor):
+                raise NotImplementedError
+            jac = torch.autograd.functional.jacobian(
+                lambda v: self._torch_act_obs(OBSERVATIONS[self.observation](v[None]))[0], xt[0])
+            return jac.detach().numpy().reshape(self.n_act, x0.size)
+        except (NotImplementedError, TypeError, AttributeError, RuntimeError):
+            h = 1e-6 * (1.0 + np.abs(x0))
+            pts = np.concatenate([x0 + np.diag(h), x0 - np.diag(h)])
+            u = self.act(pts)
+            return ((u[: x0.size] - u[x0.size:]) / (2 * h[:, None])).T
+
+    def __repr__(self):
+        return (f"{type(self).__name__}(n_act={self.n_act}, obs_dim={self.obs_dim}, "
+                f"observation={self.observation!r})")
+
+
+class LinearPolicy(Policy):
+    """State feedback ``u = u_ref - K (o(x) - x_ref)``, saturated.
+
+    Parameters
+    ----------
+    K : array_like, shape (n_act, obs_dim) or (obs_dim,)
+        Gain (e.g. from ``ct.dlqr``).
+    x_ref : array_like, shape (obs_dim,), optional
+        Reference observation (zeros).
+    u_ref : array_like, shape (n_act,), optional
+        Feed-forward action (zeros).
+    u_max : float or array_like, optional
+        Saturation ``|u| <= u_max``.
+    observation : str, optional
+        Observation name (``"identity"``: the plant state).
+    metadata : dict, optional
+
+    Examples
+    --------
+    >>> pol = LinearPolicy([[300.0, 150.0]], u_max=50.0)
+    >>> pol(np.array([[0.1, 0.0], [1.0, 0.0]]))
+    array([[-30.],
+           [-50.]])
+    """
+
+    def __init__(self, K, x_ref=None, u_ref=None, u_max=None, observation="identity",
+                 metadata=None):
+        K = finite_array(K, "K")
+        K = K.reshape(1, -1) if K.ndim == 1 else K
+        if K.ndim != 2:
+            raise FerlDimension(f"K must have shape (n_act, obs_dim), got {K.shape}")
+        self._init_common(K.shape[0], u_max, observation, metadata)
+        self.K = K.copy()
+        self.obs_dim = K.shape[1]
+        self.x_ref = np.zeros(self.obs_dim) if x_ref is None else \
+            finite_array(x_ref, "x_ref").reshape(-1)
+        self.u_ref = np.zeros(self.n_act) if u_ref is None else \
+            finite_array(u_ref, "u_ref").reshape(-1)
+        if self.x_ref.shape != (self.obs_dim,) or self.u_ref.shape != (self.n_act,):
+            raise FerlDimension(
+                f"x_ref must have shape ({self.obs_dim},) and u_ref ({self.n_act},), got "
+                f"{self.x_ref.shape} and {self.u_ref.shape}"
+            )
+
+    def _act_obs(self, obs):
+        return self._clip(self.u_ref - (obs - self.x_ref) @ self.K.T)
+
+    def _torch_act_obs(self, obs):
+        u = torch.as_tensor(self.u_ref) - (obs - torch.as_tensor(self.x_ref)) @ \
+            torch.as_tensor(self.K).T
+        if self.u_max is not None:
+            m = torch.as_tensor(self.u_max)
+            u = torch.maximum(torch.minimum(u, m), -m)
+        return u
+
+
+_ACTIVATIONS = ("relu", "tanh", "identity")
+
+
+class MLPPolicy(Policy):
+    """A multilayer perceptron evaluated in float32 without autograd.
+
+    Parameters
+    ----------
+    weights : list of array_like or torch.Tensor
+        ``W_i`` of shape (out_i, in_i), torch's ``nn.Linear`` layout.
+    biases : list of array_like or torch.Tensor
+        ``b_i`` of shape (out_i,).
+    hidden_activation : {"relu", "tanh", "identity"}, optional
+        Activation after every layer but the last.
+    output_activation : {"tanh", "identity"}, optional
+        ``"tanh"``: the output is ``u_max * tanh(z)`` (the paper's actor);
+        ``"identity"``: ``z``, clipped to ``u_max`` when given.
+    u_max : float or array_like, optional
+        Action bound; required with ``output_activation="tanh"``.
+    observation : str, optional
+        Observation name (the paper's ``[cos θ, sin θ, θ̇]`` by default).
+    metadata : dict, optional
+
+    Examples
+    --------
+    >>> pol = MLPPolicy([np.ones((4, 3)), np.ones((1, 4))], [np.zeros(4), np.zeros(1)],
+    ...                 u_max=30.0)
+    >>> pol.act(np.array([[0.0, 0.0]])).round(2)             # 30 tanh(4)
+    array([[29.98]])
+    """
+
+    def __init__(self, weights, biases, hidden_activation="relu", output_activation="tanh",
+                 u_max=None, observation="pendulum_cos_sin", metadata=None):
+        if len(weights) != len(biases) or len(weights) == 0:
+            raise FerlDimension(
+                f"weights and biases must be non-empty lists of one length, got "
+                f"{len(weights)} and {len(biases)}"
+            )
+        Ws, bs = [], []
+        for i, (W, b) in enumerate(zip(weights, biases)):
+            W = np.asarray(W.detach().cpu() if isinstance(W, torch.Tensor) else W, np.float64)
+            b = np.asarray(b.detach().cpu() if isinstance(b, torch.Tensor) else b, np.float64)
+            if W.ndim != 2 or b.shape != (W.shape[0],) or \
+                    (i > 0 and W.shape[1] != Ws[-1].shape[0]):
+                raise FerlDimension(
+                    f"layer {i}: weight shape {W.shape} and bias shape {b.shape} do not chain "
+                    f"(W_i must be (out, in) with in = previous out, b_i (out,))"
+                )
+            Ws.append(finite_array(W, f"weights[{i}]"))
+            bs.append(finite_array(b, f"biases[{i}]"))
+        self.hidden_activation = choice(hidden_activation, "hidden_activation", _ACTIVATIONS)
+        self.output_activation = choice(output_activation, "output_activation",
+                                        ("tanh", "identity"))
+        if output_activation == "tanh" and u_max is None:
+            raise FerlValueError("u_max is required with output_activation='tanh'")
+        self._init_common(Ws[-1].shape[0], u_max, observation, metadata)
+        self.obs_dim = Ws[0].shape[1]
+        self.weights64, self.biases64 = Ws, bs
+        self.weights = [torch.tensor(W, dtype=torch.float32) for W in Ws]
+        self.biases = [torch.tensor(b, dtype=torch.float32) for b in bs]
+
+    @property
+    def layer_shapes(self):
+        """Shapes (out, in) of the weight matrices."""
+        return tuple(tuple(W.shape) for W in self.weights64)
+
+    @classmethod
+    def from_module(cls, module, u_max=None, observation="pendulum_cos_sin", metadata=None):
+        """Build from a ``torch.nn.Sequential`` of Linear and ReLU/Tanh layers."""
+        names = {torch.nn.ReLU: "relu", torch.nn.Tanh: "tanh", torch.nn.Identity: "identity"}
+        Ws, bs, acts = [], [], []
+        for layer in module:
+            if isinstance(layer, torch.nn.Linear):
+                if len(acts) < len(Ws):
+                    acts.append("identity")
+                Ws.append(layer.weight)
+                bs.append(layer.bias if layer.bias is not None else
+                          torch.zeros(layer.out_features))
+            elif type(layer) in names and len(acts) < len(Ws):
+                acts.append(names[type(layer)])
+            else:
+                raise FerlArgument(f"from_module supports Linear, ReLU, Tanh; got {layer!r}")
+        out_act = acts[-1] if len(acts) == len(Ws) else "identity"
+        hidden = set(acts[: len(Ws) - 1]) or {"relu"}
+        if len(hidden) != 1 or out_act not in ("tanh", "identity"):
+            raise FerlArgument(f"unsupported activation pattern {acts!r}")
+        return cls(Ws, bs, hidden.pop(), out_act, u_max=u_max, observation=observation,
+                   metadata=metadata)
+
+    def _act_obs(self, obs):
+        with torch.inference_mode():
+            h = torch.as_tensor(np.ascontiguousarray(obs, dtype=np.float32))
+            for i, (W, b) in enumerate(zip(self.weights, self.biases)):
+                h = torch.addmm(b, h, W.T)
+                if i < len(self.weights) - 1:
+                    h = _apply(h, self.hidden_activation)
+            u = h.double().numpy()
+        return self._out(u)
+
+    def _out(self, z):
+        if self.output_activation == "tanh":
+            return self.u_max * np.tanh(z)
+        return self._clip(z)
+
+    def _torch_act_obs(self, obs):
+        h = obs
+        for i, (W, b) in enumerate(zip(self.weights64, self.biases64)):
+            h = h @ torch.as_tensor(W).T + torch.as_tensor(b)
+            if i < len(self.weights64) - 1:
+                h = _apply(h, self.hidden_activation, inplace=False)
+        if self.output_activation == "tanh":
+            return torch.as_tensor(self.u_max) * torch.tanh(h)
+        if self.u_max is not None:
+            m = torch.as_tensor(self.u_max)
+            h = torch.maximum(torch.minimum(h, m), -m)
+        return h
+
+
+def _apply(h, name, inplace=True):
+    if name == "relu":
+        return torch.relu_(h) if inplace else torch.relu(h)
+    if name == "tanh":
+        return torch.tanh_(h) if inplace else torch.tanh(h)
+    return h
+
+
+class TabularPolicy(Policy):
+    """Greedy action of a Q-table over a discretised observation.
+
+    Parameters
+    ----------
+    q_table : array_like, shape (n_0, ..., n_{D-1}, n_actions)
+        Action values per cell.
+    bins : sequence of D arrays
+        Cell edges per observation axis, ``len(bins[d]) == n_d + 1`` (see
+        :func:`discretize`).
+    actions : array_like, shape (n_actions,)
+        The torque of each discrete action.
+    observation : str, optional
+        Observation name (``[wrap θ, θ̇]`` by default).
+    metadata : dict, optional
+
+    Examples
+    --------
+    >>> q = np.array([[1.0, 0.0], [0.0, 1.0]])          # 2 cells x 2 actions
+    >>> pol = TabularPolicy(q[:, None], [[-4, 0, 4], [-9, 9]], [-10.0, 10.0])
+    >>> pol(np.array([[-1.0, 0.0], [1.0, 0.0]]))
+    array([[-10.],
+           [ 10.]])
+    """
+
+    def __init__(self, q_table, bins, actions, observation="pendulum_wrap", metadata=None):
+        q = finite_array(q_table, "q_table")
+        self.bins = [finite_array(e, f"bins[{d}]").reshape(-1) for d, e in enumerate(bins)]
+        self.actions = finite_array(actions, "actions").reshape(-1)
+        cells = tuple(len(e) - 1 for e in self.bins)
+        if q.shape != cells + (self.actions.size,) or min(cells, default=0) < 1:
+            raise FerlDimension(
+                f"q_table must have shape {cells + (self.actions.size,)} (cells per axis from "
+                f"the bin edges, then actions), got {q.shape}"
+            )
+        if any(np.any(np.diff(e) <= 0) for e in self.bins):
+            raise FerlValueError("bin edges must be strictly increasing")
+        self._init_common(1, np.max(np.abs(self.actions)) or None, observation, metadata)
+        self.q_table = q
+        self.obs_dim = len(self.bins)
+        self._greedy = self.actions[np.argmax(q, axis=-1)]
+
+    def _act_obs(self, obs):
+        idx = discretize(obs, self.bins)
+        return self._greedy[tuple(idx.T)][:, None]
+
+
+class CallablePolicy(Policy):
+    """Wrap a function ``fn(obs_batch) -> u_batch`` as a policy.
+
+    Parameters
+    ----------
+    fn : callable
+        Maps observations (N, obs_dim) to actions (N, n_act) or (N,).
+    n_act : int
+        Number of actions.
+    u_max : float or array_like, optional
+        Saturation applied to the result.
+    observation : str, optional
+        Observation applied before ``fn`` (the state itself by default).
+    obs_dim : int, optional
+        Expected observation width, checked when given.
+    metadata : dict, optional
+
+    Examples
+    --------
+    >>> pol = CallablePolicy(lambda x: -10.0 * x[:, 0], n_act=1, u_max=5.0)
+    >>> pol(np.array([[0.1, 0.0], [2.0, 1.0]]))
+    array([[-1.],
+           [-5.]])
+    """
+
+    def __init__(self, fn, n_act, u_max=None, observation="identity", obs_dim=None,
+                 metadata=None):
+        if not callable(fn):
+            raise FerlArgument(f"fn must be callable, got {type(fn).__name__}")
+        self._init_common(n_act, u_max, observation, metadata)
+        self.fn = fn
+        self.obs_dim = None if obs_dim is None else positive_int(obs_dim, "obs_dim")
+
+    def _act_obs(self, obs):
+        u = np.asarray(self.fn(obs), dtype=float)
+        if u.ndim == 1 and self.n_act == 1:
+            u = u[:, None]
+        if u.shape != (obs.shape[0], self.n_act):
+            raise FerlDimension(
+                f"fn returned shape {u.shape}; expected ({obs.shape[0]}, {self.n_act})"
+            )
+        return self._clip(u)
+
+
+# ----------------------------------------------------------------------------- the bank
+class _MLPStack:
+    """Same-architecture MLPs evaluated together (column layout, float32)."""
+
+    def __init__(self, pols):
+        K = len(pols)
+        self.K, self.n_act = K, pols[0].n_act
+        self.hidden = pols[0].hidden_activation
+        self.tanh = pols[0].output_activation == "tanh"
+        self.W0 = torch.cat([p.weights[0] for p in pols]).contiguous()      # (K*h1, in)
+        self.b0 = torch.cat([p.biases[0] for p in pols])[:, None].contiguous()
+        self.Ws = [torch.stack([p.weights[i] for p in pols]).contiguous()   # (K, out, in)
+                   for i in range(1, len(pols[0].weights))]
+        self.bs = [torch.stack([p.biases[i] for p in pols])[:, :, None].contiguous()
+                   for i in range(1, len(pols[0].weights))]
+        umax = [p.u_max if p.u_max is not None else np.full(self.n_act, np.inf) for p in pols]
+        self.u_max = np.stack(umax)[:, None, :]                             # (K, 1, n_act)
+        self._bufs = {}
+
+    def buffers(self, n):
+        if n not in self._bufs:
+            sizes = [self.W0.shape[0] // self.K] + [W.shape[1] for W in self.Ws]
+            self._bufs = {n: [torch.empty(self.K, s, n) for s in sizes]}
+        return self._bufs[n]
+
+    def forward(self, obs32t):
+        """obs32t: (in, N) float32 tensor -> (K, n_act, N) float32 tensor (pre-output)."""
+        n = obs32t.shape[1]
+        bufs = self.buffers(n)
+        h = bufs[0]
+        torch.addmm(self.b0, self.W0, obs32t, out=h.view(-1, n))
+        for W, b, out in zip(self.Ws, self.bs, bufs[1:]):
+            _apply(h, self.hidden)
+            torch.baddbmm(b, W, h, out=out)
+            h = out
+        if len(bufs) == 1:
+            pass
+        return h
+
+    def act(self, obs32t):
+        """(K, N, n_act) float64 actions."""
+        with torch.inference_mode():
+            z = self.forward(obs32t)
+            if self.tanh:
+                torch.tanh_(z)
+            z = z.transpose(1, 2).double().numpy()
+        return z * self.u_max if self.tanh else np.clip(z, -self.u_max, self.u_max)
+
+
+class PolicyBank:
+    """K policies evaluated on N states in one call.
+
+    Parameters
+    ----------
+    policies : sequence of Policy
+        All with the same ``n_act``.  MLPs with the same layer shapes,
+        activations and observation are stacked (batched matmuls); linear
+        policies with the same observation are stacked likewise.
+
+    Examples
+    --------
+    >>> bank = PolicyBank([LinearPolicy([[1.0, 0.0]]), LinearPolicy([[2.0, 0.0]])])
+    >>> bank.act(np.array([[1.0, 0.0]]))[:, :, 0]
+    array([[-1.],
+           [-2.]])
+    """
+
+    def __init__(self, policies):
+        policies = list(policies)
+        if not policies:
+            raise FerlValueError("PolicyBank needs at least one policy")
+        for i, p in enumerate(policies):
+            if not isinstance(p, Policy):
+                raise FerlArgument(f"policies[{i}] must be a Policy, got {type(p).__name__}")
+        n_acts = {p.n_act for p in policies}
+        if len(n_acts) != 1:
+            raise FerlDimension(f"all policies must have one n_act, got {sorted(n_acts)}")
+        self.policies = policies
+        self.n_act = policies[0].n_act
+        self._build_groups()
+
+    def _build_groups(self):
+        groups = {}
+        for i, p in enumerate(self.policies):
+            if isinstance(p, MLPPolicy):
+                key = ("mlp", p.layer_shapes, p.hidden_activation, p.output_activation,
+                       p.observation)
+            elif isinstance(p, LinearPolicy):
+                key = ("linear", p.K.shape, p.observation)
+            else:
+                key = ("single", i)
+            groups.setdefault(key, []).append(i)
+        self._groups = []
+        for key, idx in groups.items():
+            pols = [self.policies[i] for i in idx]
+            if key[0] == "mlp":
+                impl = _MLPStack(pols)
+            elif key[0] == "linear":
+                impl = (np.stack([p.K for p in pols]), np.stack([p.x_ref for p in pols]),
+                        np.stack([p.u_ref for p in pols]),
+                        np.stack([p.u_max if p.u_max is not None else
+                                  np.full(self.n_act, np.inf) for p in pols]))
+            else:
+                impl = pols[0]
+            self._groups.append((key[0], np.array(idx), pols[0].observation, impl))
+        self._out = {}
+
+    def __len__(self):
+        return len(self.policies)
+
+    def __getitem__(self, i):
+        return self.policies[i]
+
+    def __iter__(self):
+        return iter(self.policies)
+
+    @property
+    def u_max(self):
+        """Per-policy action bounds (K, n_act), inf where unbounded."""
+        return np.stack([p.u_max if p.u_max is not None else np.full(self.n_act, np.inf)
+                         for p in self.policies])
+
+    @property
+    def metadata(self):
+        """List of the policies' metadata dicts."""
+        return [p.metadata for p in self.policies]
+
+    def act(self, x):
+        """Actions of every policy, shape (K, N, n_act), for states ``x`` (N, n_x)."""
+        xb, _ = batch(x, np.shape(x)[-1] if np.ndim(x) else 1, "states")
+        n = xb.shape[0]
+        out = self._out.get(n)
+        if out is None:
+            out = self._out = {n: np.empty((len(self.policies), n, self.n_act))}
+            out = out[n]
+        obs_cache = {}
+        for kind, idx, obs_name, impl in self._groups:
+            if obs_name not in obs_cache:
+                obs_cache[obs_name] = observe(obs_name, xb)
+            obs = obs_cache[obs_name]
+            if kind == "mlp":
+                width = impl.W0.shape[1]
+                if obs.shape[1] != width:
+                    raise FerlDimension(f"MLPs take observations of width {width} "
+                                        f"({obs_name!r}), got {obs.shape[1]}")
+                obs_t = torch.from_numpy(np.ascontiguousarray(obs.T, dtype=np.float32))
+                out[idx] = impl.act(obs_t)
+            elif kind == "linear":
+                K, x_ref, u_ref, u_max = impl
+                if obs.shape[1] != K.shape[2]:
+                    raise FerlDimension(f"linear policies take observations of width "
+                                        f"{K.shape[2]} ({obs_name!r}), got {obs.shape[1]}")
+                u = u_ref[:, None, :] - np.einsum(
+                    "kan,kmn->kma", K, obs[None] - x_ref[:, None, :])
+                out[idx] = np.clip(u, -u_max[:, None, :], u_max[:, None, :])
+            else:
+                out[idx[0]] = impl._act_obs(impl.observe(xb))
+        return out.copy()
+
+    def jacobians(self, x):
+        """Per-policy Jacobians du/dx at one state, shape (K, n_act, n_x)."""
+        return np.stack([p.jacobian(x) for p in self.policies])
+
+    def save(self, path, metadata=None):
+        """Write the bank to directory ``path`` (safetensors + JSON)."""
+        from ._policy_io import save_bank
+
+        save_bank(self, path, metadata)
+
+    @classmethod
+    def load(cls, path):
+        """Read a bank written by :meth:`save`; never executes code."""
+        from ._policy_io import load_bank
+
+        return load_bank(cls, path)
+
+    def __repr__(self):
+        kinds = sorted({type(p).__name__ for p in self.policies})
+        return f"PolicyBank(K={len(self)}, n_act={self.n_act}, types={kinds})"
