@@ -1,0 +1,660 @@
+"""DDPG for K agents in lock-step: stacked networks, one process.
+
+The paper trains one DDPG agent per fuzzy centre; the agents are independent,
+so ferl_ctrl trains all K of them *together*: every weight tensor carries a
+leading agent axis ``(K, in, out)`` and each layer is one batched matmul
+(``torch.baddbmm``).  Each agent has its own replay buffer (rows of
+preallocated ``(K, capacity, .)`` tensors), its own Ornstein-Uhlenbeck noise,
+its own Adam moments and its own random generator, so stacking changes the
+speed and not the results (tested against K separate runs).
+
+The loop reads like CleanRL's ``ddpg_continuous_action.py``:
+
+.. math::
+
+    y = r + \\gamma\\, Q'(s', \\mu'(s')), \\qquad
+    L_Q = \\tfrac1B \\sum (Q(s, a) - y)^2, \\qquad
+    L_\\mu = -\\tfrac1B \\sum Q(s, \\mu(s)) + \\lambda\\, \\overline{z^2}
+
+with :math:`z` the actor's pre-tanh output (:math:`\\lambda` =
+``DDPGConfig.pre_tanh_penalty``) and Polyak-averaged targets
+:math:`\\theta' \\leftarrow (1-\\tau)\\theta' + \\tau\\theta`.
+
+Adam is written out here (the same update as ``torch.optim.Adam``) because
+its state must live on the stacked tensors and be sliced when agents finish;
+Adam is elementwise, so one Adam over stacked parameters is exactly K Adams.
+
+Examples
+--------
+Balance from 0.2 rad (a short run; the real swing-up needs tens of thousands
+of steps):
+
+>>> import numpy as np
+>>> from ferl_ctrl.models import pendulum
+>>> task = pendulum.swingup_task(steps=40, success_time=1.0)
+>>> task.x0 = np.array([0.2, 0.0])
+>>> cfg = DDPGConfig(total_steps=80, learning_starts=40, batch_size=16)
+>>> res = train_ddpg(task, [[9.81, 1.0]], seeds=[0], config=cfg, progress=False)
+>>> res.weights[0]["actor.W0"].shape, res.env_steps.tolist()
+((3, 200), [80])
+"""
+
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+
+from .._validate import choice, positive, positive_int
+from ..exceptions import FerlArgument, FerlValueError
+from .envs import VecPlantEnv
+
+__all__ = ["DDPGConfig", "DDPGResult", "LockstepDDPG", "train_ddpg"]
+
+
+@dataclass
+class DDPGConfig:
+    """Hyper-parameters of DDPG; the paper's values are the defaults.
+
+    Every field carries a one-line doc below; options beyond the paper are
+    off unless noted (see the "Training" section of the deviations page).
+    """
+
+    total_steps: int = 60_000
+    """Environment steps per agent (the budget)."""
+    actor_hidden: tuple = (200, 100)
+    """Actor hidden sizes (paper: 200 -> ReLU -> 100), then tanh scaled to u_max."""
+    critic_obs_hidden: tuple = (200, 100)
+    """Critic observation branch (paper: 200 -> ReLU -> 100)."""
+    critic_act_hidden: int = 100
+    """Critic action branch (paper: one dense layer of 100)."""
+    actor_lr: float = 1e-4
+    """Actor learning rate (paper)."""
+    critic_lr: float = 1e-3
+    """Critic learning rate (paper)."""
+    gamma: float = 0.99
+    """Discount factor (paper)."""
+    tau: float = 0.005
+    """Polyak factor of the target networks."""
+    batch_size: int = 128
+    """Minibatch size per agent (MATLAB's DDPG example value)."""
+    buffer_size: int = 1_000_000
+    """Replay capacity per agent (capped at total_steps)."""
+    learning_starts: int = 1000
+    """Steps collected before the first update."""
+    noise: str = "ou"
+    """Exploration noise on the normalised action: "ou", "gaussian" or "none"."""
+    noise_sigma: float = 0.6
+    """Noise scale on the normalised action ("noise variance 0.6", see deviations)."""
+    noise_theta: float = 0.15
+    """Mean attraction of the Ornstein-Uhlenbeck process (per unit of noise_dt)."""
+    noise_dt: float = 1.0
+    """OU time step (1 = one agent step, MATLAB's convention)."""
+    noise_decay: float = 0.0
+    """Per-step multiplicative decay of noise_sigma (0: off)."""
+    pre_tanh_penalty: float = 1e-3
+    """Weight of the actor's squared pre-tanh output in its loss (0: off)."""
+    warmup_steps: int = 0
+    """Uniform random actions for this many steps at the start (0: off)."""
+    twin_critics: bool = False
+    """TD3's clipped double-Q (off)."""
+    target_noise: float = 0.0
+    """TD3's target policy smoothing noise std (0: off)."""
+    target_noise_clip: float = 0.5
+    """Clip of the target smoothing noise."""
+    policy_delay: int = 1
+    """Actor and target updates every this many critic updates (1: DDPG)."""
+    eval_every: int = 1
+    """Greedy evaluation every this many episodes."""
+    stop_on_success: bool = True
+    """Freeze an agent (and drop it from the batch) at its first greedy success."""
+    seed: int = 0
+    """Base seed (train_policies derives each agent's seed from it)."""
+    checkpoint_every: int = 10
+    """Episodes between checkpoints (when a checkpoint path is given)."""
+    threads: int = None
+    """torch.set_num_threads during training (None: leave as is)."""
+
+    def __post_init__(self):
+        for name in ("total_steps", "batch_size", "buffer_size", "policy_delay",
+                     "eval_every", "checkpoint_every", "critic_act_hidden"):
+            setattr(self, name, positive_int(getattr(self, name), name))
+        for name in ("learning_starts", "warmup_steps"):
+            setattr(self, name, positive_int(getattr(self, name), name, minimum=0))
+        for name in ("actor_lr", "critic_lr", "tau", "noise_dt"):
+            setattr(self, name, positive(getattr(self, name), name))
+        for name in ("noise_sigma", "noise_theta", "noise_decay", "pre_tanh_penalty",
+                     "target_noise", "target_noise_clip", "gamma"):
+            setattr(self, name, positive(getattr(self, name), name, strict=False))
+        if self.gamma >= 1.0 or self.tau > 1.0:
+            raise FerlValueError(f"need gamma < 1 and tau <= 1, got {self.gamma}, {self.tau}")
+        choice(self.noise, "noise", {"ou", "gaussian", "none"})
+        self.actor_hidden = tuple(positive_int(h, "actor_hidden") for h in self.actor_hidden)
+        self.critic_obs_hidden = tuple(positive_int(h, "critic_obs_hidden")
+                                       for h in self.critic_obs_hidden)
+        if not self.critic_obs_hidden:
+            raise FerlValueError("critic_obs_hidden needs at least one layer")
+
+    def to_dict(self):
+        """The configuration as a JSON-ready dict."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+
+@dataclass
+class DDPGResult:
+    """What a lock-step run returns, one entry per agent.
+
+    Attributes
+    ----------
+    weights : list of dict
+        Per agent, the kept actor (``actor.W0 (in, out)``, ``actor.b0 (out,)``,
+        ...): the first greedy success, else the best-evaluated snapshot.
+    success : ndarray of bool
+        Whether the kept weights passed the greedy success test.
+    steps_to_success : ndarray of int
+        Environment steps at the first success (-1 if none).
+    best_return : ndarray
+        Greedy return (mean over evaluation plants) of the kept weights.
+    env_steps : ndarray of int
+        Environment steps each agent took.
+    history : list of list
+        Per agent, ``(env_steps, greedy_return, success)`` of every evaluation.
+    seeds : ndarray of int
+    wall_time : float
+        Seconds.
+    """
+
+    weights: list
+    success: np.ndarray
+    steps_to_success: np.ndarray
+    best_return: np.ndarray
+    env_steps: np.ndarray
+    history: list
+    seeds: np.ndarray
+    wall_time: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------- stacked networks
+def _linear(x, w, b):
+    """One stacked dense layer: x (K, B, in) @ w (K, in, out) + b (K, 1, out)."""
+    return torch.baddbmm(b, x, w)
+
+
+def _actor(p, obs, n_layers):
+    """Stacked actor: ReLU hidden layers, linear output z; returns (tanh z, z)."""
+    h = obs
+    for i in range(n_layers - 1):
+        h = torch.relu(_linear(h, p[f"actor.W{i}"], p[f"actor.b{i}"]))
+    z = _linear(h, p[f"actor.W{n_layers - 1}"], p[f"actor.b{n_layers - 1}"])
+    return torch.tanh(z), z
+
+
+def _critic(p, obs, act, n_obs_layers):
+    """Stacked two-branch critic (paper): obs 200 -> ReLU -> 100, act 100, sum, ReLU, linear."""
+    h = obs
+    for i in range(n_obs_layers):
+        h = _linear(h, p[f"critic.W{i}"], p[f"critic.b{i}"])
+        if i < n_obs_layers - 1:
+            h = torch.relu(h)
+    h = torch.relu(h + _linear(act, p["critic.Wa"], p["critic.ba"]))
+    return _linear(h, p["critic.Wq"], p["critic.bq"])[..., 0]
+
+
+def _layer_sizes(cfg, n_obs, n_act):
+    actor = [n_obs, *cfg.actor_hidden, n_act]
+    shapes = {}
+    for i in range(len(actor) - 1):
+        shapes[f"actor.W{i}"] = (actor[i], actor[i + 1])
+        shapes[f"actor.b{i}"] = (1, actor[i + 1])
+    crit = [n_obs, *cfg.critic_obs_hidden]
+    for i in range(len(crit) - 1):
+        shapes[f"critic.W{i}"] = (crit[i], crit[i + 1])
+        shapes[f"critic.b{i}"] = (1, crit[i + 1])
+    shapes["critic.Wa"] = (n_act, crit[-1])
+    shapes["critic.ba"] = (1, crit[-1])
+    shapes["critic.Wq"] = (crit[-1], 1)
+    shapes["critic.bq"] = (1, 1)
+    return shapes
+
+
+def _init_agent(rng, shapes, n_critics):
+    """PyTorch's default nn.Linear init, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), from numpy."""
+    out = {}
+    fan_in = {}
+    for name, shape in shapes.items():
+        if ".W" in name:
+            fan_in[name.replace(".W", ".b")] = shape[0]
+    for c in range(n_critics if n_critics > 1 else 1):
+        for name, shape in shapes.items():
+            if c > 0 and not name.startswith("critic"):
+                continue
+            fi = shape[0] if ".W" in name else fan_in[name]
+            bound = 1.0 / math.sqrt(fi)
+            out.setdefault(name, []).append(rng.uniform(-bound, bound, shape))
+    return out
+
+
+class _Adam:
+    """Adam on stacked tensors (exactly ``torch.optim.Adam``'s update, sliceable)."""
+
+    def __init__(self, params, lr, betas=(0.9, 0.999), eps=1e-8):
+        self.lr, self.betas, self.eps = lr, betas, eps
+        self.m = [torch.zeros_like(p) for p in params]
+        self.v = [torch.zeros_like(p) for p in params]
+        self.t = 0
+
+    @torch.no_grad()
+    def step(self, params, grads):
+        b1, b2 = self.betas
+        self.t += 1
+        bias1 = 1 - b1**self.t
+        bias2_sqrt = math.sqrt(1 - b2**self.t)
+        step_size = self.lr / bias1
+        for p, g, m, v in zip(params, grads, self.m, self.v):
+            m.lerp_(g, 1 - b1)
+            v.mul_(b2).addcmul_(g, g, value=1 - b2)
+            denom = (v.sqrt() / bias2_sqrt).add_(self.eps)
+            p.addcdiv_(m, denom, value=-step_size)
+
+    def keep(self, index, splits):
+        self.m = [m[s(index)] for m, s in zip(self.m, splits)]
+        self.v = [v[s(index)] for v, s in zip(self.v, splits)]
+
+
+# ---------------------------------------------------------------- the trainer
+class LockstepDDPG:
+    """K DDPG agents trained in lock-step (see the module docstring).
+
+    Parameters
+    ----------
+    task : ferl_ctrl.rl.Task
+    params : array_like, shape (K, n_p)
+        Each agent's training plant (columns ``task.plant.param_names``).
+    seeds : sequence of int, length K
+        Each agent's seed (weights, noise, minibatches, sampled parameters).
+    config : DDPGConfig
+    eval_params : array_like, shape (K, E, n_p), optional
+        Plants each agent's greedy policy is evaluated on (its own plant by
+        default); success means success on all E.
+    space : ParameterSpace, optional
+        Domain randomisation: each agent draws its plant from this box at every
+        episode (``params`` is then only the initial draw).
+    """
+
+    def __init__(self, task, params, seeds, config=None, eval_params=None, space=None):
+        self.cfg = cfg = config if config is not None else DDPGConfig()
+        if not isinstance(cfg, DDPGConfig):
+            raise FerlArgument(f"config must be a DDPGConfig, got {type(cfg).__name__}")
+        self.task = task
+        params = task.plant.param_array(np.asarray(params, float))
+        self.seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
+        K = self.K = len(self.seeds)
+        if params.shape[0] != K:
+            raise FerlValueError(f"{params.shape[0]} parameter rows but {K} seeds")
+        self.space = space
+        if eval_params is None:
+            eval_params = params[:, None, :]
+        self.eval_params = np.asarray(eval_params, float).reshape(K, -1, task.plant.n_params)
+        self.n_obs, self.n_act = task.n_obs, task.plant.n_inputs
+        self.n_actor = len(cfg.actor_hidden) + 1
+        self.n_crit_obs = len(cfg.critic_obs_hidden)
+        self.C = 2 if cfg.twin_critics else 1
+        self.rngs = [np.random.default_rng(int(s)) for s in self.seeds]
+
+        shapes = _layer_sizes(cfg, self.n_obs, self.n_act)
+        per_agent = [_init_agent(r, shapes, self.C) for r in self.rngs]
+        self.p = {}
+        for name in shapes:
+            arrs = [a for agent in per_agent for a in agent[name]]
+            self.p[name] = torch.tensor(np.stack(arrs), dtype=torch.float32)
+        self.actor_names = [n for n in shapes if n.startswith("actor")]
+        self.critic_names = [n for n in shapes if n.startswith("critic")]
+        self.target = {n: t.clone() for n, t in self.p.items()}
+        self._leaves()
+        self.actor_opt = _Adam([self.p[n] for n in self.actor_names], cfg.actor_lr)
+        self.critic_opt = _Adam([self.p[n] for n in self.critic_names], cfg.critic_lr)
+
+        cap = self.capacity = min(cfg.buffer_size, cfg.total_steps)
+        self.buf = {"obs": torch.zeros(K, cap, self.n_obs), "act": torch.zeros(K, cap, self.n_act),
+                    "rew": torch.zeros(K, cap), "obs2": torch.zeros(K, cap, self.n_obs)}
+        self.env = VecPlantEnv(task, params)
+        self.active = np.arange(K)          # global ids of agents still training
+        self.steps = 0                      # env steps taken by every active agent
+        self.updates = 0
+        self.episodes = 0
+        self.sigma = cfg.noise_sigma
+        self.env_steps = np.zeros(K, dtype=np.int64)
+        self.success = np.zeros(K, dtype=bool)
+        self.steps_to_success = np.full(K, -1, dtype=np.int64)
+        self.best_return = np.full(K, -np.inf)
+        self.best = [None] * K
+        self.history = [[] for _ in range(K)]
+        self.wall_time = 0.0
+
+    def _leaves(self):
+        for t in self.p.values():
+            t.requires_grad_(True)
+
+    # ------------------------------------------------------------ one episode
+    def _draw_episode(self):
+        """Per-agent random numbers of one episode (the only loop over agents)."""
+        cfg, T = self.cfg, self.task.steps
+        eps, uni, smooth, warm, pars = [], [], [], [], []
+        for k in self.active:
+            r = self.rngs[k]
+            if self.space is not None:
+                pars.append(self.space.sample(1, seed=r)[0])
+            eps.append(r.standard_normal((T, self.n_act)))
+            warm.append(r.uniform(-1.0, 1.0, (T, self.n_act)))
+            uni.append(r.random((T, cfg.batch_size)))
+            if cfg.target_noise > 0:
+                smooth.append(r.standard_normal((T, cfg.batch_size, self.n_act)))
+        self.ep_eps = np.stack(eps, axis=1)                               # (T, K, n_act)
+        self.ep_warm = np.stack(warm, axis=1)
+        self.ep_uni = torch.tensor(np.stack(uni, axis=1))                 # (T, K, B) float64
+        self.ep_smooth = torch.tensor(np.stack(smooth, axis=1), dtype=torch.float32) \
+            if smooth else None                                            # (T, K, B, n_act)
+        return np.array(pars) if pars else None
+
+    def train_episode(self):
+        """Collect one episode per active agent, updating after every step."""
+        cfg = self.cfg
+        pars = self._draw_episode()
+        obs = self.env.reset(params=pars)
+        noise = np.zeros((len(self.active), self.n_act))
+        for t in range(self.task.steps):
+            # -- act: greedy actor + exploration noise on the normalised action
+            if self.steps < cfg.warmup_steps:
+                action = self.ep_warm[t]
+            else:
+                with torch.no_grad():
+                    a, _ = _actor(self.p, torch.tensor(obs, dtype=torch.float32)[:, None],
+                                  self.n_actor)
+                action = a[:, 0].double().numpy()
+                if cfg.noise == "ou":
+                    noise = noise + cfg.noise_theta * (-noise) * cfg.noise_dt \
+                        + self.sigma * math.sqrt(cfg.noise_dt) * self.ep_eps[t]
+                    action = action + noise
+                elif cfg.noise == "gaussian":
+                    action = action + self.sigma * self.ep_eps[t]
+                action = np.clip(action, -1.0, 1.0)
+            obs2, reward, _ = self.env.step(action)
+            # -- store (never terminal: episodes are only truncated, so always bootstrap)
+            i = self.steps % self.capacity
+            self.buf["obs"][:, i] = torch.from_numpy(obs)
+            self.buf["act"][:, i] = torch.from_numpy(action)
+            self.buf["rew"][:, i] = torch.from_numpy(reward)
+            self.buf["obs2"][:, i] = torch.from_numpy(obs2)
+            obs = obs2
+            self.steps += 1
+            self.sigma *= 1.0 - cfg.noise_decay
+            if self.steps >= cfg.learning_starts:
+                self.update(t)
+        self.env_steps[self.active] = self.steps
+        self.episodes += 1
+
+    def update(self, t):
+        """One gradient step of every active agent on its own minibatch."""
+        cfg, p, tg = self.cfg, self.p, self.target
+        size = min(self.steps, self.capacity)
+        idx = (self.ep_uni[t] * size).long()                               # (K, B)
+        rows = torch.arange(idx.shape[0])[:, None]
+        o, a = self.buf["obs"][rows, idx], self.buf["act"][rows, idx]
+        r, o2 = self.buf["rew"][rows, idx], self.buf["obs2"][rows, idx]
+        oc, ac, o2c = (x.repeat_interleave(self.C, 0) for x in (o, a, o2))
+        with torch.no_grad():
+            a2, _ = _actor(tg, o2, self.n_actor)
+            if self.ep_smooth is not None:
+                a2 = (a2 + (cfg.target_noise * self.ep_smooth[t]).clamp(
+                    -cfg.target_noise_clip, cfg.target_noise_clip)).clamp(-1.0, 1.0)
+            q2 = _critic(tg, o2c, a2.repeat_interleave(self.C, 0), self.n_crit_obs)
+            q2 = q2.view(-1, self.C, q2.shape[-1]).amin(1)
+            y = (r + cfg.gamma * q2).repeat_interleave(self.C, 0)
+        q = _critic(p, oc, ac, self.n_crit_obs)
+        critic_loss = ((q - y) ** 2).mean(1).sum()
+        crit = [p[n] for n in self.critic_names]
+        grads = torch.autograd.grad(critic_loss, crit)
+        self.critic_opt.step(crit, grads)
+        self.updates += 1
+        if self.updates % cfg.policy_delay:
+            return
+        act = [p[n] for n in self.actor_names]
+        a_pi, z = _actor(p, o, self.n_actor)
+        q1 = {n: p[n][:: self.C] for n in self.critic_names} if self.C > 1 else p
+        q_pi = _critic(q1, o, a_pi, self.n_crit_obs)
+        actor_loss = (-q_pi.mean(1)).sum()
+        if cfg.pre_tanh_penalty > 0:
+            actor_loss = actor_loss + cfg.pre_tanh_penalty * (z**2).mean((1, 2)).sum()
+        grads = torch.autograd.grad(actor_loss, act)
+        self.actor_opt.step(act, grads)
+        with torch.no_grad():
+            torch._foreach_lerp_([tg[n] for n in p], [p[n] for n in p], cfg.tau)
+
+    # ------------------------------------------------------------ evaluation
+    def evaluate(self):
+        """Greedy episodes of every active agent on its evaluation plants.
+
+        Returns
+        -------
+        returns : ndarray (K_active,)
+            Mean return over the agent's evaluation plants.
+        success : ndarray of bool (K_active,)
+            Success on every evaluation plant.
+        """
+        task = self.task
+        ev = self.eval_params[self.active]                                 # (Ka, E, n_p)
+        Ka, E = ev.shape[:2]
+        x = np.broadcast_to(task.x0, (Ka * E, task.plant.n_states)).copy()
+        pe = ev.reshape(Ka * E, -1)
+        states = np.empty((Ka * E, task.steps + 1, task.plant.n_states))
+        states[:, 0] = x
+        ret = np.zeros(Ka * E)
+        with torch.no_grad():
+            for t in range(task.steps):
+                obs = torch.tensor(task.observe(x), dtype=torch.float32).view(Ka, E, -1)
+                a, _ = _actor(self.p, obs, self.n_actor)
+                u = a.reshape(Ka * E, -1).double().numpy() * task.u_max
+                x = task.plant._step_batch(x, u, pe, task.dt)
+                ret += task.reward(x, u)
+                states[:, t + 1] = x
+        ok = task.success(states).reshape(Ka, E).all(1)
+        return ret.reshape(Ka, E).mean(1), ok
+
+    def _snapshot(self, j):
+        return {n: self.p[n][j].detach().numpy().copy() for n in self.actor_names}
+
+    def _after_evaluation(self, returns, ok):
+        cfg = self.cfg
+        for j, k in enumerate(self.active):
+            self.history[k].append((int(self.steps), float(returns[j]), bool(ok[j])))
+            better = (ok[j] and not self.success[k]) or \
+                (ok[j] == self.success[k] and returns[j] > self.best_return[k])
+            if ok[j] and not self.success[k]:
+                self.steps_to_success[k] = self.steps
+            if better:
+                self.best[k] = self._snapshot(j)
+                self.best_return[k] = returns[j]
+                self.success[k] |= bool(ok[j])
+        if cfg.stop_on_success and np.any(ok):
+            self._keep(~ok)
+
+    def _keep(self, mask):
+        """Drop finished agents from every stacked tensor (compaction)."""
+        idx = torch.from_numpy(np.flatnonzero(mask))
+        C = self.C
+
+        def sl(name):
+            if name.startswith("critic") and C > 1:
+                return lambda i: (i[:, None] * C + torch.arange(C)).reshape(-1)
+            return lambda i: i
+
+        for d in (self.p, self.target):
+            for n in d:
+                d[n] = d[n][sl(n)(idx)].detach().clone()
+        self._leaves()
+        self.actor_opt.keep(idx, [sl(n) for n in self.actor_names])
+        self.critic_opt.keep(idx, [sl(n) for n in self.critic_names])
+        for n in self.buf:
+            self.buf[n] = self.buf[n][idx].clone()
+        self.env.params = self.env.params[mask]
+        self.env.num_envs = int(mask.sum())
+        self.active = self.active[mask]
+
+    # ------------------------------------------------------------ driver
+    @property
+    def done(self):
+        """True when the budget is spent or no agent is left training."""
+        return len(self.active) == 0 or self.steps + self.task.steps > self.cfg.total_steps
+
+    def run(self, checkpoint=None, resume=True, progress=True, _kill_after=None):
+        """Train until :attr:`done`; returns a :class:`DDPGResult`.
+
+        Parameters
+        ----------
+        checkpoint : str or path, optional
+            File written atomically every ``config.checkpoint_every`` episodes
+            (and at the end); loaded first when it exists and ``resume``.
+        resume : bool, optional
+        progress : bool, optional
+            Show a tqdm bar over episodes.
+        """
+        from . import checkpoint as ckpt
+
+        if checkpoint is not None and resume and os.path.exists(checkpoint):
+            self.load_state_dict(ckpt.load(checkpoint))
+        threads = torch.get_num_threads()
+        if self.cfg.threads:
+            torch.set_num_threads(self.cfg.threads)
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=self.cfg.total_steps // self.task.steps, initial=self.episodes,
+                       desc=f"DDPG x{self.K}", unit="ep", leave=False)
+        try:
+            while not self.done:
+                t0 = time.perf_counter()
+                self.train_episode()
+                if self.episodes % self.cfg.eval_every == 0:
+                    self._after_evaluation(*self.evaluate())
+                self.wall_time += time.perf_counter() - t0
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(active=len(self.active), solved=int(self.success.sum()))
+                if checkpoint is not None and (
+                        self.episodes % self.cfg.checkpoint_every == 0 or self.done):
+                    ckpt.save(checkpoint, self.state_dict())
+                    if _kill_after is not None and self.episodes >= _kill_after:
+                        os.kill(os.getpid(), 9)
+        finally:
+            torch.set_num_threads(threads)
+            if bar is not None:
+                bar.close()
+        return self.result()
+
+    def result(self):
+        """The kept weights and statistics of every agent."""
+        weights = []
+        for k in range(self.K):
+            w = self.best[k]
+            if w is None:  # never evaluated: the current weights (still active)
+                j = int(np.flatnonzero(self.active == k)[0])
+                w = self._snapshot(j)
+            weights.append({n: (v[0] if ".b" in n else v) for n, v in w.items()})
+        return DDPGResult(weights, self.success.copy(), self.steps_to_success.copy(),
+                          self.best_return.copy(), self.env_steps.copy(),
+                          [list(h) for h in self.history], self.seeds.copy(), self.wall_time,
+                          {"updates": self.updates, "episodes": self.episodes})
+
+    # ------------------------------------------------------------ checkpoints
+    def state_dict(self):
+        """Everything needed to continue bit-identically (tensors and JSON text)."""
+        tensors = {f"p.{n}": t.detach() for n, t in self.p.items()}
+        tensors.update({f"target.{n}": t for n, t in self.target.items()})
+        for name, opt in (("actor_opt", self.actor_opt), ("critic_opt", self.critic_opt)):
+            for i, (m, v) in enumerate(zip(opt.m, opt.v)):
+                tensors[f"{name}.m{i}"], tensors[f"{name}.v{i}"] = m, v
+        tensors.update({f"buf.{n}": t for n, t in self.buf.items()})
+        tensors["env.params"] = torch.from_numpy(self.env.params)
+        best = {}
+        for k, w in enumerate(self.best):
+            if w is not None:
+                best.update({f"best{k}.{n}": torch.from_numpy(v) for n, v in w.items()})
+        tensors.update(best)
+        meta = {
+            "K": self.K, "steps": self.steps, "updates": self.updates,
+            "episodes": self.episodes, "sigma": self.sigma, "active": self.active.tolist(),
+            "actor_t": self.actor_opt.t, "critic_t": self.critic_opt.t,
+            "env_steps": self.env_steps.tolist(), "success": self.success.tolist(),
+            "steps_to_success": self.steps_to_success.tolist(),
+            "best_return": [float(b) for b in self.best_return],
+            "has_best": [w is not None for w in self.best], "history": self.history,
+            "rngs": [r.bit_generator.state for r in self.rngs], "wall_time": self.wall_time,
+            "config": self.cfg.to_dict(), "seeds": self.seeds.tolist(),
+        }
+        return tensors, json.dumps(meta)
+
+    def load_state_dict(self, state):
+        """Restore a :meth:`state_dict` (same task, seeds and config)."""
+        tensors, meta = state
+        meta = json.loads(meta) if isinstance(meta, str) else meta
+        if meta["seeds"] != self.seeds.tolist() or meta["config"] != self.cfg.to_dict():
+            raise FerlValueError(
+                "checkpoint was written by a run with other seeds or another config; "
+                f"checkpoint seeds {meta['seeds']}, this run {self.seeds.tolist()}"
+            )
+        self.p = {n: tensors[f"p.{n}"].clone() for n in self.p}
+        self._leaves()
+        self.target = {n: tensors[f"target.{n}"].clone() for n in self.target}
+        for name, opt in (("actor_opt", self.actor_opt), ("critic_opt", self.critic_opt)):
+            opt.m = [tensors[f"{name}.m{i}"].clone() for i in range(len(opt.m))]
+            opt.v = [tensors[f"{name}.v{i}"].clone() for i in range(len(opt.v))]
+        self.actor_opt.t, self.critic_opt.t = meta["actor_t"], meta["critic_t"]
+        self.buf = {n: tensors[f"buf.{n}"].clone() for n in self.buf}
+        self.active = np.asarray(meta["active"], dtype=np.int64)
+        self.env.params = tensors["env.params"].numpy().copy()
+        self.env.num_envs = len(self.active)
+        self.steps, self.updates = meta["steps"], meta["updates"]
+        self.episodes, self.sigma = meta["episodes"], meta["sigma"]
+        self.env_steps = np.asarray(meta["env_steps"], dtype=np.int64)
+        self.success = np.asarray(meta["success"], dtype=bool)
+        self.steps_to_success = np.asarray(meta["steps_to_success"], dtype=np.int64)
+        self.best_return = np.asarray(meta["best_return"], dtype=float)
+        self.best = [
+            {n: tensors[f"best{k}.{n}"].numpy().copy() for n in self.actor_names} if has
+            else None for k, has in enumerate(meta["has_best"])
+        ]
+        self.history = [[tuple(e) for e in h] for h in meta["history"]]
+        for r, s in zip(self.rngs, meta["rngs"]):
+            r.bit_generator.state = s
+        self.wall_time = meta["wall_time"]
+
+
+def train_ddpg(task, params, seeds, config=None, eval_params=None, space=None,
+               checkpoint=None, resume=True, progress=True):
+    """Train K DDPG agents in lock-step; see :class:`LockstepDDPG`.
+
+    Parameters
+    ----------
+    task : ferl_ctrl.rl.Task
+    params : array_like, shape (K, n_p)
+        Each agent's plant parameters (columns ``task.plant.param_names``).
+    seeds : sequence of int, length K
+    config : DDPGConfig, optional
+    eval_params : array_like, shape (K, E, n_p), optional
+    space : ParameterSpace, optional
+        Domain randomisation box.
+    checkpoint : path, optional
+    resume : bool, optional
+    progress : bool, optional
+
+    Returns
+    -------
+    DDPGResult
+    """
+    trainer = LockstepDDPG(task, params, seeds, config, eval_params=eval_params, space=space)
+    return trainer.run(checkpoint=checkpoint, resume=resume, progress=progress)

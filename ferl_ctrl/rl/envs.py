@@ -1,0 +1,197 @@
+"""Gymnasium environments built from a :class:`~ferl_ctrl.rl.Task`.
+
+* :class:`PlantEnv` — one plant, the standard ``gymnasium.Env`` API
+  (``check_env`` passes with no warnings);
+* :class:`VecPlantEnv` — K plants with different parameters stepped in one
+  batched call of the plant's generated NumPy step (what the trainer uses).
+
+Actions are normalised to [-1, 1] and scaled to the plant's input bounds
+inside; the reward is the task's (paper: :math:`r = -(\\theta^2 +
+0.1\\dot\\theta^2 + 0.0001 u_{t-1}^2)`); episodes are truncated (never
+terminated) after ``task.steps`` steps.  Plant parameters and the exact initial
+state are set at construction and in ``reset(options={"params": ...,
+"x0": ...})``; with ``space=`` a ``ParameterSpace``, parameters are drawn
+uniformly at every reset from the seeded generator (domain randomisation).
+"""
+
+import gymnasium as gym
+import numpy as np
+
+from .._validate import _show, batch, positive_int
+from ..exceptions import FerlArgument, FerlDimension
+from ..params import ParameterSpace
+
+__all__ = ["PlantEnv", "VecPlantEnv"]
+
+_BIG = 1e6
+
+
+def _params_row(task, params):
+    return task.plant.param_array(params)[0] if params is not None else \
+        task.plant.param_array(None)[0]
+
+
+class PlantEnv(gym.Env):
+    """One plant of a task as a Gymnasium environment.
+
+    Parameters
+    ----------
+    task : ferl_ctrl.rl.Task
+        E.g. ``pendulum.swingup_task()``.
+    params : dict or array_like, optional
+        Plant parameters (the plant's defaults when omitted).
+    x0 : array_like, optional
+        Initial state (``task.x0`` by default).
+    space : ParameterSpace, optional
+        Draw the parameters uniformly from this box at every reset instead.
+    render_mode : None
+        No rendering is offered.
+
+    Examples
+    --------
+    >>> from ferl_ctrl.models import pendulum
+    >>> env = PlantEnv(pendulum.swingup_task(), params={"l": 7.0, "m": 1.0})
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.round(3), info["params"]
+    (array([-1.,  0.,  0.], dtype=float32), {'l': 7.0, 'm': 1.0})
+    >>> obs, r, terminated, truncated, info = env.step(np.array([1.0], np.float32))
+    >>> round(float(r), 3), terminated, truncated
+    (-9.955, False, False)
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, task, params=None, x0=None, space=None, render_mode=None):
+        if render_mode is not None:
+            raise FerlArgument(f"render_mode must be None (no rendering), got {render_mode!r}")
+        if space is not None and not isinstance(space, ParameterSpace):
+            raise FerlArgument(f"space must be a ParameterSpace, got {type(space).__name__}")
+        if space is not None and space.names != task.plant.param_names:
+            raise FerlDimension(
+                f"space names {space.names} must be the plant's {task.plant.param_names}"
+            )
+        self.task = task
+        self.render_mode = None
+        self.space = space
+        self._params = _params_row(task, params)
+        self._x0 = task.x0.copy() if x0 is None else batch(x0, task.plant.n_states, "x0")[0][0]
+        n_u = task.plant.n_inputs
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (n_u,), np.float32)
+        self.observation_space = gym.spaces.Box(-_BIG, _BIG, (task.n_obs,), np.float32)
+        self._x = self._x0.copy()
+        self._t = 0
+
+    @property
+    def params(self):
+        """Current plant parameters as a dict."""
+        return dict(zip(self.task.plant.param_names, self._params.tolist()))
+
+    @property
+    def state(self):
+        """Current plant state (a copy)."""
+        return self._x.copy()
+
+    def _obs(self):
+        return np.clip(self.task.observe(self._x[None])[0], -_BIG, _BIG).astype(np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        """Start an episode; ``options`` may hold ``params`` and ``x0``."""
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"params", "x0"})
+        if unknown:
+            raise FerlArgument(f"reset options {unknown} unknown; accepted: ['params', 'x0']")
+        if "params" in options:
+            self._params = _params_row(self.task, options["params"])
+        elif self.space is not None:
+            self._params = self.space.sample(1, seed=self.np_random)[0]
+        if "x0" in options:
+            self._x0 = batch(options["x0"], self.task.plant.n_states, "x0")[0][0]
+        self._x = self._x0.copy()
+        self._t = 0
+        return self._obs(), {"params": self.params}
+
+    def step(self, action):
+        """Apply a normalised action in [-1, 1]; returns the Gymnasium 5-tuple."""
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape != self.action_space.shape or not np.all(np.isfinite(a)):
+            raise FerlDimension(
+                f"action must be finite with shape {self.action_space.shape}, got {_show(a)}"
+            )
+        u = np.clip(a, -1.0, 1.0) * self.task.u_max
+        x_next = self.task.plant._step_batch(self._x[None], u[None], self._params[None],
+                                             self.task.dt)[0]
+        reward = float(self.task.reward(x_next[None], u[None])[0])
+        self._x = x_next
+        self._t += 1
+        truncated = self._t >= self.task.steps
+        return self._obs(), reward, False, truncated, {"u": u}
+
+
+class VecPlantEnv:
+    """K plants with their own parameters, stepped in one batched call.
+
+    Parameters
+    ----------
+    task : ferl_ctrl.rl.Task
+    params : array_like, shape (K, n_p) or dict
+        One row of parameters per plant (columns ``plant.param_names``).
+    x0 : array_like, optional
+        Initial state(s), (n_x,) or (K, n_x); ``task.x0`` by default.
+
+    Notes
+    -----
+    No auto-reset: all K episodes have the task's fixed length, so the caller
+    resets every plant at once (the trainer's lock-step loop).
+
+    Examples
+    --------
+    >>> from ferl_ctrl.models import pendulum
+    >>> env = VecPlantEnv(pendulum.swingup_task(), [[6.0, 0.5], [8.0, 2.5]])
+    >>> obs = env.reset()
+    >>> obs.shape
+    (2, 3)
+    >>> obs, r, truncated = env.step(np.ones((2, 1)))
+    >>> r.round(2), truncated
+    (array([-9.95, -9.96]), False)
+    """
+
+    def __init__(self, task, params, x0=None):
+        self.task = task
+        self.params = task.plant.param_array(np.asarray(params, float)
+                                             if not isinstance(params, dict) else params)
+        self.num_envs = self.params.shape[0]
+        self._x0 = task.x0 if x0 is None else x0
+        self.x = None
+        self.t = 0
+
+    def reset(self, params=None, x0=None):
+        """Reset all K plants (optionally with new parameters / initial states)."""
+        if params is not None:
+            p = self.task.plant.param_array(np.asarray(params, float))
+            if p.shape != self.params.shape:
+                raise FerlDimension(f"params must have shape {self.params.shape}, got {p.shape}")
+            self.params = p
+        if x0 is not None:
+            self._x0 = x0
+        xb, _ = batch(self._x0, self.task.plant.n_states, "x0")
+        if xb.shape[0] not in (1, self.num_envs):
+            raise FerlDimension(f"x0 must have 1 or {self.num_envs} rows, got {xb.shape[0]}")
+        self.x = np.broadcast_to(xb, (self.num_envs, xb.shape[1])).copy()
+        self.t = 0
+        return self.task.observe(self.x)
+
+    def step(self, action):
+        """Step all plants with normalised actions (K, n_u) -> (obs, reward, truncated)."""
+        a = np.asarray(action, dtype=float).reshape(self.num_envs, -1)
+        u = np.clip(a, -1.0, 1.0) * self.task.u_max
+        x_next = self.task.plant._step_batch(self.x, u, self.params, self.task.dt)
+        reward = self.task.reward(x_next, u)
+        self.x = x_next
+        self.t += 1
+        return self.task.observe(x_next), reward, self.t >= self.task.steps
+
+    @staticmethod
+    def n_steps(task):
+        """Episode length of ``task`` (for symmetry with :class:`PlantEnv`)."""
+        return positive_int(task.steps, "steps")

@@ -1,0 +1,194 @@
+"""Training tasks: a plant with its start state, reward and success test.
+
+A :class:`Task` is what :func:`ferl_ctrl.train_policies` and the
+environments of :mod:`ferl_ctrl.rl.envs` take.  Everything in it is batched
+NumPy over N plants, so the same task drives one Gymnasium environment, the
+vectorised environment of K lock-step agents and greedy evaluation.
+
+The pendulum swing-up task is built by
+``ferl_ctrl.models.pendulum.swingup_task()``; a task is rebuilt from its
+factory (module, function, keywords) when pickled, so it crosses process and
+Ray boundaries without pickling CasADi objects.
+"""
+
+import importlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validate import positive_int
+from ..exceptions import FerlArgument, FerlDimension
+
+__all__ = ["Task", "OBSERVATIONS", "observe", "observation_size"]
+
+
+def _cos_sin(x):
+    return np.stack([np.cos(x[:, 0]), np.sin(x[:, 0]), x[:, 1]], axis=1)
+
+
+def _wrap(x):
+    theta = np.mod(x[:, 0] + np.pi, 2 * np.pi) - np.pi
+    return np.stack([theta, x[:, 1]], axis=1)
+
+
+OBSERVATIONS = {"pendulum_cos_sin": (_cos_sin, 3), "pendulum_wrap": (_wrap, 2)}
+"""Observation functions known to the trainer: name -> (fn(x (N, n_x)), size).
+
+The policy module's registry (``ferl_ctrl.policy.OBSERVATIONS``) is used when it
+is importable, so a trained policy and its environment share one definition.
+"""
+
+
+def _registry():
+    try:
+        from .. import policy as _policy
+    except ImportError:  # pragma: no cover - policy module absent
+        return {}
+    return getattr(_policy, "OBSERVATIONS", {}) or {}
+
+
+def observe(name, x):
+    """Apply the named observation to plant states ``x`` (N, n_x).
+
+    Examples
+    --------
+    >>> observe("pendulum_cos_sin", np.array([[0.0, 1.0]]))
+    array([[1., 0., 1.]])
+    """
+    x = np.asarray(x, dtype=float)
+    if name in OBSERVATIONS:
+        return OBSERVATIONS[name][0](x)
+    reg = _registry()
+    if name in reg:
+        fn = reg[name]
+        fn = getattr(fn, "fn", fn) if not callable(fn) else fn
+        return np.asarray(fn(x), dtype=float)
+    raise FerlArgument(
+        f"unknown observation {name!r}; known: {sorted(set(OBSERVATIONS) | set(reg))}"
+    )
+
+
+def observation_size(name, n_states):
+    """Length of the named observation of a plant with ``n_states`` states."""
+    if name in OBSERVATIONS:
+        return OBSERVATIONS[name][1]
+    return observe(name, np.zeros((1, n_states))).shape[1]
+
+
+@dataclass(eq=False)
+class Task:
+    """A plant, its start state, reward, horizon and success criterion.
+
+    Parameters
+    ----------
+    name : str
+        Task name (stored in policy metadata).
+    plant : ferl_ctrl.Plant
+        The plant; its ``input_bounds`` scale normalised actions.
+    x0 : ndarray, shape (n_x,)
+        Initial state of every episode (the swing-up starts hanging, θ = π).
+    steps : int
+        Steps per episode (400 = 20 s at 0.05 s).
+    observation : str
+        Name of the observation function the policy sees (see
+        :data:`OBSERVATIONS`).
+    state_cost : ndarray, shape (n_x,)
+        Diagonal weights ``Q`` of the reward (angle states are wrapped).
+    input_cost : ndarray, shape (n_u,)
+        Diagonal weights ``R`` of the reward.
+    success_tol : float
+        Success when ``|x[success_state]| <= success_tol`` ...
+    success_window : int
+        ... over the last ``success_window`` samples of an episode.
+    success_state : int
+        Index of the state the success test looks at.
+    factory : tuple, optional
+        ``(module, function, kwargs)`` that rebuilds this task (for pickling).
+
+    Notes
+    -----
+    The reward after applying :math:`u_{t-1}` from :math:`x_{t-1}` is
+
+    .. math::
+
+        r_t = -\\left(x_t^\\top Q\\, x_t + u_{t-1}^\\top R\\, u_{t-1}\\right)
+
+    which for the pendulum is the paper's
+    :math:`r = -(\\theta^2 + 0.1\\dot\\theta^2 + 0.0001 u_{t-1}^2)`.
+    """
+
+    name: str
+    plant: object
+    x0: np.ndarray
+    steps: int
+    observation: str
+    state_cost: np.ndarray
+    input_cost: np.ndarray
+    success_tol: float
+    success_window: int
+    success_state: int = 0
+    factory: tuple = field(default=None, repr=False)
+
+    def __post_init__(self):
+        self.x0 = np.asarray(self.x0, dtype=float).reshape(-1)
+        if self.x0.shape != (self.plant.n_states,):
+            raise FerlDimension(
+                f"x0 must have shape ({self.plant.n_states},), got {self.x0.shape}"
+            )
+        self.steps = positive_int(self.steps, "steps")
+        self.success_window = positive_int(self.success_window, "success_window")
+        if self.success_window > self.steps:
+            raise FerlDimension(
+                f"success_window ({self.success_window}) exceeds steps ({self.steps})"
+            )
+        self.state_cost = np.broadcast_to(np.asarray(self.state_cost, float),
+                                          (self.plant.n_states,)).copy()
+        self.input_cost = np.broadcast_to(np.asarray(self.input_cost, float),
+                                          (self.plant.n_inputs,)).copy()
+        self.n_obs = observation_size(self.observation, self.plant.n_states)
+        self._wrap = np.array([n in self.plant.wrap_states for n in self.plant.state_names])
+
+    def __reduce__(self):
+        if self.factory is None:
+            raise FerlArgument(
+                f"task {self.name!r} has no factory (module, function, kwargs) and cannot "
+                "be sent to another process"
+            )
+        return (_rebuild, self.factory)
+
+    @property
+    def u_max(self):
+        """Upper input bounds (n_u,), the scale of normalised actions."""
+        return self.plant.input_bounds[1].copy()
+
+    @property
+    def dt(self):
+        """Sample time of the task (the plant's)."""
+        return self.plant.dt
+
+    def observe(self, x):
+        """Observation of states ``x`` (N, n_x) -> (N, n_obs)."""
+        return observe(self.observation, x)
+
+    def wrapped(self, x):
+        """States with the angle states wrapped to [-pi, pi)."""
+        x = np.array(x, dtype=float)
+        if self._wrap.any():
+            x[..., self._wrap] = np.mod(x[..., self._wrap] + np.pi, 2 * np.pi) - np.pi
+        return x
+
+    def reward(self, x_next, u):
+        """Reward (N,) after applying physical input ``u`` (N, n_u) and reaching ``x_next``."""
+        xw = self.wrapped(x_next)
+        return -(xw**2 @ self.state_cost + np.asarray(u) ** 2 @ self.input_cost)
+
+    def success(self, states):
+        """Success of trajectories ``states`` (N, T+1, n_x) -> bool (N,)."""
+        s = np.asarray(states, dtype=float)[:, -self.success_window:, self.success_state]
+        if self._wrap[self.success_state]:
+            s = np.mod(s + np.pi, 2 * np.pi) - np.pi
+        return np.all(np.abs(s) <= self.success_tol, axis=1)
+
+
+def _rebuild(module, function, kwargs):
+    return getattr(importlib.import_module(module), function)(**kwargs)
