@@ -57,8 +57,9 @@ comes from the rigid-cable constraint, and through the conserved quantities
   cone, so that it equals ``Plant.input_bounds``.  The wind is not saturated.
   ``plant(saturate=False)`` removes the saturation;
 * sample time :data:`DT` = 0.02 s (50 Hz agent rate; the rig's motion capture
-  runs at 250 Hz) with 2 RK4 substeps: over 5 s of large swing the discrete
-  step agrees with CVODES to about 1e-8 (tested);
+  runs at 250 Hz) with 2 RK4 substeps: over 5 s of a 0.5 rad swing at
+  L = 0.5 m the discrete step stays within 2e-6 of CVODES (tested, bound 1e-5;
+  ``substeps=4`` gives 1.3e-7);
 * the chart is singular at :math:`\\cos\\alpha = 0`: states with
   :math:`|\\alpha| > 80^\\circ` are outside the model's valid region
   (``Plant(valid=...)``), so :meth:`ferl_ctrl.Plant.step` raises
@@ -202,8 +203,8 @@ def plant(dt=DT, substeps=2, g=G, f_max=F_MAX, saturate=True, alpha_max=ALPHA_MA
     dt : float, optional
         Sample time of the discrete step (s); 0.02 by default.
     substeps : int, optional
-        RK4 substeps per sample (2: step 0.01 s, about 1e-8 from CVODES
-        over 5 s of large swing).
+        RK4 substeps per sample (2: step 0.01 s, within 2e-6 of CVODES
+        over 5 s of a 0.5 rad swing at L = 0.5 m).
     g : float, optional
         Gravitational acceleration (m/s^2).
     f_max : float, optional
