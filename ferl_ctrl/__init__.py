@@ -4,6 +4,7 @@ The flat public API; see the user guide for the pipeline
 ParameterSpace -> fcm -> train_policies -> FuzzyEnsemble -> python-control blocks.
 """
 
+from .ensemble import FuzzyEnsemble, create_ensemble_iosystem, linearize_closed_loop
 from .exceptions import (
     FerlArgument,
     FerlDimension,
@@ -11,6 +12,7 @@ from .exceptions import (
     FerlMissingDependency,
     FerlValueError,
 )
+from .fuzzy import FuzzyPartition, choose_n_clusters, fcm
 from .params import ParameterSpace
 from .plant import Plant
 from .policy import (
@@ -33,6 +35,12 @@ __all__ = [
     "FerlError",
     "FerlMissingDependency",
     "FerlValueError",
+    "FuzzyEnsemble",
+    "create_ensemble_iosystem",
+    "linearize_closed_loop",
+    "FuzzyPartition",
+    "choose_n_clusters",
+    "fcm",
     "ParameterSpace",
     "Plant",
     "OBSERVATIONS",

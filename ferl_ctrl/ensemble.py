@@ -1,0 +1,448 @@
+"""The FERL ensemble: fuzzy fusion of K policies, and python-control blocks.
+
+Given policies :math:`\\pi_i` trained at the centres :math:`C_i` of a
+:class:`~ferl_ctrl.FuzzyPartition`, the action applied to a plant with
+parameters :math:`\\psi` is (eq. combo)
+
+.. math::
+
+    u = \\sum_{i=1}^{K} w_i(\\psi)\\, \\pi_i(x)
+
+with the weights chosen by ``fusion``:
+
+* ``"fcm"``: :math:`w_i = \\mu_i(\\psi)`, the memberships of eq. fc1;
+* ``"hull"`` (FERLHull): only the vertices of the Delaunay simplex of the
+  (normalised) centres that contains :math:`\\psi` take part, their
+  memberships renormalised; outside the convex hull of the centres, the
+  nearest centre's policy (python-control's gain-scheduling semantics);
+* ``"nearest"``: the nearest centre's policy (the paper's baseline).
+
+Agreement (paper: "actions compared pairwise; when the difference is below a
+threshold the policies qualify; others are discarded"), made exact here:
+policies i and j *agree* when :math:`\\max_a |\\pi_{i,a} - \\pi_{j,a}| \\le
+\\text{tol}`.  Among the policies with positive weight, the *anchor* is the
+one whose agreeing neighbours carry the largest total weight
+:math:`s_i = \\sum_j w_j [i \\sim j]` (ties: the larger own weight); the
+anchor and the policies agreeing with it are kept, the others dropped, and
+the kept weights renormalised.  If no two policies agree, the anchor is the
+highest-weight policy alone, i.e. the nearest centre's policy.
+"""
+
+import control as ct
+import numpy as np
+
+from ._validate import _show, choice, finite_array, no_extra_kwargs, positive
+from .exceptions import FerlArgument, FerlDimension, FerlValueError
+from .fuzzy import FuzzyPartition
+from .params import as_param_array
+from .policy import Policy, PolicyBank
+
+__all__ = ["FuzzyEnsemble", "create_ensemble_iosystem", "linearize_closed_loop"]
+
+FUSIONS = ("fcm", "hull", "nearest")
+
+
+class _Hull:
+    """Delaunay simplices of the normalised centres (intervals when d = 1)."""
+
+    def __init__(self, centers):
+        self.centers = centers
+        if centers.shape[1] == 1:
+            self.order = np.argsort(centers[:, 0])
+            self.tri = None
+            return
+        from scipy.spatial import Delaunay, QhullError
+
+        try:
+            self.tri = Delaunay(centers)
+        except (QhullError, ValueError) as err:
+            raise FerlValueError(
+                f"fusion='hull' needs centres spanning the parameter space (at least d + 1 "
+                f"not on one hyperplane); Delaunay failed: {str(err).splitlines()[0]}"
+            ) from err
+
+    def vertex_mask(self, z):
+        """Boolean (N, K) mask of the containing simplex's vertices, and inside (N,)."""
+        n, k = z.shape[0], self.centers.shape[0]
+        mask = np.zeros((n, k), dtype=bool)
+        if self.tri is None:
+            c = self.centers[self.order, 0]
+            pos = np.searchsorted(c, z[:, 0], side="right")
+            inside = (z[:, 0] >= c[0]) & (z[:, 0] <= c[-1])
+            lo = np.clip(pos - 1, 0, k - 1)
+            hi = np.clip(pos, 0, k - 1)
+            rows = np.flatnonzero(inside)
+            mask[rows, self.order[lo[rows]]] = True
+            mask[rows, self.order[hi[rows]]] = True
+            return mask, inside
+        simplex = self.tri.find_simplex(z)
+        inside = simplex >= 0
+        rows = np.flatnonzero(inside)
+        verts = self.tri.simplices[simplex[rows]]
+        mask[np.repeat(rows, verts.shape[1]), verts.ravel()] = True
+        return mask, inside
+
+
+class FuzzyEnsemble:
+    """Fuzzy fusion of a policy bank over a parameter partition.
+
+    Parameters
+    ----------
+    bank : PolicyBank or sequence of Policy
+        One policy per centre, in the partition's centre order.
+    partition : FuzzyPartition
+        Centres and memberships (eq. fc1).
+    fusion : {"fcm", "hull", "nearest"}, optional
+        Weighting (see the module doc); ``"fcm"`` is the paper's eq. combo.
+    agreement_tol : float or array_like, optional
+        Agreement threshold per action; None disables the agreement rule.
+    agreement_units : {"action", "range"}, optional
+        ``agreement_tol`` in action units, or as a fraction of the action
+        range ``2 u_max`` (needs bounded policies).
+    renormalize : bool, optional
+        Renormalise the kept weights to sum 1 after agreement.
+    param_names : sequence of str or Plant, optional
+        Column order of ``psi`` arrays given to :meth:`act` (a plant means its
+        ``param_names``, which is what :func:`ferl_ctrl.rollout` passes);
+        the partition's names by default.  Dicts are matched by name.
+    check_centers : bool, optional
+        When every policy's metadata records a ``"center"`` dict, check it
+        matches the partition's centre of the same index.
+
+    Examples
+    --------
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> space = fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5))
+    >>> part = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=space)
+    >>> bank = fc.PolicyBank([fc.LinearPolicy([[100.0, 0.0]]), fc.LinearPolicy([[300.0, 0.0]])])
+    >>> ens = fc.FuzzyEnsemble(bank, part)
+    >>> ens.act(np.array([[0.1, 0.0]]), {"l": 7.0, "m": 1.5})     # 0.5 (-10) + 0.5 (-30)
+    array([[-20.]])
+    """
+
+    def __init__(self, bank, partition, fusion="fcm", agreement_tol=None, renormalize=True,
+                 agreement_units="action", param_names=None, check_centers=True, **kwargs):
+        no_extra_kwargs(kwargs, "FuzzyEnsemble")
+        if not isinstance(bank, PolicyBank):
+            if isinstance(bank, (list, tuple)) and all(isinstance(p, Policy) for p in bank):
+                bank = PolicyBank(bank)
+            else:
+                raise FerlArgument(f"bank must be a PolicyBank, got {type(bank).__name__}")
+        if not isinstance(partition, FuzzyPartition):
+            raise FerlArgument(f"partition must be a FuzzyPartition, got "
+                               f"{type(partition).__name__}")
+        if len(bank) != partition.n_clusters:
+            raise FerlDimension(f"the bank has {len(bank)} policies but the partition "
+                                f"{partition.n_clusters} centres; they must match one to one")
+        self.bank, self.partition = bank, partition
+        self.fusion = choice(fusion, "fusion", FUSIONS)
+        self.renormalize = bool(renormalize)
+        self.n_act = bank.n_act
+        choice(agreement_units, "agreement_units", ("action", "range"))
+        self.agreement_units = agreement_units
+        self.agreement_tol = agreement_tol
+        self._tol = None
+        if agreement_tol is not None:
+            tol = finite_array(agreement_tol, "agreement_tol").reshape(-1)
+            if np.any(tol < 0) or tol.size not in (1, self.n_act):
+                raise FerlValueError(f"agreement_tol must be >= 0, a scalar or one per action "
+                                     f"({self.n_act}), got {_show(agreement_tol)}")
+            tol = np.broadcast_to(tol, (self.n_act,)).astype(float)
+            if agreement_units == "range":
+                u_max = bank.u_max.max(axis=0)
+                if not np.all(np.isfinite(u_max)):
+                    raise FerlValueError("agreement_units='range' needs policies with u_max")
+                tol = tol * 2.0 * u_max
+            self._tol = tol
+        names = partition.names
+        if param_names is None:
+            param_names = names
+        elif hasattr(param_names, "param_names"):
+            param_names = param_names.param_names
+        param_names = tuple(param_names)
+        if sorted(param_names) != sorted(names):
+            raise FerlDimension(f"param_names {list(param_names)} must be the partition's "
+                                f"names {list(names)} in some order")
+        self.param_names = param_names
+        self._perm = np.array([param_names.index(n) for n in names])
+        if check_centers:
+            self._check_centers()
+        self._hull = _Hull(partition.normalized_centers) if self.fusion == "hull" else None
+        self._cache = (None, None)
+
+    def _check_centers(self):
+        metas = [p.metadata.get("center") for p in self.bank]
+        if not all(isinstance(c, dict) for c in metas):
+            return
+        for i, c in enumerate(metas):
+            want = self.partition.center_dict(i)
+            if set(c) != set(want) or not np.allclose([c[n] for n in want],
+                                                      list(want.values()), rtol=1e-6):
+                raise FerlDimension(f"policy {i} was trained at centre {c} but the partition's "
+                                    f"centre {i} is {want}")
+
+    # ------------------------------------------------------------------ weights
+    def _psi(self, psi, n=None):
+        """Parameters as (N, d) in the partition's names order."""
+        if isinstance(psi, dict):
+            arr, _ = as_param_array(psi, self.partition.names, where="psi")
+        else:
+            if psi is None:
+                raise FerlArgument("psi (plant parameters) is required by FuzzyEnsemble.act")
+            arr = as_param_array(psi, self.param_names, where="psi")[0][:, self._perm]
+        if n is not None and arr.shape[0] != n:
+            if arr.shape[0] != 1:
+                raise FerlDimension(f"psi has {arr.shape[0]} rows but the states have {n}")
+            arr = np.repeat(arr, n, axis=0)
+        return arr
+
+    def weights(self, psi):
+        """Fusion weights (N, K) before agreement, rows sum to 1."""
+        psi = self._psi(psi)
+        cached_psi, cached_w = self._cache
+        if cached_psi is not None and cached_psi.shape == psi.shape and \
+                np.array_equal(cached_psi, psi):
+            return cached_w
+        part = self.partition
+        if self.fusion == "fcm":
+            w = part.memberships(psi)
+        else:
+            d2 = part.sqdist(psi)
+            w = np.zeros_like(d2)
+            nearest = np.argmin(d2, axis=1)
+            w[np.arange(len(w)), nearest] = 1.0
+            if self.fusion == "hull":
+                from .fuzzy import memberships
+
+                mask, inside = self._hull.vertex_mask(part.normalize(psi))
+                mu = memberships(d2[inside], part.q) * mask[inside]
+                tot = mu.sum(axis=1, keepdims=True)
+                ok = tot[:, 0] > 0
+                rows = np.flatnonzero(inside)[ok]
+                w[rows] = mu[ok] / tot[ok]
+        w.setflags(write=False)
+        self._cache = (psi.copy(), w)
+        return w
+
+    def _agree(self, a, w):
+        """Kept mask (N, K) and anchor (N,) from actions a (K, N, n_act), weights (N, K)."""
+        at = np.transpose(a, (1, 0, 2))                                 # (N, K, n_act)
+        if self.n_act == 1:
+            agree = np.abs(at[:, :, None, 0] - at[:, None, :, 0]) <= self._tol[0]
+        else:
+            agree = np.all(np.abs(at[:, :, None, :] - at[:, None, :, :]) <= self._tol, axis=3)
+        cand = w > 0
+        s = np.einsum("nij,nj->ni", agree, w)
+        s = np.where(cand, s, -1.0)
+        top = s.max(axis=1, keepdims=True)
+        anchor = np.argmax(np.where(s >= top - 1e-12, w, -1.0), axis=1)
+        kept = agree[np.arange(len(w)), anchor] & cand
+        return kept, anchor
+
+    def _fuse(self, x, psi):
+        xb = finite_array(x, "states")
+        single = xb.ndim == 1
+        xb = xb[None] if single else xb
+        if xb.ndim != 2:
+            raise FerlDimension(f"states must have shape (N, n_x), got {xb.shape}")
+        w = self.weights(self._psi(psi, xb.shape[0]))
+        a = self.bank.act(xb)
+        kept = anchor = None
+        wk = w
+        if self._tol is not None:
+            kept, anchor = self._agree(a, w)
+            wk = w * kept
+            if self.renormalize:
+                wk = wk / wk.sum(axis=1, keepdims=True)
+        u = np.einsum("nk,kna->na", wk, a)
+        return single, u, w, wk, a, kept, anchor
+
+    def act(self, x, psi):
+        """Fused actions (N, n_act) for states x (N, n_x) and parameters psi.
+
+        Parameters
+        ----------
+        x : array_like, (N, n_x) or (n_x,)
+            Plant states (each policy applies its own observation).
+        psi : dict or array_like, (N, d) or (d,)
+            Plant parameters: a dict by name, or an array with columns in
+            :attr:`param_names` order; one row is used for all states.
+        """
+        single, u, *_ = self._fuse(x, psi)
+        return u[0] if single else u
+
+    __call__ = act
+
+    def explain(self, x, psi):
+        """Who took part: weights before/after agreement, kept set, actions.
+
+        Returns
+        -------
+        dict
+            ``weights`` (N, K) before agreement, ``weights_kept`` (N, K) after,
+            ``kept`` (N, K) bool, ``dropped`` list of index lists per plant,
+            ``anchor`` (N,) or None, ``actions`` (K, N, n_act), ``u`` (N, n_act).
+        """
+        _, u, w, wk, a, kept, anchor = self._fuse(x, psi)
+        kept = w > 0 if kept is None else kept
+        dropped = [np.flatnonzero((w[n] > 0) & ~kept[n]).tolist() for n in range(len(w))]
+        return {"weights": np.array(w), "weights_kept": np.array(wk), "kept": kept,
+                "dropped": dropped, "anchor": anchor, "actions": a, "u": u}
+
+    def jacobian(self, x, psi):
+        """du/dx (n_act, n_x) at one state, weights (and kept set) held fixed."""
+        x0 = finite_array(x, "state").reshape(-1)
+        wk = self.explain(x0[None], psi)["weights_kept"][0]
+        return np.einsum("k,kan->an", wk, self.bank.jacobians(x0))
+
+    def __repr__(self):
+        return (f"FuzzyEnsemble(K={len(self.bank)}, fusion={self.fusion!r}, "
+                f"agreement_tol={self.agreement_tol!r}, names={self.partition.names})")
+
+
+def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name="ferl",
+                             inputs=None, outputs=None, params=None, **kwargs):
+    """The ensemble as a static discrete ``ct.NonlinearIOSystem``.
+
+    Parameters
+    ----------
+    ensemble : FuzzyEnsemble
+    plant : ferl_ctrl.Plant
+        Supplies the signal names: inputs are ``plant.state_names`` (the
+        plant block's outputs), the output is ``plant.input_names``.
+    scheduling : {"input", "fixed"}, optional
+        ``"input"``: the parameters are extra inputs named ``<name>_hat``
+        (e.g. fed by an estimator); ``"fixed"``: they are system parameters
+        named as the plant's, so ``ct.input_output_response(...,
+        params={"l": 7.0, "m": 1.0})`` schedules on the true plant.
+    dt : float, optional
+        Sample time (``plant.dt`` by default).
+    name : str, optional
+    inputs, outputs : list of str, optional
+        Override the signal names.
+    params : dict, optional
+        Default parameter values for ``"fixed"`` (the plant's defaults).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> plant = pendulum.plant()
+    >>> part = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=plant.default_space)
+    >>> ens = fc.FuzzyEnsemble([fc.LinearPolicy([[300.0, 150.0]])] * 2, part)
+    >>> ctrl = fc.create_ensemble_iosystem(ens, plant, scheduling="fixed")
+    >>> loop = ct.interconnect([plant.to_iosys(), ctrl], inputs=[], outputs=["theta"])
+    >>> res = ct.input_output_response(loop, np.arange(100) * 0.05, 0, [0.2, 0.0],
+    ...                                params={"l": 7.0, "m": 1.0})
+    >>> bool(abs(res.outputs.reshape(-1)[-1]) < 1e-3)
+    True
+    """
+    no_extra_kwargs(kwargs, "create_ensemble_iosystem")
+    if not isinstance(ensemble, FuzzyEnsemble):
+        raise FerlArgument(f"ensemble must be a FuzzyEnsemble, got {type(ensemble).__name__}")
+    choice(scheduling, "scheduling", ("input", "fixed"))
+    dt = plant.dt if dt is None else positive(dt, "dt")
+    pnames = plant.param_names
+    if sorted(ensemble.partition.names) != sorted(pnames):
+        raise FerlDimension(f"the partition's names {list(ensemble.partition.names)} are not "
+                            f"the plant's parameters {list(pnames)}")
+    n_x, n_u = plant.n_states, plant.n_inputs
+    if ensemble.n_act != n_u:
+        raise FerlDimension(f"the policies have {ensemble.n_act} actions, {plant.name} has "
+                            f"{n_u} inputs {plant.input_names}")
+    defaults = {**plant.default_params, **dict(params or {})}
+    plant.param_array({k: v for k, v in defaults.items() if k in pnames})
+    sys_params = {k: float(defaults[k]) for k in pnames} if scheduling == "fixed" else {}
+    in_names = list(plant.state_names) + ([f"{n}_hat" for n in pnames]
+                                          if scheduling == "input" else [])
+    in_names = list(inputs) if inputs is not None else in_names
+    out_names = list(outputs) if outputs is not None else list(plant.input_names)
+    n_in = n_x + (len(pnames) if scheduling == "input" else 0)
+    if len(in_names) != n_in or len(out_names) != n_u:
+        raise FerlDimension(f"expected {n_in} input and {n_u} output names, got "
+                            f"{len(in_names)} and {len(out_names)}")
+
+    def outfcn(t, x, u, prm):
+        u = np.asarray(u, dtype=float).reshape(-1)
+        if scheduling == "input":
+            psi = dict(zip(pnames, u[n_x:]))
+        else:
+            psi = {k: float(prm.get(k, sys_params[k])) for k in pnames}
+        return ensemble.act(u[:n_x][None], psi)[0]
+
+    return ct.nlsys(None, outfcn, inputs=in_names, outputs=out_names, dt=dt,
+                    name=name, params=sys_params)
+
+
+def _jacobian(controller, x0, psi):
+    if hasattr(controller, "jacobian"):
+        return np.asarray(controller.jacobian(x0, psi), dtype=float)
+    h = 1e-6 * (1.0 + np.abs(x0))
+    pts = np.concatenate([x0 + np.diag(h), x0 - np.diag(h)])
+    u = np.asarray(controller(pts, np.repeat(psi, len(pts), axis=0)), dtype=float)
+    u = u.reshape(len(pts), -1)
+    return ((u[: x0.size] - u[x0.size:]) / (2 * h[:, None])).T
+
+
+def linearize_closed_loop(plant, controller, x_eq, params, u_eq=None, dt=None):
+    """Linearise the sampled closed loop x+ = F(x, pi(x, psi)) about x_eq.
+
+    .. math::
+
+        A_{cl} = A_d + B_d\\,\\frac{\\partial \\pi}{\\partial x}\\Big|_{x_{eq}}
+
+    with :math:`(A_d, B_d)` the zero-order-hold sampled Jacobian linearisation
+    of the plant and the policy's Jacobian from autograd (MLP, linear) or
+    central differences (other callables).
+
+    Parameters
+    ----------
+    plant : ferl_ctrl.Plant
+    controller : Policy, FuzzyEnsemble or callable ``(x, psi) -> u``
+        A generic callable gets ``psi`` in ``plant.param_names`` order.
+    x_eq : array_like, (n_x,)
+        Equilibrium state (e.g. upright, zeros).
+    params : dict or array_like
+        Plant parameters (``plant.param_names`` order for arrays).
+    u_eq : array_like, optional
+        Input at the equilibrium (``controller(x_eq, psi)`` by default).
+    dt : float, optional
+        Sample time (``plant.dt``).
+
+    Returns
+    -------
+    sys : control.StateSpace
+        Discrete closed loop; input: an additive disturbance at the plant
+        input; outputs: the states.
+    eigenvalues : ndarray
+        Closed-loop poles (stable when all lie inside the unit circle).
+
+    Examples
+    --------
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> plant = pendulum.plant()
+    >>> sys, eig = fc.linearize_closed_loop(plant, fc.LinearPolicy([[300.0, 150.0]]),
+    ...                                     [0.0, 0.0], {"l": 7.0, "m": 1.0})
+    >>> bool(np.all(np.abs(eig) < 1))
+    True
+    """
+    dt = plant.dt if dt is None else positive(dt, "dt")
+    p = plant.param_array(params)
+    x0 = finite_array(x_eq, "x_eq").reshape(-1)
+    if x0.shape != (plant.n_states,):
+        raise FerlDimension(f"x_eq must have shape ({plant.n_states},), got {x0.shape}")
+    psi = dict(zip(plant.param_names, p[0])) if isinstance(controller, FuzzyEnsemble) else p
+    if u_eq is None:
+        u_eq = np.asarray(controller(x0[None], psi), dtype=float).reshape(-1)
+    lin = plant.linearize(x0, u_eq, p[0], dt=dt)
+    Kx = _jacobian(controller, x0, psi).reshape(plant.n_inputs, plant.n_states)
+    A = lin.A + lin.B @ Kx
+    sys = ct.ss(A, lin.B, np.eye(plant.n_states), np.zeros((plant.n_states, plant.n_inputs)),
+                dt=dt, inputs=list(plant.input_names), outputs=list(plant.state_names),
+                states=list(plant.state_names), name=f"{plant.name}_closed_loop")
+    return sys, np.linalg.eigvals(A)
