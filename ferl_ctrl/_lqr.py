@@ -1,0 +1,627 @@
+"""LQR baselines: fixed, gain-scheduled, and batched design helpers.
+
+Exported through :mod:`ferl_ctrl.baselines`.  :class:`LQR` designs with
+``ct.dlqr`` on the plant's zero-order-hold sampled linearisation
+(:meth:`ferl_ctrl.Plant.linearize` with ``dt``); :func:`create_gainsched_lqr_iosystem`
+hands the gains designed at the cluster centres to python-control's own
+``ct.create_statefbk_iosystem(..., gainsched_indices=...)``.  The batched
+helpers :func:`linearize_batch`, :func:`zoh_batch` and :func:`dlqr_batch`
+design one LQR per plant for thousands of plants without a Python loop
+(``scipy.linalg.expm`` on stacked matrices and the structure-preserving
+doubling algorithm for the discrete Riccati equation; python-control and
+scipy solve one Riccati equation per call).
+
+.. math::
+
+    u_k = u_{\\rm ref} - K (x_k \\ominus x_{\\rm ref}), \\qquad
+    K = (R + B_d^\\top P B_d)^{-1} B_d^\\top P A_d
+
+with :math:`\\ominus` the difference that wraps angle states to
+:math:`[-\\pi, \\pi)` and :math:`P` the stabilising solution of the discrete
+algebraic Riccati equation.
+"""
+
+import warnings
+
+import casadi as ca
+import control as ct
+import numpy as np
+import scipy.linalg as sla
+
+from ._validate import _show, choice, finite_array, positive
+from .exceptions import FerlArgument, FerlDimension, FerlValueError
+from .policy import Policy
+
+__all__ = [
+    "linearize_batch",
+    "zoh_batch",
+    "dlqr_batch",
+    "LQR",
+    "GainScheduledLQR",
+    "create_lqr_iosystem",
+    "create_gainsched_lqr_iosystem",
+]
+
+
+def _wrap(a):
+    return np.mod(a + np.pi, 2 * np.pi) - np.pi
+
+
+def _weight(W, n, name):
+    """A weight matrix from None (identity), a vector (diagonal) or a matrix."""
+    if W is None:
+        return np.eye(n)
+    arr = finite_array(W, name)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.ndim == 1:
+        arr = np.diag(arr)
+    if arr.shape != (n, n):
+        raise FerlDimension(f"{name} must be ({n}, {n}), a ({n},) diagonal or a scalar, "
+                            f"got shape {arr.shape}")
+    return arr
+
+
+def _indices(names, all_names, what):
+    if names is None:
+        return list(range(len(all_names)))
+    names = [names] if isinstance(names, str) else list(names)
+    bad = [n for n in names if n not in all_names]
+    if bad:
+        raise FerlDimension(f"{what} {bad} are not among {tuple(all_names)}")
+    return [all_names.index(n) for n in names]
+
+
+# ------------------------------------------------------------------------------ batched design
+def linearize_batch(plant, x0, u0, params):
+    """Jacobians A (N, n, n) and B (N, n, m) of a plant at N points.
+
+    Parameters
+    ----------
+    plant : ferl_ctrl.Plant
+    x0 : array_like, (n_x,) or (N, n_x)
+    u0 : array_like, (n_u,) or (N, n_u)
+    params : dict or array_like
+        One parameter vector or one row per plant (``plant.param_names`` order).
+
+    Returns
+    -------
+    A, B : ndarray
+        Continuous-time Jacobians, one per plant (same as
+        :meth:`ferl_ctrl.Plant.linearize` row by row).
+
+    Examples
+    --------
+    >>> from ferl_ctrl.models import pendulum
+    >>> A, B = linearize_batch(pendulum.plant(), [0.0, 0.0], [0.0], [[9.81, 1.0], [4.905, 2.0]])
+    >>> A[:, 1, 0].tolist(), B[:, 1, 0].round(5).tolist()
+    ([1.0, 2.0], [0.01039, 0.02078])
+    """
+    xb, ub, pb, _ = plant._xup(x0, u0, params)
+    fun = getattr(plant, "_ferl_jac_fun", None)
+    if fun is None:
+        fun = ca.Function(f"{plant.name}_jac", [plant._x, plant._u, plant._p],
+                          [ca.jacobian(plant._xdot, plant._x), ca.jacobian(plant._xdot, plant._u)])
+        plant._ferl_jac_fun = fun
+    n, m, N = plant.n_states, plant.n_inputs, xb.shape[0]
+    Ja, Jb = (np.array(v) for v in fun(xb.T, ub.T, pb.T))
+    A = Ja.reshape(n, N, n).transpose(1, 0, 2)
+    B = Jb.reshape(n, N, m).transpose(1, 0, 2)
+    return A, B
+
+
+def zoh_batch(A, B, dt):
+    """Zero-order-hold discretisation of N linear systems at once.
+
+    Parameters
+    ----------
+    A : array_like, (N, n, n)
+    B : array_like, (N, n, m)
+    dt : float
+
+    Returns
+    -------
+    Ad, Bd : ndarray
+        :math:`A_d = e^{A dt}`, :math:`B_d = \\int_0^{dt} e^{A s} ds\\, B`.
+
+    Examples
+    --------
+    >>> Ad, Bd = zoh_batch([[[0.0, 1.0], [0.0, 0.0]]], [[[0.0], [1.0]]], 0.1)
+    >>> Ad[0].tolist(), Bd[0].round(6).tolist()
+    ([[1.0, 0.1], [0.0, 1.0]], [[0.005], [0.1]])
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    dt = positive(dt, "dt")
+    N, n, m = B.shape
+    M = np.zeros((N, n + m, n + m))
+    M[:, :n, :n] = A
+    M[:, :n, n:] = B
+    E = sla.expm(M * dt)
+    return E[:, :n, :n], E[:, :n, n:]
+
+
+def dlqr_batch(A, B, Q, R, tol=1e-12, max_iter=60):
+    """Discrete LQR gains of N systems at once (doubling algorithm).
+
+    Solves :math:`P = A^\\top P A - A^\\top P B (R + B^\\top P B)^{-1} B^\\top P A + Q`
+    for every system by the structure-preserving doubling algorithm
+    (quadratic convergence), batched over the first axis.
+
+    Parameters
+    ----------
+    A : array_like, (N, n, n)
+    B : array_like, (N, n, m)
+    Q : array_like, (n, n) or (N, n, n)
+    R : array_like, (m, m) or (N, m, m)
+    tol : float, optional
+        Relative convergence tolerance on :math:`P`.
+    max_iter : int, optional
+
+    Returns
+    -------
+    K : ndarray, (N, m, n)
+        Gains, :math:`u = -K x`; equal to ``ct.dlqr``'s to ~1e-9 relative.
+    P : ndarray, (N, n, n)
+        Riccati solutions.
+
+    Raises
+    ------
+    FerlValueError
+        If the iteration does not converge (a system not stabilisable).
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> A, B = np.array([[[1.0, 0.1], [0.0, 1.0]]]), np.array([[[0.005], [0.1]]])
+    >>> K, P = dlqr_batch(A, B, np.eye(2), [[1.0]])
+    >>> bool(np.allclose(K[0], ct.dlqr(A[0], B[0], np.eye(2), [[1.0]])[0]))
+    True
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    N, n, m = B.shape
+    Q = np.broadcast_to(np.asarray(Q, dtype=float), (N, n, n))
+    R = np.broadcast_to(np.asarray(R, dtype=float), (N, m, m))
+    BT = np.swapaxes(B, 1, 2)
+    Ak = A.copy()
+    Gk = B @ np.linalg.solve(R, BT)
+    Hk = Q.copy()
+    eye = np.eye(n)
+    for _ in range(max_iter):
+        W = eye + Gk @ Hk
+        WA = np.linalg.solve(W, Ak)
+        WG = np.linalg.solve(W, Gk)
+        AT = np.swapaxes(Ak, 1, 2)
+        H_new = Hk + AT @ Hk @ WA
+        Gk = Gk + Ak @ WG @ AT
+        Ak = Ak @ WA
+        done = np.all(np.abs(H_new - Hk) <= tol * (1.0 + np.abs(H_new)))
+        Hk = H_new
+        if done:
+            break
+    else:
+        raise FerlValueError(
+            f"dlqr_batch: the Riccati iteration did not converge in {max_iter} iterations "
+            "(is every (A, B) stabilisable and Q >= 0, R > 0?)"
+        )
+    if not np.all(np.isfinite(Hk)):
+        raise FerlValueError("dlqr_batch: non-finite Riccati solution (unstabilisable system?)")
+    K = np.linalg.solve(R + BT @ Hk @ B, BT @ Hk @ A)
+    return K, Hk
+
+
+# ------------------------------------------------------------------------------ fixed LQR
+class LQR(Policy):
+    """Discrete LQR on the plant's sampled linearisation (``ct.dlqr``).
+
+    The design model is ``plant.linearize(x_eq, u_eq, params, dt)``; the gain
+    comes from ``ct.dlqr(sys_d, Q, R)``.  The law is
+
+    .. math:: u = \\operatorname{sat}\\big(u_{\\rm ref} - K (x \\ominus x_{\\rm ref})\\big)
+
+    where the difference wraps the plant's angle states, ``x_ref`` defaults to
+    the equilibrium and ``u_ref`` to the steady-state input of ``x_ref`` in
+    the linear model (least squares), so a set point away from the
+    equilibrium is held without offset where the linear model allows it.
+
+    Parameters
+    ----------
+    plant : ferl_ctrl.Plant
+    Q : array_like, optional
+        State weight, (n_x, n_x), a diagonal (n_x,) or a scalar (identity).
+    R : array_like, optional
+        Input weight for the controlled inputs (identity).
+    x_eq, u_eq : array_like, optional
+        Linearisation point (zeros: the pendulum's upright).
+    params : dict or array_like, optional
+        Plant parameters of the design (the plant's defaults).
+    dt : float, optional
+        Sample time of the design (``plant.dt``).
+    x_ref, u_ref : array_like, optional
+        Set point and its feed-forward input (see above).
+    u_max : float, array_like, "plant" or None, optional
+        Saturation of the controlled inputs; ``"plant"`` (default) takes the
+        plant's input bounds.
+    control_inputs : sequence of str, optional
+        Inputs the LQR drives (all by default); the others are held at
+        ``u_eq`` (e.g. the slung load's wind inputs).
+
+    Attributes
+    ----------
+    K : ndarray (m, n_x)
+    S : ndarray (n_x, n_x)
+        Riccati solution.
+    E : ndarray (n_x,)
+        Closed-loop eigenvalues of the sampled linearisation.
+    sys : control.StateSpace
+        The sampled design model (controlled inputs only).
+
+    Examples
+    --------
+    >>> import ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> plant = pendulum.plant()
+    >>> lqr = fc.LQR(plant, Q=[10.0, 1.0], R=1e-3, params={"l": 7.0, "m": 1.0})
+    >>> bool(np.all(np.abs(lqr.E) < 1))
+    True
+    >>> res = fc.rollout(plant, lqr, {"l": 7.0, "m": 1.0}, [0.3, 0.0], steps=100)
+    >>> bool(abs(res.states[0, -1, 0]) < 1e-3)
+    True
+    """
+
+    def __init__(self, plant, Q=None, R=None, x_eq=None, u_eq=None, params=None, dt=None,
+                 x_ref=None, u_ref=None, u_max="plant", control_inputs=None):
+        n, nu = plant.n_states, plant.n_inputs
+        self.plant = plant
+        self.dt = plant.dt if dt is None else positive(dt, "dt")
+        self.x_eq = np.zeros(n) if x_eq is None else finite_array(x_eq, "x_eq").reshape(-1)
+        self.u_eq = np.zeros(nu) if u_eq is None else finite_array(u_eq, "u_eq").reshape(-1)
+        if self.x_eq.shape != (n,) or self.u_eq.shape != (nu,):
+            raise FerlDimension(f"x_eq must have shape ({n},) and u_eq ({nu},), got "
+                                f"{self.x_eq.shape} and {self.u_eq.shape}")
+        self.control_idx = _indices(control_inputs, plant.input_names, "control_inputs")
+        m = len(self.control_idx)
+        self.params = plant.param_array(params)[0]
+        self.Q = _weight(Q, n, "Q")
+        self.R = _weight(R, m, "R")
+        full = plant.linearize(self.x_eq, self.u_eq, self.params, dt=self.dt)
+        self.sys = ct.ss(full.A, full.B[:, self.control_idx], full.C, full.D[:, self.control_idx],
+                         self.dt, inputs=[plant.input_names[i] for i in self.control_idx],
+                         outputs=list(plant.state_names), states=list(plant.state_names),
+                         name=f"{plant.name}_lin_d")
+        K, S, E = ct.dlqr(self.sys, self.Q, self.R)
+        self.K, self.S, self.E = np.asarray(K), np.asarray(S), np.asarray(E)
+        self._wrap_idx = [plant.state_names.index(s) for s in plant.wrap_states]
+        if u_max is None:
+            u_lim = None
+        elif isinstance(u_max, str) and u_max == "plant":
+            hi = plant.input_bounds[1][self.control_idx]
+            u_lim = None if np.all(np.isinf(hi)) else np.where(np.isinf(hi), 1e300, hi)
+        else:
+            u_lim = u_max
+        self._init_common(m, u_lim, "identity", {"baseline": "LQR"})
+        self.obs_dim = n
+        self.set_reference(x_ref, u_ref)
+
+    def set_reference(self, x_ref=None, u_ref=None):
+        """Set the set point ``x_ref`` (and feed-forward ``u_ref``).
+
+        Without ``u_ref`` the least-squares steady-state input of ``x_ref``
+        in the sampled linear model is used:
+        :math:`B_d\\,\\delta u = (I - A_d)(x_{\\rm ref} - x_{\\rm eq})`.
+        """
+        n = self.plant.n_states
+        self.x_ref = self.x_eq.copy() if x_ref is None else finite_array(x_ref, "x_ref").reshape(-1)
+        if self.x_ref.shape != (n,):
+            raise FerlDimension(f"x_ref must have shape ({n},), got {self.x_ref.shape}")
+        u_eq = self.u_eq[self.control_idx]
+        if u_ref is None:
+            dx = self.x_ref - self.x_eq
+            du = np.linalg.lstsq(self.sys.B, (np.eye(n) - self.sys.A) @ dx, rcond=None)[0]
+            self.u_ref = u_eq + du
+        else:
+            self.u_ref = finite_array(u_ref, "u_ref").reshape(-1)
+            if self.u_ref.shape != (self.n_act,):
+                raise FerlDimension(f"u_ref must have shape ({self.n_act},), got "
+                                    f"{self.u_ref.shape}")
+        return self
+
+    def error(self, x):
+        """State error ``x - x_ref`` with angle states wrapped, (N, n_x)."""
+        e = np.asarray(x, dtype=float) - self.x_ref
+        if self._wrap_idx:
+            e[:, self._wrap_idx] = _wrap(e[:, self._wrap_idx])
+        return e
+
+    def _act_obs(self, obs):
+        return self._clip(self.u_ref - self.error(obs) @ self.K.T)
+
+    def __call__(self, x, psi=None):
+        """Plant inputs (N, n_u) for states ``x`` (N, n_x); ``psi`` ignored."""
+        xb = finite_array(x, "states")
+        single = xb.ndim == 1
+        xb = xb[None] if single else xb
+        uc = self._act_obs(xb)
+        if len(self.control_idx) == self.plant.n_inputs:
+            u = uc
+        else:
+            u = np.repeat(self.u_eq[None], xb.shape[0], axis=0)
+            u[:, self.control_idx] = uc
+        return u[0] if single else u
+
+    act = __call__
+
+
+def _lqr_signals(plant, control_idx, reference, inputs, outputs):
+    xs = list(plant.state_names)
+    us = [plant.input_names[i] for i in control_idx]
+    if reference:
+        default_in = [f"xd[{i}]" for i in range(len(xs))] + \
+            [f"ud[{i}]" for i in range(len(us))] + xs
+    else:
+        default_in = xs
+    in_names = default_in if inputs is None else list(inputs)
+    out_names = us if outputs is None else list(outputs)
+    if len(in_names) != len(default_in) or len(out_names) != len(us):
+        raise FerlDimension(f"expected {len(default_in)} input names and {len(us)} output "
+                            f"names, got {len(in_names)} and {len(out_names)}")
+    return in_names, out_names
+
+
+def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None, dt=None,
+                        reference=False, u_max="plant", control_inputs=None, name=None,
+                        inputs=None, outputs=None, **kwargs):
+    """Discrete LQR controller block for ``ct.interconnect``.
+
+    Parameters
+    ----------
+    plant, Q, R, x_eq, u_eq, params, dt, u_max, control_inputs
+        As for :class:`LQR` (the block evaluates the same :class:`LQR`).
+    reference : bool, optional
+        False (default): inputs are the plant's state names and the set point
+        is ``x_eq``.  True: python-control's trajectory-generation pattern,
+        inputs ``xd[i]``, ``ud[i]`` then the states, law
+        :math:`u = u_d - K (x \\ominus x_d)` (saturated).
+    name : str, optional
+    inputs, outputs : list of str, optional
+        Signal names (defaults above; outputs are the controlled inputs'
+        names, e.g. ``u``).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Static, discrete at ``dt``; ``ctrl.lqr`` is the :class:`LQR`.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> from ferl_ctrl.models import pendulum
+    >>> plant = pendulum.plant()
+    >>> ctrl = create_lqr_iosystem(plant, Q=[10.0, 1.0], R=1e-3)
+    >>> ctrl.input_labels, ctrl.output_labels, ctrl.dt
+    (['theta', 'omega'], ['u'], 0.05)
+    """
+    if kwargs:
+        raise FerlArgument(f"create_lqr_iosystem() got unknown keyword(s) {sorted(kwargs)!r}")
+    lqr = LQR(plant, Q=Q, R=R, x_eq=x_eq, u_eq=u_eq, params=params, dt=dt, u_max=u_max,
+              control_inputs=control_inputs)
+    n, m = plant.n_states, lqr.n_act
+    in_names, out_names = _lqr_signals(plant, lqr.control_idx, reference, inputs, outputs)
+
+    def outfcn(t, x, u, prm):
+        u = np.asarray(u, dtype=float).reshape(-1)
+        if reference:
+            xd, ud, xs = u[:n], u[n:n + m], u[n + m:]
+            e = xs - xd
+            if lqr._wrap_idx:
+                e[lqr._wrap_idx] = _wrap(e[lqr._wrap_idx])
+            return lqr._clip(ud - lqr.K @ e)
+        return lqr._act_obs(u[None])[0]
+
+    sys = ct.nlsys(None, outfcn, inputs=in_names, outputs=out_names, dt=lqr.dt,
+                   name=name or "lqr")
+    sys.lqr = lqr
+    return sys
+
+
+# ------------------------------------------------------------------------------ gain scheduled
+def _interpolator(points, gains, method):
+    from scipy import interpolate
+
+    flat = gains.reshape(gains.shape[0], -1)
+    if points.shape[1] == 1:
+        kind = {"linear": "linear", "nearest": "nearest", "cubic": "cubic"}[method]
+        lin = interpolate.interp1d(points[:, 0], flat, axis=0, kind=kind,
+                                   bounds_error=False, fill_value=np.nan)
+        near = interpolate.interp1d(points[:, 0], flat, axis=0, kind="nearest",
+                                    bounds_error=False, fill_value=(flat[np.argmin(points[:, 0])],
+                                                                    flat[np.argmax(points[:, 0])]))
+        return (lambda mu: lin(mu[:, 0])), (lambda mu: near(mu[:, 0]))
+    near = interpolate.NearestNDInterpolator(points, flat)
+    if method == "nearest":
+        return near, near
+    if method == "linear":
+        return interpolate.LinearNDInterpolator(points, flat), near
+    return interpolate.CloughTocher2DInterpolator(points, flat), near
+
+
+class GainScheduledLQR(Policy):
+    """LQR gains designed at scheduling points, interpolated in ψ.
+
+    The classical counterpart of FERL: one ``ct.dlqr`` design per cluster
+    centre, and at run time the gain interpolated at the plant parameters ψ
+    exactly as ``ct.create_statefbk_iosystem(..., gainsched_method=...)``
+    does (``scipy.interpolate`` over the centres, nearest gain outside their
+    convex hull).  ψ comes from the caller (true or RLS-estimated); batched
+    over N plants.
+
+    Parameters
+    ----------
+    plant : ferl_ctrl.Plant
+    centers : array_like (K, d) or FuzzyPartition
+        Scheduling points in ``plant.param_names`` order (a partition's
+        centres, say).
+    Q, R, x_eq, u_eq, dt, u_max, control_inputs
+        As for :class:`LQR`.
+    method : {"linear", "nearest", "cubic"}, optional
+        Interpolation (python-control's ``gainsched_method``).
+
+    Attributes
+    ----------
+    gains : ndarray (K, m, n_x)
+    points : ndarray (K, d)
+    lqrs : list of LQR
+
+    Examples
+    --------
+    >>> import ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> plant = pendulum.plant()
+    >>> gs = fc.GainScheduledLQR(plant, [[6.0, 1.0], [8.0, 1.0], [7.0, 2.0]], Q=[10, 1], R=1e-3)
+    >>> gs([[0.1, 0.0], [0.1, 0.0]], [[6.0, 1.0], [7.0, 1.4]]).shape
+    (2, 1)
+    """
+
+    def __init__(self, plant, centers, Q=None, R=None, x_eq=None, u_eq=None, dt=None,
+                 u_max="plant", control_inputs=None, method="linear"):
+        pts = getattr(centers, "centers", centers)
+        pts = finite_array(pts, "centers")
+        pts = pts.reshape(-1, 1) if pts.ndim == 1 else pts
+        if pts.ndim != 2 or pts.shape[1] != plant.n_params or pts.shape[0] < 1:
+            raise FerlDimension(f"centers must have shape (K, {plant.n_params}) in "
+                                f"{plant.param_names} order, got {_show(pts)}")
+        self.method = choice(method, "method", {"linear", "nearest", "cubic"})
+        self.plant = plant
+        self.points = pts
+        self.lqrs = [LQR(plant, Q=Q, R=R, x_eq=x_eq, u_eq=u_eq, params=p, dt=dt, u_max=u_max,
+                         control_inputs=control_inputs) for p in pts]
+        self.gains = np.stack([lq.K for lq in self.lqrs])
+        first = self.lqrs[0]
+        self.dt, self.x_eq, self.u_eq = first.dt, first.x_eq, first.u_eq
+        self.control_idx = first.control_idx
+        self._ref = first
+        self._init_common(first.n_act, first.u_max, "identity", {"baseline": "GainScheduledLQR"})
+        self.obs_dim = plant.n_states
+        if pts.shape[0] == 1:
+            self._interp = self._nearest = lambda mu: np.repeat(
+                self.gains.reshape(1, -1), mu.shape[0], axis=0)
+        else:
+            self._interp, self._nearest = _interpolator(pts, self.gains, self.method)
+
+    def gain(self, psi):
+        """Interpolated gains (N, m, n_x) at parameters ψ (N, d)."""
+        mu = finite_array(psi, "psi")
+        mu = mu.reshape(1, -1) if mu.ndim == 1 else mu
+        if mu.shape[1] != self.points.shape[1]:
+            raise FerlDimension(f"psi must have {self.points.shape[1]} columns "
+                                f"{self.plant.param_names}, got shape {mu.shape}")
+        K = np.asarray(self._interp(mu), dtype=float)
+        bad = ~np.all(np.isfinite(K), axis=1)
+        if np.any(bad):
+            K[bad] = np.asarray(self._nearest(mu[bad]), dtype=float)
+        return K.reshape(mu.shape[0], *self.gains.shape[1:])
+
+    def __call__(self, x, psi=None):
+        """Inputs (N, n_u); ψ (N, d) schedules the gain (the design defaults if None)."""
+        xb = finite_array(x, "states")
+        single = xb.ndim == 1
+        xb = xb[None] if single else xb
+        if psi is None:
+            psi = self.plant.param_array(None, xb.shape[0])
+        K = self.gain(psi)
+        if K.shape[0] == 1 and xb.shape[0] > 1:
+            K = np.repeat(K, xb.shape[0], axis=0)
+        e = xb - self.x_eq
+        if self._ref._wrap_idx:
+            e[:, self._ref._wrap_idx] = _wrap(e[:, self._ref._wrap_idx])
+        uc = self._clip(self.u_eq[self.control_idx] - np.einsum("nmk,nk->nm", K, e))
+        if len(self.control_idx) == self.plant.n_inputs:
+            u = uc
+        else:
+            u = np.repeat(self.u_eq[None], xb.shape[0], axis=0)
+            u[:, self.control_idx] = uc
+        return u[0] if single else u
+
+    def act(self, x):
+        """Inputs for states ``x`` at the plant's default parameters."""
+        return self(x, None)
+
+    def _act_obs(self, obs):
+        return self(obs, None)
+
+
+def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_eq=None, dt=None,
+                                  method="linear", control_inputs=None, name=None, inputs=None,
+                                  outputs=None, **kwargs):
+    """Gain-scheduled LQR block via ``ct.create_statefbk_iosystem``.
+
+    One ``ct.dlqr`` gain per centre (see :class:`GainScheduledLQR`) is handed
+    to python-control as ``gain=(gains, centers)`` with
+    ``gainsched_indices`` = the parameter names, so the scheduling and the
+    law :math:`u = u_d - K(\\mu)(x - x_d)` are python-control's own.  The
+    block is discrete at ``dt`` (python-control would make it continuous).
+
+    Parameters
+    ----------
+    plant : ferl_ctrl.Plant
+    centers : array_like (K, d) or FuzzyPartition
+    Q, R, x_eq, u_eq, dt, control_inputs
+        As for :class:`LQR`.
+    method : {"linear", "nearest", "cubic"}, optional
+        ``gainsched_method``.
+    name : str, optional
+    inputs, outputs : list of str, optional
+        Inputs default to ``xd[i]``, ``ud[i]``, the parameter names (the
+        scheduling signals) and the state names; outputs to the controlled
+        input names.  Leave ``xd``/``ud`` unconnected for regulation to
+        zero (python-control treats them as zero inputs; the linearisation
+        point is *not* added: pass ``ud = u_eq`` when it is not zero).
+
+    Returns
+    -------
+    ctrl : control.NonlinearIOSystem
+        The controller (``ctrl.gainsched`` is the :class:`GainScheduledLQR`
+        holding the gains).
+    clsys : control.InterconnectedSystem
+        python-control's closed loop with ``plant.to_iosys(dt)``.
+
+    Examples
+    --------
+    >>> from ferl_ctrl.models import pendulum
+    >>> plant = pendulum.plant()
+    >>> ctrl, clsys = create_gainsched_lqr_iosystem(
+    ...     plant, [[6.0, 1.0], [8.0, 1.0], [7.0, 2.0]], Q=[10, 1], R=1e-3)
+    >>> ctrl.input_labels, ctrl.dt
+    (['xd[0]', 'xd[1]', 'ud[0]', 'l', 'm', 'theta', 'omega'], 0.05)
+    """
+    if kwargs:
+        raise FerlArgument(
+            f"create_gainsched_lqr_iosystem() got unknown keyword(s) {sorted(kwargs)!r}")
+    gs = GainScheduledLQR(plant, centers, Q=Q, R=R, x_eq=x_eq, u_eq=u_eq, dt=dt,
+                          control_inputs=control_inputs, method=method, u_max=None)
+    n = plant.n_states
+    us = [plant.input_names[i] for i in gs.control_idx]
+    default_in = [f"xd[{i}]" for i in range(n)] + [f"ud[{i}]" for i in range(len(us))] + \
+        list(plant.param_names) + list(plant.state_names)
+    in_names = default_in if inputs is None else list(inputs)
+    if len(in_names) != len(default_in):
+        raise FerlDimension(f"expected {len(default_in)} input names {default_in}, got "
+                            f"{len(in_names)}")
+    sched = in_names[n + len(us): n + len(us) + plant.n_params]
+    sys = plant.to_iosys(gs.dt)
+    old = ct.config.defaults["control.default_dt"]
+    try:
+        # python-control builds the scheduled controller with the default time
+        # base (continuous); make it discrete at dt so it connects to the plant
+        ct.config.defaults["control.default_dt"] = gs.dt
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="cannot verify system output")
+            ctrl, clsys = ct.create_statefbk_iosystem(
+                sys, (list(gs.gains), list(gs.points)), gainsched_indices=sched,
+                gainsched_method=method, control_indices=gs.control_idx, inputs=in_names,
+                outputs=outputs if outputs is not None else us, name=name or "gainsched_lqr")
+    finally:
+        ct.config.defaults["control.default_dt"] = old
+    ctrl.gainsched = gs
+    return ctrl, clsys

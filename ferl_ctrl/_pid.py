@@ -1,0 +1,309 @@
+"""Discrete PID baseline (batched) and its python-control block.
+
+Exported through :mod:`ferl_ctrl.baselines`.  The textbook digital PID
+(Astrom & Hagglund, *Advanced PID Control*, ch. 3): set-point weighting on the
+proportional term, derivative on the measurement through a first-order
+filter (backward difference, so a set-point step gives no derivative kick and
+a one-sample measurement spike is attenuated by :math:`T_f/(T_f + dt)`),
+output saturation and anti-windup by back-calculation (tracking time
+:math:`T_t`) or by clamping (conditional integration).  At sample k:
+
+.. math::
+
+    P_k &= k_p (b\\, r_k - y_k), \\qquad
+    D_k = \\frac{T_f}{T_f + dt} D_{k-1} - \\frac{k_d}{T_f + dt} (y_k - y_{k-1}) \\\\
+    v_k &= P_k + I_k + D_k, \\qquad u_k = \\operatorname{sat}(v_k) \\\\
+    I_{k+1} &= I_k + k_i\\, dt\\, (r_k - y_k) + \\frac{dt}{T_t} (u_k - v_k)
+    \\quad \\text{(back-calculation)}
+
+Batched over N loops (one row each); :class:`PID` is a rollout controller
+(stateful: :func:`ferl_ctrl.rollout` calls :meth:`PID.reset` first).
+"""
+
+import numbers
+
+import control as ct
+import numpy as np
+
+from ._validate import _show, choice, finite_array, positive
+from .exceptions import FerlArgument, FerlDimension, FerlValueError
+
+__all__ = ["PID", "create_pid_iosystem"]
+
+
+def _wrap(a):
+    return np.mod(a + np.pi, 2 * np.pi) - np.pi
+
+
+def _gain(value, name):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value) \
+            or value < 0:
+        raise FerlValueError(f"{name} must be a finite real >= 0, got {_show(value)}")
+    return float(value)
+
+
+class PID:
+    """Discrete PID with filtered derivative on measurement and anti-windup.
+
+    Parameters
+    ----------
+    kp, ki, kd : float, optional
+        Proportional, integral (1/s) and derivative (s) gains, >= 0.  The
+        control error is ``r - y``; with a plant whose input pushes the
+        measurement the other way use a negative ``sign``.
+    dt : float, optional
+        Sample time (s).
+    tf : float, optional
+        Derivative filter time constant (s); default :math:`T_d / N` with
+        :math:`T_d = k_d/k_p` and ``n_filter`` = N (``dt`` when ``kp = 0``).
+        ``tf = 0`` is the unfiltered backward difference.
+    n_filter : float, optional
+        N of the default filter, 10.
+    u_max : float, optional
+        Output saturation ``[u_min, u_max]`` (none by default).
+    u_min : float, optional
+        Lower saturation (``-u_max`` by default).
+    anti_windup : {"back-calculation", "clamping", None}, optional
+        Integrator protection; back-calculation by default.
+    tt : float, optional
+        Tracking time constant of back-calculation (s); default
+        :math:`\\sqrt{T_i T_d}` (:math:`T_i = k_p/k_i`), or :math:`T_i` without
+        derivative action, at least ``dt``.
+    b : float, optional
+        Set-point weight of the proportional term (1).
+    setpoint : float, array_like (N,) or callable, optional
+        Set point r, or ``f(t) -> r`` of the time since :meth:`reset`.  Also an
+        attribute that can be changed between calls.
+    measurement : int, optional
+        Column of the plant state that is measured (0: the pendulum angle).
+    sign : {1, -1}, optional
+        Multiplies the output (``-1`` for reverse-acting loops).
+    wrap : bool, optional
+        Wrap the error and measurement increments to [-pi, pi) (angles).
+    n_inputs, input_index : int, optional
+        Width of the plant input returned by ``__call__`` and the column the
+        PID drives (the others are zero).
+
+    Examples
+    --------
+    Hold the pendulum upright (the input pushes theta up, so the loop is
+    reverse acting: error ``0 - theta`` with a positive gain works as is).
+
+    >>> import ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> pid = fc.PID(kp=400.0, ki=50.0, kd=150.0, u_max=50.0, wrap=True)
+    >>> res = fc.rollout(pendulum.plant(), pid, {"l": 7.0, "m": 1.0}, [0.2, 0.0], steps=400)
+    >>> bool(abs(res.states[0, -1, 0]) < 1e-3)
+    True
+    """
+
+    def __init__(self, kp=1.0, ki=0.0, kd=0.0, dt=0.05, tf=None, n_filter=10.0, u_max=None,
+                 u_min=None, anti_windup="back-calculation", tt=None, b=1.0, setpoint=0.0,
+                 measurement=0, sign=1, wrap=False, n_inputs=1, input_index=0):
+        self.kp, self.ki, self.kd = _gain(kp, "kp"), _gain(ki, "ki"), _gain(kd, "kd")
+        self.dt = positive(dt, "dt")
+        self.anti_windup = choice(anti_windup, "anti_windup", {"back-calculation", "clamping",
+                                                               None})
+        if tf is None:
+            n_filter = positive(n_filter, "n_filter")
+            tf = self.kd / (self.kp * n_filter) if self.kp > 0 else self.dt
+        self.tf = positive(tf, "tf", strict=False)
+        if tt is None:
+            if self.ki > 0 and self.kp > 0:
+                ti = self.kp / self.ki
+                tt = np.sqrt(ti * self.kd / self.kp) if self.kd > 0 else ti
+            else:
+                tt = self.dt
+            tt = max(tt, self.dt)
+        self.tt = positive(tt, "tt")
+        self.u_max = np.inf if u_max is None else float(finite_array(u_max, "u_max"))
+        self.u_min = -self.u_max if u_min is None else float(finite_array(u_min, "u_min"))
+        if not self.u_min < self.u_max:
+            raise FerlValueError(f"need u_min < u_max, got u_min = {self.u_min}, "
+                                 f"u_max = {self.u_max}")
+        self.b = float(finite_array(b, "b"))
+        if sign not in (1, -1):
+            raise FerlValueError(f"sign must be 1 or -1, got {sign!r}")
+        self.sign = float(sign)
+        if not isinstance(measurement, numbers.Integral) or measurement < 0:
+            raise FerlArgument(f"measurement must be a state column index >= 0, got "
+                               f"{measurement!r}")
+        self.measurement = int(measurement)
+        self.wrap = bool(wrap)
+        if not (isinstance(n_inputs, numbers.Integral) and 0 <= input_index < n_inputs):
+            raise FerlValueError(f"need 0 <= input_index < n_inputs, got {input_index!r} and "
+                                 f"{n_inputs!r}")
+        self.n_inputs, self.input_index = int(n_inputs), int(input_index)
+        self.n_act = self.n_inputs
+        self.setpoint = setpoint
+        self._state = None
+        self._k = 0
+
+    # ---------------------------------------------------------------- state
+    def reset(self, x0=None, psi0=None, y0=None):
+        """Clear the integrator and filter; the first measurement is ``y0``.
+
+        Parameters
+        ----------
+        x0 : array_like (N, n_x), optional
+            Plant states (``rollout`` passes them); ``y0`` is its measured column.
+        psi0 : ignored
+        y0 : array_like (N,), optional
+            Initial measurement, used when ``x0`` is not given.
+        """
+        if x0 is not None:
+            xb = np.atleast_2d(np.asarray(x0, dtype=float))
+            y0 = xb[:, self.measurement]
+        if y0 is None:
+            self._state = None
+        else:
+            y0 = np.atleast_1d(np.asarray(y0, dtype=float)).copy()
+            self._state = {"i": np.zeros_like(y0), "d": np.zeros_like(y0), "y_prev": y0}
+        self._k = 0
+        return self
+
+    @property
+    def state(self):
+        """Internal state ``{"i", "d", "y_prev"}`` (arrays of N), or None."""
+        return self._state
+
+    def _r(self, n):
+        r = self.setpoint(self._k * self.dt) if callable(self.setpoint) else self.setpoint
+        r = np.asarray(r, dtype=float)
+        if r.ndim == 0:
+            return np.full(n, float(r))
+        r = r.reshape(-1)
+        if r.shape != (n,) or not np.all(np.isfinite(r)):
+            raise FerlDimension(f"setpoint must be a finite scalar or ({n},), got {_show(r)}")
+        return r
+
+    # ---------------------------------------------------------------- law
+    def law(self, r, y, i, d, y_prev):
+        """One PID sample on arrays: returns ``(u, i_next, d, v)`` (pure)."""
+        a = self.tf / (self.tf + self.dt)
+        dy = y - y_prev
+        ep = self.b * r - y
+        e = r - y
+        if self.wrap:
+            dy, ep, e = _wrap(dy), _wrap(ep), _wrap(e)
+        d = a * d - self.kd / (self.tf + self.dt) * dy
+        v = self.kp * ep + i + d
+        u = np.clip(v, self.u_min, self.u_max)
+        if self.anti_windup == "back-calculation":
+            i_next = i + self.ki * self.dt * e + self.dt / self.tt * (u - v)
+        elif self.anti_windup == "clamping":
+            stop = ((v > self.u_max) & (e > 0)) | ((v < self.u_min) & (e < 0))
+            i_next = np.where(stop, i, i + self.ki * self.dt * e)
+        else:
+            i_next = i + self.ki * self.dt * e
+        return u, i_next, d, v
+
+    def update(self, y, r=None):
+        """Advance one sample from measurements ``y`` (N,) and set points ``r``.
+
+        Returns
+        -------
+        ndarray (N,)
+            The PID output (before ``sign``), saturated.
+        """
+        y = np.atleast_1d(np.asarray(y, dtype=float))
+        if not np.all(np.isfinite(y)):
+            raise FerlValueError(f"PID measurement must be finite, got {_show(y)}")
+        if self._state is None or self._state["i"].shape != y.shape:
+            self.reset(y0=y)
+        r = self._r(y.shape[0]) if r is None else np.broadcast_to(
+            np.asarray(r, dtype=float), y.shape)
+        s = self._state
+        u, s["i"], s["d"], _ = self.law(r, y, s["i"], s["d"], s["y_prev"])
+        s["y_prev"] = y.copy()
+        self._k += 1
+        return u
+
+    def __call__(self, x, psi=None):
+        """Plant inputs (N, n_inputs) from plant states ``x`` (N, n_x)."""
+        xb = np.atleast_2d(np.asarray(x, dtype=float))
+        u = self.sign * self.update(xb[:, self.measurement])
+        out = np.zeros((xb.shape[0], self.n_inputs))
+        out[:, self.input_index] = u
+        return out
+
+    act = __call__
+
+    def __repr__(self):
+        return (f"PID(kp={self.kp:g}, ki={self.ki:g}, kd={self.kd:g}, dt={self.dt:g}, "
+                f"tf={self.tf:g}, anti_windup={self.anti_windup!r})")
+
+
+def create_pid_iosystem(kp=1.0, ki=0.0, kd=0.0, dt=0.05, name=None, inputs=None, outputs=None,
+                        states=None, params=None, **kwargs):
+    """Discrete PID block (same law as :class:`PID`) for ``ct.interconnect``.
+
+    Parameters
+    ----------
+    kp, ki, kd, dt : float
+        As for :class:`PID`.
+    name : str, optional
+    inputs : list of 2 str, optional
+        Set point and measurement (``["r", "y"]``).
+    outputs : list of 1 str, optional
+        Output (``["u"]``).
+    states : list of 3 str, optional
+        Integrator, filtered derivative, previous measurement
+        (``["pid_i", "pid_d", "pid_y"]``).  Start the last at the initial
+        measurement to avoid a derivative kick (as :meth:`PID.reset` does).
+    params : dict, optional
+        Block parameters (copied to ``sys.params``; ``kp``, ``ki``, ``kd``
+        can be overridden at simulation time).
+    **kwargs
+        Any other :class:`PID` keyword (``tf``, ``u_max``, ``anti_windup``,
+        ``tt``, ``b``, ``sign``, ``wrap``).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        ``sys.pid`` is the underlying :class:`PID`.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> pid = create_pid_iosystem(kp=2.0, ki=1.0, dt=0.1, u_max=1.0)
+    >>> pid.input_labels, pid.output_labels, pid.state_labels, pid.dt
+    (['r', 'y'], ['u'], ['pid_i', 'pid_d', 'pid_y'], 0.1)
+    """
+    allowed = {"tf", "n_filter", "u_max", "u_min", "anti_windup", "tt", "b", "sign", "wrap"}
+    bad = sorted(set(kwargs) - allowed)
+    if bad:
+        raise FerlArgument(f"create_pid_iosystem() got unknown keyword(s) {bad}; PID options "
+                           f"are {sorted(allowed)}")
+    pid = PID(kp=kp, ki=ki, kd=kd, dt=dt, **kwargs)
+    sys_params = {"kp": pid.kp, "ki": pid.ki, "kd": pid.kd, **(params or {})}
+
+    def _with(prm):
+        if all(prm.get(k, getattr(pid, k)) == getattr(pid, k) for k in ("kp", "ki", "kd")):
+            return pid
+        p2 = PID(kp=prm.get("kp", pid.kp), ki=prm.get("ki", pid.ki), kd=prm.get("kd", pid.kd),
+                 dt=pid.dt, tf=pid.tf, u_max=None if np.isinf(pid.u_max) else pid.u_max,
+                 u_min=None if np.isinf(pid.u_min) else pid.u_min,
+                 anti_windup=pid.anti_windup, tt=pid.tt, b=pid.b, sign=int(pid.sign),
+                 wrap=pid.wrap)
+        return p2
+
+    def _eval(x, u, prm):
+        x = np.asarray(x, dtype=float).reshape(-1)
+        u = np.asarray(u, dtype=float).reshape(-1)
+        one = lambda v: np.array([v])  # noqa: E731
+        return _with(prm).law(one(u[0]), one(u[1]), one(x[0]), one(x[1]), one(x[2]))
+
+    def updfcn(t, x, u, prm):
+        _, i_next, d, _ = _eval(x, u, prm)
+        return np.array([i_next[0], d[0], float(np.asarray(u).reshape(-1)[1])])
+
+    def outfcn(t, x, u, prm):
+        return pid.sign * _eval(x, u, prm)[0]
+
+    sys = ct.nlsys(updfcn, outfcn, inputs=list(inputs or ["r", "y"]),
+                   outputs=list(outputs or ["u"]),
+                   states=list(states or ["pid_i", "pid_d", "pid_y"]), dt=pid.dt,
+                   params=sys_params, name=name or "pid")
+    sys.pid = pid
+    return sys

@@ -1,0 +1,276 @@
+"""Model-based swing-up oracle for the pendulum: :class:`EnergySwingUp`.
+
+Exported through :mod:`ferl_ctrl.baselines`.  It answers "could any
+controller within the torque limit have swung this pendulum up in time?":
+it knows the plant's m and l (true values, or RLS estimates fed as ψ) and is
+built to be close to time-optimal.  With :math:`a = g/l`,
+:math:`b = 1/(m l^2)` and the energy per unit inertia
+
+.. math::
+
+    E = \\tfrac12 \\dot\\theta^2 - a (1 - \\cos\\theta), \\qquad
+    \\dot E = b\\, u\\, \\dot\\theta
+
+(:math:`E = 0` upright at rest, :math:`-2a` hanging), the swing phase is
+bang-bang with one switching surface.  Let :math:`s = \\operatorname{sign}\\dot\\theta`
+and :math:`d \\in (0, 2\\pi]` the angle still to travel to the top in the
+direction of motion.  Since :math:`dE = b\\, u\\, d\\theta`, full braking
+(:math:`u = -s\\,u_{\\max}`) over the remaining arc removes exactly
+:math:`b\\, u_{\\max} d`, so the pendulum arrives at the top at rest when
+:math:`w = E / (b\\, u_{\\max} d) = 1` (the braking curve).  The law
+
+.. math::
+
+    u = s\\, u_{\\max} \\cdot \\begin{cases}
+      +1 & w < 1 - \\beta \\quad \\text{(pump: maximal } \\dot E) \\\\
+      1 - 2 (w - 1 + \\beta)/\\beta & 1 - \\beta \\le w < 1 \\\\
+      -1 & w \\ge 1 \\quad \\text{(brake onto the top)}
+    \\end{cases}
+
+pumps energy at the maximal rate, then brakes along the curve that ends at
+the upright (the boundary layer :math:`\\beta` = ``blend`` avoids chattering at
+the 20 Hz sample rate).  Near upright the oracle switches to a discrete LQR
+designed on each plant's own sampled linearisation (batched Riccati
+solution), once the unstable mode :math:`z = \\dot\\theta + \\sqrt a\\,\\theta`
+is within ``catch_margin`` of what the saturated torque can still recover,
+:math:`|z| < b\\,u_{\\max}/\\sqrt a`, and :math:`|\\theta| <` ``catch_angle``.
+
+Measured on the paper's 1600-plant grid (``default_space().grid(40)``, start
+hanging, 400 steps at 0.05 s, success = :math:`|\\theta| \\le 0.1` over the final
+5 s): 99.75 % at 50 N m and 73.8 % at 30 N m (a crude energy-pumping oracle:
+98.9 % and 71.8 %).  The failures are the long heavy plants, where the energy
+to be pumped takes more than 15 s at the torque limit.
+"""
+
+import control as ct
+import numpy as np
+
+from ._lqr import dlqr_batch, zoh_batch
+from ._validate import _show, choice, finite_array, positive
+from .exceptions import FerlArgument, FerlDimension
+from .policy import Policy
+
+__all__ = ["EnergySwingUp", "create_swingup_iosystem"]
+
+_G = 9.81
+
+
+class EnergySwingUp(Policy):
+    """Energy-based pendulum swing-up with an LQR catch (the oracle).
+
+    Parameters
+    ----------
+    u_max : float, optional
+        Torque limit (N m), 50 by default (the paper's simulations; 30 in
+        training).  Match the plant's ``u_max``.
+    dt : float, optional
+        Sample time of the catching LQR design (s).
+    g : float, optional
+        Gravitational acceleration of the model (m/s^2).
+    Q, R : array_like, optional
+        Weights of the catching LQR (``Q = diag(10, 1)``, ``R = 1e-3``).
+    catch_angle : float, optional
+        Largest :math:`|\\theta|` (rad) at which the LQR takes over (0.3).
+    catch_margin : float, optional
+        Fraction of the recoverable unstable-mode range at which the LQR
+        takes over (0.9).
+    blend : float, optional
+        Width :math:`\\beta` of the boundary layer at the braking curve (0.1).
+    params : dict, optional
+        Parameters used when no ψ is given (:meth:`act`); the nominal
+        ``{"l": 9.81, "m": 1.0}`` by default.
+
+    Notes
+    -----
+    ``oracle(x, psi)`` takes plant states (N, 2) and ψ (N, 2) in the pendulum's
+    ``("l", "m")`` order: true parameters for the oracle, or estimates
+    (non-positive estimates are clipped to 1e-3).  The catching gains are
+    recomputed only when ψ changes.
+
+    Examples
+    --------
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> plant = pendulum.plant(u_max=30.0)
+    >>> oracle = fc.EnergySwingUp(u_max=30.0)
+    >>> res = fc.rollout(plant, oracle, pendulum.NOMINAL, [np.pi, 0.0], steps=400)
+    >>> bool(fc.metrics.swingup_success(res)[0])
+    True
+    """
+
+    def __init__(self, u_max=50.0, dt=0.05, g=_G, Q=(10.0, 1.0), R=1e-3, catch_angle=0.3,
+                 catch_margin=0.9, blend=0.1, params=None):
+        self.dt = positive(dt, "dt")
+        self.g = positive(g, "g")
+        self.catch_angle = positive(catch_angle, "catch_angle")
+        self.catch_margin = positive(catch_margin, "catch_margin")
+        self.blend = positive(blend, "blend")
+        if self.blend > 1:
+            raise FerlArgument(f"blend must lie in (0, 1], got {blend!r}")
+        q = finite_array(Q, "Q")
+        self.Q = np.diag(q) if q.ndim == 1 else q
+        self.R = np.atleast_2d(finite_array(R, "R"))
+        if self.Q.shape != (2, 2) or self.R.shape != (1, 1):
+            raise FerlDimension(f"Q must be (2,) or (2, 2) and R scalar, got {self.Q.shape} "
+                                f"and {self.R.shape}")
+        self._init_common(1, positive(u_max, "u_max"), "identity", {"baseline": "EnergySwingUp"})
+        self.obs_dim = 2
+        p = {"l": 9.81, "m": 1.0, **(params or {})}
+        bad = sorted(set(p) - {"l", "m"})
+        if bad:
+            raise FerlDimension(f"params names must be 'l' and 'm', got extra {bad}")
+        self.params = np.array([[positive(p["l"], "l"), positive(p["m"], "m")]])
+        self._key = None
+        self._K = None
+
+    @property
+    def torque_limit(self):
+        """The torque limit u_max (N m), a float."""
+        return float(self.u_max[0])
+
+    def _psi(self, psi, n):
+        if psi is None:
+            return np.repeat(self.params, n, axis=0)
+        p = finite_array(psi, "psi")
+        p = p.reshape(1, -1) if p.ndim == 1 else p
+        if p.ndim != 2 or p.shape[1] != 2:
+            raise FerlDimension(f"psi must have shape (N, 2) with columns (l, m), got "
+                                f"{_show(p)}")
+        if p.shape[0] == 1 and n > 1:
+            p = np.repeat(p, n, axis=0)
+        if p.shape[0] != n:
+            raise FerlDimension(f"psi has {p.shape[0]} rows but the states have {n}")
+        return np.maximum(p, 1e-3)
+
+    def gains(self, psi):
+        """Catching LQR gains (N, 2), one per plant (batched ``dlqr``)."""
+        psi = self._psi(psi, np.atleast_2d(psi).shape[0])
+        if self._key is not None and self._key.shape == psi.shape and \
+                np.array_equal(self._key, psi):
+            return self._K
+        l, m = psi[:, 0], psi[:, 1]
+        N = l.shape[0]
+        A = np.zeros((N, 2, 2))
+        A[:, 0, 1] = 1.0
+        A[:, 1, 0] = self.g / l
+        B = np.zeros((N, 2, 1))
+        B[:, 1, 0] = 1.0 / (m * l**2)
+        Ad, Bd = zoh_batch(A, B, self.dt)
+        K, _ = dlqr_batch(Ad, Bd, self.Q, self.R)
+        self._key, self._K = psi.copy(), K[:, 0, :]
+        return self._K
+
+    def energy(self, x, psi=None):
+        """Energy per unit inertia E (N,), zero upright at rest."""
+        xb = np.atleast_2d(np.asarray(x, dtype=float))
+        a = self.g / self._psi(psi, xb.shape[0])[:, 0]
+        return 0.5 * xb[:, 1] ** 2 - a * (1.0 - np.cos(xb[:, 0]))
+
+    def catching(self, x, psi=None):
+        """Boolean mask (N,): which plants are under the catching LQR."""
+        xb = np.atleast_2d(np.asarray(x, dtype=float))
+        p = self._psi(psi, xb.shape[0])
+        th = np.mod(xb[:, 0] + np.pi, 2 * np.pi) - np.pi
+        a, b = self.g / p[:, 0], 1.0 / (p[:, 1] * p[:, 0] ** 2)
+        z = xb[:, 1] + np.sqrt(a) * th
+        return (np.abs(th) < self.catch_angle) & \
+            (np.abs(z) < self.catch_margin * b * self.torque_limit / np.sqrt(a))
+
+    def __call__(self, x, psi=None):
+        """Torques (N, 1) for states ``x`` (N, 2) and parameters ψ (N, 2)."""
+        xb = finite_array(x, "states")
+        single = xb.ndim == 1
+        xb = xb[None] if single else xb
+        if xb.ndim != 2 or xb.shape[1] != 2:
+            raise FerlDimension(f"states must have shape (N, 2) [theta, omega], got {xb.shape}")
+        p = self._psi(psi, xb.shape[0])
+        u_max = self.torque_limit
+        th = np.mod(xb[:, 0] + np.pi, 2 * np.pi) - np.pi
+        om = xb[:, 1]
+        a, b = self.g / p[:, 0], 1.0 / (p[:, 1] * p[:, 0] ** 2)
+        E = 0.5 * om**2 - a * (1.0 - np.cos(th))
+        s = np.where(om >= 0, 1.0, -1.0)
+        d = np.where(s * th < 0, np.abs(th), 2 * np.pi - np.abs(th))
+        w = E / (b * u_max * np.maximum(d, 1e-9))
+        lo = 1.0 - self.blend
+        frac = np.where(w < lo, 1.0, np.where(w >= 1.0, -1.0, 1.0 - 2.0 * (w - lo) / self.blend))
+        u_swing = s * u_max * frac
+        K = self.gains(p)
+        u_lqr = -(K[:, 0] * th + K[:, 1] * om)
+        z = om + np.sqrt(a) * th
+        catch = (np.abs(th) < self.catch_angle) & \
+            (np.abs(z) < self.catch_margin * b * u_max / np.sqrt(a))
+        u = np.clip(np.where(catch, u_lqr, u_swing), -u_max, u_max)[:, None]
+        return u[0] if single else u
+
+    def act(self, x):
+        """Torques for states ``x`` at the parameters given at construction."""
+        return self(x, None)
+
+    def _act_obs(self, obs):
+        return self(obs, None)
+
+    def __repr__(self):
+        return f"EnergySwingUp(u_max={self.torque_limit:g}, dt={self.dt:g})"
+
+
+def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None, name=None,
+                            inputs=None, outputs=None, **kwargs):
+    """The swing-up oracle as a discrete python-control block.
+
+    Parameters
+    ----------
+    u_max, dt : float, optional
+        As for :class:`EnergySwingUp`.
+    scheduling : {"input", "fixed"}, optional
+        ``"input"``: l and m are inputs (true values or an estimator's
+        ``l_hat``, ``m_hat`` connected to them); ``"fixed"``: they are the
+        block's ``params`` (overridable in ``ct.input_output_response``).
+    params : dict, optional
+        ``{"l": ..., "m": ...}`` for ``scheduling="fixed"`` (nominal by default).
+    name : str, optional
+    inputs : list of str, optional
+        ``["theta", "omega"]`` (+ ``["l", "m"]`` when scheduled by input).
+    outputs : list of str, optional
+        ``["u"]``.
+    **kwargs
+        Other :class:`EnergySwingUp` options (``Q``, ``R``, ``catch_angle``,
+        ``catch_margin``, ``blend``, ``g``).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Static, discrete at ``dt``; ``sys.oracle`` is the :class:`EnergySwingUp`.
+
+    Examples
+    --------
+    >>> ctrl = create_swingup_iosystem(u_max=30.0)
+    >>> ctrl.input_labels, ctrl.output_labels
+    (['theta', 'omega', 'l', 'm'], ['u'])
+    """
+    allowed = {"Q", "R", "catch_angle", "catch_margin", "blend", "g"}
+    bad = sorted(set(kwargs) - allowed)
+    if bad:
+        raise FerlArgument(f"create_swingup_iosystem() got unknown keyword(s) {bad}; "
+                           f"accepted: {sorted(allowed)}")
+    choice(scheduling, "scheduling", {"input", "fixed"})
+    oracle = EnergySwingUp(u_max=u_max, dt=dt, params=params, **kwargs)
+    fixed = {"l": float(oracle.params[0, 0]), "m": float(oracle.params[0, 1])}
+    n_in = 4 if scheduling == "input" else 2
+    in_names = list(inputs) if inputs is not None else \
+        ["theta", "omega", "l", "m"][:n_in]
+    out_names = list(outputs) if outputs is not None else ["u"]
+    if len(in_names) != n_in or len(out_names) != 1:
+        raise FerlDimension(f"expected {n_in} input names and 1 output name, got "
+                            f"{in_names} and {out_names}")
+
+    def outfcn(t, x, u, prm):
+        u = np.asarray(u, dtype=float).reshape(-1)
+        psi = u[2:4] if scheduling == "input" else \
+            np.array([prm.get("l", fixed["l"]), prm.get("m", fixed["m"])], dtype=float)
+        return oracle(u[None, :2], psi[None])[0]
+
+    sys = ct.nlsys(None, outfcn, inputs=in_names, outputs=out_names, dt=oracle.dt,
+                   params={} if scheduling == "input" else fixed, name=name or "swingup")
+    sys.oracle = oracle
+    return sys

@@ -1,0 +1,59 @@
+"""Classical baselines: PID, LQR, gain-scheduled LQR, swing-up oracle.
+
+Every baseline is both a batched rollout controller ``(x, psi) -> u`` (a
+:class:`ferl_ctrl.Policy`, or a stateful object with ``reset`` for the PID and
+the slung-load tracker) and a discrete python-control block from a
+``create_*_iosystem`` factory:
+
+=====================================  ==============================================
+rollout controller                     python-control block
+=====================================  ==============================================
+:class:`PID`                           :func:`create_pid_iosystem`
+:class:`LQR`                           :func:`create_lqr_iosystem`
+:class:`GainScheduledLQR`              :func:`create_gainsched_lqr_iosystem`
+                                       (``ct.create_statefbk_iosystem`` with
+                                       ``gainsched_indices``)
+:class:`EnergySwingUp` (pendulum)      :func:`create_swingup_iosystem`
+:class:`SlungLoadTracker`              :func:`create_slung_load_tracker_iosystem`
+=====================================  ==============================================
+
+The implementations live in private modules (``_pid``, ``_lqr``,
+``_swingup``, ``_tracker``) to keep each file short; import them from here
+or from ``ferl_ctrl``.
+
+Examples
+--------
+>>> import numpy as np, ferl_ctrl as fc
+>>> from ferl_ctrl.models import pendulum
+>>> plant = pendulum.plant(u_max=50.0)
+>>> psi = np.array([[6.0, 0.5], [8.0, 2.0]])
+>>> res = fc.rollout(plant, fc.EnergySwingUp(u_max=50.0), psi, [np.pi, 0.0], steps=400)
+>>> fc.metrics.swingup_success(res).tolist()
+[True, True]
+"""
+
+from ._lqr import (
+    LQR,
+    GainScheduledLQR,
+    create_gainsched_lqr_iosystem,
+    create_lqr_iosystem,
+    dlqr_batch,
+    linearize_batch,
+    zoh_batch,
+)
+from ._pid import PID, create_pid_iosystem
+from ._swingup import EnergySwingUp, create_swingup_iosystem
+
+__all__ = [
+    "PID",
+    "create_pid_iosystem",
+    "LQR",
+    "create_lqr_iosystem",
+    "GainScheduledLQR",
+    "create_gainsched_lqr_iosystem",
+    "EnergySwingUp",
+    "create_swingup_iosystem",
+    "linearize_batch",
+    "zoh_batch",
+    "dlqr_batch",
+]

@@ -1,0 +1,356 @@
+"""Scores of closed-loop trajectories: success, tracking RMSE, statistics.
+
+* :func:`swingup_success` - did each pendulum of a batch end upright and stay
+  there?  The default is the criterion of the paper's statistics (hold
+  :math:`|\\operatorname{wrap}\\theta| \\le 0.1` rad over the final 5 s of the
+  20 s episode); ``criterion="benchmark"`` is the looser test of the
+  generalisation benchmark the paper cites (:math:`\\pi/3` over the final 100
+  steps).  A trajectory with NaN in its window (a plant that left its valid
+  region) is a failure.
+* :func:`failure_rate`, :func:`failure_map` - over a parameter grid.
+* :func:`tracking_rmse` - RMSE per axis and in 3-D, over consecutive time
+  windows (the paper's table uses 15 s windows).
+* :func:`summary_statistics`, :func:`mann_whitney` - median, quartiles and a
+  two-sided Mann-Whitney U test (``scipy.stats.mannwhitneyu``) across trials.
+
+.. math::
+
+    \\text{success}_i = \\bigwedge_{k \\ge T - n_h}
+        |\\operatorname{wrap}(\\theta_{i,k})| \\le \\text{tol}, \\qquad
+    \\text{RMSE}_w = \\sqrt{\\tfrac{1}{|w|}\\textstyle\\sum_{k \\in w}
+        \\lVert p_k - p^{\\rm ref}_k \\rVert^2}
+
+Examples
+--------
+>>> import numpy as np
+>>> from ferl_ctrl import metrics
+>>> theta = np.zeros((2, 401)); theta[1, -1] = 0.5   # the second falls at the end
+>>> metrics.swingup_success(theta, dt=0.05).tolist()
+[True, False]
+"""
+
+import numpy as np
+
+from ._validate import _show, choice, no_extra_kwargs, positive
+from .exceptions import FerlArgument, FerlDimension, FerlValueError
+
+__all__ = [
+    "SUCCESS_TOL",
+    "SUCCESS_HOLD",
+    "BENCHMARK_TOL",
+    "BENCHMARK_STEPS",
+    "swingup_success",
+    "failure_rate",
+    "failure_map",
+    "tracking_rmse",
+    "summary_statistics",
+    "mann_whitney",
+]
+
+SUCCESS_TOL = 0.1
+"""Default angle bound of the swing-up success test (rad)."""
+SUCCESS_HOLD = 5.0
+"""Default final window of the swing-up success test (s of the 20 s episode)."""
+BENCHMARK_TOL = np.pi / 3
+"""Angle bound of the cited generalisation benchmark (rad)."""
+BENCHMARK_STEPS = 100
+"""Final window of the cited generalisation benchmark (steps)."""
+
+
+def _wrap(theta):
+    return np.mod(theta + np.pi, 2 * np.pi) - np.pi
+
+
+def _angles(traj, angle):
+    """Angle trajectories (N, T+1) from an array or a RolloutResult."""
+    if hasattr(traj, "states") and hasattr(traj, "state_names"):
+        if angle not in traj.state_names:
+            raise FerlDimension(
+                f"angle state {angle!r} is not among the states {traj.state_names}"
+            )
+        return np.asarray(traj.state(angle), dtype=float), float(traj.time[1] - traj.time[0])
+    try:
+        arr = np.asarray(traj, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise FerlArgument(
+            f"trajectories must be a RolloutResult or a numeric array, got {_show(traj)}"
+        ) from err
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    if arr.ndim == 3:  # states (N, T+1, n_x): theta is the first column
+        arr = arr[:, :, 0]
+    if arr.ndim != 2:
+        raise FerlDimension(
+            f"angle trajectories must have shape (T+1,), (N, T+1) or (N, T+1, n_x), "
+            f"got {arr.shape}"
+        )
+    return arr, None
+
+
+def swingup_success(trajectories, dt=None, tol=SUCCESS_TOL, hold=SUCCESS_HOLD,
+                    criterion="paper", angle="theta", **kwargs):
+    """Which swing-ups ended upright and held there.
+
+    Parameters
+    ----------
+    trajectories : RolloutResult or array_like
+        A :class:`ferl_ctrl.RolloutResult` (its ``angle`` state is used), an
+        array of angles (N, T+1) or (T+1,), or states (N, T+1, n_x) whose
+        first column is the angle.
+    dt : float, optional
+        Sample time (s); taken from a RolloutResult, otherwise required
+        unless ``criterion="benchmark"``.
+    tol : float, optional
+        Bound on :math:`|\\operatorname{wrap}\\theta|` (rad), 0.1 by default.
+    hold : float, optional
+        Length of the final window (s), 5 by default.
+    criterion : {"paper", "benchmark"}, optional
+        ``"paper"`` uses ``tol`` and ``hold``; ``"benchmark"`` the cited
+        generalisation benchmark's :math:`\\pi/3` over the final 100 samples
+        (``tol`` and ``hold`` ignored).
+    angle : str, optional
+        State name of the angle in a RolloutResult.
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+        True where every sample of the final window (the last
+        ``round(hold / dt) + 1`` samples, so that the 5 s window of a 400-step
+        episode is t in [15, 20] s) satisfies the bound.  NaN anywhere in the
+        window counts as failure.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> th = np.full((3, 401), 0.05)
+    >>> th[1, 350] = np.nan          # left its valid region: failure
+    >>> th[2, :] = np.pi / 4         # fine for the benchmark only
+    >>> swingup_success(th, dt=0.05).tolist()
+    [True, False, False]
+    >>> swingup_success(th, criterion="benchmark").tolist()
+    [True, False, True]
+    """
+    no_extra_kwargs(kwargs, "swingup_success")
+    choice(criterion, "criterion", {"paper", "benchmark"})
+    theta, dt_traj = _angles(trajectories, angle)
+    if criterion == "benchmark":
+        tol, n_hold = BENCHMARK_TOL, BENCHMARK_STEPS
+    else:
+        tol = positive(tol, "tol")
+        hold = positive(hold, "hold", strict=False)
+        dt = dt_traj if dt is None else positive(dt, "dt")
+        if dt is None:
+            raise FerlArgument("swingup_success needs dt (s) unless given a RolloutResult")
+        n_hold = int(round(hold / dt)) + 1
+    if n_hold > theta.shape[1]:
+        raise FerlValueError(
+            f"the final window ({n_hold} samples) is longer than the trajectories "
+            f"({theta.shape[1]} samples)"
+        )
+    win = theta[:, theta.shape[1] - n_hold:]
+    with np.errstate(invalid="ignore"):
+        ok = np.abs(_wrap(win)) <= tol
+    return np.all(ok & np.isfinite(win), axis=1)
+
+
+def failure_rate(success):
+    """Fraction of failures in a boolean success array.
+
+    Examples
+    --------
+    >>> failure_rate([True, True, False, True])
+    0.25
+    """
+    s = np.asarray(success)
+    if s.size == 0:
+        raise FerlValueError("failure_rate needs at least one trial, got an empty array")
+    if s.dtype != bool:
+        raise FerlArgument(f"success must be booleans, got dtype {s.dtype}")
+    return float(1.0 - s.mean())
+
+
+def failure_map(success, psi, names=("l", "m")):
+    """Failures over a two-parameter grid, ready for ``pcolormesh``.
+
+    Parameters
+    ----------
+    success : array_like of bool, shape (N,)
+    psi : array_like, shape (N, 2)
+        Parameters of each trial (a full grid, e.g. ``space.grid(40)``).
+    names : (str, str), optional
+        Names of the two columns (reported back).
+
+    Returns
+    -------
+    dict
+        ``{names[0]: (n0,) grid values, names[1]: (n1,) grid values,
+        "failed": (n1, n0) bool array, "rate": float}``; ``failed[j, i]`` is the
+        trial at ``(values0[i], values1[j])``, NaN-free; missing grid points
+        are reported as failures.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> psi = np.array([[6.0, 1.0], [8.0, 1.0], [6.0, 2.0], [8.0, 2.0]])
+    >>> fm = failure_map([True, False, True, True], psi)
+    >>> fm["failed"].astype(int).tolist(), fm["rate"]
+    ([[0, 1], [0, 0]], 0.25)
+    """
+    s = np.asarray(success)
+    p = np.asarray(psi, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] != s.shape[0]:
+        raise FerlDimension(
+            f"psi must have shape (N, 2) with N = len(success) = {s.shape[0]}, got {p.shape}"
+        )
+    v0, i0 = np.unique(p[:, 0], return_inverse=True)
+    v1, i1 = np.unique(p[:, 1], return_inverse=True)
+    failed = np.ones((v1.size, v0.size), dtype=bool)
+    failed[i1, i0] = ~s.astype(bool)
+    return {names[0]: v0, names[1]: v1, "failed": failed, "rate": failure_rate(s.astype(bool))}
+
+
+def tracking_rmse(position, reference, time=None, window=15.0, start=0.0, axes=("x", "y", "z"),
+                  **kwargs):
+    """Tracking RMSE per axis and in 3-D, per time window.
+
+    Parameters
+    ----------
+    position, reference : array_like, shape (T, n_a) or (N, T, n_a)
+        Tracked and desired positions (``n_a`` axes, usually 3).
+    time : array_like, shape (T,), optional
+        Sample times; without it the whole trajectory is one window.
+    window : float or None, optional
+        Window length (s); 15 s (the paper's table) by default; ``None``
+        for one window over everything after ``start``.
+    start : float, optional
+        Time where the first window begins.
+    axes : sequence of str, optional
+        Axis names (keys of the result).
+
+    Returns
+    -------
+    dict
+        ``"t0"``, ``"t1"``: window bounds, shape (W,); one entry per axis and
+        ``"3d"``, each (W,) or (N, W).  Windows are half open
+        :math:`[t_0, t_1)`; the last full window may end exactly at the final
+        sample.  Incomplete windows at the end are dropped.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(1501) * 0.02                     # 0 .. 30 s
+    >>> ref = np.zeros((t.size, 3))
+    >>> pos = np.c_[np.full(t.size, 0.1), np.zeros(t.size), np.where(t < 15, 0.0, 0.2)]
+    >>> r = tracking_rmse(pos, ref, t, window=15.0)
+    >>> r["x"].round(3).tolist(), r["z"].round(3).tolist(), r["3d"].round(4).tolist()
+    ([0.1, 0.1], [0.0, 0.2], [0.1, 0.2236])
+    """
+    no_extra_kwargs(kwargs, "tracking_rmse")
+    pos = np.asarray(position, dtype=float)
+    ref = np.asarray(reference, dtype=float)
+    if pos.shape != ref.shape or pos.ndim not in (2, 3):
+        raise FerlDimension(
+            f"position and reference must have the same shape (T, n_a) or (N, T, n_a), got "
+            f"{pos.shape} and {ref.shape}"
+        )
+    axes = tuple(axes)
+    if len(axes) != pos.shape[-1]:
+        raise FerlDimension(f"axes {axes} do not match {pos.shape[-1]} columns")
+    T = pos.shape[-2]
+    err2 = (pos - ref) ** 2
+    if time is None or window is None:
+        t = np.arange(T, dtype=float) if time is None else np.asarray(time, float)
+        if t.shape != (T,):
+            raise FerlDimension(f"time must have shape ({T},), got {t.shape}")
+        masks = [t >= start]
+        t0, t1 = np.array([max(start, t[0])]), np.array([t[-1]])
+    else:
+        t = np.asarray(time, dtype=float)
+        if t.shape != (T,):
+            raise FerlDimension(f"time must have shape ({T},), got {t.shape}")
+        window = positive(window, "window")
+        eps = 1e-9 * window
+        n_win = int(np.floor((t[-1] - start + eps) / window))
+        if n_win < 1:
+            raise FerlValueError(
+                f"the trajectory ({t[0]:g}..{t[-1]:g} s) is shorter than one window "
+                f"({window:g} s from {start:g} s)"
+            )
+        t0 = start + window * np.arange(n_win)
+        t1 = t0 + window
+        masks = [(t >= a - eps) & (t < b - eps) for a, b in zip(t0, t1)]
+        if not masks[-1].any():  # pragma: no cover - defensive
+            masks[-1] = (t >= t0[-1] - eps) & (t <= t1[-1] + eps)
+    out = {"t0": t0, "t1": t1}
+    per_axis = np.stack([err2[..., m, :].mean(axis=-2) for m in masks], axis=-1)  # (..., n_a, W)
+    for j, name in enumerate(axes):
+        out[name] = np.sqrt(per_axis[..., j, :])
+    out["3d"] = np.sqrt(per_axis.sum(axis=-2))
+    return out
+
+
+def summary_statistics(values, axis=-1):
+    """Median, quartiles, mean, min and max across trials (NaN-aware).
+
+    Parameters
+    ----------
+    values : array_like
+        E.g. failure rates of repeated trials.
+    axis : int, optional
+        Axis of the trials.
+
+    Returns
+    -------
+    dict
+        ``median, q1, q3, iqr, mean, min, max, n``.
+
+    Examples
+    --------
+    >>> s = summary_statistics([0.1, 0.2, 0.3, 0.4, 0.5])
+    >>> float(s["median"]), float(s["q1"]), float(s["q3"]), s["n"]
+    (0.3, 0.2, 0.4, 5)
+    """
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        raise FerlValueError("summary_statistics needs at least one value")
+    q1, med, q3 = np.nanpercentile(v, [25, 50, 75], axis=axis)
+    return {"median": med, "q1": q1, "q3": q3, "iqr": q3 - q1, "mean": np.nanmean(v, axis=axis),
+            "min": np.nanmin(v, axis=axis), "max": np.nanmax(v, axis=axis),
+            "n": int(v.shape[axis])}
+
+
+def mann_whitney(a, b, alternative="two-sided"):
+    """Mann-Whitney U test between two methods' trial results (scipy).
+
+    Parameters
+    ----------
+    a, b : array_like, 1-D
+        Results of the trials of each method (NaN dropped).
+    alternative : {"two-sided", "less", "greater"}, optional
+
+    Returns
+    -------
+    dict
+        ``statistic`` (U of ``a``), ``pvalue``, ``n_a``, ``n_b``, and the
+        medians ``median_a``, ``median_b``.
+
+    Examples
+    --------
+    >>> r = mann_whitney([0.10, 0.12, 0.11, 0.13, 0.09], [0.30, 0.28, 0.31, 0.29, 0.33])
+    >>> float(r["statistic"]), round(float(r["pvalue"]), 4)
+    (0.0, 0.0079)
+    """
+    from scipy import stats
+
+    choice(alternative, "alternative", {"two-sided", "less", "greater"})
+    x = np.asarray(a, dtype=float).ravel()
+    y = np.asarray(b, dtype=float).ravel()
+    x, y = x[np.isfinite(x)], y[np.isfinite(y)]
+    if x.size < 1 or y.size < 1:
+        raise FerlValueError(
+            f"mann_whitney needs at least one finite value per method, got {x.size} and {y.size}"
+        )
+    res = stats.mannwhitneyu(x, y, alternative=alternative)
+    return {"statistic": float(res.statistic), "pvalue": float(res.pvalue), "n_a": int(x.size),
+            "n_b": int(y.size), "median_a": float(np.median(x)), "median_b": float(np.median(y))}
+
