@@ -26,10 +26,44 @@ from .policy import (
     register_observation,
 )
 from .sim import RolloutResult, rollout
+from . import metrics  # noqa: E402  (scores: ferl_ctrl.metrics)
+from .baselines import (  # noqa: E402
+    LQR,
+    PID,
+    EnergySwingUp,
+    GainScheduledLQR,
+    create_gainsched_lqr_iosystem,
+    create_lqr_iosystem,
+    create_pid_iosystem,
+    create_swingup_iosystem,
+)
+from .metrics import (  # noqa: E402
+    failure_map,
+    failure_rate,
+    mann_whitney,
+    summary_statistics,
+    swingup_success,
+    tracking_rmse,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "metrics",
+    "LQR",
+    "PID",
+    "EnergySwingUp",
+    "GainScheduledLQR",
+    "create_gainsched_lqr_iosystem",
+    "create_lqr_iosystem",
+    "create_pid_iosystem",
+    "create_swingup_iosystem",
+    "failure_map",
+    "failure_rate",
+    "mann_whitney",
+    "summary_statistics",
+    "swingup_success",
+    "tracking_rmse",
     "FerlArgument",
     "FerlDimension",
     "FerlError",
