@@ -4,6 +4,7 @@ The flat public API; see the user guide for the pipeline
 ParameterSpace -> fcm -> train_policies -> FuzzyEnsemble -> python-control blocks.
 """
 
+from . import plotting
 from .ensemble import FuzzyEnsemble, create_ensemble_iosystem, linearize_closed_loop
 from .exceptions import (
     FerlArgument,
@@ -15,6 +16,7 @@ from .exceptions import (
 from .fuzzy import FuzzyPartition, choose_n_clusters, fcm
 from .params import ParameterSpace
 from .plant import Plant
+from .plotting import plot_partition
 from .policy import (
     OBSERVATIONS,
     CallablePolicy,
@@ -77,6 +79,8 @@ __all__ = [
     "fcm",
     "ParameterSpace",
     "Plant",
+    "plot_partition",
+    "plotting",
     "OBSERVATIONS",
     "CallablePolicy",
     "LinearPolicy",
