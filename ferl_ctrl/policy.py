@@ -668,8 +668,8 @@ class PolicyBank:
                 if obs.shape[1] != K.shape[2]:
                     raise FerlDimension(f"linear policies take observations of width "
                                         f"{K.shape[2]} ({obs_name!r}), got {obs.shape[1]}")
-                u = u_ref[:, None, :] - np.einsum(
-                    "kan,kmn->kma", K, obs[None] - x_ref[:, None, :])
+                u = u_ref[:, None, :] - (obs[None] - x_ref[:, None, :]) @ \
+                    K.transpose(0, 2, 1)
                 out[idx] = np.clip(u, -u_max[:, None, :], u_max[:, None, :])
             else:
                 out[idx[0]] = impl._act_obs(impl.observe(xb))
