@@ -13,6 +13,14 @@ from .exceptions import (
     FerlMissingDependency,
     FerlValueError,
 )
+from .estimator import (
+    BatchRLS,
+    ChangeDetection,
+    EstimatorInTheLoop,
+    ModelEstimator,
+    RLS,
+    create_rls_estimator,
+)
 from .fuzzy import FuzzyPartition, choose_n_clusters, fcm
 from .params import ParameterSpace
 from .plant import Plant
@@ -71,6 +79,12 @@ __all__ = [
     "FerlError",
     "FerlMissingDependency",
     "FerlValueError",
+    "BatchRLS",
+    "ChangeDetection",
+    "EstimatorInTheLoop",
+    "ModelEstimator",
+    "RLS",
+    "create_rls_estimator",
     "FuzzyEnsemble",
     "create_ensemble_iosystem",
     "linearize_closed_loop",

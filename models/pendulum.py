@@ -230,7 +230,7 @@ def params_to_rls(params, g=G):
     return np.stack([1.0 / (m * l**2), positive(g, "g") / l], axis=-1)
 
 
-def rls_regression(x_prev, x, u_prev, dt, scheme="midpoint", u_max=None, g=G):
+def rls_regression(x_prev, x, u_prev, dt, scheme="average", u_max=None, g=G):
     """One RLS regression sample from two measured states.
 
     The paper's linear regression of the pendulum is
@@ -246,14 +246,26 @@ def rls_regression(x_prev, x, u_prev, dt, scheme="midpoint", u_max=None, g=G):
     term is then exact (``u_prev`` is constant over the interval); the
     gravity term needs the mean of :math:`\\sin\\theta`, approximated by
 
-    * ``"midpoint"`` (default): :math:`\\sin\\bigl(\\theta_{k-1} +
-      \\operatorname{wrap}(\\theta_k - \\theta_{k-1})/2\\bigr)`, bias
-      :math:`O(dt^2)`: the relative error of the gravity term is about
-      :math:`(\\omega\\,dt)^2/24 + |\\ddot\\theta|\\,dt^2/8` (< 0.1 % for
-      :math:`|\\omega| < 3` rad/s at dt = 0.05 s);
+    * ``"average"`` (default): the mean of :math:`\\sin\\theta` over the
+      interval for a quadratic :math:`\\theta(t)` through both samples with
+      curvature :math:`\\ddot\\theta \\approx y`,
+
+      .. math::
+
+          \\overline{\\sin\\theta} \\approx \\sin\\bar\\theta\\,
+          \\operatorname{sinc}\\!\\left(\\frac{\\Delta\\theta}{2}\\right)
+          - \\cos\\bar\\theta\\, \\frac{y\\,dt^2}{12}, \\quad
+          \\bar\\theta = \\theta_{k-1} + \\frac{\\Delta\\theta}{2}, \\;
+          \\Delta\\theta = \\operatorname{wrap}(\\theta_k - \\theta_{k-1}),
+
+      bias :math:`O(dt^3)` (residual < 1e-6 rad/s^2 on a 50 N m swing at
+      dt = 0.05 s, the plant's own RK4 error);
+    * ``"midpoint"``: :math:`\\sin\\bar\\theta`, bias :math:`O(dt^2)`:
+      relative error of the gravity term about :math:`(\\omega\\,dt)^2/24 +
+      |\\ddot\\theta|\\,dt^2/8` (0.02 % on l in that swing);
     * ``"start"``: :math:`\\sin\\theta_{k-1}`, bias :math:`O(dt)`: about
-      :math:`\\tfrac{dt}{2}\\,\\omega\\cos\\theta` in the regressor, i.e. up to
-      7 % of the gravity term at 3 rad/s.
+      :math:`\\tfrac{dt}{2}\\,\\omega\\cos\\theta` in the regressor (1.7 % on
+      the mass in that swing).
 
     Parameters
     ----------
@@ -264,8 +276,8 @@ def rls_regression(x_prev, x, u_prev, dt, scheme="midpoint", u_max=None, g=G):
         Torque applied over the interval (held).
     dt : float
         Sample time (s).
-    scheme : {"midpoint", "start"}, optional
-        Where :math:`\\sin\\theta` is evaluated.
+    scheme : {"average", "midpoint", "start"}, optional
+        How the mean of :math:`\\sin\\theta` over the interval is formed.
     u_max : float, optional
         If given, ``u_prev`` is saturated to +-u_max first (pass the plant's
         limit when ``u_prev`` is the controller's request, not the applied
@@ -288,14 +300,14 @@ def rls_regression(x_prev, x, u_prev, dt, scheme="midpoint", u_max=None, g=G):
     >>> x1 = p.step(x0, u0, {"l": 7.0, "m": 2.0})
     >>> phi, y = rls_regression(x0, x1, u0, 0.05)
     >>> theta = params_to_rls({"l": 7.0, "m": 2.0})
-    >>> bool(abs(phi @ theta - y) < 1e-3 * abs(y))
+    >>> bool(abs(phi @ theta - y) < 1e-6 * abs(y))
     True
     """
     from ferl_ctrl._validate import _show, choice
     from ferl_ctrl.exceptions import FerlDimension, FerlValueError
 
     dt = positive(dt, "dt")
-    choice(scheme, "scheme", {"midpoint", "start"})
+    choice(scheme, "scheme", {"average", "midpoint", "start"})
     xp, xk = np.asarray(x_prev, float), np.asarray(x, float)
     single = xp.ndim == 1 and xk.ndim == 1
     xp, xk = np.atleast_2d(xp), np.atleast_2d(xk)
@@ -317,8 +329,14 @@ def rls_regression(x_prev, x, u_prev, dt, scheme="midpoint", u_max=None, g=G):
     elif np.any(np.isinf(u)):
         raise FerlValueError(f"u_prev must not be infinite, got {_show(u)}")
     dtheta = np.mod(xk[:, 0] - xp[:, 0] + np.pi, 2 * np.pi) - np.pi
-    s = np.sin(xp[:, 0] + 0.5 * dtheta) if scheme == "midpoint" else np.sin(xp[:, 0])
     y = (xk[:, 1] - xp[:, 1]) / dt
+    if scheme == "start":
+        s = np.sin(xp[:, 0])
+    else:
+        mid = xp[:, 0] + 0.5 * dtheta
+        s = np.sin(mid)
+        if scheme == "average":
+            s = s * np.sinc(dtheta / (2 * np.pi)) - np.cos(mid) * y * dt**2 / 12
     phi = np.stack(np.broadcast_arrays(u, s), axis=-1)
     y = np.broadcast_to(y, (phi.shape[0],)).copy()
     return (phi[0], float(y[0])) if single else (phi, y)
