@@ -518,50 +518,63 @@ class CallablePolicy(Policy):
 
 # ----------------------------------------------------------------------------- the bank
 class _MLPStack:
-    """Same-architecture MLPs evaluated together (column layout, float32)."""
+    """Same-architecture MLPs evaluated together (float32, column layout).
+
+    Biases are folded into the matmuls: the input carries a row of ones and
+    every hidden layer a constant row (its activation of 1), so each layer is
+    one ``mm``/``bmm`` into a preallocated buffer, then one in-place
+    activation: no bias adds, no copies, no loop over policies.
+    """
 
     def __init__(self, pols):
         K = len(pols)
-        self.K, self.n_act = K, pols[0].n_act
+        self.K, self.n_act, self.n_in = K, pols[0].n_act, pols[0].obs_dim
         self.hidden = pols[0].hidden_activation
         self.tanh = pols[0].output_activation == "tanh"
-        self.W0 = torch.cat([p.weights[0] for p in pols]).contiguous()      # (K*h1, in)
-        self.b0 = torch.cat([p.biases[0] for p in pols])[:, None].contiguous()
-        self.Ws = [torch.stack([p.weights[i] for p in pols]).contiguous()   # (K, out, in)
-                   for i in range(1, len(pols[0].weights))]
-        self.bs = [torch.stack([p.biases[i] for p in pols])[:, :, None].contiguous()
-                   for i in range(1, len(pols[0].weights))]
+        c = {"relu": 1.0, "identity": 1.0, "tanh": float(np.tanh(1.0))}[self.hidden]
+        L = len(pols[0].weights64)
+        mats = []
+        for i in range(L):
+            blocks = []
+            for p in pols:
+                W, b = p.weights64[i], p.biases64[i]
+                scale = 1.0 if i == 0 else 1.0 / c      # previous constant row holds c
+                blk = np.hstack([W, b[:, None] * scale])
+                if i < L - 1:                           # constant row: pre-activation 1
+                    one = np.zeros((1, blk.shape[1]))
+                    one[0, -1] = scale
+                    blk = np.vstack([blk, one])
+                blocks.append(blk)
+            mats.append(np.stack(blocks))
+        self.W0 = torch.tensor(mats[0].reshape(-1, mats[0].shape[2]), dtype=torch.float32)
+        self.Ws = [torch.tensor(m, dtype=torch.float32) for m in mats[1:]]
+        self.rows = [m.shape[1] for m in mats]
         umax = [p.u_max if p.u_max is not None else np.full(self.n_act, np.inf) for p in pols]
         self.u_max = np.stack(umax)[:, None, :]                             # (K, 1, n_act)
-        self._bufs = {}
+        self._n = None
 
-    def buffers(self, n):
-        if n not in self._bufs:
-            sizes = [self.W0.shape[0] // self.K] + [W.shape[1] for W in self.Ws]
-            self._bufs = {n: [torch.empty(self.K, s, n) for s in sizes]}
-        return self._bufs[n]
+    def _buffers(self, n):
+        if self._n != n:
+            self._obs = np.ones((self.n_in + 1, n), dtype=np.float32)
+            self._obs_t = torch.from_numpy(self._obs)
+            self._bufs = [torch.empty(self.K, r, n) for r in self.rows]
+            self._n = n
 
-    def forward(self, obs32t):
-        """obs32t: (in, N) float32 tensor -> (K, n_act, N) float32 tensor (pre-output)."""
-        n = obs32t.shape[1]
-        bufs = self.buffers(n)
-        h = bufs[0]
-        torch.addmm(self.b0, self.W0, obs32t, out=h.view(-1, n))
-        for W, b, out in zip(self.Ws, self.bs, bufs[1:]):
-            _apply(h, self.hidden)
-            torch.baddbmm(b, W, h, out=out)
-            h = out
-        if len(bufs) == 1:
-            pass
-        return h
-
-    def act(self, obs32t):
-        """(K, N, n_act) float64 actions."""
+    def act(self, obs):
+        """Actions (K, N, n_act) float64 from observations (N, n_in)."""
+        n = obs.shape[0]
         with torch.inference_mode():
-            z = self.forward(obs32t)
+            self._buffers(n)
+            np.copyto(self._obs[: self.n_in], obs.T)
+            h = self._bufs[0]
+            torch.mm(self.W0, self._obs_t, out=h.view(-1, n))
+            for W, out in zip(self.Ws, self._bufs[1:]):
+                _apply(h, self.hidden)
+                torch.bmm(W, h, out=out)
+                h = out
             if self.tanh:
-                torch.tanh_(z)
-            z = z.transpose(1, 2).double().numpy()
+                torch.tanh_(h)
+            z = h.transpose(1, 2).numpy().astype(np.float64)
         return z * self.u_max if self.tanh else np.clip(z, -self.u_max, self.u_max)
 
 
@@ -657,12 +670,10 @@ class PolicyBank:
                 obs_cache[obs_name] = observe(obs_name, xb)
             obs = obs_cache[obs_name]
             if kind == "mlp":
-                width = impl.W0.shape[1]
-                if obs.shape[1] != width:
-                    raise FerlDimension(f"MLPs take observations of width {width} "
+                if obs.shape[1] != impl.n_in:
+                    raise FerlDimension(f"MLPs take observations of width {impl.n_in} "
                                         f"({obs_name!r}), got {obs.shape[1]}")
-                obs_t = torch.from_numpy(np.ascontiguousarray(obs.T, dtype=np.float32))
-                out[idx] = impl.act(obs_t)
+                out[idx] = impl.act(obs)
             elif kind == "linear":
                 K, x_ref, u_ref, u_max = impl
                 if obs.shape[1] != K.shape[2]:

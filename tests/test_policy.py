@@ -105,19 +105,22 @@ def test_callable_policy():
 
 def test_bank_equals_individual_policies(states):
     pols = [_mlp(i) for i in range(5)] + [_mlp(9, sizes=(3, 4, 1))] + \
+        [_mlp(i, hidden_activation="tanh") for i in range(2)] + \
+        [_mlp(i, sizes=(3, 5, 5, 5, 1), output_activation="identity", u_max=0.3)
+         for i in range(2)] + [_mlp(i, sizes=(3, 1)) for i in range(2)] + \
         [fc.LinearPolicy([[300.0, 150.0]]), fc.LinearPolicy([[100.0, 50.0]], u_max=5.0),
          fc.CallablePolicy(lambda o: -o[:, :1], 1)]
     bank = fc.PolicyBank(pols)
     a = bank.act(states)
-    assert a.shape == (len(pols), len(states), 1) and len(bank) == 9 and bank[0] is pols[0]
+    assert a.shape == (len(pols), len(states), 1) and len(bank) == 15 and bank[0] is pols[0]
     ref = np.stack([p(states) for p in pols])
     assert np.allclose(a, ref, rtol=1e-5, atol=1e-4)
-    assert np.array_equal(a[6:], ref[6:])  # float64 linear / callable policies exactly
+    assert np.array_equal(a[12:], ref[12:])  # float64 linear / callable policies exactly
     kinds = [g[0] for g in bank._groups]
-    assert kinds.count("mlp") == 2 and kinds.count("linear") == 1
+    assert kinds.count("mlp") == 5 and kinds.count("linear") == 1
     # buffers are reused: a second call with the same N returns the same values
     assert np.array_equal(bank.act(states), a)
-    assert bank.act(states[:7]).shape == (9, 7, 1)
+    assert bank.act(states[:7]).shape == (15, 7, 1)
 
 
 def test_bank_stacks_same_architecture_into_one_group(states):
