@@ -466,6 +466,8 @@ class GainScheduledLQR(Policy):
         As for :class:`LQR`.
     method : {"linear", "nearest", "cubic"}, optional
         Interpolation (python-control's ``gainsched_method``).
+    gains : array_like (K, m, n_x), optional
+        Gains to schedule instead of the ``ct.dlqr`` designs at the centres.
 
     Attributes
     ----------
@@ -484,7 +486,7 @@ class GainScheduledLQR(Policy):
     """
 
     def __init__(self, plant, centers, Q=None, R=None, x_eq=None, u_eq=None, dt=None,
-                 u_max="plant", control_inputs=None, method="linear"):
+                 u_max="plant", control_inputs=None, method="linear", gains=None):
         pts = getattr(centers, "centers", centers)
         pts = finite_array(pts, "centers")
         pts = pts.reshape(-1, 1) if pts.ndim == 1 else pts
@@ -497,6 +499,12 @@ class GainScheduledLQR(Policy):
         self.lqrs = [LQR(plant, Q=Q, R=R, x_eq=x_eq, u_eq=u_eq, params=p, dt=dt, u_max=u_max,
                          control_inputs=control_inputs) for p in pts]
         self.gains = np.stack([lq.K for lq in self.lqrs])
+        if gains is not None:
+            g = finite_array(gains, "gains")
+            if g.shape != self.gains.shape:
+                raise FerlDimension(f"gains must have shape {self.gains.shape} (K, m, n_x), "
+                                    f"got {g.shape}")
+            self.gains = g.copy()
         first = self.lqrs[0]
         self.dt, self.x_eq, self.u_eq = first.dt, first.x_eq, first.u_eq
         self.control_idx = first.control_idx
@@ -552,8 +560,8 @@ class GainScheduledLQR(Policy):
 
 
 def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_eq=None, dt=None,
-                                  method="linear", control_inputs=None, name=None, inputs=None,
-                                  outputs=None, **kwargs):
+                                  method="linear", control_inputs=None, gains=None, name=None,
+                                  inputs=None, outputs=None, **kwargs):
     """Gain-scheduled LQR block via ``ct.create_statefbk_iosystem``.
 
     One ``ct.dlqr`` gain per centre (see :class:`GainScheduledLQR`) is handed
@@ -570,6 +578,8 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
         As for :class:`LQR`.
     method : {"linear", "nearest", "cubic"}, optional
         ``gainsched_method``.
+    gains : array_like (K, m, n_x), optional
+        Gains to schedule instead of the designs at the centres.
     name : str, optional
     inputs, outputs : list of str, optional
         Inputs default to ``xd[i]``, ``ud[i]``, the parameter names (the
@@ -599,7 +609,7 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
         raise FerlArgument(
             f"create_gainsched_lqr_iosystem() got unknown keyword(s) {sorted(kwargs)!r}")
     gs = GainScheduledLQR(plant, centers, Q=Q, R=R, x_eq=x_eq, u_eq=u_eq, dt=dt,
-                          control_inputs=control_inputs, method=method, u_max=None)
+                          control_inputs=control_inputs, method=method, u_max=None, gains=gains)
     n = plant.n_states
     us = [plant.input_names[i] for i in gs.control_idx]
     default_in = [f"xd[{i}]" for i in range(n)] + [f"ud[{i}]" for i in range(len(us))] + \

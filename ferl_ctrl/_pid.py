@@ -102,8 +102,9 @@ class PID:
                  measurement=0, sign=1, wrap=False, n_inputs=1, input_index=0):
         self.kp, self.ki, self.kd = _gain(kp, "kp"), _gain(ki, "ki"), _gain(kd, "kd")
         self.dt = positive(dt, "dt")
-        self.anti_windup = choice(anti_windup, "anti_windup", {"back-calculation", "clamping",
-                                                               None})
+        if anti_windup is not None:
+            choice(anti_windup, "anti_windup", {"back-calculation", "clamping"})
+        self.anti_windup = anti_windup
         if tf is None:
             n_filter = positive(n_filter, "n_filter")
             tf = self.kd / (self.kp * n_filter) if self.kp > 0 else self.dt

@@ -84,7 +84,7 @@ class EnergySwingUp(Policy):
     -----
     ``oracle(x, psi)`` takes plant states (N, 2) and ψ (N, 2) in the pendulum's
     ``("l", "m")`` order: true parameters for the oracle, or estimates
-    (non-positive estimates are clipped to 1e-3).  The catching gains are
+    (rows with a non-positive estimate use ``params`` instead).  The catching gains are
     recomputed only when ψ changes.
 
     Examples
@@ -140,7 +140,11 @@ class EnergySwingUp(Policy):
             p = np.repeat(p, n, axis=0)
         if p.shape[0] != n:
             raise FerlDimension(f"psi has {p.shape[0]} rows but the states have {n}")
-        return np.maximum(p, 1e-3)
+        bad = np.any(p <= 0, axis=1)
+        if np.any(bad):
+            p = p.copy()
+            p[bad] = self.params[0]
+        return p
 
     def gains(self, psi):
         """Catching LQR gains (N, 2), one per plant (batched ``dlqr``)."""

@@ -149,7 +149,7 @@ def swingup_success(trajectories, dt=None, tol=SUCCESS_TOL, hold=SUCCESS_HOLD,
         )
     win = theta[:, theta.shape[1] - n_hold:]
     with np.errstate(invalid="ignore"):
-        ok = np.abs(_wrap(win)) <= tol
+        ok = np.abs(_wrap(win)) <= tol * (1 + 1e-12)  # inclusive, robust to the wrap
     return np.all(ok & np.isfinite(win), axis=1)
 
 
