@@ -42,9 +42,11 @@ from .baselines import (  # noqa: E402
     PID,
     EnergySwingUp,
     GainScheduledLQR,
+    SlungLoadTracker,
     create_gainsched_lqr_iosystem,
     create_lqr_iosystem,
     create_pid_iosystem,
+    create_slung_load_tracker_iosystem,
     create_swingup_iosystem,
 )
 from .metrics import (  # noqa: E402
@@ -64,6 +66,8 @@ __all__ = [
     "PID",
     "EnergySwingUp",
     "GainScheduledLQR",
+    "SlungLoadTracker",
+    "create_slung_load_tracker_iosystem",
     "create_gainsched_lqr_iosystem",
     "create_lqr_iosystem",
     "create_pid_iosystem",

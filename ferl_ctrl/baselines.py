@@ -43,6 +43,7 @@ from ._lqr import (
 )
 from ._pid import PID, create_pid_iosystem
 from ._swingup import EnergySwingUp, create_swingup_iosystem
+from ._tracker import SlungLoadTracker, circle_reference, create_slung_load_tracker_iosystem
 
 __all__ = [
     "PID",
@@ -53,6 +54,9 @@ __all__ = [
     "create_gainsched_lqr_iosystem",
     "EnergySwingUp",
     "create_swingup_iosystem",
+    "SlungLoadTracker",
+    "create_slung_load_tracker_iosystem",
+    "circle_reference",
     "linearize_batch",
     "zoh_batch",
     "dlqr_batch",

@@ -257,3 +257,59 @@ def test_pid_batched_rows_independent_and_errors():
         fc.PID(anti_windup="magic")
     with pytest.raises(fc.FerlArgument):
         fc.create_pid_iosystem(kp=1.0, gain=2.0)
+
+
+# ----------------------------------------------------------------------------- slung load
+def _slung():
+    from ferl_ctrl.models import slung_load
+
+    return slung_load
+
+
+def test_slung_load_tracker_tracks_slow_circle_at_L075():
+    sl = _slung()
+    plant = sl.plant()
+    p = {**sl.NOMINAL, "L": 0.75}
+    trk = fc.baselines.SlungLoadTracker(plant, params=p)           # circle r 0.5 m, 20 s lap
+    assert np.all(np.abs(trk.E) < 1)
+    res = fc.rollout(plant, trk, p, np.r_[0.0, 0.0, 1.0, np.zeros(7)], steps=1500)
+    ref = trk.reference.position(res.time)
+    r = metrics.tracking_rmse(res.states[0, :, :3], ref, res.time, window=15.0)
+    # stated bound: 3-D RMSE <= 5 mm in the first 15 s window (start at rest on a moving
+    # reference), <= 0.5 mm once settled (measured 3.4 mm and 0.02 mm)
+    assert r["3d"][0] <= 5e-3 and r["3d"][1] <= 5e-4
+    # the force stays within the thrust-to-weight box
+    F = res.actions[0, :, :3]
+    assert np.all(F[:, 2] >= 0) and np.all(np.abs(F) <= sl.F_MAX + 1e-12)
+
+
+def test_slung_load_tracker_rejects_wind_and_saturates():
+    sl = _slung()
+    plant = sl.plant()
+    p = dict(sl.NOMINAL)
+    wind = lambda t: np.array([0.5, 0.5, 0.0]) * (t >= 5.0)  # noqa: E731
+    trk = fc.baselines.SlungLoadTracker(plant, params=p, wind=wind)
+    res = fc.rollout(plant, trk, p, np.r_[0.0, 0.0, 1.0, np.zeros(7)], steps=1500)
+    assert np.allclose(res.actions[0, 300:, 3:5], 0.5)
+    r = metrics.tracking_rmse(res.states[0, :, :3], trk.reference.position(res.time),
+                              res.time, window=15.0)
+    assert r["3d"][1] <= 1e-3          # integral action removes the steady wind offset
+    # a far set point saturates the force at the box, and the integrator is frozen
+    far = fc.baselines.SlungLoadTracker(plant, reference=lambda t: (np.array([20.0, 0, 1]),
+                                                                    np.zeros(3), np.zeros(3)))
+    u = far(np.r_[0.0, 0.0, 1.0, np.zeros(7)][None])
+    assert u[0, 0] == pytest.approx(sl.F_MAX) and np.all(far._z == 0)
+
+
+def test_slung_load_tracker_block_matches_batched():
+    sl = _slung()
+    plant = sl.plant()
+    blk = fc.baselines.create_slung_load_tracker_iosystem(plant)
+    sys = plant.to_iosys(plant.dt)
+    cl = ct.interconnect([sys, blk], inplist=["wx", "wy", "wz"], inputs=["wx", "wy", "wz"],
+                         outlist=list(plant.state_names))
+    x0 = np.r_[0.05, -0.02, 1.0, 0.1, 0.0, np.zeros(5)]
+    t = np.arange(101) * plant.dt
+    resp = ct.input_output_response(cl, t, np.zeros((3, t.size)), X0=np.r_[x0, np.zeros(3)])
+    res = fc.rollout(plant, blk.tracker, sl.NOMINAL, x0, steps=100)
+    np.testing.assert_allclose(resp.outputs.T, res.states[0], atol=1e-10)
