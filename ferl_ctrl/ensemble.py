@@ -169,6 +169,7 @@ class FuzzyEnsemble:
             self._check_centers()
         self._hull = _Hull(partition.normalized_centers) if self.fusion == "hull" else None
         self._cache = (None, None)
+        self._abuf = None
 
     def _check_centers(self):
         metas = [p.metadata.get("center") for p in self.bank]
@@ -225,18 +226,31 @@ class FuzzyEnsemble:
         return w
 
     def _agree(self, a, w):
-        """Kept mask (N, K) and anchor (N,) from actions a (K, N, n_act), weights (N, K)."""
-        at = np.transpose(a, (1, 0, 2))                                 # (N, K, n_act)
-        if self.n_act == 1:
-            agree = np.abs(at[:, :, None, 0] - at[:, None, :, 0]) <= self._tol[0]
-        else:
-            agree = np.all(np.abs(at[:, :, None, :] - at[:, None, :, :]) <= self._tol, axis=3)
-        cand = w > 0
-        s = np.einsum("nij,nj->ni", agree, w)
-        s = np.where(cand, s, -1.0)
-        top = s.max(axis=1, keepdims=True)
-        anchor = np.argmax(np.where(s >= top - 1e-12, w, -1.0), axis=1)
-        kept = agree[np.arange(len(w)), anchor] & cand
+        """Kept mask (N, K) and anchor (N,) from actions a (K, N, n_act), weights (N, K).
+
+        Pairwise differences are formed in float32 (the policies' precision)
+        in preallocated (K, K, N) buffers: no Python loop, no temporaries.
+        """
+        k, n = a.shape[0], a.shape[1]
+        if self._abuf is None or self._abuf[0].shape != (k, k, n):
+            self._abuf = (np.empty((k, k, n), np.float32), np.empty((k, k, n), bool))
+        d, agree = self._abuf
+        tol = self._tol.astype(np.float32)
+        wt = np.ascontiguousarray(w.T, dtype=np.float32)                 # (K, N)
+        for j in range(self.n_act):                                     # n_act is tiny
+            at = np.ascontiguousarray(a[:, :, j], dtype=np.float32)     # (K, N)
+            np.subtract(at[:, None, :], at[None, :, :], out=d)
+            np.abs(d, out=d)
+            if j == 0:
+                np.less_equal(d, tol[0], out=agree)
+            else:
+                agree &= d <= tol[j]
+        np.multiply(agree, wt[None], out=d)
+        s = d.sum(axis=1)                                               # (K, N)
+        s[wt <= 0] = -1.0
+        top = s.max(axis=0)
+        anchor = np.argmax(np.where(s >= top * (1 - 1e-6), wt, -1.0), axis=0)
+        kept = agree[anchor, :, np.arange(n)] & (w > 0)                 # (N, K)
         return kept, anchor
 
     def _fuse(self, x, psi):

@@ -328,3 +328,17 @@ def test_bad_ensemble_inputs(plant, part, lqr_bank, states, psis):
         fc.create_ensemble_iosystem(ens, plant, inputs=["theta"])
     with pytest.raises(fc.FerlDimension):
         fc.linearize_closed_loop(plant, ens, [0.0, 0.0, 0.0], {"l": 7.0, "m": 1.0})
+
+
+def test_agreement_with_two_actions(part):
+    good = fc.LinearPolicy([[1.0, 0.0], [0.0, 1.0]])
+    off = fc.LinearPolicy([[1.0, 0.0], [0.0, -1.0]])     # disagrees in the 2nd action only
+    pols = [good, good, off, good, good, good]
+    ens = fc.FuzzyEnsemble(pols, part, agreement_tol=[0.1, 0.5])
+    x = np.tile([0.3, 1.0], (5, 1))
+    psi = part.centers[[0, 1, 3, 4, 5]] * 0.98 + part.centers[2] * 0.02
+    info = ens.explain(x, psi)
+    assert all(d == [2] for d in info["dropped"])
+    assert np.allclose(ens.act(x, psi), good(x))
+    loose = fc.FuzzyEnsemble(pols, part, agreement_tol=[0.1, 5.0])
+    assert all(d == [] for d in loose.explain(x, psi)["dropped"])
