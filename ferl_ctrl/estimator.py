@@ -105,7 +105,7 @@ class ChangeDetection:
         Covariance after an alarm (scalar * I or (n, n)); None: ``P0``.
     """
 
-    threshold: float = 4.0
+    threshold: float = 5.0
     drift: float = 1.0
     clip: float = 4.0
     noise_memory: float = 0.98
@@ -274,7 +274,7 @@ class BatchRLS:
         if trace_max is None:
             trace_max = 100.0 * max(np.trace(self.P0, axis1=1, axis2=2).max(),
                                     np.trace(self.P_reset, axis1=1, axis2=2).max())
-        self.trace_max = positive(trace_max, "trace_max")
+        self.trace_max = np.inf if trace_max == np.inf else positive(trace_max, "trace_max")
         dz = _vector_option(dead_zone, n, "dead_zone", allow_none=False)
         if not np.all(np.isfinite(dz)) or np.any(dz < 0):
             raise FerlValueError(f"dead_zone must be finite and >= 0, got {_show(dz)}")
@@ -600,14 +600,15 @@ class ModelEstimator:
 
       .. math::
 
-          \\omega_k = c + \\psi'^T \\Phi_k, \\qquad
-          \\Phi_k = \\sum_{j \\le k} \\varphi_j\\,dt,
+          \\frac{\\omega_k - \\omega_a}{dt} = \\sum_{a < j \\le k} y_j
+          = \\psi'^T \\sum_{a < j \\le k} \\varphi_j + c,
 
-      with the unknown offset :math:`c` (the rate at the start) as an extra
-      RLS parameter.  Same parameters, same recursion, but the error is the
-      white measurement noise of :math:`\\omega_k`: several times more
-      accurate for the same data.  A missing (NaN) sample breaks the sum;
-      the offset's variance is then re-inflated so it is re-learnt.
+      summed from an anchor sample a, with the offset :math:`c` (minus the
+      anchor's rate noise over dt) as an extra RLS parameter of prior
+      variance one noise variance.  Same parameters, same recursion, but the
+      error is the white noise of :math:`\\omega_k` instead of its
+      difference: more accurate on noisy data.  The sums are re-anchored (the offset
+      forgotten) at a change alarm and after a missing (NaN) sample.
 
     Parameters
     ----------
@@ -747,7 +748,7 @@ class ModelEstimator:
         dead = np.all(np.abs(np.nan_to_num(phi)) <= self.dead_zone, axis=1)
         if self.regression == "integral":
             inc = ok & started
-            dphi, dy = np.nan_to_num(phi) * self.dt, np.nan_to_num(y) * self.dt
+            dphi, dy = np.nan_to_num(phi), np.nan_to_num(y)
             # re-anchor the sums after a gap: the old offset is forgotten
             anchor = inc & (st["gap"] > 0)
             Phi = np.where(anchor[:, None], 0.0, st["Phi"])
@@ -820,6 +821,7 @@ class EstimatorInTheLoop:
     At each sample it feeds the measured state and the last applied torque
     to a :class:`ModelEstimator` and calls ``controller(x, psi_hat)``; the
     true parameters that :func:`ferl_ctrl.rollout` hands it are ignored.
+    A stateful controller's ``reset(x0, psi_hat0)`` is called on reset.
     The estimates are recorded in :attr:`history` (list of (N, d)).
 
     Parameters
@@ -861,6 +863,8 @@ class EstimatorInTheLoop:
             )
         self.estimator.reset()
         self.history, self._u = [], None
+        if hasattr(self.controller, "reset"):
+            self.controller.reset(x0, self.estimator.estimates())
 
     def __call__(self, x, psi=None):
         u_prev = np.zeros((np.shape(x)[0], 1)) if self._u is None else self._u

@@ -1,0 +1,461 @@
+"""Tests of ferl_ctrl.estimator (RLS with forgetting) and the pendulum regressors.
+
+Oracles: the batch (weighted, regularised) least-squares closed form, filterpy's
+KalmanFilter, the paper's recursion written out in the test, and the pendulum's
+own dynamics.  Fixed seeds throughout.
+"""
+
+import control as ct
+import numpy as np
+import pytest
+
+import ferl_ctrl as fc
+from ferl_ctrl.models import pendulum
+
+TRUTH = {"l": 7.0, "m": 2.0}
+NOISE = [3.3e-5, 1e-3]          # 16-bit class encoder: sigma_theta (rad), sigma_omega (rad/s)
+
+
+# ----------------------------------------------------------------- helpers
+def paper_rls(theta, P, phi, y, lam):
+    """The paper's recursion (eq. rls and the two that follow), written out."""
+    L = P @ phi / (lam + phi @ P @ phi)
+    theta = theta + L * (y - phi @ theta)
+    P = (P - np.outer(P @ phi, phi @ P) / (lam + phi @ P @ phi)) / lam
+    return theta, P
+
+
+def regression_data(n=200, seed=0, noise=0.0):
+    rng = np.random.default_rng(seed)
+    phi = rng.standard_normal((n, 3))
+    truth = np.array([1.5, -0.7, 0.2])
+    return phi, phi @ truth + noise * rng.standard_normal(n), truth
+
+
+class Excite:
+    """Exciting test controller (labelled: not a paper controller).
+
+    Energy pumping u = +-u_max * a_k * sign(omega) with a pseudo-random
+    amplitude a_k in {0.5, 1} (persistent excitation), energy-based stop, PD
+    catch near the top.  Uses whatever psi it is given (estimates in the loop).
+    """
+
+    def __init__(self, u_max=50.0, seed=1):
+        self.u_max, self.seed = u_max, seed
+
+    def reset(self, x0, psi0=None):
+        self.rng = np.random.default_rng(self.seed)
+
+    def __call__(self, x, psi):
+        a = 1.0 if self.rng.random() < 0.5 else 0.5
+        th, om = x[:, 0], x[:, 1]
+        l, m = psi[:, 0], psi[:, 1]
+        energy = 0.5 * m * l**2 * om**2 + m * 9.81 * l * (np.cos(th) - 1.0)
+        u = a * self.u_max * np.where(om >= 0, 1.0, -1.0) * (energy < 0)
+        u = np.where(np.abs(th) < 0.6, -m * l**2 * ((9.81 / l + 4) * th + 4 * om), u)
+        return np.clip(u, -self.u_max, self.u_max)[:, None]
+
+
+def scenario(change_detection, n=4, noise=NOISE, seed=0, T=10.0, controller=None, **kw):
+    """The paper's Fig. 'parameters': m 2 -> 3 kg at 2 s, l 7 -> 8 m at 4 s."""
+    est = fc.ModelEstimator(pendulum, n_batch=n, params0={"l": 6.0, "m": 2.5},
+                            change_detection=change_detection, **kw)
+    loop = fc.EstimatorInTheLoop(controller or Excite(), est, u_max=50.0)
+    res = fc.rollout(pendulum.plant(u_max=50.0), loop, TRUTH, np.tile([np.pi, 0.0], (n, 1)),
+                     int(round(T / 0.05)), schedule={"m": [(2.0, 3.0)], "l": [(4.0, 8.0)]},
+                     noise_std=noise, seed=seed)
+    return res, np.stack(loop.history, axis=1), est
+
+
+def times_to_tol(res, hist, steps_at=(2.0, 4.0), tol=0.02):
+    """Per step and plant: time after the step until both errors stay < tol."""
+    t, truth = res.time[:-1], res.params[:, :-1]
+    err = np.max(np.abs(hist / truth - 1.0), axis=-1)
+    edges = list(steps_at) + [t[-1] + 1.0]
+    out = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        sel = (t >= a - 1e-9) & (t < b)
+        row = []
+        for e in err[:, sel]:
+            bad = np.flatnonzero(e >= tol)
+            row.append(0.0 if bad.size == 0 else
+                       np.inf if bad[-1] == e.size - 1 else t[sel][bad[-1] + 1] - a)
+        out.append(np.array(row))
+    return out
+
+
+# ----------------------------------------------------------------- the recursion
+def test_noise_free_converges_with_forgetting():
+    phi, y, truth = regression_data()
+    rls = fc.RLS(3, forgetting=0.998, P0=1e10)
+    for p, v in zip(phi, y):
+        rls.update(p, v)
+    np.testing.assert_allclose(rls.theta, truth, atol=1e-8)
+
+
+@pytest.mark.parametrize("lam", [1.0, 0.95])
+def test_equals_weighted_batch_least_squares(lam):
+    phi, y, _ = regression_data(n=60, seed=3, noise=0.1)
+    theta0, P0 = np.array([0.3, 0.1, -0.2]), np.diag([10.0, 5.0, 20.0])
+    rls = fc.RLS(3, forgetting=lam, theta0=theta0, P0=P0)
+    for p, v in zip(phi, y):
+        rls.update(p, v)
+    k = len(y)
+    w = lam ** (k - 1 - np.arange(k))
+    A = lam**k * np.linalg.inv(P0) + (phi * w[:, None]).T @ phi
+    b = lam**k * np.linalg.inv(P0) @ theta0 + (phi * w[:, None]).T @ y
+    np.testing.assert_allclose(rls.theta, np.linalg.solve(A, b), atol=1e-8)
+    np.testing.assert_allclose(rls.P, np.linalg.inv(A), rtol=1e-8, atol=1e-12)
+
+
+def test_lambda_one_is_ordinary_least_squares():
+    phi, y, _ = regression_data(n=80, seed=4, noise=0.3)
+    rls = fc.RLS(3, forgetting=1.0, P0=1e10)
+    for p, v in zip(phi, y):
+        rls.update(p, v)
+    np.testing.assert_allclose(rls.theta, np.linalg.lstsq(phi, y, rcond=None)[0], atol=1e-8)
+
+
+def test_defaults_are_exactly_the_paper_recursion():
+    phi, y, _ = regression_data(n=300, seed=5, noise=0.05)
+    rls = fc.RLS(3, forgetting=0.998, theta0=np.zeros(3), P0=100.0)
+    theta, P = np.zeros(3), 100.0 * np.eye(3)
+    for p, v in zip(phi, y):
+        rls.update(p, v)
+        theta, P = paper_rls(theta, P, p, v, 0.998)
+        np.testing.assert_allclose(rls.theta, theta, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(rls.P, P, rtol=1e-10, atol=1e-14)
+    assert rls.n_dead == rls.n_skipped == rls.n_alarms == 0
+
+
+def test_matches_filterpy_kalman_filter_step_for_step():
+    from filterpy.kalman import KalmanFilter
+
+    lam = 0.998
+    phi, y, _ = regression_data(n=400, seed=6, noise=0.2)
+    kf = KalmanFilter(dim_x=3, dim_z=1)
+    kf.x = np.zeros((3, 1))
+    kf.P = 50.0 * np.eye(3)
+    kf.F, kf.Q, kf.R = np.eye(3), np.zeros((3, 3)), np.eye(1)
+    kf.alpha = 1.0 / np.sqrt(lam)
+    rls = fc.RLS(3, forgetting=lam, P0=50.0)
+    for p, v in zip(phi, y):
+        kf.H = p.reshape(1, 3)
+        kf.predict()
+        kf.update(np.array([[v]]))
+        rls.update(p, v)
+        np.testing.assert_allclose(rls.theta, kf.x[:, 0], rtol=0, atol=1e-10)
+        np.testing.assert_allclose(rls.P, kf.P, rtol=1e-10, atol=1e-10)
+
+
+@pytest.mark.parametrize("cd", [False, True])
+def test_batch_equals_independent_estimators(cd):
+    rng = np.random.default_rng(7)
+    n_b, n_s = 5, 150
+    truth = rng.standard_normal((n_b, 2))
+    phi = rng.standard_normal((n_s, n_b, 2))
+    y = np.einsum("kni,ni->kn", phi, truth) + 0.05 * rng.standard_normal((n_s, n_b))
+    y[40:, 2] += 3.0                           # a change in one plant only
+    phi[10, 1] = np.nan                        # a bad sample in another
+    batch = fc.BatchRLS(2, n_b, forgetting=0.99, P0=10.0, change_detection=cd)
+    single = [fc.RLS(2, forgetting=0.99, P0=10.0, change_detection=cd) for _ in range(n_b)]
+    for k in range(n_s):
+        batch.update(phi[k], y[k])
+        for i, r in enumerate(single):
+            r.update(phi[k, i], y[k, i])
+    np.testing.assert_allclose(batch.theta, [r.theta for r in single], atol=1e-12)
+    np.testing.assert_allclose(batch.P, [r.P for r in single], atol=1e-12)
+    assert batch.n_skipped.tolist() == [r.n_skipped for r in single] == [0, 1, 0, 0, 0]
+    assert batch.n_alarms.tolist() == [r.n_alarms for r in single]
+    if cd:
+        assert batch.n_alarms[2] >= 1
+
+
+def test_batch_has_no_python_loop_over_plants():
+    rls = fc.BatchRLS(2, 1600, P0=10.0, change_detection=True)
+    rng = np.random.default_rng(8)
+    import time
+
+    t0 = time.perf_counter()
+    for _ in range(50):
+        rls.update(rng.standard_normal((1600, 2)), rng.standard_normal(1600))
+    assert (time.perf_counter() - t0) / 50 < 0.05   # ~1 ms per step for 1600 plants
+
+
+# ----------------------------------------------------------------- safeguards
+def test_nan_sample_is_skipped_counted_and_held():
+    rls = fc.RLS(2, P0=100.0, change_detection=True)
+    rls.update([1.0, 0.5], 2.0)
+    before_theta, before_P = rls.theta, rls.P
+    for phi, y in [([np.nan, 1.0], 1.0), ([1.0, 1.0], np.inf), ([np.inf, 0.0], np.nan)]:
+        out = rls.update(phi, y)
+        np.testing.assert_array_equal(out, before_theta)
+        np.testing.assert_array_equal(rls.P, before_P)
+    assert rls.n_skipped == 3 and np.all(np.isfinite(rls.theta))
+
+
+def test_nan_measurement_in_the_model_estimator_and_block():
+    plant = pendulum.plant()
+    est = fc.ModelEstimator(pendulum, params0={"l": 6.0, "m": 2.5})
+    x = np.array([[2.0, 0.0]])
+    est.reset(x)
+    for k in range(40):
+        u = np.array([[40.0 * (-1) ** (k // 7)]])
+        x = plant.step(x, u, TRUTH)
+        meas = np.array([[np.nan, x[0, 1]]]) if k == 20 else x
+        out = est.update(meas, u)
+        assert np.all(np.isfinite(out))
+    assert est.rls.n_skipped[0] == 2       # the NaN sample and the difference after it
+    np.testing.assert_allclose(out[0], [7.0, 2.0], rtol=1e-3)
+
+
+def test_covariance_bound_without_excitation():
+    rls = fc.RLS(2, forgetting=0.998, P0=1.0, trace_max=50.0, dead_zone=0.0)
+    for _ in range(20000):                 # tiny, uninformative regressor: P would grow ~e^40
+        rls.update([1e-6, 0.0], 0.0)
+    assert np.trace(rls.P) <= 50.0 / 0.998 + 1e-9
+    plain = fc.RLS(2, forgetting=0.998, P0=1.0, trace_max=np.inf)
+    for _ in range(2000):
+        plain.update([1e-6, 0.0], 0.0)
+    assert np.trace(plain.P) > 50.0       # the safeguard is what keeps it bounded
+
+
+def test_dead_zone_skips_uninformative_samples():
+    rls = fc.RLS(2, forgetting=0.9, P0=1.0, dead_zone=[0.1, 0.1])
+    P0 = rls.P
+    for _ in range(100):
+        rls.update([0.05, -0.02], 1.0)
+    np.testing.assert_array_equal(rls.P, P0)
+    assert rls.n_dead == 100
+    rls.update([0.5, 0.0], 1.0)
+    assert rls.n_dead == 100 and rls.theta[0] > 0
+
+
+def test_bounds_project_the_estimate():
+    rls = fc.RLS(1, P0=1e6, bounds=([0.0], [2.0]))
+    rls.update([1.0], 5.0)
+    assert rls.theta[0] == 2.0
+
+
+@pytest.mark.parametrize("dead_zone", ["default", 0.0])
+def test_long_rest_then_step_recovers(capsys, dead_zone):
+    """60 s held at rest (no excitation), then a mass step with excitation."""
+    plant = pendulum.plant()
+    est = fc.ModelEstimator(pendulum, params0={"l": 7.0, "m": 2.0}, P0=1e4,
+                            dead_zone=dead_zone, trace_max=1e5)
+    rng = np.random.default_rng(9)
+    x = np.array([[np.pi, 0.0]])
+    est.reset(x + rng.standard_normal((1, 2)) * NOISE)
+    for _ in range(1200):                              # 60 s hanging at rest, u = 0
+        meas = x + rng.standard_normal((1, 2)) * NOISE
+        est.update(meas, np.zeros((1, 1)))
+        assert np.all(np.isfinite(est.rls.state["P"]))
+        assert np.trace(est.rls.state["P"][0]) <= est.rls.trace_max / est.rls.forgetting
+    drift = np.abs(est.estimates()[0] / [7.0, 2.0] - 1).max()
+    truth = {"l": 7.0, "m": 3.0}                       # step, then excite
+    ctrl = Excite()
+    ctrl.reset(x)
+    errs = []
+    for _ in range(200):
+        u = ctrl(x, est.estimates())
+        x = plant.step(x, u, truth)
+        est.update(x + rng.standard_normal((1, 2)) * NOISE, u)
+        errs.append(np.abs(est.estimates()[0] / [7.0, 3.0] - 1).max())
+    errs = np.array(errs)
+    bad = np.flatnonzero(errs >= 0.02)
+    recovery = 0.05 * (bad[-1] + 1) if bad.size else 0.0
+    with capsys.disabled():
+        print(f"\n[rest 60 s, dead_zone={dead_zone}] drift at rest {drift:.2%}, dead-zone "
+              f"skips {est.rls.n_dead[0]}, trace(P) {np.trace(est.rls.state['P'][0]):.3g}, "
+              f"recovery to 2 % after the step: {recovery:.2f} s")
+    # without the dead zone the sin(theta) regressor is pure encoder noise at rest and
+    # the estimate drifts (errors in variables) to the clip bound; the dead zone holds it
+    if dead_zone == "default":
+        assert drift < 0.01 and est.rls.n_dead[0] == 1200
+    assert recovery < 3.0
+
+
+# ----------------------------------------------------------------- change detection
+def test_no_false_alarms_on_stationary_noisy_data():
+    rng = np.random.default_rng(10)
+    rls = fc.BatchRLS(2, 20, forgetting=0.998, P0=100.0, change_detection=True)
+    for _ in range(2000):
+        phi = rng.standard_normal((20, 2))
+        rls.update(phi, phi @ [1.0, -2.0] + 0.3 * rng.standard_normal(20))
+    assert rls.n_alarms.sum() <= 2                 # 40 000 samples in all
+    np.testing.assert_allclose(rls.noise_std, 0.3, rtol=0.15)
+
+
+def test_change_detection_catches_every_step_of_a_regression():
+    rng = np.random.default_rng(11)
+    steps = {300: [2.0, -1.0], 600: [2.0, -0.5], 900: [1.5, -0.5]}
+    truth = np.array([1.0, -1.0])
+    plain = fc.RLS(2, forgetting=0.998, P0=100.0)
+    cd = fc.RLS(2, forgetting=0.998, P0=100.0, change_detection=True)
+    alarms, err_plain, err_cd = [], [], []
+    for k in range(1200):
+        truth = np.array(steps.get(k, truth))
+        phi = rng.standard_normal(2)
+        y = phi @ truth + 0.05 * rng.standard_normal()
+        plain.update(phi, y)
+        cd.update(phi, y)
+        if cd.alarm:
+            alarms.append(k)
+        if k + 1 in (350, 650, 950):              # 50 samples after each step
+            err_plain.append(np.abs(plain.theta - truth).max())
+            err_cd.append(np.abs(cd.theta - truth).max())
+    for k0 in steps:
+        assert any(k0 <= a < k0 + 10 for a in alarms), (k0, alarms)
+    assert len(alarms) == 3
+    assert max(err_cd) < 0.05 < min(err_plain)
+
+
+def test_change_detection_options_are_validated():
+    with pytest.raises(TypeError, match="unknown option"):
+        fc.RLS(2, change_detection={"treshold": 3})
+    with pytest.raises(ValueError, match="noise_memory"):
+        fc.ChangeDetection(noise_memory=1.0)
+    with pytest.raises(TypeError, match="change_detection must be"):
+        fc.RLS(2, change_detection="yes")
+
+
+# ----------------------------------------------------------------- pendulum regressors
+def test_pendulum_parametrisation_round_trip():
+    p = {"l": np.array([6.0, 8.0]), "m": np.array([0.5, 2.5])}
+    th = pendulum.params_to_rls(p)
+    np.testing.assert_allclose(th, [[1 / (0.5 * 36), 9.81 / 6], [1 / (2.5 * 64), 9.81 / 8]])
+    back = pendulum.rls_to_params(th)
+    np.testing.assert_allclose(back["l"], p["l"])
+    np.testing.assert_allclose(back["m"], p["m"])
+    with pytest.raises(ValueError, match="must be finite and > 0"):
+        pendulum.rls_to_params([0.01, -1.0])
+    clipped = pendulum.rls_to_params([[0.01, -1.0], [np.nan, 1.0]],
+                                     bounds={"l": (3.0, 16.0), "m": (0.25, 5.0)})
+    assert clipped["l"].tolist()[0] == 16.0 and np.all(np.isfinite(clipped["m"]))
+
+
+@pytest.mark.parametrize("scheme, tol", [("average", 1e-6), ("midpoint", 5e-3), ("start", 0.2)])
+def test_pendulum_regression_matches_the_dynamics(scheme, tol):
+    plant = pendulum.plant()
+    theta = pendulum.params_to_rls(TRUTH)
+    rng = np.random.default_rng(12)
+    x0 = np.c_[rng.uniform(-np.pi, np.pi, 500), rng.uniform(-3, 3, 500)]
+    u = rng.uniform(-50, 50, (500, 1))
+    x1 = plant.step(x0, u, TRUTH)
+    phi, y = pendulum.rls_regression(x0, x1, u, 0.05, scheme=scheme)
+    assert phi.shape == (500, 2) and y.shape == (500,)
+    np.testing.assert_array_equal(phi[:, 0], u[:, 0])
+    assert np.max(np.abs(phi @ theta - y)) < tol * 10.0   # |y| up to ~10 rad/s^2
+
+
+def test_pendulum_regression_saturates_and_rejects_bad_shapes():
+    phi, _ = pendulum.rls_regression([0.1, 0.0], [0.1, 0.0], 80.0, 0.05, u_max=50.0)
+    assert phi[0] == 50.0
+    with pytest.raises(ValueError, match="shape"):
+        pendulum.rls_regression([0.1, 0.0, 1.0], [0.1, 0.0], 0.0, 0.05)
+    with pytest.raises(ValueError, match="scheme"):
+        pendulum.rls_regression([0.1, 0.0], [0.1, 0.0], 0.0, 0.05, scheme="euler")
+
+
+# ----------------------------------------------------------------- python-control block
+def test_block_signals_and_initial_state():
+    est = fc.create_rls_estimator(pendulum, params0={"l": 6.0, "m": 2.5})
+    assert est.input_labels == ["theta", "omega", "u"]
+    assert est.output_labels == ["l_hat", "m_hat"]
+    assert est.isdtime() and est.dt == 0.05
+    assert "P[0,0]" in est.state_labels and "theta[0]" in est.state_labels
+    y0 = est.output(0.0, est.x0(), [np.pi, 0.0, 0.0])
+    np.testing.assert_allclose(y0, [6.0, 2.5])
+    y1 = est.output(0.0, est.x0({"l": 7.5, "m": 1.0}), [np.pi, 0.0, 0.0])
+    np.testing.assert_allclose(y1, [7.5, 1.0])
+
+
+def test_block_in_interconnect_equals_the_recursion():
+    """Plant + RLS block + ensemble block (scheduled on l_hat, m_hat), by name."""
+    plant = pendulum.plant()
+    part = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=plant.default_space)
+    ens = fc.FuzzyEnsemble([fc.LinearPolicy([[300.0, 150.0]]),
+                            fc.LinearPolicy([[400.0, 200.0]])], part)
+    ctrl = fc.create_ensemble_iosystem(ens, plant, scheduling="input")
+    rls = fc.create_rls_estimator(pendulum, params0={"l": 6.0, "m": 2.5})
+    loop = ct.interconnect([plant.to_iosys(varying=("l", "m")), rls, ctrl],
+                           inplist=["l", "m"], outlist=["theta", "omega", "u", "l_hat", "m_hat"],
+                           dt=0.05)
+    T = np.arange(60) * 0.05
+    U = np.vstack([np.full_like(T, 7.0), np.where(T < 1.0, 2.0, 3.0)])
+    x0 = np.concatenate([[0.6, -0.5], rls.x0(), np.zeros(0)])
+    resp = ct.input_output_response(loop, T, U, x0)
+    theta, omega, u, l_hat, m_hat = resp.outputs
+    ref = fc.ModelEstimator(pendulum, params0={"l": 6.0, "m": 2.5})
+    u_prev = np.zeros((1, 1))
+    for k in range(len(T)):
+        out = ref.update([[theta[k], omega[k]]], u_prev)
+        u_prev = np.array([[u[k]]])
+        np.testing.assert_allclose([l_hat[k], m_hat[k]], out[0], rtol=1e-9)
+
+
+# ----------------------------------------------------------------- the paper's scenario
+def test_paper_scenario_change_detection_catches_every_step(capsys):
+    """Fig. 'parameters' with 16-bit-class encoder noise: plain vs change detection."""
+    res_p, hist_p, _ = scenario(False, n=4)
+    res_c, hist_c, est_c = scenario(True, n=4)
+    t_plain, t_cd = times_to_tol(res_p, hist_p), times_to_tol(res_c, hist_c)
+    with capsys.disabled():
+        for name, tt in (("plain RLS", t_plain), ("change detection", t_cd)):
+            print(f"\n[scenario] {name}: time to 2 % after the m step "
+                  f"{np.round(tt[0], 2).tolist()} s, after the l step "
+                  f"{np.round(tt[1], 2).tolist()} s")
+    assert np.all(est_c.rls.n_alarms >= 2)                  # every step detected
+    assert np.all(t_cd[0] <= 1.5) and np.all(t_cd[1] <= 2.5)
+    assert np.all(np.isinf(t_plain[0])) and np.all(np.isinf(t_plain[1]))
+
+
+def test_paper_scenario_noise_free_within_half_a_second():
+    res, hist, est = scenario(True, n=1, noise=None)
+    t1, t2 = times_to_tol(res, hist)
+    assert t1[0] <= 0.5 and t2[0] <= 0.5
+    assert est.rls.n_alarms[0] >= 2
+
+
+def test_difference_form_is_available_and_detects_steps():
+    res, hist, est = scenario(True, n=1, noise=None, regression="difference")
+    t1, t2 = times_to_tol(res, hist)
+    assert t1[0] <= 0.5 and t2[0] <= 0.5
+
+
+# ----------------------------------------------------------------- bad input
+@pytest.mark.parametrize("lam", [0.0, -0.5, 1.0001, np.nan, True])
+def test_forgetting_out_of_range(lam):
+    with pytest.raises(ValueError, match=r"forgetting must be in \(0, 1\]"):
+        fc.RLS(2, forgetting=lam)
+
+
+@pytest.mark.parametrize("P0, match", [
+    ([[1.0, 2.0], [0.0, 1.0]], "symmetric"),
+    ([[1.0, 2.0], [2.0, 1.0]], "positive definite"),
+    (-1.0, "positive definite"),
+    (np.eye(3), "shape"),
+    ([[np.nan, 0], [0, 1]], "finite"),
+])
+def test_P0_must_be_symmetric_positive_definite(P0, match):
+    with pytest.raises(ValueError, match=match):
+        fc.RLS(2, P0=P0)
+
+
+def test_wrong_shapes_and_keywords():
+    rls = fc.RLS(2)
+    with pytest.raises(ValueError, match=r"phi must have shape \(2,\)"):
+        rls.update([1.0, 2.0, 3.0], 1.0)
+    with pytest.raises(ValueError, match="y must be a scalar"):
+        rls.update([1.0, 2.0], [1.0, 2.0])
+    with pytest.raises(ValueError, match="theta0"):
+        fc.RLS(2, theta0=[1.0, 2.0, 3.0])
+    batch = fc.BatchRLS(2, 3)
+    with pytest.raises(ValueError, match=r"\(3, 2\)"):
+        batch.update(np.ones((2, 2)), np.ones(2))
+    with pytest.raises(TypeError, match="unknown keyword"):
+        fc.RLS(2, forgeting=0.99)
+    with pytest.raises(TypeError, match="params_to_rls"):
+        fc.create_rls_estimator(object())
+    with pytest.raises(ValueError, match="regression"):
+        fc.ModelEstimator(pendulum, regression="euler")
