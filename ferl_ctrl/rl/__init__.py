@@ -3,9 +3,34 @@
 The pipeline's training stage: :func:`train_policies` trains one agent per
 fuzzy centre (times ``seeds_per_centre``), K agents in lock-step in one
 process, and returns a :class:`ferl_ctrl.PolicyBank`.
+
+Modules: :mod:`~ferl_ctrl.rl.task` (what is learnt), :mod:`~ferl_ctrl.rl.envs`
+(Gymnasium environments), :mod:`~ferl_ctrl.rl.ddpg` (lock-step DDPG),
+:mod:`~ferl_ctrl.rl.qlearning` (tabular), :mod:`~ferl_ctrl.rl.train`
+(``train_policies`` and executors), :mod:`~ferl_ctrl.rl.checkpoint`,
+:mod:`~ferl_ctrl.rl.interop` (Stable-Baselines3, TorchScript, ONNX).
 """
 
+from .ddpg import DDPGConfig, DDPGResult, LockstepDDPG, train_ddpg
 from .envs import PlantEnv, VecPlantEnv
+from .qlearning import QLearningConfig, QLearningResult, train_qlearning
 from .task import OBSERVATIONS, Task, observe
+from .train import TrainingReport, agent_seed, train_policies
 
-__all__ = ["OBSERVATIONS", "PlantEnv", "Task", "VecPlantEnv", "observe"]
+__all__ = [
+    "DDPGConfig",
+    "DDPGResult",
+    "LockstepDDPG",
+    "OBSERVATIONS",
+    "PlantEnv",
+    "QLearningConfig",
+    "QLearningResult",
+    "Task",
+    "TrainingReport",
+    "VecPlantEnv",
+    "agent_seed",
+    "observe",
+    "train_ddpg",
+    "train_policies",
+    "train_qlearning",
+]

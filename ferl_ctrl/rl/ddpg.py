@@ -115,8 +115,8 @@ class DDPGConfig:
     """Base seed (train_policies derives each agent's seed from it)."""
     checkpoint_every: int = 10
     """Episodes between checkpoints (when a checkpoint path is given)."""
-    threads: int = None
-    """torch.set_num_threads during training (None: leave as is)."""
+    threads: int = 1
+    """torch.set_num_threads while training (1: small nets gain nothing from more; None: as is)."""
 
     def __post_init__(self):
         for name in ("total_steps", "batch_size", "buffer_size", "policy_delay",

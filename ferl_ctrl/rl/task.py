@@ -16,62 +16,30 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import policy as _policy
 from .._validate import positive_int
 from ..exceptions import FerlArgument, FerlDimension
+from ..policy import OBSERVATIONS
 
 __all__ = ["Task", "OBSERVATIONS", "observe", "observation_size"]
 
 
-def _cos_sin(x):
-    return np.stack([np.cos(x[:, 0]), np.sin(x[:, 0]), x[:, 1]], axis=1)
-
-
-def _wrap(x):
-    theta = np.mod(x[:, 0] + np.pi, 2 * np.pi) - np.pi
-    return np.stack([theta, x[:, 1]], axis=1)
-
-
-OBSERVATIONS = {"pendulum_cos_sin": (_cos_sin, 3), "pendulum_wrap": (_wrap, 2)}
-"""Observation functions known to the trainer: name -> (fn(x (N, n_x)), size).
-
-The policy module's registry (``ferl_ctrl.policy.OBSERVATIONS``) is used when it
-is importable, so a trained policy and its environment share one definition.
-"""
-
-
-def _registry():
-    try:
-        from .. import policy as _policy
-    except ImportError:  # pragma: no cover - policy module absent
-        return {}
-    return getattr(_policy, "OBSERVATIONS", {}) or {}
-
-
 def observe(name, x):
     """Apply the named observation to plant states ``x`` (N, n_x).
+
+    The functions are :data:`ferl_ctrl.policy.OBSERVATIONS`, so a trained
+    policy and its environment share one definition.
 
     Examples
     --------
     >>> observe("pendulum_cos_sin", np.array([[0.0, 1.0]]))
     array([[1., 0., 1.]])
     """
-    x = np.asarray(x, dtype=float)
-    if name in OBSERVATIONS:
-        return OBSERVATIONS[name][0](x)
-    reg = _registry()
-    if name in reg:
-        fn = reg[name]
-        fn = getattr(fn, "fn", fn) if not callable(fn) else fn
-        return np.asarray(fn(x), dtype=float)
-    raise FerlArgument(
-        f"unknown observation {name!r}; known: {sorted(set(OBSERVATIONS) | set(reg))}"
-    )
+    return np.asarray(_policy.observe(name, np.asarray(x, dtype=float)), dtype=float)
 
 
 def observation_size(name, n_states):
     """Length of the named observation of a plant with ``n_states`` states."""
-    if name in OBSERVATIONS:
-        return OBSERVATIONS[name][1]
     return observe(name, np.zeros((1, n_states))).shape[1]
 
 

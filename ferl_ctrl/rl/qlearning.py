@@ -1,0 +1,227 @@
+"""Tabular Q-learning of K agents in lock-step on a discretised plant.
+
+The paper's simulations also use Q-learning to show that the ensemble does
+not depend on the learning algorithm.  Here the observation (``[wrap θ, θ̇]``
+by default) is discretised on a grid of cells (:func:`ferl_ctrl.policy.discretize`),
+the torque on ``n_actions`` evenly spaced levels in ``[-u_max, u_max]``, and
+each of K agents keeps its own table ``Q[k]`` (one ``(K, cells..., actions)``
+array, updated for all agents with one fancy-indexed NumPy expression):
+
+.. math::
+
+    Q(s, a) \\leftarrow Q(s, a) + \\alpha\\left(r + \\gamma \\max_{a'} Q(s', a')
+    - Q(s, a)\\right)
+
+with ε-greedy exploration decaying linearly over ``epsilon_decay_steps``.
+The result becomes :class:`ferl_ctrl.TabularPolicy` members of a bank.
+
+Examples
+--------
+>>> import numpy as np
+>>> from ferl_ctrl.models import pendulum
+>>> task = pendulum.swingup_task(steps=20, success_time=0.5)
+>>> cfg = QLearningConfig(total_steps=200, bins=(8, 8))
+>>> res = train_qlearning(task, [[9.81, 1.0]], seeds=[0], config=cfg, progress=False)
+>>> res.weights[0][0].shape
+(8, 8, 5)
+"""
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .._validate import choice, positive, positive_int
+from ..exceptions import FerlArgument, FerlValueError
+from ..policy import OBSERVATIONS, discretize
+from .envs import VecPlantEnv
+
+__all__ = ["QLearningConfig", "QLearningResult", "train_qlearning", "default_bins"]
+
+
+@dataclass
+class QLearningConfig:
+    """Hyper-parameters of tabular Q-learning (one-line doc per field)."""
+
+    total_steps: int = 400_000
+    """Environment steps per agent."""
+    observation: str = "pendulum_wrap"
+    """Observation that is discretised ([wrap θ, θ̇])."""
+    bins: tuple = (31, 31)
+    """Cells per observation axis."""
+    obs_low: tuple = (-np.pi, -6.0)
+    """Lower edge of the grid per axis (values beyond fall in the outer cell)."""
+    obs_high: tuple = (np.pi, 6.0)
+    """Upper edge of the grid per axis."""
+    n_actions: int = 5
+    """Torque levels, evenly spaced in [-u_max, u_max]."""
+    alpha: float = 0.1
+    """Learning rate."""
+    gamma: float = 0.99
+    """Discount factor (paper)."""
+    epsilon_start: float = 1.0
+    """Initial exploration probability."""
+    epsilon_end: float = 0.05
+    """Final exploration probability."""
+    epsilon_decay_steps: int = 200_000
+    """Steps over which epsilon decays linearly."""
+    eval_every: int = 10
+    """Greedy evaluation every this many episodes."""
+    stop_on_success: bool = True
+    """Freeze an agent at its first greedy success."""
+    seed: int = 0
+    """Base seed."""
+
+    def __post_init__(self):
+        for name in ("total_steps", "n_actions", "eval_every", "epsilon_decay_steps"):
+            setattr(self, name, positive_int(getattr(self, name), name))
+        self.bins = tuple(positive_int(b, "bins") for b in self.bins)
+        if not (len(self.bins) == len(self.obs_low) == len(self.obs_high)):
+            raise FerlValueError(
+                f"bins, obs_low and obs_high need one entry per observation axis, got "
+                f"{len(self.bins)}, {len(self.obs_low)}, {len(self.obs_high)}"
+            )
+        self.obs_low = tuple(float(v) for v in self.obs_low)
+        self.obs_high = tuple(float(v) for v in self.obs_high)
+        if any(lo >= hi for lo, hi in zip(self.obs_low, self.obs_high)):
+            raise FerlValueError(f"need obs_low < obs_high, got {self.obs_low}, {self.obs_high}")
+        self.alpha = positive(self.alpha, "alpha")
+        self.gamma = positive(self.gamma, "gamma", strict=False)
+        for name in ("epsilon_start", "epsilon_end"):
+            v = positive(getattr(self, name), name, strict=False)
+            if v > 1:
+                raise FerlValueError(f"{name} must be in [0, 1], got {v}")
+        choice(self.observation, "observation", set(OBSERVATIONS))
+
+    def to_dict(self):
+        """The configuration as a JSON-ready dict."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+
+def default_bins(config):
+    """Bin edges (one array of ``n + 1`` edges per axis) of ``config``."""
+    return [np.linspace(lo, hi, n + 1)
+            for lo, hi, n in zip(config.obs_low, config.obs_high, config.bins)]
+
+
+@dataclass
+class QLearningResult:
+    """Per agent: ``weights[k] = (q_table, bins, actions)`` and statistics.
+
+    The attributes mirror :class:`ferl_ctrl.rl.ddpg.DDPGResult`.
+    """
+
+    weights: list
+    success: np.ndarray
+    steps_to_success: np.ndarray
+    best_return: np.ndarray
+    env_steps: np.ndarray
+    history: list
+    seeds: np.ndarray
+    wall_time: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+
+def _greedy_eval(task, q, bins, actions, observation, eval_params):
+    """Greedy episodes of K tables on their plants -> (returns (K,), success (K,))."""
+    K = q.shape[0]
+    x = np.broadcast_to(task.x0, (K, task.plant.n_states)).copy()
+    states = np.empty((K, task.steps + 1, task.plant.n_states))
+    states[:, 0] = x
+    ret = np.zeros(K)
+    rows = np.arange(K)
+    for t in range(task.steps):
+        cell = tuple(discretize(OBSERVATIONS[observation](x), bins).T)
+        u = actions[np.argmax(q[(rows, *cell)], axis=1)][:, None]
+        x = task.plant._step_batch(x, u, eval_params, task.dt)
+        ret += task.reward(x, u)
+        states[:, t + 1] = x
+    return ret, task.success(states)
+
+
+def train_qlearning(task, params, seeds, config=None, progress=True):
+    """Train K tabular Q-learning agents in lock-step.
+
+    Parameters
+    ----------
+    task : ferl_ctrl.rl.Task
+    params : array_like, shape (K, n_p)
+        Each agent's plant.
+    seeds : sequence of int, length K
+    config : QLearningConfig, optional
+    progress : bool, optional
+
+    Returns
+    -------
+    QLearningResult
+        Each agent's first successful table, else its best-evaluated one.
+    """
+    cfg = config if config is not None else QLearningConfig()
+    if not isinstance(cfg, QLearningConfig):
+        raise FerlArgument(f"config must be a QLearningConfig, got {type(cfg).__name__}")
+    t_start = time.perf_counter()
+    seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
+    K = len(seeds)
+    env = VecPlantEnv(task, params)
+    if env.num_envs != K:
+        raise FerlValueError(f"{env.num_envs} parameter rows but {K} seeds")
+    rngs = [np.random.default_rng(int(s)) for s in seeds]
+    bins = default_bins(cfg)
+    actions = np.linspace(-1.0, 1.0, cfg.n_actions)                 # normalised
+    q = np.zeros((K, *cfg.bins, cfg.n_actions))
+    rows = np.arange(K)
+    active = np.ones(K, dtype=bool)
+    best = [None] * K
+    best_ret = np.full(K, -np.inf)
+    success = np.zeros(K, dtype=bool)
+    to_success = np.full(K, -1, dtype=np.int64)
+    env_steps = np.zeros(K, dtype=np.int64)
+    history = [[] for _ in range(K)]
+    T = task.steps
+    steps = episode = 0
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=cfg.total_steps // T, desc=f"Q-learning x{K}", unit="ep", leave=False)
+    while steps + T <= cfg.total_steps and active.any():
+        draws = [(r.random(T), r.integers(0, cfg.n_actions, T)) for r in rngs]
+        explore_u = np.stack([d[0] for d in draws], axis=1)          # (T, K)
+        random_a = np.stack([d[1] for d in draws], axis=1)
+        obs = env.reset()
+        x_obs = OBSERVATIONS[cfg.observation](env.x)
+        cell = tuple(discretize(x_obs, bins).T)
+        for t in range(T):
+            frac = min(1.0, steps / cfg.epsilon_decay_steps)
+            eps = cfg.epsilon_start + frac * (cfg.epsilon_end - cfg.epsilon_start)
+            greedy = np.argmax(q[(rows, *cell)], axis=1)
+            a = np.where(explore_u[t] < eps, random_a[t], greedy)
+            obs, r, _ = env.step(actions[a][:, None])
+            cell2 = tuple(discretize(OBSERVATIONS[cfg.observation](env.x), bins).T)
+            target = r + cfg.gamma * q[(rows, *cell2)].max(axis=1)
+            idx = (rows, *cell, a)
+            q[idx] += np.where(active, cfg.alpha * (target - q[idx]), 0.0)
+            cell = cell2
+            steps += 1
+        del obs
+        episode += 1
+        env_steps[active] = steps
+        if episode % cfg.eval_every == 0:
+            ret, ok = _greedy_eval(task, q, bins, actions * task.u_max, cfg.observation,
+                                   env.params)
+            for k in np.flatnonzero(active):
+                history[k].append((int(steps), float(ret[k]), bool(ok[k])))
+                if (ok[k] and not success[k]) or (ok[k] == success[k] and ret[k] > best_ret[k]):
+                    best[k], best_ret[k] = q[k].copy(), ret[k]
+                if ok[k] and not success[k]:
+                    success[k], to_success[k] = True, steps
+            if cfg.stop_on_success:
+                active &= ~success
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    weights = [((best[k] if best[k] is not None else q[k].copy()), bins, actions * task.u_max)
+               for k in range(K)]
+    return QLearningResult(weights, success, to_success, best_ret, env_steps, history, seeds,
+                           time.perf_counter() - t_start, {"episodes": episode})
