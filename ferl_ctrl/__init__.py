@@ -5,6 +5,7 @@ ParameterSpace -> fcm -> train_policies -> FuzzyEnsemble -> python-control block
 """
 
 from . import plotting
+from . import rl
 from .ensemble import FuzzyEnsemble, create_ensemble_iosystem, linearize_closed_loop
 from .exceptions import (
     FerlArgument,
@@ -35,6 +36,7 @@ from .policy import (
     TabularPolicy,
     register_observation,
 )
+from .rl.train import TrainingReport, train_policies
 from .sim import RolloutResult, rollout
 from . import metrics  # noqa: E402  (scores: ferl_ctrl.metrics)
 from .baselines import (  # noqa: E402
@@ -61,6 +63,9 @@ from .metrics import (  # noqa: E402
 __version__ = "0.1.0"
 
 __all__ = [
+    "rl",
+    "TrainingReport",
+    "train_policies",
     "metrics",
     "LQR",
     "PID",
