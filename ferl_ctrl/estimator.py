@@ -75,7 +75,7 @@ from ._validate import _show, no_extra_kwargs, positive, positive_int
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["ChangeDetection", "BatchRLS", "RLS", "ModelEstimator", "EstimatorInTheLoop",
-           "create_rls_estimator"]
+           "create_rls_estimator", "time_to_tolerance"]
 
 
 @dataclass(frozen=True)
@@ -866,6 +866,12 @@ class EstimatorInTheLoop:
         if hasattr(self.controller, "reset"):
             self.controller.reset(x0, self.estimator.estimates())
 
+    def estimates_array(self):
+        """Recorded estimates as one array (N, T, d) (sample k: after x_k)."""
+        if not self.history:
+            return np.zeros((self.estimator.n_batch, 0, len(self.estimator.param_names)))
+        return np.stack(self.history, axis=1)
+
     def __call__(self, x, psi=None):
         u_prev = np.zeros((np.shape(x)[0], 1)) if self._u is None else self._u
         psi_hat = self.estimator.update(x, u_prev)
@@ -1035,3 +1041,66 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
     sys.x0 = x0
     sys.estimator = est
     return sys
+
+
+def time_to_tolerance(time, estimates, truth, events, tol=0.02, end=None):
+    """Time after each event until every relative error stays below tol.
+
+    .. math::
+
+        \\tau_i = \\min\\{\\tau \\ge 0 : |\\hat p_j(t)/p_j(t) - 1| < \\text{tol}
+        \\;\\forall j,\\; t \\in [t_i + \\tau, t_{i+1})\\}
+
+    Parameters
+    ----------
+    time : array_like, (T,)
+        Sample times.
+    estimates, truth : array_like, (T, d) or (N, T, d)
+        Estimated and true parameters at those times.
+    events : sequence of float
+        Times of the parameter steps; each window ends at the next event
+        (the last at ``end``, the end of the data by default).
+    tol : float, optional
+        Relative error bound (2 % by default).
+    end : float, optional
+        End of the last window.
+
+    Returns
+    -------
+    ndarray, (n_events,) or (N, n_events)
+        Seconds after each event; ``inf`` when the errors are not all below
+        ``tol`` by the end of its window.
+
+    Examples
+    --------
+    >>> t = np.arange(10) * 0.5
+    >>> truth = np.where(t < 2.0, 1.0, 1.5)[:, None]
+    >>> est = np.where(t < 2.5, 1.0, 1.5)[:, None]
+    >>> time_to_tolerance(t, est, truth, events=[0.0, 2.0])
+    array([0. , 0.5])
+    >>> time_to_tolerance(t, np.ones((10, 1)), truth, events=[0.0, 2.0]).tolist()
+    [0.0, inf]
+    """
+    t = np.asarray(time, dtype=float)
+    est, tru = np.asarray(estimates, dtype=float), np.asarray(truth, dtype=float)
+    single = est.ndim == 2
+    est, tru = np.atleast_3d(est[None] if single else est), np.asarray(
+        tru[None] if tru.ndim == 2 else tru)
+    if est.shape[1] != t.shape[0] or tru.shape[-2:] != est.shape[-2:]:
+        raise FerlDimension(
+            f"estimates {est.shape} and truth {tru.shape} must be (N, T, d) with T = "
+            f"{t.shape[0]} samples"
+        )
+    err = np.max(np.abs(est / tru - 1.0), axis=-1)
+    edges = [float(e) for e in events] + [t[-1] + 1e-9 if end is None else float(end)]
+    out = np.full((err.shape[0], len(events)), np.inf)
+    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        sel = (t >= a - 1e-9) & (t < b)
+        ts = t[sel]
+        for n, e in enumerate(err[:, sel]):
+            bad = np.flatnonzero(~(e < tol))
+            if bad.size == 0:
+                out[n, i] = 0.0
+            elif bad[-1] < e.size - 1:
+                out[n, i] = ts[bad[-1] + 1] - a
+    return out[0] if single else out

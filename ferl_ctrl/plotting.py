@@ -10,7 +10,7 @@ import numpy as np
 from .exceptions import FerlArgument, FerlDimension
 from .params import as_param_array
 
-__all__ = ["plot_partition"]
+__all__ = ["plot_estimates", "plot_partition"]
 
 
 def _axes(ax):
@@ -88,3 +88,108 @@ def plot_partition(partition, samples=None, failed=None, ax=None, axes=None,
     ax.set_title(f"fuzzy partition, K = {partition.n_clusters}, q = {partition.q:g}")
     ax.legend(loc="best", fontsize="small")
     return ax
+
+
+def _estimate_series(result, i):
+    """(time, {name: estimates}) from a rollout, a ct response or a dict."""
+    if hasattr(result, "extra") and hasattr(result, "param_names"):
+        if "estimates" not in result.extra:
+            raise FerlArgument(
+                "the RolloutResult carries no estimates; set result.extra['estimates'] = "
+                "loop.estimates_array() (an EstimatorInTheLoop) first"
+            )
+        est = np.asarray(result.extra["estimates"], dtype=float)[i]
+        names = result.extra.get("estimate_names", result.param_names)
+        return result.time[:est.shape[0]], {n: est[:, j] for j, n in enumerate(names)}
+    if hasattr(result, "output_labels") and hasattr(result, "outputs"):
+        labels = list(result.output_labels)
+        out = np.atleast_2d(result.outputs)
+        series = {lab[:-4]: out[j] for j, lab in enumerate(labels) if lab.endswith("_hat")}
+        if not series:
+            raise FerlArgument(f"the response has no '<name>_hat' outputs, got {labels}")
+        return np.asarray(result.time), series
+    if isinstance(result, dict) and "time" in result:
+        return np.asarray(result["time"], float), {k: np.asarray(v, float)
+                                                   for k, v in result.items() if k != "time"}
+    raise FerlArgument(
+        "result must be a RolloutResult with extra['estimates'], a ct.TimeResponseData "
+        f"with '<name>_hat' outputs, or a dict with 'time'; got {type(result).__name__}"
+    )
+
+
+def plot_estimates(result, truth=None, i=0, axes=None, tol=None, label="estimate",
+                   style=None):
+    """Online parameter estimates against the truth (paper's Fig. parameters).
+
+    Parameters
+    ----------
+    result : RolloutResult, control.TimeResponseData or dict
+        A rollout whose ``extra["estimates"]`` is (N, T, d) (see
+        :meth:`ferl_ctrl.EstimatorInTheLoop.estimates_array`), a response
+        with outputs ``l_hat, m_hat`` (the :func:`ferl_ctrl.create_rls_estimator`
+        block), or ``{"time": t, "l": ..., "m": ...}``.
+    truth : RolloutResult, dict, optional
+        True parameters: a rollout (its ``params``), or ``{"time": t, name:
+        values}`` / ``{name: values}`` on the estimates' time base; the
+        rollout's own ``params`` when ``result`` is one.
+    i : int, optional
+        Which plant of a batch.
+    axes : sequence of matplotlib Axes, optional
+        One per parameter (new figure otherwise).
+    tol : float, optional
+        Shade the band truth * (1 +- tol) (e.g. 0.02).
+    label : str, optional
+        Legend entry of the estimate.
+    style : dict, optional
+        Keyword arguments of the estimate's line.
+
+    Returns
+    -------
+    ndarray of matplotlib.axes.Axes
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import numpy as np
+    >>> t = np.arange(5) * 0.05
+    >>> axes = plot_estimates({"time": t, "l": [6, 6.5, 7, 7, 7]},
+    ...                       {"time": t, "l": np.full(5, 7.0)}, tol=0.02)
+    >>> [ax.get_ylabel() for ax in axes]
+    ['l']
+    """
+    time, est = _estimate_series(result, i)
+    if truth is None and hasattr(result, "params"):
+        truth = result
+    tr_time, tr = None, {}
+    if truth is not None:
+        if hasattr(truth, "params") and hasattr(truth, "param_names"):
+            tr_time = truth.time
+            tr = {n: truth.params[i, :, j] for j, n in enumerate(truth.param_names)}
+        elif isinstance(truth, dict):
+            tr_time = np.asarray(truth.get("time", time), float)
+            tr = {k: np.asarray(v, float) for k, v in truth.items() if k != "time"}
+        else:
+            raise FerlArgument(f"truth must be a RolloutResult or a dict, got "
+                               f"{type(truth).__name__}")
+    names = list(est)
+    if axes is None:
+        import matplotlib.pyplot as plt
+
+        axes = plt.subplots(len(names), 1, sharex=True, figsize=(6, 2.2 * len(names)),
+                            squeeze=False)[1][:, 0]
+    axes = np.atleast_1d(axes)
+    if axes.shape[0] != len(names):
+        raise FerlDimension(f"axes must hold {len(names)} axes ({names}), got {axes.shape[0]}")
+    for ax, n in zip(axes, names):
+        if n in tr:
+            ax.step(tr_time, tr[n], where="post", color="k", lw=1.2, label="true")
+            if tol:
+                ax.fill_between(tr_time, tr[n] * (1 - tol), tr[n] * (1 + tol), step="post",
+                                color="0.85", label=f"+-{tol:.0%}")
+        ax.plot(time, est[n], label=label, **(style or {}))
+        ax.set_ylabel(n)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="best", fontsize="small")
+    axes[-1].set_xlabel("time (s)")
+    return axes
