@@ -237,7 +237,8 @@ def _run(z, u, q, tol, max_iter):
         d2 = _sqdist(z, c)
         hist.append(float((um * d2).sum()))
         u_new = memberships(d2, q)
-        step = np.linalg.norm(u_new - u)
+        diff = u_new - u
+        step = np.sqrt(np.einsum("ij,ij->", diff, diff))   # Frobenius norm, no BLAS
         u = u_new
         if step < tol:
             return c, u, hist, it, True

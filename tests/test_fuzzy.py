@@ -74,7 +74,7 @@ def test_normalisation_makes_units_irrelevant(psi, space):
 
 def test_thirty_clusters_robust(space):
     psi = space.grid(40)
-    part = fc.fcm(psi, 30, space=space, seed=0, n_init=2, tol=1e-4)
+    part = fc.fcm(psi, 30, space=space, seed=0, n_init=2, tol=1e-4, max_iter=500)
     c = part.normalized_centers
     d = np.sqrt(((c[:, None] - c[None]) ** 2).sum(axis=2)) + np.eye(30)
     assert d.min() > 0.05 and not part.collapsed
