@@ -80,6 +80,10 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--clusters", type=int, nargs="+", default=[10, 30])
     ap.add_argument("--pc-plants", type=int, default=2, help="plants for python-control")
+    ap.add_argument("--pc-steps", type=int, default=100,
+                    help="steps per python-control run (extrapolated to --steps)")
+    ap.add_argument("--naive-steps", type=int, default=40,
+                    help="steps of the naive per-policy loop (extrapolated to --steps)")
     ap.add_argument("--agreement-tol", type=float, default=0.2,
                     help="agreement tolerance as a fraction of the action range")
     args = ap.parse_args()
@@ -151,21 +155,23 @@ def _bench_k(k, args, plant, psi, x0):
         pols = list(bank)
 
         def naive():
-            for _ in range(steps):
+            for _ in range(args.naive_steps):
                 np.stack([p.act(xs) for p in pols])
         med, times = _median(naive, 1)
-        res["naive_loop"] = {"median_s": med, "gflops": gflop / med, "times_s": times}
+        med *= steps / args.naive_steps
+        res["naive_loop"] = {"median_s": med, "gflops": gflop / med, "times_s": times,
+                             "measured_steps": args.naive_steps, "extrapolated_to": steps}
 
         ctrl = fc.create_ensemble_iosystem(ens, plant, scheduling="fixed")
         loop = ct.interconnect([plant.to_iosys(), ctrl], inputs=[], outputs=["theta"])
-        T = np.arange(steps + 1) * plant.dt
+        T = np.arange(args.pc_steps + 1) * plant.dt
         t0 = time.perf_counter()
         for i in range(args.pc_plants):
             ct.input_output_response(loop, T, 0, x0[i],
                                      params=dict(zip(plant.param_names, psi[i])))
-        per = (time.perf_counter() - t0) / args.pc_plants
-        res["python_control"] = {"plants": args.pc_plants, "s_per_plant": per,
-                                 "extrapolated_1600_s": per * n}
+        per = (time.perf_counter() - t0) / args.pc_plants * steps / args.pc_steps
+        res["python_control"] = {"plants": args.pc_plants, "steps_measured": args.pc_steps,
+                                 "s_per_plant_400_steps": per, "extrapolated_1600_s": per * n}
     return res
 
 

@@ -20,6 +20,13 @@ import torch
 
 from ._validate import _show, batch, choice, finite_array, positive_int
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
+from .observations import (
+    OBSERVATIONS,
+    _check_observation,
+    discretize,
+    observe,
+    register_observation,
+)
 
 __all__ = [
     "OBSERVATIONS",
@@ -33,118 +40,6 @@ __all__ = [
     "CallablePolicy",
     "PolicyBank",
 ]
-
-
-# ----------------------------------------------------------------------------- observations
-def _identity(x):
-    return x
-
-
-def _pendulum_cos_sin(x):
-    if isinstance(x, torch.Tensor):
-        return torch.stack([torch.cos(x[:, 0]), torch.sin(x[:, 0]), x[:, 1]], dim=1)
-    return np.stack([np.cos(x[:, 0]), np.sin(x[:, 0]), x[:, 1]], axis=1)
-
-
-def _pendulum_wrap(x):
-    if isinstance(x, torch.Tensor):
-        th = torch.remainder(x[:, 0] + np.pi, 2 * np.pi) - np.pi
-        return torch.stack([th, x[:, 1]], dim=1)
-    return np.stack([np.mod(x[:, 0] + np.pi, 2 * np.pi) - np.pi, x[:, 1]], axis=1)
-
-
-OBSERVATIONS = {
-    "identity": _identity,
-    "pendulum_cos_sin": _pendulum_cos_sin,
-    "pendulum_wrap": _pendulum_wrap,
-}
-"""Observation functions by name: ``fn(x (N, n_x)) -> obs (N, obs_dim)``."""
-
-_OBS_SHAPES = {"identity": (None, None), "pendulum_cos_sin": (2, 3), "pendulum_wrap": (2, 2)}
-
-
-def register_observation(name, fn, n_x=None, obs_dim=None, overwrite=False):
-    """Register an observation function under ``name``.
-
-    Parameters
-    ----------
-    name : str
-        Name recorded by policies (and in saved banks).
-    fn : callable
-        ``fn(x) -> obs`` on (N, n_x) arrays; may also accept torch tensors,
-        which enables exact autograd Jacobians.
-    n_x, obs_dim : int, optional
-        Expected state width and produced width (checked when given).
-    overwrite : bool, optional
-        Allow replacing an existing entry.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> register_observation("first_state", lambda x: x[:, :1], obs_dim=1, overwrite=True)
-    >>> observe("first_state", np.array([[1.0, 2.0]]))
-    array([[1.]])
-    """
-    if not isinstance(name, str) or not name:
-        raise FerlArgument(f"observation name must be a non-empty str, got {name!r}")
-    if not callable(fn):
-        raise FerlArgument(f"observation function must be callable, got {type(fn).__name__}")
-    if name in OBSERVATIONS and not overwrite:
-        raise FerlValueError(f"observation {name!r} is already registered (overwrite=True)")
-    OBSERVATIONS[name] = fn
-    _OBS_SHAPES[name] = (n_x, obs_dim)
-
-
-def _check_observation(name):
-    if not isinstance(name, str) or name not in OBSERVATIONS:
-        raise FerlValueError(
-            f"observation must be one of {sorted(OBSERVATIONS)} (see register_observation), "
-            f"got {name!r}"
-        )
-    return name
-
-
-def observe(name, x):
-    """Apply the registered observation ``name`` to states ``x`` (N, n_x)."""
-    fn = OBSERVATIONS[_check_observation(name)]
-    n_x, width = _OBS_SHAPES.get(name, (None, None))
-    if n_x is not None and x.shape[1] != n_x:
-        raise FerlDimension(
-            f"observation {name!r} takes states with {n_x} columns, got shape {x.shape}"
-        )
-    obs = fn(x)
-    if width is not None and obs.shape[1] != width:
-        raise FerlDimension(f"observation {name!r} returned shape {obs.shape}, not (N, {width})")
-    return obs
-
-
-def discretize(obs, bins):
-    """Cell indices of observations in a grid of bin edges.
-
-    Parameters
-    ----------
-    obs : ndarray, shape (N, D)
-    bins : sequence of D increasing arrays
-        ``bins[d]`` holds the ``n_d + 1`` edges of the ``n_d`` cells of axis d
-        (outer edges included, as in ``np.histogramdd``); values outside
-        fall into the outermost cell.
-
-    Returns
-    -------
-    ndarray of int, shape (N, D)
-
-    Examples
-    --------
-    >>> discretize(np.array([[-5.0], [0.2], [9.0]]), [np.array([-1.0, 0.0, 1.0])])
-    array([[0],
-           [1],
-           [1]])
-    """
-    idx = np.empty(obs.shape, dtype=np.intp)
-    for d, edges in enumerate(bins):
-        idx[:, d] = np.clip(np.searchsorted(edges, obs[:, d], side="right") - 1,
-                            0, len(edges) - 2)
-    return idx
 
 
 # ----------------------------------------------------------------------------- base class

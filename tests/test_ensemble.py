@@ -52,8 +52,9 @@ def psis(plant):
 
 @pytest.mark.parametrize("fusion", ["fcm", "hull", "nearest"])
 @pytest.mark.parametrize("tol", [None, 1e-9])
-def test_identical_policies_equal_the_policy(part, states, psis, fusion, tol):
-    pol = fc.LinearPolicy([[300.0, 150.0]], u_max=50.0)
+def test_identical_policies_equal_the_policy(plant, part, states, psis, fusion, tol):
+    K_lqr, _ = _lqr(plant, pendulum.NOMINAL)
+    pol = fc.LinearPolicy(K_lqr, u_max=50.0)
     ens = fc.FuzzyEnsemble([pol] * part.n_clusters, part, fusion=fusion, agreement_tol=tol)
     assert np.allclose(ens.act(states, psis), pol(states), rtol=1e-14, atol=1e-12)
 
