@@ -108,6 +108,10 @@ class FuzzyEnsemble:
     check_centers : bool, optional
         When every policy's metadata records a ``"center"`` dict, check it
         matches the partition's centre of the same index.
+    record : bool, optional
+        Append the kept mask (N, K) of every :meth:`act` call to
+        :attr:`agreement_log` (with agreement on), so a rollout shows who
+        was dropped and when; :meth:`reset` clears it.
 
     Examples
     --------
@@ -121,7 +125,8 @@ class FuzzyEnsemble:
     """
 
     def __init__(self, bank, partition, fusion="fcm", agreement_tol=None, renormalize=True,
-                 agreement_units="action", param_names=None, check_centers=True, **kwargs):
+                 agreement_units="action", param_names=None, check_centers=True, record=False,
+                 **kwargs):
         no_extra_kwargs(kwargs, "FuzzyEnsemble")
         if not isinstance(bank, PolicyBank):
             if isinstance(bank, (list, tuple)) and all(isinstance(p, Policy) for p in bank):
@@ -170,6 +175,12 @@ class FuzzyEnsemble:
         self._hull = _Hull(partition.normalized_centers) if self.fusion == "hull" else None
         self._cache = (None, None)
         self._abuf = None
+        self.record = bool(record)
+        self.agreement_log = []
+
+    def reset(self, x0=None, psi0=None):
+        """Clear :attr:`agreement_log` (called by :func:`ferl_ctrl.rollout` at t = 0)."""
+        self.agreement_log = []
 
     def _check_centers(self):
         metas = [p.metadata.get("center") for p in self.bank]
@@ -265,6 +276,8 @@ class FuzzyEnsemble:
         wk = w
         if self._tol is not None:
             kept, anchor = self._agree(a, w)
+            if self.record:
+                self.agreement_log.append(kept)
             wk = w * kept
             if self.renormalize:
                 wk = wk / wk.sum(axis=1, keepdims=True)

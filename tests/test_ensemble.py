@@ -343,3 +343,18 @@ def test_agreement_with_two_actions(part):
     assert np.allclose(ens.act(x, psi), good(x))
     loose = fc.FuzzyEnsemble(pols, part, agreement_tol=[0.1, 5.0])
     assert all(d == [] for d in loose.explain(x, psi)["dropped"])
+
+
+def test_record_agreement_during_rollout(plant, part):
+    good = fc.LinearPolicy([[300.0, 150.0]], u_max=50.0)
+    wrong = fc.LinearPolicy([[-300.0, -150.0]], u_max=50.0)
+    pols = [good, good, wrong, good, good, good]
+    ens = fc.FuzzyEnsemble(pols, part, agreement_tol=1.0, record=True)
+    psi = part.centers[[0, 1]] * 0.9 + part.centers[[3, 4]] * 0.1
+    res = fc.rollout(plant, ens, psi, [0.2, 0.0], 30)
+    log = np.array(ens.agreement_log)                  # (steps, N, K)
+    assert log.shape == (30, 2, 6)
+    moving = np.abs(res.actions[:, :, 0]).T > 1.0      # wrong disagrees while |u| > tol / 2
+    assert np.array_equal(~log[:, :, 2] & moving, moving)
+    fc.rollout(plant, ens, psi, [0.2, 0.0], 5)         # reset() clears the log
+    assert len(ens.agreement_log) == 5
