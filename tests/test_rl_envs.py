@@ -1,0 +1,119 @@
+"""Gymnasium environments: check_env, determinism, options, vectorised stepping."""
+
+import warnings
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import ferl_ctrl as fc
+from ferl_ctrl.models import pendulum
+from ferl_ctrl.rl import PlantEnv, VecPlantEnv
+
+
+@pytest.fixture(scope="module")
+def task():
+    return pendulum.swingup_task()
+
+
+@pytest.mark.parametrize("kind", ["default", "wrap", "dr"])
+def test_check_env_without_warnings(kind):
+    task = pendulum.swingup_task(observation="pendulum_wrap" if kind == "wrap" else
+                                 "pendulum_cos_sin")
+    env = PlantEnv(task, space=pendulum.default_space() if kind == "dr" else None)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    assert [str(w.message) for w in caught] == []
+
+
+def _episode(env, seed, actions):
+    obs, info = env.reset(seed=seed)
+    out = [obs]
+    rewards = []
+    for a in actions:
+        obs, r, term, trunc, _ = env.step(a)
+        out.append(obs)
+        rewards.append(r)
+    return np.array(out), np.array(rewards), info
+
+
+def test_same_seed_same_rollout(task):
+    actions = np.random.default_rng(0).uniform(-1, 1, (50, 1)).astype(np.float32)
+    env = PlantEnv(task, space=pendulum.default_space())
+    o1, r1, i1 = _episode(env, 7, actions)
+    o2, r2, i2 = _episode(PlantEnv(task, space=pendulum.default_space()), 7, actions)
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(r1, r2)
+    assert i1 == i2
+    _, _, i3 = _episode(env, 8, actions)
+    assert i3 != i1
+
+
+def test_episode_length_reward_and_scaling(task):
+    env = PlantEnv(task, params={"l": 7.0, "m": 2.0})
+    env.reset()
+    for t in range(task.steps):
+        obs, r, term, trunc, info = env.step(np.array([2.0], np.float32))  # clipped to 1
+        assert not term and trunc == (t == task.steps - 1)
+    assert info["u"][0] == pytest.approx(30.0)
+    x = env.state
+    theta = np.mod(x[0] + np.pi, 2 * np.pi) - np.pi
+    assert r == pytest.approx(-(theta**2 + 0.1 * x[1] ** 2 + 1e-4 * 30.0**2))
+
+
+def test_reset_options(task):
+    env = PlantEnv(task)
+    obs, info = env.reset(options={"params": {"l": 6.5, "m": 2.0}, "x0": [0.1, 0.2]})
+    assert info["params"] == {"l": 6.5, "m": 2.0}
+    np.testing.assert_allclose(obs, [np.cos(0.1), np.sin(0.1), 0.2], rtol=1e-6)
+    obs, info = env.reset()            # options persist until changed
+    assert info["params"] == {"l": 6.5, "m": 2.0}
+    with pytest.raises(fc.FerlArgument, match="accepted"):
+        env.reset(options={"mass": 1.0})
+    with pytest.raises(fc.FerlDimension, match="unknown parameter"):
+        env.reset(options={"params": {"mass": 1.0}})
+    with pytest.raises(fc.FerlValueError, match="> 0"):
+        PlantEnv(task, params={"l": -1.0})
+    with pytest.raises(fc.FerlDimension, match="action"):
+        env.step(np.zeros(2, np.float32))
+    with pytest.raises(fc.FerlArgument):
+        PlantEnv(task, render_mode="human")
+
+
+def test_dr_samples_within_space(task):
+    space = fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5))
+    env = PlantEnv(task, space=space)
+    env.reset(seed=0)
+    drawn = np.array([list(env.reset()[1]["params"].values()) for _ in range(200)])
+    assert space.contains(drawn).all()
+    assert drawn.std(axis=0).min() > 0.3       # really spread over the box
+    with pytest.raises(fc.FerlDimension):
+        PlantEnv(task, space=fc.ParameterSpace(m=(0.5, 2.5), l=(6.0, 8.0)))
+
+
+def test_vec_env_matches_single_envs(task):
+    params = np.array([[6.0, 0.5], [7.0, 1.0], [8.0, 2.5]])
+    vec = VecPlantEnv(task, params)
+    singles = [PlantEnv(task, params=p) for p in params]
+    obs = vec.reset()
+    single_obs = [e.reset()[0] for e in singles]
+    np.testing.assert_allclose(obs, single_obs, atol=1e-6)
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        a = rng.uniform(-1, 1, (3, 1))
+        obs, r, trunc = vec.step(a)
+        for k, e in enumerate(singles):
+            o, rk, *_ = e.step(a[k].astype(np.float32))
+            assert rk == pytest.approx(r[k], rel=1e-5)
+            np.testing.assert_allclose(o, obs[k], rtol=1e-5, atol=1e-6)
+    with pytest.raises(fc.FerlDimension):
+        vec.reset(params=params[:2])
+
+
+def test_task_pickles_through_its_factory(task):
+    import pickle
+
+    again = pickle.loads(pickle.dumps(task))
+    assert again.steps == task.steps and np.array_equal(again.x0, task.x0)
+    assert float(again.u_max[0]) == 30.0

@@ -1,0 +1,109 @@
+"""train_policies: bank and report, executors, seeds per centre, DR, checkpoints."""
+
+import numpy as np
+import pytest
+
+import ferl_ctrl as fc
+from ferl_ctrl.models import pendulum
+from ferl_ctrl.rl import DDPGConfig, TrainingReport
+
+CENTERS = np.array([[6.0, 0.5], [8.0, 2.5]])
+
+
+@pytest.fixture(scope="module")
+def task():
+    return pendulum.swingup_task(steps=20, success_time=0.5)
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return DDPGConfig(total_steps=60, learning_starts=20, batch_size=8)
+
+
+@pytest.fixture(scope="module")
+def serial(task, cfg):
+    return fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2, progress=False)
+
+
+def test_bank_and_report(serial, task):
+    bank, report = serial
+    assert isinstance(bank, fc.PolicyBank) and len(bank) == 2
+    assert isinstance(report, TrainingReport)
+    assert report.seeds.shape == report.success.shape == (2, 2)
+    assert report.chosen.shape == (2,)
+    m = bank[0].metadata
+    assert m["centre"] == {"l": 6.0, "m": 0.5} and m["param_names"] == ["l", "m"]
+    assert m["seed"] in report.seeds[0].tolist()
+    assert m["config"]["actor_lr"] == 1e-4
+    assert bank[0].observation == task.observation
+    assert bank.act(np.array([[np.pi, 0.0]])).shape == (2, 1, 1)
+    for k in range(2):   # the kept seed is the best evaluated one
+        c = report.chosen[k]
+        assert report.best_return[k, c] == report.best_return[k].max() or report.success[k, c]
+    assert "agents succeeded" in report.summary()
+    assert report.to_dict()["param_names"] == ["l", "m"]
+
+
+def test_bank_saves_and_loads(serial, tmp_path):
+    bank, _ = serial
+    bank.save(tmp_path / "bank")
+    again = fc.PolicyBank.load(tmp_path / "bank")
+    x = np.array([[np.pi, 0.0], [0.3, -0.1]])
+    np.testing.assert_allclose(again.act(x), bank.act(x))
+    assert again[1].metadata["centre"] == bank[1].metadata["centre"]
+
+
+def test_processes_equal_serial(serial, task, cfg):
+    bank, report = fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2,
+                                     executor="processes", n_workers=2, progress=False)
+    np.testing.assert_array_equal(report.seeds, serial[1].seeds)
+    x = np.array([[np.pi, 0.0], [0.3, -0.1]])
+    np.testing.assert_allclose(bank.act(x), serial[0].act(x), rtol=1e-5, atol=1e-5)
+
+
+def test_ray_equals_serial(serial, task, cfg):
+    ray = pytest.importorskip("ray", reason="ray is not installed (extra 'ray')")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        bank, report = fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2,
+                                         executor="ray", n_workers=2, progress=False)
+    finally:
+        ray.shutdown()
+    x = np.array([[np.pi, 0.0]])
+    np.testing.assert_allclose(bank.act(x), serial[0].act(x), rtol=1e-5, atol=1e-5)
+
+
+def test_checkpoint_dir_resumes_a_finished_run(task, cfg, tmp_path):
+    b1, r1 = fc.train_policies(task, CENTERS, config=cfg, checkpoint_dir=tmp_path,
+                               progress=False)
+    assert len(list(tmp_path.glob("*.ckpt"))) == 1
+    b2, r2 = fc.train_policies(task, CENTERS, config=cfg, checkpoint_dir=tmp_path,
+                               progress=False)
+    x = np.array([[np.pi, 0.0]])
+    np.testing.assert_array_equal(b1.act(x), b2.act(x))
+    np.testing.assert_array_equal(r1.env_steps, r2.env_steps)
+
+
+def test_domain_randomisation(task, cfg):
+    space = pendulum.default_space()
+    bank, report = fc.train_policies(task, None, algo="dr", config=cfg, space=space,
+                                     seeds_per_centre=2, progress=False)
+    assert len(bank) == 1 and report.centers.shape == (1, 2)
+    assert bank[0].metadata["space"] == {"l": [6.0, 8.0], "m": [0.5, 2.5]}
+
+
+def test_bad_arguments(task, cfg):
+    with pytest.raises(fc.FerlValueError, match="algo"):
+        fc.train_policies(task, CENTERS, algo="ppo")
+    with pytest.raises(fc.FerlValueError, match="executor"):
+        fc.train_policies(task, CENTERS, executor="threads")
+    with pytest.raises(fc.FerlArgument, match="unknown keyword"):
+        fc.train_policies(task, CENTERS, epochs=3)
+    with pytest.raises(fc.FerlArgument, match="QLearningConfig"):
+        fc.train_policies(task, CENTERS, algo="qlearning", config=cfg)
+    with pytest.raises(fc.FerlDimension, match="centers"):
+        fc.train_policies(task, np.ones((2, 3)), config=cfg)
+    with pytest.raises(fc.FerlArgument, match="needs centers"):
+        fc.train_policies(task, None, config=cfg)
+    with pytest.raises(fc.FerlValueError, match="seeds_per_centre"):
+        fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=0)
