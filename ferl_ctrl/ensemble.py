@@ -328,7 +328,7 @@ class FuzzyEnsemble:
 
 
 def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name="ferl",
-                             inputs=None, outputs=None, params=None, **kwargs):
+                             inputs=None, outputs=None, params=None, states=None, **kwargs):
     """The ensemble as a static discrete ``ct.NonlinearIOSystem``.
 
     Parameters
@@ -349,6 +349,8 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
         Override the signal names.
     params : dict, optional
         Default parameter values for ``"fixed"`` (the plant's defaults).
+    states : None or 0, optional
+        Accepted for python-control's signature; the block is static.
 
     Returns
     -------
@@ -369,6 +371,8 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
     True
     """
     no_extra_kwargs(kwargs, "create_ensemble_iosystem")
+    if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
+        raise FerlDimension(f"the ensemble block is static (no states), got states={states!r}")
     if not isinstance(ensemble, FuzzyEnsemble):
         raise FerlArgument(f"ensemble must be a FuzzyEnsemble, got {type(ensemble).__name__}")
     choice(scheduling, "scheduling", ("input", "fixed"))

@@ -325,6 +325,9 @@ def test_bad_ensemble_inputs(plant, part, lqr_bank, states, psis):
         fc.create_ensemble_iosystem(lqr_bank, plant)
     with pytest.raises(TypeError):
         fc.create_ensemble_iosystem(ens, plant, state=3)
+    with pytest.raises(fc.FerlDimension, match="static"):
+        fc.create_ensemble_iosystem(ens, plant, states=2)
+    assert fc.create_ensemble_iosystem(ens, plant, states=0).nstates == 0
     with pytest.raises(fc.FerlDimension):
         fc.create_ensemble_iosystem(ens, plant, inputs=["theta"])
     with pytest.raises(fc.FerlDimension):
