@@ -103,6 +103,13 @@ class ChangeDetection:
         Informative samples after an alarm during which no new alarm can fire.
     P_reset : float, array_like or None
         Covariance after an alarm (scalar * I or (n, n)); None: ``P0``.
+    reset_scale : float or None
+        If set, the covariance after an alarm is instead relative to the
+        estimate: standard deviation ``reset_scale * |theta_i|`` for each
+        parameter (diagonal, in units of the estimated noise variance, so
+        ``P_ii = (reset_scale * theta_i)^2 / sigma^2``).  Scale-free, and keeps
+        poorly excited directions near the last estimate instead of letting
+        them jump; :class:`ModelEstimator` uses 0.5.
     """
 
     threshold: float = 5.0
@@ -114,10 +121,13 @@ class ChangeDetection:
     warmup: int = 10
     holdoff: int = 10
     P_reset: object = None
+    reset_scale: float = None
 
     def __post_init__(self):
         for name in ("threshold", "drift", "clip", "noise_floor"):
             positive(getattr(self, name), name)
+        if self.reset_scale is not None:
+            positive(self.reset_scale, "reset_scale")
         nm = self.noise_memory
         if not isinstance(nm, numbers.Real) or not 0 < nm < 1:
             raise FerlValueError(f"noise_memory must be in (0, 1), got {nm!r}")
@@ -384,8 +394,8 @@ def _rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
 
     ``dead`` overrides the dead-zone test (rows with no information);
     rows outside ``active`` are returned unchanged (not even counted);
-    ``on_alarm(alarm, theta, phi, y) -> (theta, phi, y)`` may rewrite the
-    sample of rows whose covariance was just reset.
+    ``on_alarm(alarm, theta, P, phi, y, sigma2) -> (theta, P, phi, y)`` may
+    rewrite the state and the sample of rows whose covariance was just reset.
     """
     lam = cfg.forgetting
     theta, P = st["theta"], st["P"]
@@ -435,9 +445,18 @@ def _rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
                    g_pos=np.where(info, g_pos, st["g_pos"]),
                    g_neg=np.where(info, g_neg, st["g_neg"]), hold=np.maximum(hold, 0.0),
                    n_alarms=st["n_alarms"] + alarm)
-        P = np.where(alarm[:, None, None], cfg.P_reset, P)
+        P_reset = cfg.P_reset
+        if det.reset_scale is not None and np.any(alarm):
+            k = getattr(cfg, "_n_relative", theta.shape[1])
+            idx = np.arange(k)
+            P_reset = np.array(np.broadcast_to(P_reset, P.shape))
+            P_reset[:, :k, :] = 0.0
+            P_reset[:, :, :k] = 0.0
+            rel = (det.reset_scale * theta[:, :k]) ** 2 / sigma2[:, None]
+            P_reset[:, idx, idx] = np.maximum(rel, 1e-6 * cfg.P0[:, idx, idx])
+        P = np.where(alarm[:, None, None], P_reset, P)
         if on_alarm is not None and np.any(alarm):
-            theta, phi, y = on_alarm(alarm, theta, phi, y)
+            theta, P, phi, y = on_alarm(alarm, theta, P, phi, y, sigma2)
             e = y - np.einsum("ni,ni->n", phi, theta)
     new["alarm"] = alarm.astype(float)
 
@@ -629,7 +648,9 @@ class ModelEstimator:
     dt : float, optional
         Sample time of the measurements (s).
     change_detection : bool, dict or ChangeDetection, optional
-        On by default (the FERL loop needs to follow steps).
+        On by default (the FERL loop needs to follow steps); ``True`` means
+        ``ChangeDetection(reset_scale=0.5)`` (covariance reset relative to
+        the estimate).
     regression : {"integral", "difference"}, optional
         Form of the regression (see above).
     param_bounds : dict or None, optional
@@ -662,7 +683,8 @@ class ModelEstimator:
 
     def __init__(self, model, n_batch=1, forgetting=0.998, params0=None, theta0=None, P0=1e4,
                  dt=0.05, change_detection=True, regression="integral",
-                 param_bounds="default", dead_zone="default", u_max=None, **options):
+                 param_bounds="default", dead_zone="default", u_max=None,
+                 **options):
         self.model = _model_hooks(model)
         self.dt = positive(dt, "dt")
         self.u_max = None if u_max is None else positive(u_max, "u_max")
@@ -689,6 +711,8 @@ class ModelEstimator:
         self.dead_zone = _vector_option(dead_zone, n, "dead_zone", allow_none=False)
         if np.any(self.dead_zone < 0) or not np.all(np.isfinite(self.dead_zone)):
             raise FerlValueError(f"dead_zone must be finite and >= 0, got {dead_zone!r}")
+        if change_detection is True:
+            change_detection = ChangeDetection(reset_scale=0.5)
         det = _as_detector(change_detection)
         if regression == "integral":
             th0 = np.concatenate([np.broadcast_to(theta0, (n_batch, n)) if theta0.ndim == 2
@@ -703,6 +727,7 @@ class ModelEstimator:
             theta0 = th0
         self.rls = BatchRLS(theta0.shape[-1], n_batch, forgetting, theta0, P0,
                             change_detection=det if det is not None else False, **options)
+        self.rls._n_relative = n
         self.reset()
 
     @property
@@ -765,14 +790,14 @@ class ModelEstimator:
             out = np.where(ok, Y, np.nan)
             rows = {}
 
-            def on_alarm(alarm, th, ph, yy):
+            def on_alarm(alarm, th, P, ph, yy, sigma2):
                 # re-anchor at the alarm: the sums restart from this sample
                 rows["alarm"] = alarm
                 th = np.where(alarm[:, None], np.concatenate([th[:, :n], np.zeros((N, 1))],
                                                              axis=1), th)
                 ph = np.where(alarm[:, None], np.concatenate([dphi, np.ones((N, 1))], axis=1),
                               ph)
-                return th, ph, np.where(alarm, dy, yy)
+                return th, P, ph, np.where(alarm, dy, yy)
 
             new = _rls_step({**st, "theta": theta, "P": P}, reg, out, self.rls, dead=dead,
                             active=started, on_alarm=on_alarm)

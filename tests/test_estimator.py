@@ -60,7 +60,8 @@ def scenario(change_detection, n=4, noise=NOISE, seed=0, T=10.0, controller=None
     """The paper's Fig. 'parameters': m 2 -> 3 kg at 2 s, l 7 -> 8 m at 4 s."""
     est = fc.ModelEstimator(pendulum, n_batch=n, params0={"l": 6.0, "m": 2.5},
                             change_detection=change_detection, **kw)
-    loop = fc.EstimatorInTheLoop(controller or Excite(), est, u_max=50.0)
+    ctrl = controller or fc.EnergySwingUp(u_max=50.0)      # scheduled on the estimates
+    loop = fc.EstimatorInTheLoop(ctrl, est, u_max=50.0)
     res = fc.rollout(pendulum.plant(u_max=50.0), loop, TRUTH, np.tile([np.pi, 0.0], (n, 1)),
                      int(round(T / 0.05)), schedule={"m": [(2.0, 3.0)], "l": [(4.0, 8.0)]},
                      noise_std=noise, seed=seed)
@@ -395,9 +396,13 @@ def test_block_in_interconnect_equals_the_recursion():
 
 
 # ----------------------------------------------------------------- the paper's scenario
+@pytest.mark.slow
 def test_paper_scenario_change_detection_catches_every_step(capsys):
-    """Fig. 'parameters' with 16-bit-class encoder noise: plain vs change detection."""
-    res_p, hist_p, _ = scenario(False, n=4)
+    """Fig. 'parameters' with 16-bit-class encoder noise: plain vs change detection.
+
+    Controller: the energy swing-up oracle scheduled on the estimates (~20 s).
+    """
+    res_p, hist_p, _ = scenario(False, n=4, regression="difference")     # the paper's RLS
     res_c, hist_c, est_c = scenario(True, n=4)
     t_plain, t_cd = times_to_tol(res_p, hist_p), times_to_tol(res_c, hist_c)
     with capsys.disabled():
@@ -406,19 +411,42 @@ def test_paper_scenario_change_detection_catches_every_step(capsys):
                   f"{np.round(tt[0], 2).tolist()} s, after the l step "
                   f"{np.round(tt[1], 2).tolist()} s")
     assert np.all(est_c.rls.n_alarms >= 2)                  # every step detected
-    assert np.all(t_cd[0] <= 1.5) and np.all(t_cd[1] <= 2.5)
+    assert np.all(t_cd[0] <= 1.0) and np.all(t_cd[1] <= 2.5)   # measured 0.65-0.7 / 1.65-1.7
     assert np.all(np.isinf(t_plain[0])) and np.all(np.isinf(t_plain[1]))
 
 
 def test_paper_scenario_noise_free_within_half_a_second():
-    res, hist, est = scenario(True, n=1, noise=None)
+    res, hist, est = scenario(True, n=1, noise=None, T=6.0)
     t1, t2 = times_to_tol(res, hist)
-    assert t1[0] <= 0.5 and t2[0] <= 0.5
+    assert t1[0] <= 0.5 and t2[0] <= 0.5                      # measured 0.15 / 0.15 s
     assert est.rls.n_alarms[0] >= 2
 
 
+def test_paper_scenario_with_a_persistently_exciting_controller(capsys):
+    """Fast version of the scenario (the labelled Excite controller): plain vs CD."""
+    res_p, hist_p, _ = scenario(False, n=4, controller=Excite(), regression="difference")
+    res_c, hist_c, est_c = scenario(True, n=4, controller=Excite())
+    t_plain, t_cd = times_to_tol(res_p, hist_p), times_to_tol(res_c, hist_c)
+    with capsys.disabled():
+        print(f"\n[scenario, Excite] CD: m step {np.round(t_cd[0], 2).tolist()} s, l step "
+              f"{np.round(t_cd[1], 2).tolist()} s; plain: {t_plain[0].tolist()}, "
+              f"{t_plain[1].tolist()}")
+    assert np.all(est_c.rls.n_alarms >= 2)
+    assert np.all(t_cd[0] <= 1.5) and np.all(t_cd[1] <= 2.0)
+    assert np.all(np.isinf(t_plain[0])) and np.all(np.isinf(t_plain[1]))
+
+
+def test_time_to_tolerance_matches_the_local_oracle():
+    from ferl_ctrl.estimator import time_to_tolerance
+
+    res, hist, _ = scenario(True, n=2, controller=Excite())
+    mine = np.stack(times_to_tol(res, hist), axis=1)
+    np.testing.assert_array_equal(
+        time_to_tolerance(res.time[:-1], hist, res.params[:, :-1], (2.0, 4.0)), mine)
+
+
 def test_difference_form_is_available_and_detects_steps():
-    res, hist, est = scenario(True, n=1, noise=None, regression="difference")
+    res, hist, est = scenario(True, n=1, noise=None, regression="difference", T=6.0)
     t1, t2 = times_to_tol(res, hist)
     assert t1[0] <= 0.5 and t2[0] <= 0.5
 
