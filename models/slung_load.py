@@ -796,9 +796,9 @@ def tracking_x0(ref=None, t0=0.0):
 
 
 def tracking_task(L=0.5, steps=400, position_cost=10.0, velocity_cost=0.5, swing_cost=0.5,
-                  action_cost=0.01, error_scale=ERROR_SCALE, success_tol=0.05,
-                  success_time=10.0, dt=TRACK_DT, k_v=K_V, k_swing=K_SWING, v_max=V_MAX,
-                  period=REFERENCE_PERIOD, **kwargs):
+                  action_cost=0.01, error_scale=ERROR_SCALE, penalty="square",
+                  success_tol=0.05, success_time=10.0, dt=TRACK_DT, k_v=K_V, k_swing=K_SWING,
+                  v_max=V_MAX, period=REFERENCE_PERIOD, **kwargs):
     """The paper's training task: track the reference at length L.
 
     **Action.** A velocity command :math:`v_c \\in [-v_{max}, v_{max}]^3`
@@ -832,7 +832,10 @@ def tracking_task(L=0.5, steps=400, position_cost=10.0, velocity_cost=0.5, swing
     position_cost, velocity_cost, swing_cost, action_cost : float, optional
         :math:`w_p, w_v, w_s, w_u`.
     error_scale : float or None, optional
-        :math:`c` of the bounded penalty (None: plain squares).
+        :math:`c` of the bounded penalty (None: unbounded).
+    penalty : {"square", "abs"}, optional
+        Squared errors (above) or their norms
+        (:class:`~ferl_ctrl.rl.tracking.TrackingTask`).
     success_tol : float, optional
         RMSE bound (m).
     success_time : float, optional
@@ -862,7 +865,7 @@ def tracking_task(L=0.5, steps=400, position_cost=10.0, velocity_cost=0.5, swing
     factory = ("ferl_ctrl.models.slung_load", "tracking_task",
                {"L": L, "steps": steps, "position_cost": position_cost,
                 "velocity_cost": velocity_cost, "swing_cost": swing_cost,
-                "action_cost": action_cost, "error_scale": error_scale,
+                "action_cost": action_cost, "error_scale": error_scale, "penalty": penalty,
                 "success_tol": success_tol,
                 "success_time": success_time, "dt": dt, "k_v": k_v, "k_swing": k_swing,
                 "v_max": v_max, "period": period})
@@ -881,5 +884,5 @@ def tracking_task(L=0.5, steps=400, position_cost=10.0, velocity_cost=0.5, swing
         success_window=window, factory=factory, position_states=(0, 1, 2),
         reference_states=(n, n + 1, n + 2), velocity_states=(5, 6, 7),
         reference_velocity_states=(n + 3, n + 4, n + 5), position_cost=position_cost,
-        velocity_cost=velocity_cost, error_scale=error_scale,
+        velocity_cost=velocity_cost, error_scale=error_scale, penalty=penalty,
     )

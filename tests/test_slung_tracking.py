@@ -231,3 +231,13 @@ def test_bad_input_messages():
         exp.SlungLoadConfig(policies="sac")
     with pytest.raises(FerlValueError, match="switch_times"):
         exp.SlungLoadConfig(switch_times=(20.0, 50.0, 35.0, 65.0))
+
+
+def test_abs_penalty_is_norm_based():
+    task = sl.tracking_task(penalty="abs")
+    x = task.x0.copy()
+    x[0] += 0.1
+    x[5:8] = x[13:16]
+    assert task.reward(x[None], np.zeros((1, 3)))[0] == pytest.approx(-10.0 * 0.1 / 1.1)
+    with pytest.raises(FerlValueError, match="penalty"):
+        sl.tracking_task(penalty="huber")

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .._validate import _show, finite_array, positive
+from .._validate import _show, choice, finite_array, positive
 from ..exceptions import FerlDimension, FerlValueError
 from ..plant import Plant
 from .task import Task
@@ -283,6 +283,10 @@ class TrackingTask(Task):
         the reward becomes :math:`s / (1 + s / c^2)`
         (quadratic near the reference, bounded by :math:`c^2` far from it), so
         one bad exploratory episode cannot blow up the critic's targets.
+    penalty : {"square", "abs"}, optional
+        ``"abs"`` uses the error norms :math:`\\lVert e \\rVert` instead of their
+        squares (bounded as :math:`n / (1 + n / c)`): a constant pull towards
+        the reference near zero error, where squares give almost none.
 
     Notes
     -----
@@ -296,6 +300,7 @@ class TrackingTask(Task):
     position_cost: float = 1.0
     velocity_cost: float = 0.0
     error_scale: float = None
+    penalty: str = "square"
 
     def __post_init__(self):
         super().__post_init__()
@@ -314,11 +319,14 @@ class TrackingTask(Task):
         self.success_tol = positive(self.success_tol, "success_tol")
         if self.error_scale is not None:
             self.error_scale = positive(self.error_scale, "error_scale")
+        choice(self.penalty, "penalty", ("square", "abs"))
 
     def _bounded(self, e2):
-        if self.error_scale is None:
-            return e2
-        return e2 / (1.0 + e2 / self.error_scale**2)
+        c = self.error_scale
+        if self.penalty == "abs":
+            e = np.sqrt(e2)
+            return e if c is None else e / (1.0 + e / c)
+        return e2 if c is None else e2 / (1.0 + e2 / c**2)
 
     def position_error(self, x):
         """Tracking error ``p - r`` of states (..., n_x) -> (..., 3)."""
