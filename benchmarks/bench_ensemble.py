@@ -10,6 +10,8 @@ in one run (median of ``--repeat``):
 * ``closed_loop``: ``fc.rollout(plant, ensemble, ...)``, the whole loop
   (observation, K policies, memberships, agreement, fusion, plant step);
 * ``rollout_overhead``: the same rollout with a trivial controller;
+* ``naive_bmm``: the same stacked weights evaluated plainly (row layout,
+  ``baddbmm`` bias adds, new tensors every step), for comparison;
 * ``naive_loop``: one ``MLPPolicy.act`` per policy in a Python loop (K = 10);
 * ``python_control``: ``ct.input_output_response`` of the interconnected
   blocks for a few plants, extrapolated to 1600.
@@ -72,6 +74,25 @@ def _limit(k, n, steps):
     return run
 
 
+def _naive_bmm(bank, xs, steps):
+    """Stacked weights but a plain implementation: row layout, bias adds, allocations."""
+    Ws = [torch.stack([p.weights[i].T for p in bank]) for i in range(len(SIZES) - 1)]
+    bs = [torch.stack([p.biases[i] for p in bank])[:, None, :] for i in range(len(SIZES) - 1)]
+    k = len(bank)
+
+    def run():
+        with torch.inference_mode():
+            for _ in range(steps):
+                obs = torch.tensor(fc.policy.observe("pendulum_cos_sin", xs),
+                                   dtype=torch.float32)
+                h = obs.expand(k, *obs.shape)
+                for i, (W, b) in enumerate(zip(Ws, bs)):
+                    h = torch.baddbmm(b, h, W)
+                    h = torch.relu(h) if i < len(Ws) - 1 else 50.0 * torch.tanh(h)
+                h.double().numpy()
+    return run
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default="benchmarks/results/bench_ensemble.json")
@@ -107,11 +128,12 @@ def main():
     for k in args.clusters:
         res = _bench_k(k, args, plant, psi, x0)
         out["K"][str(k)] = res
-        print(f"K={k}: limit {res['limit']['median_s']:.2f} s "
-              f"({res['limit']['gflops']:.0f} GFLOP/s), bank {res['bank']['median_s']:.2f} s, "
-              f"closed loop {res['closed_loop']['median_s']:.2f} s "
-              f"({res['closed_loop']['gflops']:.0f} GFLOP/s, "
-              f"{res['closed_loop']['ratio_to_limit']:.2f}x limit)", flush=True)
+        lim, bank, cl = res["limit"], res["bank"], res["closed_loop"]
+        print(f"K={k} (best of {args.repeat}): limit {lim['best_s']:.2f} s "
+              f"({lim['gflops_best']:.0f} GFLOP/s), bank {bank['best_s']:.2f} s "
+              f"({bank['ratio_to_limit_best']:.2f}x), closed loop {cl['best_s']:.2f} s "
+              f"({cl['gflops_best']:.0f} GFLOP/s, {cl['ratio_to_limit_best']:.2f}x limit)",
+              flush=True)
     out["loadavg_end"] = os.getloadavg()
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     with open(args.out, "w") as f:
@@ -131,25 +153,33 @@ def _bench_k(k, args, plant, psi, x0):
                            agreement_units="range")
 
     lim = _limit(k, n, steps)
-    lim()
-    med, times = _median(lim, args.repeat)
-    res["limit"] = {"median_s": med, "gflops": gflop / med, "times_s": times}
-
     xs = np.random.default_rng(0).uniform(-np.pi, np.pi, (n, 2))
 
     def bank_only():
         for _ in range(steps):
             bank.act(xs)
-    bank_only()
-    med, times = _median(bank_only, args.repeat)
-    res["bank"] = {"median_s": med, "gflops": gflop / med, "times_s": times}
 
     def closed():
         return fc.rollout(plant, ens, psi, x0, steps)
-    closed()
-    med, times = _median(closed, args.repeat)
-    res["closed_loop"] = {"median_s": med, "gflops": gflop / med, "times_s": times,
-                          "ratio_to_limit": med / res["limit"]["median_s"]}
+
+    # interleaved rounds, so the three see the same load on a shared machine
+    runs = {"limit": lim, "bank": bank_only, "closed_loop": closed,
+            "naive_bmm": _naive_bmm(bank, xs, steps)}
+    times = {name: [] for name in runs}
+    for fn in runs.values():
+        fn()                                            # warm-up
+    for _ in range(args.repeat):
+        for name, fn in runs.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+    for name, ts in times.items():
+        best, med = float(np.min(ts)), float(np.median(ts))
+        res[name] = {"best_s": best, "median_s": med, "gflops_best": gflop / best,
+                     "times_s": [round(t, 4) for t in ts]}
+    for name in ("bank", "closed_loop", "naive_bmm"):
+        res[name]["ratio_to_limit_best"] = res[name]["best_s"] / res["limit"]["best_s"]
+        res[name]["ratio_to_limit_median"] = res[name]["median_s"] / res["limit"]["median_s"]
 
     if k == min(args.clusters):
         pols = list(bank)
@@ -160,6 +190,7 @@ def _bench_k(k, args, plant, psi, x0):
         med, times = _median(naive, 1)
         med *= steps / args.naive_steps
         res["naive_loop"] = {"median_s": med, "gflops": gflop / med, "times_s": times,
+                             "ratio_to_closed_loop": med / res["closed_loop"]["best_s"],
                              "measured_steps": args.naive_steps, "extrapolated_to": steps}
 
         ctrl = fc.create_ensemble_iosystem(ens, plant, scheduling="fixed")
