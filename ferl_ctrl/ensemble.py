@@ -209,8 +209,14 @@ class FuzzyEnsemble:
         return arr
 
     def weights(self, psi):
-        """Fusion weights (N, K) before agreement, rows sum to 1."""
-        psi = self._psi(psi)
+        """Fusion weights (N, K) before agreement, rows sum to 1.
+
+        ``psi`` as for :meth:`act` (a dict, or columns in :attr:`param_names`).
+        """
+        return self._weights(self._psi(psi))
+
+    def _weights(self, psi):
+        """Weights from parameters already in the partition's names order."""
         cached_psi, cached_w = self._cache
         if cached_psi is not None and cached_psi.shape == psi.shape and \
                 np.array_equal(cached_psi, psi):
@@ -270,7 +276,7 @@ class FuzzyEnsemble:
         xb = xb[None] if single else xb
         if xb.ndim != 2:
             raise FerlDimension(f"states must have shape (N, n_x), got {xb.shape}")
-        w = self.weights(self._psi(psi, xb.shape[0]))
+        w = self._weights(self._psi(psi, xb.shape[0]))
         a = self.bank.act(xb)
         kept = anchor = None
         wk = w

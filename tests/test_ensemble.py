@@ -214,11 +214,16 @@ def test_param_name_order_is_by_name(plant):
     ens = fc.FuzzyEnsemble(pols, part, param_names=plant)   # psi arrays in (l, m) order
     assert ens.param_names == ("l", "m")
     psi_lm = plant.default_space.sample(5, seed=0)
-    x = np.tile([0.2, 0.1], (5, 1))
+    x = np.tile([0.02, 0.01], (5, 1))                          # unsaturated, gains differ
     by_dict = ens.act(x, {"l": psi_lm[:, 0], "m": psi_lm[:, 1]})
     assert np.array_equal(ens.act(x, psi_lm), by_dict)
     mu = part.memberships(psi_lm[:, ::-1])
-    assert np.allclose(by_dict, np.einsum("nk,kna->na", mu, np.stack([p(x) for p in pols])))
+    assert np.allclose(ens.weights(psi_lm), mu) and np.allclose(ens.weights(
+        {"l": psi_lm[:, 0], "m": psi_lm[:, 1]}), mu)
+    assert np.allclose(ens.explain(x, psi_lm)["weights"], mu)
+    acts = np.stack([p(x) for p in pols])
+    assert np.ptp(acts) > 1.0
+    assert np.allclose(by_dict, np.einsum("nk,kna->na", mu, acts), rtol=1e-13)
     res = fc.rollout(plant, ens, psi_lm, x, 3)
     assert np.allclose(res.actions[:, 0], by_dict)
     ctrl = fc.create_ensemble_iosystem(ens, plant, scheduling="fixed")
