@@ -13,6 +13,7 @@ Modules: :mod:`~ferl_ctrl.rl.task` (what is learnt), :mod:`~ferl_ctrl.rl.envs`
 
 from .ddpg import DDPGConfig, DDPGResult, LockstepDDPG, train_ddpg
 from .envs import PlantEnv, VecPlantEnv
+from .interop import from_onnx, from_torchscript, policy_from_sb3, to_onnx, to_torchscript
 from .qlearning import QLearningConfig, QLearningResult, train_qlearning
 from .task import OBSERVATIONS, Task, observe
 from .train import TrainingReport, agent_seed, train_policies
@@ -29,7 +30,12 @@ __all__ = [
     "TrainingReport",
     "VecPlantEnv",
     "agent_seed",
+    "from_onnx",
+    "from_torchscript",
     "observe",
+    "policy_from_sb3",
+    "to_onnx",
+    "to_torchscript",
     "train_ddpg",
     "train_policies",
     "train_qlearning",

@@ -1,0 +1,112 @@
+"""Training throughput: lock-step DDPG for K = 1, 10, 30 agents vs Stable-Baselines3.
+
+Measures, in one run and on the paper's networks (actor 200-100, two-branch
+critic 200-100 / 100), with minibatch 256:
+
+* ``update_ms``: one stacked gradient update of all K agents (critic, actor,
+  targets);
+* ``agent_updates_per_s`` = K / update time;
+* ``agent_steps_per_s``: the whole training loop (act, step K plants, store,
+  update) in environment steps of all agents per second;
+* Stable-Baselines3 DDPG on :class:`ferl_ctrl.rl.PlantEnv` with the same
+  hyper-parameters (``train_freq=1``, one gradient step per env step), when
+  stable-baselines3 is installed.
+
+Usage::
+
+    python benchmarks/bench_training.py [--threads 1] [--out benchmarks/results/bench_training.json]
+"""
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import numpy as np
+import torch
+
+from ferl_ctrl.models import pendulum
+from ferl_ctrl.rl import DDPGConfig, LockstepDDPG, PlantEnv
+
+
+def bench_lockstep(task, K, batch, n_updates, n_steps):
+    cfg = DDPGConfig(batch_size=batch, learning_starts=0, total_steps=10_000)
+    tr = LockstepDDPG(task, np.tile([9.81, 1.0], (K, 1)), list(range(K)), cfg)
+    tr.train_episode()                                  # fills the buffer, warms up
+    for _ in range(5):
+        tr.update(0)
+    t0 = time.perf_counter()
+    for i in range(n_updates):
+        tr.update(i % task.steps)
+    upd = (time.perf_counter() - t0) / n_updates
+    # whole loop: one episode (task.steps env steps per agent, each with an update)
+    t0 = time.perf_counter()
+    tr.train_episode()
+    loop = time.perf_counter() - t0
+    return {"K": K, "batch_size": batch, "update_ms": upd * 1e3,
+            "agent_updates_per_s": K / upd,
+            "agent_steps_per_s": K * task.steps / loop,
+            "episode_s": loop}
+
+
+def bench_sb3(task, batch, n_steps):
+    try:
+        from stable_baselines3 import DDPG
+        from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
+    except ImportError:
+        return {"skipped": "stable-baselines3 is not installed (extra 'sb3')"}
+    env = PlantEnv(task, params={"l": 9.81, "m": 1.0})
+    noise = OrnsteinUhlenbeckActionNoise(np.zeros(1), 0.6 * np.ones(1), theta=0.15, dt=1.0)
+    model = DDPG("MlpPolicy", env, learning_rate=1e-3, buffer_size=100_000,
+                 learning_starts=batch, batch_size=batch, tau=0.005, gamma=0.99,
+                 train_freq=1, gradient_steps=1, action_noise=noise, seed=0, device="cpu",
+                 policy_kwargs={"net_arch": {"pi": [200, 100], "qf": [200, 100]}}, verbose=0)
+    model.actor.optimizer.param_groups[0]["lr"] = 1e-4
+    model.learn(batch + 50)                             # warm-up
+    t0 = time.perf_counter()
+    model.learn(n_steps, reset_num_timesteps=False)
+    dt = time.perf_counter() - t0
+    import stable_baselines3
+
+    return {"env_steps_per_s": n_steps / dt, "ms_per_step": dt / n_steps * 1e3,
+            "version": stable_baselines3.__version__, "n_steps": n_steps}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--batch", type=int, default=256)
+    ap.add_argument("--updates", type=int, default=100)
+    ap.add_argument("--sb3-steps", type=int, default=2000)
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
+                                                  "bench_training.json"))
+    a = ap.parse_args()
+    torch.set_num_threads(a.threads)
+    task = pendulum.swingup_task()
+    rows = []
+    for K in (1, 10, 30):
+        r = bench_lockstep(task, K, a.batch, a.updates, task.steps)
+        rows.append(r)
+        print(f"K={K:3d}: update {r['update_ms']:.2f} ms ({r['agent_updates_per_s']:.0f} "
+              f"agent-updates/s), {r['agent_steps_per_s']:.0f} agent-steps/s")
+    sb3 = bench_sb3(task, a.batch, a.sb3_steps)
+    print("SB3 DDPG:", sb3)
+    k10 = next(r for r in rows if r["K"] == 10)
+    out = {
+        "lockstep": rows, "sb3": sb3,
+        "speedup_K10_vs_sb3": (k10["agent_steps_per_s"] / sb3["env_steps_per_s"]
+                               if "env_steps_per_s" in sb3 else None),
+        "threads": a.threads, "torch": torch.__version__, "machine": platform.machine(),
+        "processor": platform.processor(), "cpu_count": os.cpu_count(),
+        "load_average": os.getloadavg(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    os.makedirs(os.path.dirname(a.out), exist_ok=True)
+    with open(a.out, "w") as f:
+        json.dump(out, f, indent=1)
+    print("wrote", a.out)
+
+
+if __name__ == "__main__":
+    main()
