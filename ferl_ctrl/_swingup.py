@@ -29,17 +29,40 @@ direction of motion.  Since :math:`dE = b\\, u\\, d\\theta`, full braking
 
 pumps energy at the maximal rate, then brakes along the curve that ends at
 the upright (the boundary layer :math:`\\beta` = ``blend`` avoids chattering at
-the 20 Hz sample rate).  Near upright the oracle switches to a discrete LQR
-designed on each plant's own sampled linearisation (batched Riccati
-solution), once the unstable mode :math:`z = \\dot\\theta + \\sqrt a\\,\\theta`
-is within ``catch_margin`` of what the saturated torque can still recover,
-:math:`|z| < b\\,u_{\\max}/\\sqrt a`, and :math:`|\\theta| <` ``catch_angle``.
+the 20 Hz sample rate).  Greedy pumping maximises the energy of each swing but
+not the time: a swing that cannot reach the top even at full torque
+(:math:`E + b\\,u_{\\max} d < 0`) creeps towards the saddle where gravity
+balances the torque and wastes seconds there.  **Early reversal** turns the
+torque around (:math:`u = -s\\,u_{\\max}`) on such a swing once it is within
+``reverse_angle`` of the top and slower than ``reverse_rate``
+:math:`\\cdot\\sqrt a`, so the next swing starts sooner.  Near upright the
+oracle switches to a discrete LQR designed on each plant's own sampled
+linearisation (batched Riccati solution), once the unstable mode
+:math:`z = \\dot\\theta + \\sqrt a\\,\\theta` is within ``catch_margin`` of what the
+saturated torque can still recover, :math:`|z| < b\\,u_{\\max}/\\sqrt a`, and
+:math:`|\\theta| <` ``catch_angle``.
+
+With ``plan=True`` the oracle also plans: at :meth:`EnergySwingUp.reset` (or its
+first call) it simulates its own model of every plant from the current state
+under a few reversal settings (:data:`PLAN_CANDIDATES`, batched) and keeps, per
+plant, the one that is upright and stays there soonest.
 
 Measured on the paper's 1600-plant grid (``default_space().grid(40)``, start
 hanging, 400 steps at 0.05 s, success = :math:`|\\theta| \\le 0.1` over the final
-5 s): 99.75 % at 50 N m and 73.8 % at 30 N m (a crude energy-pumping oracle:
-98.9 % and 71.8 %).  The failures are the long heavy plants, where the energy
-to be pumped takes more than 15 s at the torque limit.
+5 s):
+
+=========================  ===========  ===========
+oracle                     50 N m       30 N m
+=========================  ===========  ===========
+crude energy pumping       98.9 %       71.8 %
+greedy (no reversal)       99.75 %      73.8 %
+default (early reversal)   99.94 %      78.0 %
+``plan=True``              100 %        83.25 %
+=========================  ===========  ===========
+
+The remaining failures at 30 N m are the long heavy plants
+(:math:`u_{\\max}/(m g l)` below about 0.2), for which pumping the energy takes
+longer than the 15 s before the success window.
 """
 
 import control as ct
@@ -50,9 +73,14 @@ from ._validate import _show, choice, finite_array, positive
 from .exceptions import FerlArgument, FerlDimension
 from .policy import Policy
 
-__all__ = ["EnergySwingUp", "create_swingup_iosystem"]
+__all__ = ["EnergySwingUp", "create_swingup_iosystem", "PLAN_CANDIDATES"]
 
 _G = 9.81
+
+PLAN_CANDIDATES = ((0.5, 2.8), (0.5, 2.2), (0.5, 2.5), (0.5, 1.57), (0.0, 0.0))
+"""Reversal settings ``(reverse_rate, reverse_angle)`` tried by ``plan=True``
+(a greedy cover of a 25-setting search on the 1600-plant grid at 30 and 50 N m;
+``(0, 0)`` is pure greedy pumping)."""
 
 
 class EnergySwingUp(Policy):
@@ -76,6 +104,16 @@ class EnergySwingUp(Policy):
         takes over (0.9).
     blend : float, optional
         Width :math:`\\beta` of the boundary layer at the braking curve (0.1).
+    reverse_rate : float, optional
+        Early reversal below this speed, in units of :math:`\\sqrt{g/l}`
+        (0.5); 0 disables early reversal (greedy pumping).
+    reverse_angle : float, optional
+        Early reversal only within this angle of the top (rad), 2.8.
+    plan : bool, optional
+        Choose the reversal setting per plant by simulating the model from the
+        state at :meth:`reset` (or the first call); False by default.
+    plan_horizon : float, optional
+        Length of the planning simulations (s), 20.
     params : dict, optional
         Parameters used when no ψ is given (:meth:`act`); the nominal
         ``{"l": 9.81, "m": 1.0}`` by default.
@@ -99,7 +137,8 @@ class EnergySwingUp(Policy):
     """
 
     def __init__(self, u_max=50.0, dt=0.05, g=_G, Q=(10.0, 1.0), R=1e-3, catch_angle=0.3,
-                 catch_margin=0.9, blend=0.1, params=None):
+                 catch_margin=0.9, blend=0.1, reverse_rate=0.5, reverse_angle=2.8, plan=False,
+                 plan_horizon=20.0, params=None):
         self.dt = positive(dt, "dt")
         self.g = positive(g, "g")
         self.catch_angle = positive(catch_angle, "catch_angle")
@@ -120,8 +159,43 @@ class EnergySwingUp(Policy):
         if bad:
             raise FerlDimension(f"params names must be 'l' and 'm', got extra {bad}")
         self.params = np.array([[positive(p["l"], "l"), positive(p["m"], "m")]])
+        self.reverse_rate = positive(reverse_rate, "reverse_rate", strict=False)
+        self.reverse_angle = positive(reverse_angle, "reverse_angle", strict=False)
+        self.plan = bool(plan)
+        self.plan_horizon = positive(plan_horizon, "plan_horizon")
+        self._rev = None        # per-plant (rate, angle) chosen by planning
         self._key = None
         self._K = None
+
+    def reset(self, x0=None, psi0=None):
+        """Forget the plan; with ``plan=True`` plan from ``x0`` and ``psi0``."""
+        self._rev = None
+        if self.plan and x0 is not None:
+            x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+            self._rev = self._make_plan(x0, self._psi(psi0, x0.shape[0]))
+        return self
+
+    def _make_plan(self, x0, psi):
+        """Per-plant reversal settings (2, N) with the earliest capture."""
+        from ferl_ctrl.models import pendulum
+
+        n, cands = x0.shape[0], np.array(PLAN_CANDIDATES, dtype=float)
+        k = cands.shape[0]
+        plant = pendulum.plant(u_max=self.torque_limit, dt=self.dt, g=self.g)
+        x = np.tile(x0, (k, 1))
+        p = np.tile(psi, (k, 1))
+        rev = np.repeat(cands.T, n, axis=1)
+        steps = int(round(self.plan_horizon / self.dt))
+        last_out = np.zeros(k * n, dtype=int)
+        for j in range(steps):
+            u = self._law(x, p, rev)
+            x = plant._step_batch(x, u, p, self.dt)
+            th = np.mod(x[:, 0] + np.pi, 2 * np.pi) - np.pi
+            last_out = np.where(np.abs(th) > 0.1, j + 1, last_out)
+        t_cap = last_out.reshape(k, n).astype(float)
+        t_cap[t_cap >= steps] = np.inf
+        best = np.argmin(t_cap, axis=0)                  # ties: the earlier candidate
+        return cands[best].T.copy()
 
     @property
     def torque_limit(self):
@@ -180,14 +254,7 @@ class EnergySwingUp(Policy):
         return (np.abs(th) < self.catch_angle) & \
             (np.abs(z) < self.catch_margin * b * self.torque_limit / np.sqrt(a))
 
-    def __call__(self, x, psi=None):
-        """Torques (N, 1) for states ``x`` (N, 2) and parameters ψ (N, 2)."""
-        xb = finite_array(x, "states")
-        single = xb.ndim == 1
-        xb = xb[None] if single else xb
-        if xb.ndim != 2 or xb.shape[1] != 2:
-            raise FerlDimension(f"states must have shape (N, 2) [theta, omega], got {xb.shape}")
-        p = self._psi(psi, xb.shape[0])
+    def _law(self, xb, p, rev):
         u_max = self.torque_limit
         th = np.mod(xb[:, 0] + np.pi, 2 * np.pi) - np.pi
         om = xb[:, 1]
@@ -198,13 +265,31 @@ class EnergySwingUp(Policy):
         w = E / (b * u_max * np.maximum(d, 1e-9))
         lo = 1.0 - self.blend
         frac = np.where(w < lo, 1.0, np.where(w >= 1.0, -1.0, 1.0 - 2.0 * (w - lo) / self.blend))
+        # early reversal of a swing that cannot reach the top
+        short = E + b * u_max * d < 0
+        slow = np.abs(om) < rev[0] * np.sqrt(a)
+        frac = np.where(short & slow & (s * th < 0) & (np.abs(th) < rev[1]), -1.0, frac)
         u_swing = s * u_max * frac
         K = self.gains(p)
         u_lqr = -(K[:, 0] * th + K[:, 1] * om)
         z = om + np.sqrt(a) * th
         catch = (np.abs(th) < self.catch_angle) & \
             (np.abs(z) < self.catch_margin * b * u_max / np.sqrt(a))
-        u = np.clip(np.where(catch, u_lqr, u_swing), -u_max, u_max)[:, None]
+        return np.clip(np.where(catch, u_lqr, u_swing), -u_max, u_max)[:, None]
+
+    def __call__(self, x, psi=None):
+        """Torques (N, 1) for states ``x`` (N, 2) and parameters ψ (N, 2)."""
+        xb = finite_array(x, "states")
+        single = xb.ndim == 1
+        xb = xb[None] if single else xb
+        if xb.ndim != 2 or xb.shape[1] != 2:
+            raise FerlDimension(f"states must have shape (N, 2) [theta, omega], got {xb.shape}")
+        p = self._psi(psi, xb.shape[0])
+        if self.plan and (self._rev is None or self._rev.shape[1] != xb.shape[0]):
+            self._rev = self._make_plan(xb, p)
+        rev = self._rev if self.plan else \
+            np.array([[self.reverse_rate], [self.reverse_angle]])
+        u = self._law(xb, p, rev)
         return u[0] if single else u
 
     def act(self, x):
@@ -239,7 +324,8 @@ def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None
         ``["u"]``.
     **kwargs
         Other :class:`EnergySwingUp` options (``Q``, ``R``, ``catch_angle``,
-        ``catch_margin``, ``blend``, ``g``).
+        ``catch_margin``, ``blend``, ``g``, ``reverse_rate``, ``reverse_angle``,
+        ``plan``, ``plan_horizon``).
 
     Returns
     -------
@@ -252,7 +338,8 @@ def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None
     >>> ctrl.input_labels, ctrl.output_labels
     (['theta', 'omega', 'l', 'm'], ['u'])
     """
-    allowed = {"Q", "R", "catch_angle", "catch_margin", "blend", "g"}
+    allowed = {"Q", "R", "catch_angle", "catch_margin", "blend", "g", "reverse_rate",
+               "reverse_angle", "plan", "plan_horizon"}
     bad = sorted(set(kwargs) - allowed)
     if bad:
         raise FerlArgument(f"create_swingup_iosystem() got unknown keyword(s) {bad}; "

@@ -152,7 +152,25 @@ def test_oracle_default_grid_at_50():
     res = fc.rollout(plant, fc.EnergySwingUp(u_max=50.0), psi, [np.pi, 0.0], 400)
     rate = metrics.swingup_success(res).mean()
     assert rate >= 0.95
-    assert rate >= 0.995  # measured 99.75 % (crude energy pumping: 98.9 %)
+    assert rate >= 0.999  # measured 99.94 % (crude energy pumping: 98.9 %)
+
+
+def test_oracle_planning_beats_the_fixed_rule_at_30():
+    grid = pendulum.default_space().grid(40)
+    wanted = [[6.1026, 2.5], [6.2564, 2.4487], [6.4103, 2.3974], [6.5641, 2.3462]]
+    rows = [int(np.flatnonzero(np.all(np.isclose(grid, w, atol=1e-4), axis=1))[0])
+            for w in wanted]
+    psi = grid[rows]
+    plant = pendulum.plant(u_max=30.0)
+    fixed = fc.rollout(plant, fc.EnergySwingUp(u_max=30.0), psi, [np.pi, 0.0], 400)
+    planned = fc.rollout(plant, fc.EnergySwingUp(u_max=30.0, plan=True), psi, [np.pi, 0.0], 400)
+    assert not metrics.swingup_success(fixed).any()
+    assert metrics.swingup_success(planned).all()
+    # greedy pumping (no early reversal) is the plain energy-pumping law
+    greedy = fc.EnergySwingUp(u_max=30.0, reverse_rate=0.0)
+    x = np.array([[-0.6, 0.05]])                       # slow, short of the top
+    assert greedy(x, psi[:1])[0, 0] == pytest.approx(30.0)
+    assert fc.EnergySwingUp(u_max=30.0)(x, psi[:1])[0, 0] == pytest.approx(-30.0)
 
 
 def test_oracle_block_matches_batched():
