@@ -658,8 +658,8 @@ class ModelEstimator:
         lower and twice the upper bound of ``model.default_space()``.
     dead_zone : float or array_like, optional
         Skip samples whose regressor increment has ``|phi_i| <= dead_zone_i``
-        for all i (pendulum default ``(0.05, 0.01)``: |u| <= 0.05 N m and
-        |sin theta| <= 0.01 carry no information).
+        for all i (pendulum default ``(0.05, 0.01)``: ``|u| <= 0.05`` N m and
+        ``|sin theta| <= 0.01`` carry no information).
     u_max : float, optional
         Saturate the torque before it enters the regressor.
     **options
