@@ -13,7 +13,8 @@ from ferl_ctrl.models import pendulum
 
 Q, R = [10.0, 1.0], 1e-3
 # python-control warns about the unconnected xd/ud inputs of its trajgen controller
-pytestmark = pytest.mark.filterwarnings("ignore:Unused input")
+pytestmark = [pytest.mark.filterwarnings("ignore:Unused input"),
+              pytest.mark.filterwarnings("ignore:Unused output")]
 
 
 @functools.lru_cache(maxsize=1)
