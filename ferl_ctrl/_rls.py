@@ -1,0 +1,505 @@
+"""The RLS recursion and its options (internal; the public API is
+:mod:`ferl_ctrl.estimator`, whose docstring gives the equations).
+
+:class:`BatchRLS` advances N independent estimators with ``einsum`` (no
+Python loop over plants); :class:`RLS` is the one-estimator view; every front
+end (the model estimator, the python-control block) calls the same
+functional step :func:`_rls_step`.
+"""
+
+import numbers
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ._validate import _show, no_extra_kwargs, positive, positive_int
+from .exceptions import FerlArgument, FerlDimension, FerlValueError
+
+__all__ = ["ChangeDetection", "BatchRLS", "RLS"]
+
+
+@dataclass(frozen=True)
+class ChangeDetection:
+    """Options of the CUSUM change detector with covariance resetting.
+
+    Attributes
+    ----------
+    threshold : float
+        CUSUM alarm level h (in units of the noise scale).
+    drift : float
+        CUSUM drift kappa: innovation bias (in sigma) below which no alarm builds up.
+    clip : float
+        Per-sample clip z_c of the normalised innovation (robustness to outliers:
+        one sample alone can never raise an alarm when clip - drift < threshold).
+    noise_memory : float
+        Forgetting factor of the running noise-variance estimate, in (0, 1).
+    noise_std : float or None
+        Fixed noise scale of y instead of the running estimate.
+    noise_floor : float
+        Lower bound of the noise scale (keeps z finite on noise-free data).
+    warmup : int
+        Informative samples used to initialise the noise scale before alarms may fire.
+    holdoff : int
+        Informative samples after an alarm during which no new alarm can fire.
+    P_reset : float, array_like or None
+        Covariance after an alarm (scalar * I or (n, n)); None: ``P0``.
+    reset_scale : float or None
+        If set, the covariance after an alarm is instead relative to the
+        estimate: standard deviation ``reset_scale * |theta_i|`` for each
+        parameter (diagonal, in units of the estimated noise variance, so
+        ``P_ii = (reset_scale * theta_i)^2 / sigma^2``).  Scale-free, and keeps
+        poorly excited directions near the last estimate instead of letting
+        them jump; :class:`ModelEstimator` uses 0.5.
+    """
+
+    threshold: float = 5.0
+    drift: float = 1.0
+    clip: float = 4.0
+    noise_memory: float = 0.98
+    noise_std: float = None
+    noise_floor: float = 1e-9
+    warmup: int = 10
+    holdoff: int = 10
+    P_reset: object = None
+    reset_scale: float = None
+
+    def __post_init__(self):
+        for name in ("threshold", "drift", "clip", "noise_floor"):
+            positive(getattr(self, name), name)
+        if self.reset_scale is not None:
+            positive(self.reset_scale, "reset_scale")
+        nm = self.noise_memory
+        if not isinstance(nm, numbers.Real) or not 0 < nm < 1:
+            raise FerlValueError(f"noise_memory must be in (0, 1), got {nm!r}")
+        if self.noise_std is not None:
+            positive(self.noise_std, "noise_std")
+        positive_int(self.warmup, "warmup", minimum=0)
+        positive_int(self.holdoff, "holdoff", minimum=0)
+
+
+def _as_detector(change_detection):
+    if change_detection is False or change_detection is None:
+        return None
+    if change_detection is True:
+        return ChangeDetection()
+    if isinstance(change_detection, ChangeDetection):
+        return change_detection
+    if isinstance(change_detection, dict):
+        names = {f.name for f in fields(ChangeDetection)}
+        unknown = sorted(set(change_detection) - names)
+        if unknown:
+            raise FerlArgument(
+                f"change_detection got unknown option(s) {unknown}; accepted {sorted(names)}"
+            )
+        return ChangeDetection(**change_detection)
+    raise FerlArgument(
+        f"change_detection must be True, False, a dict or a ChangeDetection, got "
+        f"{change_detection!r}"
+    )
+
+
+def _forgetting(value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or \
+            not np.isfinite(value) or not 0 < value <= 1:
+        raise FerlValueError(f"forgetting must be in (0, 1], got {value!r}")
+    return float(value)
+
+
+def _covariance(P, n, n_batch, name):
+    """P as (N, n, n), checked symmetric positive definite."""
+    if P is None:
+        P = 1e3
+    try:
+        arr = np.asarray(P, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise FerlArgument(f"{name} must be numeric, got {_show(P)}") from err
+    if arr.ndim == 0:
+        arr = arr * np.eye(n)
+    elif arr.ndim == 1 and arr.shape == (n,):
+        arr = np.diag(arr)
+    if arr.shape == (n, n):
+        arr = np.broadcast_to(arr, (n_batch, n, n))
+    if arr.shape != (n_batch, n, n):
+        raise FerlDimension(
+            f"{name} must be a scalar, ({n},) diagonal, ({n}, {n}) or ({n_batch}, {n}, {n}), "
+            f"got shape {np.shape(P)}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise FerlValueError(f"{name} must be finite, got {_show(arr)}")
+    if not np.allclose(arr, np.swapaxes(arr, 1, 2), rtol=1e-10, atol=1e-12):
+        raise FerlValueError(f"{name} must be symmetric, got {_show(arr)}")
+    eig = np.linalg.eigvalsh(arr)
+    if np.any(eig <= 0):
+        raise FerlValueError(
+            f"{name} must be positive definite, got smallest eigenvalue {eig.min():.3g}"
+        )
+    return np.array(arr, dtype=float)
+
+
+def _vector_option(value, n, name, allow_none=True):
+    if value is None and allow_none:
+        return None
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise FerlDimension(f"{name} must be a scalar or shape ({n},), got {np.shape(value)}")
+    return arr
+
+
+class BatchRLS:
+    """RLS with forgetting for N independent regressions at once.
+
+    Parameters
+    ----------
+    n_params : int
+        Length n of the regressor / parameter vector.
+    n_batch : int, optional
+        Number N of independent estimators (plants).
+    forgetting : float, optional
+        Forgetting factor lambda in (0, 1]; 1 is ordinary recursive least squares.
+    theta0 : array_like, optional
+        Initial estimate, (n,) or (N, n); zeros by default.
+    P0 : float or array_like, optional
+        Initial covariance: scalar (times I), (n,) diagonal, (n, n) or (N, n, n);
+        symmetric positive definite; 1e3 * I by default.
+    trace_max : float, optional
+        Covariance bound (forgetting stops while ``trace(P) >= trace_max``);
+        default ``100 * max(trace(P0), trace(P_reset))``.  ``np.inf`` disables it.
+    dead_zone : float or array_like, optional
+        Skip samples with ``|phi_i| <= dead_zone_i`` for all i; default 0
+        (only an all-zero regressor is skipped).
+    bounds : (array_like, array_like), optional
+        Box (lo, hi) the estimate is projected onto after each update.
+    change_detection : bool, dict or ChangeDetection, optional
+        CUSUM change detection with covariance resetting (off by default).
+
+    Attributes
+    ----------
+    theta : ndarray (N, n)
+        Current estimates.
+    P : ndarray (N, n, n)
+        Current covariances.
+    n_skipped, n_dead, n_alarms : ndarray of int (N,)
+        Samples skipped for NaN/inf, samples in the dead zone, change alarms.
+    alarm : ndarray of bool (N,)
+        Whether the last update raised an alarm.
+
+    Examples
+    --------
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> est = fc.BatchRLS(2, n_batch=3, forgetting=1.0, P0=1e6)
+    >>> truth = np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]])
+    >>> rng = np.random.default_rng(1)
+    >>> for _ in range(20):
+    ...     phi = rng.standard_normal((3, 2))
+    ...     _ = est.update(phi, np.einsum("ni,ni->n", phi, truth))
+    >>> est.theta.round(6)
+    array([[1., 2.],
+           [3., 4.],
+           [5., 6.]])
+    """
+
+    def __init__(self, n_params, n_batch=1, forgetting=0.998, theta0=None, P0=None,
+                 trace_max=None, dead_zone=0.0, bounds=None, change_detection=False,
+                 **kwargs):
+        no_extra_kwargs(kwargs, "BatchRLS")
+        self.n_params = n = positive_int(n_params, "n_params")
+        self.n_batch = N = positive_int(n_batch, "n_batch")
+        self.forgetting = _forgetting(forgetting)
+        if theta0 is None:
+            theta0 = np.zeros(n)
+        th = np.asarray(theta0, dtype=float)
+        if th.shape == (n,):
+            th = np.broadcast_to(th, (N, n))
+        if th.shape != (N, n):
+            raise FerlDimension(f"theta0 must have shape ({n},) or ({N}, {n}), got {th.shape}")
+        if not np.all(np.isfinite(th)):
+            raise FerlValueError(f"theta0 must be finite, got {_show(th)}")
+        self.theta0 = np.array(th)
+        self.P0 = _covariance(P0, n, N, "P0")
+        self.detector = _as_detector(change_detection)
+        pr = None if self.detector is None else self.detector.P_reset
+        self.P_reset = self.P0.copy() if pr is None else _covariance(pr, n, N, "P_reset")
+        if trace_max is None:
+            trace_max = 100.0 * max(np.trace(self.P0, axis1=1, axis2=2).max(),
+                                    np.trace(self.P_reset, axis1=1, axis2=2).max())
+        self.trace_max = np.inf if trace_max == np.inf else positive(trace_max, "trace_max")
+        dz = _vector_option(dead_zone, n, "dead_zone", allow_none=False)
+        if not np.all(np.isfinite(dz)) or np.any(dz < 0):
+            raise FerlValueError(f"dead_zone must be finite and >= 0, got {_show(dz)}")
+        self.dead_zone = dz
+        if bounds is None:
+            self.bounds = None
+        else:
+            try:
+                lo, hi = bounds
+            except (TypeError, ValueError) as err:
+                raise FerlArgument(f"bounds must be a pair (lo, hi), got {bounds!r}") from err
+            lo, hi = _vector_option(lo, n, "bounds[0]"), _vector_option(hi, n, "bounds[1]")
+            if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+                raise FerlValueError(f"bounds need lo <= hi, got {_show(lo)}, {_show(hi)}")
+            self.bounds = (lo, hi)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self, theta0=None):
+        """Back to the initial estimate and covariance (or a new ``theta0``)."""
+        n, N = self.n_params, self.n_batch
+        if theta0 is not None:
+            th = np.asarray(theta0, dtype=float)
+            self.theta0 = np.array(np.broadcast_to(th, (N, n)))
+        self.state = {
+            "theta": self.theta0.copy(),
+            "P": self.P0.copy(),
+            "n_skipped": np.zeros(N),
+            "n_dead": np.zeros(N),
+            "n_alarms": np.zeros(N),
+            "alarm": np.zeros(N),
+            "sigma2": np.zeros(N),
+            "n_info": np.zeros(N),
+            "g_pos": np.zeros(N),
+            "g_neg": np.zeros(N),
+            "hold": np.zeros(N),
+        }
+
+    @property
+    def theta(self):
+        """Current estimates, shape (N, n)."""
+        return self.state["theta"].copy()
+
+    @property
+    def P(self):
+        """Current covariances, shape (N, n, n)."""
+        return self.state["P"].copy()
+
+    @property
+    def n_skipped(self):
+        """Samples skipped because of NaN/inf, shape (N,)."""
+        return self.state["n_skipped"].astype(int)
+
+    @property
+    def n_dead(self):
+        """Samples skipped by the dead zone, shape (N,)."""
+        return self.state["n_dead"].astype(int)
+
+    @property
+    def n_alarms(self):
+        """Change alarms (covariance resets) so far, shape (N,)."""
+        return self.state["n_alarms"].astype(int)
+
+    @property
+    def alarm(self):
+        """Whether the last update raised a change alarm, shape (N,)."""
+        return self.state["alarm"] > 0
+
+    @property
+    def noise_std(self):
+        """Running noise-scale estimate of the detector, shape (N,)."""
+        return np.sqrt(self.state["sigma2"])
+
+    # ------------------------------------------------------------------ update
+    def update(self, phi, y):
+        """One recursion step for every estimator.
+
+        Parameters
+        ----------
+        phi : array_like, (N, n)
+            Regressors (NaN/inf rows are skipped and counted).
+        y : array_like, (N,)
+            Measured outputs.
+
+        Returns
+        -------
+        ndarray, (N, n)
+            The new estimates (a copy).
+        """
+        N, n = self.n_batch, self.n_params
+        phi = np.asarray(phi, dtype=float)
+        y = np.asarray(y, dtype=float)
+        if phi.shape == (n,) and N == 1:
+            phi = phi[None]
+        if y.ndim == 0 or y.shape == (N, 1):
+            y = y.reshape(-1)
+        if phi.shape != (N, n) or y.shape != (N,):
+            raise FerlDimension(
+                f"phi must have shape ({N}, {n}) and y ({N},), got {phi.shape} and {y.shape}"
+            )
+        self.state = _rls_step(self.state, phi, y, self)
+        return self.theta
+
+
+def _rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
+    """Functional RLS step on the state dict (shared by every front end).
+
+    ``dead`` overrides the dead-zone test (rows with no information);
+    rows outside ``active`` are returned unchanged (not even counted);
+    ``on_alarm(alarm, theta, P, phi, y, sigma2) -> (theta, P, phi, y)`` may
+    rewrite the state and the sample of rows whose covariance was just reset.
+    """
+    lam = cfg.forgetting
+    theta, P = st["theta"], st["P"]
+    valid = np.all(np.isfinite(phi), axis=1) & np.isfinite(y)
+    phi = np.where(valid[:, None], phi, 0.0)
+    y = np.where(valid, y, 0.0)
+    if dead is None:
+        dead = np.all(np.abs(phi) <= cfg.dead_zone, axis=1)
+    dead = valid & dead
+    info = valid & ~dead
+    trace = np.trace(P, axis1=1, axis2=2)
+    lam_k = np.where(trace < cfg.trace_max, lam, 1.0)
+    e = y - np.einsum("ni,ni->n", phi, theta)
+    new = dict(st)
+    new["n_skipped"] = st["n_skipped"] + ~valid
+    new["n_dead"] = st["n_dead"] + dead
+    alarm = np.zeros(theta.shape[0], dtype=bool)
+
+    det = cfg.detector
+    if det is not None:
+        # innovation variance (KF view, R = 1): sigma^2 (1 + phi' P phi / lambda)
+        s = 1.0 + np.einsum("ni,nij,nj->n", phi, P, phi) / lam_k
+        e2 = e * e / s
+        n_info = st["n_info"] + info
+        if det.noise_std is not None:
+            sigma2 = np.full_like(e2, det.noise_std**2)
+        else:
+            floor = det.noise_floor**2
+            old = st["sigma2"]
+            warm = n_info <= det.warmup
+            quiet = np.maximum(st["g_pos"], st["g_neg"]) < 0.5 * det.threshold
+            wins = np.minimum(e2, det.clip**2 * np.maximum(old, floor))
+            w = np.maximum(1.0 - det.noise_memory, 1.0 / np.maximum(n_info, 1.0))
+            upd = np.where(warm, old + (e2 - old) / np.maximum(n_info, 1.0),
+                           old + w * (wins - old))
+            sigma2 = np.where(info & (warm | quiet), upd, old)
+            sigma2 = np.maximum(sigma2, floor)
+        z = np.clip(e / np.sqrt(sigma2 * s), -det.clip, det.clip)
+        armed = info & (n_info > det.warmup) & (st["hold"] <= 0)
+        g_pos = np.where(armed, np.maximum(0.0, st["g_pos"] + z - det.drift), 0.0)
+        g_neg = np.where(armed, np.maximum(0.0, st["g_neg"] - z - det.drift), 0.0)
+        alarm = armed & (np.maximum(g_pos, g_neg) > det.threshold)
+        g_pos = np.where(alarm, 0.0, g_pos)
+        g_neg = np.where(alarm, 0.0, g_neg)
+        hold = np.where(alarm, float(det.holdoff), st["hold"] - info)
+        new.update(sigma2=np.where(info, sigma2, st["sigma2"]), n_info=n_info,
+                   g_pos=np.where(info, g_pos, st["g_pos"]),
+                   g_neg=np.where(info, g_neg, st["g_neg"]), hold=np.maximum(hold, 0.0),
+                   n_alarms=st["n_alarms"] + alarm)
+        P_reset = cfg.P_reset
+        if det.reset_scale is not None and np.any(alarm):
+            k = getattr(cfg, "_n_relative", theta.shape[1])
+            idx = np.arange(k)
+            P_reset = np.array(np.broadcast_to(P_reset, P.shape))
+            P_reset[:, :k, :] = 0.0
+            P_reset[:, :, :k] = 0.0
+            rel = (det.reset_scale * theta[:, :k]) ** 2 / sigma2[:, None]
+            P_reset[:, idx, idx] = np.maximum(rel, 1e-6 * cfg.P0[:, idx, idx])
+        P = np.where(alarm[:, None, None], P_reset, P)
+        if on_alarm is not None and np.any(alarm):
+            theta, P, phi, y = on_alarm(alarm, theta, P, phi, y, sigma2)
+            e = y - np.einsum("ni,ni->n", phi, theta)
+    new["alarm"] = alarm.astype(float)
+
+    Pphi = np.einsum("nij,nj->ni", P, phi)
+    den = lam_k + np.einsum("ni,ni->n", phi, Pphi)
+    gain = Pphi / den[:, None]
+    theta_new = theta + gain * e[:, None]
+    P_new = (P - gain[:, :, None] * Pphi[:, None, :]) / lam_k[:, None, None]
+    P_new = 0.5 * (P_new + np.swapaxes(P_new, 1, 2))
+    if cfg.bounds is not None:
+        theta_new = np.clip(theta_new, cfg.bounds[0], cfg.bounds[1])
+    new["theta"] = np.where(info[:, None], theta_new, theta)
+    new["P"] = np.where(info[:, None, None], P_new, P)
+    if active is not None:
+        for key in st:
+            a = active.reshape((-1,) + (1,) * (np.ndim(st[key]) - 1))
+            new[key] = np.where(a, new[key], st[key])
+    return new
+
+
+class RLS(BatchRLS):
+    """RLS with forgetting for one regression (the paper's recursion).
+
+    Same options as :class:`BatchRLS` with ``n_batch = 1``; ``theta`` is
+    (n,), ``P`` is (n, n) and ``update(phi, y)`` takes phi (n,) and a scalar.
+
+    Parameters
+    ----------
+    n_params : int
+        Number of parameters n.
+    forgetting : float, optional
+        Forgetting factor lambda in (0, 1].
+    theta0 : array_like, optional
+        Initial estimate (n,).
+    P0 : float or array_like, optional
+        Initial covariance (scalar * I, (n,) diagonal or (n, n)).
+    **options
+        ``trace_max``, ``dead_zone``, ``bounds``, ``change_detection`` as in
+        :class:`BatchRLS`.
+
+    Examples
+    --------
+    >>> import ferl_ctrl as fc
+    >>> rls = fc.RLS(2, forgetting=0.998, theta0=[0.0, 0.0], P0=100.0)
+    >>> rls.update([1.0, 0.0], 3.0).round(4)
+    array([2.9704, 0.    ])
+    >>> rls.update([float("nan"), 1.0], 1.0).round(4), rls.n_skipped
+    (array([2.9704, 0.    ]), 1)
+    """
+
+    def __init__(self, n_params, forgetting=0.998, theta0=None, P0=None, **options):
+        if "n_batch" in options:
+            raise FerlArgument("RLS is one estimator; use BatchRLS(n_params, n_batch, ...)")
+        super().__init__(n_params, 1, forgetting, theta0, P0, **options)
+
+    @property
+    def theta(self):
+        """Current estimate, shape (n,)."""
+        return self.state["theta"][0].copy()
+
+    @property
+    def P(self):
+        """Current covariance, shape (n, n)."""
+        return self.state["P"][0].copy()
+
+    @property
+    def n_skipped(self):
+        """Samples skipped because of NaN/inf."""
+        return int(self.state["n_skipped"][0])
+
+    @property
+    def n_dead(self):
+        """Samples skipped by the dead zone."""
+        return int(self.state["n_dead"][0])
+
+    @property
+    def n_alarms(self):
+        """Change alarms (covariance resets) so far."""
+        return int(self.state["n_alarms"][0])
+
+    @property
+    def alarm(self):
+        """Whether the last update raised a change alarm."""
+        return bool(self.state["alarm"][0] > 0)
+
+    def update(self, phi, y):
+        """One recursion step; returns the new estimate (n,).
+
+        Parameters
+        ----------
+        phi : array_like, (n,)
+            Regressor (a NaN/inf sample is skipped and counted).
+        y : float
+            Measured output.
+
+        Returns
+        -------
+        ndarray, (n,)
+        """
+        phi = np.asarray(phi, dtype=float)
+        if phi.shape != (self.n_params,):
+            raise FerlDimension(f"phi must have shape ({self.n_params},), got {phi.shape}")
+        if np.ndim(y) != 0 and np.shape(y) != (1,):
+            raise FerlDimension(f"y must be a scalar, got shape {np.shape(y)}")
+        self.state = _rls_step(self.state, phi[None], np.asarray(y, float).reshape(1), self)
+        return self.theta
