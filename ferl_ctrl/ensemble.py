@@ -106,8 +106,8 @@ class FuzzyEnsemble:
         ``param_names``, which is what :func:`ferl_ctrl.rollout` passes);
         the partition's names by default.  Dicts are matched by name.
     check_centers : bool, optional
-        When every policy's metadata records a ``"center"`` dict, check it
-        matches the partition's centre of the same index.
+        When every policy's metadata records a ``"center"`` (or ``"centre"``)
+        dict, check it matches the partition's centre of the same index.
     record : bool, optional
         Append the kept mask (N, K) of every :meth:`act` call to
         :attr:`agreement_log` (with agreement on), so a rollout shows who
@@ -183,7 +183,7 @@ class FuzzyEnsemble:
         self.agreement_log = []
 
     def _check_centers(self):
-        metas = [p.metadata.get("center") for p in self.bank]
+        metas = [p.metadata.get("center", p.metadata.get("centre")) for p in self.bank]
         if not all(isinstance(c, dict) for c in metas):
             return
         for i, c in enumerate(metas):
