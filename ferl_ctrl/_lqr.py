@@ -7,9 +7,10 @@ hands the gains designed at the cluster centres to python-control's own
 ``ct.create_statefbk_iosystem(..., gainsched_indices=...)``.  The batched
 helpers :func:`linearize_batch`, :func:`zoh_batch` and :func:`dlqr_batch`
 design one LQR per plant for thousands of plants without a Python loop
-(``scipy.linalg.expm`` on stacked matrices and the structure-preserving
-doubling algorithm for the discrete Riccati equation; python-control and
-scipy solve one Riccati equation per call).
+(a vectorised scaling-and-squaring matrix exponential and the
+structure-preserving doubling algorithm for the discrete Riccati equation;
+python-control and scipy solve one Riccati equation per call, and
+``scipy.linalg.expm`` loops over a stack in Python).
 
 .. math::
 
@@ -26,7 +27,6 @@ import warnings
 import casadi as ca
 import control as ct
 import numpy as np
-import scipy.linalg as sla
 
 from ._validate import _show, choice, finite_array, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
@@ -137,8 +137,31 @@ def zoh_batch(A, B, dt):
     M = np.zeros((N, n + m, n + m))
     M[:, :n, :n] = A
     M[:, :n, n:] = B
-    E = sla.expm(M * dt)
+    E = _expm_batch(M * dt)
     return E[:, :n, :n], E[:, :n, n:]
+
+
+def _expm_batch(M, order=18):
+    """Matrix exponentials of a stack (N, k, k): scaling and squaring + Taylor.
+
+    Vectorised over the stack (``scipy.linalg.expm`` loops over it in Python
+    and calls LAPACK per matrix); with the norm scaled below 1/2 the
+    truncation error of the order-18 Taylor polynomial is below 1e-22.
+    """
+    norm = np.max(np.sum(np.abs(M), axis=-1), axis=-1)            # inf-norm per matrix
+    s = np.maximum(0, np.ceil(np.log2(np.maximum(norm, 1e-300) / 0.5))).astype(int)
+    s_max = int(s.max()) if s.size else 0
+    X = M / (2.0 ** s)[:, None, None]
+    eye = np.broadcast_to(np.eye(M.shape[-1]), M.shape)
+    E = eye.copy()
+    term = eye.copy()
+    for j in range(1, order + 1):
+        term = term @ X / j
+        E = E + term
+    for k in range(s_max):
+        sq = E @ E
+        E = np.where((s > k)[:, None, None], sq, E)
+    return E
 
 
 def dlqr_batch(A, B, Q, R, tol=1e-12, max_iter=60):
@@ -582,8 +605,9 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
         Gains to schedule instead of the designs at the centres.
     name : str, optional
     inputs, outputs : list of str, optional
-        Inputs default to ``xd[i]``, ``ud[i]``, the parameter names (the
-        scheduling signals) and the state names; outputs to the controlled
+        Inputs default to ``xd[i]``, ``ud[i]``, ``<param>_hat`` for each
+        parameter (the scheduling signals, named as in
+        :func:`ferl_ctrl.create_ensemble_iosystem`) and the state names; outputs to the controlled
         input names.  Leave ``xd``/``ud`` unconnected for regulation to
         zero (python-control treats them as zero inputs; the linearisation
         point is *not* added: pass ``ud = u_eq`` when it is not zero).
@@ -603,7 +627,7 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
     >>> ctrl, clsys = create_gainsched_lqr_iosystem(
     ...     plant, [[6.0, 1.0], [8.0, 1.0], [7.0, 2.0]], Q=[10, 1], R=1e-3)
     >>> ctrl.input_labels, ctrl.dt
-    (['xd[0]', 'xd[1]', 'ud[0]', 'l', 'm', 'theta', 'omega'], 0.05)
+    (['xd[0]', 'xd[1]', 'ud[0]', 'l_hat', 'm_hat', 'theta', 'omega'], 0.05)
     """
     if kwargs:
         raise FerlArgument(
@@ -613,7 +637,7 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
     n = plant.n_states
     us = [plant.input_names[i] for i in gs.control_idx]
     default_in = [f"xd[{i}]" for i in range(n)] + [f"ud[{i}]" for i in range(len(us))] + \
-        list(plant.param_names) + list(plant.state_names)
+        [f"{p}_hat" for p in plant.param_names] + list(plant.state_names)
     in_names = default_in if inputs is None else list(inputs)
     if len(in_names) != len(default_in):
         raise FerlDimension(f"expected {len(default_in)} input names {default_in}, got "

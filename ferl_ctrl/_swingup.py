@@ -312,14 +312,15 @@ def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None
     u_max, dt : float, optional
         As for :class:`EnergySwingUp`.
     scheduling : {"input", "fixed"}, optional
-        ``"input"``: l and m are inputs (true values or an estimator's
-        ``l_hat``, ``m_hat`` connected to them); ``"fixed"``: they are the
-        block's ``params`` (overridable in ``ct.input_output_response``).
+        ``"input"``: l and m are the inputs ``l_hat``, ``m_hat`` (as in
+        :func:`ferl_ctrl.create_ensemble_iosystem`: an estimator's outputs, or
+        the true values); ``"fixed"``: they are the block's ``params`` ``l``,
+        ``m`` (overridable in ``ct.input_output_response``).
     params : dict, optional
         ``{"l": ..., "m": ...}`` for ``scheduling="fixed"`` (nominal by default).
     name : str, optional
     inputs : list of str, optional
-        ``["theta", "omega"]`` (+ ``["l", "m"]`` when scheduled by input).
+        ``["theta", "omega"]`` (+ ``["l_hat", "m_hat"]`` when scheduled by input).
     outputs : list of str, optional
         ``["u"]``.
     **kwargs
@@ -336,7 +337,7 @@ def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None
     --------
     >>> ctrl = create_swingup_iosystem(u_max=30.0)
     >>> ctrl.input_labels, ctrl.output_labels
-    (['theta', 'omega', 'l', 'm'], ['u'])
+    (['theta', 'omega', 'l_hat', 'm_hat'], ['u'])
     """
     allowed = {"Q", "R", "catch_angle", "catch_margin", "blend", "g", "reverse_rate",
                "reverse_angle", "plan", "plan_horizon"}
@@ -349,7 +350,7 @@ def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None
     fixed = {"l": float(oracle.params[0, 0]), "m": float(oracle.params[0, 1])}
     n_in = 4 if scheduling == "input" else 2
     in_names = list(inputs) if inputs is not None else \
-        ["theta", "omega", "l", "m"][:n_in]
+        ["theta", "omega", "l_hat", "m_hat"][:n_in]
     out_names = list(outputs) if outputs is not None else ["u"]
     if len(in_names) != n_in or len(out_names) != 1:
         raise FerlDimension(f"expected {n_in} input names and 1 output name, got "

@@ -114,7 +114,7 @@ def test_gainsched_equals_fixed_lqr_when_gains_equal():
     gains = np.repeat(fixed.K[None], len(centres), axis=0)
     ctrl, _ = fc.create_gainsched_lqr_iosystem(plant, centres, Q=Q, R=R, gains=gains)
     sys = plant.to_iosys(plant.dt, params=p)
-    cl = ct.interconnect([sys, ctrl], inplist=["l", "m"], inputs=["l", "m"],
+    cl = ct.interconnect([sys, ctrl], inplist=["l_hat", "m_hat"], inputs=["l", "m"],
                          outlist=["theta", "omega"])
     t = np.arange(101) * plant.dt
     resp = ct.input_output_response(cl, t, np.array([[p["l"]], [p["m"]]]) * np.ones((1, t.size)),
@@ -187,7 +187,7 @@ def test_oracle_block_matches_batched():
     np.testing.assert_allclose(resp.outputs[2, :-1], res.actions[0, :, 0], atol=1e-7)
     # scheduled by input: l and m as signals
     ctrl_in = fc.create_swingup_iosystem(u_max=50.0)
-    assert ctrl_in.input_labels == ["theta", "omega", "l", "m"]
+    assert ctrl_in.input_labels == ["theta", "omega", "l_hat", "m_hat"]
     assert ctrl_in.output(0.0, [], [3.0, 0.1, 7.5, 2.0])[0] == pytest.approx(
         ctrl.output(0.0, [], [3.0, 0.1])[0])
 
