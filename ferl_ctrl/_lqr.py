@@ -195,6 +195,7 @@ def dlqr_batch(A, B, Q, R, tol=1e-12, max_iter=60):
 
     Examples
     --------
+    >>> import numpy as np
     >>> import control as ct
     >>> A, B = np.array([[[1.0, 0.1], [0.0, 1.0]]]), np.array([[[0.005], [0.1]]])
     >>> K, P = dlqr_batch(A, B, np.eye(2), [[1.0]])
@@ -282,6 +283,7 @@ class LQR(Policy):
 
     Examples
     --------
+    >>> import numpy as np
     >>> import ferl_ctrl as fc
     >>> from ferl_ctrl.models import pendulum
     >>> plant = pendulum.plant()

@@ -61,3 +61,10 @@ __all__ = [
     "zoh_batch",
     "dlqr_batch",
 ]
+
+# document (and doctest) the implementations under their public module
+for _name in __all__:
+    _obj = globals()[_name]
+    if getattr(_obj, "__module__", "").startswith("ferl_ctrl._"):
+        _obj.__module__ = __name__
+del _name, _obj
