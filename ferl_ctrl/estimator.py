@@ -458,7 +458,7 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
                          dt=0.05, params0=None, change_detection=True, name="rls",
                          inputs=("theta", "omega", "u"), outputs=None, n_inputs=1,
                          regression="integral", param_bounds="default", dead_zone="default",
-                         u_max=None, **options):
+                         u_max=None, states=None, params=None, **options):
     """RLS estimator as a discrete ``ct.NonlinearIOSystem``.
 
     Inputs are the measured state and the applied control (by signal name,
@@ -499,6 +499,10 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
         How many of ``inputs`` are controls (at the end).
     regression, param_bounds, dead_zone, u_max, **options
         As in :class:`ModelEstimator`.
+    states : list of str, optional
+        Override the state names (same number as the default names).
+    params : dict, optional
+        Stored as the system's ``params`` (the recursion does not use them).
 
     Returns
     -------
@@ -578,8 +582,12 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
     def outfcn(t, x, u, params):
         return est.estimates(advance(x, u))[0]
 
+    if states is not None:
+        if len(states) != len(names):
+            raise FerlDimension(f"states must name {len(names)} states, got {len(states)}")
+        names = list(states)
     sys = ct.nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs, states=names, dt=dt,
-                   name=name)
+                   name=name, params=dict(params or {}))
     init = pack(initial())
 
     def x0(params0=None):

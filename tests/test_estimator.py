@@ -369,6 +369,13 @@ def test_block_signals_and_initial_state():
     np.testing.assert_allclose(y0, [6.0, 2.5])
     y1 = est.output(0.0, est.x0({"l": 7.5, "m": 1.0}), [np.pi, 0.0, 0.0])
     np.testing.assert_allclose(y1, [7.5, 1.0])
+    named = fc.create_rls_estimator(pendulum, name="id", inputs=["th", "w", "tau"],
+                                    outputs=["L", "M"],
+                                    states=[f"s{i}" for i in range(est.nstates)])
+    assert named.name == "id" and named.input_labels == ["th", "w", "tau"]
+    assert named.output_labels == ["L", "M"] and named.state_labels[0] == "s0"
+    with pytest.raises(ValueError, match="states must name"):
+        fc.create_rls_estimator(pendulum, states=["a"])
 
 
 def test_block_in_interconnect_equals_the_recursion():
