@@ -57,6 +57,7 @@ from .metrics import (  # noqa: E402
     mann_whitney,
     summary_statistics,
     swingup_success,
+    swingup_time,
     tracking_rmse,
 )
 
@@ -82,6 +83,7 @@ __all__ = [
     "mann_whitney",
     "summary_statistics",
     "swingup_success",
+    "swingup_time",
     "tracking_rmse",
     "FerlArgument",
     "FerlDimension",

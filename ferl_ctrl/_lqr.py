@@ -352,6 +352,30 @@ class LQR(Policy):
                                     f"{self.u_ref.shape}")
         return self
 
+    def to_linear_policy(self):
+        """The same law as a :class:`ferl_ctrl.LinearPolicy` (saveable in a bank).
+
+        The pendulum's wrapped angle becomes the ``"pendulum_wrap"``
+        observation (exact for set points with :math:`|\\theta_{\\rm ref}|`
+        well inside :math:`\\pi`); other plants with wrapped states are not
+        supported.
+        """
+        from .policy import LinearPolicy
+
+        wraps = tuple(self.plant.wrap_states)
+        if not wraps:
+            obs = "identity"
+        elif wraps == ("theta",) and self.plant.state_names[:1] == ("theta",) and \
+                self.plant.n_states == 2:
+            obs = "pendulum_wrap"
+        else:
+            raise FerlValueError(f"to_linear_policy supports no wrapped states or the "
+                                 f"pendulum's theta, got wrap_states {wraps}")
+        if len(self.control_idx) != self.plant.n_inputs:
+            raise FerlValueError("to_linear_policy needs an LQR driving every plant input")
+        return LinearPolicy(self.K, x_ref=self.x_ref, u_ref=self.u_ref, u_max=self.u_max,
+                            observation=obs, metadata={"baseline": "LQR"})
+
     def error(self, x):
         """State error ``x - x_ref`` with angle states wrapped, (N, n_x)."""
         e = np.asarray(x, dtype=float) - self.x_ref

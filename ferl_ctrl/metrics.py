@@ -40,6 +40,7 @@ __all__ = [
     "BENCHMARK_TOL",
     "BENCHMARK_STEPS",
     "swingup_success",
+    "swingup_time",
     "failure_rate",
     "failure_map",
     "tracking_rmse",
@@ -151,6 +152,46 @@ def swingup_success(trajectories, dt=None, tol=SUCCESS_TOL, hold=SUCCESS_HOLD,
     with np.errstate(invalid="ignore"):
         ok = np.abs(_wrap(win)) <= tol * (1 + 1e-12)  # inclusive, robust to the wrap
     return np.all(ok & np.isfinite(win), axis=1)
+
+
+def swingup_time(trajectories, dt=None, tol=SUCCESS_TOL, angle="theta"):
+    """Time from which each pendulum stays upright to the end (capture time).
+
+    Parameters
+    ----------
+    trajectories : RolloutResult or array_like
+        As for :func:`swingup_success`.
+    dt : float, optional
+        Sample time (s); taken from a RolloutResult.
+    tol : float, optional
+        Bound on :math:`|\\operatorname{wrap}\\theta|` (rad).
+    angle : str, optional
+        State name of the angle in a RolloutResult.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        The first sample time after which every sample satisfies the bound;
+        ``inf`` if the last sample does not (or is NaN).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> th = np.array([[3.0, 1.0, 0.05, 0.0, 0.0], [3.0, 0.0, 0.0, 0.0, 0.5]])
+    >>> swingup_time(th, dt=0.5).tolist()
+    [1.0, inf]
+    """
+    theta, dt_traj = _angles(trajectories, angle)
+    dt = dt_traj if dt is None else positive(dt, "dt")
+    if dt is None:
+        raise FerlArgument("swingup_time needs dt (s) unless given a RolloutResult")
+    tol = positive(tol, "tol")
+    with np.errstate(invalid="ignore"):
+        out = ~(np.abs(_wrap(theta)) <= tol * (1 + 1e-12))        # NaN counts as out
+    T = theta.shape[1]
+    last_out = np.where(out.any(axis=1), T - 1 - np.argmax(out[:, ::-1], axis=1), -1)
+    t = (last_out + 1) * dt
+    return np.where(last_out == T - 1, np.inf, t)
 
 
 def failure_rate(success):

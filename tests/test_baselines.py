@@ -95,6 +95,16 @@ def test_lqr_block_matches_rollout():
     np.testing.assert_allclose(resp.outputs.T, res.states[0], atol=1e-10)
 
 
+def test_lqr_as_linear_policy_and_in_a_bank():
+    plant = pendulum.plant(u_max=50.0)
+    lqr = fc.LQR(plant, Q=Q, R=R, params={"l": 7.0, "m": 1.0})
+    pol = lqr.to_linear_policy()
+    x = np.array([[0.2, 0.1], [2 * np.pi - 0.1, 0.0], [-0.05, -0.3]])
+    np.testing.assert_allclose(pol(x), lqr(x), rtol=1e-12)
+    bank = fc.PolicyBank([lqr, pol])            # a Policy: fits a bank as is
+    np.testing.assert_allclose(bank.act(x)[0], bank.act(x)[1], rtol=1e-12)
+
+
 def test_lqr_errors():
     plant = pendulum.plant()
     with pytest.raises(fc.FerlDimension, match="Q must be"):

@@ -37,6 +37,16 @@ def test_success_window_edges_and_wrapping():
     assert metrics.swingup_success(th, dt=DT, hold=2.0)[0]
 
 
+def test_swingup_time():
+    th = _traj(3, 0.0)
+    th[0, :200] = np.pi            # up from sample 200 on: t = 10 s
+    th[1, -1] = np.nan             # NaN at the end: never captured
+    th[2, 123] = 0.2
+    t = metrics.swingup_time(th, dt=DT)
+    assert t[0] == pytest.approx(10.0) and np.isinf(t[1]) and t[2] == pytest.approx(6.2)
+    assert metrics.swingup_time(_traj(1), dt=DT)[0] == 0.0
+
+
 def test_benchmark_criterion():
     th = _traj(3, np.pi / 4)
     th[1, -50] = 1.1                          # > pi/3 inside the last 100 steps
