@@ -223,6 +223,9 @@ class PID:
     def __call__(self, x, psi=None):
         """Plant inputs (N, n_inputs) from plant states ``x`` (N, n_x)."""
         xb = np.atleast_2d(np.asarray(x, dtype=float))
+        if self.measurement >= xb.shape[1]:
+            raise FerlDimension(f"measurement column {self.measurement} is outside the state "
+                                f"of width {xb.shape[1]}")
         u = self.sign * self.update(xb[:, self.measurement])
         out = np.zeros((xb.shape[0], self.n_inputs))
         out[:, self.input_index] = u

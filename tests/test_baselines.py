@@ -286,6 +286,8 @@ def test_pid_batched_rows_independent_and_errors():
         fc.PID(anti_windup="magic")
     with pytest.raises(fc.FerlArgument):
         fc.create_pid_iosystem(kp=1.0, gain=2.0)
+    with pytest.raises(fc.FerlDimension, match="measurement column 3"):
+        fc.PID(measurement=3)(np.zeros((2, 2)))
 
 
 # ----------------------------------------------------------------------------- slung load
