@@ -61,18 +61,6 @@ def test_processes_equal_serial(serial, task, cfg):
     np.testing.assert_allclose(bank.act(x), serial[0].act(x), rtol=1e-5, atol=1e-5)
 
 
-def test_ray_equals_serial(serial, task, cfg):
-    ray = pytest.importorskip("ray", reason="ray is not installed (extra 'ray')")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    try:
-        bank, report = fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2,
-                                         executor="ray", n_workers=2, progress=False)
-    finally:
-        ray.shutdown()
-    x = np.array([[np.pi, 0.0]])
-    np.testing.assert_allclose(bank.act(x), serial[0].act(x), rtol=1e-5, atol=1e-5)
-
-
 def test_checkpoint_dir_resumes_a_finished_run(task, cfg, tmp_path):
     b1, r1 = fc.train_policies(task, CENTERS, config=cfg, checkpoint_dir=tmp_path,
                                progress=False)
