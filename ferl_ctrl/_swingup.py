@@ -56,13 +56,15 @@ oracle                     50 N m       30 N m
 =========================  ===========  ===========
 crude energy pumping       98.9 %       71.8 %
 greedy (no reversal)       99.75 %      73.8 %
-default (early reversal)   99.94 %      78.0 %
-``plan=True``              100 %        83.25 %
+default (early reversal)   100 %        79.4 %
+``plan=True``              100 %        85.5 %
 =========================  ===========  ===========
 
-The remaining failures at 30 N m are the long heavy plants
-(:math:`u_{\\max}/(m g l)` below about 0.2), for which pumping the energy takes
-longer than the 15 s before the success window.
+On 2000 plants drawn uniformly from the box (not the tuning grid): 100 % /
+80.9 % (default) and 100 % / 86.7 % (``plan=True``).
+With planning, every failure at 30 N m is a long heavy plant with
+:math:`u_{\\max}/(m g l) < 0.23`, for which pumping the energy takes longer
+than the 15 s before the success window.
 """
 
 import control as ct
@@ -77,10 +79,10 @@ __all__ = ["EnergySwingUp", "create_swingup_iosystem", "PLAN_CANDIDATES"]
 
 _G = 9.81
 
-PLAN_CANDIDATES = ((0.5, 2.8), (0.5, 2.2), (0.5, 2.5), (0.5, 1.57), (0.0, 0.0))
-"""Reversal settings ``(reverse_rate, reverse_angle)`` tried by ``plan=True``
-(a greedy cover of a 25-setting search on the 1600-plant grid at 30 and 50 N m;
-``(0, 0)`` is pure greedy pumping)."""
+PLAN_CANDIDATES = ((0.3, 2.8), (0.2, 2.8), (0.5, 2.8), (0.35, 2.8), (0.0, 0.0))
+"""Reversal settings ``(reverse_rate, reverse_angle)`` tried by ``plan=True``:
+the default and a greedy cover of a 33-setting search on the 1600-plant grid
+at 30 and 50 N m (``(0, 0)`` is pure greedy pumping)."""
 
 
 class EnergySwingUp(Policy):
@@ -106,7 +108,7 @@ class EnergySwingUp(Policy):
         Width :math:`\\beta` of the boundary layer at the braking curve (0.1).
     reverse_rate : float, optional
         Early reversal below this speed, in units of :math:`\\sqrt{g/l}`
-        (0.5); 0 disables early reversal (greedy pumping).
+        (0.3); 0 disables early reversal (greedy pumping).
     reverse_angle : float, optional
         Early reversal only within this angle of the top (rad), 2.8.
     plan : bool, optional
@@ -137,7 +139,7 @@ class EnergySwingUp(Policy):
     """
 
     def __init__(self, u_max=50.0, dt=0.05, g=_G, Q=(10.0, 1.0), R=1e-3, catch_angle=0.3,
-                 catch_margin=0.9, blend=0.1, reverse_rate=0.5, reverse_angle=2.8, plan=False,
+                 catch_margin=0.9, blend=0.1, reverse_rate=0.3, reverse_angle=2.8, plan=False,
                  plan_horizon=20.0, params=None):
         self.dt = positive(dt, "dt")
         self.g = positive(g, "g")

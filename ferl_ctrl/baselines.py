@@ -26,7 +26,7 @@ Examples
 >>> import numpy as np, ferl_ctrl as fc
 >>> from ferl_ctrl.models import pendulum
 >>> plant = pendulum.plant(u_max=50.0)
->>> psi = np.array([[6.0, 0.5], [8.0, 2.0]])
+>>> psi = np.array([[6.0, 0.5], [8.0, 2.5]])
 >>> res = fc.rollout(plant, fc.EnergySwingUp(u_max=50.0), psi, [np.pi, 0.0], steps=400)
 >>> fc.metrics.swingup_success(res).tolist()
 [True, True]

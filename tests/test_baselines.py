@@ -163,12 +163,12 @@ def test_oracle_default_grid_at_50():
     res = fc.rollout(plant, fc.EnergySwingUp(u_max=50.0), psi, [np.pi, 0.0], 400)
     rate = metrics.swingup_success(res).mean()
     assert rate >= 0.95
-    assert rate >= 0.999  # measured 99.94 % (crude energy pumping: 98.9 %)
+    assert rate >= 0.999  # measured 100 % (crude energy pumping: 98.9 %)
 
 
 def test_oracle_planning_beats_the_fixed_rule_at_30():
     grid = pendulum.default_space().grid(40)
-    wanted = [[6.1026, 2.5], [6.2564, 2.4487], [6.4103, 2.3974], [6.5641, 2.3462]]
+    wanted = [[6.4615, 2.5], [6.6154, 2.4487], [6.8718, 1.8846], [7.0256, 1.8333]]
     rows = [int(np.flatnonzero(np.all(np.isclose(grid, w, atol=1e-4), axis=1))[0])
             for w in wanted]
     psi = grid[rows]
