@@ -602,7 +602,13 @@ class LockstepDDPG:
         """Restore a :meth:`state_dict` (same task, seeds and config)."""
         tensors, meta = state
         meta = json.loads(meta) if isinstance(meta, str) else meta
-        if meta["seeds"] != self.seeds.tolist() or meta["config"] != self.cfg.to_dict():
+        free = ("threads", "checkpoint_every")          # may change between runs
+
+        def same(a, b):
+            return {k: v for k, v in a.items() if k not in free} == \
+                {k: v for k, v in b.items() if k not in free}
+
+        if meta["seeds"] != self.seeds.tolist() or not same(meta["config"], self.cfg.to_dict()):
             raise FerlValueError(
                 "checkpoint was written by a run with other seeds or another config; "
                 f"checkpoint seeds {meta['seeds']}, this run {self.seeds.tolist()}"
