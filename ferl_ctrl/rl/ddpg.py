@@ -85,6 +85,8 @@ class DDPGConfig:
     """Replay capacity per agent (capped at total_steps)."""
     learning_starts: int = 1000
     """Steps collected before the first update."""
+    updates_per_step: int = 1
+    """Gradient updates per environment step (update-to-data ratio; 1: DDPG)."""
     noise: str = "ou"
     """Exploration noise on the normalised action: "ou", "gaussian" or "none"."""
     noise_sigma: float = 0.6
@@ -119,7 +121,7 @@ class DDPGConfig:
     """torch.set_num_threads while training (1: small nets gain nothing from more; None: as is)."""
 
     def __post_init__(self):
-        for name in ("total_steps", "batch_size", "buffer_size", "policy_delay",
+        for name in ("total_steps", "batch_size", "buffer_size", "policy_delay", "updates_per_step",
                      "eval_every", "checkpoint_every", "critic_act_hidden"):
             setattr(self, name, positive_int(getattr(self, name), name))
         for name in ("learning_starts", "warmup_steps"):
@@ -343,6 +345,7 @@ class LockstepDDPG:
     def _draw_episode(self):
         """Per-agent random numbers of one episode (the only loop over agents)."""
         cfg, T = self.cfg, self.task.steps
+        U = cfg.updates_per_step
         eps, uni, smooth, warm, pars = [], [], [], [], []
         for k in self.active:
             r = self.rngs[k]
@@ -350,14 +353,14 @@ class LockstepDDPG:
                 pars.append(self.space.sample(1, seed=r)[0])
             eps.append(r.standard_normal((T, self.n_act)))
             warm.append(r.uniform(-1.0, 1.0, (T, self.n_act)))
-            uni.append(r.random((T, cfg.batch_size)))
+            uni.append(r.random((T * U, cfg.batch_size)))
             if cfg.target_noise > 0:
-                smooth.append(r.standard_normal((T, cfg.batch_size, self.n_act)))
+                smooth.append(r.standard_normal((T * U, cfg.batch_size, self.n_act)))
         self.ep_eps = np.stack(eps, axis=1)                               # (T, K, n_act)
         self.ep_warm = np.stack(warm, axis=1)
-        self.ep_uni = torch.tensor(np.stack(uni, axis=1))                 # (T, K, B) float64
+        self.ep_uni = torch.tensor(np.stack(uni, axis=1))                 # (T U, K, B) float64
         self.ep_smooth = torch.tensor(np.stack(smooth, axis=1), dtype=torch.float32) \
-            if smooth else None                                            # (T, K, B, n_act)
+            if smooth else None                                            # (T U, K, B, n_act)
         return np.array(pars) if pars else None
 
     def train_episode(self):
@@ -393,7 +396,8 @@ class LockstepDDPG:
             self.steps += 1
             self.sigma *= 1.0 - cfg.noise_decay
             if self.steps >= cfg.learning_starts:
-                self.update(t)
+                for j in range(cfg.updates_per_step):
+                    self.update(t * cfg.updates_per_step + j)
         self.env_steps[self.active] = self.steps
         self.episodes += 1
 
