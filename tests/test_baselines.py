@@ -166,6 +166,21 @@ def test_oracle_default_grid_at_50():
     assert rate >= 0.999  # measured 100 % (crude energy pumping: 98.9 %)
 
 
+def test_oracle_default_grid_at_30():
+    plant = pendulum.plant(u_max=30.0)
+    psi = pendulum.default_space().grid(40)
+    res = fc.rollout(plant, fc.EnergySwingUp(u_max=30.0), psi, [np.pi, 0.0], 400)
+    assert metrics.swingup_success(res).mean() >= 0.79   # measured 79.4 % (crude: 71.8 %)
+
+
+@pytest.mark.slow
+def test_oracle_planning_grid_at_30():
+    plant = pendulum.plant(u_max=30.0)
+    psi = pendulum.default_space().grid(40)
+    res = fc.rollout(plant, fc.EnergySwingUp(u_max=30.0, plan=True), psi, [np.pi, 0.0], 400)
+    assert metrics.swingup_success(res).mean() >= 0.85   # measured 85.5 %
+
+
 def test_oracle_planning_beats_the_fixed_rule_at_30():
     grid = pendulum.default_space().grid(40)
     wanted = [[6.4615, 2.5], [6.6154, 2.4487], [6.8718, 1.8846], [7.0256, 1.8333]]
