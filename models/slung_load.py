@@ -796,7 +796,7 @@ def tracking_x0(ref=None, t0=0.0):
 
 
 def tracking_task(L=0.5, steps=400, position_cost=10.0, velocity_cost=0.5, swing_cost=0.5,
-                  action_cost=0.01, error_scale=ERROR_SCALE, penalty="square",
+                  action_cost=0.01, error_scale=ERROR_SCALE, penalty="abs",
                   success_tol=0.05, success_time=10.0, dt=TRACK_DT, k_v=K_V, k_swing=K_SWING,
                   v_max=V_MAX, period=REFERENCE_PERIOD, **kwargs):
     """The paper's training task: track the reference at length L.
@@ -813,12 +813,14 @@ def tracking_task(L=0.5, steps=400, position_cost=10.0, velocity_cost=0.5, swing
 
     .. math::
 
-        r_t = -\\big(w_p \\rho(\\lVert p - r \\rVert^2) + w_v \\rho(\\lVert \\dot p - v_r \\rVert^2)
+        r_t = -\\big(w_p \\rho(\\lVert p - r \\rVert) + w_v \\rho(\\lVert \\dot p - v_r \\rVert)
             + w_s (\\alpha^2 + \\beta^2) + w_u \\lVert v_c \\rVert^2\\big),
-            \\qquad \\rho(s) = \\frac{s}{1 + s / c^2}
+            \\qquad \\rho(n) = \\frac{n}{1 + n / c}
 
-    with :math:`c` = ``error_scale`` (quadratic near the reference, bounded
-    far from it; see :class:`~ferl_ctrl.rl.tracking.TrackingTask`).
+    on the error norms (``penalty="abs"``, the default; ``"square"`` puts
+    :math:`\\lVert e \\rVert^2 / (1 + \\lVert e \\rVert^2 / c^2)` instead), with
+    :math:`c` = ``error_scale``: a constant pull near the reference, bounded
+    far from it (see :class:`~ferl_ctrl.rl.tracking.TrackingTask`).
 
     **Episode.** ``steps`` samples of ``dt`` (400 x 0.05 s = 20 s, the
     pendulum's) from hover on the reference (:func:`tracking_x0`); success:
@@ -833,9 +835,8 @@ def tracking_task(L=0.5, steps=400, position_cost=10.0, velocity_cost=0.5, swing
         :math:`w_p, w_v, w_s, w_u`.
     error_scale : float or None, optional
         :math:`c` of the bounded penalty (None: unbounded).
-    penalty : {"square", "abs"}, optional
-        Squared errors (above) or their norms
-        (:class:`~ferl_ctrl.rl.tracking.TrackingTask`).
+    penalty : {"abs", "square"}, optional
+        Error norms (above) or their squares.
     success_tol : float, optional
         RMSE bound (m).
     success_time : float, optional
@@ -856,7 +857,7 @@ def tracking_task(L=0.5, steps=400, position_cost=10.0, velocity_cost=0.5, swing
     (13, [1.0, 1.0, 1.0], 400)
     >>> x0 = task.x0[None]
     >>> round(float(task.reward(x0, np.zeros((1, 3)))[0]), 4)   # v_ref(0) = (0.25, 0.25, 0)
-    -0.0561
+    -0.1311
     """
     from ferl_ctrl.rl.tracking import TrackingTask
 

@@ -105,7 +105,8 @@ def test_observation_numpy_and_torch(task):
     np.testing.assert_allclose(obs[1:, 6:9], x[1:, 13:16])
 
 
-def test_reward_formula_and_bound(task):
+def test_reward_formula_and_bound():
+    task = sl.tracking_task(penalty="square")
     x = task.x0.copy()
     x[0] += 0.1
     x[5:8] = x[13:16]                                  # no velocity error

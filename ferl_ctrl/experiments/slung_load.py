@@ -78,10 +78,10 @@ class SlungLoadConfig:
     """"ddpg" (trained, or loaded from ``bank``) or "lqr" (model-based fallback)."""
     bank: str = None
     """Folder of a saved PolicyBank of the two DDPG policies (trained when None)."""
-    train_steps: int = 60_000
+    train_steps: int = 50_000
     """Environment steps per DDPG agent when training."""
-    noise_sigma: float = 0.6
-    """OU noise scale on the normalised action (the paper's "noise variance 0.6")."""
+    noise_sigma: float = 0.3
+    """OU noise scale on the normalised action (paper: "noise variance 0.6")."""
     seeds_per_centre: int = 1
     """DDPG seeds per centre (best kept)."""
     seed: int = 0
