@@ -327,6 +327,12 @@ def run_slung_load(config=None, out_dir="out/slung_load"):
         sl.tracking_task()                          # registers the observation
         bank = PolicyBank.load(cfg.bank)
         info["bank"] = os.fspath(cfg.bank)
+        rep = os.path.join(os.path.dirname(os.path.abspath(cfg.bank)), "training_report.json")
+        if os.path.exists(rep):
+            with open(rep) as f:
+                r = json.load(f)
+            info["training"] = {k: r.get(k) for k in ("success", "steps_to_success",
+                                                      "best_return", "env_steps", "wall_time")}
     else:
         bank, report = train_bank(cfg, out_dir)
         info["training"] = report.summary()
@@ -398,7 +404,7 @@ def _figure(result, cfg, path):
                 ha="center", fontsize=7)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("x (m)")
-    ax.legend(loc="lower left", fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=8)
     ax.set_title(f"x position, true L = {cfg.L_true} m ({_kind(result.policies)})",
                  fontsize=8, pad=14)
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
