@@ -17,13 +17,14 @@ uniformly at every reset from the seeded generator (domain randomisation).
 import gymnasium as gym
 import numpy as np
 
-from .._validate import _show, batch, positive_int
+from .._validate import _show, batch
 from ..exceptions import FerlArgument, FerlDimension
 from ..params import ParameterSpace
 
 __all__ = ["PlantEnv", "VecPlantEnv"]
 
 _BIG = 1e6
+"""Observation-space bound (finite, so check_env has no warning); observations are clipped."""
 
 
 def _params_row(task, params):
@@ -190,8 +191,3 @@ class VecPlantEnv:
         self.x = x_next
         self.t += 1
         return self.task.observe(x_next), reward, self.t >= self.task.steps
-
-    @staticmethod
-    def n_steps(task):
-        """Episode length of ``task`` (for symmetry with :class:`PlantEnv`)."""
-        return positive_int(task.steps, "steps")
