@@ -242,3 +242,22 @@ def test_abs_penalty_is_norm_based():
     assert task.reward(x[None], np.zeros((1, 3)))[0] == pytest.approx(-10.0 * 0.1 / 1.1)
     with pytest.raises(FerlValueError, match="penalty"):
         sl.tracking_task(penalty="huber")
+
+
+def test_committed_ddpg_bank_reproduces_its_table():
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parents[1] / "results" / "slung_load"
+    if not (root / "bank" / "bank.json").exists():
+        pytest.skip("results/slung_load/bank not present")
+    cfg = exp.SlungLoadConfig(bank=str(root / "bank"), figure=False)
+    res = exp.run_slung_load(cfg, out_dir=None)
+    stored = json.loads((root / "results.json").read_text())
+    assert res.policies == "ddpg" and stored["policies"] == "ddpg"
+    for ax in ("x", "y", "z", "3d"):
+        np.testing.assert_allclose(res.table[ax], stored["table"][ax], rtol=1e-6, atol=1e-9)
+    # the paper's claim, in simulation: the ensemble beats both single policies
+    t3 = res.table["3d"]
+    assert t3[2] < min(t3[0], t3[1])
+    assert res.rows["ensemble"]["3d"][3] < min(res.rows["policy L=0.5"]["3d"][3],
+                                               res.rows["policy L=1"]["3d"][3])
