@@ -245,17 +245,29 @@ class FuzzyEnsemble:
     def _agree(self, a, w):
         """Kept mask (N, K) and anchor (N,) from actions a (K, N, n_act), weights (N, K).
 
-        Pairwise differences are formed in float32 (the policies' precision)
-        in preallocated (K, K, N) buffers: no Python loop, no temporaries.
+        Differences are formed in float32 (the policies' precision).  Plants
+        whose K actions all lie within tol of each other are settled by one
+        pass (everything agrees: all positive weights kept); only the others
+        get the pairwise (K, K) test, in preallocated buffers, with no Python
+        loop over plants or policies.
         """
         k, n = a.shape[0], a.shape[1]
-        if self._abuf is None or self._abuf[0].shape != (k, k, n):
-            self._abuf = (np.empty((k, k, n), np.float32), np.empty((k, k, n), bool))
-        d, agree = self._abuf
         tol = self._tol.astype(np.float32)
-        wt = np.ascontiguousarray(w.T, dtype=np.float32)                 # (K, N)
-        for j in range(self.n_act):                                     # n_act is tiny
-            at = np.ascontiguousarray(a[:, :, j], dtype=np.float32)     # (K, N)
+        a32 = a.astype(np.float32)
+        split = np.any(a32.max(axis=0) - a32.min(axis=0) > tol, axis=1)       # (N,)
+        kept = w > 0
+        anchor = np.argmax(w, axis=1)
+        rows = np.flatnonzero(split)
+        m = rows.size
+        if m == 0:
+            return kept, anchor
+        if self._abuf is None or self._abuf[0].size < k * k * m:
+            self._abuf = (np.empty(k * k * n, np.float32), np.empty(k * k * n, bool))
+        d = self._abuf[0][: k * k * m].reshape(k, k, m)
+        agree = self._abuf[1][: k * k * m].reshape(k, k, m)
+        wt = np.ascontiguousarray(w[rows].T, dtype=np.float32)               # (K, m)
+        for j in range(self.n_act):                                         # n_act is tiny
+            at = np.ascontiguousarray(a32[:, rows, j])                      # (K, m)
             np.subtract(at[:, None, :], at[None, :, :], out=d)
             np.abs(d, out=d)
             if j == 0:
@@ -263,11 +275,12 @@ class FuzzyEnsemble:
             else:
                 agree &= d <= tol[j]
         np.multiply(agree, wt[None], out=d)
-        s = d.sum(axis=1)                                               # (K, N)
-        s[wt <= 0] = -1.0
-        top = s.max(axis=0)
-        anchor = np.argmax(np.where(s >= top * (1 - 1e-6), wt, -1.0), axis=0)
-        kept = agree[anchor, :, np.arange(n)] & (w > 0)                 # (N, K)
+        s_ = d.sum(axis=1)                                                  # (K, m)
+        s_[wt <= 0] = -1.0
+        top = s_.max(axis=0)
+        anc = np.argmax(np.where(s_ >= top * (1 - 1e-6), wt, -1.0), axis=0)
+        kept[rows] = agree[anc, :, np.arange(m)] & kept[rows]
+        anchor[rows] = anc
         return kept, anchor
 
     def _fuse(self, x, psi):

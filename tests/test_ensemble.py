@@ -370,3 +370,35 @@ def test_record_agreement_during_rollout(plant, part):
     assert np.array_equal(~log[:, :, 2] & moving, moving)
     fc.rollout(plant, ens, psi, [0.2, 0.0], 5)         # reset() clears the log
     assert len(ens.agreement_log) == 5
+
+
+def _agree_reference(a, w, tol):
+    """The agreement rule written literally, one plant at a time (float32 differences)."""
+    K, N = a.shape[:2]
+    a, tol = a.astype(np.float32), np.asarray(tol, dtype=np.float32)
+    kept = np.zeros((N, K), dtype=bool)
+    for n in range(N):
+        cand = [i for i in range(K) if w[n, i] > 0]
+        ok = {(i, j): bool(np.all(np.abs(a[i, n] - a[j, n]) <= tol)) for i in cand for j in cand}
+        score = {i: sum(w[n, j] for j in cand if ok[i, j]) for i in cand}
+        best = max(score.values())
+        ties = [i for i in cand if score[i] >= best * (1 - 1e-6)]
+        anchor = max(ties, key=lambda i: w[n, i])
+        kept[n, [j for j in cand if ok[anchor, j]]] = True
+    return kept
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_agreement_matches_literal_rule(part, seed):
+    rng = np.random.default_rng(seed)
+    K, N = part.n_clusters, 60
+    a = np.round(rng.normal(0, 2, (K, N, 2)), 1)        # ties and exact borders on purpose
+    a[:, :20] = a[:1, :20]                              # unanimous plants
+    w = rng.random((N, K)) ** 3
+    w[rng.random((N, K)) < 0.2] = 0.0
+    w[:, 0] += 1e-3
+    w /= w.sum(axis=1, keepdims=True)
+    ens = fc.FuzzyEnsemble([fc.LinearPolicy(np.zeros((2, 2)))] * K, part,
+                           agreement_tol=[1.0, 1.5])
+    kept, _ = ens._agree(a, w)
+    assert np.array_equal(kept, _agree_reference(a, w, np.array([1.0, 1.5])))
