@@ -4,9 +4,28 @@ The flat public API; see the user guide for the pipeline
 ParameterSpace -> fcm -> train_policies -> FuzzyEnsemble -> python-control blocks.
 """
 
-from . import plotting
-from . import rl
+from . import metrics, plotting, rl
+from .baselines import (
+    LQR,
+    PID,
+    EnergySwingUp,
+    GainScheduledLQR,
+    SlungLoadTracker,
+    create_gainsched_lqr_iosystem,
+    create_lqr_iosystem,
+    create_pid_iosystem,
+    create_slung_load_tracker_iosystem,
+    create_swingup_iosystem,
+)
 from .ensemble import FuzzyEnsemble, create_ensemble_iosystem, linearize_closed_loop
+from .estimator import (
+    RLS,
+    BatchRLS,
+    ChangeDetection,
+    EstimatorInTheLoop,
+    ModelEstimator,
+    create_rls_estimator,
+)
 from .exceptions import (
     FerlArgument,
     FerlDimension,
@@ -14,15 +33,16 @@ from .exceptions import (
     FerlMissingDependency,
     FerlValueError,
 )
-from .estimator import (
-    BatchRLS,
-    ChangeDetection,
-    EstimatorInTheLoop,
-    ModelEstimator,
-    RLS,
-    create_rls_estimator,
-)
 from .fuzzy import FuzzyPartition, choose_n_clusters, fcm
+from .metrics import (
+    failure_map,
+    failure_rate,
+    mann_whitney,
+    summary_statistics,
+    swingup_success,
+    swingup_time,
+    tracking_rmse,
+)
 from .params import ParameterSpace
 from .plant import Plant
 from .plotting import plot_partition
@@ -38,35 +58,10 @@ from .policy import (
 )
 from .rl.train import TrainingReport, train_policies
 from .sim import RolloutResult, rollout
-from . import metrics  # noqa: E402  (scores: ferl_ctrl.metrics)
-from .baselines import (  # noqa: E402
-    LQR,
-    PID,
-    EnergySwingUp,
-    GainScheduledLQR,
-    SlungLoadTracker,
-    create_gainsched_lqr_iosystem,
-    create_lqr_iosystem,
-    create_pid_iosystem,
-    create_slung_load_tracker_iosystem,
-    create_swingup_iosystem,
-)
-from .metrics import (  # noqa: E402
-    failure_map,
-    failure_rate,
-    mann_whitney,
-    summary_statistics,
-    swingup_success,
-    swingup_time,
-    tracking_rmse,
-)
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "rl",
-    "TrainingReport",
-    "train_policies",
     "metrics",
     "LQR",
     "PID",
@@ -85,6 +80,9 @@ __all__ = [
     "swingup_success",
     "swingup_time",
     "tracking_rmse",
+    "rl",
+    "TrainingReport",
+    "train_policies",
     "FerlArgument",
     "FerlDimension",
     "FerlError",
