@@ -9,7 +9,8 @@ A plant model is written once, symbolically, as ``rhs(x, u, p)`` in CasADi
   [-pi, pi)), as a ``ca.Function`` (:meth:`Plant.step_function`) and as a
   vectorised NumPy function generated from the same graph for N plants at once;
 * the Jacobian linearisation as a ``ct.StateSpace`` (continuous or ZOH-sampled);
-* a discrete ``ct.NonlinearIOSystem`` with named signals (:meth:`Plant.to_iosys`).
+* a discrete ``ct.NonlinearIOSystem`` with named signals (:meth:`Plant.to_iosys`);
+* Gymnasium environments of the model's training task (:meth:`Plant.to_env`).
 
 .. math::
 
@@ -133,6 +134,8 @@ class Plant:
         self._step_fun = self._build_step()
         self._np_step = numpy_function(self._step_fun, "step")
         self._maps = {}
+        self.task_factory = None
+        """Callable ``plant -> ferl_ctrl.rl.Task``: the model's default task."""
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -435,3 +438,55 @@ class Plant:
             )
         return ct.nlsys(updfcn, outfcn, inputs=in_names, outputs=out_names, states=st_names,
                         dt=dt, params=sys_params, name=name or self.name)
+
+    # ------------------------------------------------------------------ Gymnasium
+    def to_env(self, task=None, params=None, x0=None, space=None, vectorized=False):
+        """Gymnasium environment of a training task on this plant.
+
+        Parameters
+        ----------
+        task : ferl_ctrl.rl.Task, optional
+            The task (reward, horizon, observation); by default the model's own
+            (:attr:`task_factory`, e.g. the pendulum swing-up at this plant's
+            torque limit and sample time).
+        params : dict or array_like, optional
+            Plant parameters: one vector, or (K, n_p) rows with
+            ``vectorized=True``.
+        x0 : array_like, optional
+            Initial state (the task's by default).
+        space : ParameterSpace, optional
+            Draw the parameters from this box at every reset (domain
+            randomisation; single environment only).
+        vectorized : bool, optional
+            Return a :class:`ferl_ctrl.rl.envs.VecPlantEnv` of K plants stepped
+            in one batched call instead of one ``gymnasium.Env``.
+
+        Returns
+        -------
+        ferl_ctrl.rl.envs.PlantEnv or ferl_ctrl.rl.envs.VecPlantEnv
+
+        Examples
+        --------
+        >>> from ferl_ctrl.models import pendulum
+        >>> env = pendulum.plant(u_max=30.0).to_env(params={"l": 7.0, "m": 1.0})
+        >>> obs, info = env.reset(seed=0)
+        >>> obs.shape, env.action_space.shape
+        ((3,), (1,))
+        """
+        from .rl.envs import PlantEnv, VecPlantEnv
+
+        if task is None:
+            if self.task_factory is None:
+                raise FerlValueError(
+                    f"{self.name} has no default task; pass task=... (a ferl_ctrl.rl.Task)"
+                )
+            task = self.task_factory(self)
+        if task.plant.name != self.name:
+            raise FerlDimension(
+                f"task {task.name!r} is for plant {task.plant.name!r}, not {self.name!r}"
+            )
+        if vectorized:
+            if space is not None:
+                raise FerlValueError("space (domain randomisation) needs vectorized=False")
+            return VecPlantEnv(task, self.param_array(params), x0=x0)
+        return PlantEnv(task, params=params, x0=x0, space=space)

@@ -121,6 +121,7 @@ def plant(u_max=U_MAX_SIM, dt=DT, substeps=2, g=G, **kwargs):
         description=f"inverted pendulum, theta = 0 upright, |u| <= {u_max:g} N m",
     )
     pl.g = g
+    pl.task_factory = lambda this: swingup_task(u_max=float(this.u_max[0]), dt=this.dt)
     return pl
 
 

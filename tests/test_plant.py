@@ -210,3 +210,15 @@ BAD_CASES = [
 def test_bad_input(plant, call, err, text):
     with pytest.raises(err, match=text):
         call(plant)
+
+
+def test_to_env_default_task_and_vectorized(plant):
+    from gymnasium.utils.env_checker import check_env
+
+    env = plant.to_env(params={"l": 7.0, "m": 1.0})
+    check_env(env, skip_render_check=True)
+    assert float(env.task.u_max[0]) == 50.0 and env.task.dt == plant.dt
+    vec = plant.to_env(params=[[6.0, 0.5], [8.0, 2.5]], vectorized=True)
+    assert vec.reset().shape == (2, 3)
+    with pytest.raises(fc.FerlValueError, match="vectorized"):
+        plant.to_env(space=plant.default_space, vectorized=True)
