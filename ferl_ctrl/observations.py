@@ -72,7 +72,20 @@ def register_observation(name, fn, n_x=None, obs_dim=None, overwrite=False):
     _OBS_SHAPES[name] = (n_x, obs_dim)
 
 
+_PROVIDERS = {
+    "slung_load_tracking": ("ferl_ctrl.models.slung_load", "_register_tracking_observation"),
+}
+"""Observations defined by a model module, registered on first use (a fixed
+list of this package's own modules, so a saved bank naming one of them loads
+without the caller importing the model first)."""
+
+
 def _check_observation(name):
+    if isinstance(name, str) and name not in OBSERVATIONS and name in _PROVIDERS:
+        import importlib
+
+        module, hook = _PROVIDERS[name]
+        getattr(importlib.import_module(module), hook)()
     if not isinstance(name, str) or name not in OBSERVATIONS:
         raise FerlValueError(
             f"observation must be one of {sorted(OBSERVATIONS)} (see register_observation), "

@@ -247,10 +247,8 @@ def test_abs_penalty_is_norm_based():
 def test_committed_ddpg_bank_reproduces_its_table():
     import pathlib
 
-    root = pathlib.Path(__file__).resolve().parents[1] / "results" / "slung_load"
-    if not (root / "bank" / "bank.json").exists():
-        pytest.skip("results/slung_load/bank not present")
-    cfg = exp.SlungLoadConfig(bank=str(root / "bank"), figure=False)
+    root = pathlib.Path(__file__).resolve().parents[1] / "docs" / "results" / "slung_load"
+    cfg = exp.SlungLoadConfig(bank="pretrained", figure=False)
     res = exp.run_slung_load(cfg, out_dir=None)
     stored = json.loads((root / "results.json").read_text())
     assert res.policies == "ddpg" and stored["policies"] == "ddpg"

@@ -77,7 +77,8 @@ class SlungLoadConfig:
     policies: str = "ddpg"
     """"ddpg" (trained, or loaded from ``bank``) or "lqr" (model-based fallback)."""
     bank: str = None
-    """Folder of a saved PolicyBank of the two DDPG policies (trained when None)."""
+    """Folder of a saved PolicyBank of the two DDPG policies, or "pretrained" for the shipped
+    ``slung-load-L0.5`` and ``slung-load-L1.0`` banks (trained when None)."""
     train_steps: int = 50_000
     """Environment steps per DDPG agent when training."""
     noise_sigma: float = 0.3
@@ -323,6 +324,14 @@ def run_slung_load(config=None, out_dir="out/slung_load"):
     plant = sl.tracking_plant(wind=wind)
     if cfg.policies == "lqr":
         bank = lqr_bank(cfg.L_train, plant, cfg.lqr_q, cfg.lqr_r)
+    elif cfg.bank == "pretrained":
+        from .. import pretrained
+
+        pres = [pretrained.load(f"slung-load-L{L:.1f}") for L in cfg.L_train]
+        bank = PolicyBank([p.bank[0] for p in pres])
+        info["bank"] = [p.name for p in pres]
+        info["training"] = {"success": [p.manifest["success"] for p in pres],
+                            "steps_to_success": [p.manifest["steps_to_success"] for p in pres]}
     elif cfg.bank is not None:
         sl.tracking_task()                          # registers the observation
         bank = PolicyBank.load(cfg.bank)

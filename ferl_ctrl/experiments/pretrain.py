@@ -1,0 +1,180 @@
+"""Train and export the shipped policy banks (``ferl train``).
+
+* ``pendulum-c10`` / ``pendulum-c30``: fuzzy c-means over the paper's
+  1600-plant grid (l in [6, 8] m, m in [0.5, 2.5] kg, normalised axes), one
+  DDPG swing-up policy per centre at the simulation torque limit (50 N m),
+  trained in lock-step by :func:`ferl_ctrl.train_policies`;
+* ``pendulum-dr``: one DDPG policy with the plant drawn from the same box
+  every episode (the paper's domain-randomisation baseline);
+* ``slung-load-L0.5`` / ``slung-load-L1.0``: the two tracking policies of the
+  slung-load experiment (:mod:`ferl_ctrl.experiments.slung_load`), exported
+  from a trained bank folder.
+
+Training is long (minutes to hours on two cores); the shipped banks were made
+with exactly these functions and their manifests record the budget, the
+seeds and the success of every policy.
+"""
+
+import argparse
+import os
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .. import pretrained
+from .._validate import positive_int
+
+__all__ = ["PretrainConfig", "train_pendulum_bank", "train_pendulum_dr",
+           "export_slung_load", "main"]
+
+
+@dataclass
+class PretrainConfig:
+    """Settings of a pendulum bank."""
+
+    n_clusters: int = 10
+    """Fuzzy clusters = policies (the paper: 10 and 30)."""
+    u_max: float = 50.0
+    """Torque limit of the training plant (N m; the paper's simulations use 50)."""
+    total_steps: int = 60_000
+    """Environment steps budget per agent."""
+    seeds_per_centre: int = 1
+    """Agents per centre; the best is kept."""
+    seed: int = 0
+    """Base seed of the trainer and of fuzzy c-means."""
+    grid: int = 40
+    """Plants per axis of the clustered grid (40: the paper's 1600)."""
+    q: float = 2.0
+    """Fuzzifier of fuzzy c-means."""
+
+
+def _ddpg_config(cfg):
+    from ..rl.ddpg import DDPGConfig
+
+    return DDPGConfig(total_steps=cfg.total_steps, seed=cfg.seed)
+
+
+def _manifest(kind, cfg, task, report, extra=None):
+    out = {"name": kind, "task": task.name, "algo": report.algo, "pretrain": asdict(cfg),
+           "config": report.config, "centers": np.asarray(report.centers).tolist(),
+           "param_names": list(report.param_names),
+           "success": np.asarray(report.success).tolist(),
+           "steps_to_success": np.asarray(report.steps_to_success).tolist(),
+           "wall_time_s": float(report.wall_time),
+           "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    out.update(extra or {})
+    return out
+
+
+def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=None,
+                        progress=True):
+    """Cluster the pendulum box and train one DDPG policy per centre.
+
+    Parameters
+    ----------
+    out_dir : str
+        Folder written in the shipped layout (:func:`ferl_ctrl.pretrained.save`).
+    config : PretrainConfig, optional
+    executor : str, optional
+        See :func:`ferl_ctrl.train_policies`.
+    checkpoint_dir : str, optional
+        Resumable checkpoints.
+    progress : bool, optional
+
+    Returns
+    -------
+    ferl_ctrl.pretrained.Pretrained
+    """
+    from ..fuzzy import fcm
+    from ..models import pendulum
+    from ..rl.train import train_policies
+
+    cfg = config or PretrainConfig()
+    positive_int(cfg.n_clusters, "n_clusters", 2)
+    space = pendulum.default_space()
+    part = fcm(space.grid(cfg.grid), cfg.n_clusters, q=cfg.q, space=space, seed=cfg.seed)
+    task = pendulum.swingup_task(u_max=cfg.u_max)
+    bank, report = train_policies(task, part.centers, algo="ddpg", config=_ddpg_config(cfg),
+                                  seeds_per_centre=cfg.seeds_per_centre, executor=executor,
+                                  checkpoint_dir=checkpoint_dir, progress=progress)
+    manifest = _manifest(f"pendulum-c{cfg.n_clusters}", cfg, task, report)
+    pretrained.save(out_dir, bank, part, manifest)
+    return pretrained.load(manifest["name"], path=out_dir)
+
+
+def train_pendulum_dr(out_dir, config=None, checkpoint_dir=None, progress=True):
+    """Train the domain-randomisation baseline over the pendulum box."""
+    from ..models import pendulum
+    from ..rl.train import train_policies
+
+    cfg = config or PretrainConfig(n_clusters=2)
+    task = pendulum.swingup_task(u_max=cfg.u_max)
+    bank, report = train_policies(task, None, algo="dr", config=_ddpg_config(cfg),
+                                  space=pendulum.default_space(),
+                                  checkpoint_dir=checkpoint_dir, progress=progress)
+    manifest = _manifest("pendulum-dr", cfg, task, report,
+                         {"space": pendulum.default_space().bounds})
+    pretrained.save(out_dir, bank, None, manifest)
+    return pretrained.load("pendulum-dr", path=out_dir)
+
+
+def export_slung_load(bank_dir, out_root=None):
+    """Split a two-policy slung-load bank into ``slung-load-L<L>`` entries.
+
+    Parameters
+    ----------
+    bank_dir : str
+        A :class:`ferl_ctrl.PolicyBank` folder whose policies carry a
+        ``centre`` with ``L`` in their metadata.
+    out_root : str, optional
+        Where the entries go (the shipped folder by default).
+
+    Returns
+    -------
+    list of str
+        The names written.
+    """
+    from ..policy import PolicyBank
+
+    bank = PolicyBank.load(bank_dir)
+    names = []
+    for pol in bank:
+        meta = dict(pol.metadata)
+        L = float(meta["centre"]["L"])
+        name = f"slung-load-L{L:.1f}"
+        manifest = {"name": name, "task": "slung_load_tracking", "algo": meta.get("algo"),
+                    "centre": meta["centre"], "success": meta.get("success"),
+                    "steps_to_success": meta.get("steps_to_success"),
+                    "config": meta.get("config"), "source": os.path.basename(bank_dir)}
+        pretrained.save(os.path.join(out_root or pretrained.root(), name), PolicyBank([pol]),
+                        None, manifest)
+        names.append(name)
+    return names
+
+
+def main(argv=None):
+    """``ferl train``: train a pendulum bank or the DR baseline."""
+    ap = argparse.ArgumentParser(prog="ferl train", description=__doc__.splitlines()[0])
+    ap.add_argument("--clusters", type=int, default=10)
+    ap.add_argument("--dr", action="store_true", help="train the DR baseline instead")
+    ap.add_argument("--steps", type=int, default=60_000)
+    ap.add_argument("--seeds-per-centre", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--u-max", type=float, default=50.0)
+    ap.add_argument("--executor", default="serial", choices=["serial", "processes", "ray"])
+    ap.add_argument("--checkpoint-dir", default=None)
+    ap.add_argument("--out", required=True, help="output folder")
+    args = ap.parse_args(argv)
+    cfg = PretrainConfig(n_clusters=max(args.clusters, 2), u_max=args.u_max,
+                         total_steps=args.steps, seeds_per_centre=args.seeds_per_centre,
+                         seed=args.seed)
+    if args.dr:
+        pre = train_pendulum_dr(args.out, cfg, checkpoint_dir=args.checkpoint_dir)
+    else:
+        pre = train_pendulum_bank(args.out, cfg, executor=args.executor,
+                                  checkpoint_dir=args.checkpoint_dir)
+    ok = pre.manifest["success"]
+    print(f"{pre.manifest['name']}: {sum(bool(s) for s in ok)}/{len(ok)} policies succeeded "
+          f"-> {args.out}")
+    return 0
