@@ -1,19 +1,25 @@
-"""The short demo behind ``ferl demo``: the pipeline on shipped defaults.
+"""The short demo behind ``ferl demo``: the whole pipeline on shipped defaults.
 
-It simulates the paper's 1600-pendulum family (l in [6, 8] m, m in [0.5, 2.5] kg)
-in one batched rollout, compares a single LQR designed at the centre of the box
-with a per-plant (gain-scheduled by the true parameters) LQR, and writes a
-figure and a table.
+1. the paper's parameter box (l in [6, 8] m, m in [0.5, 2.5] kg) is clustered by
+   fuzzy c-means into K = 10 clusters on normalised axes;
+2. one policy per centre: the shipped DDPG bank ``pendulum-c10`` when it is
+   installed, otherwise model-based stand-ins (an energy swing-up designed at
+   each centre, :func:`~ferl_ctrl.experiments.failures.centre_oracle_bank`),
+   labelled as such in the table;
+3. the policies are fused into a :class:`ferl_ctrl.FuzzyEnsemble` (FERL,
+   FERLHull, nearest policy) and flown on all 1600 plants at once from the
+   hanging position (batched :func:`ferl_ctrl.rollout`, 20 s at 50 N m), beside
+   the DR policy (if shipped) and the model-based oracle;
+4. the time-varying pendulum (mass and length steps) is swung up by the
+   ensemble scheduled on online RLS estimates.
+
+It writes ``demo.png`` (partition with failures, the time-varying response and
+its estimates), ``table.md`` (failure rates) and ``summary.json``.
 """
 
 import json
 import os
 from dataclasses import asdict, dataclass
-
-import control as ct
-import numpy as np
-
-from ..sim import rollout
 
 __all__ = ["DemoConfig", "run_demo"]
 
@@ -22,22 +28,31 @@ __all__ = ["DemoConfig", "run_demo"]
 class DemoConfig:
     """Settings of the demo."""
 
+    n_clusters: int = 10
+    """Fuzzy clusters = policies."""
     grid: int = 40
     """Plants per parameter axis (40 gives the paper's 1600)."""
-    theta0: float = 0.6
-    """Initial angle (rad) from upright."""
-    steps: int = 400
-    """Samples (20 s at 0.05 s)."""
     u_max: float = 50.0
     """Torque limit (N m)."""
-    tol: float = 0.1
-    """Success: |theta| <= tol over the final 5 s."""
+    seed: int = 0
+    """Seed of fuzzy c-means."""
 
 
-def _lqr(plant, p):
-    lin = plant.linearize([0.0, 0.0], [0.0], p, dt=plant.dt)
-    K, _, _ = ct.dlqr(lin, np.diag([10.0, 1.0]), np.array([[1e-3]]))
-    return np.asarray(K)
+def _bank(cfg):
+    from .. import pretrained
+    from ..fuzzy import fcm
+    from ..models import pendulum
+    from .failures import centre_oracle_bank
+
+    name = f"pendulum-c{cfg.n_clusters}"
+    if name in pretrained.available():
+        pre = pretrained.load(name)
+        dr = pretrained.load("pendulum-dr").bank[0] \
+            if "pendulum-dr" in pretrained.available() else None
+        return pre.bank, pre.partition, dr, f"DDPG ({name})"
+    space = pendulum.default_space()
+    part = fcm(space.grid(cfg.grid), cfg.n_clusters, space=space, seed=cfg.seed)
+    return centre_oracle_bank(part, cfg.u_max), part, None, "centre swing-up stand-ins"
 
 
 def run_demo(out_dir="out/demo", config=None):
@@ -59,52 +74,50 @@ def run_demo(out_dir="out/demo", config=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ferl_ctrl.models import pendulum
+    from ..plotting import plot_partition
+    from .failures import FailureConfig, run_failure_stats
+    from .time_varying import run_time_varying
 
     cfg = config or DemoConfig()
     os.makedirs(out_dir, exist_ok=True)
-    plant = pendulum.plant(u_max=cfg.u_max)
-    space = plant.default_space
-    psi = space.grid(cfg.grid)
-    centre = dict(zip(space.names, space.center()))
-    K0 = _lqr(plant, centre)
-    gains = np.stack([_lqr(plant, dict(zip(space.names, row)))[0] for row in psi])
+    bank, part, dr, label = _bank(cfg)
+    fail = run_failure_stats([(bank, part)], [dr], FailureConfig(grid=cfg.grid, u_max=cfg.u_max),
+                             label=label)
+    tv = run_time_varying(bank, part, dr)
 
-    def fixed(x, p):
-        return -x @ K0.T
-
-    def scheduled(x, p):
-        return -np.sum(x * gains, axis=1, keepdims=True)
-
-    x0 = [cfg.theta0, 0.0]
-    results = {
-        "LQR at the centre": rollout(plant, fixed, psi, x0, cfg.steps),
-        "LQR per plant": rollout(plant, scheduled, psi, x0, cfg.steps),
-    }
-    hold = int(round(5.0 / plant.dt))
-    rows = []
-    for name, res in results.items():
-        th = np.abs(pendulum.wrap(res.state("theta")[:, -hold:]))
-        ok = np.all(th <= cfg.tol, axis=1)
-        rows.append({"controller": name, "success_rate": float(ok.mean()),
-                     "peak_torque": float(np.max(np.abs(res.actions)))})
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-    for ax, (name, res) in zip(axes, results.items()):
-        for i in range(0, psi.shape[0], 40):
-            ax.plot(res.time, res.state("theta")[i], lw=0.6, color="C0", alpha=0.6)
-        ax.set_title(name)
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel(r"$\theta$ (rad)")
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    plot_partition(part, fail.psi, failed=~fail.success["ferl"], ax=axes[0])
+    axes[0].set_title(f"FERL failures over {fail.psi.shape[0]} plants (K = {part.n_clusters})")
+    t = tv["time"]
+    for name, th in tv["theta"].items():
+        axes[1].plot(t, th, label=f"{name} ({'ok' if tv['success'][name] else 'failed'})")
+    axes[1].set_title("time-varying pendulum (m: 2 -> 3 kg at 2 s, l: 7 -> 8 m at 4 s)")
+    axes[1].set_xlabel("t (s)")
+    axes[1].set_ylabel(r"$\theta$ (rad)")
+    axes[1].legend(fontsize=7)
+    for j, (n, c) in enumerate((("l", "C0"), ("m", "C1"))):
+        axes[2].plot(t[:-1], tv["estimates"][:, j], c, label=f"{n} RLS")
+        axes[2].plot(t[:-1], tv["truth"][:, j], c + "--", label=f"{n} true")
+    axes[2].set_title("online RLS estimates (forgetting 0.998)")
+    axes[2].set_xlabel("t (s)")
+    axes[2].legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "demo.png"), dpi=120)
+    fig.savefig(os.path.join(out_dir, "demo.png"), dpi=110)
     plt.close(fig)
-    table = ["| controller | success rate | peak torque (N m) |", "|---|---|---|"]
-    table += [f"| {r['controller']} | {r['success_rate']:.3f} | {r['peak_torque']:.1f} |"
-              for r in rows]
+
+    lines = [f"Policies: {label}.  {fail.psi.shape[0]} pendulums from theta = pi, 20 s at "
+             f"{cfg.u_max:g} N m; success = |theta| <= 0.1 rad over the final 5 s.", "",
+             "| controller | failure rate (%) |", "|---|---|"]
+    lines += [f"| {m} | {100 * r[0]:.2f} |" for m, r in fail.failure_rates.items()]
+    lines += ["", "| time-varying swing-up | success |", "|---|---|"]
+    lines += [f"| {m} | {ok} |" for m, ok in tv["success"].items()]
+    table = "\n".join(lines) + "\n"
     with open(os.path.join(out_dir, "table.md"), "w") as fh:
-        fh.write("\n".join(table) + "\n")
-    summary = {"config": asdict(cfg), "n_plants": int(psi.shape[0]), "results": rows}
+        fh.write(table)
+    summary = {"config": asdict(cfg), "policies": label,
+               "failure_rates": {m: r[0] for m, r in fail.failure_rates.items()},
+               "time_varying_success": tv["success"]}
     with open(os.path.join(out_dir, "summary.json"), "w") as fh:
         json.dump(summary, fh, indent=2)
-    print("\n".join(table))
+    print(table)
     return summary

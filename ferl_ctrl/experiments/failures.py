@@ -1,0 +1,283 @@
+"""The paper's failure statistics over 1600 pendulums (Fig. "box2").
+
+For each training trial (a bank of K policies trained at the centres of a
+fuzzy partition, plus a domain-randomisation policy), every plant of the
+40 x 40 grid over l in [6, 8] m, m in [0.5, 2.5] kg starts hanging
+(:math:`\\theta = \\pi`) and is controlled for 400 samples (20 s) at 50 N m by
+
+* ``"ferl"`` -- the fuzzy ensemble, :math:`u = \\sum_i \\mu_i \\pi_i` (eq. combo),
+  with the agreement rule;
+* ``"ferl_hull"`` -- FERLHull, the Delaunay simplex of centres around the plant;
+* ``"nearest"`` -- the policy of the nearest centre (the paper's baseline);
+* ``"dr"`` -- the domain-randomisation policy;
+* ``"oracle"`` -- :class:`ferl_ctrl.EnergySwingUp` with the true parameters (what
+  any controller within the torque limit could do; not in the paper).
+
+A plant fails unless :math:`|\\operatorname{wrap}\\theta| \\le 0.1` rad over the
+final 5 s (:func:`ferl_ctrl.metrics.swingup_success`).  The result is the
+failure rate per method and trial, its median and quartiles across trials, a
+two-sided Mann-Whitney U test of FERL against every other method, a box plot,
+a failure map over (l, m) and a markdown table.  All 1600 plants of one method
+are one batched :func:`ferl_ctrl.rollout`.
+
+The memberships use the true parameters by default, as in the paper's
+statistics; ``estimate="rls"`` schedules on online RLS estimates instead.
+"""
+
+import json
+import os
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .._validate import choice
+from ..exceptions import FerlArgument, FerlDimension
+
+__all__ = ["FailureConfig", "FailureResult", "evaluate_methods", "run_failure_stats",
+           "centre_oracle_bank"]
+
+METHODS = ("ferl", "ferl_hull", "nearest", "dr", "oracle")
+
+
+@dataclass
+class FailureConfig:
+    """Settings of the failure statistics (the paper's values by default)."""
+
+    grid: int = 40
+    """Plants per axis (40 x 40 = 1600)."""
+    u_max: float = 50.0
+    """Torque limit of the simulated plants (N m)."""
+    steps: int = 400
+    """Samples per episode (20 s at 0.05 s)."""
+    tol: float = 0.1
+    """Success bound on |wrap(theta)| (rad)."""
+    hold: float = 5.0
+    """Final window of the success test (s)."""
+    agreement_tol: float = 0.5
+    """Agreement threshold as a fraction of the action range (None: off)."""
+    methods: tuple = ("ferl", "ferl_hull", "nearest", "dr", "oracle")
+    """Methods evaluated (those needing a missing bank are skipped)."""
+    estimate: str = "true"
+    """Memberships from the "true" parameters or from online "rls" estimates."""
+    rls_params0: dict = field(default_factory=lambda: {"l": 7.0, "m": 1.5})
+    """Initial RLS guesses when estimate="rls" (the centre of the box)."""
+
+
+@dataclass
+class FailureResult:
+    """Failure rates per method and trial, and the per-plant outcomes of trial 0."""
+
+    config: dict
+    n_clusters: int
+    failure_rates: dict
+    statistics: dict
+    tests: dict
+    psi: np.ndarray
+    success: dict
+
+    def markdown(self):
+        """The table (median [quartiles] of the failure rate, %)."""
+        lines = [f"| method (K = {self.n_clusters}) | trials | median failure % | "
+                 "quartiles % | p vs FERL |", "|---|---|---|---|---|"]
+        for m, rates in self.failure_rates.items():
+            st = self.statistics[m]
+            p = self.tests.get(m, {}).get("pvalue")
+            lines.append(f"| {m} | {len(rates)} | {100 * st['median']:.2f} | "
+                         f"{100 * st['q1']:.2f} - {100 * st['q3']:.2f} | "
+                         f"{'-' if p is None else f'{p:.3g}'} |")
+        return "\n".join(lines) + "\n"
+
+    def to_dict(self):
+        """JSON-ready dict."""
+        return {"config": self.config, "n_clusters": self.n_clusters,
+                "failure_rates": self.failure_rates, "statistics": self.statistics,
+                "tests": self.tests}
+
+
+def centre_oracle_bank(partition, u_max=50.0):
+    """Model-based stand-ins for trained policies: one swing-up per centre.
+
+    Each member is :class:`ferl_ctrl.EnergySwingUp` designed for its centre's
+    parameters (not the plant's), wrapped as a
+    :class:`ferl_ctrl.CallablePolicy`.  It lets the fusion machinery be run
+    and tested in seconds without training; results made with it are labelled
+    ``policies="centre-oracle"``.
+
+    Parameters
+    ----------
+    partition : FuzzyPartition
+        Over the pendulum's ("l", "m") (any column order).
+    u_max : float, optional
+
+    Returns
+    -------
+    PolicyBank
+    """
+    from ..baselines import EnergySwingUp
+    from ..policy import CallablePolicy, PolicyBank
+
+    order = [list(partition.names).index(n) for n in ("l", "m")]
+    pols = []
+    for c in partition.centers:
+        centre = np.asarray(c, float)[order]
+        law = EnergySwingUp(u_max=u_max)
+
+        def fn(x, law=law, centre=centre):
+            return law(x, np.broadcast_to(centre, (x.shape[0], 2)))
+
+        pols.append(CallablePolicy(fn, 1, u_max=u_max, metadata={
+            "algo": "centre-oracle", "centre": dict(zip(("l", "m"), centre.tolist()))}))
+    return PolicyBank(pols)
+
+
+def _controllers(bank, partition, dr_policy, cfg):
+    from ..baselines import EnergySwingUp
+    from ..ensemble import FuzzyEnsemble
+
+    out = {}
+    tol = cfg.agreement_tol
+    units = "range" if tol is not None else "action"
+    for method, fusion in (("ferl", "fcm"), ("ferl_hull", "hull"), ("nearest", "nearest")):
+        if method in cfg.methods and bank is not None:
+            out[method] = FuzzyEnsemble(bank, partition, fusion=fusion, agreement_tol=tol,
+                                        agreement_units=units, check_centers=False,
+                                        param_names=("l", "m"))
+    if "dr" in cfg.methods and dr_policy is not None:
+        out["dr"] = lambda x, psi: dr_policy(x)
+    if "oracle" in cfg.methods:
+        out["oracle"] = EnergySwingUp(u_max=cfg.u_max)
+    return out
+
+
+def evaluate_methods(bank, partition, dr_policy=None, config=None):
+    """Success of every method on the plant grid (one trial).
+
+    Parameters
+    ----------
+    bank : PolicyBank or None
+        K policies at the partition's centres.
+    partition : FuzzyPartition
+    dr_policy : Policy, optional
+        The domain-randomisation policy.
+    config : FailureConfig, optional
+
+    Returns
+    -------
+    psi : ndarray, shape (N, 2)
+        The plants, columns ("l", "m").
+    success : dict
+        ``method -> bool (N,)``.
+    """
+    from ..estimator import EstimatorInTheLoop, ModelEstimator
+    from ..metrics import swingup_success
+    from ..models import pendulum
+    from ..sim import rollout
+
+    cfg = config or FailureConfig()
+    choice(cfg.estimate, "estimate", ("true", "rls"))
+    unknown = sorted(set(cfg.methods) - set(METHODS))
+    if unknown:
+        raise FerlArgument(f"unknown methods {unknown}; accepted {list(METHODS)}")
+    if bank is not None and len(bank) != partition.n_clusters:
+        raise FerlDimension(f"bank has {len(bank)} policies, partition "
+                            f"{partition.n_clusters} centres")
+    plant = pendulum.plant(u_max=cfg.u_max)
+    psi = plant.default_space.grid(cfg.grid)
+    x0 = np.tile([np.pi, 0.0], (psi.shape[0], 1))
+    success = {}
+    for method, ctrl in _controllers(bank, partition, dr_policy, cfg).items():
+        if cfg.estimate == "rls" and method != "dr":
+            est = ModelEstimator(pendulum, n_batch=psi.shape[0], params0=cfg.rls_params0,
+                                 u_max=cfg.u_max)
+            ctrl = EstimatorInTheLoop(ctrl, est, u_max=cfg.u_max)
+        res = rollout(plant, ctrl, psi, x0, cfg.steps)
+        success[method] = swingup_success(res, tol=cfg.tol, hold=cfg.hold)
+    return psi, success
+
+
+def run_failure_stats(trials, dr_policies=None, config=None, out_dir=None, label=None):
+    """Failure statistics over training trials; figures, JSON and table.
+
+    Parameters
+    ----------
+    trials : list of (PolicyBank, FuzzyPartition)
+        One entry per training trial (same K).
+    dr_policies : list of Policy, optional
+        One DR policy per trial (``None`` entries allowed).
+    config : FailureConfig, optional
+    out_dir : str, optional
+        Writes ``failures.json``, ``failures.md``, ``failures_box.png`` and
+        ``failure_map.png`` (trial 0) when given.
+    label : str, optional
+        What the policies are (e.g. ``"ddpg"`` or ``"centre-oracle"``), stored
+        in the outputs.
+
+    Returns
+    -------
+    FailureResult
+    """
+    from ..metrics import failure_rate, mann_whitney, summary_statistics
+
+    cfg = config or FailureConfig()
+    if not trials:
+        raise FerlArgument("trials must hold at least one (bank, partition) pair")
+    dr_policies = list(dr_policies or [None] * len(trials))
+    if len(dr_policies) != len(trials):
+        raise FerlDimension(f"{len(dr_policies)} DR policies for {len(trials)} trials")
+    rates, first = {}, None
+    for (bank, part), dr in zip(trials, dr_policies):
+        psi, success = evaluate_methods(bank, part, dr, cfg)
+        first = first or (psi, success, part)
+        for m, s in success.items():
+            rates.setdefault(m, []).append(failure_rate(s))
+    stats = {m: summary_statistics(np.asarray(v)) for m, v in rates.items()}
+    tests = {m: mann_whitney(rates["ferl"], v) for m, v in rates.items()
+             if m != "ferl" and "ferl" in rates and len(v) > 1 and len(rates["ferl"]) > 1}
+    conf = asdict(cfg)
+    conf["policies"] = label
+    result = FailureResult(conf, trials[0][1].n_clusters, rates, stats, tests, first[0],
+                           first[1])
+    if out_dir is not None:
+        _write(result, first[2], out_dir)
+    return result
+
+
+def _write(result, partition, out_dir):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..plotting import plot_partition
+
+    os.makedirs(out_dir, exist_ok=True)
+    with open(os.path.join(out_dir, "failures.json"), "w") as fh:
+        json.dump(_jsonable(result.to_dict()), fh, indent=2)
+    with open(os.path.join(out_dir, "failures.md"), "w") as fh:
+        fh.write(result.markdown())
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    names = list(result.failure_rates)
+    ax.boxplot([100 * np.asarray(result.failure_rates[m]) for m in names])
+    ax.set_xticks(range(1, len(names) + 1), names)
+    ax.set_ylabel("failure rate (%)")
+    ax.set_title(f"{result.psi.shape[0]} pendulums, K = {result.n_clusters}")
+    fig.tight_layout()
+    fig.savefig(os.path.join(out_dir, "failures_box.png"), dpi=120)
+    plt.close(fig)
+    if "ferl" in result.success:
+        ax = plot_partition(partition, result.psi, failed=~result.success["ferl"])
+        ax.set_title(f"FERL failures, K = {result.n_clusters}")
+        ax.figure.savefig(os.path.join(out_dir, "failure_map.png"), dpi=120)
+        plt.close(ax.figure)
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj

@@ -1,0 +1,97 @@
+"""Pendulum experiments, the demo and the CLI (CI-sized grids)."""
+
+import json
+
+import numpy as np
+import pytest
+
+import ferl_ctrl as fc
+from ferl_ctrl import pretrained
+from ferl_ctrl.cli import main
+from ferl_ctrl.experiments import failures, time_varying
+from ferl_ctrl.experiments.demo import DemoConfig, run_demo
+from ferl_ctrl.models import pendulum
+
+
+@pytest.fixture(scope="module")
+def partition():
+    space = pendulum.default_space()
+    return fc.fcm(space.grid(12), 4, space=space, seed=0)
+
+
+@pytest.fixture(scope="module")
+def oracle_bank(partition):
+    return failures.centre_oracle_bank(partition)
+
+
+def test_identical_policies_make_every_fusion_equal(partition):
+    law = fc.EnergySwingUp(u_max=50.0)
+    centre = np.array([[7.0, 1.5]])
+
+    def fn(x):
+        return law(x, np.repeat(centre, x.shape[0], axis=0))
+
+    bank = fc.PolicyBank([fc.CallablePolicy(fn, 1, u_max=50.0) for _ in range(4)])
+    cfg = failures.FailureConfig(grid=5, methods=("ferl", "ferl_hull", "nearest"))
+    psi, success = failures.evaluate_methods(bank, partition, config=cfg)
+    assert psi.shape == (25, 2)
+    assert np.array_equal(success["ferl"], success["nearest"])
+    assert np.array_equal(success["ferl"], success["ferl_hull"])
+
+
+def test_failure_stats_tables_and_tests(partition, oracle_bank, tmp_path):
+    cfg = failures.FailureConfig(grid=4, methods=("ferl", "nearest", "oracle"))
+    res = failures.run_failure_stats([(oracle_bank, partition)] * 2, config=cfg,
+                                     out_dir=tmp_path, label="centre-oracle")
+    assert set(res.failure_rates) == {"ferl", "nearest", "oracle"}
+    assert res.failure_rates["oracle"] == [0.0, 0.0]     # the oracle swings every plant up
+    assert set(res.tests) == {"nearest", "oracle"}
+    for f in ("failures.json", "failures.md", "failures_box.png", "failure_map.png"):
+        assert (tmp_path / f).stat().st_size > 0
+    stored = json.loads((tmp_path / "failures.json").read_text())
+    assert stored["config"]["policies"] == "centre-oracle"
+    assert "| ferl | 2 |" in res.markdown()
+
+
+def test_failure_stats_bad_input(partition, oracle_bank):
+    with pytest.raises(fc.FerlArgument, match="unknown methods"):
+        failures.evaluate_methods(oracle_bank, partition,
+                                  config=failures.FailureConfig(methods=("ferl", "magic")))
+    with pytest.raises(fc.FerlValueError, match="estimate"):
+        failures.evaluate_methods(oracle_bank, partition,
+                                  config=failures.FailureConfig(estimate="guess"))
+    with pytest.raises(fc.FerlArgument, match="at least one"):
+        failures.run_failure_stats([])
+
+
+def test_time_varying_estimates_follow_the_steps(partition, oracle_bank, tmp_path):
+    out = time_varying.run_time_varying(oracle_bank, partition, out_dir=tmp_path)
+    est, truth = out["estimates"], out["truth"]
+    assert est.shape == truth.shape == (400, 2)
+    # after both steps (t >= 8 s) the RLS estimates stay within 2 % of the truth
+    rel = np.abs(est[160:] - truth[160:]) / truth[160:]
+    assert rel.max() < 0.02
+    assert out["success"]["oracle+rls"]
+    assert (tmp_path / "time_varying.png").stat().st_size > 0
+
+
+def test_demo_small_grid(tmp_path):
+    summary = run_demo(str(tmp_path), DemoConfig(grid=5))
+    assert set(summary["failure_rates"]) >= {"ferl", "ferl_hull", "nearest", "oracle"}
+    assert (tmp_path / "demo.png").stat().st_size > 0
+    assert "failure rate" in (tmp_path / "table.md").read_text()
+
+
+def test_cli_evaluate_saved_bank(partition, tmp_path):
+    bank = fc.PolicyBank([fc.LinearPolicy([[400.0, 150.0]], u_max=50.0,
+                                          observation="pendulum_wrap") for _ in range(4)])
+    pretrained.save(tmp_path / "bank4", bank, partition, {"algo": "lqr-like"})
+    assert main(["evaluate", str(tmp_path / "bank4"), "--grid", "3",
+                 "--json", str(tmp_path / "s.json")]) == 0
+    data = json.loads((tmp_path / "s.json").read_text())
+    _, success = failures.evaluate_methods(bank, partition,
+                                           config=failures.FailureConfig(grid=3))
+    for method, ok in success.items():
+        assert data["failure_rates"][method] == [fc.failure_rate(ok)]
+    with pytest.raises(SystemExit):
+        main(["reproduce", "nonsense"])
