@@ -33,3 +33,21 @@ def test_save_load_round_trip(tmp_path):
     x = np.array([[0.1, -0.2], [0.3, 0.0]])
     assert np.array_equal(pre.bank.act(x), bank.act(x))
     assert pre.manifest == {"name": "x", "task": "t"}
+
+
+def test_shipped_pendulum_bank_matches_its_partition():
+    if "pendulum-c10" not in pretrained.available():
+        pytest.skip("pendulum-c10 not shipped")
+    pre = pretrained.load("pendulum-c10")
+    assert len(pre.bank) == pre.partition.n_clusters == 10
+    assert pre.partition.names == ("l", "m")
+    for pol, centre in zip(pre.bank, pre.partition.centers):
+        assert pol.observation == "pendulum_cos_sin"
+        meta_centre = pol.metadata["centre"]
+        got = [meta_centre[n] for n in ("l", "m")] if isinstance(meta_centre, dict) \
+            else meta_centre
+        assert np.allclose(got, centre)
+    assert all(s[0] for s in pre.manifest["success"])
+    # the bank acts on plant states, batched: (K, N, 1) bounded by the torque limit
+    a = pre.bank.act(np.array([[np.pi, 0.0], [0.1, -0.3]]))
+    assert a.shape == (10, 2, 1) and np.all(np.abs(a) <= 50.0)

@@ -50,7 +50,7 @@ class FailureConfig:
     steps: int = 400
     """Samples per episode (20 s at 0.05 s)."""
     tol: float = 0.1
-    """Success bound on |wrap(theta)| (rad)."""
+    """Success bound on ``abs(wrap(theta))`` (rad)."""
     hold: float = 5.0
     """Final window of the success test (s)."""
     agreement_tol: float = 0.5
