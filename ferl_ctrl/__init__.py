@@ -4,7 +4,7 @@ The flat public API; see the user guide for the pipeline
 ParameterSpace -> fcm -> train_policies -> FuzzyEnsemble -> python-control blocks.
 """
 
-from . import metrics, plotting, rl
+from . import metrics, plotting, pretrained, rl
 from .baselines import (
     LQR,
     PID,
@@ -104,6 +104,7 @@ __all__ = [
     "Plant",
     "plot_partition",
     "plotting",
+    "pretrained",
     "OBSERVATIONS",
     "CallablePolicy",
     "LinearPolicy",

@@ -115,6 +115,7 @@ def train_pendulum_dr(out_dir, config=None, checkpoint_dir=None, progress=True):
                                   checkpoint_dir=checkpoint_dir, progress=progress)
     manifest = _manifest("pendulum-dr", cfg, task, report,
                          {"space": pendulum.default_space().bounds})
+    manifest["pretrain"].pop("n_clusters")          # one policy, no clusters
     pretrained.save(out_dir, bank, None, manifest)
     return pretrained.load("pendulum-dr", path=out_dir)
 
