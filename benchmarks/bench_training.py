@@ -31,7 +31,8 @@ from ferl_ctrl.rl import DDPGConfig, LockstepDDPG, PlantEnv
 
 
 def bench_lockstep(task, K, batch, n_updates, n_steps):
-    cfg = DDPGConfig(batch_size=batch, learning_starts=0, total_steps=10_000)
+    cfg = DDPGConfig(batch_size=batch, learning_starts=0, total_steps=10_000,
+                     updates_per_step=1)                # one update per step, as SB3 below
     tr = LockstepDDPG(task, np.tile([9.81, 1.0], (K, 1)), list(range(K)), cfg)
     tr.train_episode()                                  # fills the buffer, warms up
     for _ in range(5):

@@ -85,8 +85,8 @@ class DDPGConfig:
     """Replay capacity per agent (capped at total_steps)."""
     learning_starts: int = 1000
     """Steps collected before the first update."""
-    updates_per_step: int = 1
-    """Gradient updates per environment step (update-to-data ratio; 1: DDPG)."""
+    updates_per_step: int = 2
+    """Gradient updates per environment step (2: deviation, halves the steps to success)."""
     noise: str = "ou"
     """Exploration noise on the normalised action: "ou", "gaussian" or "none"."""
     noise_sigma: float = 0.6
