@@ -76,7 +76,7 @@ def run_demo(out_dir="out/demo", config=None):
 
     from ..plotting import plot_partition
     from .failures import FailureConfig, run_failure_stats
-    from .time_varying import run_time_varying
+    from .time_varying import plot_response, run_time_varying
 
     cfg = config or DemoConfig()
     os.makedirs(out_dir, exist_ok=True)
@@ -88,19 +88,10 @@ def run_demo(out_dir="out/demo", config=None):
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     plot_partition(part, fail.psi, failed=~fail.success["ferl"], ax=axes[0])
     axes[0].set_title(f"FERL failures over {fail.psi.shape[0]} plants (K = {part.n_clusters})")
-    t = tv["time"]
-    for name, th in tv["theta"].items():
-        axes[1].plot(t, th, label=f"{name} ({'ok' if tv['success'][name] else 'failed'})")
+    plot_response(tv, theta_ax=axes[1], estimate_ax=axes[2])
     axes[1].set_title("time-varying pendulum (m: 2 -> 3 kg at 2 s, l: 7 -> 8 m at 4 s)")
     axes[1].set_xlabel("t (s)")
-    axes[1].set_ylabel(r"$\theta$ (rad)")
-    axes[1].legend(fontsize=7)
-    for j, (n, c) in enumerate((("l", "C0"), ("m", "C1"))):
-        axes[2].plot(t[:-1], tv["estimates"][:, j], c, label=f"{n} RLS")
-        axes[2].plot(t[:-1], tv["truth"][:, j], c + "--", label=f"{n} true")
     axes[2].set_title("online RLS estimates (forgetting 0.998)")
-    axes[2].set_xlabel("t (s)")
-    axes[2].legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "demo.png"), dpi=110)
     plt.close(fig)

@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-__all__ = ["TimeVaryingConfig", "run_time_varying"]
+__all__ = ["TimeVaryingConfig", "run_time_varying", "plot_response"]
 
 
 @dataclass
@@ -108,6 +108,37 @@ def run_time_varying(bank, partition, dr_policy=None, config=None, out_dir=None)
     return out
 
 
+def plot_response(out, theta_ax=None, torque_ax=None, estimate_ax=None):
+    """Draw a :func:`run_time_varying` result on the given axes.
+
+    Parameters
+    ----------
+    out : dict
+        The result.
+    theta_ax, torque_ax, estimate_ax : matplotlib.axes.Axes, optional
+        Where the angles, the torques and the RLS estimates go (skipped when None).
+    """
+    t = out["time"]
+    for name, th in out["theta"].items():
+        ok = "ok" if out["success"][name] else "failed"
+        if theta_ax is not None:
+            theta_ax.plot(t, th, label=f"{name} ({ok})")
+        if torque_ax is not None:
+            torque_ax.plot(t[:-1], out["u"][name], lw=0.8)
+    if theta_ax is not None:
+        theta_ax.set_ylabel(r"$\theta$ (rad)")
+        theta_ax.legend(fontsize=7)
+    if torque_ax is not None:
+        torque_ax.set_ylabel("u (N m)")
+    if estimate_ax is not None:
+        for j, (name, c) in enumerate((("l", "C0"), ("m", "C1"))):
+            estimate_ax.plot(t[:-1], out["estimates"][:, j], c, label=f"{name} estimate")
+            estimate_ax.plot(t[:-1], out["truth"][:, j], c + "--", label=f"{name} true")
+        estimate_ax.set_ylabel("l (m), m (kg)")
+        estimate_ax.set_xlabel("t (s)")
+        estimate_ax.legend(fontsize=7, ncol=2)
+
+
 def _write(out, out_dir):
     import matplotlib
 
@@ -115,21 +146,8 @@ def _write(out, out_dir):
     import matplotlib.pyplot as plt
 
     os.makedirs(out_dir, exist_ok=True)
-    t = out["time"]
     fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-    for name, th in out["theta"].items():
-        ok = "ok" if out["success"][name] else "failed"
-        axes[0].plot(t, th, label=f"{name} ({ok})")
-        axes[1].plot(t[:-1], out["u"][name], lw=0.8)
-    axes[0].set_ylabel(r"$\theta$ (rad)")
-    axes[0].legend(fontsize=7)
-    axes[1].set_ylabel("u (N m)")
-    for j, (name, c) in enumerate((("l", "C0"), ("m", "C1"))):
-        axes[2].plot(t[:-1], out["estimates"][:, j], c, label=f"{name} estimate")
-        axes[2].plot(t[:-1], out["truth"][:, j], c + "--", label=f"{name} true")
-    axes[2].set_ylabel("l (m), m (kg)")
-    axes[2].set_xlabel("t (s)")
-    axes[2].legend(fontsize=7, ncol=2)
+    plot_response(out, *axes)
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "time_varying.png"), dpi=120)
     plt.close(fig)
