@@ -142,9 +142,13 @@ def load_bank(cls, path):
         raise FerlValueError(f"{jpath}: format_version {doc.get('format_version')!r} is not "
                              f"supported (expected {FORMAT_VERSION})")
     with open(wpath, "rb") as f:
-        head = f.read(2)
-    if head[:1] == b"\x80" or head[:2] == b"PK":
-        raise FerlValueError(f"{wpath} is a pickle/zip payload, not safetensors; refused")
+        head = f.read(9)
+    # safetensors: an 8-byte little-endian header length, then the JSON header
+    header_len = int.from_bytes(head[:8], "little") if len(head) == 9 else -1
+    if head[8:9] != b"{" or not 0 < header_len <= os.path.getsize(wpath) - 8:
+        if head[:1] == b"\x80" or head[:2] == b"PK":
+            raise FerlValueError(f"{wpath} is a pickle/zip payload, not safetensors; refused")
+        raise FerlValueError(f"{wpath}: not a valid safetensors file (bad header)")
     digest = _need(doc, "weights_sha256", str, jpath)
     if _sha256(wpath) != digest:
         raise FerlValueError(f"{wpath}: SHA-256 does not match {JSON_NAME} (tampered file?)")

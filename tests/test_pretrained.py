@@ -35,11 +35,14 @@ def test_save_load_round_trip(tmp_path):
     assert pre.manifest == {"name": "x", "task": "t"}
 
 
-def test_shipped_pendulum_bank_matches_its_partition():
-    if "pendulum-c10" not in pretrained.available():
-        pytest.skip("pendulum-c10 not shipped")
-    pre = pretrained.load("pendulum-c10")
-    assert len(pre.bank) == pre.partition.n_clusters == 10
+@pytest.mark.parametrize("name, k", [("pendulum-c10", 10), ("pendulum-c30", 30)])
+def test_shipped_pendulum_bank_matches_its_partition(name, k):
+    # pendulum-c30's safetensors header length starts with byte 0x80 (regression: it was
+    # once mistaken for a pickle payload)
+    if name not in pretrained.available():
+        pytest.skip(f"{name} not shipped")
+    pre = pretrained.load(name)
+    assert len(pre.bank) == pre.partition.n_clusters == k
     assert pre.partition.names == ("l", "m")
     for pol, centre in zip(pre.bank, pre.partition.centers):
         assert pol.observation == "pendulum_cos_sin"
@@ -50,4 +53,4 @@ def test_shipped_pendulum_bank_matches_its_partition():
     assert all(s[0] for s in pre.manifest["success"])
     # the bank acts on plant states, batched: (K, N, 1) bounded by the torque limit
     a = pre.bank.act(np.array([[np.pi, 0.0], [0.1, -0.3]]))
-    assert a.shape == (10, 2, 1) and np.all(np.abs(a) <= 50.0)
+    assert a.shape == (k, 2, 1) and np.all(np.abs(a) <= 50.0)
