@@ -1,0 +1,16 @@
+"""The README's short script runs and shows what it claims."""
+
+import pathlib
+import re
+
+
+def test_readme_script_runs(capsys):
+    text = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) == 1
+    exec(compile(blocks[0], "README.md", "exec"), {"__name__": "readme"})  # noqa: S102
+    out = capsys.readouterr().out
+    rate = float(re.search(r"FERL failure rate: ([0-9.e-]+)", out).group(1))
+    assert 0.0 <= rate < 0.1
+    final = float(re.search(r"final \|theta\|: ([0-9.e-]+)", out).group(1))
+    assert final < 0.1
