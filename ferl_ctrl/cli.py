@@ -46,10 +46,7 @@ def _evaluate(args):
                             label=pre.manifest.get("algo"))
     print(res.markdown())
     if args.json:
-        from .experiments.failures import _jsonable
-
-        with open(args.json, "w") as fh:
-            json.dump(_jsonable(res.to_dict()), fh, indent=2)
+        res.save_json(args.json)
     return 0
 
 

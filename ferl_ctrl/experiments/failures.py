@@ -88,10 +88,17 @@ class FailureResult:
         return "\n".join(lines) + "\n"
 
     def to_dict(self):
-        """JSON-ready dict."""
+        """The figures as a dict (values may be NumPy scalars)."""
         return {"config": self.config, "n_clusters": self.n_clusters,
                 "failure_rates": self.failure_rates, "statistics": self.statistics,
                 "tests": self.tests}
+
+    def save_json(self, path):
+        """Write :meth:`to_dict` as JSON (NumPy values as numbers and lists)."""
+        with open(path, "w") as fh:
+            json.dump(self.to_dict(), fh, indent=2,
+                      default=lambda v: v.tolist() if isinstance(v, (np.ndarray, np.generic))
+                      else str(v))
 
 
 def centre_oracle_bank(partition, u_max=50.0):
@@ -251,8 +258,7 @@ def _write(result, partition, out_dir):
     from ..plotting import plot_partition
 
     os.makedirs(out_dir, exist_ok=True)
-    with open(os.path.join(out_dir, "failures.json"), "w") as fh:
-        json.dump(_jsonable(result.to_dict()), fh, indent=2)
+    result.save_json(os.path.join(out_dir, "failures.json"))
     with open(os.path.join(out_dir, "failures.md"), "w") as fh:
         fh.write(result.markdown())
     fig, ax = plt.subplots(figsize=(6, 3.5))
@@ -269,15 +275,3 @@ def _write(result, partition, out_dir):
         ax.set_title(f"FERL failures, K = {result.n_clusters}")
         ax.figure.savefig(os.path.join(out_dir, "failure_map.png"), dpi=120)
         plt.close(ax.figure)
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
