@@ -4,8 +4,9 @@
 * ``ferl train --clusters K --out DIR`` (or ``--dr``) -- train a pendulum bank;
 * ``ferl evaluate BANK [--json FILE]`` -- failure statistics of a saved bank
   (a folder in the :mod:`ferl_ctrl.pretrained` layout, or a shipped name);
-* ``ferl reproduce NAME [--out DIR]`` -- regenerate a result of the paper:
-  ``failures-c10``, ``failures-c30``, ``time-varying``, ``slung-load``.
+* ``ferl reproduce NAME [--out DIR] [--trials-dir DIR]`` -- regenerate a result of
+  the paper: ``failures-c10``, ``failures-c30``, ``time-varying``, ``slung-load``
+  (the failure statistics take further training trials from ``--trials-dir``).
 """
 
 import argparse
@@ -34,6 +35,15 @@ def _dr_policy():
     return None
 
 
+def _trial_folders(root, prefix):
+    """Folders ``root/<prefix><seed>`` holding further training trials, by seed."""
+    if not root:
+        return []
+    found = [d for d in os.listdir(root) if d.startswith(prefix) and d[len(prefix):].isdigit()
+             and os.path.isfile(os.path.join(root, d, "manifest.json"))]
+    return [os.path.join(root, d) for d in sorted(found, key=lambda d: int(d[len(prefix):]))]
+
+
 def _evaluate(args):
     from .experiments.failures import FailureConfig, run_failure_stats
 
@@ -55,9 +65,16 @@ def _reproduce(args):
     if args.name.startswith("failures-"):
         from .experiments.failures import FailureConfig, run_failure_stats
 
-        pre = _load_bank("pendulum-" + args.name.split("-")[1])
-        res = run_failure_stats([(pre.bank, pre.partition)], [_dr_policy()], FailureConfig(),
-                                out_dir=out, label=pre.manifest.get("algo"))
+        kind = args.name.split("-")[1]
+        pre = _load_bank("pendulum-" + kind)
+        trials, drs = [(pre.bank, pre.partition)], [_dr_policy()]
+        for folder in _trial_folders(args.trials_dir, f"pendulum-{kind}-s"):
+            extra = _load_bank(folder)
+            trials.append((extra.bank, extra.partition))
+            dr_dir = folder.replace(f"pendulum-{kind}-s", "pendulum-dr-s")
+            drs.append(_load_bank(dr_dir).bank[0] if os.path.isdir(dr_dir) else None)
+        res = run_failure_stats(trials, drs, FailureConfig(), out_dir=out,
+                                label=pre.manifest.get("algo"))
         print(res.markdown())
     elif args.name == "time-varying":
         from .experiments.time_varying import run_time_varying
@@ -105,6 +122,9 @@ def main(argv=None):
     rep = sub.add_parser("reproduce", help="regenerate a result of the paper")
     rep.add_argument("name", choices=REPRODUCE)
     rep.add_argument("--out", default=None)
+    rep.add_argument("--trials-dir", default=None,
+                     help="failures-*: also evaluate the banks pendulum-cK-s<seed> (and "
+                          "pendulum-dr-s<seed>) found here, made by `ferl train --seed S`")
     args = parser.parse_args(argv)
     if args.command == "demo":
         from .experiments.demo import run_demo

@@ -95,3 +95,15 @@ def test_cli_evaluate_saved_bank(partition, tmp_path):
         assert data["failure_rates"][method] == [fc.failure_rate(ok)]
     with pytest.raises(SystemExit):
         main(["reproduce", "nonsense"])
+
+
+def test_trial_folders_sorted_by_seed(tmp_path):
+    from ferl_ctrl.cli import _trial_folders
+
+    for name in ("pendulum-c10-s10", "pendulum-c10-s2", "pendulum-c10-sx", "pendulum-dr-s1"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "manifest.json").write_text("{}")
+    (tmp_path / "pendulum-c10-s3").mkdir()                 # no manifest: not a bank
+    found = _trial_folders(str(tmp_path), "pendulum-c10-s")
+    assert [p.rsplit("-", 1)[1] for p in found] == ["s2", "s10"]
+    assert _trial_folders(None, "pendulum-c10-s") == []

@@ -42,17 +42,22 @@ class PretrainConfig:
     seeds_per_centre: int = 1
     """Agents per centre; the best is kept."""
     seed: int = 0
-    """Base seed of the trainer and of fuzzy c-means."""
+    """Base seed of the trainer (a training trial)."""
+    fcm_seed: int = 0
+    """Seed of fuzzy c-means (kept fixed across trials: same partition, new policies)."""
     grid: int = 40
     """Plants per axis of the clustered grid (40: the paper's 1600)."""
     q: float = 2.0
     """Fuzzifier of fuzzy c-means."""
+    updates_per_step: int = 1
+    """Gradient updates per environment step (1: plain DDPG, as the shipped banks)."""
 
 
 def _ddpg_config(cfg):
     from ..rl.ddpg import DDPGConfig
 
-    return DDPGConfig(total_steps=cfg.total_steps, seed=cfg.seed)
+    return DDPGConfig(total_steps=cfg.total_steps, seed=cfg.seed,
+                      updates_per_step=cfg.updates_per_step)
 
 
 def _manifest(kind, cfg, task, report, extra=None):
@@ -93,7 +98,7 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
     cfg = config or PretrainConfig()
     positive_int(cfg.n_clusters, "n_clusters", 2)
     space = pendulum.default_space()
-    part = fcm(space.grid(cfg.grid), cfg.n_clusters, q=cfg.q, space=space, seed=cfg.seed)
+    part = fcm(space.grid(cfg.grid), cfg.n_clusters, q=cfg.q, space=space, seed=cfg.fcm_seed)
     task = pendulum.swingup_task(u_max=cfg.u_max)
     bank, report = train_policies(task, part.centers, algo="ddpg", config=_ddpg_config(cfg),
                                   seeds_per_centre=cfg.seeds_per_centre, executor=executor,
@@ -163,13 +168,14 @@ def main(argv=None):
     ap.add_argument("--seeds-per-centre", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--u-max", type=float, default=50.0)
+    ap.add_argument("--updates-per-step", type=int, default=1)
     ap.add_argument("--executor", default="serial", choices=["serial", "processes", "ray"])
     ap.add_argument("--checkpoint-dir", default=None)
     ap.add_argument("--out", required=True, help="output folder")
     args = ap.parse_args(argv)
     cfg = PretrainConfig(n_clusters=max(args.clusters, 2), u_max=args.u_max,
                          total_steps=args.steps, seeds_per_centre=args.seeds_per_centre,
-                         seed=args.seed)
+                         seed=args.seed, updates_per_step=args.updates_per_step)
     if args.dr:
         pre = train_pendulum_dr(args.out, cfg, checkpoint_dir=args.checkpoint_dir)
     else:
