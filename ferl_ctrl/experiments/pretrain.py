@@ -181,7 +181,6 @@ def main(argv=None):
     else:
         pre = train_pendulum_bank(args.out, cfg, executor=args.executor,
                                   checkpoint_dir=args.checkpoint_dir)
-    ok = pre.manifest["success"]
-    print(f"{pre.manifest['name']}: {sum(bool(s) for s in ok)}/{len(ok)} policies succeeded "
-          f"-> {args.out}")
+    ok = [bool(np.any(s)) for s in pre.manifest["success"]]
+    print(f"{pre.manifest['name']}: {sum(ok)}/{len(ok)} policies succeeded -> {args.out}")
     return 0
