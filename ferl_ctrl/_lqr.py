@@ -235,6 +235,15 @@ def dlqr_batch(A, B, Q, R, tol=1e-12, max_iter=60):
     return K, Hk
 
 
+def _embed(uc, u_eq, control_idx):
+    """Full plant inputs (N, n_u): the controlled columns ``uc``, the rest at ``u_eq``."""
+    if len(control_idx) == u_eq.shape[0]:
+        return uc
+    u = np.repeat(u_eq[None], uc.shape[0], axis=0)
+    u[:, control_idx] = uc
+    return u
+
+
 # ------------------------------------------------------------------------------ fixed LQR
 class LQR(Policy):
     """Discrete LQR on the plant's sampled linearisation (``ct.dlqr``).
@@ -392,11 +401,7 @@ class LQR(Policy):
         single = xb.ndim == 1
         xb = xb[None] if single else xb
         uc = self._act_obs(xb)
-        if len(self.control_idx) == self.plant.n_inputs:
-            u = uc
-        else:
-            u = np.repeat(self.u_eq[None], xb.shape[0], axis=0)
-            u[:, self.control_idx] = uc
+        u = _embed(uc, self.u_eq, self.control_idx)
         return u[0] if single else u
 
     act = __call__
@@ -593,11 +598,7 @@ class GainScheduledLQR(Policy):
         if self._ref._wrap_idx:
             e[:, self._ref._wrap_idx] = _wrap(e[:, self._ref._wrap_idx])
         uc = self._clip(self.u_eq[self.control_idx] - np.einsum("nmk,nk->nm", K, e))
-        if len(self.control_idx) == self.plant.n_inputs:
-            u = uc
-        else:
-            u = np.repeat(self.u_eq[None], xb.shape[0], axis=0)
-            u[:, self.control_idx] = uc
+        u = _embed(uc, self.u_eq, self.control_idx)
         return u[0] if single else u
 
     def act(self, x):
