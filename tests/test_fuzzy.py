@@ -9,7 +9,6 @@ from hypothesis.extra.numpy import arrays
 import ferl_ctrl as fc
 from ferl_ctrl.fuzzy import memberships
 
-skfuzzy = pytest.importorskip("skfuzzy")
 
 
 @pytest.fixture(scope="module")
@@ -31,6 +30,8 @@ def _match(c_ref, c):
 
 @pytest.mark.parametrize("k, q, normalised", [(4, 2.0, True), (6, 1.7, True), (5, 2.5, False)])
 def test_fcm_matches_skfuzzy_from_same_init(space, psi, k, q, normalised):
+    # only this test needs the optional oracle; the others run without scikit-fuzzy
+    skfuzzy = pytest.importorskip("skfuzzy")
     rng = np.random.default_rng(k)
     u0 = rng.random((len(psi), k))
     u0 /= u0.sum(axis=1, keepdims=True)
