@@ -17,8 +17,37 @@ def _show(value, limit=60):
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def real_check(value, name):
+    """Raise :class:`FerlArgument` if ``value`` is complex or boolean (not a real number).
+
+    Cheap for arrays (a dtype check); lists are converted once to find out.
+    """
+    kind = getattr(value, "dtype", None)
+    if kind is None:
+        if isinstance(value, (bool, np.bool_)):
+            kind = np.dtype(bool)
+        elif isinstance(value, (complex, np.complexfloating)):
+            kind = np.dtype(complex)
+        elif isinstance(value, (list, tuple)):
+            try:
+                kind = np.asarray(value).dtype
+            except (TypeError, ValueError):
+                return
+        else:
+            return
+    kind = np.dtype(kind)
+    if kind.kind == "c":
+        raise FerlArgument(
+            f"{name} must be real; got complex values {_show(value)} (pass the real part "
+            f"explicitly, e.g. np.real(x), if the imaginary part is zero)"
+        )
+    if kind.kind == "b":
+        raise FerlArgument(f"{name} must be numbers, not booleans; got {_show(value)}")
+
+
 def finite_array(value, name, dtype=float):
-    """Return ``value`` as a float array, rejecting NaN/inf and non-numbers."""
+    """Return ``value`` as a float array, rejecting NaN/inf, complex, bool and non-numbers."""
+    real_check(value, name)
     try:
         arr = np.asarray(value, dtype=dtype)
     except (TypeError, ValueError) as err:
@@ -37,6 +66,7 @@ def batch(value, width, name, allow_nan=False):
     ``width == 1``.  The second element of the result tells whether the input
     was a single row (so callers can return the same shape they were given).
     """
+    real_check(value, name)
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as err:
@@ -59,7 +89,10 @@ def batch(value, width, name, allow_nan=False):
 
 def positive(value, name, strict=True):
     """Return ``value`` as a float, checking it is finite and (strictly) positive."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if isinstance(value, (bool, np.bool_)):
+        raise FerlArgument(f"{name} must be a real number, not a boolean; got {value!r}")
+    if not isinstance(value, numbers.Real):
+        real_check(value, name)
         try:
             value = float(np.asarray(value).item())
         except (TypeError, ValueError) as err:
@@ -71,9 +104,26 @@ def positive(value, name, strict=True):
     return value
 
 
+def finite_scalar(value, name):
+    """Return ``value`` as a finite real float (any sign); bool/complex/arrays refused."""
+    if isinstance(value, (bool, np.bool_)):
+        raise FerlArgument(f"{name} must be a real number, not a boolean; got {value!r}")
+    real_check(value, name)
+    if np.ndim(value) != 0 and np.size(value) != 1:
+        raise FerlDimension(f"{name} must be a scalar, got {_show(value)} of shape "
+                            f"{np.shape(value)}")
+    try:
+        value = float(np.asarray(value, dtype=float).reshape(()))
+    except (TypeError, ValueError) as err:
+        raise FerlArgument(f"{name} must be a real number, got {_show(value)}") from err
+    if not np.isfinite(value):
+        raise FerlValueError(f"{name} must be finite (no NaN or inf), got {value!r}")
+    return value
+
+
 def positive_int(value, name, minimum=1):
     """Return ``value`` as an int >= ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise FerlArgument(f"{name} must be an integer >= {minimum}, got {_show(value)}")
     if value < minimum:
         raise FerlValueError(f"{name} must be an integer >= {minimum}, got {value!r}")

@@ -8,7 +8,7 @@ have shape ``(N, d)`` with columns in :attr:`ParameterSpace.names` order; dicts
 
 import numpy as np
 
-from ._validate import _show, positive_int
+from ._validate import _show, positive, positive_int, real_check
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["ParameterSpace", "as_param_array"]
@@ -40,6 +40,19 @@ def as_param_array(psi, names, where="parameters"):
     """
     names = tuple(names)
     d = len(names)
+    if d == 0:
+        shape = None if isinstance(psi, dict) else np.shape(psi)
+        if shape is None:
+            got = "a dict with no names"
+        elif len(shape) == 1:
+            got = (f"a 1-D array of {shape[0]} values; pass {where.split()[-1]}.reshape(-1, 1) "
+                   f"for one parameter")
+        else:
+            got = f"a {len(shape)}-D array of shape {shape}"
+        raise FerlDimension(
+            f"{where} must be 2-D (N, d): one row per point, one column per parameter "
+            f"(or give names/space); got {got}"
+        )
     if isinstance(psi, dict):
         unknown = sorted(set(psi) - set(names))
         missing = [n for n in names if n not in psi]
@@ -48,7 +61,16 @@ def as_param_array(psi, names, where="parameters"):
                 f"{where}: names must be exactly {list(names)}; "
                 f"unknown {unknown}, missing {missing}"
             )
-        cols = [np.asarray(psi[n], dtype=float) for n in names]
+        cols = []
+        for n in names:
+            real_check(psi[n], f"{where}[{n!r}]")
+            try:
+                cols.append(np.asarray(psi[n], dtype=float))
+            except (TypeError, ValueError) as err:
+                raise FerlArgument(
+                    f"{where}[{n!r}] must be a number or an array of numbers, got "
+                    f"{_show(psi[n])}"
+                ) from err
         single = all(c.ndim == 0 for c in cols)
         try:
             cols = np.broadcast_arrays(*[np.atleast_1d(c) for c in cols])
@@ -61,6 +83,7 @@ def as_param_array(psi, names, where="parameters"):
             raise FerlDimension(f"{where}: each value must be a scalar or a 1-D array")
         arr = np.stack(cols, axis=1)
     else:
+        real_check(psi, where)
         try:
             arr = np.array(psi, dtype=float)
         except (TypeError, ValueError) as err:
@@ -108,6 +131,11 @@ class ParameterSpace:
             raise FerlArgument("ParameterSpace needs at least one name=(low, high) bound")
         names, lows, highs = [], [], []
         for name, b in bounds.items():
+            if isinstance(b, (str, bytes)) or (hasattr(b, "__len__") and any(
+                    isinstance(v, (bool, np.bool_, complex, np.complexfloating)) for v in b)):
+                raise FerlArgument(
+                    f"bound of {name!r} must be a pair (low, high) of real numbers, got {b!r}"
+                )
             try:
                 lo, hi = (float(v) for v in b)
             except (TypeError, ValueError) as err:
@@ -197,6 +225,7 @@ class ParameterSpace:
     def contains(self, psi, atol=0.0):
         """Boolean mask (or bool) telling which points lie in the box."""
         arr, single = as_param_array(psi, self._names)
+        atol = positive(atol, "atol", strict=False)
         inside = np.all((arr >= self._low - atol) & (arr <= self._high + atol), axis=1)
         return bool(inside[0]) if single else inside
 
