@@ -73,23 +73,54 @@ def register_observation(name, fn, n_x=None, obs_dim=None, overwrite=False):
 
 
 _PROVIDERS = {
-    "slung_load_tracking": ("ferl_ctrl.models.slung_load", "_register_tracking_observation"),
+    "slung_load_tracking": ("ferl_ctrl.models.slung_load_tracking",
+                            "_register_tracking_observation"),
 }
-"""Observations defined by a model module, registered on first use (a fixed
-list of this package's own modules, so a saved bank naming one of them loads
-without the caller importing the model first)."""
+"""Observations defined by a model module, registered on first use: name ->
+(module that *defines* the hook, hook).  A fixed list of this package's own
+modules, so a saved bank naming one of them loads in a fresh process without
+the caller importing the model first.  The hook is looked up in the defining
+module itself (never through a re-exporting module), so the lookup does not
+depend on which modules were imported before; ``tests/test_persistence.py``
+checks every entry in a fresh interpreter."""
+
+
+def _known():
+    return sorted(set(OBSERVATIONS) | set(_PROVIDERS))
+
+
+def _provide(name):
+    """Register the provided observation ``name`` (import its module, call its hook)."""
+    import importlib
+
+    module, hook = _PROVIDERS[name]
+    try:
+        fn = getattr(importlib.import_module(module), hook)
+    except (ImportError, AttributeError) as err:
+        raise FerlValueError(
+            f"observation {name!r} is provided by {module}.{hook}, which cannot be loaded "
+            f"({type(err).__name__}: {err}); known observations: {_known()}"
+        ) from err
+    fn()
+    if name not in OBSERVATIONS:
+        raise FerlValueError(
+            f"{module}.{hook}() did not register observation {name!r}; "
+            f"known observations: {_known()}"
+        )
 
 
 def _check_observation(name):
-    if isinstance(name, str) and name not in OBSERVATIONS and name in _PROVIDERS:
-        import importlib
-
-        module, hook = _PROVIDERS[name]
-        getattr(importlib.import_module(module), hook)()
-    if not isinstance(name, str) or name not in OBSERVATIONS:
+    if not isinstance(name, str):
+        raise FerlArgument(
+            f"observation must be a str naming a registered observation, one of "
+            f"{_known()} (see register_observation), got {type(name).__name__} {name!r}"
+        )
+    if name not in OBSERVATIONS and name in _PROVIDERS:
+        _provide(name)
+    if name not in OBSERVATIONS:
         raise FerlValueError(
-            f"observation must be one of {sorted(OBSERVATIONS)} (see register_observation), "
-            f"got {name!r}"
+            f"unknown observation {name!r}: known observations are {_known()} "
+            f"(register new ones with register_observation)"
         )
     return name
 
