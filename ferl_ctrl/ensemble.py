@@ -225,15 +225,15 @@ class FuzzyEnsemble:
         if self.fusion == "fcm":
             w = part.memberships(psi)
         else:
-            d2 = part.sqdist(psi)
+            d2 = part.rel_sqdist(psi)      # row-scaled: finite for far points
             w = np.zeros_like(d2)
             nearest = np.argmin(d2, axis=1)
             w[np.arange(len(w)), nearest] = 1.0
             if self.fusion == "hull":
-                from .fuzzy import memberships
+                from .fuzzy import _memberships
 
                 mask, inside = self._hull.vertex_mask(part.normalize(psi))
-                mu = memberships(d2[inside], part.q) * mask[inside]
+                mu = _memberships(d2[inside], part.q) * mask[inside]
                 tot = mu.sum(axis=1, keepdims=True)
                 ok = tot[:, 0] > 0
                 rows = np.flatnonzero(inside)[ok]

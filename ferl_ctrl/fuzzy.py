@@ -27,7 +27,7 @@ batched, exact at a centre and warning-free, and several restarts;
 import numpy as np
 from scipy.spatial.distance import cdist
 
-from ._validate import _show, choice, finite_array, positive, positive_int
+from ._validate import _show, choice, finite_array, positive, positive_int, real_check
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import ParameterSpace, as_param_array
 
@@ -37,6 +37,42 @@ __all__ = ["FuzzyPartition", "fcm", "memberships", "choose_n_clusters"]
 def _sqdist(z, c):
     """Squared Euclidean distances (N, K), exact zeros at coincident points."""
     return cdist(z, c, "sqeuclidean")
+
+
+def _rel_sqdist(z, c):
+    """Squared distances (N, K) scaled per row by a power of two, always finite.
+
+    Memberships (eq. fc1) and the nearest centre depend only on the ratios of
+    a row's distances, so each row may be scaled freely.  Rows whose squared
+    distances overflow (points ~1e154 or more from the centres) are recomputed
+    from coordinates divided by a power of two near the row's largest
+    coordinate (exact division), so far points get their true limit instead of
+    ``inf / inf = NaN``.
+    """
+    d2 = _sqdist(z, c)
+    bad = ~np.all(np.isfinite(d2), axis=1)
+    if np.any(bad):
+        zb = z[bad]
+        big = np.maximum(np.abs(zb).max(axis=1), np.abs(c).max())            # (m,)
+        scale = np.ldexp(1.0, np.frexp(big)[1])[:, None]                     # 2**e >= big
+        diff = zb[:, None, :] / scale[:, :, None] - c[None] / scale[:, :, None]
+        d2 = d2.copy()
+        d2[bad] = np.einsum("mkd,mkd->mk", diff, diff)
+    return d2
+
+
+def _memberships(d2, q):
+    """Eq. fc1 from finite non-negative squared distances (unchecked)."""
+    dmin = d2.min(axis=1, keepdims=True)
+    at_centre = dmin[:, 0] <= 0.0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+        # (dmin / d)^(2/(q-1)) in [0, 1]: no overflow whatever the scale
+        r = dmin / d2
+        if q != 2.0:
+            r **= 1.0 / (q - 1.0)
+    if np.any(at_centre):
+        r[at_centre] = (d2[at_centre] <= 0.0).astype(float)
+    return r / r.sum(axis=1, keepdims=True)
 
 
 def memberships(d2, q=2.0):
@@ -62,17 +98,22 @@ def memberships(d2, q=2.0):
            [1. , 0. ],
            [0.8, 0.2]])
     """
-    d2 = np.asarray(d2, dtype=float)
-    dmin = d2.min(axis=1, keepdims=True)
-    at_centre = dmin[:, 0] <= 0.0
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
-        # (dmin / d)^(2/(q-1)) in [0, 1]: no overflow whatever the scale
-        r = dmin / d2
-        if q != 2.0:
-            r **= 1.0 / (q - 1.0)
-    if np.any(at_centre):
-        r[at_centre] = (d2[at_centre] <= 0.0).astype(float)
-    return r / r.sum(axis=1, keepdims=True)
+    real_check(d2, "d2")
+    try:
+        d2 = np.asarray(d2, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise FerlArgument(f"d2 must be an (N, K) array of squared distances, got "
+                           f"{_show(d2)}") from err
+    if d2.ndim != 2 or d2.shape[1] < 1:
+        raise FerlDimension(f"d2 must have shape (N, K) with K >= 1, got shape {d2.shape}")
+    if np.any(np.isnan(d2)) or np.any(d2 < 0):
+        raise FerlValueError(f"d2 must hold squared distances >= 0 (no NaN), got {_show(d2)}")
+    rows_inf = np.all(np.isinf(d2), axis=1)
+    if np.any(rows_inf):
+        raise FerlValueError(f"d2 rows {np.flatnonzero(rows_inf)[:5].tolist()} are all inf: "
+                             f"the memberships are undefined (compute distances on scaled "
+                             f"coordinates, as FuzzyPartition.memberships does)")
+    return _memberships(d2, _check_q(q))
 
 
 class FuzzyPartition:
@@ -155,7 +196,16 @@ class FuzzyPartition:
         arr, _ = as_param_array(psi, self.names, where="parameters psi")
         if self.space is None:
             return arr
-        return (arr - self.space.low) / (self.space.high - self.space.low)
+        with np.errstate(over="ignore"):
+            z = (arr - self.space.low) / (self.space.high - self.space.low)
+        if not np.all(np.isfinite(z)):
+            rows = np.flatnonzero(~np.all(np.isfinite(z), axis=1))
+            raise FerlValueError(
+                f"parameters psi rows {rows[:5].tolist()} overflow when normalised to the "
+                f"space {self.space}: {_show(arr[rows[:1]])}; accepted: values whose "
+                f"normalised coordinates are finite floats"
+            )
+        return z
 
     @property
     def normalized_centers(self):
@@ -175,11 +225,20 @@ class FuzzyPartition:
             Parameters, columns in :attr:`names` order.  Points outside the
             space are valid (memberships stay in [0, 1]).
         """
-        return memberships(self.sqdist(psi), self.q)
+        return _memberships(self.rel_sqdist(psi), self.q)
+
+    def rel_sqdist(self, psi):
+        """Squared distances (N, K) scaled per row so they never overflow.
+
+        Each row is :meth:`sqdist`'s divided by a power of two (by one for
+        ordinary points), so ratios, memberships and the nearest centre are
+        exact even for points ~1e300 away.
+        """
+        return _rel_sqdist(self.normalize(psi), self.normalized_centers)
 
     def nearest(self, psi):
         """Index (N,) of the nearest centre (normalised axes)."""
-        return np.argmin(self.sqdist(psi), axis=1)
+        return np.argmin(self.rel_sqdist(psi), axis=1)
 
     def center_dict(self, i):
         """Centre ``i`` as ``{name: value}``."""
@@ -193,9 +252,34 @@ class FuzzyPartition:
 
     @classmethod
     def from_dict(cls, d):
-        """Inverse of :meth:`to_dict`."""
-        space = None if d.get("bounds") is None else ParameterSpace(**d["bounds"])
-        return cls(d["centers"], q=d.get("q", 2.0), space=space, names=d["names"])
+        """Inverse of :meth:`to_dict`.
+
+        Raises
+        ------
+        FerlArgument
+            If ``d`` is not a dict, lacks ``"centers"`` or ``"names"``, or has
+            unknown keys.
+        """
+        if not isinstance(d, dict):
+            raise FerlArgument(f"FuzzyPartition.from_dict needs a dict (from to_dict), got "
+                               f"{type(d).__name__}")
+        required, optional = ("centers", "names"), ("q", "bounds")
+        missing = [k for k in required if k not in d]
+        unknown = sorted(set(d) - set(required) - set(optional))
+        if missing or unknown:
+            raise FerlArgument(
+                f"FuzzyPartition.from_dict: keys must be {list(required)} plus optional "
+                f"{list(optional)}; missing {missing}, unknown {unknown}"
+            )
+        bounds = d.get("bounds")
+        if bounds is not None and not isinstance(bounds, dict):
+            raise FerlArgument(f"from_dict: 'bounds' must be a dict name -> [low, high] or "
+                               f"None, got {bounds!r}")
+        names = d["names"]
+        if isinstance(names, str) or not all(isinstance(n, str) for n in names):
+            raise FerlArgument(f"from_dict: 'names' must be a list of str, got {names!r}")
+        space = None if bounds is None else ParameterSpace(**bounds)
+        return cls(d["centers"], q=d.get("q", 2.0), space=space, names=names)
 
     def __repr__(self):
         return (f"FuzzyPartition(K={self.n_clusters}, names={self.names}, q={self.q:g}, "
@@ -236,7 +320,7 @@ def _run(z, u, q, tol, max_iter):
         c = (um.T @ z) / um.sum(axis=0)[:, None]
         d2 = _sqdist(z, c)
         hist.append(float((um * d2).sum()))
-        u_new = memberships(d2, q)
+        u_new = _memberships(d2, q)
         diff = u_new - u
         step = np.sqrt(np.einsum("ij,ij->", diff, diff))   # Frobenius norm, no BLAS
         u = u_new
@@ -278,6 +362,15 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
     Returns
     -------
     FuzzyPartition
+        Its ``history`` is in the clustering's units; for samples with
+        coordinates beyond about 1e77 (or below 1e-77) those are divided by
+        a power of two first, so squared distances stay finite.
+
+    Raises
+    ------
+    FerlValueError
+        For ``init`` rows that sum to zero or identical ``init`` columns
+        (centres that could never separate), too many clusters, NaN/inf.
 
     Examples
     --------
@@ -305,19 +398,51 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
     tol = positive(tol, "tol")
     max_iter = positive_int(max_iter, "max_iter")
     n_init = positive_int(n_init, "n_init")
-    z = x if space is None else (x - space.low) / (space.high - space.low)
+    if space is None:
+        z = x
+    else:
+        with np.errstate(over="ignore"):
+            z = (x - space.low) / (space.high - space.low)
+        if not np.all(np.isfinite(z)):
+            raise FerlValueError(f"samples overflow when normalised to {space}: "
+                                 f"{_show(x[~np.all(np.isfinite(z), axis=1)][:1])}")
+    # clustering is invariant to a common scale: very large (or tiny) coordinates
+    # are divided by a power of two (exact) so squared distances neither
+    # overflow nor underflow; centres are scaled back at the end
+    amax = float(np.abs(z).max()) if z.size else 0.0
+    zscale = 1.0
+    if amax > 2.0 ** 256 or 0.0 < amax < 2.0 ** -256:
+        zscale = float(np.ldexp(1.0, np.frexp(amax)[1]))
+        z = z / zscale
     if len(np.unique(z, axis=0)) < k:
         raise FerlValueError(f"n_clusters = {k} exceeds the {len(np.unique(z, axis=0))} "
                              f"distinct samples")
     if init is not None:
         u0 = finite_array(init, "init")
-        if u0.shape != (m, k) or np.any(u0 < 0):
-            raise FerlDimension(f"init must be non-negative memberships of shape ({m}, {k}), "
-                                f"got {_show(u0)} of shape {u0.shape}")
-        starts = [u0 / u0.sum(axis=1, keepdims=True)]
+        if u0.shape != (m, k):
+            raise FerlDimension(f"init must be memberships of shape ({m}, {k}) (samples x "
+                                f"clusters), got shape {u0.shape}")
+        if np.any(u0 < 0):
+            raise FerlValueError(f"init memberships must be >= 0, got {_show(u0)}")
+        tot = u0.sum(axis=1, keepdims=True)
+        if np.any(tot <= 0):
+            raise FerlValueError(
+                f"init: every row must have a positive sum (memberships are normalised per "
+                f"sample); rows {np.flatnonzero(tot[:, 0] <= 0)[:5].tolist()} are all zero"
+            )
+        u0 = u0 / tot
+        same = [(i, j) for i in range(k) for j in range(i + 1, k)
+                if np.array_equal(u0[:, i], u0[:, j])]
+        if same:
+            raise FerlValueError(
+                f"init: columns {same[0][0]} and {same[0][1]} are identical, so those centres "
+                f"would coincide at every iteration; accepted: memberships whose {k} "
+                f"columns all differ"
+            )
+        starts = [u0]
     else:
         rng = np.random.default_rng(seed)
-        starts = [memberships(_sqdist(z, _kmeanspp(z, k, rng)), q) for _ in range(n_init)]
+        starts = [_memberships(_sqdist(z, _kmeanspp(z, k, rng)), q) for _ in range(n_init)]
     best, best_key = None, None
     for u0 in starts:
         c, u, hist, it, conv = _run(z, u0, q, tol, max_iter)
@@ -328,7 +453,8 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
         if best_key is None or key < best_key:
             best, best_key = (c, u, hist, it, conv), key
     c, u, hist, it, conv = best
-    centers = c if space is None else space.low + c * (space.high - space.low)
+    cz = c * zscale
+    centers = cz if space is None else space.low + cz * (space.high - space.low)
     part = FuzzyPartition(centers, q=q, space=space, names=names, train_memberships=u,
                           history=hist, n_iter=it, converged=conv)
     part.xie_beni = _xie_beni(z, c, u, q)
