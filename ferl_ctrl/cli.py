@@ -7,23 +7,117 @@
 * ``ferl reproduce NAME [--out DIR] [--trials-dir DIR]`` -- regenerate a result of
   the paper: ``failures-c10``, ``failures-c30``, ``time-varying``, ``slung-load``
   (the failure statistics take further training trials from ``--trials-dir``).
+
+Errors in the input (a typed :class:`ferl_ctrl.FerlError`, or a missing or
+unwritable file given on the command line) are reported on one line,
+``ferl: error: ...``, with exit status 2; an interruption (Ctrl-C) exits with
+status 130.  Output files and folders are checked before any work is done.
 """
 
 import argparse
 import json
 import os
+import re
 import sys
+
+from .exceptions import FerlError, FerlValueError
 
 __all__ = ["main"]
 
 REPRODUCE = ("failures-c10", "failures-c30", "time-varying", "slung-load")
 
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
 
-def _load_bank(ref):
+
+def _plain(text):
+    """``text`` (reStructuredText) as plain text for ``--help``.
+
+    Roles (``:mod:`x```, ``:class:`~a.B```) become their target, ``literals`` and
+    `interpreted text` lose their backquotes, and escaped characters their backslash.
+    """
+    text = re.sub(r":[\w:+-]+:`~?([^`<]*?)(?:\s*<[^`>]*>)?`", r"\1", text)
+    text = re.sub(r"``(.+?)``", r"\1", text)
+    text = re.sub(r"`([^`]+)`_{0,2}", r"\1", text)
+    return re.sub(r"\\(.)", r"\1", text).strip()
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line: ``ferl: error: ...``."""
+
+    def error(self, message):
+        hint = f" (see '{self.prog} --help')"
+        self.exit(EXIT_USAGE, f"ferl: error: {message}{hint}\n")
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
+def _first_existing(path):
+    """The nearest ancestor of ``path`` (or ``path`` itself) that exists."""
+    path = os.path.abspath(path)
+    while not os.path.lexists(path):
+        parent = os.path.dirname(path)
+        if parent == path:
+            break
+        path = parent
+    return path
+
+
+def _check_out_dir(path, option):
+    """Raise :class:`FerlValueError` unless folder ``path`` exists writable or can be made."""
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise FerlValueError(f"{option} {path!r} is a file, not a folder; give a folder "
+                             f"that exists or can be created")
+    base = _first_existing(path)
+    if not os.path.isdir(base):
+        raise FerlValueError(f"{option} {path!r} cannot be created: {base!r} is not a "
+                             f"folder; give a folder that exists or can be created")
+    if not os.access(base, os.W_OK | os.X_OK):
+        what = "is not writable" if base == os.path.abspath(path) else \
+            f"cannot be created: {base!r} is not writable"
+        raise FerlValueError(f"{option} {path!r} {what}; give a writable folder")
+
+
+def _check_out_file(path, option):
+    """Raise :class:`FerlValueError` unless file ``path`` can be written (folder must exist)."""
+    if os.path.isdir(path):
+        raise FerlValueError(f"{option} {path!r} is a folder; give a file name")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise FerlValueError(f"{option} {path!r}: folder {folder!r} does not exist; give a "
+                             f"file in an existing, writable folder")
+    if not os.access(folder, os.W_OK | os.X_OK) or (
+            os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise FerlValueError(f"{option} {path!r} is not writable; give a file in an "
+                             f"existing, writable folder")
+
+
+def _check_in_dir(path, option):
+    if not os.path.isdir(path):
+        what = "does not exist" if not os.path.exists(path) else "is not a folder"
+        raise FerlValueError(f"{option} {path!r} {what}; give an existing folder")
+
+
+def _load_bank(ref, option="BANK"):
     from . import pretrained
 
     if os.path.isdir(ref):
+        if not os.path.isfile(os.path.join(ref, "manifest.json")):
+            raise FerlValueError(f"{option} {ref!r} is a folder without manifest.json; give a "
+                                 f"bank folder (ferl_ctrl.pretrained layout) or a shipped "
+                                 f"name: {pretrained.available()}")
         return pretrained.load(os.path.basename(os.path.normpath(ref)), path=ref)
+    if ref not in pretrained.available():
+        raise FerlValueError(f"{option} {ref!r} is neither a bank folder nor a shipped bank; "
+                             f"shipped: {pretrained.available()}")
     return pretrained.load(ref)
 
 
@@ -47,10 +141,15 @@ def _trial_folders(root, prefix):
 def _evaluate(args):
     from .experiments.failures import FailureConfig, run_failure_stats
 
+    if args.json:
+        _check_out_file(args.json, "--json")
+    if args.out:
+        _check_out_dir(args.out, "--out")
     pre = _load_bank(args.bank)
     if pre.partition is None:
-        print(f"{args.bank}: no partition.json, cannot schedule an ensemble", file=sys.stderr)
-        return 2
+        raise FerlValueError(f"BANK {args.bank!r} has no partition.json, so no ensemble can "
+                             f"be scheduled; give a bank trained on a fuzzy partition "
+                             f"(e.g. pendulum-c10)")
     res = run_failure_stats([(pre.bank, pre.partition)], [_dr_policy()],
                             FailureConfig(grid=args.grid), out_dir=args.out,
                             label=pre.manifest.get("algo"))
@@ -62,6 +161,9 @@ def _evaluate(args):
 
 def _reproduce(args):
     out = args.out or os.path.join("out", args.name)
+    _check_out_dir(out, "--out")
+    if args.trials_dir is not None:
+        _check_in_dir(args.trials_dir, "--trials-dir")
     if args.name.startswith("failures-"):
         from .experiments.failures import FailureConfig, run_failure_stats
 
@@ -69,10 +171,11 @@ def _reproduce(args):
         pre = _load_bank("pendulum-" + kind)
         trials, drs = [(pre.bank, pre.partition)], [_dr_policy()]
         for folder in _trial_folders(args.trials_dir, f"pendulum-{kind}-s"):
-            extra = _load_bank(folder)
+            extra = _load_bank(folder, "--trials-dir bank")
             trials.append((extra.bank, extra.partition))
             dr_dir = folder.replace(f"pendulum-{kind}-s", "pendulum-dr-s")
-            drs.append(_load_bank(dr_dir).bank[0] if os.path.isdir(dr_dir) else None)
+            drs.append(_load_bank(dr_dir, "--trials-dir bank").bank[0]
+                       if os.path.isdir(dr_dir) else None)
         res = run_failure_stats(trials, drs, FailureConfig(), out_dir=out,
                                 label=pre.manifest.get("algo"))
         print(res.markdown())
@@ -91,8 +194,101 @@ def _reproduce(args):
     return 0
 
 
+def _parser():
+    from . import __version__
+
+    parser = _Parser(prog="ferl", description=_plain(__doc__),
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"ferl {__version__}",
+                        help="print the version of ferl_ctrl and exit")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    demo = sub.add_parser("demo", help="short demo of the pipeline: a figure and a table",
+                          description="Short demo of the whole pipeline: a figure and a "
+                                      "table.")
+    demo.add_argument("--out", default="out/demo", metavar="DIR",
+                      help="output folder, created if missing (default: %(default)s)")
+    sub.add_parser("train", help="train a pendulum bank (see ferl train --help)",
+                   add_help=False)
+    ev = sub.add_parser("evaluate", help="failure statistics of a saved bank",
+                        description="Failure statistics of a saved bank over the grid of "
+                                    "pendulums.")
+    ev.add_argument("bank", metavar="BANK",
+                    help="bank folder (ferl_ctrl.pretrained layout) or shipped name "
+                         "(e.g. pendulum-c10)")
+    ev.add_argument("--json", default=None, metavar="FILE",
+                    help="write the statistics to this file (its folder must exist)")
+    ev.add_argument("--out", default=None, metavar="DIR",
+                    help="folder for the figures and table, created if missing")
+    ev.add_argument("--grid", type=_positive_int, default=40, metavar="N",
+                    help="plants per axis, an integer >= 1 (default: %(default)s)")
+    rep = sub.add_parser("reproduce", help="regenerate a result of the paper",
+                         description="Regenerate a result of the paper.")
+    rep.add_argument("name", choices=REPRODUCE, metavar="NAME",
+                     help="the result: " + ", ".join(REPRODUCE))
+    rep.add_argument("--out", default=None, metavar="DIR",
+                     help="output folder, created if missing (default: out/NAME)")
+    rep.add_argument("--trials-dir", default=None, metavar="DIR",
+                     help="failures-*: also evaluate the banks pendulum-cK-s<seed> (and "
+                          "pendulum-dr-s<seed>) found in this folder, made by "
+                          "'ferl train --seed S'")
+    return parser
+
+
+def _train_paths(argv):
+    """The output folders given to ``ferl train`` (checked before training)."""
+    pre = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    pre.add_argument("--out", default=None)
+    pre.add_argument("--checkpoint-dir", default=None)
+    known, _ = pre.parse_known_args(argv)
+    return {"--out": known.out, "--checkpoint-dir": known.checkpoint_dir}
+
+
+def _run(argv, user_paths):
+    if argv[:1] == ["train"]:
+        from .experiments.pretrain import main as train_main
+
+        if not {"-h", "--help"} & set(argv[1:]):
+            for option, path in _train_paths(argv[1:]).items():
+                if path is not None:
+                    user_paths.append(path)
+                    _check_out_dir(path, option)
+        return train_main(argv[1:])
+    args = _parser().parse_args(argv)
+    for name in ("bank", "json", "out", "trials_dir"):
+        if getattr(args, name, None):
+            user_paths.append(getattr(args, name))
+    if args.command == "demo":
+        from .experiments.demo import run_demo
+
+        _check_out_dir(args.out, "--out")
+        run_demo(args.out)
+        return 0
+    if args.command == "evaluate":
+        return _evaluate(args)
+    return _reproduce(args)
+
+
+def _on_user_path(err, user_paths):
+    """Whether an ``OSError`` concerns a path given on the command line (or below it)."""
+    names = [getattr(err, "filename", None), getattr(err, "filename2", None)]
+    for name in names:
+        if not isinstance(name, (str, bytes, os.PathLike)):
+            continue
+        name = os.path.abspath(os.fsdecode(name))
+        for path in user_paths:
+            path = os.path.abspath(path)
+            if name == path or name.startswith(path.rstrip(os.sep) + os.sep):
+                return True
+    return False
+
+
 def main(argv=None):
     """Entry point of ``ferl``.
+
+    A :class:`ferl_ctrl.FerlError`, or an ``OSError`` (missing file, no
+    permission, ...) on a path given on the command line, is printed as one
+    line ``ferl: error: ...`` and gives exit status 2; Ctrl-C gives one line
+    and status 130.  Any other exception is a bug and keeps its traceback.
 
     Parameters
     ----------
@@ -104,36 +300,23 @@ def main(argv=None):
     int
         Exit status.
     """
-    argv = sys.argv[1:] if argv is None else list(argv)
-    if argv[:1] == ["train"]:
-        from .experiments.pretrain import main as train_main
-
-        return train_main(argv[1:])
-    parser = argparse.ArgumentParser(prog="ferl", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="short demo of the pipeline: a figure and a table")
-    demo.add_argument("--out", default="out/demo", help="output folder")
-    sub.add_parser("train", help="train a pendulum bank (see ferl train --help)")
-    ev = sub.add_parser("evaluate", help="failure statistics of a saved bank")
-    ev.add_argument("bank", help="bank folder or shipped name (e.g. pendulum-c10)")
-    ev.add_argument("--json", default=None, help="write the statistics to this file")
-    ev.add_argument("--out", default=None, help="folder for the figures and table")
-    ev.add_argument("--grid", type=int, default=40, help="plants per axis")
-    rep = sub.add_parser("reproduce", help="regenerate a result of the paper")
-    rep.add_argument("name", choices=REPRODUCE)
-    rep.add_argument("--out", default=None)
-    rep.add_argument("--trials-dir", default=None,
-                     help="failures-*: also evaluate the banks pendulum-cK-s<seed> (and "
-                          "pendulum-dr-s<seed>) found here, made by `ferl train --seed S`")
-    args = parser.parse_args(argv)
-    if args.command == "demo":
-        from .experiments.demo import run_demo
-
-        run_demo(args.out)
-        return 0
-    if args.command == "evaluate":
-        return _evaluate(args)
-    return _reproduce(args)
+    argv = sys.argv[1:] if argv is None else [os.fspath(a) for a in argv]
+    user_paths = []
+    try:
+        return _run(argv, user_paths)
+    except KeyboardInterrupt:
+        print("ferl: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except FerlError as err:
+        message = " ".join(str(err).split()) or type(err).__name__
+        print(f"ferl: error: {message}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as err:
+        if not _on_user_path(err, user_paths):
+            raise
+        reason = err.strerror or type(err).__name__
+        print(f"ferl: error: {reason}: {os.fsdecode(err.filename)!r}", file=sys.stderr)
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":  # pragma: no cover
