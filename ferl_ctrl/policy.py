@@ -18,7 +18,7 @@ weights in safetensors, everything else in JSON, so loading never runs code.
 import numpy as np
 import torch
 
-from ._validate import _show, batch, choice, finite_array, positive_int
+from ._validate import _show, batch, choice, finite_array, positive_int, real_check
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .observations import (
     OBSERVATIONS,
@@ -88,6 +88,7 @@ class Policy:
 
     def observe(self, x):
         """Observation of states ``x`` (N, n_x), width checked."""
+        real_check(x, "states")
         xb = np.asarray(x, dtype=float)
         if xb.ndim != 2:
             raise FerlDimension(f"states must have shape (N, n_x), got {xb.shape}")
@@ -104,6 +105,7 @@ class Policy:
         xb = finite_array(x, "states")
         single = xb.ndim == 1
         out = np.asarray(self._act_obs(self.observe(xb[None] if single else xb)), dtype=float)
+        _check_actions(out, self)
         return out[0] if single else out
 
     def __call__(self, x, psi=None):
@@ -138,6 +140,17 @@ class Policy:
                 f"observation={self.observation!r})")
 
 
+def _check_actions(u, who):
+    """Raise FerlValueError if actions are NaN/inf (overflow inside a policy)."""
+    if not np.all(np.isfinite(u)):
+        rows = np.flatnonzero(~np.all(np.isfinite(u.reshape(u.shape[0], -1)), axis=1)) \
+            if u.ndim >= 1 and u.shape[0] else []
+        raise FerlValueError(
+            f"{who!r} produced non-finite actions for state rows {list(rows)[:5]} (overflow "
+            f"of its weights or gains on these states); accepted: finite actions"
+        )
+
+
 class LinearPolicy(Policy):
     """State feedback ``u = u_ref - K (o(x) - x_ref)``, saturated.
 
@@ -167,8 +180,9 @@ class LinearPolicy(Policy):
                  metadata=None):
         K = finite_array(K, "K")
         K = K.reshape(1, -1) if K.ndim == 1 else K
-        if K.ndim != 2:
-            raise FerlDimension(f"K must have shape (n_act, obs_dim), got {K.shape}")
+        if K.ndim != 2 or K.shape[0] < 1 or K.shape[1] < 1:
+            raise FerlDimension(f"K must have shape (n_act, obs_dim) with n_act >= 1 and "
+                                f"obs_dim >= 1, got shape {K.shape}")
         self._init_common(K.shape[0], u_max, observation, metadata)
         self.K = K.copy()
         self.obs_dim = K.shape[1]
@@ -227,6 +241,10 @@ class MLPPolicy(Policy):
 
     def __init__(self, weights, biases, hidden_activation="relu", output_activation="tanh",
                  u_max=None, observation="pendulum_cos_sin", metadata=None):
+        for what, seq in (("weights", weights), ("biases", biases)):
+            if isinstance(seq, (np.ndarray, torch.Tensor, str)) or not hasattr(seq, "__len__"):
+                raise FerlArgument(f"{what} must be a list of per-layer arrays, got "
+                                   f"{type(seq).__name__}")
         if len(weights) != len(biases) or len(weights) == 0:
             raise FerlDimension(
                 f"weights and biases must be non-empty lists of one length, got "
@@ -234,16 +252,24 @@ class MLPPolicy(Policy):
             )
         Ws, bs = [], []
         for i, (W, b) in enumerate(zip(weights, biases)):
-            W = np.asarray(W.detach().cpu() if isinstance(W, torch.Tensor) else W, np.float64)
-            b = np.asarray(b.detach().cpu() if isinstance(b, torch.Tensor) else b, np.float64)
-            if W.ndim != 2 or b.shape != (W.shape[0],) or \
+            W = W.detach().cpu().numpy() if isinstance(W, torch.Tensor) else W
+            b = b.detach().cpu().numpy() if isinstance(b, torch.Tensor) else b
+            W, b = finite_array(W, f"weights[{i}]"), finite_array(b, f"biases[{i}]")
+            if W.ndim != 2 or b.shape != (W.shape[0],) or min(W.shape, default=0) < 1 or \
                     (i > 0 and W.shape[1] != Ws[-1].shape[0]):
                 raise FerlDimension(
                     f"layer {i}: weight shape {W.shape} and bias shape {b.shape} do not chain "
                     f"(W_i must be (out, in) with in = previous out, b_i (out,))"
                 )
-            Ws.append(finite_array(W, f"weights[{i}]"))
-            bs.append(finite_array(b, f"biases[{i}]"))
+            f32 = float(np.finfo(np.float32).max)
+            for what, arr in ((f"weights[{i}]", W), (f"biases[{i}]", b)):
+                if np.any(np.abs(arr) > f32):
+                    raise FerlValueError(
+                        f"{what} has values beyond the float32 range (|v| <= {f32:.3g}) the "
+                        f"policy is evaluated in, e.g. {_show(arr[np.abs(arr) > f32][:1])}"
+                    )
+            Ws.append(W)
+            bs.append(b)
         self.hidden_activation = choice(hidden_activation, "hidden_activation", _ACTIVATIONS)
         self.output_activation = choice(output_activation, "output_activation",
                                         ("tanh", "identity"))
@@ -291,7 +317,11 @@ class MLPPolicy(Policy):
                 if i < len(self.weights) - 1:
                     h = _apply(h, self.hidden_activation)
             u = h.double().numpy()
-        return self._out(u)
+        out = self._out(u)
+        if not np.all(np.isfinite(out)):        # float32 overflow: redo in float64
+            with torch.no_grad():
+                out = self._torch_act_obs(torch.as_tensor(np.asarray(obs, np.float64))).numpy()
+        return out
 
     def _out(self, z):
         if self.output_activation == "tanh":
@@ -401,7 +431,9 @@ class CallablePolicy(Policy):
         self.obs_dim = None if obs_dim is None else positive_int(obs_dim, "obs_dim")
 
     def _act_obs(self, obs):
-        u = np.asarray(self.fn(obs), dtype=float)
+        u = self.fn(obs)
+        real_check(u, "fn(obs)")
+        u = np.asarray(u, dtype=float)
         if u.ndim == 1 and self.n_act == 1:
             u = u[:, None]
         if u.shape != (obs.shape[0], self.n_act):
@@ -555,6 +587,8 @@ class PolicyBank:
         """Actions of every policy, shape (K, N, n_act), for states ``x`` (N, n_x)."""
         xb, _ = batch(x, np.shape(x)[-1] if np.ndim(x) else 1, "states")
         n = xb.shape[0]
+        if n == 0:
+            return np.empty((len(self.policies), 0, self.n_act))
         out = self._out.get(n)
         if out is None:
             out = self._out = {n: np.empty((len(self.policies), n, self.n_act))}
@@ -568,7 +602,12 @@ class PolicyBank:
                 if obs.shape[1] != impl.n_in:
                     raise FerlDimension(f"MLPs take observations of width {impl.n_in} "
                                         f"({obs_name!r}), got {obs.shape[1]}")
-                out[idx] = impl.act(obs)
+                u = impl.act(obs)
+                bad = ~np.all(np.isfinite(u), axis=(1, 2))
+                if np.any(bad):                 # float32 overflow: redo those in float64
+                    for j in np.flatnonzero(bad):
+                        u[j] = self.policies[idx[j]]._act_obs(obs)
+                out[idx] = u
             elif kind == "linear":
                 K, x_ref, u_ref, u_max = impl
                 if obs.shape[1] != K.shape[2]:
@@ -579,6 +618,12 @@ class PolicyBank:
                 out[idx] = np.clip(u, -u_max[:, None, :], u_max[:, None, :])
             else:
                 out[idx[0]] = impl._act_obs(impl.observe(xb))
+        if not np.all(np.isfinite(out)):
+            bad = np.flatnonzero(~np.all(np.isfinite(out), axis=(1, 2)))
+            raise FerlValueError(
+                f"PolicyBank: policies {bad[:5].tolist()} produced non-finite actions "
+                f"(overflow of their weights or gains); accepted: finite actions"
+            )
         return out.copy()
 
     def jacobians(self, x):
