@@ -22,9 +22,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validate import _show, batch, positive, positive_int
+from ._validate import _show, batch, finite_array, positive, positive_int, real_check
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import as_param_array
+from .plant import Plant
 
 __all__ = ["RolloutResult", "rollout", "evaluate_schedule"]
 
@@ -118,7 +119,13 @@ def evaluate_schedule(schedule, t, base):
     if schedule is None:
         return base
     if callable(schedule):
-        out = np.asarray(schedule(t, base), dtype=float)
+        out = schedule(t, base)
+        real_check(out, f"schedule(t={t})")
+        try:
+            out = np.asarray(out, dtype=float)
+        except (TypeError, ValueError) as err:
+            raise FerlArgument(f"schedule(t={t}) must return an array of parameters of shape "
+                               f"{base.shape}, got {_show(out)}") from err
         if out.ndim == 1 and out.shape == base.shape[1:]:
             out = np.broadcast_to(out, base.shape).copy()
         if out.shape != base.shape or not np.all(np.isfinite(out)):
@@ -152,12 +159,30 @@ def _compile_schedule(schedule, names, base):
                 raise FerlArgument(
                     f"schedule[{name!r}] entries must be (time, value) pairs, got {item!r}"
                 ) from err
-            value = np.asarray(value, dtype=float)
-            if not np.all(np.isfinite(value)) or np.any(value <= 0):
+            if isinstance(t0, (bool, np.bool_)) or isinstance(t0, (str, bytes)):
+                raise FerlArgument(f"schedule[{name!r}] event time must be a real number, got "
+                                   f"{t0!r}")
+            try:
+                t0 = float(finite_array(t0, f"schedule[{name!r}] event time").reshape(()))
+            except FerlValueError as err:
+                raise FerlValueError(
+                    f"schedule[{name!r}] event time must be finite (an event at {t0!r} would "
+                    f"never fire), got {t0!r}"
+                ) from err
+            except ValueError as err:
+                raise FerlDimension(f"schedule[{name!r}] event time must be a scalar, got "
+                                    f"{_show(t0)}") from err
+            value = finite_array(value, f"schedule[{name!r}] value")
+            if np.any(value <= 0):
                 raise FerlValueError(
                     f"schedule[{name!r}] values must be finite and > 0, got {_show(value)}"
                 )
-            events.append((float(t0), j, np.broadcast_to(value, base.shape[:1]).copy()))
+            if value.ndim > 1 or value.size not in (1, base.shape[0]):
+                raise FerlDimension(
+                    f"schedule[{name!r}] value must be a scalar or one per plant "
+                    f"({base.shape[0]},), got {_show(value)} of shape {value.shape}"
+                )
+            events.append((t0, j, np.broadcast_to(value.reshape(-1), base.shape[:1]).copy()))
     events.sort(key=lambda e: e[0])
 
     def f(t, psi0):
@@ -218,6 +243,9 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     """
     if kwargs:
         raise FerlArgument(f"rollout() got unknown keyword(s) {sorted(kwargs)!r}")
+    if not isinstance(plant, Plant):
+        raise FerlArgument(f"plant must be a ferl_ctrl.Plant (e.g. pendulum.plant()), got "
+                           f"{type(plant).__name__}")
     if not callable(controller):
         raise FerlArgument(
             f"controller must be callable (x, psi) -> u, got {type(controller).__name__}"
@@ -238,8 +266,14 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     pb = np.repeat(pb, n, axis=0) if pb.shape[0] == 1 else pb
     sched = _compile_schedule(schedule, plant.param_names, pb)
     if noise_std is not None:
-        noise_std = np.broadcast_to(np.asarray(noise_std, float), (plant.n_states,))
-        if np.any(noise_std < 0) or not np.all(np.isfinite(noise_std)):
+        noise_std = finite_array(noise_std, "noise_std")
+        if noise_std.ndim > 1 or noise_std.size not in (1, plant.n_states):
+            raise FerlDimension(
+                f"noise_std must be a scalar or one value per state ({plant.n_states},) "
+                f"{plant.state_names}, got {_show(noise_std)} of shape {noise_std.shape}"
+            )
+        noise_std = np.broadcast_to(noise_std.reshape(-1), (plant.n_states,))
+        if np.any(noise_std < 0):
             raise FerlValueError(f"noise_std must be finite and >= 0, got {_show(noise_std)}")
     rng = np.random.default_rng(seed)
 
@@ -266,7 +300,16 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
         y = x if noise_std is None else x + rng.standard_normal(x.shape) * noise_std
         if meas is not None:
             meas[:, k] = y
-        u = np.asarray(controller(y, psi), dtype=float)
+        u = controller(y, psi)
+        if getattr(u, "dtype", None) is None or u.dtype.kind not in "fiu":
+            real_check(u, "controller output")
+            try:
+                u = np.asarray(u, dtype=float)
+            except (TypeError, ValueError) as err:
+                raise FerlArgument(f"controller must return numbers (N, {n_u}), got "
+                                   f"{_show(u)}") from err
+        else:
+            u = np.asarray(u, dtype=float)
         if u.ndim == 1 and n_u == 1 and u.shape[0] == n:
             u = u[:, None]
         if u.shape != (n, n_u):
