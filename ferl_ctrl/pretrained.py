@@ -23,16 +23,18 @@ True
 (1, 'slung_load_tracking')
 """
 
-import json
 import os
-import tempfile
 from dataclasses import dataclass
 
-from .exceptions import FerlValueError
+from . import _policy_io as io
+from .exceptions import FerlArgument, FerlError, FerlValueError
 from .fuzzy import FuzzyPartition
 from .policy import PolicyBank
 
 __all__ = ["Pretrained", "available", "load", "save", "root"]
+
+MANIFEST, PARTITION, BANK = "manifest.json", "partition.json", "bank"
+_FILES = (MANIFEST, PARTITION) + tuple(f"{BANK}/{n}" for n in io.BANK_FILES)
 
 
 def root():
@@ -57,12 +59,15 @@ def available():
     base = root()
     if not os.path.isdir(base):
         return []
-    return sorted(d for d in os.listdir(base)
-                  if os.path.isfile(os.path.join(base, d, "manifest.json")))
+    return sorted(d for d in os.listdir(base) if not d.startswith(".")
+                  and os.path.isfile(os.path.join(base, d, MANIFEST)))
 
 
 def load(name, path=None):
     """Load a shipped (or any saved) bank by name.
+
+    Reads only JSON and safetensors (never runs code), and reads one version
+    of the folder: a concurrent :func:`save` is seen entirely or not at all.
 
     Parameters
     ----------
@@ -74,30 +79,56 @@ def load(name, path=None):
     Returns
     -------
     Pretrained
+
+    Raises
+    ------
+    FerlValueError
+        Unknown name; a folder that is missing, lacks ``manifest.json`` or the
+        bank, or holds invalid JSON, a corrupt bank, or a partition that does
+        not match the bank (the message names the file).
     """
-    folder = path if path is not None else os.path.join(root(), str(name))
-    if path is None and name not in available():
-        raise FerlValueError(f"no pretrained bank {name!r}; shipped: {available()}")
-    with open(os.path.join(folder, "manifest.json")) as fh:
-        manifest = json.load(fh)
-    bank = PolicyBank.load(os.path.join(folder, "bank"))
-    part_file = os.path.join(folder, "partition.json")
+    if path is None:
+        if not isinstance(name, str) or name not in available():
+            raise FerlValueError(f"no pretrained bank {name!r}; shipped: {available()}")
+        folder = os.path.join(root(), name)
+    else:
+        folder = io._fspath(path, "path")
+    files = io.read_snapshot(folder, _FILES, MANIFEST, "pretrained")
+    mpath = os.path.join(folder, MANIFEST)
+    if files[MANIFEST] is None:
+        raise FerlValueError(f"{folder!r} is not a pretrained folder: no {MANIFEST} (it holds "
+                             f"{MANIFEST}, {BANK}/ and optionally {PARTITION})")
+    manifest = io.parse_json(files[MANIFEST], mpath)
+    if not isinstance(manifest, dict):
+        raise FerlValueError(f"{mpath}: must hold a JSON object, got "
+                             f"{type(manifest).__name__}")
+    bank_dir = os.path.join(folder, BANK)
+    bank = io.bank_from_files(PolicyBank, bank_dir, files[f"{BANK}/{io.JSON_NAME}"],
+                              files[f"{BANK}/{io.WEIGHTS_NAME}"])
     partition = None
-    if os.path.isfile(part_file):
-        with open(part_file) as fh:
-            partition = FuzzyPartition.from_dict(json.load(fh))
+    if files[PARTITION] is not None:
+        ppath = os.path.join(folder, PARTITION)
+        try:
+            partition = FuzzyPartition.from_dict(io.parse_json(files[PARTITION], ppath))
+        except FerlValueError:
+            raise
+        except (FerlError, TypeError, ValueError, KeyError) as err:
+            raise FerlValueError(f"{ppath}: not a valid FuzzyPartition ({err})") from None
+        if partition.n_clusters != len(bank):
+            raise FerlValueError(f"{ppath}: {partition.n_clusters} centres, but the bank "
+                                 f"holds {len(bank)} policies")
     return Pretrained(str(name), bank, partition, manifest)
 
 
-def _atomic_json(obj, path):
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        json.dump(obj, fh, indent=2)
-    os.replace(tmp, path)
-
-
 def save(folder, bank, partition=None, manifest=None):
-    """Write a bank, its partition and a manifest in the shipped layout.
+    """Write a bank, its partition and a manifest in the shipped layout, atomically.
+
+    Everything is validated and encoded first, then written into a fresh
+    hidden folder next to ``folder`` and swapped in: a reader sees the old or
+    the new version, never a mix, and a failed or killed save leaves the old
+    one.  An existing ``folder`` is replaced entirely (a ``partition.json`` of
+    the old version does not survive a save with ``partition=None``); it must
+    be empty or a pretrained folder.  Files are readable by everyone (0644).
 
     Parameters
     ----------
@@ -105,14 +136,33 @@ def save(folder, bank, partition=None, manifest=None):
         Created if missing.
     bank : PolicyBank
     partition : FuzzyPartition, optional
+        Must have one centre per policy.
     manifest : dict, optional
         JSON-serialisable description (task, algorithm, config, figures).
     """
-    os.makedirs(folder, exist_ok=True)
-    bank.save(os.path.join(folder, "bank"))
+    folder = io._fspath(folder, "folder")
+    files = {f"{BANK}/{n}": data for n, data in io.bank_files(bank).items()}
     if partition is not None:
-        _atomic_json(partition.to_dict(), os.path.join(folder, "partition.json"))
-    _atomic_json(manifest or {}, os.path.join(folder, "manifest.json"))
-    for base, _, files in os.walk(folder):     # shipped data: readable by everyone
-        for f in files:
-            os.chmod(os.path.join(base, f), 0o644)
+        if not isinstance(partition, FuzzyPartition):
+            raise FerlArgument(f"partition must be a FuzzyPartition or None, got "
+                                  f"{type(partition).__name__}")
+        if partition.n_clusters != len(bank):
+            raise FerlValueError(f"partition has {partition.n_clusters} centres but the bank "
+                                 f"{len(bank)} policies; they must match")
+        files[PARTITION] = io.dumps(partition.to_dict(), "partition", indent=2).encode()
+    if manifest is not None and not isinstance(manifest, dict):
+        raise FerlArgument(f"manifest must be a dict or None, got "
+                              f"{type(manifest).__name__}")
+    files[MANIFEST] = io.dumps(manifest or {}, "manifest", indent=2).encode()
+    io.check_replaceable(folder, {MANIFEST, PARTITION, BANK}, "pretrained folder")
+
+    def write(tmp):
+        io.write_files(tmp, files)
+        for base, dirs, names in os.walk(tmp):     # shipped data: readable by everyone
+            for d in dirs:
+                os.chmod(os.path.join(base, d), 0o755)
+            for f in names:
+                os.chmod(os.path.join(base, f), 0o644)
+        os.chmod(tmp, 0o755)
+
+    io.write_folder(folder, write, MANIFEST)
