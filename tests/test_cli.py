@@ -1,0 +1,266 @@
+"""The ``ferl`` command line: one-line errors, exit codes, up-front path checks, help."""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+import ferl_ctrl as fc
+from ferl_ctrl import cli, pretrained
+from ferl_ctrl.cli import main
+
+FERL = os.path.join(os.path.dirname(sys.executable), "ferl")
+
+
+def _one_line_error(capsys, *needles):
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("ferl: error: "), err
+    assert "Traceback" not in err
+    for needle in needles:
+        assert needle in lines[0], (needle, err)
+    return lines[0]
+
+
+@pytest.fixture
+def no_evaluation(monkeypatch):
+    """Fail the test if the (long) evaluation is started."""
+    from ferl_ctrl.experiments import failures
+
+    def boom(*args, **kwargs):
+        raise AssertionError("the evaluation ran although an argument was bad")
+
+    monkeypatch.setattr(failures, "run_failure_stats", boom)
+
+
+def _small_bank(folder):
+    space = fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5))
+    part = fc.fcm(space.grid(4), 4, space=space, seed=0)
+    bank = fc.PolicyBank([fc.LinearPolicy([[400.0, 150.0]], u_max=50.0,
+                                          observation="pendulum_wrap") for _ in range(4)])
+    pretrained.save(folder, bank, part, {"algo": "lqr-like"})
+    return folder
+
+
+# --- version and help -------------------------------------------------------------
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"ferl {fc.__version__}"
+
+
+def _all_parsers(parser):
+    yield parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                yield from _all_parsers(sub)
+
+
+def test_every_option_has_help():
+    for parser in _all_parsers(cli._parser()):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                assert all(c.help for c in action._choices_actions), parser.prog
+                continue
+            assert action.help and action.help != argparse.SUPPRESS, \
+                (parser.prog, action.option_strings or action.dest)
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["demo", "--help"], ["evaluate", "--help"],
+                                  ["reproduce", "--help"]])
+def test_help_is_plain_text(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "usage: ferl" in out
+    for markup in ("``", ":mod:", ":class:", ":func:", "\\"):
+        assert markup not in out, (markup, out)
+
+
+def test_plain_converts_rst():
+    text = cli._plain("The ``ferl`` tool, see :mod:`ferl_ctrl.pretrained` and "
+                      ":class:`~ferl_ctrl.FuzzyEnsemble`, `x`, \\theta")
+    assert text == "The ferl tool, see ferl_ctrl.pretrained and ferl_ctrl.FuzzyEnsemble, " \
+                   "x, theta"
+
+
+# --- typed errors: one line, exit 2 -----------------------------------------------
+
+def test_unknown_bank(capsys):
+    assert main(["evaluate", "no-such-bank"]) == 2
+    _one_line_error(capsys, "'no-such-bank'", "pendulum-c10")
+
+
+def test_folder_without_manifest(tmp_path, capsys):
+    assert main(["evaluate", str(tmp_path)]) == 2
+    _one_line_error(capsys, "manifest.json", str(tmp_path))
+
+
+def test_bank_without_partition(capsys):
+    if "pendulum-dr" not in pretrained.available():
+        pytest.skip("pendulum-dr not shipped")
+    assert main(["evaluate", "pendulum-dr"]) == 2
+    _one_line_error(capsys, "partition.json", "'pendulum-dr'")
+
+
+@pytest.mark.parametrize("grid", ["0", "-3", "x", "2.5"])
+def test_bad_grid(grid, capsys, no_evaluation):
+    with pytest.raises(SystemExit) as exc:
+        main(["evaluate", "pendulum-c10", "--grid", grid])
+    assert exc.value.code == 2
+    _one_line_error(capsys, "--grid", repr(grid), ">= 1")
+
+
+def test_json_in_missing_folder_checked_before_the_work(tmp_path, capsys, no_evaluation):
+    target = str(tmp_path / "nonexistent" / "d" / "out.json")
+    assert main(["evaluate", "pendulum-c10", "--json", target]) == 2
+    _one_line_error(capsys, "--json", target, "does not exist")
+
+
+def test_json_is_a_folder(tmp_path, capsys, no_evaluation):
+    assert main(["evaluate", "pendulum-c10", "--json", str(tmp_path)]) == 2
+    _one_line_error(capsys, "--json", "is a folder")
+
+
+@pytest.mark.parametrize("command", [["evaluate", "pendulum-c10"], ["demo"],
+                                     ["reproduce", "time-varying"], ["train"]])
+def test_out_is_a_file(command, tmp_path, capsys, no_evaluation, monkeypatch):
+    from ferl_ctrl.experiments import demo, pretrain
+
+    monkeypatch.setattr(demo, "run_demo", lambda *a, **k: pytest.fail("demo ran"))
+    monkeypatch.setattr(pretrain, "main", lambda *a, **k: pytest.fail("training ran"))
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    for out in (afile, afile / "sub"):
+        assert main(command + ["--out", str(out)]) == 2
+        _one_line_error(capsys, "--out", repr(str(out)))
+
+
+def test_out_checked_before_the_work_and_created(tmp_path, capsys):
+    bank = _small_bank(tmp_path / "bank")
+    out = tmp_path / "new" / "deeper"
+    target = tmp_path / "s.json"
+    assert main(["evaluate", str(bank), "--grid", "2", "--out", str(out),
+                 "--json", str(target)]) == 0
+    assert (out / "failures.json").is_file()
+    assert json.loads(target.read_text())["config"]["grid"] == 2
+    assert "| ferl " in capsys.readouterr().out
+
+
+def test_trials_dir_missing(tmp_path, capsys, no_evaluation):
+    missing = str(tmp_path / "nope")
+    assert main(["reproduce", "failures-c10", "--trials-dir", missing,
+                 "--out", str(tmp_path / "o")]) == 2
+    _one_line_error(capsys, "--trials-dir", repr(missing))
+
+
+def test_ferl_error_from_train_is_one_line(monkeypatch, tmp_path, capsys):
+    from ferl_ctrl.experiments import pretrain
+
+    def bad(argv):
+        raise fc.FerlValueError("total_steps=1 is less than one episode\n of 400 steps")
+
+    monkeypatch.setattr(pretrain, "main", bad)
+    assert main(["train", "--steps", "1", "--out", str(tmp_path / "t")]) == 2
+    _one_line_error(capsys, "total_steps=1", "of 400 steps")
+    assert not (tmp_path / "t").exists()
+
+
+def test_train_out_is_checked_before_training(monkeypatch, tmp_path, capsys):
+    from ferl_ctrl.experiments import pretrain
+
+    monkeypatch.setattr(pretrain, "main", lambda *a, **k: pytest.fail("training ran"))
+    afile = tmp_path / "f"
+    afile.write_text("")
+    assert main(["train", "--out=" + str(afile)]) == 2
+    _one_line_error(capsys, "--out")
+    assert main(["train", "--out", str(tmp_path / "ok"), "--checkpoint-dir",
+                 str(afile / "x")]) == 2
+    _one_line_error(capsys, "--checkpoint-dir")
+
+
+@pytest.mark.parametrize("argv", [[], ["bogus"], ["reproduce", "nonsense"],
+                                  ["evaluate"], ["demo", "--unknown"]])
+def test_usage_errors_are_one_line(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    _one_line_error(capsys, "--help")
+
+
+# --- other exceptions ---------------------------------------------------------------
+
+def test_keyboard_interrupt_exits_130(monkeypatch, tmp_path, capsys):
+    from ferl_ctrl.experiments import demo
+
+    def interrupted(out):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(demo, "run_demo", interrupted)
+    assert main(["demo", "--out", str(tmp_path / "d")]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == "ferl: interrupted"
+
+
+def test_os_error_on_a_user_path_is_one_line(monkeypatch, tmp_path, capsys):
+    from ferl_ctrl.experiments import demo
+
+    def denied(out):
+        raise PermissionError(13, "Permission denied", os.path.join(out, "demo.png"))
+
+    monkeypatch.setattr(demo, "run_demo", denied)
+    assert main(["demo", "--out", str(tmp_path / "d")]) == 2
+    _one_line_error(capsys, "Permission denied", "demo.png")
+
+
+def test_os_error_elsewhere_keeps_its_traceback(monkeypatch, tmp_path):
+    from ferl_ctrl.experiments import demo
+
+    def missing(out):
+        raise FileNotFoundError(2, "No such file or directory", "/somewhere/internal.bin")
+
+    monkeypatch.setattr(demo, "run_demo", missing)
+    with pytest.raises(FileNotFoundError):
+        main(["demo", "--out", str(tmp_path / "d")])
+
+
+def test_bugs_keep_their_traceback(monkeypatch, tmp_path):
+    from ferl_ctrl.experiments import demo
+
+    def bug(out):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(demo, "run_demo", bug)
+    with pytest.raises(ZeroDivisionError):
+        main(["demo", "--out", str(tmp_path / "d")])
+
+
+# --- the installed script -----------------------------------------------------------
+
+def _ferl(*args, cwd=None):
+    if not os.path.exists(FERL):
+        pytest.skip("the ferl script is not installed next to the interpreter")
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    return subprocess.run([FERL, *args], capture_output=True, text=True, timeout=120,
+                          cwd=cwd, env=env)
+
+
+def test_script_version():
+    proc = _ferl("--version")
+    assert proc.returncode == 0 and proc.stdout.strip() == f"ferl {fc.__version__}"
+
+
+def test_script_error_is_one_line(tmp_path):
+    proc = _ferl("evaluate", "pendulum-c10", "--json", str(tmp_path / "no" / "o.json"))
+    assert proc.returncode == 2
+    assert proc.stderr.strip().startswith("ferl: error: --json"), proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+    assert proc.stdout == ""
