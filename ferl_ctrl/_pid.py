@@ -25,7 +25,7 @@ import numbers
 import control as ct
 import numpy as np
 
-from ._validate import _show, choice, finite_array, positive
+from ._validate import _show, choice, finite_array, finite_scalar, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["PID", "create_pid_iosystem"]
@@ -36,10 +36,25 @@ def _wrap(a):
 
 
 def _gain(value, name):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value) \
-            or value < 0:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise FerlArgument(f"{name} must be a finite real >= 0, got {_show(value)} "
+                           f"({type(value).__name__})")
+    if not np.isfinite(value) or value < 0:
         raise FerlValueError(f"{name} must be a finite real >= 0, got {_show(value)}")
     return float(value)
+
+
+def _int(value, name, minimum=0):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise FerlArgument(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if value < minimum:
+        raise FerlValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _finite_signal(value, name):
+    """A real, finite float array (set points, measurements)."""
+    return finite_array(value, name)
 
 
 class PID:
@@ -117,28 +132,43 @@ class PID:
                 tt = self.dt
             tt = max(tt, self.dt)
         self.tt = positive(tt, "tt")
-        self.u_max = np.inf if u_max is None else float(finite_array(u_max, "u_max"))
-        self.u_min = -self.u_max if u_min is None else float(finite_array(u_min, "u_min"))
+        self.u_max = np.inf if u_max is None else finite_scalar(u_max, "u_max")
+        self.u_min = -self.u_max if u_min is None else finite_scalar(u_min, "u_min")
         if not self.u_min < self.u_max:
             raise FerlValueError(f"need u_min < u_max, got u_min = {self.u_min}, "
                                  f"u_max = {self.u_max}")
-        self.b = float(finite_array(b, "b"))
-        if sign not in (1, -1):
+        self.b = finite_scalar(b, "b")
+        if isinstance(sign, (bool, np.bool_)) or not isinstance(sign, numbers.Real) or \
+                sign not in (1, -1):
             raise FerlValueError(f"sign must be 1 or -1, got {sign!r}")
         self.sign = float(sign)
-        if not isinstance(measurement, numbers.Integral) or measurement < 0:
-            raise FerlArgument(f"measurement must be a state column index >= 0, got "
-                               f"{measurement!r}")
-        self.measurement = int(measurement)
+        self.measurement = _int(measurement, "measurement (state column index)")
         self.wrap = bool(wrap)
-        if not (isinstance(n_inputs, numbers.Integral) and 0 <= input_index < n_inputs):
+        n_inputs = _int(n_inputs, "n_inputs", 1)
+        input_index = _int(input_index, "input_index")
+        if not input_index < n_inputs:
             raise FerlValueError(f"need 0 <= input_index < n_inputs, got {input_index!r} and "
                                  f"{n_inputs!r}")
-        self.n_inputs, self.input_index = int(n_inputs), int(input_index)
+        self.n_inputs, self.input_index = n_inputs, input_index
         self.n_act = self.n_inputs
         self.setpoint = setpoint
         self._state = None
         self._k = 0
+
+    @property
+    def setpoint(self):
+        """Set point r: a finite scalar, an (N,) array or a callable ``f(t) -> r``."""
+        return self._setpoint
+
+    @setpoint.setter
+    def setpoint(self, value):
+        if not callable(value):
+            arr = _finite_signal(value, "setpoint")
+            if arr.ndim > 1:
+                raise FerlDimension(f"setpoint must be a scalar, an (N,) array or a callable "
+                                    f"f(t) -> r, got shape {arr.shape}")
+            value = float(arr) if arr.ndim == 0 else arr.copy()
+        self._setpoint = value
 
     # ---------------------------------------------------------------- state
     def reset(self, x0=None, psi0=None, y0=None):
@@ -153,12 +183,17 @@ class PID:
             Initial measurement, used when ``x0`` is not given.
         """
         if x0 is not None:
-            xb = np.atleast_2d(np.asarray(x0, dtype=float))
+            xb = np.atleast_2d(_finite_signal(x0, "x0"))
+            if xb.ndim != 2 or self.measurement >= xb.shape[1]:
+                raise FerlDimension(f"x0 must be (N, n_x) with n_x > measurement column "
+                                    f"{self.measurement}, got shape {xb.shape}")
             y0 = xb[:, self.measurement]
         if y0 is None:
             self._state = None
         else:
-            y0 = np.atleast_1d(np.asarray(y0, dtype=float)).copy()
+            y0 = np.atleast_1d(_finite_signal(y0, "y0")).copy()
+            if y0.ndim != 1:
+                raise FerlDimension(f"y0 must be a scalar or (N,), got shape {y0.shape}")
             self._state = {"i": np.zeros_like(y0), "d": np.zeros_like(y0), "y_prev": y0}
         self._k = 0
         return self
@@ -169,13 +204,17 @@ class PID:
         return self._state
 
     def _r(self, n):
-        r = self.setpoint(self._k * self.dt) if callable(self.setpoint) else self.setpoint
-        r = np.asarray(r, dtype=float)
+        sp = self._setpoint
+        if callable(sp):
+            t = self._k * self.dt
+            r = _finite_signal(sp(t), f"setpoint(t={t:g})")
+        else:
+            r = np.asarray(sp)
         if r.ndim == 0:
             return np.full(n, float(r))
-        r = r.reshape(-1)
-        if r.shape != (n,) or not np.all(np.isfinite(r)):
-            raise FerlDimension(f"setpoint must be a finite scalar or ({n},), got {_show(r)}")
+        if r.shape != (n,):
+            raise FerlDimension(f"setpoint must be a finite scalar or ({n},) for {n} loops, "
+                                f"got {_show(r)} of shape {r.shape}")
         return r
 
     # ---------------------------------------------------------------- law
@@ -207,13 +246,19 @@ class PID:
         ndarray (N,)
             The PID output (before ``sign``), saturated.
         """
-        y = np.atleast_1d(np.asarray(y, dtype=float))
-        if not np.all(np.isfinite(y)):
-            raise FerlValueError(f"PID measurement must be finite, got {_show(y)}")
+        y = np.atleast_1d(_finite_signal(y, "y (PID measurement)"))
+        if y.ndim != 1:
+            raise FerlDimension(f"y must be a scalar or (N,) measurements, got shape {y.shape}")
         if self._state is None or self._state["i"].shape != y.shape:
             self.reset(y0=y)
-        r = self._r(y.shape[0]) if r is None else np.broadcast_to(
-            np.asarray(r, dtype=float), y.shape)
+        if r is None:
+            r = self._r(y.shape[0])
+        else:
+            r = _finite_signal(r, "r (set point)")
+            if r.ndim > 1 or r.size not in (1, y.shape[0]):
+                raise FerlDimension(f"r must be a scalar or ({y.shape[0]},) like y, got "
+                                    f"{_show(r)} of shape {r.shape}")
+            r = np.broadcast_to(r.reshape(-1), y.shape)
         s = self._state
         u, s["i"], s["d"], _ = self.law(r, y, s["i"], s["d"], s["y_prev"])
         s["y_prev"] = y.copy()
@@ -222,7 +267,9 @@ class PID:
 
     def __call__(self, x, psi=None):
         """Plant inputs (N, n_inputs) from plant states ``x`` (N, n_x)."""
-        xb = np.atleast_2d(np.asarray(x, dtype=float))
+        xb = np.atleast_2d(_finite_signal(x, "states"))
+        if xb.ndim != 2:
+            raise FerlDimension(f"states must have shape (N, n_x), got {xb.shape}")
         if self.measurement >= xb.shape[1]:
             raise FerlDimension(f"measurement column {self.measurement} is outside the state "
                                 f"of width {xb.shape[1]}")
@@ -280,6 +327,8 @@ def create_pid_iosystem(kp=1.0, ki=0.0, kd=0.0, dt=0.05, name=None, inputs=None,
         raise FerlArgument(f"create_pid_iosystem() got unknown keyword(s) {bad}; PID options "
                            f"are {sorted(allowed)}")
     pid = PID(kp=kp, ki=ki, kd=kd, dt=dt, **kwargs)
+    if params is not None and not isinstance(params, dict):
+        raise FerlArgument(f"params must be a dict or None, got {type(params).__name__}")
     sys_params = {"kp": pid.kp, "ki": pid.ki, "kd": pid.kd, **(params or {})}
 
     def _with(prm):
@@ -293,14 +342,17 @@ def create_pid_iosystem(kp=1.0, ki=0.0, kd=0.0, dt=0.05, name=None, inputs=None,
         return p2
 
     def _eval(x, u, prm):
-        x = np.asarray(x, dtype=float).reshape(-1)
-        u = np.asarray(u, dtype=float).reshape(-1)
+        x = _finite_signal(x, "PID block state [pid_i, pid_d, pid_y]").reshape(-1)
+        u = _finite_signal(u, "PID block input [r, y]").reshape(-1)
+        if x.shape != (3,) or u.shape != (2,):
+            raise FerlDimension(f"PID block: state must have 3 values and input 2 [r, y], "
+                                f"got {x.shape} and {u.shape}")
         one = lambda v: np.array([v])  # noqa: E731
         return _with(prm).law(one(u[0]), one(u[1]), one(x[0]), one(x[1]), one(x[2]))
 
     def updfcn(t, x, u, prm):
         _, i_next, d, _ = _eval(x, u, prm)
-        return np.array([i_next[0], d[0], float(np.asarray(u).reshape(-1)[1])])
+        return np.array([i_next[0], d[0], float(np.asarray(u, dtype=float).reshape(-1)[1])])
 
     def outfcn(t, x, u, prm):
         return pid.sign * _eval(x, u, prm)[0]
