@@ -50,6 +50,15 @@ class ChangeDetection:
         ``P_ii = (reset_scale * theta_i)^2 / sigma^2``).  Scale-free, and keeps
         poorly excited directions near the last estimate instead of letting
         them jump; :class:`ModelEstimator` uses 0.5.
+    reset_max : float or None
+        Upper bound of each diagonal entry of the relative reset (units of P);
+        None: the same diagonal entry of ``P0``, so a reset never claims more
+        uncertainty about a parameter than the prior did.  Equivalently a floor on the noise
+        scale the relative reset divides by,
+        ``sigma >= reset_scale * |theta_i| / sqrt(reset_max)``.  Without it a
+        noise-free run, whose noise scale sits at ``noise_floor``, reset P to
+        about ``theta^2 / 1e-18`` and the next update lost positive
+        definiteness to rounding.
     """
 
     threshold: float = 5.0
@@ -62,14 +71,18 @@ class ChangeDetection:
     holdoff: int = 10
     P_reset: object = None
     reset_scale: float = None
+    reset_max: float = None
 
     def __post_init__(self):
         for name in ("threshold", "drift", "clip", "noise_floor"):
             positive(getattr(self, name), name)
-        if self.reset_scale is not None:
-            positive(self.reset_scale, "reset_scale")
+        for name in ("reset_scale", "reset_max"):
+            if getattr(self, name) is not None:
+                positive(getattr(self, name), name)
         nm = self.noise_memory
-        if not isinstance(nm, numbers.Real) or not 0 < nm < 1:
+        if isinstance(nm, bool) or not isinstance(nm, numbers.Real):
+            raise FerlArgument(f"noise_memory must be a real number in (0, 1), got {_show(nm)}")
+        if not 0 < nm < 1:
             raise FerlValueError(f"noise_memory must be in (0, 1), got {nm!r}")
         if self.noise_std is not None:
             positive(self.noise_std, "noise_std")
@@ -99,20 +112,42 @@ def _as_detector(change_detection):
 
 
 def _forgetting(value):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or \
-            not np.isfinite(value) or not 0 < value <= 1:
+    if not isinstance(value, (bool, numbers.Real)):
+        raise FerlArgument(f"forgetting must be a real number in (0, 1], got {_show(value)}")
+    if isinstance(value, bool) or not np.isfinite(value) or not 0 < value <= 1:
         raise FerlValueError(f"forgetting must be in (0, 1], got {value!r}")
     return float(value)
+
+
+def _real_array(value, name, accepted="a real number or an array of real numbers"):
+    """``value`` as a float array; strings, objects and complex numbers are refused."""
+    if np.iscomplexobj(value):
+        raise FerlArgument(f"{name} must be {accepted}, got complex {_show(value)}")
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise FerlArgument(f"{name} must be {accepted}, got {_show(value)}") from err
+
+
+def _theta0(value, n, n_batch, name="theta0"):
+    """Initial estimate as a finite (N, n) array."""
+    th = _real_array(value, name)
+    if th.shape == (n,):
+        th = np.broadcast_to(th, (n_batch, n))
+    if th.shape != (n_batch, n):
+        raise FerlDimension(
+            f"{name} must have shape ({n},) or ({n_batch}, {n}), got {np.shape(value)}"
+        )
+    if not np.all(np.isfinite(th)):
+        raise FerlValueError(f"{name} must be finite (no NaN or inf), got {_show(th)}")
+    return np.array(th)
 
 
 def _covariance(P, n, n_batch, name):
     """P as (N, n, n), checked symmetric positive definite."""
     if P is None:
         P = 1e3
-    try:
-        arr = np.asarray(P, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise FerlArgument(f"{name} must be numeric, got {_show(P)}") from err
+    arr = _real_array(P, name, "numeric (a scalar or an array of real numbers)")
     if arr.ndim == 0:
         arr = arr * np.eye(n)
     elif arr.ndim == 1 and arr.shape == (n,):
@@ -139,7 +174,7 @@ def _covariance(P, n, n_batch, name):
 def _vector_option(value, n, name, allow_none=True):
     if value is None and allow_none:
         return None
-    arr = np.asarray(value, dtype=float)
+    arr = _real_array(value, name, f"a real scalar or a ({n},) array")
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
@@ -207,16 +242,7 @@ class BatchRLS:
         self.n_params = n = positive_int(n_params, "n_params")
         self.n_batch = N = positive_int(n_batch, "n_batch")
         self.forgetting = _forgetting(forgetting)
-        if theta0 is None:
-            theta0 = np.zeros(n)
-        th = np.asarray(theta0, dtype=float)
-        if th.shape == (n,):
-            th = np.broadcast_to(th, (N, n))
-        if th.shape != (N, n):
-            raise FerlDimension(f"theta0 must have shape ({n},) or ({N}, {n}), got {th.shape}")
-        if not np.all(np.isfinite(th)):
-            raise FerlValueError(f"theta0 must be finite, got {_show(th)}")
-        self.theta0 = np.array(th)
+        self.theta0 = _theta0(np.zeros(n) if theta0 is None else theta0, n, N)
         self.P0 = _covariance(P0, n, N, "P0")
         self.detector = _as_detector(change_detection)
         pr = None if self.detector is None else self.detector.P_reset
@@ -224,7 +250,8 @@ class BatchRLS:
         if trace_max is None:
             trace_max = 100.0 * max(np.trace(self.P0, axis1=1, axis2=2).max(),
                                     np.trace(self.P_reset, axis1=1, axis2=2).max())
-        self.trace_max = np.inf if trace_max == np.inf else positive(trace_max, "trace_max")
+        self.trace_max = np.inf if isinstance(trace_max, numbers.Real) and \
+            trace_max == np.inf else positive(trace_max, "trace_max")
         dz = _vector_option(dead_zone, n, "dead_zone", allow_none=False)
         if not np.all(np.isfinite(dz)) or np.any(dz < 0):
             raise FerlValueError(f"dead_zone must be finite and >= 0, got {_show(dz)}")
@@ -244,11 +271,17 @@ class BatchRLS:
 
     # ------------------------------------------------------------------ state
     def reset(self, theta0=None):
-        """Back to the initial estimate and covariance (or a new ``theta0``)."""
+        """Back to the initial estimate and covariance (or a new ``theta0``).
+
+        Parameters
+        ----------
+        theta0 : array_like, optional
+            New initial estimate, (n,) or (N, n), finite; it replaces the old
+            one for later resets too.
+        """
         n, N = self.n_params, self.n_batch
         if theta0 is not None:
-            th = np.asarray(theta0, dtype=float)
-            self.theta0 = np.array(np.broadcast_to(th, (N, n)))
+            self.theta0 = _theta0(theta0, n, N)
         self.state = {
             "theta": self.theta0.copy(),
             "P": self.P0.copy(),
@@ -315,8 +348,8 @@ class BatchRLS:
             The new estimates (a copy).
         """
         N, n = self.n_batch, self.n_params
-        phi = np.asarray(phi, dtype=float)
-        y = np.asarray(y, dtype=float)
+        phi = _real_array(phi, "phi", f"a ({N}, {n}) array of real numbers")
+        y = _real_array(y, "y", f"a ({N},) array of real numbers")
         if phi.shape == (n,) and N == 1:
             phi = phi[None]
         if y.ndim == 0 or y.shape == (N, 1):
@@ -337,6 +370,33 @@ def _rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
     ``on_alarm(alarm, theta, P, phi, y, sigma2) -> (theta, P, phi, y)`` may
     rewrite the state and the sample of rows whose covariance was just reset.
     """
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        new = _rls_step_raw(st, phi, y, cfg, dead, on_alarm)
+    # refuse a row whose update overflowed or lost positive definiteness (it can
+    # only by rounding: huge regressors, or P huge against phi): state unchanged
+    rows = np.all(np.isfinite(new["theta"]), axis=1) & np.all(np.isfinite(new["P"]), axis=(1, 2))
+    for key in ("sigma2", "g_pos", "g_neg"):
+        rows &= np.isfinite(new[key])
+    changed = rows & np.any(new["P"] != st["P"], axis=(1, 2))
+    if np.any(changed):
+        rows[changed] = np.linalg.eigvalsh(new["P"][changed]).min(axis=1) > 0.0
+    refused = ~rows
+    if np.any(refused):
+        for key in new:
+            if key in st and key != "n_skipped":
+                r = refused.reshape((-1,) + (1,) * (np.ndim(st[key]) - 1))
+                new[key] = np.where(r, st[key], new[key])
+        new["n_skipped"] = np.where(refused, st["n_skipped"] + 1, new["n_skipped"])
+        new["alarm"] = np.where(refused, 0.0, new["alarm"])
+    if active is not None:
+        for key in st:
+            a = active.reshape((-1,) + (1,) * (np.ndim(st[key]) - 1))
+            new[key] = np.where(a, new[key], st[key])
+    return new
+
+
+def _rls_step_raw(st, phi, y, cfg, dead, on_alarm):
+    """The recursion itself, without the final guard (see :func:`_rls_step`)."""
     lam = cfg.forgetting
     theta, P = st["theta"], st["P"]
     valid = np.all(np.isfinite(phi), axis=1) & np.isfinite(y)
@@ -357,7 +417,8 @@ def _rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
     det = cfg.detector
     if det is not None:
         # innovation variance (KF view, R = 1): sigma^2 (1 + phi' P phi / lambda)
-        s = 1.0 + np.einsum("ni,nij,nj->n", phi, P, phi) / lam_k
+        # P is positive definite, so s >= 1; the clamp keeps rounding from a sqrt(< 0)
+        s = np.maximum(1.0 + np.einsum("ni,nij,nj->n", phi, P, phi) / lam_k, 1.0)
         e2 = e * e / s
         n_info = st["n_info"] + info
         if det.noise_std is not None:
@@ -393,7 +454,9 @@ def _rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
             P_reset[:, :k, :] = 0.0
             P_reset[:, :, :k] = 0.0
             rel = (det.reset_scale * theta[:, :k]) ** 2 / sigma2[:, None]
-            P_reset[:, idx, idx] = np.maximum(rel, 1e-6 * cfg.P0[:, idx, idx])
+            prior = cfg.P0[:, idx, idx]
+            cap = prior if det.reset_max is None else np.full_like(prior, det.reset_max)
+            P_reset[:, idx, idx] = np.clip(rel, np.minimum(1e-6 * prior, cap), cap)
         P = np.where(alarm[:, None, None], P_reset, P)
         if on_alarm is not None and np.any(alarm):
             theta, P, phi, y = on_alarm(alarm, theta, P, phi, y, sigma2)
@@ -410,10 +473,6 @@ def _rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
         theta_new = np.clip(theta_new, cfg.bounds[0], cfg.bounds[1])
     new["theta"] = np.where(info[:, None], theta_new, theta)
     new["P"] = np.where(info[:, None, None], P_new, P)
-    if active is not None:
-        for key in st:
-            a = active.reshape((-1,) + (1,) * (np.ndim(st[key]) - 1))
-            new[key] = np.where(a, new[key], st[key])
     return new
 
 
@@ -496,10 +555,11 @@ class RLS(BatchRLS):
         -------
         ndarray, (n,)
         """
-        phi = np.asarray(phi, dtype=float)
+        phi = _real_array(phi, "phi", f"a ({self.n_params},) array of real numbers")
         if phi.shape != (self.n_params,):
             raise FerlDimension(f"phi must have shape ({self.n_params},), got {phi.shape}")
+        y = _real_array(y, "y", "a real scalar")
         if np.ndim(y) != 0 and np.shape(y) != (1,):
             raise FerlDimension(f"y must be a scalar, got shape {np.shape(y)}")
-        self.state = _rls_step(self.state, phi[None], np.asarray(y, float).reshape(1), self)
+        self.state = _rls_step(self.state, phi[None], y.reshape(1), self)
         return self.theta

@@ -326,9 +326,10 @@ class ModelEstimator:
 
             new = _rls_step({**st, "theta": theta, "P": P}, reg, out, self.rls, dead=dead,
                             active=started, on_alarm=on_alarm)
-            if "alarm" in rows:
-                Phi = np.where(rows["alarm"][:, None], dphi, Phi)
-                Y = np.where(rows["alarm"], dy, Y)
+            if "alarm" in rows:                 # an alarm the step's guard refused is none
+                re = rows["alarm"] & (new["alarm"] > 0)
+                Phi = np.where(re[:, None], dphi, Phi)
+                Y = np.where(re, dy, Y)
             new.update(Phi=Phi, Y=Y,
                        gap=np.where(started & ~ok, 1.0, np.where(inc, 0.0, st["gap"])))
         else:
