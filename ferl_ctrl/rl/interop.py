@@ -9,7 +9,19 @@
   ``extra_files``;
 * :func:`to_onnx` / :func:`from_onnx` do the same with ONNX (extra ``onnx``:
   ``onnx`` and ``onnxruntime``), the metadata in the model's
-  ``metadata_props``.
+  ``metadata_props``;
+* :func:`convert_to_bank` imports any of these files once and saves the
+  policy in the bank format (safetensors + JSON), which loads without trust.
+
+**Which files are code.**  A TorchScript archive and a Stable-Baselines3
+``.zip`` are *code*: ``torch.jit.load`` runs TorchScript stored in the file
+(e.g. a ``__setstate__``), and SB3's loader unpickles objects.  Their readers
+refuse with :class:`ferl_ctrl.FerlValueError` unless called with
+``trusted=True`` (keyword-only) — pass it only for files you made or whose
+source you trust, then convert them to a bank.  ONNX is data (protobuf,
+parsed without running anything; external-data references are refused), and
+so are banks, pretrained folders and training checkpoints (safetensors +
+JSON).
 
 The exported graph maps the *observation* (e.g. ``[cos θ, sin θ, θ̇]``) to the
 physical action; the observation function itself stays a name, as in saved
@@ -24,24 +36,49 @@ Examples
 >>> buf = io.BytesIO()
 >>> to_torchscript(pol, buf)
 >>> _ = buf.seek(0)
->>> again = from_torchscript(buf)
+>>> again = from_torchscript(buf, trusted=True)     # our own file: trusted
 >>> x = np.array([[0.5, 0.1]])
 >>> bool(np.allclose(again(x), pol(x))), again.observation
 (True, 'pendulum_cos_sin')
 """
 
 import json
+import os
 import warnings
 
 import numpy as np
 import torch
 
-from ..exceptions import FerlArgument, require
-from ..policy import MLPPolicy
+from ..exceptions import FerlArgument, FerlError, FerlValueError, require
+from ..policy import MLPPolicy, PolicyBank
 
-__all__ = ["policy_from_sb3", "to_torchscript", "from_torchscript", "to_onnx", "from_onnx"]
+__all__ = ["policy_from_sb3", "to_torchscript", "from_torchscript", "to_onnx", "from_onnx",
+           "convert_to_bank"]
 
 _ACT = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh, "identity": torch.nn.Identity}
+_SB3_ALGOS = ("DDPG", "TD3", "SAC")
+
+
+def _name(f):
+    if isinstance(f, (str, os.PathLike)):
+        return repr(os.fspath(f))
+    return f"<{type(f).__name__}>"
+
+
+def _refuse(kind, func, f, why):
+    raise FerlValueError(
+        f"{func} refuses to load {_name(f)}: a {kind} file is code ({why}), so loading it "
+        f"could run anything it contains.  If you made this file or trust its source, call "
+        f"{func}(..., trusted=True); then save the policy in the safe bank format, e.g. "
+        f"fc.rl.interop.convert_to_bank(path, out_dir, trusted=True) or "
+        f"fc.PolicyBank([policy]).save(out_dir), which loads without trust"
+    )
+
+
+def _trusted(trusted):
+    if not isinstance(trusted, bool):
+        raise FerlArgument(f"trusted must be True or False, got {trusted!r}")
+    return trusted
 
 
 def _linears(seq):
@@ -50,26 +87,54 @@ def _linears(seq):
         [m.bias.detach().numpy().copy() for m in layers]
 
 
-def policy_from_sb3(model, u_max=None, observation="pendulum_cos_sin", metadata=None):
+def policy_from_sb3(model, u_max=None, observation="pendulum_cos_sin", metadata=None, *,
+                    trusted=False, algo=None):
     """Convert a Stable-Baselines3 DDPG/TD3/SAC actor to an MLPPolicy.
 
     Parameters
     ----------
-    model : stable_baselines3.DDPG, TD3 or SAC
+    model : stable_baselines3.DDPG, TD3 or SAC, or str / os.PathLike
         Trained on an environment whose observation is ``observation`` of the
-        plant state (e.g. :class:`ferl_ctrl.rl.PlantEnv`).
+        plant state (e.g. :class:`ferl_ctrl.rl.PlantEnv`).  A path to an SB3
+        ``.zip`` is loaded with SB3's own loader, which unpickles code: it
+        needs ``trusted=True`` and ``algo``.  An in-memory model is converted
+        without loading anything.
     u_max : float or array_like, optional
         Physical action at normalised action 1.  By default the upper bound of
         the model's action space (SB3 squashes to [-1, 1] and rescales to the
         box, which must be symmetric).
     observation : str, optional
     metadata : dict, optional
+    trusted : bool, optional, keyword-only
+        Required (True) to load a model from a file; see the module notes.
+    algo : {"DDPG", "TD3", "SAC"}, optional, keyword-only
+        The algorithm class that saved the file (with a path only).
 
     Returns
     -------
     ferl_ctrl.MLPPolicy
         Same actions as ``model.predict(obs, deterministic=True)`` (scaled).
+
+    Raises
+    ------
+    FerlValueError
+        A path without ``trusted=True`` (nothing is read), or a file SB3
+        cannot load.
     """
+    if isinstance(model, (str, bytes, os.PathLike)):
+        if not _trusted(trusted):
+            _refuse("Stable-Baselines3 .zip", "policy_from_sb3", model,
+                    "SB3's loader unpickles the objects stored in it")
+        if algo not in _SB3_ALGOS:
+            raise FerlArgument(f"policy_from_sb3 of a file needs algo, one of {_SB3_ALGOS}, "
+                               f"got {algo!r}")
+        sb3 = require("stable_baselines3", "sb3")
+        try:
+            model = getattr(sb3, algo).load(os.fspath(model), device="cpu")
+        except (OSError, ValueError, KeyError, RuntimeError, EOFError) as err:
+            raise FerlValueError(f"{_name(model)}: not a Stable-Baselines3 {algo} file "
+                                 f"({type(err).__name__}: {err})") from None
+    _trusted(trusted)
     require("stable_baselines3", "sb3")
     space = model.action_space
     low, high = np.asarray(space.low, float), np.asarray(space.high, float)
@@ -140,11 +205,38 @@ def _meta(policy):
                        "metadata": policy.metadata})
 
 
-def _from_meta(Ws, bs, meta):
-    meta = json.loads(meta)
-    return MLPPolicy(Ws, bs, hidden_activation=meta["hidden_activation"],
-                     output_activation=meta["output_activation"], u_max=meta["u_max"],
-                     observation=meta["observation"], metadata=meta["metadata"])
+def _from_meta(Ws, bs, meta, where):
+    from .._policy_io import parse_json
+
+    meta = parse_json(meta.encode("utf-8") if isinstance(meta, str) else meta, where)
+    keys = ("observation", "hidden_activation", "output_activation", "u_max", "metadata")
+    if not isinstance(meta, dict) or any(k not in meta for k in keys):
+        raise FerlValueError(f"{where}: the ferl_policy metadata must be an object with keys "
+                             f"{list(keys)}, got {meta!r:.200}")
+    if not Ws:
+        raise FerlValueError(f"{where}: no net.<i>.weight layers found")
+    try:
+        return MLPPolicy(Ws, bs, hidden_activation=meta["hidden_activation"],
+                         output_activation=meta["output_activation"], u_max=meta["u_max"],
+                         observation=meta["observation"], metadata=meta["metadata"])
+    except FerlError as err:
+        raise type(err)(f"{where}: {err}") from None
+
+
+def _layers(arrays, where):
+    """Weights and biases of ``net.<i>.weight`` / ``net.<i>.bias`` entries, in order."""
+    try:
+        keys = sorted({k.rsplit(".", 1)[0] for k in arrays if k.startswith("net.")},
+                      key=lambda k: int(k.split(".")[1]))
+        Ws = [np.asarray(arrays[f"{k}.weight"]) for k in keys]
+        bs = [np.asarray(arrays[f"{k}.bias"]) for k in keys]
+    except (KeyError, ValueError, IndexError) as err:
+        raise FerlValueError(f"{where}: unexpected layer names ({err}); expected "
+                             f"net.<i>.weight and net.<i>.bias") from None
+    for a in Ws + bs:
+        if a.dtype.kind != "f":
+            raise FerlValueError(f"{where}: weights must be floating point, got {a.dtype}")
+    return Ws, bs
 
 
 def to_torchscript(policy, f):
@@ -155,20 +247,53 @@ def to_torchscript(policy, f):
         torch.jit.save(scripted, f, _extra_files={"ferl_policy.json": _meta(policy)})
 
 
-def from_torchscript(f):
-    """Read an MLPPolicy written by :func:`to_torchscript`."""
+def from_torchscript(f, *, trusted=False):
+    """Read an MLPPolicy written by :func:`to_torchscript` -- only if trusted.
+
+    A TorchScript file is **code**: ``torch.jit.load`` runs TorchScript
+    stored in it (a module's ``__setstate__``, for instance).  Without
+    ``trusted=True`` this function refuses before reading a byte.  To keep a
+    policy from such a file, load it once with ``trusted=True`` and save it
+    as a bank (:func:`convert_to_bank` or :meth:`ferl_ctrl.PolicyBank.save`),
+    which is data and loads without trust.
+
+    Parameters
+    ----------
+    f : str, os.PathLike or binary file object
+    trusted : bool, keyword-only
+        Set True only for files you made or whose source you trust.
+
+    Returns
+    -------
+    ferl_ctrl.MLPPolicy
+
+    Raises
+    ------
+    FerlValueError
+        Not trusted (nothing is read), or a corrupt file (the message names it).
+    FerlArgument
+        A valid TorchScript archive that is not a ferl_ctrl policy.
+    """
+    if not _trusted(trusted):
+        _refuse("TorchScript", "from_torchscript", f,
+                "torch.jit.load runs TorchScript stored in it, e.g. a __setstate__")
+    where = _name(f)
     extra = {"ferl_policy.json": ""}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        mod = torch.jit.load(f, map_location="cpu", _extra_files=extra)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            mod = torch.jit.load(f, map_location="cpu", _extra_files=extra)
+    except FileNotFoundError:
+        raise FerlValueError(f"{where}: no such TorchScript file") from None
+    except (RuntimeError, ValueError, OSError) as err:
+        raise FerlValueError(f"{where}: not a TorchScript archive ({str(err)[:200]})") \
+            from None
     if not extra["ferl_policy.json"]:
-        raise FerlArgument("not a ferl_ctrl TorchScript policy (no ferl_policy.json inside)")
-    sd = mod.state_dict()
-    keys = sorted({k.rsplit(".", 1)[0] for k in sd if k.startswith("net.")},
-                  key=lambda k: int(k.split(".")[1]))
-    Ws = [sd[f"{k}.weight"].numpy() for k in keys]
-    bs = [sd[f"{k}.bias"].numpy() for k in keys]
-    return _from_meta(Ws, bs, extra["ferl_policy.json"])
+        raise FerlArgument(f"{where}: not a ferl_ctrl TorchScript policy (no "
+                           f"ferl_policy.json inside; write one with to_torchscript)")
+    sd = {k: v.detach().numpy() for k, v in mod.state_dict().items()}
+    Ws, bs = _layers(sd, where)
+    return _from_meta(Ws, bs, extra["ferl_policy.json"], where)
 
 
 def to_onnx(policy, path):
@@ -187,17 +312,100 @@ def to_onnx(policy, path):
 
 
 def from_onnx(path):
-    """Read an MLPPolicy written by :func:`to_onnx` (extra ``onnx``)."""
+    """Read an MLPPolicy written by :func:`to_onnx` (extra ``onnx``).
+
+    ONNX is data: the file is parsed as protobuf and only its initializers
+    and metadata are read (nothing in it is run, and tensors stored in
+    external files are refused), so no ``trusted`` flag is needed.
+
+    Raises
+    ------
+    FerlValueError
+        Missing, truncated or corrupt file (the message names it).
+    FerlArgument
+        A valid ONNX model that is not a ferl_ctrl policy.
+    """
     onnx = require("onnx", "onnx")
     from onnx import numpy_helper
 
-    model = onnx.load(str(path))
+    where = _name(path)
+    if not os.path.isfile(os.fspath(path)):
+        raise FerlValueError(f"{where}: no such ONNX file")
+    try:
+        # protobuf parsing only; external tensor files are not followed
+        model = onnx.load(os.fspath(path), load_external_data=False)
+    except Exception as err:     # protobuf DecodeError and friends
+        raise FerlValueError(f"{where}: not a valid ONNX model ({str(err)[:200]})") from None
     meta = {p.key: p.value for p in model.metadata_props}.get("ferl_policy")
     if meta is None:
-        raise FerlArgument(f"{path} is not a ferl_ctrl ONNX policy (no ferl_policy metadata)")
-    init = {t.name: numpy_helper.to_array(t) for t in model.graph.initializer}
-    keys = sorted({k.rsplit(".", 1)[0] for k in init if k.startswith("net.")},
-                  key=lambda k: int(k.split(".")[1]))
-    Ws = [init[f"{k}.weight"] for k in keys]
-    bs = [init[f"{k}.bias"] for k in keys]
-    return _from_meta(Ws, bs, meta)
+        raise FerlArgument(f"{where} is not a ferl_ctrl ONNX policy (no ferl_policy "
+                           f"metadata; write one with to_onnx)")
+    init = {}
+    for t in model.graph.initializer:
+        if t.data_location == onnx.TensorProto.EXTERNAL:
+            raise FerlValueError(f"{where}: tensor {t.name!r} refers to external data; "
+                                 f"only self-contained ONNX files are read")
+        try:
+            init[t.name] = numpy_helper.to_array(t)
+        except Exception as err:
+            raise FerlValueError(f"{where}: tensor {t.name!r} is corrupt ({err})") from None
+    Ws, bs = _layers(init, where)
+    return _from_meta(Ws, bs, meta, where)
+
+
+def convert_to_bank(src, out_dir, *, trusted=False, format=None, metadata=None):
+    """Import a TorchScript, ONNX or Stable-Baselines3 file once, save it as a bank.
+
+    The bank format (safetensors + JSON) is data: :meth:`ferl_ctrl.PolicyBank.load`
+    of ``out_dir`` never runs code, whereas the source may be code.
+
+    Parameters
+    ----------
+    src : str or os.PathLike
+    out_dir : str or os.PathLike
+        Bank folder written (atomically) by :meth:`ferl_ctrl.PolicyBank.save`.
+    trusted : bool, keyword-only
+        Needed for TorchScript and SB3 sources (code); not for ONNX.
+    format : {"torchscript", "onnx", "sb3-DDPG", "sb3-TD3", "sb3-SAC"}, optional
+        By default from the suffix: ``.pt``/``.ts``/``.jit`` TorchScript,
+        ``.onnx`` ONNX; SB3 files need the format.
+    metadata : dict, optional
+        Bank metadata.
+
+    Returns
+    -------
+    ferl_ctrl.PolicyBank
+        The one-policy bank, as saved.
+
+    Examples
+    --------
+    >>> import os, tempfile, numpy as np
+    >>> import ferl_ctrl as fc
+    >>> d = tempfile.mkdtemp()
+    >>> pol = fc.MLPPolicy([np.ones((1, 3))], [np.zeros(1)], u_max=2.0)
+    >>> to_torchscript(pol, os.path.join(d, "p.pt"))
+    >>> bank = convert_to_bank(os.path.join(d, "p.pt"), os.path.join(d, "bank"), trusted=True)
+    >>> len(fc.PolicyBank.load(os.path.join(d, "bank")))      # loads without trust
+    1
+    """
+    formats = ("torchscript", "onnx") + tuple(f"sb3-{a}" for a in _SB3_ALGOS)
+    if not isinstance(src, (str, os.PathLike)):
+        raise FerlArgument(f"src must be a file path, got {type(src).__name__}")
+    if format is None:
+        ext = os.path.splitext(os.fspath(src))[1].lower()
+        format = {".pt": "torchscript", ".ts": "torchscript", ".jit": "torchscript",
+                  ".onnx": "onnx"}.get(ext)
+        if format is None:
+            raise FerlArgument(f"cannot tell the format of {_name(src)} from its suffix; "
+                               f"pass format=, one of {formats}")
+    if format not in formats:
+        raise FerlArgument(f"format must be one of {formats}, got {format!r}")
+    if format == "torchscript":
+        pol = from_torchscript(src, trusted=trusted)
+    elif format == "onnx":
+        pol = from_onnx(src)
+    else:
+        pol = policy_from_sb3(src, trusted=trusted, algo=format[4:])
+    bank = PolicyBank([pol])
+    bank.save(out_dir, metadata=metadata)
+    return bank
