@@ -28,7 +28,7 @@ import casadi as ca
 import control as ct
 import numpy as np
 
-from ._validate import _show, choice, finite_array, positive
+from ._validate import _show, batch, choice, finite_array, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .policy import Policy
 
@@ -47,19 +47,46 @@ def _wrap(a):
     return np.mod(a + np.pi, 2 * np.pi) - np.pi
 
 
-def _weight(W, n, name):
-    """A weight matrix from None (identity), a vector (diagonal) or a matrix."""
+def _check_weight(arr, name, definite):
+    """Check a (..., n, n) weight is symmetric and PSD (``definite=False``) or PD.
+
+    The message shows the offending eigenvalue.
+    """
+    what = "positive definite" if definite else "positive semi-definite"
+    scale = max(1.0, float(np.abs(arr).max())) if arr.size else 1.0
+    asym = float(np.abs(arr - np.swapaxes(arr, -1, -2)).max()) if arr.size else 0.0
+    if asym > 1e-10 * scale:
+        raise FerlValueError(f"{name} must be symmetric {what} ({name} = {name}^T), got "
+                             f"{_show(arr)} with |{name} - {name}^T| = {asym:.3g}")
+    eig = np.linalg.eigvalsh(0.5 * (arr + np.swapaxes(arr, -1, -2)))
+    lo = float(eig.min()) if eig.size else 1.0
+    if (lo <= 0.0) if definite else (lo < -1e-12 * scale):
+        bound = "> 0" if definite else ">= 0"
+        raise FerlValueError(f"{name} must be symmetric {what} (every eigenvalue {bound}), "
+                             f"got {_show(arr)} with smallest eigenvalue {lo:.6g}")
+    return arr
+
+
+def _weight(W, n, name, definite=False):
+    """A weight matrix from None (identity), a vector (diagonal) or a matrix.
+
+    ``Q``-like weights must be symmetric positive semi-definite, ``R``-like
+    (``definite=True``) symmetric positive definite.
+    """
     if W is None:
         return np.eye(n)
     arr = finite_array(W, name)
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.ndim == 1:
+        if arr.shape != (n,):
+            raise FerlDimension(f"{name} must be ({n}, {n}), a ({n},) diagonal or a scalar, "
+                                f"got shape {arr.shape}")
         arr = np.diag(arr)
     if arr.shape != (n, n):
         raise FerlDimension(f"{name} must be ({n}, {n}), a ({n},) diagonal or a scalar, "
                             f"got shape {arr.shape}")
-    return arr
+    return _check_weight(arr, name, definite)
 
 
 def _indices(names, all_names, what):
@@ -130,8 +157,7 @@ def zoh_batch(A, B, dt):
     >>> Ad[0].tolist(), Bd[0].round(6).tolist()
     ([[1.0, 0.1], [0.0, 1.0]], [[0.005], [0.1]])
     """
-    A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
+    A, B = _systems(A, B)
     dt = positive(dt, "dt")
     N, n, m = B.shape
     M = np.zeros((N, n + m, n + m))
@@ -139,6 +165,17 @@ def zoh_batch(A, B, dt):
     M[:, :n, n:] = B
     E = _expm_batch(M * dt)
     return E[:, :n, :n], E[:, :n, n:]
+
+
+def _systems(A, B):
+    """A (N, n, n) and B (N, n, m) as finite float arrays of matching shapes."""
+    A = finite_array(A, "A")
+    B = finite_array(B, "B")
+    if A.ndim != 3 or B.ndim != 3 or A.shape[1] != A.shape[2] or B.shape[:2] != A.shape[:2] \
+            or min(B.shape) < 1:
+        raise FerlDimension(f"A must have shape (N, n, n) and B (N, n, m) with N, n, m >= 1, "
+                            f"got {A.shape} and {B.shape}")
+    return A, B
 
 
 def _expm_batch(M, order=18):
@@ -202,11 +239,17 @@ def dlqr_batch(A, B, Q, R, tol=1e-12, max_iter=60):
     >>> bool(np.allclose(K[0], ct.dlqr(A[0], B[0], np.eye(2), [[1.0]])[0]))
     True
     """
-    A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
+    A, B = _systems(A, B)
     N, n, m = B.shape
-    Q = np.broadcast_to(np.asarray(Q, dtype=float), (N, n, n))
-    R = np.broadcast_to(np.asarray(R, dtype=float), (N, m, m))
+    Q, R = finite_array(Q, "Q"), finite_array(R, "R")
+    for W, k, name in ((Q, n, "Q"), (R, m, "R")):
+        if W.shape not in ((k, k), (N, k, k)):
+            raise FerlDimension(f"{name} must have shape ({k}, {k}) or ({N}, {k}, {k}), got "
+                                f"{W.shape}")
+    _check_weight(Q, "Q", False)
+    _check_weight(R, "R", True)
+    Q = np.broadcast_to(Q, (N, n, n))
+    R = np.broadcast_to(R, (N, m, m))
     BT = np.swapaxes(B, 1, 2)
     Ak = A.copy()
     Gk = B @ np.linalg.solve(R, BT)
@@ -316,9 +359,12 @@ class LQR(Policy):
                                 f"{self.x_eq.shape} and {self.u_eq.shape}")
         self.control_idx = _indices(control_inputs, plant.input_names, "control_inputs")
         m = len(self.control_idx)
+        if m == 0:
+            raise FerlDimension(f"control_inputs must name at least one of "
+                                f"{tuple(plant.input_names)}, got {control_inputs!r}")
         self.params = plant.param_array(params)[0]
         self.Q = _weight(Q, n, "Q")
-        self.R = _weight(R, m, "R")
+        self.R = _weight(R, m, "R", definite=True)
         full = plant.linearize(self.x_eq, self.u_eq, self.params, dt=self.dt)
         self.sys = ct.ss(full.A, full.B[:, self.control_idx], full.C, full.D[:, self.control_idx],
                          self.dt, inputs=[plant.input_names[i] for i in self.control_idx],
@@ -387,19 +433,21 @@ class LQR(Policy):
 
     def error(self, x):
         """State error ``x - x_ref`` with angle states wrapped, (N, n_x)."""
-        e = np.asarray(x, dtype=float) - self.x_ref
+        xb, _ = batch(x, self.plant.n_states, "states")
+        return self._error(xb)
+
+    def _error(self, x):
+        e = x - self.x_ref
         if self._wrap_idx:
             e[:, self._wrap_idx] = _wrap(e[:, self._wrap_idx])
         return e
 
     def _act_obs(self, obs):
-        return self._clip(self.u_ref - self.error(obs) @ self.K.T)
+        return self._clip(self.u_ref - self._error(obs) @ self.K.T)
 
     def __call__(self, x, psi=None):
         """Plant inputs (N, n_u) for states ``x`` (N, n_x); ``psi`` ignored."""
-        xb = finite_array(x, "states")
-        single = xb.ndim == 1
-        xb = xb[None] if single else xb
+        xb, single = batch(x, self.plant.n_states, "states")
         uc = self._act_obs(xb)
         u = _embed(uc, self.u_eq, self.control_idx)
         return u[0] if single else u
@@ -463,8 +511,13 @@ def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None
     n, m = plant.n_states, lqr.n_act
     in_names, out_names = _lqr_signals(plant, lqr.control_idx, reference, inputs, outputs)
 
+    n_in = len(in_names)
+
     def outfcn(t, x, u, prm):
-        u = np.asarray(u, dtype=float).reshape(-1)
+        u = finite_array(u, f"{name or 'lqr'} block inputs {in_names}").reshape(-1)
+        if u.shape != (n_in,):
+            raise FerlDimension(f"{name or 'lqr'} block takes {n_in} inputs {in_names}, got "
+                                f"{u.shape[0]}")
         if reference:
             xd, ud, xs = u[:n], u[n:n + m], u[n + m:]
             e = xs - xd
@@ -586,9 +639,7 @@ class GainScheduledLQR(Policy):
 
     def __call__(self, x, psi=None):
         """Inputs (N, n_u); ψ (N, d) schedules the gain (the design defaults if None)."""
-        xb = finite_array(x, "states")
-        single = xb.ndim == 1
-        xb = xb[None] if single else xb
+        xb, single = batch(x, self.plant.n_states, "states")
         if psi is None:
             psi = self.plant.param_array(None, xb.shape[0])
         K = self.gain(psi)
