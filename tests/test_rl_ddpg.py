@@ -68,7 +68,8 @@ def test_balancing_is_learnt():
     task = pendulum.swingup_task(u_max=50.0, steps=100, success_time=1.0)
     task.x0 = np.array([0.3, 0.0])
     cfg = DDPGConfig(total_steps=2000, learning_starts=200, batch_size=64, noise_sigma=0.3)
-    bank, report = fc.train_policies(task, [[6.0, 0.5]], config=cfg, progress=False)
+    bank, report = fc.train_policies(task, [[6.0, 0.5]], config=cfg, progress=False,
+                                     validation=0)
     hist = report.history[0][0]
     assert report.success[0, 0], hist
     assert report.best_return[0, 0] > hist[0][1]
@@ -79,10 +80,11 @@ def test_balancing_is_learnt():
 
 def test_finished_agents_are_dropped_without_changing_the_others():
     task = _short_task(steps=30)
-    cfg = DDPGConfig(total_steps=90, learning_starts=30, batch_size=16)
+    cfg = DDPGConfig(total_steps=90, learning_starts=30, batch_size=16, stop_on_success=True)
     tr = LockstepDDPG(task, PARAMS, [0, 1, 2], cfg)
     tr.train_episode()
-    tr._after_evaluation(np.array([-1.0, -2.0, -3.0]), np.array([True, False, True]))
+    ok = np.array([[True], [False], [True]])
+    tr._after_evaluation(np.array([-1.0, -2.0, -3.0]), ok, np.where(ok, 0.01, 1.0))
     assert tr.active.tolist() == [1]
     tr.train_episode()
     tr.train_episode()

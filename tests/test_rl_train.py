@@ -40,7 +40,7 @@ def test_bank_and_report(serial, task):
     for k in range(2):   # the kept seed is the best evaluated one
         c = report.chosen[k]
         assert report.best_return[k, c] == report.best_return[k].max() or report.success[k, c]
-    assert "agents succeeded" in report.summary()
+    assert "agents passed all their evaluation plants" in report.summary()
     assert report.to_dict()["param_names"] == ["l", "m"]
 
 

@@ -49,15 +49,24 @@ class PretrainConfig:
     """Plants per axis of the clustered grid (40: the paper's 1600)."""
     q: float = 2.0
     """Fuzzifier of fuzzy c-means."""
-    updates_per_step: int = 1
-    """Gradient updates per environment step (1: plain DDPG, as the shipped banks)."""
+    updates_per_step: int = 2
+    """Gradient updates per environment step (DDPGConfig's default; 1 is plain DDPG)."""
+    validation: int = 16
+    """Validation plants per centre drawn from its fuzzy cell (0: the centre only, the paper)."""
+    train_on: str = "centre"
+    """Where each episode's plant comes from: "centre" (the paper) or "cell"."""
+    patience: int = 10
+    """Stop an agent after this many evaluations in a row at 100 % validation success."""
+    threads: int = 1
+    """torch threads of the trainer."""
 
 
 def _ddpg_config(cfg):
     from ..rl.ddpg import DDPGConfig
 
     return DDPGConfig(total_steps=cfg.total_steps, seed=cfg.seed,
-                      updates_per_step=cfg.updates_per_step)
+                      updates_per_step=cfg.updates_per_step, patience=cfg.patience,
+                      threads=cfg.threads)
 
 
 def _manifest(kind, cfg, task, report, extra=None):
@@ -66,6 +75,10 @@ def _manifest(kind, cfg, task, report, extra=None):
            "param_names": list(report.param_names),
            "success": np.asarray(report.success).tolist(),
            "steps_to_success": np.asarray(report.steps_to_success).tolist(),
+           "env_steps": np.asarray(report.env_steps).tolist(),
+           "env_steps_total": int(np.asarray(report.env_steps).sum()),
+           "per_centre": report.to_dict()["per_centre"],
+           "train_on": report.train_on,
            "wall_time_s": float(report.wall_time),
            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     out.update(extra or {})
@@ -100,9 +113,10 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
     space = pendulum.default_space()
     part = fcm(space.grid(cfg.grid), cfg.n_clusters, q=cfg.q, space=space, seed=cfg.fcm_seed)
     task = pendulum.swingup_task(u_max=cfg.u_max)
-    bank, report = train_policies(task, part.centers, algo="ddpg", config=_ddpg_config(cfg),
+    bank, report = train_policies(task, part, algo="ddpg", config=_ddpg_config(cfg),
                                   seeds_per_centre=cfg.seeds_per_centre, executor=executor,
-                                  checkpoint_dir=checkpoint_dir, progress=progress)
+                                  checkpoint_dir=checkpoint_dir, progress=progress,
+                                  validation=cfg.validation, train_on=cfg.train_on)
     manifest = _manifest(f"pendulum-c{cfg.n_clusters}", cfg, task, report)
     pretrained.save(out_dir, bank, part, manifest)
     return pretrained.load(manifest["name"], path=out_dir)
@@ -117,7 +131,8 @@ def train_pendulum_dr(out_dir, config=None, checkpoint_dir=None, progress=True):
     task = pendulum.swingup_task(u_max=cfg.u_max)
     bank, report = train_policies(task, None, algo="dr", config=_ddpg_config(cfg),
                                   space=pendulum.default_space(),
-                                  checkpoint_dir=checkpoint_dir, progress=progress)
+                                  checkpoint_dir=checkpoint_dir, progress=progress,
+                                  validation=cfg.validation)
     manifest = _manifest("pendulum-dr", cfg, task, report,
                          {"space": pendulum.default_space().bounds})
     manifest["pretrain"].pop("n_clusters")          # one policy, no clusters

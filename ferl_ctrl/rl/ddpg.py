@@ -49,7 +49,7 @@ import numpy as np
 import torch
 
 from .._validate import choice, positive, positive_int
-from ..exceptions import FerlArgument, FerlValueError
+from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from .envs import VecPlantEnv
 
 __all__ = ["DDPGConfig", "DDPGResult", "LockstepDDPG", "train_ddpg"]
@@ -111,8 +111,10 @@ class DDPGConfig:
     """Actor and target updates every this many critic updates (1: DDPG)."""
     eval_every: int = 1
     """Greedy evaluation every this many episodes."""
-    stop_on_success: bool = True
-    """Freeze an agent (and drop it from the batch) at its first greedy success."""
+    stop_on_success: bool = False
+    """Freeze an agent at its first greedy success on all its evaluation plants (the old rule)."""
+    patience: int = 10
+    """Stop an agent once its evaluation success has been 100 % this many evaluations in a row."""
     seed: int = 0
     """Base seed (train_policies derives each agent's seed from it)."""
     checkpoint_every: int = 10
@@ -124,7 +126,7 @@ class DDPGConfig:
         for name in ("total_steps", "batch_size", "buffer_size", "policy_delay", "updates_per_step",
                      "eval_every", "checkpoint_every", "critic_act_hidden"):
             setattr(self, name, positive_int(getattr(self, name), name))
-        for name in ("learning_starts", "warmup_steps"):
+        for name in ("learning_starts", "warmup_steps", "patience"):
             setattr(self, name, positive_int(getattr(self, name), name, minimum=0))
         for name in ("actor_lr", "critic_lr", "tau", "noise_dt"):
             setattr(self, name, positive(getattr(self, name), name))
@@ -163,10 +165,20 @@ class DDPGResult:
     env_steps : ndarray of int
         Environment steps each agent took.
     history : list of list
-        Per agent, ``(env_steps, greedy_return, success)`` of every evaluation.
+        Per agent, ``(env_steps, greedy_return, success_fraction)`` of every
+        evaluation.
     seeds : ndarray of int
     wall_time : float
         Seconds.
+    extra : dict
+        Counters (updates, episodes).
+    success_fraction : ndarray
+        Fraction of the evaluation plants the kept weights swing up.
+    plant_success : ndarray of bool, shape (K, E)
+        Per evaluation plant, success of the kept weights.
+    plant_offset : ndarray, shape (K, E)
+        Per evaluation plant, the kept weights' final offset
+        (:meth:`ferl_ctrl.rl.Task.final_offset`).
     """
 
     weights: list
@@ -178,6 +190,9 @@ class DDPGResult:
     seeds: np.ndarray
     wall_time: float = 0.0
     extra: dict = field(default_factory=dict)
+    success_fraction: np.ndarray = None
+    plant_success: np.ndarray = None
+    plant_offset: np.ndarray = None
 
 
 # ---------------------------------------------------------------- stacked networks
@@ -281,16 +296,26 @@ class LockstepDDPG:
     config : DDPGConfig
     eval_params : array_like, shape (K, E, n_p), optional
         Plants each agent's greedy policy is evaluated on (its own plant by
-        default); success means success on all E.
+        default).  Snapshots are scored by the fraction of these plants swung
+        up, then by the mean return; success means success on all E.
     space : ParameterSpace, optional
         Domain randomisation: each agent draws its plant from this box at every
         episode (``params`` is then only the initial draw).
+    train_pool : array_like, shape (K, P, n_p), optional
+        Local domain randomisation: each agent draws its plant of every
+        episode uniformly from its own P plants (e.g. plants of its fuzzy cell).
     """
 
-    def __init__(self, task, params, seeds, config=None, eval_params=None, space=None):
+    def __init__(self, task, params, seeds, config=None, eval_params=None, space=None,
+                 train_pool=None):
         self.cfg = cfg = config if config is not None else DDPGConfig()
         if not isinstance(cfg, DDPGConfig):
             raise FerlArgument(f"config must be a DDPGConfig, got {type(cfg).__name__}")
+        if cfg.total_steps < task.steps:
+            raise FerlValueError(
+                f"total_steps={cfg.total_steps} is less than one episode of {task.steps} "
+                f"steps; give total_steps >= {task.steps}"
+            )
         self.task = task
         params = task.plant.param_array(np.asarray(params, float))
         self.seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
@@ -298,9 +323,21 @@ class LockstepDDPG:
         if params.shape[0] != K:
             raise FerlValueError(f"{params.shape[0]} parameter rows but {K} seeds")
         self.space = space
+        if space is not None and train_pool is not None:
+            raise FerlArgument("give space (domain randomisation) or train_pool, not both")
+        self.train_pool = None
+        if train_pool is not None:
+            pool = np.asarray(train_pool, float)
+            if pool.ndim != 3 or pool.shape[0] != K or pool.shape[2] != task.plant.n_params:
+                raise FerlDimension(
+                    f"train_pool must have shape ({K}, P, {task.plant.n_params}), "
+                    f"got {pool.shape}"
+                )
+            self.train_pool = pool
         if eval_params is None:
             eval_params = params[:, None, :]
         self.eval_params = np.asarray(eval_params, float).reshape(K, -1, task.plant.n_params)
+        E = self.eval_params.shape[1]
         self.n_obs, self.n_act = task.n_obs, task.plant.n_inputs
         self.n_actor = len(cfg.actor_hidden) + 1
         self.n_crit_obs = len(cfg.critic_obs_hidden)
@@ -333,6 +370,10 @@ class LockstepDDPG:
         self.success = np.zeros(K, dtype=bool)
         self.steps_to_success = np.full(K, -1, dtype=np.int64)
         self.best_return = np.full(K, -np.inf)
+        self.best_fraction = np.full(K, -1.0)
+        self.plant_success = np.zeros((K, E), dtype=bool)
+        self.plant_offset = np.full((K, E), np.inf)
+        self.streak = np.zeros(K, dtype=np.int64)    # evaluations in a row at 100 %
         self.best = [None] * K
         self.history = [[] for _ in range(K)]
         self.wall_time = 0.0
@@ -351,6 +392,8 @@ class LockstepDDPG:
             r = self.rngs[k]
             if self.space is not None:
                 pars.append(self.space.sample(1, seed=r)[0])
+            elif self.train_pool is not None:
+                pars.append(self.train_pool[k, r.integers(self.train_pool.shape[1])])
             eps.append(r.standard_normal((T, self.n_act)))
             warm.append(r.uniform(-1.0, 1.0, (T, self.n_act)))
             uni.append(r.random((T * U, cfg.batch_size)))
@@ -446,8 +489,10 @@ class LockstepDDPG:
         -------
         returns : ndarray (K_active,)
             Mean return over the agent's evaluation plants.
-        success : ndarray of bool (K_active,)
-            Success on every evaluation plant.
+        success : ndarray of bool (K_active, E)
+            Success on each evaluation plant.
+        offset : ndarray (K_active, E)
+            Final offset on each evaluation plant (:meth:`Task.final_offset`).
         """
         task = self.task
         ev = self.eval_params[self.active]                                 # (Ka, E, n_p)
@@ -465,26 +510,35 @@ class LockstepDDPG:
                 x = task.plant._step_batch(x, u, pe, task.dt)
                 ret += task.reward(x, u)
                 states[:, t + 1] = x
-        ok = task.success(states).reshape(Ka, E).all(1)
-        return ret.reshape(Ka, E).mean(1), ok
+        offset = task.final_offset(states).reshape(Ka, E)
+        return ret.reshape(Ka, E).mean(1), offset <= task.success_tol, offset
 
     def _snapshot(self, j):
         return {n: self.p[n][j].detach().numpy().copy() for n in self.actor_names}
 
-    def _after_evaluation(self, returns, ok):
+    def _after_evaluation(self, returns, plant_ok, offset):
+        """Keep each agent's best snapshot (success fraction, then return); stop the settled."""
         cfg = self.cfg
+        frac = plant_ok.mean(1)
+        ok = frac == 1.0
         for j, k in enumerate(self.active):
-            self.history[k].append((int(self.steps), float(returns[j]), bool(ok[j])))
-            better = (ok[j] and not self.success[k]) or \
-                (ok[j] == self.success[k] and returns[j] > self.best_return[k])
+            self.history[k].append((int(self.steps), float(returns[j]), float(frac[j])))
+            better = frac[j] > self.best_fraction[k] or \
+                (frac[j] == self.best_fraction[k] and returns[j] > self.best_return[k])
             if ok[j] and not self.success[k]:
                 self.steps_to_success[k] = self.steps
             if better:
                 self.best[k] = self._snapshot(j)
                 self.best_return[k] = returns[j]
+                self.best_fraction[k] = frac[j]
+                self.plant_success[k] = plant_ok[j]
+                self.plant_offset[k] = offset[j]
                 self.success[k] |= bool(ok[j])
-        if cfg.stop_on_success and np.any(ok):
-            self._keep(~ok)
+        self.streak[self.active] = np.where(ok, self.streak[self.active] + 1, 0)
+        need = 1 if cfg.stop_on_success else cfg.patience
+        settled = self.streak[self.active] >= need if need > 0 else np.zeros(len(ok), bool)
+        if np.any(settled):
+            self._keep(~settled)
 
     def _keep(self, mask):
         """Drop finished agents from every stacked tensor (compaction)."""
@@ -572,7 +626,10 @@ class LockstepDDPG:
         return DDPGResult(weights, self.success.copy(), self.steps_to_success.copy(),
                           self.best_return.copy(), self.env_steps.copy(),
                           [list(h) for h in self.history], self.seeds.copy(), self.wall_time,
-                          {"updates": self.updates, "episodes": self.episodes})
+                          {"updates": self.updates, "episodes": self.episodes},
+                          success_fraction=np.maximum(self.best_fraction, 0.0),
+                          plant_success=self.plant_success.copy(),
+                          plant_offset=self.plant_offset.copy())
 
     # ------------------------------------------------------------ checkpoints
     def state_dict(self):
@@ -596,6 +653,10 @@ class LockstepDDPG:
             "env_steps": self.env_steps.tolist(), "success": self.success.tolist(),
             "steps_to_success": self.steps_to_success.tolist(),
             "best_return": [float(b) for b in self.best_return],
+            "best_fraction": [float(b) for b in self.best_fraction],
+            "plant_success": self.plant_success.tolist(),
+            "plant_offset": [[float(o) for o in row] for row in self.plant_offset],
+            "streak": self.streak.tolist(),
             "has_best": [w is not None for w in self.best], "history": self.history,
             "rngs": [r.bit_generator.state for r in self.rngs], "wall_time": self.wall_time,
             "config": self.cfg.to_dict(), "seeds": self.seeds.tolist(),
@@ -634,6 +695,10 @@ class LockstepDDPG:
         self.success = np.asarray(meta["success"], dtype=bool)
         self.steps_to_success = np.asarray(meta["steps_to_success"], dtype=np.int64)
         self.best_return = np.asarray(meta["best_return"], dtype=float)
+        self.best_fraction = np.asarray(meta["best_fraction"], dtype=float)
+        self.plant_success = np.asarray(meta["plant_success"], dtype=bool)
+        self.plant_offset = np.asarray(meta["plant_offset"], dtype=float)
+        self.streak = np.asarray(meta["streak"], dtype=np.int64)
         self.best = [
             {n: tensors[f"best{k}.{n}"].numpy().copy() for n in self.actor_names} if has
             else None for k, has in enumerate(meta["has_best"])
@@ -645,7 +710,7 @@ class LockstepDDPG:
 
 
 def train_ddpg(task, params, seeds, config=None, eval_params=None, space=None,
-               checkpoint=None, resume=True, progress=True):
+               checkpoint=None, resume=True, progress=True, train_pool=None):
     """Train K DDPG agents in lock-step; see :class:`LockstepDDPG`.
 
     Parameters
@@ -661,10 +726,13 @@ def train_ddpg(task, params, seeds, config=None, eval_params=None, space=None,
     checkpoint : path, optional
     resume : bool, optional
     progress : bool, optional
+    train_pool : array_like, shape (K, P, n_p), optional
+        Per-agent plants to draw each episode's plant from.
 
     Returns
     -------
     DDPGResult
     """
-    trainer = LockstepDDPG(task, params, seeds, config, eval_params=eval_params, space=space)
+    trainer = LockstepDDPG(task, params, seeds, config, eval_params=eval_params, space=space,
+                           train_pool=train_pool)
     return trainer.run(checkpoint=checkpoint, resume=resume, progress=progress)

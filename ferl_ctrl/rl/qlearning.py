@@ -120,26 +120,34 @@ class QLearningResult:
     seeds: np.ndarray
     wall_time: float = 0.0
     extra: dict = field(default_factory=dict)
+    success_fraction: np.ndarray = None
+    plant_success: np.ndarray = None
+    plant_offset: np.ndarray = None
 
 
 def _greedy_eval(task, q, bins, actions, observation, eval_params):
-    """Greedy episodes of K tables on their plants -> (returns (K,), success (K,))."""
-    K = q.shape[0]
-    x = np.broadcast_to(task.x0, (K, task.plant.n_states)).copy()
-    states = np.empty((K, task.steps + 1, task.plant.n_states))
+    """Greedy episodes of K tables on their (K, E) plants.
+
+    Returns mean returns (K,), per-plant success (K, E) and final offsets (K, E).
+    """
+    K, E = eval_params.shape[:2]
+    pe = eval_params.reshape(K * E, -1)
+    x = np.broadcast_to(task.x0, (K * E, task.plant.n_states)).copy()
+    states = np.empty((K * E, task.steps + 1, task.plant.n_states))
     states[:, 0] = x
-    ret = np.zeros(K)
-    rows = np.arange(K)
+    ret = np.zeros(K * E)
+    rows = np.repeat(np.arange(K), E)
     for t in range(task.steps):
         cell = tuple(discretize(OBSERVATIONS[observation](x), bins).T)
         u = actions[np.argmax(q[(rows, *cell)], axis=1)][:, None]
-        x = task.plant._step_batch(x, u, eval_params, task.dt)
+        x = task.plant._step_batch(x, u, pe, task.dt)
         ret += task.reward(x, u)
         states[:, t + 1] = x
-    return ret, task.success(states)
+    off = task.final_offset(states).reshape(K, E)
+    return ret.reshape(K, E).mean(1), off <= task.success_tol, off
 
 
-def train_qlearning(task, params, seeds, config=None, progress=True):
+def train_qlearning(task, params, seeds, config=None, progress=True, eval_params=None):
     """Train K tabular Q-learning agents in lock-step.
 
     Parameters
@@ -150,11 +158,15 @@ def train_qlearning(task, params, seeds, config=None, progress=True):
     seeds : sequence of int, length K
     config : QLearningConfig, optional
     progress : bool, optional
+    eval_params : array_like, shape (K, E, n_p), optional
+        Evaluation plants of each agent (its own plant by default); tables
+        are scored by the fraction swung up, then by the mean return.
 
     Returns
     -------
     QLearningResult
-        Each agent's first successful table, else its best-evaluated one.
+        Each agent's best-scoring table (the first to pass all its
+        evaluation plants when ``stop_on_success``).
     """
     cfg = config if config is not None else QLearningConfig()
     if not isinstance(cfg, QLearningConfig):
@@ -165,6 +177,12 @@ def train_qlearning(task, params, seeds, config=None, progress=True):
     env = VecPlantEnv(task, params)
     if env.num_envs != K:
         raise FerlValueError(f"{env.num_envs} parameter rows but {K} seeds")
+    ev = env.params[:, None, :] if eval_params is None else \
+        np.asarray(eval_params, float).reshape(K, -1, task.plant.n_params)
+    E = ev.shape[1]
+    best_frac = np.full(K, -1.0)
+    plant_ok = np.zeros((K, E), dtype=bool)
+    plant_off = np.full((K, E), np.inf)
     rngs = [np.random.default_rng(int(s)) for s in seeds]
     bins = default_bins(cfg)
     actions = np.linspace(-1.0, 1.0, cfg.n_actions)                 # normalised
@@ -207,13 +225,15 @@ def train_qlearning(task, params, seeds, config=None, progress=True):
         episode += 1
         env_steps[active] = steps
         if episode % cfg.eval_every == 0:
-            ret, ok = _greedy_eval(task, q, bins, actions * task.u_max, cfg.observation,
-                                   env.params)
+            ret, pok, off = _greedy_eval(task, q, bins, actions * task.u_max,
+                                         cfg.observation, ev)
+            frac = pok.mean(1)
             for k in np.flatnonzero(active):
-                history[k].append((int(steps), float(ret[k]), bool(ok[k])))
-                if (ok[k] and not success[k]) or (ok[k] == success[k] and ret[k] > best_ret[k]):
-                    best[k], best_ret[k] = q[k].copy(), ret[k]
-                if ok[k] and not success[k]:
+                history[k].append((int(steps), float(ret[k]), float(frac[k])))
+                if frac[k] > best_frac[k] or (frac[k] == best_frac[k] and ret[k] > best_ret[k]):
+                    best[k], best_ret[k], best_frac[k] = q[k].copy(), ret[k], frac[k]
+                    plant_ok[k], plant_off[k] = pok[k], off[k]
+                if frac[k] == 1.0 and not success[k]:
                     success[k], to_success[k] = True, steps
             if cfg.stop_on_success:
                 active &= ~success
@@ -224,4 +244,6 @@ def train_qlearning(task, params, seeds, config=None, progress=True):
     weights = [((best[k] if best[k] is not None else q[k].copy()), bins, actions * task.u_max)
                for k in range(K)]
     return QLearningResult(weights, success, to_success, best_ret, env_steps, history, seeds,
-                           time.perf_counter() - t_start, {"episodes": episode})
+                           time.perf_counter() - t_start, {"episodes": episode},
+                           success_fraction=np.maximum(best_frac, 0.0), plant_success=plant_ok,
+                           plant_offset=plant_off)

@@ -150,12 +150,21 @@ class Task:
         xw = self.wrapped(x_next)
         return -(xw**2 @ self.state_cost + np.asarray(u) ** 2 @ self.input_cost)
 
-    def success(self, states):
-        """Success of trajectories ``states`` (N, T+1, n_x) -> bool (N,)."""
+    def final_offset(self, states):
+        """Largest ``|x[success_state]|`` over the success window, (N,).
+
+        The success test is ``final_offset(states) <= success_tol``; the offset
+        itself measures how precisely a policy holds the goal (NaN states give
+        ``inf``).
+        """
         s = np.asarray(states, dtype=float)[:, -self.success_window:, self.success_state]
         if self._wrap[self.success_state]:
             s = np.mod(s + np.pi, 2 * np.pi) - np.pi
-        return np.all(np.abs(s) <= self.success_tol, axis=1)
+        return np.nan_to_num(np.abs(s).max(axis=1), nan=np.inf)
+
+    def success(self, states):
+        """Success of trajectories ``states`` (N, T+1, n_x) -> bool (N,)."""
+        return self.final_offset(states) <= self.success_tol
 
 
 def _rebuild(module, function, kwargs):

@@ -3,10 +3,17 @@
 The paper trains one agent per cluster centre :math:`\\psi_k`
 (":math:`K` agents ... trained independently ... allows parallel
 training").  :func:`train_policies` trains the ``K x S`` agents (``S =
-seeds_per_centre``) in lock-step groups (:mod:`ferl_ctrl.rl.ddpg`), keeps per
-centre the seed whose greedy policy did best on that centre (success first,
-then return) and returns the :class:`ferl_ctrl.PolicyBank` with a
-:class:`TrainingReport`.
+seeds_per_centre``) in lock-step groups (:mod:`ferl_ctrl.rl.ddpg`) and returns
+the :class:`ferl_ctrl.PolicyBank` with a :class:`TrainingReport`.
+
+Cell validation (beyond the paper, which checks a policy at its centre only):
+every greedy evaluation scores an agent on its centre plus ``validation``
+plants drawn at random from its fuzzy cell (:mod:`ferl_ctrl.cells`) -- by the
+fraction swung up first, then by the mean return.  Each agent keeps its
+best-scoring snapshot and trains until its budget is spent or its score has
+stayed at 100 % for ``DDPGConfig.patience`` evaluations; of the ``S`` seeds of
+a centre the best by the same score is kept.  With ``train_on="cell"`` every
+episode's plant is also drawn from the cell (a local domain randomisation).
 
 Agent seeds are derived from ``(config.seed, centre, seed index)`` with
 ``numpy.random.SeedSequence``, so the same configuration gives the same
@@ -33,13 +40,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validate import choice, positive_int
-from ..exceptions import FerlArgument, FerlDimension, require
+from ..exceptions import FerlArgument, FerlDimension, FerlValueError, require
 from ..params import ParameterSpace, as_param_array
 
 __all__ = ["TrainingReport", "train_policies", "agent_seed"]
 
 ALGOS = ("ddpg", "dr", "qlearning")
 EXECUTORS = ("serial", "processes", "ray")
+TRAIN_ON = ("centre", "cell")
+POOL_SIZE = 256
+"""Cell plants per agent that ``train_on="cell"`` draws each episode's plant from."""
+VALIDATION = 16
+"""Default number of validation plants drawn from each cell (plus the centre)."""
 
 
 def agent_seed(base, centre, index):
@@ -66,7 +78,8 @@ class TrainingReport:
     param_names : tuple of str
     seeds : ndarray of int, shape (K, S)
     success : ndarray of bool, shape (K, S)
-        Greedy success of each agent's kept policy on its evaluation plants.
+        Greedy success of each agent's kept policy on all its evaluation
+        plants (centre and cell plants).
     steps_to_success : ndarray of int, shape (K, S)
         Environment steps at first success (-1: none).
     best_return : ndarray, shape (K, S)
@@ -78,7 +91,16 @@ class TrainingReport:
     config : dict
     executor : str
     history : list
-        Per centre, per seed: ``(env_steps, greedy_return, success)`` list.
+        Per centre, per seed: ``(env_steps, greedy_return, success_fraction)``
+        list.
+    eval_params : ndarray, shape (K, E, d)
+        Evaluation plants of each centre: the centre first, then its cell's
+        validation plants.
+    plant_success : ndarray of bool, shape (K, S, E)
+        Success of each agent's kept policy on each evaluation plant.
+    plant_offset : ndarray, shape (K, S, E)
+        Its final offset on each (largest ``|theta|`` over the success window).
+    train_on : str
     """
 
     algo: str
@@ -94,27 +116,82 @@ class TrainingReport:
     config: dict
     executor: str
     history: list = field(default_factory=list, repr=False)
+    eval_params: np.ndarray = None
+    plant_success: np.ndarray = None
+    plant_offset: np.ndarray = None
+    train_on: str = "centre"
+
+    def _kept(self, arr):
+        return arr[np.arange(len(self.chosen)), self.chosen]
 
     @property
     def centre_success(self):
-        """Whether each centre ended with a successful policy, shape (K,)."""
-        return self.success[np.arange(len(self.chosen)), self.chosen]
+        """Whether each centre's kept policy swings up its centre plant, shape (K,)."""
+        return self._kept(self.plant_success)[:, 0]
+
+    @property
+    def cell_success(self):
+        """Fraction of its cell's validation plants each kept policy swings up, (K,).
+
+        NaN where no cell plants were used (``validation=0``).
+        """
+        cell = self._kept(self.plant_success)[:, 1:]
+        if cell.shape[1] == 0:
+            return np.full(len(self.chosen), np.nan)
+        return cell.mean(1)
+
+    @property
+    def final_offset(self):
+        """Median final offset (rad) of each kept policy over the plants it swings up, (K,)."""
+        ok, off = self._kept(self.plant_success), self._kept(self.plant_offset)
+        return np.array([np.median(o[s]) if s.any() else np.inf for o, s in zip(off, ok)])
+
+    def per_centre(self):
+        """Rows of a per-centre table: centre, cell and centre success, steps, offset."""
+        rows = []
+        for k in range(len(self.chosen)):
+            c = self.chosen[k]
+            rows.append({
+                "centre": dict(zip(self.param_names, np.asarray(self.centers[k]).tolist())),
+                "cell_success": float(self.cell_success[k]),
+                "centre_success": bool(self.centre_success[k]),
+                "env_steps": int(self.env_steps[k, c]),
+                "steps_to_success": int(self.steps_to_success[k, c]),
+                "final_offset": float(self.final_offset[k]),
+            })
+        return rows
 
     def summary(self):
         """A few lines for a console."""
         ok = self.success
         steps = self.steps_to_success[ok]
         med = f"{np.median(steps):.0f}" if steps.size else "-"
-        return (f"{self.algo}: {int(ok.sum())}/{ok.size} agents succeeded "
-                f"(median {med} steps); {int(self.centre_success.sum())}/{len(self.chosen)} "
-                f"centres have a successful policy; {self.wall_time:.0f} s ({self.executor})")
+        cell = self.cell_success
+        cell_txt = "" if np.all(np.isnan(cell)) else \
+            f"; cell success min {np.nanmin(cell):.0%} median {np.nanmedian(cell):.0%}"
+        return (f"{self.algo}: {int(ok.sum())}/{ok.size} agents passed all their evaluation "
+                f"plants (median {med} steps); {int(self.centre_success.sum())}/"
+                f"{len(self.chosen)} centres swung up{cell_txt}; "
+                f"{int(self.env_steps[np.arange(len(self.chosen)), self.chosen].sum())} env "
+                f"steps kept of {int(self.env_steps.sum())}; {self.wall_time:.0f} s "
+                f"({self.executor})")
 
     def to_dict(self):
-        """JSON-ready dict."""
-        out = {}
-        for k, v in self.__dict__.items():
-            out[k] = v.tolist() if isinstance(v, np.ndarray) else v
+        """JSON-ready dict (infinite values as None)."""
+        def clean(v):
+            if isinstance(v, np.ndarray):
+                v = v.tolist()
+            if isinstance(v, float) and not np.isfinite(v):
+                return None
+            if isinstance(v, (list, tuple)):
+                return [clean(e) for e in v]
+            if isinstance(v, dict):
+                return {k: clean(e) for k, e in v.items()}
+            return v
+
+        out = {k: clean(v) for k, v in self.__dict__.items()}
         out["param_names"] = list(self.param_names)
+        out["per_centre"] = clean(self.per_centre())
         return out
 
     def save(self, path):
@@ -125,16 +202,33 @@ class TrainingReport:
 
 # ---------------------------------------------------------------- groups of agents
 def _run_group(algo, task, params, seeds, config, eval_params, space, checkpoint, resume,
-               progress):
+               progress, train_pool=None):
     """Train one lock-step group (top level so processes and Ray can call it)."""
     if algo == "qlearning":
         from .qlearning import train_qlearning
 
-        return train_qlearning(task, params, seeds, config, progress=progress)
+        return train_qlearning(task, params, seeds, config, progress=progress,
+                               eval_params=eval_params)
     from .ddpg import LockstepDDPG
 
-    trainer = LockstepDDPG(task, params, seeds, config, eval_params=eval_params, space=space)
+    trainer = LockstepDDPG(task, params, seeds, config, eval_params=eval_params, space=space,
+                           train_pool=train_pool)
     return trainer.run(checkpoint=checkpoint, resume=resume, progress=progress)
+
+
+def _check_checkpoint_grouping(folder, algo, names):
+    """Refuse to start over silently when checkpoints of another grouping exist."""
+    if folder is None or not os.path.isdir(folder):
+        return
+    found = sorted(f for f in os.listdir(folder)
+                   if f.startswith(f"{algo}-agents") and f.endswith(".ckpt"))
+    stray = [f for f in found if f not in names]
+    if stray:
+        raise FerlValueError(
+            f"checkpoint_dir {folder!r} holds checkpoints of another grouping of agents "
+            f"({stray}); this run groups them as {names}. Resume with the executor and "
+            "n_workers that wrote them, or use an empty checkpoint_dir"
+        )
 
 
 def _split(n, parts):
@@ -176,20 +270,24 @@ def _make_policy(algo, task, weights, config, meta):
 
 def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
                    executor="serial", checkpoint_dir=None, resume=True, progress=True,
-                   n_workers=None, space=None, ray_address=None, **kwargs):
+                   n_workers=None, space=None, ray_address=None, validation=VALIDATION,
+                   validation_seed=None, train_on="centre", **kwargs):
     """Train one policy per centre and return them as a PolicyBank.
 
     Parameters
     ----------
     task : ferl_ctrl.rl.Task
         E.g. ``pendulum.swingup_task(u_max=30.0)``.
-    centers : array_like (K, d) or dict
-        Training plants (e.g. ``FuzzyPartition.centers``), columns
-        ``task.plant.param_names``.  Ignored by ``algo="dr"`` (may be None).
+    centers : FuzzyPartition, array_like (K, d) or dict
+        Training plants, columns ``task.plant.param_names``.  A
+        :class:`~ferl_ctrl.FuzzyPartition` also defines the cells (largest
+        membership); plain centres get the cells of a partition over them in
+        ``space`` (``task.plant.default_space`` by default), i.e. the nearest
+        centre on normalised axes.  Ignored by ``algo="dr"`` (may be None).
     algo : {"ddpg", "dr", "qlearning"}, optional
         ``"dr"``: DDPG with the plant drawn from ``space`` every episode (the
-        paper's domain-randomisation baseline); one policy, evaluated on a
-        3 x 3 grid of ``space``.
+        paper's domain-randomisation baseline); one policy, validated on
+        ``validation`` plants drawn at random from ``space`` plus its centre.
     config : DDPGConfig or QLearningConfig, optional
         The paper's hyper-parameters by default.
     seeds_per_centre : int, optional
@@ -208,9 +306,21 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
     n_workers : int, optional
         Groups for the parallel executors (``os.cpu_count()`` by default).
     space : ParameterSpace, optional
-        Randomisation box for ``algo="dr"`` (``task.plant.default_space`` by
-        default).
+        Randomisation box for ``algo="dr"`` and the box cells are drawn from
+        (``task.plant.default_space`` by default).
     ray_address : str, optional
+    validation : int, optional
+        Validation plants per centre drawn at random from its cell (16; 0:
+        the centre only, the paper's check).  Each snapshot and seed is scored
+        by the fraction of the centre and these plants swung up, then by the
+        mean return.
+    validation_seed : int, optional
+        Seed of the validation plants (derived from ``config.seed`` by
+        default; the same for every seed of a centre).
+    train_on : {"centre", "cell"}, optional
+        ``"centre"``: every episode at the centre (the paper); ``"cell"``:
+        each episode's plant drawn from the centre's cell (256 plants per
+        agent, seeded).
 
     Returns
     -------
@@ -224,33 +334,65 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
     from ..policy import PolicyBank
 
     t0 = time.perf_counter()
+    from ..fuzzy import FuzzyPartition
+    from ..rl.task import Task
+
+    if not isinstance(task, Task):
+        raise FerlArgument(
+            f"task must be a ferl_ctrl.rl.Task (e.g. pendulum.swingup_task()), got "
+            f"{type(task).__name__}"
+        )
     algo = choice(algo, "algo", ALGOS)
     executor = choice(executor, "executor", EXECUTORS)
+    train_on = choice(train_on, "train_on", TRAIN_ON)
     S = positive_int(seeds_per_centre, "seeds_per_centre")
+    n_val = positive_int(validation, "validation", minimum=0)
     plant = task.plant
     config = config if config is not None else _default_config(algo)
     expected = "QLearningConfig" if algo == "qlearning" else "DDPGConfig"
     if type(config).__name__ != expected:
         raise FerlArgument(f"algo={algo!r} takes a {expected}, got {type(config).__name__}")
-    eval_params = None
+    space = space if space is not None else plant.default_space
+    if not isinstance(space, ParameterSpace) or space.names != plant.param_names:
+        raise FerlDimension(
+            f"space must be a ParameterSpace over {plant.param_names}, got {space!r}"
+        )
+    vseed = np.random.SeedSequence([int(config.seed), 0xCE11]) if validation_seed is None \
+        else np.random.SeedSequence([int(validation_seed)])
+    val_rng, pool_rng = (np.random.default_rng(s) for s in vseed.spawn(2))
+    pool = None
     if algo == "dr":
-        space = space if space is not None else plant.default_space
-        if not isinstance(space, ParameterSpace) or space.names != plant.param_names:
-            raise FerlDimension(
-                f"space must be a ParameterSpace over {plant.param_names}, got {space!r}"
-            )
         centers = space.center()[None]
-        grid = space.grid(3)
-        eval_params = np.broadcast_to(grid, (S, *grid.shape))
+        extra = space.sample(n_val, seed=val_rng) if n_val else np.empty((0, plant.n_params))
+        ev = np.concatenate([centers, extra])[None]                         # (1, E, d)
     else:
         if centers is None:
             raise FerlArgument(f"algo={algo!r} needs centers (K, {plant.n_params})")
-        space = None
+        if isinstance(centers, FuzzyPartition):
+            if centers.names != plant.param_names:
+                raise FerlDimension(
+                    f"the partition's parameters {centers.names} must be the plant's "
+                    f"{plant.param_names}"
+                )
+            part, centers = centers, centers.centers
+        else:
+            part = None
         centers, _ = as_param_array(centers, plant.param_names, where="centers")
         centers = plant.param_array(centers)
+        if n_val or train_on == "cell":
+            from ..cells import cell_partition, sample_cells
+
+            part = part if part is not None else cell_partition(centers, space)
+        ev = centers[:, None, :]
+        if n_val:
+            ev = np.concatenate([ev, sample_cells(part, n_val, seed=val_rng, space=space)], 1)
+        if train_on == "cell":
+            pool = sample_cells(part, POOL_SIZE, seed=pool_rng, space=space)
     K = centers.shape[0]
     seeds = np.array([[agent_seed(config.seed, k, s) for s in range(S)] for k in range(K)])
     params = np.repeat(centers, S, axis=0)                     # agent i = (k, s) = i // S, i % S
+    eval_params = np.repeat(ev, S, axis=0)                     # (K S, E, d)
+    train_pool = None if pool is None else np.repeat(pool, S, axis=0)
     flat_seeds = seeds.reshape(-1)
     if algo == "dr":
         params = space.sample(K * S, seed=flat_seeds[0])
@@ -259,14 +401,18 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
     parts = 1 if executor == "serial" else (n_workers or os.cpu_count() or 1)
     groups = _split(n_agents, parts)
     jobs = []
-    for g in groups:
+    names = [f"{algo}-agents{g[0]}-{g[-1]}.ckpt" for g in groups]
+    if checkpoint_dir is not None and algo != "qlearning" and resume:
+        _check_checkpoint_grouping(checkpoint_dir, algo, names)
+    for g, name in zip(groups, names):
         ck = None
         if checkpoint_dir is not None and algo != "qlearning":
             os.makedirs(checkpoint_dir, exist_ok=True)
-            ck = os.path.join(checkpoint_dir, f"{algo}-agents{g[0]}-{g[-1]}.ckpt")
-        ev = None if eval_params is None else eval_params[g]
-        jobs.append((algo, task, params[g], flat_seeds[g], config, ev, space, ck, resume,
-                     progress and executor == "serial"))
+            ck = os.path.join(checkpoint_dir, name)
+        jobs.append((algo, task, params[g], flat_seeds[g], config, eval_params[g],
+                     space if algo == "dr" else None, ck, resume,
+                     progress and executor == "serial",
+                     None if train_pool is None else train_pool[g]))
 
     if executor == "serial":
         results = [_run_group(*job) for job in jobs]
@@ -290,10 +436,15 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
 
     success, steps = cat("success"), cat("steps_to_success")
     best_return, env_steps = cat("best_return"), cat("env_steps")
+    E = eval_params.shape[1]
+    plant_ok = np.concatenate([np.asarray(r.plant_success) for r in results]).reshape(K, S, E)
+    plant_off = np.concatenate([np.asarray(r.plant_offset) for r in results]).reshape(K, S, E)
     weights = [w for r in results for w in r.weights]
     history = [h for r in results for h in r.history]
-    score = np.where(success, 1.0, 0.0) * 1e12 + np.nan_to_num(best_return, neginf=-1e11)
-    chosen = np.argmax(score, axis=1)
+    frac = plant_ok.mean(2)
+    # lexicographic: success fraction, then return (returns are finite and negative)
+    ret = np.nan_to_num(best_return, nan=-np.inf)
+    chosen = np.array([np.lexsort((ret[k], frac[k]))[-1] for k in range(K)])
     names = plant.param_names
     cfg_dict = config.to_dict()
     versions = _versions()
@@ -305,7 +456,10 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
             "param_names": list(names), "seed": int(flat_seeds[i]),
             "success": bool(success[k, chosen[k]]),
             "steps_to_success": int(steps[k, chosen[k]]),
-            "greedy_return": float(best_return[k, chosen[k]]),
+            "greedy_return": float(best_return[k, chosen[k]])
+            if np.isfinite(best_return[k, chosen[k]]) else None,
+            "validation_success": float(frac[k, chosen[k]]),
+            "validation_plants": int(E), "train_on": train_on,
             "env_steps": int(env_steps[k, chosen[k]]), "config": cfg_dict, "versions": versions,
         }
         if algo == "dr":
@@ -315,6 +469,7 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
         algo=algo, centers=centers, param_names=names, seeds=seeds, success=success,
         steps_to_success=steps, best_return=best_return, env_steps=env_steps, chosen=chosen,
         wall_time=time.perf_counter() - t0, config=cfg_dict, executor=executor,
-        history=[history[k * S:(k + 1) * S] for k in range(K)],
+        history=[history[k * S:(k + 1) * S] for k in range(K)], eval_params=ev,
+        plant_success=plant_ok, plant_offset=plant_off, train_on=train_on,
     )
     return PolicyBank(policies), report
