@@ -70,9 +70,9 @@ than the 15 s before the success window.
 import control as ct
 import numpy as np
 
-from ._lqr import dlqr_batch, zoh_batch
-from ._validate import _show, choice, finite_array, positive
-from .exceptions import FerlArgument, FerlDimension
+from ._lqr import _check_weight, dlqr_batch, zoh_batch
+from ._validate import _show, batch, choice, finite_array, positive
+from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .policy import Policy
 
 __all__ = ["EnergySwingUp", "create_swingup_iosystem", "PLAN_CANDIDATES"]
@@ -147,15 +147,20 @@ class EnergySwingUp(Policy):
         self.catch_margin = positive(catch_margin, "catch_margin")
         self.blend = positive(blend, "blend")
         if self.blend > 1:
-            raise FerlArgument(f"blend must lie in (0, 1], got {blend!r}")
+            raise FerlValueError(f"blend must lie in (0, 1], got {blend!r}")
         q = finite_array(Q, "Q")
         self.Q = np.diag(q) if q.ndim == 1 else q
         self.R = np.atleast_2d(finite_array(R, "R"))
         if self.Q.shape != (2, 2) or self.R.shape != (1, 1):
             raise FerlDimension(f"Q must be (2,) or (2, 2) and R scalar, got {self.Q.shape} "
                                 f"and {self.R.shape}")
+        _check_weight(self.Q, "Q", False)
+        _check_weight(self.R, "R", True)
         self._init_common(1, positive(u_max, "u_max"), "identity", {"baseline": "EnergySwingUp"})
         self.obs_dim = 2
+        if params is not None and not isinstance(params, dict):
+            raise FerlArgument(f"params must be a dict {{'l': ..., 'm': ...}} or None, got "
+                               f"{type(params).__name__}")
         p = {"l": 9.81, "m": 1.0, **(params or {})}
         bad = sorted(set(p) - {"l", "m"})
         if bad:
@@ -173,7 +178,7 @@ class EnergySwingUp(Policy):
         """Forget the plan; with ``plan=True`` plan from ``x0`` and ``psi0``."""
         self._rev = None
         if self.plan and x0 is not None:
-            x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+            x0, _ = batch(x0, 2, "x0")
             self._rev = self._make_plan(x0, self._psi(psi0, x0.shape[0]))
         return self
 
@@ -224,7 +229,9 @@ class EnergySwingUp(Policy):
 
     def gains(self, psi):
         """Catching LQR gains (N, 2), one per plant (batched ``dlqr``)."""
-        psi = self._psi(psi, np.atleast_2d(psi).shape[0])
+        if psi is None:
+            psi = self.params
+        psi = self._psi(psi, np.atleast_2d(finite_array(psi, "psi")).shape[0])
         if self._key is not None and self._key.shape == psi.shape and \
                 np.array_equal(self._key, psi):
             return self._K
@@ -242,13 +249,13 @@ class EnergySwingUp(Policy):
 
     def energy(self, x, psi=None):
         """Energy per unit inertia E (N,), zero upright at rest."""
-        xb = np.atleast_2d(np.asarray(x, dtype=float))
+        xb, _ = batch(x, 2, "states")
         a = self.g / self._psi(psi, xb.shape[0])[:, 0]
         return 0.5 * xb[:, 1] ** 2 - a * (1.0 - np.cos(xb[:, 0]))
 
     def catching(self, x, psi=None):
         """Boolean mask (N,): which plants are under the catching LQR."""
-        xb = np.atleast_2d(np.asarray(x, dtype=float))
+        xb, _ = batch(x, 2, "states")
         p = self._psi(psi, xb.shape[0])
         th = np.mod(xb[:, 0] + np.pi, 2 * np.pi) - np.pi
         a, b = self.g / p[:, 0], 1.0 / (p[:, 1] * p[:, 0] ** 2)
@@ -281,11 +288,7 @@ class EnergySwingUp(Policy):
 
     def __call__(self, x, psi=None):
         """Torques (N, 1) for states ``x`` (N, 2) and parameters ψ (N, 2)."""
-        xb = finite_array(x, "states")
-        single = xb.ndim == 1
-        xb = xb[None] if single else xb
-        if xb.ndim != 2 or xb.shape[1] != 2:
-            raise FerlDimension(f"states must have shape (N, 2) [theta, omega], got {xb.shape}")
+        xb, single = batch(x, 2, "states [theta, omega]")
         p = self._psi(psi, xb.shape[0])
         if self.plan and (self._rev is None or self._rev.shape[1] != xb.shape[0]):
             self._rev = self._make_plan(xb, p)
