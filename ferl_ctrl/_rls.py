@@ -17,6 +17,10 @@ from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["ChangeDetection", "BatchRLS", "RLS"]
 
+_RESET_HEADROOM = 100.0
+"""Default bound of a relative reset, in units of the prior: ``P_ii <= 100 * P0_ii``
+(the same factor as the default ``trace_max = 100 * trace(P0)``)."""
+
 
 @dataclass(frozen=True)
 class ChangeDetection:
@@ -52,13 +56,14 @@ class ChangeDetection:
         them jump; :class:`ModelEstimator` uses 0.5.
     reset_max : float or None
         Upper bound of each diagonal entry of the relative reset (units of P);
-        None: the same diagonal entry of ``P0``, so a reset never claims more
-        uncertainty about a parameter than the prior did.  Equivalently a floor on the noise
-        scale the relative reset divides by,
-        ``sigma >= reset_scale * |theta_i| / sqrt(reset_max)``.  Without it a
-        noise-free run, whose noise scale sits at ``noise_floor``, reset P to
-        about ``theta^2 / 1e-18`` and the next update lost positive
-        definiteness to rounding.
+        None: ``100 * P0_ii``, the headroom of the default ``trace_max``
+        (``100 * trace(P0)``), so with the defaults the covariance after a
+        reset stays inside the covariance bound.  Equivalently a floor on the
+        noise scale the relative reset divides by,
+        ``sigma_i >= reset_scale * |theta_i| / sqrt(reset_max_i)``.  Without it
+        a noise-free run, whose noise scale sits at ``noise_floor``, reset P
+        to about ``theta^2 / 1e-18`` and the next update lost positive
+        definiteness to rounding (and the detector to a NaN).
     """
 
     threshold: float = 5.0
@@ -455,7 +460,8 @@ def _rls_step_raw(st, phi, y, cfg, dead, on_alarm):
             P_reset[:, :, :k] = 0.0
             rel = (det.reset_scale * theta[:, :k]) ** 2 / sigma2[:, None]
             prior = cfg.P0[:, idx, idx]
-            cap = prior if det.reset_max is None else np.full_like(prior, det.reset_max)
+            cap = _RESET_HEADROOM * prior if det.reset_max is None \
+                else np.full_like(prior, det.reset_max)
             P_reset[:, idx, idx] = np.clip(rel, np.minimum(1e-6 * prior, cap), cap)
         P = np.where(alarm[:, None, None], P_reset, P)
         if on_alarm is not None and np.any(alarm):

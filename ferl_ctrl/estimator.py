@@ -33,6 +33,11 @@ theta0, P0)`` is exactly the paper's recursion):
   forgetting) and counted in ``n_dead``;
 * NaN/inf in ``phi`` or ``y`` -- the sample is skipped, the estimate held, and
   ``n_skipped`` incremented; the estimate is never NaN;
+* an update that would overflow (e.g. ``phi = [1e308, 1e308]``) or leave P
+  not symmetric positive definite (rounding, with P huge against phi) is
+  refused the same way: the whole state of that row is kept and
+  ``n_skipped`` incremented, so theta, P and the detector's statistics stay
+  finite and P stays positive definite at every sample;
 * ``bounds`` -- projection of the estimate onto a box; the pendulum block also
   clips the *physical* estimates (``l_hat``, ``m_hat``) to a valid range.
 
@@ -51,7 +56,11 @@ with :math:`\\hat\\sigma` a winsorised running estimate of the noise scale
 (frozen while a change is building up).  When :math:`\\max g^\\pm > h` the
 covariance is reset to ``P_reset`` *before* the sample is used, so the new
 data dominates at once; after an alarm the detector holds off for a few
-samples.  See :class:`ChangeDetection` for the defaults.
+samples.  A reset relative to the estimate (``reset_scale``) is bounded by
+``reset_max`` (default ``100 * P0_ii``): on noise-free data the noise scale
+sits at its floor and the unbounded reset, about ``theta^2 / 1e-18``, lost
+positive definiteness in the next update.  See :class:`ChangeDetection` for
+the defaults.
 
 Examples
 --------
@@ -77,11 +86,13 @@ from ._rls import (
     ChangeDetection,
     _as_detector,
     _covariance,
+    _real_array,
     _rls_step,
+    _theta0,
     _vector_option,
 )
-from ._validate import positive, positive_int
-from .exceptions import FerlArgument, FerlDimension, FerlValueError
+from ._validate import _show, positive, positive_int
+from .exceptions import FerlArgument, FerlDimension, FerlError, FerlValueError
 
 __all__ = ["ChangeDetection", "BatchRLS", "RLS", "ModelEstimator", "EstimatorInTheLoop",
            "create_rls_estimator", "time_to_tolerance"]
@@ -116,7 +127,8 @@ _C_VAR = 1.0
 
 def _augment(P, n, name):
     """Covariance of [psi', c] from one of psi' (offset independent, variance 1)."""
-    arr = np.asarray(P, dtype=float) if P is not None else np.asarray(1e4)
+    arr = _real_array(P, name, "numeric (a scalar or an array of real numbers)") \
+        if P is not None else np.asarray(1e4)
     if arr.shape == (n + 1, n + 1):
         return arr
     base = _covariance(arr, n, 1, name)[0]
@@ -213,6 +225,10 @@ class ModelEstimator:
         self.model = _model_hooks(model)
         self.dt = positive(dt, "dt")
         self.u_max = None if u_max is None else positive(u_max, "u_max")
+        if not isinstance(regression, str):
+            raise FerlArgument(
+                f"regression must be 'integral' or 'difference', got {_show(regression)}"
+            )
         if regression not in ("integral", "difference"):
             raise FerlValueError(
                 f"regression must be one of ['difference', 'integral'], got {regression!r}"
@@ -223,12 +239,27 @@ class ModelEstimator:
                 space = model.default_space()
                 params0 = dict(zip(space.names, 0.5 * (np.asarray(space.low, float)
                                                        + np.asarray(space.high, float))))
+            elif isinstance(params0, dict):
+                params0 = {k: _real_array(v, f"params0[{k!r}]") for k, v in params0.items()}
+            else:
+                params0 = _real_array(params0, "params0", "a dict {name: value} or an array")
             theta0 = model.params_to_rls(params0)
-        theta0 = np.asarray(theta0, dtype=float)
+        theta0 = _real_array(theta0, "theta0")
+        if theta0.ndim not in (1, 2) or theta0.shape[-1] < 1:
+            raise FerlDimension(f"theta0 must have shape (n,) or (N, n), got {theta0.shape}")
+        if not np.all(np.isfinite(theta0)):
+            raise FerlValueError(f"theta0 must be finite (no NaN or inf), got {_show(theta0)}")
         n = self.n_model = theta0.shape[-1]
         self.param_names = tuple(model.rls_to_params(np.ones(n)))
         if isinstance(param_bounds, str) and param_bounds == "default":
             param_bounds = _default_bounds(model, self.param_names)
+        elif param_bounds is not None:     # checked now by the model, not at the first update
+            try:
+                model.rls_to_params(np.ones(n), bounds=param_bounds)
+            except (FerlError, TypeError, ValueError, KeyError) as err:
+                kind = type(err) if isinstance(err, FerlError) else FerlValueError
+                raise kind(f"param_bounds {param_bounds!r} is not accepted by the model: "
+                           f"{err}") from err
         self.param_bounds = param_bounds
         if isinstance(dead_zone, str) and dead_zone == "default":
             dead_zone = (0.05, 0.01) if getattr(model, "__name__", "").endswith("pendulum") \
@@ -266,10 +297,24 @@ class ModelEstimator:
         return self.rls.state
 
     def reset(self, x0=None, theta0=None):
-        """Restart from the initial estimate; remember ``x0`` (N, n_x) if given."""
-        if theta0 is not None and self.regression == "integral":
-            theta0 = np.concatenate([np.broadcast_to(theta0, (self.n_batch, self.n_model)),
-                                     np.zeros((self.n_batch, 1))], axis=1)
+        """Restart from the initial estimate; remember ``x0`` (N, n_x) if given.
+
+        Parameters
+        ----------
+        x0 : array_like, (n_x,) or (N, n_x), optional
+            First measured state (finite); without it the first update only
+            stores its state.
+        theta0 : array_like, (d,) or (N, d), optional
+            New initial RLS vector psi' (finite), kept for later resets.
+        """
+        if theta0 is not None:
+            theta0 = _theta0(theta0, self.n_model, self.n_batch)
+            if self.regression == "integral":
+                theta0 = np.concatenate([theta0, np.zeros((self.n_batch, 1))], axis=1)
+        if x0 is not None:
+            x0 = self._states(x0, "x0")
+            if not np.all(np.isfinite(x0)):
+                raise FerlValueError(f"x0 must be finite (no NaN or inf), got {_show(x0)}")
         self.rls.reset(theta0)
         st = self.rls.state
         N = self.n_batch
@@ -278,8 +323,21 @@ class ModelEstimator:
         if self.regression == "integral":
             st.update(Phi=np.zeros((N, self.n_model)), Y=np.zeros(N), gap=np.zeros(N))
         if x0 is not None:
-            x0 = np.array(np.broadcast_to(np.atleast_2d(x0), (N, np.shape(x0)[-1])), float)
             st["x_prev"], st["started"] = x0, np.ones(N)
+
+    def _states(self, x, name, width=None):
+        """``x`` as a float (N, width) array (one row is repeated for every plant)."""
+        N = self.n_batch
+        arr = _real_array(x, name, "an array of real numbers")
+        if arr.ndim == 1:
+            arr = arr[None]
+        if arr.ndim != 2 or arr.shape[0] not in (1, N) or arr.shape[1] < 1 or \
+                (width is not None and arr.shape[1] != width):
+            w = "n" if width is None else width
+            raise FerlDimension(
+                f"{name} must have shape ({w},), (1, {w}) or ({N}, {w}), got {np.shape(x)}"
+            )
+        return np.array(np.broadcast_to(arr, (N, arr.shape[1])))
 
     def _step(self, st, x, u_prev):
         """Pure step: state dict, measured x (N, n_x), held u (N, n_u) -> state."""
@@ -344,14 +402,20 @@ class ModelEstimator:
 
         Parameters
         ----------
-        x : array_like, (N, n_x)
+        x : array_like, (N, n_x) or (n_x,)
+            Measured state; a NaN/inf entry is a missing measurement (the
+            samples that use it are skipped and counted in ``n_skipped``).
         u_prev : array_like, (N, n_u)
+            Torque held over the last sample.
 
         Returns
         -------
         ndarray, (N, d)
             Clipped physical estimates, columns :attr:`param_names`.
         """
+        prev = self.rls.state["x_prev"]
+        x = self._states(x, "x", prev.shape[1] if prev.shape[1] else None)
+        u_prev = _real_array(u_prev, "u_prev", "a real array (the model checks its shape)")
         self.rls.state = self._step(self.rls.state, x, u_prev)
         return self.estimates()
 
@@ -587,6 +651,8 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
         if len(states) != len(names):
             raise FerlDimension(f"states must name {len(names)} states, got {len(states)}")
         names = list(states)
+    if params is not None and not isinstance(params, dict):
+        raise FerlArgument(f"params must be a dict or None, got {_show(params)}")
     sys = ct.nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs, states=names, dt=dt,
                    name=name, params=dict(params or {}))
     init = pack(initial())
@@ -640,8 +706,29 @@ def time_to_tolerance(time, estimates, truth, events, tol=0.02, end=None):
     >>> time_to_tolerance(t, np.ones((10, 1)), truth, events=[0.0, 2.0]).tolist()
     [0.0, inf]
     """
-    t = np.asarray(time, dtype=float)
-    est, tru = np.asarray(estimates, dtype=float), np.asarray(truth, dtype=float)
+    t = _real_array(time, "time", "a 1-D array of sample times")
+    if t.ndim != 1 or t.size == 0 or not np.all(np.isfinite(t)):
+        raise FerlDimension(f"time must be a non-empty finite 1-D array, got {_show(t)}")
+    est = _real_array(estimates, "estimates")
+    tru = _real_array(truth, "truth")
+    if est.ndim not in (2, 3) or tru.ndim not in (2, 3):
+        raise FerlDimension(
+            f"estimates and truth must be (T, d) or (N, T, d), got {est.shape} and {tru.shape}"
+        )
+    if not np.all(np.isfinite(tru)) or np.any(tru == 0):
+        raise FerlValueError(
+            f"truth must be finite and nonzero (the errors are relative), got {_show(tru)}"
+        )
+    tol = positive(tol, "tol")
+    ev = _real_array(events, "events", "a sequence of event times")
+    if ev.ndim != 1:
+        raise FerlDimension(f"events must be a 1-D sequence of times, got shape {ev.shape}")
+    if not np.all(np.isfinite(ev)):
+        raise FerlValueError(f"events must be finite times, got {_show(ev)}")
+    if end is not None:
+        end = _real_array(end, "end", "a real number")
+        if end.ndim != 0 or not np.isfinite(end):
+            raise FerlValueError(f"end must be a finite time, got {_show(end)}")
     single = est.ndim == 2
     est, tru = np.atleast_3d(est[None] if single else est), np.asarray(
         tru[None] if tru.ndim == 2 else tru)
@@ -651,8 +738,8 @@ def time_to_tolerance(time, estimates, truth, events, tol=0.02, end=None):
             f"{t.shape[0]} samples"
         )
     err = np.max(np.abs(est / tru - 1.0), axis=-1)
-    edges = [float(e) for e in events] + [t[-1] + 1e-9 if end is None else float(end)]
-    out = np.full((err.shape[0], len(events)), np.inf)
+    edges = [float(e) for e in ev] + [t[-1] + 1e-9 if end is None else float(end)]
+    out = np.full((err.shape[0], len(ev)), np.inf)
     for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
         sel = (t >= a - 1e-9) & (t < b)
         ts = t[sel]

@@ -17,7 +17,8 @@ from ferl_ctrl.models import pendulum
 
 
 # ----------------------------------------------------------------- the poisoned detector
-def _rest_then_steps(regression, steps=(("m", 2.5), ("l", 8.0), ("m", 1.5), ("l", 6.0))):
+def _rest_then_steps(regression, steps=(("m", 2.5), ("l", 8.0), ("m", 1.5), ("l", 6.0)),
+                     **options):
     """Converge, bring the pendulum to rest, step the mass 1.5 -> 2.5, further steps.
 
     Noise-free.  Excitation is a pseudo-random torque in {+-15, +-30} N m held
@@ -26,7 +27,8 @@ def _rest_then_steps(regression, steps=(("m", 2.5), ("l", 8.0), ("m", 1.5), ("l"
     """
     rng = np.random.default_rng(0)
     plant = pendulum.plant(u_max=50.0)
-    est = fc.ModelEstimator(pendulum, params0={"l": 6.0, "m": 2.5}, regression=regression)
+    est = fc.ModelEstimator(pendulum, params0={"l": 6.0, "m": 2.5}, regression=regression,
+                            **options)
     truth = {"l": 7.0, "m": 1.5}
     x = np.array([[np.pi, 0.0]])
     est.reset(x)
