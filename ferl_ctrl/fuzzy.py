@@ -54,7 +54,7 @@ def _rel_sqdist(z, c):
     if np.any(bad):
         zb = z[bad]
         big = np.maximum(np.abs(zb).max(axis=1), np.abs(c).max())            # (m,)
-        scale = np.ldexp(1.0, np.frexp(big)[1])[:, None]                     # 2**e >= big
+        scale = np.ldexp(1.0, np.frexp(big)[1] - 1)[:, None]     # big / scale in [1, 2)
         diff = zb[:, None, :] / scale[:, :, None] - c[None] / scale[:, :, None]
         d2 = d2.copy()
         d2[bad] = np.einsum("mkd,mkd->mk", diff, diff)
@@ -412,7 +412,7 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
     amax = float(np.abs(z).max()) if z.size else 0.0
     zscale = 1.0
     if amax > 2.0 ** 256 or 0.0 < amax < 2.0 ** -256:
-        zscale = float(np.ldexp(1.0, np.frexp(amax)[1]))
+        zscale = float(np.ldexp(1.0, np.frexp(amax)[1] - 1))     # amax / zscale in [1, 2)
         z = z / zscale
     if len(np.unique(z, axis=0)) < k:
         raise FerlValueError(f"n_clusters = {k} exceeds the {len(np.unique(z, axis=0))} "

@@ -143,10 +143,10 @@ class Policy:
 def _check_actions(u, who):
     """Raise FerlValueError if actions are NaN/inf (overflow inside a policy)."""
     if not np.all(np.isfinite(u)):
-        rows = np.flatnonzero(~np.all(np.isfinite(u.reshape(u.shape[0], -1)), axis=1)) \
+        rows = np.flatnonzero(~np.all(np.isfinite(u.reshape(u.shape[0], -1)), axis=1)).tolist() \
             if u.ndim >= 1 and u.shape[0] else []
         raise FerlValueError(
-            f"{who!r} produced non-finite actions for state rows {list(rows)[:5]} (overflow "
+            f"{who!r} produced non-finite actions for state rows {rows[:5]} (overflow "
             f"of its weights or gains on these states); accepted: finite actions"
         )
 
@@ -197,7 +197,8 @@ class LinearPolicy(Policy):
             )
 
     def _act_obs(self, obs):
-        return self._clip(self.u_ref - (obs - self.x_ref) @ self.K.T)
+        with np.errstate(over="ignore", invalid="ignore"):     # overflow: checked by act
+            return self._clip(self.u_ref - (obs - self.x_ref) @ self.K.T)
 
     def _torch_act_obs(self, obs):
         u = torch.as_tensor(self.u_ref) - (obs - torch.as_tensor(self.x_ref)) @ \
@@ -613,8 +614,9 @@ class PolicyBank:
                 if obs.shape[1] != K.shape[2]:
                     raise FerlDimension(f"linear policies take observations of width "
                                         f"{K.shape[2]} ({obs_name!r}), got {obs.shape[1]}")
-                u = u_ref[:, None, :] - (obs[None] - x_ref[:, None, :]) @ \
-                    K.transpose(0, 2, 1)
+                with np.errstate(over="ignore", invalid="ignore"):   # checked below
+                    u = u_ref[:, None, :] - (obs[None] - x_ref[:, None, :]) @ \
+                        K.transpose(0, 2, 1)
                 out[idx] = np.clip(u, -u_max[:, None, :], u_max[:, None, :])
             else:
                 out[idx[0]] = impl._act_obs(impl.observe(xb))
