@@ -56,6 +56,7 @@ from .policy import (
     TabularPolicy,
     register_observation,
 )
+from .refine import refine_ensemble
 from .rl.train import TrainingReport, train_policies
 from .sim import RolloutResult, rollout
 
@@ -83,6 +84,7 @@ __all__ = [
     "rl",
     "TrainingReport",
     "train_policies",
+    "refine_ensemble",
     "FerlArgument",
     "FerlDimension",
     "FerlError",

@@ -271,7 +271,7 @@ def _make_policy(algo, task, weights, config, meta):
 def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
                    executor="serial", checkpoint_dir=None, resume=True, progress=True,
                    n_workers=None, space=None, ray_address=None, validation=VALIDATION,
-                   validation_seed=None, train_on="centre", **kwargs):
+                   validation_seed=None, train_on="centre", subset=None, **kwargs):
     """Train one policy per centre and return them as a PolicyBank.
 
     Parameters
@@ -321,6 +321,10 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
         ``"centre"``: every episode at the centre (the paper); ``"cell"``:
         each episode's plant drawn from the centre's cell (256 plants per
         agent, seeded).
+    subset : sequence of int, optional
+        Train only these centres of ``centers`` (their cells still those of
+        all the centres): how :func:`ferl_ctrl.refine_ensemble` trains a new
+        or weak centre alone.
 
     Returns
     -------
@@ -379,15 +383,24 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
             part = None
         centers, _ = as_param_array(centers, plant.param_names, where="centers")
         centers = plant.param_array(centers)
+        idx = np.arange(len(centers))
+        if subset is not None:
+            idx = np.asarray(subset, dtype=int).reshape(-1)
+            if idx.size == 0 or idx.min() < 0 or idx.max() >= len(centers):
+                raise FerlValueError(
+                    f"subset must hold indices in [0, {len(centers)}), got {subset!r}"
+                )
         if n_val or train_on == "cell":
             from ..cells import cell_partition, sample_cells
 
             part = part if part is not None else cell_partition(centers, space)
-        ev = centers[:, None, :]
+        ev = centers[idx, None, :]
         if n_val:
-            ev = np.concatenate([ev, sample_cells(part, n_val, seed=val_rng, space=space)], 1)
+            cells = sample_cells(part, n_val, seed=val_rng, space=space, cells=idx)
+            ev = np.concatenate([ev, cells], 1)
         if train_on == "cell":
-            pool = sample_cells(part, POOL_SIZE, seed=pool_rng, space=space)
+            pool = sample_cells(part, POOL_SIZE, seed=pool_rng, space=space, cells=idx)
+        centers = centers[idx]
     K = centers.shape[0]
     seeds = np.array([[agent_seed(config.seed, k, s) for s in range(S)] for k in range(K)])
     params = np.repeat(centers, S, axis=0)                     # agent i = (k, s) = i // S, i % S

@@ -1,0 +1,224 @@
+"""Refine an ensemble until it fails on at most a target share of plants.
+
+The paper fixes K before training.  :func:`refine_ensemble` instead measures
+the ensemble on a validation sample of the parameter space, finds where it
+fails, and spends a budget of environment steps where it helps:
+
+1. evaluate the fused controller (``fusion``, default the paper's eq. combo)
+   greedily on ``n_validation`` random plants of the space (seeded; never the
+   paper's test grid);
+2. stop when the failure share is ``<= target`` or the budget cannot pay for
+   another round;
+3. take the cell (largest membership) holding most failures.  If that cell's
+   own policy alone fails on more than ``retrain_threshold`` of the cell's
+   validation plants, the *policy* is the problem: train ``seeds`` new agents
+   at that centre with cell validation and keep the best of the new ones and
+   the old one, scored on the same cell plants.  Otherwise the *partition* is:
+   add a centre at the medoid of the failing plants (normalised axes) and
+   train its policy;
+4. memberships follow from the centres (the trained centres stay fixed), so
+   only the new policy is trained; repeat.
+
+The history records, per round, K, the validation failure share, the
+cumulative environment steps and the action taken.
+
+Examples
+--------
+A synthetic bank whose second policy is useless around m = 2.5 kg: the first
+round evaluates, finds the failures, and adds or retrains there (here with a
+budget of zero the history shows only the measurement):
+
+>>> import numpy as np, ferl_ctrl as fc
+>>> from ferl_ctrl.models import pendulum
+>>> task = pendulum.swingup_task(u_max=50.0, steps=40, success_time=0.5)
+>>> part = fc.FuzzyPartition([[7.0, 1.0], [7.0, 2.0]], space=pendulum.default_space())
+>>> zero = fc.CallablePolicy(lambda x: np.zeros((len(x), 1)), 1)
+>>> bank, part2, hist = fc.refine_ensemble(task, part, fc.PolicyBank([zero, zero]),
+...                                        target=0.0, budget=0, n_validation=50)
+>>> hist[0]["n_clusters"], hist[0]["failure"], hist[-1]["action"]
+(2, 1.0, 'budget spent')
+"""
+
+import time
+
+import numpy as np
+
+from ._validate import choice, positive, positive_int
+from .exceptions import FerlArgument, FerlValueError
+
+__all__ = ["refine_ensemble", "validation_failures"]
+
+ACTIONS = ("add", "retrain", "auto")
+
+
+def validation_failures(task, controller, plants):
+    """Greedy episodes of ``controller`` on ``plants`` -> failure mask (N,) and offsets (N,).
+
+    Parameters
+    ----------
+    task : ferl_ctrl.rl.Task
+        Start state, horizon, plant and success test.
+    controller : callable
+        ``controller(x, psi) -> u`` (an ensemble, a policy ...).
+    plants : ndarray (N, d)
+        Parameters, columns ``task.plant.param_names``.
+    """
+    from .sim import rollout
+
+    res = rollout(task.plant, controller, plants, task.x0, task.steps)
+    off = task.final_offset(res.states)
+    return off > task.success_tol, off
+
+
+def _medoid(z):
+    """Index of the point with the least summed distance to the others."""
+    d = np.sqrt(((z[:, None] - z[None]) ** 2).sum(-1))
+    return int(np.argmin(d.sum(1)))
+
+
+def _better(new, old):
+    """Lexicographic (success fraction, mean return) comparison."""
+    return (new[0], new[1]) > (old[0], old[1])
+
+
+def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validation=1000,
+                    seed=None, config=None, seeds=2, fusion="fcm", agreement_tol=None,
+                    action="auto", retrain_threshold=0.05, cell_validation=16,
+                    max_rounds=20, executor="serial", progress=False, **kwargs):
+    """Add or retrain local policies where the ensemble fails, down to ``target``.
+
+    Parameters
+    ----------
+    task : ferl_ctrl.rl.Task
+        Training and evaluation task (e.g. ``pendulum.swingup_task(u_max=50)``).
+    partition : FuzzyPartition
+        The trained centres (kept fixed); must carry its ``space``.
+    bank : PolicyBank
+        One policy per centre.
+    target : float, optional
+        Validation failure share to reach (0.005 = 0.5 %).
+    budget : int, optional
+        Environment steps the refinement may spend (default: 2 rounds of
+        ``seeds`` agents at ``config.total_steps``); 0 only measures.
+    n_validation : int, optional
+        Random validation plants of ``partition.space``.
+    seed : int, optional
+        Seed of the validation plants and of the new agents (default 7919).
+    config : DDPGConfig, optional
+        Configuration of every new agent (its ``seed`` is replaced per round).
+    seeds : int, optional
+        Agents trained per new or retrained centre (the best is kept).
+    fusion, agreement_tol : optional
+        Of the :class:`FuzzyEnsemble` being refined.
+    action : {"auto", "add", "retrain"}, optional
+        ``"auto"``: retrain the worst cell's policy when it alone fails on
+        more than ``retrain_threshold`` of its cell, else add a centre.
+    retrain_threshold : float, optional
+    cell_validation : int, optional
+        Cell plants each new agent is validated on (see
+        :func:`train_policies`).
+    max_rounds : int, optional
+    executor : str, optional
+        Of :func:`train_policies`.
+    progress : bool, optional
+
+    Returns
+    -------
+    bank : PolicyBank
+    partition : FuzzyPartition
+    history : list of dict
+        Per round: ``round, n_clusters, failure, env_steps, wall_time, action,
+        cell, centre`` (the last row's action says why it stopped).
+    """
+    from .ensemble import FuzzyEnsemble
+    from .fuzzy import FuzzyPartition
+    from .policy import PolicyBank
+    from .rl.ddpg import DDPGConfig
+    from .rl.task import Task
+    from .rl.train import train_policies
+
+    if kwargs:
+        raise FerlArgument(f"refine_ensemble() got unknown keyword(s) {sorted(kwargs)!r}")
+    if not isinstance(task, Task):
+        raise FerlArgument(f"task must be a ferl_ctrl.rl.Task, got {type(task).__name__}")
+    if not isinstance(partition, FuzzyPartition) or partition.space is None:
+        raise FerlArgument("partition must be a FuzzyPartition with a space (its box), got "
+                           f"{partition!r}")
+    if not isinstance(bank, PolicyBank) or len(bank) != partition.n_clusters:
+        raise FerlValueError(
+            f"bank must be a PolicyBank with one policy per centre ({partition.n_clusters}), "
+            f"got {bank!r}"
+        )
+    target = positive(target, "target", strict=False)
+    if target >= 1:
+        raise FerlValueError(f"target is a failure share in [0, 1), got {target!r}")
+    action = choice(action, "action", ACTIONS)
+    seeds = positive_int(seeds, "seeds")
+    n_validation = positive_int(n_validation, "n_validation")
+    max_rounds = positive_int(max_rounds, "max_rounds", minimum=0)
+    retrain_threshold = positive(retrain_threshold, "retrain_threshold", strict=False)
+    config = config if config is not None else DDPGConfig()
+    if not isinstance(config, DDPGConfig):
+        raise FerlArgument(f"config must be a DDPGConfig, got {type(config).__name__}")
+    per_round = seeds * config.total_steps
+    budget = 2 * per_round if budget is None else positive_int(budget, "budget", minimum=0)
+    seed = 7919 if seed is None else int(seed)
+    space = partition.space
+    plants = space.sample(n_validation, seed=np.random.default_rng([seed, 1]))
+    t0 = time.perf_counter()
+    spent = 0
+    history = []
+    policies = list(bank)
+    for rnd in range(max_rounds + 1):
+        ens = FuzzyEnsemble(PolicyBank(policies), partition, fusion=fusion,
+                            agreement_tol=agreement_tol)
+        fail, _ = validation_failures(task, ens, plants)
+        row = {"round": rnd, "n_clusters": partition.n_clusters, "failure": float(fail.mean()),
+               "env_steps": int(spent), "wall_time": time.perf_counter() - t0}
+        history.append(row)
+        if progress:
+            print(f"refine round {rnd}: K={partition.n_clusters} failure {fail.mean():.2%} "
+                  f"({spent} env steps)")
+        if fail.mean() <= target:
+            row["action"] = "target reached"
+            break
+        if spent + per_round > budget:
+            row["action"] = "budget spent"
+            break
+        if rnd == max_rounds:
+            row["action"] = "max_rounds"
+            break
+        cells = partition.nearest(plants)
+        worst = int(np.bincount(cells[fail], minlength=partition.n_clusters).argmax())
+        in_cell = cells == worst
+        own_fail, _ = validation_failures(task, policies[worst], plants[in_cell])
+        todo = action if action != "auto" else \
+            ("retrain" if own_fail.mean() > retrain_threshold else "add")
+        cfg = DDPGConfig(**{**config.to_dict(), "seed": seed + 1000 * (rnd + 1)})
+        if todo == "add":
+            bad = plants[fail & in_cell]
+            centre = bad[_medoid(space.normalize(bad))]
+            centers = np.vstack([partition.centers, centre])
+            new_part = FuzzyPartition(centers, q=partition.q, space=space)
+            new_bank, rep = train_policies(task, new_part, subset=[new_part.n_clusters - 1],
+                                           config=cfg, seeds_per_centre=seeds,
+                                           executor=executor, validation=cell_validation,
+                                           space=space, progress=progress)
+            partition, policies = new_part, policies + [new_bank[0]]
+            row.update(action="add", cell=worst, centre=centre.tolist())
+        else:
+            new_bank, rep = train_policies(task, partition, subset=[worst], config=cfg,
+                                           seeds_per_centre=seeds, executor=executor,
+                                           validation=cell_validation, space=space,
+                                           progress=progress)
+            cell_plants = plants[in_cell]
+            new_fail, _ = validation_failures(task, new_bank[0], cell_plants)
+            kept = "old"
+            if (1 - new_fail.mean()) > (1 - own_fail.mean()):
+                policies[worst] = new_bank[0]
+                kept = "new"
+            row.update(action="retrain", cell=worst,
+                       centre=partition.centers[worst].tolist(), kept=kept)
+        spent += int(rep.env_steps.sum())
+    return PolicyBank(policies), partition, history
+

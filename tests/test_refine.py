@@ -1,0 +1,87 @@
+"""refine_ensemble: measures on validation plants, adds or retrains where the ensemble fails."""
+
+import numpy as np
+import pytest
+
+import ferl_ctrl as fc
+from ferl_ctrl.models import pendulum
+from ferl_ctrl.refine import validation_failures
+from ferl_ctrl.rl import DDPGConfig
+
+SPACE = pendulum.default_space()
+GOOD = fc.LinearPolicy(np.array([[400.0, 150.0]]), u_max=50.0)     # balances every plant
+ZERO = fc.CallablePolicy(lambda x: np.zeros((len(x), 1)), 1)        # lets every plant fall
+TINY = DDPGConfig(total_steps=60, learning_starts=20, batch_size=8)
+
+
+@pytest.fixture()
+def task():
+    t = pendulum.swingup_task(u_max=50.0, steps=60, success_time=0.5)
+    t.x0 = np.array([0.2, 0.0])                                      # balancing from 0.2 rad
+    return t
+
+
+@pytest.fixture()
+def part():
+    return fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=SPACE)
+
+
+def test_validation_failures_match_the_task_test(task):
+    plants = SPACE.sample(40, seed=0)
+    fail, off = validation_failures(task, GOOD, plants)
+    assert not fail.any() and np.all(off < 0.2)
+    fail, off = validation_failures(task, ZERO, plants)
+    assert fail.all() and np.all(off > task.success_tol)
+
+
+def test_target_reached_without_training(task, part):
+    bank, part2, hist = fc.refine_ensemble(task, part, fc.PolicyBank([GOOD, GOOD]),
+                                           target=0.0, n_validation=100, config=TINY)
+    assert len(hist) == 1 and hist[0]["failure"] == 0.0
+    assert hist[0]["action"] == "target reached" and part2 is part and len(bank) == 2
+
+
+def test_adds_a_centre_in_the_failure_region(task, part):
+    """The synthetic failure region is the cell of the useless policy: the new centre goes there."""
+    bank = fc.PolicyBank([GOOD, ZERO])
+    plants = SPACE.sample(300, seed=1)
+    fail0, _ = validation_failures(task, fc.FuzzyEnsemble(bank, part), plants)
+    assert 0.2 < fail0.mean() < 0.8
+    new_bank, new_part, hist = fc.refine_ensemble(
+        task, part, bank, target=0.0, budget=TINY.total_steps, n_validation=300, seed=5,
+        config=TINY, seeds=1, action="add")
+    assert [h["n_clusters"] for h in hist] == [2, 3]
+    assert hist[0]["action"] == "add" and hist[0]["cell"] == 1
+    assert hist[1]["action"] == "budget spent" and hist[1]["env_steps"] == TINY.total_steps
+    assert len(new_bank) == 3 and new_part.n_clusters == 3
+    np.testing.assert_array_equal(new_part.centers[:2], part.centers)     # trained centres fixed
+    centre = np.array(hist[0]["centre"])
+    np.testing.assert_array_equal(new_part.centers[2], centre)
+    # the new centre is a failing plant of cell 1 of the validation sample
+    val = SPACE.sample(300, seed=np.random.default_rng([5, 1]))
+    fail, _ = validation_failures(task, fc.FuzzyEnsemble(bank, part), val)
+    hits = np.all(np.isclose(val, centre), axis=1)
+    assert hits.any() and fail[hits].all() and part.nearest(centre[None])[0] == 1
+
+
+def test_auto_retrains_a_policy_that_fails_its_own_cell(task, part):
+    bank = fc.PolicyBank([GOOD, ZERO])
+    _, new_part, hist = fc.refine_ensemble(task, part, bank, target=0.0,
+                                           budget=TINY.total_steps, n_validation=200,
+                                           config=TINY, seeds=1)
+    assert hist[0]["action"] == "retrain" and hist[0]["cell"] == 1
+    assert hist[0]["kept"] in ("old", "new") and new_part.n_clusters == 2
+
+
+def test_bad_arguments(task, part):
+    bank = fc.PolicyBank([GOOD, ZERO])
+    with pytest.raises(fc.FerlValueError, match="one policy per centre"):
+        fc.refine_ensemble(task, part, fc.PolicyBank([GOOD]))
+    with pytest.raises(fc.FerlValueError, match="target"):
+        fc.refine_ensemble(task, part, bank, target=1.5)
+    with pytest.raises(fc.FerlValueError, match="action"):
+        fc.refine_ensemble(task, part, bank, action="grow")
+    with pytest.raises(fc.FerlArgument, match="space"):
+        fc.refine_ensemble(task, fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]]), bank)
+    with pytest.raises(fc.FerlArgument, match="unknown keyword"):
+        fc.refine_ensemble(task, part, bank, rounds=3)
