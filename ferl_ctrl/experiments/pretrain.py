@@ -59,6 +59,33 @@ class PretrainConfig:
     """Stop an agent after this many evaluations in a row at 100 % validation success."""
     threads: int = 1
     """torch threads of the trainer."""
+    target_failure: float = None
+    """Refine (:func:`ferl_ctrl.refine_ensemble`) until the validation failure is <= this."""
+    refine_budget: int = None
+    """Environment steps the refinement may spend (default: 4 new agents' budgets)."""
+    refine_validation: int = 1000
+    """Random validation plants of the refinement (never the test grid)."""
+
+    def __post_init__(self):
+        from ..exceptions import FerlValueError
+
+        self.n_clusters = positive_int(self.n_clusters, "n_clusters", 2)
+        self.total_steps = positive_int(self.total_steps, "total_steps")
+        if self.total_steps < 400:
+            raise FerlValueError(
+                f"total_steps={self.total_steps} is less than one 400-step swing-up episode; "
+                "give at least 400"
+            )
+        self.seeds_per_centre = positive_int(self.seeds_per_centre, "seeds_per_centre")
+        self.validation = positive_int(self.validation, "validation", minimum=0)
+        self.patience = positive_int(self.patience, "patience", minimum=0)
+        self.grid = positive_int(self.grid, "grid", 2)
+        if self.train_on not in ("centre", "cell"):
+            raise FerlValueError(f"train_on must be 'centre' or 'cell', got {self.train_on!r}")
+        if self.target_failure is not None and not 0 <= self.target_failure < 1:
+            raise FerlValueError(
+                f"target_failure is a share in [0, 1) (0.005 = 0.5 %), got {self.target_failure!r}"
+            )
 
 
 def _ddpg_config(cfg):
@@ -109,7 +136,6 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
     from ..rl.train import train_policies
 
     cfg = config or PretrainConfig()
-    positive_int(cfg.n_clusters, "n_clusters", 2)
     space = pendulum.default_space()
     part = fcm(space.grid(cfg.grid), cfg.n_clusters, q=cfg.q, space=space, seed=cfg.fcm_seed)
     task = pendulum.swingup_task(u_max=cfg.u_max)
@@ -117,7 +143,19 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
                                   seeds_per_centre=cfg.seeds_per_centre, executor=executor,
                                   checkpoint_dir=checkpoint_dir, progress=progress,
                                   validation=cfg.validation, train_on=cfg.train_on)
-    manifest = _manifest(f"pendulum-c{cfg.n_clusters}", cfg, task, report)
+    extra = {}
+    if cfg.target_failure is not None:
+        from ..refine import refine_ensemble
+
+        budget = cfg.refine_budget if cfg.refine_budget is not None else 4 * cfg.total_steps
+        bank, part, history = refine_ensemble(
+            task, part, bank, target=cfg.target_failure, budget=budget,
+            n_validation=cfg.refine_validation, config=_ddpg_config(cfg),
+            cell_validation=cfg.validation, executor=executor, progress=progress)
+        extra = {"refinement": history,
+                 "env_steps_total": int(np.asarray(report.env_steps).sum())
+                 + int(history[-1]["env_steps"])}
+    manifest = _manifest(f"pendulum-c{cfg.n_clusters}", cfg, task, report, extra)
     pretrained.save(out_dir, bank, part, manifest)
     return pretrained.load(manifest["name"], path=out_dir)
 
@@ -174,23 +212,57 @@ def export_slung_load(bank_dir, out_root=None):
     return names
 
 
+def _share(text):
+    """``"0.5%"`` -> 0.005, ``"0.005"`` -> 0.005 (argparse type)."""
+    t = str(text).strip()
+    try:
+        return float(t[:-1]) / 100 if t.endswith("%") else float(t)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(
+            f"expected a share such as 0.5% or 0.005, got {text!r}") from err
+
+
 def main(argv=None):
     """``ferl train``: train a pendulum bank or the DR baseline."""
     ap = argparse.ArgumentParser(prog="ferl train", description=__doc__.splitlines()[0])
-    ap.add_argument("--clusters", type=int, default=10)
+    d = PretrainConfig()
+    ap.add_argument("--clusters", type=int, default=d.n_clusters,
+                    help="fuzzy clusters = policies, at least 2 (default %(default)s)")
     ap.add_argument("--dr", action="store_true", help="train the DR baseline instead")
-    ap.add_argument("--steps", type=int, default=60_000)
-    ap.add_argument("--seeds-per-centre", type=int, default=1)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--u-max", type=float, default=50.0)
-    ap.add_argument("--updates-per-step", type=int, default=1)
-    ap.add_argument("--executor", default="serial", choices=["serial", "processes", "ray"])
-    ap.add_argument("--checkpoint-dir", default=None)
+    ap.add_argument("--steps", type=int, default=d.total_steps,
+                    help="environment steps per agent (default %(default)s)")
+    ap.add_argument("--seeds-per-centre", type=int, default=d.seeds_per_centre,
+                    help="agents per centre, the best on its cell is kept (default %(default)s)")
+    ap.add_argument("--seed", type=int, default=d.seed,
+                    help="base seed of the agents: one training trial (default %(default)s)")
+    ap.add_argument("--u-max", type=float, default=d.u_max,
+                    help="torque limit in N m (default %(default)s)")
+    ap.add_argument("--updates-per-step", type=int, default=d.updates_per_step,
+                    help="gradient updates per environment step (default %(default)s)")
+    ap.add_argument("--validation", type=int, default=d.validation,
+                    help="validation plants per cell, 0 = centre only (default %(default)s)")
+    ap.add_argument("--train-on", default=d.train_on, choices=["centre", "cell"],
+                    help="plant of each episode: the centre or drawn from its cell")
+    ap.add_argument("--patience", type=int, default=d.patience,
+                    help="stop an agent after this many evaluations at 100 %% (default "
+                         "%(default)s; 0: whole budget)")
+    ap.add_argument("--target-failure", type=_share, default=None,
+                    help="refine the bank until its validation failure is at most this, e.g. "
+                         "0.5%% or 0.005")
+    ap.add_argument("--refine-budget", type=int, default=None,
+                    help="environment steps the refinement may spend (default 4 x --steps)")
+    ap.add_argument("--executor", default="serial", choices=["serial", "processes", "ray"],
+                    help="where the agents train")
+    ap.add_argument("--checkpoint-dir", default=None,
+                    help="resumable checkpoints here (a rerun continues)")
     ap.add_argument("--out", required=True, help="output folder")
     args = ap.parse_args(argv)
-    cfg = PretrainConfig(n_clusters=max(args.clusters, 2), u_max=args.u_max,
+    cfg = PretrainConfig(n_clusters=args.clusters if not args.dr else 2, u_max=args.u_max,
                          total_steps=args.steps, seeds_per_centre=args.seeds_per_centre,
-                         seed=args.seed, updates_per_step=args.updates_per_step)
+                         seed=args.seed, updates_per_step=args.updates_per_step,
+                         validation=args.validation, train_on=args.train_on,
+                         patience=args.patience, target_failure=args.target_failure,
+                         refine_budget=args.refine_budget)
     if args.dr:
         pre = train_pendulum_dr(args.out, cfg, checkpoint_dir=args.checkpoint_dir)
     else:
