@@ -153,6 +153,8 @@ def _covariance(P, n, n_batch, name):
     if P is None:
         P = 1e3
     arr = _real_array(P, name, "numeric (a scalar or an array of real numbers)")
+    if not np.all(np.isfinite(arr)):
+        raise FerlValueError(f"{name} must be finite, got {_show(arr)}")
     if arr.ndim == 0:
         arr = arr * np.eye(n)
     elif arr.ndim == 1 and arr.shape == (n,):
@@ -473,6 +475,9 @@ def _rls_step_raw(st, phi, y, cfg, dead, on_alarm):
     den = lam_k + np.einsum("ni,ni->n", phi, Pphi)
     gain = Pphi / den[:, None]
     theta_new = theta + gain * e[:, None]
+    # phi' P phi overflowed (gain 0 by inf / inf or x / inf): not a valid update
+    overflow = ~np.isfinite(den) | ~np.all(np.isfinite(gain), axis=1)
+    theta_new = np.where(overflow[:, None], np.nan, theta_new)
     P_new = (P - gain[:, :, None] * Pphi[:, None, :]) / lam_k[:, None, None]
     P_new = 0.5 * (P_new + np.swapaxes(P_new, 1, 2))
     if cfg.bounds is not None:
