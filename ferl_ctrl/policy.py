@@ -633,14 +633,50 @@ class PolicyBank:
         return np.stack([p.jacobian(x) for p in self.policies])
 
     def save(self, path, metadata=None):
-        """Write the bank to directory ``path`` (safetensors + JSON)."""
+        """Write the bank to directory ``path`` (safetensors + JSON), atomically.
+
+        Everything is validated and encoded before anything is written (a
+        NaN in ``metadata`` raises and leaves no trace); the files go into a
+        fresh hidden folder next to ``path`` that is then swapped in, so a
+        reader sees the old or the new bank, never a mix.  An existing
+        ``path`` must be empty or a bank (it is replaced entirely).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        metadata : dict, optional
+            JSON data (finite numbers, str, bool, None, lists, dicts, arrays).
+
+        Raises
+        ------
+        FerlValueError
+            Non-finite metadata, or ``path`` is a file or a folder that is
+            not a bank.
+        FerlArgument
+            Metadata that is not JSON data, or a policy that is code
+            (:class:`CallablePolicy`).
+        """
         from ._policy_io import save_bank
 
         save_bank(self, path, metadata)
 
     @classmethod
     def load(cls, path):
-        """Read a bank written by :meth:`save`; never executes code."""
+        """Read a bank written by :meth:`save`; never executes code.
+
+        Reads one consistent version (a concurrent :meth:`save` is seen
+        entirely or not at all) and verifies the weights' SHA-256.  Floating
+        weights of any width (float16/32/64) are converted to the policy's
+        compute type (float32 for MLPs, float64 otherwise), so a policy and
+        the bank act alike; integer or bool tensors are refused.
+
+        Raises
+        ------
+        FerlValueError, FerlDimension
+            Missing folder or files, invalid JSON, a hash mismatch, a file
+            that is not safetensors (e.g. a pickle), a non-float tensor, or a
+            malformed policy spec; the message names the file.
+        """
         from ._policy_io import load_bank
 
         return load_bank(cls, path)
