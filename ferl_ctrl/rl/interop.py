@@ -278,13 +278,13 @@ def from_torchscript(f, *, trusted=False):
         _refuse("TorchScript", "from_torchscript", f,
                 "torch.jit.load runs TorchScript stored in it, e.g. a __setstate__")
     where = _name(f)
+    if isinstance(f, (str, os.PathLike)) and not os.path.isfile(os.fspath(f)):
+        raise FerlValueError(f"{where}: no such TorchScript file")
     extra = {"ferl_policy.json": ""}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecationWarning)
             mod = torch.jit.load(f, map_location="cpu", _extra_files=extra)
-    except FileNotFoundError:
-        raise FerlValueError(f"{where}: no such TorchScript file") from None
     except (RuntimeError, ValueError, OSError) as err:
         raise FerlValueError(f"{where}: not a TorchScript archive ({str(err)[:200]})") \
             from None
