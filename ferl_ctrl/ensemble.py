@@ -225,9 +225,8 @@ class FuzzyEnsemble:
         if self.fusion == "fcm":
             w = part.memberships(psi)
         else:
-            d2 = part.rel_sqdist(psi)      # row-scaled: finite for far points
+            d2, nearest = part.rel_sqdist_nearest(psi)     # finite and exact for far points
             w = np.zeros_like(d2)
-            nearest = np.argmin(d2, axis=1)
             w[np.arange(len(w)), nearest] = 1.0
             if self.fusion == "hull":
                 from .fuzzy import _memberships

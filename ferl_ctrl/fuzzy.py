@@ -49,8 +49,20 @@ def _rel_sqdist(z, c):
     coordinate (exact division), so far points get their true limit instead of
     ``inf / inf = NaN``.
     """
+    return _rel_sqdist_nearest(z, c)[0]
+
+
+def _rel_sqdist_nearest(z, c):
+    """:func:`_rel_sqdist` and the index (N,) of the nearest centre.
+
+    For far (rescaled) rows the squared distances agree to rounding, so the
+    nearest centre is found by comparing centres pairwise with
+    :math:`|z - C_j|^2 - |z - C_b|^2 = (C_j - C_b) \\cdot (C_j + C_b - 2 z)`,
+    which has no :math:`|z|^2` term to cancel.
+    """
     d2 = _sqdist(z, c)
     bad = ~np.all(np.isfinite(d2), axis=1)
+    nearest = np.argmin(d2, axis=1)
     if np.any(bad):
         zb = z[bad]
         big = np.maximum(np.abs(zb).max(axis=1), np.abs(c).max())            # (m,)
@@ -58,7 +70,17 @@ def _rel_sqdist(z, c):
         diff = zb[:, None, :] / scale[:, :, None] - c[None] / scale[:, :, None]
         d2 = d2.copy()
         d2[bad] = np.einsum("mkd,mkd->mk", diff, diff)
-    return d2
+        # tournament on f_j - f_b = (C_j - C_b) . (C_j + C_b - 2 z), divided by the
+        # row scale in the second factor only: no z^2 term to cancel, no overflow
+        zs = zb / scale
+        best = np.zeros(zb.shape[0], dtype=int)
+        with np.errstate(over="ignore", invalid="ignore"):
+            for j in range(1, c.shape[0]):
+                cb = c[best]
+                diff_f = np.sum((c[j] - cb) * ((c[j] + cb) / scale - 2.0 * zs), axis=1)
+                best = np.where(diff_f < 0, j, best)
+        nearest[bad] = best
+    return d2, nearest
 
 
 def _memberships(d2, q):
@@ -236,9 +258,13 @@ class FuzzyPartition:
         """
         return _rel_sqdist(self.normalize(psi), self.normalized_centers)
 
+    def rel_sqdist_nearest(self, psi):
+        """:meth:`rel_sqdist` and :meth:`nearest` in one pass, ``(d2, index)``."""
+        return _rel_sqdist_nearest(self.normalize(psi), self.normalized_centers)
+
     def nearest(self, psi):
-        """Index (N,) of the nearest centre (normalised axes)."""
-        return np.argmin(self.rel_sqdist(psi), axis=1)
+        """Index (N,) of the nearest centre (normalised axes), exact for far points."""
+        return self.rel_sqdist_nearest(psi)[1]
 
     def center_dict(self, i):
         """Centre ``i`` as ``{name: value}``."""

@@ -506,6 +506,9 @@ class _MLPStack:
         return z * self.u_max if self.tanh else np.clip(z, -self.u_max, self.u_max)
 
 
+_NONE = np.empty(0, dtype=int)
+
+
 class PolicyBank:
     """K policies evaluated on N states in one call.
 
@@ -595,6 +598,7 @@ class PolicyBank:
             out = self._out = {n: np.empty((len(self.policies), n, self.n_act))}
             out = out[n]
         obs_cache = {}
+        bad = _NONE
         for kind, idx, obs_name, impl in self._groups:
             if obs_name not in obs_cache:
                 obs_cache[obs_name] = observe(obs_name, xb)
@@ -603,12 +607,7 @@ class PolicyBank:
                 if obs.shape[1] != impl.n_in:
                     raise FerlDimension(f"MLPs take observations of width {impl.n_in} "
                                         f"({obs_name!r}), got {obs.shape[1]}")
-                u = impl.act(obs)
-                bad = ~np.all(np.isfinite(u), axis=(1, 2))
-                if np.any(bad):                 # float32 overflow: redo those in float64
-                    for j in np.flatnonzero(bad):
-                        u[j] = self.policies[idx[j]]._act_obs(obs)
-                out[idx] = u
+                out[idx] = impl.act(obs)
             elif kind == "linear":
                 K, x_ref, u_ref, u_max = impl
                 if obs.shape[1] != K.shape[2]:
@@ -620,8 +619,14 @@ class PolicyBank:
                 out[idx] = np.clip(u, -u_max[:, None, :], u_max[:, None, :])
             else:
                 out[idx[0]] = impl._act_obs(impl.observe(xb))
-        if not np.all(np.isfinite(out)):
+        if not np.isfinite(out).all():
             bad = np.flatnonzero(~np.all(np.isfinite(out), axis=(1, 2)))
+            for j in bad:                       # MLPs: float32 overflow, redo in float64
+                p = self.policies[j]
+                if isinstance(p, MLPPolicy):
+                    out[j] = p._act_obs(observe(p.observation, xb))
+            bad = np.flatnonzero(~np.all(np.isfinite(out), axis=(1, 2)))
+        if bad.size:
             raise FerlValueError(
                 f"PolicyBank: policies {bad[:5].tolist()} produced non-finite actions "
                 f"(overflow of their weights or gains); accepted: finite actions"

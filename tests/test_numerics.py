@@ -333,11 +333,14 @@ def test_ensemble_far_parameters_give_finite_exact_action(ens):
     u = ens.act(np.array([[0.1, 0.0]]), {"l": 1e155, "m": 1.0})
     # memberships -> 1/2 each: 0.5 (-30) + 0.5 (-10)
     np.testing.assert_allclose(u, [[-20.0]], rtol=1e-12)
+    # outside the hull / nearest: the centre (7.5, 1.0) on the same m line wins: -(200 * 0.1)
+    part3 = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0], [7.5, 1.0]],
+                              space=ens.partition.space)
+    bank3 = [fc.LinearPolicy([[k, 0.0]]) for k in (300.0, 100.0, 200.0)]
     for fusion in ("hull", "nearest"):
-        e2 = fc.FuzzyEnsemble(ens.bank, ens.partition, fusion=fusion) if fusion == "nearest" \
-            else None
-        if e2 is not None:
-            assert np.all(np.isfinite(e2.act(np.array([[0.1, 0.0]]), {"l": 1e155, "m": 1.0})))
+        e3 = fc.FuzzyEnsemble(bank3, part3, fusion=fusion)
+        np.testing.assert_allclose(e3.act(np.array([[0.1, 0.0]]), {"l": 1e155, "m": 1.0}),
+                                   [[-20.0]], rtol=1e-12)
 
 
 def test_mlp_float32_overflow_recomputed_in_float64():
@@ -400,3 +403,14 @@ def test_lqr_psd_weights_accepted(plant):
 def test_schedule_finite_event_fires(plant):
     res = fc.rollout(plant, _lin(), NOM, [0.2, 0.0], steps=4, schedule={"m": [(0.1, 2.0)]})
     assert res.param("m")[0].tolist() == [1.0, 1.0, 2.0, 2.0, 2.0]
+
+
+def test_nearest_of_far_points_matches_exact_rational_argmin():
+    rng = np.random.default_rng(7)
+    centers = rng.random((5, 2))
+    part = fc.FuzzyPartition(centers, names=["a", "b"])
+    z = np.concatenate([rng.normal(size=(20, 2)) * 10.0 ** rng.integers(150, 308, (20, 1)),
+                        [[1e155, 0.3], [-1e300, 0.7], [0.2, 1.7e308]]])
+    want = [int(np.argmin([sum((Fraction(float(a)) - Fraction(float(b))) ** 2
+                               for a, b in zip(row, c)) for c in centers])) for row in z]
+    assert part.nearest(z).tolist() == want
