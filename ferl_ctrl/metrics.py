@@ -10,8 +10,12 @@
 * :func:`failure_rate`, :func:`failure_map` - over a parameter grid.
 * :func:`tracking_rmse` - RMSE per axis and in 3-D, over consecutive time
   windows (the paper's table uses 15 s windows).
+* :func:`final_offset` - the largest :math:`|\\operatorname{wrap}\\theta|` over the
+  final window, so that success at any tolerance is
+  :func:`success_within` ``(final_offset(...), tol)``.
 * :func:`summary_statistics`, :func:`mann_whitney` - median, quartiles and a
-  two-sided Mann-Whitney U test (``scipy.stats.mannwhitneyu``) across trials.
+  two-sided Mann-Whitney U test (``scipy.stats.mannwhitneyu``) across trials
+  (defined in :mod:`ferl_ctrl.stats`, with the paired tests).
 
 .. math::
 
@@ -33,6 +37,7 @@ import numpy as np
 
 from ._validate import _show, choice, no_extra_kwargs, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
+from .stats import mann_whitney, summary_statistics  # noqa: F401 (re-exported)
 
 __all__ = [
     "SUCCESS_TOL",
@@ -41,6 +46,8 @@ __all__ = [
     "BENCHMARK_STEPS",
     "swingup_success",
     "swingup_time",
+    "final_offset",
+    "success_within",
     "failure_rate",
     "failure_map",
     "tracking_rmse",
@@ -133,11 +140,21 @@ def swingup_success(trajectories, dt=None, tol=SUCCESS_TOL, hold=SUCCESS_HOLD,
     """
     no_extra_kwargs(kwargs, "swingup_success")
     choice(criterion, "criterion", {"paper", "benchmark"})
-    theta, dt_traj = _angles(trajectories, angle)
     if criterion == "benchmark":
-        tol, n_hold = BENCHMARK_TOL, BENCHMARK_STEPS
+        win = _window(trajectories, angle, None, None, BENCHMARK_STEPS)
+        tol = BENCHMARK_TOL
     else:
         tol = positive(tol, "tol")
+        win = _window(trajectories, angle, dt, hold, None)
+    with np.errstate(invalid="ignore"):
+        ok = np.abs(_wrap(win)) <= tol * (1 + 1e-12)  # inclusive, robust to the wrap
+    return np.all(ok & np.isfinite(win), axis=1)
+
+
+def _window(trajectories, angle, dt, hold, n_hold):
+    """The final-window angles (N, n_hold) of :func:`swingup_success`."""
+    theta, dt_traj = _angles(trajectories, angle)
+    if n_hold is None:
         hold = positive(hold, "hold", strict=False)
         dt = dt_traj if dt is None else positive(dt, "dt")
         if dt is None:
@@ -148,10 +165,65 @@ def swingup_success(trajectories, dt=None, tol=SUCCESS_TOL, hold=SUCCESS_HOLD,
             f"the final window ({n_hold} samples) is longer than the trajectories "
             f"({theta.shape[1]} samples)"
         )
-    win = theta[:, theta.shape[1] - n_hold:]
+    return theta[:, theta.shape[1] - n_hold:]
+
+
+def final_offset(trajectories, dt=None, hold=SUCCESS_HOLD, angle="theta"):
+    """Largest :math:`|\\operatorname{wrap}\\theta|` over the final window, per trajectory.
+
+    The window is that of :func:`swingup_success` (the last
+    ``round(hold / dt) + 1`` samples), so ``success_within(final_offset(tr),
+    tol)`` equals ``swingup_success(tr, tol=tol)`` for every ``tol``: storing
+    the offsets keeps success at any tolerance recomputable.
+
+    Parameters
+    ----------
+    trajectories : RolloutResult or array_like
+        As for :func:`swingup_success`.
+    dt : float, optional
+        Sample time (s); taken from a RolloutResult.
+    hold : float, optional
+        Length of the final window (s), 5 by default.
+    angle : str, optional
+        State name of the angle in a RolloutResult.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        In [0, pi]; ``inf`` where the window holds NaN or inf (a plant that
+        left its valid region never succeeds).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> th = np.zeros((2, 401)); th[0, -5] = 0.07; th[1, 390] = np.nan
+    >>> final_offset(th, dt=0.05).round(6).tolist()
+    [0.07, inf]
+    """
+    win = _window(trajectories, angle, dt, hold, None)
     with np.errstate(invalid="ignore"):
-        ok = np.abs(_wrap(win)) <= tol * (1 + 1e-12)  # inclusive, robust to the wrap
-    return np.all(ok & np.isfinite(win), axis=1)
+        off = np.abs(_wrap(win)).max(axis=1)
+    return np.where(np.isfinite(win).all(axis=1), off, np.inf)
+
+
+def success_within(offsets, tol=SUCCESS_TOL):
+    """Success from final offsets: ``offset <= tol`` (inclusive, as :func:`swingup_success`).
+
+    Parameters
+    ----------
+    offsets : array_like
+        From :func:`final_offset`; NaN (e.g. a JSON ``null``) or inf fail.
+    tol : float, optional
+
+    Examples
+    --------
+    >>> success_within([0.05, 0.1, 0.2, None], 0.1).tolist()
+    [True, True, False, False]
+    """
+    tol = positive(tol, "tol")
+    off = np.asarray(offsets, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return off <= tol * (1 + 1e-12)
 
 
 def swingup_time(trajectories, dt=None, tol=SUCCESS_TOL, angle="theta"):
@@ -328,70 +400,3 @@ def tracking_rmse(position, reference, time=None, window=15.0, start=0.0, axes=(
         out[name] = np.sqrt(per_axis[..., j, :])
     out["3d"] = np.sqrt(per_axis.sum(axis=-2))
     return out
-
-
-def summary_statistics(values, axis=-1):
-    """Median, quartiles, mean, min and max across trials (NaN-aware).
-
-    Parameters
-    ----------
-    values : array_like
-        E.g. failure rates of repeated trials.
-    axis : int, optional
-        Axis of the trials.
-
-    Returns
-    -------
-    dict
-        ``median, q1, q3, iqr, mean, min, max, n``.
-
-    Examples
-    --------
-    >>> s = summary_statistics([0.1, 0.2, 0.3, 0.4, 0.5])
-    >>> float(s["median"]), float(s["q1"]), float(s["q3"]), s["n"]
-    (0.3, 0.2, 0.4, 5)
-    """
-    v = np.asarray(values, dtype=float)
-    if v.size == 0:
-        raise FerlValueError("summary_statistics needs at least one value")
-    q1, med, q3 = np.nanpercentile(v, [25, 50, 75], axis=axis)
-    return {"median": med, "q1": q1, "q3": q3, "iqr": q3 - q1, "mean": np.nanmean(v, axis=axis),
-            "min": np.nanmin(v, axis=axis), "max": np.nanmax(v, axis=axis),
-            "n": int(v.shape[axis])}
-
-
-def mann_whitney(a, b, alternative="two-sided"):
-    """Mann-Whitney U test between two methods' trial results (scipy).
-
-    Parameters
-    ----------
-    a, b : array_like, 1-D
-        Results of the trials of each method (NaN dropped).
-    alternative : {"two-sided", "less", "greater"}, optional
-
-    Returns
-    -------
-    dict
-        ``statistic`` (U of ``a``), ``pvalue``, ``n_a``, ``n_b``, and the
-        medians ``median_a``, ``median_b``.
-
-    Examples
-    --------
-    >>> r = mann_whitney([0.10, 0.12, 0.11, 0.13, 0.09], [0.30, 0.28, 0.31, 0.29, 0.33])
-    >>> float(r["statistic"]), round(float(r["pvalue"]), 4)
-    (0.0, 0.0079)
-    """
-    from scipy import stats
-
-    choice(alternative, "alternative", {"two-sided", "less", "greater"})
-    x = np.asarray(a, dtype=float).ravel()
-    y = np.asarray(b, dtype=float).ravel()
-    x, y = x[np.isfinite(x)], y[np.isfinite(y)]
-    if x.size < 1 or y.size < 1:
-        raise FerlValueError(
-            f"mann_whitney needs at least one finite value per method, got {x.size} and {y.size}"
-        )
-    res = stats.mannwhitneyu(x, y, alternative=alternative)
-    return {"statistic": float(res.statistic), "pvalue": float(res.pvalue), "n_a": int(x.size),
-            "n_b": int(y.size), "median_a": float(np.median(x)), "median_b": float(np.median(y))}
-
