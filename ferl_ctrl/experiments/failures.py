@@ -22,6 +22,16 @@ are one batched :func:`ferl_ctrl.rollout`.
 
 The memberships use the true parameters by default, as in the paper's
 statistics; ``estimate="rls"`` schedules on online RLS estimates instead.
+
+Beyond the paper, :func:`evaluate_offsets` returns every plant's *final
+offset* (:func:`ferl_ctrl.metrics.final_offset`, the largest
+:math:`|\\operatorname{wrap}\\theta|` over the final window) so that success at
+any tolerance can be recomputed, optionally for each single policy of the bank
+(``"single-<k>"``) and on any plant set, e.g. the held-out sample
+:func:`heldout_plants`; :func:`offset_summary` turns offsets into the failure
+rate, the failure-vs-tolerance curve (:data:`TOLERANCES`) and the median offset
+of the successes.  :mod:`ferl_ctrl.experiments.trials` runs this over training
+trials.
 """
 
 import json
@@ -31,12 +41,24 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .._validate import choice
-from ..exceptions import FerlArgument, FerlDimension
+from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 
-__all__ = ["FailureConfig", "FailureResult", "evaluate_methods", "run_failure_stats",
-           "centre_oracle_bank"]
+__all__ = ["FailureConfig", "FailureResult", "evaluate_methods", "evaluate_offsets",
+           "offset_summary", "heldout_plants", "run_failure_stats", "centre_oracle_bank",
+           "TOLERANCES", "HELDOUT_SEED"]
 
 METHODS = ("ferl", "ferl_hull", "nearest", "dr", "oracle")
+TOLERANCES = (0.02, 0.03, 0.05, 0.07, 0.1)
+"""Tolerances (rad) of the failure-vs-tolerance curve."""
+HELDOUT_SEED = 20261212
+"""The test seed of the held-out plants: ``numpy.random.SeedSequence(20261212)``.
+
+Distinct from every seed of training and selection: the training trainers draw
+their cell validation plants from ``SeedSequence([config.seed, 0xCE11])``, the
+agents from ``SeedSequence([seed, centre, index])`` and the refinement its
+validation plants from ``default_rng([7919, 1])``; no plant chosen with those
+is reused here.
+"""
 
 
 @dataclass
@@ -156,6 +178,135 @@ def _controllers(bank, partition, dr_policy, cfg):
     return out
 
 
+def heldout_plants(n=1000, seed=HELDOUT_SEED):
+    """A held-out random sample of the pendulum box (the test plants).
+
+    Parameters
+    ----------
+    n : int, optional
+        Plants (1000 by default).
+    seed : int, optional
+        Entropy of ``numpy.random.SeedSequence``; :data:`HELDOUT_SEED` by
+        default (never used in training, validation or refinement).
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+        Columns ("l", "m"), uniform over l in [6, 8] m, m in [0.5, 2.5] kg.
+
+    Examples
+    --------
+    >>> psi = heldout_plants(3)
+    >>> psi.shape, bool(((psi >= [6, 0.5]) & (psi <= [8, 2.5])).all())
+    ((3, 2), True)
+    """
+    from .._validate import positive_int
+    from ..models import pendulum
+
+    n = positive_int(n, "n", 1)
+    return pendulum.default_space().sample(n, seed=np.random.SeedSequence(int(seed)))
+
+
+def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, singles=False):
+    """Final offset of every plant under every method (one trial).
+
+    Parameters
+    ----------
+    bank : PolicyBank or None
+        K policies at the partition's centres.
+    partition : FuzzyPartition
+    dr_policy : Policy, optional
+        The domain-randomisation policy.
+    config : FailureConfig, optional
+    psi : array_like, shape (N, 2), optional
+        The plants (columns "l", "m"); the ``config.grid`` grid by default.
+    singles : bool, optional
+        Also run each policy of the bank alone on every plant (``"single-<k>"``).
+
+    Returns
+    -------
+    psi : ndarray, shape (N, 2)
+    offsets : dict
+        ``method -> (N,)`` largest ``abs(wrap(theta))`` over the final
+        ``config.hold`` seconds (``inf`` where the state became NaN); a plant
+        succeeds when its offset is at most the tolerance
+        (:func:`ferl_ctrl.metrics.success_within`).
+    """
+    from ..estimator import EstimatorInTheLoop, ModelEstimator
+    from ..metrics import final_offset
+    from ..models import pendulum
+    from ..params import as_param_array
+    from ..sim import rollout
+
+    cfg = config or FailureConfig()
+    choice(cfg.estimate, "estimate", ("true", "rls"))
+    unknown = sorted(set(cfg.methods) - set(METHODS))
+    if unknown:
+        raise FerlArgument(f"unknown methods {unknown}; accepted {list(METHODS)}")
+    if bank is not None and len(bank) != partition.n_clusters:
+        raise FerlDimension(f"bank has {len(bank)} policies, partition "
+                            f"{partition.n_clusters} centres")
+    plant = pendulum.plant(u_max=cfg.u_max)
+    if psi is None:
+        psi = plant.default_space.grid(cfg.grid)
+    else:
+        psi = as_param_array(psi, ("l", "m"), "psi")[0]
+        if psi.shape[0] == 0:
+            raise FerlDimension(f"psi must be (N, 2) plants with N >= 1, got {psi.shape}")
+    x0 = np.tile([np.pi, 0.0], (psi.shape[0], 1))
+    ctrls = _controllers(bank, partition, dr_policy, cfg)
+    if singles and bank is not None:
+        for k, pol in enumerate(bank):
+            ctrls[f"single-{k}"] = lambda x, p, pol=pol: pol(x)
+    offsets = {}
+    for method, ctrl in ctrls.items():
+        if cfg.estimate == "rls" and method in ("ferl", "ferl_hull", "nearest", "oracle"):
+            est = ModelEstimator(pendulum, n_batch=psi.shape[0], params0=cfg.rls_params0,
+                                 u_max=cfg.u_max)
+            ctrl = EstimatorInTheLoop(ctrl, est, u_max=cfg.u_max)
+        res = rollout(plant, ctrl, psi, x0, cfg.steps)
+        offsets[method] = final_offset(res, hold=cfg.hold)
+    return psi, offsets
+
+
+def offset_summary(offsets, tol=0.1, tolerances=TOLERANCES):
+    """Failure rate, failure-vs-tolerance curve and median offset of the successes.
+
+    Parameters
+    ----------
+    offsets : array_like, shape (N,)
+        Final offsets (NaN or inf: never a success).
+    tol : float, optional
+        Tolerance of the failure rate (rad).
+    tolerances : sequence of float, optional
+        Tolerances of the curve.
+
+    Returns
+    -------
+    dict
+        ``failure`` (share at ``tol``), ``failure_vs_tol`` (``{str(tol): share}``),
+        ``median_offset_success`` (median offset over the plants that succeed
+        at ``tol``; None if none does), ``n``.
+
+    Examples
+    --------
+    >>> s = offset_summary([0.01, 0.04, 0.08, 3.0], tolerances=(0.02, 0.05, 0.1))
+    >>> s["failure"], s["failure_vs_tol"], round(s["median_offset_success"], 3)
+    (0.25, {'0.02': 0.75, '0.05': 0.5, '0.1': 0.25}, 0.04)
+    """
+    from ..metrics import failure_rate, success_within
+
+    off = np.asarray(offsets, dtype=float).ravel()
+    if off.size == 0:
+        raise FerlValueError("offset_summary needs at least one plant")
+    ok = success_within(off, tol)
+    return {"failure": failure_rate(ok),
+            "failure_vs_tol": {repr(float(t)): failure_rate(success_within(off, t))
+                               for t in tolerances},
+            "median_offset_success": float(np.median(off[ok])) if ok.any() else None,
+            "n": int(off.size)}
+
+
 def evaluate_methods(bank, partition, dr_policy=None, config=None):
     """Success of every method on the plant grid (one trial).
 
@@ -173,33 +324,14 @@ def evaluate_methods(bank, partition, dr_policy=None, config=None):
     psi : ndarray, shape (N, 2)
         The plants, columns ("l", "m").
     success : dict
-        ``method -> bool (N,)``.
+        ``method -> bool (N,)``, success within ``config.tol`` over the final
+        ``config.hold`` seconds (:func:`ferl_ctrl.metrics.swingup_success`).
     """
-    from ..estimator import EstimatorInTheLoop, ModelEstimator
-    from ..metrics import swingup_success
-    from ..models import pendulum
-    from ..sim import rollout
+    from ..metrics import success_within
 
     cfg = config or FailureConfig()
-    choice(cfg.estimate, "estimate", ("true", "rls"))
-    unknown = sorted(set(cfg.methods) - set(METHODS))
-    if unknown:
-        raise FerlArgument(f"unknown methods {unknown}; accepted {list(METHODS)}")
-    if bank is not None and len(bank) != partition.n_clusters:
-        raise FerlDimension(f"bank has {len(bank)} policies, partition "
-                            f"{partition.n_clusters} centres")
-    plant = pendulum.plant(u_max=cfg.u_max)
-    psi = plant.default_space.grid(cfg.grid)
-    x0 = np.tile([np.pi, 0.0], (psi.shape[0], 1))
-    success = {}
-    for method, ctrl in _controllers(bank, partition, dr_policy, cfg).items():
-        if cfg.estimate == "rls" and method != "dr":
-            est = ModelEstimator(pendulum, n_batch=psi.shape[0], params0=cfg.rls_params0,
-                                 u_max=cfg.u_max)
-            ctrl = EstimatorInTheLoop(ctrl, est, u_max=cfg.u_max)
-        res = rollout(plant, ctrl, psi, x0, cfg.steps)
-        success[method] = swingup_success(res, tol=cfg.tol, hold=cfg.hold)
-    return psi, success
+    psi, offsets = evaluate_offsets(bank, partition, dr_policy, cfg)
+    return psi, {m: success_within(o, cfg.tol) for m, o in offsets.items()}
 
 
 def run_failure_stats(trials, dr_policies=None, config=None, out_dir=None, label=None):
