@@ -172,8 +172,8 @@ def _systems(A, B):
     A = finite_array(A, "A")
     B = finite_array(B, "B")
     if A.ndim != 3 or B.ndim != 3 or A.shape[1] != A.shape[2] or B.shape[:2] != A.shape[:2] \
-            or min(B.shape) < 1:
-        raise FerlDimension(f"A must have shape (N, n, n) and B (N, n, m) with N, n, m >= 1, "
+            or min(B.shape[1:]) < 1:
+        raise FerlDimension(f"A must have shape (N, n, n) and B (N, n, m) with n, m >= 1, "
                             f"got {A.shape} and {B.shape}")
     return A, B
 

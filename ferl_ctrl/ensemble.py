@@ -164,6 +164,9 @@ class FuzzyEnsemble:
             param_names = names
         elif hasattr(param_names, "param_names"):
             param_names = param_names.param_names
+        if isinstance(param_names, (str, bytes)) or not hasattr(param_names, "__iter__"):
+            raise FerlArgument(f"param_names must be a sequence of str or a Plant, got "
+                               f"{param_names!r}")
         param_names = tuple(param_names)
         if sorted(param_names) != sorted(names):
             raise FerlDimension(f"param_names {list(param_names)} must be the partition's "

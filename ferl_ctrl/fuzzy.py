@@ -521,6 +521,9 @@ def choose_n_clusters(samples, candidates, index="xie_beni", q=2.0, space=None, 
     3
     """
     choice(index, "index", _INDICES)
+    if isinstance(candidates, (str, bytes)) or not hasattr(candidates, "__iter__"):
+        raise FerlArgument(f"candidates must be an iterable of numbers of clusters (e.g. "
+                           f"range(2, 8)), got {candidates!r}")
     cands = sorted({positive_int(c, "candidate", 2) for c in candidates})
     if not cands:
         raise FerlValueError("candidates must list at least one number of clusters")

@@ -378,6 +378,9 @@ class TabularPolicy(Policy):
 
     def __init__(self, q_table, bins, actions, observation="pendulum_wrap", metadata=None):
         q = finite_array(q_table, "q_table")
+        if isinstance(bins, (str, bytes, np.ndarray)) or not hasattr(bins, "__iter__"):
+            raise FerlArgument(f"bins must be a sequence of D arrays of cell edges (one per "
+                               f"observation axis), got {_show(bins)}")
         self.bins = [finite_array(e, f"bins[{d}]").reshape(-1) for d, e in enumerate(bins)]
         self.actions = finite_array(actions, "actions").reshape(-1)
         cells = tuple(len(e) - 1 for e in self.bins)

@@ -30,6 +30,12 @@ from .plant import Plant
 __all__ = ["RolloutResult", "rollout", "evaluate_schedule"]
 
 
+def _index(name, names, what):
+    if name not in names:
+        raise FerlValueError(f"unknown {what} name {name!r}; accepted: {list(names)}")
+    return names.index(name)
+
+
 @dataclass
 class RolloutResult:
     """Trajectories of a batched closed loop.
@@ -69,11 +75,11 @@ class RolloutResult:
 
     def state(self, name):
         """Trajectory of one named state, shape (N, T+1)."""
-        return self.states[:, :, self.state_names.index(name)]
+        return self.states[:, :, _index(name, self.state_names, "state")]
 
     def param(self, name):
         """Trajectory of one named parameter, shape (N, T+1)."""
-        return self.params[:, :, self.param_names.index(name)]
+        return self.params[:, :, _index(name, self.param_names, "parameter")]
 
     def trajectory(self, i=0):
         """Dict of named 1-D arrays for plant ``i`` (time, states, inputs, params).
@@ -134,7 +140,8 @@ def evaluate_schedule(schedule, t, base):
                 f"got {_show(out)} of shape {np.shape(out)}"
             )
         return out
-    raise FerlArgument("schedule must be None, a dict or a callable")
+    raise FerlArgument(f"schedule must be None or a callable f(t, base) here (a dict "
+                       f"schedule is compiled by rollout), got {type(schedule).__name__}")
 
 
 def _compile_schedule(schedule, names, base):

@@ -265,6 +265,23 @@ CASES = [
      lambda p, pa, e, s: fc.GainScheduledLQR(p, [[6.0, 1.0], [8.0, 1.0], [7.0, 2.0]])(
          np.zeros((1, 3))),
      fc.FerlDimension, ["states", "(1, 3)"]),
+    ("tabular-bins-int",
+     lambda p, pa, e, s: fc.TabularPolicy(np.zeros((2, 2)), 5, [1.0, 2.0]), fc.FerlArgument,
+     ["bins must be a sequence"]),
+    ("result-unknown-state",
+     lambda p, pa, e, s: fc.rollout(p, _lin(), NOM, [0.1, 0.0], steps=1).state("x"),
+     fc.FerlValueError, ["unknown state name 'x'", "theta"]),
+    ("result-unknown-param",
+     lambda p, pa, e, s: fc.rollout(p, _lin(), NOM, [0.1, 0.0], steps=1).param("g"),
+     fc.FerlValueError, ["unknown parameter name 'g'"]),
+    ("choose-candidates-int", lambda p, pa, e, s: fc.choose_n_clusters(s.grid(4), 3),
+     fc.FerlArgument, ["candidates must be an iterable"]),
+    ("ensemble-param-names-str",
+     lambda p, pa, e, s: fc.FuzzyEnsemble(e.bank, pa, param_names="lm"), fc.FerlArgument,
+     ["param_names must be a sequence"]),
+    ("evaluate-schedule-dict",
+     lambda p, pa, e, s: evaluate_schedule({"m": [(0.0, 1.0)]}, 0.0, np.ones((1, 2))),
+     fc.FerlArgument, ["schedule must be None or a callable", "dict"]),
 ]
 
 
@@ -414,3 +431,11 @@ def test_nearest_of_far_points_matches_exact_rational_argmin():
     want = [int(np.argmin([sum((Fraction(float(a)) - Fraction(float(b))) ** 2
                                for a, b in zip(row, c)) for c in centers])) for row in z]
     assert part.nearest(z).tolist() == want
+
+
+def test_baselines_on_empty_batch_return_zero_rows(plant):
+    zero = np.zeros((0, 2))
+    ctrls = [fc.LQR(plant), fc.PID(), fc.EnergySwingUp(),
+             fc.GainScheduledLQR(plant, [[6.0, 1.0], [8.0, 1.0], [7.0, 2.0]])]
+    for ctrl in ctrls:
+        assert ctrl(zero, zero).shape == (0, 1), ctrl
