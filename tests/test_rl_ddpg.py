@@ -49,11 +49,12 @@ def test_lockstep_equals_separate_runs(twin):
                                    np.array(alone.history[0], float), rtol=1e-4)
 
 
-def test_adam_matches_torch():
+@pytest.mark.parametrize("fused", [True, False])
+def test_adam_matches_torch(fused):
     torch.manual_seed(0)
     p1 = torch.randn(3, 4, 5)
     p2 = p1.clone().requires_grad_()
-    ours = _Adam([p1], lr=1e-2)
+    ours = _Adam([p1], lr=1e-2, fused=fused)
     ref = torch.optim.Adam([p2], lr=1e-2)
     for _ in range(5):
         g = torch.randn(3, 4, 5)

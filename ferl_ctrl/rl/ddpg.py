@@ -256,26 +256,41 @@ def _init_agent(rng, shapes, n_critics):
 
 
 class _Adam:
-    """Adam on stacked tensors (exactly ``torch.optim.Adam``'s update, sliceable)."""
+    """Adam on stacked tensors (``torch.optim.Adam``'s update, sliceable).
 
-    def __init__(self, params, lr, betas=(0.9, 0.999), eps=1e-8):
+    The step is torch's fused CPU Adam kernel (``torch._fused_adam_``, what
+    ``torch.optim.Adam(fused=True)`` calls): one call for all tensors instead
+    of seven elementwise ops per tensor, about 3x faster on the paper's
+    networks.  ``fused=False`` gives the same update with ``torch._foreach``
+    ops (for a torch without the kernel).
+    """
+
+    def __init__(self, params, lr, betas=(0.9, 0.999), eps=1e-8, fused=None):
         self.lr, self.betas, self.eps = lr, betas, eps
         self.m = [torch.zeros_like(p) for p in params]
         self.v = [torch.zeros_like(p) for p in params]
         self.t = 0
+        self.fused = hasattr(torch, "_fused_adam_") if fused is None else bool(fused)
 
     @torch.no_grad()
     def step(self, params, grads):
         b1, b2 = self.betas
         self.t += 1
+        if self.fused:
+            steps = [torch.tensor(float(self.t))] * len(params)
+            torch._fused_adam_(params, list(grads), self.m, self.v, [], steps, lr=self.lr,
+                               beta1=b1, beta2=b2, weight_decay=0.0, eps=self.eps,
+                               amsgrad=False, maximize=False)
+            return
         bias1 = 1 - b1**self.t
         bias2_sqrt = math.sqrt(1 - b2**self.t)
-        step_size = self.lr / bias1
-        for p, g, m, v in zip(params, grads, self.m, self.v):
-            m.lerp_(g, 1 - b1)
-            v.mul_(b2).addcmul_(g, g, value=1 - b2)
-            denom = (v.sqrt() / bias2_sqrt).add_(self.eps)
-            p.addcdiv_(m, denom, value=-step_size)
+        torch._foreach_lerp_(self.m, list(grads), 1 - b1)
+        torch._foreach_mul_(self.v, b2)
+        torch._foreach_addcmul_(self.v, list(grads), list(grads), value=1 - b2)
+        denom = torch._foreach_sqrt(self.v)
+        torch._foreach_div_(denom, bias2_sqrt)
+        torch._foreach_add_(denom, self.eps)
+        torch._foreach_addcdiv_(params, self.m, denom, value=-self.lr / bias1)
 
     def keep(self, index, splits):
         self.m = [m[s(index)] for m, s in zip(self.m, splits)]
