@@ -1,0 +1,586 @@
+"""Bad input across the public API and the CLI: typed errors that name the argument.
+
+Every case asserts that the error is a :class:`ferl_ctrl.FerlError` *and* the
+built-in a caller would catch (``TypeError`` for a wrong kind of argument,
+``ValueError`` for a wrong value or shape), that the message names the
+offending argument, and, where practical, that it shows the bad value.  The CLI
+cases assert exit status 2 and a single ``ferl: error: ...`` line on stderr.
+"""
+
+import functools
+import json
+import re
+
+import numpy as np
+import pytest
+
+import ferl_ctrl as fc
+from ferl_ctrl import metrics, pretrained
+from ferl_ctrl.cli import main
+from ferl_ctrl.models import pendulum
+from ferl_ctrl.models import slung_load as sl
+
+NAN, INF = float("nan"), float("inf")
+P = {"l": 7.0, "m": 1.5}
+
+
+# --- small shared objects (built once, never mutated by the cases) -------------------
+
+@functools.cache
+def space():
+    return fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5))
+
+
+@functools.cache
+def part():
+    return fc.fcm(space().grid(4), 4, space=space(), seed=0)
+
+
+def bank():
+    return fc.PolicyBank([fc.LinearPolicy([[400.0, 150.0]], u_max=50.0) for _ in range(4)])
+
+
+def ens(**kw):
+    return fc.FuzzyEnsemble(bank(), part(), **kw)
+
+
+@functools.cache
+def pend():
+    return pendulum.plant()
+
+
+@functools.cache
+def slung():
+    return sl.plant()
+
+
+def lin():
+    return fc.LinearPolicy([[400.0, 150.0]], u_max=50.0)
+
+
+def mlp(**kw):
+    args = dict(weights=[np.ones((3, 2)), np.ones((1, 3))], biases=[np.zeros(3), np.zeros(1)],
+                u_max=5.0, observation="identity")
+    args.update(kw)
+    return fc.MLPPolicy(**args)
+
+
+def roll(**kw):
+    args = dict(plant=pend(), controller=lin(), params=P, x0=[0.1, 0.0], steps=3)
+    args.update(kw)
+    return fc.rollout(**args)
+
+
+def task():
+    return pendulum.swingup_task(steps=20, success_time=0.5)
+
+
+SUCCESS_TRAJ = np.zeros((2, 200, 2))
+
+
+def C(call, exc, name, value=None, id=None):
+    """One bad input: ``call()`` must raise ``exc`` (TypeError/ValueError) naming ``name``."""
+    return pytest.param(call, exc, name, value, id=id)
+
+
+# --- the cases ---------------------------------------------------------------------
+
+CASES = [
+    # ParameterSpace
+    C(lambda: fc.ParameterSpace(l=(8.0, 6.0)), ValueError, "l", "8", id="space-reversed"),
+    C(lambda: fc.ParameterSpace(l=(6.0, NAN)), ValueError, "l", "nan", id="space-nan"),
+    C(lambda: fc.ParameterSpace(l=(6.0, INF)), ValueError, "l", "inf", id="space-inf"),
+    C(lambda: fc.ParameterSpace(l=(6.0,)), TypeError, "l", id="space-one-bound"),
+    C(lambda: fc.ParameterSpace(l=(1.0, 2.0, 3.0)), TypeError, "l", id="space-three-bounds"),
+    C(lambda: fc.ParameterSpace(l="ab"), TypeError, "l", "ab", id="space-string"),
+    C(lambda: fc.ParameterSpace(l=(6.0, 6.0)), ValueError, "l", "6", id="space-empty-interval"),
+    C(lambda: fc.ParameterSpace(l=(1 + 1j, 2.0)), TypeError, "l", id="space-complex"),
+    C(lambda: fc.ParameterSpace(), TypeError, "bound", id="space-no-parameters"),
+    C(lambda: space().grid(0), ValueError, "num", "0", id="space-grid-zero"),
+    C(lambda: space().grid(-2), ValueError, "num", "-2", id="space-grid-negative"),
+    C(lambda: space().grid(2.5), TypeError, "num", "2.5", id="space-grid-float"),
+    C(lambda: space().sample(-1), ValueError, "n", "-1", id="space-sample-negative"),
+    C(lambda: space().normalize([[7.0, 1.0, 3.0]]), ValueError, "parameters", "(1, 3)",
+      id="space-normalize-width"),
+    C(lambda: space().normalize([[NAN, 1.0]]), ValueError, "parameters", "nan",
+      id="space-normalize-nan"),
+    # fcm
+    C(lambda: fc.fcm(space().grid(3), 1), ValueError, "n_clusters", "1", id="fcm-one-cluster"),
+    C(lambda: fc.fcm(space().grid(2), 5), ValueError, "n_clusters", "5", id="fcm-too-many"),
+    C(lambda: fc.fcm(space().grid(3), 0), ValueError, "n_clusters", "0", id="fcm-zero"),
+    C(lambda: fc.fcm(space().grid(3), 2.5), TypeError, "n_clusters", "2.5", id="fcm-float-k"),
+    C(lambda: fc.fcm(space().grid(3), 2, q=1.0), ValueError, "q", "1", id="fcm-q-one"),
+    C(lambda: fc.fcm(space().grid(3), 2, q=0.5), ValueError, "q", "0.5", id="fcm-q-below-one"),
+    C(lambda: fc.fcm(space().grid(3), 2, q=NAN), ValueError, "q", "nan", id="fcm-q-nan"),
+    C(lambda: fc.fcm(space().grid(3), 2, tol=-1.0), ValueError, "tol", "-1", id="fcm-tol-neg"),
+    C(lambda: fc.fcm(space().grid(3), 2, max_iter=0), ValueError, "max_iter", "0",
+      id="fcm-max-iter-zero"),
+    C(lambda: fc.fcm(space().grid(3), 2, n_init=0), ValueError, "n_init", "0",
+      id="fcm-n-init-zero"),
+    C(lambda: fc.fcm([[1.0, NAN], [2.0, 3.0], [4.0, 5.0]], 2), ValueError, "samples", "nan",
+      id="fcm-nan-sample"),
+    C(lambda: fc.fcm([[1.0, INF], [2.0, 3.0], [4.0, 5.0]], 2), ValueError, "samples", "inf",
+      id="fcm-inf-sample"),
+    C(lambda: fc.fcm([["a", "b"], ["c", "d"]], 2), TypeError, "samples", id="fcm-strings"),
+    C(lambda: fc.fcm(np.zeros((2, 2, 2)), 2), ValueError, "samples", "shape", id="fcm-3d"),
+    C(lambda: fc.fcm(np.zeros((0, 2)), 2), ValueError, "samples", id="fcm-empty"),
+    C(lambda: fc.fcm(space().grid(3), 2, bogus=1), TypeError, "bogus", id="fcm-unknown-kw"),
+    C(lambda: fc.fcm(space().grid(3), 2, init=np.ones((3, 2))), ValueError, "init",
+      id="fcm-init-shape"),
+    # FuzzyPartition
+    C(lambda: fc.FuzzyPartition([[1.0, NAN], [2.0, 3.0]]), ValueError, "centers", "nan",
+      id="part-nan-centre"),
+    C(lambda: fc.FuzzyPartition([[1.0, 2.0], [3.0, 4.0]], q=1.0), ValueError, "q", "1",
+      id="part-q-one"),
+    C(lambda: fc.FuzzyPartition([1.0, 2.0, 3.0]), ValueError, "centers", "shape",
+      id="part-1d"),
+    C(lambda: fc.FuzzyPartition([["a", "b"], ["c", "d"]]), TypeError, "centers",
+      id="part-strings"),
+    C(lambda: part().memberships([7.0, NAN]), ValueError, "psi", "nan", id="part-mu-nan"),
+    C(lambda: part().memberships([7.0, 1.0, 2.0]), ValueError, "psi", "shape",
+      id="part-mu-width"),
+    C(lambda: part().memberships([[7.0 + 1j, 1.0]]), TypeError, "psi", id="part-mu-complex"),
+    C(lambda: part().memberships("ab"), TypeError, "psi", id="part-mu-string"),
+    C(lambda: part().nearest([INF, 1.0]), ValueError, "psi", "inf", id="part-nearest-inf"),
+    C(lambda: fc.FuzzyPartition.from_dict({"q": 2.0}), TypeError, "centers",
+      id="part-from-dict-missing"),
+    C(lambda: fc.FuzzyPartition.from_dict([1, 2]), TypeError, "dict", id="part-from-dict-list"),
+    # FuzzyEnsemble
+    C(lambda: ens(fusion="magic"), ValueError, "fusion", "magic", id="ens-fusion"),
+    C(lambda: ens(agreement_tol=-0.5), ValueError, "agreement_tol", "-0.5", id="ens-tol-neg"),
+    C(lambda: ens(agreement_tol=NAN), ValueError, "agreement_tol", "nan", id="ens-tol-nan"),
+    C(lambda: ens(agreement_units="furlongs"), ValueError, "agreement_units", "furlongs",
+      id="ens-units"),
+    C(lambda: ens(bogus=1), TypeError, "bogus", id="ens-unknown-kw"),
+    C(lambda: fc.FuzzyEnsemble(
+      fc.PolicyBank([lin() for _ in range(3)]), part()), ValueError, "bank", "3",
+      id="ens-bank-size"),
+    C(lambda: fc.FuzzyEnsemble(bank(), "partition"), TypeError, "partition",
+      id="ens-partition-type"),
+    C(lambda: fc.FuzzyEnsemble(bank(), part(), param_names=("l",)), ValueError, "param_names",
+      id="ens-param-names"),
+    C(lambda: ens().act([0.1, 0.0], [7.0, NAN]), ValueError, "psi", "nan", id="ens-act-psi-nan"),
+    C(lambda: ens().act([NAN, 0.0], [7.0, 1.5]), ValueError, "states", "nan", id="ens-act-x-nan"),
+    C(lambda: ens().act([0.1, 0.0], [7.0, 1.5, 2.0]), ValueError, "psi", id="ens-act-psi-width"),
+    C(lambda: ens().act(np.zeros((3, 2)), np.full((2, 2), 7.0)), ValueError, "psi",
+      id="ens-act-batch-mismatch"),
+    C(lambda: ens().act([0.1 + 1j, 0.0], [7.0, 1.5]), TypeError, "states", id="ens-act-complex"),
+    C(lambda: ens().act("ab", [7.0, 1.5]), TypeError, "states", id="ens-act-string"),
+    C(lambda: ens().weights([7.0, INF]), ValueError, "psi", "inf", id="ens-weights-inf"),
+    # PolicyBank
+    C(lambda: fc.PolicyBank([]), ValueError, "policy", id="bank-empty"),
+    C(lambda: fc.PolicyBank([lin(), "x"]), TypeError, "policies", "str", id="bank-not-policy"),
+    C(lambda: fc.PolicyBank([lin(), fc.LinearPolicy([[1.0, 2.0], [3.0, 4.0]])]), ValueError,
+      "n_act", id="bank-mixed-actions"),
+    C(lambda: bank().act([NAN, 0.0]), ValueError, "states", "nan", id="bank-act-nan"),
+    C(lambda: fc.PolicyBank.load("/nonexistent/bank"), ValueError, "folder",
+      "/nonexistent/bank",
+      id="bank-load-missing"),
+    # LinearPolicy
+    C(lambda: fc.LinearPolicy([[NAN, 1.0]]), ValueError, "K", "nan", id="lin-k-nan"),
+    C(lambda: fc.LinearPolicy([[INF, 1.0]]), ValueError, "K", "inf", id="lin-k-inf"),
+    C(lambda: fc.LinearPolicy(np.empty((1, 0))), ValueError, "K", id="lin-k-empty"),
+    C(lambda: fc.LinearPolicy(np.ones((1, 2, 2))), ValueError, "K", "shape", id="lin-k-3d"),
+    C(lambda: fc.LinearPolicy([["a", "b"]]), TypeError, "K", id="lin-k-strings"),
+    C(lambda: fc.LinearPolicy([[1 + 1j, 1.0]]), TypeError, "K", id="lin-k-complex"),
+    C(lambda: fc.LinearPolicy([[1.0, 2.0]], u_max=-1.0), ValueError, "u_max", "-1",
+      id="lin-umax-neg"),
+    C(lambda: fc.LinearPolicy([[1.0, 2.0]], u_max=0.0), ValueError, "u_max", "0",
+      id="lin-umax-zero"),
+    C(lambda: fc.LinearPolicy([[1.0, 2.0]], u_max=NAN), ValueError, "u_max", "nan",
+      id="lin-umax-nan"),
+    C(lambda: fc.LinearPolicy([[1.0, 2.0]], x_ref=[0.0]), ValueError, "x_ref",
+      id="lin-xref-shape"),
+    C(lambda: fc.LinearPolicy([[1.0, 2.0]], u_ref=[0.0, 1.0]), ValueError, "u_ref",
+      id="lin-uref-shape"),
+    C(lambda: fc.LinearPolicy([[1.0, 2.0]], x_ref=[NAN, 0.0]), ValueError, "x_ref", "nan",
+      id="lin-xref-nan"),
+    C(lambda: fc.LinearPolicy([[1.0, 2.0]], observation="no-such-obs"), ValueError,
+      "observation", "no-such-obs", id="lin-observation"),
+    C(lambda: fc.LinearPolicy([[1.0, 2.0]], metadata=[1]), TypeError, "metadata",
+      id="lin-metadata"),
+    C(lambda: lin().act([NAN, 0.0]), ValueError, "states", "nan", id="lin-act-nan"),
+    C(lambda: lin().act([0.0, 0.0, 0.0]), ValueError, "states", id="lin-act-width"),
+    # CallablePolicy
+    C(lambda: fc.CallablePolicy(42, 1), TypeError, "fn", "int", id="call-fn-not-callable"),
+    C(lambda: fc.CallablePolicy(lambda x: x, 0), ValueError, "n_act", "0", id="call-n-act-zero"),
+    C(lambda: fc.CallablePolicy(lambda x: x, 1.5), TypeError, "n_act", "1.5",
+      id="call-n-act-float"),
+    C(lambda: fc.CallablePolicy(lambda x: x, 1, u_max=-2.0), ValueError, "u_max", "-2",
+      id="call-umax-neg"),
+    C(lambda: fc.CallablePolicy(lambda x: x, 1, obs_dim=0), ValueError, "obs_dim", "0",
+      id="call-obs-dim-zero"),
+    C(lambda: fc.CallablePolicy(lambda x: x, 1, observation="nope"), ValueError,
+      "observation", "nope", id="call-observation"),
+    # MLPPolicy
+    C(lambda: mlp(u_max=None), ValueError, "u_max", id="mlp-umax-required"),
+    C(lambda: mlp(u_max=-1.0), ValueError, "u_max", "-1", id="mlp-umax-neg"),
+    C(lambda: mlp(weights=[np.ones((3, 2))]), ValueError, "weights", id="mlp-count-mismatch"),
+    C(lambda: mlp(weights=[np.ones((3, 2)), np.ones((1, 4))]), ValueError, "weight",
+      id="mlp-shape-chain"),
+    C(lambda: mlp(biases=[np.zeros(2), np.zeros(1)]), ValueError, "bias", id="mlp-bias-shape"),
+    C(lambda: mlp(weights=[np.full((3, 2), NAN), np.ones((1, 3))]), ValueError, "weights",
+      "nan", id="mlp-weights-nan"),
+    C(lambda: mlp(hidden_activation="swish2"), ValueError, "hidden_activation", "swish2",
+      id="mlp-hidden-act"),
+    C(lambda: mlp(output_activation="cube"), ValueError, "output_activation", "cube",
+      id="mlp-output-act"),
+    C(lambda: mlp(weights=[], biases=[]), ValueError, "weights", id="mlp-no-layers"),
+    C(lambda: mlp(weights="abc"), TypeError, "weights", id="mlp-weights-string"),
+    C(lambda: mlp().act([0.1, NAN]), ValueError, "states", "nan", id="mlp-act-nan"),
+    # rollout
+    C(lambda: roll(plant=None), TypeError, "plant", "None", id="roll-plant-none"),
+    C(lambda: roll(controller=None), TypeError, "controller", "None", id="roll-controller-none"),
+    C(lambda: roll(controller=42), TypeError, "controller", "int", id="roll-controller-int"),
+    C(lambda: roll(steps=0), ValueError, "steps", "0", id="roll-steps-zero"),
+    C(lambda: roll(steps=-5), ValueError, "steps", "-5", id="roll-steps-neg"),
+    C(lambda: roll(steps=2.5), TypeError, "steps", "2.5", id="roll-steps-float"),
+    C(lambda: roll(dt=0.0), ValueError, "dt", "0", id="roll-dt-zero"),
+    C(lambda: roll(dt=-0.1), ValueError, "dt", "-0.1", id="roll-dt-neg"),
+    C(lambda: roll(dt=NAN), ValueError, "dt", "nan", id="roll-dt-nan"),
+    C(lambda: roll(x0=[NAN, 0.0]), ValueError, "x0", "nan", id="roll-x0-nan"),
+    C(lambda: roll(x0=[0.1, 0.0, 0.0]), ValueError, "x0", id="roll-x0-width"),
+    C(lambda: roll(x0=[0.1 + 1j, 0.0]), TypeError, "x0", id="roll-x0-complex"),
+    C(lambda: roll(x0="ab"), TypeError, "x0", id="roll-x0-string"),
+    C(lambda: roll(params={"l": 7.0, "m": 1.5, "zz": 1.0}), ValueError, "zz",
+      id="roll-params-unknown"),
+    C(lambda: roll(params={"l": -7.0, "m": 1.5}), ValueError, "l", "-7", id="roll-params-neg"),
+    C(lambda: roll(params={"l": NAN, "m": 1.5}), ValueError, "parameters", "nan",
+      id="roll-params-nan"),
+    C(lambda: roll(noise_std=[1.0, 2.0, 3.0]), ValueError, "noise_std", id="roll-noise-shape"),
+    C(lambda: roll(noise_std=-1.0), ValueError, "noise_std", "-1", id="roll-noise-neg"),
+    C(lambda: roll(noise_std=NAN), ValueError, "noise_std", "nan", id="roll-noise-nan"),
+    C(lambda: roll(backend="fortran"), ValueError, "backend", "fortran", id="roll-backend"),
+    C(lambda: roll(bogus=1), TypeError, "bogus", id="roll-unknown-kw"),
+    C(lambda: roll(schedule={"l": [(NAN, 7.5)]}), ValueError, "schedule", "nan",
+      id="roll-schedule-nan-time"),
+    # pendulum plant
+    C(lambda: pendulum.plant(u_max=-1.0), ValueError, "u_max", "-1", id="pend-umax-neg"),
+    C(lambda: pendulum.plant(u_max=NAN), ValueError, "u_max", "nan", id="pend-umax-nan"),
+    C(lambda: pendulum.plant(dt=0.0), ValueError, "dt", "0", id="pend-dt-zero"),
+    C(lambda: pendulum.plant(dt=-0.05), ValueError, "dt", "-0.05", id="pend-dt-neg"),
+    C(lambda: pendulum.plant(substeps=0), ValueError, "substeps", "0", id="pend-substeps-zero"),
+    C(lambda: pendulum.plant(substeps=1.5), TypeError, "substeps", "1.5",
+      id="pend-substeps-float"),
+    C(lambda: pendulum.plant(g=-9.81), ValueError, "g", "-9.81", id="pend-g-neg"),
+    C(lambda: pendulum.plant(bogus=1), TypeError, "bogus", id="pend-unknown-kw"),
+    C(lambda: pend().rhs([NAN, 0.0], [0.0], P), ValueError, "x", "nan", id="pend-rhs-x-nan"),
+    C(lambda: pend().rhs([0.0, 0.0, 0.0], [0.0], P), ValueError, "x", id="pend-rhs-x-width"),
+    C(lambda: pend().rhs([0.0, 0.0], [NAN], P), ValueError, "u", "nan", id="pend-rhs-u-nan"),
+    C(lambda: pend().rhs([0.0, 0.0], [[0.0, 1.0]], P), ValueError, "u", id="pend-rhs-u-width"),
+    C(lambda: pend().rhs([0.0, 0.0], [0.0], {"l": 0.0, "m": 1.0}), ValueError, "l", "0",
+      id="pend-rhs-l-zero"),
+    C(lambda: pend().rhs([0.0, 0.0], [0.0], {"l": 7.0, "m": -1.0}), ValueError, "m", "-1",
+      id="pend-rhs-m-neg"),
+    C(lambda: pend().rhs([0.0 + 1j, 0.0], [0.0], P), TypeError, "x", id="pend-rhs-complex"),
+    C(lambda: pend().step([NAN, 0.0], [0.0], P), ValueError, "x", "nan", id="pend-step-x-nan"),
+    C(lambda: pend().step([0.0, 0.0], [INF], P), ValueError, "u", "inf", id="pend-step-u-inf"),
+    C(lambda: pend().step([0.0, 0.0], [0.0], P, dt=0.0), ValueError, "dt", "0",
+      id="pend-step-dt-zero"),
+    C(lambda: pend().step([0.0, 0.0], [0.0], P, backend="fortran"), ValueError, "backend",
+      "fortran", id="pend-step-backend"),
+    C(lambda: pend().step([0.0, 0.0], [0.0], {"l": NAN, "m": 1.0}), ValueError, "parameters", "nan",
+      id="pend-step-param-nan"),
+    C(lambda: pend().linearize([0.0, 0.0], [0.0], P, dt=-1.0), ValueError, "dt", "-1",
+      id="pend-lin-dt-neg"),
+    C(lambda: pend().linearize([0.0, 0.0], [0.0], {"l": -1.0, "m": 1.0}), ValueError, "l",
+      "-1", id="pend-lin-param-neg"),
+    C(lambda: pend().to_iosys(dt=-0.1), ValueError, "dt", "-0.1", id="pend-iosys-dt-neg"),
+    C(lambda: pend().to_iosys(params={"l": 7.0, "q": 1.0}), ValueError, "q",
+      id="pend-iosys-params-unknown"),
+    C(lambda: pend().to_iosys(varying=("zz",)), ValueError, "zz", id="pend-iosys-varying"),
+    C(lambda: pend().to_iosys(inputs=["a", "b", "c"]), ValueError, "inputs",
+      id="pend-iosys-inputs"),
+    C(lambda: pend().to_iosys(params={"l": NAN, "m": 1.0}), ValueError, "parameters", "nan",
+      id="pend-iosys-param-nan"),
+    C(lambda: pend().param_array({"l": 7.0, "m": "heavy"}), TypeError, "m", "heavy",
+      id="pend-param-string"),
+    # slung-load model
+    C(lambda: sl.plant(dt=0.0), ValueError, "dt", "0", id="slung-dt-zero"),
+    C(lambda: sl.plant(substeps=0), ValueError, "substeps", "0", id="slung-substeps-zero"),
+    C(lambda: sl.plant(f_max=-1.0), ValueError, "f_max", "-1", id="slung-fmax-neg"),
+    C(lambda: sl.plant(alpha_max=2.0), ValueError, "alpha_max", "2", id="slung-alpha-max"),
+    C(lambda: sl.plant(alpha_max=0.0), ValueError, "alpha_max", "0", id="slung-alpha-max-zero"),
+    C(lambda: sl.plant(g=0.0), ValueError, "g", "0", id="slung-g-zero"),
+    C(lambda: sl.plant(bogus=1), TypeError, "bogus", id="slung-unknown-kw"),
+    C(lambda: sl.hover_force({"m_q": -1.0, "m_l": 0.06, "L": 0.75}), ValueError, "m_q", "-1",
+      id="slung-hover-neg-mass"),
+    C(lambda: sl.hover_force({"m_q": 1.2, "m_l": 0.06, "L": NAN}), ValueError, "parameters", "nan",
+      id="slung-hover-nan"),
+    C(lambda: sl.load_position(np.zeros(9)), ValueError, "x", id="slung-loadpos-width"),
+    C(lambda: sl.energy(np.full(10, NAN)), ValueError, "x", "nan", id="slung-energy-nan"),
+    C(lambda: slung().rhs(np.zeros(10), np.zeros(5), sl.NOMINAL), ValueError, "u",
+      id="slung-rhs-u-width"),
+    C(lambda: slung().step(np.zeros(9), np.zeros(6), sl.NOMINAL), ValueError, "x",
+      id="slung-step-x-width"),
+    C(lambda: slung().step(np.zeros(10), np.zeros(6), {**sl.NOMINAL, "L": 0.0}), ValueError,
+      "L", "0", id="slung-step-L-zero"),
+    # RLS and create_rls_estimator
+    C(lambda: fc.RLS(0), ValueError, "n_params", "0", id="rls-zero-params"),
+    C(lambda: fc.RLS(2.5), TypeError, "n_params", "2.5", id="rls-float-params"),
+    C(lambda: fc.RLS(2, forgetting=0.0), ValueError, "forgetting", "0", id="rls-forget-zero"),
+    C(lambda: fc.RLS(2, forgetting=1.5), ValueError, "forgetting", "1.5", id="rls-forget-big"),
+    C(lambda: fc.RLS(2, forgetting=NAN), ValueError, "forgetting", "nan", id="rls-forget-nan"),
+    C(lambda: fc.RLS(2, theta0=[1.0, 2.0, 3.0]), ValueError, "theta0", id="rls-theta0-shape"),
+    C(lambda: fc.RLS(2, theta0=[NAN, 1.0]), ValueError, "theta0", "nan", id="rls-theta0-nan"),
+    C(lambda: fc.RLS(2, P0=-1.0), ValueError, "P0", "-1", id="rls-p0-neg"),
+    C(lambda: fc.RLS(2, P0=np.ones((3, 3))), ValueError, "P0", id="rls-p0-shape"),
+    C(lambda: fc.RLS(2, bogus=1), TypeError, "bogus", id="rls-unknown-kw"),
+    C(lambda: fc.RLS(2).reset(theta0=[1.0, 2.0, 3.0]), ValueError, "theta0",
+      id="rls-reset-shape"),
+    C(lambda: fc.RLS(2).reset(theta0=[NAN, NAN]), ValueError, "theta0", "nan",
+      id="rls-reset-nan"),
+    C(lambda: fc.RLS(2).update(["a", "b"], 1.0), TypeError, "phi", id="rls-update-strings"),
+    C(lambda: fc.RLS(2).update([1.0, 2.0, 3.0], 1.0), ValueError, "phi", id="rls-update-width"),
+    C(lambda: fc.create_rls_estimator(pendulum, forgetting=2.0), ValueError, "forgetting", "2",
+      id="rlsblk-forgetting"),
+    C(lambda: fc.create_rls_estimator(pendulum, dt=0.0), ValueError, "dt", "0",
+      id="rlsblk-dt-zero"),
+    C(lambda: fc.create_rls_estimator(pendulum, regression="magic"), ValueError, "regression",
+      "magic", id="rlsblk-regression"),
+    C(lambda: fc.create_rls_estimator(pendulum, P0=-1.0), ValueError, "P0", "-1",
+      id="rlsblk-p0-neg"),
+    C(lambda: fc.create_rls_estimator(pendulum, bogus=1), TypeError, "bogus",
+      id="rlsblk-unknown-kw"),
+    C(lambda: fc.create_rls_estimator(42), TypeError, "model", "42", id="rlsblk-model-int"),
+    # PID
+    C(lambda: fc.PID(kp=NAN), ValueError, "kp", "nan", id="pid-kp-nan"),
+    C(lambda: fc.PID(kp=INF), ValueError, "kp", "inf", id="pid-kp-inf"),
+    C(lambda: fc.PID(kp="a"), TypeError, "kp", "a", id="pid-kp-string"),
+    C(lambda: fc.PID(kp=1.0, dt=0.0), ValueError, "dt", "0", id="pid-dt-zero"),
+    C(lambda: fc.PID(kp=1.0, dt=-0.1), ValueError, "dt", "-0.1", id="pid-dt-neg"),
+    C(lambda: fc.PID(kp=1.0, setpoint=NAN), ValueError, "setpoint", "nan", id="pid-setpoint-nan"),
+    C(lambda: fc.PID(kp=1.0, u_max=1.0, u_min=2.0), ValueError, "u_min", "2", id="pid-umin-gt"),
+    C(lambda: fc.PID(kp=1.0, u_max=NAN), ValueError, "u_max", "nan", id="pid-umax-nan"),
+    C(lambda: fc.PID(kp=1.0, anti_windup="magic"), ValueError, "anti_windup", "magic",
+      id="pid-antiwindup"),
+    C(lambda: fc.PID(kp=1.0, n_filter=0.0), ValueError, "n_filter", "0", id="pid-nfilter-zero"),
+    C(lambda: fc.PID(kp=1.0, tf=-1.0), ValueError, "tf", "-1", id="pid-tf-neg"),
+    C(lambda: fc.PID(kp=1.0, tt=0.0, ki=1.0), ValueError, "tt", "0", id="pid-tt-zero"),
+    C(lambda: fc.PID(kp=1.0, sign=0), ValueError, "sign", "0", id="pid-sign"),
+    C(lambda: fc.PID(kp=1.0, n_inputs=0), ValueError, "n_inputs", "0", id="pid-ninputs-zero"),
+    C(lambda: fc.PID(kp=1.0, n_inputs=2, input_index=2), ValueError, "input_index", "2",
+      id="pid-input-index"),
+    C(lambda: fc.PID(kp=1.0, b=NAN), ValueError, "b", "nan", id="pid-b-nan"),
+    C(lambda: fc.create_pid_iosystem(kp=1.0, dt=0.0), ValueError, "dt", "0",
+      id="pidblk-dt-zero"),
+    C(lambda: fc.create_pid_iosystem(kp=NAN), ValueError, "kp", "nan", id="pidblk-kp-nan"),
+    C(lambda: fc.create_pid_iosystem(kp=1.0, bogus=1), TypeError, "bogus",
+      id="pidblk-unknown-kw"),
+    # LQR
+    C(lambda: fc.LQR(pend(), Q=-1.0, params=P), ValueError, "Q", "-1", id="lqr-q-neg"),
+    C(lambda: fc.LQR(pend(), R=0.0, params=P), ValueError, "R", "0", id="lqr-r-zero"),
+    C(lambda: fc.LQR(pend(), R=-1.0, params=P), ValueError, "R", "-1", id="lqr-r-neg"),
+    C(lambda: fc.LQR(pend(), Q=np.ones((3, 3)), params=P), ValueError, "Q", id="lqr-q-shape"),
+    C(lambda: fc.LQR(pend(), Q=[[1.0, 0.0], [0.0, NAN]], params=P), ValueError, "Q", "nan",
+      id="lqr-q-nan"),
+    C(lambda: fc.LQR(pend(), R=NAN, params=P), ValueError, "R", "nan", id="lqr-r-nan"),
+    C(lambda: fc.LQR(pend(), x_eq=[0.0], params=P), ValueError, "x_eq", id="lqr-xeq-shape"),
+    C(lambda: fc.LQR(pend(), x_eq=[NAN, 0.0], params=P), ValueError, "x_eq", "nan",
+      id="lqr-xeq-nan"),
+    C(lambda: fc.LQR(pend(), params={"l": -1.0, "m": 1.0}), ValueError, "l", "-1",
+      id="lqr-param-neg"),
+    C(lambda: fc.LQR(pend(), params=P, dt=0.0), ValueError, "dt", "0", id="lqr-dt-zero"),
+    C(lambda: fc.LQR(pend(), params=P, u_max=-1.0), ValueError, "u_max", "-1",
+      id="lqr-umax-neg"),
+    C(lambda: fc.LQR(pend(), params=P, control_inputs=["zz"]), ValueError, "zz",
+      id="lqr-control-inputs"),
+    C(lambda: fc.create_lqr_iosystem(pend(), R=0.0, params=P), ValueError, "R", "0",
+      id="lqrblk-r-zero"),
+    C(lambda: fc.create_lqr_iosystem(pend(), params=P, bogus=1), TypeError, "bogus",
+      id="lqrblk-unknown-kw"),
+    # EnergySwingUp
+    C(lambda: fc.EnergySwingUp(u_max=0.0), ValueError, "u_max", "0", id="swing-umax-zero"),
+    C(lambda: fc.EnergySwingUp(u_max=NAN), ValueError, "u_max", "nan", id="swing-umax-nan"),
+    C(lambda: fc.EnergySwingUp(dt=-0.05), ValueError, "dt", "-0.05", id="swing-dt-neg"),
+    C(lambda: fc.EnergySwingUp(g=0.0), ValueError, "g", "0", id="swing-g-zero"),
+    C(lambda: fc.EnergySwingUp(catch_angle=-0.3), ValueError, "catch_angle", "-0.3",
+      id="swing-catch-neg"),
+    C(lambda: fc.EnergySwingUp(R=0.0), ValueError, "R", "0", id="swing-r-zero"),
+    C(lambda: fc.EnergySwingUp(Q=(1.0,)), ValueError, "Q", id="swing-q-shape"),
+    C(lambda: fc.EnergySwingUp(params={"l": -7.0, "m": 1.0}), ValueError, "l", "-7",
+      id="swing-param-neg"),
+    C(lambda: fc.EnergySwingUp(plan_horizon=0.0, plan=True), ValueError, "plan_horizon", "0",
+      id="swing-horizon-zero"),
+    C(lambda: fc.EnergySwingUp(params=P).act([NAN, 0.0]), ValueError, "states", "nan",
+      id="swing-act-nan"),
+    # metrics
+    C(lambda: metrics.swingup_success(SUCCESS_TRAJ, dt=0.05, tol=-0.1), ValueError, "tol",
+      "-0.1", id="succ-tol-neg"),
+    C(lambda: metrics.swingup_success(SUCCESS_TRAJ, dt=0.0), ValueError, "dt", "0",
+      id="succ-dt-zero"),
+    C(lambda: metrics.swingup_success(SUCCESS_TRAJ, dt=0.05, hold=-1.0), ValueError, "hold",
+      "-1", id="succ-hold-neg"),
+    C(lambda: metrics.swingup_success(SUCCESS_TRAJ, dt=0.05, criterion="vibes"), ValueError,
+      "criterion", "vibes", id="succ-criterion"),
+    C(lambda: metrics.swingup_success(SUCCESS_TRAJ, dt=0.05, bogus=1), TypeError, "bogus",
+      id="succ-unknown-kw"),
+    C(lambda: metrics.swingup_success("abc", dt=0.05), TypeError, "trajectories",
+      id="succ-string"),
+    C(lambda: metrics.swingup_time(SUCCESS_TRAJ, dt=-0.05), ValueError, "dt", "-0.05",
+      id="stime-dt-neg"),
+    C(lambda: metrics.failure_rate([]), ValueError, "at least one", id="frate-empty"),
+    C(lambda: metrics.failure_rate([0.5, 1.0]), TypeError, "success", "float64", id="frate-float"),
+    C(lambda: metrics.failure_rate([2, 0]), TypeError, "success", "int64", id="frate-two"),
+    C(lambda: metrics.failure_rate(["yes", "no"]), TypeError, "success", id="frate-strings"),
+    C(lambda: metrics.tracking_rmse(np.zeros((10, 3)), np.zeros((9, 3))), ValueError,
+      "reference", id="rmse-shape"),
+    C(lambda: metrics.tracking_rmse(np.zeros((10, 3)), np.zeros((10, 3)), window=-1.0,
+                                  time=np.arange(10) * 0.1),
+      ValueError, "window", "-1", id="rmse-window-neg"),
+    C(lambda: metrics.tracking_rmse(np.zeros((10, 3)), np.zeros((10, 3)), time=np.ones(9)),
+      ValueError, "time", id="rmse-time-shape"),
+    C(lambda: metrics.tracking_rmse(np.zeros((10, 3)), np.zeros((10, 3)), bogus=1), TypeError,
+      "bogus", id="rmse-unknown-kw"),
+    C(lambda: metrics.tracking_rmse(np.zeros((10, 3)), np.zeros((10, 3)), axes=("x",)),
+      ValueError, "axes", id="rmse-axes"),
+    C(lambda: metrics.summary_statistics([]), ValueError, "at least one value", id="stats-empty"),
+    C(lambda: metrics.mann_whitney([1.0, 2.0], [3.0, 4.0], alternative="sideways"), ValueError,
+      "alternative", "sideways", id="mw-alternative"),
+    C(lambda: metrics.mann_whitney([], [3.0, 4.0]), ValueError, "at least one", id="mw-empty"),
+    C(lambda: metrics.failure_map(np.ones(4, bool), np.ones((3, 2))), ValueError, "psi",
+      id="fmap-shape"),
+    # rl configs and train_policies
+    C(lambda: fc.rl.DDPGConfig(total_steps=0), ValueError, "total_steps", "0",
+      id="ddpg-steps-zero"),
+    C(lambda: fc.rl.DDPGConfig(gamma=1.5), ValueError, "gamma", "1.5", id="ddpg-gamma"),
+    C(lambda: fc.rl.DDPGConfig(gamma=NAN), ValueError, "gamma", "nan", id="ddpg-gamma-nan"),
+    C(lambda: fc.rl.DDPGConfig(tau=0.0), ValueError, "tau", "0", id="ddpg-tau-zero"),
+    C(lambda: fc.rl.DDPGConfig(actor_lr=-1e-4), ValueError, "actor_lr", id="ddpg-lr-neg"),
+    C(lambda: fc.rl.DDPGConfig(batch_size=0), ValueError, "batch_size", "0",
+      id="ddpg-batch-zero"),
+    C(lambda: fc.rl.DDPGConfig(noise="pink"), ValueError, "noise", "pink", id="ddpg-noise"),
+    C(lambda: fc.rl.DDPGConfig(noise_sigma=-0.1), ValueError, "noise_sigma", "-0.1",
+      id="ddpg-sigma-neg"),
+    C(lambda: fc.rl.DDPGConfig(actor_hidden=(0, 10)), ValueError, "actor_hidden",
+      id="ddpg-hidden-zero"),
+    C(lambda: fc.rl.DDPGConfig(policy_delay=0), ValueError, "policy_delay", "0",
+      id="ddpg-delay-zero"),
+    C(lambda: fc.rl.DDPGConfig(total_steps=2.5), TypeError, "total_steps", "2.5",
+      id="ddpg-steps-float"),
+    C(lambda: fc.rl.QLearningConfig(alpha=0.0), ValueError, "alpha", "0", id="ql-alpha-zero"),
+    C(lambda: fc.rl.QLearningConfig(gamma=-0.1), ValueError, "gamma", "-0.1", id="ql-gamma-neg"),
+    C(lambda: fc.rl.QLearningConfig(bins=(31,)), ValueError, "bins", id="ql-bins-len"),
+    C(lambda: fc.rl.QLearningConfig(obs_low=(1.0, 1.0), obs_high=(0.0, 0.0)), ValueError,
+      "obs_low", id="ql-obs-bounds"),
+    C(lambda: fc.rl.QLearningConfig(epsilon_start=2.0), ValueError, "epsilon_start", "2",
+      id="ql-eps-big"),
+    C(lambda: fc.rl.QLearningConfig(total_steps=0), ValueError, "total_steps", "0",
+      id="ql-steps-zero"),
+    C(lambda: fc.rl.QLearningConfig(observation="nope"), ValueError, "observation", "nope",
+      id="ql-observation"),
+    C(lambda: fc.train_policies(None, part()), TypeError, "task", "None", id="train-task-none"),
+    C(lambda: fc.train_policies(task(), part(), algo="ppo9"), ValueError, "algo", "ppo9",
+      id="train-algo"),
+    C(lambda: fc.train_policies(task(), part(), seeds_per_centre=0), ValueError,
+      "seeds_per_centre", "0", id="train-seeds-zero"),
+    C(lambda: fc.train_policies(task(), part(), executor="gpu-farm"), ValueError, "executor",
+      "gpu-farm", id="train-executor"),
+    C(lambda: fc.train_policies(task(), part(), train_on="box"), ValueError, "train_on", "box",
+      id="train-on"),
+    C(lambda: fc.train_policies(task(), part(), validation=-1), ValueError, "validation", "-1",
+      id="train-validation-neg"),
+    C(lambda: fc.train_policies(task(), [[7.0, NAN]]), ValueError, "centers", "nan",
+      id="train-centres-nan"),
+    C(lambda: fc.train_policies(task(), part(), config={"total_steps": 5}), TypeError,
+      "DDPGConfig", "dict", id="train-config-dict"),
+    C(lambda: fc.train_policies(task(), part(), bogus=1), TypeError, "bogus",
+      id="train-unknown-kw"),
+    # pretrained
+    C(lambda: pretrained.load("pendulum-c1000"), ValueError, "pretrained bank",
+      "pendulum-c1000",
+      id="pre-unknown-name"),
+    C(lambda: pretrained.load(42), ValueError, "bank", "42", id="pre-name-int"),
+    C(lambda: pretrained.load("x", path="/nonexistent/folder"), ValueError,
+      "folder", "/nonexistent/folder", id="pre-missing-path"),
+]
+
+
+@pytest.mark.parametrize("call, exc, name, value", CASES)
+def test_bad_input_raises_typed_error(call, exc, name, value):
+    with pytest.raises(fc.FerlError) as info:
+        call()
+    err = info.value
+    assert isinstance(err, exc), f"{type(err).__mro__} is not a {exc.__name__}: {err}"
+    message = str(err)
+    assert re.search(rf"(?<!\w){re.escape(name)}(?!\w)", message, re.IGNORECASE), \
+        f"{name!r} not named in: {message}"
+    if value is not None:
+        assert value.lower() in message.lower(), f"{value!r} not shown in: {message}"
+
+
+# --- files on disk -------------------------------------------------------------------
+
+def _bank_folder(tmp_path, corrupt):
+    folder = tmp_path / "b"
+    pretrained.save(folder, bank(), part(), {"name": "b"})
+    corrupt(folder)
+    return folder
+
+
+FILE_CASES = [
+    pytest.param(lambda f: (f / "manifest.json").write_text("{not json"), "manifest.json",
+                 id="corrupt-manifest"),
+    pytest.param(lambda f: (f / "partition.json").write_text("[1, 2"), "partition.json",
+                 id="corrupt-partition"),
+    pytest.param(lambda f: (f / "partition.json").write_text(json.dumps({"q": 2.0})),
+                 "centers", id="partition-missing-key"),
+    pytest.param(lambda f: (f / "manifest.json").unlink(), "manifest.json",
+                 id="missing-manifest"),
+]
+
+
+@pytest.mark.parametrize("corrupt, name", FILE_CASES)
+def test_bad_bank_folder(tmp_path, corrupt, name):
+    folder = _bank_folder(tmp_path, corrupt)
+    with pytest.raises(fc.FerlError) as info:
+        pretrained.load("b", path=folder)
+    assert isinstance(info.value, ValueError)
+    assert name in str(info.value)
+
+
+# --- the CLI -------------------------------------------------------------------------
+
+CLI_CASES = [
+    pytest.param(["evaluate", "no-such-bank"], "no-such-bank", id="cli-unknown-bank"),
+    pytest.param(["evaluate", "pendulum-c10", "--grid", "0"], "--grid", id="cli-grid-zero"),
+    pytest.param(["evaluate", "pendulum-c10", "--grid", "-1"], "--grid", id="cli-grid-neg"),
+    pytest.param(["evaluate", "pendulum-c10", "--grid", "many"], "--grid", id="cli-grid-word"),
+    pytest.param(["evaluate", "pendulum-c10", "--json", "/nonexistent/d/out.json"], "--json",
+                 id="cli-json-missing-folder"),
+    pytest.param(["evaluate", "pendulum-c10", "--json", "/"], "--json", id="cli-json-is-dir"),
+    pytest.param(["evaluate", "pendulum-c10", "--out", "/etc/hostname/x"], "--out",
+                 id="cli-out-under-file"),
+    pytest.param(["reproduce", "failures-c99"], "failures-c99", id="cli-reproduce-name"),
+    pytest.param(["reproduce", "failures-c10", "--trials-dir", "/nonexistent/trials"],
+                 "--trials-dir", id="cli-trials-dir"),
+    pytest.param(["demo", "--out", "/etc/hostname"], "--out", id="cli-demo-out-file"),
+    pytest.param(["frobnicate"], "frobnicate", id="cli-unknown-command"),
+    pytest.param(["evaluate"], "BANK", id="cli-evaluate-no-bank"),
+    pytest.param(["demo", "--colour"], "--colour", id="cli-unknown-option"),
+    pytest.param(["train", "--out", "/etc/hostname"], "--out", id="cli-train-out-file"),
+    pytest.param(["train", "--steps", "1", "--out", "OUT"], "steps", id="cli-train-steps-one"),
+]
+
+
+@pytest.mark.parametrize("argv, name", CLI_CASES)
+def test_cli_bad_input(argv, name, capsys, tmp_path, monkeypatch):
+    from ferl_ctrl.experiments import failures
+
+    monkeypatch.setattr(failures, "run_failure_stats",
+                        lambda *a, **k: pytest.fail("the work started despite bad input"))
+    argv = [str(tmp_path / "out") if a == "OUT" else a for a in argv]
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ferl: error: "), err
+    assert "Traceback" not in err
+    assert name in lines[0], (name, err)
+
+
+def test_enough_cases():
+    assert len(CASES) + len(FILE_CASES) + len(CLI_CASES) >= 150
