@@ -1,0 +1,768 @@
+"""Training trials and their statistics: a resumable runner (issue 11).
+
+A *trial* is one bank of K DDPG policies trained on the same fuzzy partition
+(``fcm_seed`` fixed) with a new trainer seed, or one domain-randomisation (DR)
+policy trained with a new seed and the same total environment-step budget as
+one ensemble (``K x`` the steps of one agent).  :func:`run_trials` trains what
+is missing and evaluates every trial on two plant sets:
+
+* ``"grid"`` -- the paper's 40 x 40 grid over l in [6, 8] m, m in [0.5, 2.5] kg;
+* ``"heldout"`` -- a held-out uniform random sample of the same box
+  (1000 plants by default), drawn with the *test seed*
+  :data:`ferl_ctrl.experiments.failures.HELDOUT_SEED`
+  (``numpy.random.SeedSequence(20261212)``), which no training, validation
+  or refinement draw uses.
+
+Methods of an ensemble trial: ``ferl`` (fusion ``"fcm"`` with the agreement
+rule), ``ferl_hull``, ``nearest``, every policy of the bank alone
+(``single-<k>``) and the model-based ``oracle``; a DR trial evaluates ``dr``.
+For each method and set the trial JSON keeps every plant's final offset
+(largest :math:`|\\operatorname{wrap}\\theta|` over the final 5 s; ``null`` when
+the state became NaN), so success at any tolerance can be recomputed, plus
+the failure at 0.1 rad, the failure-vs-tolerance curve and the median offset
+of the successes.
+
+``best_single`` is the single policy with the lowest failure on the *other*
+set (ties: lowest index): on the grid it is chosen on the held-out plants and
+vice versa, so no figure selects a policy on the plants it is reported on.
+
+Layout of ``out_dir``::
+
+    banks/pendulum-c{K}-s{seed}/     trained banks (pretrained layout), reused
+    banks/pendulum-dr-s{seed}/
+    checkpoints/...                  resumable training checkpoints
+    trials/c{K}-s{seed}.json         one evaluated trial (written atomically)
+    trials/dr-s{seed}.json
+    summary.json, summary.md         statistics over all trial JSONs present
+    trials_box.png, trials_tolerance.png
+
+The summary (recomputed after every trial) reports per method and set the
+median over trials with a bootstrap 95 % interval, the paired comparisons of
+:func:`ferl_ctrl.stats.compare` (FERL against nearest, FERLHull, DR and the
+best single policy; exact Wilcoxon signed-rank, Holm within each set; DR
+trial ``s`` is paired with ensemble trial ``s``), the median
+failure-vs-tolerance curves and the training cost (env steps, wall time) of
+each kind of bank.  :func:`markdown` renders it.
+
+Command line::
+
+    python -m ferl_ctrl.experiments.trials --clusters 10 --seeds 0-4 --dr-seeds 0-4 --out DIR
+    python -m ferl_ctrl.experiments.trials --clusters 10 --out DIR --evaluate-only
+"""
+
+import argparse
+import json
+import os
+import re
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validate import positive_int
+from ..exceptions import FerlArgument, FerlValueError
+from ..stats import BOOTSTRAP_SEED, N_BOOTSTRAP, bootstrap_median, compare
+from .failures import HELDOUT_SEED, TOLERANCES
+
+__all__ = ["TrialsConfig", "run_trials", "evaluate_trial", "summarize", "markdown", "main",
+           "SETS", "SUMMARY_METHODS"]
+
+SETS = ("grid", "heldout")
+"""The plant sets of every trial."""
+SUMMARY_METHODS = ("ferl", "ferl_hull", "nearest", "best_single", "dr", "oracle")
+"""Methods of the summary, in table order."""
+_AGAINST = ("nearest", "ferl_hull", "dr", "best_single")
+TRIAL_FORMAT = "ferl-trial/1"
+SUMMARY_FORMAT = "ferl-trials-summary/1"
+
+
+@dataclass
+class TrialsConfig:
+    """Settings of a set of training trials and their evaluation."""
+
+    n_clusters: int = 10
+    """K: fuzzy clusters = policies of every ensemble trial."""
+    seeds: tuple = (0, 1, 2, 3, 4)
+    """Trainer seeds of the ensemble trials (None with evaluate_only: every bank found)."""
+    dr_seeds: tuple = ()
+    """Trainer seeds of the DR trials (DR seed s is paired with ensemble seed s)."""
+    total_steps: int = 60_000
+    """Environment steps per agent; a DR policy gets n_clusters x this."""
+    train_on: str = "centre"
+    """Episode plants of the ensemble agents: "centre" (the paper) or "cell"."""
+    validation: int = 16
+    """Validation plants per cell; DR validates on n_clusters x this random plants."""
+    target_failure: float = None
+    """Refine each bank until its validation failure is at most this (None: no refinement)."""
+    refine_budget: int = None
+    """Environment steps a refinement may spend (None: 4 agents' budgets)."""
+    patience: int = 10
+    """Stop an agent after this many evaluations in a row at 100 % validation success."""
+    updates_per_step: int = 2
+    """Gradient updates per environment step."""
+    fcm_seed: int = 0
+    """Seed of fuzzy c-means (fixed: every trial has the same partition)."""
+    executor: str = "serial"
+    """Where the agents of one bank train ("serial", "processes", "ray")."""
+    grid: int = 40
+    """Plants per axis of the grid set (40: the paper's 1600)."""
+    heldout: int = 1000
+    """Plants of the held-out set (at least 1000 for reported results)."""
+    heldout_seed: int = HELDOUT_SEED
+    """Test seed of the held-out plants (SeedSequence entropy; not used in training)."""
+    u_max: float = 50.0
+    """Torque limit of training and evaluation (N m)."""
+    steps: int = 400
+    """Samples per evaluation episode (20 s)."""
+    hold: float = 5.0
+    """Final window of the success test (s)."""
+    tol: float = 0.1
+    """Tolerance of the reported failure rate (rad)."""
+    tolerances: tuple = TOLERANCES
+    """Tolerances of the failure-vs-tolerance curve (rad)."""
+    agreement_tol: float = 0.5
+    """Agreement threshold of the ensembles, fraction of the action range (None: off)."""
+    evaluate_only: bool = False
+    """Never train: evaluate the banks found (missing seeds are reported and skipped)."""
+    banks_dir: str = None
+    """Folder of the banks (default out_dir/banks); e.g. an outside folder to score."""
+    plots: bool = True
+    """Redraw trials_box.png and trials_tolerance.png with every summary."""
+    n_boot: int = N_BOOTSTRAP
+    """Bootstrap resamples of every interval."""
+    boot_seed: int = BOOTSTRAP_SEED
+    """Seed of the bootstrap."""
+
+    def __post_init__(self):
+        self.n_clusters = positive_int(self.n_clusters, "n_clusters", 2)
+        self.seeds = _seed_list(self.seeds, "seeds", allow_none=self.evaluate_only)
+        self.dr_seeds = _seed_list(self.dr_seeds, "dr_seeds", allow_none=self.evaluate_only)
+        self.total_steps = positive_int(self.total_steps, "total_steps", 400)
+        self.validation = positive_int(self.validation, "validation", minimum=0)
+        self.grid = positive_int(self.grid, "grid", 2)
+        self.heldout = positive_int(self.heldout, "heldout", 1)
+        self.steps = positive_int(self.steps, "steps", 1)
+        self.n_boot = positive_int(self.n_boot, "n_boot", 1)
+        if self.train_on not in ("centre", "cell"):
+            raise FerlValueError(f"train_on must be 'centre' or 'cell', got {self.train_on!r}")
+        if not (isinstance(self.tol, (int, float)) and self.tol > 0):
+            raise FerlValueError(f"tol must be a positive angle (rad), got {self.tol!r}")
+        tols = tuple(float(t) for t in self.tolerances)
+        if not tols or min(tols) <= 0:
+            raise FerlValueError(f"tolerances must be positive angles (rad), got {tols}")
+        self.tolerances = tols
+        if self.target_failure is not None and not 0 <= self.target_failure < 1:
+            raise FerlValueError(f"target_failure is a share in [0, 1), got "
+                                 f"{self.target_failure!r}")
+
+    def evaluation(self):
+        """The settings a trial JSON depends on (a stored trial must match them)."""
+        return {"grid": self.grid, "heldout": self.heldout, "heldout_seed": self.heldout_seed,
+                "u_max": float(self.u_max), "steps": self.steps, "hold": float(self.hold),
+                "tol": float(self.tol), "tolerances": list(self.tolerances),
+                "agreement_tol": self.agreement_tol}
+
+
+def _seed_list(seeds, name, allow_none=False):
+    if seeds is None:
+        if allow_none:
+            return None
+        raise FerlValueError(f"{name}=None (every bank found) needs evaluate_only=True")
+    if isinstance(seeds, str):
+        return tuple(parse_seeds(seeds))
+    try:
+        out = tuple(int(s) for s in seeds)
+    except (TypeError, ValueError) as err:
+        raise FerlArgument(f"{name} must be a list of integer seeds, got {seeds!r}") from err
+    if any(s < 0 for s in out) or len(set(out)) != len(out):
+        raise FerlValueError(f"{name} must be distinct non-negative integers, got {list(out)}")
+    return out
+
+
+def parse_seeds(text):
+    """``"0-4,7"`` -> ``[0, 1, 2, 3, 4, 7]``.
+
+    Examples
+    --------
+    >>> parse_seeds("0-2,5")
+    [0, 1, 2, 5]
+    """
+    out = []
+    for part in str(text).split(","):
+        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
+        if not m or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
+            raise FerlValueError(f"seeds must look like 0-4,7 (ranges and integers), got "
+                                 f"{text!r}")
+        lo = int(m.group(1))
+        out.extend(range(lo, int(m.group(2) or lo) + 1))
+    if len(set(out)) != len(out):
+        raise FerlValueError(f"seeds {text!r} repeat a seed")
+    return out
+
+
+# ----------------------------------------------------------------------------- files
+
+def _bank_name(kind, K, seed):
+    return f"pendulum-dr-s{seed}" if kind == "dr" else f"pendulum-c{K}-s{seed}"
+
+
+def _trial_name(kind, K, seed):
+    return f"dr-s{seed}" if kind == "dr" else f"c{K}-s{seed}"
+
+
+def _write_atomic(path, data, mode="w"):
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", dir=folder)
+    try:
+        with os.fdopen(fd, mode) as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        return float(value) if np.isfinite(value) else None
+    return value
+
+
+def _dump(obj):
+    return json.dumps(_jsonable(obj), indent=1, allow_nan=False) + "\n"
+
+
+def _found_seeds(banks_dir, kind, K):
+    prefix = "pendulum-dr-s" if kind == "dr" else f"pendulum-c{K}-s"
+    if not os.path.isdir(banks_dir):
+        return ()
+    seeds = [int(d[len(prefix):]) for d in os.listdir(banks_dir)
+             if d.startswith(prefix) and d[len(prefix):].isdigit()
+             and os.path.isfile(os.path.join(banks_dir, d, "manifest.json"))]
+    return tuple(sorted(seeds))
+
+
+# ----------------------------------------------------------------------------- training
+
+def _pretrain_config(cfg, kind, seed):
+    from .pretrain import PretrainConfig
+
+    common = dict(u_max=cfg.u_max, seed=seed, fcm_seed=cfg.fcm_seed, patience=cfg.patience,
+                  updates_per_step=cfg.updates_per_step)
+    if kind == "dr":
+        return PretrainConfig(n_clusters=2, total_steps=cfg.n_clusters * cfg.total_steps,
+                              validation=cfg.n_clusters * cfg.validation, **common)
+    return PretrainConfig(n_clusters=cfg.n_clusters, total_steps=cfg.total_steps,
+                          validation=cfg.validation, train_on=cfg.train_on,
+                          target_failure=cfg.target_failure, refine_budget=cfg.refine_budget,
+                          **common)
+
+
+def _default_train(kind, bank_dir, pretrain_config, checkpoint_dir, executor, progress):
+    from .pretrain import train_pendulum_bank, train_pendulum_dr
+
+    if kind == "dr":
+        train_pendulum_dr(bank_dir, pretrain_config, checkpoint_dir=checkpoint_dir,
+                          progress=progress)
+    else:
+        train_pendulum_bank(bank_dir, pretrain_config, executor=executor,
+                            checkpoint_dir=checkpoint_dir, progress=progress)
+
+
+def _default_load(bank_dir):
+    from .. import pretrained
+
+    pre = pretrained.load(os.path.basename(bank_dir), path=bank_dir)
+    return pre.bank, pre.partition, pre.manifest
+
+
+# ----------------------------------------------------------------------------- evaluation
+
+def _cost(manifest):
+    steps = manifest.get("env_steps_total")
+    if steps is None and manifest.get("env_steps") is not None:
+        steps = int(np.sum(manifest["env_steps"]))
+    wall = manifest.get("wall_time_s")
+    budget = (manifest.get("pretrain") or {}).get("total_steps")
+    return {"env_steps": None if steps is None else int(steps),
+            "wall_time_s": None if wall is None else float(wall),
+            "steps_per_agent": None if budget is None else int(budget)}
+
+
+def _best_single(sets):
+    """Per set, the single policy with the lowest failure on the other set."""
+    out = {}
+    for name, other in (("grid", "heldout"), ("heldout", "grid")):
+        singles = [m for m in sets[other]["methods"] if m.startswith("single-")]
+        if not singles:
+            continue
+        singles.sort(key=lambda m: int(m.split("-")[1]))
+        chosen = min(singles, key=lambda m: sets[other]["methods"][m]["failure"])
+        out[name] = {"policy": chosen, "chosen_on": other,
+                     "failure_on_selection": sets[other]["methods"][chosen]["failure"]}
+    return out
+
+
+def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
+    """Evaluate one trial (an ensemble bank, or a DR policy) on both plant sets.
+
+    Parameters
+    ----------
+    bank : PolicyBank or None
+        The K policies of an ensemble trial (None for a DR trial).
+    partition : FuzzyPartition or None
+        Their fuzzy partition.
+    config : TrialsConfig, optional
+        Its evaluation settings are used.
+    dr_policy : Policy, optional
+        The DR policy of a DR trial.
+    manifest : dict, optional
+        The bank's manifest (its cost is copied).
+
+    Returns
+    -------
+    dict
+        The trial record (see the module docs): ``"sets" -> set -> {"n",
+        "plants", "methods" -> method -> {"failure", "failure_vs_tol",
+        "median_offset_success", "n", "final_offset"}}``, ``"best_single"``,
+        ``"cost"``, ``"evaluation"`` and ``"eval_wall_time_s"``.
+    """
+    from .failures import FailureConfig, evaluate_offsets, heldout_plants, offset_summary
+
+    cfg = config or TrialsConfig()
+    if bank is None and dr_policy is None:
+        raise FerlArgument("evaluate_trial needs a bank (ensemble trial) or a dr_policy")
+    methods = ("dr",) if bank is None else ("ferl", "ferl_hull", "nearest", "oracle")
+    fcfg = FailureConfig(grid=cfg.grid, u_max=cfg.u_max, steps=cfg.steps, tol=cfg.tol,
+                         hold=cfg.hold, agreement_tol=cfg.agreement_tol, methods=methods)
+    plants = {"grid": None, "heldout": heldout_plants(cfg.heldout, cfg.heldout_seed)}
+    t0 = time.perf_counter()
+    sets = {}
+    for name in SETS:
+        psi, offsets = evaluate_offsets(bank, partition, dr_policy, fcfg, psi=plants[name],
+                                        singles=bank is not None)
+        sets[name] = {"n": int(psi.shape[0]), "plants": psi,
+                      "methods": {m: {**offset_summary(o, cfg.tol, cfg.tolerances),
+                                      "final_offset": o} for m, o in offsets.items()}}
+    record = {"format": TRIAL_FORMAT, "kind": "dr" if bank is None else "ferl",
+              "n_clusters": None if bank is None else len(bank),
+              "policies": (manifest or {}).get("algo"), "cost": _cost(manifest or {}),
+              "evaluation": cfg.evaluation(), "sets": sets, "best_single": _best_single(sets),
+              "eval_wall_time_s": time.perf_counter() - t0}
+    return _jsonable(record)
+
+
+# ----------------------------------------------------------------------------- summary
+
+def _load_trials(trials_dir, K):
+    out = {"ferl": {}, "dr": {}}
+    if not os.path.isdir(trials_dir):
+        return out
+    pats = {"ferl": re.compile(rf"c{K}-s(\d+)\.json"), "dr": re.compile(r"dr-s(\d+)\.json")}
+    for f in sorted(os.listdir(trials_dir)):
+        for kind, pat in pats.items():
+            m = pat.fullmatch(f)
+            if m:
+                with open(os.path.join(trials_dir, f)) as fh:
+                    out[kind][int(m.group(1))] = json.load(fh)
+    return out
+
+
+def _method_values(trial, name, method):
+    """The per-set record of ``method`` in a trial (best_single resolved)."""
+    if method == "best_single":
+        chosen = trial.get("best_single", {}).get(name)
+        if chosen is None:
+            return None
+        return trial["sets"][name]["methods"][chosen["policy"]]
+    return trial["sets"][name]["methods"].get(method)
+
+
+def summarize(trials, n_clusters, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED):
+    """Statistics over trial records.
+
+    Parameters
+    ----------
+    trials : dict
+        ``{"ferl": {seed: trial record}, "dr": {seed: trial record}}`` (as
+        written by :func:`evaluate_trial`).
+    n_clusters : int
+    n_boot, seed : optional
+        Of the bootstrap intervals.
+
+    Returns
+    -------
+    dict
+        ``"seeds"`` (the union of ensemble and DR seeds: the trial axis; a
+        method's ``values`` hold None where it has no trial), ``"trials"``
+        (seeds per kind), ``"sets" -> set -> {"n_plants", "methods" -> method
+        -> {"values", "median", "low", "high", "n", "curve"}, "singles",
+        "comparisons"}`` and ``"cost" -> kind -> {"trials", "env_steps",
+        "wall_time_s"}`` (median and per-trial values).
+    """
+    ferl, dr = trials.get("ferl", {}), trials.get("dr", {})
+    seeds = sorted(set(ferl) | set(dr))
+    out = {"format": SUMMARY_FORMAT, "n_clusters": int(n_clusters), "seeds": seeds,
+           "trials": {"ferl": sorted(ferl), "dr": sorted(dr)},
+           "n_boot": int(n_boot), "boot_seed": int(seed), "sets": {}, "cost": {}}
+    any_trial = next(iter(list(ferl.values()) + list(dr.values())), None)
+    if any_trial is not None:
+        out["evaluation"] = any_trial["evaluation"]
+    tols = [repr(float(t)) for t in (any_trial or {}).get("evaluation", {}).get(
+        "tolerances", TOLERANCES)]
+    for name in SETS:
+        methods, rates = {}, {}
+        n_plants = None
+        for method in SUMMARY_METHODS:
+            src = dr if method == "dr" else ferl
+            recs = [(_method_values(src[s], name, method) if s in src else None) for s in seeds]
+            if all(r is None for r in recs):
+                continue
+            vals = np.array([np.nan if r is None else r["failure"] for r in recs])
+            n_plants = next(src[s]["sets"][name]["n"] for s in seeds if s in src)
+            ci = bootstrap_median(vals, n_boot=n_boot, seed=seed)
+            curve = {t: float(np.median([r["failure_vs_tol"][t] for r in recs if r is not None]))
+                     for t in tols}
+            methods[method] = {"values": vals, "median": ci["median"], "low": ci["low"],
+                               "high": ci["high"], "n": ci["n"], "curve": curve}
+            rates[method] = vals
+        singles = {}
+        for s in seeds:
+            if s in ferl:
+                for m, rec in ferl[s]["sets"][name]["methods"].items():
+                    if m.startswith("single-"):
+                        singles.setdefault(m, [None] * len(seeds))[seeds.index(s)] = \
+                            rec["failure"]
+        against = [m for m in _AGAINST if m in rates and "ferl" in rates
+                   and np.any(np.isfinite(rates["ferl"]) & np.isfinite(rates[m]))]
+        comps = compare(rates, "ferl", against, n_boot=n_boot, seed=seed) if against else {}
+        out["sets"][name] = {"n_plants": n_plants, "methods": methods, "singles": singles,
+                             "comparisons": comps, "holm_family": against}
+    for kind, src in (("ferl", ferl), ("dr", dr)):
+        if not src:
+            continue
+        cost = {"trials": len(src)}
+        for key in ("env_steps", "wall_time_s", "steps_per_agent"):
+            v = [src[s]["cost"].get(key) for s in sorted(src)]
+            known = [x for x in v if x is not None]
+            cost[key] = {"values": v, "median": float(np.median(known)) if known else None}
+        out["cost"][kind] = cost
+    return _jsonable(out)
+
+
+def _pct(v):
+    return "-" if v is None else f"{100 * v:.2f}"
+
+
+def _ci(rec, scale=100):
+    return (f"{scale * rec['median']:.2f} [{scale * rec['low']:.2f}, "
+            f"{scale * rec['high']:.2f}]")
+
+
+_LABELS = {"ferl": "FERL", "ferl_hull": "FERLHull", "nearest": "nearest centre",
+           "best_single": "best single policy", "dr": "DR", "oracle": "oracle (model-based)"}
+_SET_LABELS = {"grid": "grid", "heldout": "held-out"}
+
+
+def markdown(summary):
+    """The results tables of a summary (markdown).
+
+    Failure shares are in % (median over trials [95 % bootstrap interval]),
+    differences in percentage points, env steps as counts and wall time in
+    hours; every number is the summary's, rounded.
+    """
+    K = summary["n_clusters"]
+    sets = summary["sets"]
+    ev = summary.get("evaluation", {})
+    tol = ev.get("tol", 0.1)
+    n_f, n_d = len(summary["trials"]["ferl"]), len(summary["trials"]["dr"])
+    lines = [f"### Failure rate at {tol:g} rad (K = {K}; {n_f} ensemble trials, "
+             f"{n_d} DR trials)", "",
+             "Median over training trials [95 % bootstrap percentile interval], % of plants.",
+             ""]
+    head = ["method", "trials"] + [f"{_SET_LABELS[s]} ({sets[s]['n_plants']} plants)"
+                                   for s in SETS if s in sets]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for m in SUMMARY_METHODS:
+        if not any(m in sets[s]["methods"] for s in SETS):
+            continue
+        n = max(sets[s]["methods"][m]["n"] for s in SETS if m in sets[s]["methods"])
+        cells = [_ci(sets[s]["methods"][m]) if m in sets[s]["methods"] else "-" for s in SETS]
+        lines.append(f"| {_LABELS[m]} | {n} | " + " | ".join(cells) + " |")
+    lines += ["", "### Paired comparisons (FERL minus method, percentage points)", "",
+              "Exact two-sided Wilcoxon signed-rank test over paired trials; Holm "
+              "correction over the comparisons of each set.  The oracle is deterministic "
+              "and not tested.", "",
+              "| set | method | pairs | median difference [95 % CI] | p | Holm p |",
+              "|---|---|---|---|---|---|"]
+    for s in SETS:
+        for m, c in sets[s]["comparisons"].items():
+            rec = {"median": c["median_difference"], "low": c["low"], "high": c["high"]}
+            lines.append(f"| {_SET_LABELS[s]} | {_LABELS[m]} | {c['n']} | {_ci(rec)} | "
+                         f"{c['pvalue']:.4g} | {c['pvalue_holm']:.4g} |")
+    tols = list(next(iter(sets["grid"]["methods"].values()))["curve"]) \
+        if sets.get("grid", {}).get("methods") else []
+    lines += ["", "### Failure vs tolerance (median over trials, %)", "",
+              "| set | method | " + " | ".join(f"{float(t):g} rad" for t in tols) + " |",
+              "|---|---|" + "---|" * len(tols)]
+    for s in SETS:
+        for m in SUMMARY_METHODS:
+            if m in sets[s]["methods"]:
+                curve = sets[s]["methods"][m]["curve"]
+                lines.append(f"| {_SET_LABELS[s]} | {_LABELS[m]} | "
+                             + " | ".join(_pct(curve[t]) for t in tols) + " |")
+    lines += ["", "### Training cost (median over trials)", "",
+              "| bank | trials | env steps | wall time (h) |", "|---|---|---|---|"]
+    names = {"ferl": f"ensemble, K = {K} (FERL, FERLHull, nearest, singles)",
+             "dr": "DR (one policy, K x the steps of one agent)"}
+    for kind, c in summary["cost"].items():
+        steps, wall = c["env_steps"]["median"], c["wall_time_s"]["median"]
+        lines.append(f"| {names[kind]} | {c['trials']} | "
+                     f"{'-' if steps is None else f'{steps:.0f}'} | "
+                     f"{'-' if wall is None else f'{wall / 3600:.2f}'} |")
+    return "\n".join(lines) + "\n"
+
+
+def _plots(summary, out_dir):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sets = [s for s in SETS if summary["sets"].get(s, {}).get("methods")]
+    if not sets:
+        return
+    fig, axes = plt.subplots(1, len(sets), figsize=(5 * len(sets), 3.6), squeeze=False)
+    for ax, s in zip(axes[0], sets):
+        meth = summary["sets"][s]["methods"]
+        names = [m for m in SUMMARY_METHODS if m in meth]
+        data = [[100 * v for v in meth[m]["values"] if v is not None] for m in names]
+        ax.boxplot(data)
+        ax.set_xticks(range(1, len(names) + 1), [_LABELS[m].split(" (")[0] for m in names],
+                      rotation=30, ha="right")
+        ax.set_ylabel("failure rate (%)")
+        ax.set_title(f"{_SET_LABELS[s]}, {summary['sets'][s]['n_plants']} plants")
+    fig.suptitle(f"K = {summary['n_clusters']}, {len(summary['seeds'])} trials")
+    fig.tight_layout()
+    _save_fig(fig, os.path.join(out_dir, "trials_box.png"))
+    fig, axes = plt.subplots(1, len(sets), figsize=(5 * len(sets), 3.6), squeeze=False)
+    for ax, s in zip(axes[0], sets):
+        for m, rec in summary["sets"][s]["methods"].items():
+            t = [float(k) for k in rec["curve"]]
+            ax.plot(t, [100 * v for v in rec["curve"].values()], "o-", label=_LABELS[m])
+        ax.set_xlabel("tolerance (rad)")
+        ax.set_ylabel("median failure (%)")
+        ax.set_title(_SET_LABELS[s])
+    axes[0][-1].legend(fontsize=7)
+    fig.tight_layout()
+    _save_fig(fig, os.path.join(out_dir, "trials_tolerance.png"))
+
+
+def _save_fig(fig, path):
+    import matplotlib.pyplot as plt
+
+    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".png",
+                               dir=os.path.dirname(path))
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=120)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_summary(out_dir, config):
+    """Recompute ``summary.json``, ``summary.md`` and the figures from the trial JSONs."""
+    trials = _load_trials(os.path.join(out_dir, "trials"), config.n_clusters)
+    if not trials["ferl"] and not trials["dr"]:
+        return None
+    summary = summarize(trials, config.n_clusters, config.n_boot, config.boot_seed)
+    _write_atomic(os.path.join(out_dir, "summary.json"), _dump(summary))
+    _write_atomic(os.path.join(out_dir, "summary.md"), markdown(summary))
+    if config.plots:
+        _plots(summary, out_dir)
+    return summary
+
+
+# ----------------------------------------------------------------------------- runner
+
+def run_trials(config, out_dir, progress=True, train=None, load=None):
+    """Train (what is missing), evaluate (what is missing) and summarise trials.
+
+    For each seed: the bank ``banks/pendulum-c{K}-s{seed}`` is reused when its
+    ``manifest.json`` exists, else trained (checkpoints under
+    ``out_dir/checkpoints/``, so a killed run resumes) unless
+    ``config.evaluate_only``; then ``trials/c{K}-s{seed}.json`` is written
+    (temporary file + ``os.replace``) unless it exists; then the summary is
+    recomputed from every trial JSON present.  The same for the DR seeds.
+
+    Parameters
+    ----------
+    config : TrialsConfig
+    out_dir : str
+    progress : bool, optional
+        Print what is done.
+    train : callable, optional
+        ``train(kind, bank_dir, pretrain_config, checkpoint_dir, executor,
+        progress)`` writing a bank in the pretrained layout (``kind`` is
+        ``"ferl"`` or ``"dr"``); the DDPG trainers of
+        :mod:`ferl_ctrl.experiments.pretrain` by default.
+    load : callable, optional
+        ``load(bank_dir) -> (bank, partition, manifest)``;
+        :func:`ferl_ctrl.pretrained.load` by default (stand-in policies can be
+        injected here).
+
+    Returns
+    -------
+    dict
+        ``"trained"``, ``"evaluated"``, ``"missing"`` (bank names) and
+        ``"summary"`` (None when no trial exists).
+
+    Raises
+    ------
+    FerlValueError
+        A stored trial evaluated with other settings, or a bank whose size
+        is not K.
+    """
+    if not isinstance(config, TrialsConfig):
+        raise FerlArgument(f"config must be a TrialsConfig, got {type(config).__name__}")
+    out_dir = os.fspath(out_dir)
+    train = train or _default_train
+    load = load or _default_load
+    banks_dir = config.banks_dir or os.path.join(out_dir, "banks")
+    K = config.n_clusters
+    done = {"trained": [], "evaluated": [], "missing": [], "summary": None}
+
+    def say(msg):
+        if progress:
+            print(msg, file=sys.stderr, flush=True)
+
+    seeds = {"ferl": config.seeds, "dr": config.dr_seeds}
+    for kind in ("ferl", "dr"):
+        if seeds[kind] is None:
+            seeds[kind] = _found_seeds(banks_dir, kind, K)
+    order = []                                  # ensemble trial i, then DR trial i, ...
+    for i in range(max(len(seeds["ferl"]), len(seeds["dr"]))):
+        order += [(kind, seeds[kind][i]) for kind in ("ferl", "dr") if i < len(seeds[kind])]
+    for kind, seed in order:
+        name = _bank_name(kind, K, seed)
+        bank_dir = os.path.join(banks_dir, name)
+        trial_path = os.path.join(out_dir, "trials", _trial_name(kind, K, seed) + ".json")
+        if os.path.isfile(trial_path):
+            with open(trial_path) as fh:
+                stored = json.load(fh).get("evaluation")
+            if stored != _jsonable(config.evaluation()):
+                raise FerlValueError(
+                    f"{trial_path} was evaluated with {stored}, not the requested "
+                    f"{config.evaluation()}; use another --out folder or delete the trials")
+            continue
+        if not os.path.isfile(os.path.join(bank_dir, "manifest.json")):
+            if config.evaluate_only:
+                say(f"{name}: no bank in {banks_dir} (evaluate-only: skipped)")
+                done["missing"].append(name)
+                continue
+            say(f"{name}: training")
+            ck = os.path.join(out_dir, "checkpoints", name)
+            train(kind, bank_dir, _pretrain_config(config, kind, seed), ck, config.executor,
+                  progress)
+            done["trained"].append(name)
+        bank, part, manifest = load(bank_dir)
+        if kind == "ferl" and (part is None or len(bank) != K):
+            raise FerlValueError(f"{bank_dir}: expected a bank of K = {K} policies with a "
+                                 f"partition, got {len(bank)} policies"
+                                 f"{'' if part is not None else ' and no partition'}")
+        say(f"{name}: evaluating")
+        if kind == "dr":
+            rec = evaluate_trial(None, None, config, dr_policy=bank[0], manifest=manifest)
+        else:
+            rec = evaluate_trial(bank, part, config, manifest=manifest)
+        rec.update({"seed": int(seed), "bank": name})
+        _write_atomic(trial_path, _dump(rec))
+        done["evaluated"].append(name)
+        done["summary"] = write_summary(out_dir, config)
+    if done["summary"] is None:
+        done["summary"] = write_summary(out_dir, config)
+    return done
+
+
+def main(argv=None):
+    """Command line of :func:`run_trials`."""
+    d = TrialsConfig()
+    ap = argparse.ArgumentParser(prog="python -m ferl_ctrl.experiments.trials",
+                                 description="Train and evaluate FERL/DR training trials; "
+                                             "resumable (a rerun continues).")
+    ap.add_argument("--clusters", type=int, default=d.n_clusters,
+                    help="K, policies per ensemble (default %(default)s)")
+    ap.add_argument("--seeds", default=None,
+                    help="ensemble trainer seeds, e.g. 0-4 (default 0-4; with --evaluate-only "
+                         "every bank found)")
+    ap.add_argument("--dr-seeds", default=None,
+                    help="DR trainer seeds, e.g. 0-4 (default none; with --evaluate-only every "
+                         "DR bank found)")
+    ap.add_argument("--steps", type=int, default=d.total_steps,
+                    help="environment steps per agent; DR gets K x this (default %(default)s)")
+    ap.add_argument("--train-on", default=d.train_on, choices=["centre", "cell"],
+                    help="episode plants of the ensemble agents (default %(default)s)")
+    ap.add_argument("--validation", type=int, default=d.validation,
+                    help="validation plants per cell; DR: K x this (default %(default)s)")
+    ap.add_argument("--target-failure", type=float, default=None,
+                    help="refine each bank to this validation failure share, e.g. 0.005")
+    ap.add_argument("--executor", default=d.executor, choices=["serial", "processes", "ray"],
+                    help="where the agents of a bank train (default %(default)s)")
+    ap.add_argument("--grid", type=int, default=d.grid,
+                    help="plants per axis of the grid set (default %(default)s)")
+    ap.add_argument("--heldout", type=int, default=d.heldout,
+                    help="held-out plants (default %(default)s)")
+    ap.add_argument("--heldout-seed", type=int, default=d.heldout_seed,
+                    help="test seed of the held-out plants (default %(default)s)")
+    ap.add_argument("--banks", default=None,
+                    help="folder of the banks (default OUT/banks)")
+    ap.add_argument("--evaluate-only", action="store_true",
+                    help="never train: evaluate the banks found")
+    ap.add_argument("--quiet", action="store_true", help="no progress messages")
+    ap.add_argument("--out", required=True, help="output folder")
+    args = ap.parse_args(argv)
+    try:
+        seeds = parse_seeds(args.seeds) if args.seeds is not None else \
+            (None if args.evaluate_only else d.seeds)
+        dr_seeds = parse_seeds(args.dr_seeds) if args.dr_seeds is not None else \
+            (None if args.evaluate_only else ())
+        cfg = TrialsConfig(n_clusters=args.clusters, seeds=seeds, dr_seeds=dr_seeds,
+                           total_steps=args.steps, train_on=args.train_on,
+                           validation=args.validation, target_failure=args.target_failure,
+                           executor=args.executor, grid=args.grid, heldout=args.heldout,
+                           heldout_seed=args.heldout_seed, evaluate_only=args.evaluate_only,
+                           banks_dir=args.banks)
+    except (FerlValueError, FerlArgument) as err:
+        ap.error(str(err))
+    res = run_trials(cfg, args.out, progress=not args.quiet)
+    if res["summary"] is not None:
+        print(markdown(res["summary"]))
+    print(f"trained {len(res['trained'])}, evaluated {len(res['evaluated'])}, missing "
+          f"{len(res['missing'])} -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
+

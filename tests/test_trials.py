@@ -1,0 +1,322 @@
+"""The trial runner (issue 11): resumable training/evaluation and the summary statistics.
+
+Banks are model-based stand-ins (no DDPG): the "trainer" writes placeholder
+banks in the pretrained layout and the loader turns them into centre-oracle
+swing-ups designed for seed-perturbed centres, so trials differ.
+"""
+
+import json
+import os
+import re
+from dataclasses import asdict
+
+import numpy as np
+import pytest
+
+import ferl_ctrl as fc
+from ferl_ctrl import pretrained, stats
+from ferl_ctrl.experiments import failures, trials
+from ferl_ctrl.metrics import failure_rate, success_within
+from ferl_ctrl.models import pendulum
+
+K = 4
+
+
+def _config(**kw):
+    base = dict(n_clusters=K, seeds=(0, 1, 2), dr_seeds=(0, 1), total_steps=500, validation=3,
+                grid=3, heldout=6, steps=200, hold=1.0, n_boot=500)
+    base.update(kw)
+    return trials.TrialsConfig(**base)
+
+
+class StandIn:
+    """Records training calls; writes placeholder banks; loads centre-oracle stand-ins."""
+
+    def __init__(self):
+        self.calls = []
+
+    def train(self, kind, bank_dir, pcfg, checkpoint_dir, executor, progress):
+        self.calls.append((kind, os.path.basename(bank_dir), pcfg, checkpoint_dir))
+        space = pendulum.default_space()
+        n = 1 if kind == "dr" else pcfg.n_clusters
+        bank = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0) for _ in range(n)])
+        part = None if kind == "dr" else fc.fcm(space.grid(12), n, space=space,
+                                                seed=pcfg.fcm_seed)
+        manifest = {"algo": "centre-oracle", "pretrain": asdict(pcfg),
+                    "env_steps_total": n * pcfg.total_steps - pcfg.seed,
+                    "wall_time_s": 10.0 + pcfg.seed}
+        pretrained.save(bank_dir, bank, part, manifest)
+
+    @staticmethod
+    def load(bank_dir):
+        pre = pretrained.load("x", path=bank_dir)
+        seed = pre.manifest["pretrain"]["seed"]
+        rng = np.random.default_rng([seed, 99])
+        if pre.partition is None:
+            centres = np.array([[7.0, 1.5]])
+        else:
+            order = [list(pre.partition.names).index(n) for n in ("l", "m")]
+            centres = np.asarray(pre.partition.centers)[:, order]
+        centres = centres * (1 + 0.3 * rng.standard_normal(centres.shape))
+        pols = []
+        for c in centres:
+            law = fc.EnergySwingUp(u_max=50.0)
+            pols.append(fc.CallablePolicy(
+                lambda x, law=law, c=c: law(x, np.broadcast_to(c, (x.shape[0], 2))), 1,
+                u_max=50.0))
+        return fc.PolicyBank(pols), pre.partition, pre.manifest
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("trials")
+    stand = StandIn()
+    res = trials.run_trials(_config(plots=False), out, progress=False, train=stand.train,
+                            load=stand.load)
+    return out, stand, res
+
+
+def _read(path):
+    return json.loads(path.read_text())
+
+
+def _no_time(rec):
+    return {k: v for k, v in rec.items() if k != "eval_wall_time_s"}
+
+
+def test_first_run_trains_and_evaluates_everything(run):
+    out, stand, res = run
+    names = ["pendulum-c4-s0", "pendulum-dr-s0", "pendulum-c4-s1", "pendulum-dr-s1",
+             "pendulum-c4-s2"]
+    assert res["trained"] == names and res["evaluated"] == names and res["missing"] == []
+    for f in ("c4-s0", "c4-s1", "c4-s2", "dr-s0", "dr-s1"):
+        assert (out / "trials" / f"{f}.json").is_file()
+    for f in ("summary.json", "summary.md"):
+        assert (out / f).stat().st_size > 0
+    assert not (out / "trials_box.png").exists()          # plots=False
+    # the DR policy gets the budget of one ensemble and K x the validation plants
+    by_name = {name: (kind, pcfg, ck) for kind, name, pcfg, ck in stand.calls}
+    kind, pcfg, ck = by_name["pendulum-dr-s1"]
+    assert kind == "dr" and pcfg.total_steps == K * 500 and pcfg.validation == K * 3
+    assert pcfg.seed == 1
+    kind, pcfg, ck = by_name["pendulum-c4-s2"]
+    assert (pcfg.n_clusters, pcfg.total_steps, pcfg.validation, pcfg.seed) == (K, 500, 3, 2)
+    assert ck == os.path.join(str(out), "checkpoints", "pendulum-c4-s2")
+
+
+def test_second_run_trains_and_evaluates_nothing(run):
+    out, _, _ = run
+    before = (out / "summary.json").read_text()
+
+    def no_training(*args):
+        raise AssertionError("trained again")
+
+    res = trials.run_trials(_config(plots=False), out, progress=False, train=no_training,
+                            load=StandIn.load)
+    assert res["trained"] == [] and res["evaluated"] == []
+    assert (out / "summary.json").read_text() == before
+
+
+def test_deleted_trial_is_recomputed_identically(run):
+    out, _, _ = run
+    path = out / "trials" / "c4-s1.json"
+    old, summary = _read(path), (out / "summary.json").read_text()
+    path.unlink()
+    res = trials.run_trials(_config(plots=False), out, progress=False, train=None,
+                            load=StandIn.load)
+    assert res["trained"] == [] and res["evaluated"] == ["pendulum-c4-s1"]
+    assert _no_time(_read(path)) == _no_time(old)
+    assert (out / "summary.json").read_text() == summary
+
+
+def test_trial_offsets_recompute_the_failures(run):
+    out, _, _ = run
+    rec = _read(out / "trials" / "c4-s0.json")
+    assert rec["kind"] == "ferl" and rec["seed"] == 0 and rec["n_clusters"] == K
+    grid = rec["sets"]["grid"]
+    assert grid["n"] == 9 and rec["sets"]["heldout"]["n"] == 6
+    assert set(grid["methods"]) == {"ferl", "ferl_hull", "nearest", "oracle"} | {
+        f"single-{k}" for k in range(K)}
+    np.testing.assert_array_equal(rec["sets"]["heldout"]["plants"],
+                                  failures.heldout_plants(6, failures.HELDOUT_SEED))
+    for s in trials.SETS:
+        for r in rec["sets"][s]["methods"].values():
+            off = np.array(r["final_offset"], dtype=float)        # null -> NaN: a failure
+            assert r["failure"] == failure_rate(success_within(off, 0.1))
+            for t, f in r["failure_vs_tol"].items():
+                assert f == failure_rate(success_within(off, float(t)))
+            ok = success_within(off, 0.1)
+            assert r["median_offset_success"] == (float(np.median(off[ok])) if ok.any()
+                                                  else None)
+    # best single: chosen on the other set
+    for s, other in (("grid", "heldout"), ("heldout", "grid")):
+        singles = {m: r["failure"] for m, r in rec["sets"][other]["methods"].items()
+                   if m.startswith("single-")}
+        best = min(sorted(singles, key=lambda m: int(m[7:])), key=singles.get)
+        assert rec["best_single"][s] == {"policy": best, "chosen_on": other,
+                                         "failure_on_selection": singles[best]}
+    assert rec["cost"] == {"env_steps": K * 500, "wall_time_s": 10.0, "steps_per_agent": 500}
+
+
+def test_summary_equals_the_stats_functions(run):
+    out, _, _ = run
+    summary = _read(out / "summary.json")
+    recs = {int(re.search(r"s(\d+)", f).group(1)): _read(out / "trials" / f)
+            for f in os.listdir(out / "trials") if f.startswith("c4-")}
+    drs = {int(re.search(r"s(\d+)", f).group(1)): _read(out / "trials" / f)
+           for f in os.listdir(out / "trials") if f.startswith("dr-")}
+    seeds = [0, 1, 2]
+    assert summary["seeds"] == seeds and summary["trials"] == {"ferl": seeds, "dr": [0, 1]}
+    for s in trials.SETS:
+        rates = {}
+        for m in ("ferl", "ferl_hull", "nearest", "oracle"):
+            rates[m] = np.array([recs[k]["sets"][s]["methods"][m]["failure"] for k in seeds])
+        rates["best_single"] = np.array([
+            recs[k]["sets"][s]["methods"][recs[k]["best_single"][s]["policy"]]["failure"]
+            for k in seeds])
+        rates["dr"] = np.array([drs[k]["sets"][s]["methods"]["dr"]["failure"] if k in drs
+                                else np.nan for k in seeds])
+        got = summary["sets"][s]
+        for m, v in rates.items():
+            ci = stats.bootstrap_median(v, n_boot=500)
+            rec = got["methods"][m]
+            assert (rec["median"], rec["low"], rec["high"], rec["n"]) == \
+                (ci["median"], ci["low"], ci["high"], ci["n"])
+            assert rec["values"] == [None if np.isnan(x) else x for x in v]
+        assert got["methods"]["dr"]["n"] == 2
+        expect = stats.compare(rates, "ferl", ["nearest", "ferl_hull", "dr", "best_single"],
+                               n_boot=500)
+        assert got["comparisons"] == expect
+        assert got["comparisons"]["dr"]["n"] == 2             # paired by seed: 0 and 1
+        for t in ("0.02", "0.05", "0.1"):
+            assert got["methods"]["ferl"]["curve"][t] == float(np.median(
+                [recs[k]["sets"][s]["methods"]["ferl"]["failure_vs_tol"][t] for k in seeds]))
+        assert got["singles"]["single-0"] == [
+            recs[k]["sets"][s]["methods"]["single-0"]["failure"] for k in seeds]
+    assert summary["cost"]["ferl"]["env_steps"] == {"values": [2000, 1999, 1998],
+                                                    "median": 1999.0}
+    assert summary["cost"]["dr"]["wall_time_s"]["values"] == [10.0, 11.0]
+    assert summary["cost"]["dr"]["env_steps"]["values"] == [2000, 1999]
+
+
+def _row(md, *first_cells):
+    for line in md.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if cells[:len(first_cells)] == list(first_cells):
+            return cells
+    raise AssertionError(f"no row {first_cells} in\n{md}")
+
+
+def _nums(cell):
+    return [float(x) for x in re.findall(r"-?\d+(?:\.\d+)?(?:e-?\d+)?", cell)]
+
+
+def test_markdown_numbers_equal_the_json(run):
+    out, _, _ = run
+    summary = _read(out / "summary.json")
+    md = trials.markdown(summary)
+    assert md == (out / "summary.md").read_text()
+    for m in trials.SUMMARY_METHODS:
+        row = _row(md, trials._LABELS[m])
+        assert int(row[1]) == summary["sets"]["grid"]["methods"][m]["n"]
+        for cell, s in zip(row[2:], trials.SETS):
+            r = summary["sets"][s]["methods"][m]
+            assert _nums(cell) == pytest.approx([100 * r["median"], 100 * r["low"],
+                                                 100 * r["high"]], abs=0.005)
+    for s in trials.SETS:
+        for m, c in summary["sets"][s]["comparisons"].items():
+            row = _row(md, trials._SET_LABELS[s], trials._LABELS[m])
+            assert int(row[2]) == c["n"]
+            assert _nums(row[3]) == pytest.approx(
+                [100 * c["median_difference"], 100 * c["low"], 100 * c["high"]], abs=0.005)
+            assert float(row[4]) == pytest.approx(c["pvalue"], rel=1e-3)
+            assert float(row[5]) == pytest.approx(c["pvalue_holm"], rel=1e-3)
+        row = _row(md, trials._SET_LABELS[s], "FERL")
+        curve = summary["sets"][s]["methods"]["ferl"]["curve"]
+        assert [float(x) for x in row[2:]] == pytest.approx(
+            [100 * v for v in curve.values()], abs=0.005)
+    row = _row(md, f"ensemble, K = {K} (FERL, FERLHull, nearest, singles)")
+    assert int(row[1]) == 3 and float(row[2]) == summary["cost"]["ferl"]["env_steps"]["median"]
+    assert float(row[3]) == pytest.approx(
+        summary["cost"]["ferl"]["wall_time_s"]["median"] / 3600, abs=0.005)
+
+
+def test_evaluate_only_scores_an_outside_folder(run, tmp_path):
+    out, _, _ = run
+
+    def no_training(*args):
+        raise AssertionError("evaluate-only trained")
+
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    for name in ("pendulum-c4-s2", "pendulum-dr-s1"):
+        os.symlink(out / "banks" / name, outside / name)
+    cfg = _config(seeds=None, dr_seeds=None, evaluate_only=True, banks_dir=str(outside),
+                  plots=False)
+    res = trials.run_trials(cfg, tmp_path / "a", progress=False, train=no_training,
+                            load=StandIn.load)
+    assert res["evaluated"] == ["pendulum-c4-s2", "pendulum-dr-s1"] and res["missing"] == []
+    assert not (tmp_path / "a" / "banks").exists()
+    for f in ("c4-s2.json", "dr-s1.json"):
+        assert _no_time(_read(tmp_path / "a" / "trials" / f)) == \
+            _no_time(_read(out / "trials" / f))
+    assert _read(tmp_path / "a" / "summary.json")["trials"] == {"ferl": [2], "dr": [1]}
+    cfg = _config(seeds=(2, 7), dr_seeds=(), evaluate_only=True, banks_dir=str(outside),
+                  plots=False)
+    res = trials.run_trials(cfg, tmp_path / "a", progress=False, train=no_training,
+                            load=StandIn.load)
+    assert res["missing"] == ["pendulum-c4-s7"] and res["evaluated"] == []
+
+
+def test_stored_trials_with_other_settings_are_refused(run):
+    out, _, _ = run
+    with pytest.raises(fc.FerlValueError, match="evaluated with"):
+        trials.run_trials(_config(heldout=7), out, progress=False, load=StandIn.load)
+
+
+def test_wrong_bank_size_is_refused(run, tmp_path):
+    out, _, _ = run
+    cfg = _config(n_clusters=5, seeds=(0,), dr_seeds=(), evaluate_only=True,
+                  banks_dir=str(tmp_path))
+    os.symlink(out / "banks" / "pendulum-c4-s0", tmp_path / "pendulum-c5-s0")
+    with pytest.raises(fc.FerlValueError, match="K = 5"):
+        trials.run_trials(cfg, tmp_path / "o", progress=False, load=StandIn.load)
+
+
+def test_config_and_seed_parsing():
+    assert trials.parse_seeds("0-4") == [0, 1, 2, 3, 4]
+    assert trials.TrialsConfig(seeds="2,5-6").seeds == (2, 5, 6)
+    for bad in ("3-1", "a", "1,1", ""):
+        with pytest.raises(fc.FerlValueError, match="seeds"):
+            trials.parse_seeds(bad)
+    with pytest.raises(fc.FerlValueError, match="evaluate_only"):
+        trials.TrialsConfig(seeds=None)
+    with pytest.raises(fc.FerlValueError, match="distinct"):
+        trials.TrialsConfig(seeds=(1, 1))
+    with pytest.raises(fc.FerlValueError, match="n_clusters"):
+        trials.TrialsConfig(n_clusters=1)
+    with pytest.raises(fc.FerlValueError, match="train_on"):
+        trials.TrialsConfig(train_on="box")
+    with pytest.raises(fc.FerlArgument, match="TrialsConfig"):
+        trials.run_trials({"n_clusters": 4}, "x")
+
+
+def test_command_line_evaluate_only(tmp_path, capsys):
+    space = pendulum.default_space()
+    part = fc.fcm(space.grid(12), 3, space=space, seed=0)
+    bank = fc.PolicyBank([fc.LinearPolicy([[400.0, 150.0]], u_max=50.0,
+                                          observation="pendulum_wrap") for _ in range(3)])
+    pretrained.save(tmp_path / "in" / "pendulum-c3-s3", bank, part,
+                    {"algo": "linear", "env_steps_total": 10, "wall_time_s": 1.0})
+    assert trials.main(["--clusters", "3", "--evaluate-only", "--banks", str(tmp_path / "in"),
+                        "--grid", "2", "--heldout", "2", "--quiet",
+                        "--out", str(tmp_path / "out")]) == 0
+    text = capsys.readouterr().out
+    assert "evaluated 1" in text and "| FERL | 1 |" in text
+    summary = _read(tmp_path / "out" / "summary.json")
+    assert summary["trials"] == {"ferl": [3], "dr": []}
+    for f in ("trials_box.png", "trials_tolerance.png"):
+        assert (tmp_path / "out" / f).stat().st_size > 0
+    assert summary["sets"]["grid"]["comparisons"]["nearest"]["n"] == 1
+    with pytest.raises(SystemExit):
+        trials.main(["--seeds", "4-1", "--out", str(tmp_path / "x")])
