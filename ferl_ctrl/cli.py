@@ -30,11 +30,22 @@ EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
 
-def _plain(text):
-    """``text`` (reStructuredText) as plain text for ``--help``.
+def plain_text(text):
+    """Convert reStructuredText to plain text for ``--help``.
 
     Roles (``:mod:`x```, ``:class:`~a.B```) become their target, ``literals`` and
     `interpreted text` lose their backquotes, and escaped characters their backslash.
+    Every ``ferl`` sub-command uses it for the description taken from a docstring.
+
+    Parameters
+    ----------
+    text : str
+        reStructuredText, e.g. a module docstring.
+
+    Returns
+    -------
+    str
+        The same text without the markup, stripped.
     """
     text = re.sub(r":[\w:+-]+:`~?([^`<]*?)(?:\s*<[^`>]*>)?`", r"\1", text)
     text = re.sub(r"``(.+?)``", r"\1", text)
@@ -42,8 +53,12 @@ def _plain(text):
     return re.sub(r"\\(.)", r"\1", text).strip()
 
 
-class _Parser(argparse.ArgumentParser):
-    """An argument parser whose usage errors are one line: ``ferl: error: ...``."""
+class FerlArgumentParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line: ``ferl: error: ...``.
+
+    The line ends with a pointer to ``PROG --help``; the exit status is 2.  Every
+    ``ferl`` sub-command (``ferl train`` too) should build its parser from this class.
+    """
 
     def error(self, message):
         hint = f" (see '{self.prog} --help')"
@@ -197,7 +212,7 @@ def _reproduce(args):
 def _parser():
     from . import __version__
 
-    parser = _Parser(prog="ferl", description=_plain(__doc__),
+    parser = FerlArgumentParser(prog="ferl", description=plain_text(__doc__),
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"ferl {__version__}",
                         help="print the version of ferl_ctrl and exit")

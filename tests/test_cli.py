@@ -86,7 +86,7 @@ def test_help_is_plain_text(argv, capsys):
 
 
 def test_plain_converts_rst():
-    text = cli._plain("The ``ferl`` tool, see :mod:`ferl_ctrl.pretrained` and "
+    text = cli.plain_text("The ``ferl`` tool, see :mod:`ferl_ctrl.pretrained` and "
                       ":class:`~ferl_ctrl.FuzzyEnsemble`, `x`, \\theta")
     assert text == "The ferl tool, see ferl_ctrl.pretrained and ferl_ctrl.FuzzyEnsemble, " \
                    "x, theta"
