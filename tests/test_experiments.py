@@ -107,3 +107,53 @@ def test_trial_folders_sorted_by_seed(tmp_path):
     found = _trial_folders(str(tmp_path), "pendulum-c10-s")
     assert [p.rsplit("-", 1)[1] for p in found] == ["s2", "s10"]
     assert _trial_folders(None, "pendulum-c10-s") == []
+
+
+def test_evaluate_offsets_singles_and_plant_sets(partition, oracle_bank):
+    cfg = failures.FailureConfig(grid=3, steps=200, hold=2.0,
+                                 methods=("ferl", "nearest", "oracle"))
+    plants = failures.heldout_plants(5)
+    psi, off = failures.evaluate_offsets(oracle_bank, partition, config=cfg, psi=plants,
+                                         singles=True)
+    np.testing.assert_array_equal(psi, plants)
+    assert set(off) == {"ferl", "nearest", "oracle"} | {f"single-{k}" for k in range(4)}
+    # a single policy alone is the same rollout as that policy scheduled by nobody
+    plant = pendulum.plant(u_max=50.0)
+    res = fc.rollout(plant, lambda x, p: oracle_bank[2](x), plants,
+                     np.tile([np.pi, 0.0], (5, 1)), 200)
+    np.testing.assert_array_equal(off["single-2"], fc.metrics.final_offset(res, hold=2.0))
+    # the success of evaluate_methods is the offsets within the tolerance
+    _, success = failures.evaluate_methods(oracle_bank, partition, config=cfg)
+    _, grid_off = failures.evaluate_offsets(oracle_bank, partition, config=cfg)
+    for m, ok in success.items():
+        np.testing.assert_array_equal(ok, fc.metrics.success_within(grid_off[m], cfg.tol))
+    with pytest.raises(fc.FerlDimension):
+        failures.evaluate_offsets(oracle_bank, partition, config=cfg, psi=np.ones((3, 3)))
+
+
+def test_heldout_plants_use_the_test_seed():
+    psi = failures.heldout_plants(1000)
+    expect = pendulum.default_space().sample(
+        1000, seed=np.random.default_rng(np.random.SeedSequence(20261212)))
+    np.testing.assert_array_equal(psi, expect)
+    assert failures.HELDOUT_SEED == 20261212
+    assert ((psi >= [6.0, 0.5]) & (psi <= [8.0, 2.5])).all()
+    # not the training validation draws of seed 0 nor the refinement's
+    val = pendulum.default_space().sample(
+        1000, seed=np.random.default_rng(np.random.SeedSequence([0, 0xCE11]).spawn(2)[0]))
+    ref = pendulum.default_space().sample(1000, seed=np.random.default_rng([7919, 1]))
+    assert not np.isin(psi, val).any() and not np.isin(psi, ref).any()
+    np.testing.assert_array_equal(failures.heldout_plants(3, seed=5),
+                                  failures.heldout_plants(3, seed=5))
+
+
+def test_offset_summary_closed_form():
+    s = failures.offset_summary([0.01, 0.025, 0.06, 0.1, np.inf, np.nan],
+                                tolerances=failures.TOLERANCES)
+    assert s["n"] == 6 and s["failure"] == pytest.approx(2 / 6)
+    assert s["failure_vs_tol"] == pytest.approx(
+        {"0.02": 5 / 6, "0.03": 4 / 6, "0.05": 4 / 6, "0.07": 3 / 6, "0.1": 2 / 6})
+    assert s["median_offset_success"] == pytest.approx((0.025 + 0.06) / 2)
+    assert failures.offset_summary([np.inf])["median_offset_success"] is None
+    with pytest.raises(fc.FerlValueError, match="at least one"):
+        failures.offset_summary([])

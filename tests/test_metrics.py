@@ -132,3 +132,33 @@ def test_statistics_and_mann_whitney_match_scipy():
     assert r_nan["n_a"] == 12 and r_nan["pvalue"] == pytest.approx(ref.pvalue)
     with pytest.raises(fc.FerlValueError):
         metrics.mann_whitney([np.nan], b)
+
+
+def test_final_offset_recomputes_success_at_every_tolerance():
+    rng = np.random.default_rng(3)
+    th = rng.uniform(-0.2, 0.2, (200, T + 1)) + rng.choice([0.0, 2 * np.pi], (200, 1))
+    th[:5, 380] = np.nan                       # left the valid region
+    th[5:8, 390] = np.inf
+    th[8, :] = 0.05                            # exactly at a tolerance: inclusive
+    off = metrics.final_offset(th, dt=DT)
+    assert np.isinf(off[:8]).all() and off[8] == pytest.approx(0.05)
+    for tol in (0.02, 0.05, 0.1, 0.15, 0.19):
+        np.testing.assert_array_equal(metrics.success_within(off, tol),
+                                      metrics.swingup_success(th, dt=DT, tol=tol))
+    # the window is the success test's: round(hold / dt) + 1 samples
+    th = _traj(1, 0.0)
+    th[0, T - 100] = 0.3                       # t = 15 s, the first sample of the window
+    assert metrics.final_offset(th, dt=DT)[0] == pytest.approx(0.3)
+    assert metrics.final_offset(th, dt=DT, hold=4.95)[0] == 0.0
+    # from a rollout result
+    plant = pendulum.plant(u_max=50.0)
+    res = fc.rollout(plant, fc.EnergySwingUp(u_max=50.0), np.array([[7.0, 1.5]]),
+                     np.array([[np.pi, 0.0]]), 400)
+    np.testing.assert_array_equal(metrics.success_within(metrics.final_offset(res), 0.1),
+                                  metrics.swingup_success(res))
+    # JSON null (None) is a failure
+    assert metrics.success_within([None, 0.01], 0.1).tolist() == [False, True]
+    with pytest.raises(fc.FerlArgument, match="dt"):
+        metrics.final_offset(_traj(1))
+    with pytest.raises(fc.FerlValueError, match="tol"):
+        metrics.success_within([0.1], tol=-1.0)
