@@ -730,6 +730,33 @@ CLI_CASES = [
     pytest.param(["demo", "--colour"], "--colour", id="cli-unknown-option"),
     pytest.param(["train", "--out", "/etc/hostname"], "--out", id="cli-train-out-file"),
     pytest.param(["train", "--steps", "1", "--out", "OUT"], "steps", id="cli-train-steps-one"),
+    pytest.param(["train", "--steps", "0", "--out", "OUT"], "steps", id="cli-train-steps-zero"),
+    pytest.param(["train", "--clusters", "0", "--out", "OUT"], "clusters",
+                 id="cli-train-clusters-zero"),
+    pytest.param(["train", "--clusters", "1", "--out", "OUT"], "clusters",
+                 id="cli-train-clusters-one"),
+    pytest.param(["train", "--seeds-per-centre", "0", "--out", "OUT"], "seeds_per_centre",
+                 id="cli-train-seeds-zero"),
+    pytest.param(["train", "--u-max", "-1", "--out", "OUT"], "u_max", id="cli-train-umax-neg"),
+    pytest.param(["train", "--validation", "-1", "--out", "OUT"], "validation",
+                 id="cli-train-validation-neg"),
+    pytest.param(["train", "--patience", "-1", "--out", "OUT"], "patience",
+                 id="cli-train-patience-neg"),
+    pytest.param(["train", "--target-failure", "2", "--out", "OUT"], "target_failure",
+                 id="cli-train-target-failure"),
+    pytest.param(["train", "--out", "AFILE"], "--out", id="cli-train-out-tmp-file"),
+    pytest.param(["train", "--checkpoint-dir", "AFILE", "--out", "OUT"], "--checkpoint-dir",
+                 id="cli-train-checkpoint-file"),
+    pytest.param(["evaluate", "pendulum-c10", "--grid", "1.5"], "--grid", id="cli-grid-float"),
+    pytest.param(["evaluate", "EMPTY"], "manifest.json", id="cli-bank-folder-empty"),
+    pytest.param(["evaluate", "pendulum-c10", "--json", "EMPTY"], "--json",
+                 id="cli-json-tmp-dir"),
+    pytest.param(["evaluate", "pendulum-c10", "--out", "AFILE"], "--out", id="cli-out-tmp-file"),
+    pytest.param(["reproduce", "time-varying", "--out", "AFILE"], "--out",
+                 id="cli-reproduce-out-file"),
+    pytest.param(["reproduce", "failures-c10", "--trials-dir", "AFILE", "--out", "OUT"],
+                 "--trials-dir", id="cli-trials-dir-file"),
+    pytest.param(["demo", "--out", "AFILE/sub"], "--out", id="cli-demo-out-under-file"),
 ]
 
 
@@ -739,7 +766,11 @@ def test_cli_bad_input(argv, name, capsys, tmp_path, monkeypatch):
 
     monkeypatch.setattr(failures, "run_failure_stats",
                         lambda *a, **k: pytest.fail("the work started despite bad input"))
-    argv = [str(tmp_path / "out") if a == "OUT" else a for a in argv]
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "afile").write_text("x")
+    places = {"OUT": tmp_path / "out", "EMPTY": tmp_path / "empty", "AFILE": tmp_path / "afile"}
+    argv = [str(places[a.split("/")[0]]) + a[len(a.split("/")[0]):]
+            if a.split("/")[0] in places else a for a in argv]
     try:
         code = main(argv)
     except SystemExit as exc:
