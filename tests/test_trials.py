@@ -274,6 +274,14 @@ def test_stored_trials_with_other_settings_are_refused(run):
         trials.run_trials(_config(heldout=7), out, progress=False, load=StandIn.load)
 
 
+def test_banks_of_another_budget_are_refused(run, tmp_path):
+    out, _, _ = run
+    cfg = _config(total_steps=800, banks_dir=str(out / "banks"), plots=False)
+    with pytest.raises(fc.FerlValueError, match="total_steps=500"):
+        trials.run_trials(cfg, tmp_path, progress=False, load=StandIn.load)
+    assert not (tmp_path / "trials").exists()
+
+
 def test_wrong_bank_size_is_refused(run, tmp_path):
     out, _, _ = run
     cfg = _config(n_clusters=5, seeds=(0,), dr_seeds=(), evaluate_only=True,

@@ -364,6 +364,7 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
     record = {"format": TRIAL_FORMAT, "kind": "dr" if bank is None else "ferl",
               "n_clusters": None if bank is None else len(bank),
               "policies": (manifest or {}).get("algo"), "cost": _cost(manifest or {}),
+              "pretrain": (manifest or {}).get("pretrain"),
               "evaluation": cfg.evaluation(), "sets": sets, "best_single": _best_single(sets),
               "eval_wall_time_s": time.perf_counter() - t0}
     return _jsonable(record)
@@ -687,6 +688,8 @@ def run_trials(config, out_dir, progress=True, train=None, load=None):
                   progress)
             done["trained"].append(name)
         bank, part, manifest = load(bank_dir)
+        if not config.evaluate_only:
+            _check_budget(bank_dir, manifest, _pretrain_config(config, kind, seed))
         if kind == "ferl" and (part is None or len(bank) != K):
             raise FerlValueError(f"{bank_dir}: expected a bank of K = {K} policies with a "
                                  f"partition, got {len(bank)} policies"
@@ -705,8 +708,21 @@ def run_trials(config, out_dir, progress=True, train=None, load=None):
     return done
 
 
+def _check_budget(bank_dir, manifest, pcfg):
+    """A reused bank must have been trained with the requested seed and budget."""
+    made = manifest.get("pretrain") or {}
+    for key in ("seed", "total_steps"):
+        if key in made and made[key] != getattr(pcfg, key):
+            raise FerlValueError(
+                f"{bank_dir} was trained with {key}={made[key]}, the trials ask for "
+                f"{key}={getattr(pcfg, key)}; use another --out folder, or --evaluate-only "
+                f"to score the banks as they are")
+
+
 def main(argv=None):
     """Command line of :func:`run_trials`."""
+    from .pretrain import _share
+
     d = TrialsConfig()
     ap = argparse.ArgumentParser(prog="python -m ferl_ctrl.experiments.trials",
                                  description="Train and evaluate FERL/DR training trials; "
@@ -725,8 +741,8 @@ def main(argv=None):
                     help="episode plants of the ensemble agents (default %(default)s)")
     ap.add_argument("--validation", type=int, default=d.validation,
                     help="validation plants per cell; DR: K x this (default %(default)s)")
-    ap.add_argument("--target-failure", type=float, default=None,
-                    help="refine each bank to this validation failure share, e.g. 0.005")
+    ap.add_argument("--target-failure", type=_share, default=None,
+                    help="refine each bank to this validation failure, e.g. 0.5%% or 0.005")
     ap.add_argument("--executor", default=d.executor, choices=["serial", "processes", "ray"],
                     help="where the agents of a bank train (default %(default)s)")
     ap.add_argument("--grid", type=int, default=d.grid,
