@@ -11,11 +11,11 @@ grid).  Methods are compared *paired by trial*:
   ties or zeros that table is not exact, so instead: zero differences are
   dropped (Wilcoxon's ``zero_method="wilcox"``, ``n_zero`` is reported), the
   remaining ``|d|`` get mid-ranks, and the p-value is the exact conditional
-  one over all :math:`2^{n'}` sign flips of those mid-ranks
-  (``scipy.stats.wilcoxon`` with ``PermutationMethod(n_resamples=inf)``),
-  for up to :data:`EXACT_MAX` nonzero pairs; beyond that the normal
-  approximation with tie correction.  The ``method`` entry of the result says
-  which was used.  All differences zero gives p = 1.
+  one over all :math:`2^{n'}` equally likely sign flips of those mid-ranks
+  (the null distribution of :math:`W^+` computed exactly by convolution;
+  the same as ``scipy.stats.wilcoxon`` with
+  ``PermutationMethod(n_resamples=inf)``).  The ``method`` entry of the
+  result says which was used.  All differences zero gives p = 1.
 * :func:`bootstrap_median` / :func:`bootstrap_median_difference` -- 95 %
   percentile intervals of the median over trials (and of the median paired
   difference), from :data:`N_BOOTSTRAP` resamples of the trials with
@@ -46,7 +46,6 @@ from .exceptions import FerlArgument, FerlDimension, FerlValueError
 __all__ = [
     "N_BOOTSTRAP",
     "BOOTSTRAP_SEED",
-    "EXACT_MAX",
     "DETERMINISTIC",
     "summary_statistics",
     "mann_whitney",
@@ -61,8 +60,6 @@ N_BOOTSTRAP = 10_000
 """Bootstrap resamples of the trials behind every interval."""
 BOOTSTRAP_SEED = 20240611
 """Default seed of the bootstrap resampling (intervals are reproducible)."""
-EXACT_MAX = 20
-"""Largest number of nonzero paired differences with ties tested exactly (2**20 flips)."""
 DETERMINISTIC = ("oracle",)
 """Methods that give the same value in every trial; never tested."""
 
@@ -177,8 +174,7 @@ def wilcoxon_signed_rank(a, b=None, alternative="two-sided"):
         differences, dropped), ``ties`` (whether nonzero ``|d|`` tie) and
         ``method``: ``"exact"`` (scipy's exact table: no ties, no zeros),
         ``"exact-permutation"`` (exact conditional p over all sign flips of
-        the mid-ranks), ``"asymptotic"`` (more than :data:`EXACT_MAX` nonzero
-        differences with ties) or ``"all-zero"`` (p = 1).
+        the mid-ranks: ties or zeros) or ``"all-zero"`` (p = 1).
 
     Raises
     ------
@@ -210,17 +206,38 @@ def wilcoxon_signed_rank(a, b=None, alternative="two-sided"):
     if nz.size == 0:
         return {**out, "statistic": 0.0, "pvalue": 1.0, "ties": False, "method": "all-zero"}
     ties = bool(np.unique(np.abs(nz)).size < nz.size)
-    if not ties and out["n_zero"] == 0:
-        method, how = "exact", "exact"
-    elif nz.size <= EXACT_MAX:
-        method, how = "exact-permutation", stats.PermutationMethod(n_resamples=np.inf)
-    else:
-        method, how = "asymptotic", "asymptotic"
-    res = stats.wilcoxon(nz, zero_method="wilcox", alternative=alternative, method=how)
-    ranks = stats.rankdata(np.abs(nz))
+    ranks = stats.rankdata(np.abs(nz))                       # mid-ranks of the ties
     w_plus = float(ranks[nz > 0].sum())
-    return {**out, "statistic": w_plus, "pvalue": float(min(1.0, res.pvalue)), "ties": ties,
+    if not ties and out["n_zero"] == 0:
+        method = "exact"
+        p = float(stats.wilcoxon(nz, alternative=alternative, method="exact").pvalue)
+    else:
+        method = "exact-permutation"
+        p = _sign_flip_pvalue(ranks, w_plus, alternative)
+    return {**out, "statistic": w_plus, "pvalue": float(min(1.0, p)), "ties": ties,
             "method": method}
+
+
+def _sign_flip_pvalue(ranks, w_plus, alternative):
+    """Exact p of W+ under independent fair signs of the given (mid-)ranks.
+
+    Mid-ranks are multiples of 1/2, so the doubled ranks are integers and the
+    null distribution of 2 W+ is the product of the polynomials
+    ``(1 + z**(2 r_i)) / 2`` (a convolution per rank).
+    """
+    twice = np.rint(2 * np.asarray(ranks)).astype(int)
+    dist = np.zeros(int(twice.sum()) + 1)
+    dist[0] = 1.0
+    for r in twice:
+        dist[r:] = 0.5 * dist[r:] + 0.5 * dist[:dist.size - r].copy()
+        dist[:r] *= 0.5
+    k = int(round(2 * w_plus))
+    p_greater, p_less = float(dist[k:].sum()), float(dist[:k + 1].sum())
+    if alternative == "greater":
+        return p_greater
+    if alternative == "less":
+        return p_less
+    return min(1.0, 2 * min(p_greater, p_less))
 
 
 def _resample_medians(values, n_boot, seed):
