@@ -104,6 +104,13 @@ def test_folder_without_manifest(tmp_path, capsys):
     _one_line_error(capsys, "manifest.json", str(tmp_path))
 
 
+def test_corrupt_bank_folder(tmp_path, capsys, no_evaluation):
+    folder = _small_bank(tmp_path / "bank")
+    (folder / "manifest.json").write_text("{not json")
+    assert main(["evaluate", str(folder)]) == 2
+    _one_line_error(capsys, "manifest.json")
+
+
 def test_bank_without_partition(capsys):
     if "pendulum-dr" not in pretrained.available():
         pytest.skip("pendulum-dr not shipped")
