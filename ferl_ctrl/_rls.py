@@ -369,6 +369,32 @@ class BatchRLS:
         return self.theta
 
 
+def _positive_definite(P):
+    """Rows of P (N, n, n), symmetric, that are positive definite.
+
+    Sylvester's criterion in closed form for n <= 3 (the pendulum's 2 and 3
+    parameters: a few vector operations, not a batched eigensolver), else a
+    batched Cholesky with a per-row eigenvalue fallback.
+    """
+    n = P.shape[1]
+    a = P[:, 0, 0]
+    if n == 1:
+        return a > 0.0
+    m2 = a * P[:, 1, 1] - P[:, 0, 1] * P[:, 1, 0]
+    if n == 2:
+        return (a > 0.0) & (m2 > 0.0)
+    if n == 3:
+        det = (a * (P[:, 1, 1] * P[:, 2, 2] - P[:, 1, 2] * P[:, 2, 1])
+               - P[:, 0, 1] * (P[:, 1, 0] * P[:, 2, 2] - P[:, 1, 2] * P[:, 2, 0])
+               + P[:, 0, 2] * (P[:, 1, 0] * P[:, 2, 1] - P[:, 1, 1] * P[:, 2, 0]))
+        return (a > 0.0) & (m2 > 0.0) & (det > 0.0)
+    try:
+        np.linalg.cholesky(P)
+        return np.ones(P.shape[0], dtype=bool)
+    except np.linalg.LinAlgError:
+        return np.linalg.eigvalsh(P).min(axis=1) > 0.0
+
+
 def _rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
     """Functional RLS step on the state dict (shared by every front end).
 
@@ -378,16 +404,15 @@ def _rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
     rewrite the state and the sample of rows whose covariance was just reset.
     """
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        new = _rls_step_raw(st, phi, y, cfg, dead, on_alarm)
-    # refuse a row whose update overflowed or lost positive definiteness (it can
-    # only by rounding: huge regressors, or P huge against phi): state unchanged
-    rows = np.all(np.isfinite(new["theta"]), axis=1) & np.all(np.isfinite(new["P"]), axis=(1, 2))
-    for key in ("sigma2", "g_pos", "g_neg"):
-        rows &= np.isfinite(new[key])
-    changed = rows & np.any(new["P"] != st["P"], axis=(1, 2))
-    if np.any(changed):
-        rows[changed] = np.linalg.eigvalsh(new["P"][changed]).min(axis=1) > 0.0
-    refused = ~rows
+        new, info = _rls_step_raw(st, phi, y, cfg, dead, on_alarm)
+        # refuse a row whose update overflowed or lost positive definiteness (it
+        # can only by rounding: huge regressors, or P huge against phi): the
+        # row's state is kept.  The statistics are summed: finite iff all are.
+        N = info.shape[0]
+        stats = new["sigma2"] + new["g_pos"] + new["g_neg"]
+        ok = np.isfinite(np.concatenate([new["theta"], new["P"].reshape(N, -1),
+                                         stats[:, None]], axis=1)).all(axis=1)
+        refused = ~ok | (info & ~_positive_definite(new["P"]))
     if np.any(refused):
         for key in new:
             if key in st and key != "n_skipped":
@@ -403,7 +428,8 @@ def _rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
 
 
 def _rls_step_raw(st, phi, y, cfg, dead, on_alarm):
-    """The recursion itself, without the final guard (see :func:`_rls_step`)."""
+    """The recursion without the final guard (see :func:`_rls_step`); also
+    returns the rows that carried information (the only ones whose P moved)."""
     lam = cfg.forgetting
     theta, P = st["theta"], st["P"]
     valid = np.all(np.isfinite(phi), axis=1) & np.isfinite(y)
@@ -475,16 +501,15 @@ def _rls_step_raw(st, phi, y, cfg, dead, on_alarm):
     den = lam_k + np.einsum("ni,ni->n", phi, Pphi)
     gain = Pphi / den[:, None]
     theta_new = theta + gain * e[:, None]
-    # phi' P phi overflowed (gain 0 by inf / inf or x / inf): not a valid update
-    overflow = ~np.isfinite(den) | ~np.all(np.isfinite(gain), axis=1)
-    theta_new = np.where(overflow[:, None], np.nan, theta_new)
+    # phi' P phi overflowed (gain 0 by x / inf, or NaN): not a valid update
+    theta_new = np.where(np.isfinite(den)[:, None], theta_new, np.nan)
     P_new = (P - gain[:, :, None] * Pphi[:, None, :]) / lam_k[:, None, None]
     P_new = 0.5 * (P_new + np.swapaxes(P_new, 1, 2))
     if cfg.bounds is not None:
         theta_new = np.clip(theta_new, cfg.bounds[0], cfg.bounds[1])
     new["theta"] = np.where(info[:, None], theta_new, theta)
     new["P"] = np.where(info[:, None, None], P_new, P)
-    return new
+    return new, info
 
 
 class RLS(BatchRLS):
