@@ -223,7 +223,9 @@ class BatchRLS:
     P : ndarray (N, n, n)
         Current covariances.
     n_skipped, n_dead, n_alarms : ndarray of int (N,)
-        Samples skipped for NaN/inf, samples in the dead zone, change alarms.
+        Samples skipped (NaN/inf in the data, or an update refused because it
+        would overflow or leave P not positive definite), samples in the dead
+        zone, change alarms.
     alarm : ndarray of bool (N,)
         Whether the last update raised an alarm.
 
@@ -315,7 +317,7 @@ class BatchRLS:
 
     @property
     def n_skipped(self):
-        """Samples skipped because of NaN/inf, shape (N,)."""
+        """Samples skipped (NaN/inf data or a refused update), shape (N,)."""
         return self.state["n_skipped"].astype(int)
 
     @property
@@ -347,7 +349,8 @@ class BatchRLS:
         phi : array_like, (N, n)
             Regressors (NaN/inf rows are skipped and counted).
         y : array_like, (N,)
-            Measured outputs.
+            Measured outputs.  A row whose update would overflow or leave P not
+            positive definite is refused the same way: its whole state is kept.
 
         Returns
         -------
@@ -559,7 +562,7 @@ class RLS(BatchRLS):
 
     @property
     def n_skipped(self):
-        """Samples skipped because of NaN/inf."""
+        """Samples skipped (NaN/inf data or a refused update)."""
         return int(self.state["n_skipped"][0])
 
     @property

@@ -277,3 +277,36 @@ def test_bad_arguments_raise_typed_errors_naming_the_argument(case):
             call()
     for word in words:
         assert word in str(info.value), (word, str(info.value))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
+def test_positive_definite_check_agrees_with_the_eigenvalues(n):
+    from ferl_ctrl._rls import _positive_definite
+
+    rng = np.random.default_rng(n)
+    A = rng.standard_normal((200, n, n))
+    spd = np.einsum("kij,klj->kil", A, A) + 0.1 * np.eye(n)
+    shift = rng.uniform(-3.0, 3.0, 200)               # about half become indefinite
+    P = spd - shift[:, None, None] * np.eye(n)
+    eig = np.linalg.eigvalsh(P).min(axis=1)
+    sel = np.abs(eig) > 1e-6                           # away from the rounding border
+    np.testing.assert_array_equal(_positive_definite(P[sel]), eig[sel] > 0)
+    assert 0 < np.sum(eig[sel] > 0) < sel.sum()
+
+
+def test_overflow_refused_with_five_parameters():
+    """n > 3: the Cholesky path of the guard."""
+    rng = np.random.default_rng(8)
+    truth = np.arange(1.0, 6.0)
+    batch = fc.BatchRLS(5, n_batch=2, forgetting=1.0, P0=1e8)
+    ref = fc.RLS(5, forgetting=1.0, P0=1e8)
+    for k in range(30):
+        phi = rng.standard_normal((2, 5))
+        y = phi @ truth
+        if k == 3:
+            phi[0] = 1e200
+        batch.update(phi, y)
+        ref.update(phi[1], y[1])
+    np.testing.assert_array_equal(batch.n_skipped, [1, 0])
+    np.testing.assert_array_equal(batch.theta[1], ref.theta)
+    np.testing.assert_allclose(batch.theta, np.tile(truth, (2, 1)), atol=1e-6)
