@@ -53,12 +53,16 @@ def test_bank_saves_and_loads(serial, tmp_path):
     assert again[1].metadata["centre"] == bank[1].metadata["centre"]
 
 
-def test_processes_equal_serial(serial, task, cfg):
+@pytest.mark.parametrize("n_workers", [2, 3])
+def test_processes_equal_serial_bit_for_bit(serial, task, cfg, n_workers):
+    """Groups of 2 + 2, or 2 + 1 + 1 agents: every weight equal to the serial group of 4."""
     bank, report = fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2,
-                                     executor="processes", n_workers=2, progress=False)
+                                     executor="processes", n_workers=n_workers, progress=False)
     np.testing.assert_array_equal(report.seeds, serial[1].seeds)
-    x = np.array([[np.pi, 0.0], [0.3, -0.1]])
-    np.testing.assert_allclose(bank.act(x), serial[0].act(x), rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(report.best_return, serial[1].best_return)
+    for a, b in zip(bank, serial[0]):
+        for wa, wb in zip(a.weights64 + a.biases64, b.weights64 + b.biases64):
+            np.testing.assert_array_equal(wa, wb)
 
 
 def test_checkpoint_dir_resumes_a_finished_run(task, cfg, tmp_path):

@@ -121,6 +121,8 @@ class DDPGConfig:
     """Episodes between checkpoints (when a checkpoint path is given)."""
     threads: int = 1
     """torch.set_num_threads while training (1: small nets gain nothing from more; None: as is)."""
+    fused_adam: bool = False
+    """torch's fused Adam kernel: faster, but results then depend on how agents are grouped."""
 
     def __post_init__(self):
         for name in ("total_steps", "batch_size", "buffer_size", "policy_delay", "updates_per_step",
@@ -197,7 +199,15 @@ class DDPGResult:
 
 # ---------------------------------------------------------------- stacked networks
 def _linear(x, w, b):
-    """One stacked dense layer: x (K, B, in) @ w (K, in, out) + b (K, 1, out)."""
+    """One stacked dense layer: x (K, B, in) @ w (K, in, out) + b (K, 1, out).
+
+    A stack of one goes through torch's batched kernel as a stack of two:
+    torch routes a batch of one matrix to another kernel whose rounding
+    differs, and an agent's arithmetic must not depend on how many agents
+    share its group (serial and parallel executors give bit-identical banks).
+    """
+    if x.shape[0] == 1:
+        return torch.baddbmm(b.expand(2, -1, -1), x.expand(2, -1, -1), w.expand(2, -1, -1))[:1]
     return torch.baddbmm(b, x, w)
 
 
@@ -258,19 +268,22 @@ def _init_agent(rng, shapes, n_critics):
 class _Adam:
     """Adam on stacked tensors (``torch.optim.Adam``'s update, sliceable).
 
-    The step is torch's fused CPU Adam kernel (``torch._fused_adam_``, what
-    ``torch.optim.Adam(fused=True)`` calls): one call for all tensors instead
-    of seven elementwise ops per tensor, about 3x faster on the paper's
-    networks.  ``fused=False`` gives the same update with ``torch._foreach``
-    ops (for a torch without the kernel).
+    By default the step is a handful of ``torch._foreach`` calls over all
+    tensors (instead of seven elementwise ops per tensor): elementwise, so an
+    agent's result does not depend on how many agents are stacked with it.
+    ``fused=True`` calls torch's fused CPU Adam kernel (``torch._fused_adam_``,
+    what ``torch.optim.Adam(fused=True)`` calls), about 3x faster again for
+    the optimiser step (~15 % of a whole update), but its vectorised loop
+    rounds the last elements of a tensor differently, so results then depend
+    on the group size.
     """
 
-    def __init__(self, params, lr, betas=(0.9, 0.999), eps=1e-8, fused=None):
+    def __init__(self, params, lr, betas=(0.9, 0.999), eps=1e-8, fused=False):
         self.lr, self.betas, self.eps = lr, betas, eps
         self.m = [torch.zeros_like(p) for p in params]
         self.v = [torch.zeros_like(p) for p in params]
         self.t = 0
-        self.fused = hasattr(torch, "_fused_adam_") if fused is None else bool(fused)
+        self.fused = bool(fused) and hasattr(torch, "_fused_adam_")
 
     @torch.no_grad()
     def step(self, params, grads):
@@ -369,8 +382,10 @@ class LockstepDDPG:
         self.critic_names = [n for n in shapes if n.startswith("critic")]
         self.target = {n: t.clone() for n, t in self.p.items()}
         self._leaves()
-        self.actor_opt = _Adam([self.p[n] for n in self.actor_names], cfg.actor_lr)
-        self.critic_opt = _Adam([self.p[n] for n in self.critic_names], cfg.critic_lr)
+        self.actor_opt = _Adam([self.p[n] for n in self.actor_names], cfg.actor_lr,
+                               fused=cfg.fused_adam)
+        self.critic_opt = _Adam([self.p[n] for n in self.critic_names], cfg.critic_lr,
+                                fused=cfg.fused_adam)
 
         cap = self.capacity = min(cfg.buffer_size, cfg.total_steps)
         self.buf = {"obs": torch.zeros(K, cap, self.n_obs), "act": torch.zeros(K, cap, self.n_act),
