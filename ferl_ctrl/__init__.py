@@ -4,7 +4,7 @@ The flat public API; see the user guide for the pipeline
 ParameterSpace -> fcm -> train_policies -> FuzzyEnsemble -> python-control blocks.
 """
 
-from . import metrics, plotting, pretrained, rl
+from . import metrics, plotting, pretrained, rl, stats
 from .baselines import (
     LQR,
     PID,
@@ -64,6 +64,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "metrics",
+    "stats",
     "LQR",
     "PID",
     "EnergySwingUp",
