@@ -31,7 +31,7 @@ from .exceptions import FerlArgument, FerlError, FerlValueError
 from .fuzzy import FuzzyPartition
 from .policy import PolicyBank
 
-__all__ = ["Pretrained", "available", "load", "save", "root"]
+__all__ = ["Pretrained", "available", "check_target", "load", "save", "root"]
 
 MANIFEST, PARTITION, BANK = "manifest.json", "partition.json", "bank"
 _FILES = (MANIFEST, PARTITION) + tuple(f"{BANK}/{n}" for n in io.BANK_FILES)
@@ -120,6 +120,21 @@ def load(name, path=None):
     return Pretrained(str(name), bank, partition, manifest)
 
 
+def check_target(folder):
+    """Raise now if :func:`save` would refuse ``folder`` (call it before a long training run).
+
+    :func:`save` replaces the whole folder, so it must be missing, empty or a
+    pretrained folder (``manifest.json``, ``partition.json``, ``bank/``).
+
+    Raises
+    ------
+    FerlValueError
+        ``folder`` is a file, or a folder holding anything else.
+    """
+    io.check_replaceable(io._fspath(folder, "folder"), {MANIFEST, PARTITION, BANK},
+                         "pretrained folder")
+
+
 def save(folder, bank, partition=None, manifest=None):
     """Write a bank, its partition and a manifest in the shipped layout, atomically.
 
@@ -154,7 +169,7 @@ def save(folder, bank, partition=None, manifest=None):
         raise FerlArgument(f"manifest must be a dict or None, got "
                               f"{type(manifest).__name__}")
     files[MANIFEST] = io.dumps(manifest or {}, "manifest", indent=2).encode()
-    io.check_replaceable(folder, {MANIFEST, PARTITION, BANK}, "pretrained folder")
+    check_target(folder)
 
     def write(tmp):
         io.write_files(tmp, files)

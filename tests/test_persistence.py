@@ -322,6 +322,8 @@ def test_save_refuses_to_replace_a_folder_that_is_not_a_bank(tmp_path):
         _bank().save(tmp_path / "home")
     with pytest.raises(fc.FerlValueError, match="not a pretrained folder|refusing"):
         pretrained.save(tmp_path / "home", _bank())
+    with pytest.raises(fc.FerlValueError, match="notes.txt.*refusing"):
+        pretrained.check_target(tmp_path / "home")       # checked before training, too
     assert os.listdir(tmp_path / "home") == ["notes.txt"]
     (tmp_path / "empty").mkdir()
     _bank().save(tmp_path / "empty")                        # an empty folder is fine
