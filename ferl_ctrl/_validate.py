@@ -35,7 +35,13 @@ def real_check(value, name):
                 return
         else:
             return
-    kind = np.dtype(kind)
+    try:
+        kind = np.dtype(kind)
+    except TypeError:                 # e.g. a torch dtype: ask NumPy what it converts to
+        try:
+            kind = np.asarray(value).dtype
+        except Exception:             # noqa: BLE001 - conversion errors are reported later
+            return
     if kind.kind == "c":
         raise FerlArgument(
             f"{name} must be real; got complex values {_show(value)} (pass the real part "

@@ -113,6 +113,14 @@ def memberships(d2, q=2.0):
         Rows sum to 1; a point on a centre gets that centre's one-hot row
         (split equally between coincident centres).
 
+    Raises
+    ------
+    FerlValueError
+        For NaN or negative entries, or a row of only inf (use
+        :meth:`FuzzyPartition.memberships`, which scales far points, instead).
+    FerlDimension
+        If ``d2`` is not 2-D.
+
     Examples
     --------
     >>> memberships(np.array([[1.0, 1.0], [0.0, 4.0], [1.0, 4.0]]))

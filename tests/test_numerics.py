@@ -439,3 +439,13 @@ def test_baselines_on_empty_batch_return_zero_rows(plant):
              fc.GainScheduledLQR(plant, [[6.0, 1.0], [8.0, 1.0], [7.0, 2.0]])]
     for ctrl in ctrls:
         assert ctrl(zero, zero).shape == (0, 1), ctrl
+
+
+def test_torch_tensors_still_accepted_and_complex_tensors_refused():
+    pol = fc.LinearPolicy(torch.tensor([[300.0, 150.0]]))
+    np.testing.assert_allclose(pol.act(torch.tensor([[0.1, 0.0]])), [[-30.0]])
+    assert fc.PolicyBank([pol]).act(torch.zeros(3, 2)).shape == (1, 3, 1)
+    with pytest.raises(fc.FerlArgument, match="K must be real"):
+        fc.LinearPolicy(torch.tensor([[1.0 + 1j, 0.0]]))
+    with pytest.raises(fc.FerlArgument, match="K must be numbers, not booleans"):
+        fc.LinearPolicy(torch.tensor([[True, False]]))
