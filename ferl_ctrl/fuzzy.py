@@ -187,7 +187,7 @@ class FuzzyPartition:
     """
 
     def __init__(self, centers, q=2.0, space=None, names=None, train_memberships=None,
-                 history=None, n_iter=None, converged=None):
+                 history=None, n_iter=None, converged=None, features=None):
         if space is not None and not isinstance(space, ParameterSpace):
             raise FerlArgument(f"space must be a ParameterSpace or None, got {space!r}")
         if space is not None and names is not None and tuple(names) != space.names:
@@ -204,6 +204,7 @@ class FuzzyPartition:
         self.centers = c
         self.q = _check_q(q)
         self.space = space
+        self.features, self._fbox = _feature_box(features, space)
         self.train_memberships = train_memberships
         self.history = np.asarray([] if history is None else history, dtype=float)
         self.n_iter, self.converged = n_iter, converged
@@ -222,12 +223,16 @@ class FuzzyPartition:
         return len(self.names)
 
     def normalize(self, psi):
-        """Points (dict or (N, d) array) in the clustering's coordinates, (N, d)."""
+        """Points (dict or (N, d) array) in the clustering's coordinates, (N, d).
+
+        Min-max normalised axes of the space, or of the feature map's image of
+        the space when the partition has ``features``.
+        """
         arr, _ = as_param_array(psi, self.names, where="parameters psi")
         if self.space is None:
             return arr
         with np.errstate(over="ignore"):
-            z = (arr - self.space.low) / (self.space.high - self.space.low)
+            z = _to_unit(arr, self.space, self.features, self._fbox)
         if not np.all(np.isfinite(z)):
             rows = np.flatnonzero(~np.all(np.isfinite(z), axis=1))
             raise FerlValueError(
@@ -279,10 +284,18 @@ class FuzzyPartition:
         return {n: float(v) for n, v in zip(self.names, self.centers[i])}
 
     def to_dict(self):
-        """JSON-ready description (centres, q, names, bounds)."""
-        return {"names": list(self.names), "centers": self.centers.tolist(), "q": self.q,
-                "bounds": None if self.space is None else
-                {n: list(b) for n, b in self.space.bounds.items()}}
+        """JSON-ready description (centres, q, names, bounds, feature map)."""
+        out = {"names": list(self.names), "centers": self.centers.tolist(), "q": self.q,
+               "bounds": None if self.space is None else
+               {n: list(b) for n, b in self.space.bounds.items()}}
+        if self.features is not None:
+            out["features"] = self.features.to_dict()
+        return out
+
+    def with_centers(self, centers):
+        """The same coordinates (q, space, features) over other centres."""
+        return FuzzyPartition(centers, q=self.q, space=self.space, names=self.names,
+                              features=self.features)
 
     @classmethod
     def from_dict(cls, d):
@@ -297,7 +310,7 @@ class FuzzyPartition:
         if not isinstance(d, dict):
             raise FerlArgument(f"FuzzyPartition.from_dict needs a dict (from to_dict), got "
                                f"{type(d).__name__}")
-        required, optional = ("centers", "names"), ("q", "bounds")
+        required, optional = ("centers", "names"), ("q", "bounds", "features")
         missing = [k for k in required if k not in d]
         unknown = sorted(set(d) - set(required) - set(optional))
         if missing or unknown:
@@ -313,11 +326,49 @@ class FuzzyPartition:
         if isinstance(names, str) or not all(isinstance(n, str) for n in names):
             raise FerlArgument(f"from_dict: 'names' must be a list of str, got {names!r}")
         space = None if bounds is None else ParameterSpace(**bounds)
-        return cls(d["centers"], q=d.get("q", 2.0), space=space, names=names)
+        feats = d.get("features")
+        if feats is not None:
+            if not isinstance(feats, dict) or set(feats) != {"name", "kwargs"} or \
+                    not isinstance(feats["kwargs"], dict):
+                raise FerlArgument(f"from_dict: 'features' must be {{'name': str, 'kwargs': "
+                                   f"dict}} (a registered feature map), got {feats!r}")
+            from .features import get_feature_map
+
+            feats = get_feature_map(feats["name"], **feats["kwargs"])
+        return cls(d["centers"], q=d.get("q", 2.0), space=space, names=names, features=feats)
 
     def __repr__(self):
+        f = "" if self.features is None else f", features={self.features.name!r}"
         return (f"FuzzyPartition(K={self.n_clusters}, names={self.names}, q={self.q:g}, "
-                f"normalised={self.space is not None})")
+                f"normalised={self.space is not None}{f})")
+
+
+def _feature_box(features, space):
+    """``(FeatureMap, (low, high))`` of the features over ``space`` (or ``(None, None)``)."""
+    if features is None:
+        return None, None
+    from .features import feature_bounds, get_feature_map
+
+    fmap = get_feature_map(features)
+    if space is None:
+        raise FerlArgument(f"features={fmap.name!r} needs a space (its image is normalised)")
+    return fmap, feature_bounds(fmap, space)
+
+
+def _to_unit(x, space, features, fbox):
+    """Parameters -> the clustering's unit coordinates."""
+    if features is None:
+        return (x - space.low) / (space.high - space.low)
+    lo, hi = fbox
+    return (features.forward(x) - lo) / (hi - lo)
+
+
+def _from_unit(z, space, features, fbox):
+    """Inverse of :func:`_to_unit` (physical parameters)."""
+    if features is None:
+        return space.low + z * (space.high - space.low)
+    lo, hi = fbox
+    return features.inverse(lo + z * (hi - lo))
 
 
 def _check_q(q):
@@ -364,7 +415,7 @@ def _run(z, u, q, tol, max_iter):
 
 
 def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=None,
-        n_init=5, init=None, names=None, **kwargs):
+        n_init=5, init=None, names=None, features=None, **kwargs):
     """Fuzzy c-means clustering of plant parameters (eq. 1-5).
 
     Parameters
@@ -392,6 +443,10 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
         with another implementation.
     names : sequence of str, optional
         Parameter names when no space is given.
+    features : str, dict or FeatureMap, optional
+        Cluster in derived coordinates (:mod:`ferl_ctrl.features`, e.g.
+        ``"pendulum_dimensionless"``), min-max normalised over the image of
+        ``space``; the centres are mapped back to physical units.
 
     Returns
     -------
@@ -432,11 +487,12 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
     tol = positive(tol, "tol")
     max_iter = positive_int(max_iter, "max_iter")
     n_init = positive_int(n_init, "n_init")
+    fmap, fbox = _feature_box(features, space)
     if space is None:
         z = x
     else:
         with np.errstate(over="ignore"):
-            z = (x - space.low) / (space.high - space.low)
+            z = _to_unit(x, space, fmap, fbox)
         if not np.all(np.isfinite(z)):
             raise FerlValueError(f"samples overflow when normalised to {space}: "
                                  f"{_show(x[~np.all(np.isfinite(z), axis=1)][:1])}")
@@ -488,9 +544,9 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
             best, best_key = (c, u, hist, it, conv), key
     c, u, hist, it, conv = best
     cz = c * zscale
-    centers = cz if space is None else space.low + cz * (space.high - space.low)
+    centers = cz if space is None else _from_unit(cz, space, fmap, fbox)
     part = FuzzyPartition(centers, q=q, space=space, names=names, train_memberships=u,
-                          history=hist, n_iter=it, converged=conv)
+                          history=hist, n_iter=it, converged=conv, features=fmap)
     part.xie_beni = _xie_beni(z, c, u, q)
     part.collapsed = best_key[0]
     return part

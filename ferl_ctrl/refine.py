@@ -199,7 +199,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
             bad = plants[fail & in_cell]
             centre = bad[_medoid(space.normalize(bad))]
             centers = np.vstack([partition.centers, centre])
-            new_part = FuzzyPartition(centers, q=partition.q, space=space)
+            new_part = partition.with_centers(centers)
             new_bank, rep = train_policies(task, new_part, subset=[new_part.n_clusters - 1],
                                            config=cfg, seeds_per_centre=seeds,
                                            executor=executor, validation=cell_validation,

@@ -53,3 +53,31 @@ def test_bad_inputs():
         get_feature_map("pendulum_dimensionless", u_max=0.0)
     with pytest.raises(fc.FerlDimension, match="takes"):
         feature_bounds(f, fc.ParameterSpace(m=(1, 2), l=(6, 8)))
+
+
+def test_partition_in_feature_coordinates():
+    """fcm in features: centres back in physical units, memberships in feature space, saved."""
+    f = get_feature_map("pendulum_dimensionless", u_max=50.0)
+    psi = SPACE.grid(20)
+    part = fc.fcm(psi, 6, space=SPACE, seed=0, features=f)
+    lo, hi = feature_bounds(f, SPACE)
+    # the same clustering done by hand on the normalised features
+    z = (f.forward(psi) - lo) / (hi - lo)
+    ref = fc.fcm(z, 6, seed=0, names=("a", "b"))
+    np.testing.assert_allclose((f.forward(part.centers) - lo) / (hi - lo), ref.centers,
+                               atol=1e-10)
+    np.testing.assert_allclose(part.memberships(psi), ref.memberships(z), atol=1e-10)
+    raw = fc.fcm(psi, 6, space=SPACE, seed=0)
+    assert not np.allclose(part.centers, raw.centers)
+    again = fc.FuzzyPartition.from_dict(part.to_dict())
+    assert again.features == f
+    np.testing.assert_allclose(again.memberships(psi), part.memberships(psi), rtol=1e-14)
+    moved = part.with_centers(part.centers[:3])
+    assert moved.features == f and moved.n_clusters == 3
+    with pytest.raises(fc.FerlArgument, match="needs a space"):
+        fc.FuzzyPartition([[7.0, 1.0]], names=("l", "m"), features=f)
+    with pytest.raises(fc.FerlArgument, match="registered feature map"):
+        fc.FuzzyPartition.from_dict({**part.to_dict(), "features": "pendulum_dimensionless"})
+    with pytest.raises(fc.FerlValueError, match="unknown feature map"):
+        fc.FuzzyPartition.from_dict({**part.to_dict(),
+                                     "features": {"name": "os.system", "kwargs": {}}})

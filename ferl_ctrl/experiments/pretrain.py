@@ -65,6 +65,8 @@ class PretrainConfig:
     """Environment steps the refinement may spend (default: 4 new agents' budgets)."""
     refine_validation: int = 1000
     """Random validation plants of the refinement (never the test grid)."""
+    features: str = None
+    """Clustering coordinates: None (normalised l, m; the paper) or "pendulum_dimensionless"."""
 
     def __post_init__(self):
         from ..exceptions import FerlValueError
@@ -137,7 +139,14 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
 
     cfg = config or PretrainConfig()
     space = pendulum.default_space()
-    part = fcm(space.grid(cfg.grid), cfg.n_clusters, q=cfg.q, space=space, seed=cfg.fcm_seed)
+    features = None
+    if cfg.features is not None:
+        from ..features import get_feature_map
+
+        kw = {"u_max": cfg.u_max} if cfg.features == "pendulum_dimensionless" else {}
+        features = get_feature_map(cfg.features, **kw)
+    part = fcm(space.grid(cfg.grid), cfg.n_clusters, q=cfg.q, space=space, seed=cfg.fcm_seed,
+               features=features)
     task = pendulum.swingup_task(u_max=cfg.u_max)
     bank, report = train_policies(task, part, algo="ddpg", config=_ddpg_config(cfg),
                                   seeds_per_centre=cfg.seeds_per_centre, executor=executor,
@@ -251,6 +260,8 @@ def main(argv=None):
                          "0.5%% or 0.005")
     ap.add_argument("--refine-budget", type=int, default=None,
                     help="environment steps the refinement may spend (default 4 x --steps)")
+    ap.add_argument("--features", default=None, choices=["pendulum_dimensionless"],
+                    help="cluster in derived coordinates instead of normalised (l, m)")
     ap.add_argument("--executor", default="serial", choices=["serial", "processes", "ray"],
                     help="where the agents train")
     ap.add_argument("--checkpoint-dir", default=None,
@@ -262,7 +273,7 @@ def main(argv=None):
                          seed=args.seed, updates_per_step=args.updates_per_step,
                          validation=args.validation, train_on=args.train_on,
                          patience=args.patience, target_failure=args.target_failure,
-                         refine_budget=args.refine_budget)
+                         refine_budget=args.refine_budget, features=args.features)
     if args.dr:
         pre = train_pendulum_dr(args.out, cfg, checkpoint_dir=args.checkpoint_dir)
     else:
