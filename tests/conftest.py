@@ -1,4 +1,8 @@
-"""Test-suite wide hooks: optional extras that must not be skipped.
+"""Test-suite wide hooks: the random-order seed; optional extras that must not be skipped.
+
+With pytest-randomly (``dev`` extra) the tests run in random order; its header
+line with the seed is hidden by ``-q``, so the seed is also printed in the
+summary, with the option that repeats the order.
 
 Tests that need an optional extra carry its marker (``ray``, ``sb3``,
 ``onnx``; registered in ``pyproject.toml``) and skip when the extra is not
@@ -37,7 +41,7 @@ _passed = dict.fromkeys(REQUIRED, 0)
 
 
 def _extras_of(item):
-    return [m.name for m in item.iter_markers() if m.name in REQUIRED]
+    return list(dict.fromkeys(m.name for m in item.iter_markers() if m.name in REQUIRED))
 
 
 @pytest.hookimpl(hookwrapper=True)
@@ -67,6 +71,15 @@ def pytest_runtest_logreport(report):
         if key == "ferl_extras_passed":
             for name in value.split(","):
                 _passed[name] += 1
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    if not config.pluginmanager.hasplugin("randomly"):
+        return
+    seed = getattr(config.option, "randomly_seed", None)
+    if isinstance(seed, int):
+        terminalreporter.write_line(f"random test order: repeat it with -p randomly "
+                                    f"--randomly-seed={seed}")
 
 
 def pytest_sessionfinish(session, exitstatus):
