@@ -613,7 +613,12 @@ class LockstepDDPG:
         from . import checkpoint as ckpt
 
         if checkpoint is not None and resume and os.path.exists(checkpoint):
-            self.load_state_dict(ckpt.load(checkpoint))
+            try:
+                self.load_state_dict(ckpt.load(checkpoint))
+            except FerlValueError as err:
+                msg = str(err)
+                raise FerlValueError(msg if os.fspath(checkpoint) in msg
+                                     else f"checkpoint {os.fspath(checkpoint)!r}: {msg}") from None
         threads = torch.get_num_threads()
         if self.cfg.threads:
             torch.set_num_threads(self.cfg.threads)
@@ -662,6 +667,55 @@ class LockstepDDPG:
                           plant_offset=self.plant_offset.copy())
 
     # ------------------------------------------------------------ checkpoints
+    def _check_state(self, tensors, meta):
+        """Counters and shapes of a checkpoint must fit this trainer (typed errors)."""
+        K, T = self.K, self.task.steps
+
+        def bad(what, value, accepted):
+            raise FerlValueError(f"checkpoint {what} is {value!r}; accepted: {accepted}")
+
+        if not isinstance(meta, dict):
+            bad("metadata", type(meta).__name__, "a JSON object")
+        if meta["K"] != K:
+            bad("agent count K", meta["K"], K)
+        steps, episodes = meta["steps"], meta["episodes"]
+        for name, v in (("steps", steps), ("episodes", episodes), ("updates", meta["updates"]),
+                        ("actor_t", meta["actor_t"]), ("critic_t", meta["critic_t"])):
+            if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+                bad(name, v, "an int >= 0")
+        if steps > self.cfg.total_steps or steps != episodes * T:
+            bad("steps", steps, f"episodes x {T} = {episodes * T} and <= total_steps "
+                                f"{self.cfg.total_steps}")
+        active = meta["active"]
+        if not isinstance(active, list) or any(not isinstance(a, int) for a in active) or \
+                sorted(set(active)) != active or (active and not 0 <= active[0] <= active[-1] < K):
+            bad("active agent list", active, f"sorted distinct indices in [0, {K})")
+        for name in ("env_steps", "success", "steps_to_success", "best_return", "best_fraction",
+                     "has_best", "streak", "rngs", "history", "plant_success", "plant_offset"):
+            if len(meta[name]) != K:
+                bad(f"{name} length", len(meta[name]), K)
+        if any(not 0 <= e <= steps for e in meta["env_steps"]):
+            bad("env_steps", meta["env_steps"], f"values in [0, steps={steps}]")
+        if any(not 0.0 <= f <= 1.0 for f in meta["best_fraction"] if f != -1.0):
+            bad("best_fraction", meta["best_fraction"], "shares in [0, 1] (or -1: none yet)")
+        if not 0 < meta["sigma"] <= self.cfg.noise_sigma + 1e-12 and self.cfg.noise_sigma > 0:
+            bad("noise sigma", meta["sigma"], f"in (0, {self.cfg.noise_sigma}]")
+        Ka = len(active)
+        for group, d in (("p", self.p), ("target", self.target)):
+            for n, t in d.items():
+                lead = Ka * self.C if n.startswith("critic") and self.C > 1 else Ka
+                want = (lead, *t.shape[1:])
+                got = tuple(tensors[f"{group}.{n}"].shape)
+                if got != want:
+                    bad(f"tensor {group}.{n} shape", got, want)
+        for n, t in self.buf.items():
+            got = tuple(tensors[f"buf.{n}"].shape)
+            if got != (Ka, *t.shape[1:]):
+                bad(f"tensor buf.{n} shape", got, (Ka, *t.shape[1:]))
+        if tuple(tensors["env.params"].shape) != (Ka, self.task.plant.n_params):
+            bad("tensor env.params shape", tuple(tensors["env.params"].shape),
+                (Ka, self.task.plant.n_params))
+
     def state_dict(self):
         """Everything needed to continue bit-identically (tensors and JSON text)."""
         tensors = {f"p.{n}": t.detach() for n, t in self.p.items()}
@@ -694,9 +748,21 @@ class LockstepDDPG:
         return tensors, json.dumps(meta)
 
     def load_state_dict(self, state):
-        """Restore a :meth:`state_dict` (same task, seeds and config)."""
+        """Restore a :meth:`state_dict` (same task, seeds and config).
+
+        The counters, index lists and tensor shapes are checked against this
+        trainer before anything is restored; a mismatch is a
+        :class:`~ferl_ctrl.FerlValueError` and leaves the trainer unchanged.
+        """
         tensors, meta = state
-        meta = json.loads(meta) if isinstance(meta, str) else meta
+        try:
+            meta = json.loads(meta) if isinstance(meta, str) else meta
+            self._check_state(tensors, meta)
+        except (KeyError, TypeError, ValueError, IndexError) as err:
+            if isinstance(err, FerlValueError):
+                raise
+            raise FerlValueError(f"checkpoint state is malformed ({type(err).__name__}: "
+                                 f"{err})") from None
         free = ("threads", "checkpoint_every")          # may change between runs
 
         def same(a, b):

@@ -1,0 +1,187 @@
+"""Checkpoints: hash, typed errors for corrupt or foreign files, validated counters, one read."""
+
+import json
+import os
+import pickle
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import torch
+from safetensors.torch import save_file
+
+import ferl_ctrl as fc
+from ferl_ctrl.models import pendulum
+from ferl_ctrl.rl import DDPGConfig, LockstepDDPG
+from ferl_ctrl.rl import checkpoint as ckpt
+
+PARAMS, SEEDS = [[6.0, 0.5], [8.0, 2.5]], [5, 6]
+
+
+def _task():
+    return pendulum.swingup_task(steps=30, success_time=0.5)
+
+
+def _cfg():
+    return DDPGConfig(total_steps=120, learning_starts=30, batch_size=16, checkpoint_every=1)
+
+
+@pytest.fixture()
+def written(tmp_path):
+    """A real checkpoint after two episodes, and the trainer that wrote it."""
+    tr = LockstepDDPG(_task(), PARAMS, SEEDS, _cfg())
+    tr.train_episode()
+    tr._after_evaluation(*tr.evaluate())
+    tr.train_episode()
+    path = tmp_path / "run.ckpt"
+    ckpt.save(path, tr.state_dict())
+    return path, tr
+
+
+def _rewrite(path, tensors, meta, sha=None):
+    """Write a file in the checkpoint layout with a correct (or given) hash."""
+    save_file({k: v.contiguous() for k, v in tensors.items()}, str(path),
+              metadata={"format": ckpt.FORMAT, "meta": meta,
+                        "sha256": sha or ckpt._digest(tensors, meta)})
+
+
+def test_round_trip_resumes(written):
+    path, tr = written
+    fresh = LockstepDDPG(_task(), PARAMS, SEEDS, _cfg())
+    fresh.load_state_dict(ckpt.load(path))
+    assert fresh.steps == tr.steps and fresh.episodes == tr.episodes
+    for n in tr.p:
+        assert torch.equal(fresh.p[n], tr.p[n])
+
+
+def test_flipped_sign_bit_is_detected(written, tmp_path):
+    path, _ = written
+    raw = bytearray(path.read_bytes())
+    (n,) = np.frombuffer(raw[:8], "<u8")
+    raw[8 + int(n) + 3] ^= 0x80                    # sign bit of the first float32 of the data
+    bad = tmp_path / "flipped.ckpt"
+    bad.write_bytes(bytes(raw))
+    with pytest.raises(fc.FerlValueError, match="SHA-256 does not match") as e:
+        ckpt.load(bad)
+    assert str(bad) in str(e.value)
+
+
+@pytest.mark.parametrize("case", ["empty", "truncated", "pickle", "garbage-header", "no-format"])
+def test_foreign_or_broken_files(written, tmp_path, case):
+    path, _ = written
+    bad = tmp_path / f"{case}.ckpt"
+    data = path.read_bytes()
+    if case == "empty":
+        bad.write_bytes(b"")
+    elif case == "truncated":
+        bad.write_bytes(data[: len(data) // 2])
+    elif case == "pickle":
+        bad.write_bytes(pickle.dumps({"weights": [1, 2, 3]}))
+    elif case == "garbage-header":
+        bad.write_bytes((20).to_bytes(8, "little") + b"{not json at all!!!}" + b"\0" * 64)
+    else:
+        save_file({"w": torch.ones(2)}, str(bad), metadata={"meta": "{}"})
+    with pytest.raises(fc.FerlValueError) as e:
+        ckpt.load(bad)
+    assert str(bad) in str(e.value)
+
+
+def test_missing_file_is_typed(tmp_path):
+    with pytest.raises(fc.FerlValueError, match="cannot be read"):
+        ckpt.load(tmp_path / "none.ckpt")
+
+
+def test_nan_in_buffer_or_weights_is_refused(written, tmp_path):
+    path, _ = written
+    tensors, meta = ckpt.load(path)
+    for name in ("buf.rew", "p.actor.W0"):
+        t = {k: v.clone() for k, v in tensors.items()}
+        t[name].view(-1)[0] = float("nan")
+        bad = tmp_path / "nan.ckpt"
+        _rewrite(bad, t, meta)                         # correct hash, NaN content
+        with pytest.raises(fc.FerlValueError, match="non-finite"):
+            ckpt.load(bad)
+        with pytest.raises(fc.FerlValueError, match="non-finite"):
+            ckpt.save(tmp_path / "x.ckpt", (t, meta))
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda m: m.update(steps=-1000), "steps"),
+    (lambda m: m.update(steps=m["steps"] + 1), "steps"),
+    (lambda m: m.update(episodes=10**6), "steps"),
+    (lambda m: m.update(active=[1, 0]), "active"),
+    (lambda m: m.update(active=[0, 7]), "active"),
+    (lambda m: m.update(env_steps=[-5, 0]), "env_steps"),
+    (lambda m: m.update(K=3), "agent count"),
+    (lambda m: m.pop("history"), "malformed"),
+    (lambda m: m.update(best_fraction=[2.0, 0.0]), "best_fraction"),
+])
+def test_corrupt_counters_with_a_valid_hash_are_refused(written, tmp_path, edit, match):
+    path, _ = written
+    tensors, meta = ckpt.load(path)
+    m = json.loads(meta)
+    edit(m)
+    bad = tmp_path / "edited.ckpt"
+    _rewrite(bad, tensors, json.dumps(m))
+    tr = LockstepDDPG(_task(), PARAMS, SEEDS, _cfg())
+    with pytest.raises(fc.FerlValueError, match=match):
+        tr.run(checkpoint=bad, progress=False)
+    assert tr.steps == 0                                # nothing restored
+
+
+def test_wrong_tensor_shape_and_bad_json_are_refused(written, tmp_path):
+    path, _ = written
+    tensors, meta = ckpt.load(path)
+    t = dict(tensors)
+    t["buf.obs"] = t["buf.obs"][:1]
+    bad = tmp_path / "shape.ckpt"
+    _rewrite(bad, t, meta)
+    tr = LockstepDDPG(_task(), PARAMS, SEEDS, _cfg())
+    with pytest.raises(fc.FerlValueError, match="buf.obs shape"):
+        tr.run(checkpoint=bad, progress=False)
+    _rewrite(bad, tensors, "{not json")
+    with pytest.raises(fc.FerlValueError, match="malformed"):
+        tr.run(checkpoint=bad, progress=False)
+
+
+_WRITER = textwrap.dedent("""
+    import sys, torch
+    from ferl_ctrl.rl import checkpoint as ckpt
+    for i in range(int(sys.argv[2])):
+        v = float(i % 7)
+        ckpt.save(sys.argv[1], ({"a": torch.full((20000,), v), "b": torch.full((3,), v)},
+                                '{"v": %r}' % v))
+""")
+
+
+def test_concurrent_writer_never_mixes_versions(tmp_path):
+    """Each read sees one version: tensors and metadata agree (and the hash verifies)."""
+    path = tmp_path / "shared.ckpt"
+    ckpt.save(path, ({"a": torch.zeros(20000), "b": torch.zeros(3)}, '{"v": 0.0}'))
+    proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(path), "300"],
+                            env={**os.environ, "OMP_NUM_THREADS": "1"})
+    reads = 0
+    try:
+        while proc.poll() is None or reads < 20:
+            tensors, meta = ckpt.load(path)
+            v = json.loads(meta)["v"]
+            assert torch.all(tensors["a"] == v) and torch.all(tensors["b"] == v)
+            reads += 1
+            if proc.poll() is not None and reads >= 20:
+                break
+    finally:
+        proc.wait()
+    assert proc.returncode == 0 and reads >= 20
+
+
+def test_changed_grouping_is_reported_not_restarted(tmp_path):
+    task = pendulum.swingup_task(steps=20, success_time=0.5)
+    cfg = DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)
+    centers = np.array([[6.0, 0.5], [8.0, 2.5]])
+    fc.train_policies(task, centers, config=cfg, checkpoint_dir=tmp_path, progress=False,
+                      validation=0)
+    with pytest.raises(fc.FerlValueError, match="another grouping"):
+        fc.train_policies(task, centers, config=cfg, checkpoint_dir=tmp_path, progress=False,
+                          executor="processes", n_workers=2, validation=0)
