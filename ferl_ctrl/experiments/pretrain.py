@@ -138,6 +138,7 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
     from ..rl.train import train_policies
 
     cfg = config or PretrainConfig()
+    pretrained.check_target(out_dir)               # refuse a bad --out before hours of training
     space = pendulum.default_space()
     features = None
     if cfg.features is not None:
@@ -175,6 +176,7 @@ def train_pendulum_dr(out_dir, config=None, checkpoint_dir=None, progress=True):
     from ..rl.train import train_policies
 
     cfg = config or PretrainConfig(n_clusters=2)
+    pretrained.check_target(out_dir)
     task = pendulum.swingup_task(u_max=cfg.u_max)
     bank, report = train_policies(task, None, algo="dr", config=_ddpg_config(cfg),
                                   space=pendulum.default_space(),

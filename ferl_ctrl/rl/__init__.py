@@ -13,7 +13,14 @@ Modules: :mod:`~ferl_ctrl.rl.task` (what is learnt), :mod:`~ferl_ctrl.rl.envs`
 
 from .ddpg import DDPGConfig, DDPGResult, LockstepDDPG, train_ddpg
 from .envs import PlantEnv, VecPlantEnv
-from .interop import from_onnx, from_torchscript, policy_from_sb3, to_onnx, to_torchscript
+from .interop import (
+    convert_to_bank,
+    from_onnx,
+    from_torchscript,
+    policy_from_sb3,
+    to_onnx,
+    to_torchscript,
+)
 from .qlearning import QLearningConfig, QLearningResult, train_qlearning
 from .task import OBSERVATIONS, Task, observe
 from .train import TrainingReport, agent_seed, train_policies
@@ -30,6 +37,7 @@ __all__ = [
     "TrainingReport",
     "VecPlantEnv",
     "agent_seed",
+    "convert_to_bank",
     "from_onnx",
     "from_torchscript",
     "observe",
