@@ -5,12 +5,22 @@ A plant model is written once, symbolically, as ``rhs(x, u, p)`` in CasADi
 
 * the continuous right-hand side as a ``ca.Function`` (:attr:`Plant.rhs_function`);
 * a discrete step at sample time ``dt`` with zero-order hold on ``u`` and ``p``
-  (fixed-step RK4 with ``substeps`` substeps, angle states wrapped to
-  [-pi, pi)), as a ``ca.Function`` (:meth:`Plant.step_function`) and as a
-  vectorised NumPy function generated from the same graph for N plants at once;
+  (fixed-step RK4 with ``substeps`` substeps), as a ``ca.Function``
+  (:meth:`Plant.step_function`) and as a vectorised NumPy function generated
+  from the same graph for N plants at once;
 * the Jacobian linearisation as a ``ct.StateSpace`` (continuous or ZOH-sampled);
-* a discrete ``ct.NonlinearIOSystem`` with named signals (:meth:`Plant.to_iosys`);
+* ``ct.NonlinearIOSystem`` objects with named signals (:meth:`Plant.to_iosys`):
+  the continuous system of the rhs (``dt=0``) and the sampled plant (``dt>0``),
+  whose ``ct.linearize`` is CasADi's exact Jacobian;
 * Gymnasium environments of the model's training task (:meth:`Plant.to_env`).
+
+Angles are wrapped where they are observed, never inside the state update, so
+equilibria stay equilibria: the ct systems integrate the unwrapped angle and
+report it wrapped in their outputs; :meth:`Plant.step` (and the batched
+simulators :func:`ferl_ctrl.rollout` and the environments, which record what an
+encoder reads) wrap the angle states of the *result* of the update to
+[-pi, pi).  The physics is periodic in the angle, so both give the same
+trajectories up to multiples of 2 pi.
 
 .. math::
 
@@ -21,13 +31,15 @@ A plant model is written once, symbolically, as ``rhs(x, u, p)`` in CasADi
 with :math:`\\Phi_h` one classical RK4 step of :math:`\\dot x = f(x, u, p)`.
 """
 
+from types import MappingProxyType
+
 import casadi as ca
 import control as ct
 import numpy as np
 
 from ._codegen import numpy_function
 from ._validate import _show, batch, positive, positive_int
-from .exceptions import FerlDimension, FerlValueError
+from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import ParameterSpace, as_param_array
 
 __all__ = ["Plant"]
@@ -35,8 +47,29 @@ __all__ = ["Plant"]
 _TWO_PI = 2.0 * np.pi
 
 
-def _wrap_sx(theta):
-    return theta - _TWO_PI * ca.floor((theta + np.pi) / _TWO_PI)
+def _wrap_np(theta):
+    """Map angles to [-pi, pi) (the chart of :meth:`Plant.step`)."""
+    return theta - _TWO_PI * np.floor((theta + np.pi) / _TWO_PI)
+
+
+def _wrap_observed(theta):
+    """Angles in [-pi, pi] unchanged, others mapped to [-pi, pi) (ct outputs)."""
+    return np.where(np.abs(theta) <= np.pi, theta, _wrap_np(theta))
+
+
+def _iosys_dt(dt, default):
+    """Timebase of :meth:`Plant.to_iosys`: 0 (continuous) or a sample time > 0."""
+    if dt is None:
+        return default
+    if isinstance(dt, (bool, np.bool_)):
+        raise FerlArgument(
+            f"dt must be 0 (continuous) or a sample time > 0 (s), got {dt!r}; python-control's "
+            "dt=True (discrete, unspecified sample time) is not accepted: the sampled plant "
+            "integrates over dt seconds"
+        )
+    if isinstance(dt, (int, float, np.integer, np.floating)) and dt == 0:
+        return 0
+    return positive(dt, "dt (0 for the continuous system, or a sample time > 0)")
 
 
 class Plant:
@@ -64,7 +97,9 @@ class Plant:
     substeps : int, optional
         RK4 substeps per sample.
     wrap_states : sequence of str, optional
-        Angle states wrapped to [-pi, pi) after every discrete step.
+        Angle states: wrapped where they are observed (the outputs of
+        :meth:`to_iosys`, the result of :meth:`step`), never inside the
+        state update.
     outputs : dict, optional
         Extra named outputs ``name -> SX expression of (x, u, p)`` (e.g. cable tension).
     input_bounds : (array_like, array_like), optional
@@ -76,11 +111,30 @@ class Plant:
         :func:`ferl_ctrl.rollout` ends those episodes.
     description : str, optional
         One line for reprs.
+    constants : dict, optional
+        Named model constants ``{name: value}`` (e.g. ``{"g": 9.81}``),
+        read-only in :attr:`constants` and readable as attributes
+        (``plant.g``).
+    task_factory : callable, optional
+        ``plant -> ferl_ctrl.rl.Task``: the model's default training task
+        (used by :meth:`to_env`).
+
+    Examples
+    --------
+    A first-order lag :math:`\\dot y = (u - y) / \\tau`:
+
+    >>> import casadi as ca, ferl_ctrl as fc
+    >>> x, u, p = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("p")
+    >>> lag = fc.Plant("lag", x, u, p, (u - x) / p, ["y"], ["u"], ["tau"], {"tau": 2.0},
+    ...                fc.ParameterSpace(tau=(1.0, 3.0)), constants={"order": 1})
+    >>> lag.linearize([0.0], [0.0]).A, lag.order
+    (array([[-0.5]]), 1)
     """
 
     def __init__(self, name, x, u, p, xdot, state_names, input_names, param_names,
                  default_params, default_space, dt=0.05, substeps=2, wrap_states=(),
-                 outputs=None, input_bounds=None, valid=None, description=""):
+                 outputs=None, input_bounds=None, valid=None, description="",
+                 constants=None, task_factory=None):
         self.name = str(name)
         self.state_names = tuple(state_names)
         self.input_names = tuple(input_names)
@@ -106,6 +160,17 @@ class Plant:
         if unknown:
             raise FerlDimension(f"wrap_states {unknown} are not states {self.state_names}")
         self.wrap_states = tuple(wrap_states)
+        self._wrap_idx = [self.state_names.index(n) for n in self.wrap_states]
+        constants = dict(constants or {})
+        clash = sorted(k for k in constants if not str(k).isidentifier() or k.startswith("_")
+                       or hasattr(type(self), k))
+        if clash:
+            raise FerlValueError(
+                f"constants {clash} cannot be attribute names (identifiers, no leading "
+                "underscore, not a Plant method or property)"
+            )
+        self.constants = MappingProxyType(constants)
+        """Named model constants (read-only), also readable as attributes."""
         if input_bounds is None:
             lo, hi = np.full(n_u, -np.inf), np.full(n_u, np.inf)
         else:
@@ -134,8 +199,20 @@ class Plant:
         self._step_fun = self._build_step()
         self._np_step = numpy_function(self._step_fun, "step")
         self._maps = {}
-        self.task_factory = None
+        self._jacobians = None
+        if task_factory is not None and not callable(task_factory):
+            raise FerlArgument(f"task_factory must be callable plant -> Task, got "
+                               f"{type(task_factory).__name__}")
+        self.task_factory = task_factory
         """Callable ``plant -> ferl_ctrl.rl.Task``: the model's default task."""
+
+    def __getattr__(self, name):
+        # only called when normal lookup fails: model constants as attributes
+        constants = self.__dict__.get("constants")
+        if constants is not None and not name.startswith("_") and name in constants:
+            return constants[name]
+        raise AttributeError(f"{type(self).__name__} {self.__dict__.get('name', '')!r} has no "
+                             f"attribute {name!r}")
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -273,18 +350,32 @@ class Plant:
             k3 = f(xk + h / 2 * k2, u, p)
             k4 = f(xk + h * k3, u, p)
             xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        rows = [xk[i] for i in range(self.n_states)]
-        for name in self.wrap_states:
-            i = self.state_names.index(name)
-            rows[i] = _wrap_sx(rows[i])
-        return ca.Function(f"{self.name}_step", [x, u, p, dt], [ca.vertcat(*rows)],
+        return ca.Function(f"{self.name}_step", [x, u, p, dt], [xk],
                            ["x", "u", "p", "dt"], ["x_next"])
 
     def step_function(self):
-        """The discrete step as a ``ca.Function`` of (x, u, p, dt) -> x_next."""
+        """The discrete state update as a ``ca.Function`` (x, u, p, dt) -> x_next.
+
+        This is :math:`F` itself: angle states are not wrapped (see
+        :meth:`wrap`).
+        """
         return self._step_fun
 
-    def step(self, x, u, p=None, dt=None, backend="numpy"):
+    def wrap(self, x):
+        """Copy of states ``x`` (..., n_x) with the angle states mapped to [-pi, pi).
+
+        Examples
+        --------
+        >>> from ferl_ctrl.models import pendulum
+        >>> pendulum.plant().wrap([3 * np.pi / 2, 1.0]).round(4)
+        array([-1.5708,  1.    ])
+        """
+        out = np.array(x, dtype=float)
+        if self._wrap_idx:
+            out[..., self._wrap_idx] = _wrap_np(out[..., self._wrap_idx])
+        return out
+
+    def step(self, x, u, p=None, dt=None, backend="numpy", wrap=True):
         """Advance one sample with zero-order hold on ``u`` and ``p``.
 
         Parameters
@@ -299,6 +390,10 @@ class Plant:
             ``"numpy"``: the vectorised NumPy translation of the CasADi graph
             (fastest here); ``"casadi"``: the ``ca.Function`` evaluated on all
             columns; ``"casadi-map"``: ``Function.map(N)``.  All agree to 1e-12.
+        wrap : bool, optional
+            Map the angle states of the result to [-pi, pi) (default: what an
+            encoder reports, as in :func:`ferl_ctrl.rollout`); ``False``
+            returns the state update :math:`F(x, u, p)` itself.
 
         Returns
         -------
@@ -312,7 +407,7 @@ class Plant:
         """
         dt = self.dt if dt is None else positive(dt, "dt")
         xb, ub, pb, single = self._xup(x, u, p)
-        out = self._step_batch(xb, ub, pb, dt, backend)
+        out = self._step_batch(xb, ub, pb, dt, backend, wrap=bool(wrap))
         if self._np_valid is not None or not np.all(np.isfinite(out)):
             ok = self.is_valid(out)
             if not np.all(ok):
@@ -322,22 +417,46 @@ class Plant:
                 )
         return out[0] if single else out
 
-    def _step_batch(self, xb, ub, pb, dt, backend="numpy"):
-        """Unchecked batched step on (N, .) arrays (used by rollout)."""
+    def _step_batch(self, xb, ub, pb, dt, backend="numpy", wrap=True):
+        """Unchecked batched step on (N, .) arrays (used by rollout and the envs).
+
+        With ``wrap`` the angle states of the result are mapped to [-pi, pi).
+        """
         if backend == "numpy":
-            return self._np_step(xb.T, ub.T, pb.T, np.full((1, xb.shape[0]), dt))[0].T
-        if backend == "casadi":
-            return np.array(self._step_fun(xb.T, ub.T, pb.T, dt)).T
-        if backend == "casadi-map":
+            out = self._np_step(xb.T, ub.T, pb.T, np.full((1, xb.shape[0]), dt))[0].T
+        elif backend == "casadi":
+            out = np.array(self._step_fun(xb.T, ub.T, pb.T, dt)).T
+        elif backend == "casadi-map":
             n = xb.shape[0]
             if n not in self._maps:
                 self._maps[n] = self._step_fun.map(n)
-            return np.array(self._maps[n](xb.T, ub.T, pb.T, dt)).T
-        raise FerlValueError(
-            f"backend must be one of ['casadi', 'casadi-map', 'numpy'], got {backend!r}"
-        )
+            out = np.array(self._maps[n](xb.T, ub.T, pb.T, dt)).T
+        else:
+            raise FerlValueError(
+                f"backend must be one of ['casadi', 'casadi-map', 'numpy'], got {backend!r}"
+            )
+        if wrap and self._wrap_idx:
+            out[:, self._wrap_idx] = _wrap_np(out[:, self._wrap_idx])
+        return out
 
     # ------------------------------------------------------------------ analysis
+    def _jacobian_functions(self):
+        """CasADi Jacobians of the rhs, the step and the extra outputs (cached)."""
+        if self._jacobians is None:
+            x, u, p, xdot = self._x, self._u, self._p, self._xdot
+            dt = ca.SX.sym("dt")
+            xn = self._step_fun(x, u, p, dt)
+            y = self.output_function(x, u, p)
+
+            def jac(tag, expr, args):
+                return ca.Function(f"{self.name}_{tag}_jac", args,
+                                   [ca.densify(ca.jacobian(expr, v)) for v in (x, u, p)])
+
+            self._jacobians = {"rhs": jac("rhs", xdot, [x, u, p]),
+                               "step": jac("step", xn, [x, u, p, dt]),
+                               "out": jac("out", y, [x, u, p])}
+        return self._jacobians
+
     def linearize(self, x0, u0, p=None, dt=None):
         """Jacobian linearisation about (x0, u0) as a ``ct.StateSpace``.
 
@@ -359,9 +478,7 @@ class Plant:
         xb, ub, pb, single = self._xup(x0, u0, p)
         if xb.shape[0] != 1:
             raise FerlDimension("linearize takes one operating point (x0 of shape (n_x,))")
-        jac = ca.Function(f"{self.name}_jacobian", [self._x, self._u, self._p],
-                          [ca.jacobian(self._xdot, self._x), ca.jacobian(self._xdot, self._u)])
-        A, B = (np.array(m) for m in jac(xb[0], ub[0], pb[0]))
+        A, B, _ = (np.array(m) for m in self._jacobian_functions()["rhs"](xb[0], ub[0], pb[0]))
         sys = ct.ss(A, B, np.eye(self.n_states), np.zeros((self.n_states, self.n_inputs)),
                     inputs=list(self.input_names), outputs=list(self.state_names),
                     states=list(self.state_names), name=f"{self.name}_lin")
@@ -372,12 +489,26 @@ class Plant:
     # ------------------------------------------------------------------ python-control
     def to_iosys(self, dt=None, params=None, varying=(), name=None, inputs=None,
                  outputs=None, states=None):
-        """Discrete ``ct.NonlinearIOSystem`` of the plant at sample time ``dt``.
+        """The plant as a ``ct.NonlinearIOSystem``: continuous or sampled.
+
+        ``dt=0`` gives the continuous system :math:`\\dot x = f(x, u, p)` of
+        the CasADi rhs (for analysis: ``ct.linearize``,
+        ``ct.find_operating_point``, ``ct.input_output_response`` with an
+        ODE solver); ``dt > 0`` the sampled plant
+        :math:`x_{k+1} = F(x_k, u_k, p_k)` (zero-order hold, the RK4 step of
+        :meth:`step`).  The states are the plant's, never wrapped, so
+        equilibria stay equilibria; the outputs report the angle states
+        (:attr:`wrap_states`) wrapped: a value in [-pi, pi] as it is, any
+        other mapped to [-pi, pi).  ``ct.linearize`` of the system is
+        CasADi's exact Jacobian (C = I for the states' outputs), not a finite
+        difference.
 
         Parameters
         ----------
         dt : float, optional
-            Sample time (:attr:`dt` by default).
+            0 for the continuous system, or the sample time (s) of the
+            sampled plant (:attr:`dt` by default).  python-control's
+            ``dt=True`` (unspecified sample time) is refused.
         params : dict, optional
             Values of the parameters that are not varying (defaults otherwise);
             they are the system's ``params`` and can be overridden in
@@ -393,8 +524,54 @@ class Plant:
         Returns
         -------
         control.NonlinearIOSystem
+
+        Raises
+        ------
+        FerlArgument
+            ``dt`` is a boolean (``dt=True``) or not a number.
+        FerlValueError
+            ``dt`` is negative or not finite.
+
+        Notes
+        -----
+        python-control (0.10) cannot interconnect systems of different
+        timebases (``ValueError: Systems have incompatible timebases``), so a
+        sampled-data loop of the continuous plant and a discrete controller
+        is not one ``ct.interconnect``.  The FERL loop is discrete (policies
+        and RLS run at the agent rate): interconnect the sampled plant
+        (``dt > 0``) with the discrete controller; its samples equal the
+        continuous plant's under zero-order hold up to the RK4 error.
+
+        Examples
+        --------
+        Continuous system: equilibria and exact linearisation.
+
+        >>> import control as ct
+        >>> from ferl_ctrl.models import pendulum
+        >>> plant = pendulum.plant()
+        >>> sys = plant.to_iosys(dt=0, params={"l": 9.81, "m": 1.0})
+        >>> sys.isctime(), sys.state_labels, sys.output_labels
+        (True, ['theta', 'omega'], ['theta', 'omega'])
+        >>> op = ct.find_operating_point(sys, [3.0, 0.1], [0.0])
+        >>> bool(abs(op.states[0] - np.pi) < 1e-9 and abs(op.states[1]) < 1e-9)
+        True
+        >>> ct.linearize(sys, [0.0, 0.0], [0.0]).A
+        array([[0., 1.],
+               [1., 0.]])
+
+        The discrete loop: sampled plant and a discrete LQR at the agent rate.
+
+        >>> p = {"l": 7.0, "m": 1.0}
+        >>> K, _, _ = ct.dlqr(plant.linearize([0, 0], [0], p, dt=plant.dt), np.eye(2), 1e-4)
+        >>> ctrl = ct.nlsys(None, lambda t, x, u, prm: -K @ u, inputs=["theta", "omega"],
+        ...                 outputs=["u"], dt=plant.dt, name="lqr")
+        >>> loop = ct.interconnect([plant.to_iosys(params=p), ctrl], inputs=[],
+        ...                        outputs=["theta", "omega", "u"])
+        >>> resp = ct.input_output_response(loop, np.arange(101) * plant.dt, 0, X0=[0.3, 0])
+        >>> bool(np.all(np.abs(resp.outputs[:2, -1]) < 1e-3))
+        True
         """
-        dt = self.dt if dt is None else positive(dt, "dt")
+        dt = _iosys_dt(dt, self.dt)
         varying = tuple(varying)
         unknown = sorted(set(varying) - set(self.param_names))
         if unknown:
@@ -402,7 +579,7 @@ class Plant:
         fixed = self.param_array(params)[0]
         sys_params = dict(zip(self.param_names, fixed.tolist()))
         n_u, vidx = self.n_inputs, [self.param_names.index(v) for v in varying]
-        names = self.param_names
+        names, widx = self.param_names, self._wrap_idx
 
         def params_of(u, prm):
             vec = np.array([float(prm.get(k, sys_params[k])) for k in names])
@@ -410,20 +587,24 @@ class Plant:
                 vec[i] = u[n_u + j]
             return vec
 
-        def updfcn(t, x, u, prm):
+        def columns(x, u, prm):
+            x = np.asarray(x, float).reshape(-1, 1)
             u = np.asarray(u, float).reshape(-1)
-            pv = params_of(u, prm)
-            return self._np_step(np.reshape(x, (-1, 1)), u[:n_u].reshape(-1, 1),
-                                 pv.reshape(-1, 1), np.full((1, 1), dt))[0][:, 0]
+            return x, u[:n_u].reshape(-1, 1), params_of(u, prm).reshape(-1, 1)
+
+        if dt == 0:
+            def updfcn(t, x, u, prm):
+                return self._np_rhs(*columns(x, u, prm))[0][:, 0]
+        else:
+            def updfcn(t, x, u, prm):
+                return self._np_step(*columns(x, u, prm), np.full((1, 1), dt))[0][:, 0]
 
         def outfcn(t, x, u, prm):
-            x = np.asarray(x, float).reshape(-1)
+            y = np.array(x, dtype=float).reshape(-1)
+            y[widx] = _wrap_observed(y[widx])
             if self._np_out is None:
-                return x
-            u = np.asarray(u, float).reshape(-1)
-            pv = params_of(u, prm)
-            y = self._np_out(x.reshape(-1, 1), u[:n_u].reshape(-1, 1), pv.reshape(-1, 1))
-            return np.concatenate([x, y[0][:, 0]])
+                return y
+            return np.concatenate([y, self._np_out(*columns(x, u, prm))[0][:, 0]])
 
         in_names = list(inputs) if inputs is not None else list(self.input_names) + list(varying)
         out_names = list(outputs) if outputs is not None else \
@@ -436,8 +617,21 @@ class Plant:
                 f"{self.n_states + len(self.output_names)} outputs; got {len(in_names)}, "
                 f"{len(st_names)}, {len(out_names)}"
             )
-        return ct.nlsys(updfcn, outfcn, inputs=in_names, outputs=out_names, states=st_names,
-                        dt=dt, params=sys_params, name=name or self.name)
+
+        def jacobians(x, u, prm):
+            """Exact (A, B, C, D) of the system at (x, u) from CasADi."""
+            xc, uc, pc = columns(x, u, prm)
+            fun = self._jacobian_functions()
+            args = (xc, uc, pc) if dt == 0 else (xc, uc, pc, dt)
+            Jx, Ju, Jp = (np.array(m) for m in fun["rhs" if dt == 0 else "step"](*args))
+            Yx, Yu, Yp = (np.array(m) for m in fun["out"](xc, uc, pc))
+            A, B = Jx, np.hstack([Ju, Jp[:, vidx]])
+            C = np.vstack([np.eye(self.n_states), Yx])
+            D = np.vstack([np.zeros((self.n_states, B.shape[1])), np.hstack([Yu, Yp[:, vidx]])])
+            return A, B, C, D
+
+        return _PlantIOSystem(jacobians, updfcn, outfcn, inputs=in_names, outputs=out_names,
+                              states=st_names, dt=dt, params=sys_params, name=name or self.name)
 
     # ------------------------------------------------------------------ Gymnasium
     def to_env(self, task=None, params=None, x0=None, space=None, vectorized=False):
@@ -490,3 +684,33 @@ class Plant:
                 raise FerlValueError("space (domain randomisation) needs vectorized=False")
             return VecPlantEnv(task, self.param_array(params), x0=x0)
         return PlantEnv(task, params=params, x0=x0, space=space)
+
+
+class _PlantIOSystem(ct.NonlinearIOSystem):
+    """``ct.NonlinearIOSystem`` of a :class:`Plant` with an exact ``linearize``.
+
+    python-control linearises a nonlinear system by forward differences
+    unless the subclass defines the linearisation; this one evaluates the
+    CasADi Jacobians of the model (``eps`` is accepted and ignored).
+    """
+
+    def __init__(self, jacobians, updfcn, outfcn, **kwargs):
+        self._jacobians = jacobians
+        super().__init__(updfcn, outfcn, **kwargs)
+
+    def linearize(self, x0, u0=None, t=0, params=None, eps=1e-6, copy_names=False, **kwargs):
+        """Exact linearisation at (x0, u0) as a ``ct.StateSpace`` (see ``ct.linearize``)."""
+        from control.statesp import StateSpace
+
+        if isinstance(x0, ct.OperatingPoint):
+            u0 = x0.inputs if u0 is None else u0
+            x0 = x0.states
+        x0 = np.broadcast_to(np.asarray(x0, float).reshape(-1), (self.nstates,))
+        u0 = np.broadcast_to(np.asarray(0.0 if u0 is None else u0, float).reshape(-1),
+                             (self.ninputs,))
+        self._update_params(params)
+        A, B, C, D = self._jacobians(x0, u0, self._current_params)
+        linsys = StateSpace(A, B, C, D, self.dt, remove_useless_states=False)
+        if copy_names:
+            linsys._copy_names(self, prefix_suffix_name="linearized")
+        return StateSpace(linsys, **kwargs)

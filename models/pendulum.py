@@ -6,9 +6,12 @@
     \\dot\\omega = \\frac{g}{l} \\sin\\theta + \\frac{\\operatorname{sat}(u)}{m l^2}
 
 with :math:`\\theta = 0` upright, torque saturated at ``u_max`` and
-:math:`g = 9.81`.  The state :math:`\\theta` is wrapped to [-pi, pi) after every
-discrete step, so the state is what an encoder reports.  The paper simulates at
-50 N m and trains at 30 N m; the default parameter space is
+:math:`g = 9.81`.  The angle is wrapped where it is observed: the outputs of
+``plant.to_iosys()`` and the states reported by ``plant.step`` and
+``ferl_ctrl.rollout`` (what an encoder reads) lie in [-pi, pi]; the state
+update itself is not wrapped, so hanging (theta = pi) and upright (theta = 0)
+are equilibria of both ``to_iosys(dt=0)`` and ``to_iosys(dt>0)``.  The paper
+simulates at 50 N m and trains at 30 N m; the default parameter space is
 l in [6, 8] m, m in [0.5, 2.5] kg and the nominal plant is m = 1 kg, l = 9.81 m.
 
 Examples
@@ -102,6 +105,10 @@ def plant(u_max=U_MAX_SIM, dt=DT, substeps=2, g=G, **kwargs):
     >>> p = plant(u_max=30.0)
     >>> p.step([np.pi, 0.0], [0.0], {"l": 7.0, "m": 1.0}).round(6)
     array([-3.141593,  0.      ])
+    >>> p.step([np.pi, 0.0], [0.0], {"l": 7.0, "m": 1.0}, wrap=False).round(6)
+    array([3.141593, 0.      ])
+    >>> p.g, p.constants["g"]
+    (9.81, 9.81)
     """
     no_extra_kwargs(kwargs, "pendulum.plant")
     u_max = positive(u_max, "u_max")
@@ -113,16 +120,19 @@ def plant(u_max=U_MAX_SIM, dt=DT, substeps=2, g=G, **kwargs):
     l, m = p[0], p[1]
     torque = ca.fmin(ca.fmax(u[0], -u_max), u_max)
     xdot = ca.vertcat(omega, g / l * ca.sin(theta) + torque / (m * l**2))
-    pl = Plant(
+    return Plant(
         "pendulum", x, u, p, xdot,
         state_names=("theta", "omega"), input_names=("u",), param_names=("l", "m"),
         default_params=NOMINAL, default_space=default_space(), dt=dt, substeps=substeps,
         wrap_states=("theta",), input_bounds=(-u_max, u_max),
         description=f"inverted pendulum, theta = 0 upright, |u| <= {u_max:g} N m",
+        constants={"g": g}, task_factory=_default_task,
     )
-    pl.g = g
-    pl.task_factory = lambda this: swingup_task(u_max=float(this.u_max[0]), dt=this.dt)
-    return pl
+
+
+def _default_task(plant):
+    """The plant's own swing-up task (its torque limit and sample time)."""
+    return swingup_task(u_max=float(plant.u_max[0]), dt=plant.dt)
 
 
 def swingup_task(u_max=U_MAX_TRAIN, steps=400, observation="pendulum_cos_sin", dt=DT,

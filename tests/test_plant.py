@@ -128,7 +128,10 @@ def test_to_iosys_varying_params(plant):
     res = fc.rollout(plant, lambda x, psi: np.full((x.shape[0], 1), 5.0),
                      {"l": 7.0, "m": 1.0}, [np.pi - 0.2, 0.0], 40,
                      schedule={"m": [(1.0, 3.0)]})
-    assert np.max(np.abs(resp.states.T - res.states[0])) < 1e-12
+    # the system's states are the unwrapped update, its outputs the wrapped angle
+    assert np.max(np.abs(resp.outputs.T - res.states[0])) < 1e-12
+    assert np.max(np.abs(plant.wrap(resp.states.T) - res.states[0])) < 1e-12
+    assert resp.states[0, -1] > np.pi and res.states[0, -1, 0] < 0   # it went over the bottom
 
 
 def test_schedule_changes_trajectory_exactly_from_step(plant):
@@ -188,7 +191,8 @@ BAD_CASES = [
     (lambda p: p.step([0.0, 0.0], [0.0], backend="jax"), fc.FerlValueError, "backend"),
     (lambda p: p.step(np.zeros((3, 2)), np.zeros((2, 1))), fc.FerlDimension, "rows"),
     (lambda p: p.to_iosys(varying=("g",)), fc.FerlDimension, "varying"),
-    (lambda p: p.to_iosys(dt=0), fc.FerlValueError, "dt"),
+    (lambda p: p.to_iosys(dt=-0.05), fc.FerlValueError, "dt"),
+    (lambda p: p.to_iosys(dt=True), fc.FerlArgument, "dt"),
     (lambda p: pendulum.plant(u_max=-1.0), fc.FerlValueError, "u_max"),
     (lambda p: pendulum.plant(mass=1.0), fc.FerlArgument, "mass"),
     (lambda p: fc.rollout(p, None, {}, [0.0, 0.0], 5), fc.FerlArgument, "callable"),
