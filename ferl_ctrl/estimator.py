@@ -95,7 +95,7 @@ from ._validate import _show, positive, positive_int
 from .exceptions import FerlArgument, FerlDimension, FerlError, FerlValueError
 
 __all__ = ["ChangeDetection", "BatchRLS", "RLS", "ModelEstimator", "EstimatorInTheLoop",
-           "create_rls_estimator", "time_to_tolerance"]
+           "create_rls_estimator", "time_to_tolerance", "double_sum_step"]
 
 for _cls in (ChangeDetection, BatchRLS, RLS):      # documented here, implemented in _rls
     _cls.__module__ = __name__
@@ -125,16 +125,22 @@ _C_VAR = 1.0
 """Prior variance of the integral form's offset, in units of the noise variance."""
 
 
-def _augment(P, n, name):
-    """Covariance of [psi', c] from one of psi' (offset independent, variance 1)."""
+_SQRT2 = float(np.sqrt(2.0))
+DOUBLE_ANCHOR_WINDOW = 100
+"""Samples between re-anchorings of the double-summed regression (5 s at 0.05 s)."""
+
+
+def _augment(P, n, name, c_vars=(_C_VAR,)):
+    """Covariance of [psi', c...] from one of psi' (offsets independent, given variances)."""
     arr = _real_array(P, name, "numeric (a scalar or an array of real numbers)") \
         if P is not None else np.asarray(1e4)
-    if arr.shape == (n + 1, n + 1):
+    k = len(c_vars)
+    if arr.shape == (n + k, n + k):
         return arr
     base = _covariance(arr, n, 1, name)[0]
-    out = np.zeros((n + 1, n + 1))
+    out = np.zeros((n + k, n + k))
     out[:n, :n] = base
-    out[n, n] = _C_VAR
+    out[np.arange(n, n + k), np.arange(n, n + k)] = c_vars
     return out
 
 
@@ -165,6 +171,27 @@ class ModelEstimator:
       error is the white noise of :math:`\\omega_k` instead of its
       difference: more accurate on noisy data.  The sums are re-anchored (the offset
       forgotten) at a change alarm and after a missing (NaN) sample.
+    * ``"double"`` -- the angle equation summed twice (needs the model hook
+      ``rls_angle_regression``, e.g. ``pendulum.rls_angle_regression``):
+
+      .. math::
+
+          \\frac{\\theta_k - \\theta_a}{dt^2} - (k - a)\\frac{\\omega_a}{dt}
+          = \\psi'^T \\sum_{a < j \\le k}\\Bigl(\\tilde\\varphi_j
+          + \\sum_{a < i < j}\\varphi_i\\Bigr) + (k - a)\\,c_1 + c_0,
+
+      with :math:`\\theta` the unwrapped measured angle, :math:`\\omega_a` the
+      measured rate at the anchor and two offsets as extra RLS parameters:
+      :math:`c_1` (minus the anchor's rate noise over dt, prior variance
+      ``rate_noise_ratio**2``) and :math:`c_0` (minus the anchor's angle noise
+      over dt^2, prior variance 1), in units of the angle noise over dt^2.
+      The error is the white *angle* noise over dt^2: the measured rate enters
+      only at the anchor, and on an encoder the angle carries far less
+      relative noise than the differenced rate.  A parameter step changes only
+      the offsets of the true regression, and the model error of a sample
+      (the plant's RK4 error, the quadrature) accumulates twice, so the sums
+      are re-anchored (offsets forgotten, the covariance of psi' kept) every
+      ``anchor_window`` samples, at a change alarm and after a missing sample.
 
     Parameters
     ----------
@@ -188,7 +215,7 @@ class ModelEstimator:
         On by default (the FERL loop needs to follow steps); ``True`` means
         ``ChangeDetection(reset_scale=0.5)`` (covariance reset relative to
         the estimate).
-    regression : {"integral", "difference"}, optional
+    regression : {"integral", "difference", "double"}, optional
         Form of the regression (see above).
     param_bounds : dict or None, optional
         ``{name: (lo, hi)}`` clip of the physical estimates; default half the
@@ -199,6 +226,12 @@ class ModelEstimator:
         ``|sin theta| <= 0.01`` carry no information).
     u_max : float, optional
         Saturate the torque before it enters the regressor.
+    anchor_window : int, optional
+        ``"double"`` only: re-anchor the sums after this many samples.
+    rate_noise_ratio : float, optional
+        ``"double"`` only: :math:`\\sigma_\\omega dt / \\sigma_\\theta`, the
+        rate noise against the angle noise (sets the prior of :math:`c_1`);
+        sqrt(2) by default, the rate of an encoder differenced over dt.
     **options
         Further :class:`BatchRLS` options (``trace_max``, ``bounds``).
 
@@ -221,19 +254,28 @@ class ModelEstimator:
     def __init__(self, model, n_batch=1, forgetting=0.998, params0=None, theta0=None, P0=1e4,
                  dt=0.05, change_detection=True, regression="integral",
                  param_bounds="default", dead_zone="default", u_max=None,
+                 anchor_window=DOUBLE_ANCHOR_WINDOW, rate_noise_ratio=_SQRT2,
                  **options):
         self.model = _model_hooks(model)
         self.dt = positive(dt, "dt")
         self.u_max = None if u_max is None else positive(u_max, "u_max")
         if not isinstance(regression, str):
             raise FerlArgument(
-                f"regression must be 'integral' or 'difference', got {_show(regression)}"
+                f"regression must be 'integral', 'difference' or 'double', got "
+                f"{_show(regression)}"
             )
-        if regression not in ("integral", "difference"):
+        if regression not in ("integral", "difference", "double"):
             raise FerlValueError(
-                f"regression must be one of ['difference', 'integral'], got {regression!r}"
+                f"regression must be one of ['difference', 'double', 'integral'], got "
+                f"{regression!r}"
             )
+        if regression == "double" and not callable(getattr(model, "rls_angle_regression",
+                                                            None)):
+            raise FerlArgument(f"regression='double' needs the model hook "
+                               f"rls_angle_regression; {model!r} lacks it")
         self.regression = regression
+        self.anchor_window = positive_int(anchor_window, "anchor_window")
+        self.rate_noise_ratio = positive(rate_noise_ratio, "rate_noise_ratio")
         if theta0 is None:
             if params0 is None:
                 space = model.default_space()
@@ -270,15 +312,18 @@ class ModelEstimator:
         if change_detection is True:
             change_detection = ChangeDetection(reset_scale=0.5)
         det = _as_detector(change_detection)
-        if regression == "integral":
+        self._c_vars = {"integral": (_C_VAR,),
+                        "double": (self.rate_noise_ratio**2, _C_VAR)}.get(regression, ())
+        if self._c_vars:
+            k = len(self._c_vars)
             th0 = np.concatenate([np.broadcast_to(theta0, (n_batch, n)) if theta0.ndim == 2
                                   else np.broadcast_to(theta0, (int(n_batch), n)),
-                                  np.zeros((int(n_batch), 1))], axis=1) \
+                                  np.zeros((int(n_batch), k))], axis=1) \
                 if isinstance(n_batch, numbers.Integral) else theta0
-            P0 = _augment(P0, n, "P0")
+            P0 = _augment(P0, n, "P0", self._c_vars)
             if det is not None and det.P_reset is not None:
-                det = ChangeDetection(**{**asdict(det),
-                                         "P_reset": _augment(det.P_reset, n, "P_reset")})
+                det = ChangeDetection(**{**asdict(det), "P_reset": _augment(
+                    det.P_reset, n, "P_reset", self._c_vars)})
             self._c_var = _C_VAR
             theta0 = th0
         self.rls = BatchRLS(theta0.shape[-1], n_batch, forgetting, theta0, P0,
@@ -309,8 +354,9 @@ class ModelEstimator:
         """
         if theta0 is not None:
             theta0 = _theta0(theta0, self.n_model, self.n_batch)
-            if self.regression == "integral":
-                theta0 = np.concatenate([theta0, np.zeros((self.n_batch, 1))], axis=1)
+            if self._c_vars:
+                theta0 = np.concatenate([theta0, np.zeros((self.n_batch, len(self._c_vars)))],
+                                        axis=1)
         if x0 is not None:
             x0 = self._states(x0, "x0")
             if not np.all(np.isfinite(x0)):
@@ -322,6 +368,9 @@ class ModelEstimator:
         st["x_prev"] = np.zeros((N, 0))
         if self.regression == "integral":
             st.update(Phi=np.zeros((N, self.n_model)), Y=np.zeros(N), gap=np.zeros(N))
+        elif self.regression == "double":
+            st.update(Phi=np.zeros((N, self.n_model)), Phi2=np.zeros((N, self.n_model)),
+                      Q=np.zeros(N), K=np.zeros(N), rate_a=np.zeros(N), gap=np.ones(N))
         if x0 is not None:
             st["x_prev"], st["started"] = x0, np.ones(N)
 
@@ -348,6 +397,10 @@ class ModelEstimator:
         if not np.any(started):
             return {**st, "x_prev": x, "started": np.ones(N)}
         x_prev = st["x_prev"] if st["x_prev"].shape == x.shape else x
+        if self.regression == "double":
+            new = self._double_step(st, x_prev, x, u_prev, started)
+            new["x_prev"], new["started"] = x, np.ones(N)
+            return new
         with np.errstate(invalid="ignore"):
             phi, y = self.model.rls_regression(x_prev, x, u_prev, self.dt, u_max=self.u_max)
         phi = np.array(np.broadcast_to(np.atleast_2d(phi), (N, n)))
@@ -394,6 +447,67 @@ class ModelEstimator:
             new = _rls_step(st, phi, y, self.rls, dead=dead, active=started)
         new["x_prev"], new["started"] = x, np.ones(N)
         return new
+
+    def _double_step(self, st, x_prev, x, u_prev, started):
+        """The ``"double"`` form's step (see the class notes)."""
+        N, n, dt = self.n_batch, self.n_model, self.dt
+        with np.errstate(invalid="ignore"):
+            phi, _y, phi_w, dq, rate = self.model.rls_angle_regression(
+                x_prev, x, u_prev, dt, u_max=self.u_max)
+        phi = np.array(np.broadcast_to(np.atleast_2d(phi), (N, n)))
+        phi_w = np.array(np.broadcast_to(np.atleast_2d(phi_w), (N, n)))
+        dq = np.array(np.broadcast_to(np.atleast_1d(dq), (N,)))
+        rate = np.array(np.broadcast_to(np.atleast_1d(rate), (N,)))
+        ok = np.all(np.isfinite(phi) & np.isfinite(phi_w), axis=1) & np.isfinite(dq) \
+            & np.isfinite(rate)
+        dead = np.all(np.abs(np.nan_to_num(phi)) <= self.dead_zone, axis=1)
+        inc = ok & started
+        phi, phi_w = np.nan_to_num(phi), np.nan_to_num(phi_w)
+        dq, rate = np.nan_to_num(dq), np.nan_to_num(rate)
+        fresh = {"Phi": np.zeros((N, n)), "Phi2": np.zeros((N, n)), "Q": np.zeros(N),
+                 "K": np.zeros(N), "rate_a": rate}
+        anchor = inc & ((st["gap"] > 0) | (st["K"] >= self.anchor_window))
+        sums = {k: np.where(anchor.reshape((-1,) + (1,) * (v.ndim - 1)), v, st[k])
+                for k, v in fresh.items()}
+        theta, P = st["theta"].copy(), st["P"].copy()
+        if np.any(anchor):
+            theta, P = self._forget_offsets(anchor, theta, P)
+        step = double_sum_step(sums, phi, phi_w, dq, dt)
+        first = double_sum_step(fresh, phi, phi_w, dq, dt)
+        reg = np.where(ok[:, None], step["phi"], np.nan)
+        out = np.where(ok, step["y"], np.nan)
+        rows = {}
+
+        def on_alarm(alarm, th, P, ph, yy, sigma2):
+            # re-anchor at the alarm: the sums restart from this sample
+            rows["alarm"] = alarm
+            th, P = self._forget_offsets(alarm, th, P)
+            ph = np.where(alarm[:, None], first["phi"], ph)
+            return th, P, ph, np.where(alarm, first["y"], yy)
+
+        new = _rls_step({**st, "theta": theta, "P": P}, reg, out, self.rls, dead=dead,
+                        active=started, on_alarm=on_alarm)
+        sums = {k: np.where(inc.reshape((-1,) + (1,) * (np.ndim(v) - 1)), v, sums[k])
+                for k, v in step["sums"].items()}
+        if "alarm" in rows:                     # an alarm the step's guard refused is none
+            re = rows["alarm"] & (new["alarm"] > 0)
+            sums = {k: np.where(re.reshape((-1,) + (1,) * (np.ndim(v) - 1)), v, sums[k])
+                    for k, v in first["sums"].items()}
+        new.update(sums)
+        new["gap"] = np.where(started & ~ok, 1.0, np.where(inc, 0.0, st["gap"]))
+        return new
+
+    def _forget_offsets(self, rows, theta, P):
+        """Offsets of ``rows`` back to their prior (mean 0), psi' and its covariance kept."""
+        n, k = self.n_model, len(self._c_vars)
+        theta, P = theta.copy(), P.copy()
+        r = rows.reshape(-1)
+        theta[r, n:] = 0.0
+        P[r, n:, :] = 0.0
+        P[r, :, n:] = 0.0
+        idx = np.arange(n, n + k)
+        P[np.ix_(np.flatnonzero(r), idx, idx)] = np.diag(self._c_vars)
+        return theta, P
 
     def update(self, x, u_prev):
         """Feed the measured state x_k and the torque held over [k-1, k].
@@ -666,6 +780,52 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
     sys.x0 = x0
     sys.estimator = est
     return sys
+
+
+def double_sum_step(sums, phi, phi_w, dq, dt):
+    """Advance the sums of the double-summed regression by one sample.
+
+    With anchor sample a and :math:`K = k - a`,
+
+    .. math::
+
+        \\Phi_k = \\Phi_{k-1} + \\varphi_k, \\quad
+        \\Phi^{(2)}_k = \\Phi^{(2)}_{k-1} + \\Phi_{k-1} + \\tilde\\varphi_k, \\quad
+        Q_k = Q_{k-1} + \\Delta\\theta_k,
+
+    regressor :math:`[\\Phi^{(2)}_k,\\; K,\\; 1]` and output
+    :math:`y_k = Q_k/dt^2 - K\\,\\omega_a/dt`.  If every sample satisfies
+    :math:`(\\omega_j - \\omega_{j-1})/dt = \\varphi_j^T\\psi'` and
+    :math:`\\Delta\\theta_j/dt^2 = \\omega_{j-1}/dt + \\tilde\\varphi_j^T\\psi'`
+    exactly, then :math:`y_k = [\\Phi^{(2)}_k, K, 1]^T[\\psi', c_1, c_0]`
+    exactly with :math:`c_1 = (\\omega_a^{true} - \\omega_a)/dt` and
+    :math:`c_0 = 0`.
+
+    Parameters
+    ----------
+    sums : dict
+        ``Phi`` (N, n), ``Phi2`` (N, n), ``Q`` (N,), ``K`` (N,) and the anchor
+        rate ``rate_a`` (N,); zeros (and the anchor's rate) at an anchor.
+    phi, phi_w : ndarray, (N, n)
+        Mean and weighted regressors of the sample
+        (``model.rls_angle_regression``).
+    dq : ndarray, (N,)
+        Angle increment over the sample.
+    dt : float
+        Sample time (s).
+
+    Returns
+    -------
+    dict
+        ``sums`` (the advanced sums), ``phi`` (N, n + 2) and ``y`` (N,).
+    """
+    Phi2 = sums["Phi2"] + sums["Phi"] + phi_w
+    Phi = sums["Phi"] + phi
+    Q = sums["Q"] + dq
+    K = sums["K"] + 1.0
+    new = {"Phi": Phi, "Phi2": Phi2, "Q": Q, "K": K, "rate_a": sums["rate_a"]}
+    reg = np.concatenate([Phi2, K[:, None], np.ones((K.shape[0], 1))], axis=1)
+    return {"sums": new, "phi": reg, "y": Q / dt**2 - K * sums["rate_a"] / dt}
 
 
 def time_to_tolerance(time, estimates, truth, events, tol=0.02, end=None):

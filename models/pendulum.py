@@ -45,6 +45,7 @@ __all__ = [
     "params_to_rls",
     "rls_regression",
     "rls_to_params",
+    "rls_angle_regression",
 ]
 
 G = 9.81
@@ -351,6 +352,84 @@ def rls_regression(x_prev, x, u_prev, dt, scheme="average", u_max=None, g=G):
     phi = np.stack(np.broadcast_arrays(u, s), axis=-1)
     y = np.broadcast_to(y, (phi.shape[0],)).copy()
     return (phi[0], float(y[0])) if single else (phi, y)
+
+
+_GAUSS3 = (np.array([-np.sqrt(0.6), 0.0, np.sqrt(0.6)]), np.array([5.0, 8.0, 5.0]) / 9.0)
+"""Three-point Gauss-Legendre nodes and weights on [-1, 1]."""
+
+
+def rls_angle_regression(x_prev, x, u_prev, dt, u_max=None, g=G):
+    """Both per-sample regressions of the pendulum: the rate and the angle.
+
+    For the sample :math:`[t_{k-1}, t_k]` under zero-order hold,
+
+    .. math::
+
+        \\frac{\\omega_k - \\omega_{k-1}}{dt} = \\varphi_k^T\\psi', \\qquad
+        \\frac{\\theta_k - \\theta_{k-1}}{dt^2} = \\frac{\\omega_{k-1}}{dt}
+        + \\tilde\\varphi_k^T\\psi',
+
+    with :math:`\\varphi_k` the mean of :math:`[u, \\sin\\theta]` over the
+    sample (:func:`rls_regression`, ``scheme="average"``) and
+    :math:`\\tilde\\varphi_k = \\frac{1}{dt^2}\\int_0^{dt} (dt - \\tau)
+    [u, \\sin\\theta(t_{k-1} + \\tau)]\\,d\\tau = [u/2,\\; \\tilde s_k]`,
+    the weighted mean that Taylor's formula with integral remainder gives.
+    :math:`\\tilde s_k` is the three-point Gauss-Legendre quadrature of that
+    integral for the quadratic :math:`\\theta(\\tau)` through both samples
+    with curvature :math:`y_k = (\\omega_k - \\omega_{k-1})/dt` (the same
+    model of the sample as ``"average"``).  :class:`ferl_ctrl.ModelEstimator`
+    sums these twice (``regression="double"``), so the measured angle enters
+    the regression and the rate only at the anchor sample.
+
+    Parameters
+    ----------
+    x_prev, x : array_like, (2,) or (N, 2)
+        Measured ``[theta, omega]`` at samples k-1 and k.
+    u_prev : array_like
+        Torque held over the sample (as in :func:`rls_regression`).
+    dt : float
+        Sample time (s).
+    u_max : float, optional
+        Saturate ``u_prev`` first.
+    g : float, optional
+        Unused (symmetry with :func:`params_to_rls`).
+
+    Returns
+    -------
+    phi : ndarray, (N, 2)
+        Mean regressor of the rate equation.
+    y : ndarray, (N,)
+        :math:`(\\omega_k - \\omega_{k-1})/dt`.
+    phi_w : ndarray, (N, 2)
+        Weighted regressor :math:`\\tilde\\varphi_k` of the angle equation.
+    dq : ndarray, (N,)
+        Unwrapped angle increment :math:`\\theta_k - \\theta_{k-1}`.
+    rate_prev : ndarray, (N,)
+        :math:`\\omega_{k-1}`.
+
+    Examples
+    --------
+    >>> p = plant()
+    >>> x0, u0 = np.array([1.0, 0.5]), np.array([10.0])
+    >>> x1 = p.step(x0, u0, {"l": 7.0, "m": 2.0})
+    >>> phi, y, phi_w, dq, w0 = rls_angle_regression(x0, x1, u0, 0.05)
+    >>> psi = params_to_rls({"l": 7.0, "m": 2.0})
+    >>> lhs, rhs = dq[0] / 0.05**2, w0[0] / 0.05 + phi_w[0] @ psi
+    >>> bool(abs(lhs - rhs) < 1e-6 * abs(lhs))
+    True
+    """
+    phi, y = rls_regression(np.atleast_2d(np.asarray(x_prev, float)),
+                            np.atleast_2d(np.asarray(x, float)), u_prev, dt, u_max=u_max)
+    xp = np.broadcast_to(np.atleast_2d(np.asarray(x_prev, float)), (phi.shape[0], 2))
+    xk = np.broadcast_to(np.atleast_2d(np.asarray(x, float)), (phi.shape[0], 2))
+    dq = np.mod(xk[:, 0] - xp[:, 0] + np.pi, 2 * np.pi) - np.pi
+    nodes, weights = _GAUSS3
+    xi = 0.5 * (1.0 + nodes)                               # (3,) on [0, 1]
+    curv = 0.5 * y[:, None] * dt**2                        # quadratic through both samples
+    th = xp[:, :1] + dq[:, None] * xi + curv * xi * (xi - 1.0)
+    s_w = np.sin(th) @ (0.5 * weights * (1.0 - xi))        # (1/dt^2) int (dt - tau) sin
+    phi_w = np.stack([0.5 * phi[:, 0], s_w], axis=-1)
+    return phi, y, phi_w, dq, xp[:, 1].copy()
 
 
 def rls_to_params(theta, g=G, bounds=None):
