@@ -35,11 +35,12 @@ from ._validate import _show, choice, finite_array, no_extra_kwargs, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .fuzzy import FuzzyPartition
 from .params import as_param_array
-from .policy import Policy, PolicyBank
+from .policy import PRECISIONS, Policy, PolicyBank
 
 __all__ = ["FuzzyEnsemble", "create_ensemble_iosystem", "linearize_closed_loop"]
 
 FUSIONS = ("fcm", "hull", "nearest")
+_CACHE_SIZE = 8       # distinct (input, parameter) values remembered by a block
 
 
 class _Hull:
@@ -112,6 +113,11 @@ class FuzzyEnsemble:
         Append the kept mask (N, K) of every :meth:`act` call to
         :attr:`agreement_log` (with agreement on), so a rollout shows who
         was dropped and when; :meth:`reset` clears it.
+    precision : {"float32", "float64", "bfloat16"}, optional
+        Arithmetic of the stacked MLP policies in :meth:`act` (see
+        :meth:`PolicyBank.act`): float32 for batched rollouts, float64 exact,
+        bfloat16 fastest for thousands of plants on CPUs with AMX.  Blocks
+        made by :func:`create_ensemble_iosystem` always evaluate in float64.
 
     Examples
     --------
@@ -126,8 +132,9 @@ class FuzzyEnsemble:
 
     def __init__(self, bank, partition, fusion="fcm", agreement_tol=None, renormalize=True,
                  agreement_units="action", param_names=None, check_centers=True, record=False,
-                 **kwargs):
+                 precision="float32", **kwargs):
         no_extra_kwargs(kwargs, "FuzzyEnsemble")
+        self.precision = choice(precision, "precision", PRECISIONS)
         if not isinstance(bank, PolicyBank):
             if isinstance(bank, (list, tuple)) and all(isinstance(p, Policy) for p in bank):
                 bank = PolicyBank(bank)
@@ -285,14 +292,18 @@ class FuzzyEnsemble:
         anchor[rows] = anc
         return kept, anchor
 
-    def _fuse(self, x, psi):
+    def _fuse(self, x, psi, precision=None):
         xb = finite_array(x, "states")
         single = xb.ndim == 1
         xb = xb[None] if single else xb
         if xb.ndim != 2:
             raise FerlDimension(f"states must have shape (N, n_x), got {xb.shape}")
         w = self._weights(self._psi(psi, xb.shape[0]))
-        a = self.bank.act(xb)
+        return (single,) + self._combine(xb, w, precision or self.precision)
+
+    def _combine(self, xb, w, precision):
+        """Fused actions from checked states (N, n_x) and weights (N, K)."""
+        a = self.bank.act(xb, precision)
         kept = anchor = None
         wk = w
         if self._tol is not None:
@@ -303,7 +314,7 @@ class FuzzyEnsemble:
             if self.renormalize:
                 wk = wk / wk.sum(axis=1, keepdims=True)
         u = np.einsum("nk,kna->na", wk, a)
-        return single, u, w, wk, a, kept, anchor
+        return u, w, wk, a, kept, anchor
 
     def act(self, x, psi):
         """Fused actions (N, n_act) for states x (N, n_x) and parameters psi.
@@ -338,10 +349,21 @@ class FuzzyEnsemble:
                 "dropped": dropped, "anchor": anchor, "actions": a, "u": u}
 
     def jacobian(self, x, psi):
-        """du/dx (n_act, n_x) at one state, weights (and kept set) held fixed."""
+        """du/dx (n_act, n_x) at one state, weights (and kept set) held fixed.
+
+        Each policy's Jacobian by autograd in float64 (central differences for
+        policies without a torch form); the kept set is the float64 one.
+        """
         x0 = finite_array(x, "state").reshape(-1)
-        wk = self.explain(x0[None], psi)["weights_kept"][0]
+        wk = self._fuse(x0[None], psi, "float64")[3][0]
         return np.einsum("k,kan->an", wk, self.bank.jacobians(x0))
+
+    def _block_output(self, x, psi):
+        """One plant in float64: actions (n_act,) from x (n_x,), psi dict by name."""
+        if not np.all(np.isfinite(x)):
+            raise FerlValueError(f"states must be finite, got {_show(x)}")
+        w = self._weights(self._psi(psi))
+        return self._combine(x[None], w, "float64")[0][0]
 
     def __repr__(self):
         return (f"FuzzyEnsemble(K={len(self.bank)}, fusion={self.fusion!r}, "
@@ -418,16 +440,57 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
         raise FerlDimension(f"expected {n_in} input and {n_u} output names, got "
                             f"{len(in_names)} and {len(out_names)}")
 
+    cache = {}
+
     def outfcn(t, x, u, prm):
         u = np.asarray(u, dtype=float).reshape(-1)
         if scheduling == "input":
-            psi = dict(zip(pnames, u[n_x:]))
+            pv = u[n_x:]
         else:
-            psi = {k: float(prm.get(k, sys_params[k])) for k in pnames}
-        return ensemble.act(u[:n_x][None], psi)[0]
+            pv = np.array([prm.get(k, sys_params[k]) for k in pnames], dtype=float)
+        key = u.tobytes() + pv.tobytes()
+        y = cache.get(key)
+        if y is None:
+            y = ensemble._block_output(u[:n_x], dict(zip(pnames, pv)))
+            if len(cache) >= _CACHE_SIZE:
+                del cache[next(iter(cache))]           # first in, first out
+            cache[key] = y
+        return y.copy()
 
-    return ct.nlsys(None, outfcn, inputs=in_names, outputs=out_names, dt=dt,
-                    name=name, params=sys_params)
+    def jacobian(u0, prm):
+        u0 = np.asarray(u0, dtype=float).reshape(-1)
+        if scheduling == "input":
+            pv = u0[n_x:]
+        else:
+            pv = np.array([prm.get(k, sys_params[k]) for k in pnames], dtype=float)
+        return ensemble.jacobian(u0[:n_x], dict(zip(pnames, pv)))
+
+    return _EnsembleIOSystem(jacobian, n_x, None, outfcn, inputs=in_names, outputs=out_names,
+                             dt=dt, name=name, params=sys_params)
+
+
+class _EnsembleIOSystem(ct.NonlinearIOSystem):
+    """The ensemble block: ``linearize`` takes du/dx from autograd (float64).
+
+    python-control's forward differences (step ``eps``) give the other
+    columns (the scheduling inputs); the state columns are exact.
+    """
+
+    def __init__(self, jacobian, n_x, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._jacobian, self._n_x = jacobian, n_x
+
+    def linearize(self, x0, u0=None, t=0, params=None, eps=1e-6, copy_names=False, **kwargs):
+        """Linearise at an input ``u0`` (see ``control.linearize``); du/dx exact."""
+        lin = super().linearize(x0, u0, t=t, params=params, eps=eps, copy_names=copy_names,
+                                **kwargs)
+        if u0 is None:
+            u0 = x0.inputs if isinstance(x0, ct.OperatingPoint) else 0.0
+        u0 = np.asarray(u0, dtype=float).reshape(-1)
+        u0 = np.broadcast_to(u0, (self.ninputs,)) if u0.size == 1 else u0
+        prm = {**self.params, **dict(params or {})}
+        lin.D[:, : self._n_x] = self._jacobian(u0, prm)
+        return lin
 
 
 def _jacobian(controller, x0, psi):

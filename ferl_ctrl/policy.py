@@ -18,6 +18,7 @@ weights in safetensors, everything else in JSON, so loading never runs code.
 import numpy as np
 import torch
 
+from ._threads import torch_threads
 from ._validate import _show, batch, choice, finite_array, positive_int, real_check
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .observations import (
@@ -343,6 +344,14 @@ class MLPPolicy(Policy):
         return h
 
 
+def _apply_np(h, name):
+    if name == "relu":
+        return np.maximum(h, 0.0, out=h)
+    if name == "tanh":
+        return np.tanh(h, out=h)
+    return h
+
+
 def _apply(h, name, inplace=True):
     if name == "relu":
         return torch.relu_(h) if inplace else torch.relu(h)
@@ -483,6 +492,15 @@ class _MLPStack:
         umax = [p.u_max if p.u_max is not None else np.full(self.n_act, np.inf) for p in pols]
         self.u_max = np.stack(umax)[:, None, :]                             # (K, 1, n_act)
         self._n = None
+        self.flops_per_row = 2.0 * K * sum(a * b for b, a in pols[0].layer_shapes)
+        # float64, unfolded (row layout): the exact path (python-control, linearisation)
+        self.W0_64 = np.ascontiguousarray(np.concatenate([p.weights64[0] for p in pols]).T)
+        self.b0_64 = np.concatenate([p.biases64[0] for p in pols])
+        self.h0 = pols[0].weights64[0].shape[0]
+        self.WT_64 = [np.ascontiguousarray(np.stack([p.weights64[i].T for p in pols]))
+                      for i in range(1, L)]
+        self.b_64 = [np.stack([p.biases64[i] for p in pols])[:, None, :] for i in range(1, L)]
+        self._bf16 = None
 
     def _buffers(self, n):
         if self._n != n:
@@ -491,25 +509,70 @@ class _MLPStack:
             self._bufs = [torch.empty(self.K, r, n) for r in self.rows]
             self._n = n
 
-    def act(self, obs):
-        """Actions (K, N, n_act) float64 from observations (N, n_in)."""
+    def _buffers_bf16(self, n):
+        """bfloat16 copies of the inner layers and their outputs (built on first use)."""
+        if self._bf16 is None or self._bf16[0] != n:
+            Ws = [W.to(torch.bfloat16) for W in self.Ws[:-1]]
+            bufs = [torch.empty(self.K, r, n, dtype=torch.bfloat16) for r in self.rows[:-1]]
+            self._bf16 = (n, Ws, bufs)
+        return self._bf16[1], self._bf16[2]
+
+    def act(self, obs, precision="float32"):
+        """Actions (K, N, n_act) float64 from observations (N, n_in).
+
+        ``precision``: ``"float32"`` (batched torch matmuls), ``"float64"``
+        (numpy, exact: the python-control path) or ``"bfloat16"`` (the
+        inner layers' torch matmuls in bfloat16, the first and last layers in
+        float32; fast on AMX/AVX512-BF16 CPUs).
+        """
+        if precision == "float64":
+            return self._act64(obs)
         n = obs.shape[0]
-        with torch.inference_mode():
+        with torch.inference_mode(), torch_threads(self.flops_per_row * n,
+                                                   (id(self), n, precision)):
             self._buffers(n)
             np.copyto(self._obs[: self.n_in], obs.T)
             h = self._bufs[0]
             torch.mm(self.W0, self._obs_t, out=h.view(-1, n))
-            for W, out in zip(self.Ws, self._bufs[1:]):
+            if precision == "bfloat16":          # the inner layers in bfloat16, the last in float32
+                Ws, bufs = self._buffers_bf16(n)
                 _apply(h, self.hidden)
-                torch.bmm(W, h, out=out)
-                h = out
+                bufs[0].copy_(h)
+                h = bufs[0]
+                for W, out in zip(Ws, bufs[1:]):
+                    torch.bmm(W, h, out=out)
+                    h = out
+                    _apply(h, self.hidden)
+                h = h.float()
+                if len(self.Ws):
+                    h = torch.bmm(self.Ws[-1], h)
+            else:
+                for W, out in zip(self.Ws, self._bufs[1:]):
+                    _apply(h, self.hidden)
+                    torch.bmm(W, h, out=out)
+                    h = out
             if self.tanh:
                 torch.tanh_(h)
             z = h.transpose(1, 2).numpy().astype(np.float64)
         return z * self.u_max if self.tanh else np.clip(z, -self.u_max, self.u_max)
 
+    def _act64(self, obs):
+        """The exact path: float64 numpy, biases added (no folding), any N."""
+        n = obs.shape[0]
+        with np.errstate(over="ignore", invalid="ignore"):
+            h = (np.asarray(obs, dtype=np.float64) @ self.W0_64 + self.b0_64)
+            h = h.reshape(n, self.K, self.h0).transpose(1, 0, 2)          # (K, N, h0)
+            for WT, b in zip(self.WT_64, self.b_64):
+                h = _apply_np(h, self.hidden)
+                h = np.matmul(h, WT)
+                h += b
+            if self.tanh:
+                return np.tanh(h) * self.u_max
+        return np.clip(h, -self.u_max, self.u_max)
+
 
 _NONE = np.empty(0, dtype=int)
+PRECISIONS = ("float32", "float64", "bfloat16")
 
 
 class PolicyBank:
@@ -590,8 +653,23 @@ class PolicyBank:
         """List of the policies' metadata dicts."""
         return [p.metadata for p in self.policies]
 
-    def act(self, x):
-        """Actions of every policy, shape (K, N, n_act), for states ``x`` (N, n_x)."""
+    def act(self, x, precision="float32"):
+        """Actions of every policy, shape (K, N, n_act), for states ``x`` (N, n_x).
+
+        Parameters
+        ----------
+        x : array_like, (N, n_x)
+            Plant states.
+        precision : {"float32", "float64", "bfloat16"}, optional
+            Arithmetic of the stacked MLPs: ``"float32"`` (batched torch
+            matmuls, the rollout default), ``"float64"`` (numpy, exact to
+            rounding: what python-control blocks and linearisations use) or
+            ``"bfloat16"`` (torch matmuls in bfloat16, fastest for thousands
+            of plants on CPUs with AMX or AVX512-BF16; actions within about
+            1 % of the float32 ones).  Other policies always run in float64.
+        """
+        if precision not in PRECISIONS:
+            choice(precision, "precision", PRECISIONS)
         xb, _ = batch(x, np.shape(x)[-1] if np.ndim(x) else 1, "states")
         n = xb.shape[0]
         if n == 0:
@@ -610,7 +688,7 @@ class PolicyBank:
                 if obs.shape[1] != impl.n_in:
                     raise FerlDimension(f"MLPs take observations of width {impl.n_in} "
                                         f"({obs_name!r}), got {obs.shape[1]}")
-                out[idx] = impl.act(obs)
+                out[idx] = impl.act(obs, precision)
             elif kind == "linear":
                 K, x_ref, u_ref, u_max = impl
                 if obs.shape[1] != K.shape[2]:
