@@ -494,3 +494,69 @@ def test_wrong_shapes_and_keywords():
         fc.create_rls_estimator(object())
     with pytest.raises(ValueError, match="regression"):
         fc.ModelEstimator(pendulum, regression="euler")
+
+
+# ---------------------------------------------------------------- double-summed regression
+def test_double_sum_regression_is_exact_on_noise_free_data():
+    """phi . [psi', c1, c0] = y to 1e-9 when every sample obeys both equations."""
+    from ferl_ctrl.estimator import double_sum_step
+
+    rng = np.random.default_rng(3)
+    N, dt = 4, 0.05
+    psi = np.array([0.01, 1.4])
+    omega = rng.standard_normal(N)
+    rate_a = omega + 0.01 * rng.standard_normal(N)       # anchor rate measured with error
+    c1 = (omega - rate_a) / dt
+    sums = {"Phi": np.zeros((N, 2)), "Phi2": np.zeros((N, 2)), "Q": np.zeros(N),
+            "K": np.zeros(N), "rate_a": rate_a}
+    worst = 0.0
+    for _ in range(300):
+        phi = np.column_stack([50 * rng.uniform(-1, 1, N), rng.uniform(-1, 1, N)])
+        phi_w = np.column_stack([0.5 * phi[:, 0], rng.uniform(-0.5, 0.5, N)])
+        dq = dt * omega + dt**2 * phi_w @ psi
+        omega = omega + dt * phi @ psi
+        step = double_sum_step(sums, phi, phi_w, dq, dt)
+        sums = step["sums"]
+        pred = step["phi"] @ np.r_[psi, 0.0, 0.0] + step["phi"][:, 2] * c1
+        worst = max(worst, np.max(np.abs(pred - step["y"]) / np.maximum(1, np.abs(step["y"]))))
+    assert worst < 1e-9
+
+
+def test_angle_regression_matches_the_plant():
+    """Both per-sample equations of pendulum.rls_angle_regression hold on a swing."""
+    plant = pendulum.plant(u_max=50.0)
+    truth = {"l": 7.0, "m": 2.0}
+    psi = pendulum.params_to_rls(truth)
+    x = np.array([[np.pi - 0.1, 0.0]])
+    rate_err, angle_err = 0.0, 0.0
+    for k in range(200):
+        u = np.array([[50.0 * np.sign(np.sin(0.3 * k) + 1e-9)]])
+        x1 = plant.step(x, u, truth)
+        phi, y, phi_w, dq, w0 = pendulum.rls_angle_regression(x, x1, u, 0.05)
+        rate_err = max(rate_err, abs(float(phi[0] @ psi - y[0])))
+        angle_err = max(angle_err, abs(float(dq[0] / 0.05**2 - w0[0] / 0.05 - phi_w[0] @ psi)))
+        x = x1
+    assert rate_err < 1e-5 and angle_err < 1e-5
+
+
+def test_double_regression_tracks_steps_noise_free():
+    est = fc.ModelEstimator(pendulum, params0={"l": 6.0, "m": 2.5}, regression="double")
+    loop = fc.EstimatorInTheLoop(fc.EnergySwingUp(u_max=50.0), est, u_max=50.0)
+    res = fc.rollout(pendulum.plant(u_max=50.0), loop, {"l": 7.0, "m": 2.0}, [np.pi, 0.0], 200,
+                     schedule={"m": [(2.0, 3.0)], "l": [(4.0, 8.0)]})
+    tt = fc.estimator.time_to_tolerance(res.time[:-1], loop.estimates_array(),
+                                        res.params[:, :-1], (2.0, 4.0))
+    assert np.all(tt[0] <= 1.0)
+    np.testing.assert_allclose(loop.history[-1][0], [8.0, 3.0], rtol=1e-4)
+    assert est.state["theta"].shape == (1, 4)
+
+
+def test_double_regression_needs_the_angle_hook():
+    class NoHook:
+        params_to_rls = staticmethod(pendulum.params_to_rls)
+        rls_regression = staticmethod(pendulum.rls_regression)
+        rls_to_params = staticmethod(pendulum.rls_to_params)
+        default_space = staticmethod(pendulum.default_space)
+
+    with pytest.raises(fc.FerlArgument, match="rls_angle_regression"):
+        fc.ModelEstimator(NoHook(), regression="double")

@@ -14,6 +14,19 @@ at t = 2 s and the length to 8 m at t = 4 s.  The controllers compared are
 All run as one batched :func:`ferl_ctrl.rollout` each over the 20 s episode
 at 50 N m; the result holds the trajectories, the estimates, the swing-up
 success (final 5 s within 0.1 rad) and a figure.
+
+On the paper's scenario every controller succeeds, even the ensemble held at
+its initial guess, so it shows no adaptation.  :func:`run_adaptation` adds a
+family of random time-varying profiles inside ``pendulum.default_space()``
+(:func:`draw_profiles`: l and m each start at a random value, then step or
+ramp once to another at a random time before or during the swing-up),
+batched in one rollout per controller, with Wilson intervals, paired
+bootstrap intervals of the differences and exact McNemar tests; RLS options
+are chosen on validation profiles (their own seed), the rates reported on test
+profiles.  :func:`run_rls_settle` measures the estimation scenario of
+``docs/guide/estimation.rst`` (time to 2 % after each step) on validation and
+test noise seeds.  :func:`reproduce` runs all three and writes
+``docs/results/time-varying/``.
 """
 
 import json
@@ -22,7 +35,10 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-__all__ = ["TimeVaryingConfig", "run_time_varying", "plot_response"]
+__all__ = ["TimeVaryingConfig", "run_time_varying", "plot_response", "AdaptationConfig",
+           "draw_profiles", "ProfileSchedule", "wilson_interval", "mcnemar_exact",
+           "paired_bootstrap_difference", "run_adaptation", "RLSSettleConfig",
+           "run_rls_settle", "reproduce"]
 
 
 @dataclass
@@ -153,3 +169,450 @@ def _write(out, out_dir):
     plt.close(fig)
     with open(os.path.join(out_dir, "time_varying.json"), "w") as fh:
         json.dump({"config": out["config"], "success": out["success"]}, fh, indent=2)
+
+
+# ---------------------------------------------------------------- random profiles
+@dataclass
+class AdaptationConfig:
+    """Random time-varying profiles: which, how many, and the loop settings."""
+
+    n_profiles: int = 500
+    """Profiles per split (validation and test each)."""
+    validation_seed: int = 1
+    """Seed of the validation profiles and their noise (RLS options chosen here)."""
+    test_seed: int = 2
+    """Seed of the test profiles and their noise (the reported rates)."""
+    change_window: tuple = (0.0, 8.0)
+    """Start times of the changes are uniform here (s): before and during the swing-up."""
+    ramp_duration: tuple = (0.5, 4.0)
+    """Durations of the ramps are uniform here (s)."""
+    p_ramp: float = 0.5
+    """Probability that a parameter ramps (else it steps)."""
+    guess: dict = None
+    """Fixed guess and initial RLS estimate (None: the centre of the space)."""
+    rls_candidates: tuple = (("integral", {"regression": "integral"}),
+                             ("double", {"regression": "double"}))
+    """(label, ModelEstimator options) tried on the validation profiles."""
+    forgetting: float = 0.998
+    """RLS forgetting factor."""
+    u_max: float = 50.0
+    """Torque limit (N m)."""
+    steps: int = 400
+    """Samples (20 s)."""
+    agreement_tol: float = 0.5
+    """Agreement threshold as a fraction of the action range (None: off)."""
+    noise_std: tuple = (3.3e-5, 1e-3)
+    """Encoder noise on (theta, omega) seen by the controllers (16-bit encoder)."""
+    n_boot: int = 10_000
+    """Bootstrap resamples of the paired differences."""
+    boot_seed: int = 20240611
+    """Seed of the bootstrap."""
+
+
+def draw_profiles(n, seed, space=None, change_window=(0.0, 8.0), ramp_duration=(0.5, 4.0),
+                  p_ramp=0.5):
+    """Random step/ramp profiles of every parameter inside a parameter space.
+
+    Each parameter of each profile starts at a value uniform in its range and
+    changes once, at a time uniform in ``change_window``, to another value
+    uniform in its range: a step (duration 0) or, with probability ``p_ramp``,
+    a linear ramp of a duration uniform in ``ramp_duration``.  Every value
+    along the way is inside the space (a ramp is a convex combination).
+
+    Parameters
+    ----------
+    n : int
+        Number of profiles.
+    seed : int
+        Seed of the draw.
+    space : ParameterSpace, optional
+        ``pendulum.default_space()`` by default.
+    change_window, ramp_duration : (float, float), optional
+    p_ramp : float, optional
+
+    Returns
+    -------
+    dict
+        ``names``, ``start``, ``end`` (n, d), ``t0`` and ``duration`` (n, d) in s.
+    """
+    from .._validate import positive_int
+    from ..exceptions import FerlValueError
+    from ..models import pendulum
+
+    n = positive_int(n, "n")
+    space = space or pendulum.default_space()
+    lo, hi = np.asarray(space.low, float), np.asarray(space.high, float)
+    (a, b), (ra, rb) = change_window, ramp_duration
+    if not (0.0 <= a <= b and 0.0 < ra <= rb and 0.0 <= p_ramp <= 1.0):
+        raise FerlValueError(f"need 0 <= change_window, 0 < ramp_duration (ordered) and "
+                             f"p_ramp in [0, 1], got {change_window}, {ramp_duration}, "
+                             f"{p_ramp}")
+    rng = np.random.default_rng(seed)
+    d = lo.size
+    start = lo + (hi - lo) * rng.random((n, d))
+    end = lo + (hi - lo) * rng.random((n, d))
+    t0 = a + (b - a) * rng.random((n, d))
+    ramp = rng.random((n, d)) < p_ramp
+    duration = np.where(ramp, ra + (rb - ra) * rng.random((n, d)), 0.0)
+    return {"names": tuple(space.names), "start": start, "end": end, "t0": t0,
+            "duration": duration}
+
+
+class ProfileSchedule:
+    """A :func:`draw_profiles` result as a rollout schedule ``f(t, base)``.
+
+    A step takes its new value from ``t0`` on (inclusive, as a dict schedule);
+    a ramp goes linearly from ``start`` at ``t0`` to ``end`` at ``t0 + duration``.
+
+    Parameters
+    ----------
+    profiles : dict
+        From :func:`draw_profiles`.
+    """
+
+    def __init__(self, profiles):
+        self.profiles = profiles
+
+    def __call__(self, t, base=None):
+        pr = self.profiles
+        dur = pr["duration"]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            frac = np.where(dur > 0, (t - pr["t0"]) / np.where(dur > 0, dur, 1.0),
+                            np.where(t >= pr["t0"], 1.0, 0.0))
+        frac = np.clip(frac, 0.0, 1.0)
+        return pr["start"] + (pr["end"] - pr["start"]) * frac
+
+
+def wilson_interval(k, n, level=0.95):
+    """Wilson score interval of a binomial rate k / n.
+
+    .. math::
+
+        \\frac{\\hat p + z^2/2n \\pm z\\sqrt{\\hat p(1-\\hat p)/n + z^2/4n^2}}{1 + z^2/n}
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and trials (n >= 1).
+    level : float, optional
+
+    Returns
+    -------
+    (float, float)
+    """
+    from scipy.stats import norm
+
+    z = float(norm.ppf(0.5 + level / 2))
+    p = k / n
+    den = 1.0 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return float(max(0.0, mid - half)), float(min(1.0, mid + half))
+
+
+def mcnemar_exact(a, b):
+    """Exact McNemar test of paired successes ``a`` and ``b`` (bool arrays).
+
+    Returns
+    -------
+    dict
+        ``a_only`` (a succeeded, b failed), ``b_only`` and the two-sided exact
+        p value (binomial test of ``a_only`` out of the discordant pairs at 1/2;
+        1.0 without discordant pairs).
+    """
+    from scipy.stats import binomtest
+
+    a, b = np.asarray(a, bool), np.asarray(b, bool)
+    n10, n01 = int(np.sum(a & ~b)), int(np.sum(~a & b))
+    p = 1.0 if n10 + n01 == 0 else float(binomtest(n10, n10 + n01, 0.5).pvalue)
+    return {"a_only": n10, "b_only": n01, "p": p}
+
+
+def paired_bootstrap_difference(a, b, n_boot=10_000, seed=20240611, level=0.95):
+    """Difference of success rates a - b with a paired percentile bootstrap interval.
+
+    Profiles are resampled with replacement (the same index for both methods).
+
+    Returns
+    -------
+    dict
+        ``diff``, ``lo``, ``hi``.
+    """
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, a.size, size=(n_boot, a.size))
+    d = (a[idx] - b[idx]).mean(axis=1)
+    q = np.quantile(d, [0.5 - level / 2, 0.5 + level / 2])
+    return {"diff": float(a.mean() - b.mean()), "lo": float(q[0]), "hi": float(q[1])}
+
+
+def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_options,
+                         methods):
+    """Success (N,) of each named method on the profiles (one rollout each)."""
+    from ..baselines import EnergySwingUp
+    from ..ensemble import FuzzyEnsemble
+    from ..estimator import EstimatorInTheLoop, ModelEstimator
+    from ..metrics import swingup_success
+    from ..models import pendulum
+    from ..sim import rollout
+
+    plant = pendulum.plant(u_max=cfg.u_max)
+    n = profiles["start"].shape[0]
+    space = pendulum.default_space()
+    guess = cfg.guess or dict(zip(space.names, 0.5 * (np.asarray(space.low, float)
+                                                      + np.asarray(space.high, float))))
+    fixed = np.tile([guess[k] for k in plant.param_names], (n, 1))
+    units = "range" if cfg.agreement_tol is not None else "action"
+
+    def ens():
+        return FuzzyEnsemble(bank, partition, fusion="fcm", agreement_tol=cfg.agreement_tol,
+                             agreement_units=units, check_centers=False, param_names=plant)
+
+    def est():
+        return ModelEstimator(pendulum, n_batch=n, forgetting=cfg.forgetting, params0=guess,
+                              u_max=cfg.u_max, **rls_options)
+
+    def build(name):
+        if name == "ferl+rls":
+            return EstimatorInTheLoop(ens(), est(), u_max=cfg.u_max)
+        if name == "ferl (fixed guess)":
+            e = ens()
+            return lambda x, psi: e(x, fixed)
+        if name == "ferl (true params)":
+            return ens()
+        if name == "dr":
+            return lambda x, psi: dr_policy(x)
+        if name == "oracle+rls":
+            return EstimatorInTheLoop(EnergySwingUp(u_max=cfg.u_max), est(), u_max=cfg.u_max)
+        if name == "oracle (true params)":
+            return EnergySwingUp(u_max=cfg.u_max)
+        raise KeyError(name)
+
+    sched = ProfileSchedule(profiles)
+    x0 = np.tile([np.pi, 0.0], (n, 1))
+    out = {}
+    for name in methods:
+        res = rollout(plant, build(name), profiles["start"], x0, cfg.steps, schedule=sched,
+                      noise_std=cfg.noise_std, seed=seed)
+        out[name] = np.asarray(swingup_success(res), bool)
+    return out
+
+
+METHODS = ("ferl+rls", "ferl (fixed guess)", "ferl (true params)", "dr", "oracle+rls",
+           "oracle (true params)")
+"""Controllers of :func:`run_adaptation` (``dr`` only with a DR policy)."""
+
+
+def run_adaptation(config=None, bank=None, partition=None, dr_policy=None, out_dir=None):
+    """Random time-varying profiles: does scheduling on RLS estimates pay?
+
+    Protocol: each RLS candidate of ``config.rls_candidates`` runs FERL + RLS on
+    the validation profiles (``validation_seed``); the best success rate (first
+    on ties) is chosen; then every controller runs on the test profiles
+    (``test_seed``, other profiles and other noise).  Rates carry 95 % Wilson
+    intervals; FERL + RLS is compared, paired by profile, with the fixed guess
+    and with the true parameters (difference with a paired bootstrap interval,
+    exact McNemar p value).
+
+    Parameters
+    ----------
+    config : AdaptationConfig, optional
+    bank : PolicyBank
+        The ensemble's policies (an argument: re-run with any bank).
+    partition : FuzzyPartition
+    dr_policy : Policy, optional
+    out_dir : str, optional
+        Writes ``adaptation.json`` and ``adaptation.png``.
+
+    Returns
+    -------
+    dict
+        ``validation``, ``chosen``, ``test`` (rates, intervals, comparisons) and
+        ``success`` (the test successes per method, (N,) bool arrays).
+    """
+    from ..exceptions import FerlArgument
+
+    if bank is None or partition is None:
+        raise FerlArgument("run_adaptation needs a bank and its partition")
+    cfg = config or AdaptationConfig()
+    draw = dict(change_window=cfg.change_window, ramp_duration=cfg.ramp_duration,
+                p_ramp=cfg.p_ramp)
+    val = draw_profiles(cfg.n_profiles, cfg.validation_seed, **draw)
+    validation = {}
+    for label, opts in cfg.rls_candidates:
+        ok = _adaptation_rollouts(cfg, bank, partition, dr_policy, val, cfg.validation_seed,
+                                  dict(opts), ("ferl+rls",))["ferl+rls"]
+        validation[label] = float(ok.mean())
+    chosen = max(validation, key=lambda k: (validation[k], -list(validation).index(k)))
+    opts = dict(dict(cfg.rls_candidates)[chosen])
+    test = draw_profiles(cfg.n_profiles, cfg.test_seed, **draw)
+    methods = [m for m in METHODS if m != "dr" or dr_policy is not None]
+    succ = _adaptation_rollouts(cfg, bank, partition, dr_policy, test, cfg.test_seed, opts,
+                                methods)
+    n = cfg.n_profiles
+    rates = {}
+    for name, ok in succ.items():
+        lo, hi = wilson_interval(int(ok.sum()), n)
+        rates[name] = {"rate": float(ok.mean()), "successes": int(ok.sum()), "lo": lo,
+                       "hi": hi}
+    paired = {}
+    for other in ("ferl (fixed guess)", "ferl (true params)"):
+        d = paired_bootstrap_difference(succ["ferl+rls"], succ[other], cfg.n_boot,
+                                        cfg.boot_seed)
+        paired[f"ferl+rls - {other}"] = {**d, "mcnemar": mcnemar_exact(succ["ferl+rls"],
+                                                                       succ[other])}
+    r = {k: v["rate"] for k, v in rates.items()}
+    goals = {"ferl+rls >= 99 %": r["ferl+rls"] >= 0.99,
+             "within 0.5 pp of true params": r["ferl+rls"] >= r["ferl (true params)"] - 0.005,
+             ">= 20 pp above fixed guess": r["ferl+rls"] >= r["ferl (fixed guess)"] + 0.20}
+    out = {"config": asdict(cfg), "interval": "Wilson score, 95 %",
+           "paired": "paired percentile bootstrap over profiles (95 %) and exact McNemar",
+           "validation": validation, "chosen": chosen, "test": {"n": n, "rates": rates,
+                                                                "paired": paired},
+           "goals": goals, "success": succ}
+    if out_dir is not None:
+        _write_adaptation(out, out_dir)
+    return out
+
+
+def _write_adaptation(out, out_dir):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(out_dir, exist_ok=True)
+    rates = out["test"]["rates"]
+    names = list(rates)
+    r = np.array([rates[k]["rate"] for k in names]) * 100
+    err = np.array([[rates[k]["rate"] - rates[k]["lo"], rates[k]["hi"] - rates[k]["rate"]]
+                    for k in names]).T * 100
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.barh(names, r, xerr=err, color="C0", capsize=3)
+    for i, v in enumerate(r):
+        ax.text(1, i, f"{v:.1f} %", va="center", color="w", fontsize=8)
+    ax.set_xlim(0, 100)
+    ax.invert_yaxis()
+    ax.set_xlabel(f"swing-up success on {out['test']['n']} random profiles (%, 95 % Wilson)")
+    fig.tight_layout()
+    fig.savefig(os.path.join(out_dir, "adaptation.png"), dpi=120)
+    plt.close(fig)
+    with open(os.path.join(out_dir, "adaptation.json"), "w") as fh:
+        json.dump({k: v for k, v in out.items() if k != "success"}, fh, indent=2)
+
+
+# ---------------------------------------------------------------- RLS settle time
+@dataclass
+class RLSSettleConfig:
+    """The estimation scenario of ``docs/guide/estimation.rst`` over noise seeds."""
+
+    n_seeds: int = 10
+    """Noise realisations per case (one batched rollout)."""
+    validation_seed: int = 101
+    """Seed of the validation noise (options chosen here)."""
+    test_seed: int = 1
+    """Seed of the test noise (the reported medians; the docs table's seed)."""
+    noises: tuple = (("noise-free", None), ("16-bit", (3.3e-5, 1e-3)),
+                     ("12-bit", (4.4e-4, 1e-2)))
+    """(label, (sigma_theta, sigma_omega)) encoder noises."""
+    estimators: tuple = (
+        ("plain RLS (paper, difference)", {"change_detection": False,
+                                           "regression": "difference"}),
+        ("change detection, difference", {"regression": "difference"}),
+        ("change detection, integral", {"regression": "integral"}),
+        ("change detection, double", {"regression": "double"}),
+    )
+    """(label, ModelEstimator options)."""
+    t_end: float = 10.0
+    """Length of the run (s)."""
+
+
+def _settle(opts, noise, seed, n, t_end):
+    from ..baselines import EnergySwingUp
+    from ..estimator import EstimatorInTheLoop, ModelEstimator, time_to_tolerance
+    from ..models import pendulum
+    from ..sim import rollout
+
+    dt = 0.05
+    est = ModelEstimator(pendulum, n_batch=n, forgetting=0.998, params0={"l": 6.0, "m": 2.5},
+                         dt=dt, **opts)
+    loop = EstimatorInTheLoop(EnergySwingUp(u_max=50.0, dt=dt), est, u_max=50.0)
+    res = rollout(pendulum.plant(u_max=50.0), loop, {"l": 7.0, "m": 2.0},
+                  np.tile([np.pi, 0.0], (n, 1)), int(round(t_end / dt)), dt=dt,
+                  schedule={"m": [(2.0, 3.0)], "l": [(4.0, 8.0)]},
+                  noise_std=None if noise is None else list(noise), seed=seed)
+    return time_to_tolerance(res.time[:-1], loop.estimates_array(), res.params[:, :-1],
+                             (2.0, 4.0))
+
+
+def run_rls_settle(config=None, out_dir=None):
+    """Seconds to within 2 % after the mass and the length step, per estimator.
+
+    Returns
+    -------
+    dict
+        ``{split: {noise: {estimator: {"median": [m, l], "worst": [m, l]}}}}``
+        for ``validation`` and ``test``, seconds after the m and the l step
+        (None: never within 2 % before the next step or the end).
+    """
+    cfg = config or RLSSettleConfig()
+    out = {"config": asdict(cfg)}
+    for split, seed in (("validation", cfg.validation_seed), ("test", cfg.test_seed)):
+        out[split] = {}
+        for noise_name, noise in cfg.noises:
+            row = out[split][noise_name] = {}
+            for label, opts in cfg.estimators:
+                tt = _settle(dict(opts), noise, seed, cfg.n_seeds, cfg.t_end)
+                row[label] = {"median": _seconds(np.median(tt, axis=0)),
+                              "worst": _seconds(np.max(tt, axis=0))}
+    if out_dir is not None:
+        os.makedirs(out_dir, exist_ok=True)
+        with open(os.path.join(out_dir, "rls_settle.json"), "w") as fh:
+            json.dump(out, fh, indent=2, default=str)
+    return out
+
+
+def _seconds(values):
+    """Times rounded to 1 ms; None (JSON null) for never (inf)."""
+    return [round(float(v), 3) if np.isfinite(v) else None for v in values]
+
+
+def reproduce(out_dir="docs/results/time-varying", bank="pendulum-c10"):
+    """Run the paper's scenario, the random profiles and the RLS settle times.
+
+    Parameters
+    ----------
+    out_dir : str, optional
+        Where the JSON files and figures go.
+    bank : str or Pretrained, optional
+        A shipped bank's name or a loaded :class:`ferl_ctrl.pretrained.Pretrained`.
+
+    Returns
+    -------
+    dict
+        ``scenario``, ``adaptation`` and ``settle`` results.
+    """
+    from .. import pretrained
+
+    pre = pretrained.load(bank) if isinstance(bank, str) else bank
+    dr = pretrained.load("pendulum-dr").bank[0]
+    scen = run_time_varying(pre.bank, pre.partition, dr, out_dir=out_dir)
+    adapt = run_adaptation(AdaptationConfig(), pre.bank, pre.partition, dr, out_dir=out_dir)
+    settle = run_rls_settle(out_dir=out_dir)
+    return {"scenario": scen, "adaptation": adapt, "settle": settle}
+
+
+def main(argv=None):
+    """``python -m ferl_ctrl.experiments.time_varying [out_dir] [bank]``."""
+    import sys
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    res = reproduce(*args)
+    print(json.dumps({"scenario": res["scenario"]["success"],
+                      "adaptation": res["adaptation"]["test"]["rates"],
+                      "chosen": res["adaptation"]["chosen"],
+                      "goals": res["adaptation"]["goals"]}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
