@@ -77,7 +77,7 @@ def _rest_then_steps(regression, steps=(("m", 2.5), ("l", 8.0), ("m", 1.5), ("l"
     return np.array(errors), checks, bound, est
 
 
-@pytest.mark.parametrize("regression", ["difference", "integral"])
+@pytest.mark.parametrize("regression", ["difference", "integral", "double"])
 def test_noise_free_rest_then_steps_keeps_P_positive_definite(regression):
     errors, checks, bound, est = _rest_then_steps(regression)
     assert checks["nonfinite"] == 0
@@ -245,7 +245,7 @@ def _bad_inputs():
         (lambda: fc.ModelEstimator(pendulum, dt="a"), fc.FerlArgument, ["dt", "real number"]),
         (lambda: fc.ModelEstimator(pendulum, dt=np.nan), fc.FerlValueError, ["dt", "> 0"]),
         (lambda: fc.ModelEstimator(pendulum, regression=3), fc.FerlArgument,
-         ["regression", "'integral' or 'difference'"]),
+         ["regression", "'integral', 'difference' or 'double'"]),
         (lambda: fc.ModelEstimator(pendulum, param_bounds={"l": (5, 1), "m": (1, 2)}),
          fc.FerlValueError, ["param_bounds", "lo <= hi"]),
         (lambda: est.reset(theta0=[1, 2, 3]), fc.FerlDimension, ["theta0", "(2,)"]),
