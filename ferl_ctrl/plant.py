@@ -562,7 +562,8 @@ class Plant:
         The discrete loop: sampled plant and a discrete LQR at the agent rate.
 
         >>> p = {"l": 7.0, "m": 1.0}
-        >>> K, _, _ = ct.dlqr(plant.linearize([0, 0], [0], p, dt=plant.dt), np.eye(2), 1e-4)
+        >>> sysd = plant.linearize([0, 0], [0], p, dt=plant.dt)
+        >>> K, _, _ = ct.dlqr(sysd, np.diag([10.0, 1.0]), 1e-4)
         >>> ctrl = ct.nlsys(None, lambda t, x, u, prm: -K @ u, inputs=["theta", "omega"],
         ...                 outputs=["u"], dt=plant.dt, name="lqr")
         >>> loop = ct.interconnect([plant.to_iosys(params=p), ctrl], inputs=[],

@@ -96,13 +96,70 @@ class RolloutResult:
             out[n] = self.params[i, :, j]
         return out
 
+    def _plant_index(self, i):
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)) or \
+                not -self.n <= i < self.n:
+            raise FerlValueError(f"plant index i must be an integer in [0, {self.n}) (the "
+                                 f"rollout has {self.n} plants), got {i!r}")
+        return int(i) % self.n
+
     def to_pandas(self, i=0):
-        """Plant ``i`` as a ``pandas.DataFrame`` indexed by time (needs pandas)."""
+        """Plant ``i`` as a ``pandas.DataFrame`` indexed by time.
+
+        Columns are :meth:`trajectory`'s (states, inputs padded with NaN,
+        parameters).  Needs pandas: ``pip install "ferl_ctrl[pandas]"``.
+        """
         from .exceptions import require
 
-        pd = require("pandas", "dev")
-        data = self.trajectory(i)
-        return pd.DataFrame(data).set_index("time")
+        i = self._plant_index(i)
+        pd = require("pandas", "pandas")
+        return pd.DataFrame(self.trajectory(i)).set_index("time")
+
+    def to_response(self, i=0):
+        """Plant ``i`` as a ``ct.TimeResponseData`` (python-control's response).
+
+        The response of the closed loop as python-control reports it:
+        ``time``; ``outputs`` and ``states`` the plant states (labels
+        :attr:`state_names`); ``inputs`` the actions (labels
+        :attr:`input_names`), one sample fewer than the states, padded with
+        NaN at the final time; ``params`` the parameters in force at t = 0
+        (the whole schedule is in :meth:`trajectory`).  So ``.plot()`` and
+        ``.to_pandas()`` (pandas needed) work as for
+        ``ct.input_output_response``.
+
+        Parameters
+        ----------
+        i : int, optional
+            Which plant of the batch.
+
+        Returns
+        -------
+        control.TimeResponseData
+
+        Examples
+        --------
+        >>> import numpy as np, ferl_ctrl as fc
+        >>> from ferl_ctrl.models import pendulum
+        >>> res = fc.rollout(pendulum.plant(), lambda x, psi: (-x @ [300.0, 150.0])[:, None],
+        ...                  [[7.0, 1.0], [6.0, 2.0]], [0.2, 0.0], steps=100)
+        >>> resp = res.to_response(1)
+        >>> resp.output_labels, resp.input_labels, resp.outputs.shape, resp.params
+        (['theta', 'omega'], ['u'], (2, 101), {'l': 6.0, 'm': 2.0})
+        >>> bool(np.array_equal(resp.states.T, res.states[1]))
+        True
+        """
+        import control as ct
+
+        i = self._plant_index(i)
+        states = self.states[i].T
+        inputs = np.concatenate([self.actions[i].T, np.full((len(self.input_names), 1), np.nan)],
+                                axis=1)
+        params = dict(zip(self.param_names, self.params[i, 0].tolist()))
+        return ct.TimeResponseData(self.time, states.copy(), states=states.copy(), inputs=inputs,
+                                   output_labels=list(self.state_names),
+                                   state_labels=list(self.state_names),
+                                   input_labels=list(self.input_names),
+                                   sysname=f"rollout[{i}]", params=params)
 
 
 def evaluate_schedule(schedule, t, base):
