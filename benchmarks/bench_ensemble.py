@@ -17,12 +17,31 @@ in one run (median of ``--repeat``):
   blocks for a few plants, extrapolated to 1600.
 
     python benchmarks/bench_ensemble.py --out benchmarks/results/bench_ensemble.json
+
+``--block`` measures the python-control block and the thread choice instead,
+on the shipped bank ``pendulum-c10`` (K = 10, MLPs 3-200-100-1), side by side
+(medians of interleaved rounds):
+
+* ``ct_loop``: ``ct.input_output_response`` of plant + ensemble block, 400
+  steps, against the same loop with ONE numpy MLP of the same size as a plain
+  ``ct.nlsys`` (goal: ratio <= 2);
+* ``contention``: with one busy process started by the benchmark, default
+  torch threads against one thread, for the ct loop and the 1600-plant x
+  400-step rollout (goal: default never more than 1.1x slower);
+* ``rollout``: the 1600 x 400 x K = 10 rollout in float32 and bfloat16 against
+  the float32 (and bfloat16) matmul limit of the same shapes, and the failure
+  rates (final offset > 0.1 rad, the paper's FERL with agreement 0.5 of the
+  range) of float32, bfloat16 and float64 over the grid.
+
+    python benchmarks/bench_ensemble.py --block --out benchmarks/results/bench_ensemble_block.json
 """
 
 import argparse
 import json
 import os
 import platform
+import subprocess
+import sys
 import time
 
 import control as ct
@@ -93,9 +112,159 @@ def _naive_bmm(bank, xs, steps):
     return run
 
 
+def _mlp_block(pol, plant):
+    """One numpy float64 MLP as a plain ct.nlsys (the comparison for the ensemble block)."""
+    W, b, u_max = pol.weights64, pol.biases64, float(pol.u_max[0])
+
+    def out(t, x, u, prm):
+        u = np.asarray(u, dtype=float)
+        h = np.array([np.cos(u[0]), np.sin(u[0]), u[1]])
+        for i in range(len(W) - 1):
+            h = np.maximum(W[i] @ h + b[i], 0.0)
+        return u_max * np.tanh(W[-1] @ h + b[-1])
+
+    return ct.nlsys(None, out, inputs=list(plant.state_names), outputs=list(plant.input_names),
+                    dt=plant.dt, name="mlp")
+
+
+def _rounds(runs, repeat):
+    """Interleaved rounds (one warm-up): name -> {median_s, times_s}."""
+    for fn in runs.values():
+        fn()
+    times = {name: [] for name in runs}
+    for _ in range(repeat):
+        for name, fn in runs.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+    return {name: {"median_s": float(np.median(ts)), "times_s": [round(t, 4) for t in ts]}
+            for name, ts in times.items()}
+
+
+def _with_threads(n, fn):
+    def run():
+        old = torch.get_num_threads()
+        torch.set_num_threads(n)
+        try:
+            return fn()
+        finally:
+            torch.set_num_threads(old)
+    return run
+
+
+def _limit_bf16(k, n, steps):
+    """Inner 200 x 100 layers in bfloat16, the rest in float32 (precision='bfloat16')."""
+    w0, o, c0 = torch.randn(k * SIZES[1], SIZES[0]), torch.randn(SIZES[0], n), \
+        torch.empty(k * SIZES[1], n)
+    w1, h1, c1 = torch.randn(k, SIZES[2], SIZES[1]).bfloat16(), \
+        torch.randn(k, SIZES[1], n).bfloat16(), torch.empty(k, SIZES[2], n, dtype=torch.bfloat16)
+    w2, h2, c2 = torch.randn(k, SIZES[3], SIZES[2]), torch.randn(k, SIZES[2], n), \
+        torch.empty(k, SIZES[3], n)
+
+    def run():
+        with torch.inference_mode():
+            for _ in range(steps):
+                torch.mm(w0, o, out=c0)
+                torch.bmm(w1, h1, out=c1)
+                torch.bmm(w2, h2, out=c2)
+    return run
+
+
+def block_main(args):
+    """The python-control block, thread choice under contention, precisions."""
+    from ferl_ctrl.metrics import final_offset
+
+    plant = pendulum.plant(u_max=50.0)
+    pre = fc.pretrained.load("pendulum-c10")
+    k = len(pre.bank)
+    default_threads = torch.get_num_threads()
+    out = {"machine": platform.platform(), "cpu_count": os.cpu_count(),
+           "torch": torch.__version__, "control": ct.__version__,
+           "torch_threads_default": default_threads, "loadavg_start": os.getloadavg(),
+           "bank": "pendulum-c10", "K": k, "repeat": args.repeat}
+    psi1 = {"l": 7.0, "m": 1.5}
+    T = np.arange(args.steps + 1) * plant.dt
+
+    def ens_for(precision="float32"):
+        return fc.FuzzyEnsemble(pre.bank, pre.partition, fusion="fcm", agreement_tol=0.5,
+                                agreement_units="range", check_centers=False,
+                                param_names=plant, precision=precision)
+
+    loops = {"ensemble_block": ct.interconnect(
+        [plant.to_iosys(), fc.create_ensemble_iosystem(ens_for(), plant, scheduling="fixed")],
+        inputs=[], outputs=["theta"]),
+        "one_mlp_block": ct.interconnect([plant.to_iosys(), _mlp_block(pre.bank[0], plant)],
+                                         inputs=[], outputs=["theta"])}
+
+    def ct_run(loop):
+        return lambda: ct.input_output_response(loop, T, 0, [np.pi, 0.0], params=psi1)
+
+    # (a) the ct loop, quiet(er) machine
+    res = _rounds({n: ct_run(lp) for n, lp in loops.items()}, args.ct_repeat)
+    res["ratio_median"] = res["ensemble_block"]["median_s"] / res["one_mlp_block"]["median_s"]
+    out["ct_loop"] = res
+    print(f"(a) ct loop: ensemble {res['ensemble_block']['median_s']:.3f} s, one MLP "
+          f"{res['one_mlp_block']['median_s']:.3f} s, ratio {res['ratio_median']:.2f}", flush=True)
+
+    psi = plant.default_space.grid(40)
+    n = psi.shape[0]
+    x0 = np.tile([np.pi, 0.0], (n, 1))
+    ens32, ensbf, ens64 = ens_for("float32"), ens_for("bfloat16"), ens_for("float64")
+
+    def roll(ens):
+        return lambda: fc.rollout(plant, ens, psi, x0, args.steps)
+
+    # (c) rollout vs the matmul limit, precisions, failure rates
+    res = _rounds({"limit_float32": _limit(k, n, args.steps),
+                   "limit_bfloat16": _limit_bf16(k, n, args.steps),
+                   "rollout_float32": roll(ens32), "rollout_bfloat16": roll(ensbf)}, args.repeat)
+    for p_ in ("float32", "bfloat16"):
+        res[f"ratio_rollout_{p_}_to_limit_float32"] = \
+            res[f"rollout_{p_}"]["median_s"] / res["limit_float32"]["median_s"]
+    res["ratio_bfloat16_to_float32"] = \
+        res["rollout_bfloat16"]["median_s"] / res["rollout_float32"]["median_s"]
+    fail = {}
+    for p_, ens in (("float32", ens32), ("bfloat16", ensbf), ("float64", ens64)):
+        off = final_offset(fc.rollout(plant, ens, psi, x0, args.steps), hold=5.0)
+        fail[p_] = float(np.mean(~(off <= 0.1)))
+    res["failure_rate"] = fail
+    res["failure_pp_bfloat16_minus_float32"] = 100 * (fail["bfloat16"] - fail["float32"])
+    res["failure_pp_float32_minus_float64"] = 100 * (fail["float32"] - fail["float64"])
+    out["rollout"] = res
+    print(f"(c) rollout f32 {res['rollout_float32']['median_s']:.2f} s "
+          f"({res['ratio_rollout_float32_to_limit_float32']:.2f}x limit), bf16 "
+          f"{res['rollout_bfloat16']['median_s']:.2f} s; failures {fail}", flush=True)
+
+    # (b) one competing busy process, default threads vs one thread
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.5)
+        ct_loop = ct_run(loops["ensemble_block"])
+        res = _rounds({"ct_loop_default": ct_loop, "ct_loop_1thread": _with_threads(1, ct_loop),
+                       "rollout_default": roll(ens32),
+                       "rollout_1thread": _with_threads(1, roll(ens32))}, args.repeat)
+    finally:
+        busy.kill()
+        busy.wait()
+    for what in ("ct_loop", "rollout"):
+        res[f"ratio_{what}_default_to_1thread"] = \
+            res[f"{what}_default"]["median_s"] / res[f"{what}_1thread"]["median_s"]
+    out["contention"] = res
+    print(f"(b) busy neighbour: ct loop default/1 thread "
+          f"{res['ratio_ct_loop_default_to_1thread']:.2f}, rollout "
+          f"{res['ratio_rollout_default_to_1thread']:.2f}", flush=True)
+    out["loadavg_end"] = os.getloadavg()
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump(out, f, indent=1)
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--out", default="benchmarks/results/bench_ensemble.json")
+    ap.add_argument("--out", default=None)
+    ap.add_argument("--block", action="store_true",
+                    help="measure the python-control block, threads and precisions")
+    ap.add_argument("--ct-repeat", type=int, default=5, help="rounds of the ct loop (--block)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--threads", type=int, default=2)
@@ -108,6 +277,10 @@ def main():
     ap.add_argument("--agreement-tol", type=float, default=0.2,
                     help="agreement tolerance as a fraction of the action range")
     args = ap.parse_args()
+    if args.block:
+        args.out = args.out or "benchmarks/results/bench_ensemble_block.json"
+        return block_main(args)
+    args.out = args.out or "benchmarks/results/bench_ensemble.json"
     torch.set_num_threads(args.threads)
 
     plant = pendulum.plant(u_max=50.0)

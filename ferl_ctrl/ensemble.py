@@ -449,12 +449,12 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
         else:
             pv = np.array([prm.get(k, sys_params[k]) for k in pnames], dtype=float)
         key = u.tobytes() + pv.tobytes()
-        y = cache.get(key)
+        y = cache.pop(key, None)
         if y is None:
             y = ensemble._block_output(u[:n_x], dict(zip(pnames, pv)))
             if len(cache) >= _CACHE_SIZE:
-                del cache[next(iter(cache))]           # first in, first out
-            cache[key] = y
+                del cache[next(iter(cache))]           # the least recently used
+        cache[key] = y
         return y.copy()
 
     def jacobian(u0, prm):
