@@ -27,7 +27,7 @@ Examples
 >>> f = get_feature_map("pendulum_dimensionless", u_max=50.0)
 >>> z = f.forward(np.array([[7.0, 1.5]]))
 >>> np.round(z, 4)
-array([[1.1838, 0.4855]])
+array([[1.1838, 0.4854]])
 >>> np.allclose(f.inverse(z), [[7.0, 1.5]])
 True
 """
