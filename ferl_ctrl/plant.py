@@ -169,8 +169,7 @@ class Plant:
                 f"constants {clash} cannot be attribute names (identifiers, no leading "
                 "underscore, not a Plant method or property)"
             )
-        self.constants = MappingProxyType(constants)
-        """Named model constants (read-only), also readable as attributes."""
+        self._constants = constants
         if input_bounds is None:
             lo, hi = np.full(n_u, -np.inf), np.full(n_u, np.inf)
         else:
@@ -208,13 +207,18 @@ class Plant:
 
     def __getattr__(self, name):
         # only called when normal lookup fails: model constants as attributes
-        constants = self.__dict__.get("constants")
+        constants = self.__dict__.get("_constants")
         if constants is not None and not name.startswith("_") and name in constants:
             return constants[name]
         raise AttributeError(f"{type(self).__name__} {self.__dict__.get('name', '')!r} has no "
                              f"attribute {name!r}")
 
     # ------------------------------------------------------------------ helpers
+    @property
+    def constants(self):
+        """Named model constants (read-only mapping), also readable as attributes."""
+        return MappingProxyType(self._constants)
+
     @property
     def n_states(self):
         """Number of states."""
