@@ -184,6 +184,7 @@ class FuzzyEnsemble:
             self._check_centers()
         self._hull = _Hull(partition.normalized_centers) if self.fusion == "hull" else None
         self._cache = (None, None)
+        self._block_w = (None, None)      # weights of the block's last parameters
         self._abuf = None
         self.record = bool(record)
         self.agreement_log = []
@@ -303,7 +304,7 @@ class FuzzyEnsemble:
 
     def _combine(self, xb, w, precision):
         """Fused actions from checked states (N, n_x) and weights (N, K)."""
-        a = self.bank.act(xb, precision)
+        a = self.bank._act64(xb) if precision == "exact" else self.bank.act(xb, precision)
         kept = anchor = None
         wk = w
         if self._tol is not None:
@@ -362,8 +363,10 @@ class FuzzyEnsemble:
         """One plant in float64: actions (n_act,) from x (n_x,), psi dict by name."""
         if not np.all(np.isfinite(x)):
             raise FerlValueError(f"states must be finite, got {_show(x)}")
-        w = self._weights(self._psi(psi))
-        return self._combine(x[None], w, "float64")[0][0]
+        key = tuple(psi.items())
+        if self._block_w[0] != key:
+            self._block_w = (key, self._weights(self._psi(psi)))
+        return self._combine(x[None], self._block_w[1], "exact")[0][0]
 
     def __repr__(self):
         return (f"FuzzyEnsemble(K={len(self.bank)}, fusion={self.fusion!r}, "

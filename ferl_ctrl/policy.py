@@ -714,6 +714,24 @@ class PolicyBank:
             )
         return out.copy()
 
+    def _act64(self, xb):
+        """``act(xb, "float64")`` without the input checks (xb: finite (N, n_x) float)."""
+        if any(kind == "single" for kind, *_ in self._groups):
+            return self.act(xb, "float64")
+        out = np.empty((len(self.policies), xb.shape[0], self.n_act))
+        obs_cache = {}
+        for kind, idx, obs_name, impl in self._groups:
+            obs = obs_cache.get(obs_name)
+            if obs is None:
+                obs = obs_cache[obs_name] = observe(obs_name, xb)
+            if kind == "mlp" and obs.shape[1] == impl.n_in:
+                out[idx] = impl._act64(obs)
+            else:
+                return self.act(xb, "float64")          # linear, or a width error: the full path
+        if not np.isfinite(out).all():
+            return self.act(xb, "float64")              # overflow: redo and report there
+        return out
+
     def jacobians(self, x):
         """Per-policy Jacobians du/dx at one state, shape (K, n_act, n_x)."""
         return np.stack([p.jacobian(x) for p in self.policies])

@@ -152,7 +152,7 @@ def test_block_evaluates_once_per_sample_and_equals_uncached(plant, part, bank, 
         outs.append(ct.input_output_response(loop, T, 0, [2.5, 0.0], params=P).outputs)
     np.testing.assert_array_equal(outs[0], outs[1])          # identical, not just close
     # one evaluation per sample (+ python-control's zero-input probe, once)
-    assert len(calls) == steps + 2 and set(calls) == {"float64"}
+    assert len(calls) == steps + 2 and set(calls) == {"exact"}
     # rollout in float64 is the same trajectory
     res = fc.rollout(plant, e64, P, [2.5, 0.0], steps)
     np.testing.assert_allclose(outs[0][:2].T, res.states[0], atol=1e-9, rtol=0)
