@@ -255,7 +255,8 @@ class FuzzyEnsemble:
     def _agree(self, a, w):
         """Kept mask (N, K) and anchor (N,) from actions a (K, N, n_act), weights (N, K).
 
-        Differences are formed in float32 (the policies' precision).  Plants
+        Differences are formed in float32 whatever the evaluation precision,
+        so float32, float64 and bfloat16 actions are compared alike.  Plants
         whose K actions all lie within tol of each other are settled by one
         pass (everything agrees: all positive weights kept); only the others
         get the pairwise (K, K) test, in preallocated buffers, with no Python
@@ -377,6 +378,27 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
                              inputs=None, outputs=None, params=None, states=None, **kwargs):
     """The ensemble as a static discrete ``ct.NonlinearIOSystem``.
 
+    The block is made for python-control's one-trajectory loop:
+
+    * it evaluates in **float64** (numpy, one plant, no torch threads), so
+      ``ct.linearize`` and ``ct.find_operating_point`` see a smooth map, and
+      its own ``linearize`` takes du/dx from autograd (exact; the scheduling
+      inputs by python-control's differences);
+    * it evaluates **once per distinct input**: python-control calls an
+      output function several times per sample (about 6 in a plant +
+      controller loop, one of them with zero inputs); the block is a pure
+      function of its inputs and parameters (static, time-invariant), so the
+      last few distinct ``(u, params)`` and their outputs are remembered
+      (least recently used first out) and a changed input or parameter is
+      always recomputed.  An ensemble changed after the block was made may
+      still answer from this memory for inputs already seen: make a new
+      block.
+
+    ``fc.rollout`` of the ensemble with ``precision="float64"`` gives the same
+    trajectory as ``ct.input_output_response`` of this block; with the
+    default float32 the actions agree to about 1e-6 relative (long
+    swing-up trajectories may then drift apart).
+
     Parameters
     ----------
     ensemble : FuzzyEnsemble
@@ -401,6 +423,7 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
     Returns
     -------
     control.NonlinearIOSystem
+        (A subclass whose ``linearize`` is exact in the state inputs.)
 
     Examples
     --------
@@ -535,7 +558,8 @@ def linearize_closed_loop(plant, controller, x_eq, params, u_eq=None, dt=None):
     -------
     sys : control.StateSpace
         Discrete closed loop; input: an additive disturbance at the plant
-        input; outputs: the states.
+        input; outputs: the states.  Exact: CasADi's Jacobian of the sampled
+        plant and the float64 autograd Jacobian of learned policies.
     eigenvalues : ndarray
         Closed-loop poles (stable when all lie inside the unit circle).
 
@@ -555,7 +579,9 @@ def linearize_closed_loop(plant, controller, x_eq, params, u_eq=None, dt=None):
     if x0.shape != (plant.n_states,):
         raise FerlDimension(f"x_eq must have shape ({plant.n_states},), got {x0.shape}")
     psi = dict(zip(plant.param_names, p[0])) if isinstance(controller, FuzzyEnsemble) else p
-    if u_eq is None:
+    if u_eq is None and isinstance(controller, FuzzyEnsemble):
+        u_eq = controller._fuse(x0[None], psi, "float64")[1].reshape(-1)
+    elif u_eq is None:
         u_eq = np.asarray(controller(x0[None], psi), dtype=float).reshape(-1)
     lin = plant.linearize(x0, u_eq, p[0], dt=dt)
     Kx = _jacobian(controller, x0, psi).reshape(plant.n_inputs, plant.n_states)
