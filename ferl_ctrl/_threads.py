@@ -16,7 +16,10 @@ slower with 2 threads than with 1, the 1600-plant rollout 4x).
   ..., 128 calls (so a change of load is noticed and a losing probe costs
   at most 1/128 of the calls).
 
-The count in force before the call is restored on exit.  Results do not
+The count in force before the call is restored on exit.  The count is a
+process-wide torch setting: calls made concurrently from several Python
+threads may see each other's choice (never a wrong result, only a slower
+or faster call); processes (the executors, Ray) each have their own.  Results do not
 depend on the count for the batched float32 matmuls used here (torch splits
 ``bmm`` over the batch and ``mm`` over rows, never a reduction).
 """
