@@ -29,7 +29,8 @@ on the shipped bank ``pendulum-c10`` (K = 10, MLPs 3-200-100-1), side by side
   torch threads against one thread, for the ct loop and the 1600-plant x
   400-step rollout (goal: default never more than 1.1x slower);
 * ``rollout``: the 1600 x 400 x K = 10 rollout in float32 and bfloat16 against
-  the float32 (and bfloat16) matmul limit of the same shapes, and the failure
+  the float32 matmul limit of the same shapes (the faster of default threads
+  and one thread; goal: within 1.3x) and the bfloat16 one, and the failure
   rates (final offset > 0.1 rad, the paper's FERL with agreement 0.5 of the
   range) of float32, bfloat16 and float64 over the grid.
 
@@ -216,11 +217,14 @@ def block_main(args):
 
     # (c) rollout vs the matmul limit, precisions, failure rates
     res = _rounds({"limit_float32": _limit(k, n, args.steps),
+                   "limit_float32_1thread": _with_threads(1, _limit(k, n, args.steps)),
                    "limit_bfloat16": _limit_bf16(k, n, args.steps),
                    "rollout_float32": roll(ens32), "rollout_bfloat16": roll(ensbf)}, args.repeat)
+    # the limit: the faster of the default thread count and one thread, in this run
+    lim = min(res["limit_float32"]["median_s"], res["limit_float32_1thread"]["median_s"])
+    res["limit_float32_best_median_s"] = lim
     for p_ in ("float32", "bfloat16"):
-        res[f"ratio_rollout_{p_}_to_limit_float32"] = \
-            res[f"rollout_{p_}"]["median_s"] / res["limit_float32"]["median_s"]
+        res[f"ratio_rollout_{p_}_to_limit_float32"] = res[f"rollout_{p_}"]["median_s"] / lim
     res["ratio_bfloat16_to_float32"] = \
         res["rollout_bfloat16"]["median_s"] / res["rollout_float32"]["median_s"]
     fail = {}

@@ -268,6 +268,9 @@ class FuzzyEnsemble:
         split = np.any(a32.max(axis=0) - a32.min(axis=0) > tol, axis=1)       # (N,)
         kept = w > 0
         anchor = np.argmax(w, axis=1)
+        if n == 1:                                      # python-control's one plant
+            return self._agree_one(a32[:, 0, :], w, tol, kept, anchor) if split[0] else \
+                (kept, anchor)
         rows = np.flatnonzero(split)
         m = rows.size
         if m == 0:
@@ -292,6 +295,23 @@ class FuzzyEnsemble:
         anc = np.argmax(np.where(s_ >= top * (1 - 1e-6), wt, -1.0), axis=0)
         kept[rows] = agree[anc, :, np.arange(m)] & kept[rows]
         anchor[rows] = anc
+        return kept, anchor
+
+    @staticmethod
+    def _agree_one(a1, w, tol, kept, anchor):
+        """The pairwise test of :meth:`_agree` for one plant, a1 (K, n_act) float32.
+
+        The same arithmetic in the same shapes ((K, K, 1) for the weighted
+        sums), so one plant gets bit for bit the batched decision.
+        """
+        agree = np.all(np.abs(a1[:, None, :] - a1[None, :, :]) <= tol, axis=2)[:, :, None]
+        wt = w.T.astype(np.float32)                                          # (K, 1)
+        s_ = (agree * wt[None]).sum(axis=1)                                  # (K, 1)
+        s_[wt <= 0] = -1.0
+        top = s_.max(axis=0)
+        anc = int(np.argmax(np.where(s_ >= top * (1 - 1e-6), wt, -1.0), axis=0)[0])
+        kept[0] &= agree[anc, :, 0]
+        anchor[0] = anc
         return kept, anchor
 
     def _fuse(self, x, psi, precision=None):

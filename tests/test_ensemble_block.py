@@ -120,6 +120,24 @@ def test_loop_linearize_float64_to_forward_difference_accuracy(plant, part, bank
     assert np.abs(A - exact.A).max() < 1e-5 * scale
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_agreement_of_one_plant_is_the_batched_decision(part, seed):
+    rng = np.random.default_rng(seed)
+    K, N = part.n_clusters, 200
+    a = np.round(rng.normal(0, 2, (K, N, 2)), 1)        # ties and exact borders on purpose
+    a[:, :20] = a[:1, :20]
+    w = rng.random((N, K)) ** 3
+    w[rng.random((N, K)) < 0.2] = 0.0
+    w[:, 0] += 1e-3
+    w /= w.sum(axis=1, keepdims=True)
+    ens = fc.FuzzyEnsemble([fc.LinearPolicy(np.zeros((2, 2)))] * K, part,
+                           agreement_tol=[1.0, 1.5])
+    kept, anchor = ens._agree(a, w)
+    for i in range(N):
+        k1, a1 = ens._agree(a[:, i:i + 1], w[i:i + 1])
+        assert np.array_equal(k1[0], kept[i]) and a1[0] == anchor[i]
+
+
 # ----------------------------------------------------------------------------- evaluation
 def _counting(monkeypatch, ens):
     calls = []
