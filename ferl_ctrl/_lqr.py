@@ -30,6 +30,7 @@ import numpy as np
 
 from ._validate import _show, batch, choice, finite_array, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
+from .plant import Plant
 from .policy import Policy
 
 __all__ = [
@@ -100,6 +101,13 @@ def _indices(names, all_names, what):
 
 
 # ------------------------------------------------------------------------------ batched design
+def _check_plant(plant):
+    """Raise :class:`FerlArgument` unless ``plant`` is a :class:`ferl_ctrl.Plant`."""
+    if not isinstance(plant, Plant):
+        raise FerlArgument(f"plant must be a ferl_ctrl.Plant (e.g. pendulum.plant()), got "
+                           f"{_show(plant)} ({type(plant).__name__})")
+
+
 def linearize_batch(plant, x0, u0, params):
     """Jacobians A (N, n, n) and B (N, n, m) of a plant at N points.
 
@@ -124,6 +132,7 @@ def linearize_batch(plant, x0, u0, params):
     >>> A[:, 1, 0].tolist(), B[:, 1, 0].round(5).tolist()
     ([1.0, 2.0], [0.01039, 0.02078])
     """
+    _check_plant(plant)
     xb, ub, pb, _ = plant._xup(x0, u0, params)
     fun = getattr(plant, "_ferl_jac_fun", None)
     if fun is None:
@@ -349,6 +358,7 @@ class LQR(Policy):
 
     def __init__(self, plant, Q=None, R=None, x_eq=None, u_eq=None, params=None, dt=None,
                  x_ref=None, u_ref=None, u_max="plant", control_inputs=None):
+        _check_plant(plant)
         n, nu = plant.n_states, plant.n_inputs
         self.plant = plant
         self.dt = plant.dt if dt is None else positive(dt, "dt")
@@ -594,6 +604,7 @@ class GainScheduledLQR(Policy):
 
     def __init__(self, plant, centers, Q=None, R=None, x_eq=None, u_eq=None, dt=None,
                  u_max="plant", control_inputs=None, method="linear", gains=None):
+        _check_plant(plant)
         pts = getattr(centers, "centers", centers)
         pts = finite_array(pts, "centers")
         pts = pts.reshape(-1, 1) if pts.ndim == 1 else pts

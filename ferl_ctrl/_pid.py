@@ -25,7 +25,7 @@ import numbers
 import control as ct
 import numpy as np
 
-from ._validate import _show, choice, finite_array, finite_scalar, positive
+from ._validate import _show, choice, finite_array, finite_scalar, no_extra_kwargs, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["PID", "create_pid_iosystem"]
@@ -114,7 +114,8 @@ class PID:
 
     def __init__(self, kp=1.0, ki=0.0, kd=0.0, dt=0.05, tf=None, n_filter=10.0, u_max=None,
                  u_min=None, anti_windup="back-calculation", tt=None, b=1.0, setpoint=0.0,
-                 measurement=0, sign=1, wrap=False, n_inputs=1, input_index=0):
+                 measurement=0, sign=1, wrap=False, n_inputs=1, input_index=0, **kwargs):
+        no_extra_kwargs(kwargs, "PID")
         self.kp, self.ki, self.kd = _gain(kp, "kp"), _gain(ki, "ki"), _gain(kd, "kd")
         self.dt = positive(dt, "dt")
         if anti_windup is not None:

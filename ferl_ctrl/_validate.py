@@ -18,13 +18,17 @@ def _show(value, limit=60):
 
 
 def real_check(value, name):
-    """Raise :class:`FerlArgument` if ``value`` is complex or boolean (not a real number).
+    """Raise :class:`FerlArgument` if ``value`` is complex, boolean or text (not a real number).
 
     Cheap for arrays (a dtype check); lists are converted once to find out.
+    Strings are refused even when they spell a number (``"0.05"``): a str is
+    not a number.
     """
     kind = getattr(value, "dtype", None)
     if kind is None:
-        if isinstance(value, (bool, np.bool_)):
+        if isinstance(value, (str, bytes)):
+            kind = np.dtype(str)
+        elif isinstance(value, (bool, np.bool_)):
             kind = np.dtype(bool)
         elif isinstance(value, (complex, np.complexfloating)):
             kind = np.dtype(complex)
@@ -49,6 +53,10 @@ def real_check(value, name):
         )
     if kind.kind == "b":
         raise FerlArgument(f"{name} must be numbers, not booleans; got {_show(value)}")
+    if kind.kind in "US":
+        what = "a real number, not a str" if isinstance(value, (str, bytes)) else \
+            "numbers, not strings"
+        raise FerlArgument(f"{name} must be {what}; got {_show(value)}")
 
 
 def finite_array(value, name, dtype=float):
@@ -147,3 +155,21 @@ def no_extra_kwargs(kwargs, where):
     """Raise :class:`FerlArgument` (a ``TypeError``) for unknown keywords."""
     if kwargs:
         raise FerlArgument(f"{where}() got unknown keyword(s) {sorted(kwargs)!r}")
+
+
+def rng(seed, name="seed"):
+    """Return ``np.random.default_rng(seed)`` after checking the kind of ``seed``.
+
+    Accepted: None, an int >= 0 (not a bool), a :class:`numpy.random.Generator`
+    or a :class:`numpy.random.SeedSequence`; anything else (a str, a float, a
+    negative int, ...) raises :class:`FerlArgument` naming ``name``.
+    """
+    if isinstance(seed, (np.random.Generator, np.random.SeedSequence)) or seed is None:
+        return np.random.default_rng(seed)
+    if isinstance(seed, numbers.Integral) and not isinstance(seed, (bool, np.bool_)) \
+            and seed >= 0:
+        return np.random.default_rng(int(seed))
+    raise FerlArgument(
+        f"{name} must be None, an int >= 0, a numpy Generator or a SeedSequence, "
+        f"got {_show(seed)} ({type(seed).__name__})"
+    )

@@ -283,16 +283,32 @@ class ModelEstimator:
                                                        + np.asarray(space.high, float))))
             elif isinstance(params0, dict):
                 params0 = {k: _real_array(v, f"params0[{k!r}]") for k, v in params0.items()}
+                bad = [k for k, v in params0.items() if not np.all(np.isfinite(v))]
+                if bad:
+                    raise FerlValueError(
+                        f"params0 must be finite (no NaN or inf), got "
+                        f"{ {k: _show(params0[k]) for k in bad} }"
+                    )
             else:
                 params0 = _real_array(params0, "params0", "a dict {name: value} or an array")
-            theta0 = model.params_to_rls(params0)
+                if not np.all(np.isfinite(params0)):
+                    raise FerlValueError(f"params0 must be finite (no NaN or inf), got "
+                                         f"{_show(params0)}")
+            try:
+                theta0 = model.params_to_rls(params0)
+            except FerlError as err:
+                raise type(err)(f"params0 is not accepted by the model: {err}") from err
         theta0 = _real_array(theta0, "theta0")
         if theta0.ndim not in (1, 2) or theta0.shape[-1] < 1:
             raise FerlDimension(f"theta0 must have shape (n,) or (N, n), got {theta0.shape}")
         if not np.all(np.isfinite(theta0)):
             raise FerlValueError(f"theta0 must be finite (no NaN or inf), got {_show(theta0)}")
         n = self.n_model = theta0.shape[-1]
-        self.param_names = tuple(model.rls_to_params(np.ones(n)))
+        try:
+            self.param_names = tuple(model.rls_to_params(np.ones(n)))
+        except FerlError as err:
+            raise type(err)(f"theta0 of shape {theta0.shape} does not fit the model "
+                            f"({n} entries per row): {err}") from err
         if isinstance(param_bounds, str) and param_bounds == "default":
             param_bounds = _default_bounds(model, self.param_names)
         elif param_bounds is not None:     # checked now by the model, not at the first update

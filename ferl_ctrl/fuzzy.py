@@ -24,10 +24,13 @@ batched, exact at a centre and warning-free, and several restarts;
 ``skfuzzy.cluster.cmeans`` is the test oracle.
 """
 
+import numbers
+
 import numpy as np
 from scipy.spatial.distance import cdist
 
 from ._validate import _show, choice, finite_array, positive, positive_int, real_check
+from ._validate import rng as _rng
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import ParameterSpace, as_param_array
 
@@ -194,6 +197,8 @@ class FuzzyPartition:
             raise FerlDimension(f"names {tuple(names)} differ from space names {space.names}")
         if isinstance(centers, dict) and names is None and space is None:
             names = tuple(centers)
+        elif names is not None and space is None:
+            names = _check_names(names, centers, "centers")
         if names is None and space is None:
             width = np.shape(centers)[-1] if np.ndim(centers) == 2 else 0
             names = tuple(f"p{i}" for i in range(width))
@@ -280,7 +285,22 @@ class FuzzyPartition:
         return self.rel_sqdist_nearest(psi)[1]
 
     def center_dict(self, i):
-        """Centre ``i`` as ``{name: value}``."""
+        """Centre ``i`` as ``{name: value}``.
+
+        Raises
+        ------
+        FerlArgument
+            If ``i`` is not an integer.
+        FerlValueError
+            If ``i`` is not in ``[-K, K)``.
+        """
+        k = self.n_clusters
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, numbers.Integral):
+            raise FerlArgument(f"center_dict index i must be an integer in [0, {k}), got "
+                               f"{_show(i)}")
+        if not -k <= i < k:
+            raise FerlValueError(f"center_dict index i must be in [0, {k}) (or [-{k}, 0) "
+                                 f"from the end) for a partition of {k} centres, got {i}")
         return {n: float(v) for n, v in zip(self.names, self.centers[i])}
 
     def to_dict(self):
@@ -341,6 +361,28 @@ class FuzzyPartition:
         f = "" if self.features is None else f", features={self.features.name!r}"
         return (f"FuzzyPartition(K={self.n_clusters}, names={self.names}, q={self.q:g}, "
                 f"normalised={self.space is not None}{f})")
+
+
+def _check_names(names, data, where):
+    """``names`` as a tuple of str, one per column of ``data`` (an array, not a dict)."""
+    if isinstance(names, (str, bytes)) or not hasattr(names, "__iter__"):
+        raise FerlArgument(f"names must be a sequence of str (one per column of {where}), "
+                           f"got {names!r}")
+    names = tuple(names)
+    if not all(isinstance(n, str) for n in names):
+        raise FerlArgument(f"names must be a sequence of str (one per column of {where}), "
+                           f"got {list(names)!r}")
+    if not isinstance(data, dict):
+        try:
+            shape = np.shape(data)
+        except ValueError:            # ragged: as_param_array reports it
+            shape = ()
+        if len(shape) == 2 and shape[1] != len(names):
+            raise FerlDimension(
+                f"names gives {len(names)} name(s) {list(names)} but {where} has {shape[1]} "
+                f"columns (shape {shape}); accepted: one name per column"
+            )
+    return names
 
 
 def _feature_box(features, space):
@@ -433,7 +475,7 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
         (``skfuzzy``'s criterion).
     max_iter : int, optional
         Iterations per initialisation.
-    seed : int, optional
+    seed : None, int >= 0, numpy Generator or SeedSequence, optional
         Seed of the initialisations.
     n_init : int, optional
         Number of k-means++ initialisations; the fit with the lowest
@@ -478,6 +520,9 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
     elif names is None:
         names = tuple(samples) if isinstance(samples, dict) else \
             tuple(f"p{i}" for i in range(np.shape(samples)[-1] if np.ndim(samples) == 2 else 0))
+    else:
+        names = _check_names(names, samples, "samples")
+    gen = _rng(seed)
     x, _ = as_param_array(samples, names, where="samples")
     m = x.shape[0]
     k = positive_int(n_clusters, "n_clusters", 2)
@@ -531,8 +576,7 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
             )
         starts = [u0]
     else:
-        rng = np.random.default_rng(seed)
-        starts = [_memberships(_sqdist(z, _kmeanspp(z, k, rng)), q) for _ in range(n_init)]
+        starts = [_memberships(_sqdist(z, _kmeanspp(z, k, gen)), q) for _ in range(n_init)]
     best, best_key = None, None
     for u0 in starts:
         c, u, hist, it, conv = _run(z, u0, q, tol, max_iter)

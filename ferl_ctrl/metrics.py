@@ -35,7 +35,7 @@ Examples
 
 import numpy as np
 
-from ._validate import _show, choice, no_extra_kwargs, positive
+from ._validate import _show, choice, finite_array, finite_scalar, no_extra_kwargs, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .stats import mann_whitney, summary_statistics  # noqa: F401 (re-exported)
 
@@ -160,6 +160,12 @@ def _window(trajectories, angle, dt, hold, n_hold):
         if dt is None:
             raise FerlArgument("swingup_success needs dt (s) unless given a RolloutResult")
         n_hold = int(round(hold / dt)) + 1
+        if n_hold > theta.shape[1]:
+            raise FerlValueError(
+                f"hold = {hold:g} s is longer than the trajectories: the final window of "
+                f"{n_hold} samples at dt = {dt:g} s exceeds their {theta.shape[1]} samples; "
+                f"accepted: hold <= {(theta.shape[1] - 1) * dt:g} s"
+            )
     if n_hold > theta.shape[1]:
         raise FerlValueError(
             f"the final window ({n_hold} samples) is longer than the trajectories "
@@ -310,7 +316,21 @@ def failure_map(success, psi, names=("l", "m")):
     ([[0, 1], [0, 0]], 0.25)
     """
     s = np.asarray(success)
-    p = np.asarray(psi, dtype=float)
+    if s.dtype != bool:
+        raise FerlArgument(f"success must be booleans (one per trial), got dtype {s.dtype}: "
+                           f"{_show(s)}")
+    if s.ndim != 1:
+        raise FerlDimension(f"success must be 1-D (one bool per trial), got shape {s.shape}")
+    if isinstance(names, (str, bytes)) or not hasattr(names, "__iter__"):
+        raise FerlArgument(f"names must be two str (one per column of psi), got {names!r}")
+    names = tuple(names)
+    if len(names) != 2 or not all(isinstance(n, str) for n in names):
+        raise FerlDimension(f"names must be two str (one per column of psi), got "
+                            f"{list(names)!r}")
+    if names[0] in (names[1], "failed", "rate") or names[1] in ("failed", "rate"):
+        raise FerlValueError(f"names must be two distinct str other than 'failed' and "
+                             f"'rate' (keys of the result), got {list(names)!r}")
+    p = finite_array(psi, "psi")
     if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] != s.shape[0]:
         raise FerlDimension(
             f"psi must have shape (N, 2) with N = len(success) = {s.shape[0]}, got {p.shape}"
@@ -318,8 +338,8 @@ def failure_map(success, psi, names=("l", "m")):
     v0, i0 = np.unique(p[:, 0], return_inverse=True)
     v1, i1 = np.unique(p[:, 1], return_inverse=True)
     failed = np.ones((v1.size, v0.size), dtype=bool)
-    failed[i1, i0] = ~s.astype(bool)
-    return {names[0]: v0, names[1]: v1, "failed": failed, "rate": failure_rate(s.astype(bool))}
+    failed[i1, i0] = ~s
+    return {names[0]: v0, names[1]: v1, "failed": failed, "rate": failure_rate(s)}
 
 
 def tracking_rmse(position, reference, time=None, window=15.0, start=0.0, axes=("x", "y", "z"),
@@ -359,8 +379,9 @@ def tracking_rmse(position, reference, time=None, window=15.0, start=0.0, axes=(
     ([0.1, 0.1], [0.0, 0.2], [0.1, 0.2236])
     """
     no_extra_kwargs(kwargs, "tracking_rmse")
-    pos = np.asarray(position, dtype=float)
-    ref = np.asarray(reference, dtype=float)
+    pos = finite_array(position, "position")
+    ref = finite_array(reference, "reference")
+    start = finite_scalar(start, "start")
     if pos.shape != ref.shape or pos.ndim not in (2, 3):
         raise FerlDimension(
             f"position and reference must have the same shape (T, n_a) or (N, T, n_a), got "
@@ -370,17 +391,29 @@ def tracking_rmse(position, reference, time=None, window=15.0, start=0.0, axes=(
     if len(axes) != pos.shape[-1]:
         raise FerlDimension(f"axes {axes} do not match {pos.shape[-1]} columns")
     T = pos.shape[-2]
+    if T == 0:
+        raise FerlDimension(f"position and reference need at least one sample, got shape "
+                            f"{pos.shape}")
     err2 = (pos - ref) ** 2
-    if time is None or window is None:
-        t = np.arange(T, dtype=float) if time is None else np.asarray(time, float)
+    if time is None:
+        t = np.arange(T, dtype=float)
+    else:
+        t = finite_array(time, "time")
         if t.shape != (T,):
             raise FerlDimension(f"time must have shape ({T},), got {t.shape}")
+        if T > 1 and not np.all(np.diff(t) > 0):
+            k = int(np.flatnonzero(~(np.diff(t) > 0))[0])
+            raise FerlValueError(
+                f"time must be strictly increasing sample times, got {_show(t)} "
+                f"(time[{k + 1}] = {t[k + 1]:g} after time[{k}] = {t[k]:g})"
+            )
+    if time is None or window is None:
         masks = [t >= start]
+        if not masks[0].any():
+            raise FerlValueError(f"start = {start:g} is after the last sample "
+                                 f"(t = {t[-1]:g}): no samples to average")
         t0, t1 = np.array([max(start, t[0])]), np.array([t[-1]])
     else:
-        t = np.asarray(time, dtype=float)
-        if t.shape != (T,):
-            raise FerlDimension(f"time must have shape ({T},), got {t.shape}")
         window = positive(window, "window")
         eps = 1e-9 * window
         n_win = int(np.floor((t[-1] - start + eps) / window))

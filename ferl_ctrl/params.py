@@ -9,6 +9,7 @@ have shape ``(N, d)`` with columns in :attr:`ParameterSpace.names` order; dicts
 import numpy as np
 
 from ._validate import _show, positive, positive_int, real_check
+from ._validate import rng as _rng
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["ParameterSpace", "as_param_array"]
@@ -261,9 +262,12 @@ class ParameterSpace:
         return np.stack([g.ravel() for g in mesh], axis=1)
 
     def sample(self, n, seed=None):
-        """``n`` points drawn uniformly from the box, shape (n, d)."""
+        """``n`` points drawn uniformly from the box, shape (n, d).
+
+        ``seed`` is None, an int >= 0, a numpy Generator or a SeedSequence.
+        """
         n = positive_int(n, "n", 1)
-        rng = np.random.default_rng(seed)
+        rng = _rng(seed)
         return self._low + rng.random((n, self.dim)) * (self._high - self._low)
 
     def center(self):

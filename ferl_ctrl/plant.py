@@ -479,9 +479,19 @@ class Plant:
         control.StateSpace
             Outputs are the states (C = I, D = 0), signals named.
         """
-        xb, ub, pb, single = self._xup(x0, u0, p)
+        xb, _ = batch(x0, self.n_states, "x0")
+        ub, _ = batch(u0, self.n_inputs, "u0")
+        for arr, what, n, names, value in ((xb, "x0", self.n_states, self.state_names, x0),
+                                           (ub, "u0", self.n_inputs, self.input_names, u0)):
+            if arr.shape[0] != 1:
+                raise FerlDimension(
+                    f"linearize takes one operating point: {what} must have shape ({n},) "
+                    f"{list(names)}, got shape {np.shape(value)}"
+                )
+        xb, ub, pb, single = self._xup(xb, ub, p)
         if xb.shape[0] != 1:
-            raise FerlDimension("linearize takes one operating point (x0 of shape (n_x,))")
+            raise FerlDimension(f"linearize takes one operating point: p must be one "
+                                f"parameter vector, got {xb.shape[0]} rows")
         A, B, _ = (np.array(m) for m in self._jacobian_functions()["rhs"](xb[0], ub[0], pb[0]))
         sys = ct.ss(A, B, np.eye(self.n_states), np.zeros((self.n_states, self.n_inputs)),
                     inputs=list(self.input_names), outputs=list(self.state_names),
@@ -673,6 +683,7 @@ class Plant:
         ((3,), (1,))
         """
         from .rl.envs import PlantEnv, VecPlantEnv
+        from .rl.task import Task
 
         if task is None:
             if self.task_factory is None:
@@ -680,6 +691,10 @@ class Plant:
                     f"{self.name} has no default task; pass task=... (a ferl_ctrl.rl.Task)"
                 )
             task = self.task_factory(self)
+        elif not isinstance(task, Task):
+            raise FerlArgument(f"task must be a ferl_ctrl.rl.Task (e.g. "
+                               f"pendulum.swingup_task()) or None, got {_show(task)} "
+                               f"({type(task).__name__})")
         if task.plant.name != self.name:
             raise FerlDimension(
                 f"task {task.name!r} is for plant {task.plant.name!r}, not {self.name!r}"

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._validate import _show, batch, finite_array, positive, positive_int, real_check
+from ._validate import rng as _rng
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import as_param_array
 from .plant import Plant
@@ -286,7 +287,7 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     noise_std : array_like, optional
         Standard deviation of Gaussian measurement noise per state; the
         controller sees the noisy state.
-    seed : int, optional
+    seed : None, int >= 0, numpy Generator or SeedSequence, optional
         Seed of the measurement noise.
     backend : str, optional
         Plant stepping backend (see :meth:`ferl_ctrl.Plant.step`).
@@ -339,7 +340,7 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
         noise_std = np.broadcast_to(noise_std.reshape(-1), (plant.n_states,))
         if np.any(noise_std < 0):
             raise FerlValueError(f"noise_std must be finite and >= 0, got {_show(noise_std)}")
-    rng = np.random.default_rng(seed)
+    rng = _rng(seed)
 
     n_x, n_u, d = plant.n_states, plant.n_inputs, plant.n_params
     time = np.arange(steps + 1) * dt

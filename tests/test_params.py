@@ -76,3 +76,16 @@ def test_bad_points(space):
         space.sample(0)
     with pytest.raises(fc.FerlArgument):
         space.grid(2.5)
+
+
+@pytest.mark.parametrize("seed", [None, 0, 7, np.int64(3), np.random.SeedSequence(5)])
+def test_sample_accepts_seeds(space, seed):
+    pts = space.sample(4, seed=seed)
+    assert pts.shape == (4, 2) and space.contains(pts).all()
+
+
+def test_sample_generator_seed_is_used(space):
+    a = space.sample(3, seed=np.random.default_rng(1))
+    b = space.sample(3, seed=np.random.default_rng(1))
+    assert np.array_equal(a, b)
+    assert np.array_equal(space.sample(3, seed=np.int64(2)), space.sample(3, seed=2))

@@ -26,6 +26,7 @@ Examples
 (8, 8, 5)
 """
 
+import numbers
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -48,17 +49,17 @@ class QLearningConfig:
     observation: str = "pendulum_wrap"
     """Observation that is discretised ([wrap θ, θ̇])."""
     bins: tuple = (31, 31)
-    """Cells per observation axis."""
+    """Cells per observation axis (each >= 2)."""
     obs_low: tuple = (-np.pi, -6.0)
     """Lower edge of the grid per axis (values beyond fall in the outer cell)."""
     obs_high: tuple = (np.pi, 6.0)
     """Upper edge of the grid per axis."""
     n_actions: int = 5
-    """Torque levels, evenly spaced in [-u_max, u_max]."""
+    """Torque levels (>= 2), evenly spaced in [-u_max, u_max]."""
     alpha: float = 0.1
-    """Learning rate."""
+    """Learning rate, in (0, 1]."""
     gamma: float = 0.99
-    """Discount factor (paper)."""
+    """Discount factor (paper), in [0, 1)."""
     epsilon_start: float = 1.0
     """Initial exploration probability."""
     epsilon_end: float = 0.05
@@ -70,12 +71,23 @@ class QLearningConfig:
     stop_on_success: bool = True
     """Freeze an agent at its first greedy success."""
     seed: int = 0
-    """Base seed."""
+    """Base seed (int >= 0)."""
 
     def __post_init__(self):
         for name in ("total_steps", "n_actions", "eval_every", "epsilon_decay_steps"):
             setattr(self, name, positive_int(getattr(self, name), name))
-        self.bins = tuple(positive_int(b, "bins") for b in self.bins)
+        if isinstance(self.bins, (str, bytes)) or not hasattr(self.bins, "__iter__"):
+            raise FerlArgument(f"bins must be a sequence of int >= 2 (cells per observation "
+                               f"axis), got {self.bins!r}")
+        self.bins = tuple(positive_int(b, "bins", 2) for b in self.bins)
+        if self.n_actions < 2:
+            raise FerlValueError(f"n_actions must be an integer >= 2 (torque levels in "
+                                 f"[-u_max, u_max]), got {self.n_actions!r}")
+        if isinstance(self.seed, (bool, np.bool_)) or not isinstance(self.seed, numbers.Integral) \
+                or self.seed < 0:
+            raise FerlArgument(f"seed must be an int >= 0 (the base seed of the agents), got "
+                               f"{self.seed!r} ({type(self.seed).__name__})")
+        self.seed = int(self.seed)
         if not (len(self.bins) == len(self.obs_low) == len(self.obs_high)):
             raise FerlValueError(
                 f"bins, obs_low and obs_high need one entry per observation axis, got "
@@ -86,7 +98,12 @@ class QLearningConfig:
         if any(lo >= hi for lo, hi in zip(self.obs_low, self.obs_high)):
             raise FerlValueError(f"need obs_low < obs_high, got {self.obs_low}, {self.obs_high}")
         self.alpha = positive(self.alpha, "alpha")
+        if self.alpha > 1:
+            raise FerlValueError(f"alpha (learning rate) must be in (0, 1], got {self.alpha!r}")
         self.gamma = positive(self.gamma, "gamma", strict=False)
+        if self.gamma >= 1:
+            raise FerlValueError(f"gamma (discount factor) must be in [0, 1), got "
+                                 f"{self.gamma!r}")
         for name in ("epsilon_start", "epsilon_end"):
             v = positive(getattr(self, name), name, strict=False)
             if v > 1:
