@@ -10,7 +10,6 @@ import ferl_ctrl as fc
 from ferl_ctrl.fuzzy import memberships
 
 
-
 @pytest.fixture(scope="module")
 def space():
     return fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5))
