@@ -64,6 +64,17 @@ DETERMINISTIC = ("oracle",)
 """Methods that give the same value in every trial; never tested."""
 
 
+def _numbers(values, name):
+    """Real numbers as a float array (NaN allowed: the statistics are NaN-aware)."""
+    from ._validate import real_check
+
+    real_check(values, name)
+    try:
+        return np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise FerlArgument(f"{name} must be numbers (array-like), got {values!r:.80}") from None
+
+
 def summary_statistics(values, axis=-1):
     """Median, quartiles, mean, min and max across trials (NaN-aware).
 
@@ -85,7 +96,7 @@ def summary_statistics(values, axis=-1):
     >>> float(s["median"]), float(s["q1"]), float(s["q3"]), s["n"]
     (0.3, 0.2, 0.4, 5)
     """
-    v = np.asarray(values, dtype=float)
+    v = _numbers(values, "values")
     if v.size == 0:
         raise FerlValueError("summary_statistics needs at least one value")
     q1, med, q3 = np.nanpercentile(v, [25, 50, 75], axis=axis)
@@ -118,8 +129,8 @@ def mann_whitney(a, b, alternative="two-sided"):
     from scipy import stats
 
     choice(alternative, "alternative", {"two-sided", "less", "greater"})
-    x = np.asarray(a, dtype=float).ravel()
-    y = np.asarray(b, dtype=float).ravel()
+    x = _numbers(a, "a").ravel()
+    y = _numbers(b, "b").ravel()
     x, y = x[np.isfinite(x)], y[np.isfinite(y)]
     if x.size < 1 or y.size < 1:
         raise FerlValueError(

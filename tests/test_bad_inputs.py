@@ -750,6 +750,34 @@ def _bank_folder(tmp_path, corrupt):
     return folder
 
 
+CASES += [
+    # the lead's share of the last probe: configs, training, statistics
+    C(lambda: fc.rl.DDPGConfig(total_steps=5), ValueError, "total_steps", "5",
+      id="ddpg-steps-short"),
+    C(lambda: fc.rl.DDPGConfig(buffer_size=10, batch_size=128), ValueError, "buffer_size",
+      "10", id="ddpg-buffer-small"),
+    C(lambda: fc.rl.DDPGConfig(threads=0), ValueError, "threads", "0", id="ddpg-threads-zero"),
+    C(lambda: fc.rl.DDPGConfig(seed="a"), TypeError, "seed", "a", id="ddpg-seed-str"),
+    C(lambda: fc.train_policies(task(), part(), n_workers=0, executor="processes"),
+      ValueError, "n_workers", "0", id="train-workers-zero"),
+    C(lambda: fc.train_policies(task(), part(), train_on="box"), ValueError, "train_on",
+      "box", id="train-on-box"),
+    C(lambda: fc.train_policies(task(), part(), validation=-1), ValueError, "validation",
+      "-1", id="train-validation-neg"),
+    C(lambda: fc.train_policies(task(), part(), subset=[9]), ValueError, "subset", "9",
+      id="train-subset-range"),
+    C(lambda: fc.refine_ensemble(task(), part(), bank(), target=2.0), ValueError, "target",
+      "2.0", id="refine-target"),
+    C(lambda: fc.refine_ensemble(task(), part(), bank(), seeds=0), ValueError, "seeds", "0",
+      id="refine-seeds-zero"),
+    C(lambda: fc.refine_ensemble(task(), part(), bank(), budget=-1), ValueError, "budget",
+      "-1", id="refine-budget-neg"),
+    C(lambda: fc.stats.summary_statistics("abc"), TypeError, "values", "abc",
+      id="stats-string"),
+    C(lambda: fc.stats.mann_whitney([1.0, 2.0], "ab"), TypeError, "b", "ab", id="mw-string"),
+]
+
+
 FILE_CASES = [
     pytest.param(lambda f: (f / "manifest.json").write_text("{not json"), "manifest.json",
                  id="corrupt-manifest"),

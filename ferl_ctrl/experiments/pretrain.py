@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .. import pretrained
-from .._validate import positive_int
+from .._validate import positive, positive_int
 
 __all__ = ["PretrainConfig", "train_pendulum_bank", "train_pendulum_dr",
            "export_slung_load", "main"]
@@ -82,6 +82,11 @@ class PretrainConfig:
         self.validation = positive_int(self.validation, "validation", minimum=0)
         self.patience = positive_int(self.patience, "patience", minimum=0)
         self.grid = positive_int(self.grid, "grid", 2)
+        self.u_max = positive(self.u_max, "u_max")
+        self.updates_per_step = positive_int(self.updates_per_step, "updates_per_step")
+        self.refine_validation = positive_int(self.refine_validation, "refine_validation")
+        if self.refine_budget is not None:
+            self.refine_budget = positive_int(self.refine_budget, "refine_budget", minimum=0)
         if self.train_on not in ("centre", "cell"):
             raise FerlValueError(f"train_on must be 'centre' or 'cell', got {self.train_on!r}")
         if self.target_failure is not None and not 0 <= self.target_failure < 1:
@@ -235,7 +240,9 @@ def _share(text):
 
 def main(argv=None):
     """``ferl train``: train a pendulum bank or the DR baseline."""
-    ap = argparse.ArgumentParser(prog="ferl train", description=__doc__.splitlines()[0])
+    from ..cli import FerlArgumentParser, plain_text
+
+    ap = FerlArgumentParser(prog="ferl train", description=plain_text(__doc__.splitlines()[0]))
     d = PretrainConfig()
     ap.add_argument("--clusters", type=int, default=d.n_clusters,
                     help="fuzzy clusters = policies, at least 2 (default %(default)s)")

@@ -135,6 +135,23 @@ class DDPGConfig:
         for name in ("noise_sigma", "noise_theta", "noise_decay", "pre_tanh_penalty",
                      "target_noise", "target_noise_clip", "gamma"):
             setattr(self, name, positive(getattr(self, name), name, strict=False))
+        if self.learning_starts > self.total_steps:
+            raise FerlValueError(
+                f"total_steps={self.total_steps} is below learning_starts="
+                f"{self.learning_starts}: no gradient update would ever be made; give "
+                "total_steps >= learning_starts"
+            )
+        if self.batch_size > self.buffer_size:
+            raise FerlValueError(
+                f"batch_size={self.batch_size} exceeds buffer_size={self.buffer_size}; give "
+                "buffer_size >= batch_size"
+            )
+        if self.threads is not None:
+            self.threads = positive_int(self.threads, "threads")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or \
+                self.seed < 0:
+            raise FerlArgument(f"seed must be an int >= 0, got {self.seed!r}")
+        self.seed = int(self.seed)
         if self.gamma >= 1.0 or self.tau > 1.0:
             raise FerlValueError(f"need gamma < 1 and tau <= 1, got {self.gamma}, {self.tau}")
         choice(self.noise, "noise", {"ou", "gaussian", "none"})

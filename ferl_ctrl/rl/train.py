@@ -411,6 +411,8 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
         params = space.sample(K * S, seed=flat_seeds[0])
     n_agents = K * S
 
+    if n_workers is not None:
+        n_workers = positive_int(n_workers, "n_workers")
     parts = 1 if executor == "serial" else (n_workers or os.cpu_count() or 1)
     groups = _split(n_agents, parts)
     jobs = []
