@@ -5,7 +5,8 @@
 * ``ferl evaluate BANK [--json FILE]`` -- failure statistics of a saved bank
   (a folder in the :mod:`ferl_ctrl.pretrained` layout, or a shipped name);
 * ``ferl reproduce NAME [--out DIR] [--trials-dir DIR]`` -- regenerate a result of
-  the paper: ``failures-c10``, ``failures-c30``, ``time-varying``, ``slung-load``
+  the paper: ``failures-c10``, ``failures-c30``, ``trials-c10``, ``trials-c30``
+  (training trials, resumable), ``time-varying``, ``slung-load``
   (the failure statistics take further training trials from ``--trials-dir``).
 
 Errors in the input (a typed :class:`ferl_ctrl.FerlError`, or a missing or
@@ -24,7 +25,8 @@ from .exceptions import FerlError, FerlValueError
 
 __all__ = ["main"]
 
-REPRODUCE = ("failures-c10", "failures-c30", "time-varying", "slung-load")
+REPRODUCE = ("failures-c10", "failures-c30", "trials-c10", "trials-c30", "time-varying",
+             "slung-load")
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
@@ -194,12 +196,16 @@ def _reproduce(args):
         res = run_failure_stats(trials, drs, FailureConfig(), out_dir=out,
                                 label=pre.manifest.get("algo"))
         print(res.markdown())
-    elif args.name == "time-varying":
-        from .experiments.time_varying import run_time_varying
+    elif args.name.startswith("trials-"):
+        from .experiments.trials import main as trials_main
 
-        pre = _load_bank("pendulum-c10")
-        res = run_time_varying(pre.bank, pre.partition, _dr_policy(), out_dir=out)
-        print(json.dumps(res["success"], indent=2))
+        K = args.name.split("-c")[1]
+        return trials_main(["--clusters", K, "--seeds", "0-4", "--out", out])
+    elif args.name == "time-varying":
+        from .experiments.time_varying import reproduce
+
+        res = reproduce(out, _load_bank("pendulum-c10"))
+        print(json.dumps({"scenario": res["scenario"]["success"]}, indent=2))
     else:
         from .experiments.slung_load import SlungLoadConfig, run_slung_load
 
