@@ -13,7 +13,8 @@ fails, and spends a budget of environment steps where it helps:
    own policy alone fails on more than ``retrain_threshold`` of the cell's
    validation plants, the *policy* is the problem: train ``seeds`` new agents
    at that centre with cell validation and keep the best of the new ones and
-   the old one, scored on the same cell plants.  Otherwise the *partition* is:
+   the old one, scored on the same cell plants.  Otherwise -- or when a
+   retraining of that cell already failed to improve it -- the *partition* is:
    add a centre at the medoid of the failing plants (normalised axes) and
    train its policy;
 4. memberships follow from the centres (the trained centres stay fixed), so
@@ -112,7 +113,8 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
         Of the :class:`FuzzyEnsemble` being refined.
     action : {"auto", "add", "retrain"}, optional
         ``"auto"``: retrain the worst cell's policy when it alone fails on
-        more than ``retrain_threshold`` of its cell, else add a centre.
+        more than ``retrain_threshold`` of its cell (and no earlier retraining
+        of that cell was kept back), else add a centre.
     retrain_threshold : float, optional
     cell_validation : int, optional
         Cell plants each new agent is validated on (see
@@ -169,6 +171,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     spent = 0
     history = []
     policies = list(bank)
+    stale = set()                       # cells whose retraining did not improve them
     for rnd in range(max_rounds + 1):
         ens = FuzzyEnsemble(PolicyBank(policies), partition, fusion=fusion,
                             agreement_tol=agreement_tol)
@@ -193,7 +196,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
         in_cell = cells == worst
         own_fail, _ = validation_failures(task, policies[worst], plants[in_cell])
         todo = action if action != "auto" else \
-            ("retrain" if own_fail.mean() > retrain_threshold else "add")
+            ("retrain" if own_fail.mean() > retrain_threshold and worst not in stale else "add")
         cfg = DDPGConfig(**{**config.to_dict(), "seed": seed + 1000 * (rnd + 1)})
         if todo == "add":
             bad = plants[fail & in_cell]
@@ -217,6 +220,8 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
             if (1 - new_fail.mean()) > (1 - own_fail.mean()):
                 policies[worst] = new_bank[0]
                 kept = "new"
+            else:
+                stale.add(worst)
             row.update(action="retrain", cell=worst,
                        centre=partition.centers[worst].tolist(), kept=kept)
         spent += int(rep.env_steps.sum())

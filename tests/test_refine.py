@@ -85,3 +85,13 @@ def test_bad_arguments(task, part):
         fc.refine_ensemble(task, fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]]), bank)
     with pytest.raises(fc.FerlArgument, match="unknown keyword"):
         fc.refine_ensemble(task, part, bank, rounds=3)
+
+
+def test_auto_adds_a_centre_after_a_retraining_that_did_not_help(task, part):
+    """Two rounds: the useless cell is retrained once; when that is kept back, a centre is added."""
+    bank = fc.PolicyBank([GOOD, ZERO])
+    _, new_part, hist = fc.refine_ensemble(task, part, bank, target=0.0,
+                                           budget=2 * TINY.total_steps, n_validation=200,
+                                           config=TINY, seeds=1)
+    assert hist[0]["action"] == "retrain" and hist[0]["kept"] == "old"   # 60 steps: useless
+    assert hist[1]["action"] == "add" and hist[1]["cell"] == 1 and new_part.n_clusters == 3
