@@ -190,7 +190,16 @@ class FuzzyEnsemble:
         self.agreement_log = []
 
     def reset(self, x0=None, psi0=None):
-        """Clear :attr:`agreement_log` (called by :func:`ferl_ctrl.rollout` at t = 0)."""
+        """Clear :attr:`agreement_log` (called by :func:`ferl_ctrl.rollout` at t = 0).
+
+        ``x0`` and ``psi0``, when given, are checked (finite; ``psi0`` in the
+        partition's parameters) so that a bad start is refused here rather than
+        at the first :meth:`act`.
+        """
+        if x0 is not None:
+            finite_array(x0, "x0")
+        if psi0 is not None:
+            self._psi(psi0)
         self.agreement_log = []
 
     def _check_centers(self):

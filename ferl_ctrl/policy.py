@@ -594,6 +594,12 @@ class PolicyBank:
     """
 
     def __init__(self, policies):
+        if isinstance(policies, Policy) or not hasattr(policies, "__iter__"):
+            raise FerlArgument(
+                f"PolicyBank takes a sequence of Policy objects, got {type(policies).__name__}"
+                + (" (wrap a single policy in a list: PolicyBank([policy]))"
+                   if isinstance(policies, Policy) else "")
+            )
         policies = list(policies)
         if not policies:
             raise FerlValueError("PolicyBank needs at least one policy")
@@ -687,13 +693,15 @@ class PolicyBank:
             if kind == "mlp":
                 if obs.shape[1] != impl.n_in:
                     raise FerlDimension(f"MLPs take observations of width {impl.n_in} "
-                                        f"({obs_name!r}), got {obs.shape[1]}")
+                                        f"({obs_name!r}), got width {obs.shape[1]} from "
+                                        f"states {xb.shape}")
                 out[idx] = impl.act(obs, precision)
             elif kind == "linear":
                 K, x_ref, u_ref, u_max = impl
                 if obs.shape[1] != K.shape[2]:
                     raise FerlDimension(f"linear policies take observations of width "
-                                        f"{K.shape[2]} ({obs_name!r}), got {obs.shape[1]}")
+                                        f"{K.shape[2]} ({obs_name!r}), got width "
+                                        f"{obs.shape[1]} from states {xb.shape}")
                 with np.errstate(over="ignore", invalid="ignore"):   # checked below
                     u = u_ref[:, None, :] - (obs[None] - x_ref[:, None, :]) @ \
                         K.transpose(0, 2, 1)

@@ -725,6 +725,14 @@ CASES += [
     C(lambda: fc.rl.QLearningConfig(n_actions=1), ValueError, "n_actions", "1",
       id="ql-actions-one"),
     C(lambda: fc.rl.QLearningConfig(seed="a"), TypeError, "seed", id="ql-seed-str"),
+    C(lambda: ens().reset(psi0=[NAN, 1.0]), ValueError, "psi", "nan", id="ens-reset-psi-nan"),
+    C(lambda: ens().reset(psi0={"l": 7.0}), ValueError, "m", id="ens-reset-psi-missing"),
+    C(lambda: ens().reset(x0=[NAN, 0.0]), ValueError, "x0", "nan", id="ens-reset-x0-nan"),
+    C(lambda: fc.PolicyBank(lin()), TypeError, "PolicyBank([policy])",
+      id="bank-single-policy"),
+    C(lambda: fc.PolicyBank(3), TypeError, "int", id="bank-int"),
+    C(lambda: bank().act(np.zeros((3, 3))), ValueError, "states", "(3, 3)",
+      id="bank-act-width"),
 ]
 
 
