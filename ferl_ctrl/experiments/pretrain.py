@@ -57,6 +57,8 @@ class PretrainConfig:
     """Where each episode's plant comes from: "centre" (the paper) or "cell"."""
     patience: int = 10
     """Stop an agent after this many evaluations in a row at 100 % validation success."""
+    retries: int = 1
+    """Rounds of retraining, with new seeds, the centres that fail a validation plant."""
     threads: int = 1
     """torch threads of the trainer."""
     target_failure: float = None
@@ -81,6 +83,7 @@ class PretrainConfig:
         self.seeds_per_centre = positive_int(self.seeds_per_centre, "seeds_per_centre")
         self.validation = positive_int(self.validation, "validation", minimum=0)
         self.patience = positive_int(self.patience, "patience", minimum=0)
+        self.retries = positive_int(self.retries, "retries", minimum=0)
         self.grid = positive_int(self.grid, "grid", 2)
         self.u_max = positive(self.u_max, "u_max")
         self.updates_per_step = positive_int(self.updates_per_step, "updates_per_step")
@@ -157,7 +160,8 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
     bank, report = train_policies(task, part, algo="ddpg", config=_ddpg_config(cfg),
                                   seeds_per_centre=cfg.seeds_per_centre, executor=executor,
                                   checkpoint_dir=checkpoint_dir, progress=progress,
-                                  validation=cfg.validation, train_on=cfg.train_on)
+                                  validation=cfg.validation, train_on=cfg.train_on,
+                                  retries=cfg.retries)
     extra = {}
     if cfg.target_failure is not None:
         from ..refine import refine_ensemble
@@ -264,6 +268,9 @@ def main(argv=None):
     ap.add_argument("--patience", type=int, default=d.patience,
                     help="stop an agent after this many evaluations at 100 %% (default "
                          "%(default)s; 0: whole budget)")
+    ap.add_argument("--retries", type=int, default=d.retries,
+                    help="rounds of retraining, with new seeds, the centres that fail a "
+                         "validation plant (default %(default)s; 0: none)")
     ap.add_argument("--target-failure", type=_share, default=None,
                     help="refine the bank until its validation failure is at most this, e.g. "
                          "0.5%% or 0.005")
@@ -281,7 +288,8 @@ def main(argv=None):
                          total_steps=args.steps, seeds_per_centre=args.seeds_per_centre,
                          seed=args.seed, updates_per_step=args.updates_per_step,
                          validation=args.validation, train_on=args.train_on,
-                         patience=args.patience, target_failure=args.target_failure,
+                         patience=args.patience, retries=args.retries,
+                         target_failure=args.target_failure,
                          refine_budget=args.refine_budget, features=args.features)
     if args.dr:
         pre = train_pendulum_dr(args.out, cfg, checkpoint_dir=args.checkpoint_dir)

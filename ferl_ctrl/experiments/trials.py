@@ -100,6 +100,8 @@ class TrialsConfig:
     """Environment steps a refinement may spend (None: 4 agents' budgets)."""
     patience: int = 10
     """Stop an agent after this many evaluations in a row at 100 % validation success."""
+    retries: int = 1
+    """Rounds of retraining, with new seeds, the centres that fail a validation plant."""
     updates_per_step: int = 2
     """Gradient updates per environment step."""
     fcm_seed: int = 0
@@ -141,6 +143,7 @@ class TrialsConfig:
         self.dr_seeds = _seed_list(self.dr_seeds, "dr_seeds", allow_none=self.evaluate_only)
         self.total_steps = positive_int(self.total_steps, "total_steps", 400)
         self.validation = positive_int(self.validation, "validation", minimum=0)
+        self.retries = positive_int(self.retries, "retries", minimum=0)
         self.grid = positive_int(self.grid, "grid", 2)
         self.heldout = positive_int(self.heldout, "heldout", 1)
         self.steps = positive_int(self.steps, "steps", 1)
@@ -272,7 +275,7 @@ def _pretrain_config(cfg, kind, seed):
     return PretrainConfig(n_clusters=cfg.n_clusters, total_steps=cfg.total_steps,
                           validation=cfg.validation, train_on=cfg.train_on,
                           target_failure=cfg.target_failure, refine_budget=cfg.refine_budget,
-                          **common)
+                          retries=cfg.retries, **common)
 
 
 def _default_train(kind, bank_dir, pretrain_config, checkpoint_dir, executor, progress):
@@ -741,6 +744,9 @@ def main(argv=None):
                     help="episode plants of the ensemble agents (default %(default)s)")
     ap.add_argument("--validation", type=int, default=d.validation,
                     help="validation plants per cell; DR: K x this (default %(default)s)")
+    ap.add_argument("--retries", type=int, default=d.retries,
+                    help="rounds of retraining, with new seeds, the centres that fail a "
+                         "validation plant (default %(default)s; 0: none)")
     ap.add_argument("--target-failure", type=_share, default=None,
                     help="refine each bank to this validation failure, e.g. 0.5%% or 0.005")
     ap.add_argument("--executor", default=d.executor, choices=["serial", "processes", "ray"],
@@ -766,7 +772,8 @@ def main(argv=None):
         cfg = TrialsConfig(n_clusters=args.clusters, seeds=seeds, dr_seeds=dr_seeds,
                            total_steps=args.steps, train_on=args.train_on,
                            validation=args.validation, target_failure=args.target_failure,
-                           executor=args.executor, grid=args.grid, heldout=args.heldout,
+                           retries=args.retries, executor=args.executor, grid=args.grid,
+                           heldout=args.heldout,
                            heldout_seed=args.heldout_seed, evaluate_only=args.evaluate_only,
                            banks_dir=args.banks)
     except (FerlValueError, FerlArgument) as err:

@@ -35,11 +35,11 @@ import json
 import os
 import platform
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .._validate import choice, positive_int
+from .._validate import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError, require
 from ..params import ParameterSpace, as_param_array
 
@@ -52,6 +52,10 @@ POOL_SIZE = 256
 """Cell plants per agent that ``train_on="cell"`` draws each episode's plant from."""
 VALIDATION = 16
 """Default number of validation plants drawn from each cell (plus the centre)."""
+RETRIES = 1
+"""Default rounds of retraining centres whose policy fails a validation plant."""
+RETRY_SEED_STRIDE = 1_000_003
+"""A retry round ``r`` trains with ``config.seed + r * RETRY_SEED_STRIDE``."""
 
 
 def agent_seed(base, centre, index):
@@ -101,6 +105,11 @@ class TrainingReport:
     plant_offset : ndarray, shape (K, S, E)
         Its final offset on each (largest ``|theta|`` over the success window).
     train_on : str
+    retries : ndarray of int, shape (K,)
+        Retraining rounds each centre went through (see ``retries`` of
+        :func:`train_policies`); a retried centre's extra agents are extra
+        columns of the ``(K, S)`` arrays (padding: seed -1, no success, 0
+        steps, for centres that were not retried).
     """
 
     algo: str
@@ -120,6 +129,7 @@ class TrainingReport:
     plant_success: np.ndarray = None
     plant_offset: np.ndarray = None
     train_on: str = "centre"
+    retries: np.ndarray = None
 
     def _kept(self, arr):
         return arr[np.arange(len(self.chosen)), self.chosen]
@@ -158,6 +168,7 @@ class TrainingReport:
                 "env_steps": int(self.env_steps[k, c]),
                 "steps_to_success": int(self.steps_to_success[k, c]),
                 "final_offset": float(self.final_offset[k]),
+                "retries": 0 if self.retries is None else int(self.retries[k]),
             })
         return rows
 
@@ -271,7 +282,8 @@ def _make_policy(algo, task, weights, config, meta):
 def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
                    executor="serial", checkpoint_dir=None, resume=True, progress=True,
                    n_workers=None, space=None, ray_address=None, validation=VALIDATION,
-                   validation_seed=None, train_on="centre", subset=None, **kwargs):
+                   validation_seed=None, train_on="centre", subset=None, retries=RETRIES,
+                   retry_below=1.0, **kwargs):
     """Train one policy per centre and return them as a PolicyBank.
 
     Parameters
@@ -325,6 +337,17 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
         Train only these centres of ``centers`` (their cells still those of
         all the centres): how :func:`ferl_ctrl.refine_ensemble` trains a new
         or weak centre alone.
+    retries : int, optional
+        Rounds of retraining (1; 0: none, the paper).  After training, every
+        centre whose kept policy swings up less than ``retry_below`` of its
+        evaluation plants (centre and validation plants) gets ``S`` new agents
+        with fresh seeds, on the same evaluation plants; the best of all its
+        agents by the same score is kept.  A round trains only those centres,
+        so it costs nothing when every policy passes.  Ignored by
+        ``algo="dr"``.
+    retry_below : float, optional
+        Evaluation success fraction under which a centre is retrained (1.0:
+        any failed validation plant).
 
     Returns
     -------
@@ -335,6 +358,86 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
     """
     if kwargs:
         raise FerlArgument(f"train_policies() got unknown keyword(s) {sorted(kwargs)!r}")
+    retries = positive_int(retries, "retries", minimum=0)
+    retry_below = positive(retry_below, "retry_below", strict=False)
+    if retry_below > 1:
+        raise FerlValueError(f"retry_below must be a fraction in [0, 1], got {retry_below!r}")
+    t0 = time.perf_counter()
+    config = config if config is not None else _default_config(algo)
+    bank, report = _train_once(task, centers, algo, config, seeds_per_centre, executor,
+                               checkpoint_dir, resume, progress, n_workers, space,
+                               ray_address, validation, validation_seed, train_on, subset)
+    report.retries = np.zeros(len(report.chosen), dtype=int)
+    if algo == "dr" or retries == 0:
+        report.wall_time = time.perf_counter() - t0
+        return bank, report
+    base = config.seed
+    rounds = np.zeros(len(report.chosen), dtype=int)
+    for r in range(1, retries + 1):
+        score = report.plant_success[np.arange(len(report.chosen)), report.chosen].mean(1)
+        weak = np.flatnonzero(score < retry_below)
+        if weak.size == 0:
+            break
+        if progress:
+            print(f"retry round {r}: retraining centres {weak.tolist()} (evaluation success "
+                  f"{np.round(score[weak], 3).tolist()})")
+        cfg = replace(config, seed=int(base) + RETRY_SEED_STRIDE * r)
+        sub = weak if subset is None else np.asarray(subset, dtype=int).reshape(-1)[weak]
+        new_bank, new = _train_once(
+            task, centers, algo, cfg, seeds_per_centre, executor,
+            None if checkpoint_dir is None else os.path.join(checkpoint_dir, f"retry{r}"),
+            resume, progress, n_workers, space, ray_address, validation,
+            validation_seed, train_on, sub, vseed_base=base)
+        bank, report = _merge_retry(bank, report, new_bank, new, weak)
+        rounds[weak] += 1
+    report.retries = rounds
+    report.wall_time = time.perf_counter() - t0
+    return bank, report
+
+
+def _merge_retry(bank, report, new_bank, new, weak):
+    """Append the retried agents of centres ``weak`` as extra seeds; keep the best."""
+    from ..policy import PolicyBank
+
+    K = len(report.chosen)
+    n_new = new.seeds.shape[1]
+
+    def widen(old, add, fill):
+        out = np.concatenate([old, np.full((K, n_new) + old.shape[2:], fill, dtype=old.dtype)],
+                             axis=1)
+        out[weak, old.shape[1]:] = add
+        return out
+
+    fields = {
+        "seeds": widen(report.seeds, new.seeds, -1),
+        "success": widen(report.success, new.success, False),
+        "steps_to_success": widen(report.steps_to_success, new.steps_to_success, -1),
+        "best_return": widen(report.best_return, new.best_return, np.nan),
+        "env_steps": widen(report.env_steps, new.env_steps, 0),
+        "plant_success": widen(report.plant_success, new.plant_success, False),
+        "plant_offset": widen(report.plant_offset, new.plant_offset, np.inf),
+    }
+    width = report.seeds.shape[1]
+    history = [list(h) + ([[]] * n_new) for h in report.history]
+    chosen = report.chosen.copy()
+    policies = list(bank.policies)
+    for j, k in enumerate(weak):
+        history[k][width:] = new.history[j]
+        frac = fields["plant_success"][k].mean(1)
+        ret = np.nan_to_num(fields["best_return"][k], nan=-np.inf)
+        c = int(np.lexsort((ret, frac))[-1])
+        if c >= width:
+            policies[k] = new_bank[j]
+        chosen[k] = c
+    merged = replace(report, chosen=chosen, history=history, **fields)
+    return PolicyBank(policies), merged
+
+
+def _train_once(task, centers, algo, config, seeds_per_centre, executor, checkpoint_dir,
+                resume, progress, n_workers, space, ray_address, validation, validation_seed,
+                train_on, subset, vseed_base=None):
+    """One training pass (see :func:`train_policies`; ``vseed_base``: the seed the
+    validation plants derive from when ``config.seed`` is a retry's)."""
     from ..policy import PolicyBank
 
     t0 = time.perf_counter()
@@ -361,7 +464,8 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
         raise FerlDimension(
             f"space must be a ParameterSpace over {plant.param_names}, got {space!r}"
         )
-    vseed = np.random.SeedSequence([int(config.seed), 0xCE11]) if validation_seed is None \
+    vbase = config.seed if vseed_base is None else vseed_base
+    vseed = np.random.SeedSequence([int(vbase), 0xCE11]) if validation_seed is None \
         else np.random.SeedSequence([int(validation_seed)])
     val_rng, pool_rng = (np.random.default_rng(s) for s in vseed.spawn(2))
     pool = None
