@@ -252,8 +252,10 @@ def test_committed_ddpg_bank_reproduces_its_table():
     res = exp.run_slung_load(cfg, out_dir=None)
     stored = json.loads((root / "results.json").read_text())
     assert res.policies == "ddpg" and stored["policies"] == "ddpg"
+    # 20 s of closed-loop integration: a fresh install's numpy/scipy/CasADi move the
+    # RMSEs in the 7th digit (1.1e-6 relative seen), far below the 4 digits reported
     for ax in ("x", "y", "z", "3d"):
-        np.testing.assert_allclose(res.table[ax], stored["table"][ax], rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(res.table[ax], stored["table"][ax], rtol=1e-4, atol=1e-9)
     # the paper's claim, in simulation: the ensemble beats both single policies
     t3 = res.table["3d"]
     assert t3[2] < min(t3[0], t3[1])
