@@ -17,6 +17,7 @@ from .baselines import (
     create_slung_load_tracker_iosystem,
     create_swingup_iosystem,
 )
+from .controller import ControllerIOSystem, create_controller_iosystem, is_stateful
 from .ensemble import FuzzyEnsemble, create_ensemble_iosystem, linearize_closed_loop
 from .estimator import (
     RLS,
@@ -99,6 +100,9 @@ __all__ = [
     "create_rls_estimator",
     "FuzzyEnsemble",
     "create_ensemble_iosystem",
+    "create_controller_iosystem",
+    "ControllerIOSystem",
+    "is_stateful",
     "linearize_closed_loop",
     "FuzzyPartition",
     "choose_n_clusters",

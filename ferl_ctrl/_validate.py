@@ -147,7 +147,7 @@ def positive_int(value, name, minimum=1):
 def choice(value, name, accepted):
     """Check that ``value`` is one of ``accepted``."""
     if value not in accepted:
-        raise FerlValueError(f"{name} must be one of {sorted(accepted)!r}, got {value!r}")
+        raise FerlValueError(f"{name} must be one of {sorted(accepted, key=str)!r}, got {value!r}")
     return value
 
 

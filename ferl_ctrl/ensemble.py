@@ -40,7 +40,6 @@ from .policy import PRECISIONS, Policy, PolicyBank
 __all__ = ["FuzzyEnsemble", "create_ensemble_iosystem", "linearize_closed_loop"]
 
 FUSIONS = ("fcm", "hull", "nearest")
-_CACHE_SIZE = 8       # distinct (input, parameter) values remembered by a block
 
 
 class _Hull:
@@ -389,14 +388,21 @@ class FuzzyEnsemble:
         wk = self._fuse(x0[None], psi, "float64")[3][0]
         return np.einsum("k,kan->an", wk, self.bank.jacobians(x0))
 
-    def _block_output(self, x, psi):
-        """One plant in float64: actions (n_act,) from x (n_x,), psi dict by name."""
-        if not np.all(np.isfinite(x)):
-            raise FerlValueError(f"states must be finite, got {_show(x)}")
-        key = tuple(psi.items())
+    def act64(self, x, psi):
+        """:meth:`act` evaluated in float64 (policies and fusion), the block's map.
+
+        The weights of the last ``psi`` are remembered, so one plant stepped
+        through time costs one membership evaluation per parameter change.
+        """
+        xb = finite_array(x, "states")
+        single = xb.ndim == 1
+        xb = xb[None] if single else xb
+        pv = self._psi(psi, xb.shape[0])
+        key = pv.tobytes()
         if self._block_w[0] != key:
-            self._block_w = (key, self._weights(self._psi(psi)))
-        return self._combine(x[None], self._block_w[1], "exact")[0][0]
+            self._block_w = (key, self._weights(pv))
+        u = self._combine(xb, self._block_w[1], "exact")[0]
+        return u[0] if single else u
 
     def __repr__(self):
         return (f"FuzzyEnsemble(K={len(self.bank)}, fusion={self.fusion!r}, "
@@ -469,83 +475,41 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
     True
     """
     no_extra_kwargs(kwargs, "create_ensemble_iosystem")
+    from .controller import create_controller_iosystem, plant_signals
+    from .plant import Plant
+
     if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
         raise FerlDimension(f"the ensemble block is static (no states), got states={states!r}")
     if not isinstance(ensemble, FuzzyEnsemble):
         raise FerlArgument(f"ensemble must be a FuzzyEnsemble, got {type(ensemble).__name__}")
     choice(scheduling, "scheduling", ("input", "fixed"))
-    dt = plant.dt if dt is None else positive(dt, "dt")
-    pnames = plant.param_names
+    sig = plant_signals(plant)
+    pnames = sig["params"]
     if sorted(ensemble.partition.names) != sorted(pnames):
         raise FerlDimension(f"the partition's names {list(ensemble.partition.names)} are not "
                             f"the plant's parameters {list(pnames)}")
-    n_x, n_u = plant.n_states, plant.n_inputs
+    n_u = len(sig["inputs"])
     if ensemble.n_act != n_u:
-        raise FerlDimension(f"the policies have {ensemble.n_act} actions, {plant.name} has "
-                            f"{n_u} inputs {plant.input_names}")
-    defaults = {**plant.default_params, **dict(params or {})}
-    plant.param_array({k: v for k, v in defaults.items() if k in pnames})
-    sys_params = {k: float(defaults[k]) for k in pnames} if scheduling == "fixed" else {}
-    in_names = list(plant.state_names) + ([f"{n}_hat" for n in pnames]
-                                          if scheduling == "input" else [])
-    in_names = list(inputs) if inputs is not None else in_names
-    out_names = list(outputs) if outputs is not None else list(plant.input_names)
-    n_in = n_x + (len(pnames) if scheduling == "input" else 0)
-    if len(in_names) != n_in or len(out_names) != n_u:
+        raise FerlDimension(f"the policies have {ensemble.n_act} actions, the plant has "
+                            f"{n_u} inputs {sig['inputs']}")
+    if params is not None and not isinstance(params, dict):
+        raise FerlArgument(f"params must be a dict or None, got {type(params).__name__}")
+    if scheduling == "fixed" and isinstance(plant, Plant):
+        defaults = {**plant.default_params, **dict(params or {})}
+        plant.param_array({k: v for k, v in defaults.items() if k in pnames})
+    n_in = len(sig["states"]) + (len(pnames) if scheduling == "input" else 0)
+    if inputs is not None and len(list(inputs)) != n_in or \
+            outputs is not None and len(list(outputs)) != n_u:
         raise FerlDimension(f"expected {n_in} input and {n_u} output names, got "
-                            f"{len(in_names)} and {len(out_names)}")
-
-    cache = {}
-
-    def outfcn(t, x, u, prm):
-        u = np.asarray(u, dtype=float).reshape(-1)
-        if scheduling == "input":
-            pv = u[n_x:]
-        else:
-            pv = np.array([prm.get(k, sys_params[k]) for k in pnames], dtype=float)
-        key = u.tobytes() + pv.tobytes()
-        y = cache.pop(key, None)
-        if y is None:
-            y = ensemble._block_output(u[:n_x], dict(zip(pnames, pv)))
-            if len(cache) >= _CACHE_SIZE:
-                del cache[next(iter(cache))]           # the least recently used
-        cache[key] = y
-        return y.copy()
-
-    def jacobian(u0, prm):
-        u0 = np.asarray(u0, dtype=float).reshape(-1)
-        if scheduling == "input":
-            pv = u0[n_x:]
-        else:
-            pv = np.array([prm.get(k, sys_params[k]) for k in pnames], dtype=float)
-        return ensemble.jacobian(u0[:n_x], dict(zip(pnames, pv)))
-
-    return _EnsembleIOSystem(jacobian, n_x, None, outfcn, inputs=in_names, outputs=out_names,
-                             dt=dt, name=name, params=sys_params)
-
-
-class _EnsembleIOSystem(ct.NonlinearIOSystem):
-    """The ensemble block: ``linearize`` takes du/dx from autograd (float64).
-
-    python-control's forward differences (step ``eps``) give the other
-    columns (the scheduling inputs); the state columns are exact.
-    """
-
-    def __init__(self, jacobian, n_x, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._jacobian, self._n_x = jacobian, n_x
-
-    def linearize(self, x0, u0=None, t=0, params=None, eps=1e-6, copy_names=False, **kwargs):
-        """Linearise at an input ``u0`` (see ``control.linearize``); du/dx exact."""
-        lin = super().linearize(x0, u0, t=t, params=params, eps=eps, copy_names=copy_names,
-                                **kwargs)
-        if u0 is None:
-            u0 = x0.inputs if isinstance(x0, ct.OperatingPoint) else 0.0
-        u0 = np.asarray(u0, dtype=float).reshape(-1)
-        u0 = np.broadcast_to(u0, (self.ninputs,)) if u0.size == 1 else u0
-        prm = {**self.params, **dict(params or {})}
-        lin.D[:, : self._n_x] = self._jacobian(u0, prm)
-        return lin
+                            f"{inputs!r} and {outputs!r}")
+    in_names = None if inputs is None else list(inputs)[: len(sig["states"])]
+    sys = create_controller_iosystem(
+        ensemble, plant, dt=dt, name=name, inputs=in_names, outputs=outputs,
+        params=params if scheduling == "fixed" else None, scheduling=scheduling,
+        param_names=pnames)
+    if inputs is not None and scheduling == "input":
+        sys.set_inputs(list(inputs))
+    return sys
 
 
 def _jacobian(controller, x0, psi):

@@ -645,7 +645,8 @@ class Plant:
             D = np.vstack([np.zeros((self.n_states, B.shape[1])), np.hstack([Yu, Yp[:, vidx]])])
             return A, B, C, D
 
-        return _PlantIOSystem(jacobians, updfcn, outfcn, inputs=in_names, outputs=out_names,
+        return _PlantIOSystem(jacobians, updfcn, outfcn, plant=self, inputs=in_names,
+                              outputs=out_names,
                               states=st_names, dt=dt, params=sys_params, name=name or self.name)
 
     # ------------------------------------------------------------------ Gymnasium
@@ -714,8 +715,10 @@ class _PlantIOSystem(ct.NonlinearIOSystem):
     CasADi Jacobians of the model (``eps`` is accepted and ignored).
     """
 
-    def __init__(self, jacobians, updfcn, outfcn, **kwargs):
+    def __init__(self, jacobians, updfcn, outfcn, plant=None, **kwargs):
         self._jacobians = jacobians
+        self.plant = plant
+        """The :class:`Plant` the system was made from (its signal names and parameters)."""
         super().__init__(updfcn, outfcn, **kwargs)
 
     def linearize(self, x0, u0=None, t=0, params=None, eps=1e-6, copy_names=False, **kwargs):

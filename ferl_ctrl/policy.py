@@ -113,6 +113,25 @@ class Policy:
         """Same as :meth:`act`; ``psi`` is accepted (for rollout) and ignored."""
         return self.act(x)
 
+    def act64(self, x, psi=None):
+        """Actions in float64 (the float64 form where the policy has one, else :meth:`act`).
+
+        What :func:`ferl_ctrl.create_controller_iosystem` evaluates, so that
+        ``ct.linearize`` and ``ct.find_operating_point`` see a smooth map.
+        """
+        xb = finite_array(x, "states")
+        single = xb.ndim == 1
+        xb = xb[None] if single else xb
+        try:
+            obs = self.observe(xb)
+            with torch.no_grad():
+                out = self._torch_act_obs(torch.as_tensor(np.asarray(obs, np.float64)))
+            out = np.asarray(out.numpy(), dtype=float)
+        except NotImplementedError:
+            out = self.act(xb)
+        _check_actions(out, self)
+        return out[0] if single else out
+
     def _clip(self, u):
         return u if self.u_max is None else np.clip(u, -self.u_max, self.u_max)
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from ._validate import _show, batch, finite_array, positive, positive_int, real_check
 from ._validate import rng as _rng
+from .controller import is_stateful
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import as_param_array
 from .plant import Plant
@@ -267,12 +268,15 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     Parameters
     ----------
     plant : ferl_ctrl.Plant
-    controller : callable
-        ``controller(x, psi) -> u`` with ``x`` the (measured) plant states
-        (N, n_x) and ``psi`` the parameters (N, d) in ``plant.param_names``
-        order; returns (N, n_u) (or (N,) when n_u = 1).  If it has a
-        ``reset(x0, psi0)`` method, that is called first (stateful
-        controllers such as an estimator-scheduled ensemble).
+    controller : static map or stateful controller
+        The contract of :mod:`ferl_ctrl.controller`: ``controller(x, psi) ->
+        u`` with ``x`` the (measured) plant states (N, n_x) and ``psi`` the
+        parameters (N, d) in ``plant.param_names`` order, returning (N, n_u)
+        (or (N,) when n_u = 1); or an object with ``initial_state(n, x0,
+        psi0)``, ``output(s, x, psi)`` and ``update(s, x, psi, u)``, whose
+        state ``s`` the rollout carries.  A callable with a ``reset(x0,
+        psi0)`` method has it called first (controllers that keep their
+        state inside, such as an estimator-scheduled ensemble).
     params : dict or array_like
         Parameters at t = 0: one vector for all plants or one row per plant.
     x0 : array_like, (n_x,) or (N, n_x)
@@ -311,9 +315,10 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     if not isinstance(plant, Plant):
         raise FerlArgument(f"plant must be a ferl_ctrl.Plant (e.g. pendulum.plant()), got "
                            f"{type(plant).__name__}")
-    if not callable(controller):
+    if not (callable(controller) or is_stateful(controller)):
         raise FerlArgument(
-            f"controller must be callable (x, psi) -> u, got {type(controller).__name__}"
+            f"controller must be callable (x, psi) -> u or a stateful controller "
+            f"(initial_state, output, update), got {type(controller).__name__}"
         )
     steps = positive_int(steps, "steps")
     dt = plant.dt if dt is None else positive(dt, "dt")
@@ -357,7 +362,10 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
         )
     x = xb
     psi = evaluate_schedule(sched, 0.0, pb)
-    if hasattr(controller, "reset"):
+    stateful = is_stateful(controller)
+    if stateful:
+        cstate = np.asarray(controller.initial_state(n, x, psi), dtype=float)
+    elif hasattr(controller, "reset"):
         controller.reset(x, psi)
     states[:, 0] = x
     params_t[:, 0] = psi
@@ -365,7 +373,7 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
         y = x if noise_std is None else x + rng.standard_normal(x.shape) * noise_std
         if meas is not None:
             meas[:, k] = y
-        u = controller(y, psi)
+        u = controller.output(cstate, y, psi) if stateful else controller(y, psi)
         if getattr(u, "dtype", None) is None or u.dtype.kind not in "fiu":
             real_check(u, "controller output")
             try:
@@ -389,6 +397,8 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
                 f"{np.flatnonzero(bad)[:5].tolist()}: {_show(u[bad][:1])}"
             )
         actions[:, k] = u
+        if stateful:
+            cstate = np.asarray(controller.update(cstate, y, psi, u), dtype=float)
         x_next = plant._step_batch(x, np.nan_to_num(u), psi, dt, backend)
         psi = evaluate_schedule(sched, time[k + 1], pb)
         ok = plant.is_valid(x_next) if n > 1 else np.atleast_1d(plant.is_valid(x_next))

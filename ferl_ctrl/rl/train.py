@@ -27,8 +27,14 @@ Examples
 >>> task = pendulum.swingup_task(steps=20, success_time=0.5)
 >>> cfg = DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)
 >>> bank, report = train_policies(task, [[6.0, 1.0], [8.0, 2.0]], config=cfg, progress=False)
->>> len(bank), report.success.shape, bank[0].metadata["centre"]
-(2, (2, 1), {'l': 6.0, 'm': 1.0})
+>>> len(bank), bank[0].metadata["centre"]
+(2, {'l': 6.0, 'm': 1.0})
+
+40 steps swing up nothing, so each centre was retrained once (``retries=1``)
+with a fresh seed: two agents per centre, the better kept.
+
+>>> report.retries.tolist(), report.success.shape
+([1, 1], (2, 2))
 """
 
 import json
