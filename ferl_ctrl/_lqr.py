@@ -483,13 +483,17 @@ def _lqr_signals(plant, control_idx, reference, inputs, outputs):
 
 def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None, dt=None,
                         reference=False, u_max="plant", control_inputs=None, name=None,
-                        inputs=None, outputs=None, **kwargs):
+                        inputs=None, outputs=None, states=None, **kwargs):
     """Discrete LQR controller block for ``ct.interconnect``.
 
     Parameters
     ----------
-    plant, Q, R, x_eq, u_eq, params, dt, u_max, control_inputs
-        As for :class:`LQR` (the block evaluates the same :class:`LQR`).
+    plant : ferl_ctrl.Plant or the system ``plant.to_iosys()`` made
+        A system brings its parameters (the design point unless ``params``
+        is given) and sample time.
+    Q, R, x_eq, u_eq, params, dt, u_max, control_inputs
+        As for :class:`LQR` (the block evaluates the same :class:`LQR`;
+        ``params`` is the design point of the linearisation).
     reference : bool, optional
         False (default): inputs are the plant's state names and the set point
         is ``x_eq``.  True: python-control's trajectory-generation pattern,
@@ -499,11 +503,14 @@ def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None
     inputs, outputs : list of str, optional
         Signal names (defaults above; outputs are the controlled inputs'
         names, e.g. ``u``).
+    states : None, optional
+        Accepted for python-control's signature; the block is static.
 
     Returns
     -------
-    control.NonlinearIOSystem
-        Static, discrete at ``dt``; ``ctrl.lqr`` is the :class:`LQR`.
+    ferl_ctrl.ControllerIOSystem
+        Static, discrete at ``dt``; ``ctrl.controller.lqr`` is the
+        :class:`LQR`.
 
     Examples
     --------
@@ -516,30 +523,47 @@ def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None
     """
     if kwargs:
         raise FerlArgument(f"create_lqr_iosystem() got unknown keyword(s) {sorted(kwargs)!r}")
+    from .controller import create_controller_iosystem
+    from .plant import _PlantIOSystem
+
+    if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
+        raise FerlDimension(f"the LQR block is static (no states), got states={states!r}")
+    if isinstance(plant, _PlantIOSystem):         # the system plant.to_iosys() made
+        params = dict(plant.params) if params is None else params
+        dt = (plant.dt if plant.dt not in (0, True) else None) if dt is None else dt
+        plant = plant.plant
     lqr = LQR(plant, Q=Q, R=R, x_eq=x_eq, u_eq=u_eq, params=params, dt=dt, u_max=u_max,
               control_inputs=control_inputs)
-    n, m = plant.n_states, lqr.n_act
     in_names, out_names = _lqr_signals(plant, lqr.control_idx, reference, inputs, outputs)
+    return create_controller_iosystem(_LQRLaw(lqr, reference), None, dt=lqr.dt,
+                                      name=name or "lqr", inputs=in_names, outputs=out_names,
+                                      scheduling=None)
 
-    n_in = len(in_names)
 
-    def outfcn(t, x, u, prm):
-        u = finite_array(u, f"{name or 'lqr'} block inputs {in_names}").reshape(-1)
-        if u.shape != (n_in,):
-            raise FerlDimension(f"{name or 'lqr'} block takes {n_in} inputs {in_names}, got "
-                                f"{u.shape[0]}")
-        if reference:
-            xd, ud, xs = u[:n], u[n:n + m], u[n + m:]
-            e = xs - xd
-            if lqr._wrap_idx:
-                e[lqr._wrap_idx] = _wrap(e[lqr._wrap_idx])
-            return lqr._clip(ud - lqr.K @ e)
-        return lqr._act_obs(u[None])[0]
+class _LQRLaw:
+    """The LQR block's static map: the controlled inputs from the states (and references).
 
-    sys = ct.nlsys(None, outfcn, inputs=in_names, outputs=out_names, dt=lqr.dt,
-                   name=name or "lqr")
-    sys.lqr = lqr
-    return sys
+    ``reference=False``: ``x -> sat(u_eq - K (x - x_eq))``; ``True``: inputs
+    ``[xd, ud, x]`` and ``sat(ud - K (x - xd))`` (angle errors wrapped).
+    """
+
+    def __init__(self, lqr, reference):
+        self.lqr, self.reference = lqr, bool(reference)
+        self.dt = lqr.dt
+
+    def __call__(self, x, psi=None):
+        lqr = self.lqr
+        if not self.reference:
+            return lqr._act_obs(x)
+        n, m = lqr.plant.n_states, lqr.n_act
+        xd, ud, xs = x[:, :n], x[:, n:n + m], x[:, n + m:]
+        e = xs - xd
+        if lqr._wrap_idx:
+            e[:, lqr._wrap_idx] = _wrap(e[:, lqr._wrap_idx])
+        return lqr._clip(ud - e @ lqr.K.T)
+
+    def __repr__(self):
+        return f"_LQRLaw({self.lqr!r}, reference={self.reference})"
 
 
 # ------------------------------------------------------------------------------ gain scheduled

@@ -22,7 +22,6 @@ Batched over N loops (one row each); :class:`PID` is a rollout controller
 
 import numbers
 
-import control as ct
 import numpy as np
 
 from ._validate import _show, choice, finite_array, finite_scalar, no_extra_kwargs, positive
@@ -312,8 +311,8 @@ def create_pid_iosystem(kp=1.0, ki=0.0, kd=0.0, dt=0.05, name=None, inputs=None,
 
     Returns
     -------
-    control.NonlinearIOSystem
-        ``sys.pid`` is the underlying :class:`PID`.
+    ferl_ctrl.ControllerIOSystem
+        ``sys.controller.pid`` is the underlying :class:`PID`.
 
     Examples
     --------
@@ -327,40 +326,60 @@ def create_pid_iosystem(kp=1.0, ki=0.0, kd=0.0, dt=0.05, name=None, inputs=None,
     if bad:
         raise FerlArgument(f"create_pid_iosystem() got unknown keyword(s) {bad}; PID options "
                            f"are {sorted(allowed)}")
+    from .controller import create_controller_iosystem
+
     pid = PID(kp=kp, ki=ki, kd=kd, dt=dt, **kwargs)
     if params is not None and not isinstance(params, dict):
         raise FerlArgument(f"params must be a dict or None, got {type(params).__name__}")
     sys_params = {"kp": pid.kp, "ki": pid.ki, "kd": pid.kd, **(params or {})}
+    return create_controller_iosystem(
+        _PIDLaw(pid), None, dt=pid.dt, name=name or "pid", inputs=list(inputs or ["r", "y"]),
+        outputs=list(outputs or ["u"]), states=list(states or ["pid_i", "pid_d", "pid_y"]),
+        params=sys_params, scheduling="fixed", param_names=list(_PIDLaw.param_names))
 
-    def _with(prm):
-        if all(prm.get(k, getattr(pid, k)) == getattr(pid, k) for k in ("kp", "ki", "kd")):
-            return pid
-        p2 = PID(kp=prm.get("kp", pid.kp), ki=prm.get("ki", pid.ki), kd=prm.get("kd", pid.kd),
-                 dt=pid.dt, tf=pid.tf, u_max=None if np.isinf(pid.u_max) else pid.u_max,
-                 u_min=None if np.isinf(pid.u_min) else pid.u_min,
-                 anti_windup=pid.anti_windup, tt=pid.tt, b=pid.b, sign=int(pid.sign),
-                 wrap=pid.wrap)
-        return p2
 
-    def _eval(x, u, prm):
-        x = _finite_signal(x, "PID block state [pid_i, pid_d, pid_y]").reshape(-1)
-        u = _finite_signal(u, "PID block input [r, y]").reshape(-1)
-        if x.shape != (3,) or u.shape != (2,):
-            raise FerlDimension(f"PID block: state must have 3 values and input 2 [r, y], "
-                                f"got {x.shape} and {u.shape}")
-        one = lambda v: np.array([v])  # noqa: E731
-        return _with(prm).law(one(u[0]), one(u[1]), one(x[0]), one(x[1]), one(x[2]))
+class _PIDLaw:
+    """The PID block in the stateful form of the controller contract.
 
-    def updfcn(t, x, u, prm):
-        _, i_next, d, _ = _eval(x, u, prm)
-        return np.array([i_next[0], d[0], float(np.asarray(u, dtype=float).reshape(-1)[1])])
+    Measured signals ``[r, y]``; state ``[i, d, y_prev]``; the gains
+    ``kp, ki, kd`` are its (run-time) parameters.
+    """
 
-    def outfcn(t, x, u, prm):
-        return pid.sign * _eval(x, u, prm)[0]
+    param_names = ("kp", "ki", "kd")
+    state_names = ("pid_i", "pid_d", "pid_y")
 
-    sys = ct.nlsys(updfcn, outfcn, inputs=list(inputs or ["r", "y"]),
-                   outputs=list(outputs or ["u"]),
-                   states=list(states or ["pid_i", "pid_d", "pid_y"]), dt=pid.dt,
-                   params=sys_params, name=name or "pid")
-    sys.pid = pid
-    return sys
+    def __init__(self, pid):
+        self.pid, self.dt = pid, pid.dt
+        self._by_gains = {(pid.kp, pid.ki, pid.kd): pid}
+
+    def _with(self, gains):
+        key = tuple(float(g) for g in gains)
+        law = self._by_gains.get(key)
+        if law is None:
+            p = self.pid
+            law = PID(kp=key[0], ki=key[1], kd=key[2], dt=p.dt, tf=p.tf,
+                      u_max=None if np.isinf(p.u_max) else p.u_max,
+                      u_min=None if np.isinf(p.u_min) else p.u_min, anti_windup=p.anti_windup,
+                      tt=p.tt, b=p.b, sign=int(p.sign), wrap=p.wrap)
+            if len(self._by_gains) > 16:
+                self._by_gains.pop(next(iter(self._by_gains)))
+            self._by_gains[key] = law
+        return law
+
+    def initial_state(self, n, x0=None, psi0=None):
+        """Zero integrator and filter; the previous measurement is ``y`` of ``x0``."""
+        s = np.zeros((n, 3))
+        if x0 is not None:
+            s[:, 2] = np.asarray(x0, dtype=float).reshape(n, -1)[:, 1]
+        return s
+
+    def _step(self, s, x, psi):
+        law = self._with(psi[0]) if psi is not None else self.pid
+        return law.law(x[:, 0], x[:, 1], s[:, 0], s[:, 1], s[:, 2])
+
+    def output(self, s, x, psi):
+        return (self.pid.sign * self._step(s, x, psi)[0])[:, None]
+
+    def update(self, s, x, psi, u):
+        _, i_next, d, _ = self._step(s, x, psi)
+        return np.column_stack([i_next, d, x[:, 1]])

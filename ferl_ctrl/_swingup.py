@@ -67,7 +67,6 @@ With planning, every failure at 30 N m is a long heavy plant with
 than the 15 s before the success window.
 """
 
-import control as ct
 import numpy as np
 
 from ._lqr import _check_weight, dlqr_batch, zoh_batch
@@ -309,7 +308,7 @@ class EnergySwingUp(Policy):
 
 
 def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None, name=None,
-                            inputs=None, outputs=None, **kwargs):
+                            inputs=None, outputs=None, states=None, **kwargs):
     """The swing-up oracle as a discrete python-control block.
 
     Parameters
@@ -328,6 +327,8 @@ def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None
         ``["theta", "omega"]`` (+ ``["l_hat", "m_hat"]`` when scheduled by input).
     outputs : list of str, optional
         ``["u"]``.
+    states : None, optional
+        Accepted for python-control's signature; the block is static.
     **kwargs
         Other :class:`EnergySwingUp` options (``Q``, ``R``, ``catch_angle``,
         ``catch_margin``, ``blend``, ``g``, ``reverse_rate``, ``reverse_angle``,
@@ -336,7 +337,8 @@ def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None
     Returns
     -------
     control.NonlinearIOSystem
-        Static, discrete at ``dt``; ``sys.oracle`` is the :class:`EnergySwingUp`.
+        Static, discrete at ``dt``; ``sys.controller`` is the
+        :class:`EnergySwingUp`.
 
     Examples
     --------
@@ -350,7 +352,11 @@ def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None
     if bad:
         raise FerlArgument(f"create_swingup_iosystem() got unknown keyword(s) {bad}; "
                            f"accepted: {sorted(allowed)}")
-    choice(scheduling, "scheduling", {"input", "fixed"})
+    from .controller import create_controller_iosystem
+
+    if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
+        raise FerlDimension(f"the swing-up block is static (no states), got states={states!r}")
+    choice(scheduling, "scheduling", ("input", "fixed"))
     oracle = EnergySwingUp(u_max=u_max, dt=dt, params=params, **kwargs)
     fixed = {"l": float(oracle.params[0, 0]), "m": float(oracle.params[0, 1])}
     n_in = 4 if scheduling == "input" else 2
@@ -360,14 +366,10 @@ def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None
     if len(in_names) != n_in or len(out_names) != 1:
         raise FerlDimension(f"expected {n_in} input names and 1 output name, got "
                             f"{in_names} and {out_names}")
-
-    def outfcn(t, x, u, prm):
-        u = np.asarray(u, dtype=float).reshape(-1)
-        psi = u[2:4] if scheduling == "input" else \
-            np.array([prm.get("l", fixed["l"]), prm.get("m", fixed["m"])], dtype=float)
-        return oracle(u[None, :2], psi[None])[0]
-
-    sys = ct.nlsys(None, outfcn, inputs=in_names, outputs=out_names, dt=oracle.dt,
-                   params={} if scheduling == "input" else fixed, name=name or "swingup")
-    sys.oracle = oracle
+    sys = create_controller_iosystem(
+        oracle, None, dt=oracle.dt, name=name or "swingup", inputs=in_names[:2],
+        outputs=out_names, params=fixed if scheduling == "fixed" else None,
+        scheduling=scheduling, param_names=["l", "m"])
+    if scheduling == "input":
+        sys.set_inputs(in_names)
     return sys

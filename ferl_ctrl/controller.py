@@ -311,16 +311,18 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
     else:
         sys_params = dict(params or {})
     n_m, n_u = len(meas), len(drive)
+    label = name or type(ctrl).__name__
     sched_in = [estimate_labels.format(name=p) for p in pnames] if scheduling == "input" else []
     in_names = meas + sched_in
 
     def split(u, prm):
         u = np.asarray(u, dtype=float).reshape(-1)
         if u.shape != (len(in_names),):
-            raise FerlDimension(f"the block takes {len(in_names)} inputs {in_names}, got "
+            raise FerlDimension(f"{label} block takes {len(in_names)} inputs {in_names}, got "
                                 f"{_show(u)}")
         if not np.all(np.isfinite(u)):
-            raise FerlValueError(f"block inputs {in_names} must be finite, got {_show(u)}")
+            raise FerlValueError(f"{label} block inputs {in_names} must be finite, got "
+                                 f"{_show(u)}")
         if scheduling == "input":
             return u[:n_m], u[n_m:]
         if scheduling == "fixed":
@@ -369,7 +371,9 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
     def state_of(x):
         s = np.asarray(x, dtype=float).reshape(1, -1)
         if s.shape[1] != n_s:
-            raise FerlDimension(f"the block has {n_s} states {st}, got {_show(x)}")
+            raise FerlDimension(f"{label} block has {n_s} states {st}, got {_show(x)}")
+        if not np.all(np.isfinite(s)):
+            raise FerlValueError(f"{label} block states {st} must be finite, got {_show(x)}")
         return s
 
     def out_of(x, u, prm):

@@ -86,7 +86,7 @@ def test_lqr_block_matches_rollout():
     plant = pendulum.plant(u_max=50.0)
     p = {"l": 6.5, "m": 1.7}
     ctrl = fc.create_lqr_iosystem(plant, Q=Q, R=R, params=p)
-    lqr = ctrl.lqr
+    lqr = ctrl.controller.lqr
     res = fc.rollout(plant, lqr, p, [0.3, -0.2], steps=80)
     sys = plant.to_iosys(plant.dt, params=p)
     cl = ct.interconnect([sys, ctrl], inplist=[], outlist=["theta", "omega"])

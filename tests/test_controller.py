@@ -167,16 +167,73 @@ def test_bad_arguments_are_typed_errors(plant):
         sys.output(0, [], [0.0, 0.0, 1.0])
 
 
-@pytest.mark.parametrize("factory", ["controller", "ensemble"])
-def test_standard_keywords(plant, factory):
-    """python-control's keywords name, inputs, outputs, states, dt, params are accepted."""
+def _factories(plant):
     pol = fc.LinearPolicy([[300.0, 150.0]], u_max=50.0)
     part = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=plant.default_space)
-    kw = dict(name="c", inputs=["th", "om"], outputs=["tau"], dt=0.1, params={"l": 7.0})
-    if factory == "controller":
-        sys = fc.create_controller_iosystem(pol, plant, scheduling="fixed", states=None, **kw)
-    else:
-        sys = fc.create_ensemble_iosystem(fc.FuzzyEnsemble([pol, pol], part), plant,
-                                          scheduling="fixed", states=None, **kw)
-    assert sys.name == "c" and sys.input_labels == ["th", "om"]
-    assert sys.output_labels == ["tau"] and sys.dt == 0.1 and sys.params["l"] == 7.0
+    return {
+        "controller": lambda **kw: fc.create_controller_iosystem(pol, plant, scheduling="fixed",
+                                                                 **kw),
+        "ensemble": lambda **kw: fc.create_ensemble_iosystem(fc.FuzzyEnsemble([pol, pol], part),
+                                                             plant, scheduling="fixed", **kw),
+        "swingup": lambda **kw: fc.create_swingup_iosystem(scheduling="fixed", **kw),
+        "lqr": lambda **kw: fc.create_lqr_iosystem(plant, **kw),
+    }
+
+
+@pytest.mark.parametrize("factory", ["controller", "ensemble", "swingup", "lqr"])
+def test_standard_keywords(plant, factory):
+    """python-control's keywords name, inputs, outputs, states, dt, params are accepted."""
+    kw = dict(name="c", inputs=["th", "om"], outputs=["tau"], dt=0.1, params={"l": 7.0},
+              states=None)
+    if factory == "lqr":
+        kw["params"] = {"l": 7.0, "m": 1.0}          # the design point
+    sys = _factories(plant)[factory](**kw)
+    assert sys.name == "c" and sys.input_labels == ["th", "om"] and sys.nstates == 0
+    assert sys.output_labels == ["tau"] and sys.dt == 0.1
+    if factory != "lqr":
+        assert sys.params["l"] == 7.0
+    with pytest.raises(fc.FerlError, match="bogus"):
+        _factories(plant)[factory](bogus=1)
+
+
+def test_standard_keywords_pid():
+    sys = fc.create_pid_iosystem(kp=1.0, name="c", inputs=["r1", "y1"], outputs=["v"],
+                                 states=["a", "b", "c"], dt=0.1, params={"kp": 3.0})
+    assert (sys.name, sys.input_labels, sys.output_labels, sys.state_labels, sys.dt) == \
+        ("c", ["r1", "y1"], ["v"], ["a", "b", "c"], 0.1)
+    assert sys.params["kp"] == 3.0
+
+
+def test_factories_are_wrappers_of_the_adapter(plant):
+    """PID, LQR and the swing-up oracle are ControllerIOSystems holding their laws."""
+    pid_sys = fc.create_pid_iosystem(kp=2.0, ki=1.0, kd=0.1, dt=DT, u_max=5.0)
+    swing = fc.create_swingup_iosystem(u_max=50.0)
+    lqr_sys = fc.create_lqr_iosystem(plant, Q=[10.0, 1.0], R=1e-3, params=P)
+    for sys in (pid_sys, swing, lqr_sys):
+        assert isinstance(sys, fc.ControllerIOSystem)
+    assert isinstance(swing.controller, fc.EnergySwingUp)
+    assert pid_sys.controller.pid.kp == 2.0 and isinstance(lqr_sys.controller.lqr, fc.LQR)
+    # the PID block equals the PID class sample by sample (independent implementation)
+    pid = fc.PID(kp=2.0, ki=1.0, kd=0.1, dt=DT, u_max=5.0)
+    ys = np.sin(np.arange(40) * 0.3)
+    pid.reset(y0=ys[:1])
+    s = np.array([0.0, 0.0, ys[0]])
+    for y in ys:
+        u_blk = pid_sys.output(0, s, [1.0, y])
+        s = pid_sys.updfcn(0, s, [1.0, y], pid_sys.params)
+        np.testing.assert_allclose(u_blk, pid.update([y], r=1.0), rtol=1e-12, atol=1e-12)
+    # run-time gains: params={"kp": ...} at simulation time changes the law
+    u1 = pid_sys.output(0, np.zeros(3), [1.0, 0.0])
+    u2 = pid_sys.output(0, np.zeros(3), [1.0, 0.0], params={"kp": 4.0})
+    np.testing.assert_allclose([u1[0], u2[0]], [2.0, 4.0])
+
+
+def test_lqr_from_the_plant_system_equals_lqr_from_the_plant(plant):
+    sys_p = plant.to_iosys(params=P)
+    a = fc.create_lqr_iosystem(sys_p, Q=[10.0, 1.0], R=1e-3)   # AttributeError before
+    b = fc.create_lqr_iosystem(plant, Q=[10.0, 1.0], R=1e-3, params=P, states=None)
+    np.testing.assert_allclose(a.controller.lqr.K, b.controller.lqr.K, rtol=1e-12)
+    x = [0.1, -0.3]
+    np.testing.assert_allclose(a.output(0, [], x), b.output(0, [], x), rtol=1e-12)
+    with pytest.raises(fc.FerlDimension, match="static"):
+        fc.create_lqr_iosystem(plant, params=P, states=["z"])
