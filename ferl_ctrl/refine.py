@@ -198,6 +198,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
         todo = action if action != "auto" else \
             ("retrain" if own_fail.mean() > retrain_threshold and worst not in stale else "add")
         cfg = DDPGConfig(**{**config.to_dict(), "seed": seed + 1000 * (rnd + 1)})
+        # retries=0 below: the refinement decides and budgets its own retraining
         if todo == "add":
             bad = plants[fail & in_cell]
             centre = bad[_medoid(space.normalize(bad))]
@@ -206,14 +207,14 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
             new_bank, rep = train_policies(task, new_part, subset=[new_part.n_clusters - 1],
                                            config=cfg, seeds_per_centre=seeds,
                                            executor=executor, validation=cell_validation,
-                                           space=space, progress=progress)
+                                           space=space, progress=progress, retries=0)
             partition, policies = new_part, policies + [new_bank[0]]
             row.update(action="add", cell=worst, centre=centre.tolist())
         else:
             new_bank, rep = train_policies(task, partition, subset=[worst], config=cfg,
                                            seeds_per_centre=seeds, executor=executor,
                                            validation=cell_validation, space=space,
-                                           progress=progress)
+                                           progress=progress, retries=0)
             cell_plants = plants[in_cell]
             new_fail, _ = validation_failures(task, new_bank[0], cell_plants)
             kept = "old"

@@ -22,7 +22,8 @@ def cfg():
 
 @pytest.fixture(scope="module")
 def serial(task, cfg):
-    return fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2, progress=False)
+    return fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2, progress=False,
+                             retries=0)
 
 
 def test_bank_and_report(serial, task):
@@ -57,7 +58,8 @@ def test_bank_saves_and_loads(serial, tmp_path):
 def test_processes_equal_serial_bit_for_bit(serial, task, cfg, n_workers):
     """Groups of 2 + 2, or 2 + 1 + 1 agents: every weight equal to the serial group of 4."""
     bank, report = fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2,
-                                     executor="processes", n_workers=n_workers, progress=False)
+                                     executor="processes", n_workers=n_workers, progress=False,
+                                     retries=0)
     np.testing.assert_array_equal(report.seeds, serial[1].seeds)
     np.testing.assert_array_equal(report.best_return, serial[1].best_return)
     for a, b in zip(bank, serial[0]):
