@@ -22,7 +22,6 @@ with :math:`\\ominus` the difference that wraps angle states to
 algebraic Riccati equation.
 """
 
-import warnings
 
 import casadi as ca
 import control as ct
@@ -657,7 +656,16 @@ class GainScheduledLQR(Policy):
             self._interp = self._nearest = lambda mu: np.repeat(
                 self.gains.reshape(1, -1), mu.shape[0], axis=0)
         else:
-            self._interp, self._nearest = _interpolator(pts, self.gains, self.method)
+            from scipy.spatial import QhullError
+
+            try:
+                self._interp, self._nearest = _interpolator(pts, self.gains, self.method)
+            except QhullError as err:
+                raise FerlValueError(
+                    f"centers {_show(pts)} span no {pts.shape[1]}-D hull (collinear or "
+                    f"repeated points), so method={self.method!r} cannot interpolate between "
+                    f"them; use method='nearest' or centres in general position"
+                ) from err
 
     def gain(self, psi):
         """Interpolated gains (N, m, n_x) at parameters ψ (N, d)."""
@@ -697,18 +705,21 @@ class GainScheduledLQR(Policy):
 
 def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_eq=None, dt=None,
                                   method="linear", control_inputs=None, gains=None, name=None,
-                                  inputs=None, outputs=None, **kwargs):
-    """Gain-scheduled LQR block via ``ct.create_statefbk_iosystem``.
+                                  inputs=None, outputs=None, states=None, params=None,
+                                  closed_loop=False, **kwargs):
+    r"""Gain-scheduled LQR block: python-control's scheduled state feedback, discrete.
 
-    One ``ct.dlqr`` gain per centre (see :class:`GainScheduledLQR`) is handed
-    to python-control as ``gain=(gains, centers)`` with
-    ``gainsched_indices`` = the parameter names, so the scheduling and the
-    law :math:`u = u_d - K(\\mu)(x - x_d)` are python-control's own.  The
-    block is discrete at ``dt`` (python-control would make it continuous).
+    One ``ct.dlqr`` gain per centre (see :class:`GainScheduledLQR`), the
+    gain interpolated at the scheduling inputs as
+    ``ct.create_statefbk_iosystem(sys, (gains, centers),
+    gainsched_indices=..., gainsched_method=method)`` does (same
+    ``scipy.interpolate`` scheme, nearest gain outside the centres' hull;
+    tested equal to python-control's block), and python-control's law
+    :math:`u = u_d - K(\mu)(x - x_d)`, discrete at ``dt``.
 
     Parameters
     ----------
-    plant : ferl_ctrl.Plant
+    plant : ferl_ctrl.Plant or the system ``plant.to_iosys()`` made
     centers : array_like (K, d) or FuzzyPartition
     Q, R, x_eq, u_eq, dt, control_inputs
         As for :class:`LQR`.
@@ -724,20 +735,29 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
         input names.  Leave ``xd``/``ud`` unconnected for regulation to
         zero (python-control treats them as zero inputs; the linearisation
         point is *not* added: pass ``ud = u_eq`` when it is not zero).
+    states : None, optional
+        Accepted for python-control's signature; the block is static.
+    params : dict, optional
+        Design point of the plant system made for ``closed_loop`` (the
+        plant's defaults).
+    closed_loop : bool, optional
+        Also return the closed loop with ``plant.to_iosys(dt)``, as
+        ``ct.create_statefbk_iosystem`` does.
 
     Returns
     -------
-    ctrl : control.NonlinearIOSystem
-        The controller (``ctrl.gainsched`` is the :class:`GainScheduledLQR`
-        holding the gains).
+    ctrl : ferl_ctrl.ControllerIOSystem
+        The controller; ``ctrl.controller.gainsched`` is the
+        :class:`GainScheduledLQR` holding the gains.
     clsys : control.InterconnectedSystem
-        python-control's closed loop with ``plant.to_iosys(dt)``.
+        Only with ``closed_loop=True``: inputs ``xd``, ``ud`` and the
+        scheduling signals, outputs the states and the controlled inputs.
 
     Examples
     --------
     >>> from ferl_ctrl.models import pendulum
     >>> plant = pendulum.plant()
-    >>> ctrl, clsys = create_gainsched_lqr_iosystem(
+    >>> ctrl = create_gainsched_lqr_iosystem(
     ...     plant, [[6.0, 1.0], [8.0, 1.0], [7.0, 2.0]], Q=[10, 1], R=1e-3)
     >>> ctrl.input_labels, ctrl.dt
     (['xd[0]', 'xd[1]', 'ud[0]', 'l_hat', 'm_hat', 'theta', 'omega'], 0.05)
@@ -745,6 +765,16 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
     if kwargs:
         raise FerlArgument(
             f"create_gainsched_lqr_iosystem() got unknown keyword(s) {sorted(kwargs)!r}")
+    from .controller import create_controller_iosystem
+    from .plant import _PlantIOSystem
+
+    if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
+        raise FerlDimension(f"the gain-scheduled LQR block is static (no states), got "
+                            f"states={states!r}")
+    if isinstance(plant, _PlantIOSystem):
+        params = dict(plant.params) if params is None else params
+        dt = (plant.dt if plant.dt not in (0, True) else None) if dt is None else dt
+        plant = plant.plant
     gs = GainScheduledLQR(plant, centers, Q=Q, R=R, x_eq=x_eq, u_eq=u_eq, dt=dt,
                           control_inputs=control_inputs, method=method, u_max=None, gains=gains)
     n = plant.n_states
@@ -755,20 +785,34 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
     if len(in_names) != len(default_in):
         raise FerlDimension(f"expected {len(default_in)} input names {default_in}, got "
                             f"{len(in_names)}")
-    sched = in_names[n + len(us): n + len(us) + plant.n_params]
-    sys = plant.to_iosys(gs.dt)
-    old = ct.config.defaults["control.default_dt"]
-    try:
-        # python-control builds the scheduled controller with the default time
-        # base (continuous); make it discrete at dt so it connects to the plant
-        ct.config.defaults["control.default_dt"] = gs.dt
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="cannot verify system output")
-            ctrl, clsys = ct.create_statefbk_iosystem(
-                sys, (list(gs.gains), list(gs.points)), gainsched_indices=sched,
-                gainsched_method=method, control_indices=gs.control_idx, inputs=in_names,
-                outputs=outputs if outputs is not None else us, name=name or "gainsched_lqr")
-    finally:
-        ct.config.defaults["control.default_dt"] = old
-    ctrl.gainsched = gs
+    out_names = us if outputs is None else list(outputs)
+    ctrl = create_controller_iosystem(_GainSchedLaw(gs), None, dt=gs.dt,
+                                      name=name or "gainsched_lqr", inputs=in_names,
+                                      outputs=out_names, scheduling=None)
+    if not closed_loop:
+        return ctrl
+    sys = plant.to_iosys(gs.dt, params=params)
+    ext = in_names[: n + len(us) + plant.n_params]
+    clsys = ct.interconnect([sys, ctrl], inplist=ext, inputs=ext,
+                            outlist=list(sys.output_labels[:n]) + out_names,
+                            outputs=list(sys.output_labels[:n]) + out_names,
+                            name=f"{ctrl.name}_closed_loop")
     return ctrl, clsys
+
+
+class _GainSchedLaw:
+    """python-control's scheduled state feedback on ``[xd, ud, mu, x]``: ud - K(mu)(x - xd)."""
+
+    def __init__(self, gs):
+        self.gainsched, self.dt = gs, gs.dt
+        self._n, self._m = gs.plant.n_states, len(gs.control_idx)
+        self._d = gs.points.shape[1]
+
+    def __call__(self, v, psi=None):
+        n, m, d = self._n, self._m, self._d
+        xd, ud, mu, x = v[:, :n], v[:, n:n + m], v[:, n + m:n + m + d], v[:, n + m + d:]
+        K = self.gainsched.gain(mu)
+        return ud - np.einsum("nmk,nk->nm", K, x - xd)
+
+    def __repr__(self):
+        return f"_GainSchedLaw(K={len(self.gainsched.points)} centres)"

@@ -1,6 +1,7 @@
 """Baselines: PID, LQR, gain-scheduled LQR, the swing-up oracle."""
 
 import functools
+import warnings
 
 import casadi as ca
 import control as ct
@@ -122,7 +123,7 @@ def test_gainsched_equals_fixed_lqr_when_gains_equal():
     p = {"l": 7.1, "m": 1.3}
     fixed = fc.LQR(plant, Q=Q, R=R, params=p)
     gains = np.repeat(fixed.K[None], len(centres), axis=0)
-    ctrl, _ = fc.create_gainsched_lqr_iosystem(plant, centres, Q=Q, R=R, gains=gains)
+    ctrl = fc.create_gainsched_lqr_iosystem(plant, centres, Q=Q, R=R, gains=gains)
     sys = plant.to_iosys(plant.dt, params=p)
     cl = ct.interconnect([sys, ctrl], inplist=["l_hat", "m_hat"], inputs=["l", "m"],
                          outlist=["theta", "omega"])
@@ -136,15 +137,33 @@ def test_gainsched_equals_fixed_lqr_when_gains_equal():
 def test_gainsched_batched_matches_python_control_block():
     plant = pendulum.plant()
     centres = _centres()
-    ctrl, _ = fc.create_gainsched_lqr_iosystem(plant, centres, Q=Q, R=R)
-    gs = ctrl.gainsched
+    ctrl = fc.create_gainsched_lqr_iosystem(plant, centres, Q=Q, R=R)
+    gs = ctrl.controller.gainsched
+    # the oracle: python-control's own scheduled state feedback with the same gains
+    old_dt = ct.config.defaults["control.default_dt"]
+    try:   # python-control makes scheduled controllers in the default (continuous) time base
+        ct.config.defaults["control.default_dt"] = plant.dt
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="cannot verify system output")
+            ref, _ = ct.create_statefbk_iosystem(
+                plant.to_iosys(plant.dt), (list(gs.gains), list(gs.points)),
+                gainsched_indices=["l_hat", "m_hat"], gainsched_method="linear",
+                inputs=ctrl.input_labels, outputs=["u"])
+    finally:
+        ct.config.defaults["control.default_dt"] = old_dt
     rng = np.random.default_rng(1)
     x = rng.normal(scale=0.2, size=(20, 2))
     psi = np.c_[rng.uniform(5.5, 8.5, 20), rng.uniform(0.3, 2.7, 20)]  # some outside the hull
     u = gs(x, psi)[:, 0]
     for i in range(20):
-        ui = ctrl.output(0.0, [], np.r_[0.0, 0.0, 0.0, psi[i], x[i]])
+        v = np.r_[0.0, 0.0, 0.0, psi[i], x[i]]
+        ui = ctrl.output(0.0, [], v)
         assert ui[0] == pytest.approx(u[i], rel=1e-10, abs=1e-10)
+        assert ref.output(0.0, [], v)[0] == pytest.approx(ui[0], rel=1e-10, abs=1e-10)
+    # the closed loop on request, as python-control returns it
+    ctrl2, clsys = fc.create_gainsched_lqr_iosystem(plant, centres, Q=Q, R=R, closed_loop=True)
+    assert clsys.input_labels == ctrl2.input_labels[:5]
+    assert clsys.output_labels == ["theta", "omega", "u"]
     # at a centre the scheduled gain is that centre's design
     np.testing.assert_allclose(gs.gain(centres[3:4])[0], gs.lqrs[3].K, rtol=1e-10)
 

@@ -177,10 +177,14 @@ def _factories(plant):
                                                              plant, scheduling="fixed", **kw),
         "swingup": lambda **kw: fc.create_swingup_iosystem(scheduling="fixed", **kw),
         "lqr": lambda **kw: fc.create_lqr_iosystem(plant, **kw),
+        "gainsched": lambda **kw: fc.create_gainsched_lqr_iosystem(
+            plant, [[6.5, 1.0], [7.5, 1.0], [7.0, 2.0]],
+            **{**kw, "inputs": ["a", "b", "c", "d", "e"] + kw["inputs"]} if "inputs" in kw
+            else kw),
     }
 
 
-@pytest.mark.parametrize("factory", ["controller", "ensemble", "swingup", "lqr"])
+@pytest.mark.parametrize("factory", ["controller", "ensemble", "swingup", "lqr", "gainsched"])
 def test_standard_keywords(plant, factory):
     """python-control's keywords name, inputs, outputs, states, dt, params are accepted."""
     kw = dict(name="c", inputs=["th", "om"], outputs=["tau"], dt=0.1, params={"l": 7.0},
@@ -188,9 +192,9 @@ def test_standard_keywords(plant, factory):
     if factory == "lqr":
         kw["params"] = {"l": 7.0, "m": 1.0}          # the design point
     sys = _factories(plant)[factory](**kw)
-    assert sys.name == "c" and sys.input_labels == ["th", "om"] and sys.nstates == 0
+    assert sys.name == "c" and sys.input_labels[-2:] == ["th", "om"] and sys.nstates == 0
     assert sys.output_labels == ["tau"] and sys.dt == 0.1
-    if factory != "lqr":
+    if factory not in ("lqr", "gainsched"):
         assert sys.params["l"] == 7.0
     with pytest.raises(fc.FerlError, match="bogus"):
         _factories(plant)[factory](bogus=1)
@@ -237,3 +241,11 @@ def test_lqr_from_the_plant_system_equals_lqr_from_the_plant(plant):
     np.testing.assert_allclose(a.output(0, [], x), b.output(0, [], x), rtol=1e-12)
     with pytest.raises(fc.FerlDimension, match="static"):
         fc.create_lqr_iosystem(plant, params=P, states=["z"])
+
+
+def test_gainsched_on_collinear_centres_is_a_typed_error(plant):
+    with pytest.raises(fc.FerlValueError, match="collinear"):
+        fc.create_gainsched_lqr_iosystem(plant, [[6.5, 1.0], [7.5, 2.0], [7.0, 1.5]])
+    blk = fc.create_gainsched_lqr_iosystem(plant, [[6.5, 1.0], [7.5, 2.0], [7.0, 1.5]],
+                                           method="nearest")
+    assert blk.nstates == 0
