@@ -175,6 +175,19 @@ class ControllerIOSystem(ct.NonlinearIOSystem):
         self.param_names = list(param_names)
         self._n_meas, self._jacobian = n_meas, jacobian
 
+    def x0(self, *args, **kwargs):
+        """Initial state for ``ct.input_output_response``: ``initial_state(1, **kwargs)``.
+
+        Keyword arguments only (e.g. the RLS block's ``params0=``); empty for a
+        static map.
+        """
+        if args:
+            raise FerlArgument(f"x0 takes keyword arguments only (e.g. params0={{...}}), got "
+                               f"positional {_show(args[0])}")
+        if not is_stateful(self.controller):
+            return np.zeros(0)
+        return np.asarray(self.controller.initial_state(1, **kwargs), dtype=float).reshape(-1)
+
     def linearize(self, x0, u0=None, t=0, params=None, eps=1e-6, copy_names=False, **kwargs):
         """Linearise at ``(x0, u0)`` (see ``control.linearize``); du/dx exact when known."""
         lin = super().linearize(x0, u0, t=t, params=params, eps=eps, copy_names=copy_names,

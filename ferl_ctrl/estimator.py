@@ -77,7 +77,6 @@ array([ 2., -1.])
 import numbers
 from dataclasses import asdict
 
-import control as ct
 import numpy as np
 
 from ._rls import (
@@ -701,10 +700,10 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
 
     Returns
     -------
-    control.NonlinearIOSystem
-        Its attribute ``x0(params0=None)`` returns the initial state for
+    ferl_ctrl.ControllerIOSystem
+        ``sys.x0(params0=None)`` returns the initial state for
         ``ct.input_output_response`` (optionally from new physical guesses);
-        ``estimator`` is the underlying :class:`ModelEstimator`.
+        ``sys.controller.estimator`` is the underlying :class:`ModelEstimator`.
 
     Examples
     --------
@@ -734,68 +733,98 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
     if len(outputs) != len(est.param_names):
         raise FerlDimension(f"outputs must name {len(est.param_names)} signals, got {outputs}")
 
-    def initial(theta0=None):
-        est.reset(theta0=theta0)
-        st = dict(est.state)
-        st["x_prev"] = np.zeros((1, n_x))
-        st["u_prev"] = np.zeros((1, n_u))
-        return st
+    from .controller import create_controller_iosystem
 
-    layout, names = _flat_layout(initial())
-
-    def pack(st):
-        parts = []
-        for key, shape, _off, _size in layout:
-            v = np.asarray(st[key], float)[0]
-            parts.append(v[np.triu_indices(shape[0])] if key == "P" else v.reshape(-1))
-        return np.concatenate(parts)
-
-    def unpack(x):
-        x = np.asarray(x, float).reshape(-1)
-        st = {}
-        for key, shape, off, size in layout:
-            v = x[off:off + size]
-            if key == "P":
-                k = shape[0]
-                P = np.zeros((k, k))
-                P[np.triu_indices(k)] = v
-                v = P + np.triu(P, 1).T
-            st[key] = v.reshape((1,) + shape)
-        return st
-
-    def advance(x, u):
-        st = unpack(x)
-        u = np.asarray(u, float).reshape(-1)
-        u_prev = st.pop("u_prev")
-        new = est._step(st, u[:n_x][None], u_prev)
-        new["u_prev"] = u[n_x:][None]
-        return new
-
-    def updfcn(t, x, u, params):
-        return pack(advance(x, u))
-
-    def outfcn(t, x, u, params):
-        return est.estimates(advance(x, u))[0]
-
+    law = _RLSLaw(est, n_x, n_u)
+    names = list(law.state_names)
     if states is not None:
         if len(states) != len(names):
             raise FerlDimension(f"states must name {len(names)} states, got {len(states)}")
         names = list(states)
     if params is not None and not isinstance(params, dict):
         raise FerlArgument(f"params must be a dict or None, got {_show(params)}")
-    sys = ct.nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs, states=names, dt=dt,
-                   name=name, params=dict(params or {}))
-    init = pack(initial())
+    return create_controller_iosystem(law, None, dt=dt, name=name, inputs=inputs,
+                                      outputs=outputs, states=names, params=params,
+                                      scheduling=None)
 
-    def x0(params0=None):
-        """Initial state, optionally from new physical guesses."""
-        if params0 is None:
-            return init.copy()
-        return pack(initial(np.atleast_2d(est.model.params_to_rls(params0))))
 
-    sys.x0 = x0
-    sys.estimator = est
-    return sys
+class _RLSLaw:
+    """The RLS block in the stateful form of the controller contract.
+
+    Measured signals: the plant states then the applied controls; state: the
+    recursion's state (:class:`ModelEstimator`) flattened (``theta``, the upper
+    triangle of ``P``, the previous measurement and control, sums, counters);
+    output: the clipped physical estimates after this sample's update.
+    Batched over ``estimator.n_batch`` rows (1 for the python-control block).
+    """
+
+    def __init__(self, estimator, n_x, n_u):
+        self.estimator, self._n_x, self._n_u = estimator, n_x, n_u
+        self.dt = estimator.dt
+        self._layout, names = _flat_layout(self._state(None))
+        self.state_names = tuple(names)
+
+    def _state(self, theta0):
+        est = self.estimator
+        est.reset(theta0=theta0)
+        st = dict(est.state)
+        st["x_prev"] = np.zeros((est.n_batch, self._n_x))
+        st["u_prev"] = np.zeros((est.n_batch, self._n_u))
+        return st
+
+    def pack(self, st):
+        """The state dict as rows (N, n_s)."""
+        parts = []
+        for key, shape, _off, _size in self._layout:
+            v = np.asarray(st[key], float)
+            v = v.reshape(v.shape[0], *shape) if shape else v.reshape(-1, 1)
+            if key == "P":
+                iu = np.triu_indices(shape[0])
+                parts.append(v[:, iu[0], iu[1]])
+            else:
+                parts.append(v.reshape(v.shape[0], -1))
+        return np.concatenate(parts, axis=1)
+
+    def unpack(self, X):
+        """Rows (N, n_s) as the state dict."""
+        X = np.asarray(X, float)
+        N = X.shape[0]
+        if N != self.estimator.n_batch:
+            raise FerlDimension(f"the RLS law runs {self.estimator.n_batch} estimator(s), got "
+                                f"{N} state rows")
+        st = {}
+        for key, shape, off, size in self._layout:
+            v = X[:, off:off + size]
+            if key == "P":
+                k = shape[0]
+                P = np.zeros((N, k, k))
+                iu = np.triu_indices(k)
+                P[:, iu[0], iu[1]] = v
+                v = P + np.triu(P, 1).transpose(0, 2, 1)
+            st[key] = v.reshape((N,) + shape)
+        return st
+
+    def initial_state(self, n=1, x0=None, psi0=None, params0=None):
+        """Initial rows (n, n_s), from the estimator's guesses or from ``params0``."""
+        theta0 = None if params0 is None else \
+            np.atleast_2d(self.estimator.model.params_to_rls(params0))
+        out = self.pack(self._state(theta0))
+        if n != out.shape[0]:
+            raise FerlDimension(f"the RLS law runs {out.shape[0]} estimator(s), asked for {n}")
+        return out
+
+    def _advance(self, s, v):
+        st = self.unpack(s)
+        u_prev = st.pop("u_prev")
+        new = self.estimator._step(st, v[:, : self._n_x], u_prev)
+        new["u_prev"] = v[:, self._n_x:]
+        return new
+
+    def output(self, s, v, psi=None):
+        return self.estimator.estimates(self._advance(s, v))
+
+    def update(self, s, v, psi, u):
+        return self.pack(self._advance(s, v))
 
 
 def double_sum_step(sums, phi, phi_w, dq, dt):

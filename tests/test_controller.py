@@ -249,3 +249,20 @@ def test_gainsched_on_collinear_centres_is_a_typed_error(plant):
     blk = fc.create_gainsched_lqr_iosystem(plant, [[6.5, 1.0], [7.5, 2.0], [7.0, 1.5]],
                                            method="nearest")
     assert blk.nstates == 0
+
+
+def test_rls_block_is_a_stateful_law_of_the_adapter():
+    rls = fc.create_rls_estimator(pendulum, params0={"l": 6.0, "m": 2.5})
+    assert isinstance(rls, fc.ControllerIOSystem)
+    assert isinstance(rls.controller.estimator, fc.ModelEstimator)
+    law = rls.controller
+    s0 = rls.x0()
+    assert s0.shape == (rls.nstates,) and rls.state_labels == list(law.state_names)
+    np.testing.assert_array_equal(law.pack(law.unpack(s0[None])), s0[None])   # round trip
+    s1 = rls.x0(params0={"l": 7.5, "m": 1.0})
+    assert not np.array_equal(s0, s1)
+    with pytest.raises(fc.FerlArgument, match="keyword"):
+        rls.x0({"l": 7.5, "m": 1.0})
+    # a static block has no state
+    assert fc.create_controller_iosystem(fc.LinearPolicy([[1.0, 1.0]]), pendulum.plant(),
+                                         scheduling=None).x0().shape == (0,)

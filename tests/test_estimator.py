@@ -367,7 +367,7 @@ def test_block_signals_and_initial_state():
     assert "P[0,0]" in est.state_labels and "theta[0]" in est.state_labels
     y0 = est.output(0.0, est.x0(), [np.pi, 0.0, 0.0])
     np.testing.assert_allclose(y0, [6.0, 2.5])
-    y1 = est.output(0.0, est.x0({"l": 7.5, "m": 1.0}), [np.pi, 0.0, 0.0])
+    y1 = est.output(0.0, est.x0(params0={"l": 7.5, "m": 1.0}), [np.pi, 0.0, 0.0])
     np.testing.assert_allclose(y1, [7.5, 1.0])
     named = fc.create_rls_estimator(pendulum, name="id", inputs=["th", "w", "tau"],
                                     outputs=["L", "M"],
