@@ -298,8 +298,8 @@ def create_slung_load_tracker_iosystem(plant, reference=None, params=None, Q=Non
 
     Returns
     -------
-    control.NonlinearIOSystem
-        ``sys.tracker`` is the :class:`SlungLoadTracker`.
+    ferl_ctrl.ControllerIOSystem
+        ``sys.controller.tracker`` is the :class:`SlungLoadTracker`.
 
     Examples
     --------
@@ -308,23 +308,40 @@ def create_slung_load_tracker_iosystem(plant, reference=None, params=None, Q=Non
     >>> blk.output_labels, blk.nstates, blk.dt
     (['Fx', 'Fy', 'Fz'], 3, 0.02)
     """
+    from .controller import create_controller_iosystem
+
     trk = SlungLoadTracker(plant, reference=reference, params=params, Q=Q, R=R, dt=dt,
                            integral=integral)
-    n_z = 3 if trk.integral else 0
+    law = _TrackerLaw(trk) if trk.integral else _TrackerMap(trk)
+    return create_controller_iosystem(
+        law, None, dt=trk.dt, name=name or "slung_tracker",
+        inputs=list(inputs or plant.state_names), outputs=list(outputs or plant.input_names[:3]),
+        states=(list(states or _TrackerLaw.state_names) if trk.integral else None),
+        scheduling=None)
 
-    def updfcn(t, z, u, prm):
-        zb = np.asarray(z, dtype=float).reshape(1, -1) if n_z else np.zeros((1, 3))
-        _, z_next = trk.force(t, np.asarray(u, dtype=float).reshape(1, -1), zb)
-        return z_next[0] if n_z else np.zeros(0)
 
-    def outfcn(t, z, u, prm):
-        zb = np.asarray(z, dtype=float).reshape(1, -1) if n_z else np.zeros((1, 3))
-        return trk.force(t, np.asarray(u, dtype=float).reshape(1, -1), zb)[0][0]
+class _TrackerMap:
+    """The tracker without integrators: forces from the states at time ``t`` (static)."""
 
-    sys = ct.nlsys(updfcn if n_z else None, outfcn,
-                   inputs=list(inputs or plant.state_names),
-                   outputs=list(outputs or plant.input_names[:3]),
-                   states=(list(states or ["z_x", "z_y", "z_z"]) if n_z else None),
-                   dt=trk.dt, name=name or "slung_tracker")
-    sys.tracker = trk
-    return sys
+    time_varying = True
+
+    def __init__(self, tracker):
+        self.tracker, self.dt = tracker, tracker.dt
+
+    def __call__(self, x, psi=None, t=0.0):
+        return self.tracker.force(t, x, np.zeros((x.shape[0], 3)))[0]
+
+
+class _TrackerLaw(_TrackerMap):
+    """The tracker with integrators z (states ``z_x, z_y, z_z``), stateful form."""
+
+    state_names = ("z_x", "z_y", "z_z")
+
+    def initial_state(self, n, x0=None, psi0=None):
+        return np.zeros((n, 3))
+
+    def output(self, s, x, psi=None, t=0.0):
+        return self.tracker.force(t, x, s)[0]
+
+    def update(self, s, x, psi, u, t=0.0):
+        return self.tracker.force(t, x, s)[1]

@@ -17,8 +17,10 @@ Every controller of the toolbox is written once, batched and pure, in one of two
 Optional hooks a controller may offer (the adapter uses them when present):
 ``input_names``, ``output_names`` (signal names when there is no plant to take
 them from), ``param_names`` (its scheduling parameters), ``act64(x, psi)`` (the
-same map evaluated in float64, for an exact ``ct.linearize``) and
-``jacobian(x, psi)`` (du/dx at one point, exact).
+same map evaluated in float64, for an exact ``ct.linearize``),
+``jacobian(x, psi)`` (du/dx at one point, exact) and ``time_varying = True``
+(the law depends on time: ``__call__``, ``output`` and ``update`` then take the
+keyword ``t``, the simulation time in seconds).
 
 :func:`create_controller_iosystem` turns either form into a discrete
 ``ct.NonlinearIOSystem`` that works in ``ct.interconnect``; the public
@@ -343,6 +345,10 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
         return u, None
 
     f = getattr(ctrl, "act64", None) or ctrl
+    timed = bool(getattr(ctrl, "time_varying", False))
+
+    def at(t):
+        return {"t": float(t)} if timed else {}
     if scheduling is None:
         def psi_of(pv):
             return None
@@ -371,8 +377,9 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
     if not is_stateful(ctrl):
         def outfcn(t, x, u, prm):
             xm, pv = split(u, prm)
-            key = xm.tobytes() + (b"" if pv is None else pv.tobytes())
-            return cache.get(key, lambda: check(f(xm[None], psi_of(pv)), "output"))
+            key = xm.tobytes() + (b"" if pv is None else pv.tobytes()) + \
+                (np.float64(t).tobytes() if timed else b"")
+            return cache.get(key, lambda: check(f(xm[None], psi_of(pv), **at(t)), "output"))
 
         return ControllerIOSystem(ctrl, scheduling, pnames, n_m, jacobian, None, outfcn,
                                   inputs=in_names, outputs=drive, dt=dt, name=name,
@@ -389,20 +396,23 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
             raise FerlValueError(f"{label} block states {st} must be finite, got {_show(x)}")
         return s
 
-    def out_of(x, u, prm):
+    def out_of(t, x, u, prm):
         xm, pv = split(u, prm)
         s = state_of(x)
-        key = s.tobytes() + xm.tobytes() + (b"" if pv is None else pv.tobytes())
-        return cache.get(key, lambda: check(ctrl.output(s, xm[None], psi_of(pv)), "output"))
+        key = s.tobytes() + xm.tobytes() + (b"" if pv is None else pv.tobytes()) + \
+            (np.float64(t).tobytes() if timed else b"")
+        return cache.get(key, lambda: check(ctrl.output(s, xm[None], psi_of(pv), **at(t)),
+                                            "output"))
 
     def updfcn(t, x, u, prm):
         xm, pv = split(u, prm)
-        y = out_of(x, u, prm)
-        nxt = np.asarray(ctrl.update(state_of(x), xm[None], psi_of(pv), y[None]), dtype=float)
+        y = out_of(t, x, u, prm)
+        nxt = np.asarray(ctrl.update(state_of(x), xm[None], psi_of(pv), y[None], **at(t)),
+                         dtype=float)
         return nxt.reshape(-1)
 
     def outfcn(t, x, u, prm):
-        return out_of(x, u, prm)
+        return out_of(t, x, u, prm)
 
     return ControllerIOSystem(ctrl, scheduling, pnames, n_m, None, updfcn, outfcn,
                               inputs=in_names, outputs=drive, states=st, dt=dt, name=name,

@@ -363,6 +363,7 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     x = xb
     psi = evaluate_schedule(sched, 0.0, pb)
     stateful = is_stateful(controller)
+    timed = bool(getattr(controller, "time_varying", False))
     if stateful:
         cstate = np.asarray(controller.initial_state(n, x, psi), dtype=float)
     elif hasattr(controller, "reset"):
@@ -373,7 +374,8 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
         y = x if noise_std is None else x + rng.standard_normal(x.shape) * noise_std
         if meas is not None:
             meas[:, k] = y
-        u = controller.output(cstate, y, psi) if stateful else controller(y, psi)
+        at = {"t": float(time[k])} if timed else {}
+        u = controller.output(cstate, y, psi, **at) if stateful else controller(y, psi, **at)
         if getattr(u, "dtype", None) is None or u.dtype.kind not in "fiu":
             real_check(u, "controller output")
             try:
@@ -398,7 +400,7 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
             )
         actions[:, k] = u
         if stateful:
-            cstate = np.asarray(controller.update(cstate, y, psi, u), dtype=float)
+            cstate = np.asarray(controller.update(cstate, y, psi, u, **at), dtype=float)
         x_next = plant._step_batch(x, np.nan_to_num(u), psi, dt, backend)
         psi = evaluate_schedule(sched, time[k + 1], pb)
         ok = plant.is_valid(x_next) if n > 1 else np.atleast_1d(plant.is_valid(x_next))

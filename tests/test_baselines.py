@@ -376,5 +376,5 @@ def test_slung_load_tracker_block_matches_batched():
     x0 = np.r_[0.05, -0.02, 1.0, 0.1, 0.0, np.zeros(5)]
     t = np.arange(101) * plant.dt
     resp = ct.input_output_response(cl, t, np.zeros((3, t.size)), X0=np.r_[x0, np.zeros(3)])
-    res = fc.rollout(plant, blk.tracker, sl.NOMINAL, x0, steps=100)
+    res = fc.rollout(plant, blk.controller.tracker, sl.NOMINAL, x0, steps=100)
     np.testing.assert_allclose(resp.outputs.T, res.states[0], atol=1e-10)

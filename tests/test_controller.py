@@ -266,3 +266,23 @@ def test_rls_block_is_a_stateful_law_of_the_adapter():
     # a static block has no state
     assert fc.create_controller_iosystem(fc.LinearPolicy([[1.0, 1.0]]), pendulum.plant(),
                                          scheduling=None).x0().shape == (0,)
+
+
+class Feedforward:
+    """A time-varying static map: state feedback plus a known torque profile of t."""
+
+    time_varying = True
+
+    def __call__(self, x, psi, t=0.0):
+        return (-300.0 * x[:, 0] - 150.0 * x[:, 1] + 5.0 * np.sin(t))[:, None]
+
+
+def test_time_varying_laws_get_the_simulation_time(plant):
+    ctrl = Feedforward()
+    sys = fc.create_controller_iosystem(ctrl, plant, scheduling=None)
+    resp = _loop(plant, sys, [0.1, 0.0], steps=80)
+    roll = fc.rollout(plant, ctrl, P, [0.1, 0.0], steps=80)
+    np.testing.assert_allclose(resp.outputs[:2].T, roll.states[0], rtol=1e-9, atol=1e-11)
+    t = np.arange(80) * DT      # the torque carries sin(t) on top of the feedback
+    fb = -300.0 * roll.states[0, :-1, 0] - 150.0 * roll.states[0, :-1, 1]
+    np.testing.assert_allclose(roll.actions[0, :, 0] - fb, 5.0 * np.sin(t), atol=1e-9)
