@@ -487,9 +487,12 @@ def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None
 
     Parameters
     ----------
-    plant : ferl_ctrl.Plant or the system ``plant.to_iosys()`` made
-        A system brings its parameters (the design point unless ``params``
-        is given) and sample time.
+    plant : ferl_ctrl.Plant, the system ``plant.to_iosys()`` made, or a ct.StateSpace
+        A plant system brings its parameters (the design point unless
+        ``params`` is given) and sample time.  A linear ``ct.StateSpace``
+        is used as it is (sampled by zero-order hold at ``dt`` when
+        continuous); the block then measures its states and drives its
+        inputs, ``u = u_eq - K (x - x_eq)``, saturated at ``u_max`` if given.
     Q, R, x_eq, u_eq, params, dt, u_max, control_inputs
         As for :class:`LQR` (the block evaluates the same :class:`LQR`;
         ``params`` is the design point of the linearisation).
@@ -527,6 +530,9 @@ def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None
 
     if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
         raise FerlDimension(f"the LQR block is static (no states), got states={states!r}")
+    if isinstance(plant, ct.StateSpace):
+        return _statespace_lqr(plant, Q, R, x_eq, u_eq, params, dt, u_max, control_inputs,
+                               reference, name, inputs, outputs)
     if isinstance(plant, _PlantIOSystem):         # the system plant.to_iosys() made
         params = dict(plant.params) if params is None else params
         dt = (plant.dt if plant.dt not in (0, True) else None) if dt is None else dt
@@ -537,6 +543,42 @@ def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None
     return create_controller_iosystem(_LQRLaw(lqr, reference), None, dt=lqr.dt,
                                       name=name or "lqr", inputs=in_names, outputs=out_names,
                                       scheduling=None)
+
+
+def _statespace_lqr(sys, Q, R, x_eq, u_eq, params, dt, u_max, control_inputs, reference,
+                    name, inputs, outputs):
+    """LQR block of a linear ``ct.StateSpace`` (sampled by zero-order hold if continuous)."""
+    from .controller import _block_dt, create_controller_iosystem
+    from .policy import LinearPolicy
+
+    if params is not None or control_inputs is not None or reference:
+        raise FerlValueError(
+            "a ct.StateSpace plant takes Q, R, x_eq, u_eq, dt, u_max, name, inputs, outputs; "
+            f"params={params!r}, control_inputs={control_inputs!r}, reference={reference!r} "
+            "need a ferl_ctrl.Plant"
+        )
+    if sys.isctime():
+        if dt is None:
+            raise FerlValueError("a continuous ct.StateSpace needs dt (the controller's sample "
+                                 "time; the plant is sampled by zero-order hold)")
+        sysd = ct.c2d(sys, _block_dt(dt), "zoh")
+    else:
+        if sys.dt is True:
+            raise FerlValueError("the ct.StateSpace has an unspecified sample time (dt=True); "
+                                 "give it a numeric dt")
+        if dt is not None and not np.isclose(_block_dt(dt), sys.dt):
+            raise FerlValueError(f"dt={dt!r} differs from the discrete system's dt={sys.dt!r}")
+        sysd = sys
+    n, m = sysd.nstates, sysd.ninputs
+    K, _, _ = ct.dlqr(sysd.A, sysd.B, _weight(Q, n, "Q"), _weight(R, m, "R", definite=True))
+    law = LinearPolicy(np.asarray(K), x_ref=np.zeros(n) if x_eq is None else x_eq,
+                       u_ref=np.zeros(m) if u_eq is None else u_eq,
+                       u_max=None if u_max in (None, "plant") else u_max,
+                       metadata={"baseline": "LQR", "dt": float(sysd.dt)})
+    return create_controller_iosystem(
+        law, None, dt=float(sysd.dt), name=name or "lqr", scheduling=None,
+        inputs=list(sys.state_labels) if inputs is None else list(inputs),
+        outputs=list(sys.input_labels) if outputs is None else list(outputs))
 
 
 class _LQRLaw:

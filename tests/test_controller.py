@@ -286,3 +286,21 @@ def test_time_varying_laws_get_the_simulation_time(plant):
     t = np.arange(80) * DT      # the torque carries sin(t) on top of the feedback
     fb = -300.0 * roll.states[0, :-1, 0] - 150.0 * roll.states[0, :-1, 1]
     np.testing.assert_allclose(roll.actions[0, :, 0] - fb, 5.0 * np.sin(t), atol=1e-9)
+
+
+def test_lqr_from_any_statespace_equals_ct_dlqr(plant):
+    lin_c = plant.to_iosys(dt=0, params=P).linearize([0.0, 0.0], [0.0], copy_names=True)
+    blk = fc.create_lqr_iosystem(lin_c, Q=[10.0, 1.0], R=1e-3, dt=DT, u_max=50.0)
+    K, _, _ = ct.dlqr(ct.c2d(lin_c, DT, "zoh"), np.diag([10.0, 1.0]), 1e-3)
+    x = np.array([0.01, -0.02])
+    np.testing.assert_allclose(blk.output(0, [], x), -K @ x, rtol=1e-10)
+    assert blk.input_labels == lin_c.state_labels and blk.dt == DT
+    # a discrete system is used as it is; the loop with the sampled plant balances it
+    blk_d = fc.create_lqr_iosystem(ct.c2d(lin_c, DT, "zoh"), Q=[10.0, 1.0], R=1e-3)
+    np.testing.assert_allclose(blk_d.output(0, [], x), -K @ x, rtol=1e-10)
+    resp = _loop(plant, blk_d, [0.2, 0.0], steps=100)
+    assert abs(resp.outputs[0, -1]) < 1e-3
+    with pytest.raises(fc.FerlValueError, match="dt"):
+        fc.create_lqr_iosystem(lin_c, Q=[10.0, 1.0], R=1e-3)
+    with pytest.raises(fc.FerlValueError, match="params"):
+        fc.create_lqr_iosystem(lin_c, dt=DT, params=P)
