@@ -54,6 +54,16 @@ output function about six times per sample, one of them at zero input)."""
 def is_stateful(ctrl):
     """Whether ``ctrl`` follows the stateful form of the contract.
 
+    Parameters
+    ----------
+    ctrl : object
+        Any controller.
+
+    Returns
+    -------
+    bool
+        True when it has callable ``initial_state``, ``output`` and ``update``.
+
     Examples
     --------
     A PI law on the angle, written in the stateful form (the integral of
@@ -160,6 +170,17 @@ class ControllerIOSystem(ct.NonlinearIOSystem):
     Made by :func:`create_controller_iosystem`.  ``linearize`` takes du/dx
     from the controller's ``jacobian`` when it has one (exact), otherwise
     from python-control's finite differences.
+
+    Parameters
+    ----------
+    controller, scheduling, param_names
+        Stored as the attributes below.
+    n_meas : int
+        Number of measured inputs (the columns ``jacobian`` gives).
+    jacobian : callable or None
+        ``jacobian(u0, params) -> (n_outputs, n_meas)`` at an input, or None.
+    *args, **kwargs
+        Passed to ``control.NonlinearIOSystem``.
 
     Attributes
     ----------

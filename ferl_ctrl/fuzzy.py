@@ -165,6 +165,16 @@ class FuzzyPartition:
         Normalises the axes for distances (raw units without).
     names : sequence of str, optional
         Parameter names (``space.names`` when a space is given).
+    train_memberships, history : ndarray, optional
+        The fit's memberships and objective (set by :func:`fcm`).
+    n_iter : int, optional
+        Iterations of the fit (set by :func:`fcm`).
+    converged : bool, optional
+        Whether the fit met its tolerance (set by :func:`fcm`).
+    features : FeatureMap or str, optional
+        Derived coordinates the distances are taken in
+        (:mod:`ferl_ctrl.features`, e.g. ``"pendulum_dimensionless"``);
+        None: the normalised parameters (the paper).
 
     Attributes
     ----------

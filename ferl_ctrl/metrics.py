@@ -275,6 +275,15 @@ def swingup_time(trajectories, dt=None, tol=SUCCESS_TOL, angle="theta"):
 def failure_rate(success):
     """Fraction of failures in a boolean success array.
 
+    Parameters
+    ----------
+    success : array_like of bool
+        One entry per trial (any shape, at least one entry).
+
+    Returns
+    -------
+    float
+
     Examples
     --------
     >>> failure_rate([True, True, False, True])

@@ -126,7 +126,19 @@ def _check_observation(name):
 
 
 def observe(name, x):
-    """Apply the registered observation ``name`` to states ``x`` (N, n_x)."""
+    """Apply the registered observation ``name`` to states ``x`` (N, n_x).
+
+    Parameters
+    ----------
+    name : str
+        A registered observation (e.g. ``"pendulum_cos_sin"``).
+    x : ndarray (N, n_x)
+        Plant states.
+
+    Returns
+    -------
+    ndarray (N, width)
+    """
     fn = OBSERVATIONS[_check_observation(name)]
     n_x, width = _OBS_SHAPES.get(name, (None, None))
     if n_x is not None and x.shape[1] != n_x:

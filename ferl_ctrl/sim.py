@@ -57,6 +57,9 @@ class RolloutResult:
     measurements : ndarray or None
         What the controller saw, when measurement noise was added.
     state_names, input_names, param_names : tuple of str
+    extra : dict
+        Further per-run arrays a front end attaches (e.g. the estimates of
+        :class:`~ferl_ctrl.EstimatorInTheLoop`).
     """
 
     time: np.ndarray

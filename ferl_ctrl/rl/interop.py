@@ -240,7 +240,15 @@ def _layers(arrays, where):
 
 
 def to_torchscript(policy, f):
-    """Write an MLPPolicy as TorchScript to path or file object ``f``."""
+    """Write an MLPPolicy as TorchScript to path or file object ``f``.
+
+    Parameters
+    ----------
+    policy : ferl_ctrl.MLPPolicy
+    f : str, path or binary file object
+        Where to write.  TorchScript is code: reading it back needs
+        ``from_torchscript(f, trusted=True)``.
+    """
     with warnings.catch_warnings():   # torch >= 2.10 deprecates TorchScript; it still works
         warnings.simplefilter("ignore", DeprecationWarning)
         scripted = torch.jit.script(_module(policy))
@@ -297,7 +305,14 @@ def from_torchscript(f, *, trusted=False):
 
 
 def to_onnx(policy, path):
-    """Write an MLPPolicy as an ONNX model (extra ``onnx``)."""
+    """Write an MLPPolicy as an ONNX model (extra ``onnx``).
+
+    Parameters
+    ----------
+    policy : ferl_ctrl.MLPPolicy
+    path : str or path
+        The ``.onnx`` file written.
+    """
     onnx = require("onnx", "onnx")
     mod = _module(policy)
     dummy = torch.zeros(1, policy.obs_dim)
@@ -317,6 +332,15 @@ def from_onnx(path):
     ONNX is data: the file is parsed as protobuf and only its initializers
     and metadata are read (nothing in it is run, and tensors stored in
     external files are refused), so no ``trusted`` flag is needed.
+
+    Parameters
+    ----------
+    path : str or path
+        A file written by :func:`to_onnx`.
+
+    Returns
+    -------
+    ferl_ctrl.MLPPolicy
 
     Raises
     ------

@@ -125,7 +125,14 @@ def default_bins(config):
 class QLearningResult:
     """Per agent: ``weights[k] = (q_table, bins, actions)`` and statistics.
 
-    The attributes mirror :class:`ferl_ctrl.rl.ddpg.DDPGResult`.
+    Attributes
+    ----------
+    weights : list of tuple
+        Per agent ``(q_table, bins, actions)`` of the kept table.
+    success, steps_to_success, best_return, env_steps, history, seeds, wall_time, extra
+        As for :class:`ferl_ctrl.rl.ddpg.DDPGResult`.
+    success_fraction, plant_success, plant_offset
+        As for :class:`ferl_ctrl.rl.ddpg.DDPGResult`.
     """
 
     weights: list

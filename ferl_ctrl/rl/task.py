@@ -30,6 +30,17 @@ def observe(name, x):
     The functions are :data:`ferl_ctrl.policy.OBSERVATIONS`, so a trained
     policy and its environment share one definition.
 
+    Parameters
+    ----------
+    name : str
+        A registered observation.
+    x : ndarray (N, n_x)
+        Plant states.
+
+    Returns
+    -------
+    ndarray (N, width)
+
     Examples
     --------
     >>> observe("pendulum_cos_sin", np.array([[0.0, 1.0]]))

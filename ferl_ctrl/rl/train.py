@@ -67,6 +67,20 @@ RETRY_SEED_STRIDE = 1_000_003
 def agent_seed(base, centre, index):
     """The seed of agent ``(centre, index)`` derived from ``base``.
 
+    Parameters
+    ----------
+    base : int
+        The configuration's seed (one training trial).
+    centre : int
+        Index of the centre.
+    index : int
+        Index of the agent among the centre's ``seeds_per_centre``.
+
+    Returns
+    -------
+    int
+        A 32-bit seed (``numpy.random.SeedSequence`` of the three).
+
     Examples
     --------
     >>> agent_seed(0, 0, 0) == agent_seed(0, 0, 0) != agent_seed(0, 0, 1)
