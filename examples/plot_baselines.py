@@ -6,25 +6,23 @@ What is physically possible within the torque limit?  The model-based
 :class:`ferl_ctrl.EnergySwingUp` oracle (energy pumping + braking curve + LQR
 catch, true m and l) is run on the paper's 1600 pendulums at 50 N m and
 30 N m, and the slung-load LQR tracker follows a slow circle at L = 0.75 m.
-Runs in a few seconds; writes ``plot_baselines.png`` (or the path given as
-the first argument).
+Runs in a few seconds; writes ``baselines.png`` into ``$FERL_EXAMPLES_OUT``
+(``out/examples`` by default).
 """
 
-import sys
+import os
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-import ferl_ctrl as fc  # noqa: E402
-from ferl_ctrl.models import pendulum, slung_load  # noqa: E402
+import ferl_ctrl as fc
+from ferl_ctrl.models import pendulum, slung_load
 
 space = pendulum.default_space()
 psi = space.grid(40)                                   # 1600 plants, columns (l, m)
 
 fig, ax = plt.subplots(2, 2, figsize=(10, 8), constrained_layout=True)
+# sphinx_gallery_defer_figures
 
 # %%
 # Swing-up of three plants at 50 N m
@@ -36,6 +34,7 @@ for i, (l, m) in enumerate(corners):
 ax[0, 0].axvspan(15, 20, color="0.9", label="success window")
 ax[0, 0].set(xlabel="t (s)", ylabel="theta (rad)", title="EnergySwingUp, 50 N m")
 ax[0, 0].legend(fontsize=8)
+# sphinx_gallery_defer_figures
 
 # %%
 # Failure maps over the 1600-plant grid
@@ -49,6 +48,7 @@ for k, u_max in enumerate((50.0, 30.0)):
     a.set(xlabel="l (m)", ylabel="m (kg)",
           title=f"oracle failures at {u_max:g} N m: {100 * fm['rate']:.2f} %")
     print(f"u_max = {u_max:g} N m: success {100 * ok.mean():.2f} % of {ok.size} plants")
+# sphinx_gallery_defer_figures
 
 # %%
 # Slung load: LQR tracker on a slow circle, L = 0.75 m
@@ -65,5 +65,6 @@ ax[1, 1].set(xlabel="x (m)", ylabel="y (m)", aspect="equal",
 ax[1, 1].legend(fontsize=8)
 print("slung-load 3-D RMSE per 15 s window (m):", np.round(rmse["3d"], 5).tolist())
 
-out = sys.argv[1] if len(sys.argv) > 1 else "plot_baselines.png"
-fig.savefig(out, dpi=90)
+out = os.environ.get("FERL_EXAMPLES_OUT", "out/examples")
+os.makedirs(out, exist_ok=True)
+fig.savefig(os.path.join(out, "baselines.png"), dpi=90)

@@ -7,20 +7,24 @@ fuzzy memberships, scheduled on online RLS estimates, and interconnected with
 the pendulum by signal name.  The true length steps from 7 m to 8 m at 4 s and
 the mass from 2 kg to 3 kg at 2 s; the estimator starts from l = 6 m,
 m = 2.5 kg.  For comparison, the ensemble scheduled on the true parameters
-runs as a batched :func:`ferl_ctrl.rollout`.
+runs as a batched :func:`ferl_ctrl.rollout`.  Writes ``ferl_adaptive.png``
+into ``$FERL_EXAMPLES_OUT`` (``out/examples`` by default).
 """
 
 import os
 
 import control as ct
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import ferl_ctrl as fc
+from ferl_ctrl.models import pendulum
 
-import ferl_ctrl as fc  # noqa: E402
-from ferl_ctrl.models import pendulum  # noqa: E402
+# %%
+# The ensemble and the python-control loop
+# ----------------------------------------
+# With ``scheduling="input"`` the ensemble block reads the parameters from
+# the inputs ``l_hat``, ``m_hat``, which the RLS block provides.
 
 plant = pendulum.plant(u_max=50.0)
 pre = fc.pretrained.load("pendulum-c10")
@@ -37,9 +41,17 @@ l_true, m_true = np.where(t < 4, 7.0, 8.0), np.where(t < 2, 2.0, 3.0)
 resp = ct.input_output_response(loop, t, [l_true, m_true],
                                 np.concatenate([[np.pi, 0.0], rls.x0()]))
 
-# batched front end, scheduled on the truth
+# %%
+# The batched front end, scheduled on the truth
+# ---------------------------------------------
+# The same steps of l and m as a ``schedule`` of :func:`ferl_ctrl.rollout`.
+
 res = fc.rollout(plant, ens, {"l": 7.0, "m": 2.0}, [np.pi, 0.0], 400,
                  schedule={"l": [(4.0, 8.0)], "m": [(2.0, 3.0)]})
+
+# %%
+# Angle, torque and estimates
+# ---------------------------
 
 fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
 axes[0].plot(t, resp.outputs[0], label="FERL + RLS (ct.interconnect)")

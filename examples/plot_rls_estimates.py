@@ -13,6 +13,8 @@ Measurements carry the noise of a 16-bit-class encoder (sigma_theta = 3.3e-5
 rad, sigma_omega = 1e-3 rad/s).  We compare the paper's plain RLS with the
 change-detecting variant that ``fc.create_rls_estimator`` uses by default, and
 report the time after each step until both relative errors stay below 2 %.
+Writes ``rls_estimates.png`` into ``$FERL_EXAMPLES_OUT`` (``out/examples`` by
+default).
 """
 
 import os
@@ -67,8 +69,9 @@ for ax in axes:
 axes[0].legend(loc="lower right", fontsize="small")
 axes[0].set_title("RLS estimates, lambda = 0.998, 16-bit-class encoder noise")
 fig.tight_layout()
-fig.savefig(os.path.join(os.environ.get("FERL_FIGURE_DIR", "."), "rls_estimates.png"),
-            dpi=120)
+out = os.environ.get("FERL_EXAMPLES_OUT", "out/examples")
+os.makedirs(out, exist_ok=True)
+fig.savefig(os.path.join(out, "rls_estimates.png"), dpi=120)
 
 for name, res in (("plain RLS", plain), ("change detection", cd)):
     t1, t2 = settle(res)[0]

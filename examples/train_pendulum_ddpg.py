@@ -1,6 +1,9 @@
-"""Train the paper's pendulum policies: one DDPG agent per fuzzy centre.
+"""
+Train the paper's pendulum policies: one DDPG agent per fuzzy centre
+====================================================================
 
-A long script (tens of minutes on a laptop core; not run in CI).  It clusters
+A long script (tens of minutes on a laptop core; not run in CI nor by the
+documentation build, which only shows it).  It clusters
 the paper's test box with fuzzy c-means (K = 10), trains one DDPG agent per
 centre in lock-step (``seeds_per_centre`` seeds each, the best kept), saves the
 PolicyBank and the training report, and checks every kept policy at its
@@ -23,13 +26,15 @@ from ferl_ctrl.models import pendulum
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--clusters", type=int, default=10)
     ap.add_argument("--seeds", type=int, default=2, help="seeds per centre")
     ap.add_argument("--steps", type=int, default=60_000, help="env steps per agent")
     ap.add_argument("--executor", default="serial", choices=["serial", "processes", "ray"])
     ap.add_argument("--dr", action="store_true", help="train the DR baseline instead")
-    ap.add_argument("--out", default="pendulum-bank")
+    ap.add_argument("--out", default=os.path.join(
+        os.environ.get("FERL_EXAMPLES_OUT", "out/examples"), "pendulum-bank"),
+        help="output folder ($FERL_EXAMPLES_OUT/pendulum-bank by default)")
     a = ap.parse_args()
 
     task = pendulum.swingup_task(u_max=pendulum.U_MAX_TRAIN)      # 30 N m, as in the paper
