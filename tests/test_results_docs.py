@@ -8,7 +8,7 @@ import pytest
 from ferl_ctrl.experiments.trials import markdown
 
 ROOT = os.path.join(os.path.dirname(__file__), "..", "docs", "results")
-SETS = [d for d in ("trials-c10", "trials-c10-cell", "trials-c30")
+SETS = [d for d in ("trials-c10", "trials-c10-cell", "trials-c10-retry", "trials-c30")
         if os.path.isfile(os.path.join(ROOT, d, "summary.json"))]
 
 
