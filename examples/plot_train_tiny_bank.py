@@ -5,9 +5,9 @@ Training a (tiny) bank of policies
 The whole FERL pipeline in a few seconds: cluster the parameter box, train
 one DDPG agent per centre with :func:`ferl_ctrl.train_policies`, save and
 reload the :class:`ferl_ctrl.PolicyBank`, and fuse it into an ensemble.  The
-budget here is a few hundred environment steps per agent, about two
-episodes, so **the result is not a working policy**: it shows the calls and
-the data they return, nothing more.  Real banks take tens of thousands of
+budget here is 800 environment steps per agent, two episodes, so **the
+result is not a working policy**: it shows the calls and the data they
+return, nothing more.  Real banks take tens of thousands of
 steps per agent (``examples/train_pendulum_ddpg.py``, ``ferl train``); the
 shipped ``pendulum-c10`` was trained that way.
 """
