@@ -737,6 +737,17 @@ class GainScheduledLQR(Policy):
         u = _embed(uc, self.u_eq, self.control_idx)
         return u[0] if single else u
 
+    def jacobian(self, x, psi=None):
+        """du/dx (n_u, n_x) at one state, the gain scheduled at ``psi`` (central differences,
+        so saturation and angle wrapping are seen as the law applies them)."""
+        x0 = finite_array(x, "state").reshape(-1)
+        p = self.plant.param_array(None, 1) if psi is None else \
+            finite_array(psi, "psi").reshape(1, -1)
+        h = 1e-6 * (1.0 + np.abs(x0))
+        pts = np.concatenate([x0 + np.diag(h), x0 - np.diag(h)])
+        u = self(pts, np.repeat(p, len(pts), axis=0))
+        return ((u[: x0.size] - u[x0.size:]) / (2 * h[:, None])).T
+
     def act(self, x):
         """Inputs for states ``x`` at the plant's default parameters."""
         return self(x, None)

@@ -304,3 +304,15 @@ def test_lqr_from_any_statespace_equals_ct_dlqr(plant):
         fc.create_lqr_iosystem(lin_c, Q=[10.0, 1.0], R=1e-3)
     with pytest.raises(fc.FerlValueError, match="params"):
         fc.create_lqr_iosystem(lin_c, dt=DT, params=P)
+
+
+def test_linearize_closed_loop_of_gain_scheduled_lqr_uses_the_scheduled_gain(plant):
+    """linearize_closed_loop schedules the gain at psi (it used the default parameters)."""
+    centres = [[6.3, 0.8], [7.7, 0.8], [6.3, 2.2], [7.7, 2.2]]
+    gs = fc.GainScheduledLQR(plant, centres, Q=[10.0, 1.0], R=1e-3)
+    psi = np.array([7.7, 2.2])
+    np.testing.assert_allclose(gs.jacobian([0.0, 0.0], psi), -gs.lqrs[3].K, rtol=1e-6)
+    _, eig = fc.linearize_closed_loop(plant, gs, [0.0, 0.0], {"l": 7.7, "m": 2.2})
+    lin = plant.linearize([0.0, 0.0], [0.0], {"l": 7.7, "m": 2.2}, dt=plant.dt)
+    ref = np.linalg.eigvals(lin.A - lin.B @ gs.lqrs[3].K)     # the design at that centre
+    np.testing.assert_allclose(np.sort(np.abs(eig)), np.sort(np.abs(ref)), rtol=1e-6)
