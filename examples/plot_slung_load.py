@@ -19,7 +19,7 @@ from ferl_ctrl.models import slung_load as sl
 # %%
 # Plant, wind and policies
 # ------------------------
-# :func:`~ferl_ctrl.models.slung_load_tracking.tracking_plant` is the exact
+# :func:`~ferl_ctrl.models.slung_load.tracking_plant` is the exact
 # slung-load model with a velocity inner loop, the reference generator and a
 # clock as states (17 states, velocity commands as inputs); the wind is a
 # CasADi expression of the clock.  The ensemble is an ordinary

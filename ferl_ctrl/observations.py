@@ -73,7 +73,7 @@ def register_observation(name, fn, n_x=None, obs_dim=None, overwrite=False):
 
 
 _PROVIDERS = {
-    "slung_load_tracking": ("ferl_ctrl.models.slung_load_tracking",
+    "slung_load_tracking": ("ferl_ctrl.models.slung_load.tracking",
                             "_register_tracking_observation"),
 }
 """Observations defined by a model module, registered on first use: name ->

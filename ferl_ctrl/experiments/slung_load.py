@@ -11,7 +11,7 @@ t (s)          controller
 20 - 35        policy trained at L = 0.5 m
 35 - 50        policy trained at L = 1.0 m
 50 - 65        fuzzy ensemble (memberships at L = 0.75 m)
-65 - 80        fuzzy ensemble, wind on (:func:`~ferl_ctrl.models.slung_load_tracking.gust_wind`)
+65 - 80        fuzzy ensemble, wind on (:func:`~ferl_ctrl.models.slung_load.gust_wind`)
 =============  ==============================================
 
 and the result is the tracking RMSE per axis and in 3-D over each 15 s
@@ -21,10 +21,10 @@ table.  The same batched rollout also flies each controller alone over the
 whole schedule (rows ``"policy L=0.5"``, ``"policy L=1"``, ``"ensemble"``),
 so every window can be compared controller by controller, wind included.
 
-The plant is :func:`ferl_ctrl.models.slung_load_tracking.tracking_plant` (velocity
+The plant is :func:`ferl_ctrl.models.slung_load.tracking_plant` (velocity
 commands, inner loop, reference generator and clock in one CasADi model);
 the policies are DDPG agents trained by :func:`ferl_ctrl.train_policies` on
-:func:`~ferl_ctrl.models.slung_load_tracking.tracking_task` at the two centres
+:func:`~ferl_ctrl.models.slung_load.tracking_task` at the two centres
 (``policies="ddpg"``), or -- labelled as such in every output -- model-based
 LQR policies designed on the hover linearisation at each centre
 (``policies="lqr"``, the CI / quick mode).
@@ -203,7 +203,7 @@ def lqr_bank(L_values, plant=None, q=SlungLoadConfig.lqr_q, r=SlungLoadConfig.lq
     L_values : sequence of float
         Cable lengths (m).
     plant : ferl_ctrl.Plant, optional
-        A :func:`~ferl_ctrl.models.slung_load_tracking.tracking_plant`.
+        A :func:`~ferl_ctrl.models.slung_load.tracking_plant`.
     q : sequence of 10 floats, optional
         Diagonal state weights.
     r : float, optional
@@ -243,7 +243,7 @@ def train_bank(config, out_dir=None, progress=False):
     """Train the two DDPG policies (:func:`ferl_ctrl.train_policies`).
 
     The paper's networks (actor 200 -> 100, two-branch critic; the trainer's
-    defaults) on :func:`~ferl_ctrl.models.slung_load_tracking.tracking_task`;
+    defaults) on :func:`~ferl_ctrl.models.slung_load.tracking_task`;
     ``stop_on_success=False`` so each agent keeps its best-evaluated
     snapshot over the whole budget.
 

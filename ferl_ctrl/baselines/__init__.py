@@ -17,9 +17,10 @@ rollout controller                     python-control block
 :class:`SlungLoadTracker`              :func:`create_slung_load_tracker_iosystem`
 =====================================  ==============================================
 
-The implementations live in private modules (``_pid``, ``_lqr``,
-``_swingup``, ``_tracker``) to keep each file short; import them from here
-or from ``ferl_ctrl``.
+One module each: :mod:`~ferl_ctrl.baselines.pid`, :mod:`~ferl_ctrl.baselines.lqr` (fixed
+and gain-scheduled LQR, batched design), :mod:`~ferl_ctrl.baselines.swingup` (the pendulum's
+energy swing-up); the slung-load tracker lives next to its model, in
+:mod:`ferl_ctrl.models.slung_load.tracker`.  Import them from here or from ``ferl_ctrl``.
 
 Examples
 --------
@@ -32,7 +33,12 @@ Examples
 [True, True]
 """
 
-from ._lqr import (
+from ..models.slung_load.tracker import (
+    SlungLoadTracker,
+    circle_reference,
+    create_slung_load_tracker_iosystem,
+)
+from .lqr import (
     LQR,
     GainScheduledLQR,
     create_gainsched_lqr_iosystem,
@@ -41,9 +47,8 @@ from ._lqr import (
     linearize_batch,
     zoh_batch,
 )
-from ._pid import PID, create_pid_iosystem
-from ._swingup import EnergySwingUp, create_swingup_iosystem
-from ._tracker import SlungLoadTracker, circle_reference, create_slung_load_tracker_iosystem
+from .pid import PID, create_pid_iosystem
+from .swingup import EnergySwingUp, create_swingup_iosystem
 
 __all__ = [
     "PID",
@@ -61,10 +66,3 @@ __all__ = [
     "zoh_batch",
     "dlqr_batch",
 ]
-
-# document (and doctest) the implementations under their public module
-for _name in __all__:
-    _obj = globals()[_name]
-    if getattr(_obj, "__module__", "").startswith("ferl_ctrl._"):
-        _obj.__module__ = __name__
-del _name, _obj

@@ -24,8 +24,8 @@ LQR gain on :math:`\\alpha, \\beta, \\dot\\alpha, \\dot\\beta`.
 import control as ct
 import numpy as np
 
-from ._validate import _show, finite_array, positive
-from .exceptions import FerlArgument, FerlDimension
+from ferl_ctrl._validate import _show, finite_array, positive
+from ferl_ctrl.exceptions import FerlArgument, FerlDimension
 
 __all__ = ["circle_reference", "SlungLoadTracker", "create_slung_load_tracker_iosystem"]
 
@@ -308,7 +308,7 @@ def create_slung_load_tracker_iosystem(plant, reference=None, params=None, Q=Non
     >>> blk.output_labels, blk.nstates, blk.dt
     (['Fx', 'Fy', 'Fz'], 3, 0.02)
     """
-    from .controller import create_controller_iosystem
+    from ferl_ctrl.controller import create_controller_iosystem
 
     trk = SlungLoadTracker(plant, reference=reference, params=params, Q=Q, R=R, dt=dt,
                            integral=integral)

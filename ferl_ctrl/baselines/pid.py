@@ -24,8 +24,8 @@ import numbers
 
 import numpy as np
 
-from ._validate import _show, choice, finite_array, finite_scalar, no_extra_kwargs, positive
-from .exceptions import FerlArgument, FerlDimension, FerlValueError
+from .._validate import _show, choice, finite_array, finite_scalar, no_extra_kwargs, positive
+from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["PID", "create_pid_iosystem"]
 
@@ -326,7 +326,7 @@ def create_pid_iosystem(kp=1.0, ki=0.0, kd=0.0, dt=0.05, name=None, inputs=None,
     if bad:
         raise FerlArgument(f"create_pid_iosystem() got unknown keyword(s) {bad}; PID options "
                            f"are {sorted(allowed)}")
-    from .controller import create_controller_iosystem
+    from ..controller import create_controller_iosystem
 
     pid = PID(kp=kp, ki=ki, kd=kd, dt=dt, **kwargs)
     if params is not None and not isinstance(params, dict):

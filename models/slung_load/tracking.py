@@ -2,10 +2,10 @@
 
 The paper's quadrotor policy does velocity-level control ("Real-World
 Experiments").  This module adds to the exact model of
-:mod:`ferl_ctrl.models.slung_load` an inner velocity loop (velocity command ->
-saturated force), the reference generator and a clock, as one CasADi model
-(:func:`tracking_plant`), plus the wind profile and the training task.  Every
-public name is re-exported by :mod:`ferl_ctrl.models.slung_load`, where users
+:mod:`ferl_ctrl.models.slung_load.dynamics` an inner velocity loop (velocity
+command -> saturated force), the reference generator and a clock, as one CasADi
+model (:func:`tracking_plant`), plus the wind profile and the training task.
+Every public name is also in :mod:`ferl_ctrl.models.slung_load`, where users
 find it.
 """
 
@@ -14,7 +14,8 @@ import numpy as np
 
 from ferl_ctrl._validate import no_extra_kwargs, positive, positive_int
 from ferl_ctrl.exceptions import FerlValueError
-from ferl_ctrl.models.slung_load import (  # noqa: E402  (the exact model)
+
+from .dynamics import (
     ALPHA_MAX,
     F_MAX,
     NOMINAL,

@@ -69,10 +69,10 @@ than the 15 s before the success window.
 
 import numpy as np
 
-from ._lqr import _check_weight, dlqr_batch, zoh_batch
-from ._validate import _show, batch, choice, finite_array, positive
-from .exceptions import FerlArgument, FerlDimension, FerlValueError
-from .policy import Policy
+from .._validate import _show, batch, choice, finite_array, positive
+from ..exceptions import FerlArgument, FerlDimension, FerlValueError
+from ..policy import Policy
+from .lqr import _check_weight, dlqr_batch, zoh_batch
 
 __all__ = ["EnergySwingUp", "create_swingup_iosystem", "PLAN_CANDIDATES"]
 
@@ -352,7 +352,7 @@ def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None
     if bad:
         raise FerlArgument(f"create_swingup_iosystem() got unknown keyword(s) {bad}; "
                            f"accepted: {sorted(allowed)}")
-    from .controller import create_controller_iosystem
+    from ..controller import create_controller_iosystem
 
     if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
         raise FerlDimension(f"the swing-up block is static (no states), got states={states!r}")

@@ -519,34 +519,3 @@ def _offset_rate(xb, L):
     return np.stack([L * cos_a * ad,
                      L * (cos_a * cb * bd - sa * sb * ad),
                      L * (sa * cb * ad + cos_a * sb * bd)], axis=1)
-
-
-# The tracking task lives in ferl_ctrl.models.slung_load_tracking (it builds on the model
-# above); its names are part of this module's API, resolved on first use (PEP 562) so that
-# either module can be imported first.
-_TRACKING_NAMES = (
-    "ERROR_SCALE",
-    "K_SWING",
-    "K_V",
-    "OBS_CLIP",
-    "REFERENCE_PERIOD",
-    "TRACK_DT",
-    "TRACK_INPUT_NAMES",
-    "TRACK_STATE_NAMES",
-    "TRACKING_OBSERVATION",
-    "V_MAX",
-    "gust_wind",
-    "reference",
-    "tracking_plant",
-    "tracking_task",
-    "tracking_x0",
-    "wind_force",
-)
-
-
-def __getattr__(name):
-    if name in _TRACKING_NAMES:
-        from ferl_ctrl.models import slung_load_tracking
-
-        return getattr(slung_load_tracking, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

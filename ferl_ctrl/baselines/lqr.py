@@ -27,10 +27,10 @@ import casadi as ca
 import control as ct
 import numpy as np
 
-from ._validate import _show, batch, choice, finite_array, positive
-from .exceptions import FerlArgument, FerlDimension, FerlValueError
-from .plant import Plant
-from .policy import Policy
+from .._validate import _show, batch, choice, finite_array, positive
+from ..exceptions import FerlArgument, FerlDimension, FerlValueError
+from ..plant import Plant
+from ..policy import Policy
 
 __all__ = [
     "linearize_batch",
@@ -424,7 +424,7 @@ class LQR(Policy):
         well inside :math:`\\pi`); other plants with wrapped states are not
         supported.
         """
-        from .policy import LinearPolicy
+        from ..policy import LinearPolicy
 
         wraps = tuple(self.plant.wrap_states)
         if not wraps:
@@ -525,8 +525,8 @@ def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None
     """
     if kwargs:
         raise FerlArgument(f"create_lqr_iosystem() got unknown keyword(s) {sorted(kwargs)!r}")
-    from .controller import create_controller_iosystem
-    from .plant import _PlantIOSystem
+    from ..controller import create_controller_iosystem
+    from ..plant import _PlantIOSystem
 
     if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
         raise FerlDimension(f"the LQR block is static (no states), got states={states!r}")
@@ -548,8 +548,8 @@ def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None
 def _statespace_lqr(sys, Q, R, x_eq, u_eq, params, dt, u_max, control_inputs, reference,
                     name, inputs, outputs):
     """LQR block of a linear ``ct.StateSpace`` (sampled by zero-order hold if continuous)."""
-    from .controller import _block_dt, create_controller_iosystem
-    from .policy import LinearPolicy
+    from ..controller import _block_dt, create_controller_iosystem
+    from ..policy import LinearPolicy
 
     if params is not None or control_inputs is not None or reference:
         raise FerlValueError(
@@ -818,8 +818,8 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
     if kwargs:
         raise FerlArgument(
             f"create_gainsched_lqr_iosystem() got unknown keyword(s) {sorted(kwargs)!r}")
-    from .controller import create_controller_iosystem
-    from .plant import _PlantIOSystem
+    from ..controller import create_controller_iosystem
+    from ..plant import _PlantIOSystem
 
     if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
         raise FerlDimension(f"the gain-scheduled LQR block is static (no states), got "
