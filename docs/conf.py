@@ -1,8 +1,15 @@
 """Sphinx configuration of the ferl_ctrl documentation."""
 
+import importlib
+import inspect
 import os
 import pathlib
 import sys
+
+from sphinx.errors import PycodeError
+from sphinx.ext.autosummary.generate import find_autosummary_in_files
+from sphinx.pycode import ModuleAnalyzer
+from sphinx.util import logging
 
 import ferl_ctrl
 
@@ -31,11 +38,27 @@ autosummary_imported_members = False
 autodoc_default_options = {"members": True, "show-inheritance": True, "ignore-module-all": True}
 numpydoc_show_class_members = False
 numpydoc_validation_checks = set()
-templates_path = []
+templates_path = ["_templates"]
 exclude_patterns = ["_build", "generated/*.tmp", "auto_examples/*.ipynb",
                     "auto_examples/*.py", "auto_examples/*.zip"]
 html_theme = "alabaster"
 suppress_warnings = ["autosummary.import_cycle"]
+# ferl_ctrl.Plant / ferl_ctrl.plant and ferl_ctrl.rl.Task / ferl_ctrl.rl.task: distinct page
+# names on case-insensitive file systems too.
+autosummary_filename_map = {"ferl_ctrl.Plant": "ferl_ctrl.Plant-class",
+                            "ferl_ctrl.rl.Task": "ferl_ctrl.rl.Task-class"}
+
+# Nitpicky mode (-n): every cross-reference must resolve.  The inventories of numpy, scipy,
+# torch, python-control, ... cannot be downloaded here (no network at build time), so
+# intersphinx is not used and references to those packages' types (from signatures and
+# numpydoc type fields) are ignored, as are the numpydoc type words.  Only external names
+# are listed: a wrong reference to a ferl_ctrl name still fails the build.
+nitpick_ignore_regex = [
+    ("py:.*", r"(numpy|np|scipy|torch|control|ct|casadi|ca|matplotlib|mpl|gymnasium|pandas"
+              r"|filterpy|safetensors|onnx|onnxruntime|stable_baselines3|ray)(\..*)?"),
+    ("py:.*", r"(argparse|pathlib|os|collections|concurrent|typing|dataclasses)\..*"),
+    ("py:class", r"optional|array_like|array-like|callable|file object|path-like|string"),
+]
 
 # sphinx-gallery: examples/plot_*.py are executed and rendered with their figures into
 # auto_examples/ (generated, git-ignored); other scripts in examples/ (the long training
@@ -54,3 +77,82 @@ sphinx_gallery_conf = {
     "show_memory": False,
     "min_reported_time": 1,
 }
+
+
+# --- the API page covers the public names (docs/api.rst) --------------------------------
+# api.rst lists the objects by hand, grouped by topic; the check below keeps it from going
+# stale: every public name in ``__all__`` of these namespaces must be listed (under that
+# name, or the same object under another listed name), and every listed name must be in its
+# namespace's ``__all__``.  Modules have their own pages (modules.rst); the constants of
+# the packages that re-export them (slung_load's) are documented on the pages of the
+# submodules that define them, so only the flat namespaces' data is checked.
+API_NAMESPACES = ("ferl_ctrl", "ferl_ctrl.rl", "ferl_ctrl.baselines",
+                  "ferl_ctrl.models.slung_load")
+_DATA_CHECKED = ("ferl_ctrl", "ferl_ctrl.rl")
+_logger = logging.getLogger("ferl_ctrl.docs")
+
+
+def _listed_objects():
+    """{full name: object} of the objects (not modules) listed in api.rst."""
+    listed = {}
+    for entry in find_autosummary_in_files([str(DOCS / "api.rst")]):
+        module, _, name = entry.name.rpartition(".")
+        try:
+            obj = getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError):
+            continue                          # a module, or a stale name (autosummary warns)
+        if not inspect.ismodule(obj):
+            listed[entry.name] = obj
+    return listed
+
+
+LISTED = _listed_objects()
+_LISTED_IDS = {id(obj) for obj in LISTED.values()}
+
+
+def _check_api_page(app):
+    for ns_name in API_NAMESPACES:
+        ns = importlib.import_module(ns_name)
+        for name in ns.__all__:
+            obj = getattr(ns, name)
+            if inspect.ismodule(obj) or (not callable(obj) and ns_name not in _DATA_CHECKED):
+                continue
+            if f"{ns_name}.{name}" not in LISTED and id(obj) not in _LISTED_IDS:
+                _logger.warning("docs/api.rst does not list %s.%s (in %s.__all__)",
+                                ns_name, name, ns_name)
+    for full in LISTED:
+        ns_name, _, name = full.rpartition(".")
+        if name not in getattr(importlib.import_module(ns_name), "__all__", ()):
+            _logger.warning("docs/api.rst lists %s, which is not in %s.__all__", full, ns_name)
+
+
+def _skip_listed(app, what, name, obj, skip, options):
+    """Module pages leave out what api.rst documents (each object is documented once)."""
+    if id(obj) in _LISTED_IDS and (inspect.isclass(obj) or inspect.isfunction(obj)
+                                   or isinstance(obj, dict)):
+        return True
+    return None
+
+
+def _reexported_data_doc(app, what, name, obj, options, lines):
+    """A re-exported registry (``ferl_ctrl.OBSERVATIONS``) gets the docstring it has where
+    it is defined: autodoc reads attribute docstrings from the documented module only, and
+    otherwise shows the docstring of the type (``dict``)."""
+    if what != "data":
+        return
+    short = name.rpartition(".")[2]
+    for modname, module in sorted(sys.modules.items()):
+        if modname.startswith("ferl_ctrl.") and getattr(module, short, None) is obj:
+            try:
+                docs = ModuleAnalyzer.for_module(modname).find_attr_docs()
+            except PycodeError:
+                continue
+            if ("", short) in docs:
+                lines[:] = docs[("", short)]
+                return
+
+
+def setup(app):
+    app.connect("builder-inited", _check_api_page)
+    app.connect("autodoc-skip-member", _skip_listed)
+    app.connect("autodoc-process-docstring", _reexported_data_doc, priority=400)  # numpydoc: 500
