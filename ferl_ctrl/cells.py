@@ -3,7 +3,7 @@
 The *cell* of centre :math:`k` is the set of plants of the parameter space
 whose largest membership is :math:`\\mu_k` -- for fuzzy c-means memberships
 that is the nearest centre in the partition's coordinates (a Voronoi cell), so
-:func:`cell_index` is :meth:`FuzzyPartition.nearest`.  :func:`sample_cells`
+:func:`cell_index` is :meth:`ferl_ctrl.FuzzyPartition.nearest`.  :func:`sample_cells`
 draws plants uniformly from each cell by rejection from the box (seeded, in
 batches, so a small cell of a large K costs a few vectorised draws, not a
 Python loop per plant).
@@ -34,7 +34,7 @@ __all__ = ["cell_index", "sample_cells", "cell_partition"]
 
 
 def cell_partition(centers, space):
-    """A :class:`FuzzyPartition` over ``centers`` (a partition passes through).
+    """A :class:`~ferl_ctrl.FuzzyPartition` over ``centers`` (a partition passes through).
 
     Parameters
     ----------

@@ -22,7 +22,7 @@ same map evaluated in float64, for an exact ``ct.linearize``),
 (the law depends on time: ``__call__``, ``output`` and ``update`` then take the
 keyword ``t``, the simulation time in seconds).
 
-:func:`create_controller_iosystem` turns either form into a discrete
+:func:`~ferl_ctrl.create_controller_iosystem` turns either form into a discrete
 ``ct.NonlinearIOSystem`` that works in ``ct.interconnect``; the public
 factories (:func:`ferl_ctrl.create_ensemble_iosystem`, ...) are thin wrappers.
 :func:`ferl_ctrl.rollout` drives both forms for N plants at once.
@@ -263,12 +263,12 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
         them.
     scheduling : {"input", "fixed", None}, optional
         How ``psi`` reaches the controller: ``"input"``: extra inputs (fed by
-        an estimator, see :func:`ferl_ctrl.create_rls_iosystem`);
+        an estimator, see :func:`ferl_ctrl.create_rls_estimator`);
         ``"fixed"``: system parameters named as the plant's; None: the
         controller is not scheduled (``psi`` is None).
     estimate_labels : str, optional
         Format of the scheduling inputs' names, ``"{name}_hat"`` (e.g.
-        ``m_hat``), as :func:`ferl_ctrl.create_rls_iosystem` names its outputs.
+        ``m_hat``), as :func:`ferl_ctrl.create_rls_estimator` names its outputs.
     param_names : list of str, optional
         Order of the scheduling inputs or parameters (``ctrl.param_names``,
         else the plant's); the controller still gets ``psi`` in its own

@@ -110,7 +110,7 @@ class FuzzyEnsemble:
         dict, check it matches the partition's centre of the same index.
     record : bool, optional
         Append the kept mask (N, K) of every :meth:`act` call to
-        :attr:`agreement_log` (with agreement on), so a rollout shows who
+        ``agreement_log`` (with agreement on), so a rollout shows who
         was dropped and when; :meth:`reset` clears it.
     precision : {"float32", "float64", "bfloat16"}, optional
         Arithmetic of the stacked MLP policies in :meth:`act` (see
@@ -189,7 +189,7 @@ class FuzzyEnsemble:
         self.agreement_log = []
 
     def reset(self, x0=None, psi0=None):
-        """Clear :attr:`agreement_log` (called by :func:`ferl_ctrl.rollout` at t = 0).
+        """Clear ``agreement_log`` (called by :func:`ferl_ctrl.rollout` at t = 0).
 
         ``x0`` and ``psi0``, when given, are checked (finite; ``psi0`` in the
         partition's parameters) so that a bad start is refused here rather than
@@ -230,7 +230,7 @@ class FuzzyEnsemble:
     def weights(self, psi):
         """Fusion weights (N, K) before agreement, rows sum to 1.
 
-        ``psi`` as for :meth:`act` (a dict, or columns in :attr:`param_names`).
+        ``psi`` as for :meth:`act` (a dict, or columns in ``param_names``).
         """
         return self._weights(self._psi(psi))
 
@@ -355,7 +355,7 @@ class FuzzyEnsemble:
             Plant states (each policy applies its own observation).
         psi : dict or array_like, (N, d) or (d,)
             Plant parameters: a dict by name, or an array with columns in
-            :attr:`param_names` order; one row is used for all states.
+            ``param_names`` order; one row is used for all states.
         """
         single, u, *_ = self._fuse(x, psi)
         return u[0] if single else u

@@ -540,7 +540,7 @@ class ModelEstimator:
         Returns
         -------
         ndarray, (N, d)
-            Clipped physical estimates, columns :attr:`param_names`.
+            Clipped physical estimates, columns ``param_names``.
         """
         prev = self.rls.state["x_prev"]
         x = self._states(x, "x", prev.shape[1] if prev.shape[1] else None)
@@ -554,7 +554,7 @@ class ModelEstimator:
         return self.model.rls_to_params(st["theta"][:, :self.n_model], bounds=self.param_bounds)
 
     def estimates(self, state=None):
-        """Clipped physical estimates, shape (N, d), columns :attr:`param_names`."""
+        """Clipped physical estimates, shape (N, d), columns ``param_names``."""
         p = self.params(state)
         return np.stack([np.atleast_1d(p[k]) for k in self.param_names], axis=-1)
 
@@ -566,7 +566,7 @@ class EstimatorInTheLoop:
     to a :class:`ModelEstimator` and calls ``controller(x, psi_hat)``; the
     true parameters that :func:`ferl_ctrl.rollout` hands it are ignored.
     A stateful controller's ``reset(x0, psi_hat0)`` is called on reset.
-    The estimates are recorded in :attr:`history` (list of (N, d)).
+    The estimates are recorded in ``history`` (list of (N, d)).
 
     Parameters
     ----------

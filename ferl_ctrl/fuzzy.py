@@ -1,6 +1,6 @@
 """Fuzzy c-means partition of the parameter space (paper eq. 1-5).
 
-:func:`fcm` clusters plant parameters :math:`x^s` into K centres :math:`C^j`
+:func:`~ferl_ctrl.fcm` clusters plant parameters :math:`x^s` into K centres :math:`C^j`
 by minimising
 
 .. math::
@@ -120,7 +120,7 @@ def memberships(d2, q=2.0):
     ------
     FerlValueError
         For NaN or negative entries, or a row of only inf (use
-        :meth:`FuzzyPartition.memberships`, which scales far points, instead).
+        :meth:`ferl_ctrl.FuzzyPartition.memberships`, which scales far points, instead).
     FerlDimension
         If ``d2`` is not 2-D.
 
@@ -272,7 +272,7 @@ class FuzzyPartition:
         Parameters
         ----------
         psi : dict or array_like, (d,) or (N, d)
-            Parameters, columns in :attr:`names` order.  Points outside the
+            Parameters, columns in ``names`` order.  Points outside the
             space are valid (memberships stay in [0, 1]).
         """
         return _memberships(self.rel_sqdist(psi), self.q)

@@ -1,19 +1,19 @@
 """Scores of closed-loop trajectories: success, tracking RMSE, statistics.
 
-* :func:`swingup_success` - did each pendulum of a batch end upright and stay
+* :func:`~ferl_ctrl.swingup_success` - did each pendulum of a batch end upright and stay
   there?  The default is the criterion of the paper's statistics (hold
   :math:`|\\operatorname{wrap}\\theta| \\le 0.1` rad over the final 5 s of the
   20 s episode); ``criterion="benchmark"`` is the looser test of the
   generalisation benchmark the paper cites (:math:`\\pi/3` over the final 100
   steps).  A trajectory with NaN in its window (a plant that left its valid
   region) is a failure.
-* :func:`failure_rate`, :func:`failure_map` - over a parameter grid.
-* :func:`tracking_rmse` - RMSE per axis and in 3-D, over consecutive time
+* :func:`~ferl_ctrl.failure_rate`, :func:`~ferl_ctrl.failure_map` - over a parameter grid.
+* :func:`~ferl_ctrl.tracking_rmse` - RMSE per axis and in 3-D, over consecutive time
   windows (the paper's table uses 15 s windows).
 * :func:`final_offset` - the largest :math:`|\\operatorname{wrap}\\theta|` over the
   final window, so that success at any tolerance is
   :func:`success_within` ``(final_offset(...), tol)``.
-* :func:`summary_statistics`, :func:`mann_whitney` - median, quartiles and a
+* :func:`~ferl_ctrl.summary_statistics`, :func:`~ferl_ctrl.mann_whitney` - median, quartiles and a
   two-sided Mann-Whitney U test (``scipy.stats.mannwhitneyu``) across trials
   (defined in :mod:`ferl_ctrl.stats`, with the paired tests).
 
@@ -152,7 +152,7 @@ def swingup_success(trajectories, dt=None, tol=SUCCESS_TOL, hold=SUCCESS_HOLD,
 
 
 def _window(trajectories, angle, dt, hold, n_hold):
-    """The final-window angles (N, n_hold) of :func:`swingup_success`."""
+    """The final-window angles (N, n_hold) of :func:`~ferl_ctrl.swingup_success`."""
     theta, dt_traj = _angles(trajectories, angle)
     if n_hold is None:
         hold = positive(hold, "hold", strict=False)
@@ -177,7 +177,7 @@ def _window(trajectories, angle, dt, hold, n_hold):
 def final_offset(trajectories, dt=None, hold=SUCCESS_HOLD, angle="theta"):
     """Largest :math:`|\\operatorname{wrap}\\theta|` over the final window, per trajectory.
 
-    The window is that of :func:`swingup_success` (the last
+    The window is that of :func:`~ferl_ctrl.swingup_success` (the last
     ``round(hold / dt) + 1`` samples), so ``success_within(final_offset(tr),
     tol)`` equals ``swingup_success(tr, tol=tol)`` for every ``tol``: storing
     the offsets keeps success at any tolerance recomputable.
@@ -185,7 +185,7 @@ def final_offset(trajectories, dt=None, hold=SUCCESS_HOLD, angle="theta"):
     Parameters
     ----------
     trajectories : RolloutResult or array_like
-        As for :func:`swingup_success`.
+        As for :func:`~ferl_ctrl.swingup_success`.
     dt : float, optional
         Sample time (s); taken from a RolloutResult.
     hold : float, optional
@@ -213,7 +213,9 @@ def final_offset(trajectories, dt=None, hold=SUCCESS_HOLD, angle="theta"):
 
 
 def success_within(offsets, tol=SUCCESS_TOL):
-    """Success from final offsets: ``offset <= tol`` (inclusive, as :func:`swingup_success`).
+    """Success from final offsets: ``offset <= tol``.
+
+    Inclusive, as :func:`~ferl_ctrl.swingup_success`.
 
     Parameters
     ----------
@@ -238,7 +240,7 @@ def swingup_time(trajectories, dt=None, tol=SUCCESS_TOL, angle="theta"):
     Parameters
     ----------
     trajectories : RolloutResult or array_like
-        As for :func:`swingup_success`.
+        As for :func:`~ferl_ctrl.swingup_success`.
     dt : float, optional
         Sample time (s); taken from a RolloutResult.
     tol : float, optional

@@ -1,7 +1,7 @@
 """Observation functions of policies, by name (plant state -> policy input).
 
 A policy records only the *name* of its observation, so a saved policy is
-data; the functions live in the registry :data:`OBSERVATIONS`.  The built-in
+data; the functions live in the registry :data:`~ferl_ctrl.OBSERVATIONS`.  The built-in
 ones accept NumPy arrays and torch tensors (for exact autograd Jacobians).
 """
 

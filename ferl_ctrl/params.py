@@ -2,7 +2,7 @@
 
 A :class:`ParameterSpace` fixes the names and the order of a plant's uncertain
 parameters (e.g. ``l`` and ``m`` of the pendulum).  Arrays of parameters always
-have shape ``(N, d)`` with columns in :attr:`ParameterSpace.names` order; dicts
+have shape ``(N, d)`` with columns in ``ParameterSpace.names`` order; dicts
 ``name -> value or array`` are accepted wherever an array is.
 """
 

@@ -3,20 +3,20 @@
 A plant model is written once, symbolically, as ``rhs(x, u, p)`` in CasADi
 (see ``ferl_ctrl.models``).  From it this module generates
 
-* the continuous right-hand side as a ``ca.Function`` (:attr:`Plant.rhs_function`);
+* the continuous right-hand side as a ``ca.Function`` (``Plant.rhs_function``);
 * a discrete step at sample time ``dt`` with zero-order hold on ``u`` and ``p``
   (fixed-step RK4 with ``substeps`` substeps), as a ``ca.Function``
-  (:meth:`Plant.step_function`) and as a vectorised NumPy function generated
+  (:meth:`ferl_ctrl.Plant.step_function`) and as a vectorised NumPy function generated
   from the same graph for N plants at once;
 * the Jacobian linearisation as a ``ct.StateSpace`` (continuous or ZOH-sampled);
-* ``ct.NonlinearIOSystem`` objects with named signals (:meth:`Plant.to_iosys`):
+* ``ct.NonlinearIOSystem`` objects with named signals (:meth:`ferl_ctrl.Plant.to_iosys`):
   the continuous system of the rhs (``dt=0``) and the sampled plant (``dt>0``),
   whose ``ct.linearize`` is CasADi's exact Jacobian;
-* Gymnasium environments of the model's training task (:meth:`Plant.to_env`).
+* Gymnasium environments of the model's training task (:meth:`ferl_ctrl.Plant.to_env`).
 
 Angles are wrapped where they are observed, never inside the state update, so
 equilibria stay equilibria: the ct systems integrate the unwrapped angle and
-report it wrapped in their outputs; :meth:`Plant.step` (and the batched
+report it wrapped in their outputs; :meth:`ferl_ctrl.Plant.step` (and the batched
 simulators :func:`ferl_ctrl.rollout` and the environments, which record what an
 encoder reads) wrap the angle states of the *result* of the update to
 [-pi, pi).  The physics is periodic in the angle, so both give the same
@@ -48,7 +48,7 @@ _TWO_PI = 2.0 * np.pi
 
 
 def _wrap_np(theta):
-    """Map angles to [-pi, pi) (the chart of :meth:`Plant.step`)."""
+    """Map angles to [-pi, pi) (the chart of :meth:`ferl_ctrl.Plant.step`)."""
     return theta - _TWO_PI * np.floor((theta + np.pi) / _TWO_PI)
 
 
@@ -58,7 +58,7 @@ def _wrap_observed(theta):
 
 
 def _iosys_dt(dt, default):
-    """Timebase of :meth:`Plant.to_iosys`: 0 (continuous) or a sample time > 0."""
+    """Timebase of :meth:`ferl_ctrl.Plant.to_iosys`: 0 (continuous) or a sample time > 0."""
     if dt is None:
         return default
     if isinstance(dt, (bool, np.bool_)):
@@ -250,7 +250,7 @@ class Plant:
         ----------
         p : dict or array_like or None
             ``{name: value or (N,) array}`` (names a subset of
-            :attr:`param_names`) or an array (n_p,) / (N, n_p).
+            ``param_names``) or an array (n_p,) / (N, n_p).
         n : int, optional
             Number of rows wanted when ``p`` describes one plant.
 
@@ -325,7 +325,7 @@ class Plant:
         return out[0] if single else out
 
     def outputs(self, x, u, p=None):
-        """Extra outputs (:attr:`output_names`, e.g. tension), shape (N, n_y)."""
+        """Extra outputs (``output_names``, e.g. tension), shape (N, n_y)."""
         xb, ub, pb, single = self._xup(x, u, p)
         if self._np_out is None:
             out = np.zeros((xb.shape[0], 0))
@@ -389,7 +389,7 @@ class Plant:
         p : dict or array_like, optional
             One parameter vector for all rows, or one per row.
         dt : float, optional
-            Sample time; :attr:`dt` by default.
+            Sample time; ``dt`` by default.
         backend : {"numpy", "casadi", "casadi-map"}, optional
             ``"numpy"``: the vectorised NumPy translation of the CasADi graph
             (fastest here); ``"casadi"``: the ``ca.Function`` evaluated on all
@@ -512,7 +512,7 @@ class Plant:
         :math:`x_{k+1} = F(x_k, u_k, p_k)` (zero-order hold, the RK4 step of
         :meth:`step`).  The states are the plant's, never wrapped, so
         equilibria stay equilibria; the outputs report the angle states
-        (:attr:`wrap_states`) wrapped: a value in [-pi, pi] as it is, any
+        (``wrap_states``) wrapped: a value in [-pi, pi] as it is, any
         other mapped to [-pi, pi).  ``ct.linearize`` of the system is
         CasADi's exact Jacobian (C = I for the states' outputs), not a finite
         difference.
@@ -521,7 +521,7 @@ class Plant:
         ----------
         dt : float, optional
             0 for the continuous system, or the sample time (s) of the
-            sampled plant (:attr:`dt` by default).  python-control's
+            sampled plant (``dt`` by default).  python-control's
             ``dt=True`` (unspecified sample time) is refused.
         params : dict, optional
             Values of the parameters that are not varying (defaults otherwise);

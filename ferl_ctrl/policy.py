@@ -2,7 +2,7 @@
 
 A :class:`Policy` maps plant states ``x`` (N, n_x) to actions (N, n_act): it
 applies its own observation function first (looked up by name in
-:data:`OBSERVATIONS`, so a saved policy records only the name) and knows its
+:data:`~ferl_ctrl.OBSERVATIONS`, so a saved policy records only the name) and knows its
 action bounds.  :class:`PolicyBank` evaluates K policies on N states in one
 call; same-architecture MLPs are stacked and run as batched matmuls in
 float32 (hand-written because the stacking is the method's hot path: torch
@@ -67,7 +67,7 @@ class Policy:
     u_max : ndarray of shape (n_act,) or None
         Symmetric action bound (actions lie in [-u_max, u_max]).
     observation : str
-        Name of the observation function in :data:`OBSERVATIONS`.
+        Name of the observation function in :data:`~ferl_ctrl.OBSERVATIONS`.
     obs_dim : int or None
         Width of the observation (None when not known).
     metadata : dict
@@ -388,7 +388,7 @@ class TabularPolicy(Policy):
         Action values per cell.
     bins : sequence of D arrays
         Cell edges per observation axis, ``len(bins[d]) == n_d + 1`` (see
-        :func:`discretize`).
+        :func:`~ferl_ctrl.observations.discretize`).
     actions : array_like, shape (n_actions,)
         The torque of each discrete action.
     observation : str, optional

@@ -1,6 +1,6 @@
 """Refine an ensemble until it fails on at most a target share of plants.
 
-The paper fixes K before training.  :func:`refine_ensemble` instead measures
+The paper fixes K before training.  :func:`~ferl_ctrl.refine_ensemble` instead measures
 the ensemble on a validation sample of the parameter space, finds where it
 fails, and spends a budget of environment steps where it helps:
 

@@ -1,7 +1,7 @@
-"""Batched closed-loop simulation of N plants: :func:`rollout`.
+"""Batched closed-loop simulation of N plants: :func:`~ferl_ctrl.rollout`.
 
 ``ct.input_output_response`` advances one trajectory in Python; the paper's
-statistics need thousands.  :func:`rollout` advances N plants at once with the
+statistics need thousands.  :func:`~ferl_ctrl.rollout` advances N plants at once with the
 vectorised step generated from the plant's CasADi model, calling the controller
 once per sample on all N states.  A test shows both front ends give the same
 trajectory.
@@ -125,8 +125,8 @@ class RolloutResult:
 
         The response of the closed loop as python-control reports it:
         ``time``; ``outputs`` and ``states`` the plant states (labels
-        :attr:`state_names`); ``inputs`` the actions (labels
-        :attr:`input_names`), one sample fewer than the states, padded with
+        ``state_names``); ``inputs`` the actions (labels
+        ``input_names``), one sample fewer than the states, padded with
         NaN at the final time; ``params`` the parameters in force at t = 0
         (the whole schedule is in :meth:`trajectory`).  So ``.plot()`` and
         ``.to_pandas()`` (pandas needed) work as for
@@ -289,7 +289,7 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     dt : float, optional
         Sample time (``plant.dt`` by default).
     schedule : dict or callable, optional
-        Time-varying parameters (see :func:`evaluate_schedule`), e.g.
+        Time-varying parameters (see :func:`~ferl_ctrl.sim.evaluate_schedule`), e.g.
         ``{"m": [(2.0, 3.0)]}`` steps the mass to 3 kg at t = 2 s.
     noise_std : array_like, optional
         Standard deviation of Gaussian measurement noise per state; the

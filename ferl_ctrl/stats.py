@@ -24,7 +24,7 @@ grid).  Methods are compared *paired by trial*:
 * :func:`compare` -- all of the above for a reference method against others.
   The deterministic ``"oracle"`` (a model-based controller with the true
   parameters: every trial gives the same value) is never tested.
-* :func:`summary_statistics`, :func:`mann_whitney` -- median and quartiles,
+* :func:`~ferl_ctrl.summary_statistics`, :func:`~ferl_ctrl.mann_whitney` -- median and quartiles,
   and the unpaired two-sided Mann-Whitney U test (also importable from
   :mod:`ferl_ctrl.metrics`).
 

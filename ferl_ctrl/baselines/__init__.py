@@ -5,17 +5,17 @@ Every baseline is both a batched rollout controller ``(x, psi) -> u`` (a
 the slung-load tracker) and a discrete python-control block from a
 ``create_*_iosystem`` factory:
 
-=====================================  ==============================================
-rollout controller                     python-control block
-=====================================  ==============================================
-:class:`PID`                           :func:`create_pid_iosystem`
-:class:`LQR`                           :func:`create_lqr_iosystem`
-:class:`GainScheduledLQR`              :func:`create_gainsched_lqr_iosystem`
-                                       (``ct.create_statefbk_iosystem`` with
-                                       ``gainsched_indices``)
-:class:`EnergySwingUp` (pendulum)      :func:`create_swingup_iosystem`
-:class:`SlungLoadTracker`              :func:`create_slung_load_tracker_iosystem`
-=====================================  ==============================================
+====================================  ================================================
+rollout controller                    python-control block
+====================================  ================================================
+:class:`~ferl_ctrl.PID`               :func:`~ferl_ctrl.create_pid_iosystem`
+:class:`~ferl_ctrl.LQR`               :func:`~ferl_ctrl.create_lqr_iosystem`
+:class:`~ferl_ctrl.GainScheduledLQR`  :func:`~ferl_ctrl.create_gainsched_lqr_iosystem`
+                                      (``ct.create_statefbk_iosystem`` with
+                                      ``gainsched_indices``)
+:class:`~ferl_ctrl.EnergySwingUp`     :func:`~ferl_ctrl.create_swingup_iosystem` (pendulum)
+:class:`~ferl_ctrl.SlungLoadTracker`  :func:`~ferl_ctrl.create_slung_load_tracker_iosystem`
+====================================  ================================================
 
 One module each: :mod:`~ferl_ctrl.baselines.pid`, :mod:`~ferl_ctrl.baselines.lqr` (fixed
 and gain-scheduled LQR, batched design), :mod:`~ferl_ctrl.baselines.swingup` (the pendulum's

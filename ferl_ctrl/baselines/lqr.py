@@ -1,11 +1,12 @@
 """LQR baselines: fixed, gain-scheduled, and batched design helpers.
 
-Exported through :mod:`ferl_ctrl.baselines`.  :class:`LQR` designs with
+Exported through :mod:`ferl_ctrl.baselines`.  :class:`~ferl_ctrl.LQR` designs with
 ``ct.dlqr`` on the plant's zero-order-hold sampled linearisation
-(:meth:`ferl_ctrl.Plant.linearize` with ``dt``); :func:`create_gainsched_lqr_iosystem`
+(:meth:`ferl_ctrl.Plant.linearize` with ``dt``); :func:`~ferl_ctrl.create_gainsched_lqr_iosystem`
 hands the gains designed at the cluster centres to python-control's own
 ``ct.create_statefbk_iosystem(..., gainsched_indices=...)``.  The batched
-helpers :func:`linearize_batch`, :func:`zoh_batch` and :func:`dlqr_batch`
+helpers :func:`~ferl_ctrl.baselines.linearize_batch`, :func:`~ferl_ctrl.baselines.zoh_batch` and
+:func:`~ferl_ctrl.baselines.dlqr_batch`
 design one LQR per plant for thousands of plants without a Python loop
 (a vectorised scaling-and-squaring matrix exponential and the
 structure-preserving doubling algorithm for the discrete Riccati equation;

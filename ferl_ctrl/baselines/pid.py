@@ -17,7 +17,7 @@ output saturation and anti-windup by back-calculation (tracking time
     \\quad \\text{(back-calculation)}
 
 Batched over N loops (one row each); :class:`PID` is a rollout controller
-(stateful: :func:`ferl_ctrl.rollout` calls :meth:`PID.reset` first).
+(stateful: :func:`ferl_ctrl.rollout` calls :meth:`~ferl_ctrl.PID.reset` first).
 """
 
 import numbers

@@ -1,4 +1,4 @@
-"""Model-based swing-up oracle for the pendulum: :class:`EnergySwingUp`.
+"""Model-based swing-up oracle for the pendulum: :class:`~ferl_ctrl.EnergySwingUp`.
 
 Exported through :mod:`ferl_ctrl.baselines`.  It answers "could any
 controller within the torque limit have swung this pendulum up in time?":
@@ -42,7 +42,7 @@ linearisation (batched Riccati solution), once the unstable mode
 saturated torque can still recover, :math:`|z| < b\\,u_{\\max}/\\sqrt a`, and
 :math:`|\\theta| <` ``catch_angle``.
 
-With ``plan=True`` the oracle also plans: at :meth:`EnergySwingUp.reset` (or its
+With ``plan=True`` the oracle also plans: at :meth:`~ferl_ctrl.EnergySwingUp.reset` (or its
 first call) it simulates its own model of every plant from the current state
 under a few reversal settings (:data:`PLAN_CANDIDATES`, batched) and keeps, per
 plant, the one that is upright and stays there soonest.

@@ -14,7 +14,7 @@ fuzzy partition, plus a domain-randomisation policy), every plant of the
   any controller within the torque limit could do; not in the paper).
 
 A plant fails unless :math:`|\\operatorname{wrap}\\theta| \\le 0.1` rad over the
-final 5 s (:func:`ferl_ctrl.metrics.swingup_success`).  The result is the
+final 5 s (:func:`ferl_ctrl.swingup_success`).  The result is the
 failure rate per method and trial, its median and quartiles across trials, a
 two-sided Mann-Whitney U test of FERL against every other method, a box plot,
 a failure map over (l, m) and a markdown table.  All 1600 plants of one method
@@ -325,7 +325,7 @@ def evaluate_methods(bank, partition, dr_policy=None, config=None):
         The plants, columns ("l", "m").
     success : dict
         ``method -> bool (N,)``, success within ``config.tol`` over the final
-        ``config.hold`` seconds (:func:`ferl_ctrl.metrics.swingup_success`).
+        ``config.hold`` seconds (:func:`ferl_ctrl.swingup_success`).
     """
     from ..metrics import success_within
 

@@ -1,6 +1,6 @@
 """Reinforcement learning: tasks, environments, DDPG, Q-learning, training.
 
-The pipeline's training stage: :func:`train_policies` trains one agent per
+The pipeline's training stage: :func:`~ferl_ctrl.train_policies` trains one agent per
 fuzzy centre (times ``seeds_per_centre``), K agents in lock-step in one
 process, and returns a :class:`ferl_ctrl.PolicyBank`.
 

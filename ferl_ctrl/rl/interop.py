@@ -1,16 +1,16 @@
 """Interoperability: Stable-Baselines3 actors, TorchScript and ONNX.
 
-* :func:`policy_from_sb3` turns the deterministic actor of a
+* :func:`~ferl_ctrl.rl.policy_from_sb3` turns the deterministic actor of a
   Stable-Baselines3 DDPG, TD3 or SAC model into an :class:`ferl_ctrl.MLPPolicy`
   (extra ``sb3``);
-* :func:`to_torchscript` / :func:`from_torchscript` write and read an
+* :func:`~ferl_ctrl.rl.to_torchscript` / :func:`~ferl_ctrl.rl.from_torchscript` write and read an
   MLPPolicy as a TorchScript module (observation -> action, ``u_max``
   included), its observation name and activations in the archive's
   ``extra_files``;
-* :func:`to_onnx` / :func:`from_onnx` do the same with ONNX (extra ``onnx``:
-  ``onnx`` and ``onnxruntime``), the metadata in the model's
+* :func:`~ferl_ctrl.rl.to_onnx` / :func:`~ferl_ctrl.rl.from_onnx` do the same with ONNX
+  (extra ``onnx``: ``onnx`` and ``onnxruntime``), the metadata in the model's
   ``metadata_props``;
-* :func:`convert_to_bank` imports any of these files once and saves the
+* :func:`~ferl_ctrl.rl.convert_to_bank` imports any of these files once and saves the
   policy in the bank format (safetensors + JSON), which loads without trust.
 
 **Which files are code.**  A TorchScript archive and a Stable-Baselines3

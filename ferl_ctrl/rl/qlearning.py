@@ -2,7 +2,7 @@
 
 The paper's simulations also use Q-learning to show that the ensemble does
 not depend on the learning algorithm.  Here the observation (``[wrap θ, θ̇]``
-by default) is discretised on a grid of cells (:func:`ferl_ctrl.policy.discretize`),
+by default) is discretised on a grid of cells (:func:`ferl_ctrl.observations.discretize`),
 the torque on ``n_actions`` evenly spaced levels in ``[-u_max, u_max]``, and
 each of K agents keeps its own table ``Q[k]`` (one ``(K, cells..., actions)``
 array, updated for all agents with one fancy-indexed NumPy expression):

@@ -27,7 +27,7 @@ __all__ = ["Task", "OBSERVATIONS", "observe", "observation_size"]
 def observe(name, x):
     """Apply the named observation to plant states ``x`` (N, n_x).
 
-    The functions are :data:`ferl_ctrl.policy.OBSERVATIONS`, so a trained
+    The functions are :data:`ferl_ctrl.OBSERVATIONS`, so a trained
     policy and its environment share one definition.
 
     Parameters
@@ -70,7 +70,7 @@ class Task:
         Steps per episode (400 = 20 s at 0.05 s).
     observation : str
         Name of the observation function the policy sees (see
-        :data:`OBSERVATIONS`).
+        :data:`~ferl_ctrl.OBSERVATIONS`).
     state_cost : ndarray, shape (n_x,)
         Diagonal weights ``Q`` of the reward (angle states are wrapped).
     input_cost : ndarray, shape (n_u,)

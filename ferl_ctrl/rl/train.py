@@ -2,7 +2,7 @@
 
 The paper trains one agent per cluster centre :math:`\\psi_k`
 (":math:`K` agents ... trained independently ... allows parallel
-training").  :func:`train_policies` trains the ``K x S`` agents (``S =
+training").  :func:`~ferl_ctrl.train_policies` trains the ``K x S`` agents (``S =
 seeds_per_centre``) in lock-step groups (:mod:`ferl_ctrl.rl.ddpg`) and returns
 the :class:`ferl_ctrl.PolicyBank` with a :class:`TrainingReport`.
 
@@ -92,7 +92,7 @@ def agent_seed(base, centre, index):
 
 @dataclass
 class TrainingReport:
-    """What :func:`train_policies` did, per centre and seed.
+    """What :func:`~ferl_ctrl.train_policies` did, per centre and seed.
 
     Attributes
     ----------
@@ -127,7 +127,7 @@ class TrainingReport:
     train_on : str
     retries : ndarray of int, shape (K,)
         Retraining rounds each centre went through (see ``retries`` of
-        :func:`train_policies`); a retried centre's extra agents are extra
+        :func:`~ferl_ctrl.train_policies`); a retried centre's extra agents are extra
         columns of the ``(K, S)`` arrays (padding: seed -1, no success, 0
         steps, for centres that were not retried).
     """
@@ -456,7 +456,7 @@ def _merge_retry(bank, report, new_bank, new, weak):
 def _train_once(task, centers, algo, config, seeds_per_centre, executor, checkpoint_dir,
                 resume, progress, n_workers, space, ray_address, validation, validation_seed,
                 train_on, subset, vseed_base=None):
-    """One training pass (see :func:`train_policies`; ``vseed_base``: the seed the
+    """One training pass (see :func:`~ferl_ctrl.train_policies`; ``vseed_base``: the seed the
     validation plants derive from when ``config.seed`` is a retry's)."""
     from ..policy import PolicyBank
 

@@ -6,8 +6,8 @@
   tracking task (:func:`tracking_plant` with reference and clock,
   :func:`tracking_task`, the gust wind);
 * :mod:`~ferl_ctrl.models.slung_load.tracker`: the model-based baseline, an
-  LQR tracker with integral action (:class:`SlungLoadTracker`,
-  :func:`create_slung_load_tracker_iosystem`).
+  LQR tracker with integral action (:class:`~ferl_ctrl.SlungLoadTracker`,
+  :func:`~ferl_ctrl.create_slung_load_tracker_iosystem`).
 
 Every public name of the three is importable from here.
 

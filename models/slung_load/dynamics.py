@@ -47,8 +47,8 @@ comes from the rigid-cable constraint, and through the conserved quantities
 
 * parameters ``("m_q", "m_l", "L")``; the paper's rig is :data:`NOMINAL`
   (QDrone 1.264 kg, steel load 62 g, cable 0.75 m; the policies are trained at
-  0.5 m and 1.0 m).  :func:`default_space` varies ``L`` over [0.5, 1.0] m and
-  keeps narrow boxes (about +-5 %) around the rig's masses, since
+  0.5 m and 1.0 m).  :func:`~ferl_ctrl.models.slung_load.default_space` varies ``L`` over
+  [0.5, 1.0] m and keeps narrow boxes (about +-5 %) around the rig's masses, since
   :class:`ferl_ctrl.ParameterSpace` needs ``low < high``;
 * the commanded force is saturated *inside* the dynamics (like the pendulum's
   torque) to the box :math:`|F_x|, |F_y| \\le F_{max}`,
@@ -209,7 +209,8 @@ def plant(dt=DT, substeps=2, g=G, f_max=F_MAX, saturate=True, alpha_max=ALPHA_MA
         Gravitational acceleration (m/s^2).
     f_max : float, optional
         Force limit (N): :math:`|F_x|, |F_y| \\le f_{max}` and
-        :math:`0 \\le F_z \\le f_{max}`; :data:`F_MAX` (thrust-to-weight 1.9
+        :math:`0 \\le F_z \\le f_{max}`;
+        :data:`~ferl_ctrl.models.slung_load.dynamics.F_MAX` (thrust-to-weight 1.9
         of the 1.264 kg QDrone) by default.  Also ``input_bounds``.
     saturate : bool, optional
         Saturate the commanded force inside the dynamics (default).  The wind
@@ -221,8 +222,10 @@ def plant(dt=DT, substeps=2, g=G, f_max=F_MAX, saturate=True, alpha_max=ALPHA_MA
     Returns
     -------
     ferl_ctrl.Plant
-        States :data:`STATE_NAMES`, inputs :data:`INPUT_NAMES`, parameters
-        :data:`PARAM_NAMES`, extra output ``"tension"`` (N).
+        States :data:`~ferl_ctrl.models.slung_load.dynamics.STATE_NAMES`, inputs
+        :data:`~ferl_ctrl.models.slung_load.dynamics.INPUT_NAMES`, parameters
+        :data:`~ferl_ctrl.models.slung_load.dynamics.PARAM_NAMES`, extra output ``"tension"``
+        (N).
 
     Raises
     ------
@@ -322,8 +325,9 @@ def hover_force(p=None, g=G):
     Parameters
     ----------
     p : dict or array_like, optional
-        Parameters (dict subset of :data:`PARAM_NAMES`, the rest from
-        :data:`NOMINAL`), or an array (3,) / (N, 3).
+        Parameters (dict subset of :data:`~ferl_ctrl.models.slung_load.dynamics.PARAM_NAMES`,
+        the rest from :data:`~ferl_ctrl.models.slung_load.dynamics.NOMINAL`), or an array
+        (3,) / (N, 3).
     g : float, optional
         Gravitational acceleration.
 

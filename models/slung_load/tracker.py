@@ -148,7 +148,8 @@ class SlungLoadTracker:
         ``ferl_ctrl.models.slung_load.plant()`` (force inputs + wind).
     reference : object or callable, optional
         ``position(t)``, ``velocity(t)`` (and optionally ``acceleration``,
-        ``jerk``) or ``t -> (p, v, a)``; :func:`circle_reference` by default.
+        ``jerk``) or ``t -> (p, v, a)``;
+        :func:`~ferl_ctrl.models.slung_load.circle_reference` by default.
     params : dict, optional
         Design parameters (the plant's defaults: the paper's rig, L = 0.75 m).
     Q : array_like, optional

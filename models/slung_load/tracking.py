@@ -4,7 +4,8 @@ The paper's quadrotor policy does velocity-level control ("Real-World
 Experiments").  This module adds to the exact model of
 :mod:`ferl_ctrl.models.slung_load.dynamics` an inner velocity loop (velocity
 command -> saturated force), the reference generator and a clock, as one CasADi
-model (:func:`tracking_plant`), plus the wind profile and the training task.
+model (:func:`~ferl_ctrl.models.slung_load.tracking_plant`), plus the wind profile and the
+training task.
 Every public name is also in :mod:`ferl_ctrl.models.slung_load`, where users
 find it.
 """
@@ -58,15 +59,19 @@ REFERENCE_PERIOD = 15.0
 """Period of the reference figure eight (s): one cycle per 15 s RMSE window."""
 TRACK_STATE_NAMES = STATE_NAMES + ("x_ref", "y_ref", "z_ref", "vx_ref", "vy_ref", "vz_ref",
                                    "t")
-"""States of :func:`tracking_plant`: the plant's, the reference and its rate, the clock."""
+"""States of :func:`~ferl_ctrl.models.slung_load.tracking_plant`: the plant's, the reference
+and its rate, the clock."""
 TRACK_INPUT_NAMES = ("vx_cmd", "vy_cmd", "vz_cmd")
-"""Inputs of :func:`tracking_plant`: the velocity command (the policy's action)."""
+"""Inputs of :func:`~ferl_ctrl.models.slung_load.tracking_plant`: the velocity command (the
+policy's action)."""
 OBS_CLIP = 1.0
 """Clip of the position (m) and velocity (m/s) errors in the observation."""
 ERROR_SCALE = 1.0
-"""Scale c (m, m/s) of the bounded error penalty of :func:`tracking_task`."""
+"""Scale c (m, m/s) of the bounded error penalty of
+:func:`~ferl_ctrl.models.slung_load.tracking_task`."""
 TRACKING_OBSERVATION = "slung_load_tracking"
-"""Name of the tracking observation (13 values, see :func:`tracking_task`)."""
+"""Name of the tracking observation (13 values, see
+:func:`~ferl_ctrl.models.slung_load.tracking_task`)."""
 
 
 def reference(period=REFERENCE_PERIOD, amplitude=(0.6, 0.3, 0.2), center=(0.0, 0.0, 1.0)):
@@ -202,7 +207,8 @@ def tracking_plant(dt=TRACK_DT, substeps=5, k_v=K_V, k_swing=K_SWING, v_max=V_MA
     substeps : int, optional
         RK4 substeps per sample (5: 0.01 s, as :func:`plant`'s 2 x 0.01 s).
     k_v, k_swing : float, optional
-        Inner-loop gains (1/s), :data:`K_V` and :data:`K_SWING`.
+        Inner-loop gains (1/s), :data:`~ferl_ctrl.models.slung_load.tracking.K_V` and
+        :data:`~ferl_ctrl.models.slung_load.tracking.K_SWING`.
     v_max : float, optional
         Velocity-command limit (m/s); also ``input_bounds``.
     ref : HarmonicReference, optional
@@ -210,16 +216,17 @@ def tracking_plant(dt=TRACK_DT, substeps=5, k_v=K_V, k_swing=K_SWING, v_max=V_MA
     wind : dict, optional
         A :func:`gust_wind` profile; no wind by default.
     params : dict, optional
-        Default parameters (:data:`NOMINAL` otherwise).
+        Default parameters (:data:`~ferl_ctrl.models.slung_load.dynamics.NOMINAL` otherwise).
     g, f_max, alpha_max : float, optional
         As in :func:`plant`.
 
     Returns
     -------
     ferl_ctrl.Plant
-        States :data:`TRACK_STATE_NAMES`, inputs :data:`TRACK_INPUT_NAMES`,
-        parameters :data:`PARAM_NAMES`, outputs ``tension``, ``Fx``, ``Fy``,
-        ``Fz`` (the saturated commanded force), ``wx``, ``wy``, ``wz``.
+        States :data:`~ferl_ctrl.models.slung_load.tracking.TRACK_STATE_NAMES`, inputs
+        :data:`~ferl_ctrl.models.slung_load.tracking.TRACK_INPUT_NAMES`, parameters
+        :data:`~ferl_ctrl.models.slung_load.dynamics.PARAM_NAMES`, outputs ``tension``, ``Fx``,
+        ``Fy``, ``Fz`` (the saturated commanded force), ``wx``, ``wy``, ``wz``.
 
     Examples
     --------
@@ -308,9 +315,11 @@ def tracking_task(L=0.5, steps=400, position_cost=10.0, velocity_cost=0.5, swing
     (normalised to [-1, 1] by the environments), tracked by the inner loop of
     :func:`tracking_plant` (the paper: "velocity control of the quadrotor").
 
-    **Observation** (:data:`TRACKING_OBSERVATION`, 13 values):
+    **Observation** (:data:`~ferl_ctrl.models.slung_load.tracking.TRACKING_OBSERVATION`,
+    13 values):
     :math:`[p - r,\\ \\dot p - v_r,\\ v_r,\\ \\alpha, \\beta, \\dot\\alpha, \\dot\\beta]`,
-    the two errors clipped to :math:`\\pm` :data:`OBS_CLIP` per axis.
+    the two errors clipped to :math:`\\pm`
+    :data:`~ferl_ctrl.models.slung_load.tracking.OBS_CLIP` per axis.
 
     **Reward.**
 
