@@ -281,11 +281,8 @@ def plant(dt=DT, substeps=2, g=G, f_max=F_MAX, saturate=True, alpha_max=ALPHA_MA
         valid=alpha_max - ca.fabs(x[3]),
         description=(f"quadrotor + slung load (exact), force limit {f_max:.4g} N, "
                      f"|alpha| <= {np.rad2deg(alpha_max):.4g} deg"),
+        constants={"g": g, "f_max": f_max, "alpha_max": alpha_max, "saturate": saturate},
     )
-    pl.g = g
-    pl.f_max = f_max
-    pl.alpha_max = alpha_max
-    pl.saturate = saturate
     return pl
 
 

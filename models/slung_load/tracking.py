@@ -282,9 +282,9 @@ def tracking_plant(dt=TRACK_DT, substeps=5, k_v=K_V, k_swing=K_SWING, v_max=V_MA
         description=(f"velocity-commanded slung load (k_v {k_v:g}, k_swing {k_swing:g}, "
                      f"|v_c| <= {v_max:g} m/s) tracking a reference"
                      + (", with wind" if wind is not None else "")),
+        constants={"k_v": k_v, "k_swing": k_swing, "v_max": v_max, "g": g, "f_max": f_max,
+                   "alpha_max": alpha_max, "reference": ref, "wind": wind},
     )
-    pl.k_v, pl.k_swing, pl.v_max, pl.g, pl.f_max = k_v, k_swing, v_max, g, f_max
-    pl.alpha_max, pl.reference, pl.wind = alpha_max, ref, wind
     _register_tracking_observation()
     return pl
 
