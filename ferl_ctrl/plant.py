@@ -653,6 +653,9 @@ class Plant:
     def to_env(self, task=None, params=None, x0=None, space=None, vectorized=False):
         """Gymnasium environment of a training task on this plant.
 
+        A thin forward to :func:`ferl_ctrl.rl.make_env` with the model's
+        default task when ``task`` is None.
+
         Parameters
         ----------
         task : ferl_ctrl.rl.Task, optional
@@ -683,8 +686,7 @@ class Plant:
         >>> obs.shape, env.action_space.shape
         ((3,), (1,))
         """
-        from .rl.envs import PlantEnv, VecPlantEnv
-        from .rl.task import Task
+        from .rl.envs import make_env
 
         if task is None:
             if self.task_factory is None:
@@ -692,19 +694,12 @@ class Plant:
                     f"{self.name} has no default task; pass task=... (a ferl_ctrl.rl.Task)"
                 )
             task = self.task_factory(self)
-        elif not isinstance(task, Task):
-            raise FerlArgument(f"task must be a ferl_ctrl.rl.Task (e.g. "
-                               f"pendulum.swingup_task()) or None, got {_show(task)} "
-                               f"({type(task).__name__})")
-        if task.plant.name != self.name:
+        plant = getattr(task, "plant", None)
+        if plant is not None and plant.name != self.name:
             raise FerlDimension(
-                f"task {task.name!r} is for plant {task.plant.name!r}, not {self.name!r}"
+                f"task {task.name!r} is for plant {plant.name!r}, not {self.name!r}"
             )
-        if vectorized:
-            if space is not None:
-                raise FerlValueError("space (domain randomisation) needs vectorized=False")
-            return VecPlantEnv(task, self.param_array(params), x0=x0)
-        return PlantEnv(task, params=params, x0=x0, space=space)
+        return make_env(task, params=params, x0=x0, space=space, vectorized=vectorized)
 
 
 class _PlantIOSystem(ct.NonlinearIOSystem):

@@ -117,3 +117,26 @@ def test_task_pickles_through_its_factory(task):
     again = pickle.loads(pickle.dumps(task))
     assert again.steps == task.steps and np.array_equal(again.x0, task.x0)
     assert float(again.u_max[0]) == 30.0
+
+
+def test_make_env_is_what_plant_to_env_forwards_to():
+    import ferl_ctrl as fc
+    from ferl_ctrl.models import pendulum
+
+    task = pendulum.swingup_task(u_max=30.0)
+    a = fc.rl.make_env(task, params={"l": 7.0, "m": 1.0})
+    b = pendulum.plant(u_max=30.0).to_env(task, params={"l": 7.0, "m": 1.0})
+    oa, _ = a.reset(seed=3)
+    ob, _ = b.reset(seed=3)
+    np.testing.assert_array_equal(oa, ob)
+    for _ in range(5):
+        ra = a.step(np.array([10.0]))
+        rb = b.step(np.array([10.0]))
+        np.testing.assert_array_equal(ra[0], rb[0])
+        assert ra[1] == rb[1]
+    vec = fc.rl.make_env(task, params=[[7.0, 1.0], [6.5, 2.0]], vectorized=True)
+    assert np.asarray(vec.reset()).shape == (2, 3)
+    with pytest.raises(fc.FerlArgument, match="task"):
+        fc.rl.make_env("pendulum")
+    with pytest.raises(fc.FerlValueError, match="vectorized"):
+        fc.rl.make_env(task, space=pendulum.default_space(), vectorized=True)

@@ -12,7 +12,7 @@ Modules: :mod:`~ferl_ctrl.rl.task` (what is learnt), :mod:`~ferl_ctrl.rl.envs`
 """
 
 from .ddpg import DDPGConfig, DDPGResult, LockstepDDPG, train_ddpg
-from .envs import PlantEnv, VecPlantEnv
+from .envs import PlantEnv, VecPlantEnv, make_env
 from .interop import (
     convert_to_bank,
     from_onnx,
@@ -40,6 +40,7 @@ __all__ = [
     "convert_to_bank",
     "from_onnx",
     "from_torchscript",
+    "make_env",
     "observe",
     "policy_from_sb3",
     "to_onnx",

@@ -18,10 +18,10 @@ import gymnasium as gym
 import numpy as np
 
 from .._validate import _show, batch
-from ..exceptions import FerlArgument, FerlDimension
+from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from ..params import ParameterSpace
 
-__all__ = ["PlantEnv", "VecPlantEnv"]
+__all__ = ["PlantEnv", "VecPlantEnv", "make_env"]
 
 _BIG = 1e6
 """Observation-space bound (finite, so check_env has no warning); observations are clipped."""
@@ -191,3 +191,46 @@ class VecPlantEnv:
         self.x = x_next
         self.t += 1
         return self.task.observe(x_next), reward, self.t >= self.task.steps
+
+
+def make_env(task, params=None, x0=None, space=None, vectorized=False):
+    """The Gymnasium environment of a training task.
+
+    Parameters
+    ----------
+    task : ferl_ctrl.rl.Task
+        Plant, reward, horizon and observation.
+    params : dict or array_like, optional
+        Plant parameters: one vector, or (K, n_p) rows with
+        ``vectorized=True`` (the plant's defaults otherwise).
+    x0 : array_like, optional
+        Initial state (the task's by default).
+    space : ParameterSpace, optional
+        Draw the parameters from this box at every reset (domain
+        randomisation; single environment only).
+    vectorized : bool, optional
+        A :class:`VecPlantEnv` of K plants stepped in one batched call instead
+        of one ``gymnasium.Env``.
+
+    Returns
+    -------
+    PlantEnv or VecPlantEnv
+
+    Examples
+    --------
+    >>> from ferl_ctrl.models import pendulum
+    >>> env = make_env(pendulum.swingup_task(u_max=30.0), params={"l": 7.0, "m": 1.0})
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, env.action_space.shape
+    ((3,), (1,))
+    """
+    from .task import Task
+
+    if not isinstance(task, Task):
+        raise FerlArgument(f"task must be a ferl_ctrl.rl.Task (e.g. pendulum.swingup_task()), "
+                           f"got {_show(task)} ({type(task).__name__})")
+    if vectorized:
+        if space is not None:
+            raise FerlValueError("space (domain randomisation) needs vectorized=False")
+        return VecPlantEnv(task, task.plant.param_array(params), x0=x0)
+    return PlantEnv(task, params=params, x0=x0, space=space)
