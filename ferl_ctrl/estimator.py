@@ -79,7 +79,9 @@ from dataclasses import asdict
 
 import numpy as np
 
-from ._rls import (
+from ._validate import _show, positive, positive_int
+from .exceptions import FerlArgument, FerlDimension, FerlError, FerlValueError
+from .rls import (
     RLS,
     BatchRLS,
     ChangeDetection,
@@ -90,14 +92,10 @@ from ._rls import (
     _theta0,
     _vector_option,
 )
-from ._validate import _show, positive, positive_int
-from .exceptions import FerlArgument, FerlDimension, FerlError, FerlValueError
 
 __all__ = ["ChangeDetection", "BatchRLS", "RLS", "ModelEstimator", "EstimatorInTheLoop",
            "create_rls_estimator", "time_to_tolerance", "double_sum_step"]
 
-for _cls in (ChangeDetection, BatchRLS, RLS):      # documented here, implemented in _rls
-    _cls.__module__ = __name__
 
 
 # ---------------------------------------------------------------------- model front end

@@ -281,7 +281,7 @@ def test_bad_arguments_raise_typed_errors_naming_the_argument(case):
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
 def test_positive_definite_check_agrees_with_the_eigenvalues(n):
-    from ferl_ctrl._rls import _positive_definite
+    from ferl_ctrl.rls import _positive_definite
 
     rng = np.random.default_rng(n)
     A = rng.standard_normal((200, n, n))

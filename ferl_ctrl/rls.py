@@ -1,5 +1,8 @@
-"""The RLS recursion and its options (internal; the public API is
-:mod:`ferl_ctrl.estimator`, whose docstring gives the equations).
+"""The RLS recursion and its options.
+
+The equations are in :mod:`ferl_ctrl.estimator`, which builds the model
+estimator, the rollout front end and the python-control block on this module
+(and re-exports its classes).
 
 :class:`BatchRLS` advances N independent estimators with ``einsum`` (no
 Python loop over plants); :class:`RLS` is the one-estimator view; every front
