@@ -59,7 +59,7 @@ data dominates at once; after an alarm the detector holds off for a few
 samples.  A reset relative to the estimate (``reset_scale``) is bounded by
 ``reset_max`` (default ``100 * P0_ii``): on noise-free data the noise scale
 sits at its floor and the unbounded reset, about ``theta^2 / 1e-18``, lost
-positive definiteness in the next update.  See :class:`ChangeDetection` for
+positive definiteness in the next update.  See :class:`~ferl_ctrl.ChangeDetection` for
 the defaults.
 
 Examples
@@ -219,8 +219,9 @@ class ModelEstimator:
         lower and twice the upper bound of ``model.default_space()``.
     dead_zone : float or array_like, optional
         Skip samples whose regressor increment has ``|phi_i| <= dead_zone_i``
-        for all i (pendulum default ``(0.05, 0.01)``: ``|u| <= 0.05`` N m and
-        ``|sin theta| <= 0.01`` carry no information).
+        for all i; ``"default"``: the model's ``RLS_DEAD_ZONE`` (the pendulum's
+        ``(0.05, 0.01)``: ``|u| <= 0.05`` N m and ``|sin theta| <= 0.01`` carry no
+        information), 0 for a model without one.
     u_max : float, optional
         Saturate the torque before it enters the regressor.
     anchor_window : int, optional
@@ -317,8 +318,7 @@ class ModelEstimator:
                            f"{err}") from err
         self.param_bounds = param_bounds
         if isinstance(dead_zone, str) and dead_zone == "default":
-            dead_zone = (0.05, 0.01) if getattr(model, "__name__", "").endswith("pendulum") \
-                else 0.0
+            dead_zone = getattr(model, "RLS_DEAD_ZONE", 0.0)     # the model's declared hook
         self.dead_zone = _vector_option(dead_zone, n, "dead_zone", allow_none=False)
         if np.any(self.dead_zone < 0) or not np.all(np.isfinite(self.dead_zone)):
             raise FerlValueError(f"dead_zone must be finite and >= 0, got {dead_zone!r}")

@@ -46,6 +46,7 @@ __all__ = [
     "rls_regression",
     "rls_to_params",
     "rls_angle_regression",
+    "RLS_DEAD_ZONE",
 ]
 
 G = 9.81
@@ -58,6 +59,10 @@ U_MAX_TRAIN = 30.0
 """Torque limit of the paper's training runs (N m)."""
 DT = 0.05
 """Agent sample time of the paper (s); 400 steps make a 20 s episode."""
+RLS_DEAD_ZONE = (0.05, 0.01)
+"""The RLS hook's dead zone of the regressor ``(u, sin theta)``: samples with
+``|u| <= 0.05`` N m and ``|sin theta| <= 0.01`` carry no information
+(:class:`ferl_ctrl.ModelEstimator` reads it as its default ``dead_zone``)."""
 
 
 def default_space():
