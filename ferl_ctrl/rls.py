@@ -7,7 +7,7 @@ estimator, the rollout front end and the python-control block on this module
 :class:`BatchRLS` advances N independent estimators with ``einsum`` (no
 Python loop over plants); :class:`RLS` is the one-estimator view; every front
 end (the model estimator, the python-control block) calls the same
-functional step :func:`_rls_step`.
+functional step ``_rls_step``.
 """
 
 import numbers
