@@ -36,6 +36,7 @@ Examples
 import numpy as np
 
 from ._validate import _show, choice, finite_array, finite_scalar, no_extra_kwargs, positive
+from .angles import wrap_angle
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .stats import mann_whitney, summary_statistics  # noqa: F401 (re-exported)
 
@@ -66,7 +67,7 @@ BENCHMARK_STEPS = 100
 
 
 def _wrap(theta):
-    return np.mod(theta + np.pi, 2 * np.pi) - np.pi
+    return wrap_angle(theta)
 
 
 def _angles(traj, angle):

@@ -8,6 +8,7 @@ ones accept NumPy arrays and torch tensors (for exact autograd Jacobians).
 import numpy as np
 import torch
 
+from .angles import wrap_angle
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["OBSERVATIONS", "register_observation", "observe", "discretize"]
@@ -25,9 +26,8 @@ def _pendulum_cos_sin(x):
 
 def _pendulum_wrap(x):
     if isinstance(x, torch.Tensor):
-        th = torch.remainder(x[:, 0] + np.pi, 2 * np.pi) - np.pi
-        return torch.stack([th, x[:, 1]], dim=1)
-    return np.stack([np.mod(x[:, 0] + np.pi, 2 * np.pi) - np.pi, x[:, 1]], axis=1)
+        return torch.stack([wrap_angle(x[:, 0]), x[:, 1]], dim=1)
+    return np.stack([wrap_angle(x[:, 0]), x[:, 1]], axis=1)
 
 
 OBSERVATIONS = {

@@ -29,6 +29,7 @@ import casadi as ca
 import numpy as np
 
 from ferl_ctrl._validate import no_extra_kwargs, positive
+from ferl_ctrl.angles import wrap_angle
 from ferl_ctrl.params import ParameterSpace
 from ferl_ctrl.plant import Plant
 
@@ -84,7 +85,7 @@ def wrap(theta):
     >>> float(wrap(3 * np.pi / 2))
     -1.5707963267948966
     """
-    return np.mod(np.asarray(theta, dtype=float) + np.pi, 2 * np.pi) - np.pi
+    return wrap_angle(theta)
 
 
 def plant(u_max=U_MAX_SIM, dt=DT, substeps=2, g=G, **kwargs):
@@ -345,7 +346,7 @@ def rls_regression(x_prev, x, u_prev, dt, scheme="average", u_max=None, g=G):
         u = np.clip(u, -u_max, u_max)
     elif np.any(np.isinf(u)):
         raise FerlValueError(f"u_prev must not be infinite, got {_show(u)}")
-    dtheta = np.mod(xk[:, 0] - xp[:, 0] + np.pi, 2 * np.pi) - np.pi
+    dtheta = wrap_angle(xk[:, 0] - xp[:, 0])
     y = (xk[:, 1] - xp[:, 1]) / dt
     if scheme == "start":
         s = np.sin(xp[:, 0])
@@ -427,7 +428,7 @@ def rls_angle_regression(x_prev, x, u_prev, dt, u_max=None, g=G):
                             np.atleast_2d(np.asarray(x, float)), u_prev, dt, u_max=u_max)
     xp = np.broadcast_to(np.atleast_2d(np.asarray(x_prev, float)), (phi.shape[0], 2))
     xk = np.broadcast_to(np.atleast_2d(np.asarray(x, float)), (phi.shape[0], 2))
-    dq = np.mod(xk[:, 0] - xp[:, 0] + np.pi, 2 * np.pi) - np.pi
+    dq = wrap_angle(xk[:, 0] - xp[:, 0])
     nodes, weights = _GAUSS3
     xi = 0.5 * (1.0 + nodes)                               # (3,) on [0, 1]
     curv = 0.5 * y[:, None] * dt**2                        # quadratic through both samples

@@ -29,6 +29,7 @@ import control as ct
 import numpy as np
 
 from .._validate import _show, batch, choice, finite_array, positive
+from ..angles import wrap_angle
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from ..plant import Plant
 from ..policy import Policy
@@ -45,7 +46,7 @@ __all__ = [
 
 
 def _wrap(a):
-    return np.mod(a + np.pi, 2 * np.pi) - np.pi
+    return wrap_angle(a)
 
 
 def _check_weight(arr, name, definite):

@@ -25,13 +25,14 @@ import numbers
 import numpy as np
 
 from .._validate import _show, choice, finite_array, finite_scalar, no_extra_kwargs, positive
+from ..angles import wrap_angle
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["PID", "create_pid_iosystem"]
 
 
 def _wrap(a):
-    return np.mod(a + np.pi, 2 * np.pi) - np.pi
+    return wrap_angle(a)
 
 
 def _gain(value, name):

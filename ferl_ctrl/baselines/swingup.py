@@ -70,6 +70,7 @@ than the 15 s before the success window.
 import numpy as np
 
 from .._validate import _show, batch, choice, finite_array, positive
+from ..angles import wrap_angle
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from ..policy import Policy
 from .lqr import _check_weight, dlqr_batch, zoh_batch
@@ -196,7 +197,7 @@ class EnergySwingUp(Policy):
         for j in range(steps):
             u = self._law(x, p, rev)
             x = plant._step_batch(x, u, p, self.dt)
-            th = np.mod(x[:, 0] + np.pi, 2 * np.pi) - np.pi
+            th = wrap_angle(x[:, 0])
             last_out = np.where(np.abs(th) > 0.1, j + 1, last_out)
         t_cap = last_out.reshape(k, n).astype(float)
         t_cap[t_cap >= steps] = np.inf
@@ -256,7 +257,7 @@ class EnergySwingUp(Policy):
         """Boolean mask (N,): which plants are under the catching LQR."""
         xb, _ = batch(x, 2, "states")
         p = self._psi(psi, xb.shape[0])
-        th = np.mod(xb[:, 0] + np.pi, 2 * np.pi) - np.pi
+        th = wrap_angle(xb[:, 0])
         a, b = self.g / p[:, 0], 1.0 / (p[:, 1] * p[:, 0] ** 2)
         z = xb[:, 1] + np.sqrt(a) * th
         return (np.abs(th) < self.catch_angle) & \
@@ -264,7 +265,7 @@ class EnergySwingUp(Policy):
 
     def _law(self, xb, p, rev):
         u_max = self.torque_limit
-        th = np.mod(xb[:, 0] + np.pi, 2 * np.pi) - np.pi
+        th = wrap_angle(xb[:, 0])
         om = xb[:, 1]
         a, b = self.g / p[:, 0], 1.0 / (p[:, 1] * p[:, 0] ** 2)
         E = 0.5 * om**2 - a * (1.0 - np.cos(th))

@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import policy as _policy
 from .._validate import positive_int
+from ..angles import wrap_angle
 from ..exceptions import FerlArgument, FerlDimension
 from ..policy import OBSERVATIONS
 
@@ -153,7 +154,7 @@ class Task:
         """States with the angle states wrapped to [-pi, pi)."""
         x = np.array(x, dtype=float)
         if self._wrap.any():
-            x[..., self._wrap] = np.mod(x[..., self._wrap] + np.pi, 2 * np.pi) - np.pi
+            x[..., self._wrap] = wrap_angle(x[..., self._wrap])
         return x
 
     def reward(self, x_next, u):
@@ -170,7 +171,7 @@ class Task:
         """
         s = np.asarray(states, dtype=float)[:, -self.success_window:, self.success_state]
         if self._wrap[self.success_state]:
-            s = np.mod(s + np.pi, 2 * np.pi) - np.pi
+            s = wrap_angle(s)
         return np.nan_to_num(np.abs(s).max(axis=1), nan=np.inf)
 
     def success(self, states):
