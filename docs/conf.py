@@ -39,7 +39,7 @@ autodoc_default_options = {"members": True, "show-inheritance": True, "ignore-mo
 numpydoc_show_class_members = False
 numpydoc_validation_checks = set()
 templates_path = ["_templates"]
-exclude_patterns = ["_build", "generated/*.tmp", "auto_examples/*.ipynb",
+exclude_patterns = ["_build", "_cli_generated.rst", "generated/*.tmp", "auto_examples/*.ipynb",
                     "auto_examples/*.py", "auto_examples/*.zip"]
 html_theme = "alabaster"
 suppress_warnings = ["autosummary.import_cycle"]
@@ -152,7 +152,49 @@ def _reexported_data_doc(app, what, name, obj, options, lines):
                 return
 
 
+# --- the command-line reference, generated from the argparse parsers --------------------
+CLI_COMMANDS = [
+    ("ferl", ["--help"]),
+    ("ferl demo", ["demo", "--help"]),
+    ("ferl train", ["train", "--help"]),
+    ("ferl evaluate", ["evaluate", "--help"]),
+    ("ferl reproduce", ["reproduce", "--help"]),
+    ("python -m ferl_ctrl.experiments.trials", None),
+]
+
+
+def _help_text(argv):
+    """What ``--help`` prints, from the parser itself (no subprocess)."""
+    import contextlib
+    import io
+
+    from ferl_ctrl import cli
+    from ferl_ctrl.experiments import trials
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.suppress(SystemExit):
+        if argv is None:
+            trials.main(["--help"])
+        else:
+            cli.main(argv)
+    return buf.getvalue()
+
+
+def _write_cli_page(app):
+    lines = []
+    for title, argv in CLI_COMMANDS:
+        lines += [title, "-" * len(title), "", ".. code-block:: none", ""]
+        lines += ["   " + ln if ln.strip() else "" for ln in _help_text(argv).splitlines()]
+        lines.append("")
+    out = os.path.join(app.srcdir, "_cli_generated.rst")
+    text = "\n".join(lines) + "\n"
+    if not os.path.exists(out) or open(out).read() != text:
+        with open(out, "w") as fh:
+            fh.write(text)
+
+
 def setup(app):
+    app.connect("builder-inited", _write_cli_page)
     app.connect("builder-inited", _check_api_page)
     app.connect("autodoc-skip-member", _skip_listed)
     app.connect("autodoc-process-docstring", _reexported_data_doc, priority=400)  # numpydoc: 500
