@@ -302,8 +302,22 @@ def _jsonable(value, where):
     )
 
 
+_KINDS = {}
+"""The savable policy classes, ``{"mlp": MLPPolicy, "linear": ..., "tabular": ...}``,
+registered by :mod:`ferl_ctrl.policy` (this module never imports it: no import cycle)."""
+
+
+def register_kind(name, cls):
+    """Register the policy class saved under ``"type": name``."""
+    _KINDS[name] = cls
+
+
+def _classes():
+    return _KINDS["linear"], _KINDS["mlp"], _KINDS["tabular"]
+
+
 def _spec(i, p, tensors):
-    from .policy import LinearPolicy, MLPPolicy, TabularPolicy
+    LinearPolicy, MLPPolicy, TabularPolicy = _classes()
 
     u_max = None if p.u_max is None else p.u_max.tolist()
     base = {"observation": p.observation, "n_act": p.n_act, "u_max": u_max,
@@ -483,7 +497,7 @@ def bank_from_files(cls, path, jdata, wdata):
 
 
 def _policy(i, s, arrays, where, wpath):
-    from .policy import LinearPolicy, MLPPolicy, TabularPolicy
+    LinearPolicy, MLPPolicy, TabularPolicy = _classes()
 
     def arr(key, shape=None):
         if key not in arrays:

@@ -18,6 +18,7 @@ weights in safetensors, everything else in JSON, so loading never runs code.
 import numpy as np
 import torch
 
+from ._policy_io import load_bank, register_kind, save_bank
 from ._threads import torch_threads
 from ._validate import _show, batch, choice, finite_array, positive_int, real_check
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
@@ -787,7 +788,6 @@ class PolicyBank:
             Metadata that is not JSON data, or a policy that is code
             (:class:`CallablePolicy`).
         """
-        from ._policy_io import save_bank
 
         save_bank(self, path, metadata)
 
@@ -808,10 +808,14 @@ class PolicyBank:
             that is not safetensors (e.g. a pickle), a non-float tensor, or a
             malformed policy spec; the message names the file.
         """
-        from ._policy_io import load_bank
 
         return load_bank(cls, path)
 
     def __repr__(self):
         kinds = sorted({type(p).__name__ for p in self.policies})
         return f"PolicyBank(K={len(self)}, n_act={self.n_act}, types={kinds})"
+
+
+for _name, _cls in (("mlp", MLPPolicy), ("linear", LinearPolicy), ("tabular", TabularPolicy)):
+    register_kind(_name, _cls)
+del _name, _cls
