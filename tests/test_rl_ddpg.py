@@ -101,13 +101,23 @@ def test_finished_agents_are_dropped_without_changing_the_others():
 
 
 _KILL = textwrap.dedent("""
-    import sys, numpy as np
+    import os, sys, numpy as np
     from ferl_ctrl.models import pendulum
     from ferl_ctrl.rl import DDPGConfig, LockstepDDPG
+    from ferl_ctrl.rl import checkpoint
+    # SIGKILL this process right after its N-th checkpoint write (the test's hook, not the
+    # library's): the trainer looks checkpoint.save up at every write
+    _save, count = checkpoint.save, [0]
+    def save(path, state):
+        _save(path, state)
+        count[0] += 1
+        if count[0] >= int(sys.argv[2]):
+            os.kill(os.getpid(), 9)
+    checkpoint.save = save
     task = pendulum.swingup_task(steps=30, success_time=0.5)
     cfg = DDPGConfig(total_steps=120, learning_starts=30, batch_size=16, checkpoint_every=1)
     tr = LockstepDDPG(task, [[6.0, 0.5], [8.0, 2.5]], [5, 6], cfg)
-    tr.run(checkpoint=sys.argv[1], progress=False, _kill_after=int(sys.argv[2]))
+    tr.run(checkpoint=sys.argv[1], progress=False)
 """)
 
 

@@ -615,7 +615,7 @@ class LockstepDDPG:
         """True when the budget is spent or no agent is left training."""
         return len(self.active) == 0 or self.steps + self.task.steps > self.cfg.total_steps
 
-    def run(self, checkpoint=None, resume=True, progress=True, _kill_after=None):
+    def run(self, checkpoint=None, resume=True, progress=True):
         """Train until :attr:`done`; returns a :class:`DDPGResult`.
 
         Parameters
@@ -658,8 +658,6 @@ class LockstepDDPG:
                 if checkpoint is not None and (
                         self.episodes % self.cfg.checkpoint_every == 0 or self.done):
                     ckpt.save(checkpoint, self.state_dict())
-                    if _kill_after is not None and self.episodes >= _kill_after:
-                        os.kill(os.getpid(), 9)
         finally:
             torch.set_num_threads(threads)
             if bar is not None:
