@@ -133,6 +133,12 @@ def plant_signals(plant):
     )
 
 
+def static_states(states, what):
+    """Refuse ``states`` for a static block (python-control's keyword accepted as None/0/[])."""
+    if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
+        raise FerlDimension(f"the {what} block is static (no states), got states={states!r}")
+
+
 def _block_dt(dt):
     """A discrete block's sample time: a positive finite number (not True, not 0)."""
     if isinstance(dt, bool) or not isinstance(dt, numbers.Real):
@@ -379,7 +385,7 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
 
     def check(y, what):
         y = np.asarray(y, dtype=float).reshape(-1)
-        if y.shape != (n_u,) and not (y.size == n_u):
+        if y.size != n_u:
             raise FerlDimension(f"the controller's {what} has {y.size} values, the block "
                                 f"drives {n_u} signals {drive}")
         if not np.all(np.isfinite(y)):

@@ -35,7 +35,7 @@ from ._validate import _show, choice, finite_array, no_extra_kwargs, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .fuzzy import FuzzyPartition
 from .params import as_param_array
-from .policy import PRECISIONS, Policy, PolicyBank
+from .policy import PRECISIONS, Policy, PolicyBank, central_jacobian
 
 __all__ = ["FuzzyEnsemble", "create_ensemble_iosystem", "linearize_closed_loop"]
 
@@ -475,11 +475,10 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
     True
     """
     no_extra_kwargs(kwargs, "create_ensemble_iosystem")
-    from .controller import create_controller_iosystem, plant_signals
+    from .controller import create_controller_iosystem, plant_signals, static_states
     from .plant import Plant
 
-    if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
-        raise FerlDimension(f"the ensemble block is static (no states), got states={states!r}")
+    static_states(states, "ensemble")
     if not isinstance(ensemble, FuzzyEnsemble):
         raise FerlArgument(f"ensemble must be a FuzzyEnsemble, got {type(ensemble).__name__}")
     choice(scheduling, "scheduling", ("input", "fixed"))
@@ -515,11 +514,7 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
 def _jacobian(controller, x0, psi):
     if hasattr(controller, "jacobian"):
         return np.asarray(controller.jacobian(x0, psi), dtype=float)
-    h = 1e-6 * (1.0 + np.abs(x0))
-    pts = np.concatenate([x0 + np.diag(h), x0 - np.diag(h)])
-    u = np.asarray(controller(pts, np.repeat(psi, len(pts), axis=0)), dtype=float)
-    u = u.reshape(len(pts), -1)
-    return ((u[: x0.size] - u[x0.size:]) / (2 * h[:, None])).T
+    return central_jacobian(lambda pts: controller(pts, np.repeat(psi, len(pts), axis=0)), x0)
 
 
 def linearize_closed_loop(plant, controller, x_eq, params, u_eq=None, dt=None):

@@ -662,17 +662,8 @@ class Plant:
             The task (reward, horizon, observation); by default the model's own
             (:attr:`task_factory`, e.g. the pendulum swing-up at this plant's
             torque limit and sample time).
-        params : dict or array_like, optional
-            Plant parameters: one vector, or (K, n_p) rows with
-            ``vectorized=True``.
-        x0 : array_like, optional
-            Initial state (the task's by default).
-        space : ParameterSpace, optional
-            Draw the parameters from this box at every reset (domain
-            randomisation; single environment only).
-        vectorized : bool, optional
-            Return a :class:`ferl_ctrl.rl.envs.VecPlantEnv` of K plants stepped
-            in one batched call instead of one ``gymnasium.Env``.
+        params, x0, space, vectorized
+            As for :func:`ferl_ctrl.rl.make_env`.
 
         Returns
         -------

@@ -56,6 +56,15 @@ def _u_max_array(u_max, n_act):
     return arr
 
 
+def central_jacobian(fn, x0):
+    """du/dx (n_u, n_x) of a batched map ``fn(x (M, n_x)) -> (M, n_u)`` at ``x0`` by central
+    differences (step ``1e-6 (1 + |x0|)``), all 2 n_x points in one call."""
+    h = 1e-6 * (1.0 + np.abs(x0))
+    pts = np.concatenate([x0 + np.diag(h), x0 - np.diag(h)])
+    u = np.asarray(fn(pts), dtype=float).reshape(len(pts), -1)
+    return ((u[: x0.size] - u[x0.size:]) / (2 * h[:, None])).T
+
+
 class Policy:
     """A deterministic static map from plant states to actions.
 
@@ -151,10 +160,7 @@ class Policy:
                 lambda v: self._torch_act_obs(OBSERVATIONS[self.observation](v[None]))[0], xt[0])
             return jac.detach().numpy().reshape(self.n_act, x0.size)
         except (NotImplementedError, TypeError, AttributeError, RuntimeError):
-            h = 1e-6 * (1.0 + np.abs(x0))
-            pts = np.concatenate([x0 + np.diag(h), x0 - np.diag(h)])
-            u = self.act(pts)
-            return ((u[: x0.size] - u[x0.size:]) / (2 * h[:, None])).T
+            return central_jacobian(self.act, x0)
 
     def __repr__(self):
         return (f"{type(self).__name__}(n_act={self.n_act}, obs_dim={self.obs_dim}, "

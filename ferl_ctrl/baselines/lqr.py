@@ -32,7 +32,7 @@ from .._validate import _show, batch, choice, finite_array, positive
 from ..angles import wrap_angle
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from ..plant import Plant
-from ..policy import Policy
+from ..policy import Policy, central_jacobian
 
 __all__ = [
     "linearize_batch",
@@ -527,24 +527,31 @@ def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None
     """
     if kwargs:
         raise FerlArgument(f"create_lqr_iosystem() got unknown keyword(s) {sorted(kwargs)!r}")
-    from ..controller import create_controller_iosystem
-    from ..plant import _PlantIOSystem
+    from ..controller import create_controller_iosystem, static_states
 
-    if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
-        raise FerlDimension(f"the LQR block is static (no states), got states={states!r}")
+    static_states(states, "LQR")
     if isinstance(plant, ct.StateSpace):
         return _statespace_lqr(plant, Q, R, x_eq, u_eq, params, dt, u_max, control_inputs,
                                reference, name, inputs, outputs)
-    if isinstance(plant, _PlantIOSystem):         # the system plant.to_iosys() made
-        params = dict(plant.params) if params is None else params
-        dt = (plant.dt if plant.dt not in (0, True) else None) if dt is None else dt
-        plant = plant.plant
+    plant, params, dt = _from_plant_system(plant, params, dt)
     lqr = LQR(plant, Q=Q, R=R, x_eq=x_eq, u_eq=u_eq, params=params, dt=dt, u_max=u_max,
               control_inputs=control_inputs)
     in_names, out_names = _lqr_signals(plant, lqr.control_idx, reference, inputs, outputs)
     return create_controller_iosystem(_LQRLaw(lqr, reference), None, dt=lqr.dt,
                                       name=name or "lqr", inputs=in_names, outputs=out_names,
                                       scheduling=None)
+
+
+def _from_plant_system(plant, params, dt):
+    """The Plant behind the system ``plant.to_iosys()`` made, with its parameters and dt as
+    the defaults of ``params`` and ``dt``; anything else is returned as it is."""
+    from ..plant import _PlantIOSystem
+
+    if not isinstance(plant, _PlantIOSystem):
+        return plant, params, dt
+    params = dict(plant.params) if params is None else params
+    dt = (plant.dt if plant.dt not in (0, True) else None) if dt is None else dt
+    return plant.plant, params, dt
 
 
 def _statespace_lqr(sys, Q, R, x_eq, u_eq, params, dt, u_max, control_inputs, reference,
@@ -745,10 +752,7 @@ class GainScheduledLQR(Policy):
         x0 = finite_array(x, "state").reshape(-1)
         p = self.plant.param_array(None, 1) if psi is None else \
             finite_array(psi, "psi").reshape(1, -1)
-        h = 1e-6 * (1.0 + np.abs(x0))
-        pts = np.concatenate([x0 + np.diag(h), x0 - np.diag(h)])
-        u = self(pts, np.repeat(p, len(pts), axis=0))
-        return ((u[: x0.size] - u[x0.size:]) / (2 * h[:, None])).T
+        return central_jacobian(lambda pts: self(pts, np.repeat(p, len(pts), axis=0)), x0)
 
     def act(self, x):
         """Inputs for states ``x`` at the plant's default parameters."""
@@ -820,16 +824,10 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
     if kwargs:
         raise FerlArgument(
             f"create_gainsched_lqr_iosystem() got unknown keyword(s) {sorted(kwargs)!r}")
-    from ..controller import create_controller_iosystem
-    from ..plant import _PlantIOSystem
+    from ..controller import create_controller_iosystem, static_states
 
-    if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
-        raise FerlDimension(f"the gain-scheduled LQR block is static (no states), got "
-                            f"states={states!r}")
-    if isinstance(plant, _PlantIOSystem):
-        params = dict(plant.params) if params is None else params
-        dt = (plant.dt if plant.dt not in (0, True) else None) if dt is None else dt
-        plant = plant.plant
+    static_states(states, "gain-scheduled LQR")
+    plant, params, dt = _from_plant_system(plant, params, dt)
     gs = GainScheduledLQR(plant, centers, Q=Q, R=R, x_eq=x_eq, u_eq=u_eq, dt=dt,
                           control_inputs=control_inputs, method=method, u_max=None, gains=gains)
     n = plant.n_states

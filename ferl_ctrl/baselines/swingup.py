@@ -353,10 +353,9 @@ def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None
     if bad:
         raise FerlArgument(f"create_swingup_iosystem() got unknown keyword(s) {bad}; "
                            f"accepted: {sorted(allowed)}")
-    from ..controller import create_controller_iosystem
+    from ..controller import create_controller_iosystem, static_states
 
-    if states not in (None, 0) and not (isinstance(states, (list, tuple)) and not states):
-        raise FerlDimension(f"the swing-up block is static (no states), got states={states!r}")
+    static_states(states, "swing-up")
     choice(scheduling, "scheduling", ("input", "fixed"))
     oracle = EnergySwingUp(u_max=u_max, dt=dt, params=params, **kwargs)
     fixed = {"l": float(oracle.params[0, 0]), "m": float(oracle.params[0, 1])}
