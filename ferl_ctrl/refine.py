@@ -104,7 +104,8 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     n_validation : int, optional
         Random validation plants of ``partition.space``.
     seed : int, optional
-        Seed of the validation plants and of the new agents (default 7919).
+        Seed of the validation plants (default 7919); the new agents of round
+        ``r`` are seeded ``seed + config.seed + 1000 r``.
     config : DDPGConfig, optional
         Configuration of every new agent (its ``seed`` is replaced per round).
     seeds : int, optional
@@ -197,7 +198,10 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
         own_fail, _ = validation_failures(task, policies[worst], plants[in_cell])
         todo = action if action != "auto" else \
             ("retrain" if own_fail.mean() > retrain_threshold and worst not in stale else "add")
-        cfg = DDPGConfig(**{**config.to_dict(), "seed": seed + 1000 * (rnd + 1)})
+        # new agents: seeded by the trial (config.seed) and the round, so that the
+        # refinements of independent trials never share an agent's seed
+        cfg = DDPGConfig(**{**config.to_dict(),
+                            "seed": seed + int(config.seed) + 1000 * (rnd + 1)})
         # retries=0 below: the refinement decides and budgets its own retraining
         if todo == "add":
             bad = plants[fail & in_cell]

@@ -271,3 +271,34 @@ def test_script_error_is_one_line(tmp_path):
     assert proc.stderr.strip().startswith("ferl: error: --json"), proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
     assert proc.stdout == ""
+
+
+def test_train_from_refines_a_saved_bank_without_training(tmp_path, capsys):
+    """``ferl train --from``: budget 0 only measures the shipped bank, and saves it refined-from."""
+    out = tmp_path / "refined"
+    rc = main(["train", "--from", "pendulum-c10", "--target-failure", "0.1%",
+               "--refine-budget", "0", "--out", str(out)])
+    assert rc == 0
+    assert "after 0 env steps (budget spent)" in capsys.readouterr().out
+    pre = pretrained.load("pendulum-c10", path=out)
+    ship = pretrained.load("pendulum-c10")
+    assert pre.manifest["refined_from"] == "pendulum-c10" and len(pre.bank) == 10
+    (row,) = pre.manifest["refinement"]
+    assert row["env_steps"] == 0 and 0 <= row["failure"] <= 1
+    assert pre.manifest["env_steps_total"] == ship.manifest["env_steps_total"]
+
+
+@pytest.mark.parametrize("extra, message", [
+    ([], "give --target-failure"),
+    (["--target-failure", "1%", "--dr"], "and not --dr"),
+])
+def test_train_from_needs_a_target(extra, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--from", "pendulum-c10", "--out", str(tmp_path / "o")] + extra)
+    assert exc.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_train_from_refuses_another_torque(tmp_path, capsys):
+    rc = main(["train", "--from", "pendulum-c10", "--target-failure", "1%", "--u-max", "30",
+               "--refine-budget", "0", "--out", str(tmp_path / "o")])
+    assert rc != 0 and "u_max=50.0" in capsys.readouterr().err

@@ -328,3 +328,33 @@ def test_command_line_evaluate_only(tmp_path, capsys):
     assert summary["sets"]["grid"]["comparisons"]["nearest"]["n"] == 1
     with pytest.raises(SystemExit):
         trials.main(["--seeds", "4-1", "--out", str(tmp_path / "x")])
+
+
+def test_refine_from_refines_the_source_banks_and_accepts_a_larger_k(tmp_path):
+    src = tmp_path / "src"
+    stand = StandIn()
+    for seed in (0, 1):                       # seed 2 has no bank to refine
+        stand.train("ferl", str(src / f"pendulum-c{K}-s{seed}"),
+                    trials._pretrain_config(_config(), "ferl", seed), None, "serial", False)
+    calls = []
+
+    def refine(kind, bank_dir, pcfg, checkpoint_dir, executor, progress, source=None):
+        calls.append((kind, os.path.basename(bank_dir), pcfg.target_failure, source))
+        pre = pretrained.load("x", path=source)
+        part = pre.partition.with_centers(np.vstack([pre.partition.centers, [7.5, 2.4]]))
+        bank = fc.PolicyBank(list(pre.bank) + [pre.bank[0]])
+        pretrained.save(bank_dir, bank, part, dict(pre.manifest, refined_from=source))
+
+    cfg = _config(plots=False, dr_seeds=(), refine_from=str(src))
+    assert cfg.target_failure == 0.005                 # the default target of a refinement
+    res = trials.run_trials(cfg, tmp_path / "out", progress=False, train=refine,
+                            load=StandIn.load)
+    assert [c[1] for c in calls] == [f"pendulum-c{K}-s0", f"pendulum-c{K}-s1"]
+    assert all(c[0] == "ferl" and c[2] == 0.005 for c in calls)
+    assert calls[0][3] == os.path.join(str(src), f"pendulum-c{K}-s0")
+    assert res["evaluated"] == [f"pendulum-c{K}-s0", f"pendulum-c{K}-s1"]
+    assert res["missing"] == [f"pendulum-c{K}-s2"]
+    with pytest.raises(fc.exceptions.FerlValueError, match="dr_seeds"):
+        _config(dr_seeds=(0,), refine_from=str(src))
+    with pytest.raises(fc.exceptions.FerlValueError, match="folder of trained banks"):
+        _config(dr_seeds=(), refine_from=str(tmp_path / "nowhere"))

@@ -25,8 +25,8 @@ import numpy as np
 from .. import pretrained
 from .._validate import positive, positive_int
 
-__all__ = ["PretrainConfig", "train_pendulum_bank", "train_pendulum_dr",
-           "export_slung_load", "main"]
+__all__ = ["PretrainConfig", "train_pendulum_bank", "refine_pendulum_bank",
+           "train_pendulum_dr", "export_slung_load", "main"]
 
 
 @dataclass
@@ -179,6 +179,67 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
     return pretrained.load(manifest["name"], path=out_dir)
 
 
+def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progress=True):
+    """Refine a saved pendulum bank (:func:`ferl_ctrl.refine_ensemble`) without retraining it.
+
+    Parameters
+    ----------
+    source : str
+        A shipped name (e.g. ``"pendulum-c10"``) or a folder in the shipped
+        layout; it must hold a partition.
+    out_dir : str
+        Where the refined bank goes (may not be ``source``'s folder when that
+        is a shipped bank being read).
+    config : PretrainConfig, optional
+        ``target_failure`` (default 0.5 %), ``refine_budget`` (default 4 x
+        ``total_steps``), ``refine_validation`` and the DDPG settings of the
+        new agents; ``u_max`` must be the bank's.
+    executor : str, optional
+    progress : bool, optional
+
+    Returns
+    -------
+    ferl_ctrl.pretrained.Pretrained
+        Its manifest is the source's, with ``refinement`` (the history),
+        ``refined_from``, the new ``centers`` and the summed ``env_steps_total``.
+    """
+    from ..exceptions import FerlValueError
+    from ..models import pendulum
+    from ..refine import refine_ensemble
+
+    cfg = config or PretrainConfig(target_failure=0.005)
+    pretrained.check_target(out_dir)
+    pre = (pretrained.load(source) if source in pretrained.available() and not
+           os.path.isdir(source) else pretrained.load(os.path.basename(str(source)), path=source))
+    if pre.partition is None or pre.partition.space is None:
+        raise FerlValueError(f"{source!r} holds no partition with a space; refinement needs one")
+    u_bank = (pre.manifest.get("pretrain") or {}).get("u_max", cfg.u_max)
+    if float(u_bank) != float(cfg.u_max):
+        raise FerlValueError(f"{source!r} was trained at u_max={u_bank}, but the refinement "
+                             f"asks for u_max={cfg.u_max}; pass --u-max {u_bank}")
+    task = pendulum.swingup_task(u_max=cfg.u_max)
+    target = 0.005 if cfg.target_failure is None else cfg.target_failure
+    budget = cfg.refine_budget if cfg.refine_budget is not None else 4 * cfg.total_steps
+    t0 = time.perf_counter()
+    bank, part, history = refine_ensemble(
+        task, pre.partition, pre.bank, target=target, budget=budget,
+        n_validation=cfg.refine_validation, config=_ddpg_config(cfg),
+        cell_validation=cfg.validation, executor=executor, progress=progress)
+    manifest = dict(pre.manifest)
+    manifest.update(
+        name=f"pendulum-c{part.n_clusters}", refined_from=pre.name,
+        centers=np.asarray(part.centers).tolist(), refinement=history,
+        refine_config={"target_failure": target, "budget": budget,
+                       "n_validation": cfg.refine_validation, "validation": cfg.validation,
+                       "seed": cfg.seed, "total_steps": cfg.total_steps},
+        refine_wall_time_s=time.perf_counter() - t0,
+        env_steps_total=int(pre.manifest.get("env_steps_total", 0))
+        + int(history[-1]["env_steps"]),
+        created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+    pretrained.save(out_dir, bank, part, manifest)
+    return pretrained.load(manifest["name"], path=out_dir)
+
+
 def train_pendulum_dr(out_dir, config=None, checkpoint_dir=None, progress=True):
     """Train the domain-randomisation baseline over the pendulum box."""
     from ..models import pendulum
@@ -276,6 +337,9 @@ def main(argv=None):
                          "0.5%% or 0.005")
     ap.add_argument("--refine-budget", type=int, default=None,
                     help="environment steps the refinement may spend (default 4 x --steps)")
+    ap.add_argument("--from", dest="source", default=None, metavar="BANK",
+                    help="refine this saved bank (folder or shipped name) instead of training "
+                         "one; needs --target-failure")
     ap.add_argument("--features", default=None, choices=["pendulum_dimensionless"],
                     help="cluster in derived coordinates instead of normalised (l, m)")
     ap.add_argument("--executor", default="serial", choices=["serial", "processes", "ray"],
@@ -291,6 +355,14 @@ def main(argv=None):
                          patience=args.patience, retries=args.retries,
                          target_failure=args.target_failure,
                          refine_budget=args.refine_budget, features=args.features)
+    if args.source is not None:
+        if args.dr or args.target_failure is None:
+            ap.error("--from refines a bank: give --target-failure, and not --dr")
+        pre = refine_pendulum_bank(args.source, args.out, cfg, executor=args.executor)
+        last = pre.manifest["refinement"][-1]
+        print(f"{pre.manifest['name']}: validation failure {last['failure']:.2%} after "
+              f"{last['env_steps']} env steps ({last['action']}) -> {args.out}")
+        return 0
     if args.dr:
         pre = train_pendulum_dr(args.out, cfg, checkpoint_dir=args.checkpoint_dir)
     else:

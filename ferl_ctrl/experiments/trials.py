@@ -98,6 +98,9 @@ class TrialsConfig:
     """Refine each bank until its validation failure is at most this (None: no refinement)."""
     refine_budget: int = None
     """Environment steps a refinement may spend (None: 4 agents' budgets)."""
+    refine_from: str = None
+    """Folder of trained banks ``pendulum-c{K}-s{seed}``: refine them (to target_failure,
+    default 0.5 %) instead of training new ones; the trial banks may then hold more than K."""
     patience: int = 10
     """Stop an agent after this many evaluations in a row at 100 % validation success."""
     retries: int = 1
@@ -159,6 +162,15 @@ class TrialsConfig:
         if self.target_failure is not None and not 0 <= self.target_failure < 1:
             raise FerlValueError(f"target_failure is a share in [0, 1), got "
                                  f"{self.target_failure!r}")
+        if self.refine_from is not None:
+            if not os.path.isdir(self.refine_from):
+                raise FerlValueError(f"refine_from must be a folder of trained banks, got "
+                                     f"{self.refine_from!r}")
+            if self.dr_seeds:
+                raise FerlValueError(f"refine_from refines ensemble banks; dr_seeds must be "
+                                     f"empty, got {self.dr_seeds!r}")
+            if self.target_failure is None:
+                self.target_failure = 0.005
 
     def evaluation(self):
         """The settings a trial JSON depends on (a stored trial must match them)."""
@@ -278,10 +290,14 @@ def _pretrain_config(cfg, kind, seed):
                           retries=cfg.retries, **common)
 
 
-def _default_train(kind, bank_dir, pretrain_config, checkpoint_dir, executor, progress):
-    from .pretrain import train_pendulum_bank, train_pendulum_dr
+def _default_train(kind, bank_dir, pretrain_config, checkpoint_dir, executor, progress,
+                   source=None):
+    from .pretrain import refine_pendulum_bank, train_pendulum_bank, train_pendulum_dr
 
-    if kind == "dr":
+    if source is not None:
+        refine_pendulum_bank(source, bank_dir, pretrain_config, executor=executor,
+                             progress=progress)
+    elif kind == "dr":
         train_pendulum_dr(bank_dir, pretrain_config, checkpoint_dir=checkpoint_dir,
                           progress=progress)
     else:
@@ -685,15 +701,27 @@ def run_trials(config, out_dir, progress=True, train=None, load=None):
                 say(f"{name}: no bank in {banks_dir} (evaluate-only: skipped)")
                 done["missing"].append(name)
                 continue
-            say(f"{name}: training")
             ck = os.path.join(out_dir, "checkpoints", name)
-            train(kind, bank_dir, _pretrain_config(config, kind, seed), ck, config.executor,
-                  progress)
+            if config.refine_from is not None:
+                source = os.path.join(config.refine_from, name)
+                if not os.path.isfile(os.path.join(source, "manifest.json")):
+                    say(f"{name}: no bank in {config.refine_from} to refine (skipped)")
+                    done["missing"].append(name)
+                    continue
+                say(f"{name}: refining {source}")
+                train(kind, bank_dir, _pretrain_config(config, kind, seed), ck,
+                      config.executor, progress, source=source)
+            else:
+                say(f"{name}: training")
+                train(kind, bank_dir, _pretrain_config(config, kind, seed), ck,
+                      config.executor, progress)
             done["trained"].append(name)
         bank, part, manifest = load(bank_dir)
         if not config.evaluate_only:
             _check_budget(bank_dir, manifest, _pretrain_config(config, kind, seed))
-        if kind == "ferl" and (part is None or len(bank) != K):
+        refined = config.refine_from is not None
+        if kind == "ferl" and (part is None or len(bank) < K or
+                               (len(bank) != K and not refined)):
             raise FerlValueError(f"{bank_dir}: expected a bank of K = {K} policies with a "
                                  f"partition, got {len(bank)} policies"
                                  f"{'' if part is not None else ' and no partition'}")
@@ -749,6 +777,11 @@ def main(argv=None):
                          "validation plant (default %(default)s; 0: none)")
     ap.add_argument("--target-failure", type=_share, default=None,
                     help="refine each bank to this validation failure, e.g. 0.5%% or 0.005")
+    ap.add_argument("--refine-from", default=None, metavar="DIR",
+                    help="refine the banks pendulum-cK-s<seed> of this folder (to "
+                         "--target-failure, default 0.5%%) instead of training new ones")
+    ap.add_argument("--refine-budget", type=int, default=None,
+                    help="environment steps each refinement may spend (default 4 x --steps)")
     ap.add_argument("--executor", default=d.executor, choices=["serial", "processes", "ray"],
                     help="where the agents of a bank train (default %(default)s)")
     ap.add_argument("--grid", type=int, default=d.grid,
@@ -772,6 +805,7 @@ def main(argv=None):
         cfg = TrialsConfig(n_clusters=args.clusters, seeds=seeds, dr_seeds=dr_seeds,
                            total_steps=args.steps, train_on=args.train_on,
                            validation=args.validation, target_failure=args.target_failure,
+                           refine_from=args.refine_from, refine_budget=args.refine_budget,
                            retries=args.retries, executor=args.executor, grid=args.grid,
                            heldout=args.heldout,
                            heldout_seed=args.heldout_seed, evaluate_only=args.evaluate_only,
