@@ -62,3 +62,19 @@ def test_config_validation():
         QLearningConfig(epsilon_end=2.0)
     with pytest.raises(fc.FerlValueError, match="observation"):
         QLearningConfig(observation="nope")
+
+
+def test_both_trainers_return_one_result_type():
+    """DDPG and Q-learning return the same dataclass; ``algo`` and ``weights`` tell them apart."""
+    from ferl_ctrl.rl import DDPGConfig, TrainResult, train_ddpg
+
+    task = _integrator_task()
+    cfg = QLearningConfig(total_steps=200, observation="identity", bins=(8,),
+                          obs_low=(-2.0,), obs_high=(2.0,), n_actions=3, stop_on_success=False)
+    q = train_qlearning(task, [[1.0]], seeds=[0], config=cfg, progress=False)
+    d = train_ddpg(task, [[1.0]], [0], DDPGConfig(total_steps=80, learning_starts=40,
+                                                  batch_size=8), progress=False)
+    assert type(q) is type(d) is TrainResult
+    assert (q.algo, d.algo) == ("qlearning", "ddpg")
+    assert isinstance(q.weights[0], tuple) and isinstance(d.weights[0], dict)
+    assert q.env_steps.shape == d.env_steps.shape == (1,)

@@ -6,12 +6,13 @@ process, and returns a :class:`ferl_ctrl.PolicyBank`.
 
 Modules: :mod:`~ferl_ctrl.rl.task` (what is learnt), :mod:`~ferl_ctrl.rl.envs`
 (Gymnasium environments), :mod:`~ferl_ctrl.rl.ddpg` (lock-step DDPG),
-:mod:`~ferl_ctrl.rl.qlearning` (tabular), :mod:`~ferl_ctrl.rl.train`
-(``train_policies`` and executors), :mod:`~ferl_ctrl.rl.checkpoint`,
+:mod:`~ferl_ctrl.rl.qlearning` (tabular), :mod:`~ferl_ctrl.rl.result` (what both
+return), :mod:`~ferl_ctrl.rl.train` (``train_policies`` and executors),
+:mod:`~ferl_ctrl.rl.checkpoint`,
 :mod:`~ferl_ctrl.rl.interop` (Stable-Baselines3, TorchScript, ONNX).
 """
 
-from .ddpg import DDPGConfig, DDPGResult, LockstepDDPG, train_ddpg
+from .ddpg import DDPGConfig, LockstepDDPG, train_ddpg
 from .envs import PlantEnv, VecPlantEnv, make_env
 from .interop import (
     convert_to_bank,
@@ -21,19 +22,19 @@ from .interop import (
     to_onnx,
     to_torchscript,
 )
-from .qlearning import QLearningConfig, QLearningResult, train_qlearning
+from .qlearning import QLearningConfig, train_qlearning
+from .result import DDPGResult, QLearningResult, TrainResult  # noqa: F401  (old names)
 from .task import OBSERVATIONS, Task, observe
 from .train import TrainingReport, agent_seed, train_policies
 
 __all__ = [
     "DDPGConfig",
-    "DDPGResult",
     "LockstepDDPG",
     "OBSERVATIONS",
     "PlantEnv",
     "QLearningConfig",
-    "QLearningResult",
     "Task",
+    "TrainResult",
     "TrainingReport",
     "VecPlantEnv",
     "agent_seed",

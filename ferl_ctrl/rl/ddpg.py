@@ -43,7 +43,7 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
@@ -51,8 +51,9 @@ import torch
 from .._validate import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from .envs import VecPlantEnv
+from .result import TrainResult
 
-__all__ = ["DDPGConfig", "DDPGResult", "LockstepDDPG", "train_ddpg"]
+__all__ = ["DDPGConfig", "LockstepDDPG", "train_ddpg"]
 
 
 @dataclass
@@ -164,54 +165,6 @@ class DDPGConfig:
     def to_dict(self):
         """The configuration as a JSON-ready dict."""
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
-
-
-@dataclass
-class DDPGResult:
-    """What a lock-step run returns, one entry per agent.
-
-    Attributes
-    ----------
-    weights : list of dict
-        Per agent, the kept actor (``actor.W0 (in, out)``, ``actor.b0 (out,)``,
-        ...): the first greedy success, else the best-evaluated snapshot.
-    success : ndarray of bool
-        Whether the kept weights passed the greedy success test.
-    steps_to_success : ndarray of int
-        Environment steps at the first success (-1 if none).
-    best_return : ndarray
-        Greedy return (mean over evaluation plants) of the kept weights.
-    env_steps : ndarray of int
-        Environment steps each agent took.
-    history : list of list
-        Per agent, ``(env_steps, greedy_return, success_fraction)`` of every
-        evaluation.
-    seeds : ndarray of int
-    wall_time : float
-        Seconds.
-    extra : dict
-        Counters (updates, episodes).
-    success_fraction : ndarray
-        Fraction of the evaluation plants the kept weights swing up.
-    plant_success : ndarray of bool, shape (K, E)
-        Per evaluation plant, success of the kept weights.
-    plant_offset : ndarray, shape (K, E)
-        Per evaluation plant, the kept weights' final offset
-        (:meth:`ferl_ctrl.rl.Task.final_offset`).
-    """
-
-    weights: list
-    success: np.ndarray
-    steps_to_success: np.ndarray
-    best_return: np.ndarray
-    env_steps: np.ndarray
-    history: list
-    seeds: np.ndarray
-    wall_time: float = 0.0
-    extra: dict = field(default_factory=dict)
-    success_fraction: np.ndarray = None
-    plant_success: np.ndarray = None
-    plant_offset: np.ndarray = None
 
 
 # ---------------------------------------------------------------- stacked networks
@@ -616,7 +569,7 @@ class LockstepDDPG:
         return len(self.active) == 0 or self.steps + self.task.steps > self.cfg.total_steps
 
     def run(self, checkpoint=None, resume=True, progress=True):
-        """Train until :attr:`done`; returns a :class:`DDPGResult`.
+        """Train until :attr:`done`; returns a :class:`~ferl_ctrl.rl.TrainResult`.
 
         Parameters
         ----------
@@ -673,13 +626,13 @@ class LockstepDDPG:
                 j = int(np.flatnonzero(self.active == k)[0])
                 w = self._snapshot(j)
             weights.append({n: (v[0] if ".b" in n else v) for n, v in w.items()})
-        return DDPGResult(weights, self.success.copy(), self.steps_to_success.copy(),
+        return TrainResult(weights, self.success.copy(), self.steps_to_success.copy(),
                           self.best_return.copy(), self.env_steps.copy(),
                           [list(h) for h in self.history], self.seeds.copy(), self.wall_time,
                           {"updates": self.updates, "episodes": self.episodes},
                           success_fraction=np.maximum(self.best_fraction, 0.0),
                           plant_success=self.plant_success.copy(),
-                          plant_offset=self.plant_offset.copy())
+                          plant_offset=self.plant_offset.copy(), algo="ddpg")
 
     # ------------------------------------------------------------ checkpoints
     def _check_state(self, tensors, meta):
@@ -842,7 +795,8 @@ def train_ddpg(task, params, seeds, config=None, eval_params=None, space=None,
 
     Returns
     -------
-    DDPGResult
+    TrainResult
+        ``algo="ddpg"``; ``weights[k]`` is the kept actor's arrays.
     """
     trainer = LockstepDDPG(task, params, seeds, config, eval_params=eval_params, space=space,
                            train_pool=train_pool)

@@ -28,7 +28,7 @@ Examples
 
 import numbers
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -36,8 +36,9 @@ from .._validate import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlValueError
 from ..policy import OBSERVATIONS, discretize
 from .envs import VecPlantEnv
+from .result import TrainResult
 
-__all__ = ["QLearningConfig", "QLearningResult", "train_qlearning", "default_bins"]
+__all__ = ["QLearningConfig", "train_qlearning", "default_bins"]
 
 
 @dataclass
@@ -121,34 +122,6 @@ def default_bins(config):
             for lo, hi, n in zip(config.obs_low, config.obs_high, config.bins)]
 
 
-@dataclass
-class QLearningResult:
-    """Per agent: ``weights[k] = (q_table, bins, actions)`` and statistics.
-
-    Attributes
-    ----------
-    weights : list of tuple
-        Per agent ``(q_table, bins, actions)`` of the kept table.
-    success, steps_to_success, best_return, env_steps, history, seeds, wall_time, extra
-        As for :class:`ferl_ctrl.rl.ddpg.DDPGResult`.
-    success_fraction, plant_success, plant_offset
-        As for :class:`ferl_ctrl.rl.ddpg.DDPGResult`.
-    """
-
-    weights: list
-    success: np.ndarray
-    steps_to_success: np.ndarray
-    best_return: np.ndarray
-    env_steps: np.ndarray
-    history: list
-    seeds: np.ndarray
-    wall_time: float = 0.0
-    extra: dict = field(default_factory=dict)
-    success_fraction: np.ndarray = None
-    plant_success: np.ndarray = None
-    plant_offset: np.ndarray = None
-
-
 def _greedy_eval(task, q, bins, actions, observation, eval_params):
     """Greedy episodes of K tables on their (K, E) plants.
 
@@ -188,8 +161,8 @@ def train_qlearning(task, params, seeds, config=None, progress=True, eval_params
 
     Returns
     -------
-    QLearningResult
-        Each agent's best-scoring table (the first to pass all its
+    TrainResult
+        ``algo="qlearning"``; each agent's best-scoring table (the first to pass all its
         evaluation plants when ``stop_on_success``).
     """
     cfg = config if config is not None else QLearningConfig()
@@ -267,7 +240,7 @@ def train_qlearning(task, params, seeds, config=None, progress=True, eval_params
         bar.close()
     weights = [((best[k] if best[k] is not None else q[k].copy()), bins, actions * task.u_max)
                for k in range(K)]
-    return QLearningResult(weights, success, to_success, best_ret, env_steps, history, seeds,
+    return TrainResult(weights, success, to_success, best_ret, env_steps, history, seeds,
                            time.perf_counter() - t_start, {"episodes": episode},
                            success_fraction=np.maximum(best_frac, 0.0), plant_success=plant_ok,
-                           plant_offset=plant_off)
+                           plant_offset=plant_off, algo="qlearning")
