@@ -5,7 +5,7 @@ Train the paper's pendulum policies: one DDPG agent per fuzzy centre
 A long script (tens of minutes on a laptop core; not run in CI nor by the
 documentation build, which only shows it).  It clusters
 the paper's test box with fuzzy c-means (K = 10), trains one DDPG agent per
-centre in lock-step (``seeds_per_centre`` seeds each, the best kept), saves the
+centre in lock-step (``seeds_per_center`` seeds each, the best kept), saves the
 PolicyBank and the training report, and checks every kept policy at its
 centre with a batched rollout.
 
@@ -43,13 +43,13 @@ def main():
     ckpt = os.path.join(a.out, "checkpoints")
     if a.dr:
         bank, report = fc.train_policies(task, None, algo="dr", config=config, space=space,
-                                         seeds_per_centre=a.seeds, executor=a.executor,
+                                         seeds_per_center=a.seeds, executor=a.executor,
                                          checkpoint_dir=ckpt)
     else:
         psi = space.grid(40)
         part = fc.fcm(psi, n_clusters=a.clusters, q=2.0, space=space, seed=0)
         bank, report = fc.train_policies(task, part.centers, config=config,
-                                         seeds_per_centre=a.seeds, executor=a.executor,
+                                         seeds_per_center=a.seeds, executor=a.executor,
                                          checkpoint_dir=ckpt)
     print(report.summary())
     bank.save(os.path.join(a.out, "bank"))

@@ -89,14 +89,14 @@ def _rel_sqdist_nearest(z, c):
 def _memberships(d2, q):
     """Eq. fc1 from finite non-negative squared distances (unchecked)."""
     dmin = d2.min(axis=1, keepdims=True)
-    at_centre = dmin[:, 0] <= 0.0
+    at_center = dmin[:, 0] <= 0.0
     with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
         # (dmin / d)^(2/(q-1)) in [0, 1]: no overflow whatever the scale
         r = dmin / d2
         if q != 2.0:
             r **= 1.0 / (q - 1.0)
-    if np.any(at_centre):
-        r[at_centre] = (d2[at_centre] <= 0.0).astype(float)
+    if np.any(at_center):
+        r[at_center] = (d2[at_center] <= 0.0).astype(float)
     return r / r.sum(axis=1, keepdims=True)
 
 

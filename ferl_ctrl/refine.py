@@ -131,7 +131,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     partition : FuzzyPartition
     history : list of dict
         Per round: ``round, n_clusters, failure, env_steps, wall_time, action,
-        cell, centre`` (the last row's action says why it stopped).
+        cell, center`` (the last row's action says why it stopped).
     """
     from .ensemble import FuzzyEnsemble
     from .fuzzy import FuzzyPartition
@@ -209,14 +209,14 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
             centers = np.vstack([partition.centers, centre])
             new_part = partition.with_centers(centers)
             new_bank, rep = train_policies(task, new_part, subset=[new_part.n_clusters - 1],
-                                           config=cfg, seeds_per_centre=seeds,
+                                           config=cfg, seeds_per_center=seeds,
                                            executor=executor, validation=cell_validation,
                                            space=space, progress=progress, retries=0)
             partition, policies = new_part, policies + [new_bank[0]]
-            row.update(action="add", cell=worst, centre=centre.tolist())
+            row.update(action="add", cell=worst, center=centre.tolist())
         else:
             new_bank, rep = train_policies(task, partition, subset=[worst], config=cfg,
-                                           seeds_per_centre=seeds, executor=executor,
+                                           seeds_per_center=seeds, executor=executor,
                                            validation=cell_validation, space=space,
                                            progress=progress, retries=0)
             cell_plants = plants[in_cell]
@@ -228,7 +228,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
             else:
                 stale.add(worst)
             row.update(action="retrain", cell=worst,
-                       centre=partition.centers[worst].tolist(), kept=kept)
+                       center=partition.centers[worst].tolist(), kept=kept)
         spent += int(rep.env_steps.sum())
     return PolicyBank(policies), partition, history
 

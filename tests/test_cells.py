@@ -126,7 +126,7 @@ def test_too_small_budget_is_refused():
 def test_train_policies_validates_on_the_cell(part):
     task = pendulum.swingup_task(steps=20, success_time=0.5)
     cfg = DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)
-    bank, rep = fc.train_policies(task, part, config=cfg, seeds_per_centre=2, validation=5,
+    bank, rep = fc.train_policies(task, part, config=cfg, seeds_per_center=2, validation=5,
                                   progress=False, retries=0)
     assert rep.eval_params.shape == (4, 6, 2)
     np.testing.assert_array_equal(rep.eval_params[:, 0], part.centers)   # the centre first
@@ -139,8 +139,8 @@ def test_train_policies_validates_on_the_cell(part):
         assert frac[k, c] == frac[k].max()
         tied = frac[k] == frac[k].max()
         assert rep.best_return[k, c] == rep.best_return[k][tied].max()
-    rows = rep.per_centre()
-    assert len(rows) == 4 and set(rows[0]) == {"centre", "cell_success", "centre_success",
+    rows = rep.per_center()
+    assert len(rows) == 4 and set(rows[0]) == {"center", "cell_success", "center_success",
                                                "env_steps", "steps_to_success", "final_offset",
                                                "retries"}
     assert bank[0].metadata["validation_plants"] == 6

@@ -69,7 +69,7 @@ def test_fcm_fusion_is_eq_combo(part, lqr_bank, states, psis):
     assert np.allclose(one, np.einsum("k,kna->na", mu[3], lqr_bank.act(states)))
 
 
-def test_nearest_at_centre_and_hull_at_vertex(part, lqr_bank, states):
+def test_nearest_at_center_and_hull_at_vertex(part, lqr_bank, states):
     for fusion in ("nearest", "hull", "fcm"):
         ens = fc.FuzzyEnsemble(lqr_bank, part, fusion=fusion)
         for i in range(part.n_clusters):

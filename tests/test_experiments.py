@@ -21,7 +21,7 @@ def partition():
 
 @pytest.fixture(scope="module")
 def oracle_bank(partition):
-    return failures.centre_oracle_bank(partition)
+    return failures.center_oracle_bank(partition)
 
 
 def test_identical_policies_make_every_fusion_equal(partition):

@@ -93,7 +93,7 @@ def test_memberships_closed_form_two_centres():
     assert np.allclose(part3.memberships(x)[:, 0], mu1, atol=1e-15)
 
 
-def test_memberships_one_hot_at_centres_and_rows_sum_to_one(space, psi):
+def test_memberships_one_hot_at_centers_and_rows_sum_to_one(space, psi):
     part = fc.fcm(psi, 7, space=space, seed=1)
     mu = part.memberships(part.centers)
     assert np.array_equal(mu, np.eye(7))

@@ -55,7 +55,7 @@ def test_adds_a_centre_in_the_failure_region(task, part):
     assert hist[1]["action"] == "budget spent" and hist[1]["env_steps"] == TINY.total_steps
     assert len(new_bank) == 3 and new_part.n_clusters == 3
     np.testing.assert_array_equal(new_part.centers[:2], part.centers)     # trained centres fixed
-    centre = np.array(hist[0]["centre"])
+    centre = np.array(hist[0]["center"])
     np.testing.assert_array_equal(new_part.centers[2], centre)
     # the new centre is a failing plant of cell 1 of the validation sample
     val = SPACE.sample(300, seed=np.random.default_rng([5, 1]))

@@ -33,7 +33,7 @@ def test_failed_centres_are_retrained_on_the_same_plants(task, part, tmp_path):
     assert rep.env_steps.sum() == 9 * 40                             # the cost of all rounds
     assert {p.metadata["seed"] for p in bank} <= set(rep.seeds.ravel().tolist())
     assert (tmp_path / "retry1").is_dir() and (tmp_path / "retry2").is_dir()
-    assert [row["retries"] for row in rep.per_centre()] == [2, 2, 2]
+    assert [row["retries"] for row in rep.per_center()] == [2, 2, 2]
     # the retries were validated on the same plants as the first round
     _, one = fc.train_policies(task, part, config=CFG, validation=3, retries=0,
                                progress=False, subset=[1])

@@ -52,7 +52,7 @@ def test_pendulum_tables_become_tabular_policies():
                                      config=cfg, progress=False)
     assert len(bank) == 2 and all(isinstance(p, fc.TabularPolicy) for p in bank)
     assert bank.act(np.array([[np.pi, 0.0]])).shape == (2, 1, 1)
-    assert report.algo == "qlearning" and bank[1].metadata["centre"] == {"l": 8.0, "m": 2.5}
+    assert report.algo == "qlearning" and bank[1].metadata["center"] == {"l": 8.0, "m": 2.5}
 
 
 def test_config_validation():

@@ -60,11 +60,11 @@ def test_ray_cluster_equals_serial():
     address = os.environ.get("FERL_RAY_ADDRESS", "auto")
     _running_cluster(ray, address)
     task, cfg = _task_and_config()
-    serial = fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2, progress=False)
+    serial = fc.train_policies(task, CENTERS, config=cfg, seeds_per_center=2, progress=False)
     assert not ray.is_initialized()
     try:
         # train_policies itself connects (ray.init(address=ray_address)) to the running instance
-        result = fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2,
+        result = fc.train_policies(task, CENTERS, config=cfg, seeds_per_center=2,
                                    executor="ray", n_workers=2, ray_address=address,
                                    progress=False)
         assert ray.is_initialized()
@@ -78,11 +78,11 @@ def test_ray_cluster_equals_serial():
 def test_ray_local_instance_equals_serial():
     ray = _ray()
     task, cfg = _task_and_config()
-    serial = fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2, progress=False)
+    serial = fc.train_policies(task, CENTERS, config=cfg, seeds_per_center=2, progress=False)
     # address="local": a new instance even if another one runs on this machine
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        result = fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2,
+        result = fc.train_policies(task, CENTERS, config=cfg, seeds_per_center=2,
                                    executor="ray", n_workers=2, progress=False)
     finally:
         ray.shutdown()

@@ -22,7 +22,7 @@ def cfg():
 
 @pytest.fixture(scope="module")
 def serial(task, cfg):
-    return fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2, progress=False,
+    return fc.train_policies(task, CENTERS, config=cfg, seeds_per_center=2, progress=False,
                              retries=0)
 
 
@@ -33,7 +33,7 @@ def test_bank_and_report(serial, task):
     assert report.seeds.shape == report.success.shape == (2, 2)
     assert report.chosen.shape == (2,)
     m = bank[0].metadata
-    assert m["centre"] == {"l": 6.0, "m": 0.5} and m["param_names"] == ["l", "m"]
+    assert m["center"] == {"l": 6.0, "m": 0.5} and m["param_names"] == ["l", "m"]
     assert m["seed"] in report.seeds[0].tolist()
     assert m["config"]["actor_lr"] == 1e-4
     assert bank[0].observation == task.observation
@@ -51,13 +51,13 @@ def test_bank_saves_and_loads(serial, tmp_path):
     again = fc.PolicyBank.load(tmp_path / "bank")
     x = np.array([[np.pi, 0.0], [0.3, -0.1]])
     np.testing.assert_allclose(again.act(x), bank.act(x))
-    assert again[1].metadata["centre"] == bank[1].metadata["centre"]
+    assert again[1].metadata["center"] == bank[1].metadata["center"]
 
 
 @pytest.mark.parametrize("n_workers", [2, 3])
 def test_processes_equal_serial_bit_for_bit(serial, task, cfg, n_workers):
     """Groups of 2 + 2, or 2 + 1 + 1 agents: every weight equal to the serial group of 4."""
-    bank, report = fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=2,
+    bank, report = fc.train_policies(task, CENTERS, config=cfg, seeds_per_center=2,
                                      executor="processes", n_workers=n_workers, progress=False,
                                      retries=0)
     np.testing.assert_array_equal(report.seeds, serial[1].seeds)
@@ -81,7 +81,7 @@ def test_checkpoint_dir_resumes_a_finished_run(task, cfg, tmp_path):
 def test_domain_randomisation(task, cfg):
     space = pendulum.default_space()
     bank, report = fc.train_policies(task, None, algo="dr", config=cfg, space=space,
-                                     seeds_per_centre=2, progress=False)
+                                     seeds_per_center=2, progress=False)
     assert len(bank) == 1 and report.centers.shape == (1, 2)
     assert bank[0].metadata["space"] == {"l": [6.0, 8.0], "m": [0.5, 2.5]}
 
@@ -99,5 +99,16 @@ def test_bad_arguments(task, cfg):
         fc.train_policies(task, np.ones((2, 3)), config=cfg)
     with pytest.raises(fc.FerlArgument, match="needs centers"):
         fc.train_policies(task, None, config=cfg)
-    with pytest.raises(fc.FerlValueError, match="seeds_per_centre"):
-        fc.train_policies(task, CENTERS, config=cfg, seeds_per_centre=0)
+    with pytest.raises(fc.FerlValueError, match="seeds_per_center"):
+        fc.train_policies(task, CENTERS, config=cfg, seeds_per_center=0)
+
+
+def test_old_spellings_still_work():
+    """``seeds_per_centre=`` (with a FutureWarning) and ``train_on="centre"`` keep working."""
+    task = pendulum.swingup_task(steps=20, success_time=0.5)
+    cfg = DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)
+    with pytest.warns(FutureWarning, match="seeds_per_center"):
+        bank, rep = fc.train_policies(task, CENTERS[:1], config=cfg, seeds_per_centre=2,
+                                      train_on="centre", validation=0, retries=0,
+                                      progress=False)
+    assert rep.train_on == "center" and rep.env_steps.shape == (1, 2)

@@ -4,7 +4,7 @@
    fuzzy c-means into K = 10 clusters on normalised axes;
 2. one policy per centre: the shipped DDPG bank ``pendulum-c10`` when it is
    installed, otherwise model-based stand-ins (an energy swing-up designed at
-   each centre, :func:`~ferl_ctrl.experiments.failures.centre_oracle_bank`),
+   each centre, :func:`~ferl_ctrl.experiments.failures.center_oracle_bank`),
    labelled as such in the table;
 3. the policies are fused into a :class:`ferl_ctrl.FuzzyEnsemble` (FERL,
    FERLHull, nearest policy) and flown on all 1600 plants at once from the
@@ -42,7 +42,7 @@ def _bank(cfg):
     from .. import pretrained
     from ..fuzzy import fcm
     from ..models import pendulum
-    from .failures import centre_oracle_bank
+    from .failures import center_oracle_bank
 
     name = f"pendulum-c{cfg.n_clusters}"
     if name in pretrained.available():
@@ -52,7 +52,7 @@ def _bank(cfg):
         return pre.bank, pre.partition, dr, f"DDPG ({name})"
     space = pendulum.default_space()
     part = fcm(space.grid(cfg.grid), cfg.n_clusters, space=space, seed=cfg.seed)
-    return centre_oracle_bank(part, cfg.u_max), part, None, "centre swing-up stand-ins"
+    return center_oracle_bank(part, cfg.u_max), part, None, "centre swing-up stand-ins"
 
 
 def run_demo(out_dir="out/demo", config=None):

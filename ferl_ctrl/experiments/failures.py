@@ -44,7 +44,7 @@ from .._validate import choice
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["FailureConfig", "FailureResult", "evaluate_methods", "evaluate_offsets",
-           "offset_summary", "heldout_plants", "run_failure_stats", "centre_oracle_bank",
+           "offset_summary", "heldout_plants", "run_failure_stats", "center_oracle_bank",
            "TOLERANCES", "HELDOUT_SEED"]
 
 METHODS = ("ferl", "ferl_hull", "nearest", "dr", "oracle")
@@ -123,7 +123,7 @@ class FailureResult:
                       else str(v))
 
 
-def centre_oracle_bank(partition, u_max=50.0):
+def center_oracle_bank(partition, u_max=50.0):
     """Model-based stand-ins for trained policies: one swing-up per centre.
 
     Each member is :class:`ferl_ctrl.EnergySwingUp` designed for its centre's
@@ -155,7 +155,7 @@ def centre_oracle_bank(partition, u_max=50.0):
             return law(x, np.broadcast_to(centre, (x.shape[0], 2)))
 
         pols.append(CallablePolicy(fn, 1, u_max=u_max, metadata={
-            "algo": "centre-oracle", "centre": dict(zip(("l", "m"), centre.tolist()))}))
+            "algo": "centre-oracle", "center": dict(zip(("l", "m"), centre.tolist()))}))
     return PolicyBank(pols)
 
 

@@ -39,7 +39,7 @@ class PretrainConfig:
     """Torque limit of the training plant (N m; the paper's simulations use 50)."""
     total_steps: int = 60_000
     """Environment steps budget per agent."""
-    seeds_per_centre: int = 1
+    seeds_per_center: int = 1
     """Agents per centre; the best is kept."""
     seed: int = 0
     """Base seed of the trainer (a training trial)."""
@@ -53,8 +53,8 @@ class PretrainConfig:
     """Gradient updates per environment step (DDPGConfig's default; 1 is plain DDPG)."""
     validation: int = 16
     """Validation plants per centre drawn from its fuzzy cell (0: the centre only, the paper)."""
-    train_on: str = "centre"
-    """Where each episode's plant comes from: "centre" (the paper) or "cell"."""
+    train_on: str = "center"
+    """Where each episode's plant comes from: "center" (the paper; or "centre") or "cell"."""
     patience: int = 10
     """Stop an agent after this many evaluations in a row at 100 % validation success."""
     retries: int = 1
@@ -80,7 +80,7 @@ class PretrainConfig:
                 f"total_steps={self.total_steps} is less than one 400-step swing-up episode; "
                 "give at least 400"
             )
-        self.seeds_per_centre = positive_int(self.seeds_per_centre, "seeds_per_centre")
+        self.seeds_per_center = positive_int(self.seeds_per_center, "seeds_per_center")
         self.validation = positive_int(self.validation, "validation", minimum=0)
         self.patience = positive_int(self.patience, "patience", minimum=0)
         self.retries = positive_int(self.retries, "retries", minimum=0)
@@ -90,8 +90,11 @@ class PretrainConfig:
         self.refine_validation = positive_int(self.refine_validation, "refine_validation")
         if self.refine_budget is not None:
             self.refine_budget = positive_int(self.refine_budget, "refine_budget", minimum=0)
-        if self.train_on not in ("centre", "cell"):
-            raise FerlValueError(f"train_on must be 'centre' or 'cell', got {self.train_on!r}")
+        from ..rl.train import normalize_train_on
+
+        self.train_on = normalize_train_on(self.train_on)
+        if self.train_on not in ("center", "cell"):
+            raise FerlValueError(f"train_on must be 'center' or 'cell', got {self.train_on!r}")
         if self.target_failure is not None and not 0 <= self.target_failure < 1:
             raise FerlValueError(
                 f"target_failure is a share in [0, 1) (0.005 = 0.5 %), got {self.target_failure!r}"
@@ -114,7 +117,7 @@ def _manifest(kind, cfg, task, report, extra=None):
            "steps_to_success": np.asarray(report.steps_to_success).tolist(),
            "env_steps": np.asarray(report.env_steps).tolist(),
            "env_steps_total": int(np.asarray(report.env_steps).sum()),
-           "per_centre": report.to_dict()["per_centre"],
+           "per_center": report.to_dict()["per_center"],
            "train_on": report.train_on,
            "wall_time_s": float(report.wall_time),
            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
@@ -158,7 +161,7 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
                features=features)
     task = pendulum.swingup_task(u_max=cfg.u_max)
     bank, report = train_policies(task, part, algo="ddpg", config=_ddpg_config(cfg),
-                                  seeds_per_centre=cfg.seeds_per_centre, executor=executor,
+                                  seeds_per_center=cfg.seeds_per_center, executor=executor,
                                   checkpoint_dir=checkpoint_dir, progress=progress,
                                   validation=cfg.validation, train_on=cfg.train_on,
                                   retries=cfg.retries)
@@ -281,16 +284,24 @@ def export_slung_load(bank_dir, out_root=None):
     names = []
     for pol in bank:
         meta = dict(pol.metadata)
-        L = float(meta["centre"]["L"])
+        center = meta.get("center", meta.get("centre"))     # older banks wrote "centre"
+        L = float(center["L"])
         name = f"slung-load-L{L:.1f}"
         manifest = {"name": name, "task": "slung_load_tracking", "algo": meta.get("algo"),
-                    "centre": meta["centre"], "success": meta.get("success"),
+                    "center": center, "success": meta.get("success"),
                     "steps_to_success": meta.get("steps_to_success"),
                     "config": meta.get("config"), "source": os.path.basename(bank_dir)}
         pretrained.save(os.path.join(out_root or pretrained.root(), name), PolicyBank([pol]),
                         None, manifest)
         names.append(name)
     return names
+
+
+def _train_on(text):
+    """argparse type of ``--train-on``: ``centre`` is read as ``center``."""
+    from ..rl.train import normalize_train_on
+
+    return normalize_train_on(str(text).strip())
 
 
 def _share(text):
@@ -314,7 +325,8 @@ def main(argv=None):
     ap.add_argument("--dr", action="store_true", help="train the DR baseline instead")
     ap.add_argument("--steps", type=int, default=d.total_steps,
                     help="environment steps per agent (default %(default)s)")
-    ap.add_argument("--seeds-per-centre", type=int, default=d.seeds_per_centre,
+    ap.add_argument("--seeds-per-center", "--seeds-per-centre", type=int,
+                    default=d.seeds_per_center,
                     help="agents per centre, the best on its cell is kept (default %(default)s)")
     ap.add_argument("--seed", type=int, default=d.seed,
                     help="base seed of the agents: one training trial (default %(default)s)")
@@ -324,7 +336,8 @@ def main(argv=None):
                     help="gradient updates per environment step (default %(default)s)")
     ap.add_argument("--validation", type=int, default=d.validation,
                     help="validation plants per cell, 0 = centre only (default %(default)s)")
-    ap.add_argument("--train-on", default=d.train_on, choices=["centre", "cell"],
+    ap.add_argument("--train-on", default=d.train_on, choices=["center", "cell"],
+                    type=_train_on,
                     help="plant of each episode: the centre or drawn from its cell")
     ap.add_argument("--patience", type=int, default=d.patience,
                     help="stop an agent after this many evaluations at 100 %% (default "
@@ -349,7 +362,7 @@ def main(argv=None):
     ap.add_argument("--out", required=True, help="output folder")
     args = ap.parse_args(argv)
     cfg = PretrainConfig(n_clusters=args.clusters if not args.dr else 2, u_max=args.u_max,
-                         total_steps=args.steps, seeds_per_centre=args.seeds_per_centre,
+                         total_steps=args.steps, seeds_per_center=args.seeds_per_center,
                          seed=args.seed, updates_per_step=args.updates_per_step,
                          validation=args.validation, train_on=args.train_on,
                          patience=args.patience, retries=args.retries,

@@ -83,7 +83,7 @@ class SlungLoadConfig:
     """Environment steps per DDPG agent when training."""
     noise_sigma: float = 0.3
     """OU noise scale on the normalised action (paper: "noise variance 0.6")."""
-    seeds_per_centre: int = 1
+    seeds_per_center: int = 1
     """DDPG seeds per centre (best kept)."""
     seed: int = 0
     """Base seed of training."""
@@ -121,7 +121,7 @@ class SlungLoadConfig:
         self.switch_times = ts
         self.window = positive(self.window, "window")
         self.train_steps = positive_int(self.train_steps, "train_steps")
-        self.seeds_per_centre = positive_int(self.seeds_per_centre, "seeds_per_centre")
+        self.seeds_per_center = positive_int(self.seeds_per_center, "seeds_per_center")
         if self.quick and self.bank is None and self.policies == "ddpg":
             self.train_steps = min(self.train_steps, 800)
 
@@ -231,7 +231,7 @@ def lqr_bank(L_values, plant=None, q=SlungLoadConfig.lqr_q, r=SlungLoadConfig.lq
         K, _, _ = ct.dlqr(lin.A[:10, :10], lin.B[:10], np.diag(q), r * np.eye(3))
         K = np.asarray(K)
         Ko = np.hstack([K[:, 0:3], K[:, 5:8], -np.eye(3), K[:, 3:5], K[:, 8:10]])
-        meta = {"algo": "lqr", "centre": dict(zip(sl.PARAM_NAMES, plant.param_array(p)[0]
+        meta = {"algo": "lqr", "center": dict(zip(sl.PARAM_NAMES, plant.param_array(p)[0]
                                                   .tolist())),
                 "note": "model-based fallback: ct.dlqr on the hover linearisation"}
         pols.append(LinearPolicy(Ko, u_max=plant.v_max, observation=sl.TRACKING_OBSERVATION,
@@ -266,7 +266,7 @@ def train_bank(config, out_dir=None, progress=False):
     centers = [[sl.M_Q, sl.M_L, L] for L in config.L_train]
     ck = None if out_dir is None else os.path.join(out_dir, "checkpoints")
     bank, report = train_policies(task, centers, config=cfg,
-                                  seeds_per_centre=config.seeds_per_centre,
+                                  seeds_per_center=config.seeds_per_center,
                                   checkpoint_dir=ck, progress=progress)
     if out_dir is not None:
         bank.save(os.path.join(out_dir, "bank"))
@@ -345,9 +345,10 @@ def run_slung_load(config=None, out_dir="out/slung_load"):
     else:
         bank, report = train_bank(cfg, out_dir)
         info["training"] = report.summary()
-    info["policy_metadata"] = [{k: m.get(k) for k in ("algo", "centre", "seed", "success",
-                                                     "greedy_return", "env_steps")}
-                               for m in bank.metadata]
+    info["policy_metadata"] = [
+        {"center": m.get("center", m.get("centre")),        # banks before 0.1 wrote "centre"
+         **{k: m.get(k) for k in ("algo", "seed", "success", "greedy_return", "env_steps")}}
+        for m in bank.metadata]
     centers = np.array([[sl.M_Q, sl.M_L, L] for L in cfg.L_train])
     part = FuzzyPartition(centers, space=plant.default_space)
     ens = FuzzyEnsemble(bank, part, fusion=cfg.fusion, agreement_tol=cfg.agreement_tol,
@@ -438,11 +439,11 @@ def main(argv=None):
     ap.add_argument("--policies", choices=("ddpg", "lqr"), default="ddpg")
     ap.add_argument("--bank", default=None, help="saved PolicyBank folder (skip training)")
     ap.add_argument("--train-steps", type=int, default=SlungLoadConfig.train_steps)
-    ap.add_argument("--seeds-per-centre", type=int, default=1)
+    ap.add_argument("--seeds-per-center", "--seeds-per-centre", type=int, default=1)
     ap.add_argument("--quick", action="store_true", help="CI mode (no long training)")
     args = ap.parse_args(argv)
     cfg = SlungLoadConfig(policies=args.policies, bank=args.bank, train_steps=args.train_steps,
-                          seeds_per_centre=args.seeds_per_centre, quick=args.quick)
+                          seeds_per_center=args.seeds_per_center, quick=args.quick)
     res = run_slung_load(cfg, out_dir=args.out)
     print(res.markdown())
     return res

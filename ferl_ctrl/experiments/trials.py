@@ -90,8 +90,8 @@ class TrialsConfig:
     """Trainer seeds of the DR trials (DR seed s is paired with ensemble seed s)."""
     total_steps: int = 60_000
     """Environment steps per agent; a DR policy gets n_clusters x this."""
-    train_on: str = "centre"
-    """Episode plants of the ensemble agents: "centre" (the paper) or "cell"."""
+    train_on: str = "center"
+    """Episode plants of the ensemble agents: "center" (the paper; or "centre") or "cell"."""
     validation: int = 16
     """Validation plants per cell; DR validates on n_clusters x this random plants."""
     target_failure: float = None
@@ -151,8 +151,11 @@ class TrialsConfig:
         self.heldout = positive_int(self.heldout, "heldout", 1)
         self.steps = positive_int(self.steps, "steps", 1)
         self.n_boot = positive_int(self.n_boot, "n_boot", 1)
-        if self.train_on not in ("centre", "cell"):
-            raise FerlValueError(f"train_on must be 'centre' or 'cell', got {self.train_on!r}")
+        from ..rl.train import normalize_train_on
+
+        self.train_on = normalize_train_on(self.train_on)
+        if self.train_on not in ("center", "cell"):
+            raise FerlValueError(f"train_on must be 'center' or 'cell', got {self.train_on!r}")
         if not (isinstance(self.tol, (int, float)) and self.tol > 0):
             raise FerlValueError(f"tol must be a positive angle (rad), got {self.tol!r}")
         tols = tuple(float(t) for t in self.tolerances)
@@ -752,7 +755,7 @@ def _check_budget(bank_dir, manifest, pcfg):
 
 def main(argv=None):
     """Command line of :func:`run_trials`."""
-    from .pretrain import _share
+    from .pretrain import _share, _train_on
 
     d = TrialsConfig()
     ap = argparse.ArgumentParser(prog="python -m ferl_ctrl.experiments.trials",
@@ -768,7 +771,8 @@ def main(argv=None):
                          "DR bank found)")
     ap.add_argument("--steps", type=int, default=d.total_steps,
                     help="environment steps per agent; DR gets K x this (default %(default)s)")
-    ap.add_argument("--train-on", default=d.train_on, choices=["centre", "cell"],
+    ap.add_argument("--train-on", default=d.train_on, choices=["center", "cell"],
+                    type=_train_on,
                     help="episode plants of the ensemble agents (default %(default)s)")
     ap.add_argument("--validation", type=int, default=d.validation,
                     help="validation plants per cell; DR: K x this (default %(default)s)")

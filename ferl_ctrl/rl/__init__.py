@@ -1,7 +1,7 @@
 """Reinforcement learning: tasks, environments, DDPG, Q-learning, training.
 
 The pipeline's training stage: :func:`~ferl_ctrl.train_policies` trains one agent per
-fuzzy centre (times ``seeds_per_centre``), K agents in lock-step in one
+fuzzy centre (times ``seeds_per_center``), K agents in lock-step in one
 process, and returns a :class:`ferl_ctrl.PolicyBank`.
 
 Modules: :mod:`~ferl_ctrl.rl.task` (what is learnt), :mod:`~ferl_ctrl.rl.envs`

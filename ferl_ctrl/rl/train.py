@@ -3,7 +3,7 @@
 The paper trains one agent per cluster centre :math:`\\psi_k`
 (":math:`K` agents ... trained independently ... allows parallel
 training").  :func:`~ferl_ctrl.train_policies` trains the ``K x S`` agents (``S =
-seeds_per_centre``) in lock-step groups (:mod:`ferl_ctrl.rl.ddpg`) and returns
+seeds_per_center``) in lock-step groups (:mod:`ferl_ctrl.rl.ddpg`) and returns
 the :class:`ferl_ctrl.PolicyBank` with a :class:`TrainingReport`.
 
 Cell validation (beyond the paper, which checks a policy at its centre only):
@@ -27,7 +27,7 @@ Examples
 >>> task = pendulum.swingup_task(steps=20, success_time=0.5)
 >>> cfg = DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)
 >>> bank, report = train_policies(task, [[6.0, 1.0], [8.0, 2.0]], config=cfg, progress=False)
->>> len(bank), bank[0].metadata["centre"]
+>>> len(bank), bank[0].metadata["center"]
 (2, {'l': 6.0, 'm': 1.0})
 
 40 steps swing up nothing, so each centre was retrained once (``retries=1``)
@@ -41,6 +41,7 @@ import json
 import os
 import platform
 import time
+import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -53,7 +54,7 @@ __all__ = ["TrainingReport", "train_policies", "agent_seed"]
 
 ALGOS = ("ddpg", "dr", "qlearning")
 EXECUTORS = ("serial", "processes", "ray")
-TRAIN_ON = ("centre", "cell")
+TRAIN_ON = ("center", "cell")
 POOL_SIZE = 256
 """Cell plants per agent that ``train_on="cell"`` draws each episode's plant from."""
 VALIDATION = 16
@@ -64,17 +65,22 @@ RETRY_SEED_STRIDE = 1_000_003
 """A retry round ``r`` trains with ``config.seed + r * RETRY_SEED_STRIDE``."""
 
 
-def agent_seed(base, centre, index):
+def normalize_train_on(value):
+    """``"centre"`` -> ``"center"`` (both spellings accepted); other values unchanged."""
+    return "center" if value == "centre" else value
+
+
+def agent_seed(base, center, index):
     """The seed of agent ``(centre, index)`` derived from ``base``.
 
     Parameters
     ----------
     base : int
         The configuration's seed (one training trial).
-    centre : int
+    center : int
         Index of the centre.
     index : int
-        Index of the agent among the centre's ``seeds_per_centre``.
+        Index of the agent among the centre's ``seeds_per_center``.
 
     Returns
     -------
@@ -86,7 +92,7 @@ def agent_seed(base, centre, index):
     >>> agent_seed(0, 0, 0) == agent_seed(0, 0, 0) != agent_seed(0, 0, 1)
     True
     """
-    return int(np.random.SeedSequence([int(base), int(centre), int(index)])
+    return int(np.random.SeedSequence([int(base), int(center), int(index)])
                .generate_state(1, np.uint32)[0])
 
 
@@ -148,14 +154,14 @@ class TrainingReport:
     eval_params: np.ndarray = None
     plant_success: np.ndarray = None
     plant_offset: np.ndarray = None
-    train_on: str = "centre"
+    train_on: str = "center"
     retries: np.ndarray = None
 
     def _kept(self, arr):
         return arr[np.arange(len(self.chosen)), self.chosen]
 
     @property
-    def centre_success(self):
+    def center_success(self):
         """Whether each centre's kept policy swings up its centre plant, shape (K,)."""
         return self._kept(self.plant_success)[:, 0]
 
@@ -176,15 +182,15 @@ class TrainingReport:
         ok, off = self._kept(self.plant_success), self._kept(self.plant_offset)
         return np.array([np.median(o[s]) if s.any() else np.inf for o, s in zip(off, ok)])
 
-    def per_centre(self):
+    def per_center(self):
         """Rows of a per-centre table: centre, cell and centre success, steps, offset."""
         rows = []
         for k in range(len(self.chosen)):
             c = self.chosen[k]
             rows.append({
-                "centre": dict(zip(self.param_names, np.asarray(self.centers[k]).tolist())),
+                "center": dict(zip(self.param_names, np.asarray(self.centers[k]).tolist())),
                 "cell_success": float(self.cell_success[k]),
-                "centre_success": bool(self.centre_success[k]),
+                "center_success": bool(self.center_success[k]),
                 "env_steps": int(self.env_steps[k, c]),
                 "steps_to_success": int(self.steps_to_success[k, c]),
                 "final_offset": float(self.final_offset[k]),
@@ -201,7 +207,7 @@ class TrainingReport:
         cell_txt = "" if np.all(np.isnan(cell)) else \
             f"; cell success min {np.nanmin(cell):.0%} median {np.nanmedian(cell):.0%}"
         return (f"{self.algo}: {int(ok.sum())}/{ok.size} agents passed all their evaluation "
-                f"plants (median {med} steps); {int(self.centre_success.sum())}/"
+                f"plants (median {med} steps); {int(self.center_success.sum())}/"
                 f"{len(self.chosen)} centres swung up{cell_txt}; "
                 f"{int(self.env_steps[np.arange(len(self.chosen)), self.chosen].sum())} env "
                 f"steps kept of {int(self.env_steps.sum())}; {self.wall_time:.0f} s "
@@ -222,7 +228,7 @@ class TrainingReport:
 
         out = {k: clean(v) for k, v in self.__dict__.items()}
         out["param_names"] = list(self.param_names)
-        out["per_centre"] = clean(self.per_centre())
+        out["per_center"] = clean(self.per_center())
         return out
 
     def save(self, path):
@@ -299,10 +305,10 @@ def _make_policy(algo, task, weights, config, meta):
                      u_max=task.u_max, observation=task.observation, metadata=meta)
 
 
-def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
+def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
                    executor="serial", checkpoint_dir=None, resume=True, progress=True,
                    n_workers=None, space=None, ray_address=None, validation=VALIDATION,
-                   validation_seed=None, train_on="centre", subset=None, retries=RETRIES,
+                   validation_seed=None, train_on="center", subset=None, retries=RETRIES,
                    retry_below=1.0, **kwargs):
     """Train one policy per centre and return them as a PolicyBank.
 
@@ -322,7 +328,7 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
         ``validation`` plants drawn at random from ``space`` plus its centre.
     config : DDPGConfig or QLearningConfig, optional
         The paper's hyper-parameters by default.
-    seeds_per_centre : int, optional
+    seeds_per_center : int, optional
         S agents per centre; the best (success, then greedy return on that
         centre) is kept.
     executor : {"serial", "processes", "ray"}, optional
@@ -349,8 +355,9 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
     validation_seed : int, optional
         Seed of the validation plants (derived from ``config.seed`` by
         default; the same for every seed of a centre).
-    train_on : {"centre", "cell"}, optional
-        ``"centre"``: every episode at the centre (the paper); ``"cell"``:
+    train_on : {"center", "cell"}, optional
+        ``"center"`` (also spelt ``"centre"``): every episode at the centre
+        (the paper); ``"cell"``:
         each episode's plant drawn from the centre's cell (256 plants per
         agent, seeded).
     subset : sequence of int, optional
@@ -376,6 +383,10 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
         the training result and the configuration.
     report : TrainingReport
     """
+    if "seeds_per_centre" in kwargs:                 # the spelling before 0.1
+        warnings.warn("train_policies(seeds_per_centre=...) is now seeds_per_center=...",
+                      FutureWarning, stacklevel=2)
+        seeds_per_center = kwargs.pop("seeds_per_centre")
     if kwargs:
         raise FerlArgument(f"train_policies() got unknown keyword(s) {sorted(kwargs)!r}")
     retries = positive_int(retries, "retries", minimum=0)
@@ -384,7 +395,7 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
         raise FerlValueError(f"retry_below must be a fraction in [0, 1], got {retry_below!r}")
     t0 = time.perf_counter()
     config = config if config is not None else _default_config(algo)
-    bank, report = _train_once(task, centers, algo, config, seeds_per_centre, executor,
+    bank, report = _train_once(task, centers, algo, config, seeds_per_center, executor,
                                checkpoint_dir, resume, progress, n_workers, space,
                                ray_address, validation, validation_seed, train_on, subset)
     report.retries = np.zeros(len(report.chosen), dtype=int)
@@ -404,7 +415,7 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_centre=1,
         cfg = replace(config, seed=int(base) + RETRY_SEED_STRIDE * r)
         sub = weak if subset is None else np.asarray(subset, dtype=int).reshape(-1)[weak]
         new_bank, new = _train_once(
-            task, centers, algo, cfg, seeds_per_centre, executor,
+            task, centers, algo, cfg, seeds_per_center, executor,
             None if checkpoint_dir is None else os.path.join(checkpoint_dir, f"retry{r}"),
             resume, progress, n_workers, space, ray_address, validation,
             validation_seed, train_on, sub, vseed_base=base)
@@ -453,7 +464,7 @@ def _merge_retry(bank, report, new_bank, new, weak):
     return PolicyBank(policies), merged
 
 
-def _train_once(task, centers, algo, config, seeds_per_centre, executor, checkpoint_dir,
+def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpoint_dir,
                 resume, progress, n_workers, space, ray_address, validation, validation_seed,
                 train_on, subset, vseed_base=None):
     """One training pass (see :func:`~ferl_ctrl.train_policies`; ``vseed_base``: the seed the
@@ -471,8 +482,8 @@ def _train_once(task, centers, algo, config, seeds_per_centre, executor, checkpo
         )
     algo = choice(algo, "algo", ALGOS)
     executor = choice(executor, "executor", EXECUTORS)
-    train_on = choice(train_on, "train_on", TRAIN_ON)
-    S = positive_int(seeds_per_centre, "seeds_per_centre")
+    train_on = choice(normalize_train_on(train_on), "train_on", TRAIN_ON)
+    S = positive_int(seeds_per_center, "seeds_per_center")
     n_val = positive_int(validation, "validation", minimum=0)
     plant = task.plant
     config = config if config is not None else _default_config(algo)
@@ -591,7 +602,7 @@ def _train_once(task, centers, algo, config, seeds_per_centre, executor, checkpo
     for k in range(K):
         i = k * S + int(chosen[k])
         meta = {
-            "algo": algo, "task": task.name, "centre": dict(zip(names, centers[k].tolist())),
+            "algo": algo, "task": task.name, "center": dict(zip(names, centers[k].tolist())),
             "param_names": list(names), "seed": int(flat_seeds[i]),
             "success": bool(success[k, chosen[k]]),
             "steps_to_success": int(steps[k, chosen[k]]),
