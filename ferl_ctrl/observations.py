@@ -72,16 +72,17 @@ def register_observation(name, fn, n_x=None, obs_dim=None, overwrite=False):
     _OBS_SHAPES[name] = (n_x, obs_dim)
 
 
-_PROVIDERS = {
-    "slung_load_tracking": ("ferl_ctrl.models.slung_load.tracking",
-                            "_register_tracking_observation"),
-}
-"""Observations defined by a model module, registered on first use: name ->
-(module that *defines* the hook, hook).  A fixed list of this package's own
-modules, so a saved bank naming one of them loads in a fresh process without
-the caller importing the model first.  The hook is looked up in the defining
-module itself (never through a re-exporting module), so the lookup does not
-depend on which modules were imported before; ``tests/test_persistence.py``
+def _provide_slung_load_tracking():
+    from .models.slung_load.tracking import register_tracking_observation
+
+    register_tracking_observation()
+
+
+_PROVIDERS = {"slung_load_tracking": _provide_slung_load_tracking}
+"""Observations defined by a model of this package, registered on first use:
+name -> function that registers it.  So a saved bank naming one of them loads
+in a fresh process without the caller importing the model first, and without
+importing the (heavier) model on ``import ferl_ctrl``; ``tests/test_persistence.py``
 checks every entry in a fresh interpreter."""
 
 
@@ -90,21 +91,18 @@ def _known():
 
 
 def _provide(name):
-    """Register the provided observation ``name`` (import its module, call its hook)."""
-    import importlib
-
-    module, hook = _PROVIDERS[name]
+    """Register the provided observation ``name`` (call its provider)."""
+    provider = _PROVIDERS[name]
     try:
-        fn = getattr(importlib.import_module(module), hook)
-    except (ImportError, AttributeError) as err:
+        provider()
+    except ImportError as err:
         raise FerlValueError(
-            f"observation {name!r} is provided by {module}.{hook}, which cannot be loaded "
+            f"observation {name!r} is provided by a model that cannot be loaded "
             f"({type(err).__name__}: {err}); known observations: {_known()}"
         ) from err
-    fn()
     if name not in OBSERVATIONS:
         raise FerlValueError(
-            f"{module}.{hook}() did not register observation {name!r}; "
+            f"the provider of observation {name!r} did not register it; "
             f"known observations: {_known()}"
         )
 

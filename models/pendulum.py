@@ -180,7 +180,7 @@ def swingup_task(u_max=U_MAX_TRAIN, steps=400, observation="pendulum_cos_sin", d
     no_extra_kwargs(kwargs, "pendulum.swingup_task")
     u_max = positive(u_max, "u_max")
     window = int(round(positive(success_time, "success_time") / positive(dt, "dt")))
-    factory = ("ferl_ctrl.models.pendulum", "swingup_task",
+    factory = (swingup_task,
                {"u_max": u_max, "steps": steps, "observation": observation, "dt": dt,
                 "success_tol": success_tol, "success_time": success_time})
     return Task(name="pendulum-swingup", plant=plant(u_max=u_max, dt=dt),

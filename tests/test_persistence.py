@@ -103,13 +103,25 @@ def test_unknown_observation_names_it_and_the_known_ones():
 
 
 def test_broken_provider_gives_a_typed_error(monkeypatch):
-    monkeypatch.setitem(observations._PROVIDERS, "ghost", ("ferl_ctrl.no_such_module", "hook"))
-    monkeypatch.setitem(observations._PROVIDERS, "silent", ("ferl_ctrl.observations",
-                                                            "_known"))
+    def ghost():
+        import ferl_ctrl.no_such_module  # noqa: F401
+
+    monkeypatch.setitem(observations._PROVIDERS, "ghost", ghost)
+    monkeypatch.setitem(observations._PROVIDERS, "silent", lambda: None)
     with pytest.raises(fc.FerlValueError, match="ghost.*no_such_module.*known observations"):
         observations._check_observation("ghost")
-    with pytest.raises(fc.FerlValueError, match="did not register observation 'silent'"):
+    with pytest.raises(fc.FerlValueError, match="did not register it"):
         observations._check_observation("silent")
+
+
+def test_no_string_imports_in_the_package():
+    """Providers and pickled tasks name functions, never modules by string."""
+    import pathlib
+
+    root = pathlib.Path(fc.__file__).parent
+    hits = [str(p.relative_to(root)) for p in root.rglob("*.py")
+            if "import_module(" in p.read_text() and p.name != "exceptions.py"]
+    assert hits == []              # exceptions.optional_import: optional dependencies only
 
 
 def test_saved_bank_with_provided_observation_loads_in_a_fresh_process(tmp_path):

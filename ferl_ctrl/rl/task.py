@@ -7,11 +7,11 @@ vectorised environment of K lock-step agents and greedy evaluation.
 
 The pendulum swing-up task is built by
 ``ferl_ctrl.models.pendulum.swingup_task()``; a task is rebuilt from its
-factory (module, function, keywords) when pickled, so it crosses process and
-Ray boundaries without pickling CasADi objects.
+factory (the function that made it and its keywords) when pickled, so it crosses
+process and Ray boundaries without pickling CasADi objects; pickle stores the
+function by reference, so nothing is imported by a string.
 """
 
-import importlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -83,7 +83,8 @@ class Task:
     success_state : int
         Index of the state the success test looks at.
     factory : tuple, optional
-        ``(module, function, kwargs)`` that rebuilds this task (for pickling).
+        ``(function, kwargs)``: a module-level function that rebuilds this
+        task as ``function(**kwargs)`` (for pickling).
 
     Notes
     -----
@@ -127,11 +128,16 @@ class Task:
                                           (self.plant.n_inputs,)).copy()
         self.n_obs = observation_size(self.observation, self.plant.n_states)
         self._wrap = np.array([n in self.plant.wrap_states for n in self.plant.state_names])
+        if self.factory is not None and not (
+                isinstance(self.factory, tuple) and len(self.factory) == 2
+                and callable(self.factory[0]) and isinstance(self.factory[1], dict)):
+            raise FerlArgument(f"factory must be (function, kwargs) with a module-level "
+                               f"function and a dict, got {self.factory!r}")
 
     def __reduce__(self):
         if self.factory is None:
             raise FerlArgument(
-                f"task {self.name!r} has no factory (module, function, kwargs) and cannot "
+                f"task {self.name!r} has no factory (function, kwargs) and cannot "
                 "be sent to another process"
             )
         return (_rebuild, self.factory)
@@ -179,5 +185,5 @@ class Task:
         return self.final_offset(states) <= self.success_tol
 
 
-def _rebuild(module, function, kwargs):
-    return getattr(importlib.import_module(module), function)(**kwargs)
+def _rebuild(function, kwargs):
+    return function(**kwargs)

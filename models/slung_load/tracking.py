@@ -165,7 +165,12 @@ def wind_force(wind, t):
     return np.stack(np.broadcast_arrays(*_wind_expr(wind, t, _np)), axis=-1)
 
 
-def _register_tracking_observation():
+def register_tracking_observation():
+    """Register the observation ``"slung_load_tracking"`` of the tracking policies (idempotent).
+
+    :mod:`ferl_ctrl.observations` calls it the first time a policy names that
+    observation, so saved tracking banks load in a fresh process.
+    """
     from ferl_ctrl.policy import OBSERVATIONS, register_observation
     from ferl_ctrl.rl.tracking import tracking_observation
 
@@ -285,7 +290,7 @@ def tracking_plant(dt=TRACK_DT, substeps=5, k_v=K_V, k_swing=K_SWING, v_max=V_MA
         constants={"k_v": k_v, "k_swing": k_swing, "v_max": v_max, "g": g, "f_max": f_max,
                    "alpha_max": alpha_max, "reference": ref, "wind": wind},
     )
-    _register_tracking_observation()
+    register_tracking_observation()
     return pl
 
 
@@ -375,7 +380,7 @@ def tracking_task(L=0.5, steps=400, position_cost=10.0, velocity_cost=0.5, swing
 
     no_extra_kwargs(kwargs, "slung_load.tracking_task")
     L = positive(L, "L")
-    factory = ("ferl_ctrl.models.slung_load", "tracking_task",
+    factory = (tracking_task,
                {"L": L, "steps": steps, "position_cost": position_cost,
                 "velocity_cost": velocity_cost, "swing_cost": swing_cost,
                 "action_cost": action_cost, "error_scale": error_scale, "penalty": penalty,
