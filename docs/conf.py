@@ -84,10 +84,10 @@ sphinx_gallery_conf = {
 # stale: every public name in ``__all__`` of these namespaces must be listed (under that
 # name, or the same object under another listed name), and every listed name must be in its
 # namespace's ``__all__``.  Modules have their own pages (modules.rst); the constants of
-# the packages that re-export them (slung_load's) are documented on the pages of the
+# the packages that re-export them (the plant models') are documented on the pages of the
 # submodules that define them, so only the flat namespaces' data is checked.
 API_NAMESPACES = ("ferl_ctrl", "ferl_ctrl.rl", "ferl_ctrl.baselines",
-                  "ferl_ctrl.models.slung_load")
+                  "ferl_ctrl.models.pendulum", "ferl_ctrl.models.slung_load")
 _DATA_CHECKED = ("ferl_ctrl", "ferl_ctrl.rl")
 _logger = logging.getLogger("ferl_ctrl.docs")
 

@@ -18,8 +18,9 @@ rollout controller                    python-control block
 ====================================  ================================================
 
 One module each: :mod:`~ferl_ctrl.baselines.pid`, :mod:`~ferl_ctrl.baselines.lqr` (fixed
-and gain-scheduled LQR, batched design), :mod:`~ferl_ctrl.baselines.swingup` (the pendulum's
-energy swing-up); the slung-load tracker lives next to its model, in
+and gain-scheduled LQR, batched design); the two baselines that are one plant's physics live
+next to their model: the pendulum's energy swing-up in
+:mod:`ferl_ctrl.models.pendulum.swingup`, the slung-load tracker in
 :mod:`ferl_ctrl.models.slung_load.tracker`.  Import them from here or from ``ferl_ctrl``.
 
 Examples
@@ -33,6 +34,7 @@ Examples
 [True, True]
 """
 
+from ..models.pendulum.swingup import EnergySwingUp, create_swingup_iosystem
 from ..models.slung_load.tracker import (
     SlungLoadTracker,
     circle_reference,
@@ -48,7 +50,6 @@ from .lqr import (
     zoh_batch,
 )
 from .pid import PID, create_pid_iosystem
-from .swingup import EnergySwingUp, create_swingup_iosystem
 
 __all__ = [
     "PID",

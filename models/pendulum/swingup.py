@@ -1,6 +1,7 @@
 """Model-based swing-up oracle for the pendulum: :class:`~ferl_ctrl.EnergySwingUp`.
 
-Exported through :mod:`ferl_ctrl.baselines`.  It answers "could any
+It lives next to the pendulum model (it is this plant's physics) and is
+exported through :mod:`ferl_ctrl.baselines` and ``ferl_ctrl``.  It answers "could any
 controller within the torque limit have swung this pendulum up in time?":
 it knows the plant's m and l (true values, or RLS estimates fed as ψ) and is
 built to be close to time-optimal.  With :math:`a = g/l`,
@@ -69,15 +70,16 @@ than the 15 s before the success window.
 
 import numpy as np
 
-from .._validate import _show, batch, choice, finite_array, positive
-from ..angles import wrap_angle
-from ..exceptions import FerlArgument, FerlDimension, FerlValueError
-from ..policy import Policy
-from .lqr import _check_weight, dlqr_batch, zoh_batch
+from ferl_ctrl._validate import _show, batch, choice, finite_array, positive
+from ferl_ctrl.angles import wrap_angle
+from ferl_ctrl.baselines.lqr import _check_weight, dlqr_batch, zoh_batch
+from ferl_ctrl.exceptions import FerlArgument, FerlDimension, FerlValueError
+from ferl_ctrl.policy import Policy
+
+from .dynamics import G as _G
 
 __all__ = ["EnergySwingUp", "create_swingup_iosystem", "PLAN_CANDIDATES"]
 
-_G = 9.81
 
 PLAN_CANDIDATES = ((0.3, 2.8), (0.2, 2.8), (0.5, 2.8), (0.35, 2.8), (0.0, 0.0))
 """Reversal settings ``(reverse_rate, reverse_angle)`` tried by ``plan=True``:
@@ -353,7 +355,7 @@ def create_swingup_iosystem(u_max=50.0, dt=0.05, scheduling="input", params=None
     if bad:
         raise FerlArgument(f"create_swingup_iosystem() got unknown keyword(s) {bad}; "
                            f"accepted: {sorted(allowed)}")
-    from ..controller import create_controller_iosystem, static_states
+    from ferl_ctrl.controller import create_controller_iosystem, static_states
 
     static_states(states, "swing-up")
     choice(scheduling, "scheduling", ("input", "fixed"))

@@ -1,0 +1,44 @@
+"""The paper's inverted pendulum, in one place.
+
+* :mod:`~ferl_ctrl.models.pendulum.dynamics`: the model (:func:`plant`, its
+  parameter box, the swing-up task and the RLS regression of the adaptive loop);
+* :mod:`~ferl_ctrl.models.pendulum.swingup`: the model-based baseline, the
+  energy swing-up oracle (:class:`~ferl_ctrl.EnergySwingUp`,
+  :func:`~ferl_ctrl.create_swingup_iosystem`).
+
+Every public name of the two is importable from here.
+
+Examples
+--------
+>>> from ferl_ctrl.models import pendulum
+>>> plant = pendulum.plant(u_max=50.0)
+>>> plant.state_names, plant.input_names, plant.param_names
+(('theta', 'omega'), ('u',), ('l', 'm'))
+>>> plant.linearize([0.0, 0.0], [0.0], {"l": 9.81, "m": 1.0}).A
+array([[0., 1.],
+       [1., 0.]])
+"""
+
+from .dynamics import (
+    DT,
+    NOMINAL,
+    RLS_DEAD_ZONE,
+    U_MAX_SIM,
+    U_MAX_TRAIN,
+    G,
+    default_space,
+    params_to_rls,
+    plant,
+    rls_angle_regression,
+    rls_regression,
+    rls_to_params,
+    swingup_task,
+    wrap,
+)
+from .swingup import PLAN_CANDIDATES, EnergySwingUp, create_swingup_iosystem
+
+__all__ = [
+    "G", "NOMINAL", "U_MAX_SIM", "U_MAX_TRAIN", "DT", "default_space", "plant", "swingup_task",
+    "wrap", "params_to_rls", "rls_regression", "rls_to_params", "rls_angle_regression",
+    "RLS_DEAD_ZONE", "EnergySwingUp", "create_swingup_iosystem", "PLAN_CANDIDATES",
+]
