@@ -12,16 +12,18 @@ fails, and spends a budget of environment steps where it helps:
 3. take the cell (largest membership) holding most failures.  If that cell's
    own policy alone fails on more than ``retrain_threshold`` of the cell's
    validation plants, the *policy* is the problem: train ``seeds`` new agents
-   at that centre with cell validation and keep the best of the new ones and
-   the old one, scored on the same cell plants.  Otherwise -- or when a
-   retraining of that cell already failed to improve it -- the *partition* is:
-   add a centre at the medoid of the failing plants (normalised axes) and
-   train its policy;
-4. memberships follow from the centres (the trained centres stay fixed), so
-   only the new policy is trained; repeat.
+   at that centre with cell validation (the best of them by its cell score
+   is the candidate).  Otherwise the *partition* is: add a centre at the
+   medoid of the failing plants (normalised axes) and train its policy;
+   memberships follow from the centres (the trained centres stay fixed), so
+   only the new policy is trained;
+4. keep the move only if the fused ensemble then fails on fewer validation
+   plants (``accept="improve"``): a policy that is better on its own cell can
+   still fuse worse with its neighbours.  A move kept back is not tried again
+   for that cell; the other move, then the next cell by failures, are; repeat.
 
 The history records, per round, K, the validation failure share, the
-cumulative environment steps and the action taken.
+cumulative environment steps, the move tried, its failure and whether it was kept.
 
 Examples
 --------
@@ -77,6 +79,33 @@ def _medoid(z):
     return int(np.argmin(d.sum(1)))
 
 
+def _next_move(task, policies, plants, cells, fail, action, retrain_threshold, tried):
+    """(cell, "retrain" | "add") to try next, or (None, None) when every failing cell is spent.
+
+    Cells are taken by decreasing number of validation failures; a cell's move
+    is the requested ``action``, or for ``"auto"`` a retraining when its own
+    policy fails more than ``retrain_threshold`` of the cell, else an added
+    centre; a move that was kept back before is not tried again (the other
+    one is, under ``"auto"``).
+    """
+    counts = np.bincount(cells[fail], minlength=len(policies))
+    for cell in np.argsort(-counts, kind="stable"):
+        cell = int(cell)
+        if counts[cell] == 0:
+            break
+        if action != "auto":
+            if cell not in tried[action]:
+                return cell, action
+            continue
+        own_fail, _ = validation_failures(task, policies[cell], plants[cells == cell])
+        order = (("retrain", "add") if own_fail.mean() > retrain_threshold
+                 else ("add", "retrain"))
+        for move in order:
+            if cell not in tried[move]:
+                return cell, move
+    return None, None
+
+
 def _better(new, old):
     """Lexicographic (success fraction, mean return) comparison."""
     return (new[0], new[1]) > (old[0], old[1])
@@ -85,7 +114,8 @@ def _better(new, old):
 def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validation=1000,
                     seed=None, config=None, seeds=2, fusion="fcm", agreement_tol=None,
                     action="auto", retrain_threshold=0.05, cell_validation=16,
-                    max_rounds=20, executor="serial", progress=False, **kwargs):
+                    max_rounds=20, executor="serial", accept="improve", progress=False,
+                    **kwargs):
     """Add or retrain local policies where the ensemble fails, down to ``target``.
 
     Parameters
@@ -123,6 +153,11 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     max_rounds : int, optional
     executor : str, optional
         Of :func:`train_policies`.
+    accept : {"improve", "always"}, optional
+        ``"improve"``: a new or retrained policy is kept only when the fused
+        ensemble then fails on fewer validation plants (a better local policy
+        can still make the fusion worse with its neighbours); a move kept back
+        is not tried again for that cell.  ``"always"``: keep every move.
     progress : bool, optional
 
     Returns
@@ -130,8 +165,11 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     bank : PolicyBank
     partition : FuzzyPartition
     history : list of dict
-        Per round: ``round, n_clusters, failure, env_steps, wall_time, action,
-        cell, center`` (the last row's action says why it stopped).
+        Per round: ``round, n_clusters, failure, env_steps, wall_time`` of the
+        ensemble so far, then the move tried, ``action, cell, center``, the
+        fused validation failure with it, ``candidate_failure``, and whether it
+        was ``kept`` (``"new"``) or not (``"old"``); the last row's action says
+        why it stopped.
     """
     from .ensemble import FuzzyEnsemble
     from .fuzzy import FuzzyPartition
@@ -156,6 +194,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     if target >= 1:
         raise FerlValueError(f"target is a failure share in [0, 1), got {target!r}")
     action = choice(action, "action", ACTIONS)
+    accept = choice(accept, "accept", ("improve", "always"))
     seeds = positive_int(seeds, "seeds")
     n_validation = positive_int(n_validation, "n_validation")
     max_rounds = positive_int(max_rounds, "max_rounds", minimum=0)
@@ -172,11 +211,14 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     spent = 0
     history = []
     policies = list(bank)
-    stale = set()                       # cells whose retraining did not improve them
+    tried = {"retrain": set(), "add": set()}   # (cell, action) kept back: not tried again
+
+    def fused_failures(pols, part):
+        ens = FuzzyEnsemble(PolicyBank(pols), part, fusion=fusion, agreement_tol=agreement_tol)
+        return validation_failures(task, ens, plants)[0]
+
+    fail = fused_failures(policies, partition)
     for rnd in range(max_rounds + 1):
-        ens = FuzzyEnsemble(PolicyBank(policies), partition, fusion=fusion,
-                            agreement_tol=agreement_tol)
-        fail, _ = validation_failures(task, ens, plants)
         row = {"round": rnd, "n_clusters": partition.n_clusters, "failure": float(fail.mean()),
                "env_steps": int(spent), "wall_time": time.perf_counter() - t0}
         history.append(row)
@@ -193,11 +235,12 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
             row["action"] = "max_rounds"
             break
         cells = partition.nearest(plants)
-        worst = int(np.bincount(cells[fail], minlength=partition.n_clusters).argmax())
+        worst, todo = _next_move(task, policies, plants, cells, fail, action,
+                                 retrain_threshold, tried)
+        if worst is None:
+            row["action"] = "nothing left to try"
+            break
         in_cell = cells == worst
-        own_fail, _ = validation_failures(task, policies[worst], plants[in_cell])
-        todo = action if action != "auto" else \
-            ("retrain" if own_fail.mean() > retrain_threshold and worst not in stale else "add")
         # new agents: seeded by the trial (config.seed) and the round, so that the
         # refinements of independent trials never share an agent's seed
         cfg = DDPGConfig(**{**config.to_dict(),
@@ -206,29 +249,30 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
         if todo == "add":
             bad = plants[fail & in_cell]
             centre = bad[_medoid(space.normalize(bad))]
-            centers = np.vstack([partition.centers, centre])
-            new_part = partition.with_centers(centers)
-            new_bank, rep = train_policies(task, new_part, subset=[new_part.n_clusters - 1],
+            cand_part = partition.with_centers(np.vstack([partition.centers, centre]))
+            new_bank, rep = train_policies(task, cand_part, subset=[cand_part.n_clusters - 1],
                                            config=cfg, seeds_per_center=seeds,
                                            executor=executor, validation=cell_validation,
                                            space=space, progress=progress, retries=0)
-            partition, policies = new_part, policies + [new_bank[0]]
+            cand = policies + [new_bank[0]]
             row.update(action="add", cell=worst, center=centre.tolist())
         else:
             new_bank, rep = train_policies(task, partition, subset=[worst], config=cfg,
                                            seeds_per_center=seeds, executor=executor,
                                            validation=cell_validation, space=space,
                                            progress=progress, retries=0)
-            cell_plants = plants[in_cell]
-            new_fail, _ = validation_failures(task, new_bank[0], cell_plants)
-            kept = "old"
-            if (1 - new_fail.mean()) > (1 - own_fail.mean()):
-                policies[worst] = new_bank[0]
-                kept = "new"
-            else:
-                stale.add(worst)
+            cand_part, cand = partition, list(policies)
+            cand[worst] = new_bank[0]
             row.update(action="retrain", cell=worst,
-                       center=partition.centers[worst].tolist(), kept=kept)
+                       center=partition.centers[worst].tolist())
         spent += int(rep.env_steps.sum())
+        cand_fail = fused_failures(cand, cand_part)
+        row["candidate_failure"] = float(cand_fail.mean())
+        if accept == "always" or cand_fail.mean() < fail.mean():
+            partition, policies, fail = cand_part, cand, cand_fail
+            row["kept"] = "new"
+        else:
+            tried[todo].add(worst)
+            row["kept"] = "old"
     return PolicyBank(policies), partition, history
 

@@ -49,7 +49,7 @@ def test_adds_a_centre_in_the_failure_region(task, part):
     assert 0.2 < fail0.mean() < 0.8
     new_bank, new_part, hist = fc.refine_ensemble(
         task, part, bank, target=0.0, budget=TINY.total_steps, n_validation=300, seed=5,
-        config=TINY, seeds=1, action="add")
+        config=TINY, seeds=1, action="add", accept="always")
     assert [h["n_clusters"] for h in hist] == [2, 3]
     assert hist[0]["action"] == "add" and hist[0]["cell"] == 1
     assert hist[1]["action"] == "budget spent" and hist[1]["env_steps"] == TINY.total_steps
@@ -68,7 +68,7 @@ def test_auto_retrains_a_policy_that_fails_its_own_cell(task, part):
     bank = fc.PolicyBank([GOOD, ZERO])
     _, new_part, hist = fc.refine_ensemble(task, part, bank, target=0.0,
                                            budget=TINY.total_steps, n_validation=200,
-                                           config=TINY, seeds=1)
+                                           config=TINY, seeds=1, accept="always")
     assert hist[0]["action"] == "retrain" and hist[0]["cell"] == 1
     assert hist[0]["kept"] in ("old", "new") and new_part.n_clusters == 2
 
@@ -94,4 +94,54 @@ def test_auto_adds_a_centre_after_a_retraining_that_did_not_help(task, part):
                                            budget=2 * TINY.total_steps, n_validation=200,
                                            config=TINY, seeds=1)
     assert hist[0]["action"] == "retrain" and hist[0]["kept"] == "old"   # 60 steps: useless
-    assert hist[1]["action"] == "add" and hist[1]["cell"] == 1 and new_part.n_clusters == 3
+    assert hist[1]["action"] == "add" and hist[1]["cell"] == 1
+    assert new_part.n_clusters == (3 if hist[1]["kept"] == "new" else 2)
+
+
+class _StandInTrainer:
+    """train_policies stand-in: hands out the given policies in turn, 60 env steps each."""
+
+    def __init__(self, *policies):
+        self.policies, self.calls = list(policies), []
+
+    def __call__(self, task, centers, subset=None, **kw):
+        import types
+
+        self.calls.append(list(subset))
+        return (fc.PolicyBank([self.policies.pop(0)]),
+                types.SimpleNamespace(env_steps=np.array([[TINY.total_steps]])))
+
+
+def test_a_move_that_makes_the_fusion_worse_is_kept_back(task, part, monkeypatch):
+    """accept="improve": the useless candidate is refused, the good one kept; never worse."""
+    from ferl_ctrl.rl import train as train_mod
+
+    trainer = _StandInTrainer(ZERO, ZERO, GOOD)
+    monkeypatch.setattr(train_mod, "train_policies", trainer)
+    bank = fc.PolicyBank([GOOD, ZERO])
+    new_bank, new_part, hist = fc.refine_ensemble(
+        task, part, bank, target=0.0, budget=3 * TINY.total_steps, n_validation=200,
+        config=TINY, seeds=1)
+    moves = [(h["action"], h["cell"], h["kept"]) for h in hist[:-1]]
+    # retrain cell 1 (ZERO again: no better) -> add a centre in cell 1 (ZERO: no better)
+    # -> cell 1 has no move left; cell 0 (GOOD fails nowhere... or a few plants) is next
+    assert moves[0] == ("retrain", 1, "old") and moves[1] == ("add", 1, "old")
+    assert all(h["candidate_failure"] >= h["failure"] for h in hist[:2])
+    failures = [h["failure"] for h in hist]
+    assert all(b <= a for a, b in zip(failures, failures[1:]))       # never worse
+    kept = [h for h in hist[:-1] if h["kept"] == "new"]
+    assert all(h["candidate_failure"] < h["failure"] for h in kept)
+    assert new_part.n_clusters == 2 + sum(h["action"] == "add" for h in kept)
+    assert len(new_bank) == new_part.n_clusters
+
+
+def test_retraining_with_a_good_policy_is_kept(task, part, monkeypatch):
+    from ferl_ctrl.rl import train as train_mod
+
+    monkeypatch.setattr(train_mod, "train_policies", _StandInTrainer(GOOD))
+    new_bank, new_part, hist = fc.refine_ensemble(
+        task, part, fc.PolicyBank([GOOD, ZERO]), target=0.0, budget=TINY.total_steps,
+        n_validation=200, config=TINY, seeds=1)
+    assert (hist[0]["action"], hist[0]["cell"], hist[0]["kept"]) == ("retrain", 1, "new")
+    assert hist[1]["failure"] == hist[0]["candidate_failure"] == 0.0
+    assert hist[1]["action"] == "target reached" and new_bank[1] is GOOD
