@@ -65,6 +65,9 @@ class PretrainConfig:
     """Refine (:func:`ferl_ctrl.refine_ensemble`) until the validation failure is <= this."""
     refine_budget: int = None
     """Environment steps the refinement may spend (default: 4 new agents' budgets)."""
+    refine_action: str = "auto"
+    """Moves of the refinement: "auto" (retrain a cell whose own policy fails > 5 % of it,
+    else add a centre), "add" or "retrain" (see :func:`ferl_ctrl.refine_ensemble`)."""
     refine_validation: int = 1000
     """Random validation plants of the refinement (never the test grid)."""
     features: str = None
@@ -88,6 +91,9 @@ class PretrainConfig:
         self.u_max = positive(self.u_max, "u_max")
         self.updates_per_step = positive_int(self.updates_per_step, "updates_per_step")
         self.refine_validation = positive_int(self.refine_validation, "refine_validation")
+        if self.refine_action not in ("auto", "add", "retrain"):
+            raise FerlValueError(f"refine_action must be 'auto', 'add' or 'retrain', got "
+                                 f"{self.refine_action!r}")
         if self.refine_budget is not None:
             self.refine_budget = positive_int(self.refine_budget, "refine_budget", minimum=0)
         from ..rl.train import normalize_train_on
@@ -173,7 +179,8 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
         bank, part, history = refine_ensemble(
             task, part, bank, target=cfg.target_failure, budget=budget,
             n_validation=cfg.refine_validation, config=_ddpg_config(cfg),
-            cell_validation=cfg.validation, executor=executor, progress=progress)
+            cell_validation=cfg.validation, action=cfg.refine_action, executor=executor,
+            progress=progress)
         extra = {"refinement": history,
                  "env_steps_total": int(np.asarray(report.env_steps).sum())
                  + int(history[-1]["env_steps"])}
@@ -227,13 +234,15 @@ def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progre
     bank, part, history = refine_ensemble(
         task, pre.partition, pre.bank, target=target, budget=budget,
         n_validation=cfg.refine_validation, config=_ddpg_config(cfg),
-        cell_validation=cfg.validation, executor=executor, progress=progress)
+        cell_validation=cfg.validation, action=cfg.refine_action, executor=executor,
+        progress=progress)
     manifest = dict(pre.manifest)
     manifest.update(
         name=f"pendulum-c{part.n_clusters}", refined_from=pre.name,
         centers=np.asarray(part.centers).tolist(), refinement=history,
         refine_config={"target_failure": target, "budget": budget,
                        "n_validation": cfg.refine_validation, "validation": cfg.validation,
+                       "action": cfg.refine_action,
                        "seed": cfg.seed, "total_steps": cfg.total_steps},
         refine_wall_time_s=time.perf_counter() - t0,
         env_steps_total=int(pre.manifest.get("env_steps_total", 0))
@@ -350,6 +359,10 @@ def main(argv=None):
                          "0.5%% or 0.005")
     ap.add_argument("--refine-budget", type=int, default=None,
                     help="environment steps the refinement may spend (default 4 x --steps)")
+    ap.add_argument("--refine-action", default=d.refine_action,
+                    choices=["auto", "add", "retrain"],
+                    help="moves of the refinement: add centres, retrain cells, or auto "
+                         "(default %(default)s)")
     ap.add_argument("--from", dest="source", default=None, metavar="BANK",
                     help="refine this saved bank (folder or shipped name) instead of training "
                          "one; needs --target-failure")
@@ -367,7 +380,8 @@ def main(argv=None):
                          validation=args.validation, train_on=args.train_on,
                          patience=args.patience, retries=args.retries,
                          target_failure=args.target_failure,
-                         refine_budget=args.refine_budget, features=args.features)
+                         refine_budget=args.refine_budget, refine_action=args.refine_action,
+                         features=args.features)
     if args.source is not None:
         if args.dr or args.target_failure is None:
             ap.error("--from refines a bank: give --target-failure, and not --dr")

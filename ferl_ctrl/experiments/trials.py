@@ -98,6 +98,8 @@ class TrialsConfig:
     """Refine each bank until its validation failure is at most this (None: no refinement)."""
     refine_budget: int = None
     """Environment steps a refinement may spend (None: 4 agents' budgets)."""
+    refine_action: str = "auto"
+    """Moves of each refinement: "auto", "add" or "retrain" (:func:`ferl_ctrl.refine_ensemble`)."""
     refine_from: str = None
     """Folder of trained banks ``pendulum-c{K}-s{seed}``: refine them (to target_failure,
     default 0.5 %) instead of training new ones; the trial banks may then hold more than K."""
@@ -290,6 +292,7 @@ def _pretrain_config(cfg, kind, seed):
     return PretrainConfig(n_clusters=cfg.n_clusters, total_steps=cfg.total_steps,
                           validation=cfg.validation, train_on=cfg.train_on,
                           target_failure=cfg.target_failure, refine_budget=cfg.refine_budget,
+                          refine_action=cfg.refine_action,
                           retries=cfg.retries, **common)
 
 
@@ -786,6 +789,9 @@ def main(argv=None):
                          "--target-failure, default 0.5%%) instead of training new ones")
     ap.add_argument("--refine-budget", type=int, default=None,
                     help="environment steps each refinement may spend (default 4 x --steps)")
+    ap.add_argument("--refine-action", default=d.refine_action,
+                    choices=["auto", "add", "retrain"],
+                    help="moves of each refinement (default %(default)s)")
     ap.add_argument("--executor", default=d.executor, choices=["serial", "processes", "ray"],
                     help="where the agents of a bank train (default %(default)s)")
     ap.add_argument("--grid", type=int, default=d.grid,
@@ -810,6 +816,7 @@ def main(argv=None):
                            total_steps=args.steps, train_on=args.train_on,
                            validation=args.validation, target_failure=args.target_failure,
                            refine_from=args.refine_from, refine_budget=args.refine_budget,
+                           refine_action=args.refine_action,
                            retries=args.retries, executor=args.executor, grid=args.grid,
                            heldout=args.heldout,
                            heldout_seed=args.heldout_seed, evaluate_only=args.evaluate_only,
