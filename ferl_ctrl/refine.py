@@ -9,18 +9,16 @@ fails, and spends a budget of environment steps where it helps:
    paper's test grid);
 2. stop when the failure share is ``<= target`` or the budget cannot pay for
    another round;
-3. take the cell (largest membership) holding most failures.  If that cell's
-   own policy alone fails on more than ``retrain_threshold`` of the cell's
-   validation plants, the *policy* is the problem: train ``seeds`` new agents
-   at that centre with cell validation (the best of them by its cell score
-   is the candidate).  Otherwise the *partition* is: add a centre at the
-   medoid of the failing plants (normalised axes) and train its policy;
-   memberships follow from the centres (the trained centres stay fixed), so
-   only the new policy is trained;
+3. take the cell (largest membership) holding most failures and try a move
+   there: *focus* (retrain its policy on the failing plants: they join its
+   validation plants and a quarter of its training episodes), *retrain* (fresh
+   seeds at the centre) or *add* (a centre at the medoid of the failing plants,
+   normalised axes, with its own policy; the trained centres stay fixed, so
+   only the new policy is trained);
 4. keep the move only if the fused ensemble then fails on fewer validation
    plants (``accept="improve"``): a policy that is better on its own cell can
    still fuse worse with its neighbours.  A move kept back is not tried again
-   for that cell; the other move, then the next cell by failures, are; repeat.
+   for that cell; the other moves, then the next cell by failures, are; repeat.
 
 The history records, per round, K, the validation failure share, the
 cumulative environment steps, the move tried, its failure and whether it was kept.
@@ -51,7 +49,7 @@ from .exceptions import FerlArgument, FerlValueError
 
 __all__ = ["refine_ensemble", "validation_failures"]
 
-ACTIONS = ("add", "retrain", "auto")
+ACTIONS = ("add", "retrain", "focus", "auto")
 
 
 def validation_failures(task, controller, plants):
@@ -98,8 +96,8 @@ def _next_move(task, policies, plants, cells, fail, action, retrain_threshold, t
                 return cell, action
             continue
         own_fail, _ = validation_failures(task, policies[cell], plants[cells == cell])
-        order = (("retrain", "add") if own_fail.mean() > retrain_threshold
-                 else ("add", "retrain"))
+        order = (("focus", "retrain", "add") if own_fail.mean() > retrain_threshold
+                 else ("focus", "add", "retrain"))
         for move in order:
             if cell not in tried[move]:
                 return cell, move
@@ -142,10 +140,14 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
         Agents trained per new or retrained centre (the best is kept).
     fusion, agreement_tol : optional
         Of the :class:`FuzzyEnsemble` being refined.
-    action : {"auto", "add", "retrain"}, optional
-        ``"auto"``: retrain the worst cell's policy when it alone fails on
-        more than ``retrain_threshold`` of its cell (and no earlier retraining
-        of that cell was kept back), else add a centre.
+    action : {"auto", "focus", "add", "retrain"}, optional
+        ``"focus"``: retrain the worst cell's policy on the plants where the
+        ensemble fails (they join its validation plants and a quarter of its
+        episodes, the rest drawn from its cell); ``"retrain"``: retrain it at
+        its centre with fresh seeds; ``"add"``: add a centre at the medoid of
+        the failures.  ``"auto"``: per cell, focus first, then retrain when the
+        cell's own policy fails on more than ``retrain_threshold`` of it, else
+        add, skipping moves that were kept back.
     retrain_threshold : float, optional
     cell_validation : int, optional
         Cell plants each new agent is validated on (see
@@ -211,7 +213,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     spent = 0
     history = []
     policies = list(bank)
-    tried = {"retrain": set(), "add": set()}   # (cell, action) kept back: not tried again
+    tried = {"retrain": set(), "add": set(), "focus": set()}   # kept back: not tried again
 
     def fused_failures(pols, part):
         ens = FuzzyEnsemble(PolicyBank(pols), part, fusion=fusion, agreement_tol=agreement_tol)
@@ -256,6 +258,18 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
                                            space=space, progress=progress, retries=0)
             cand = policies + [new_bank[0]]
             row.update(action="add", cell=worst, center=centre.tolist())
+        elif todo == "focus":
+            # retrain the cell on the plants where the ensemble fails: they join its
+            # validation plants and a quarter of its episodes
+            new_bank, rep = train_policies(task, partition, subset=[worst], config=cfg,
+                                           seeds_per_center=seeds, executor=executor,
+                                           validation=cell_validation, space=space,
+                                           progress=progress, retries=0, train_on="cell",
+                                           hard_plants=plants[fail & in_cell])
+            cand_part, cand = partition, list(policies)
+            cand[worst] = new_bank[0]
+            row.update(action="focus", cell=worst, center=partition.centers[worst].tolist(),
+                       hard_plants=int((fail & in_cell).sum()))
         else:
             new_bank, rep = train_policies(task, partition, subset=[worst], config=cfg,
                                            seeds_per_center=seeds, executor=executor,

@@ -68,7 +68,8 @@ def test_auto_retrains_a_policy_that_fails_its_own_cell(task, part):
     bank = fc.PolicyBank([GOOD, ZERO])
     _, new_part, hist = fc.refine_ensemble(task, part, bank, target=0.0,
                                            budget=TINY.total_steps, n_validation=200,
-                                           config=TINY, seeds=1, accept="always")
+                                           config=TINY, seeds=1, accept="always",
+                                           action="retrain")
     assert hist[0]["action"] == "retrain" and hist[0]["cell"] == 1
     assert hist[0]["kept"] in ("old", "new") and new_part.n_clusters == 2
 
@@ -87,15 +88,16 @@ def test_bad_arguments(task, part):
         fc.refine_ensemble(task, part, bank, rounds=3)
 
 
-def test_auto_adds_a_centre_after_a_retraining_that_did_not_help(task, part):
-    """Two rounds: the useless cell is retrained once; when that is kept back, a centre is added."""
+def test_auto_moves_on_after_moves_that_did_not_help(task, part):
+    """auto on a useless cell: focus, then retrain (it fails its own cell), then add."""
     bank = fc.PolicyBank([GOOD, ZERO])
     _, new_part, hist = fc.refine_ensemble(task, part, bank, target=0.0,
-                                           budget=2 * TINY.total_steps, n_validation=200,
+                                           budget=3 * TINY.total_steps, n_validation=200,
                                            config=TINY, seeds=1)
-    assert hist[0]["action"] == "retrain" and hist[0]["kept"] == "old"   # 60 steps: useless
-    assert hist[1]["action"] == "add" and hist[1]["cell"] == 1
-    assert new_part.n_clusters == (3 if hist[1]["kept"] == "new" else 2)
+    assert [(h["action"], h["cell"], h["kept"]) for h in hist[:2]] == \
+        [("focus", 1, "old"), ("retrain", 1, "old")]                  # 60 steps: useless
+    assert hist[2]["action"] == "add" and hist[2]["cell"] == 1
+    assert new_part.n_clusters == (3 if hist[2]["kept"] == "new" else 2)
 
 
 class _StandInTrainer:
@@ -107,13 +109,13 @@ class _StandInTrainer:
     def __call__(self, task, centers, subset=None, **kw):
         import types
 
-        self.calls.append(list(subset))
+        self.calls.append((list(subset), kw))
         return (fc.PolicyBank([self.policies.pop(0)]),
                 types.SimpleNamespace(env_steps=np.array([[TINY.total_steps]])))
 
 
 def test_a_move_that_makes_the_fusion_worse_is_kept_back(task, part, monkeypatch):
-    """accept="improve": the useless candidate is refused, the good one kept; never worse."""
+    """accept="improve": useless candidates are refused, moves go on; never worse."""
     from ferl_ctrl.rl import train as train_mod
 
     trainer = _StandInTrainer(ZERO, ZERO, GOOD)
@@ -123,9 +125,14 @@ def test_a_move_that_makes_the_fusion_worse_is_kept_back(task, part, monkeypatch
         task, part, bank, target=0.0, budget=3 * TINY.total_steps, n_validation=200,
         config=TINY, seeds=1)
     moves = [(h["action"], h["cell"], h["kept"]) for h in hist[:-1]]
-    # retrain cell 1 (ZERO again: no better) -> add a centre in cell 1 (ZERO: no better)
-    # -> cell 1 has no move left; cell 0 (GOOD fails nowhere... or a few plants) is next
-    assert moves[0] == ("retrain", 1, "old") and moves[1] == ("add", 1, "old")
+    assert moves[:2] == [("focus", 1, "old"), ("retrain", 1, "old")]
+    assert moves[2][:2] == ("add", 1)
+    # focus retrains cell 1 on the validation plants the ensemble fails there
+    (sub, kw) = trainer.calls[0]
+    assert sub == [1] and kw["train_on"] == "cell" and len(kw["hard_plants"]) == \
+        hist[0]["hard_plants"] > 0
+    assert np.all(part.nearest(kw["hard_plants"]) == 1)
+    assert "hard_plants" not in trainer.calls[1][1]
     assert all(h["candidate_failure"] >= h["failure"] for h in hist[:2])
     failures = [h["failure"] for h in hist]
     assert all(b <= a for a, b in zip(failures, failures[1:]))       # never worse
@@ -141,7 +148,7 @@ def test_retraining_with_a_good_policy_is_kept(task, part, monkeypatch):
     monkeypatch.setattr(train_mod, "train_policies", _StandInTrainer(GOOD))
     new_bank, new_part, hist = fc.refine_ensemble(
         task, part, fc.PolicyBank([GOOD, ZERO]), target=0.0, budget=TINY.total_steps,
-        n_validation=200, config=TINY, seeds=1)
+        n_validation=200, config=TINY, seeds=1, action="retrain")
     assert (hist[0]["action"], hist[0]["cell"], hist[0]["kept"]) == ("retrain", 1, "new")
     assert hist[1]["failure"] == hist[0]["candidate_failure"] == 0.0
     assert hist[1]["action"] == "target reached" and new_bank[1] is GOOD

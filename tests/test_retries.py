@@ -85,7 +85,7 @@ def test_merge_keeps_the_better_agent_by_fraction_then_return():
     # retried centres 1 and 2: centre 1's new agent passes more plants (kept) though its
     # return is worse; centre 2's passes fewer (the old agent stays)
     new = _report([[1, 1, 0], [1, 0, 0]], [-9.0, -0.5], [4, 5])
-    bank, rep = _merge_retry(_bank("abc"), old, _bank("de"), new, np.array([1, 2]))
+    bank, rep = _merge_retry(_bank("abc"), old, _bank("de"), new, np.array([1, 2]), CFG)
     assert [p.metadata["tag"] for p in bank] == ["a", "d", "c"]
     assert rep.chosen.tolist() == [0, 1, 0]
     assert rep.seeds.tolist() == [[1, -1], [2, 4], [3, 5]]
@@ -93,5 +93,18 @@ def test_merge_keeps_the_better_agent_by_fraction_then_return():
     assert not rep.plant_success[0, 1].any() and np.isnan(rep.best_return[0, 1])
     # a tie on the fraction goes to the better return
     tie = _report([[1, 0, 0]], [-0.1], [6])
-    bank2, rep2 = _merge_retry(_bank("abc"), old, _bank("f"), tie, np.array([1]))
+    bank2, rep2 = _merge_retry(_bank("abc"), old, _bank("f"), tie, np.array([1]), CFG)
     assert [p.metadata["tag"] for p in bank2] == ["a", "f", "c"] and rep2.chosen[1] == 1
+
+
+def test_merge_breaks_a_success_tie_by_the_share_held_precisely():
+    """Same success share: the agent holding more plants within hold_tol wins over the return."""
+    old = _report([[1, 1, 1]], [-1.0], [1])
+    old.plant_offset[:] = [[[0.02, 0.08, 0.09]]]            # one plant within 0.05 rad
+    new = _report([[1, 1, 1]], [-3.0], [2])
+    new.plant_offset[:] = [[[0.02, 0.03, 0.04]]]            # all three, worse return
+    bank, rep = _merge_retry(_bank("a"), old, _bank("b"), new, np.array([0]), CFG)
+    assert CFG.hold_tol == 0.05 and rep.chosen.tolist() == [1]
+    off = DDPGConfig(**{**CFG.to_dict(), "hold_tol": None})
+    bank, rep = _merge_retry(_bank("a"), old, _bank("b"), new, np.array([0]), off)
+    assert rep.chosen.tolist() == [0]                       # no hold key: the return decides

@@ -112,3 +112,17 @@ def test_old_spellings_still_work():
                                       train_on="centre", validation=0, retries=0,
                                       progress=False)
     assert rep.train_on == "center" and rep.env_steps.shape == (1, 2)
+
+
+def test_hard_plants_join_the_evaluation_plants_and_the_pool():
+    task = pendulum.swingup_task(steps=20, success_time=0.5)
+    cfg = DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)
+    hard = np.array([[7.9, 2.4], [7.8, 2.3]])
+    _, rep = fc.train_policies(task, CENTERS, config=cfg, validation=3, retries=0,
+                               hard_plants=hard, progress=False)
+    assert rep.eval_params.shape == (2, 1 + 3 + 2, 2)
+    np.testing.assert_array_equal(rep.eval_params[:, -2:], np.broadcast_to(hard, (2, 2, 2)))
+    np.testing.assert_array_equal(rep.eval_params[:, 0], CENTERS)
+    with pytest.raises(fc.FerlDimension):
+        fc.train_policies(task, CENTERS, config=cfg, hard_plants=np.ones((2, 3)),
+                          progress=False)

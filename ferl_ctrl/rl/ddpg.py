@@ -53,7 +53,7 @@ from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from .envs import VecPlantEnv
 from .result import TrainResult
 
-__all__ = ["DDPGConfig", "LockstepDDPG", "train_ddpg"]
+__all__ = ["DDPGConfig", "LockstepDDPG", "train_ddpg", "snapshot_score"]
 
 
 @dataclass
@@ -116,6 +116,10 @@ class DDPGConfig:
     """Freeze an agent at its first greedy success on all its evaluation plants (the old rule)."""
     patience: int = 10
     """Stop an agent once its evaluation success has been 100 % this many evaluations in a row."""
+    hold_tol: float = 0.05
+    """Second key of the snapshot score: the share of evaluation plants held within this
+    angle over the success window (rad), after the success share and before the return, so
+    the kept policy holds the plant upright precisely (None: success share, then return)."""
     seed: int = 0
     """Base seed (train_policies derives each agent's seed from it)."""
     checkpoint_every: int = 10
@@ -133,6 +137,8 @@ class DDPGConfig:
             setattr(self, name, positive_int(getattr(self, name), name, minimum=0))
         for name in ("actor_lr", "critic_lr", "tau", "noise_dt"):
             setattr(self, name, positive(getattr(self, name), name))
+        if self.hold_tol is not None:
+            self.hold_tol = positive(self.hold_tol, "hold_tol")
         for name in ("noise_sigma", "noise_theta", "noise_decay", "pre_tanh_penalty",
                      "target_noise", "target_noise_clip", "gamma"):
             setattr(self, name, positive(getattr(self, name), name, strict=False))
@@ -165,6 +171,28 @@ class DDPGConfig:
     def to_dict(self):
         """The configuration as a JSON-ready dict."""
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+
+def snapshot_score(success_fraction, offsets, mean_return, hold_tol):
+    """The key snapshots and seeds are ranked by (larger is better), a tuple.
+
+    ``(success share, share held within hold_tol, mean return)``; without
+    ``hold_tol`` the middle key is left out.  ``offsets`` are the final offsets
+    on the evaluation plants (:meth:`ferl_ctrl.rl.Task.final_offset`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a = snapshot_score(1.0, np.array([0.02, 0.08]), -90.0, 0.05)
+    >>> b = snapshot_score(1.0, np.array([0.02, 0.03]), -95.0, 0.05)
+    >>> a < b                     # same success, b holds both plants within 0.05 rad
+    True
+    """
+    ret = float(mean_return) if np.isfinite(mean_return) else -np.inf
+    if hold_tol is None:
+        return (float(success_fraction), ret)
+    held = float(np.mean(np.asarray(offsets) <= hold_tol)) if np.size(offsets) else 0.0
+    return (float(success_fraction), held, ret)
 
 
 # ---------------------------------------------------------------- stacked networks
@@ -517,14 +545,15 @@ class LockstepDDPG:
         return {n: self.p[n][j].detach().numpy().copy() for n in self.actor_names}
 
     def _after_evaluation(self, returns, plant_ok, offset):
-        """Keep each agent's best snapshot (success fraction, then return); stop the settled."""
+        """Keep each agent's best snapshot (:func:`snapshot_score`); stop the settled."""
         cfg = self.cfg
         frac = plant_ok.mean(1)
         ok = frac == 1.0
         for j, k in enumerate(self.active):
             self.history[k].append((int(self.steps), float(returns[j]), float(frac[j])))
-            better = frac[j] > self.best_fraction[k] or \
-                (frac[j] == self.best_fraction[k] and returns[j] > self.best_return[k])
+            better = snapshot_score(frac[j], offset[j], returns[j], cfg.hold_tol) > \
+                snapshot_score(self.best_fraction[k], self.plant_offset[k],
+                               self.best_return[k], cfg.hold_tol)
             if ok[j] and not self.success[k]:
                 self.steps_to_success[k] = self.steps
             if better:

@@ -309,7 +309,7 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
                    executor="serial", checkpoint_dir=None, resume=True, progress=True,
                    n_workers=None, space=None, ray_address=None, validation=VALIDATION,
                    validation_seed=None, train_on="center", subset=None, retries=RETRIES,
-                   retry_below=1.0, **kwargs):
+                   retry_below=1.0, hard_plants=None, **kwargs):
     """Train one policy per centre and return them as a PolicyBank.
 
     Parameters
@@ -375,6 +375,12 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
     retry_below : float, optional
         Evaluation success fraction under which a centre is retrained (1.0:
         any failed validation plant).
+    hard_plants : array_like (n, d), optional
+        Plants every trained centre must also swing up: appended to each
+        centre's evaluation plants (so they count in its score) and, with
+        ``train_on="cell"``, a quarter of each agent's episode pool is drawn
+        from them.  How :func:`ferl_ctrl.refine_ensemble` retrains a cell on
+        the plants where the ensemble fails.
 
     Returns
     -------
@@ -397,7 +403,8 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
     config = config if config is not None else _default_config(algo)
     bank, report = _train_once(task, centers, algo, config, seeds_per_center, executor,
                                checkpoint_dir, resume, progress, n_workers, space,
-                               ray_address, validation, validation_seed, train_on, subset)
+                               ray_address, validation, validation_seed, train_on, subset,
+                               hard_plants=hard_plants)
     report.retries = np.zeros(len(report.chosen), dtype=int)
     if algo == "dr" or retries == 0:
         report.wall_time = time.perf_counter() - t0
@@ -418,15 +425,24 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
             task, centers, algo, cfg, seeds_per_center, executor,
             None if checkpoint_dir is None else os.path.join(checkpoint_dir, f"retry{r}"),
             resume, progress, n_workers, space, ray_address, validation,
-            validation_seed, train_on, sub, vseed_base=base)
-        bank, report = _merge_retry(bank, report, new_bank, new, weak)
+            validation_seed, train_on, sub, vseed_base=base, hard_plants=hard_plants)
+        bank, report = _merge_retry(bank, report, new_bank, new, weak, config)
         rounds[weak] += 1
     report.retries = rounds
     report.wall_time = time.perf_counter() - t0
     return bank, report
 
 
-def _merge_retry(bank, report, new_bank, new, weak):
+def _best_seed(plant_ok, plant_off, best_return, hold_tol):
+    """Index of the best of S agents (rows) by :func:`~ferl_ctrl.rl.ddpg.snapshot_score`."""
+    from .ddpg import snapshot_score
+
+    scores = [snapshot_score(ok.mean(), off, ret, hold_tol)
+              for ok, off, ret in zip(plant_ok, plant_off, best_return)]
+    return int(max(range(len(scores)), key=lambda i: (scores[i], i)))   # ties: the last
+
+
+def _merge_retry(bank, report, new_bank, new, weak, config):
     """Append the retried agents of centres ``weak`` as extra seeds; keep the best."""
     from ..policy import PolicyBank
 
@@ -454,9 +470,8 @@ def _merge_retry(bank, report, new_bank, new, weak):
     policies = list(bank.policies)
     for j, k in enumerate(weak):
         history[k][width:] = new.history[j]
-        frac = fields["plant_success"][k].mean(1)
-        ret = np.nan_to_num(fields["best_return"][k], nan=-np.inf)
-        c = int(np.lexsort((ret, frac))[-1])
+        c = _best_seed(fields["plant_success"][k], fields["plant_offset"][k],
+                       fields["best_return"][k], getattr(config, "hold_tol", None))
         if c >= width:
             policies[k] = new_bank[j]
         chosen[k] = c
@@ -466,7 +481,7 @@ def _merge_retry(bank, report, new_bank, new, weak):
 
 def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpoint_dir,
                 resume, progress, n_workers, space, ray_address, validation, validation_seed,
-                train_on, subset, vseed_base=None):
+                train_on, subset, vseed_base=None, hard_plants=None):
     """One training pass (see :func:`~ferl_ctrl.train_policies`; ``vseed_base``: the seed the
     validation plants derive from when ``config.seed`` is a retry's)."""
     from ..policy import PolicyBank
@@ -535,6 +550,14 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
             ev = np.concatenate([ev, cells], 1)
         if train_on == "cell":
             pool = sample_cells(part, POOL_SIZE, seed=pool_rng, space=space, cells=idx)
+        if hard_plants is not None:
+            hard, _ = as_param_array(hard_plants, plant.param_names, where="hard_plants")
+            hard = plant.param_array(hard)
+            ev = np.concatenate([ev, np.broadcast_to(hard, (len(idx),) + hard.shape)], 1)
+            if pool is not None:                 # a quarter of the pool: the hard plants
+                n_hard = POOL_SIZE // 4
+                pick = pool_rng.integers(0, len(hard), size=(len(idx), n_hard))
+                pool[:, :n_hard] = hard[pick]
         centers = centers[idx]
     K = centers.shape[0]
     seeds = np.array([[agent_seed(config.seed, k, s) for s in range(S)] for k in range(K)])
@@ -592,9 +615,9 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
     weights = [w for r in results for w in r.weights]
     history = [h for r in results for h in r.history]
     frac = plant_ok.mean(2)
-    # lexicographic: success fraction, then return (returns are finite and negative)
-    ret = np.nan_to_num(best_return, nan=-np.inf)
-    chosen = np.array([np.lexsort((ret[k], frac[k]))[-1] for k in range(K)])
+    hold_tol = getattr(config, "hold_tol", None)
+    chosen = np.array([_best_seed(plant_ok[k], plant_off[k], best_return[k], hold_tol)
+                       for k in range(K)])
     names = plant.param_names
     cfg_dict = config.to_dict()
     versions = _versions()
