@@ -27,3 +27,19 @@ def test_every_trial_of_the_summary_is_committed(name):
     have = sorted(os.listdir(os.path.join(ROOT, name, "trials")))
     seeds = summary["trials"]["ferl"]
     assert len(have) >= len(seeds) > 0
+
+
+def test_failure_anatomy_counts_the_trials_failures():
+    """anatomy.json (another command) finds exactly the held-out FERL failures of each trial."""
+    path = os.path.join(ROOT, "trials-c10-retry", "anatomy.json")
+    with open(path) as fh:
+        anatomy = json.load(fh)
+    assert anatomy["plants"] == "heldout" and len(anatomy["banks"]) == 5
+    for name, rec in anatomy["banks"].items():
+        seed = name.rsplit("-s", 1)[1]
+        with open(os.path.join(ROOT, "trials-c10-retry", "trials", f"c10-s{seed}.json")) as fh:
+            held = json.load(fh)["sets"]["heldout"]
+        s = rec["summary"]
+        assert s["n_plants"] == held["n"]
+        assert s["n_failures"] == round(held["methods"]["ferl"]["failure"] * held["n"])
+        assert s["late"] + s["never_upright"] <= s["n_failures"] == len(rec["failures"])
