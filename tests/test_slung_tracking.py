@@ -261,3 +261,22 @@ def test_committed_ddpg_bank_reproduces_its_table():
     assert t3[2] < min(t3[0], t3[1])
     assert res.rows["ensemble"]["3d"][3] < min(res.rows["policy L=0.5"]["3d"][3],
                                                res.rows["policy L=1"]["3d"][3])
+
+
+def test_the_circle_is_a_harmonic_reference_with_its_closed_form():
+    """One reference type: the tracker's circle is a HarmonicReference; derivatives exact."""
+    from ferl_ctrl.models.slung_load import circle_reference
+    from ferl_ctrl.rl.tracking import HarmonicReference
+
+    r, T, c = 0.7, 12.0, np.array([0.2, -0.1, 1.5])
+    ref = circle_reference(radius=r, period=T, center=c)
+    assert isinstance(ref, HarmonicReference)
+    t, w = np.linspace(0.0, 30.0, 61), 2 * np.pi / T
+    s, co, z = np.sin(w * t), np.cos(w * t), np.zeros_like(t)
+    np.testing.assert_allclose(ref.position(t), c + r * np.stack([s, 1 - co, z], 1), atol=1e-14)
+    np.testing.assert_allclose(ref.velocity(t), r * w * np.stack([co, s, z], 1), atol=1e-14)
+    np.testing.assert_allclose(ref.acceleration(t), r * w**2 * np.stack([-s, co, z], 1),
+                               atol=1e-14)
+    np.testing.assert_allclose(ref.jerk(t), r * w**3 * np.stack([-co, -s, z], 1), atol=1e-14)
+    pos, vel, acc = ref(t)
+    np.testing.assert_array_equal(acc, ref.acceleration(t))

@@ -27,9 +27,10 @@ Examples
 >>> from ferl_ctrl.models import pendulum
 >>> part = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=pendulum.default_space())
 >>> rec = failure_anatomy(center_oracle_bank(part), part, [[6.2, 0.6], [7.9, 2.4]],
-...                       agreement_tol=None)
->>> rec["summary"]["n_plants"], rec["summary"]["n_failures"]
-(2, 0)
+...                       steps=240, agreement_tol=None)       # a 12 s horizon
+>>> s = rec["summary"]
+>>> s["n_failures"], s["late"], s["deadline_s"], rec["failures"][0]["first_upright_s"]
+(1, 1, 7.0, 11.8)
 """
 
 import argparse

@@ -122,6 +122,22 @@ class HarmonicReference:
         arg = np.multiply.outer(t, self.omega) + self.phase
         return np.asarray(self.amplitude) * np.asarray(self.omega) * np.cos(arg)
 
+    def acceleration(self, t):
+        """Reference acceleration at time(s) ``t``: (3,) or (T, 3)."""
+        t = np.asarray(t, dtype=float)
+        arg = np.multiply.outer(t, self.omega) + self.phase
+        return -np.asarray(self.amplitude) * np.square(self.omega) * np.sin(arg)
+
+    def jerk(self, t):
+        """Third derivative of the reference at time(s) ``t``: (3,) or (T, 3)."""
+        t = np.asarray(t, dtype=float)
+        arg = np.multiply.outer(t, self.omega) + self.phase
+        return -np.asarray(self.amplitude) * np.power(self.omega, 3) * np.cos(arg)
+
+    def __call__(self, t):
+        """``(position, velocity, acceleration)`` at time(s) ``t``."""
+        return self.position(t), self.velocity(t), self.acceleration(t)
+
     def initial_state(self, t0=0.0):
         """Generator state ``[r, v_r]`` (6,) at time ``t0``."""
         return np.concatenate([self.position(t0), self.velocity(t0)])

@@ -33,51 +33,6 @@ _STATES = ("x", "y", "z", "alpha", "beta", "vx", "vy", "vz", "alpha_dot", "beta_
 _DEFAULT_Q = (40.0, 40.0, 40.0, 1.0, 1.0, 4.0, 4.0, 4.0, 0.1, 0.1, 20.0, 20.0, 20.0)
 
 
-class _Circle:
-    """Horizontal circle ``c + r (sin wt, -cos wt ... )`` with analytic derivatives."""
-
-    def __init__(self, radius, period, center):
-        self.radius = positive(radius, "radius")
-        self.period = positive(period, "period")
-        self.center = finite_array(center, "center").reshape(-1)
-        if self.center.shape != (3,):
-            raise FerlDimension(f"center must have 3 entries, got {_show(center)}")
-        self.omega = 2 * np.pi / self.period
-
-    def _trig(self, t):
-        t = np.asarray(t, dtype=float)
-        w = self.omega
-        return t, w, np.sin(w * t), np.cos(w * t)
-
-    def position(self, t):
-        """Position (3,) or (T, 3)."""
-        t, w, s, c = self._trig(t)
-        z = np.zeros_like(s)
-        return self.center + self.radius * np.stack([s, 1.0 - c, z], axis=-1)
-
-    def velocity(self, t):
-        """Velocity (3,) or (T, 3)."""
-        t, w, s, c = self._trig(t)
-        return self.radius * w * np.stack([c, s, np.zeros_like(s)], axis=-1)
-
-    def acceleration(self, t):
-        """Acceleration (3,) or (T, 3)."""
-        t, w, s, c = self._trig(t)
-        return self.radius * w**2 * np.stack([-s, c, np.zeros_like(s)], axis=-1)
-
-    def jerk(self, t):
-        """Third derivative (3,) or (T, 3)."""
-        t, w, s, c = self._trig(t)
-        return self.radius * w**3 * np.stack([-c, -s, np.zeros_like(s)], axis=-1)
-
-    def __call__(self, t):
-        return self.position(t), self.velocity(t), self.acceleration(t)
-
-    def __repr__(self):
-        return (f"circle_reference(radius={self.radius:g}, period={self.period:g}, "
-                f"center={self.center.tolist()})")
-
-
 def circle_reference(radius=0.5, period=20.0, center=(0.0, 0.0, 1.0)):
     """A slow horizontal circle through ``center`` at t = 0.
 
@@ -96,8 +51,10 @@ def circle_reference(radius=0.5, period=20.0, center=(0.0, 0.0, 1.0)):
 
     Returns
     -------
-    object
-        With ``position(t)``, ``velocity(t)``, ``acceleration(t)``, ``jerk(t)``.
+    ferl_ctrl.rl.tracking.HarmonicReference
+        The circle as a special case of the harmonic reference (amplitudes
+        ``(r, r, 0)``, one frequency, a quarter period between x and y), with
+        ``position(t)``, ``velocity(t)``, ``acceleration(t)``, ``jerk(t)``.
 
     Examples
     --------
@@ -105,7 +62,15 @@ def circle_reference(radius=0.5, period=20.0, center=(0.0, 0.0, 1.0)):
     >>> ref.position([0.0, 5.0]).round(3).tolist()
     [[0.0, 0.0, 1.0], [0.5, 0.5, 1.0]]
     """
-    return _Circle(radius, period, center)
+    from ferl_ctrl.rl.tracking import HarmonicReference
+
+    r = positive(radius, "radius")
+    w = 2 * np.pi / positive(period, "period")
+    c = finite_array(center, "center").reshape(-1)
+    if c.shape != (3,):
+        raise FerlDimension(f"center must have 3 entries, got {_show(center)}")
+    return HarmonicReference(center=(c[0], c[1] + r, c[2]), amplitude=(r, r, 0.0),
+                             omega=(w, w, 0.0), phase=(0.0, -np.pi / 2, 0.0))
 
 
 def _derivs(ref, t, h=1e-3):
