@@ -25,6 +25,7 @@ from .estimator import (
     ChangeDetection,
     EstimatorInTheLoop,
     ModelEstimator,
+    RLSModel,
     create_rls_estimator,
 )
 from .exceptions import (
@@ -96,6 +97,7 @@ __all__ = [
     "ChangeDetection",
     "EstimatorInTheLoop",
     "ModelEstimator",
+    "RLSModel",
     "RLS",
     "create_rls_estimator",
     "FuzzyEnsemble",

@@ -75,7 +75,7 @@ array([ 2., -1.])
 """
 
 import numbers
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -93,25 +93,96 @@ from .rls import (
     _vector_option,
 )
 
-__all__ = ["ChangeDetection", "BatchRLS", "RLS", "ModelEstimator", "EstimatorInTheLoop",
-           "create_rls_estimator", "time_to_tolerance", "double_sum_step"]
+__all__ = ["ChangeDetection", "BatchRLS", "RLS", "RLSModel", "ModelEstimator",
+           "EstimatorInTheLoop", "create_rls_estimator", "time_to_tolerance",
+           "double_sum_step"]
 
 
 
 # ---------------------------------------------------------------------- model front end
+@dataclass(frozen=True)
+class RLSModel:
+    """What the adaptive observer needs from a plant model, as one explicit object.
+
+    A model module declares one (``ferl_ctrl.models.pendulum.RLS_MODEL``);
+    :class:`ModelEstimator` also accepts the module itself and reads these
+    hooks from it once (:meth:`from_module`).
+
+    Parameters
+    ----------
+    name : str
+        For messages.
+    params_to_rls : callable
+        ``params_to_rls(params) -> theta`` (N, n): physical parameters (a
+        dict of scalars or (N,) arrays) to the RLS vector.
+    rls_regression : callable
+        ``rls_regression(x_prev, x, u_prev, dt, u_max=None) -> (phi (N, n), y (N,))``.
+    rls_to_params : callable
+        ``rls_to_params(theta, bounds=None) -> {name: (N,)}`` (the inverse,
+        with clipping).
+    rls_angle_regression : callable, optional
+        The hook of ``regression="double"`` (see :class:`ModelEstimator`).
+    dead_zone : float or tuple, optional
+        Default dead zone of the regressor increment (0: none).
+    default_space : callable, optional
+        ``default_space() -> ParameterSpace``: the default guess (its centre)
+        and clip bounds.
+
+    Examples
+    --------
+    >>> from ferl_ctrl.models import pendulum
+    >>> pendulum.RLS_MODEL.name, pendulum.RLS_MODEL.dead_zone
+    ('pendulum', (0.05, 0.01))
+    >>> RLSModel.from_module(pendulum) == pendulum.RLS_MODEL
+    True
+    """
+
+    name: str
+    params_to_rls: object
+    rls_regression: object
+    rls_to_params: object
+    rls_angle_regression: object = None
+    dead_zone: object = 0.0
+    default_space: object = None
+
+    def __post_init__(self):
+        for f in ("params_to_rls", "rls_regression", "rls_to_params"):
+            if not callable(getattr(self, f)):
+                raise FerlArgument(f"RLSModel {self.name!r}: {f} must be callable, got "
+                                   f"{type(getattr(self, f)).__name__}")
+        for f in ("rls_angle_regression", "default_space"):
+            v = getattr(self, f)
+            if v is not None and not callable(v):
+                raise FerlArgument(f"RLSModel {self.name!r}: {f} must be callable or None, "
+                                   f"got {type(v).__name__}")
+
+    @classmethod
+    def from_module(cls, module):
+        """The hooks of a model module (``RLS_MODEL`` if it declares one)."""
+        declared = getattr(module, "RLS_MODEL", None)
+        if isinstance(declared, cls):
+            return declared
+        missing = [f for f in ("params_to_rls", "rls_regression", "rls_to_params")
+                   if not callable(getattr(module, f, None))]
+        if missing:
+            raise FerlArgument(
+                f"model must be an RLSModel or provide params_to_rls, rls_regression and "
+                f"rls_to_params (e.g. ferl_ctrl.models.pendulum); {module!r} lacks {missing}"
+            )
+        return cls(name=getattr(module, "__name__", type(module).__name__).rsplit(".", 1)[-1],
+                   params_to_rls=module.params_to_rls, rls_regression=module.rls_regression,
+                   rls_to_params=module.rls_to_params,
+                   rls_angle_regression=getattr(module, "rls_angle_regression", None),
+                   dead_zone=getattr(module, "RLS_DEAD_ZONE", 0.0),
+                   default_space=getattr(module, "default_space", None))
+
+
 def _model_hooks(model):
-    missing = [f for f in ("params_to_rls", "rls_regression", "rls_to_params")
-               if not callable(getattr(model, f, None))]
-    if missing:
-        raise FerlArgument(
-            f"model must provide params_to_rls, rls_regression and rls_to_params (e.g. "
-            f"ferl_ctrl.models.pendulum); {model!r} lacks {missing}"
-        )
-    return model
+    return model if isinstance(model, RLSModel) else RLSModel.from_module(model)
 
 
 def _default_bounds(model, names):
-    space = model.default_space() if callable(getattr(model, "default_space", None)) else None
+    space = model.default_space() if model.default_space is not None else None
     if space is None:
         return None
     lo, hi = np.asarray(space.low, float), np.asarray(space.high, float)
@@ -192,8 +263,10 @@ class ModelEstimator:
 
     Parameters
     ----------
-    model : module
-        E.g. ``ferl_ctrl.models.pendulum``.
+    model : RLSModel or module
+        The model's hooks (:class:`RLSModel`), e.g. ``pendulum.RLS_MODEL``, or
+        a model module such as ``ferl_ctrl.models.pendulum`` (its hooks are read
+        once).
     n_batch : int, optional
         Number of plants N.
     forgetting : float, optional
@@ -254,7 +327,7 @@ class ModelEstimator:
                  param_bounds="default", dead_zone="default", u_max=None,
                  anchor_window=DOUBLE_ANCHOR_WINDOW, rate_noise_ratio=_SQRT2,
                  **options):
-        self.model = _model_hooks(model)
+        self.model = model = _model_hooks(model)
         self.dt = positive(dt, "dt")
         self.u_max = None if u_max is None else positive(u_max, "u_max")
         if not isinstance(regression, str):
@@ -267,15 +340,17 @@ class ModelEstimator:
                 f"regression must be one of ['difference', 'double', 'integral'], got "
                 f"{regression!r}"
             )
-        if regression == "double" and not callable(getattr(model, "rls_angle_regression",
-                                                            None)):
+        if regression == "double" and model.rls_angle_regression is None:
             raise FerlArgument(f"regression='double' needs the model hook "
-                               f"rls_angle_regression; {model!r} lacks it")
+                               f"rls_angle_regression; model {model.name!r} lacks it")
         self.regression = regression
         self.anchor_window = positive_int(anchor_window, "anchor_window")
         self.rate_noise_ratio = positive(rate_noise_ratio, "rate_noise_ratio")
         if theta0 is None:
             if params0 is None:
+                if model.default_space is None:
+                    raise FerlArgument(f"model {model.name!r} has no default_space: give "
+                                       f"params0 or theta0")
                 space = model.default_space()
                 params0 = dict(zip(space.names, 0.5 * (np.asarray(space.low, float)
                                                        + np.asarray(space.high, float))))
@@ -318,7 +393,7 @@ class ModelEstimator:
                            f"{err}") from err
         self.param_bounds = param_bounds
         if isinstance(dead_zone, str) and dead_zone == "default":
-            dead_zone = getattr(model, "RLS_DEAD_ZONE", 0.0)     # the model's declared hook
+            dead_zone = model.dead_zone                           # the model's declared hook
         self.dead_zone = _vector_option(dead_zone, n, "dead_zone", allow_none=False)
         if np.any(self.dead_zone < 0) or not np.all(np.isfinite(self.dead_zone)):
             raise FerlValueError(f"dead_zone must be finite and >= 0, got {dead_zone!r}")

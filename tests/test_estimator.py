@@ -560,3 +560,31 @@ def test_double_regression_needs_the_angle_hook():
 
     with pytest.raises(fc.FerlArgument, match="rls_angle_regression"):
         fc.ModelEstimator(NoHook(), regression="double")
+
+
+def test_rls_model_is_the_explicit_hook_object():
+    """The module and its RLS_MODEL give the same estimator; a bad hook is a typed error."""
+    import ferl_ctrl as fc
+    from ferl_ctrl.models import pendulum
+
+    assert fc.RLSModel.from_module(pendulum) is pendulum.RLS_MODEL
+    x = np.array([[2.0, 0.0]])
+    runs = []
+    for model in (pendulum, pendulum.RLS_MODEL):
+        est = fc.ModelEstimator(model, params0={"l": 6.0, "m": 2.5})
+        est.reset(x)
+        xs, plant = x, pendulum.plant()
+        for k in range(15):
+            u = np.array([[50.0 * (-1) ** (k // 5)]])
+            xs = plant.step(xs, u, {"l": 7.0, "m": 2.0})
+            est.update(xs, u)
+        runs.append(est.params())
+    assert runs[0] == runs[1] and est.model.dead_zone == pendulum.RLS_DEAD_ZONE
+    with pytest.raises(fc.FerlArgument, match="rls_regression must be callable"):
+        fc.RLSModel("bad", pendulum.params_to_rls, 3, pendulum.rls_to_params)
+    bare = fc.RLSModel("bare", pendulum.params_to_rls, pendulum.rls_regression,
+                       pendulum.rls_to_params)
+    with pytest.raises(fc.FerlArgument, match="no default_space"):
+        fc.ModelEstimator(bare)
+    with pytest.raises(fc.FerlArgument, match="rls_angle_regression"):
+        fc.ModelEstimator(bare, params0={"l": 7.0, "m": 1.0}, regression="double")

@@ -23,6 +23,7 @@ from .dynamics import (
     DT,
     NOMINAL,
     RLS_DEAD_ZONE,
+    RLS_MODEL,
     U_MAX_SIM,
     U_MAX_TRAIN,
     G,
@@ -40,5 +41,5 @@ from .swingup import PLAN_CANDIDATES, EnergySwingUp, create_swingup_iosystem
 __all__ = [
     "G", "NOMINAL", "U_MAX_SIM", "U_MAX_TRAIN", "DT", "default_space", "plant", "swingup_task",
     "wrap", "params_to_rls", "rls_regression", "rls_to_params", "rls_angle_regression",
-    "RLS_DEAD_ZONE", "EnergySwingUp", "create_swingup_iosystem", "PLAN_CANDIDATES",
+    "RLS_DEAD_ZONE", "RLS_MODEL", "EnergySwingUp", "create_swingup_iosystem", "PLAN_CANDIDATES",
 ]

@@ -30,6 +30,7 @@ import numpy as np
 
 from ferl_ctrl._validate import no_extra_kwargs, positive
 from ferl_ctrl.angles import wrap_angle
+from ferl_ctrl.estimator import RLSModel
 from ferl_ctrl.params import ParameterSpace
 from ferl_ctrl.plant import Plant
 
@@ -48,6 +49,7 @@ __all__ = [
     "rls_to_params",
     "rls_angle_regression",
     "RLS_DEAD_ZONE",
+    "RLS_MODEL",
 ]
 
 G = 9.81
@@ -507,3 +509,10 @@ def rls_to_params(theta, g=G, bounds=None):
     if np.ndim(l) == 0:
         return {"l": float(l), "m": float(m)}
     return {"l": l, "m": m}
+
+
+RLS_MODEL = RLSModel(name="pendulum", params_to_rls=params_to_rls,
+                     rls_regression=rls_regression, rls_to_params=rls_to_params,
+                     rls_angle_regression=rls_angle_regression, dead_zone=RLS_DEAD_ZONE,
+                     default_space=default_space)
+"""The pendulum's hooks for :class:`ferl_ctrl.ModelEstimator` (the adaptive observer)."""
