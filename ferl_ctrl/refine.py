@@ -111,6 +111,7 @@ def _better(new, old):
 
 def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validation=1000,
                     seed=None, config=None, seeds=2, fusion="fcm", agreement_tol=None,
+                    agreement_units="action",
                     action="auto", retrain_threshold=0.05, cell_validation=16,
                     max_rounds=20, executor="serial", accept="improve", progress=False,
                     **kwargs):
@@ -138,8 +139,10 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
         Configuration of every new agent (its ``seed`` is replaced per round).
     seeds : int, optional
         Agents trained per new or retrained centre (the best is kept).
-    fusion, agreement_tol : optional
-        Of the :class:`FuzzyEnsemble` being refined.
+    fusion, agreement_tol, agreement_units : optional
+        Of the :class:`FuzzyEnsemble` being refined (refine it as it will be
+        used: the trials evaluate with ``agreement_tol=0.5,
+        agreement_units="range"``).
     action : {"auto", "focus", "add", "retrain"}, optional
         ``"focus"``: retrain the worst cell's policy on the plants where the
         ensemble fails (they join its validation plants and a quarter of its
@@ -216,7 +219,8 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     tried = {"retrain": set(), "add": set(), "focus": set()}   # kept back: not tried again
 
     def fused_failures(pols, part):
-        ens = FuzzyEnsemble(PolicyBank(pols), part, fusion=fusion, agreement_tol=agreement_tol)
+        ens = FuzzyEnsemble(PolicyBank(pols), part, fusion=fusion, agreement_tol=agreement_tol,
+                            agreement_units=agreement_units)
         return validation_failures(task, ens, plants)[0]
 
     fail = fused_failures(policies, partition)

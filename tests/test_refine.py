@@ -152,3 +152,21 @@ def test_retraining_with_a_good_policy_is_kept(task, part, monkeypatch):
     assert (hist[0]["action"], hist[0]["cell"], hist[0]["kept"]) == ("retrain", 1, "new")
     assert hist[1]["failure"] == hist[0]["candidate_failure"] == 0.0
     assert hist[1]["action"] == "target reached" and new_bank[1] is GOOD
+
+
+def test_refines_the_ensemble_with_the_agreement_filter_it_is_used_with(task, part, monkeypatch):
+    """The fused failures are those of the ensemble with the requested agreement filter."""
+    seen = []
+    real = fc.FuzzyEnsemble
+
+    def spy(*args, **kw):
+        seen.append((kw.get("agreement_tol"), kw.get("agreement_units")))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(fc, "FuzzyEnsemble", spy)
+    import ferl_ctrl.ensemble as ens_mod
+
+    monkeypatch.setattr(ens_mod, "FuzzyEnsemble", spy)
+    fc.refine_ensemble(task, part, fc.PolicyBank([GOOD, GOOD]), target=0.0, n_validation=20,
+                       config=TINY, agreement_tol=0.5, agreement_units="range")
+    assert seen and all(s == (0.5, "range") for s in seen)

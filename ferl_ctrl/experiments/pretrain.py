@@ -68,6 +68,9 @@ class PretrainConfig:
     refine_action: str = "auto"
     """Moves of the refinement: "auto" (retrain a cell whose own policy fails > 5 % of it,
     else add a centre), "add" or "retrain" (see :func:`ferl_ctrl.refine_ensemble`)."""
+    refine_agreement: float = 0.5
+    """Agreement threshold of the refined ensemble, a fraction of the action range (None:
+    off); the trials evaluate with 0.5."""
     refine_validation: int = 1000
     """Random validation plants of the refinement (never the test grid)."""
     features: str = None
@@ -105,6 +108,13 @@ class PretrainConfig:
             raise FerlValueError(
                 f"target_failure is a share in [0, 1) (0.005 = 0.5 %), got {self.target_failure!r}"
             )
+
+
+def _agreement(cfg):
+    """The refined ensemble's agreement keywords (as the trials evaluate it)."""
+    if cfg.refine_agreement is None:
+        return {"agreement_tol": None}
+    return {"agreement_tol": cfg.refine_agreement, "agreement_units": "range"}
 
 
 def _ddpg_config(cfg):
@@ -180,7 +190,7 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
             task, part, bank, target=cfg.target_failure, budget=budget,
             n_validation=cfg.refine_validation, config=_ddpg_config(cfg),
             cell_validation=cfg.validation, action=cfg.refine_action, executor=executor,
-            progress=progress)
+            progress=progress, **_agreement(cfg))
         extra = {"refinement": history,
                  "env_steps_total": int(np.asarray(report.env_steps).sum())
                  + int(history[-1]["env_steps"])}
@@ -235,14 +245,14 @@ def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progre
         task, pre.partition, pre.bank, target=target, budget=budget,
         n_validation=cfg.refine_validation, config=_ddpg_config(cfg),
         cell_validation=cfg.validation, action=cfg.refine_action, executor=executor,
-        progress=progress)
+        progress=progress, **_agreement(cfg))
     manifest = dict(pre.manifest)
     manifest.update(
         name=f"pendulum-c{part.n_clusters}", refined_from=pre.name,
         centers=np.asarray(part.centers).tolist(), refinement=history,
         refine_config={"target_failure": target, "budget": budget,
                        "n_validation": cfg.refine_validation, "validation": cfg.validation,
-                       "action": cfg.refine_action,
+                       "action": cfg.refine_action, "agreement": cfg.refine_agreement,
                        "seed": cfg.seed, "total_steps": cfg.total_steps},
         refine_wall_time_s=time.perf_counter() - t0,
         env_steps_total=int(pre.manifest.get("env_steps_total", 0))
