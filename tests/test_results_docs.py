@@ -8,7 +8,8 @@ import pytest
 from ferl_ctrl.experiments.trials import markdown
 
 ROOT = os.path.join(os.path.dirname(__file__), "..", "docs", "results")
-SETS = [d for d in ("trials-c10", "trials-c10-cell", "trials-c10-retry", "trials-c30")
+SETS = [d for d in ("trials-c10", "trials-c10-cell", "trials-c10-retry", "refine-c10",
+                    "trials-c30")
         if os.path.isfile(os.path.join(ROOT, d, "summary.json"))]
 
 
@@ -43,3 +44,31 @@ def test_failure_anatomy_counts_the_trials_failures():
         assert s["n_plants"] == held["n"]
         assert s["n_failures"] == round(held["methods"]["ferl"]["failure"] * held["n"])
         assert s["late"] + s["never_upright"] <= s["n_failures"] == len(rec["failures"])
+
+
+def test_refinement_table_of_the_experiments_page_is_the_committed_json():
+    """Every row of the before/after table equals the two trial sets and the manifests."""
+    import re
+
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
+    with open(page) as fh:
+        text = fh.read()
+    table = text.split("FERL before and after refinement")[1].split(".. literalinclude")[0]
+    cells = [c.strip() for c in re.findall(r"^\s+[*-] +- (.*)$|^\s+- (.*)$", table, re.M)
+             for c in c if c]
+    rows = [cells[i:i + 5] for i in range(5, len(cells), 5)]        # after the header row
+    assert len(rows) >= 4
+
+    def ferl(set_name, seed, which):
+        with open(os.path.join(ROOT, set_name, "trials", f"c10-s{seed}.json")) as fh:
+            return json.load(fh)["sets"][which]["methods"]["ferl"]["failure"] * 100
+
+    for trial, grid, held, _moves, steps in rows:
+        for cell, which in ((grid, "grid"), (held, "heldout")):
+            before, after = (float(v) for v in cell.split("->"))
+            assert before == round(ferl("trials-c10-retry", trial, which), 2), (trial, which)
+            assert after == round(ferl("refine-c10", trial, which), 2), (trial, which)
+        with open(os.path.join(ROOT, "refine-c10", "manifests",
+                               f"pendulum-c10-s{trial}.json")) as fh:
+            history = json.load(fh)["refinement"]
+        assert int(steps.replace(" ", "")) == history[-1]["env_steps"]
