@@ -66,8 +66,8 @@ class PretrainConfig:
     refine_budget: int = None
     """Environment steps the refinement may spend (default: 4 new agents' budgets)."""
     refine_action: str = "auto"
-    """Moves of the refinement: "auto" (retrain a cell whose own policy fails > 5 % of it,
-    else add a centre), "add" or "retrain" (see :func:`ferl_ctrl.refine_ensemble`)."""
+    """Moves of the refinement: "auto" (per cell: focus, then retrain or add), "focus",
+    "add" or "retrain" (see :func:`ferl_ctrl.refine_ensemble`)."""
     refine_agreement: float = 0.5
     """Agreement threshold of the refined ensemble, a fraction of the action range (None:
     off); the trials evaluate with 0.5."""
@@ -94,8 +94,10 @@ class PretrainConfig:
         self.u_max = positive(self.u_max, "u_max")
         self.updates_per_step = positive_int(self.updates_per_step, "updates_per_step")
         self.refine_validation = positive_int(self.refine_validation, "refine_validation")
-        if self.refine_action not in ("auto", "add", "retrain"):
-            raise FerlValueError(f"refine_action must be 'auto', 'add' or 'retrain', got "
+        from ..refine import ACTIONS
+
+        if self.refine_action not in ACTIONS:
+            raise FerlValueError(f"refine_action must be one of {list(ACTIONS)}, got "
                                  f"{self.refine_action!r}")
         if self.refine_budget is not None:
             self.refine_budget = positive_int(self.refine_budget, "refine_budget", minimum=0)
@@ -316,6 +318,20 @@ def export_slung_load(bank_dir, out_root=None):
     return names
 
 
+def add_refine_arguments(ap, default_action):
+    """The refinement options shared by ``ferl train`` and the trials runner."""
+    from ..refine import ACTIONS
+
+    ap.add_argument("--target-failure", type=_share, default=None,
+                    help="refine the bank(s) until the validation failure is at most this, "
+                         "e.g. 0.5%% or 0.005")
+    ap.add_argument("--refine-budget", type=int, default=None,
+                    help="environment steps a refinement may spend (default 4 x --steps)")
+    ap.add_argument("--refine-action", default=default_action, choices=list(ACTIONS),
+                    help="moves of the refinement: focus on the failing plants, retrain "
+                         "cells, add centres, or auto (default %(default)s)")
+
+
 def _train_on(text):
     """argparse type of ``--train-on``: ``centre`` is read as ``center``."""
     from ..rl.train import normalize_train_on
@@ -364,15 +380,7 @@ def main(argv=None):
     ap.add_argument("--retries", type=int, default=d.retries,
                     help="rounds of retraining, with new seeds, the centres that fail a "
                          "validation plant (default %(default)s; 0: none)")
-    ap.add_argument("--target-failure", type=_share, default=None,
-                    help="refine the bank until its validation failure is at most this, e.g. "
-                         "0.5%% or 0.005")
-    ap.add_argument("--refine-budget", type=int, default=None,
-                    help="environment steps the refinement may spend (default 4 x --steps)")
-    ap.add_argument("--refine-action", default=d.refine_action,
-                    choices=["auto", "add", "retrain"],
-                    help="moves of the refinement: add centres, retrain cells, or auto "
-                         "(default %(default)s)")
+    add_refine_arguments(ap, d.refine_action)
     ap.add_argument("--from", dest="source", default=None, metavar="BANK",
                     help="refine this saved bank (folder or shipped name) instead of training "
                          "one; needs --target-failure")

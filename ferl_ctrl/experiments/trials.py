@@ -99,7 +99,8 @@ class TrialsConfig:
     refine_budget: int = None
     """Environment steps a refinement may spend (None: 4 agents' budgets)."""
     refine_action: str = "auto"
-    """Moves of each refinement: "auto", "add" or "retrain" (:func:`ferl_ctrl.refine_ensemble`)."""
+    """Moves of each refinement: "auto", "focus", "add" or "retrain"
+    (:func:`ferl_ctrl.refine_ensemble`)."""
     refine_from: str = None
     """Folder of trained banks ``pendulum-c{K}-s{seed}``: refine them (to target_failure,
     default 0.5 %) instead of training new ones; the trial banks may then hold more than K."""
@@ -758,7 +759,7 @@ def _check_budget(bank_dir, manifest, pcfg):
 
 def main(argv=None):
     """Command line of :func:`run_trials`."""
-    from .pretrain import _share, _train_on
+    from .pretrain import _train_on, add_refine_arguments
 
     d = TrialsConfig()
     ap = argparse.ArgumentParser(prog="python -m ferl_ctrl.experiments.trials",
@@ -782,16 +783,10 @@ def main(argv=None):
     ap.add_argument("--retries", type=int, default=d.retries,
                     help="rounds of retraining, with new seeds, the centres that fail a "
                          "validation plant (default %(default)s; 0: none)")
-    ap.add_argument("--target-failure", type=_share, default=None,
-                    help="refine each bank to this validation failure, e.g. 0.5%% or 0.005")
     ap.add_argument("--refine-from", default=None, metavar="DIR",
                     help="refine the banks pendulum-cK-s<seed> of this folder (to "
                          "--target-failure, default 0.5%%) instead of training new ones")
-    ap.add_argument("--refine-budget", type=int, default=None,
-                    help="environment steps each refinement may spend (default 4 x --steps)")
-    ap.add_argument("--refine-action", default=d.refine_action,
-                    choices=["auto", "add", "retrain"],
-                    help="moves of each refinement (default %(default)s)")
+    add_refine_arguments(ap, d.refine_action)
     ap.add_argument("--executor", default=d.executor, choices=["serial", "processes", "ray"],
                     help="where the agents of a bank train (default %(default)s)")
     ap.add_argument("--grid", type=int, default=d.grid,
