@@ -126,16 +126,7 @@ def _check_in_dir(path, option):
 def _load_bank(ref, option="BANK"):
     from . import pretrained
 
-    if os.path.isdir(ref):
-        if not os.path.isfile(os.path.join(ref, "manifest.json")):
-            raise FerlValueError(f"{option} {ref!r} is a folder without manifest.json; give a "
-                                 f"bank folder (ferl_ctrl.pretrained layout) or a shipped "
-                                 f"name: {pretrained.available()}")
-        return pretrained.load(os.path.basename(os.path.normpath(ref)), path=ref)
-    if ref not in pretrained.available():
-        raise FerlValueError(f"{option} {ref!r} is neither a bank folder nor a shipped bank; "
-                             f"shipped: {pretrained.available()}")
-    return pretrained.load(ref)
+    return pretrained.load_ref(ref, option)
 
 
 def _dr_policy():

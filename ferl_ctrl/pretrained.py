@@ -31,7 +31,7 @@ from .exceptions import FerlArgument, FerlError, FerlValueError
 from .fuzzy import FuzzyPartition
 from .policy import PolicyBank
 
-__all__ = ["Pretrained", "available", "check_target", "load", "save", "root"]
+__all__ = ["Pretrained", "available", "check_target", "load", "load_ref", "save", "root"]
 
 MANIFEST, PARTITION, BANK = "manifest.json", "partition.json", "bank"
 _FILES = (MANIFEST, PARTITION) + tuple(f"{BANK}/{n}" for n in io.BANK_FILES)
@@ -118,6 +118,47 @@ def load(name, path=None):
             raise FerlValueError(f"{ppath}: {partition.n_clusters} centres, but the bank "
                                  f"holds {len(bank)} policies")
     return Pretrained(str(name), bank, partition, manifest)
+
+
+def load_ref(ref, what="bank"):
+    """Load a bank given as a folder (the shipped layout) or as a shipped name.
+
+    Parameters
+    ----------
+    ref : str
+        A folder holding ``manifest.json`` (named after the folder), or one of
+        :func:`available`.
+    what : str, optional
+        How the caller calls it, for the error message (e.g. ``"--from"``).
+
+    Returns
+    -------
+    Pretrained
+
+    Raises
+    ------
+    FerlValueError
+        A folder without ``manifest.json``, or neither a folder nor a shipped name.
+
+    Examples
+    --------
+    >>> load_ref("pendulum-c10").name
+    'pendulum-c10'
+    """
+    if not isinstance(ref, (str, os.PathLike)):
+        raise FerlArgument(f"{what} must be a folder or a shipped name, got "
+                           f"{type(ref).__name__}")
+    ref = os.fspath(ref)
+    if os.path.isdir(ref):
+        if not os.path.isfile(os.path.join(ref, MANIFEST)):
+            raise FerlValueError(f"{what} {ref!r} is a folder without {MANIFEST}; give a "
+                                 f"bank folder (ferl_ctrl.pretrained layout) or a shipped "
+                                 f"name: {available()}")
+        return load(os.path.basename(os.path.normpath(ref)), path=ref)
+    if ref not in available():
+        raise FerlValueError(f"{what} {ref!r} is neither a bank folder nor a shipped bank; "
+                             f"shipped: {available()}")
+    return load(ref)
 
 
 def check_target(folder):

@@ -165,8 +165,7 @@ def main(argv=None):
         else pendulum.default_space().grid(40)
     out = {"format": FORMAT, "plants": args.plants, "banks": {}}
     for src in args.bank:
-        pre = pretrained.load(src) if src in pretrained.available() and not \
-            os.path.isdir(src) else pretrained.load(os.path.basename(src), path=src)
+        pre = pretrained.load_ref(src, "--bank")
         rec = failure_anatomy(pre.bank, pre.partition, plants)
         out["banks"][os.path.basename(os.path.normpath(src))] = rec
         s = rec["summary"]

@@ -231,8 +231,7 @@ def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progre
 
     cfg = config or PretrainConfig(target_failure=0.005)
     pretrained.check_target(out_dir)
-    pre = (pretrained.load(source) if source in pretrained.available() and not
-           os.path.isdir(source) else pretrained.load(os.path.basename(str(source)), path=source))
+    pre = pretrained.load_ref(source, "source")
     if pre.partition is None or pre.partition.space is None:
         raise FerlValueError(f"{source!r} holds no partition with a space; refinement needs one")
     u_bank = (pre.manifest.get("pretrain") or {}).get("u_max", cfg.u_max)
