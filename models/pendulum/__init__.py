@@ -10,13 +10,10 @@ Every public name of the two is importable from here.
 
 Examples
 --------
+>>> import ferl_ctrl as fc
 >>> from ferl_ctrl.models import pendulum
->>> plant = pendulum.plant(u_max=50.0)
->>> plant.state_names, plant.input_names, plant.param_names
-(('theta', 'omega'), ('u',), ('l', 'm'))
->>> plant.linearize([0.0, 0.0], [0.0], {"l": 9.81, "m": 1.0}).A
-array([[0., 1.],
-       [1., 0.]])
+>>> pendulum.EnergySwingUp is fc.EnergySwingUp, pendulum.RLS_MODEL.name
+(True, 'pendulum')
 """
 
 from .dynamics import (
