@@ -104,11 +104,6 @@ def _next_move(task, policies, plants, cells, fail, action, retrain_threshold, t
     return None, None
 
 
-def _better(new, old):
-    """Lexicographic (success fraction, mean return) comparison."""
-    return (new[0], new[1]) > (old[0], old[1])
-
-
 def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validation=1000,
                     seed=None, config=None, seeds=2, fusion="fcm", agreement_tol=None,
                     agreement_units="action",
