@@ -282,6 +282,22 @@ def test_banks_of_another_budget_are_refused(run, tmp_path):
     assert not (tmp_path / "trials").exists()
 
 
+def test_banks_clustered_in_other_coordinates_are_refused(run, tmp_path):
+    out, _, _ = run
+    cfg = _config(features="pendulum_dimensionless", banks_dir=str(out / "banks"),
+                  plots=False)
+    with pytest.raises(fc.FerlValueError, match="features=None"):
+        trials.run_trials(cfg, tmp_path, progress=False, load=StandIn.load)
+
+
+def test_features_reach_the_ensemble_banks_only():
+    cfg = _config(features="pendulum_dimensionless")
+    assert trials._pretrain_config(cfg, "ferl", 3).features == "pendulum_dimensionless"
+    assert trials._pretrain_config(cfg, "dr", 3).features is None
+    with pytest.raises(fc.FerlValueError, match="pendulum_dimensionless.*'polar'"):
+        _config(features="polar")
+
+
 def test_wrong_bank_size_is_refused(run, tmp_path):
     out, _, _ = run
     cfg = _config(n_clusters=5, seeds=(0,), dr_seeds=(), evaluate_only=True,

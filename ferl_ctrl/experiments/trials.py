@@ -112,6 +112,9 @@ class TrialsConfig:
     """Gradient updates per environment step."""
     fcm_seed: int = 0
     """Seed of fuzzy c-means (fixed: every trial has the same partition)."""
+    features: str = None
+    """Coordinates of clustering and memberships: None (the paper's raw parameters) or a
+    name of :data:`ferl_ctrl.features.FEATURES`, e.g. "pendulum_dimensionless"."""
     executor: str = "serial"
     """Where the agents of one bank train ("serial", "processes", "ray")."""
     grid: int = 40
@@ -154,6 +157,12 @@ class TrialsConfig:
         self.heldout = positive_int(self.heldout, "heldout", 1)
         self.steps = positive_int(self.steps, "steps", 1)
         self.n_boot = positive_int(self.n_boot, "n_boot", 1)
+        if self.features is not None:
+            from ..features import FEATURES
+
+            if self.features not in FEATURES:
+                raise FerlValueError(f"features must be None or one of {sorted(FEATURES)}, "
+                                     f"got {self.features!r}")
         from ..rl.train import normalize_train_on
 
         self.train_on = normalize_train_on(self.train_on)
@@ -293,7 +302,7 @@ def _pretrain_config(cfg, kind, seed):
     return PretrainConfig(n_clusters=cfg.n_clusters, total_steps=cfg.total_steps,
                           validation=cfg.validation, train_on=cfg.train_on,
                           target_failure=cfg.target_failure, refine_budget=cfg.refine_budget,
-                          refine_action=cfg.refine_action,
+                          refine_action=cfg.refine_action, features=cfg.features,
                           retries=cfg.retries, **common)
 
 
@@ -749,6 +758,10 @@ def run_trials(config, out_dir, progress=True, train=None, load=None):
 def _check_budget(bank_dir, manifest, pcfg):
     """A reused bank must have been trained with the requested seed and budget."""
     made = manifest.get("pretrain") or {}
+    if made.get("features") != pcfg.features:        # older manifests: raw parameters
+        raise FerlValueError(
+            f"{bank_dir} was clustered with features={made.get('features')!r}, the trials ask "
+            f"for features={pcfg.features!r}; use another --out folder")
     for key in ("seed", "total_steps"):
         if key in made and made[key] != getattr(pcfg, key):
             raise FerlValueError(
@@ -759,6 +772,7 @@ def _check_budget(bank_dir, manifest, pcfg):
 
 def main(argv=None):
     """Command line of :func:`run_trials`."""
+    from ..features import FEATURES
     from .pretrain import _train_on, add_refine_arguments
 
     d = TrialsConfig()
@@ -783,6 +797,9 @@ def main(argv=None):
     ap.add_argument("--retries", type=int, default=d.retries,
                     help="rounds of retraining, with new seeds, the centres that fail a "
                          "validation plant (default %(default)s; 0: none)")
+    ap.add_argument("--features", default=None, choices=sorted(FEATURES),
+                    help="coordinates of clustering and memberships (default: the raw "
+                         "parameters, as the paper)")
     ap.add_argument("--refine-from", default=None, metavar="DIR",
                     help="refine the banks pendulum-cK-s<seed> of this folder (to "
                          "--target-failure, default 0.5%%) instead of training new ones")
@@ -809,7 +826,8 @@ def main(argv=None):
             (None if args.evaluate_only else ())
         cfg = TrialsConfig(n_clusters=args.clusters, seeds=seeds, dr_seeds=dr_seeds,
                            total_steps=args.steps, train_on=args.train_on,
-                           validation=args.validation, target_failure=args.target_failure,
+                           validation=args.validation, features=args.features,
+                           target_failure=args.target_failure,
                            refine_from=args.refine_from, refine_budget=args.refine_budget,
                            refine_action=args.refine_action,
                            retries=args.retries, executor=args.executor, grid=args.grid,
