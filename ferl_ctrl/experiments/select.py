@@ -1,0 +1,255 @@
+"""Choose the bank to ship among training trials, on validation plants only.
+
+A set of trials (:mod:`ferl_ctrl.experiments.trials`) gives several banks of
+the same configuration.  Which one becomes ``pendulum-c10`` must not be read
+off the test sets (the paper's grid, the held-out plants), or the shipped
+figures would be the best trial's.  :func:`select_bank` scores every candidate
+on its own random sample of the space -- the *selection* plants,
+``SeedSequence(SELECT_SEED)``, drawn from no other seed of the project -- and
+picks by
+
+1. the fused ensemble's failure share at the success tolerance (0.1 rad),
+2. then its failure share at ``hold_tol`` (0.05 rad: how precisely it holds),
+3. then the median final offset of its successes,
+
+and writes the scores and the choice to a JSON file.  ``--ship NAME`` copies the
+chosen bank into the package's shipped banks (:mod:`ferl_ctrl.pretrained`)
+with the selection recorded in its manifest.
+
+Command line::
+
+    python -m ferl_ctrl.experiments.select --candidates /work/runs/trials-c10-v64/banks \\
+        --out docs/results/select-c10.json [--ship pendulum-c10]
+
+Examples
+--------
+>>> import numpy as np, ferl_ctrl as fc
+>>> from ferl_ctrl.models import pendulum
+>>> part = fc.fcm(pendulum.default_space().grid(8), 2, space=pendulum.default_space(), seed=0)
+>>> law = fc.EnergySwingUp(u_max=50.0)
+>>> swing = fc.CallablePolicy(lambda x: law(x, np.tile([7.0, 1.5], (len(x), 1))), 1,
+...                           u_max=50.0)
+>>> idle = fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)
+>>> cands = {"idle": (fc.PolicyBank([idle, idle]), part),
+...          "swing": (fc.PolicyBank([swing, swing]), part)}
+>>> sel = select_bank(cands, SelectConfig(n_plants=8))
+>>> sel["chosen"], sel["candidates"]["idle"]["failure"]
+('swing', 1.0)
+"""
+
+import argparse
+import datetime
+import json
+import os
+import re
+import sys
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .._validate import positive, positive_int
+from ..exceptions import FerlArgument, FerlValueError
+
+__all__ = ["SelectConfig", "SELECT_SEED", "selection_plants", "select_bank", "main"]
+
+SELECT_FORMAT = "ferl-bank-selection/1"
+SELECT_SEED = (7919, 3)
+"""Entropy of the selection plants: ``SeedSequence((7919, 3))``.
+
+Not the held-out test seed (:data:`ferl_ctrl.experiments.failures.HELDOUT_SEED`),
+not the grid, not the refinement's validation plants (``(7919, 1)``) nor any
+trainer's cell validation plants (``SeedSequence([seed, 0xCE11])``).
+"""
+
+
+@dataclass
+class SelectConfig:
+    """Settings of the selection (the trials' evaluation settings by default)."""
+
+    n_plants: int = 2000
+    """Selection plants drawn uniformly from the pendulum box."""
+    seed: tuple = SELECT_SEED
+    """Entropy of their ``numpy.random.SeedSequence``."""
+    u_max: float = 50.0
+    """Torque limit (N m)."""
+    steps: int = 400
+    """Samples per episode (20 s)."""
+    hold: float = 5.0
+    """Final window of the success test (s)."""
+    tol: float = 0.1
+    """Success tolerance (rad): the first criterion."""
+    hold_tol: float = 0.05
+    """Tighter tolerance (rad): the second criterion."""
+    agreement_tol: float = 0.5
+    """Agreement threshold of the ensemble, fraction of the action range (None: off)."""
+
+    def __post_init__(self):
+        self.n_plants = positive_int(self.n_plants, "n_plants", 1)
+        self.steps = positive_int(self.steps, "steps", 1)
+        for name in ("u_max", "hold", "tol", "hold_tol"):
+            setattr(self, name, positive(getattr(self, name), name))
+        seed = np.atleast_1d(np.asarray(self.seed))
+        if seed.dtype.kind not in "iu" or seed.ndim != 1 or np.any(seed < 0):
+            raise FerlValueError(f"seed must be a non-negative int or a tuple of them, got "
+                                 f"{self.seed!r}")
+        self.seed = tuple(int(s) for s in seed)
+
+
+def selection_plants(config=None):
+    """The selection plants, shape ``(n_plants, 2)``, columns ``("l", "m")``."""
+    from ..models import pendulum
+
+    cfg = config or SelectConfig()
+    return pendulum.default_space().sample(cfg.n_plants, seed=np.random.SeedSequence(cfg.seed))
+
+
+def _score(offsets, cfg):
+    off = np.asarray(offsets, float)
+    ok = off <= cfg.tol
+    return {"failure": float(1.0 - ok.mean()),
+            "failure_hold_tol": float(np.mean(off > cfg.hold_tol)),
+            "median_offset": float(np.median(off[ok])) if ok.any() else None,
+            "n_plants": int(off.size)}
+
+
+def _key(rec):
+    med = rec["median_offset"]
+    return (rec["failure"], rec["failure_hold_tol"], np.inf if med is None else med)
+
+
+def select_bank(candidates, config=None, out=None):
+    """Score candidate banks on the selection plants and choose one.
+
+    Parameters
+    ----------
+    candidates : dict
+        ``name -> (bank, partition)``.
+    config : SelectConfig, optional
+    out : path, optional
+        Write the result as JSON there.
+
+    Returns
+    -------
+    dict
+        ``{"format", "config", "candidates": {name: {"failure", "failure_hold_tol",
+        "median_offset", "n_plants"}}, "ranking": [names, best first], "chosen": name}``.
+        Ties keep the order of ``candidates``.
+    """
+    from .failures import FailureConfig, evaluate_offsets
+
+    cfg = config or SelectConfig()
+    if not isinstance(cfg, SelectConfig):
+        raise FerlArgument(f"config must be a SelectConfig, got {type(cfg).__name__}")
+    if not isinstance(candidates, dict) or not candidates:
+        raise FerlArgument(f"candidates must be a non-empty dict name -> (bank, partition), "
+                           f"got {type(candidates).__name__}")
+    psi = selection_plants(cfg)
+    fcfg = FailureConfig(u_max=cfg.u_max, steps=cfg.steps, tol=cfg.tol, hold=cfg.hold,
+                         agreement_tol=cfg.agreement_tol, methods=("ferl",))
+    scores = {}
+    for name, pair in candidates.items():
+        if not (isinstance(pair, tuple) and len(pair) == 2):
+            raise FerlArgument(f"candidate {name!r} must be a (bank, partition) pair, got "
+                               f"{type(pair).__name__}")
+        _, offsets = evaluate_offsets(pair[0], pair[1], config=fcfg, psi=psi)
+        scores[name] = _score(offsets["ferl"], cfg)
+    ranking = sorted(scores, key=lambda n: _key(scores[n]))
+    result = {"format": SELECT_FORMAT, "config": asdict(cfg), "candidates": scores,
+              "ranking": ranking, "chosen": ranking[0]}
+    if out is not None:
+        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+        with open(out, "w") as fh:
+            json.dump(result, fh, indent=1)
+            fh.write("\n")
+    return result
+
+
+def _candidate_folders(paths):
+    """Bank folders named by ``paths``: a bank folder, or a folder of them."""
+    from .. import pretrained
+
+    found = {}
+    for p in paths:
+        if os.path.isfile(os.path.join(p, pretrained.MANIFEST)):
+            found[os.path.basename(os.path.normpath(p))] = p
+            continue
+        if not os.path.isdir(p):
+            raise FerlValueError(f"candidate {p!r} is neither a bank folder nor a folder of "
+                                 f"banks")
+        subs = sorted(d for d in os.listdir(p)
+                      if os.path.isfile(os.path.join(p, d, pretrained.MANIFEST)))
+        if not subs:
+            raise FerlValueError(f"{p!r} holds no bank folders (each has a "
+                                 f"{pretrained.MANIFEST})")
+        for d in subs:
+            key = d if d not in found else f"{os.path.basename(os.path.normpath(p))}/{d}"
+            found[key] = os.path.join(p, d)
+    return found
+
+
+def _ship(source, name, selection, selection_path):
+    """Copy the chosen bank to the shipped banks as ``name``, its manifest recording why."""
+    from .. import pretrained
+
+    if not re.fullmatch(r"[a-z0-9][a-z0-9.-]*", name):
+        raise FerlValueError(f"ship name must be lower-case letters, digits, '.' and '-', got "
+                             f"{name!r}")
+    pre = pretrained.load(os.path.basename(source), path=source)
+    manifest = dict(pre.manifest)
+    manifest["name"] = name
+    manifest["selection"] = {
+        "source": os.path.basename(os.path.normpath(source)),
+        "chosen_among": selection["ranking"],
+        "score": selection["candidates"][selection["chosen"]],
+        "plants": f"{selection['config']['n_plants']} random plants, "
+                  f"SeedSequence({tuple(selection['config']['seed'])})",
+        "file": selection_path,
+        "date": datetime.date.today().isoformat(),
+    }
+    target = os.path.join(pretrained.root(), name)
+    pretrained.save(target, pre.bank, pre.partition, manifest)
+    return target
+
+
+def main(argv=None):
+    """Command line of :func:`select_bank`."""
+    from .. import pretrained
+
+    ap = argparse.ArgumentParser(
+        prog="python -m ferl_ctrl.experiments.select",
+        description="Choose a bank among trials by its FERL failure on selection plants "
+                    "(never the test sets); optionally ship it.")
+    ap.add_argument("--candidates", nargs="+", required=True, metavar="DIR",
+                    help="bank folders, or folders of bank folders (e.g. a trials run's banks)")
+    ap.add_argument("--plants", type=int, default=SelectConfig.n_plants,
+                    help="selection plants (default %(default)s)")
+    ap.add_argument("--out", required=True, help="JSON file of the scores and the choice")
+    ap.add_argument("--ship", default=None, metavar="NAME",
+                    help="copy the chosen bank into the shipped banks under this name")
+    args = ap.parse_args(argv)
+    try:
+        folders = _candidate_folders(args.candidates)
+        cfg = SelectConfig(n_plants=args.plants)
+    except (FerlValueError, FerlArgument) as err:
+        ap.error(str(err))
+    cands = {}
+    for key, folder in folders.items():
+        pre = pretrained.load(os.path.basename(folder), path=folder)
+        if pre.partition is None:
+            ap.error(f"{folder} has no fuzzy partition: only ensemble banks can be chosen")
+        cands[key] = (pre.bank, pre.partition)
+    sel = select_bank(cands, cfg, out=args.out)
+    for name in sel["ranking"]:
+        rec = sel["candidates"][name]
+        med = "-" if rec["median_offset"] is None else f"{rec['median_offset']:.3f}"
+        print(f"{name:28s} failure {100 * rec['failure']:5.2f} %   at {cfg.hold_tol:g} rad "
+              f"{100 * rec['failure_hold_tol']:5.1f} %   median offset {med} rad")
+    print(f"chosen: {sel['chosen']} -> {args.out}")
+    if args.ship:
+        target = _ship(folders[sel["chosen"]], args.ship, sel, args.out)
+        print(f"shipped as {args.ship}: {target}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

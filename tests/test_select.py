@@ -1,0 +1,89 @@
+"""Choosing the bank to ship (issue 10/11): on selection plants, never on the test sets."""
+
+import json
+
+import numpy as np
+import pytest
+
+import ferl_ctrl as fc
+from ferl_ctrl import pretrained
+from ferl_ctrl.experiments import failures, select
+from ferl_ctrl.models import pendulum
+
+
+def _part():
+    space = pendulum.default_space()
+    return fc.fcm(space.grid(8), 2, space=space, seed=0)
+
+
+def test_selection_plants_are_no_test_or_refinement_plants():
+    sel = select.selection_plants()
+    assert sel.shape == (2000, 2)
+    assert np.array_equal(sel, select.selection_plants())            # seeded
+    others = [failures.heldout_plants(1000), pendulum.default_space().grid(40),
+              pendulum.default_space().sample(1000, seed=np.random.default_rng([7919, 1]))]
+    for other in others:
+        shared = (sel[:, None, :] == other[None, :, :]).all(-1)
+        assert not shared.any()
+
+
+def test_ranking_is_failure_then_hold_then_offset():
+    recs = {"a": {"failure": 0.01, "failure_hold_tol": 0.2, "median_offset": 0.01},
+            "b": {"failure": 0.01, "failure_hold_tol": 0.1, "median_offset": 0.03},
+            "c": {"failure": 0.005, "failure_hold_tol": 0.9, "median_offset": 0.09},
+            "d": {"failure": 0.01, "failure_hold_tol": 0.1, "median_offset": 0.02},
+            "e": {"failure": 1.0, "failure_hold_tol": 1.0, "median_offset": None}}
+    assert sorted(recs, key=lambda n: select._key(recs[n])) == ["c", "d", "b", "a", "e"]
+
+
+def test_score_counts_the_offsets():
+    cfg = select.SelectConfig()
+    rec = select._score([0.01, 0.04, 0.06, 0.2, np.inf], cfg)
+    assert rec == {"failure": 0.4, "failure_hold_tol": 0.6, "median_offset": 0.04,
+                   "n_plants": 5}
+
+
+def test_a_bank_that_swings_up_beats_one_that_does_not(tmp_path):
+    part = _part()
+    law = fc.EnergySwingUp(u_max=50.0)
+    swing = fc.CallablePolicy(lambda x: law(x, np.tile([7.0, 1.5], (len(x), 1))), 1,
+                              u_max=50.0)
+    idle = fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)
+    out = tmp_path / "sel.json"
+    sel = select.select_bank({"idle": (fc.PolicyBank([idle, idle]), part),
+                              "swing": (fc.PolicyBank([swing, swing]), part)},
+                             select.SelectConfig(n_plants=6), out=out)
+    assert sel["chosen"] == "swing" and sel["ranking"] == ["swing", "idle"]
+    assert sel["candidates"]["idle"]["failure"] == 1.0
+    assert sel["candidates"]["swing"]["failure"] < 1.0
+    assert json.loads(out.read_text()) == json.loads(json.dumps(sel))
+
+
+def test_command_line_scores_folders_and_ships_the_choice(tmp_path, monkeypatch, capsys):
+    part = _part()
+    runs = tmp_path / "banks"
+    for s, gain in ((0, 0.0), (1, -5.0)):
+        bank = fc.PolicyBank([fc.LinearPolicy([[gain, 0.0]], u_max=50.0)] * 2)
+        pretrained.save(runs / f"pendulum-c2-s{s}", bank, part, {"pretrain": {"seed": s}})
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    monkeypatch.setattr(pretrained, "root", lambda: str(shipped))
+    out = tmp_path / "sel.json"
+    assert select.main(["--candidates", str(runs), "--plants", "3", "--out", str(out),
+                        "--ship", "pendulum-c2"]) == 0
+    sel = json.loads(out.read_text())
+    assert sorted(sel["ranking"]) == ["pendulum-c2-s0", "pendulum-c2-s1"]
+    assert "chosen:" in capsys.readouterr().out
+    pre = pretrained.load("pendulum-c2", path=str(shipped / "pendulum-c2"))
+    assert pre.manifest["selection"]["source"] == sel["chosen"]
+    assert pre.manifest["selection"]["chosen_among"] == sel["ranking"]
+    assert pre.manifest["name"] == "pendulum-c2" and len(pre.bank) == 2
+
+
+def test_bad_input_is_refused(tmp_path):
+    with pytest.raises(fc.FerlValueError, match="seed"):
+        select.SelectConfig(seed=(-1,))
+    with pytest.raises(fc.FerlArgument, match="non-empty dict"):
+        select.select_bank({})
+    with pytest.raises(SystemExit):
+        select.main(["--candidates", str(tmp_path), "--out", str(tmp_path / "x.json")])
