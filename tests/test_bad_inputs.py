@@ -461,6 +461,8 @@ CASES = [
     C(lambda: fc.rl.QLearningConfig(alpha=0.0), ValueError, "alpha", "0", id="ql-alpha-zero"),
     C(lambda: fc.rl.QLearningConfig(gamma=-0.1), ValueError, "gamma", "-0.1", id="ql-gamma-neg"),
     C(lambda: fc.rl.QLearningConfig(bins=(31,)), ValueError, "bins", id="ql-bins-len"),
+    C(lambda: fc.rl.QLearningConfig(bin_power=(2.0, 0.5)), ValueError, "bin_power", "0.5",
+      id="ql-bin-power-below-one"),
     C(lambda: fc.rl.QLearningConfig(obs_low=(1.0, 1.0), obs_high=(0.0, 0.0)), ValueError,
       "obs_low", id="ql-obs-bounds"),
     C(lambda: fc.rl.QLearningConfig(epsilon_start=2.0), ValueError, "epsilon_start", "2",

@@ -55,6 +55,10 @@ class QLearningConfig:
     """Lower edge of the grid per axis (values beyond fall in the outer cell)."""
     obs_high: tuple = (np.pi, 6.0)
     """Upper edge of the grid per axis."""
+    bin_power: tuple = (1.0, 1.0)
+    """Spacing of the cells per axis: 1 uniform; p > 1 puts finer cells near the middle of
+    the range (edges ``mid + half * sign(s) |s|**p`` for ``s`` uniform in [-1, 1]), where a
+    swing-up policy must balance."""
     n_actions: int = 5
     """Torque levels (>= 2), evenly spaced in [-u_max, u_max]."""
     alpha: float = 0.1
@@ -94,6 +98,14 @@ class QLearningConfig:
                 f"bins, obs_low and obs_high need one entry per observation axis, got "
                 f"{len(self.bins)}, {len(self.obs_low)}, {len(self.obs_high)}"
             )
+        if isinstance(self.bin_power, (int, float)):
+            self.bin_power = (self.bin_power,) * len(self.bins)
+        power = tuple(self.bin_power)
+        if len(power) != len(self.bins) or not all(
+                isinstance(v, (int, float)) and np.isfinite(v) and v >= 1 for v in power):
+            raise FerlValueError(f"bin_power must be one number >= 1 per observation axis "
+                                 f"({len(self.bins)}), got {self.bin_power!r}")
+        self.bin_power = tuple(float(v) for v in power)
         self.obs_low = tuple(float(v) for v in self.obs_low)
         self.obs_high = tuple(float(v) for v in self.obs_high)
         if any(lo >= hi for lo, hi in zip(self.obs_low, self.obs_high)):
@@ -117,9 +129,20 @@ class QLearningConfig:
 
 
 def default_bins(config):
-    """Bin edges (one array of ``n + 1`` edges per axis) of ``config``."""
-    return [np.linspace(lo, hi, n + 1)
-            for lo, hi, n in zip(config.obs_low, config.obs_high, config.bins)]
+    """Bin edges (one array of ``n + 1`` edges per axis) of ``config``.
+
+    Examples
+    --------
+    >>> cfg = QLearningConfig(bins=(4, 2), obs_low=(-1.0, 0.0), obs_high=(1.0, 1.0),
+    ...                       bin_power=(2.0, 1.0))
+    >>> [e.tolist() for e in default_bins(cfg)]
+    [[-1.0, -0.25, 0.0, 0.25, 1.0], [0.0, 0.5, 1.0]]
+    """
+    out = []
+    for lo, hi, n, p in zip(config.obs_low, config.obs_high, config.bins, config.bin_power):
+        s = np.linspace(-1.0, 1.0, n + 1)
+        out.append(0.5 * (lo + hi) + 0.5 * (hi - lo) * np.sign(s) * np.abs(s) ** p)
+    return out
 
 
 def _greedy_eval(task, q, bins, actions, observation, eval_params):
