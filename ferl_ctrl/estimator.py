@@ -60,7 +60,9 @@ samples.  A reset relative to the estimate (``reset_scale``) is bounded by
 ``reset_max`` (default ``100 * P0_ii``): on noise-free data the noise scale
 sits at its floor and the unbounded reset, about ``theta^2 / 1e-18``, lost
 positive definiteness in the next update.  See :class:`~ferl_ctrl.ChangeDetection` for
-the defaults.
+the defaults.  ``ModelEstimator(change_isolation=True)`` also tests, after an alarm,
+whether a single physical parameter changed, and reports the constrained
+estimate of the hypothesis the data accept (see :class:`ModelEstimator`).
 
 Examples
 --------
@@ -198,6 +200,19 @@ DOUBLE_ANCHOR_WINDOW = 100
 """Samples between re-anchorings of the double-summed regression (5 s at 0.05 s)."""
 
 
+_ISO_STEP = 1e-6
+"""Step in ln p of the central difference that linearises a hypothesis."""
+
+_ISO_NEWTON = 3
+"""Gauss-Newton iterations per sample of each hypothesis (warm-started)."""
+
+ISOLATION_THRESHOLD = 9.0
+"""Default chi-square level below which a single-parameter hypothesis is accepted."""
+
+_Q_NEVER = float(np.finfo(float).max)
+"""The chi-square statistic of a hypothesis that cannot be evaluated (finite, for the block)."""
+
+
 def _augment(P, n, name, c_vars=(_C_VAR,)):
     """Covariance of [psi', c...] from one of psi' (offsets independent, given variances)."""
     arr = _real_array(P, name, "numeric (a scalar or an array of real numbers)") \
@@ -261,6 +276,34 @@ class ModelEstimator:
       are re-anchored (offsets forgotten, the covariance of psi' kept) every
       ``anchor_window`` samples, at a change alarm and after a missing sample.
 
+    Change isolation (``change_isolation=True``, needs change detection).
+    After a change alarm the recursion restarts from a wide covariance, and
+    over the first second a bang-bang swing-up hardly separates the two
+    regressors, so the unconstrained estimate is poor even when the data
+    already fix the one combination that moved.  Isolation tests, at every
+    sample after an alarm, the hypotheses "only physical parameter p_j
+    changed" (the others at their values before the change) against the RLS
+    posterior :math:`(\\hat\\psi', S)` of psi' (the offsets marginalised):
+
+    .. math::
+
+        u_j = \\arg\\min_u\\, r_j(u)^T S^{-1} r_j(u), \\quad
+        r_j(u) = \\psi'(p^{(0)}_{-j},\\, p_j = e^u) - \\hat\\psi', \\quad
+        q_j = r_j(u_j)^T S^{-1} r_j(u_j) / \\hat\\sigma^2,
+
+    with :math:`\\psi'(p)` the model's ``params_to_rls`` (its derivative in
+    ln p_j by a central difference), the minimum by Gauss-Newton warm-started
+    at the last sample's :math:`u_j`, clipped to ``param_bounds``, and
+    :math:`\\hat\\sigma^2` the detector's noise scale.  :math:`q_j` is the
+    likelihood-ratio (chi-square) statistic of the constraint; the reported
+    estimate is :math:`\\psi'(u_j)` of the hypothesis with the smallest
+    :math:`q_j` if it is at most ``isolation_threshold``, else the RLS estimate.
+    :math:`p^{(0)}`, the values before the change, is the reported estimate
+    after the last sample at which both CUSUM statistics were zero (the
+    detector's change time), so the samples between the change and the alarm
+    do not enter it.  The recursion itself (estimate, covariance, detector) is
+    unchanged; only what :meth:`params` reports differs.
+
     Parameters
     ----------
     model : RLSModel or module
@@ -303,6 +346,14 @@ class ModelEstimator:
         ``"double"`` only: :math:`\\sigma_\\omega dt / \\sigma_\\theta`, the
         rate noise against the angle noise (sets the prior of :math:`c_1`);
         sqrt(2) by default, the rate of an encoder differenced over dt.
+    change_isolation : bool, optional
+        Report the estimate of the accepted single-parameter hypothesis
+        after a change alarm (see above); off by default.  Needs change
+        detection and ``param_bounds``.
+    isolation_threshold : float, optional
+        Largest chi-square statistic :math:`q_j` at which a hypothesis is
+        accepted (default 9, about 3 sigma for the one constraint of the
+        pendulum's two parameters).
     **options
         Further :class:`BatchRLS` options (``trace_max``, ``bounds``).
 
@@ -326,6 +377,7 @@ class ModelEstimator:
                  dt=0.05, change_detection=True, regression="integral",
                  param_bounds="default", dead_zone="default", u_max=None,
                  anchor_window=DOUBLE_ANCHOR_WINDOW, rate_noise_ratio=_SQRT2,
+                 change_isolation=False, isolation_threshold=ISOLATION_THRESHOLD,
                  **options):
         self.model = model = _model_hooks(model)
         self.dt = positive(dt, "dt")
@@ -414,6 +466,17 @@ class ModelEstimator:
                     det.P_reset, n, "P_reset", self._c_vars)})
             self._c_var = _C_VAR
             theta0 = th0
+        if not isinstance(change_isolation, bool):
+            raise FerlArgument(f"change_isolation must be True or False, got "
+                               f"{_show(change_isolation)}")
+        if change_isolation and det is None:
+            raise FerlArgument("change_isolation needs change_detection (its hypotheses "
+                               "start at a change alarm)")
+        if change_isolation and param_bounds is None:
+            raise FerlArgument("change_isolation needs param_bounds (its hypotheses live "
+                               "in log physical coordinates, clipped to the bounds)")
+        self.change_isolation = change_isolation
+        self.isolation_threshold = positive(isolation_threshold, "isolation_threshold")
         self.rls = BatchRLS(theta0.shape[-1], n_batch, forgetting, theta0, P0,
                             change_detection=det if det is not None else False, **options)
         self.rls._n_relative = n
@@ -459,6 +522,11 @@ class ModelEstimator:
         elif self.regression == "double":
             st.update(Phi=np.zeros((N, self.n_model)), Phi2=np.zeros((N, self.n_model)),
                       Q=np.zeros(N), K=np.zeros(N), rate_a=np.zeros(N), gap=np.ones(N))
+        if self.change_isolation:
+            d, psi0 = len(self.param_names), st["theta"][:, :self.n_model].copy()
+            st.update(iso_on=np.zeros(N), iso_base=np.zeros((N, d)), iso_u=np.zeros((N, d)),
+                      iso_q=np.zeros((N, d)), iso_selected=np.zeros(N), psi_sel=psi0,
+                      psi_calm=psi0.copy())
         if x0 is not None:
             st["x_prev"], st["started"] = x0, np.ones(N)
 
@@ -533,6 +601,8 @@ class ModelEstimator:
                        gap=np.where(started & ~ok, 1.0, np.where(inc, 0.0, st["gap"])))
         else:
             new = _rls_step(st, phi, y, self.rls, dead=dead, active=started)
+        if self.change_isolation:
+            self._isolate(st, new)
         new["x_prev"], new["started"] = x, np.ones(N)
         return new
 
@@ -583,6 +653,8 @@ class ModelEstimator:
                     for k, v in first["sums"].items()}
         new.update(sums)
         new["gap"] = np.where(started & ~ok, 1.0, np.where(inc, 0.0, st["gap"]))
+        if self.change_isolation:
+            self._isolate(st, new)
         return new
 
     def _forget_offsets(self, rows, theta, P):
@@ -596,6 +668,92 @@ class ModelEstimator:
         idx = np.arange(n, n + k)
         P[np.ix_(np.flatnonzero(r), idx, idx)] = np.diag(self._c_vars)
         return theta, P
+
+    # ------------------------------------------------------------ change isolation
+    def _log_bounds(self):
+        """(lo, hi) of the log physical parameters, (d,) each."""
+        b = self.param_bounds
+        lo = np.log([float(b[k][0]) for k in self.param_names])
+        hi = np.log([float(b[k][1]) for k in self.param_names])
+        return lo, hi
+
+    def _hypothesis_psi(self, base, u):
+        """psi' of the single-parameter hypotheses and its derivative in ln p_j.
+
+        ``base`` (N, d): log physical parameters before the change; ``u``
+        (N, d): ln p_j under hypothesis j (the other parameters at ``base``).
+        Returns psi' (N, d, n) and d psi'/d ln p_j (N, d, n), the latter by a
+        central difference of the model's ``params_to_rls`` (the one place
+        the physics lives).
+        """
+        N, d = base.shape
+        lnP = np.repeat(base[:, None, :], d, axis=1)
+        idx = np.arange(d)
+        lnP[:, idx, idx] = u
+        shifts = np.array([0.0, _ISO_STEP, -_ISO_STEP])
+        pts = lnP[None] + shifts[:, None, None, None] * np.eye(d)
+        psi = np.asarray(self.model.params_to_rls(
+            {k: np.exp(pts[..., i]).reshape(-1) for i, k in enumerate(self.param_names)}),
+            float).reshape(3, N, d, self.n_model)
+        return psi[0], (psi[1] - psi[2]) / (2.0 * _ISO_STEP)
+
+    @staticmethod
+    def _calm_psi(st):
+        """The selected psi' before the change the CUSUM is accumulating.
+
+        The estimate after the last sample at which both CUSUM statistics were
+        zero (no evidence of a change building up) -- the detector's estimate
+        of the change time -- so the samples between the change and the alarm
+        do not enter the hypotheses' values before the change.
+        """
+        calm = (st["g_pos"] <= 0.0) & (st["g_neg"] <= 0.0)
+        return np.where(calm[:, None], st["psi_sel"], st["psi_calm"])
+
+    def _isolate(self, st, new):
+        """Test the single-parameter hypotheses on the posterior; select the estimate.
+
+        See ``change_isolation`` of :class:`ModelEstimator`.  Writes into
+        ``new``: ``psi_sel`` (the reported psi'), ``psi_calm``, ``iso_on`` (an
+        alarm has happened), ``iso_base`` (log physical parameters before the
+        last change), ``iso_u`` (ln p_j of each hypothesis j), ``iso_q`` (their
+        chi-square statistics) and ``iso_selected`` (0: the unconstrained
+        estimate, j + 1: hypothesis j).
+        """
+        N, n, d = self.n_batch, self.n_model, len(self.param_names)
+        psi_calm = self._calm_psi(st)
+        base, u = st["iso_base"].copy(), st["iso_u"].copy()
+        fork = new["alarm"] > 0
+        on = (st["iso_on"] > 0.5) | fork
+        if np.any(fork):
+            calm = self.model.rls_to_params(psi_calm, bounds=self.param_bounds)
+            lnp = np.log(np.stack([np.atleast_1d(calm[k]) for k in self.param_names], -1))
+            base[fork] = lnp[fork]
+            u[fork] = lnp[fork]
+        theta = new["theta"][:, :n]
+        psi_sel, q, best = theta.copy(), np.zeros((N, d)), np.zeros(N, int)
+        if np.any(on):
+            W = np.linalg.inv(new["P"][:, :n, :n])[:, None]    # (N, 1, n, n)
+            lo, hi = self._log_bounds()
+            for _ in range(_ISO_NEWTON):                       # Gauss-Newton in ln p_j
+                psi, J = self._hypothesis_psi(base, u)
+                WJ = np.einsum("ndij,ndj->ndi", W, J)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    step = -np.einsum("ndi,ndi->nd", WJ, psi - theta[:, None]) / \
+                        np.einsum("ndi,ndi->nd", WJ, J)
+                u = np.where(on[:, None], np.clip(u + np.where(np.isfinite(step), step, 0.0),
+                                                  lo, hi), base)
+            psi, _ = self._hypothesis_psi(base, u)
+            r = psi - theta[:, None]
+            sigma2 = np.maximum(new["sigma2"], self.rls.detector.noise_floor**2)
+            q = np.einsum("ndi,ndij,ndj->nd", r, W, r) / sigma2[:, None]
+            q = np.where(on[:, None] & np.isfinite(q), q, _Q_NEVER)
+            best = np.argmin(q, axis=1)
+            pick = on & (q[np.arange(N), best] <= self.isolation_threshold)
+            psi_sel[pick] = psi[pick, best[pick]]
+            best = np.where(pick, best + 1, 0)
+        new.update(iso_on=on.astype(float), iso_base=base, iso_u=u,
+                   iso_q=np.where(on[:, None], q, 0.0), iso_selected=best.astype(float),
+                   psi_sel=psi_sel, psi_calm=psi_calm)
 
     def update(self, x, u_prev):
         """Feed the measured state x_k and the torque held over [k-1, k].
@@ -624,7 +782,8 @@ class ModelEstimator:
     def params(self, state=None):
         """Clipped physical estimates as a dict of (N,) arrays."""
         st = self.rls.state if state is None else state
-        return self.model.rls_to_params(st["theta"][:, :self.n_model], bounds=self.param_bounds)
+        psi = st["psi_sel"] if self.change_isolation else st["theta"][:, :self.n_model]
+        return self.model.rls_to_params(psi, bounds=self.param_bounds)
 
     def estimates(self, state=None):
         """Clipped physical estimates, shape (N, d), columns ``param_names``."""

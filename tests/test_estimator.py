@@ -588,3 +588,152 @@ def test_rls_model_is_the_explicit_hook_object():
         fc.ModelEstimator(bare)
     with pytest.raises(fc.FerlArgument, match="rls_angle_regression"):
         fc.ModelEstimator(bare, params0={"l": 7.0, "m": 1.0}, regression="double")
+
+
+# ---------------------------------------------------------------- change isolation
+class _Recording(fc.ModelEstimator):
+    """A ModelEstimator that keeps a copy of its state after every update."""
+
+    def reset(self, x0=None, theta0=None):
+        super().reset(x0, theta0)
+        self.log = []
+
+    def update(self, x, u_prev):
+        out = super().update(x, u_prev)
+        self.log.append({k: np.array(v, copy=True) for k, v in self.state.items()})
+        return out
+
+
+def _isolation_run(n=2, noise=NOISE, seed=7, T=6.0, cls=_Recording, **kw):
+    """The estimation scenario (m 2 -> 3 kg at 2 s, l 7 -> 8 m at 4 s), recorded."""
+    kw = {"regression": "double", "change_isolation": True, **kw}
+    est = cls(pendulum, n_batch=n, params0={"l": 6.0, "m": 2.5}, **kw)
+    loop = fc.EstimatorInTheLoop(fc.EnergySwingUp(u_max=50.0), est, u_max=50.0)
+    res = fc.rollout(pendulum.plant(u_max=50.0), loop, TRUTH, np.tile([np.pi, 0.0], (n, 1)),
+                     int(round(T / 0.05)), schedule={"m": [(2.0, 3.0)], "l": [(4.0, 8.0)]},
+                     noise_std=noise, seed=seed)
+    return res, loop, est
+
+
+def test_isolation_statistic_is_the_minimum_over_a_grid():
+    """q_j and the reported psi' against a brute-force minimum on a fine grid of ln p_j."""
+    _res, _loop, est = _isolation_run(n=1)
+    log = est.log
+    alarms = [k for k, st in enumerate(log) if st["alarm"][0] > 0]
+    assert len(alarms) >= 2
+    lo, hi = np.log([3.0, 0.25]), np.log([16.0, 5.0])        # default param_bounds
+    floor = est.rls.detector.noise_floor ** 2
+    checked = 0
+    for k in [a + i for a in alarms[:2] for i in (0, 1, 3, 6, 10)]:
+        st = log[k]
+        theta, S = st["theta"][0, :2], st["P"][0, :2, :2]
+        W = np.linalg.inv(S)
+        sigma2 = max(st["sigma2"][0], floor)
+        base = np.exp(st["iso_base"][0])
+        q_grid, psi_grid = [], []
+        for j, name in enumerate(("l", "m")):
+            u = np.linspace(lo[j], hi[j], 400001)
+            p = {"l": np.full(u.size, base[0]), "m": np.full(u.size, base[1])}
+            p[name] = np.exp(u)
+            r = pendulum.params_to_rls(p) - theta
+            f = np.einsum("ki,ij,kj->k", r, W, r) / sigma2
+            i = int(np.argmin(f))
+            q_grid.append(f[i])
+            psi_grid.append(r[i] + theta)
+        q = st["iso_q"][0]
+        for j in range(2):       # Gauss-Newton (3 warm-started steps) reaches the minimum
+            assert abs(q[j] - q_grid[j]) <= 1e-5 * max(1.0, q_grid[j])
+        j = int(np.argmin(q_grid))
+        if q_grid[j] <= est.isolation_threshold:
+            assert st["iso_selected"][0] == j + 1
+            np.testing.assert_allclose(st["psi_sel"][0], psi_grid[j], rtol=1e-3)
+        else:
+            assert st["iso_selected"][0] == 0
+            np.testing.assert_array_equal(st["psi_sel"][0], theta)
+        checked += 1
+    assert checked == 10
+
+
+def test_isolation_starts_from_the_estimate_before_the_change():
+    """The fork's base is the reported estimate at the CUSUM's last zero before the alarm."""
+    _res, _loop, est = _isolation_run(n=2)
+    log = est.log
+    for row in range(2):
+        alarms = [k for k, st in enumerate(log) if st["alarm"][row] > 0]
+        assert len(alarms) >= 2
+        for a in alarms:
+            # last state (before the alarm sample) whose CUSUM statistics were both zero
+            calm = max(k for k in range(a) if log[k]["g_pos"][row] <= 0
+                       and log[k]["g_neg"][row] <= 0)
+            p = pendulum.rls_to_params(log[calm]["psi_sel"][row], bounds=est.param_bounds)
+            np.testing.assert_allclose(np.exp(log[a]["iso_base"][row]), [p["l"], p["m"]],
+                                       rtol=1e-12)
+
+
+def test_isolation_leaves_the_recursion_unchanged():
+    """Same RLS state with and without isolation; it only changes what is reported."""
+    _r1, loop1, plain = _isolation_run(n=2, change_isolation=False, seed=3, T=3.0)
+    _r2, loop2, iso = _isolation_run(n=2, change_isolation=True, seed=3, T=3.0)
+    first = min(k for k, st in enumerate(iso.log) if np.any(st["alarm"] > 0))
+    # the loops see the same data until the first alarm (the controller uses the estimates)
+    np.testing.assert_array_equal(loop1.estimates_array()[:, :first],
+                                  loop2.estimates_array()[:, :first])
+    for key in ("theta", "P", "g_pos", "g_neg", "sigma2"):
+        np.testing.assert_array_equal(plain.log[first][key], iso.log[first][key])
+
+
+def test_isolation_noise_free_reports_the_truth_of_the_changed_parameter():
+    """Noise-free, only m steps: hypothesis "m" is accepted and gives m = 3 kg, l = 7 m."""
+    _res, loop, est = _isolation_run(n=1, noise=None, T=3.5)
+    k = int(round(2.6 / 0.05))                               # 0.6 s after the m step
+    assert est.log[k]["iso_selected"][0] == 2                # hypothesis j = 1: the mass
+    np.testing.assert_allclose(loop.estimates_array()[0, k], [7.0, 3.0], rtol=1e-5)
+
+
+def test_isolation_settles_faster_than_the_plain_double_form():
+    """16-bit noise, fixed seed: both steps within 2 % well inside 1 s (goal of issue 11)."""
+    from ferl_ctrl.estimator import time_to_tolerance
+
+    out = {}
+    for iso in (False, True):
+        res, loop, _est = _isolation_run(n=4, seed=11, T=8.0, cls=fc.ModelEstimator,
+                                         change_isolation=iso)
+        out[iso] = time_to_tolerance(res.time[:-1], loop.estimates_array(),
+                                     res.params[:, :-1], (2.0, 4.0))
+    assert np.all(out[True] <= 0.9)          # measured 0.4-0.7 s (m), 0.3-0.65 s (l)
+    # without isolation 0.95-1.15 s and 0.7-0.95 s
+    assert np.median(out[True][:, 0]) < np.median(out[False][:, 0]) - 0.2
+
+
+@pytest.mark.parametrize("regression", ["integral", "double"])
+def test_block_with_isolation_equals_the_recursion(regression):
+    """The python-control block carries the isolation state: same estimates as the class."""
+    plant = pendulum.plant(u_max=50.0)
+    kw = {"params0": {"l": 6.0, "m": 2.5}, "regression": regression, "change_isolation": True}
+    rls = fc.create_rls_estimator(pendulum, **kw)
+    loop = ct.interconnect([plant.to_iosys(varying=("l", "m")), rls],
+                           inplist=["u", "l", "m"], outlist=["theta", "omega", "l_hat", "m_hat"],
+                           dt=0.05)
+    T = np.arange(80) * 0.05
+    u = 50.0 * np.sign(np.sin(1.3 * T) + 1e-9)
+    U = np.vstack([u, np.full_like(T, 7.0), np.where(T < 2.0, 2.0, 3.0)])
+    resp = ct.input_output_response(loop, T, U, np.concatenate([[np.pi - 0.3, 0.0], rls.x0()]))
+    theta, omega, l_hat, m_hat = resp.outputs
+    ref = fc.ModelEstimator(pendulum, **kw)
+    u_prev = np.zeros((1, 1))
+    for k in range(len(T)):
+        out = ref.update([[theta[k], omega[k]]], u_prev)
+        u_prev = np.array([[u[k]]])
+        np.testing.assert_allclose([l_hat[k], m_hat[k]], out[0], rtol=1e-9)
+    assert ref.state["iso_on"][0] == 1.0                     # an alarm forked the hypotheses
+
+
+def test_isolation_options_are_validated():
+    with pytest.raises(fc.FerlArgument, match="change_isolation must be True or False"):
+        fc.ModelEstimator(pendulum, change_isolation="yes")
+    with pytest.raises(fc.FerlArgument, match="needs change_detection"):
+        fc.ModelEstimator(pendulum, change_isolation=True, change_detection=False)
+    with pytest.raises(fc.FerlArgument, match="needs param_bounds"):
+        fc.ModelEstimator(pendulum, change_isolation=True, param_bounds=None)
+    with pytest.raises(fc.FerlValueError, match="isolation_threshold"):
+        fc.ModelEstimator(pendulum, change_isolation=True, isolation_threshold=-1.0)

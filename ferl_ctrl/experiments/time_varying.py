@@ -521,10 +521,18 @@ class RLSSettleConfig:
         ("change detection, difference", {"regression": "difference"}),
         ("change detection, integral", {"regression": "integral"}),
         ("change detection, double", {"regression": "double"}),
+        ("change detection, integral, isolation", {"regression": "integral",
+                                                   "change_isolation": True}),
+        ("change detection, double, isolation", {"regression": "double",
+                                                 "change_isolation": True}),
     )
     """(label, ModelEstimator options)."""
     t_end: float = 10.0
     """Length of the run (s)."""
+    goal_noise: str = "16-bit"
+    """Noise label of the goal (issue 11: both steps within 2 % inside 1 s)."""
+    goal_seconds: float = 1.0
+    """Goal on the larger of the two medians (s)."""
 
 
 def _settle(opts, noise, seed, n, t_end):
@@ -548,12 +556,18 @@ def _settle(opts, noise, seed, n, t_end):
 def run_rls_settle(config=None, out_dir=None):
     """Seconds to within 2 % after the mass and the length step, per estimator.
 
+    The estimator of the goal is chosen on the validation seeds: the one whose
+    larger median (m or l step) at ``goal_noise`` is smallest (the first in
+    ``estimators`` on a tie); the test seeds only report it.
+
     Returns
     -------
     dict
         ``{split: {noise: {estimator: {"median": [m, l], "worst": [m, l]}}}}``
         for ``validation`` and ``test``, seconds after the m and the l step
-        (None: never within 2 % before the next step or the end).
+        (None: never within 2 % before the next step or the end), and
+        ``goal``: the chosen estimator, its medians on both splits and whether
+        the larger test median is at most ``goal_seconds``.
     """
     cfg = config or RLSSettleConfig()
     out = {"config": asdict(cfg)}
@@ -565,6 +579,19 @@ def run_rls_settle(config=None, out_dir=None):
                 tt = _settle(dict(opts), noise, seed, cfg.n_seeds, cfg.t_end)
                 row[label] = {"median": _seconds(np.median(tt, axis=0)),
                               "worst": _seconds(np.max(tt, axis=0))}
+    if cfg.goal_noise in out["validation"]:
+        val = out["validation"][cfg.goal_noise]
+
+        def larger(label):
+            return max(np.inf if v is None else v for v in val[label]["median"])
+
+        chosen = min(val, key=larger)           # min keeps the first of equal ones
+        test = out["test"][cfg.goal_noise][chosen]["median"]
+        out["goal"] = {"estimator": chosen, "noise": cfg.goal_noise,
+                       "seconds": cfg.goal_seconds,
+                       "validation_median": val[chosen]["median"], "test_median": test,
+                       "met_on_test": bool(all(v is not None and v <= cfg.goal_seconds
+                                               for v in test))}
     if out_dir is not None:
         os.makedirs(out_dir, exist_ok=True)
         with open(os.path.join(out_dir, "rls_settle.json"), "w") as fh:
