@@ -30,6 +30,7 @@ extensions = [
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
     "sphinx.ext.viewcode",
+    "sphinx.ext.intersphinx",
     "numpydoc",
     "sphinx_gallery.gen_gallery",
 ]
@@ -48,11 +49,20 @@ suppress_warnings = ["autosummary.import_cycle"]
 autosummary_filename_map = {"ferl_ctrl.Plant": "ferl_ctrl.Plant-class",
                             "ferl_ctrl.rl.Task": "ferl_ctrl.rl.Task-class"}
 
-# Nitpicky mode (-n): every cross-reference must resolve.  The inventories of numpy, scipy,
-# torch, python-control, ... cannot be downloaded here (no network at build time), so
-# intersphinx is not used and references to those packages' types (from signatures and
-# numpydoc type fields) are ignored, as are the numpydoc type words.  Only external names
-# are listed: a wrong reference to a ferl_ctrl name still fails the build.
+# Intersphinx from inventories kept in docs/_inventories (the build has no network; see the
+# README there): the Python 3.11 standard library and SciPy 1.10.1, linked to the pages of
+# those versions.
+intersphinx_mapping = {
+    "python": ("https://docs.python.org/3.11/", "_inventories/python-3.11.inv"),
+    "scipy": ("https://docs.scipy.org/doc/scipy-1.10.1/", "_inventories/scipy-1.10.1.inv"),
+}
+intersphinx_timeout = 1
+
+# Nitpicky mode (-n): every cross-reference must resolve.  The inventories of numpy, torch,
+# python-control, ... cannot be had here, so references to those packages' types (from
+# signatures and numpydoc type fields) are ignored, as are the numpydoc type words (scipy's
+# names newer than 1.10 too).  Only external names are listed: a wrong reference to a
+# ferl_ctrl name still fails the build.
 nitpick_ignore_regex = [
     ("py:.*", r"(numpy|np|scipy|torch|control|ct|casadi|ca|matplotlib|mpl|gymnasium|pandas"
               r"|filterpy|safetensors|onnx|onnxruntime|stable_baselines3|ray)(\..*)?"),

@@ -14,7 +14,7 @@
   final window, so that success at any tolerance is
   :func:`success_within` ``(final_offset(...), tol)``.
 * :func:`~ferl_ctrl.summary_statistics`, :func:`~ferl_ctrl.mann_whitney` - median, quartiles and a
-  two-sided Mann-Whitney U test (``scipy.stats.mannwhitneyu``) across trials
+  two-sided Mann-Whitney U test (:func:`scipy.stats.mannwhitneyu`) across trials
   (defined in :mod:`ferl_ctrl.stats`, with the paired tests).
 
 .. math::

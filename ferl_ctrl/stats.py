@@ -6,14 +6,14 @@ grid).  Methods are compared *paired by trial*:
 
 * :func:`wilcoxon_signed_rank` -- the exact two-sided Wilcoxon signed-rank
   test of the paired differences.  Without zero differences and without ties
-  among ``|d|`` it is ``scipy.stats.wilcoxon(method="exact")`` (the exact
+  among ``|d|`` it is :func:`scipy.stats.wilcoxon` with ``method="exact"`` (the exact
   null distribution of :math:`W^+` over the :math:`2^n` sign patterns).  With
   ties or zeros that table is not exact, so instead: zero differences are
   dropped (Wilcoxon's ``zero_method="wilcox"``, ``n_zero`` is reported), the
   remaining ``|d|`` get mid-ranks, and the p-value is the exact conditional
   one over all :math:`2^{n'}` equally likely sign flips of those mid-ranks
   (the null distribution of :math:`W^+` computed exactly by convolution;
-  the same as ``scipy.stats.wilcoxon`` with
+  the same as :func:`scipy.stats.wilcoxon` with
   ``PermutationMethod(n_resamples=inf)``).  The ``method`` entry of the
   result says which was used.  All differences zero gives p = 1.
 * :func:`bootstrap_median` / :func:`bootstrap_median_difference` -- 95 %

@@ -11,7 +11,7 @@ design one LQR per plant for thousands of plants without a Python loop
 (a vectorised scaling-and-squaring matrix exponential and the
 structure-preserving doubling algorithm for the discrete Riccati equation;
 python-control and scipy solve one Riccati equation per call, and
-``scipy.linalg.expm`` loops over a stack in Python).
+:func:`scipy.linalg.expm` loops over a stack in Python).
 
 .. math::
 
@@ -191,7 +191,7 @@ def _systems(A, B):
 def _expm_batch(M, order=18):
     """Matrix exponentials of a stack (N, k, k): scaling and squaring + Taylor.
 
-    Vectorised over the stack (``scipy.linalg.expm`` loops over it in Python
+    Vectorised over the stack (:func:`scipy.linalg.expm` loops over it in Python
     and calls LAPACK per matrix); with the norm scaled below 1/2 the
     truncation error of the order-18 Taylor polynomial is below 1e-22.
     """
