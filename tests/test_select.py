@@ -80,6 +80,19 @@ def test_command_line_scores_folders_and_ships_the_choice(tmp_path, monkeypatch,
     assert pre.manifest["name"] == "pendulum-c2" and len(pre.bank) == 2
 
 
+def test_candidates_of_several_runs_get_distinct_names(tmp_path):
+    part = _part()
+    bank = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)] * 2)
+    for run in ("run-a", "run-b"):
+        pretrained.save(tmp_path / run / "banks" / "pendulum-c2-s0", bank, part, {})
+    got = select._candidate_folders([str(tmp_path / "run-a" / "banks"),
+                                     str(tmp_path / "run-b" / "banks"),
+                                     str(tmp_path / "run-a" / "banks" / "pendulum-c2-s0")])
+    assert sorted(got) == ["run-a/banks/pendulum-c2-s0", "run-b/banks/pendulum-c2-s0"]
+    one = select._candidate_folders([str(tmp_path / "run-b" / "banks")])
+    assert list(one) == ["pendulum-c2-s0"]
+
+
 def test_bad_input_is_refused(tmp_path):
     with pytest.raises(fc.FerlValueError, match="seed"):
         select.SelectConfig(seed=(-1,))

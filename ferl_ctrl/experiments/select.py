@@ -165,13 +165,17 @@ def select_bank(candidates, config=None, out=None):
 
 
 def _candidate_folders(paths):
-    """Bank folders named by ``paths``: a bank folder, or a folder of them."""
+    """Bank folders named by ``paths`` (a bank folder, or a folder of them), by unique name.
+
+    A name is the folder's name when all are distinct, else its path relative to the
+    folders' common parent (``trials-c10-v64/banks/pendulum-c10-s0``).
+    """
     from .. import pretrained
 
-    found = {}
+    found = []
     for p in paths:
         if os.path.isfile(os.path.join(p, pretrained.MANIFEST)):
-            found[os.path.basename(os.path.normpath(p))] = p
+            found.append(os.path.abspath(p))
             continue
         if not os.path.isdir(p):
             raise FerlValueError(f"candidate {p!r} is neither a bank folder nor a folder of "
@@ -181,10 +185,13 @@ def _candidate_folders(paths):
         if not subs:
             raise FerlValueError(f"{p!r} holds no bank folders (each has a "
                                  f"{pretrained.MANIFEST})")
-        for d in subs:
-            key = d if d not in found else f"{os.path.basename(os.path.normpath(p))}/{d}"
-            found[key] = os.path.join(p, d)
-    return found
+        found += [os.path.abspath(os.path.join(p, d)) for d in subs]
+    found = list(dict.fromkeys(found))                       # the same folder once
+    names = [os.path.basename(f) for f in found]
+    if len(set(names)) < len(names):
+        common = os.path.commonpath(found)
+        names = [os.path.relpath(f, common) for f in found]
+    return dict(zip(names, found))
 
 
 def _ship(source, name, selection, selection_path):
@@ -198,7 +205,7 @@ def _ship(source, name, selection, selection_path):
     manifest = dict(pre.manifest)
     manifest["name"] = name
     manifest["selection"] = {
-        "source": os.path.basename(os.path.normpath(source)),
+        "source": selection["chosen"],
         "chosen_among": selection["ranking"],
         "score": selection["candidates"][selection["chosen"]],
         "plants": f"{selection['config']['n_plants']} random plants, "
