@@ -27,13 +27,25 @@ def test_selection_plants_are_no_test_or_refinement_plants():
         assert not shared.any()
 
 
-def test_ranking_is_failure_then_hold_then_offset():
-    recs = {"a": {"failure": 0.01, "failure_hold_tol": 0.2, "median_offset": 0.01},
-            "b": {"failure": 0.01, "failure_hold_tol": 0.1, "median_offset": 0.03},
-            "c": {"failure": 0.005, "failure_hold_tol": 0.9, "median_offset": 0.09},
-            "d": {"failure": 0.01, "failure_hold_tol": 0.1, "median_offset": 0.02},
-            "e": {"failure": 1.0, "failure_hold_tol": 1.0, "median_offset": None}}
-    assert sorted(recs, key=lambda n: select._key(recs[n])) == ["c", "d", "b", "a", "e"]
+def test_ranking_ties_failures_within_noise_then_holds_then_offset():
+    n = 2000
+
+    def ok(fails):
+        out = np.ones(n, bool)
+        out[list(fails)] = False
+        return out
+
+    masks = {"a": ok(range(0, 20)),           # 1.0 %, the same plants as b mostly
+             "b": ok(range(2, 20)),           # 0.9 %: the best failure
+             "c": ok(range(0, 60)),           # 3.0 %: significantly worse than b
+             "d": ok(range(5, 26))}           # 1.05 %
+    scores = {k: {"failure": float(1 - v.mean()), "failure_hold_tol": h, "median_offset": m}
+              for (k, v), h, m in zip(masks.items(), (0.05, 0.2, 0.01, 0.05),
+                                      (0.02, 0.01, 0.01, 0.01))}
+    ranking = select._rank(scores, masks, 0.05)
+    assert ranking == ["d", "a", "b", "c"]       # a, b, d tied: by hold, then offset
+    assert scores["b"]["p_vs_best"] == 1.0 and not scores["c"]["tied_with_best"]
+    assert scores["c"]["p_vs_best"] < 0.05 <= scores["d"]["p_vs_best"]
 
 
 def test_score_counts_the_offsets():
@@ -96,6 +108,8 @@ def test_candidates_of_several_runs_get_distinct_names(tmp_path):
 def test_bad_input_is_refused(tmp_path):
     with pytest.raises(fc.FerlValueError, match="seed"):
         select.SelectConfig(seed=(-1,))
+    with pytest.raises(fc.FerlValueError, match="alpha"):
+        select.SelectConfig(alpha=1.5)
     with pytest.raises(fc.FerlArgument, match="non-empty dict"):
         select.select_bank({})
     with pytest.raises(SystemExit):

@@ -8,8 +8,11 @@ on its own random sample of the space -- the *selection* plants,
 ``SeedSequence(SELECT_SEED)``, drawn from no other seed of the project -- and
 picks by
 
-1. the fused ensemble's failure share at the success tolerance (0.1 rad),
-2. then its failure share at ``hold_tol`` (0.05 rad: how precisely it holds),
+1. the fused ensemble's failure share at the success tolerance (0.1 rad) -- the
+   candidates whose failures are not significantly more than the best's (exact McNemar
+   test on the same plants, two-sided p >= ``alpha``) count as tied with it, since 2000
+   plants cannot separate 0.9 % from 1.0 %;
+2. among those, the failure share at ``hold_tol`` (0.05 rad: how precisely it holds),
 3. then the median final offset of its successes,
 
 and writes the scores and the choice to a JSON file.  ``--ship NAME`` copies the
@@ -82,9 +85,13 @@ class SelectConfig:
     """Tighter tolerance (rad): the second criterion."""
     agreement_tol: float = 0.5
     """Agreement threshold of the ensemble, fraction of the action range (None: off)."""
+    alpha: float = 0.05
+    """A candidate fails significantly more often than the best below this McNemar p."""
 
     def __post_init__(self):
         self.n_plants = positive_int(self.n_plants, "n_plants", 1)
+        if not (isinstance(self.alpha, (int, float)) and 0 < self.alpha < 1):
+            raise FerlValueError(f"alpha must be a probability in (0, 1), got {self.alpha!r}")
         self.steps = positive_int(self.steps, "steps", 1)
         for name in ("u_max", "hold", "tol", "hold_tol"):
             setattr(self, name, positive(getattr(self, name), name))
@@ -113,8 +120,30 @@ def _score(offsets, cfg):
 
 
 def _key(rec):
+    """Order among candidates tied on failure: holding, then offset, then failure."""
     med = rec["median_offset"]
-    return (rec["failure"], rec["failure_hold_tol"], np.inf if med is None else med)
+    return (rec["failure_hold_tol"], np.inf if med is None else med, rec["failure"])
+
+
+def _rank(scores, ok, alpha):
+    """Names, best first: the candidates tied with the lowest failure, then the others.
+
+    ``ok``: name -> per-plant success (bool, same plants).  Writes ``p_vs_best`` and
+    ``tied_with_best`` into each score.
+    """
+    from .time_varying import mcnemar_exact
+
+    names = list(scores)
+    best = min(names, key=lambda n: scores[n]["failure"])     # ties: the first
+    for n in names:
+        p = 1.0 if n == best else mcnemar_exact(ok[best], ok[n])["p"]
+        scores[n]["p_vs_best"] = p
+        scores[n]["tied_with_best"] = bool(p >= alpha)
+    tied = sorted((n for n in names if scores[n]["tied_with_best"]),
+                  key=lambda n: _key(scores[n]))
+    rest = sorted((n for n in names if not scores[n]["tied_with_best"]),
+                  key=lambda n: (scores[n]["failure"],) + _key(scores[n]))
+    return tied + rest
 
 
 def select_bank(candidates, config=None, out=None):
@@ -132,8 +161,8 @@ def select_bank(candidates, config=None, out=None):
     -------
     dict
         ``{"format", "config", "candidates": {name: {"failure", "failure_hold_tol",
-        "median_offset", "n_plants"}}, "ranking": [names, best first], "chosen": name}``.
-        Ties keep the order of ``candidates``.
+        "median_offset", "n_plants", "p_vs_best", "tied_with_best"}}, "ranking": [names,
+        best first], "chosen": name}``.  Exact ties keep the order of ``candidates``.
     """
     from .failures import FailureConfig, evaluate_offsets
 
@@ -146,14 +175,15 @@ def select_bank(candidates, config=None, out=None):
     psi = selection_plants(cfg)
     fcfg = FailureConfig(u_max=cfg.u_max, steps=cfg.steps, tol=cfg.tol, hold=cfg.hold,
                          agreement_tol=cfg.agreement_tol, methods=("ferl",))
-    scores = {}
+    scores, ok = {}, {}
     for name, pair in candidates.items():
         if not (isinstance(pair, tuple) and len(pair) == 2):
             raise FerlArgument(f"candidate {name!r} must be a (bank, partition) pair, got "
                                f"{type(pair).__name__}")
         _, offsets = evaluate_offsets(pair[0], pair[1], config=fcfg, psi=psi)
         scores[name] = _score(offsets["ferl"], cfg)
-    ranking = sorted(scores, key=lambda n: _key(scores[n]))
+        ok[name] = np.asarray(offsets["ferl"]) <= cfg.tol
+    ranking = _rank(scores, ok, cfg.alpha)
     result = {"format": SELECT_FORMAT, "config": asdict(cfg), "candidates": scores,
               "ranking": ranking, "chosen": ranking[0]}
     if out is not None:
