@@ -73,3 +73,29 @@ def test_refinement_table_of_the_experiments_page_is_the_committed_json():
                                f"pendulum-c10-s{trial}.json")) as fh:
             history = json.load(fh)["refinement"]
         assert int(steps.replace(" ", "")) == history[-1]["env_steps"]
+
+
+def test_validation_table_of_the_experiments_page_is_the_committed_json():
+    """The seed-0 table (16 / 64 validation plants, physics coordinates) equals the trial JSON."""
+    import re
+
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
+    with open(page) as fh:
+        text = fh.read()
+    table = text.split("   * - training of seed 0")[1].split("\n\n")[0]
+    rows = re.split(r"^   \* - ", table, flags=re.M)[1:]
+    assert len(rows) == 3
+    for row in rows:
+        cells = [c.strip() for c in re.split(r"^     - ", row, flags=re.M)]
+        name = re.search(r"``(trials-c10-[a-z0-9]+)``", cells[0]).group(1)
+        with open(os.path.join(ROOT, name, "trials", "c10-s0.json")) as fh:
+            trial = json.load(fh)
+        ferl = {k: trial["sets"][k]["methods"]["ferl"] for k in ("grid", "heldout")}
+        at_01 = [float(v) for v in cells[1].replace("*", "").split("/")]
+        at_005 = [float(v) for v in cells[2].replace("*", "").split("/")]
+        assert at_01 == [round(100 * ferl[k]["failure"], 2) for k in ("grid", "heldout")]
+        assert at_005 == [round(100 * ferl[k]["failure_vs_tol"]["0.05"], 2)
+                          for k in ("grid", "heldout")]
+        assert float(cells[3].replace("*", "")) == round(
+            ferl["heldout"]["median_offset_success"], 3)
+        assert int(cells[4].split("(")[0].replace(" ", "")) == trial["cost"]["env_steps"]
