@@ -55,10 +55,10 @@ class QLearningConfig:
     """Lower edge of the grid per axis (values beyond fall in the outer cell)."""
     obs_high: tuple = (np.pi, 6.0)
     """Upper edge of the grid per axis."""
-    bin_power: tuple = (1.0, 1.0)
-    """Spacing of the cells per axis: 1 uniform; p > 1 puts finer cells near the middle of
-    the range (edges ``mid + half * sign(s) |s|**p`` for ``s`` uniform in [-1, 1]), where a
-    swing-up policy must balance."""
+    bin_power: object = 1.0
+    """Spacing of the cells, one number for every axis or one per axis: 1 uniform; p > 1
+    puts finer cells near the middle of the range (edges ``mid + half * sign(s) |s|**p``
+    for ``s`` uniform in [-1, 1]), where a swing-up policy must balance."""
     n_actions: int = 5
     """Torque levels (>= 2), evenly spaced in [-u_max, u_max]."""
     alpha: float = 0.1
@@ -98,7 +98,7 @@ class QLearningConfig:
                 f"bins, obs_low and obs_high need one entry per observation axis, got "
                 f"{len(self.bins)}, {len(self.obs_low)}, {len(self.obs_high)}"
             )
-        if isinstance(self.bin_power, (int, float)):
+        if isinstance(self.bin_power, (int, float)) and not isinstance(self.bin_power, bool):
             self.bin_power = (self.bin_power,) * len(self.bins)
         power = tuple(self.bin_power)
         if len(power) != len(self.bins) or not all(
