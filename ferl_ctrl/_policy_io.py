@@ -117,9 +117,15 @@ def check_replaceable(path, allowed, what):
     if not os.path.lexists(path):
         return
     if not os.path.isdir(path):
+        if not os.path.lexists(path):  # another writer moved it aside in between: missing
+            return
         raise FerlValueError(f"{path!r} exists and is not a folder; a {what} is a folder "
                              f"(pick another path)")
-    extra = sorted(e for e in os.listdir(path) if e not in allowed and not e.endswith(".tmp"))
+    try:
+        entries = os.listdir(path)
+    except FileNotFoundError:          # another writer moved it aside in between: missing
+        return
+    extra = sorted(e for e in entries if e not in allowed and not e.endswith(".tmp"))
     if extra:
         raise FerlValueError(
             f"{path!r} exists and holds {extra[:5]}, so it is not a {what} (which holds only "

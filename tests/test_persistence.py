@@ -600,3 +600,22 @@ def test_nan_weights_in_a_file_are_refused_naming_it(tmp_path):
     _rehash(tmp_path / "b")
     with pytest.raises(fc.FerlValueError, match=r"bank.json policies\[0\].*weights\[0\]"):
         fc.PolicyBank.load(tmp_path / "b")
+
+
+def test_a_folder_moved_away_while_it_is_checked_counts_as_missing(tmp_path, monkeypatch):
+    """Another writer may rename the folder aside between the checks of a save."""
+    from ferl_ctrl import _policy_io as io
+
+    folder = tmp_path / "bank"
+    fc.PolicyBank([fc.LinearPolicy([[1.0, 0.0]])]).save(folder)
+
+    def gone(path):
+        raise FileNotFoundError(2, "No such file or directory", str(path))
+
+    monkeypatch.setattr(io.os, "listdir", gone)
+    io.check_replaceable(str(folder), set(io.BANK_FILES), "policy bank")     # no error
+    monkeypatch.undo()
+    monkeypatch.setattr(io.os.path, "isdir", lambda p: False)
+    answers = iter([True, False])                  # there at the first look, then gone
+    monkeypatch.setattr(io.os.path, "lexists", lambda p: next(answers))
+    io.check_replaceable(str(folder), set(io.BANK_FILES), "policy bank")     # no error
