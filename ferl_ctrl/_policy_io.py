@@ -114,17 +114,16 @@ def _discard(folder, sentinel):
 
 def check_replaceable(path, allowed, what):
     """Refuse to replace anything at ``path`` but an empty folder or one of ours."""
-    if not os.path.lexists(path):
-        return
-    if not os.path.isdir(path):
-        if not os.path.lexists(path):  # another writer moved it aside in between: missing
-            return
-        raise FerlValueError(f"{path!r} exists and is not a folder; a {what} is a folder "
-                             f"(pick another path)")
-    try:
+    try:                               # one look, so a concurrent writer cannot race it
         entries = os.listdir(path)
-    except FileNotFoundError:          # another writer moved it aside in between: missing
-        return
+    except FileNotFoundError:          # missing, or another writer moved it aside just now
+        if not os.path.lexists(path):
+            return
+        raise FerlValueError(f"{path!r} is a broken link; a {what} is a folder "
+                             f"(pick another path)") from None
+    except NotADirectoryError:
+        raise FerlValueError(f"{path!r} exists and is not a folder; a {what} is a folder "
+                             f"(pick another path)") from None
     extra = sorted(e for e in entries if e not in allowed and not e.endswith(".tmp"))
     if extra:
         raise FerlValueError(

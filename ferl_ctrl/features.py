@@ -37,7 +37,8 @@ import numpy as np
 from ._validate import _show, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
-__all__ = ["FeatureMap", "FEATURES", "get_feature_map", "pendulum_dimensionless"]
+__all__ = ["FeatureMap", "FEATURES", "get_feature_map", "check_features",
+           "pendulum_dimensionless"]
 
 G = 9.81
 
@@ -146,6 +147,22 @@ def _identity(param_names):
 
 FEATURES = {"pendulum_dimensionless": pendulum_dimensionless, "identity": _identity}
 """Registered feature maps, by name (what a saved partition may refer to)."""
+
+
+def check_features(value, name="features"):
+    """``value`` if it is None or a registered feature-map name, else a typed error.
+
+    What configurations call at construction, so that a bad name is refused before training.
+
+    Examples
+    --------
+    >>> check_features("pendulum_dimensionless")
+    'pendulum_dimensionless'
+    """
+    if value is not None and (not isinstance(value, str) or value not in FEATURES):
+        raise FerlValueError(f"{name} must be None or one of {sorted(FEATURES)}, got "
+                             f"{value!r}")
+    return value
 
 
 def get_feature_map(name, **kwargs):

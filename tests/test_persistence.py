@@ -613,9 +613,5 @@ def test_a_folder_moved_away_while_it_is_checked_counts_as_missing(tmp_path, mon
         raise FileNotFoundError(2, "No such file or directory", str(path))
 
     monkeypatch.setattr(io.os, "listdir", gone)
-    io.check_replaceable(str(folder), set(io.BANK_FILES), "policy bank")     # no error
-    monkeypatch.undo()
-    monkeypatch.setattr(io.os.path, "isdir", lambda p: False)
-    answers = iter([True, False])                  # there at the first look, then gone
-    monkeypatch.setattr(io.os.path, "lexists", lambda p: next(answers))
+    monkeypatch.setattr(io.os.path, "lexists", lambda p: False)     # it is gone, not a link
     io.check_replaceable(str(folder), set(io.BANK_FILES), "policy bank")     # no error

@@ -94,6 +94,9 @@ class PretrainConfig:
         self.u_max = positive(self.u_max, "u_max")
         self.updates_per_step = positive_int(self.updates_per_step, "updates_per_step")
         self.refine_validation = positive_int(self.refine_validation, "refine_validation")
+        from ..features import check_features
+
+        self.features = check_features(self.features)
         from ..refine import ACTIONS
 
         if self.refine_action not in ACTIONS:

@@ -157,12 +157,9 @@ class TrialsConfig:
         self.heldout = positive_int(self.heldout, "heldout", 1)
         self.steps = positive_int(self.steps, "steps", 1)
         self.n_boot = positive_int(self.n_boot, "n_boot", 1)
-        if self.features is not None:
-            from ..features import FEATURES
+        from ..features import check_features
 
-            if self.features not in FEATURES:
-                raise FerlValueError(f"features must be None or one of {sorted(FEATURES)}, "
-                                     f"got {self.features!r}")
+        self.features = check_features(self.features)
         from ..rl.train import normalize_train_on
 
         self.train_on = normalize_train_on(self.train_on)
