@@ -148,3 +148,28 @@ def test_compare_against_the_functions_and_refuses_the_oracle():
 def test_statistics_still_importable_from_metrics_and_the_package():
     assert metrics.mann_whitney is stats.mann_whitney is fc.mann_whitney
     assert metrics.summary_statistics is stats.summary_statistics is fc.summary_statistics
+
+
+def test_wilson_interval_matches_its_closed_form():
+    z = sst.norm.ppf(0.975)
+    n = 40
+    assert stats.wilson_interval(0, n) == (0.0, pytest.approx(z * z / (n + z * z)))
+    assert stats.wilson_interval(n, n) == (pytest.approx(n / (n + z * z)), 1.0)
+    lo, hi = stats.wilson_interval(13, n)
+    lo2, hi2 = stats.wilson_interval(n - 13, n)
+    assert lo == pytest.approx(1 - hi2) and hi == pytest.approx(1 - lo2)
+    # the interval is where the score statistic |p_hat - p| / sqrt(p (1-p) / n) equals z
+    for p in (lo, hi):
+        assert abs(13 / n - p) / np.sqrt(p * (1 - p) / n) == pytest.approx(z)
+
+
+def test_mcnemar_exact_and_paired_bootstrap():
+    a = np.array([1, 1, 1, 0, 1, 0], bool)
+    b = np.array([0, 0, 0, 0, 1, 0], bool)
+    m = stats.mcnemar_exact(a, b)
+    assert (m["a_only"], m["b_only"]) == (3, 0) and m["p"] == pytest.approx(0.25)
+    assert stats.mcnemar_exact(a, a)["p"] == 1.0
+    d = stats.paired_bootstrap_difference(a, a)
+    assert d == {"diff": 0.0, "lo": 0.0, "hi": 0.0}
+    d = stats.paired_bootstrap_difference(a, b, n_boot=2000, seed=0)
+    assert d["diff"] == pytest.approx(0.5) and d["lo"] <= 0.5 <= d["hi"]

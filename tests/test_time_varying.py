@@ -1,8 +1,6 @@
 """Mechanisms of the random time-varying profiles and their statistics."""
 
 import numpy as np
-import pytest
-from scipy.stats import norm
 
 from ferl_ctrl.experiments import time_varying as tv
 from ferl_ctrl.models import pendulum
@@ -43,28 +41,3 @@ def test_schedule_changes_at_the_drawn_times():
                                    0.5 * (pr["start"][i[n], j[n]] + pr["end"][i[n], j[n]]),
                                    rtol=1e-12)
         assert sched(pr["t0"][i[n], j[n]] - 1e-9)[i[n], j[n]] == pr["start"][i[n], j[n]]
-
-
-def test_wilson_interval_matches_its_closed_form():
-    z = norm.ppf(0.975)
-    n = 40
-    assert tv.wilson_interval(0, n) == (0.0, pytest.approx(z * z / (n + z * z)))
-    assert tv.wilson_interval(n, n) == (pytest.approx(n / (n + z * z)), 1.0)
-    lo, hi = tv.wilson_interval(13, n)
-    lo2, hi2 = tv.wilson_interval(n - 13, n)
-    assert lo == pytest.approx(1 - hi2) and hi == pytest.approx(1 - lo2)
-    # the interval is where the score statistic |p_hat - p| / sqrt(p (1-p) / n) equals z
-    for p in (lo, hi):
-        assert abs(13 / n - p) / np.sqrt(p * (1 - p) / n) == pytest.approx(z)
-
-
-def test_mcnemar_exact_and_paired_bootstrap():
-    a = np.array([1, 1, 1, 0, 1, 0], bool)
-    b = np.array([0, 0, 0, 0, 1, 0], bool)
-    m = tv.mcnemar_exact(a, b)
-    assert (m["a_only"], m["b_only"]) == (3, 0) and m["p"] == pytest.approx(0.25)
-    assert tv.mcnemar_exact(a, a)["p"] == 1.0
-    d = tv.paired_bootstrap_difference(a, a)
-    assert d == {"diff": 0.0, "lo": 0.0, "hi": 0.0}
-    d = tv.paired_bootstrap_difference(a, b, n_boot=2000, seed=0)
-    assert d["diff"] == pytest.approx(0.5) and d["lo"] <= 0.5 <= d["hi"]

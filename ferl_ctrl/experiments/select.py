@@ -52,6 +52,7 @@ import numpy as np
 
 from .._validate import positive, positive_int
 from ..exceptions import FerlArgument, FerlValueError
+from .failures import FailureConfig
 
 __all__ = ["SelectConfig", "SELECT_SEED", "selection_plants", "select_bank", "main"]
 
@@ -67,23 +68,28 @@ trainer's cell validation plants (``SeedSequence([seed, 0xCE11])``).
 
 @dataclass
 class SelectConfig:
-    """Settings of the selection (the trials' evaluation settings by default)."""
+    """Settings of the selection.
+
+    The episode and success settings default to those of the failure statistics
+    (:class:`~ferl_ctrl.experiments.failures.FailureConfig`), so a bank is chosen
+    under the test's own rules.
+    """
 
     n_plants: int = 2000
     """Selection plants drawn uniformly from the pendulum box."""
     seed: tuple = SELECT_SEED
     """Entropy of their ``numpy.random.SeedSequence``."""
-    u_max: float = 50.0
+    u_max: float = FailureConfig.u_max
     """Torque limit (N m)."""
-    steps: int = 400
+    steps: int = FailureConfig.steps
     """Samples per episode (20 s)."""
-    hold: float = 5.0
+    hold: float = FailureConfig.hold
     """Final window of the success test (s)."""
-    tol: float = 0.1
+    tol: float = FailureConfig.tol
     """Success tolerance (rad): the first criterion."""
     hold_tol: float = 0.05
     """Tighter tolerance (rad): the second criterion."""
-    agreement_tol: float = 0.5
+    agreement_tol: float = FailureConfig.agreement_tol
     """Agreement threshold of the ensemble, fraction of the action range (None: off)."""
     alpha: float = 0.05
     """A candidate fails significantly more often than the best below this McNemar p."""
@@ -131,7 +137,7 @@ def _rank(scores, ok, alpha):
     ``ok``: name -> per-plant success (bool, same plants).  Writes ``p_vs_best`` and
     ``tied_with_best`` into each score.
     """
-    from .time_varying import mcnemar_exact
+    from ..stats import mcnemar_exact
 
     names = list(scores)
     best = min(names, key=lambda n: scores[n]["failure"])     # ties: the first

@@ -35,9 +35,10 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from ..stats import mcnemar_exact, paired_bootstrap_difference, wilson_interval
+
 __all__ = ["TimeVaryingConfig", "run_time_varying", "plot_response", "AdaptationConfig",
-           "draw_profiles", "ProfileSchedule", "wilson_interval", "mcnemar_exact",
-           "paired_bootstrap_difference", "run_adaptation", "RLSSettleConfig",
+           "draw_profiles", "ProfileSchedule", "run_adaptation", "RLSSettleConfig",
            "run_rls_settle", "reproduce"]
 
 
@@ -281,69 +282,6 @@ class ProfileSchedule:
                             np.where(t >= pr["t0"], 1.0, 0.0))
         frac = np.clip(frac, 0.0, 1.0)
         return pr["start"] + (pr["end"] - pr["start"]) * frac
-
-
-def wilson_interval(k, n, level=0.95):
-    """Wilson score interval of a binomial rate k / n.
-
-    .. math::
-
-        \\frac{\\hat p + z^2/2n \\pm z\\sqrt{\\hat p(1-\\hat p)/n + z^2/4n^2}}{1 + z^2/n}
-
-    Parameters
-    ----------
-    k, n : int
-        Successes and trials (n >= 1).
-    level : float, optional
-
-    Returns
-    -------
-    (float, float)
-    """
-    from scipy.stats import norm
-
-    z = float(norm.ppf(0.5 + level / 2))
-    p = k / n
-    den = 1.0 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return float(max(0.0, mid - half)), float(min(1.0, mid + half))
-
-
-def mcnemar_exact(a, b):
-    """Exact McNemar test of paired successes ``a`` and ``b`` (bool arrays).
-
-    Returns
-    -------
-    dict
-        ``a_only`` (a succeeded, b failed), ``b_only`` and the two-sided exact
-        p value (binomial test of ``a_only`` out of the discordant pairs at 1/2;
-        1.0 without discordant pairs).
-    """
-    from scipy.stats import binomtest
-
-    a, b = np.asarray(a, bool), np.asarray(b, bool)
-    n10, n01 = int(np.sum(a & ~b)), int(np.sum(~a & b))
-    p = 1.0 if n10 + n01 == 0 else float(binomtest(n10, n10 + n01, 0.5).pvalue)
-    return {"a_only": n10, "b_only": n01, "p": p}
-
-
-def paired_bootstrap_difference(a, b, n_boot=10_000, seed=20240611, level=0.95):
-    """Difference of success rates a - b with a paired percentile bootstrap interval.
-
-    Profiles are resampled with replacement (the same index for both methods).
-
-    Returns
-    -------
-    dict
-        ``diff``, ``lo``, ``hi``.
-    """
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, a.size, size=(n_boot, a.size))
-    d = (a[idx] - b[idx]).mean(axis=1)
-    q = np.quantile(d, [0.5 - level / 2, 0.5 + level / 2])
-    return {"diff": float(a.mean() - b.mean()), "lo": float(q[0]), "hi": float(q[1])}
 
 
 def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_options,
