@@ -30,7 +30,16 @@ from ._validate import positive_int
 from .exceptions import FerlArgument, FerlValueError
 from .params import ParameterSpace
 
-__all__ = ["cell_index", "sample_cells", "cell_partition"]
+__all__ = ["VALIDATION", "cell_index", "sample_cells", "cell_partition"]
+
+VALIDATION = 64
+"""Default number of validation plants drawn from each cell (plus the centre).
+
+64, not 16: with 16 a snapshot's score seldom sees how precisely it holds over
+its whole cell (two K = 10 trials: FERL fails 1.3 and 4.8 % of held-out plants at
+a 0.05 rad tolerance with 64, 15.3 % with 16; the same at 0.1 rad), for about 40 %
+more environment steps (``docs/results/trials-c10-v64``).
+"""
 
 
 def cell_partition(centers, space):

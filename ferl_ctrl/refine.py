@@ -45,6 +45,7 @@ import time
 import numpy as np
 
 from ._validate import choice, positive, positive_int
+from .cells import VALIDATION
 from .exceptions import FerlArgument, FerlValueError
 
 __all__ = ["refine_ensemble", "validation_failures"]
@@ -107,7 +108,7 @@ def _next_move(task, policies, plants, cells, fail, action, retrain_threshold, t
 def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validation=1000,
                     seed=None, config=None, seeds=2, fusion="fcm", agreement_tol=None,
                     agreement_units="action",
-                    action="auto", retrain_threshold=0.05, cell_validation=16,
+                    action="auto", retrain_threshold=0.05, cell_validation=VALIDATION,
                     max_rounds=20, executor="serial", accept="improve", progress=False,
                     **kwargs):
     """Add or retrain local policies where the ensemble fails, down to ``target``.

@@ -46,11 +46,16 @@ def test_shipped_pendulum_bank_matches_its_partition(name, k):
     assert pre.partition.names == ("l", "m")
     for pol, centre in zip(pre.bank, pre.partition.centers):
         assert pol.observation == "pendulum_cos_sin"
-        meta_centre = pol.metadata["centre"]
+        meta_centre = pol.metadata.get("center", pol.metadata.get("centre"))
         got = [meta_centre[n] for n in ("l", "m")] if isinstance(meta_centre, dict) \
             else meta_centre
         assert np.allclose(got, centre)
-    assert all(s[0] for s in pre.manifest["success"])
+    # every centre's kept policy swings up its centre (after a retry round, if it took one)
+    per = pre.manifest.get("per_center") or pre.manifest.get("per_centre")
+    if per is not None:
+        assert all(rec.get("center_success", rec.get("centre_success")) for rec in per)
+    else:
+        assert all(any(s) for s in pre.manifest["success"])
     # the bank acts on plant states, batched: (K, N, 1) bounded by the torque limit
     a = pre.bank.act(np.array([[np.pi, 0.0], [0.1, -0.3]]))
     assert a.shape == (k, 2, 1) and np.all(np.abs(a) <= 50.0)

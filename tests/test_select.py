@@ -39,13 +39,32 @@ def test_ranking_ties_failures_within_noise_then_holds_then_offset():
              "b": ok(range(2, 20)),           # 0.9 %: the best failure
              "c": ok(range(0, 60)),           # 3.0 %: significantly worse than b
              "d": ok(range(5, 26))}           # 1.05 %
-    scores = {k: {"failure": float(1 - v.mean()), "failure_hold_tol": h, "median_offset": m}
+    scores = {k: {"failure": float(1 - v.mean()), "failure_hold_tol": h, "median_offset": m,
+                  "eligible": True}
               for (k, v), h, m in zip(masks.items(), (0.05, 0.2, 0.01, 0.05),
                                       (0.02, 0.01, 0.01, 0.01))}
     ranking = select._rank(scores, masks, 0.05)
     assert ranking == ["d", "a", "b", "c"]       # a, b, d tied: by hold, then offset
     assert scores["b"]["p_vs_best"] == 1.0 and not scores["c"]["tied_with_best"]
     assert scores["c"]["p_vs_best"] < 0.05 <= scores["d"]["p_vs_best"]
+
+
+def test_a_bank_failing_at_its_own_centre_ranks_after_every_eligible_one():
+    n = 2000
+    masks = {name: np.ones(n, bool) for name in ("fails-a-centre", "worse", "much-worse")}
+    masks["worse"][:20] = False                  # 1.0 %
+    masks["much-worse"][:80] = False             # 4.0 %: significantly worse than "worse"
+    scores = {k: {"failure": float(1 - v.mean()), "failure_hold_tol": 0.0,
+                  "median_offset": 0.01, "eligible": k != "fails-a-centre"}
+              for k, v in masks.items()}
+    # the best failure (0 %) and the best hold, but it fails at one of its own centres
+    assert select._rank(scores, masks, 0.05) == ["worse", "much-worse", "fails-a-centre"]
+    assert scores["worse"]["p_vs_best"] == 1.0            # best = best eligible
+    assert scores["much-worse"]["p_vs_best"] < 0.05
+    # with no eligible candidate, all of them are ranked by the usual rule
+    for rec in scores.values():
+        rec["eligible"] = False
+    assert select._rank(scores, masks, 0.05)[0] == "fails-a-centre"
 
 
 def test_score_counts_the_offsets():
@@ -68,6 +87,13 @@ def test_a_bank_that_swings_up_beats_one_that_does_not(tmp_path):
     assert sel["chosen"] == "swing" and sel["ranking"] == ["swing", "idle"]
     assert sel["candidates"]["idle"]["failure"] == 1.0
     assert sel["candidates"]["swing"]["failure"] < 1.0
+    # the idle bank fails at both of its centres; the swing-up designed for (7 m, 1.5 kg)
+    # swings up one of them at least
+    assert sel["candidates"]["idle"]["centers_failed"] == [0, 1]
+    assert not sel["candidates"]["idle"]["eligible"]
+    assert len(sel["candidates"]["swing"]["centers_failed"]) < 2
+    assert sel["candidates"]["swing"]["eligible"] == (not sel["candidates"]["swing"]
+                                                       ["centers_failed"])
     assert json.loads(out.read_text()) == json.loads(json.dumps(sel))
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from .. import pretrained
 from .._validate import positive, positive_int
+from ..cells import VALIDATION
 
 __all__ = ["PretrainConfig", "train_pendulum_bank", "refine_pendulum_bank",
            "train_pendulum_dr", "export_slung_load", "main"]
@@ -51,7 +52,7 @@ class PretrainConfig:
     """Fuzzifier of fuzzy c-means."""
     updates_per_step: int = 2
     """Gradient updates per environment step (DDPGConfig's default; 1 is plain DDPG)."""
-    validation: int = 16
+    validation: int = VALIDATION
     """Validation plants per centre drawn from its fuzzy cell (0: the centre only, the paper)."""
     train_on: str = "center"
     """Where each episode's plant comes from: "center" (the paper; or "centre") or "cell"."""

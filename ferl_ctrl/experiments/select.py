@@ -8,6 +8,10 @@ on its own random sample of the space -- the *selection* plants,
 ``SeedSequence(SELECT_SEED)``, drawn from no other seed of the project -- and
 picks by
 
+0. eligibility: the fused ensemble must swing up every plant at its own fuzzy
+   centres (the plants its policies were trained on); a candidate that fails one
+   is ranked after every candidate that does not, and is chosen only if no
+   candidate is eligible;
 1. the fused ensemble's failure share at the success tolerance (0.1 rad) -- the
    candidates whose failures are not significantly more than the best's (exact McNemar
    test on the same plants, two-sided p >= ``alpha``) count as tied with it, since 2000
@@ -56,7 +60,7 @@ from .failures import FailureConfig
 
 __all__ = ["SelectConfig", "SELECT_SEED", "selection_plants", "select_bank", "main"]
 
-SELECT_FORMAT = "ferl-bank-selection/1"
+SELECT_FORMAT = "ferl-bank-selection/2"
 SELECT_SEED = (7919, 3)
 """Entropy of the selection plants: ``SeedSequence((7919, 3))``.
 
@@ -135,21 +139,28 @@ def _rank(scores, ok, alpha):
     """Names, best first: the candidates tied with the lowest failure, then the others.
 
     ``ok``: name -> per-plant success (bool, same plants).  Writes ``p_vs_best`` and
-    ``tied_with_best`` into each score.
+    ``tied_with_best`` into each score.  Candidates not ``eligible`` (an ensemble that
+    fails at one of its own centres) follow all eligible ones, ranked among themselves
+    by the same rule; "best" is the best eligible candidate (of all if none is).
     """
     from ..stats import mcnemar_exact
 
     names = list(scores)
-    best = min(names, key=lambda n: scores[n]["failure"])     # ties: the first
+    eligible = [n for n in names if scores[n]["eligible"]] or names
+    best = min(eligible, key=lambda n: scores[n]["failure"])  # ties: the first
     for n in names:
         p = 1.0 if n == best else mcnemar_exact(ok[best], ok[n])["p"]
         scores[n]["p_vs_best"] = p
         scores[n]["tied_with_best"] = bool(p >= alpha)
-    tied = sorted((n for n in names if scores[n]["tied_with_best"]),
-                  key=lambda n: _key(scores[n]))
-    rest = sorted((n for n in names if not scores[n]["tied_with_best"]),
-                  key=lambda n: (scores[n]["failure"],) + _key(scores[n]))
-    return tied + rest
+
+    def order(group):
+        tied = sorted((n for n in group if scores[n]["tied_with_best"]),
+                      key=lambda n: _key(scores[n]))
+        rest = sorted((n for n in group if not scores[n]["tied_with_best"]),
+                      key=lambda n: (scores[n]["failure"],) + _key(scores[n]))
+        return tied + rest
+
+    return order(eligible) + order([n for n in names if n not in eligible])
 
 
 def select_bank(candidates, config=None, out=None):
@@ -167,8 +178,11 @@ def select_bank(candidates, config=None, out=None):
     -------
     dict
         ``{"format", "config", "candidates": {name: {"failure", "failure_hold_tol",
-        "median_offset", "n_plants", "p_vs_best", "tied_with_best"}}, "ranking": [names,
-        best first], "chosen": name}``.  Exact ties keep the order of ``candidates``.
+        "median_offset", "n_plants", "centers_failed", "eligible", "p_vs_best",
+        "tied_with_best"}}, "ranking": [names, best first], "chosen": name}``.
+        ``centers_failed`` lists the indices of the centres whose plant the ensemble
+        does not swing up; ``eligible`` is whether that list is empty.  Exact ties keep
+        the order of ``candidates``.
     """
     from .failures import FailureConfig, evaluate_offsets
 
@@ -189,6 +203,11 @@ def select_bank(candidates, config=None, out=None):
         _, offsets = evaluate_offsets(pair[0], pair[1], config=fcfg, psi=psi)
         scores[name] = _score(offsets["ferl"], cfg)
         ok[name] = np.asarray(offsets["ferl"]) <= cfg.tol
+        _, at_centers = evaluate_offsets(pair[0], pair[1], config=fcfg,
+                                         psi=np.asarray(pair[1].centers, float))
+        failed = np.flatnonzero(~(np.asarray(at_centers["ferl"]) <= cfg.tol))
+        scores[name]["centers_failed"] = [int(i) for i in failed]
+        scores[name]["eligible"] = not failed.size
     ranking = _rank(scores, ok, cfg.alpha)
     result = {"format": SELECT_FORMAT, "config": asdict(cfg), "candidates": scores,
               "ranking": ranking, "chosen": ranking[0]}
@@ -285,8 +304,10 @@ def main(argv=None):
     for name in sel["ranking"]:
         rec = sel["candidates"][name]
         med = "-" if rec["median_offset"] is None else f"{rec['median_offset']:.3f}"
+        bad = ("" if rec["eligible"] else
+               f"   fails at its centres {rec['centers_failed']} (not eligible)")
         print(f"{name:28s} failure {100 * rec['failure']:5.2f} %   at {cfg.hold_tol:g} rad "
-              f"{100 * rec['failure_hold_tol']:5.1f} %   median offset {med} rad")
+              f"{100 * rec['failure_hold_tol']:5.1f} %   median offset {med} rad{bad}")
     print(f"chosen: {sel['chosen']} -> {args.out}")
     if args.ship:
         target = _ship(folders[sel["chosen"]], args.ship, sel, args.out)

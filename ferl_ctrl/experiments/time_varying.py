@@ -81,13 +81,14 @@ def run_time_varying(bank, partition, dr_policy=None, config=None, out_dir=None)
     Returns
     -------
     dict
-        ``success`` per controller, ``time``, ``theta``/``u`` trajectories and
+        ``success`` and ``final_offset`` (max |wrap theta| over the final 5 s, rad) per
+        controller, ``time``, ``theta``/``u`` trajectories and
         the RLS ``estimates`` (T, 2) of the FERL loop.
     """
     from ..baselines import EnergySwingUp
     from ..ensemble import FuzzyEnsemble
     from ..estimator import EstimatorInTheLoop, ModelEstimator
-    from ..metrics import swingup_success
+    from ..metrics import final_offset, swingup_success
     from ..models import pendulum
     from ..sim import rollout
 
@@ -109,11 +110,12 @@ def run_time_varying(bank, partition, dr_policy=None, config=None, out_dir=None)
         loops["dr"] = lambda x, psi: dr_policy(x)
     loops["oracle+rls"] = EstimatorInTheLoop(EnergySwingUp(u_max=cfg.u_max), estimator(),
                                              u_max=cfg.u_max)
-    out = {"config": asdict(cfg), "success": {}, "theta": {}, "u": {}}
+    out = {"config": asdict(cfg), "success": {}, "final_offset": {}, "theta": {}, "u": {}}
     for name, ctrl in loops.items():
         res = rollout(plant, ctrl, cfg.params0, [np.pi, 0.0], cfg.steps,
                       schedule=cfg.schedule, noise_std=cfg.noise_std, seed=cfg.seed)
         out["success"][name] = bool(swingup_success(res)[0])
+        out["final_offset"][name] = float(final_offset(res)[0])
         out["theta"][name] = res.state("theta")[0]
         out["u"][name] = np.clip(res.actions[0, :, 0], -cfg.u_max, cfg.u_max)
         if name == "ferl+rls":
@@ -169,7 +171,8 @@ def _write(out, out_dir):
     fig.savefig(os.path.join(out_dir, "time_varying.png"), dpi=120)
     plt.close(fig)
     with open(os.path.join(out_dir, "time_varying.json"), "w") as fh:
-        json.dump({"config": out["config"], "success": out["success"]}, fh, indent=2)
+        json.dump({"config": out["config"], "success": out["success"],
+                   "final_offset": out["final_offset"]}, fh, indent=2)
 
 
 # ---------------------------------------------------------------- random profiles
@@ -192,7 +195,9 @@ class AdaptationConfig:
     guess: dict = None
     """Fixed guess and initial RLS estimate (None: the centre of the space)."""
     rls_candidates: tuple = (("integral", {"regression": "integral"}),
-                             ("double", {"regression": "double"}))
+                             ("double", {"regression": "double"}),
+                             ("double+isolation", {"regression": "double",
+                                                   "change_isolation": True}))
     """(label, ModelEstimator options) tried on the validation profiles."""
     forgetting: float = 0.998
     """RLS forgetting factor."""

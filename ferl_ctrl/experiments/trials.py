@@ -62,6 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validate import positive_int
+from ..cells import VALIDATION
 from ..exceptions import FerlArgument, FerlValueError
 from ..stats import BOOTSTRAP_SEED, N_BOOTSTRAP, bootstrap_median, compare
 from .failures import HELDOUT_SEED, TOLERANCES
@@ -92,7 +93,7 @@ class TrialsConfig:
     """Environment steps per agent; a DR policy gets n_clusters x this."""
     train_on: str = "center"
     """Episode plants of the ensemble agents: "center" (the paper; or "centre") or "cell"."""
-    validation: int = 16
+    validation: int = VALIDATION
     """Validation plants per cell; DR validates on n_clusters x this random plants."""
     target_failure: float = None
     """Refine each bank until its validation failure is at most this (None: no refinement)."""

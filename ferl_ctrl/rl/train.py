@@ -47,6 +47,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .._validate import choice, positive, positive_int
+from ..cells import VALIDATION
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError, require
 from ..params import ParameterSpace, as_param_array
 
@@ -57,8 +58,6 @@ EXECUTORS = ("serial", "processes", "ray")
 TRAIN_ON = ("center", "cell")
 POOL_SIZE = 256
 """Cell plants per agent that ``train_on="cell"`` draws each episode's plant from."""
-VALIDATION = 16
-"""Default number of validation plants drawn from each cell (plus the centre)."""
 RETRIES = 1
 """Default rounds of retraining centres whose policy fails a validation plant."""
 RETRY_SEED_STRIDE = 1_000_003
