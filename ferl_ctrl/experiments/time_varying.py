@@ -81,9 +81,9 @@ def run_time_varying(bank, partition, dr_policy=None, config=None, out_dir=None)
     Returns
     -------
     dict
-        ``success`` and ``final_offset`` (max |wrap theta| over the final 5 s, rad) per
-        controller, ``time``, ``theta``/``u`` trajectories and
-        the RLS ``estimates`` (T, 2) of the FERL loop.
+        ``success`` and ``final_offset`` (largest ``abs(wrap(theta))`` over the final
+        5 s, rad) per controller, ``time``, ``theta``/``u`` trajectories and the RLS
+        ``estimates`` (T, 2) of the FERL loop.
     """
     from ..baselines import EnergySwingUp
     from ..ensemble import FuzzyEnsemble
