@@ -374,3 +374,37 @@ def test_refine_from_refines_the_source_banks_and_accepts_a_larger_k(tmp_path):
         _config(dr_seeds=(0,), refine_from=str(src))
     with pytest.raises(fc.exceptions.FerlValueError, match="folder of trained banks"):
         _config(dr_seeds=(), refine_from=str(tmp_path / "nowhere"))
+
+
+def test_qlearning_trials_config():
+    cfg = _config(algo="qlearning", dr_seeds=(), total_steps=None,
+                  qlearning={"bins": [9, 9], "n_actions": 3})
+    assert cfg.total_steps == fc.rl.QLearningConfig.total_steps      # the learner's budget
+    assert _config(total_steps=None).total_steps == 60_000           # DDPG's
+    pcfg = trials._pretrain_config(cfg, "ferl", 2)
+    assert (pcfg.algo, pcfg.qlearning, pcfg.seed) == ("qlearning", {"bins": [9, 9],
+                                                                    "n_actions": 3}, 2)
+    with pytest.raises(fc.FerlValueError, match="DR trials and refinement"):
+        _config(algo="qlearning")                                    # dr_seeds=(0, 1)
+    with pytest.raises(fc.FerlValueError, match=r"algo must be one of \['ddpg', 'qlearning'\]"):
+        _config(algo="sarsa", dr_seeds=())
+    with pytest.raises(fc.FerlValueError, match="unknown qlearning options.*'alpha'"):
+        _config(algo="qlearning", dr_seeds=(), qlearning={"bins_": [9, 9]})
+    with pytest.raises(fc.FerlValueError, match="total_steps and seed"):
+        _config(algo="qlearning", dr_seeds=(), qlearning={"seed": 3})
+    with pytest.raises(fc.FerlValueError, match="n_actions"):
+        _config(algo="qlearning", dr_seeds=(), qlearning={"n_actions": 1})
+    with pytest.raises(fc.FerlValueError, match="for algo='qlearning'"):
+        _config(qlearning={"n_actions": 3})
+
+
+def test_banks_of_another_learner_are_refused(tmp_path):
+    space = pendulum.default_space()
+    part = fc.fcm(space.grid(6), 2, space=space, seed=0)
+    bank = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)] * 2)
+    pretrained.save(tmp_path / "pendulum-c2-s0", bank, part,
+                    {"algo": "ddpg", "pretrain": {"seed": 0, "total_steps": 400_000}})
+    cfg = trials.TrialsConfig(n_clusters=2, seeds=(0,), algo="qlearning", grid=3, heldout=4,
+                              banks_dir=str(tmp_path), plots=False)
+    with pytest.raises(fc.FerlValueError, match="holds 'ddpg' policies.*algo='qlearning'"):
+        trials.run_trials(cfg, tmp_path / "o", progress=False)

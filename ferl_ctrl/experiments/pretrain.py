@@ -26,8 +26,9 @@ from .. import pretrained
 from .._validate import positive, positive_int
 from ..cells import VALIDATION
 
-__all__ = ["PretrainConfig", "train_pendulum_bank", "refine_pendulum_bank",
-           "train_pendulum_dr", "export_slung_load", "main"]
+__all__ = ["PretrainConfig", "ALGOS", "check_algo", "default_total_steps",
+           "train_pendulum_bank", "refine_pendulum_bank", "train_pendulum_dr",
+           "export_slung_load", "main"]
 
 
 @dataclass
@@ -38,8 +39,15 @@ class PretrainConfig:
     """Fuzzy clusters = policies (the paper: 10 and 30)."""
     u_max: float = 50.0
     """Torque limit of the training plant (N m; the paper's simulations use 50)."""
-    total_steps: int = 60_000
-    """Environment steps budget per agent."""
+    total_steps: int = None
+    """Environment steps budget per agent (None: 60 000 for DDPG, ``QLearningConfig``'s
+    400 000 for Q-learning)."""
+    algo: str = "ddpg"
+    """Learner of the local policies: "ddpg" (the paper's main one) or "qlearning"
+    (tabular, :func:`ferl_ctrl.rl.train_qlearning`; the paper's second)."""
+    qlearning: dict = None
+    """Further :class:`~ferl_ctrl.rl.QLearningConfig` fields when ``algo="qlearning"``
+    (e.g. ``{"bins": [41, 41], "n_actions": 9}``; None: its defaults)."""
     seeds_per_center: int = 1
     """Agents per centre; the best is kept."""
     seed: int = 0
@@ -81,6 +89,9 @@ class PretrainConfig:
         from ..exceptions import FerlValueError
 
         self.n_clusters = positive_int(self.n_clusters, "n_clusters", 2)
+        self.algo, self.qlearning = check_algo(self.algo, self.qlearning)
+        if self.total_steps is None:
+            self.total_steps = default_total_steps(self.algo)
         self.total_steps = positive_int(self.total_steps, "total_steps")
         if self.total_steps < 400:
             raise FerlValueError(
@@ -114,6 +125,50 @@ class PretrainConfig:
             raise FerlValueError(
                 f"target_failure is a share in [0, 1) (0.005 = 0.5 %), got {self.target_failure!r}"
             )
+        if self.target_failure is not None and self.algo != "ddpg":
+            raise FerlValueError(f"refinement (target_failure) trains DDPG policies; it needs "
+                                 f"algo='ddpg', got algo={self.algo!r}")
+
+
+ALGOS = ("ddpg", "qlearning")
+"""Learners a pendulum bank can be trained with."""
+
+
+def check_algo(algo, qlearning=None):
+    """``(algo, qlearning)`` checked: a name of :data:`ALGOS` and a dict of QLearningConfig
+    fields (only with ``"qlearning"``; ``total_steps`` and ``seed`` come from the caller's
+    own fields)."""
+    from ..exceptions import FerlValueError
+
+    if algo not in ALGOS:
+        raise FerlValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
+    if qlearning is None:
+        return algo, None
+    if algo != "qlearning":
+        raise FerlValueError(f"qlearning options are for algo='qlearning', got algo={algo!r}")
+    if not isinstance(qlearning, dict):
+        raise FerlValueError(f"qlearning must be a dict of QLearningConfig fields, got "
+                             f"{type(qlearning).__name__}")
+    from dataclasses import fields
+
+    from ..rl.qlearning import QLearningConfig
+
+    known = {f.name for f in fields(QLearningConfig)} - {"total_steps", "seed"}
+    bad = sorted(set(qlearning) - known)
+    if bad:
+        raise FerlValueError(f"unknown qlearning options {bad}; accepted: {sorted(known)} "
+                             f"(total_steps and seed are set by the bank's own fields)")
+    QLearningConfig(**qlearning)                         # the values are checked there
+    return algo, dict(qlearning)
+
+
+def default_total_steps(algo):
+    """Environment steps per agent when none are given: 60 000 (DDPG), 400 000 (Q-learning)."""
+    if algo == "qlearning":
+        from ..rl.qlearning import QLearningConfig
+
+        return QLearningConfig.total_steps
+    return 60_000
 
 
 def _agreement(cfg):
@@ -129,6 +184,16 @@ def _ddpg_config(cfg):
     return DDPGConfig(total_steps=cfg.total_steps, seed=cfg.seed,
                       updates_per_step=cfg.updates_per_step, patience=cfg.patience,
                       threads=cfg.threads)
+
+
+def _agent_config(cfg):
+    """The learner's configuration of a bank: DDPGConfig or QLearningConfig."""
+    if cfg.algo == "qlearning":
+        from ..rl.qlearning import QLearningConfig
+
+        opts = {"stop_on_success": False, **(cfg.qlearning or {})}   # keep the best table
+        return QLearningConfig(total_steps=cfg.total_steps, seed=cfg.seed, **opts)
+    return _ddpg_config(cfg)
 
 
 def _manifest(kind, cfg, task, report, extra=None):
@@ -182,7 +247,7 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
     part = fcm(space.grid(cfg.grid), cfg.n_clusters, q=cfg.q, space=space, seed=cfg.fcm_seed,
                features=features)
     task = pendulum.swingup_task(u_max=cfg.u_max)
-    bank, report = train_policies(task, part, algo="ddpg", config=_ddpg_config(cfg),
+    bank, report = train_policies(task, part, algo=cfg.algo, config=_agent_config(cfg),
                                   seeds_per_center=cfg.seeds_per_center, executor=executor,
                                   checkpoint_dir=checkpoint_dir, progress=progress,
                                   validation=cfg.validation, train_on=cfg.train_on,
@@ -273,6 +338,11 @@ def train_pendulum_dr(out_dir, config=None, checkpoint_dir=None, progress=True):
     from ..rl.train import train_policies
 
     cfg = config or PretrainConfig(n_clusters=2)
+    if cfg.algo != "ddpg":
+        from ..exceptions import FerlValueError
+
+        raise FerlValueError(f"the DR baseline is one DDPG policy; it needs algo='ddpg', got "
+                             f"algo={cfg.algo!r}")
     pretrained.check_target(out_dir)
     task = pendulum.swingup_task(u_max=cfg.u_max)
     bank, report = train_policies(task, None, algo="dr", config=_ddpg_config(cfg),
@@ -352,6 +422,38 @@ def _share(text):
             f"expected a share such as 0.5% or 0.005, got {text!r}") from err
 
 
+def _q_option(text):
+    """``KEY=VALUE`` of a QLearningConfig field; VALUE is JSON (``bins=[41,41]``)."""
+    import json
+
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (e.g. n_actions=9), got {text!r}")
+    try:
+        return key.strip(), json.loads(value)
+    except json.JSONDecodeError as err:
+        raise argparse.ArgumentTypeError(
+            f"the value of {key!r} must be JSON (a number, [41, 41], true), got "
+            f"{value!r}") from err
+
+
+class _QOptions(argparse.Action):
+    def __call__(self, parser, namespace, value, option_string=None):
+        opts = dict(getattr(namespace, self.dest) or {})
+        opts[value[0]] = value[1]
+        setattr(namespace, self.dest, opts)
+
+
+def add_algo_arguments(ap):
+    """``--algo`` and ``--q-option KEY=VALUE`` (shared by ``ferl train`` and the trials)."""
+    ap.add_argument("--algo", default="ddpg", choices=list(ALGOS),
+                    help="learner of the local policies (default %(default)s)")
+    ap.add_argument("--q-option", type=_q_option, action=_QOptions, default=None,
+                    metavar="KEY=VALUE",
+                    help="a QLearningConfig field for --algo qlearning, VALUE in JSON, e.g. "
+                         "bins=[41,41] or n_actions=9 (repeat for several)")
+
+
 def main(argv=None):
     """``ferl train``: train a pendulum bank or the DR baseline."""
     from ..cli import FerlArgumentParser, plain_text
@@ -361,8 +463,10 @@ def main(argv=None):
     ap.add_argument("--clusters", type=int, default=d.n_clusters,
                     help="fuzzy clusters = policies, at least 2 (default %(default)s)")
     ap.add_argument("--dr", action="store_true", help="train the DR baseline instead")
-    ap.add_argument("--steps", type=int, default=d.total_steps,
-                    help="environment steps per agent (default %(default)s)")
+    add_algo_arguments(ap)
+    ap.add_argument("--steps", type=int, default=None,
+                    help="environment steps per agent (default 60000 for DDPG, 400000 for "
+                         "Q-learning)")
     ap.add_argument("--seeds-per-center", "--seeds-per-centre", type=int,
                     default=d.seeds_per_center,
                     help="agents per centre, the best on its cell is kept (default %(default)s)")
@@ -402,7 +506,8 @@ def main(argv=None):
                          patience=args.patience, retries=args.retries,
                          target_failure=args.target_failure,
                          refine_budget=args.refine_budget, refine_action=args.refine_action,
-                         features=args.features)
+                         features=args.features, algo=args.algo,
+                         qlearning=args.q_option or None)
     if args.source is not None:
         if args.dr or args.target_failure is None:
             ap.error("--from refines a bank: give --target-failure, and not --dr")

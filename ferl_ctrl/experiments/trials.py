@@ -1,6 +1,7 @@
 """Training trials and their statistics: a resumable runner (issue 11).
 
-A *trial* is one bank of K DDPG policies trained on the same fuzzy partition
+A *trial* is one bank of K DDPG policies (or tabular Q-learning policies,
+``algo="qlearning"``) trained on the same fuzzy partition
 (``fcm_seed`` fixed) with a new trainer seed, or one domain-randomisation (DR)
 policy trained with a new seed and the same total environment-step budget as
 one ensemble (``K x`` the steps of one agent).  :func:`run_trials` trains what
@@ -89,8 +90,13 @@ class TrialsConfig:
     """Trainer seeds of the ensemble trials (None with evaluate_only: every bank found)."""
     dr_seeds: tuple = ()
     """Trainer seeds of the DR trials (DR seed s is paired with ensemble seed s)."""
-    total_steps: int = 60_000
-    """Environment steps per agent; a DR policy gets n_clusters x this."""
+    total_steps: int = None
+    """Environment steps per agent; a DR policy gets n_clusters x this (None: 60 000 for
+    DDPG, 400 000 for Q-learning)."""
+    algo: str = "ddpg"
+    """Learner of the ensemble policies: "ddpg" or "qlearning" (tabular; no DR trials)."""
+    qlearning: dict = None
+    """Further QLearningConfig fields when ``algo="qlearning"`` (None: its defaults)."""
     train_on: str = "center"
     """Episode plants of the ensemble agents: "center" (the paper; or "centre") or "cell"."""
     validation: int = VALIDATION
@@ -151,7 +157,17 @@ class TrialsConfig:
         self.n_clusters = positive_int(self.n_clusters, "n_clusters", 2)
         self.seeds = _seed_list(self.seeds, "seeds", allow_none=self.evaluate_only)
         self.dr_seeds = _seed_list(self.dr_seeds, "dr_seeds", allow_none=self.evaluate_only)
+        from .pretrain import check_algo, default_total_steps
+
+        self.algo, self.qlearning = check_algo(self.algo, self.qlearning)
+        if self.total_steps is None:
+            self.total_steps = default_total_steps(self.algo)
         self.total_steps = positive_int(self.total_steps, "total_steps", 400)
+        if self.algo != "ddpg" and (self.dr_seeds or self.target_failure is not None
+                                    or self.refine_from is not None):
+            raise FerlValueError(f"DR trials and refinement train DDPG policies; with "
+                                 f"algo={self.algo!r} give neither dr_seeds nor "
+                                 f"target_failure nor refine_from")
         self.validation = positive_int(self.validation, "validation", minimum=0)
         self.retries = positive_int(self.retries, "retries", minimum=0)
         self.grid = positive_int(self.grid, "grid", 2)
@@ -298,6 +314,7 @@ def _pretrain_config(cfg, kind, seed):
         return PretrainConfig(n_clusters=2, total_steps=cfg.n_clusters * cfg.total_steps,
                               validation=cfg.n_clusters * cfg.validation, **common)
     return PretrainConfig(n_clusters=cfg.n_clusters, total_steps=cfg.total_steps,
+                          algo=cfg.algo, qlearning=cfg.qlearning,
                           validation=cfg.validation, train_on=cfg.train_on,
                           target_failure=cfg.target_failure, refine_budget=cfg.refine_budget,
                           refine_action=cfg.refine_action, features=cfg.features,
@@ -756,6 +773,12 @@ def run_trials(config, out_dir, progress=True, train=None, load=None):
 def _check_budget(bank_dir, manifest, pcfg):
     """A reused bank must have been trained with the requested seed and budget."""
     made = manifest.get("pretrain") or {}
+    from .pretrain import ALGOS
+
+    if manifest.get("algo") in ALGOS and manifest["algo"] != pcfg.algo:
+        raise FerlValueError(
+            f"{bank_dir} holds {manifest.get('algo')!r} policies, the trials ask for "
+            f"algo={pcfg.algo!r}; use another --out folder")
     if made.get("features") != pcfg.features:        # older manifests: raw parameters
         raise FerlValueError(
             f"{bank_dir} was clustered with features={made.get('features')!r}, the trials ask "
@@ -771,7 +794,7 @@ def _check_budget(bank_dir, manifest, pcfg):
 def main(argv=None):
     """Command line of :func:`run_trials`."""
     from ..features import FEATURES
-    from .pretrain import _train_on, add_refine_arguments
+    from .pretrain import _train_on, add_algo_arguments, add_refine_arguments
 
     d = TrialsConfig()
     ap = argparse.ArgumentParser(prog="python -m ferl_ctrl.experiments.trials",
@@ -785,8 +808,10 @@ def main(argv=None):
     ap.add_argument("--dr-seeds", default=None,
                     help="DR trainer seeds, e.g. 0-4 (default none; with --evaluate-only every "
                          "DR bank found)")
-    ap.add_argument("--steps", type=int, default=d.total_steps,
-                    help="environment steps per agent; DR gets K x this (default %(default)s)")
+    ap.add_argument("--steps", type=int, default=None,
+                    help="environment steps per agent; DR gets K x this (default 60000 for "
+                         "DDPG, 400000 for Q-learning)")
+    add_algo_arguments(ap)
     ap.add_argument("--train-on", default=d.train_on, choices=["center", "cell"],
                     type=_train_on,
                     help="episode plants of the ensemble agents (default %(default)s)")
@@ -823,7 +848,8 @@ def main(argv=None):
         dr_seeds = parse_seeds(args.dr_seeds) if args.dr_seeds is not None else \
             (None if args.evaluate_only else ())
         cfg = TrialsConfig(n_clusters=args.clusters, seeds=seeds, dr_seeds=dr_seeds,
-                           total_steps=args.steps, train_on=args.train_on,
+                           total_steps=args.steps, algo=args.algo,
+                           qlearning=args.q_option or None, train_on=args.train_on,
                            validation=args.validation, features=args.features,
                            target_failure=args.target_failure,
                            refine_from=args.refine_from, refine_budget=args.refine_budget,
