@@ -98,8 +98,9 @@ def run_demo(out_dir="out/demo", config=None):
 
     lines = [f"Policies: {label}.  {fail.psi.shape[0]} pendulums from theta = pi, 20 s at "
              f"{cfg.u_max:g} N m; success = |theta| <= 0.1 rad over the final 5 s.",
-             "This is ONE training trial (the shipped bank); medians over trials with "
-             "intervals: `ferl reproduce trials-c10` (docs/results/trials-c10/summary.md).", "",
+             "This is ONE training trial (the shipped bank, chosen among trials on selection "
+             "plants); medians over trials with intervals: `ferl reproduce trials-c10` "
+             "(in the repository: docs/results/trials-c10-v64/summary.md).", "",
              "| controller | failure rate of this bank (%) |", "|---|---|"]
     lines += [f"| {m} | {100 * r[0]:.2f} |" for m, r in fail.failure_rates.items()]
     lines += ["", "| time-varying swing-up | success |", "|---|---|"]
