@@ -78,3 +78,48 @@ def test_both_trainers_return_one_result_type():
     assert (q.algo, d.algo) == ("qlearning", "ddpg")
     assert isinstance(q.weights[0], tuple) and isinstance(d.weights[0], dict)
     assert q.env_steps.shape == d.env_steps.shape == (1,)
+
+
+def test_exploring_starts_draw_from_the_box_and_only_when_asked():
+    from ferl_ctrl.rl.qlearning import _episode_starts
+
+    task = _integrator_task(1.2)
+    cfg = QLearningConfig(observation="identity", bins=(8,), obs_low=(-2.0,), obs_high=(2.0,),
+                          exploring_starts=0.5, start_low=(-0.5,), start_high=(0.25,))
+    rngs = [np.random.default_rng(s) for s in range(4)]
+    starts = np.concatenate([_episode_starts(cfg, task, rngs) for _ in range(500)])
+    moved = starts[:, 0] != 1.2
+    # each start is x0 with probability 1/2, else uniform in [-0.5, 0.25]
+    assert 0.43 < moved.mean() < 0.57                   # 2000 draws: > 4 sigma either side
+    assert starts[moved].min() >= -0.5 and starts[moved].max() <= 0.25
+    assert abs(np.mean(starts[moved]) - (-0.125)) < 0.02
+    again = [np.random.default_rng(s) for s in range(4)]
+    np.testing.assert_array_equal(_episode_starts(cfg, task, again), starts[:4])   # seeded
+    off = QLearningConfig(observation="identity", bins=(8,), obs_low=(-2.0,), obs_high=(2.0,))
+    assert np.all(_episode_starts(off, task, rngs) == 1.2)
+
+
+def test_exploring_starts_train_the_cells_a_swing_up_never_reaches():
+    task = pendulum.swingup_task(u_max=50.0, steps=40, success_time=0.5)  # 2 s: never upright
+    base = dict(total_steps=4_000, bins=(15, 15), stop_on_success=False, eval_every=100)
+    upright = (7, 7)                                        # the cell holding theta = 0, omega = 0
+    plain = train_qlearning(task, [[7.0, 1.5]], seeds=[0], progress=False,
+                            config=QLearningConfig(**base))
+    explored = train_qlearning(task, [[7.0, 1.5]], seeds=[0], progress=False,
+                               config=QLearningConfig(exploring_starts=1.0,
+                                                      start_low=(-0.2, -0.3),
+                                                      start_high=(0.2, 0.3), **base))
+    q_plain, q_explored = plain.weights[0][0], explored.weights[0][0]
+    assert np.all(q_plain[upright] == 0.0)                  # never visited
+    assert np.any(q_explored[upright] != 0.0)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"exploring_starts": 1.5}, "exploring_starts"),
+    ({"exploring_starts": True}, "exploring_starts"),
+    ({"start_low": (1.0, 0.0), "start_high": (0.0, 1.0)}, "start_low <= start_high"),
+    ({"start_low": (float("nan"), 0.0)}, "finite"),
+])
+def test_exploring_start_settings_are_checked(kw, match):
+    with pytest.raises(fc.FerlValueError, match=match):
+        QLearningConfig(**kw)

@@ -75,6 +75,15 @@ class QLearningConfig:
     """Greedy evaluation every this many episodes."""
     stop_on_success: bool = True
     """Freeze an agent at its first greedy success."""
+    exploring_starts: float = 0.0
+    """Share of each agent's training episodes that start from a state drawn uniformly in
+    [start_low, start_high] instead of the task's x0 (exploring starts; 0: never, the
+    paper).  A swing-up from hanging seldom visits the cells near upright, so their
+    actions stay untrained; these episodes visit them."""
+    start_low: tuple = (-np.pi, -2.0)
+    """Lower corner of the exploring-start states (plant state: theta, omega)."""
+    start_high: tuple = (np.pi, 2.0)
+    """Upper corner of the exploring-start states."""
     seed: int = 0
     """Base seed (int >= 0)."""
 
@@ -110,6 +119,18 @@ class QLearningConfig:
         self.obs_high = tuple(float(v) for v in self.obs_high)
         if any(lo >= hi for lo, hi in zip(self.obs_low, self.obs_high)):
             raise FerlValueError(f"need obs_low < obs_high, got {self.obs_low}, {self.obs_high}")
+        es = self.exploring_starts
+        if not (isinstance(es, (int, float)) and not isinstance(es, bool) and 0 <= es <= 1):
+            raise FerlValueError(f"exploring_starts must be a share in [0, 1], got {es!r}")
+        self.exploring_starts = float(es)
+        self.start_low = tuple(float(v) for v in self.start_low)
+        self.start_high = tuple(float(v) for v in self.start_high)
+        if len(self.start_low) != len(self.start_high) or any(
+                not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi)
+                for lo, hi in zip(self.start_low, self.start_high)):
+            raise FerlValueError(f"start_low and start_high must be finite corners of a box "
+                                 f"with start_low <= start_high, got {self.start_low}, "
+                                 f"{self.start_high}")
         self.alpha = positive(self.alpha, "alpha")
         if self.alpha > 1:
             raise FerlValueError(f"alpha (learning rate) must be in (0, 1], got {self.alpha!r}")
@@ -165,6 +186,23 @@ def _greedy_eval(task, q, bins, actions, observation, eval_params):
         states[:, t + 1] = x
     off = task.final_offset(states).reshape(K, E)
     return ret.reshape(K, E).mean(1), off <= task.success_tol, off
+
+
+def _episode_starts(cfg, task, rngs):
+    """Initial states (K, n_x) of one training episode: x0, or exploring starts."""
+    K, n_x = len(rngs), task.plant.n_states
+    x0 = np.broadcast_to(np.asarray(task.x0, float).reshape(1, -1), (K, n_x)).copy()
+    if cfg.exploring_starts == 0:                   # no draws: the paper's streams unchanged
+        return x0
+    lo, hi = np.asarray(cfg.start_low), np.asarray(cfg.start_high)
+    if lo.size != n_x:
+        raise FerlValueError(f"start_low/start_high need one entry per plant state ({n_x}), "
+                             f"got {lo.size}")
+    for k, r in enumerate(rngs):                    # each agent's own stream
+        pick, u = r.random(), r.random(n_x)
+        if pick < cfg.exploring_starts:
+            x0[k] = lo + (hi - lo) * u
+    return x0
 
 
 def train_qlearning(task, params, seeds, config=None, progress=True, eval_params=None):
@@ -226,7 +264,7 @@ def train_qlearning(task, params, seeds, config=None, progress=True, eval_params
         draws = [(r.random(T), r.integers(0, cfg.n_actions, T)) for r in rngs]
         explore_u = np.stack([d[0] for d in draws], axis=1)          # (T, K)
         random_a = np.stack([d[1] for d in draws], axis=1)
-        obs = env.reset()
+        obs = env.reset(x0=_episode_starts(cfg, task, rngs))
         x_obs = OBSERVATIONS[cfg.observation](env.x)
         cell = tuple(discretize(x_obs, bins).T)
         for t in range(T):
