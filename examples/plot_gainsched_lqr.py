@@ -82,8 +82,9 @@ for j, prm in enumerate(plants):
 # everywhere; from hanging the linear law is far outside the small
 # deviations it was designed for and fails on most of the grid, while the
 # policies were trained for the swing-up.  Near upright, on the other hand,
-# the LQR settles exactly where the policies keep an offset that grows on
-# the heavy plant outside the centres' hull (the final angles above).
+# the LQR settles exactly where the policies keep an offset of up to a few
+# hundredths of a radian, which differs from plant to plant (the final
+# angles above).
 
 gs = fc.GainScheduledLQR(plant, pre.partition, Q=[10.0, 1.0], R=1e-3)
 psi = plant.default_space.grid(20)
