@@ -350,6 +350,8 @@ def _cost(manifest):
     if steps is None and manifest.get("env_steps") is not None:
         steps = int(np.sum(manifest["env_steps"]))
     wall = manifest.get("wall_time_s")
+    if wall is not None and manifest.get("refine_wall_time_s") is not None:
+        wall = wall + manifest["refine_wall_time_s"]      # a refined bank: both stages
     budget = (manifest.get("pretrain") or {}).get("total_steps")
     return {"env_steps": None if steps is None else int(steps),
             "wall_time_s": None if wall is None else float(wall),
