@@ -30,3 +30,18 @@ def test_module_doctests(name):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE,
                              verbose=False)
     assert result.failed == 0, f"{result.failed} doctest(s) failed in {name}"
+
+
+GUIDE_PAGES = ["quickstart.rst"]
+"""Guide pages whose ``>>>`` lines run as doctests (their shown output is checked)."""
+
+
+@pytest.mark.parametrize("page", GUIDE_PAGES)
+def test_guide_page_doctests(page):
+    import os
+
+    path = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", page)
+    result = doctest.testfile(path, module_relative=False, verbose=False,
+                              optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0 and result.failed == 0, (
+        f"{result.failed} of {result.attempted} examples failed in docs/guide/{page}")
