@@ -200,12 +200,14 @@ def select_bank(candidates, config=None, out=None):
         if not (isinstance(pair, tuple) and len(pair) == 2):
             raise FerlArgument(f"candidate {name!r} must be a (bank, partition) pair, got "
                                f"{type(pair).__name__}")
-        _, offsets = evaluate_offsets(pair[0], pair[1], config=fcfg, psi=psi)
-        scores[name] = _score(offsets["ferl"], cfg)
-        ok[name] = np.asarray(offsets["ferl"]) <= cfg.tol
-        _, at_centers = evaluate_offsets(pair[0], pair[1], config=fcfg,
-                                         psi=np.asarray(pair[1].centers, float))
-        failed = np.flatnonzero(~(np.asarray(at_centers["ferl"]) <= cfg.tol))
+        # one batched rollout: the selection plants, then the plants at the centres
+        centers = np.asarray(pair[1].centers, float)
+        _, offsets = evaluate_offsets(pair[0], pair[1], config=fcfg,
+                                      psi=np.vstack([psi, centers]))
+        off = np.asarray(offsets["ferl"], float)
+        scores[name] = _score(off[:len(psi)], cfg)
+        ok[name] = off[:len(psi)] <= cfg.tol
+        failed = np.flatnonzero(~(off[len(psi):] <= cfg.tol))
         scores[name]["centers_failed"] = [int(i) for i in failed]
         scores[name]["eligible"] = not failed.size
     ranking = _rank(scores, ok, cfg.alpha)
