@@ -10,7 +10,15 @@ critic 200-100 / 100), with minibatch 256:
   update) in environment steps of all agents per second;
 * Stable-Baselines3 DDPG on :class:`ferl_ctrl.rl.PlantEnv` with the same
   hyper-parameters (``train_freq=1``, one gradient step per env step), when
-  stable-baselines3 is installed.
+  stable-baselines3 is installed;
+* the compute floor: the floating-point operations of one agent's update
+  (counted by :class:`torch.utils.flop_counter.FlopCounterMode`, not by hand),
+  the rate the update reaches (``update_gflops``), and, in rounds alternating
+  with the updates (medians), the rate of one stacked matrix product of the
+  update's largest layer shape (``bmm_gflops``).  ``ceiling_vs_sb3`` is SB3's
+  time per step over the time one agent update would take if every operation
+  ran at ``bmm_gflops``: no lock-step trainer of these networks and batch can
+  beat SB3 by more on this core, whatever its Python overhead.
 
 Usage::
 
@@ -29,6 +37,31 @@ import torch
 from ferl_ctrl.models import pendulum
 from ferl_ctrl.rl import DDPGConfig, LockstepDDPG, PlantEnv
 
+ROUNDS = 5
+"""Alternating rounds of the update and the stacked product (medians reported)."""
+
+
+def bench_bmm(K, batch, n_in, n_out, repeats=200):
+    """GFLOP/s of ``torch.baddbmm`` on K stacked (batch, n_in) @ (n_in, n_out) products."""
+    a, b = torch.randn(K, batch, n_in), torch.randn(K, n_in, n_out)
+    c = torch.randn(K, 1, n_out)
+    for _ in range(5):
+        torch.baddbmm(c, a, b)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        torch.baddbmm(c, a, b)
+    return 2 * K * batch * n_in * n_out / ((time.perf_counter() - t0) / repeats) / 1e9
+
+
+def update_flops(trainer):
+    """Floating-point operations of one update of all the trainer's agents."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    counter = FlopCounterMode(display=False)
+    with counter:
+        trainer.update(0)
+    return counter.get_total_flops()
+
 
 def bench_lockstep(task, K, batch, n_updates, n_steps):
     cfg = DDPGConfig(batch_size=batch, learning_starts=0, total_steps=10_000,
@@ -37,10 +70,18 @@ def bench_lockstep(task, K, batch, n_updates, n_steps):
     tr.train_episode()                                  # fills the buffer, warms up
     for _ in range(5):
         tr.update(0)
-    t0 = time.perf_counter()
-    for i in range(n_updates):
-        tr.update(i % task.steps)
-    upd = (time.perf_counter() - t0) / n_updates
+    shape = max(((cfg.actor_hidden[0], cfg.actor_hidden[1]),
+                 (cfg.critic_obs_hidden[0], cfg.critic_obs_hidden[1])), key=np.prod)
+    flops = update_flops(tr)
+    upds, bmms = [], []
+    for _ in range(ROUNDS):             # alternate, so both see the same machine
+        t0 = time.perf_counter()
+        for i in range(n_updates // ROUNDS):
+            tr.update(i % task.steps)
+        upds.append((time.perf_counter() - t0) / (n_updates // ROUNDS))
+        bmms.append(bench_bmm(K, batch, *shape, repeats=50))
+    upd, bmm = float(np.median(upds)), float(np.median(bmms))
+    ratio = float(np.median(flops / np.array(upds) / 1e9 / np.array(bmms)))
     # whole loop: one episode (task.steps env steps per agent, each with an update)
     t0 = time.perf_counter()
     tr.train_episode()
@@ -48,7 +89,10 @@ def bench_lockstep(task, K, batch, n_updates, n_steps):
     return {"K": K, "batch_size": batch, "update_ms": upd * 1e3,
             "agent_updates_per_s": K / upd,
             "agent_steps_per_s": K * task.steps / loop,
-            "episode_s": loop}
+            "episode_s": loop, "flops_per_agent_update": flops / K,
+            "update_gflops": flops / upd / 1e9, "bmm_gflops": bmm,
+            "update_share_of_bmm_rate": ratio, "rounds": ROUNDS,
+            "bmm_shape": [K, batch, *shape]}
 
 
 def bench_sb3(task, batch, n_steps):
@@ -94,10 +138,19 @@ def main():
     sb3 = bench_sb3(task, a.batch, a.sb3_steps)
     print("SB3 DDPG:", sb3)
     k10 = next(r for r in rows if r["K"] == 10)
+    floor_ms = k10["flops_per_agent_update"] / (k10["bmm_gflops"] * 1e9) * 1e3
+    ceiling = sb3["ms_per_step"] / floor_ms if "ms_per_step" in sb3 else None
+    print(f"K=10 update at {k10['update_gflops']:.1f} GFLOP/s, "
+          f"{k10['update_share_of_bmm_rate']:.0%} of the stacked product's "
+          f"{k10['bmm_gflops']:.1f}; floor {floor_ms:.2f} ms per agent update"
+          + (f", ceiling {ceiling:.1f}x SB3" if ceiling else ""))
     out = {
         "lockstep": rows, "sb3": sb3,
         "speedup_K10_vs_sb3": (k10["agent_steps_per_s"] / sb3["env_steps_per_s"]
                                if "env_steps_per_s" in sb3 else None),
+        "floor_ms_per_agent_update_K10": floor_ms,
+        "update_share_of_bmm_rate_K10": k10["update_share_of_bmm_rate"],
+        "ceiling_vs_sb3": ceiling,
         "threads": a.threads, "torch": torch.__version__, "machine": platform.machine(),
         "processor": platform.processor(), "cpu_count": os.cpu_count(),
         "load_average": os.getloadavg(),

@@ -6,8 +6,9 @@
   (a folder in the :mod:`ferl_ctrl.pretrained` layout, or a shipped name);
 * ``ferl reproduce NAME [--out DIR] [--trials-dir DIR]`` -- regenerate a result of
   the paper: ``failures-c10``, ``failures-c30``, ``trials-c10``, ``trials-c30``
-  (training trials, resumable), ``time-varying``, ``slung-load``
-  (the failure statistics take further training trials from ``--trials-dir``).
+  (training trials, resumable), ``time-varying``, ``slung-load``, ``slung-load-trials``
+  (ten trainings of the slung-load policies, resumable; the failure statistics take further
+  training trials from ``--trials-dir``).
 
 Errors in the input (a typed :class:`ferl_ctrl.FerlError`, or a missing or
 unwritable file given on the command line) are reported on one line,
@@ -26,7 +27,7 @@ from .exceptions import FerlError, FerlValueError
 __all__ = ["main"]
 
 REPRODUCE = ("failures-c10", "failures-c30", "trials-c10", "trials-c30", "time-varying",
-             "slung-load")
+             "slung-load", "slung-load-trials")
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
@@ -197,6 +198,10 @@ def _reproduce(args):
 
         res = reproduce(out, _load_bank("pendulum-c10"))
         print(json.dumps({"scenario": res["scenario"]["success"]}, indent=2))
+    elif args.name == "slung-load-trials":
+        from .experiments.slung_trials import markdown, run_slung_trials
+
+        print(markdown(run_slung_trials(out_dir=out)))
     else:
         from .experiments.slung_load import SlungLoadConfig, run_slung_load
 

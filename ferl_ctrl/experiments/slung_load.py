@@ -52,7 +52,7 @@ from .._validate import choice, positive, positive_int
 from ..exceptions import FerlValueError
 
 __all__ = ["SlungLoadConfig", "SlungLoadResult", "run_slung_load", "lqr_bank", "train_bank",
-           "main"]
+           "train_agents", "main"]
 
 WINDOW_LABELS = ("policy L=0.5", "policy L=1", "ensemble", "ensemble + wind")
 """Controller of each scored window of the paper's schedule."""
@@ -245,11 +245,37 @@ def train_bank(config, out_dir=None, progress=False):
     The paper's networks (actor 200 -> 100, two-branch critic; the trainer's
     defaults) on :func:`~ferl_ctrl.models.slung_load.tracking_task`;
     ``stop_on_success=False`` so each agent keeps its best-evaluated
-    snapshot over the whole budget.
+    snapshot over the whole budget.  As in the paper (and the shipped
+    ``slung-load-L*`` banks) each policy is checked at its own centre only:
+    no cell validation plants and no retry round.
 
     Returns
     -------
     bank : ferl_ctrl.PolicyBank
+    report : ferl_ctrl.TrainingReport
+    """
+    ck = None if out_dir is None else os.path.join(out_dir, "checkpoints")
+    bank, report = train_agents(config, checkpoint_dir=ck, progress=progress)
+    if out_dir is not None:
+        bank.save(os.path.join(out_dir, "bank"))
+        report.save(os.path.join(out_dir, "training_report.json"))
+    return bank, report
+
+
+def train_agents(config, repeats=1, executor="serial", n_workers=None, checkpoint_dir=None,
+                 progress=False):
+    """The agents of :func:`train_bank`, ``repeats`` independent pairs in one lock-step run.
+
+    Centre ``2 r + i`` is the length ``config.L_train[i]`` of repeat ``r``; its
+    agent seed is :func:`ferl_ctrl.rl.agent_seed` ``(config.seed, 2 r + i, 0)``,
+    so repeat 0 is :func:`train_bank`'s pair.  One batched update serves all
+    the agents of a group (how :mod:`~ferl_ctrl.experiments.slung_trials`
+    trains its trials).
+
+    Returns
+    -------
+    bank : ferl_ctrl.PolicyBank
+        ``2 repeats`` policies, in centre order.
     report : ferl_ctrl.TrainingReport
     """
     import torch
@@ -263,15 +289,11 @@ def train_bank(config, out_dir=None, progress=False):
     cfg = DDPGConfig(total_steps=config.train_steps, noise_sigma=config.noise_sigma,
                      stop_on_success=False, threads=1, seed=config.seed,
                      learning_starts=min(1000, config.train_steps // 2))
-    centers = [[sl.M_Q, sl.M_L, L] for L in config.L_train]
-    ck = None if out_dir is None else os.path.join(out_dir, "checkpoints")
-    bank, report = train_policies(task, centers, config=cfg,
-                                  seeds_per_center=config.seeds_per_center,
-                                  checkpoint_dir=ck, progress=progress)
-    if out_dir is not None:
-        bank.save(os.path.join(out_dir, "bank"))
-        report.save(os.path.join(out_dir, "training_report.json"))
-    return bank, report
+    centers = [[sl.M_Q, sl.M_L, L] for _ in range(positive_int(repeats, "repeats"))
+               for L in config.L_train]
+    return train_policies(task, centers, config=cfg, seeds_per_center=config.seeds_per_center,
+                          executor=executor, n_workers=n_workers, validation=0, retries=0,
+                          checkpoint_dir=checkpoint_dir, progress=progress)
 
 
 # ------------------------------------------------------------------------ the flight
