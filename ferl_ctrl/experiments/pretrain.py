@@ -68,6 +68,9 @@ class PretrainConfig:
     """Stop an agent after this many evaluations in a row at 100 % validation success."""
     retries: int = 1
     """Rounds of retraining, with new seeds, the centres that fail a validation plant."""
+    success_margin: float = 0.0
+    """Seconds of head start the validation asks for
+    (``success_margin`` of :class:`~ferl_ctrl.rl.DDPGConfig`; 0: the task's own test)."""
     threads: int = 1
     """torch threads of the trainer."""
     target_failure: float = None
@@ -101,6 +104,7 @@ class PretrainConfig:
         self.seeds_per_center = positive_int(self.seeds_per_center, "seeds_per_center")
         self.validation = positive_int(self.validation, "validation", minimum=0)
         self.patience = positive_int(self.patience, "patience", minimum=0)
+        self.success_margin = positive(self.success_margin, "success_margin", strict=False)
         self.retries = positive_int(self.retries, "retries", minimum=0)
         self.grid = positive_int(self.grid, "grid", 2)
         self.u_max = positive(self.u_max, "u_max")
@@ -183,7 +187,7 @@ def _ddpg_config(cfg):
 
     return DDPGConfig(total_steps=cfg.total_steps, seed=cfg.seed,
                       updates_per_step=cfg.updates_per_step, patience=cfg.patience,
-                      threads=cfg.threads)
+                      success_margin=cfg.success_margin, threads=cfg.threads)
 
 
 def _agent_config(cfg):
@@ -487,6 +491,10 @@ def main(argv=None):
     ap.add_argument("--retries", type=int, default=d.retries,
                     help="rounds of retraining, with new seeds, the centres that fail a "
                          "validation plant (default %(default)s; 0: none)")
+    ap.add_argument("--success-margin", type=float, default=d.success_margin,
+                    metavar="SECONDS",
+                    help="validation asks each swing-up to arrive this much before the "
+                         "test's deadline (default %(default)s: the test itself)")
     add_refine_arguments(ap, d.refine_action)
     ap.add_argument("--from", dest="source", default=None, metavar="BANK",
                     help="refine this saved bank (folder or shipped name) instead of training "
@@ -504,6 +512,7 @@ def main(argv=None):
                          seed=args.seed, updates_per_step=args.updates_per_step,
                          validation=args.validation, train_on=args.train_on,
                          patience=args.patience, retries=args.retries,
+                         success_margin=args.success_margin,
                          target_failure=args.target_failure,
                          refine_budget=args.refine_budget, refine_action=args.refine_action,
                          features=args.features, algo=args.algo,

@@ -62,7 +62,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import positive_int
+from .._validate import positive, positive_int
 from ..cells import VALIDATION
 from ..exceptions import FerlArgument, FerlValueError
 from ..stats import BOOTSTRAP_SEED, N_BOOTSTRAP, bootstrap_median, compare
@@ -115,6 +115,9 @@ class TrialsConfig:
     """Stop an agent after this many evaluations in a row at 100 % validation success."""
     retries: int = 1
     """Rounds of retraining, with new seeds, the centres that fail a validation plant."""
+    success_margin: float = 0.0
+    """Seconds of head start the validation asks for
+    (``success_margin`` of :class:`~ferl_ctrl.rl.DDPGConfig`; 0: the task's own test)."""
     updates_per_step: int = 2
     """Gradient updates per environment step."""
     fcm_seed: int = 0
@@ -170,6 +173,7 @@ class TrialsConfig:
                                  f"target_failure nor refine_from")
         self.validation = positive_int(self.validation, "validation", minimum=0)
         self.retries = positive_int(self.retries, "retries", minimum=0)
+        self.success_margin = positive(self.success_margin, "success_margin", strict=False)
         self.grid = positive_int(self.grid, "grid", 2)
         self.heldout = positive_int(self.heldout, "heldout", 1)
         self.steps = positive_int(self.steps, "steps", 1)
@@ -309,7 +313,7 @@ def _pretrain_config(cfg, kind, seed):
     from .pretrain import PretrainConfig
 
     common = dict(u_max=cfg.u_max, seed=seed, fcm_seed=cfg.fcm_seed, patience=cfg.patience,
-                  updates_per_step=cfg.updates_per_step)
+                  updates_per_step=cfg.updates_per_step, success_margin=cfg.success_margin)
     if kind == "dr":
         return PretrainConfig(n_clusters=2, total_steps=cfg.n_clusters * cfg.total_steps,
                               validation=cfg.n_clusters * cfg.validation, **common)
@@ -822,6 +826,10 @@ def main(argv=None):
     ap.add_argument("--retries", type=int, default=d.retries,
                     help="rounds of retraining, with new seeds, the centres that fail a "
                          "validation plant (default %(default)s; 0: none)")
+    ap.add_argument("--success-margin", type=float, default=d.success_margin,
+                    metavar="SECONDS",
+                    help="validation asks each swing-up to arrive this much before the "
+                         "test's deadline (default %(default)s: the test itself)")
     ap.add_argument("--features", default=None, choices=sorted(FEATURES),
                     help="coordinates of clustering and memberships (default: the raw "
                          "parameters, as the paper)")
@@ -856,7 +864,8 @@ def main(argv=None):
                            target_failure=args.target_failure,
                            refine_from=args.refine_from, refine_budget=args.refine_budget,
                            refine_action=args.refine_action,
-                           retries=args.retries, executor=args.executor, grid=args.grid,
+                           retries=args.retries, success_margin=args.success_margin,
+                           executor=args.executor, grid=args.grid,
                            heldout=args.heldout,
                            heldout_seed=args.heldout_seed, evaluate_only=args.evaluate_only,
                            banks_dir=args.banks)

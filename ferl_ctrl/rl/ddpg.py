@@ -120,6 +120,12 @@ class DDPGConfig:
     """Second key of the snapshot score: the share of evaluation plants held within this
     angle over the success window (rad), after the success share and before the return, so
     the kept policy holds the plant upright precisely (None: success share, then return)."""
+    success_margin: float = 0.0
+    """Seconds of head start the greedy evaluations ask for (0: the task's own test).  A
+    snapshot counts a plant as swung up only if it holds it over the task's success window
+    lengthened by this much, i.e. it arrives this much earlier than the test requires; the
+    success share, the kept snapshot, the retries and the report all use that stricter test.
+    Against failures that are late arrivals (the swing-up completes just after the deadline)."""
     seed: int = 0
     """Base seed (train_policies derives each agent's seed from it)."""
     checkpoint_every: int = 10
@@ -139,6 +145,7 @@ class DDPGConfig:
             setattr(self, name, positive(getattr(self, name), name))
         if self.hold_tol is not None:
             self.hold_tol = positive(self.hold_tol, "hold_tol")
+        self.success_margin = positive(self.success_margin, "success_margin", strict=False)
         for name in ("noise_sigma", "noise_theta", "noise_decay", "pre_tanh_penalty",
                      "target_noise", "target_noise_clip", "gamma"):
             setattr(self, name, positive(getattr(self, name), name, strict=False))
@@ -343,6 +350,14 @@ class LockstepDDPG:
                 f"steps; give total_steps >= {task.steps}"
             )
         self.task = task
+        self.eval_window = task.success_window + int(round(
+            getattr(cfg, "success_margin", 0.0) / task.dt))
+        if self.eval_window > task.steps + 1:
+            raise FerlValueError(
+                f"success_margin={cfg.success_margin} s lengthens the success window to "
+                f"{self.eval_window} samples, more than an episode's {task.steps + 1}; give "
+                f"success_margin <= {(task.steps + 1 - task.success_window) * task.dt:g} s"
+            )
         params = task.plant.param_array(np.asarray(params, float))
         self.seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
         K = self.K = len(self.seeds)
@@ -538,7 +553,7 @@ class LockstepDDPG:
                 x = task.plant._step_batch(x, u, pe, task.dt)
                 ret += task.reward(x, u)
                 states[:, t + 1] = x
-        offset = task.final_offset(states).reshape(Ka, E)
+        offset = task.final_offset(states, window=self.eval_window).reshape(Ka, E)
         return ret.reshape(Ka, E).mean(1), offset <= task.success_tol, offset
 
     def _snapshot(self, j):

@@ -168,14 +168,18 @@ class Task:
         xw = self.wrapped(x_next)
         return -(xw**2 @ self.state_cost + np.asarray(u) ** 2 @ self.input_cost)
 
-    def final_offset(self, states):
+    def final_offset(self, states, window=None):
         """Largest ``|x[success_state]|`` over the success window, (N,).
 
         The success test is ``final_offset(states) <= success_tol``; the offset
         itself measures how precisely a policy holds the goal (NaN states give
-        ``inf``).
+        ``inf``).  ``window`` (samples) replaces ``success_window``: a longer one
+        asks for an earlier arrival (``success_margin`` of
+        :class:`~ferl_ctrl.rl.DDPGConfig`).
         """
-        s = np.asarray(states, dtype=float)[:, -self.success_window:, self.success_state]
+        window = self.success_window if window is None else \
+            positive_int(window, "window")
+        s = np.asarray(states, dtype=float)[:, -window:, self.success_state]
         if self._wrap[self.success_state]:
             s = wrap_angle(s)
         return np.nan_to_num(np.abs(s).max(axis=1), nan=np.inf)
