@@ -36,3 +36,25 @@ def test_a_controller_that_never_swings_up_is_not_late():
     (row,) = rec["failures"]
     assert row["first_upright_s"] is None and not row["late"]
     assert rec["summary"]["never_upright"] == 1 and rec["summary"]["lateness_s"] is None
+
+
+def test_capture_summary_agrees_with_the_failures_and_grows_with_the_head_start():
+    plants = np.array([[6.1, 0.6], [7.9, 2.4]])
+    rec = failure_anatomy(center_oracle_bank(PART), PART, plants, steps=240, agreement_tol=None)
+    s = rec["summary"]
+    for who in ("ferl", "oracle"):
+        f = s["capture"][who]["failure_with_margin"]
+        shares = [f[k] for k in ("0", "0.5", "1", "2", "3")]
+        assert shares == sorted(shares)                       # a head start only adds failures
+    assert s["capture"]["ferl"]["failure_with_margin"]["0"] == s["failure"] == 0.5
+    late = rec["failures"][0]["first_upright_s"]
+    assert s["capture"]["ferl"]["max_s"] == late             # it arrives once and stays
+
+
+def test_a_controller_that_never_swings_up_has_no_capture_time():
+    zero = fc.CallablePolicy(lambda x: np.zeros((len(x), 1)), 1)
+    rec = failure_anatomy(fc.PolicyBank([zero, zero]), PART, [[7.0, 1.5]], steps=100,
+                          agreement_tol=None)
+    cap = rec["summary"]["capture"]["ferl"]
+    assert cap["median_s"] is None and cap["max_s"] is None
+    assert set(cap["failure_with_margin"].values()) == {1.0}

@@ -100,3 +100,27 @@ def test_validation_table_of_the_experiments_page_is_the_committed_json():
         assert float(cells[3].replace("*", "")) == round(
             ferl["heldout"]["median_offset_success"], 3)
         assert int(cells[4].split("(")[0].replace(" ", "")) == trial["cost"]["env_steps"]
+
+
+def test_head_start_table_of_the_experiments_page_is_the_anatomy_json():
+    """Each cell 'x % (y)' equals the selection (x) and held-out (y) anatomy JSON."""
+    import re
+
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
+    with open(page) as fh:
+        table = fh.read().split("failing a test with a head start")[1].split("The oracle")[0]
+    cap = {}
+    for plants in ("selection", "heldout"):
+        with open(os.path.join(ROOT, "anatomy-c10", plants, "anatomy.json")) as fh:
+            rec = json.load(fh)["banks"]["pendulum-c10"]["summary"]["capture"]
+        cap[plants] = rec
+    rows = re.findall(r"^   \* - (FERL|model-based)[^\n]*\n((?:     - .*\n)+)", table, re.M)
+    assert [r[0] for r in rows] == ["FERL", "model-based"]
+    for (_who, cells), key in zip(rows, ("ferl", "oracle")):
+        values = re.findall(r"- ([0-9.]+) % \(([0-9.]+)\)", cells)
+        margins = ["0", "0.5", "1", "2", "3"]
+        assert len(values) == len(margins)
+        for (sel, held), m in zip(values, margins):
+            assert float(sel) == round(100 * cap["selection"][key]["failure_with_margin"][m], 2)
+            assert float(held) == round(100 * cap["heldout"][key]["failure_with_margin"][m], 2)
+

@@ -14,7 +14,13 @@ over the final ``hold`` seconds), this records *how* it fails:
   the bank swing that plant up on their own.
 
 The summary gives the share of late failures, the range of the torque ratio
-over the failures and the counts per cell.  ``python -m
+over the failures and the counts per cell.  ``"capture"`` gives, over *all* the
+plants, when the ensemble and the model-based oracle
+(:class:`~ferl_ctrl.baselines.EnergySwingUp`, the same torque limit) capture the
+pendulum for good (:func:`ferl_ctrl.swingup_time`): quantiles, and the share of
+plants that would fail a test asking for the capture ``m`` seconds before the
+deadline (:data:`MARGINS`), i.e. how much slack the plants leave and how much the
+ensemble uses (the evidence for ``DDPGConfig.success_margin``).  ``python -m
 ferl_ctrl.experiments.anatomy --bank pendulum-c10 --out DIR`` writes
 ``anatomy.json`` for a bank on the held-out plants of
 :func:`ferl_ctrl.experiments.failures.heldout_plants` (or the paper's grid).
@@ -45,6 +51,8 @@ from ..exceptions import FerlArgument
 __all__ = ["failure_anatomy", "main"]
 
 FORMAT = "ferl-failure-anatomy/1"
+MARGINS = (0.0, 0.5, 1.0, 2.0, 3.0)
+"""Head starts (s) of the ``"capture"`` summary's stricter tests."""
 
 
 def failure_anatomy(bank, partition, plants, u_max=50.0, steps=400, tol=0.1, hold=5.0,
@@ -76,6 +84,7 @@ def failure_anatomy(bank, partition, plants, u_max=50.0, steps=400, tol=0.1, hol
         ``"summary"`` and ``"settings"``.
     """
     from ..angles import wrap_angle
+    from ..baselines import EnergySwingUp
     from ..ensemble import FuzzyEnsemble
     from ..models import pendulum
     from ..params import as_param_array
@@ -99,13 +108,15 @@ def failure_anatomy(bank, partition, plants, u_max=50.0, steps=400, tol=0.1, hol
 
     th = angles(ens, psi)
     fail = th[:, -window:].max(1) > tol
+    deadline = (steps + 1 - window) * dt
+    capture = {"ferl": _capture(th, dt, tol, deadline),
+               "oracle": _capture(angles(EnergySwingUp(u_max=u_max), psi), dt, tol, deadline)}
     bad = psi[fail]
     solved = np.zeros(len(bad), dtype=int)
     if len(bad):
         for pol in bank:
             solved += angles(pol, bad)[:, -window:].max(1) <= tol
     cells = partition.nearest(bad) if len(bad) else np.zeros(0, int)
-    deadline = (steps + 1 - window) * dt
     rows = []
     for i, j in enumerate(np.flatnonzero(fail)):
         inside = np.flatnonzero(th[j] <= tol)
@@ -132,11 +143,29 @@ def failure_anatomy(bank, partition, plants, u_max=50.0, steps=400, tol=0.1, hol
         "per_cell": np.bincount(cells, minlength=len(bank)).tolist(),
         "solved_by_a_single": int(sum(r["solved_by"] > 0 for r in rows)),
         "deadline_s": float(deadline),
+        "capture": capture,
     }
     settings = {"u_max": float(u_max), "steps": int(steps), "tol": float(tol),
                 "hold": float(hold), "fusion": fusion, "agreement_tol": agreement_tol,
                 "n_clusters": len(bank)}
     return {"format": FORMAT, "settings": settings, "summary": summary, "failures": rows}
+
+
+def _capture(theta, dt, tol, deadline):
+    """Capture-time quantiles (s) and the failure share under each head start of MARGINS."""
+    from ..metrics import swingup_time
+
+    t = swingup_time(theta, dt=dt, tol=tol)              # inf: never captured
+    srt = np.sort(t)                                     # order statistics (inf-safe)
+    q = [srt[max(int(np.ceil(p * len(t))) - 1, 0)] for p in (0.5, 0.9, 0.99)]
+    return {"median_s": _num(q[0]), "p90_s": _num(q[1]), "p99_s": _num(q[2]),
+            "max_s": _num(t.max()) if t.size else None,
+            "failure_with_margin": {f"{m:g}": float(np.mean(t > deadline - m + 1e-9))
+                                    for m in MARGINS}}
+
+
+def _num(v):
+    return float(v) if np.isfinite(v) else None
 
 
 def _range(values):
@@ -155,14 +184,21 @@ def main(argv=None):
                                  description="Why an ensemble fails: per-failure records.")
     ap.add_argument("--bank", action="append", required=True,
                     help="a shipped name or a bank folder (repeat for several)")
-    ap.add_argument("--plants", default="heldout", choices=["heldout", "grid"],
-                    help="held-out random plants (1000, test seed) or the paper's 1600 grid")
+    ap.add_argument("--plants", default="heldout", choices=["heldout", "grid", "selection"],
+                    help="held-out random plants (1000, test seed), the paper's 1600 grid, or "
+                         "the 2000 selection plants (not test plants)")
     ap.add_argument("--out", required=True, help="output folder (anatomy.json)")
     args = ap.parse_args(argv)
     from ..models import pendulum
 
-    plants = heldout_plants(1000, HELDOUT_SEED) if args.plants == "heldout" \
-        else pendulum.default_space().grid(40)
+    if args.plants == "heldout":
+        plants = heldout_plants(1000, HELDOUT_SEED)
+    elif args.plants == "grid":
+        plants = pendulum.default_space().grid(40)
+    else:
+        from .select import selection_plants
+
+        plants = selection_plants()
     out = {"format": FORMAT, "plants": args.plants, "banks": {}}
     for src in args.bank:
         pre = pretrained.load_ref(src, "--bank")
@@ -170,7 +206,10 @@ def main(argv=None):
         out["banks"][os.path.basename(os.path.normpath(src))] = rec
         s = rec["summary"]
         print(f"{src}: {s['n_failures']}/{s['n_plants']} failures, {s['late']} late, "
-              f"torque ratio {s['torque_ratio']}")
+              f"torque ratio {s['torque_ratio']}; failure with a head start (s) "
+              + ", ".join(f"{k}: {s['capture']['ferl']['failure_with_margin'][k]:.3f} "
+                          f"(oracle {s['capture']['oracle']['failure_with_margin'][k]:.3f})"
+                          for k in s["capture"]["ferl"]["failure_with_margin"]))
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "anatomy.json"), "w") as fh:
         json.dump(out, fh, indent=1)
