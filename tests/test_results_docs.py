@@ -102,6 +102,24 @@ def test_validation_table_of_the_experiments_page_is_the_committed_json():
         assert int(cells[4].split("(")[0].replace(" ", "")) == trial["cost"]["env_steps"]
 
 
+def test_slung_trials_page_is_the_committed_json_rendered():
+    """docs/results/slung_trials/summary.md is markdown(summary.json), every trial committed."""
+    from ferl_ctrl.experiments.slung_trials import markdown as slung_markdown
+
+    folder = os.path.join(ROOT, "slung_trials")
+    with open(os.path.join(folder, "summary.json")) as fh:
+        summary = json.load(fh)
+    with open(os.path.join(folder, "summary.md")) as fh:
+        assert fh.read() == slung_markdown(summary)
+    flights = sorted(os.listdir(os.path.join(folder, "trials")))
+    assert len(flights) == summary["n_trials"] == summary["config"]["n_trials"]
+    for j, name in enumerate(sorted(flights, key=lambda n: int(n[1:]))):
+        with open(os.path.join(folder, "trials", name, "results.json")) as fh:
+            rows = json.load(fh)["rows"]
+        assert rows["ensemble"]["3d"][2] == \
+            summary["controllers"]["ensemble"]["calm"]["3d"]["values"][j]
+
+
 def test_head_start_table_of_the_experiments_page_is_the_anatomy_json():
     """Each cell 'x % (y)' equals the selection (x) and held-out (y) anatomy JSON."""
     import re

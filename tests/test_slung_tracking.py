@@ -130,6 +130,27 @@ def test_success_on_hand_built_trajectories(task):
     assert not task.success(s)[0]
 
 
+def test_the_trainer_scores_a_tracking_task_by_its_rmse(task, monkeypatch):
+    """The greedy evaluation compares final_offset with success_tol: for a tracking task that
+    offset is the 3-D RMSE (the swing-up's largest angle would be the x position here)."""
+    T = task.steps + 1
+    s = np.repeat(task.x0[None, None], T, axis=1).repeat(2, axis=0)
+    s[0, :, 1] += 0.03                                 # off in y (x, state 0, is on track)
+    s[1, :, 1] += 0.06
+    off = task.final_offset(s)
+    assert off == pytest.approx([0.03, 0.06])
+    assert task.final_offset(s, window=5) == pytest.approx([0.03, 0.06])
+    assert (off <= task.success_tol).tolist() == task.success(s).tolist() == [True, False]
+    from ferl_ctrl.rl import DDPGConfig, LockstepDDPG
+
+    tr = LockstepDDPG(task, [[sl.M_Q, sl.M_L, 0.75]], [0],
+                      DDPGConfig(total_steps=task.steps, learning_starts=0))
+    monkeypatch.setattr(type(task.plant), "_step_batch",
+                        lambda self, x, u, p, dt: np.broadcast_to(s[0, 0], x.shape).copy())
+    _, ok, offset = tr.evaluate()                      # every state 3 cm off in y
+    assert ok.tolist() == [[True]] and offset[0, 0] == pytest.approx(0.03)
+
+
 def test_env_check_determinism_and_pickle(task):
     from gymnasium.utils.env_checker import check_env
 

@@ -370,8 +370,16 @@ class TrackingTask(Task):
         ep = self.position_error(s[:, -w:])
         return np.sqrt(np.mean(np.sum(ep**2, axis=-1), axis=-1))
 
+    def final_offset(self, states, window=None):
+        """The tracking task's offset: 3-D RMSE over the final window, (N,) (NaN: ``inf``).
+
+        What the trainer's greedy evaluations compare with ``success_tol``
+        (:meth:`ferl_ctrl.rl.Task.final_offset` is the largest angle for a
+        swing-up); ``window`` (samples) replaces ``success_window``.
+        """
+        return np.nan_to_num(self.rmse(states, window), nan=np.inf)
+
     def success(self, states):
         """3-D RMSE over the final window at most ``success_tol`` -> bool (N,)."""
-        rm = self.rmse(states)
-        return np.isfinite(rm) & (rm <= self.success_tol)
+        return self.final_offset(states) <= self.success_tol
 
