@@ -16,7 +16,7 @@ over the final ``hold`` seconds), this records *how* it fails:
 The summary gives the share of late failures, the range of the torque ratio
 over the failures and the counts per cell.  ``"capture"`` gives, over *all* the
 plants, when the ensemble and the model-based oracle
-(:class:`~ferl_ctrl.baselines.EnergySwingUp`, the same torque limit) capture the
+(:class:`~ferl_ctrl.EnergySwingUp`, the same torque limit) capture the
 pendulum for good (:func:`ferl_ctrl.swingup_time`): quantiles, and the share of
 plants that would fail a test asking for the capture ``m`` seconds before the
 deadline (:data:`MARGINS`), i.e. how much slack the plants leave and how much the
