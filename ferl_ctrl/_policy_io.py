@@ -114,16 +114,22 @@ def _discard(folder, sentinel):
 
 def check_replaceable(path, allowed, what):
     """Refuse to replace anything at ``path`` but an empty folder or one of ours."""
-    try:                               # one look, so a concurrent writer cannot race it
-        entries = os.listdir(path)
-    except FileNotFoundError:          # missing, or another writer moved it aside just now
-        if not os.path.lexists(path):
-            return
-        raise FerlValueError(f"{path!r} is a broken link; a {what} is a folder "
-                             f"(pick another path)") from None
-    except NotADirectoryError:
-        raise FerlValueError(f"{path!r} exists and is not a folder; a {what} is a folder "
-                             f"(pick another path)") from None
+    for _ in range(1000):
+        try:                           # one look, so a concurrent writer cannot race it
+            entries = os.listdir(path)
+            break
+        except FileNotFoundError:      # missing, or another writer moved it aside just now
+            if not os.path.lexists(path):
+                return
+            if os.path.islink(path) and not os.path.exists(path):
+                raise FerlValueError(f"{path!r} is a broken link; a {what} is a folder "
+                                     f"(pick another path)") from None
+            # another writer swapped its version in between the two looks: look again
+        except NotADirectoryError:
+            raise FerlValueError(f"{path!r} exists and is not a folder; a {what} is a folder "
+                                 f"(pick another path)") from None
+    else:
+        raise OSError(errno.EBUSY, f"could not check {path!r}: too many concurrent writers")
     extra = sorted(e for e in entries if e not in allowed and not e.endswith(".tmp"))
     if extra:
         raise FerlValueError(

@@ -615,3 +615,33 @@ def test_a_folder_moved_away_while_it_is_checked_counts_as_missing(tmp_path, mon
     monkeypatch.setattr(io.os, "listdir", gone)
     monkeypatch.setattr(io.os.path, "lexists", lambda p: False)     # it is gone, not a link
     io.check_replaceable(str(folder), set(io.BANK_FILES), "policy bank")     # no error
+
+
+def test_a_version_swapped_in_between_the_two_looks_is_looked_at_again(tmp_path, monkeypatch):
+    """listdir misses the folder (moved aside), then another writer's version is there: that
+    is neither missing nor a broken link, so the check looks again and accepts it."""
+    from ferl_ctrl import _policy_io as io
+
+    folder = tmp_path / "bank"
+    fc.PolicyBank([fc.LinearPolicy([[1.0, 0.0]])]).save(folder)
+    real, calls = os.listdir, []
+
+    def first_gone(path):
+        calls.append(path)
+        if len(calls) == 1:
+            raise FileNotFoundError(2, "No such file or directory", str(path))
+        return real(path)
+
+    monkeypatch.setattr(io.os, "listdir", first_gone)
+    io.check_replaceable(str(folder), set(io.BANK_FILES), "policy bank")     # no error
+    assert len(calls) == 2
+
+
+def test_a_dangling_link_is_refused_as_a_broken_link(tmp_path):
+    from ferl_ctrl import _policy_io as io
+
+    link = tmp_path / "bank"
+    os.symlink(tmp_path / "nowhere", link)
+    with pytest.raises(fc.FerlValueError, match="broken link"):
+        io.check_replaceable(str(link), set(io.BANK_FILES), "policy bank")
+
