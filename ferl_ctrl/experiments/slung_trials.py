@@ -102,12 +102,10 @@ class SlungTrialsConfig:
     def __post_init__(self):
         self.n_trials = positive_int(self.n_trials, "n_trials")
         self.seed = positive_int(self.seed, "seed", minimum=0)
-        self.train_steps = positive_int(self.train_steps, "train_steps")
         self.noise_sigma = positive(self.noise_sigma, "noise_sigma")
-        self.L_train = tuple(positive(v, "L_train") for v in self.L_train)
-        if len(self.L_train) != 2:
-            raise FerlValueError(f"L_train must hold two lengths, got {self.L_train!r}")
-        self.L_true = positive(self.L_true, "L_true")
+        flight = self.flight()                  # checks the settings it shares
+        self.train_steps, self.L_train, self.L_true = \
+            flight.train_steps, flight.L_train, flight.L_true
         self.executor = choice(self.executor, "executor", ("serial", "processes"))
         if self.n_workers is not None:
             self.n_workers = positive_int(self.n_workers, "n_workers")
