@@ -418,3 +418,25 @@ def test_cost_of_a_refined_bank_counts_both_stages():
     assert trials._cost(refined)["wall_time_s"] == 15.5
     assert trials._cost({"env_steps": [[100, 0], [50, 25]]}) == {
         "env_steps": 175, "wall_time_s": None, "steps_per_agent": None}
+
+
+def test_evaluate_only_scores_a_refined_bank_larger_than_k(tmp_path):
+    stand = StandIn()
+    src = tmp_path / "src"
+    stand.train("ferl", str(src / f"pendulum-c{K}-s0"),
+                trials._pretrain_config(_config(), "ferl", 0), None, "serial", False)
+    pre = pretrained.load("x", path=str(src / f"pendulum-c{K}-s0"))
+    part = pre.partition.with_centers(np.vstack([pre.partition.centers, [7.5, 2.4]]))
+    grown = fc.PolicyBank(list(pre.bank) + [pre.bank[0]])
+    banks = tmp_path / "banks"
+    pretrained.save(banks / f"pendulum-c{K}-s0", grown, part, pre.manifest)
+    cfg = _config(seeds=(0,), dr_seeds=(), evaluate_only=True, banks_dir=str(banks),
+                  plots=False)
+    with pytest.raises(fc.FerlValueError, match=f"K = {K}.*got {K + 1}"):
+        trials.run_trials(cfg, tmp_path / "a", progress=False, load=StandIn.load)
+    pretrained.save(banks / f"pendulum-c{K}-s0", grown, part,
+                    dict(pre.manifest, refined_from=f"pendulum-c{K}-s0"))
+    res = trials.run_trials(cfg, tmp_path / "b", progress=False, load=StandIn.load)
+    assert res["evaluated"] == [f"pendulum-c{K}-s0"]
+    rec = _read(tmp_path / "b" / "trials" / f"c{K}-s0.json")
+    assert rec["n_clusters"] == K + 1

@@ -756,7 +756,9 @@ def run_trials(config, out_dir, progress=True, train=None, load=None):
         bank, part, manifest = load(bank_dir)
         if not config.evaluate_only:
             _check_budget(bank_dir, manifest, _pretrain_config(config, kind, seed))
-        refined = config.refine_from is not None
+        # a bank refined earlier (its manifest says so) may be larger than K, also when
+        # it is only scored again (--evaluate-only)
+        refined = config.refine_from is not None or manifest.get("refined_from") is not None
         if kind == "ferl" and (part is None or len(bank) < K or
                                (len(bank) != K and not refined)):
             raise FerlValueError(f"{bank_dir}: expected a bank of K = {K} policies with a "
