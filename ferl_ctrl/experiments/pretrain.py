@@ -448,6 +448,38 @@ class _QOptions(argparse.Action):
         setattr(namespace, self.dest, opts)
 
 
+def add_training_arguments(ap, defaults):
+    """The training options shared by ``ferl train`` and the trials runner.
+
+    ``--steps``, ``--train-on``, ``--validation``, ``--retries``,
+    ``--success-margin`` and ``--features``, with the defaults of ``defaults``
+    (a :class:`PretrainConfig` or a ``TrialsConfig``).
+    """
+    from ..features import FEATURES
+
+    d = defaults
+    ap.add_argument("--steps", type=int, default=None,
+                    help="environment steps per agent; the DR policy gets K x this (default "
+                         "60000 for DDPG, 400000 for Q-learning)")
+    ap.add_argument("--train-on", default=d.train_on, choices=["center", "cell"],
+                    type=_train_on,
+                    help="plant of each episode: the centre or drawn from its cell (default "
+                         "%(default)s)")
+    ap.add_argument("--validation", type=int, default=d.validation,
+                    help="validation plants per cell, 0 = centre only; the DR policy gets "
+                         "K x this (default %(default)s)")
+    ap.add_argument("--retries", type=int, default=d.retries,
+                    help="rounds of retraining, with new seeds, the centres that fail a "
+                         "validation plant (default %(default)s; 0: none)")
+    ap.add_argument("--success-margin", type=float, default=d.success_margin,
+                    metavar="SECONDS",
+                    help="validation asks each swing-up to arrive this much before the "
+                         "test's deadline (default %(default)s: the test itself)")
+    ap.add_argument("--features", default=None, choices=sorted(FEATURES),
+                    help="coordinates of clustering and memberships (default: the raw "
+                         "parameters, as the paper)")
+
+
 def add_algo_arguments(ap):
     """``--algo`` and ``--q-option KEY=VALUE`` (shared by ``ferl train`` and the trials)."""
     ap.add_argument("--algo", default="ddpg", choices=list(ALGOS),
@@ -468,9 +500,7 @@ def main(argv=None):
                     help="fuzzy clusters = policies, at least 2 (default %(default)s)")
     ap.add_argument("--dr", action="store_true", help="train the DR baseline instead")
     add_algo_arguments(ap)
-    ap.add_argument("--steps", type=int, default=None,
-                    help="environment steps per agent (default 60000 for DDPG, 400000 for "
-                         "Q-learning)")
+    add_training_arguments(ap, d)
     ap.add_argument("--seeds-per-center", "--seeds-per-centre", type=int,
                     default=d.seeds_per_center,
                     help="agents per centre, the best on its cell is kept (default %(default)s)")
@@ -480,27 +510,13 @@ def main(argv=None):
                     help="torque limit in N m (default %(default)s)")
     ap.add_argument("--updates-per-step", type=int, default=d.updates_per_step,
                     help="gradient updates per environment step (default %(default)s)")
-    ap.add_argument("--validation", type=int, default=d.validation,
-                    help="validation plants per cell, 0 = centre only (default %(default)s)")
-    ap.add_argument("--train-on", default=d.train_on, choices=["center", "cell"],
-                    type=_train_on,
-                    help="plant of each episode: the centre or drawn from its cell")
     ap.add_argument("--patience", type=int, default=d.patience,
                     help="stop an agent after this many evaluations at 100 %% (default "
                          "%(default)s; 0: whole budget)")
-    ap.add_argument("--retries", type=int, default=d.retries,
-                    help="rounds of retraining, with new seeds, the centres that fail a "
-                         "validation plant (default %(default)s; 0: none)")
-    ap.add_argument("--success-margin", type=float, default=d.success_margin,
-                    metavar="SECONDS",
-                    help="validation asks each swing-up to arrive this much before the "
-                         "test's deadline (default %(default)s: the test itself)")
     add_refine_arguments(ap, d.refine_action)
     ap.add_argument("--from", dest="source", default=None, metavar="BANK",
                     help="refine this saved bank (folder or shipped name) instead of training "
                          "one; needs --target-failure")
-    ap.add_argument("--features", default=None, choices=["pendulum_dimensionless"],
-                    help="cluster in derived coordinates instead of normalised (l, m)")
     ap.add_argument("--executor", default="serial", choices=["serial", "processes", "ray"],
                     help="where the agents train")
     ap.add_argument("--checkpoint-dir", default=None,

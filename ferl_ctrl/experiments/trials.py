@@ -801,8 +801,7 @@ def _check_budget(bank_dir, manifest, pcfg):
 
 def main(argv=None):
     """Command line of :func:`run_trials`."""
-    from ..features import FEATURES
-    from .pretrain import _train_on, add_algo_arguments, add_refine_arguments
+    from .pretrain import add_algo_arguments, add_refine_arguments, add_training_arguments
 
     d = TrialsConfig()
     ap = argparse.ArgumentParser(prog="python -m ferl_ctrl.experiments.trials",
@@ -816,25 +815,8 @@ def main(argv=None):
     ap.add_argument("--dr-seeds", default=None,
                     help="DR trainer seeds, e.g. 0-4 (default none; with --evaluate-only every "
                          "DR bank found)")
-    ap.add_argument("--steps", type=int, default=None,
-                    help="environment steps per agent; DR gets K x this (default 60000 for "
-                         "DDPG, 400000 for Q-learning)")
     add_algo_arguments(ap)
-    ap.add_argument("--train-on", default=d.train_on, choices=["center", "cell"],
-                    type=_train_on,
-                    help="episode plants of the ensemble agents (default %(default)s)")
-    ap.add_argument("--validation", type=int, default=d.validation,
-                    help="validation plants per cell; DR: K x this (default %(default)s)")
-    ap.add_argument("--retries", type=int, default=d.retries,
-                    help="rounds of retraining, with new seeds, the centres that fail a "
-                         "validation plant (default %(default)s; 0: none)")
-    ap.add_argument("--success-margin", type=float, default=d.success_margin,
-                    metavar="SECONDS",
-                    help="validation asks each swing-up to arrive this much before the "
-                         "test's deadline (default %(default)s: the test itself)")
-    ap.add_argument("--features", default=None, choices=sorted(FEATURES),
-                    help="coordinates of clustering and memberships (default: the raw "
-                         "parameters, as the paper)")
+    add_training_arguments(ap, d)
     ap.add_argument("--refine-from", default=None, metavar="DIR",
                     help="refine the banks pendulum-cK-s<seed> of this folder (to "
                          "--target-failure, default 0.5%%) instead of training new ones")
