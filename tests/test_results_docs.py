@@ -142,3 +142,28 @@ def test_head_start_table_of_the_experiments_page_is_the_anatomy_json():
             assert float(sel) == round(100 * cap["selection"][key]["failure_with_margin"][m], 2)
             assert float(held) == round(100 * cap["heldout"][key]["failure_with_margin"][m], 2)
 
+
+
+def test_head_start_pairs_of_the_experiments_page_are_the_trial_json():
+    """Each 'a → b' cell is the v64 trial (a) and the head-start trial (b) of that seed."""
+    import re
+
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
+    with open(page) as fh:
+        table = fh.read().split("FERL without → with the 1 s head start")[1].split("\n\n")[1]
+    rows = re.findall(r"^   \* - (\d+)\n((?:     - .*\n?)+)", table, re.M)
+    assert rows
+    for seed, cells in rows:
+        cells = re.findall(r"^     - (.*)$", cells, re.M)
+        pairs = [re.match(r"([0-9. ]+) → ([0-9. ]+)", c).groups() for c in cells]
+        for v, name in enumerate(("trials-c10-v64", "trials-c10-m1")):
+            with open(os.path.join(ROOT, name, "trials", f"c10-s{seed}.json")) as fh:
+                trial = json.load(fh)
+            ferl = {k: trial["sets"][k]["methods"]["ferl"] for k in ("grid", "heldout")}
+            got = [float(p[v]) if i < 4 else int(p[v].replace(" ", ""))
+                   for i, p in enumerate(pairs)]
+            assert got == [round(100 * ferl["grid"]["failure"], 2),
+                           round(100 * ferl["heldout"]["failure"], 2),
+                           round(100 * ferl["heldout"]["failure_vs_tol"]["0.05"], 2),
+                           round(ferl["heldout"]["median_offset_success"], 3),
+                           trial["cost"]["env_steps"]], (seed, name)
