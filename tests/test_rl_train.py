@@ -86,6 +86,39 @@ def test_domain_randomisation(task, cfg):
     assert bank[0].metadata["space"] == {"l": [6.0, 8.0], "m": [0.5, 2.5]}
 
 
+def test_dr_seeds_train_each_seed_as_a_run_alone_would(task, cfg):
+    """dr_seeds=(5, 3): policy j is bit for bit the policy of config.seed = dr_seeds[j]."""
+    from dataclasses import replace
+
+    space = pendulum.default_space()
+    bank, report = fc.train_policies(task, None, algo="dr", config=cfg, space=space,
+                                     validation=3, dr_seeds=(5, 3), progress=False)
+    assert len(bank) == 2 and report.centers.shape == (2, 2)
+    assert report.eval_params.shape == (2, 4, 2)
+    for j, seed in enumerate((5, 3)):
+        one, rep1 = fc.train_policies(task, None, algo="dr", config=replace(cfg, seed=seed),
+                                      space=space, validation=3, progress=False)
+        assert bank[j].metadata["seed"] == one[0].metadata["seed"] == fc.rl.agent_seed(
+            seed, 0, 0)
+        np.testing.assert_array_equal(report.eval_params[j], rep1.eval_params[0])
+        np.testing.assert_array_equal(report.env_steps[j], rep1.env_steps[0])
+        for wa, wb in zip(bank[j].weights64 + bank[j].biases64,
+                          one[0].weights64 + one[0].biases64):
+            np.testing.assert_array_equal(wa, wb)
+    assert not np.array_equal(report.eval_params[0], report.eval_params[1])
+    row = report.rows(1, wall_time=2.5)
+    assert row.wall_time == 2.5 and row.seeds.tolist() == [report.seeds[1].tolist()]
+    assert row.per_center() == report.per_center()[1:]
+    with pytest.raises(fc.FerlValueError, match=r"\[0, 2\), got 2"):
+        report.rows(2)
+    with pytest.raises(fc.FerlValueError, match="distinct.*\\[1, 1\\]"):
+        fc.train_policies(task, None, algo="dr", config=cfg, dr_seeds=[1, 1], progress=False)
+    with pytest.raises(fc.FerlValueError, match="at least one seed"):
+        fc.train_policies(task, None, algo="dr", config=cfg, dr_seeds=(), progress=False)
+    with pytest.raises(fc.FerlArgument, match="dr_seeds is for algo='dr' only"):
+        fc.train_policies(task, CENTERS, config=cfg, dr_seeds=(1,), progress=False)
+
+
 def test_bad_arguments(task, cfg):
     with pytest.raises(fc.FerlValueError, match="algo"):
         fc.train_policies(task, CENTERS, algo="ppo")

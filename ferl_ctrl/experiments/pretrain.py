@@ -18,7 +18,7 @@ seeds and the success of every policy.
 import argparse
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -358,6 +358,77 @@ def train_pendulum_dr(out_dir, config=None, checkpoint_dir=None, progress=True):
     manifest["pretrain"].pop("n_clusters")          # one policy, no clusters
     pretrained.save(out_dir, bank, None, manifest)
     return pretrained.load("pendulum-dr", path=out_dir)
+
+
+def train_pendulum_dr_seeds(out_dirs, configs, checkpoint_dir=None, executor="serial",
+                            progress=True):
+    """Train several DR baselines, one per configuration, in one lock-step run.
+
+    Each bank equals the one :func:`train_pendulum_dr` writes for its
+    configuration alone (``train_policies(..., dr_seeds=...)``): the seeds
+    share the batched updates instead of a process each.
+
+    Parameters
+    ----------
+    out_dirs : sequence of str
+        One bank folder per configuration.
+    configs : sequence of PretrainConfig
+        Equal but for ``seed``.
+    checkpoint_dir : str, optional
+        Resumable checkpoints of the whole run.
+    executor : str, optional
+        See :func:`ferl_ctrl.train_policies` (``"processes"``: the seeds split
+        over the cores).
+    progress : bool, optional
+
+    Returns
+    -------
+    list of ferl_ctrl.pretrained.Pretrained
+
+    Notes
+    -----
+    Each manifest's ``wall_time_s`` is the run's wall time shared by env
+    steps (what the seed cost at the run's throughput); ``lockstep`` records
+    the run (its seeds and whole wall time).
+    """
+    from ..exceptions import FerlValueError
+    from ..models import pendulum
+    from ..policy import PolicyBank
+    from ..rl.train import train_policies
+
+    configs, out_dirs = list(configs), [os.fspath(d) for d in out_dirs]
+    if not configs or len(configs) != len(out_dirs):
+        raise FerlValueError(f"give one bank folder per configuration, got {len(out_dirs)} "
+                             f"folders for {len(configs)} configurations")
+    base = replace(configs[0], seed=0)
+    for c in configs:
+        if replace(c, seed=0) != base:
+            raise FerlValueError(f"the configurations of one DR run may differ only in seed; "
+                                 f"{asdict(c)} differs from {asdict(configs[0])}")
+        if c.algo != "ddpg":
+            raise FerlValueError(f"the DR baseline is one DDPG policy; it needs "
+                                 f"algo='ddpg', got algo={c.algo!r}")
+    for d in out_dirs:
+        pretrained.check_target(d)
+    task = pendulum.swingup_task(u_max=base.u_max)
+    bank, report = train_policies(task, None, algo="dr", config=_ddpg_config(configs[0]),
+                                  space=pendulum.default_space(), executor=executor,
+                                  checkpoint_dir=checkpoint_dir, progress=progress,
+                                  validation=base.validation,
+                                  dr_seeds=[c.seed for c in configs])
+    kept = report.env_steps.sum(axis=1).astype(float)
+    share = kept / kept.sum() if kept.sum() > 0 else np.full(len(kept), 1 / len(kept))
+    run = {"seeds": [int(c.seed) for c in configs], "wall_time_s": float(report.wall_time),
+           "executor": executor}
+    out = []
+    for j, (cfg, d) in enumerate(zip(configs, out_dirs)):
+        manifest = _manifest("pendulum-dr", cfg, task,
+                             report.rows(j, wall_time=share[j] * report.wall_time),
+                             {"space": pendulum.default_space().bounds, "lockstep": run})
+        manifest["pretrain"].pop("n_clusters")
+        pretrained.save(d, PolicyBank([bank[j]]), None, manifest)
+        out.append(pretrained.load("pendulum-dr", path=d))
+    return out
 
 
 def export_slung_load(bank_dir, out_root=None):

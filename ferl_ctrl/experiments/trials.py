@@ -340,6 +340,13 @@ def _default_train(kind, bank_dir, pretrain_config, checkpoint_dir, executor, pr
                             checkpoint_dir=checkpoint_dir, progress=progress)
 
 
+def _default_train_dr(bank_dirs, pretrain_configs, checkpoint_dir, executor, progress):
+    from .pretrain import train_pendulum_dr_seeds
+
+    train_pendulum_dr_seeds(bank_dirs, pretrain_configs, checkpoint_dir=checkpoint_dir,
+                            executor=executor, progress=progress)
+
+
 def _default_load(bank_dir):
     from .. import pretrained
 
@@ -663,7 +670,7 @@ def write_summary(out_dir, config):
 
 # ----------------------------------------------------------------------------- runner
 
-def run_trials(config, out_dir, progress=True, train=None, load=None):
+def run_trials(config, out_dir, progress=True, train=None, load=None, train_dr=None):
     """Train (what is missing), evaluate (what is missing) and summarise trials.
 
     For each seed: the bank ``banks/pendulum-c{K}-s{seed}`` is reused when its
@@ -671,7 +678,10 @@ def run_trials(config, out_dir, progress=True, train=None, load=None):
     ``out_dir/checkpoints/``, so a killed run resumes) unless
     ``config.evaluate_only``; then ``trials/c{K}-s{seed}.json`` is written
     (temporary file + ``os.replace``) unless it exists; then the summary is
-    recomputed from every trial JSON present.  The same for the DR seeds.
+    recomputed from every trial JSON present.  The same for the DR seeds,
+    except that every missing DR bank is trained in one lock-step run (each
+    bank as it would be alone; :func:`~ferl_ctrl.experiments.pretrain.train_pendulum_dr_seeds`),
+    when the first of them is reached.
 
     Parameters
     ----------
@@ -688,6 +698,11 @@ def run_trials(config, out_dir, progress=True, train=None, load=None):
         ``load(bank_dir) -> (bank, partition, manifest)``;
         :func:`ferl_ctrl.pretrained.load` by default (stand-in policies can be
         injected here).
+    train_dr : callable, optional
+        ``train_dr(bank_dirs, pretrain_configs, checkpoint_dir, executor,
+        progress)`` writing the missing DR banks at once; the lock-step DR
+        trainer by default.  When only ``train`` is given, the DR banks are
+        trained one by one through ``train``.
 
     Returns
     -------
@@ -704,6 +719,8 @@ def run_trials(config, out_dir, progress=True, train=None, load=None):
     if not isinstance(config, TrialsConfig):
         raise FerlArgument(f"config must be a TrialsConfig, got {type(config).__name__}")
     out_dir = os.fspath(out_dir)
+    if train_dr is None and train is None:
+        train_dr = _default_train_dr
     train = train or _default_train
     load = load or _default_load
     banks_dir = config.banks_dir or os.path.join(out_dir, "banks")
@@ -721,10 +738,30 @@ def run_trials(config, out_dir, progress=True, train=None, load=None):
     order = []                                  # ensemble trial i, then DR trial i, ...
     for i in range(max(len(seeds["ferl"]), len(seeds["dr"]))):
         order += [(kind, seeds[kind][i]) for kind in ("ferl", "dr") if i < len(seeds[kind])]
+
+    def trial_file(kind, seed):
+        return os.path.join(out_dir, "trials", _trial_name(kind, K, seed) + ".json")
+
+    def has_bank(kind, seed):
+        return os.path.isfile(os.path.join(banks_dir, _bank_name(kind, K, seed),
+                                           "manifest.json"))
+
+    dr_missing = [] if config.evaluate_only or train_dr is None else \
+        [s for s in seeds["dr"] if not os.path.isfile(trial_file("dr", s))
+         and not has_bank("dr", s)]
     for kind, seed in order:
         name = _bank_name(kind, K, seed)
         bank_dir = os.path.join(banks_dir, name)
-        trial_path = os.path.join(out_dir, "trials", _trial_name(kind, K, seed) + ".json")
+        trial_path = trial_file(kind, seed)
+        if kind == "dr" and seed in dr_missing:        # all the missing DR seeds at once
+            names = [_bank_name("dr", K, s) for s in dr_missing]
+            say(f"{', '.join(names)}: training in one lock-step run")
+            group = "pendulum-dr-" + "-".join(f"s{s}" for s in dr_missing)
+            train_dr([os.path.join(banks_dir, n) for n in names],
+                     [_pretrain_config(config, "dr", s) for s in dr_missing],
+                     os.path.join(out_dir, "checkpoints", group), config.executor, progress)
+            done["trained"] += names
+            dr_missing = []
         if os.path.isfile(trial_path):
             with open(trial_path) as fh:
                 stored = json.load(fh).get("evaluation")

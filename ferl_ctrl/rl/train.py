@@ -197,6 +197,36 @@ class TrainingReport:
             })
         return rows
 
+    def rows(self, index, wall_time=None):
+        """The report of centres ``index`` only (e.g. one DR policy of ``dr_seeds``).
+
+        Parameters
+        ----------
+        index : int or sequence of int
+        wall_time : float, optional
+            The wall time to report (this report's by default).
+
+        Returns
+        -------
+        TrainingReport
+        """
+        idx = np.atleast_1d(np.asarray(index, dtype=int))
+        K = len(self.chosen)
+        if idx.size == 0 or idx.min() < -K or idx.max() >= K:
+            raise FerlValueError(f"index must hold centre indices in [0, {K}), got {index!r}")
+
+        def take(v):
+            return None if v is None else np.asarray(v)[idx]
+
+        return replace(self, centers=take(self.centers), seeds=take(self.seeds),
+                       success=take(self.success), steps_to_success=take(self.steps_to_success),
+                       best_return=take(self.best_return), env_steps=take(self.env_steps),
+                       chosen=take(self.chosen), eval_params=take(self.eval_params),
+                       plant_success=take(self.plant_success),
+                       plant_offset=take(self.plant_offset), retries=take(self.retries),
+                       history=[self.history[i] for i in idx] if self.history else [],
+                       wall_time=self.wall_time if wall_time is None else float(wall_time))
+
     def summary(self):
         """A few lines for a console."""
         ok = self.success
@@ -308,7 +338,7 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
                    executor="serial", checkpoint_dir=None, resume=True, progress=True,
                    n_workers=None, space=None, ray_address=None, validation=VALIDATION,
                    validation_seed=None, train_on="center", subset=None, retries=RETRIES,
-                   retry_below=1.0, hard_plants=None, **kwargs):
+                   retry_below=1.0, hard_plants=None, dr_seeds=None, **kwargs):
     """Train one policy per centre and return them as a PolicyBank.
 
     Parameters
@@ -380,12 +410,19 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
         ``train_on="cell"``, a quarter of each agent's episode pool is drawn
         from them.  How :func:`ferl_ctrl.refine_ensemble` retrains a cell on
         the plants where the ensemble fails.
+    dr_seeds : sequence of int, optional
+        ``algo="dr"`` only: train one DR policy per seed, all in one
+        lock-step run.  Policy ``j`` is the policy of a run alone with
+        ``config.seed = dr_seeds[j]``: the same agent seeds, first plant,
+        episode plants and validation plants, so independent DR trials share
+        the batched updates (how the trials runner trains its DR seeds).
+        Default: ``(config.seed,)``, one policy.
 
     Returns
     -------
     bank : ferl_ctrl.PolicyBank
-        K policies (one for ``"dr"``), metadata holding the centre, the seed,
-        the training result and the configuration.
+        K policies (``len(dr_seeds)`` for ``"dr"``), metadata holding the
+        centre, the seed, the training result and the configuration.
     report : TrainingReport
     """
     if "seeds_per_centre" in kwargs:                 # the spelling before 0.1
@@ -394,6 +431,8 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
         seeds_per_center = kwargs.pop("seeds_per_centre")
     if kwargs:
         raise FerlArgument(f"train_policies() got unknown keyword(s) {sorted(kwargs)!r}")
+    if dr_seeds is not None and algo != "dr":
+        raise FerlArgument(f"dr_seeds is for algo='dr' only, got algo={algo!r}")
     retries = positive_int(retries, "retries", minimum=0)
     retry_below = positive(retry_below, "retry_below", strict=False)
     if retry_below > 1:
@@ -403,7 +442,7 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
     bank, report = _train_once(task, centers, algo, config, seeds_per_center, executor,
                                checkpoint_dir, resume, progress, n_workers, space,
                                ray_address, validation, validation_seed, train_on, subset,
-                               hard_plants=hard_plants)
+                               hard_plants=hard_plants, dr_seeds=dr_seeds)
     report.retries = np.zeros(len(report.chosen), dtype=int)
     if algo == "dr" or retries == 0:
         report.wall_time = time.perf_counter() - t0
@@ -480,7 +519,7 @@ def _merge_retry(bank, report, new_bank, new, weak, config):
 
 def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpoint_dir,
                 resume, progress, n_workers, space, ray_address, validation, validation_seed,
-                train_on, subset, vseed_base=None, hard_plants=None):
+                train_on, subset, vseed_base=None, hard_plants=None, dr_seeds=None):
     """One training pass (see :func:`~ferl_ctrl.train_policies`; ``vseed_base``: the seed the
     validation plants derive from when ``config.seed`` is a retry's)."""
     from ..policy import PolicyBank
@@ -509,15 +548,24 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
         raise FerlDimension(
             f"space must be a ParameterSpace over {plant.param_names}, got {space!r}"
         )
-    vbase = config.seed if vseed_base is None else vseed_base
-    vseed = np.random.SeedSequence([int(vbase), 0xCE11]) if validation_seed is None \
-        else np.random.SeedSequence([int(validation_seed)])
-    val_rng, pool_rng = (np.random.default_rng(s) for s in vseed.spawn(2))
+    def rngs(base):
+        vseed = np.random.SeedSequence([int(base), 0xCE11]) if validation_seed is None \
+            else np.random.SeedSequence([int(validation_seed)])
+        return [np.random.default_rng(s) for s in vseed.spawn(2)]
+
+    val_rng, pool_rng = rngs(config.seed if vseed_base is None else vseed_base)
     pool = None
     if algo == "dr":
-        centers = space.center()[None]
-        extra = space.sample(n_val, seed=val_rng) if n_val else np.empty((0, plant.n_params))
-        ev = np.concatenate([centers, extra])[None]                         # (1, E, d)
+        bases = [config.seed] if dr_seeds is None else list(dr_seeds)
+        if not bases:
+            raise FerlValueError("dr_seeds must hold at least one seed, got an empty sequence")
+        bases = [positive_int(b, "dr_seeds", minimum=0) for b in bases]
+        if len(set(bases)) < len(bases):
+            raise FerlValueError(f"dr_seeds must be distinct, got {list(dr_seeds)!r}")
+        centers = np.repeat(space.center()[None], len(bases), axis=0)
+        ev = np.stack([np.concatenate([centers[:1], space.sample(n_val, seed=rngs(b)[0])
+                                       if n_val else np.empty((0, plant.n_params))])
+                       for b in bases])                                     # (K, E, d)
     else:
         if centers is None:
             raise FerlArgument(f"algo={algo!r} needs centers (K, {plant.n_params})")
@@ -559,13 +607,16 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
                 pool[:, :n_hard] = hard[pick]
         centers = centers[idx]
     K = centers.shape[0]
-    seeds = np.array([[agent_seed(config.seed, k, s) for s in range(S)] for k in range(K)])
+    if algo == "dr":                          # DR policy k: agent (0, s) of its own base seed
+        seeds = np.array([[agent_seed(b, 0, s) for s in range(S)] for b in bases])
+    else:
+        seeds = np.array([[agent_seed(config.seed, k, s) for s in range(S)] for k in range(K)])
     params = np.repeat(centers, S, axis=0)                     # agent i = (k, s) = i // S, i % S
     eval_params = np.repeat(ev, S, axis=0)                     # (K S, E, d)
     train_pool = None if pool is None else np.repeat(pool, S, axis=0)
     flat_seeds = seeds.reshape(-1)
     if algo == "dr":
-        params = space.sample(K * S, seed=flat_seeds[0])
+        params = np.concatenate([space.sample(S, seed=int(seeds[k, 0])) for k in range(K)])
     n_agents = K * S
 
     if n_workers is not None:
