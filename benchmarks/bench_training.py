@@ -18,7 +18,11 @@ critic 200-100 / 100), with minibatch 256:
   update's largest layer shape (``bmm_gflops``).  ``ceiling_vs_sb3`` is SB3's
   time per step over the time one agent update would take if every operation
   ran at ``bmm_gflops``: no lock-step trainer of these networks and batch can
-  beat SB3 by more on this core, whatever its Python overhead.
+  beat SB3 by more on this core, whatever its Python overhead;
+* ``precision``: the K = 10 update and training loop in float32 and with
+  ``DDPGConfig(precision="bfloat16")`` (autocast), in alternating rounds of the
+  same run, and the bfloat16 speed-up (it depends on the CPU: bfloat16 matrix
+  instructions, or emulation).
 
 Usage::
 
@@ -63,13 +67,45 @@ def update_flops(trainer):
     return counter.get_total_flops()
 
 
-def bench_lockstep(task, K, batch, n_updates, n_steps):
+def _trainer(task, K, batch, precision="float32"):
     cfg = DDPGConfig(batch_size=batch, learning_starts=0, total_steps=10_000,
-                     updates_per_step=1)                # one update per step, as SB3 below
+                     updates_per_step=1,                # one update per step, as SB3 below
+                     precision=precision)
     tr = LockstepDDPG(task, np.tile([9.81, 1.0], (K, 1)), list(range(K)), cfg)
     tr.train_episode()                                  # fills the buffer, warms up
     for _ in range(5):
         tr.update(0)
+    return tr, cfg
+
+
+def bench_precisions(task, K, batch, n_updates, precisions=("float32", "bfloat16")):
+    """Update time and whole-loop rate per precision, in alternating rounds (medians)."""
+    trainers = {p: _trainer(task, K, batch, p)[0] for p in precisions}
+    upd = {p: [] for p in precisions}
+    loop = {p: [] for p in precisions}
+    for _ in range(ROUNDS):
+        for p, tr in trainers.items():
+            t0 = time.perf_counter()
+            for i in range(n_updates // ROUNDS):
+                tr.update(i % task.steps)
+            upd[p].append((time.perf_counter() - t0) / (n_updates // ROUNDS))
+    for _ in range(3):
+        for p, tr in trainers.items():
+            t0 = time.perf_counter()
+            tr.train_episode()
+            loop[p].append(time.perf_counter() - t0)
+    out = {p: {"update_ms": float(np.median(upd[p])) * 1e3,
+               "agent_steps_per_s": K * task.steps / float(np.median(loop[p]))}
+           for p in precisions}
+    base = out[precisions[0]]
+    for p in precisions:
+        out[p]["update_speedup"] = base["update_ms"] / out[p]["update_ms"]
+        out[p]["loop_speedup"] = out[p]["agent_steps_per_s"] / base["agent_steps_per_s"]
+    return {"K": K, "batch_size": batch, "rounds": ROUNDS, "episodes": 3, "by": out}
+
+
+def bench_lockstep(task, K, batch, n_updates, n_steps):
+    tr, cfg = _trainer(task, K, batch)
     shape = max(((cfg.actor_hidden[0], cfg.actor_hidden[1]),
                  (cfg.critic_obs_hidden[0], cfg.critic_obs_hidden[1])), key=np.prod)
     flops = update_flops(tr)
@@ -135,6 +171,10 @@ def main():
         rows.append(r)
         print(f"K={K:3d}: update {r['update_ms']:.2f} ms ({r['agent_updates_per_s']:.0f} "
               f"agent-updates/s), {r['agent_steps_per_s']:.0f} agent-steps/s")
+    prec = bench_precisions(task, 10, a.batch, a.updates)
+    for p, r in prec["by"].items():
+        print(f"K=10 {p}: update {r['update_ms']:.2f} ms (x{r['update_speedup']:.2f}), "
+              f"{r['agent_steps_per_s']:.0f} agent-steps/s (x{r['loop_speedup']:.2f})")
     sb3 = bench_sb3(task, a.batch, a.sb3_steps)
     print("SB3 DDPG:", sb3)
     k10 = next(r for r in rows if r["K"] == 10)
@@ -151,6 +191,11 @@ def main():
         "floor_ms_per_agent_update_K10": floor_ms,
         "update_share_of_bmm_rate_K10": k10["update_share_of_bmm_rate"],
         "ceiling_vs_sb3": ceiling,
+        "precision": prec,
+        "speedup_K10_bf16_vs_sb3": (prec["by"]["bfloat16"]["agent_steps_per_s"]
+                                    / sb3["env_steps_per_s"]
+                                    if "env_steps_per_s" in sb3 else None),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "threads": a.threads, "torch": torch.__version__, "machine": platform.machine(),
         "processor": platform.processor(), "cpu_count": os.cpu_count(),
         "load_average": os.getloadavg(),

@@ -39,6 +39,7 @@ of steps):
 ((3, 200), [80])
 """
 
+import contextlib
 import json
 import math
 import os
@@ -134,6 +135,11 @@ class DDPGConfig:
     """torch.set_num_threads while training (1: small nets gain nothing from more; None: as is)."""
     fused_adam: bool = False
     """torch's fused Adam kernel: faster, but results then depend on how agents are grouped."""
+    precision: str = "float32"
+    """Arithmetic of the gradient updates: "float32", or "bfloat16" (the networks' forward and
+    backward passes under ``torch.autocast`` in bfloat16, float32 master weights, losses and
+    Adam).  bfloat16 is faster only on CPUs with bfloat16 matrix instructions (AVX-512 BF16,
+    AMX) and far slower elsewhere; acting and the greedy evaluations stay in float32."""
 
     def __post_init__(self):
         for name in ("total_steps", "batch_size", "buffer_size", "policy_delay", "updates_per_step",
@@ -169,6 +175,7 @@ class DDPGConfig:
         if self.gamma >= 1.0 or self.tau > 1.0:
             raise FerlValueError(f"need gamma < 1 and tau <= 1, got {self.gamma}, {self.tau}")
         choice(self.noise, "noise", {"ou", "gaussian", "none"})
+        choice(self.precision, "precision", PRECISIONS)
         self.actor_hidden = tuple(positive_int(h, "actor_hidden") for h in self.actor_hidden)
         self.critic_obs_hidden = tuple(positive_int(h, "critic_obs_hidden")
                                        for h in self.critic_obs_hidden)
@@ -178,6 +185,10 @@ class DDPGConfig:
     def to_dict(self):
         """The configuration as a JSON-ready dict."""
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+
+PRECISIONS = ("float32", "bfloat16")
+"""Accepted ``DDPGConfig.precision`` values."""
 
 
 def snapshot_score(success_fraction, offsets, mean_return, hold_tol):
@@ -487,6 +498,12 @@ class LockstepDDPG:
         self.env_steps[self.active] = self.steps
         self.episodes += 1
 
+    def _autocast(self):
+        """Mixed precision of the updates' network passes (``DDPGConfig.precision``)."""
+        if getattr(self.cfg, "precision", "float32") == "bfloat16":
+            return torch.autocast("cpu", dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
     def update(self, t):
         """One gradient step of every active agent on its own minibatch."""
         cfg, p, tg = self.cfg, self.p, self.target
@@ -496,15 +513,16 @@ class LockstepDDPG:
         o, a = self.buf["obs"][rows, idx], self.buf["act"][rows, idx]
         r, o2 = self.buf["rew"][rows, idx], self.buf["obs2"][rows, idx]
         oc, ac, o2c = (x.repeat_interleave(self.C, 0) for x in (o, a, o2))
-        with torch.no_grad():
+        with torch.no_grad(), self._autocast():
             a2, _ = _actor(tg, o2, self.n_actor)
             if self.ep_smooth is not None:
                 a2 = (a2 + (cfg.target_noise * self.ep_smooth[t]).clamp(
                     -cfg.target_noise_clip, cfg.target_noise_clip)).clamp(-1.0, 1.0)
-            q2 = _critic(tg, o2c, a2.repeat_interleave(self.C, 0), self.n_crit_obs)
+            q2 = _critic(tg, o2c, a2.repeat_interleave(self.C, 0), self.n_crit_obs).float()
             q2 = q2.view(-1, self.C, q2.shape[-1]).amin(1)
             y = (r + cfg.gamma * q2).repeat_interleave(self.C, 0)
-        q = _critic(p, oc, ac, self.n_crit_obs)
+        with self._autocast():
+            q = _critic(p, oc, ac, self.n_crit_obs).float()
         critic_loss = ((q - y) ** 2).mean(1).sum()
         crit = [p[n] for n in self.critic_names]
         grads = torch.autograd.grad(critic_loss, crit)
@@ -513,12 +531,13 @@ class LockstepDDPG:
         if self.updates % cfg.policy_delay:
             return
         act = [p[n] for n in self.actor_names]
-        a_pi, z = _actor(p, o, self.n_actor)
         q1 = {n: p[n][:: self.C] for n in self.critic_names} if self.C > 1 else p
-        q_pi = _critic(q1, o, a_pi, self.n_crit_obs)
-        actor_loss = (-q_pi.mean(1)).sum()
+        with self._autocast():
+            a_pi, z = _actor(p, o, self.n_actor)
+            q_pi = _critic(q1, o, a_pi, self.n_crit_obs)
+        actor_loss = (-q_pi.float().mean(1)).sum()
         if cfg.pre_tanh_penalty > 0:
-            actor_loss = actor_loss + cfg.pre_tanh_penalty * (z**2).mean((1, 2)).sum()
+            actor_loss = actor_loss + cfg.pre_tanh_penalty * (z.float()**2).mean((1, 2)).sum()
         grads = torch.autograd.grad(actor_loss, act)
         self.actor_opt.step(act, grads)
         with torch.no_grad():
