@@ -309,6 +309,7 @@ def test_wrong_bank_size_is_refused(run, tmp_path):
 
 def test_config_and_seed_parsing():
     assert trials.parse_seeds("0-4") == [0, 1, 2, 3, 4]
+    assert trials.parse_seeds(" None ") == []           # DR trials only
     assert trials.TrialsConfig(seeds="2,5-6").seeds == (2, 5, 6)
     for bad in ("3-1", "a", "1,1", ""):
         with pytest.raises(fc.FerlValueError, match="seeds"):

@@ -230,19 +230,23 @@ def _seed_list(seeds, name, allow_none=False):
 
 
 def parse_seeds(text):
-    """``"0-4,7"`` -> ``[0, 1, 2, 3, 4, 7]``.
+    """``"0-4,7"`` -> ``[0, 1, 2, 3, 4, 7]``; ``"none"`` -> ``[]``.
 
     Examples
     --------
     >>> parse_seeds("0-2,5")
     [0, 1, 2, 5]
+    >>> parse_seeds("none")             # e.g. DR trials only
+    []
     """
+    if str(text).strip().lower() == "none":
+        return []
     out = []
     for part in str(text).split(","):
         m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
         if not m or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
-            raise FerlValueError(f"seeds must look like 0-4,7 (ranges and integers), got "
-                                 f"{text!r}")
+            raise FerlValueError(f"seeds must look like 0-4,7 (ranges and integers) or "
+                                 f"none, got {text!r}")
         lo = int(m.group(1))
         out.extend(range(lo, int(m.group(2) or lo) + 1))
     if len(set(out)) != len(out):
@@ -847,8 +851,8 @@ def main(argv=None):
     ap.add_argument("--clusters", type=int, default=d.n_clusters,
                     help="K, policies per ensemble (default %(default)s)")
     ap.add_argument("--seeds", default=None,
-                    help="ensemble trainer seeds, e.g. 0-4 (default 0-4; with --evaluate-only "
-                         "every bank found)")
+                    help="ensemble trainer seeds, e.g. 0-4, or none (default 0-4; with "
+                         "--evaluate-only every bank found)")
     ap.add_argument("--dr-seeds", default=None,
                     help="DR trainer seeds, e.g. 0-4 (default none; with --evaluate-only every "
                          "DR bank found)")
