@@ -167,3 +167,23 @@ def test_head_start_pairs_of_the_experiments_page_are_the_trial_json():
                            round(100 * ferl["heldout"]["failure_vs_tol"]["0.05"], 2),
                            round(ferl["heldout"]["median_offset_success"], 3),
                            trial["cost"]["env_steps"]], (seed, name)
+
+
+def test_bfloat16_reliability_table_of_the_training_page_is_the_benchmark_json():
+    """Each cell 'n/10, median (max m)' equals the float32 and bfloat16 reliability JSON."""
+    import re
+
+    bench = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "results")
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "training.rst")
+    with open(page) as fh:
+        table = fh.read().split("float32 (updates_per_step 2) and bfloat16")[1].split("\n\n")[1]
+    rows = re.findall(r"^   \* - (nominal|light|heavy) .*\n     - (.*)\n     - (.*)$", table, re.M)
+    assert [r[0] for r in rows] == ["nominal", "light", "heavy"]
+    for plant, *cells in rows:
+        for cell, tag in zip(cells, ("utd2", "bf16")):
+            with open(os.path.join(bench, f"reliability_{tag}_{plant}.json")) as fh:
+                rec = json.load(fh)
+            n, med, top = re.fullmatch(r"(\d+)/10, ([\d ]+) \(max ([\d ]+)\)", cell).groups()
+            assert int(n) == rec["successes"] and rec["n"] == 10
+            assert int(med.replace(" ", "")) == rec["median_steps"]
+            assert int(top.replace(" ", "")) == rec["max_steps"]
