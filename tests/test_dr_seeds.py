@@ -9,8 +9,11 @@ import pytest
 import ferl_ctrl as fc
 from ferl_ctrl import pretrained
 from ferl_ctrl.experiments import trials
-from ferl_ctrl.experiments.pretrain import (PretrainConfig, train_pendulum_dr,
-                                            train_pendulum_dr_seeds)
+from ferl_ctrl.experiments.pretrain import (
+    PretrainConfig,
+    train_pendulum_dr,
+    train_pendulum_dr_seeds,
+)
 
 
 def _cfg(seed):
