@@ -338,26 +338,9 @@ def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progre
 
 def train_pendulum_dr(out_dir, config=None, checkpoint_dir=None, progress=True):
     """Train the domain-randomisation baseline over the pendulum box."""
-    from ..models import pendulum
-    from ..rl.train import train_policies
-
     cfg = config or PretrainConfig(n_clusters=2)
-    if cfg.algo != "ddpg":
-        from ..exceptions import FerlValueError
-
-        raise FerlValueError(f"the DR baseline is one DDPG policy; it needs algo='ddpg', got "
-                             f"algo={cfg.algo!r}")
-    pretrained.check_target(out_dir)
-    task = pendulum.swingup_task(u_max=cfg.u_max)
-    bank, report = train_policies(task, None, algo="dr", config=_ddpg_config(cfg),
-                                  space=pendulum.default_space(),
-                                  checkpoint_dir=checkpoint_dir, progress=progress,
-                                  validation=cfg.validation)
-    manifest = _manifest("pendulum-dr", cfg, task, report,
-                         {"space": pendulum.default_space().bounds})
-    manifest["pretrain"].pop("n_clusters")          # one policy, no clusters
-    pretrained.save(out_dir, bank, None, manifest)
-    return pretrained.load("pendulum-dr", path=out_dir)
+    return train_pendulum_dr_seeds([out_dir], [cfg], checkpoint_dir=checkpoint_dir,
+                                   progress=progress)[0]
 
 
 def train_pendulum_dr_seeds(out_dirs, configs, checkpoint_dir=None, executor="serial",
@@ -387,9 +370,9 @@ def train_pendulum_dr_seeds(out_dirs, configs, checkpoint_dir=None, executor="se
 
     Notes
     -----
-    Each manifest's ``wall_time_s`` is the run's wall time shared by env
-    steps (what the seed cost at the run's throughput); ``lockstep`` records
-    the run (its seeds and whole wall time).
+    With several seeds, each manifest's ``wall_time_s`` is the run's wall
+    time shared by env steps (what the seed cost at the run's throughput), and
+    ``lockstep`` records the run (its seeds and whole wall time).
     """
     from ..exceptions import FerlValueError
     from ..models import pendulum
@@ -420,11 +403,13 @@ def train_pendulum_dr_seeds(out_dirs, configs, checkpoint_dir=None, executor="se
     share = kept / kept.sum() if kept.sum() > 0 else np.full(len(kept), 1 / len(kept))
     run = {"seeds": [int(c.seed) for c in configs], "wall_time_s": float(report.wall_time),
            "executor": executor}
+    extra = {"space": pendulum.default_space().bounds}
+    if len(configs) > 1:
+        extra["lockstep"] = run
     out = []
     for j, (cfg, d) in enumerate(zip(configs, out_dirs)):
         manifest = _manifest("pendulum-dr", cfg, task,
-                             report.rows(j, wall_time=share[j] * report.wall_time),
-                             {"space": pendulum.default_space().bounds, "lockstep": run})
+                             report.rows(j, wall_time=share[j] * report.wall_time), extra)
         manifest["pretrain"].pop("n_clusters")
         pretrained.save(d, PolicyBank([bank[j]]), None, manifest)
         out.append(pretrained.load("pendulum-dr", path=d))

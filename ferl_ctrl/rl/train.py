@@ -212,7 +212,7 @@ class TrainingReport:
         """
         idx = np.atleast_1d(np.asarray(index, dtype=int))
         K = len(self.chosen)
-        if idx.size == 0 or idx.min() < -K or idx.max() >= K:
+        if idx.size == 0 or idx.min() < 0 or idx.max() >= K:
             raise FerlValueError(f"index must hold centre indices in [0, {K}), got {index!r}")
 
         def take(v):
