@@ -168,9 +168,10 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     history : list of dict
         Per round: ``round, n_clusters, failure, env_steps, wall_time`` of the
         ensemble so far, then the move tried, ``action, cell, center``, the
-        fused validation failure with it, ``candidate_failure``, and whether it
-        was ``kept`` (``"new"``) or not (``"old"``); the last row's action says
-        why it stopped.
+        fused validation failure with it, ``candidate_failure``, the new
+        agent's ``per_center`` row (as in :meth:`TrainingReport.per_center`)
+        and whether it was ``kept`` (``"new"``) or not (``"old"``); the last
+        row's action says why it stopped.
     """
     from .ensemble import FuzzyEnsemble
     from .fuzzy import FuzzyPartition
@@ -280,6 +281,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
             row.update(action="retrain", cell=worst,
                        center=partition.centers[worst].tolist())
         spent += int(rep.env_steps.sum())
+        row["per_center"] = rep.to_dict()["per_center"][0]    # the new agent's training row
         cand_fail = fused_failures(cand, cand_part)
         row["candidate_failure"] = float(cand_fail.mean())
         if accept == "always" or cand_fail.mean() < fail.mean():

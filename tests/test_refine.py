@@ -53,6 +53,9 @@ def test_adds_a_centre_in_the_failure_region(task, part):
     assert [h["n_clusters"] for h in hist] == [2, 3]
     assert hist[0]["action"] == "add" and hist[0]["cell"] == 1
     assert hist[1]["action"] == "budget spent" and hist[1]["env_steps"] == TINY.total_steps
+    row = hist[0]["per_center"]                  # the new agent's row of its training report
+    assert row["env_steps"] == TINY.total_steps and \
+        list(row["center"].values()) == hist[0]["center"]
     assert len(new_bank) == 3 and new_part.n_clusters == 3
     np.testing.assert_array_equal(new_part.centers[:2], part.centers)     # trained centres fixed
     centre = np.array(hist[0]["center"])
@@ -110,8 +113,10 @@ class _StandInTrainer:
         import types
 
         self.calls.append((list(subset), kw))
+        row = {"env_steps": TINY.total_steps, "call": len(self.calls)}
         return (fc.PolicyBank([self.policies.pop(0)]),
-                types.SimpleNamespace(env_steps=np.array([[TINY.total_steps]])))
+                types.SimpleNamespace(env_steps=np.array([[TINY.total_steps]]),
+                                      to_dict=lambda: {"per_center": [row]}))
 
 
 def test_a_move_that_makes_the_fusion_worse_is_kept_back(task, part, monkeypatch):
@@ -170,3 +175,27 @@ def test_refines_the_ensemble_with_the_agreement_filter_it_is_used_with(task, pa
     fc.refine_ensemble(task, part, fc.PolicyBank([GOOD, GOOD]), target=0.0, n_validation=20,
                        config=TINY, agreement_tol=0.5, agreement_units="range")
     assert seen and all(s == (0.5, "range") for s in seen)
+
+
+def test_the_refined_per_centre_table_follows_the_kept_moves(task, part, monkeypatch):
+    """A kept retrain replaces its cell's row, a kept add appends one, a refused move none."""
+    from ferl_ctrl.experiments.pretrain import refined_per_center
+    from ferl_ctrl.rl import train as train_mod
+
+    monkeypatch.setattr(train_mod, "train_policies", _StandInTrainer(ZERO, ZERO, GOOD))
+    _, new_part, hist = fc.refine_ensemble(
+        task, part, fc.PolicyBank([GOOD, ZERO]), target=0.0, budget=3 * TINY.total_steps,
+        n_validation=200, config=TINY, seeds=1)
+    first = [{"cell_success": 1.0}, {"cell_success": 0.0}]
+    rows = refined_per_center(first, hist)
+    assert len(rows) == new_part.n_clusters == 3
+    assert rows[:2] == [{"cell_success": 1.0, "stage": "train"},
+                        {"cell_success": 0.0, "stage": "train"}]
+    assert rows[2] == {"env_steps": TINY.total_steps, "call": 3, "stage": "refine round 2"}
+    # a kept retrain of cell 0 replaces its row; no rows at all are reported as unknown
+    hist = [{"round": 0, "n_clusters": 2, "action": "retrain", "cell": 0, "kept": "new",
+             "per_center": {"cell_success": 0.5}}, {"round": 1, "n_clusters": 2}]
+    assert [r["stage"] for r in refined_per_center(first, hist)] == ["refine round 0", "train"]
+    assert refined_per_center(None, hist) == [{"cell_success": 0.5, "stage": "refine round 0"},
+                                              None]
+    assert refined_per_center(None, hist[1:]) is None

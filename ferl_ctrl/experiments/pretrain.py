@@ -274,6 +274,50 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
     return pretrained.load(manifest["name"], path=out_dir)
 
 
+def refined_per_center(rows, history):
+    """The per-centre table of a bank after the moves of a refinement.
+
+    Parameters
+    ----------
+    rows : list of dict or None
+        The first stage's ``per_center`` rows (one per centre), each given
+        ``"stage": "train"``; None when the source manifest has none (then
+        only the refinement's rows are known and the others are None).
+    history : list of dict
+        :func:`ferl_ctrl.refine_ensemble`'s history.
+
+    Returns
+    -------
+    list of dict or None
+        One row per centre of the refined bank, in bank order: a kept
+        ``"add"`` appends its agent's row, a kept ``"focus"`` or ``"retrain"``
+        replaces the cell's; each refined row has ``"stage": "refine round r"``.
+        None when the source had no rows and nothing was kept.
+
+    Examples
+    --------
+    >>> from ferl_ctrl.experiments.pretrain import refined_per_center
+    >>> rows = [{"cell_success": 0.9}, {"cell_success": 1.0}]
+    >>> hist = [{"round": 0, "action": "add", "kept": "new",
+    ...          "per_center": {"cell_success": 1.0}}, {"round": 1}]
+    >>> [r["stage"] for r in refined_per_center(rows, hist)]
+    ['train', 'train', 'refine round 0']
+    """
+    kept = [h for h in history if h.get("kept") == "new" and "per_center" in h]
+    if rows is None and not kept:
+        return None
+    if rows is None:
+        rows = [None] * int(history[0]["n_clusters"])
+    out = [None if r is None else {**r, "stage": "train"} for r in rows]
+    for h in kept:
+        row = {**h["per_center"], "stage": f"refine round {h['round']}"}
+        if h["action"] == "add":
+            out.append(row)
+        else:
+            out[int(h["cell"])] = row
+    return out
+
+
 def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progress=True):
     """Refine a saved pendulum bank (:func:`ferl_ctrl.refine_ensemble`) without retraining it.
 
@@ -296,7 +340,10 @@ def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progre
     -------
     ferl_ctrl.pretrained.Pretrained
         Its manifest is the source's, with ``refinement`` (the history),
-        ``refined_from``, the new ``centers`` and the summed ``env_steps_total``.
+        ``refined_from``, the new ``centers``, the summed ``env_steps_total``
+        and ``per_center`` describing the refined bank
+        (:func:`refined_per_center`); the per-agent arrays (``success``,
+        ``env_steps``, ...) stay the first stage's.
     """
     from ..exceptions import FerlValueError
     from ..models import pendulum
@@ -323,6 +370,7 @@ def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progre
     manifest = dict(pre.manifest)
     manifest.update(
         name=f"pendulum-c{part.n_clusters}", refined_from=pre.name,
+        per_center=refined_per_center(pre.manifest.get("per_center"), history),
         centers=np.asarray(part.centers).tolist(), refinement=history,
         refine_config={"target_failure": target, "budget": budget,
                        "n_validation": cfg.refine_validation, "validation": cfg.validation,
