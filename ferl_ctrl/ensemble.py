@@ -17,6 +17,14 @@ with the weights chosen by ``fusion``:
   nearest centre's policy (python-control's gain-scheduling semantics);
 * ``"nearest"``: the nearest centre's policy (the paper's baseline).
 
+Switched fusion (beyond the paper): with ``region`` (a callable of the
+states, e.g. :func:`ferl_ctrl.models.pendulum.near_upright`), the weights of
+``fusion`` apply only to the states inside the region and those of
+``fusion_outside`` to the others, e.g. the nearest policy while the pendulum
+swings up (blending the swing-ups of neighbouring policies, whose energy
+pumping differs in timing, can cancel them) and the fuzzy blend while it
+balances (where blending local regulators is classical gain scheduling).
+
 Agreement (paper: "actions compared pairwise; when the difference is below a
 threshold the policies qualify; others are discarded"), made exact here:
 policies i and j *agree* when :math:`\\max_a |\\pi_{i,a} - \\pi_{j,a}| \\le
@@ -108,6 +116,13 @@ class FuzzyEnsemble:
     check_centers : bool, optional
         When every policy's metadata records a ``"center"`` (or ``"centre"``)
         dict, check it matches the partition's centre of the same index.
+    region : callable, optional
+        ``region(x) -> (N,) bool`` on the states given to :meth:`act`: where
+        ``fusion`` applies; ``fusion_outside`` applies elsewhere (None:
+        ``fusion`` everywhere, the paper).  Must be a pure function of ``x``
+        (no time, no memory), so the ensemble stays a static map.
+    fusion_outside : {"fcm", "hull", "nearest"}, optional
+        The weighting outside ``region`` (default ``"nearest"``).
     record : bool, optional
         Append the kept mask (N, K) of every :meth:`act` call to
         ``agreement_log`` (with agreement on), so a rollout shows who
@@ -127,11 +142,19 @@ class FuzzyEnsemble:
     >>> ens = fc.FuzzyEnsemble(bank, part)
     >>> ens.act(np.array([[0.1, 0.0]]), {"l": 7.0, "m": 1.5})     # 0.5 (-10) + 0.5 (-30)
     array([[-20.]])
+
+    Switched: the nearest policy far from upright, the blend near it.
+
+    >>> from ferl_ctrl.models import pendulum
+    >>> sw = fc.FuzzyEnsemble(bank, part, region=pendulum.near_upright(0.6))
+    >>> sw.act(np.array([[0.1, 0.0], [2.0, 0.0]]), {"l": 6.6, "m": 1.1})
+    array([[ -10.24390244],
+           [-200.        ]])
     """
 
     def __init__(self, bank, partition, fusion="fcm", agreement_tol=None, renormalize=True,
                  agreement_units="action", param_names=None, check_centers=True, record=False,
-                 precision="float32", **kwargs):
+                 precision="float32", region=None, fusion_outside="nearest", **kwargs):
         no_extra_kwargs(kwargs, "FuzzyEnsemble")
         self.precision = choice(precision, "precision", PRECISIONS)
         if not isinstance(bank, PolicyBank):
@@ -147,6 +170,11 @@ class FuzzyEnsemble:
                                 f"{partition.n_clusters} centres; they must match one to one")
         self.bank, self.partition = bank, partition
         self.fusion = choice(fusion, "fusion", FUSIONS)
+        self.fusion_outside = choice(fusion_outside, "fusion_outside", FUSIONS)
+        if region is not None and not callable(region):
+            raise FerlArgument(f"region must be None or a callable region(x) -> (N,) bool, "
+                               f"got {_show(region)}")
+        self.region = region
         self.renormalize = bool(renormalize)
         self.n_act = bank.n_act
         choice(agreement_units, "agreement_units", ("action", "range"))
@@ -181,8 +209,9 @@ class FuzzyEnsemble:
         self._perm = np.array([param_names.index(n) for n in names])
         if check_centers:
             self._check_centers()
-        self._hull = _Hull(partition.normalized_centers) if self.fusion == "hull" else None
-        self._cache = (None, None)
+        hull = self.fusion == "hull" or (region is not None and self.fusion_outside == "hull")
+        self._hull = _Hull(partition.normalized_centers) if hull else None
+        self._cache = {}                  # fusion -> (psi, weights) of its last call
         self._block_w = (None, None)      # weights of the block's last parameters
         self._abuf = None
         self.record = bool(record)
@@ -227,27 +256,47 @@ class FuzzyEnsemble:
             arr = np.repeat(arr, n, axis=0)
         return arr
 
-    def weights(self, psi):
+    def weights(self, psi, x=None):
         """Fusion weights (N, K) before agreement, rows sum to 1.
 
-        ``psi`` as for :meth:`act` (a dict, or columns in ``param_names``).
+        ``psi`` as for :meth:`act` (a dict, or columns in ``param_names``);
+        ``x``, the states, is needed only with a ``region`` (without it the
+        weights of ``fusion``, those inside the region, are returned).
         """
-        return self._weights(self._psi(psi))
+        if x is None:
+            return self._weights(self._psi(psi))
+        xb = finite_array(x, "states").reshape(-1, np.shape(x)[-1])
+        pv = self._psi(psi, xb.shape[0])
+        return self._switch(xb, pv, self._weights(pv))
 
-    def _weights(self, psi):
-        """Weights from parameters already in the partition's names order."""
-        cached_psi, cached_w = self._cache
+    def _switch(self, xb, psi, w):
+        """Weights of ``fusion`` inside ``region``, of ``fusion_outside`` elsewhere."""
+        if self.region is None:
+            return w
+        inside = np.asarray(self.region(xb))
+        if inside.shape != (xb.shape[0],) or inside.dtype != bool:
+            raise FerlDimension(f"region(x) must return a bool array of shape "
+                                f"({xb.shape[0]},), got {inside.dtype} {inside.shape}")
+        if inside.all():
+            return w
+        return np.where(inside[:, None], w, self._weights(psi, self.fusion_outside))
+
+    def _weights(self, psi, fusion=None):
+        """Weights of ``fusion`` (default ``self.fusion``) from parameters in the
+        partition's names order."""
+        fusion = fusion or self.fusion
+        cached_psi, cached_w = self._cache.get(fusion, (None, None))
         if cached_psi is not None and cached_psi.shape == psi.shape and \
                 np.array_equal(cached_psi, psi):
             return cached_w
         part = self.partition
-        if self.fusion == "fcm":
+        if fusion == "fcm":
             w = part.memberships(psi)
         else:
             d2, nearest = part.rel_sqdist_nearest(psi)     # finite and exact for far points
             w = np.zeros_like(d2)
             w[np.arange(len(w)), nearest] = 1.0
-            if self.fusion == "hull":
+            if fusion == "hull":
                 from .fuzzy import _memberships
 
                 mask, inside = self._hull.vertex_mask(part.normalize(psi))
@@ -257,7 +306,7 @@ class FuzzyEnsemble:
                 rows = np.flatnonzero(inside)[ok]
                 w[rows] = mu[ok] / tot[ok]
         w.setflags(write=False)
-        self._cache = (psi.copy(), w)
+        self._cache[fusion] = (psi.copy(), w)
         return w
 
     def _agree(self, a, w):
@@ -328,7 +377,8 @@ class FuzzyEnsemble:
         xb = xb[None] if single else xb
         if xb.ndim != 2:
             raise FerlDimension(f"states must have shape (N, n_x), got {xb.shape}")
-        w = self._weights(self._psi(psi, xb.shape[0]))
+        pv = self._psi(psi, xb.shape[0])
+        w = self._switch(xb, pv, self._weights(pv))
         return (single,) + self._combine(xb, w, precision or self.precision)
 
     def _combine(self, xb, w, precision):
@@ -401,11 +451,13 @@ class FuzzyEnsemble:
         key = pv.tobytes()
         if self._block_w[0] != key:
             self._block_w = (key, self._weights(pv))
-        u = self._combine(xb, self._block_w[1], "exact")[0]
+        u = self._combine(xb, self._switch(xb, pv, self._block_w[1]), "exact")[0]
         return u[0] if single else u
 
     def __repr__(self):
-        return (f"FuzzyEnsemble(K={len(self.bank)}, fusion={self.fusion!r}, "
+        switched = "" if self.region is None else \
+            f", region={self.region!r}, fusion_outside={self.fusion_outside!r}"
+        return (f"FuzzyEnsemble(K={len(self.bank)}, fusion={self.fusion!r}{switched}, "
                 f"agreement_tol={self.agreement_tol!r}, names={self.partition.names})")
 
 

@@ -135,8 +135,9 @@ def test_trial_offsets_recompute_the_failures(run):
     assert rec["kind"] == "ferl" and rec["seed"] == 0 and rec["n_clusters"] == K
     grid = rec["sets"]["grid"]
     assert grid["n"] == 9 and rec["sets"]["heldout"]["n"] == 6
-    assert set(grid["methods"]) == {"ferl", "ferl_hull", "nearest", "oracle"} | {
-        f"single-{k}" for k in range(K)}
+    assert set(grid["methods"]) == {"ferl", "ferl_hull", "nearest", "ferl_switched",
+                                    "oracle"} | {f"single-{k}" for k in range(K)}
+    assert rec["switched"] == {"upright_angle": 0.6, "fusion_outside": "nearest"}
     np.testing.assert_array_equal(rec["sets"]["heldout"]["plants"],
                                   failures.heldout_plants(6, failures.HELDOUT_SEED))
     for s in trials.SETS:
@@ -169,7 +170,7 @@ def test_summary_equals_the_stats_functions(run):
     assert summary["seeds"] == seeds and summary["trials"] == {"ferl": seeds, "dr": [0, 1]}
     for s in trials.SETS:
         rates = {}
-        for m in ("ferl", "ferl_hull", "nearest", "oracle"):
+        for m in ("ferl", "ferl_hull", "nearest", "ferl_switched", "oracle"):
             rates[m] = np.array([recs[k]["sets"][s]["methods"][m]["failure"] for k in seeds])
         rates["best_single"] = np.array([
             recs[k]["sets"][s]["methods"][recs[k]["best_single"][s]["policy"]]["failure"]
@@ -184,7 +185,8 @@ def test_summary_equals_the_stats_functions(run):
                 (ci["median"], ci["low"], ci["high"], ci["n"])
             assert rec["values"] == [None if np.isnan(x) else x for x in v]
         assert got["methods"]["dr"]["n"] == 2
-        expect = stats.compare(rates, "ferl", ["nearest", "ferl_hull", "dr", "best_single"],
+        expect = stats.compare(rates, "ferl",
+                               ["nearest", "ferl_hull", "ferl_switched", "dr", "best_single"],
                                n_boot=500)
         assert got["comparisons"] == expect
         assert got["comparisons"]["dr"]["n"] == 2             # paired by seed: 0 and 1
@@ -197,6 +199,28 @@ def test_summary_equals_the_stats_functions(run):
                                                     "median": 1999.0}
     assert summary["cost"]["dr"]["wall_time_s"]["values"] == [10.0, 11.0]
     assert summary["cost"]["dr"]["env_steps"]["values"] == [2000, 1999]
+
+
+def test_trials_evaluated_before_a_method_existed_pair_on_the_others(run):
+    """Old trial JSONs lack "ferl_switched": the summary counts it where it exists and
+    pairs FERL with it on those trials only."""
+    out, _, _ = run
+    recs = {"ferl": {}, "dr": {}}
+    for k in (0, 1, 2):
+        rec = _read(out / "trials" / f"c4-s{k}.json")
+        if k == 1:
+            for s in trials.SETS:
+                del rec["sets"][s]["methods"]["ferl_switched"]
+        recs["ferl"][k] = rec
+    summary = trials.summarize(recs, K, n_boot=500)
+    for s in trials.SETS:
+        got = summary["sets"][s]["methods"]["ferl_switched"]
+        vals = [recs["ferl"][k]["sets"][s]["methods"].get("ferl_switched", {}).get("failure")
+                for k in (0, 1, 2)]
+        assert got["values"] == vals and vals[1] is None and got["n"] == 2
+        assert summary["sets"][s]["comparisons"]["ferl_switched"]["n"] == 2
+        assert summary["sets"][s]["comparisons"]["nearest"]["n"] == 3
+    assert "FERL switched" in trials.markdown(summary)
 
 
 def _row(md, *first_cells):

@@ -9,6 +9,9 @@ fuzzy partition, plus a domain-randomisation policy), every plant of the
   with the agreement rule;
 * ``"ferl_hull"`` -- FERLHull, the Delaunay simplex of centres around the plant;
 * ``"nearest"`` -- the policy of the nearest centre (the paper's baseline);
+* ``"ferl_switched"`` -- beyond the paper: the nearest centre's policy while the
+  pendulum swings up and the fuzzy blend (with the agreement rule) within
+  ``upright_angle`` of upright (:func:`ferl_ctrl.models.pendulum.near_upright`);
 * ``"dr"`` -- the domain-randomisation policy;
 * ``"oracle"`` -- :class:`ferl_ctrl.EnergySwingUp` with the true parameters (what
   any controller within the torque limit could do; not in the paper).
@@ -42,12 +45,13 @@ import numpy as np
 
 from .._validate import choice
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
+from ..models.pendulum.dynamics import UPRIGHT_ANGLE
 
 __all__ = ["FailureConfig", "FailureResult", "evaluate_methods", "evaluate_offsets",
            "offset_summary", "heldout_plants", "run_failure_stats", "center_oracle_bank",
            "TOLERANCES", "HELDOUT_SEED"]
 
-METHODS = ("ferl", "ferl_hull", "nearest", "dr", "oracle")
+METHODS = ("ferl", "ferl_hull", "nearest", "ferl_switched", "dr", "oracle")
 TOLERANCES = (0.02, 0.03, 0.05, 0.07, 0.1)
 """Tolerances (rad) of the failure-vs-tolerance curve."""
 HELDOUT_SEED = 20261212
@@ -79,6 +83,9 @@ class FailureConfig:
     """Agreement threshold as a fraction of the action range (None: off)."""
     methods: tuple = ("ferl", "ferl_hull", "nearest", "dr", "oracle")
     """Methods evaluated (those needing a missing bank are skipped)."""
+    upright_angle: float = UPRIGHT_ANGLE
+    """Half-width (rad) of the region where ``"ferl_switched"`` blends; outside it the
+    nearest centre's policy acts (:data:`ferl_ctrl.models.pendulum.UPRIGHT_ANGLE`)."""
     estimate: str = "true"
     """Memberships from the "true" parameters or from online "rls" estimates."""
     rls_params0: dict = field(default_factory=lambda: {"l": 7.0, "m": 1.5})
@@ -162,15 +169,20 @@ def center_oracle_bank(partition, u_max=50.0):
 def _controllers(bank, partition, dr_policy, cfg):
     from ..baselines import EnergySwingUp
     from ..ensemble import FuzzyEnsemble
+    from ..models import pendulum
 
     out = {}
     tol = cfg.agreement_tol
     units = "range" if tol is not None else "action"
-    for method, fusion in (("ferl", "fcm"), ("ferl_hull", "hull"), ("nearest", "nearest")):
+    for method, fusion in (("ferl", "fcm"), ("ferl_hull", "hull"), ("nearest", "nearest"),
+                           ("ferl_switched", "fcm")):
         if method in cfg.methods and bank is not None:
+            region = pendulum.near_upright(cfg.upright_angle) \
+                if method == "ferl_switched" else None
             out[method] = FuzzyEnsemble(bank, partition, fusion=fusion, agreement_tol=tol,
                                         agreement_units=units, check_centers=False,
-                                        param_names=("l", "m"))
+                                        param_names=("l", "m"), region=region,
+                                        fusion_outside="nearest")
     if "dr" in cfg.methods and dr_policy is not None:
         out["dr"] = lambda x, psi: dr_policy(x)
     if "oracle" in cfg.methods:
@@ -260,7 +272,8 @@ def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, sin
             ctrls[f"single-{k}"] = lambda x, p, pol=pol: pol(x)
     offsets = {}
     for method, ctrl in ctrls.items():
-        if cfg.estimate == "rls" and method in ("ferl", "ferl_hull", "nearest", "oracle"):
+        if cfg.estimate == "rls" and method in ("ferl", "ferl_hull", "nearest", "ferl_switched",
+                                                "oracle"):
             est = ModelEstimator(pendulum, n_batch=psi.shape[0], params0=cfg.rls_params0,
                                  u_max=cfg.u_max)
             ctrl = EstimatorInTheLoop(ctrl, est, u_max=cfg.u_max)

@@ -15,7 +15,9 @@ is missing and evaluates every trial on two plant sets:
   or refinement draw uses.
 
 Methods of an ensemble trial: ``ferl`` (fusion ``"fcm"`` with the agreement
-rule), ``ferl_hull``, ``nearest``, every policy of the bank alone
+rule), ``ferl_hull``, ``nearest``, ``ferl_switched`` (beyond the paper: the
+nearest centre's policy while swinging up, the ``ferl`` blend within
+``upright_angle`` of upright), every policy of the bank alone
 (``single-<k>``) and the model-based ``oracle``; a DR trial evaluates ``dr``.
 For each method and set the trial JSON keeps every plant's final offset
 (largest :math:`|\\operatorname{wrap}\\theta|` over the final 5 s; ``null`` when
@@ -66,16 +68,17 @@ from .._validate import positive, positive_int
 from ..cells import VALIDATION
 from ..exceptions import FerlArgument, FerlValueError
 from ..stats import BOOTSTRAP_SEED, N_BOOTSTRAP, bootstrap_median, compare
-from .failures import HELDOUT_SEED, TOLERANCES
+from .failures import HELDOUT_SEED, TOLERANCES, UPRIGHT_ANGLE
 
 __all__ = ["TrialsConfig", "run_trials", "evaluate_trial", "summarize", "markdown", "main",
            "SETS", "SUMMARY_METHODS"]
 
 SETS = ("grid", "heldout")
 """The plant sets of every trial."""
-SUMMARY_METHODS = ("ferl", "ferl_hull", "nearest", "best_single", "dr", "oracle")
+SUMMARY_METHODS = ("ferl", "ferl_hull", "nearest", "ferl_switched", "best_single", "dr",
+                   "oracle")
 """Methods of the summary, in table order."""
-_AGAINST = ("nearest", "ferl_hull", "dr", "best_single")
+_AGAINST = ("nearest", "ferl_hull", "ferl_switched", "dr", "best_single")
 TRIAL_FORMAT = "ferl-trial/1"
 SUMMARY_FORMAT = "ferl-trials-summary/1"
 
@@ -145,6 +148,10 @@ class TrialsConfig:
     """Tolerances of the failure-vs-tolerance curve (rad)."""
     agreement_tol: float = 0.5
     """Agreement threshold of the ensembles, fraction of the action range (None: off)."""
+    upright_angle: float = UPRIGHT_ANGLE
+    """Half-width (rad) of the region where the switched ensemble (``"ferl_switched"``)
+    blends; the nearest centre's policy acts outside it.  Recorded in each trial's
+    ``"switched"``; trials evaluated before it existed lack the method."""
     evaluate_only: bool = False
     """Never train: evaluate the banks found (missing seeds are reported and skipped)."""
     banks_dir: str = None
@@ -174,6 +181,7 @@ class TrialsConfig:
         self.validation = positive_int(self.validation, "validation", minimum=0)
         self.retries = positive_int(self.retries, "retries", minimum=0)
         self.success_margin = positive(self.success_margin, "success_margin", strict=False)
+        self.upright_angle = positive(self.upright_angle, "upright_angle")
         self.grid = positive_int(self.grid, "grid", 2)
         self.heldout = positive_int(self.heldout, "heldout", 1)
         self.steps = positive_int(self.steps, "steps", 1)
@@ -416,9 +424,11 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
     cfg = config or TrialsConfig()
     if bank is None and dr_policy is None:
         raise FerlArgument("evaluate_trial needs a bank (ensemble trial) or a dr_policy")
-    methods = ("dr",) if bank is None else ("ferl", "ferl_hull", "nearest", "oracle")
+    methods = ("dr",) if bank is None else \
+        ("ferl", "ferl_hull", "nearest", "ferl_switched", "oracle")
     fcfg = FailureConfig(grid=cfg.grid, u_max=cfg.u_max, steps=cfg.steps, tol=cfg.tol,
-                         hold=cfg.hold, agreement_tol=cfg.agreement_tol, methods=methods)
+                         hold=cfg.hold, agreement_tol=cfg.agreement_tol, methods=methods,
+                         upright_angle=cfg.upright_angle)
     plants = {"grid": None, "heldout": heldout_plants(cfg.heldout, cfg.heldout_seed)}
     t0 = time.perf_counter()
     sets = {}
@@ -434,6 +444,9 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
               "pretrain": (manifest or {}).get("pretrain"),
               "evaluation": cfg.evaluation(), "sets": sets, "best_single": _best_single(sets),
               "eval_wall_time_s": time.perf_counter() - t0}
+    if bank is not None:
+        record["switched"] = {"upright_angle": float(cfg.upright_angle),
+                              "fusion_outside": "nearest"}
     return _jsonable(record)
 
 
@@ -545,6 +558,7 @@ def _ci(rec, scale=100):
 
 
 _LABELS = {"ferl": "FERL", "ferl_hull": "FERLHull", "nearest": "nearest centre",
+           "ferl_switched": "FERL switched (nearest while swinging up)",
            "best_single": "best single policy", "dr": "DR", "oracle": "oracle (model-based)"}
 _SET_LABELS = {"grid": "grid", "heldout": "held-out"}
 

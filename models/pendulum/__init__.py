@@ -23,8 +23,11 @@ from .dynamics import (
     RLS_MODEL,
     U_MAX_SIM,
     U_MAX_TRAIN,
+    UPRIGHT_ANGLE,
     G,
+    UprightRegion,
     default_space,
+    near_upright,
     params_to_rls,
     plant,
     rls_angle_regression,
@@ -37,6 +40,7 @@ from .swingup import PLAN_CANDIDATES, EnergySwingUp, create_swingup_iosystem
 
 __all__ = [
     "G", "NOMINAL", "U_MAX_SIM", "U_MAX_TRAIN", "DT", "default_space", "plant", "swingup_task",
-    "wrap", "params_to_rls", "rls_regression", "rls_to_params", "rls_angle_regression",
+    "wrap", "near_upright", "UprightRegion", "UPRIGHT_ANGLE", "params_to_rls", "rls_regression",
+    "rls_to_params", "rls_angle_regression",
     "RLS_DEAD_ZONE", "RLS_MODEL", "EnergySwingUp", "create_swingup_iosystem", "PLAN_CANDIDATES",
 ]

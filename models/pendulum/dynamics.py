@@ -31,6 +31,7 @@ import numpy as np
 from ferl_ctrl._validate import no_extra_kwargs, positive
 from ferl_ctrl.angles import wrap_angle
 from ferl_ctrl.estimator import RLSModel
+from ferl_ctrl.exceptions import FerlDimension, FerlValueError
 from ferl_ctrl.params import ParameterSpace
 from ferl_ctrl.plant import Plant
 
@@ -44,6 +45,9 @@ __all__ = [
     "plant",
     "swingup_task",
     "wrap",
+    "near_upright",
+    "UprightRegion",
+    "UPRIGHT_ANGLE",
     "params_to_rls",
     "rls_regression",
     "rls_to_params",
@@ -77,6 +81,58 @@ def default_space():
     ParameterSpace(l=(6, 8), m=(0.5, 2.5))
     """
     return ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5))
+
+
+UPRIGHT_ANGLE = 0.6
+"""Half-width (rad) of :func:`near_upright`'s default region: the states where a
+switched ensemble blends its policies (chosen on the selection plants; see the
+deviations page)."""
+
+
+class UprightRegion:
+    """States within ``angle`` of upright, ``|wrap(theta)| <= angle``.
+
+    The ``region`` of a switched :class:`~ferl_ctrl.FuzzyEnsemble`; made by
+    :func:`near_upright`.  A small class rather than a closure so that it
+    pickles (process executors) and prints.
+    """
+
+    def __init__(self, angle=UPRIGHT_ANGLE):
+        self.angle = positive(angle, "angle")
+        if self.angle > np.pi:
+            raise FerlValueError(f"angle is a half-width in (0, pi] rad, got {angle!r}")
+
+    def __call__(self, x):
+        x = np.asarray(x, dtype=float)
+        if x.ndim != 2 or x.shape[1] < 1:
+            raise FerlDimension(f"states must have shape (N, n_x) with theta first, got "
+                                f"{x.shape}")
+        return np.abs(wrap(x[:, 0])) <= self.angle
+
+    def __repr__(self):
+        return f"near_upright({self.angle!r})"
+
+
+def near_upright(angle=UPRIGHT_ANGLE):
+    """The region ``|wrap(theta)| <= angle`` of the pendulum's states.
+
+    Parameters
+    ----------
+    angle : float, optional
+        Half-width in rad, in (0, pi] (default :data:`UPRIGHT_ANGLE`).
+
+    Returns
+    -------
+    UprightRegion
+        ``region(x) -> (N,) bool`` for states ``x`` (N, 2) = (theta, omega).
+
+    Examples
+    --------
+    >>> r = near_upright(0.6)
+    >>> r(np.array([[0.1, 0.0], [np.pi, 0.0], [2 * np.pi - 0.2, 5.0]]))
+    array([ True, False,  True])
+    """
+    return UprightRegion(angle)
 
 
 def wrap(theta):
