@@ -140,3 +140,37 @@ def test_bad_input_is_refused(tmp_path):
         select.select_bank({})
     with pytest.raises(SystemExit):
         select.main(["--candidates", str(tmp_path), "--out", str(tmp_path / "x.json")])
+
+
+def test_fusion_rules_are_scored_on_the_selection_plants(tmp_path):
+    """Each rule's failure equals a direct rollout of that ensemble (an independent build)."""
+    part = _part()
+    law = fc.EnergySwingUp(u_max=50.0)
+    swing = fc.CallablePolicy(lambda x: law(x, np.tile([7.0, 1.5], (len(x), 1))), 1,
+                              u_max=50.0)
+    bank = fc.PolicyBank([swing, fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)])
+    cfg = select.SelectConfig(n_plants=6)
+    out = tmp_path / "fusions.json"
+    res = select.compare_fusions(bank, part, cfg, angles=(0.5,), out=out)
+    assert set(res["rules"]) == {"ferl", "nearest", "ferl_switched-0.5"}
+    assert sorted(res["ranking"]) == sorted(res["rules"]) and res["angles"] == [0.5]
+    psi = select.selection_plants(cfg)
+    plant = pendulum.plant(u_max=50.0)
+    x0 = np.tile([np.pi, 0.0], (len(psi), 1))
+    for rule, kw in (("ferl", {}), ("nearest", {"fusion": "nearest"}),
+                     ("ferl_switched-0.5", {"region": pendulum.near_upright(0.5)})):
+        ens = fc.FuzzyEnsemble(bank, part, agreement_tol=0.5, agreement_units="range",
+                               check_centers=False, **kw)
+        off = fc.metrics.final_offset(fc.rollout(plant, ens, psi, x0, 400), hold=5.0)
+        assert res["rules"][rule]["failure"] == float(1.0 - np.mean(off <= 0.1))
+    assert res["rules"]["ferl"]["p_vs_ferl"] == 1.0
+    assert json.loads(out.read_text()) == json.loads(json.dumps(res))
+    runs = tmp_path / "banks"
+    pretrained.save(runs / "pendulum-c2-s0", fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]],
+                                                                            u_max=50.0)] * 2),
+                    part, {})
+    assert select.main(["--candidates", str(runs / "pendulum-c2-s0"), "--plants", "3",
+                        "--out", str(out), "--fusions", "0.4"]) == 0
+    assert set(json.loads(out.read_text())["rules"]) == {"ferl", "nearest", "ferl_switched-0.4"}
+    with pytest.raises(ValueError, match="angle"):
+        select.compare_fusions(bank, part, cfg, angles=(-1.0,))

@@ -58,7 +58,8 @@ from .._validate import positive, positive_int
 from ..exceptions import FerlArgument, FerlValueError
 from .failures import FailureConfig
 
-__all__ = ["SelectConfig", "SELECT_SEED", "selection_plants", "select_bank", "main"]
+__all__ = ["SelectConfig", "SELECT_SEED", "selection_plants", "select_bank", "compare_fusions",
+           "main"]
 
 SELECT_FORMAT = "ferl-bank-selection/2"
 SELECT_SEED = (7919, 3)
@@ -221,6 +222,69 @@ def select_bank(candidates, config=None, out=None):
     return result
 
 
+def compare_fusions(bank, partition, config=None, angles=(0.3, 0.6, 1.0), out=None):
+    """Score one bank's fusion rules on the selection plants (never the test sets).
+
+    The rules: ``"ferl"`` (the paper's blend, with the agreement rule),
+    ``"nearest"`` and, per angle, ``"ferl_switched-<angle>"`` (the nearest
+    centre's policy outside ``angle`` rad of upright, the blend inside;
+    :func:`ferl_ctrl.models.pendulum.near_upright`).  They are ranked as
+    :func:`select_bank` ranks banks (failure, ties by exact McNemar, then
+    holding at ``hold_tol`` and the median offset).
+
+    Parameters
+    ----------
+    bank : PolicyBank
+    partition : FuzzyPartition
+    config : SelectConfig, optional
+    angles : sequence of float, optional
+        Half-widths (rad) of the switched rules.
+    out : path, optional
+        Write the result as JSON there.
+
+    Returns
+    -------
+    dict
+        ``{"format", "config", "angles", "rules": {rule: {"failure",
+        "failure_hold_tol", "median_offset", "n_plants", "p_vs_ferl",
+        "p_vs_best", "tied_with_best"}}, "ranking"}``; ``p_vs_ferl`` is the exact
+        McNemar p of the rule against ``"ferl"`` on the same plants.
+    """
+    from ..stats import mcnemar_exact
+    from .failures import FailureConfig, evaluate_offsets
+
+    cfg = config or SelectConfig()
+    if not isinstance(cfg, SelectConfig):
+        raise FerlArgument(f"config must be a SelectConfig, got {type(cfg).__name__}")
+    angles = [positive(a, "angle") for a in np.atleast_1d(np.asarray(angles, float))]
+    psi = selection_plants(cfg)
+    offsets = {}
+    base = dict(u_max=cfg.u_max, steps=cfg.steps, tol=cfg.tol, hold=cfg.hold,
+                agreement_tol=cfg.agreement_tol)
+    _, off = evaluate_offsets(bank, partition, config=FailureConfig(
+        **base, methods=("ferl", "nearest")), psi=psi)
+    offsets.update(off)
+    for a in angles:
+        _, off = evaluate_offsets(bank, partition, config=FailureConfig(
+            **base, methods=("ferl_switched",), upright_angle=a), psi=psi)
+        offsets[f"ferl_switched-{a:g}"] = off["ferl_switched"]
+    scores = {r: {**_score(o, cfg), "eligible": True} for r, o in offsets.items()}
+    ok = {r: np.asarray(o, float) <= cfg.tol for r, o in offsets.items()}
+    for r in scores:
+        scores[r]["p_vs_ferl"] = 1.0 if r == "ferl" else mcnemar_exact(ok["ferl"], ok[r])["p"]
+    ranking = _rank(scores, ok, cfg.alpha)
+    for r in scores:
+        del scores[r]["eligible"]
+    result = {"format": "ferl-fusion-selection/1", "config": asdict(cfg), "angles": angles,
+              "rules": scores, "ranking": ranking}
+    if out is not None:
+        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+        with open(out, "w") as fh:
+            json.dump(result, fh, indent=1)
+            fh.write("\n")
+    return result
+
+
 def _candidate_folders(paths):
     """Bank folders named by ``paths`` (a bank folder, or a folder of them), by unique name.
 
@@ -290,12 +354,34 @@ def main(argv=None):
     ap.add_argument("--out", required=True, help="JSON file of the scores and the choice")
     ap.add_argument("--ship", default=None, metavar="NAME",
                     help="copy the chosen bank into the shipped banks under this name")
+    ap.add_argument("--fusions", nargs="*", type=float, default=None, metavar="ANGLE",
+                    help="instead of choosing a bank, score one bank's fusion rules: FERL, "
+                         "nearest, and switched at these angles (rad; default 0.3 0.6 1.0)")
     args = ap.parse_args(argv)
     try:
         folders = _candidate_folders(args.candidates)
         cfg = SelectConfig(n_plants=args.plants)
     except (FerlValueError, FerlArgument) as err:
         ap.error(str(err))
+    if args.fusions is not None:
+        if len(folders) != 1 or args.ship:
+            ap.error("--fusions scores one bank: give one --candidates folder and no --ship")
+        folder = next(iter(folders.values()))
+        pre = pretrained.load(os.path.basename(folder), path=folder)
+        if pre.partition is None:
+            ap.error(f"{folder} has no fuzzy partition: only ensemble banks have fusions")
+        try:
+            res = compare_fusions(pre.bank, pre.partition, cfg,
+                                  angles=args.fusions or (0.3, 0.6, 1.0), out=args.out)
+        except (FerlValueError, FerlArgument) as err:
+            ap.error(str(err))
+        for name in res["ranking"]:
+            rec = res["rules"][name]
+            print(f"{name:22s} failure {100 * rec['failure']:5.2f} %   at {cfg.hold_tol:g} rad "
+                  f"{100 * rec['failure_hold_tol']:5.1f} %   McNemar p vs FERL "
+                  f"{rec['p_vs_ferl']:.3g}")
+        print(f"-> {args.out}")
+        return 0
     cands = {}
     for key, folder in folders.items():
         pre = pretrained.load(os.path.basename(folder), path=folder)
