@@ -169,7 +169,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
         Per round: ``round, n_clusters, failure, env_steps, wall_time`` of the
         ensemble so far, then the move tried, ``action, cell, center``, the
         fused validation failure with it, ``candidate_failure``, the new
-        agent's ``per_center`` row (as in :meth:`TrainingReport.per_center`)
+        agent's ``per_center`` row (as in :meth:`ferl_ctrl.rl.TrainingReport.per_center`)
         and whether it was ``kept`` (``"new"``) or not (``"old"``); the last
         row's action says why it stopped.
     """

@@ -187,3 +187,44 @@ def test_bfloat16_reliability_table_of_the_training_page_is_the_benchmark_json()
             assert int(n) == rec["successes"] and rec["n"] == 10
             assert int(med.replace(" ", "")) == rec["median_steps"]
             assert int(top.replace(" ", "")) == rec["max_steps"]
+
+
+def test_fusion_table_and_figures_of_the_experiments_page_are_the_json():
+    """The switched-fusion table is fusions.json; the test-set figures are trial seed 4's,
+    and the c30 figures fusions-c30.json's."""
+    import re
+
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
+    with open(page) as fh:
+        text = fh.read().split("Switched fusion: the nearest policy")[1].split(
+            "Choosing the bank to ship")[0]
+    table = text.split("Fusion rules of the shipped bank on the selection plants")[1]
+    table = table.split("\n\n")[1]
+    rows = re.findall(r"^   \* - (.+)\n((?:     - .*\n?)+)", table, re.M)
+    with open(os.path.join(ROOT, "select-c10", "fusions.json")) as fh:
+        rules = json.load(fh)["rules"]
+    names = {"FERL": "ferl", "nearest": "nearest", "switched, 0.3 rad": "ferl_switched-0.3",
+             "switched, 0.6 rad": "ferl_switched-0.6", "switched, 1 rad": "ferl_switched-1"}
+    assert [r[0] for r in rows[1:]] == list(names)
+    for label, cells in rows[1:]:
+        cells = re.findall(r"^     - (.*)$", cells, re.M)
+        rec = rules[names[label]]
+        assert cells[0] == f"{100 * rec['failure']:.2f} %"
+        assert cells[1] == f"{100 * rec['failure_hold_tol']:.2f} %"
+        assert cells[2] == ("-" if label == "FERL" else f"{rec['p_vs_ferl']:.3g}")
+    with open(os.path.join(ROOT, "trials-c10-v64", "trials", "c10-s4.json")) as fh:
+        sets = json.load(fh)["sets"]
+    f = {(m, k): f"{100 * sets[k]['methods'][m]['failure']:.2f} %"
+         for m in ("ferl", "ferl_switched", "nearest") for k in ("grid", "heldout")}
+    flat = " ".join(text.split())
+    assert (f"FERL fails {f['ferl', 'grid']} of the grid and {f['ferl', 'heldout']} "
+            f"held-out, the switched rule {f['ferl_switched', 'grid'][:-2]} % and "
+            f"{f['ferl_switched', 'heldout']}") in flat
+    assert f["ferl_switched", "grid"] == f["nearest", "grid"]
+    assert f["ferl_switched", "heldout"] == f["nearest", "heldout"]
+    with open(os.path.join(ROOT, "select-c10", "fusions-c30.json")) as fh:
+        c30 = json.load(fh)["rules"]
+    assert (f"the nearest policy fails {100 * c30['nearest']['failure']:.2f} % of the "
+            f"selection plants, FERL {100 * c30['ferl']['failure']:.2f} % and the switched "
+            f"rule {100 * c30['ferl_switched-0.6']['failure']:.2f} %") in flat
+    assert f"McNemar p = {c30['ferl_switched-0.6']['p_vs_ferl']:.2g};" in flat

@@ -85,7 +85,7 @@ class FailureConfig:
     """Methods evaluated (those needing a missing bank are skipped)."""
     upright_angle: float = UPRIGHT_ANGLE
     """Half-width (rad) of the region where ``"ferl_switched"`` blends; outside it the
-    nearest centre's policy acts (:data:`ferl_ctrl.models.pendulum.UPRIGHT_ANGLE`)."""
+    nearest centre's policy acts (:data:`ferl_ctrl.models.pendulum.dynamics.UPRIGHT_ANGLE`)."""
     estimate: str = "true"
     """Memberships from the "true" parameters or from online "rls" estimates."""
     rls_params0: dict = field(default_factory=lambda: {"l": 7.0, "m": 1.5})

@@ -84,17 +84,17 @@ def default_space():
 
 
 UPRIGHT_ANGLE = 0.6
-"""Half-width (rad) of :func:`near_upright`'s default region: the states where a
-switched ensemble blends its policies (chosen on the selection plants; see the
-deviations page)."""
+"""Half-width (rad) of the default region of :func:`ferl_ctrl.models.pendulum.near_upright`:
+the states where a switched ensemble blends its policies (chosen on the selection plants;
+see the deviations page)."""
 
 
 class UprightRegion:
     """States within ``angle`` of upright, ``|wrap(theta)| <= angle``.
 
     The ``region`` of a switched :class:`~ferl_ctrl.FuzzyEnsemble`; made by
-    :func:`near_upright`.  A small class rather than a closure so that it
-    pickles (process executors) and prints.
+    :func:`ferl_ctrl.models.pendulum.near_upright`.  A small class rather than a closure so
+    that it pickles (process executors) and prints.
     """
 
     def __init__(self, angle=UPRIGHT_ANGLE):
@@ -119,7 +119,8 @@ def near_upright(angle=UPRIGHT_ANGLE):
     Parameters
     ----------
     angle : float, optional
-        Half-width in rad, in (0, pi] (default :data:`UPRIGHT_ANGLE`).
+        Half-width in rad, in (0, pi] (default
+        :data:`~ferl_ctrl.models.pendulum.dynamics.UPRIGHT_ANGLE`).
 
     Returns
     -------
