@@ -212,19 +212,61 @@ def test_fusion_table_and_figures_of_the_experiments_page_are_the_json():
         assert cells[0] == f"{100 * rec['failure']:.2f} %"
         assert cells[1] == f"{100 * rec['failure_hold_tol']:.2f} %"
         assert cells[2] == ("-" if label == "FERL" else f"{rec['p_vs_ferl']:.3g}")
-    with open(os.path.join(ROOT, "trials-c10-v64", "trials", "c10-s4.json")) as fh:
-        sets = json.load(fh)["sets"]
-    f = {(m, k): f"{100 * sets[k]['methods'][m]['failure']:.2f} %"
-         for m in ("ferl", "ferl_switched", "nearest") for k in ("grid", "heldout")}
     flat = " ".join(text.split())
-    assert (f"FERL fails {f['ferl', 'grid']} of the grid and {f['ferl', 'heldout']} "
-            f"held-out, the switched rule {f['ferl_switched', 'grid'][:-2]} % and "
-            f"{f['ferl_switched', 'heldout']}") in flat
-    assert f["ferl_switched", "grid"] == f["nearest", "grid"]
-    assert f["ferl_switched", "heldout"] == f["nearest", "heldout"]
+    for seed in (4, 5):
+        with open(os.path.join(ROOT, "trials-c10-v64", "trials", f"c10-s{seed}.json")) as fh:
+            sets = json.load(fh)["sets"]
+        f = {(m, k): f"{100 * sets[k]['methods'][m]['failure']:.2f} %"
+             for m in ("ferl", "ferl_switched", "nearest") for k in ("grid", "heldout")}
+        assert (f"FERL fails {f['ferl', 'grid']} of the grid and {f['ferl', 'heldout']} "
+                f"held-out, the switched rule {f['ferl_switched', 'grid'][:-2]} % and "
+                f"{f['ferl_switched', 'heldout']}") in flat, seed
+        assert f["ferl_switched", "grid"] == f["nearest", "grid"]
+        assert f["ferl_switched", "heldout"] == f["nearest", "heldout"]
     with open(os.path.join(ROOT, "select-c10", "fusions-c30.json")) as fh:
         c30 = json.load(fh)["rules"]
     assert (f"the nearest policy fails {100 * c30['nearest']['failure']:.2f} % of the "
             f"selection plants, FERL {100 * c30['ferl']['failure']:.2f} % and the switched "
             f"rule {100 * c30['ferl_switched-0.6']['failure']:.2f} %") in flat
     assert f"McNemar p = {c30['ferl_switched-0.6']['p_vs_ferl']:.2g};" in flat
+
+
+def test_v64_seed_table_and_medians_of_the_experiments_page_are_the_json():
+    """Each row of the seed-by-seed table is its trial JSON and bank manifest; the medians
+    quoted under the summary are the summary's."""
+    import re
+
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
+    with open(page) as fh:
+        text = fh.read()
+    table = text.split("The v64 trials, seed by seed")[1].split("\n\n")[1]
+    rows = re.findall(r"^   \* - (\d+)\n((?:     - .*\n?)+)", table, re.M)
+    with open(os.path.join(ROOT, "trials-c10-v64", "summary.json")) as fh:
+        summary = json.load(fh)
+    assert [int(r[0]) for r in rows] == summary["trials"]["ferl"]
+    for seed, cells in rows:
+        cells = re.findall(r"^     - (.*)$", cells, re.M)
+        with open(os.path.join(ROOT, "trials-c10-v64", "trials", f"c10-s{seed}.json")) as fh:
+            trial = json.load(fh)
+        with open(os.path.join(ROOT, "trials-c10-v64", "manifests",
+                               f"pendulum-c10-s{seed}.json")) as fh:
+            manifest = json.load(fh)
+        g, h = (trial["sets"][k]["methods"]["ferl"] for k in ("grid", "heldout"))
+        retried = [str(i) for i, r in enumerate(manifest["per_center"]) if r.get("retries")]
+        assert cells == [f"{100 * g['failure']:.2f} / {100 * h['failure']:.2f}",
+                         f"{100 * g['failure_vs_tol']['0.05']:.2f} / "
+                         f"{100 * h['failure_vs_tol']['0.05']:.2f}",
+                         f"{h['median_offset_success']:.3f}",
+                         f"{trial['cost']['env_steps']:,}".replace(",", " "),
+                         ", ".join(retried) or "none"], seed
+        assert manifest["env_steps_total"] == trial["cost"]["env_steps"]
+    flat = " ".join(text.split("The v64 trials, seed by seed")[1].split("On this evidence")[0]
+                    .split())
+    fm = {k: summary["sets"][k]["methods"]["ferl"] for k in ("grid", "heldout")}
+    assert (f"The medians, {100 * fm['grid']['median']:.2f} % of the grid and "
+            f"{100 * fm['heldout']['median']:.2f} % held-out [{100 * fm['heldout']['low']:.2f}, "
+            f"{100 * fm['heldout']['high']:.2f}]") in flat
+    assert (f"At 0.05 rad the medians are {100 * fm['grid']['curve']['0.05']:.2f} % of the grid "
+            f"and {100 * fm['heldout']['curve']['0.05']:.2f} % of the held-out plants") in flat
+    cost = summary["cost"]["ferl"]["env_steps"]
+    assert f"(median {int(cost['median']):,})".replace(",", " ") in flat
