@@ -213,7 +213,7 @@ def test_fusion_table_and_figures_of_the_experiments_page_are_the_json():
         assert cells[1] == f"{100 * rec['failure_hold_tol']:.2f} %"
         assert cells[2] == ("-" if label == "FERL" else f"{rec['p_vs_ferl']:.3g}")
     flat = " ".join(text.split())
-    for seed in (4, 5):
+    for seed in (4, 5, 6):
         with open(os.path.join(ROOT, "trials-c10-v64", "trials", f"c10-s{seed}.json")) as fh:
             sets = json.load(fh)["sets"]
         f = {(m, k): f"{100 * sets[k]['methods'][m]['failure']:.2f} %"
@@ -221,8 +221,9 @@ def test_fusion_table_and_figures_of_the_experiments_page_are_the_json():
         assert (f"FERL fails {f['ferl', 'grid']} of the grid and {f['ferl', 'heldout']} "
                 f"held-out, the switched rule {f['ferl_switched', 'grid'][:-2]} % and "
                 f"{f['ferl_switched', 'heldout']}") in flat, seed
-        assert f["ferl_switched", "grid"] == f["nearest", "grid"]
-        assert f["ferl_switched", "heldout"] == f["nearest", "heldout"]
+        if seed in (4, 5):                               # "exactly the nearest policy's"
+            assert f["ferl_switched", "grid"] == f["nearest", "grid"]
+            assert f["ferl_switched", "heldout"] == f["nearest", "heldout"]
     with open(os.path.join(ROOT, "select-c10", "fusions-c30.json")) as fh:
         c30 = json.load(fh)["rules"]
     assert (f"the nearest policy fails {100 * c30['nearest']['failure']:.2f} % of the "
@@ -270,3 +271,46 @@ def test_v64_seed_table_and_medians_of_the_experiments_page_are_the_json():
             f"and {100 * fm['heldout']['curve']['0.05']:.2f} % of the held-out plants") in flat
     cost = summary["cost"]["ferl"]["env_steps"]
     assert f"(median {int(cost['median']):,})".replace(",", " ") in flat
+
+
+def test_late_candidates_of_the_experiments_page_are_the_selection_json():
+    """Seeds 5 and 6 against the shipped bank; the McNemar bounds hold for every overlap."""
+    import numpy as np
+
+    from ferl_ctrl.stats import mcnemar_exact
+
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
+    with open(page) as fh:
+        flat = " ".join(fh.read().split("The banks of v64 seeds 5 and 6 came later")[1]
+                        .split("The trials without retraining")[0].split())
+    with open(os.path.join(ROOT, "select-c10", "selection-v64-s5s6.json")) as fh:
+        new = json.load(fh)
+    with open(os.path.join(ROOT, "select-c10", "selection.json")) as fh:
+        old = json.load(fh)
+    c = new["candidates"]
+    fails = {k: round(v["failure"] * v["n_plants"]) for k, v in c.items()}
+    hold = {k: f"{100 * v['failure_hold_tol']:.2f} %" for k, v in c.items()}
+    assert (f"seed 5 fails {fails['pendulum-c10-s5']} of the 2000 plants "
+            f"({hold['pendulum-c10-s5']} at 0.05 rad) and seed 6 {fails['pendulum-c10-s6']} "
+            f"({hold['pendulum-c10-s6']} at 0.05 rad), against {fails['pendulum-c10']} "
+            f"({hold['pendulum-c10'][:-2]} %)") in flat
+    assert new["chosen"] == "pendulum-c10-s6"
+    best = min(old["candidates"].values(), key=lambda v: v["failure"])
+    n_best = round(best["failure"] * best["n_plants"])
+    assert f"seed 2, failed {n_best}:" in flat
+    assert old["candidates"]["trials-c10-v64/banks/pendulum-c10-s2"] is best
+
+    def p_range(fa, fb, n=2000):
+        ps = []
+        for overlap in range(min(fa, fb) + 1):
+            a, b = np.ones(n, bool), np.ones(n, bool)
+            a[:fa] = False
+            b[fa - overlap:fa - overlap + fb] = False
+            ps.append(mcnemar_exact(a, b)["p"])
+        return min(ps), max(ps)
+
+    lo6, hi6 = p_range(n_best, fails["pendulum-c10-s6"])
+    assert hi6 < 0.05 and f"is at most {hi6:.2g}," in flat
+    lo5, hi5 = p_range(n_best, fails["pendulum-c10-s5"])
+    assert lo5 < 0.05 <= hi5 and f"between {lo5:.2g} and {hi5:.2g}" in flat
+    assert c["pendulum-c10-s5"]["failure_hold_tol"] > c["pendulum-c10"]["failure_hold_tol"]
