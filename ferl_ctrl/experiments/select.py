@@ -164,6 +164,16 @@ def _rank(scores, ok, alpha):
     return order(eligible) + order([n for n in names if n not in eligible])
 
 
+def _write_json(result, out):
+    """Write ``result`` as indented JSON to ``out`` (nothing when ``out`` is None)."""
+    if out is None:
+        return
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    with open(out, "w") as fh:
+        json.dump(result, fh, indent=1)
+        fh.write("\n")
+
+
 def select_bank(candidates, config=None, out=None):
     """Score candidate banks on the selection plants and choose one.
 
@@ -214,11 +224,7 @@ def select_bank(candidates, config=None, out=None):
     ranking = _rank(scores, ok, cfg.alpha)
     result = {"format": SELECT_FORMAT, "config": asdict(cfg), "candidates": scores,
               "ranking": ranking, "chosen": ranking[0]}
-    if out is not None:
-        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-        with open(out, "w") as fh:
-            json.dump(result, fh, indent=1)
-            fh.write("\n")
+    _write_json(result, out)
     return result
 
 
@@ -277,11 +283,7 @@ def compare_fusions(bank, partition, config=None, angles=(0.3, 0.6, 1.0), out=No
         del scores[r]["eligible"]
     result = {"format": "ferl-fusion-selection/1", "config": asdict(cfg), "angles": angles,
               "rules": scores, "ranking": ranking}
-    if out is not None:
-        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-        with open(out, "w") as fh:
-            json.dump(result, fh, indent=1)
-            fh.write("\n")
+    _write_json(result, out)
     return result
 
 
