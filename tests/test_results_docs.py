@@ -314,3 +314,28 @@ def test_late_candidates_of_the_experiments_page_are_the_selection_json():
     lo5, hi5 = p_range(n_best, fails["pendulum-c10-s5"])
     assert lo5 < 0.05 <= hi5 and f"between {lo5:.2g} and {hi5:.2g}" in flat
     assert c["pendulum-c10-s5"]["failure_hold_tol"] > c["pendulum-c10"]["failure_hold_tol"]
+
+
+def test_ferl_train_timing_of_the_training_page_is_the_manifest():
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "training.rst")
+    with open(page) as fh:
+        flat = " ".join(fh.read().split("How long ``ferl train`` takes")[1]
+                        .split("Interoperability")[0].split())
+    folder = os.path.join(ROOT, "train-c10-timing")
+    with open(os.path.join(folder, "manifest.json")) as fh:
+        m = json.load(fh)
+    with open(os.path.join(folder, "log.txt")) as fh:
+        log = fh.read()
+    retried = [i for i, r in enumerate(m["per_center"]) if r.get("retries")]
+    steps = f"{m['env_steps_total']:,}".replace(",", " ")
+    assert (f"took {m['wall_time_s']:.0f} s ({m['wall_time_s'] / 60:.1f} min) and {steps} "
+            f"environment steps; centre {retried[0]} was retried") in flat and len(retried) == 1
+    share = float(log.split(f"retraining centres [{retried[0]}] (evaluation success [")[1]
+                  .split("]")[0])
+    assert f"swung up {100 * share:.1f} % of its evaluation plants" in flat
+    assert m["pretrain"]["seed"] == 4 and m["pretrain"]["n_clusters"] == 10
+    with open(os.path.join(ROOT, "..", "..", "models", "pretrained", "pendulum-c10",
+                           "manifest.json")) as fh:
+        shipped = json.load(fh)
+    assert f"{shipped['env_steps_total']:,}".replace(",", " ") + " steps" in flat
+    assert not any(r.get("retries") for r in shipped["per_center"])
