@@ -52,6 +52,8 @@ __all__ = ["FailureConfig", "FailureResult", "evaluate_methods", "evaluate_offse
            "TOLERANCES", "HELDOUT_SEED"]
 
 METHODS = ("ferl", "ferl_hull", "nearest", "ferl_switched", "dr", "oracle")
+_ENSEMBLES = {"ferl": "fcm", "ferl_hull": "hull", "nearest": "nearest", "ferl_switched": "fcm"}
+"""The methods that are a FuzzyEnsemble of the bank, with their fusion."""
 TOLERANCES = (0.02, 0.03, 0.05, 0.07, 0.1)
 """Tolerances (rad) of the failure-vs-tolerance curve."""
 HELDOUT_SEED = 20261212
@@ -174,8 +176,7 @@ def _controllers(bank, partition, dr_policy, cfg):
     out = {}
     tol = cfg.agreement_tol
     units = "range" if tol is not None else "action"
-    for method, fusion in (("ferl", "fcm"), ("ferl_hull", "hull"), ("nearest", "nearest"),
-                           ("ferl_switched", "fcm")):
+    for method, fusion in _ENSEMBLES.items():
         if method in cfg.methods and bank is not None:
             region = pendulum.near_upright(cfg.upright_angle) \
                 if method == "ferl_switched" else None
@@ -272,8 +273,7 @@ def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, sin
             ctrls[f"single-{k}"] = lambda x, p, pol=pol: pol(x)
     offsets = {}
     for method, ctrl in ctrls.items():
-        if cfg.estimate == "rls" and method in ("ferl", "ferl_hull", "nearest", "ferl_switched",
-                                                "oracle"):
+        if cfg.estimate == "rls" and (method in _ENSEMBLES or method == "oracle"):
             est = ModelEstimator(pendulum, n_batch=psi.shape[0], params0=cfg.rls_params0,
                                  u_max=cfg.u_max)
             ctrl = EstimatorInTheLoop(ctrl, est, u_max=cfg.u_max)

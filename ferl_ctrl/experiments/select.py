@@ -62,6 +62,9 @@ __all__ = ["SelectConfig", "SELECT_SEED", "selection_plants", "select_bank", "co
            "main"]
 
 SELECT_FORMAT = "ferl-bank-selection/2"
+FUSION_ANGLES = (0.3, 0.6, 1.0)
+"""Half-widths (rad) of the switched rules that
+:func:`ferl_ctrl.experiments.select.compare_fusions` scores by default."""
 SELECT_SEED = (7919, 3)
 """Entropy of the selection plants: ``SeedSequence((7919, 3))``.
 
@@ -228,7 +231,7 @@ def select_bank(candidates, config=None, out=None):
     return result
 
 
-def compare_fusions(bank, partition, config=None, angles=(0.3, 0.6, 1.0), out=None):
+def compare_fusions(bank, partition, config=None, angles=FUSION_ANGLES, out=None):
     """Score one bank's fusion rules on the selection plants (never the test sets).
 
     The rules: ``"ferl"`` (the paper's blend, with the agreement rule),
@@ -358,7 +361,8 @@ def main(argv=None):
                     help="copy the chosen bank into the shipped banks under this name")
     ap.add_argument("--fusions", nargs="*", type=float, default=None, metavar="ANGLE",
                     help="instead of choosing a bank, score one bank's fusion rules: FERL, "
-                         "nearest, and switched at these angles (rad; default 0.3 0.6 1.0)")
+                         "nearest, and switched at these angles (rad; default "
+                         + " ".join(f"{a:g}" for a in FUSION_ANGLES) + ")")
     args = ap.parse_args(argv)
     try:
         folders = _candidate_folders(args.candidates)
@@ -374,7 +378,7 @@ def main(argv=None):
             ap.error(f"{folder} has no fuzzy partition: only ensemble banks have fusions")
         try:
             res = compare_fusions(pre.bank, pre.partition, cfg,
-                                  angles=args.fusions or (0.3, 0.6, 1.0), out=args.out)
+                                  angles=args.fusions or FUSION_ANGLES, out=args.out)
         except (FerlValueError, FerlArgument) as err:
             ap.error(str(err))
         for name in res["ranking"]:
