@@ -7,8 +7,10 @@
 * ``ferl reproduce NAME [--out DIR] [--trials-dir DIR]`` -- regenerate a result of
   the paper: ``failures-c10``, ``failures-c30``, ``trials-c10``, ``trials-c30``
   (training trials, resumable), ``time-varying``, ``slung-load``, ``slung-load-trials``
-  (ten trainings of the slung-load policies, resumable; the failure statistics take further
-  training trials from ``--trials-dir``).
+  (ten trainings of the slung-load policies, resumable), ``costs`` (the training cost of
+  every method beside its failure, collected from the committed results in ``--trials-dir``,
+  ``docs/results`` by default); the failure statistics take further training trials from
+  ``--trials-dir``.
 
 Errors in the input (a typed :class:`ferl_ctrl.FerlError`, or a missing or
 unwritable file given on the command line) are reported on one line,
@@ -27,7 +29,7 @@ from .exceptions import FerlError, FerlValueError
 __all__ = ["main"]
 
 REPRODUCE = ("failures-c10", "failures-c30", "trials-c10", "trials-c30", "time-varying",
-             "slung-load", "slung-load-trials")
+             "slung-load", "slung-load-trials", "costs")
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
@@ -198,6 +200,12 @@ def _reproduce(args):
 
         res = reproduce(out, _load_bank("pendulum-c10"))
         print(json.dumps({"scenario": res["scenario"]["success"]}, indent=2))
+    elif args.name == "costs":
+        from .experiments.costs import main as costs_main
+
+        results = args.trials_dir or os.path.join("docs", "results")
+        _check_in_dir(results, "--trials-dir")
+        return costs_main(["--results", results, "--out", out])
     elif args.name == "slung-load-trials":
         from .experiments.slung_trials import markdown, run_slung_trials
 
@@ -247,7 +255,8 @@ def _parser():
     rep.add_argument("--trials-dir", default=None, metavar="DIR",
                      help="failures-*: also evaluate the banks pendulum-cK-s<seed> (and "
                           "pendulum-dr-s<seed>) found in this folder, made by "
-                          "'ferl train --seed S'")
+                          "'ferl train --seed S'; costs: the results folder to read "
+                          "(default: docs/results)")
     return parser
 
 

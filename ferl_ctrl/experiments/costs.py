@@ -1,0 +1,232 @@
+"""The training cost of every method, side by side, from the committed results.
+
+Each training experiment writes its own cost: the trials runner's
+``summary.json`` (:mod:`ferl_ctrl.experiments.trials`: env steps and wall time
+of every trial) and each trial bank's manifest (``env_steps_total``,
+``wall_time_s``, and for a refined bank ``refine_wall_time_s``, which the
+trial records of the refinement sets do not include).
+:func:`collect_costs` reads them all, per method, beside the failure each method
+reached on the held-out plants and the grid, so that cost and quality are read
+in one table; :func:`markdown` renders it.  Methods whose current form has not
+been trained yet are listed with their budget and no figures, never left out.
+
+Env steps do not depend on the machine.  Wall times do: they are what each run
+took on this 2-core machine, and most runs shared it with other jobs (the
+``machine`` column says which were timed alone).
+
+Command line (reads ``docs/results``, writes ``costs.json`` and ``costs.md``
+there)::
+
+    python -m ferl_ctrl.experiments.costs [--results docs/results] [--out DIR]
+
+Examples
+--------
+>>> import os, tempfile, json
+>>> root = tempfile.mkdtemp()
+>>> os.makedirs(os.path.join(root, "trials-c10-v64"))
+>>> summary = {"n_clusters": 10, "trials": {"ferl": [0, 1]}, "cost": {"ferl": {
+...     "trials": 2, "env_steps": {"values": [400000, 500000]},
+...     "wall_time_s": {"values": [1200.0, 1800.0]}}},
+...     "sets": {"heldout": {"methods": {"ferl": {"median": 0.01, "low": 0.0, "high": 0.02}}}}}
+>>> with open(os.path.join(root, "trials-c10-v64", "summary.json"), "w") as fh:
+...     json.dump(summary, fh)
+>>> rows = collect_costs(root)["rows"]
+>>> [r["key"] for r in rows if r["trials"]]
+['ferl10-v64']
+>>> rows[0]["env_steps"]["median"], rows[0]["wall_time_s"]["median"]
+(450000.0, 1500.0)
+"""
+
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+from ..exceptions import FerlValueError
+
+__all__ = ["COST_SETS", "collect_costs", "markdown", "main"]
+
+COST_SETS = (
+    ("ferl10-v64", "FERL-10 (DDPG), 64 validation plants per cell, one retry round",
+     "trials-c10-v64"),
+    ("ferl10-m1", "FERL-10, as above, validation asks a 1 s head start", "trials-c10-m1"),
+    ("ferl10-v16", "FERL-10, 16 validation plants per cell, one retry round",
+     "trials-c10-retry"),
+    ("refine-v64", "FERL-10 (v64) + refinement to 0.5 % validation failure",
+     "refine-c10-v64"),
+    ("refine-v16", "FERL-10 (v16) + refinement to 0.5 % validation failure", "refine-c10"),
+    ("qlearning10", "FERL-10, tabular Q-learning (10^6 steps per agent)", "trials-c10-q"),
+)
+"""(key, label, folder of ``docs/results``) of every set of training trials costed."""
+
+TIMING = ("ferl-train", "`ferl train --clusters 10 --executor processes` (seed 4)",
+          "train-c10-timing")
+"""The one bank timed alone on the machine (its manifest)."""
+
+NOT_RUN = (
+    ("dr-fair", "DR, fair budget (one policy, 10 x 60 000 steps, 640 validation plants)",
+     10 * 60_000, "not run: ten seeds need about ten ensemble trials of compute"),
+    ("ferl30-v64", "FERL-30 (DDPG), 64 validation plants per cell, one retry round",
+     30 * 60_000, "not run with the current training (budget before retries)"),
+)
+"""Methods of the comparison with no run of their current form: (key, label, budget in env
+steps, why)."""
+
+
+def _stats(values):
+    v = [float(x) for x in values if x is not None]
+    if not v:
+        return None
+    return {"values": v, "median": float(np.median(v)), "min": min(v), "max": max(v)}
+
+
+def _failure(summary, set_name):
+    rec = (summary.get("sets", {}).get(set_name, {}).get("methods", {}).get("ferl"))
+    if not rec or rec.get("median") is None:
+        return None
+    return {k: rec.get(k) for k in ("median", "low", "high")}
+
+
+def _read(path):
+    try:
+        with open(path) as fh:
+            return json.load(fh)
+    except FileNotFoundError:
+        return None
+    except json.JSONDecodeError as exc:
+        raise FerlValueError(f"{path} is not valid JSON ({exc}); rewrite it with the "
+                             f"command that made it") from exc
+
+
+def _bank_costs(results_dir, folder, seeds, summary):
+    """Env steps and wall time of each trial's bank: its manifest (a refined bank's wall
+    time is both stages), else the summary's record."""
+    from .trials import _cost
+
+    K = summary.get("n_clusters", 10)
+    cost = summary.get("cost", {}).get("ferl", {})
+    steps, wall = [], []
+    for i, seed in enumerate(seeds):
+        manifest = _read(os.path.join(results_dir, folder, "manifests",
+                                      f"pendulum-c{K}-s{seed}.json"))
+        if manifest is not None:
+            c = _cost(manifest)
+        else:
+            c = {k: (cost.get(k, {}).get("values") or [None] * len(seeds))[i]
+                 for k in ("env_steps", "wall_time_s")}
+        steps.append(c["env_steps"])
+        wall.append(c["wall_time_s"])
+    return steps, wall
+
+
+def collect_costs(results_dir):
+    """Cost and failure of every method, from the committed result files.
+
+    Parameters
+    ----------
+    results_dir : str
+        The ``docs/results`` folder (sets missing from it are listed with no
+        trials).
+
+    Returns
+    -------
+    dict
+        ``{"format", "rows"}``; each row has ``key``, ``label``, ``source``,
+        ``trials``, ``env_steps`` and ``wall_time_s`` (``values``, ``median``,
+        ``min``, ``max``, or None), ``machine`` (``"shared"`` or ``"alone"``),
+        ``failure`` (``{"heldout", "grid"}``: FERL's median over trials with
+        its 95 % interval, or None) and, for a method not run, ``budget`` and
+        ``note``.
+    """
+    if not os.path.isdir(results_dir):
+        raise FerlValueError(f"results_dir {results_dir!r} is not a folder; give the "
+                             f"docs/results folder")
+    rows = []
+    for key, label, folder in COST_SETS:
+        summary = _read(os.path.join(results_dir, folder, "summary.json")) or {}
+        seeds = summary.get("trials", {}).get("ferl", [])
+        steps, wall = _bank_costs(results_dir, folder, seeds, summary)
+        rows.append({
+            "key": key, "label": label, "source": f"{folder}/manifests",
+            "trials": len(seeds), "env_steps": _stats(steps), "wall_time_s": _stats(wall),
+            "machine": "shared",
+            "failure": {s: _failure(summary, s) for s in ("heldout", "grid")},
+        })
+    key, label, folder = TIMING
+    manifest = _read(os.path.join(results_dir, folder, "manifest.json"))
+    rows.append({
+        "key": key, "label": label, "source": f"{folder}/manifest.json",
+        "trials": 0 if manifest is None else 1,
+        "env_steps": None if manifest is None else _stats([manifest["env_steps_total"]]),
+        "wall_time_s": None if manifest is None else _stats([manifest["wall_time_s"]]),
+        "machine": "alone", "failure": {"heldout": None, "grid": None},
+    })
+    for key, label, budget, note in NOT_RUN:
+        rows.append({"key": key, "label": label, "source": None, "trials": 0,
+                     "env_steps": None, "wall_time_s": None, "machine": None,
+                     "failure": {"heldout": None, "grid": None},
+                     "budget": int(budget), "note": note})
+    return {"format": "ferl-costs/1", "rows": rows}
+
+
+def _range(rec, scale=1.0, fmt="{:.0f}"):
+    if rec is None:
+        return "-"
+    med, lo, hi = (scale * rec[k] for k in ("median", "min", "max"))
+    if lo == hi:
+        return fmt.format(med)
+    return f"{fmt.format(med)} ({fmt.format(lo)}-{fmt.format(hi)})"
+
+
+def _pct(rec):
+    if rec is None:
+        return "-"
+    if rec["low"] == rec["high"] == rec["median"]:
+        return f"{100 * rec['median']:.2f}"
+    return f"{100 * rec['median']:.2f} [{100 * rec['low']:.2f}, {100 * rec['high']:.2f}]"
+
+
+def markdown(costs):
+    """The cost table (medians over trials, range in brackets) as Markdown."""
+    lines = ["| method | trials | env steps per bank | wall time per bank (min) | machine | "
+             "FERL held-out failure (%) | FERL grid failure (%) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in costs["rows"]:
+        if "budget" in r:
+            budget = f"{r['budget']:,}".replace(",", " ")
+            lines.append(f"| {r['label']} | 0 | budget {budget} | - | - | {r['note']} | - |")
+            continue
+        steps = _range(r["env_steps"], fmt="{:,.0f}").replace(",", " ")
+        wall = _range(r["wall_time_s"], scale=1 / 60)
+        lines.append(f"| {r['label']} | {r['trials']} | {steps} | {wall} | "
+                     f"{r['machine'] if r['trials'] else '-'} | {_pct(r['failure']['heldout'])} | "
+                     f"{_pct(r['failure']['grid'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m ferl_ctrl.experiments.costs",
+                                 description="Collect the training cost of every method "
+                                             "from the committed results.")
+    ap.add_argument("--results", default=os.path.join("docs", "results"), metavar="DIR",
+                    help="the committed results folder (default: docs/results)")
+    ap.add_argument("--out", default=None, metavar="DIR",
+                    help="where costs.json and costs.md go (default: --results)")
+    args = ap.parse_args(argv)
+    costs = collect_costs(args.results)
+    out = args.out or args.results
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "costs.json"), "w") as fh:
+        json.dump(costs, fh, indent=1)
+        fh.write("\n")
+    text = markdown(costs)
+    with open(os.path.join(out, "costs.md"), "w") as fh:
+        fh.write(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
