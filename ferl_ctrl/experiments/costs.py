@@ -50,29 +50,29 @@ __all__ = ["COST_SETS", "collect_costs", "markdown", "main"]
 
 COST_SETS = (
     ("ferl10-v64", "FERL-10 (DDPG), 64 validation plants per cell, one retry round",
-     "trials-c10-v64"),
-    ("ferl10-m1", "FERL-10, as above, validation asks a 1 s head start", "trials-c10-m1"),
+     "trials-c10-v64", "ferl", None),
+    ("ferl10-m1", "FERL-10, as above, validation asks a 1 s head start", "trials-c10-m1",
+     "ferl", None),
     ("ferl10-v16", "FERL-10, 16 validation plants per cell, one retry round",
-     "trials-c10-retry"),
+     "trials-c10-retry", "ferl", None),
     ("refine-v64", "FERL-10 (v64) + refinement to 0.5 % validation failure",
-     "refine-c10-v64"),
-    ("refine-v16", "FERL-10 (v16) + refinement to 0.5 % validation failure", "refine-c10"),
-    ("qlearning10", "FERL-10, tabular Q-learning (10^6 steps per agent)", "trials-c10-q"),
+     "refine-c10-v64", "ferl", None),
+    ("refine-v16", "FERL-10 (v16) + refinement to 0.5 % validation failure", "refine-c10",
+     "ferl", None),
+    ("qlearning10", "FERL-10, tabular Q-learning (10^6 steps per agent)", "trials-c10-q",
+     "ferl", None),
+    ("ferl30-v64", "FERL-30 (DDPG), 64 validation plants per cell, one retry round",
+     "trials-c30-v64", "ferl", 30 * 60_000),
+    ("dr-fair", "DR, fair budget (one policy, 10 x 60 000 steps, 640 validation plants)",
+     "trials-c10-v64", "dr", 10 * 60_000),
 )
-"""(key, label, folder of ``docs/results``) of every set of training trials costed."""
+"""(key, label, folder of ``docs/results``, kind of trial, budget) of every method costed.
+A method with a budget and no trial in its folder is listed as not run, with that budget
+(env steps per bank before retries)."""
 
 TIMING = ("ferl-train", "`ferl train --clusters 10 --executor processes` (seed 4)",
           "train-c10-timing")
 """The one bank timed alone on the machine (its manifest)."""
-
-NOT_RUN = (
-    ("dr-fair", "DR, fair budget (one policy, 10 x 60 000 steps, 640 validation plants)",
-     10 * 60_000, "not run: ten seeds need about ten ensemble trials of compute"),
-    ("ferl30-v64", "FERL-30 (DDPG), 64 validation plants per cell, one retry round",
-     30 * 60_000, "not run with the current training (budget before retries)"),
-)
-"""Methods of the comparison with no run of their current form: (key, label, budget in env
-steps, why)."""
 
 
 def _stats(values):
@@ -82,8 +82,8 @@ def _stats(values):
     return {"values": v, "median": float(np.median(v)), "min": min(v), "max": max(v)}
 
 
-def _failure(summary, set_name):
-    rec = (summary.get("sets", {}).get(set_name, {}).get("methods", {}).get("ferl"))
+def _failure(summary, set_name, kind):
+    rec = (summary.get("sets", {}).get(set_name, {}).get("methods", {}).get(kind))
     if not rec or rec.get("median") is None:
         return None
     return {k: rec.get(k) for k in ("median", "low", "high")}
@@ -100,17 +100,17 @@ def _read(path):
                              f"command that made it") from exc
 
 
-def _bank_costs(results_dir, folder, seeds, summary):
+def _bank_costs(results_dir, folder, kind, seeds, summary):
     """Env steps and wall time of each trial's bank: its manifest (a refined bank's wall
     time is both stages), else the summary's record."""
     from .trials import _cost
 
     K = summary.get("n_clusters", 10)
-    cost = summary.get("cost", {}).get("ferl", {})
+    cost = summary.get("cost", {}).get(kind, {})
+    prefix = "pendulum-dr-s" if kind == "dr" else f"pendulum-c{K}-s"
     steps, wall = [], []
     for i, seed in enumerate(seeds):
-        manifest = _read(os.path.join(results_dir, folder, "manifests",
-                                      f"pendulum-c{K}-s{seed}.json"))
+        manifest = _read(os.path.join(results_dir, folder, "manifests", f"{prefix}{seed}.json"))
         if manifest is not None:
             c = _cost(manifest)
         else:
@@ -136,24 +136,30 @@ def collect_costs(results_dir):
         ``{"format", "rows"}``; each row has ``key``, ``label``, ``source``,
         ``trials``, ``env_steps`` and ``wall_time_s`` (``values``, ``median``,
         ``min``, ``max``, or None), ``machine`` (``"shared"`` or ``"alone"``),
-        ``failure`` (``{"heldout", "grid"}``: FERL's median over trials with
-        its 95 % interval, or None) and, for a method not run, ``budget`` and
+        ``failure`` (``{"heldout", "grid"}``: the method's median failure over
+        trials with its 95 % interval -- FERL's for an ensemble, the DR
+        policy's for DR -- or None) and, for a method not run, ``budget`` and
         ``note``.
     """
     if not os.path.isdir(results_dir):
         raise FerlValueError(f"results_dir {results_dir!r} is not a folder; give the "
                              f"docs/results folder")
     rows = []
-    for key, label, folder in COST_SETS:
+    for key, label, folder, kind, budget in COST_SETS:
         summary = _read(os.path.join(results_dir, folder, "summary.json")) or {}
-        seeds = summary.get("trials", {}).get("ferl", [])
-        steps, wall = _bank_costs(results_dir, folder, seeds, summary)
-        rows.append({
-            "key": key, "label": label, "source": f"{folder}/manifests",
-            "trials": len(seeds), "env_steps": _stats(steps), "wall_time_s": _stats(wall),
-            "machine": "shared",
-            "failure": {s: _failure(summary, s) for s in ("heldout", "grid")},
-        })
+        seeds = summary.get("trials", {}).get(kind, [])
+        row = {"key": key, "label": label, "source": f"{folder}/manifests",
+               "trials": len(seeds), "machine": "shared"}
+        if not seeds and budget is not None:
+            row.update(source=None, env_steps=None, wall_time_s=None, machine=None,
+                       failure={"heldout": None, "grid": None}, budget=int(budget),
+                       note="not run")
+            rows.append(row)
+            continue
+        steps, wall = _bank_costs(results_dir, folder, kind, seeds, summary)
+        row.update(env_steps=_stats(steps), wall_time_s=_stats(wall),
+                   failure={s: _failure(summary, s, kind) for s in ("heldout", "grid")})
+        rows.append(row)
     key, label, folder = TIMING
     manifest = _read(os.path.join(results_dir, folder, "manifest.json"))
     rows.append({
@@ -163,11 +169,7 @@ def collect_costs(results_dir):
         "wall_time_s": None if manifest is None else _stats([manifest["wall_time_s"]]),
         "machine": "alone", "failure": {"heldout": None, "grid": None},
     })
-    for key, label, budget, note in NOT_RUN:
-        rows.append({"key": key, "label": label, "source": None, "trials": 0,
-                     "env_steps": None, "wall_time_s": None, "machine": None,
-                     "failure": {"heldout": None, "grid": None},
-                     "budget": int(budget), "note": note})
+    rows.sort(key=lambda r: "budget" in r)             # the methods not run last
     return {"format": "ferl-costs/1", "rows": rows}
 
 
@@ -191,7 +193,7 @@ def _pct(rec):
 def markdown(costs):
     """The cost table (medians over trials, range in brackets) as Markdown."""
     lines = ["| method | trials | env steps per bank | wall time per bank (min) | machine | "
-             "FERL held-out failure (%) | FERL grid failure (%) |",
+             "held-out failure (%) | grid failure (%) |",
              "|---|---|---|---|---|---|---|"]
     for r in costs["rows"]:
         if "budget" in r:
