@@ -37,8 +37,6 @@ def test_save_load_round_trip(tmp_path):
 
 @pytest.mark.parametrize("name, k", [("pendulum-c10", 10), ("pendulum-c30", 30)])
 def test_shipped_pendulum_bank_matches_its_partition(name, k):
-    # pendulum-c30's safetensors header length starts with byte 0x80 (regression: it was
-    # once mistaken for a pickle payload)
     if name not in pretrained.available():
         pytest.skip(f"{name} not shipped")
     pre = pretrained.load(name)
@@ -59,3 +57,33 @@ def test_shipped_pendulum_bank_matches_its_partition(name, k):
     # the bank acts on plant states, batched: (K, N, 1) bounded by the torque limit
     a = pre.bank.act(np.array([[np.pi, 0.0], [0.1, -0.3]]))
     assert a.shape == (k, 2, 1) and np.all(np.abs(a) <= 50.0)
+
+
+def test_weights_whose_header_length_starts_with_byte_0x80_load(tmp_path):
+    """A safetensors header of length 128 + 256 n begins with the byte a pickle begins with
+    (0x80); it must load, not be refused as a pickle (a shipped bank once had one)."""
+    import hashlib
+    import json
+    import os
+
+    bank = fc.PolicyBank([fc.LinearPolicy([[100.0, 50.0]], u_max=50.0),
+                          fc.LinearPolicy([[80.0, 40.0]], u_max=50.0)])
+    bank.save(tmp_path / "b")
+    wpath, jpath = tmp_path / "b" / "weights.safetensors", tmp_path / "b" / "bank.json"
+    data = wpath.read_bytes()
+    n = int.from_bytes(data[:8], "little")
+    pad = (0x80 - n) % 256                         # spaces may pad a safetensors header
+    padded = (n + pad).to_bytes(8, "little") + data[8:8 + n] + b" " * pad + data[8 + n:]
+    assert padded[0] == 0x80
+    wpath.write_bytes(padded)
+    doc = json.loads(jpath.read_text())
+    doc["weights_sha256"] = hashlib.sha256(padded).hexdigest()
+    jpath.write_text(json.dumps(doc))
+    back = fc.PolicyBank.load(os.fspath(tmp_path / "b"))
+    x = np.array([[0.1, -0.2]])
+    assert np.array_equal(back.act(x), bank.act(x))
+    wpath.write_bytes(b"\x80\x04\x95" + b"\x00" * 16)   # a real pickle stays refused
+    doc["weights_sha256"] = hashlib.sha256(wpath.read_bytes()).hexdigest()
+    jpath.write_text(json.dumps(doc))
+    with pytest.raises(fc.FerlValueError, match="pickle"):
+        fc.PolicyBank.load(os.fspath(tmp_path / "b"))
