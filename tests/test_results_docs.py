@@ -213,8 +213,15 @@ def test_fusion_table_and_figures_of_the_experiments_page_are_the_json():
         assert cells[1] == f"{100 * rec['failure_hold_tol']:.2f} %"
         assert cells[2] == ("-" if label == "FERL" else f"{rec['p_vs_ferl']:.3g}")
     flat = " ".join(text.split())
-    for seed in (4, 5, 6):
-        with open(os.path.join(ROOT, "trials-c10-v64", "trials", f"c10-s{seed}.json")) as fh:
+    folder = os.path.join(ROOT, "trials-c10-v64", "trials")
+    switched = []
+    for name in sorted(os.listdir(folder)):
+        with open(os.path.join(folder, name)) as fh:
+            if "ferl_switched" in json.load(fh)["sets"]["grid"]["methods"]:
+                switched.append(int(name[len("c10-s"):-len(".json")]))
+    assert switched[:3] == [4, 5, 6]
+    for seed in switched:
+        with open(os.path.join(folder, f"c10-s{seed}.json")) as fh:
             sets = json.load(fh)["sets"]
         f = {(m, k): f"{100 * sets[k]['methods'][m]['failure']:.2f} %"
              for m in ("ferl", "ferl_switched", "nearest") for k in ("grid", "heldout")}
