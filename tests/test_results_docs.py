@@ -280,11 +280,68 @@ def test_v64_seed_table_and_medians_of_the_experiments_page_are_the_json():
     assert f"(median {int(cost['median']):,})".replace(",", " ") in flat
 
 
-def test_late_candidates_of_the_experiments_page_are_the_selection_json():
-    """Seeds 5 and 6 against the shipped bank; the McNemar bounds hold for every overlap."""
+def _p_range(fa, fb, n=2000):
+    """Smallest and largest exact McNemar p of fa against fb failures of n plants, over every
+    overlap of the two sets of failing plants."""
     import numpy as np
 
     from ferl_ctrl.stats import mcnemar_exact
+
+    ps = []
+    for overlap in range(min(fa, fb) + 1):
+        a, b = np.ones(n, bool), np.ones(n, bool)
+        a[:fa] = False
+        b[fa - overlap:fa - overlap + fb] = False
+        ps.append(mcnemar_exact(a, b)["p"])
+    return min(ps), max(ps)
+
+
+def test_seed_8_is_chosen_over_the_whole_pool_and_shipped():
+    """Seed 8 is tied with the pool's best for every overlap and holds best among the tied;
+    the shipped manifest records that selection."""
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
+    with open(page) as fh:
+        flat = " ".join(fh.read().split("The banks of v64 seeds 8 and 9 were scored")[1]
+                        .split("The trials without retraining")[0].split())
+    with open(os.path.join(ROOT, "select-c10", "selection-v64-s8s9.json")) as fh:
+        new = json.load(fh)
+    pools = [new]
+    for name in ("selection.json", "selection-v64-s5s6.json"):
+        with open(os.path.join(ROOT, "select-c10", name)) as fh:
+            pools.append(json.load(fh))
+    c = new["candidates"]
+    fails = {k: round(v["failure"] * v["n_plants"]) for k, v in c.items()}
+    hold = {k: 100 * v["failure_hold_tol"] for k, v in c.items()}
+    assert (f"seed 8 fails {fails['pendulum-c10-s8']} of the 2000 plants "
+            f"({hold['pendulum-c10-s8']:.2f} % at 0.05 rad, median offset "
+            f"{c['pendulum-c10-s8']['median_offset']:.3f} rad), seed 9 fails "
+            f"{fails['pendulum-c10-s9']} ({hold['pendulum-c10-s9']:.2f} % at 0.05 rad) and "
+            f"seed 4 {fails['pendulum-c10']} ({hold['pendulum-c10']:.2f} %)") in flat
+    every = [v for pool in pools for v in pool["candidates"].values() if v["eligible"]]
+    best = min(round(v["failure"] * v["n_plants"]) for v in every)
+    assert f"seed 2 with {best} failures" in flat
+    lo8, _ = _p_range(best, fails["pendulum-c10-s8"])
+    _, hi9 = _p_range(best, fails["pendulum-c10-s9"])
+    assert lo8 >= 0.05 and f"is at least {lo8:.3g} whatever" in flat
+    assert hi9 < 0.05 and f"p is at most {hi9:.2g}," in flat
+    # seed 8 holds best of every candidate tied with the best (eligible, p >= 0.05 always)
+    tied = [v for v in every
+            if _p_range(best, round(v["failure"] * v["n_plants"]))[0] >= 0.05]
+    assert min(100 * v["failure_hold_tol"] for v in tied) == hold["pendulum-c10-s8"]
+    assert new["chosen"] == "pendulum-c10-s8"
+    with open(os.path.join(ROOT, "..", "..", "models", "pretrained", "pendulum-c10",
+                           "manifest.json")) as fh:
+        shipped = json.load(fh)
+    assert shipped["selection"]["source"] == "pendulum-c10-s8"
+    assert shipped["pretrain"]["seed"] == 8
+    with open(os.path.join(ROOT, "trials-c10-v64", "manifests", "pendulum-c10-s8.json")) as fh:
+        trial = json.load(fh)
+    assert shipped["env_steps_total"] == trial["env_steps_total"]
+
+
+def test_late_candidates_of_the_experiments_page_are_the_selection_json():
+    """Seeds 5 and 6 against the shipped bank; the McNemar bounds hold for every overlap."""
+
 
     page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
     with open(page) as fh:
@@ -307,18 +364,9 @@ def test_late_candidates_of_the_experiments_page_are_the_selection_json():
     assert f"seed 2, failed {n_best}:" in flat
     assert old["candidates"]["trials-c10-v64/banks/pendulum-c10-s2"] is best
 
-    def p_range(fa, fb, n=2000):
-        ps = []
-        for overlap in range(min(fa, fb) + 1):
-            a, b = np.ones(n, bool), np.ones(n, bool)
-            a[:fa] = False
-            b[fa - overlap:fa - overlap + fb] = False
-            ps.append(mcnemar_exact(a, b)["p"])
-        return min(ps), max(ps)
-
-    lo6, hi6 = p_range(n_best, fails["pendulum-c10-s6"])
+    lo6, hi6 = _p_range(n_best, fails["pendulum-c10-s6"])
     assert hi6 < 0.05 and f"is at most {hi6:.2g}," in flat
-    lo5, hi5 = p_range(n_best, fails["pendulum-c10-s5"])
+    lo5, hi5 = _p_range(n_best, fails["pendulum-c10-s5"])
     assert lo5 < 0.05 <= hi5 and f"between {lo5:.2g} and {hi5:.2g}" in flat
     assert c["pendulum-c10-s5"]["failure_hold_tol"] > c["pendulum-c10"]["failure_hold_tol"]
 
@@ -341,8 +389,25 @@ def test_ferl_train_timing_of_the_training_page_is_the_manifest():
                   .split("]")[0])
     assert f"swung up {100 * share:.1f} % of its evaluation plants" in flat
     assert m["pretrain"]["seed"] == 4 and m["pretrain"]["n_clusters"] == 10
+    with open(os.path.join(ROOT, "trials-c10-v64", "manifests", "pendulum-c10-s4.json")) as fh:
+        trial = json.load(fh)
+    assert f"{trial['env_steps_total']:,}".replace(",", " ") + " steps" in flat
+    assert not any(r.get("retries") for r in trial["per_center"])
+
+
+def test_training_page_describes_the_shipped_bank_manifest():
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "training.rst")
+    with open(page) as fh:
+        flat = " ".join(fh.read().split())
     with open(os.path.join(ROOT, "..", "..", "models", "pretrained", "pendulum-c10",
                            "manifest.json")) as fh:
-        shipped = json.load(fh)
-    assert f"{shipped['env_steps_total']:,}".replace(",", " ") + " steps" in flat
-    assert not any(r.get("retries") for r in shipped["per_center"])
+        m = json.load(fh)
+    per = m["per_center"]
+    retried = [str(i) for i, r in enumerate(per) if r.get("retries")]
+    short = [(i, round(64 * r["cell_success"])) for i, r in enumerate(per)
+             if r["cell_success"] < 1]
+    assert all(r["center_success"] for r in per)
+    text = (f"v64 seed {m['pretrain']['seed']}: every centre swung up, centres "
+            f"{' and '.join(retried)} retried, every cell 64/64 but "
+            + ", ".join(f"centre {i}'s {n}/64" for i, n in short) + ")")
+    assert text in flat

@@ -209,6 +209,7 @@ def markdown(costs):
 
 
 def main(argv=None):
+    """Command line of :func:`collect_costs`: write ``costs.json`` and ``costs.md``."""
     ap = argparse.ArgumentParser(prog="python -m ferl_ctrl.experiments.costs",
                                  description="Collect the training cost of every method "
                                              "from the committed results.")
