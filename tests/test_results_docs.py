@@ -280,6 +280,13 @@ def test_v64_seed_table_and_medians_of_the_experiments_page_are_the_json():
     assert f"(median {int(cost['median']):,})".replace(",", " ") in flat
 
 
+def _page_text(page, start, end):
+    """The words of docs/guide/<page> between ``start`` and ``end``, on one line."""
+    path = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", page)
+    with open(path) as fh:
+        return " ".join(fh.read().split(start)[1].split(end)[0].split())
+
+
 def _p_range(fa, fb, n=2000):
     """Smallest and largest exact McNemar p of fa against fb failures of n plants, over every
     overlap of the two sets of failing plants."""
@@ -299,10 +306,8 @@ def _p_range(fa, fb, n=2000):
 def test_seed_8_is_chosen_over_the_whole_pool_and_shipped():
     """Seed 8 is tied with the pool's best for every overlap and holds best among the tied;
     the shipped manifest records that selection."""
-    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
-    with open(page) as fh:
-        flat = " ".join(fh.read().split("The banks of v64 seeds 8 and 9 were scored")[1]
-                        .split("The trials without retraining")[0].split())
+    flat = _page_text("experiments.rst", "The banks of v64 seeds 8 and 9 were scored",
+                      "The trials without retraining")
     with open(os.path.join(ROOT, "select-c10", "selection-v64-s8s9.json")) as fh:
         new = json.load(fh)
     pools = [new]
@@ -341,12 +346,8 @@ def test_seed_8_is_chosen_over_the_whole_pool_and_shipped():
 
 def test_late_candidates_of_the_experiments_page_are_the_selection_json():
     """Seeds 5 and 6 against the shipped bank; the McNemar bounds hold for every overlap."""
-
-
-    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
-    with open(page) as fh:
-        flat = " ".join(fh.read().split("The banks of v64 seeds 5 and 6 came later")[1]
-                        .split("The trials without retraining")[0].split())
+    flat = _page_text("experiments.rst", "The banks of v64 seeds 5 and 6 came later",
+                      "The banks of v64 seeds 8 and 9 were scored")
     with open(os.path.join(ROOT, "select-c10", "selection-v64-s5s6.json")) as fh:
         new = json.load(fh)
     with open(os.path.join(ROOT, "select-c10", "selection.json")) as fh:
