@@ -11,7 +11,7 @@ ROOT = os.path.join(os.path.dirname(__file__), "..", "docs", "results")
 SETS = [d for d in ("trials-c10", "trials-c10-cell", "trials-c10-retry", "refine-c10",
                     "trials-c10-hold", "trials-c10-v64", "trials-c10-phys", "trials-c10-q",
                     "refine-c10-v64", "trials-c10-m1",
-                    "trials-c30")
+                    "trials-c30", "trials-c30-v64")
         if os.path.isfile(os.path.join(ROOT, d, "summary.json"))]
 
 
@@ -412,3 +412,22 @@ def test_training_page_describes_the_shipped_bank_manifest():
             f"{' and '.join(retried)} retried, every cell 64/64 but "
             + ", ".join(f"centre {i}'s {n}/64" for i, n in short) + ")")
     assert text in flat
+
+
+def test_k30_paragraph_of_the_experiments_page_is_the_json():
+    if not os.path.isdir(os.path.join(ROOT, "trials-c30-v64")):
+        pytest.skip("no K = 30 trial committed")
+    flat = _page_text("experiments.rst", "K = 30 with the current training has one trial",
+                      "Before cell validation")
+    with open(os.path.join(ROOT, "trials-c30-v64", "trials", "c30-s0.json")) as fh:
+        t = json.load(fh)
+    with open(os.path.join(ROOT, "trials-c10-v64", "summary.json")) as fh:
+        v = json.load(fh)
+    g, h = (t["sets"][k]["methods"]["ferl"] for k in ("grid", "heldout"))
+    assert (f"FERL-30 fails {100 * g['failure']:.2f} % of the grid and "
+            f"{100 * h['failure']:.2f} % of the held-out plants") in flat
+    steps = f"{t['cost']['env_steps']:,}".replace(",", " ")
+    assert f"after {steps} environment steps" in flat
+    med = v["sets"]["heldout"]["methods"]["ferl"]["median"]
+    assert f"FERL-10's held-out median ({100 * med:.2f} %" in flat
+    assert ("at most" if h["failure"] <= med else "above") + " FERL-10's" in flat
