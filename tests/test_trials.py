@@ -437,11 +437,11 @@ def test_banks_of_another_learner_are_refused(tmp_path):
 
 def test_cost_of_a_refined_bank_counts_both_stages():
     trained = {"env_steps_total": 300, "wall_time_s": 10.0, "pretrain": {"total_steps": 100}}
-    assert trials._cost(trained) == {"env_steps": 300, "wall_time_s": 10.0,
+    assert trials.manifest_cost(trained) == {"env_steps": 300, "wall_time_s": 10.0,
                                      "steps_per_agent": 100}
     refined = dict(trained, env_steps_total=450, refine_wall_time_s=5.5)
-    assert trials._cost(refined)["wall_time_s"] == 15.5
-    assert trials._cost({"env_steps": [[100, 0], [50, 25]]}) == {
+    assert trials.manifest_cost(refined)["wall_time_s"] == 15.5
+    assert trials.manifest_cost({"env_steps": [[100, 0], [50, 25]]}) == {
         "env_steps": 175, "wall_time_s": None, "steps_per_agent": None}
 
 

@@ -90,20 +90,20 @@ def _failure(summary, set_name, kind):
 
 
 def _read(path):
+    """A committed JSON file, or None if it does not exist (typed error if it is not JSON)."""
+    from .._policy_io import parse_json
+
     try:
-        with open(path) as fh:
-            return json.load(fh)
+        with open(path, "rb") as fh:
+            return parse_json(fh.read(), path)
     except FileNotFoundError:
         return None
-    except json.JSONDecodeError as exc:
-        raise FerlValueError(f"{path} is not valid JSON ({exc}); rewrite it with the "
-                             f"command that made it") from exc
 
 
 def _bank_costs(results_dir, folder, kind, seeds, summary):
     """Env steps and wall time of each trial's bank: its manifest (a refined bank's wall
     time is both stages), else the summary's record."""
-    from .trials import _cost
+    from .trials import manifest_cost
 
     K = summary.get("n_clusters", 10)
     cost = summary.get("cost", {}).get(kind, {})
@@ -112,7 +112,7 @@ def _bank_costs(results_dir, folder, kind, seeds, summary):
     for i, seed in enumerate(seeds):
         manifest = _read(os.path.join(results_dir, folder, "manifests", f"{prefix}{seed}.json"))
         if manifest is not None:
-            c = _cost(manifest)
+            c = manifest_cost(manifest)
         else:
             c = {k: (cost.get(k, {}).get("values") or [None] * len(seeds))[i]
                  for k in ("env_steps", "wall_time_s")}

@@ -368,7 +368,9 @@ def _default_load(bank_dir):
 
 # ----------------------------------------------------------------------------- evaluation
 
-def _cost(manifest):
+def manifest_cost(manifest):
+    """Env steps, wall time (both stages of a refined bank) and per-agent budget of a bank's
+    manifest; None where the manifest does not record one."""
     steps = manifest.get("env_steps_total")
     if steps is None and manifest.get("env_steps") is not None:
         steps = int(np.sum(manifest["env_steps"]))
@@ -440,7 +442,7 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
                                       "final_offset": o} for m, o in offsets.items()}}
     record = {"format": TRIAL_FORMAT, "kind": "dr" if bank is None else "ferl",
               "n_clusters": None if bank is None else len(bank),
-              "policies": (manifest or {}).get("algo"), "cost": _cost(manifest or {}),
+              "policies": (manifest or {}).get("algo"), "cost": manifest_cost(manifest or {}),
               "pretrain": (manifest or {}).get("pretrain"),
               "evaluation": cfg.evaluation(), "sets": sets, "best_single": _best_single(sets),
               "eval_wall_time_s": time.perf_counter() - t0}
