@@ -6,9 +6,9 @@ fails, and spends a budget of environment steps where it helps:
 
 1. evaluate the fused controller (``fusion``, default the paper's eq. combo)
    greedily on ``n_validation`` random plants of the space (seeded; never the
-   paper's test grid);
-2. stop when the failure share is ``<= target`` or the budget cannot pay for
-   another round;
+   paper's test grid) and on ``n_check`` further *check* plants;
+2. stop when the failure share on the check plants is ``<= target`` or the
+   budget cannot pay for another round;
 3. take the cell (largest membership) holding most failures and try a move
    there: *focus* (retrain its policy on the failing plants: they join its
    validation plants and a quarter of its training episodes), *retrain* (fresh
@@ -20,7 +20,14 @@ fails, and spends a budget of environment steps where it helps:
    still fuse worse with its neighbours.  A move kept back is not tried again
    for that cell; the other moves, then the next cell by failures, are; repeat.
 
-The history records, per round, K, the validation failure share, the
+The check plants are a second seeded sample that no move trains on or is
+chosen by.  The validation plants cannot tell when to stop: a focus move
+trains on their failures and a move is kept when it fails fewer of them, so
+their failure share falls faster than the ensemble's failure on new plants
+(one refinement reached 0.40 % on them and 0.80 % on held-out plants).
+``n_check=0`` stops on the validation plants, as the refinement did before.
+
+The history records, per round, K, the validation and check failure shares, the
 cumulative environment steps, the move tried, its failure and whether it was kept.
 
 Examples
@@ -106,7 +113,8 @@ def _next_move(task, policies, plants, cells, fail, action, retrain_threshold, t
 
 
 def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validation=1000,
-                    seed=None, config=None, seeds=2, fusion="fcm", agreement_tol=None,
+                    n_check=None, seed=None, config=None, seeds=2, fusion="fcm",
+                    agreement_tol=None,
                     agreement_units="action",
                     action="auto", retrain_threshold=0.05, cell_validation=VALIDATION,
                     max_rounds=20, executor="serial", accept="improve", progress=False,
@@ -122,14 +130,19 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     bank : PolicyBank
         One policy per centre.
     target : float, optional
-        Validation failure share to reach (0.005 = 0.5 %).
+        Failure share on the check plants to reach (0.005 = 0.5 %).
     budget : int, optional
         Environment steps the refinement may spend (default: 2 rounds of
         ``seeds`` agents at ``config.total_steps``); 0 only measures.
     n_validation : int, optional
-        Random validation plants of ``partition.space``.
+        Random validation plants of ``partition.space``: where failures are
+        looked for (a focus move trains on them) and moves are judged.
+    n_check : int, optional
+        Random check plants of ``partition.space``, drawn apart from the
+        validation plants and used only to decide when to stop (default: as
+        many as ``n_validation``; 0: stop on the validation plants).
     seed : int, optional
-        Seed of the validation plants (default 7919); the new agents of round
+        Seed of the validation and check plants (default 7919); the new agents of round
         ``r`` are seeded ``seed + config.seed + 1000 r``.
     config : DDPGConfig, optional
         Configuration of every new agent (its ``seed`` is replaced per round).
@@ -166,12 +179,14 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     bank : PolicyBank
     partition : FuzzyPartition
     history : list of dict
-        Per round: ``round, n_clusters, failure, env_steps, wall_time`` of the
-        ensemble so far, then the move tried, ``action, cell, center``, the
-        fused validation failure with it, ``candidate_failure``, the new
-        agent's ``per_center`` row (as in :meth:`ferl_ctrl.rl.TrainingReport.per_center`)
-        and whether it was ``kept`` (``"new"``) or not (``"old"``); the last
-        row's action says why it stopped.
+        Per round: ``round, n_clusters, failure`` (validation plants),
+        ``check_failure`` (check plants; None when ``n_check=0``),
+        ``env_steps, wall_time`` of the ensemble so far, then the move tried,
+        ``action, cell, center``, the fused validation failure with it,
+        ``candidate_failure``, the new agent's ``per_center`` row (as in
+        :meth:`ferl_ctrl.rl.TrainingReport.per_center`) and whether it was
+        ``kept`` (``"new"``) or not (``"old"``); the last row's action says
+        why it stopped.
     """
     from .ensemble import FuzzyEnsemble
     from .fuzzy import FuzzyPartition
@@ -199,6 +214,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     accept = choice(accept, "accept", ("improve", "always"))
     seeds = positive_int(seeds, "seeds")
     n_validation = positive_int(n_validation, "n_validation")
+    n_check = n_validation if n_check is None else positive_int(n_check, "n_check", minimum=0)
     max_rounds = positive_int(max_rounds, "max_rounds", minimum=0)
     retrain_threshold = positive(retrain_threshold, "retrain_threshold", strict=False)
     config = config if config is not None else DDPGConfig()
@@ -209,26 +225,34 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     seed = 7919 if seed is None else int(seed)
     space = partition.space
     plants = space.sample(n_validation, seed=np.random.default_rng([seed, 1]))
+    checks = space.sample(n_check, seed=np.random.default_rng([seed, 2])) if n_check else None
     t0 = time.perf_counter()
     spent = 0
     history = []
     policies = list(bank)
     tried = {"retrain": set(), "add": set(), "focus": set()}   # kept back: not tried again
 
-    def fused_failures(pols, part):
+    def fused_failures(pols, part, where=plants):
         ens = FuzzyEnsemble(PolicyBank(pols), part, fusion=fusion, agreement_tol=agreement_tol,
                             agreement_units=agreement_units)
-        return validation_failures(task, ens, plants)[0]
+        return validation_failures(task, ens, where)[0]
+
+    def check_failure(pols, part):
+        return None if checks is None else float(fused_failures(pols, part, checks).mean())
 
     fail = fused_failures(policies, partition)
+    check = check_failure(policies, partition)
     for rnd in range(max_rounds + 1):
         row = {"round": rnd, "n_clusters": partition.n_clusters, "failure": float(fail.mean()),
-               "env_steps": int(spent), "wall_time": time.perf_counter() - t0}
+               "check_failure": check, "env_steps": int(spent),
+               "wall_time": time.perf_counter() - t0}
         history.append(row)
+        stop = fail.mean() if check is None else check
         if progress:
-            print(f"refine round {rnd}: K={partition.n_clusters} failure {fail.mean():.2%} "
-                  f"({spent} env steps)")
-        if fail.mean() <= target:
+            print(f"refine round {rnd}: K={partition.n_clusters} failure {fail.mean():.2%}"
+                  + ("" if check is None else f", check {check:.2%}")
+                  + f" ({spent} env steps)")
+        if stop <= target:
             row["action"] = "target reached"
             break
         if spent + per_round > budget:
@@ -286,6 +310,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
         row["candidate_failure"] = float(cand_fail.mean())
         if accept == "always" or cand_fail.mean() < fail.mean():
             partition, policies, fail = cand_part, cand, cand_fail
+            check = check_failure(policies, partition)
             row["kept"] = "new"
         else:
             tried[todo].add(worst)

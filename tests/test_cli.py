@@ -277,14 +277,18 @@ def test_train_from_refines_a_saved_bank_without_training(tmp_path, capsys):
     """``ferl train --from``: budget 0 only measures the shipped bank, and saves it refined-from."""
     out = tmp_path / "refined"
     rc = main(["train", "--from", "pendulum-c10", "--target-failure", "0.1%",
-               "--refine-budget", "0", "--out", str(out)])
+               "--refine-budget", "0", "--refine-validation", "200", "--refine-check", "300",
+               "--out", str(out)])
     assert rc == 0
-    assert "after 0 env steps (budget spent)" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "after 0 env steps (budget spent)" in printed and ", check " in printed
     pre = pretrained.load("pendulum-c10", path=out)
     ship = pretrained.load("pendulum-c10")
     assert pre.manifest["refined_from"] == "pendulum-c10" and len(pre.bank) == 10
     (row,) = pre.manifest["refinement"]
-    assert row["env_steps"] == 0 and 0 <= row["failure"] <= 1
+    assert row["env_steps"] == 0 and 0 <= row["failure"] <= 1 and 0 <= row["check_failure"] <= 1
+    assert (pre.manifest["refine_config"]["n_validation"],
+            pre.manifest["refine_config"]["n_check"]) == (200, 300)
     assert pre.manifest["env_steps_total"] == ship.manifest["env_steps_total"]
 
 

@@ -199,3 +199,52 @@ def test_the_refined_per_centre_table_follows_the_kept_moves(task, part, monkeyp
     assert refined_per_center(None, hist) == [{"cell_success": 0.5, "stage": "refine round 0"},
                                               None]
     assert refined_per_center(None, hist[1:]) is None
+
+
+def test_the_check_plants_decide_when_to_stop(task, part, monkeypatch):
+    """Stopping is read on the check plants, a second sample no move trains on.
+
+    A stand-in test fails every check plant and no validation plant: the
+    validation plants alone would call the target reached; the check plants
+    do not, and with no failure to work on the refinement has nothing to try.
+    """
+    from ferl_ctrl import refine as refine_mod
+
+    seed, n = 11, 30
+    checks = SPACE.sample(n, seed=np.random.default_rng([seed, 2]))
+    valids = SPACE.sample(n, seed=np.random.default_rng([seed, 1]))
+    assert not np.any(np.all(np.isclose(checks[:, None], valids[None]), axis=-1))
+
+    def stand_in(task, controller, plants):
+        bad = np.array([np.all(np.isclose(checks, p), axis=1).any() for p in plants])
+        return bad, np.where(bad, 1.0, 0.0)
+
+    monkeypatch.setattr(refine_mod, "validation_failures", stand_in)
+    bank = fc.PolicyBank([GOOD, GOOD])
+    _, _, hist = fc.refine_ensemble(task, part, bank, target=0.0, n_validation=n, seed=seed,
+                                    config=TINY, seeds=1)
+    assert (hist[0]["failure"], hist[0]["check_failure"]) == (0.0, 1.0)
+    assert hist[-1]["action"] == "nothing left to try"
+    _, _, hist = fc.refine_ensemble(task, part, bank, target=0.0, n_validation=n, seed=seed,
+                                    n_check=0, config=TINY, seeds=1)
+    assert hist[0]["check_failure"] is None and hist[0]["action"] == "target reached"
+
+
+def test_the_check_failure_is_measured_again_after_a_kept_move(task, part, monkeypatch):
+    from ferl_ctrl.rl import train as train_mod
+
+    monkeypatch.setattr(train_mod, "train_policies", _StandInTrainer(GOOD))
+    _, _, hist = fc.refine_ensemble(
+        task, part, fc.PolicyBank([GOOD, ZERO]), target=0.0, budget=TINY.total_steps,
+        n_validation=100, n_check=150, config=TINY, seeds=1, action="retrain")
+    checks = SPACE.sample(150, seed=np.random.default_rng([7919, 2]))
+    fail, _ = validation_failures(task, fc.FuzzyEnsemble(fc.PolicyBank([GOOD, ZERO]), part),
+                                  checks)
+    assert hist[0]["check_failure"] == fail.mean() > 0
+    assert hist[0]["kept"] == "new" and hist[1]["check_failure"] == 0.0
+    assert hist[1]["action"] == "target reached"
+
+
+def test_n_check_must_be_a_count(task, part):
+    with pytest.raises(fc.FerlValueError, match="n_check.*-1"):
+        fc.refine_ensemble(task, part, fc.PolicyBank([GOOD, ZERO]), n_check=-1)

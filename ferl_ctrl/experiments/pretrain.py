@@ -85,6 +85,9 @@ class PretrainConfig:
     off); the trials evaluate with 0.5."""
     refine_validation: int = 1000
     """Random validation plants of the refinement (never the test grid)."""
+    refine_check: int = None
+    """Random check plants on which the refinement decides to stop (None: as many as
+    refine_validation; 0: stop on the validation plants)."""
     features: str = None
     """Clustering coordinates: None (normalised l, m; the paper) or "pendulum_dimensionless"."""
 
@@ -110,6 +113,8 @@ class PretrainConfig:
         self.u_max = positive(self.u_max, "u_max")
         self.updates_per_step = positive_int(self.updates_per_step, "updates_per_step")
         self.refine_validation = positive_int(self.refine_validation, "refine_validation")
+        if self.refine_check is not None:
+            self.refine_check = positive_int(self.refine_check, "refine_check", minimum=0)
         from ..features import check_features
 
         self.features = check_features(self.features)
@@ -263,7 +268,8 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
         budget = cfg.refine_budget if cfg.refine_budget is not None else 4 * cfg.total_steps
         bank, part, history = refine_ensemble(
             task, part, bank, target=cfg.target_failure, budget=budget,
-            n_validation=cfg.refine_validation, config=_ddpg_config(cfg),
+            n_validation=cfg.refine_validation, n_check=cfg.refine_check,
+            config=_ddpg_config(cfg),
             cell_validation=cfg.validation, action=cfg.refine_action, executor=executor,
             progress=progress, **_agreement(cfg))
         extra = {"refinement": history,
@@ -364,7 +370,8 @@ def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progre
     t0 = time.perf_counter()
     bank, part, history = refine_ensemble(
         task, pre.partition, pre.bank, target=target, budget=budget,
-        n_validation=cfg.refine_validation, config=_ddpg_config(cfg),
+        n_validation=cfg.refine_validation, n_check=cfg.refine_check,
+        config=_ddpg_config(cfg),
         cell_validation=cfg.validation, action=cfg.refine_action, executor=executor,
         progress=progress, **_agreement(cfg))
     manifest = dict(pre.manifest)
@@ -373,7 +380,10 @@ def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progre
         per_center=refined_per_center(pre.manifest.get("per_center"), history),
         centers=np.asarray(part.centers).tolist(), refinement=history,
         refine_config={"target_failure": target, "budget": budget,
-                       "n_validation": cfg.refine_validation, "validation": cfg.validation,
+                       "n_validation": cfg.refine_validation,
+                       "n_check": (cfg.refine_validation if cfg.refine_check is None
+                                   else cfg.refine_check),
+                       "validation": cfg.validation,
                        "action": cfg.refine_action, "agreement": cfg.refine_agreement,
                        "seed": cfg.seed, "total_steps": cfg.total_steps},
         refine_wall_time_s=time.perf_counter() - t0,
@@ -511,6 +521,12 @@ def add_refine_arguments(ap, default_action):
     ap.add_argument("--refine-action", default=default_action, choices=list(ACTIONS),
                     help="moves of the refinement: focus on the failing plants, retrain "
                          "cells, add centres, or auto (default %(default)s)")
+    ap.add_argument("--refine-validation", type=int, default=1000,
+                    help="random plants where the refinement looks for failures and judges "
+                         "its moves (default %(default)s)")
+    ap.add_argument("--refine-check", type=int, default=None,
+                    help="further random plants on which it decides to stop (default: as many "
+                         "as --refine-validation; 0: stop on the validation plants)")
 
 
 def _train_on(text):
@@ -635,6 +651,8 @@ def main(argv=None):
                          success_margin=args.success_margin,
                          target_failure=args.target_failure,
                          refine_budget=args.refine_budget, refine_action=args.refine_action,
+                         refine_validation=args.refine_validation,
+                         refine_check=args.refine_check,
                          features=args.features, algo=args.algo,
                          qlearning=args.q_option or None)
     if args.source is not None:
@@ -642,8 +660,10 @@ def main(argv=None):
             ap.error("--from refines a bank: give --target-failure, and not --dr")
         pre = refine_pendulum_bank(args.source, args.out, cfg, executor=args.executor)
         last = pre.manifest["refinement"][-1]
-        print(f"{pre.manifest['name']}: validation failure {last['failure']:.2%} after "
-              f"{last['env_steps']} env steps ({last['action']}) -> {args.out}")
+        check = last.get("check_failure")
+        print(f"{pre.manifest['name']}: validation failure {last['failure']:.2%}"
+              + ("" if check is None else f", check {check:.2%}")
+              + f" after {last['env_steps']} env steps ({last['action']}) -> {args.out}")
         return 0
     if args.dr:
         pre = train_pendulum_dr(args.out, cfg, checkpoint_dir=args.checkpoint_dir)

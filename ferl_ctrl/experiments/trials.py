@@ -111,6 +111,11 @@ class TrialsConfig:
     refine_action: str = "auto"
     """Moves of each refinement: "auto", "focus", "add" or "retrain"
     (:func:`ferl_ctrl.refine_ensemble`)."""
+    refine_validation: int = 1000
+    """Random plants where each refinement looks for failures and judges its moves."""
+    refine_check: int = None
+    """Further random plants on which each refinement decides to stop (None: as many as
+    refine_validation; 0: stop on the validation plants)."""
     refine_from: str = None
     """Folder of trained banks ``pendulum-c{K}-s{seed}``: refine them (to target_failure,
     default 0.5 %) instead of training new ones; the trial banks may then hold more than K."""
@@ -179,6 +184,9 @@ class TrialsConfig:
                                  f"algo={self.algo!r} give neither dr_seeds nor "
                                  f"target_failure nor refine_from")
         self.validation = positive_int(self.validation, "validation", minimum=0)
+        self.refine_validation = positive_int(self.refine_validation, "refine_validation")
+        if self.refine_check is not None:
+            self.refine_check = positive_int(self.refine_check, "refine_check", minimum=0)
         self.retries = positive_int(self.retries, "retries", minimum=0)
         self.success_margin = positive(self.success_margin, "success_margin", strict=False)
         self.upright_angle = positive(self.upright_angle, "upright_angle")
@@ -333,7 +341,9 @@ def _pretrain_config(cfg, kind, seed):
                           algo=cfg.algo, qlearning=cfg.qlearning,
                           validation=cfg.validation, train_on=cfg.train_on,
                           target_failure=cfg.target_failure, refine_budget=cfg.refine_budget,
-                          refine_action=cfg.refine_action, features=cfg.features,
+                          refine_action=cfg.refine_action,
+                          refine_validation=cfg.refine_validation,
+                          refine_check=cfg.refine_check, features=cfg.features,
                           retries=cfg.retries, **common)
 
 
@@ -905,6 +915,8 @@ def main(argv=None):
                            target_failure=args.target_failure,
                            refine_from=args.refine_from, refine_budget=args.refine_budget,
                            refine_action=args.refine_action,
+                           refine_validation=args.refine_validation,
+                           refine_check=args.refine_check,
                            retries=args.retries, success_margin=args.success_margin,
                            executor=args.executor, grid=args.grid,
                            heldout=args.heldout,
