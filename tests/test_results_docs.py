@@ -10,7 +10,7 @@ from ferl_ctrl.experiments.trials import markdown
 ROOT = os.path.join(os.path.dirname(__file__), "..", "docs", "results")
 SETS = [d for d in ("trials-c10", "trials-c10-cell", "trials-c10-retry", "refine-c10",
                     "trials-c10-hold", "trials-c10-v64", "trials-c10-phys", "trials-c10-q",
-                    "refine-c10-v64", "trials-c10-m1",
+                    "refine-c10-v64", "refine-c10-check", "trials-c10-m1",
                     "trials-c30", "trials-c30-v64")
         if os.path.isfile(os.path.join(ROOT, d, "summary.json"))]
 
@@ -237,6 +237,16 @@ def test_fusion_table_and_figures_of_the_experiments_page_are_the_json():
             f"selection plants, FERL {100 * c30['ferl']['failure']:.2f} % and the switched "
             f"rule {100 * c30['ferl_switched-0.6']['failure']:.2f} %") in flat
     assert f"McNemar p = {c30['ferl_switched-0.6']['p_vs_ferl']:.2g};" in flat
+    with open(os.path.join(ROOT, "select-c10", "fusions-c30-v64.json")) as fh:
+        new = json.load(fh)["rules"]
+    sw, near, ferl = new["ferl_switched-0.6"], new["nearest"], new["ferl"]
+    assert (f"FERL fails {100 * ferl['failure']:.2f} %, the switched rule "
+            f"{100 * sw['failure']:.2f} % and the nearest policy {100 * near['failure']:.2f} % "
+            f"(exact McNemar p = {sw['p_vs_ferl']:.2g} for both") in flat
+    assert sw["p_vs_ferl"] == near["p_vs_ferl"] < 0.05
+    assert (f"({100 * sw['failure_hold_tol']:.2f} % at 0.05 rad, against "
+            f"{100 * ferl['failure_hold_tol']:.2f} %; the nearest policy "
+            f"{100 * near['failure_hold_tol']:.2f} %)") in flat
 
 
 def test_v64_seed_table_and_medians_of_the_experiments_page_are_the_json():
@@ -414,20 +424,125 @@ def test_training_page_describes_the_shipped_bank_manifest():
     assert text in flat
 
 
+def test_c30_selection_paragraph_is_the_selection_json():
+    flat = _page_text("experiments.rst", "For K = 30 the same rule chose",
+                      "were regenerated with it.")
+    with open(os.path.join(ROOT, "select-c10", "selection-c30.json")) as fh:
+        sel = json.load(fh)
+    c = sel["candidates"]
+    old, s0, s1 = c["pendulum-c30"], c["pendulum-c30-s0"], c["pendulum-c30-s1"]
+    assert sel["chosen"] == "pendulum-c30-s1" and sel["ranking"][0] == "pendulum-c30-s1"
+    assert (f"The old bank fails {100 * old['failure']:.2f} % of the selection plants "
+            f"({100 * old['failure_hold_tol']:.2f} % at 0.05 rad)") in flat
+    assert not old["tied_with_best"] and old["p_vs_best"] < 1e-16
+    assert (f"Seed 0 fails {100 * s0['failure']:.2f} % ({100 * s0['failure_hold_tol']:.2f} % "
+            f"at 0.05 rad) but is not eligible") in flat
+    assert s0["centers_failed"] == [14] and not s0["eligible"] and "centre 14" in flat
+    assert (f"Seed 1 fails {100 * s1['failure']:.2f} % ({100 * s1['failure_hold_tol']:.2f} % "
+            f"at 0.05 rad, median offset {s1['median_offset']:.3f} rad)") in flat
+    with open(os.path.join(ROOT, "..", "..", "models", "pretrained", "pendulum-c30",
+                           "manifest.json")) as fh:
+        assert json.load(fh)["selection"]["score"] == s1
+
+
+def test_shipped_c30_row_of_the_experiments_page_is_its_manifest():
+    flat = _page_text("experiments.rst", "   * - ``pendulum-c30``", "   * - ``pendulum-dr``")
+    with open(os.path.join(ROOT, "..", "..", "models", "pretrained", "pendulum-c30",
+                           "manifest.json")) as fh:
+        m = json.load(fh)
+    per = m["per_center"]
+    assert m["selection"]["source"] == f"pendulum-c30-s{m['pretrain']['seed']}"
+    assert f"trial seed {m['pretrain']['seed']} of the K = 30 trials" in flat
+    retried = [str(i) for i, r in enumerate(per) if r.get("retries")]
+    assert f"centres {', '.join(retried[:-1])} and {retried[-1]} were retried" in flat
+    full = sum(r["cell_success"] == 1 for r in per)
+    short = {round(64 * r["cell_success"]) for r in per if r["cell_success"] < 1}
+    assert f"{full} policies swing up all 64" in flat and short == {63}
+    assert all(r["center_success"] for r in per)
+    steps = [r["env_steps"] for r in per]
+    fmt = lambda n: f"{n:,}".replace(",", " ")                        # noqa: E731
+    assert f"{fmt(m['env_steps_total'])} environment steps in all ({fmt(min(steps))} - " \
+        f"{fmt(max(steps))} per agent), {fmt(round(m['wall_time_s']))} s" in flat
+
+
 def test_k30_paragraph_of_the_experiments_page_is_the_json():
     if not os.path.isdir(os.path.join(ROOT, "trials-c30-v64")):
         pytest.skip("no K = 30 trial committed")
-    flat = _page_text("experiments.rst", "K = 30 with the current training has one trial",
-                      "Before cell validation")
-    with open(os.path.join(ROOT, "trials-c30-v64", "trials", "c30-s0.json")) as fh:
-        t = json.load(fh)
+    flat = _page_text("experiments.rst", "K = 30 with the current training has two trials",
+                      "The fair DR has")
+    with open(os.path.join(ROOT, "trials-c30-v64", "summary.json")) as fh:
+        s30 = json.load(fh)
     with open(os.path.join(ROOT, "trials-c10-v64", "summary.json")) as fh:
         v = json.load(fh)
-    g, h = (t["sets"][k]["methods"]["ferl"] for k in ("grid", "heldout"))
-    assert (f"FERL-30 fails {100 * g['failure']:.2f} % of the grid and "
-            f"{100 * h['failure']:.2f} % of the held-out plants") in flat
-    steps = f"{t['cost']['env_steps']:,}".replace(",", " ")
-    assert f"after {steps} environment steps" in flat
+    for seed in (0, 1):
+        with open(os.path.join(ROOT, "trials-c30-v64", "trials", f"c30-s{seed}.json")) as fh:
+            t = json.load(fh)
+        g, h = (t["sets"][k]["methods"] for k in ("grid", "heldout"))
+        part = flat.split(f"Seed {seed}: ")[1]
+        assert part.startswith(f"FERL-30 fails {100 * g['ferl']['failure']:.2f} % of the grid "
+                               f"and {100 * h['ferl']['failure']:.2f} % of the held-out")
+        for name in ("nearest", "ferl_switched"):
+            assert (f"{100 * g[name]['failure']:.2f} % and {100 * h[name]['failure']:.2f} %"
+                    in part.split("environment steps")[0])
+        steps = f"{t['cost']['env_steps']:,}".replace(",", " ")
+        assert f"after {steps} environment steps" in part
+        with open(os.path.join(ROOT, "trials-c30-v64", "manifests",
+                               f"pendulum-c30-s{seed}.json")) as fh:
+            retried = [k for k, r in enumerate(json.load(fh)["per_center"]) if r["retries"]]
+        assert f"(retried centres: {', '.join(map(str, retried))})" in part
+    med30 = s30["sets"]["heldout"]["methods"]["ferl"]["median"]
     med = v["sets"]["heldout"]["methods"]["ferl"]["median"]
-    assert f"FERL-10's held-out median ({100 * med:.2f} %" in flat
-    assert ("at most" if h["failure"] <= med else "above") + " FERL-10's" in flat
+    assert f"FERL-30's held-out median, {100 * med30:.2f} %, is above FERL-10's" in flat
+    assert med30 > med and f"FERL-10's ({100 * med:.2f} %" in flat
+    diffs = []
+    for seed in (0, 1):
+        with open(os.path.join(ROOT, "trials-c30-v64", "trials", f"c30-s{seed}.json")) as fh:
+            t = json.load(fh)
+        for which in ("grid", "heldout"):
+            m = t["sets"][which]["methods"]
+            diffs += [100 * (m["ferl"]["failure"] - m[n]["failure"])
+                      for n in ("nearest", "ferl_switched")]
+    assert f"by {min(diffs):.2f}-{max(diffs):.2f} points" in flat
+    for name in ("nearest", "ferl_switched"):
+        for which in ("grid", "heldout"):
+            c = s30["sets"][which]["comparisons"][name]
+            assert c["median_difference"] > 0 and c["pvalue"] == 0.5
+    assert "Wilcoxon p = 0.5" in flat
+
+
+def test_check_plant_refinement_paragraph_is_the_json():
+    """The seed-9 refinement paragraph quotes its manifest's history and both trials' JSON."""
+    if not os.path.isdir(os.path.join(ROOT, "refine-c10-check")):
+        pytest.skip("no check-plant refinement committed")
+    flat = _page_text("experiments.rst", "It now stops on *check* plants",
+                      "refine-c10-check/summary.md")
+    with open(os.path.join(ROOT, "refine-c10-check", "manifests",
+                           "pendulum-c10-s9.json")) as fh:
+        man = json.load(fh)
+    hist = man["refinement"]
+    first = hist[0]
+    assert (first["action"], first["cell"], first["kept"]) == ("focus", 7, "new")
+    assert (f"from {100 * first['failure']:.2f} % to {100 * hist[1]['failure']:.2f} %"
+            in flat)
+    assert (f"check plants from {100 * first['check_failure']:.2f} % to "
+            f"{100 * hist[1]['check_failure']:.2f} %") in flat
+    kept_back = [(h["action"], h["candidate_failure"]) for h in hist[1:-1]]
+    assert [a for a, _ in kept_back] == ["focus", "retrain", "add"]
+    assert all(h["kept"] == "old" for h in hist[1:-1])
+    for _, cand in kept_back:
+        assert f"{100 * cand:.2f} %" in flat
+    assert hist[-1]["action"] == "budget spent"
+    assert f"at {100 * hist[-1]['check_failure']:.2f} % on the check plants" in flat
+
+    def steps(n):
+        return f"{n:,}".replace(",", " ")
+
+    assert f"after {steps(hist[-1]['env_steps'])} more" in flat
+    assert f"({steps(man['env_steps_total'])} in all" in flat
+    assert f"{round(man['refine_wall_time_s'] / 60)} min of refinement" in flat
+    for which, label in (("grid", "of the grid"), ("heldout", "held-out")):
+        before, after = (
+            json.load(open(os.path.join(ROOT, folder, "trials", "c10-s9.json")))
+            ["sets"][which]["methods"]["ferl"]["failure"]
+            for folder in ("trials-c10-v64", "refine-c10-check"))
+        assert f"from {100 * before:.2f} % to {100 * after:.2f} % {label}" in flat

@@ -59,6 +59,8 @@ COST_SETS = (
      "refine-c10-v64", "ferl", None),
     ("refine-v16", "FERL-10 (v16) + refinement to 0.5 % validation failure", "refine-c10",
      "ferl", None),
+    ("refine-check", "FERL-10 (v64) + refinement to 0.5 % on 2000 check plants (budget 480 000)",
+     "refine-c10-check", "ferl", None),
     ("qlearning10", "FERL-10, tabular Q-learning (10^6 steps per agent)", "trials-c10-q",
      "ferl", None),
     ("ferl30-v64", "FERL-30 (DDPG), 64 validation plants per cell, one retry round",
