@@ -297,6 +297,11 @@ def _page_text(page, start, end):
         return " ".join(fh.read().split(start)[1].split(end)[0].split())
 
 
+def _thousands(n):
+    """1291200 -> '1 291 200', as the pages write counts."""
+    return f"{n:,}".replace(",", " ")
+
+
 def _p_range(fa, fb, n=2000):
     """Smallest and largest exact McNemar p of fa against fb failures of n plants, over every
     overlap of the two sets of failing plants."""
@@ -460,9 +465,9 @@ def test_shipped_c30_row_of_the_experiments_page_is_its_manifest():
     assert f"{full} policies swing up all 64" in flat and short == {63}
     assert all(r["center_success"] for r in per)
     steps = [r["env_steps"] for r in per]
-    fmt = lambda n: f"{n:,}".replace(",", " ")                        # noqa: E731
-    assert f"{fmt(m['env_steps_total'])} environment steps in all ({fmt(min(steps))} - " \
-        f"{fmt(max(steps))} per agent), {fmt(round(m['wall_time_s']))} s" in flat
+    assert f"{_thousands(m['env_steps_total'])} environment steps in all " \
+        f"({_thousands(min(steps))} - {_thousands(max(steps))} per agent), " \
+        f"{_thousands(round(m['wall_time_s']))} s" in flat
 
 
 def test_k30_paragraph_of_the_experiments_page_is_the_json():
@@ -474,18 +479,20 @@ def test_k30_paragraph_of_the_experiments_page_is_the_json():
         s30 = json.load(fh)
     with open(os.path.join(ROOT, "trials-c10-v64", "summary.json")) as fh:
         v = json.load(fh)
+    diffs = []                             # FERL minus nearest / switched, both sets
     for seed in (0, 1):
         with open(os.path.join(ROOT, "trials-c30-v64", "trials", f"c30-s{seed}.json")) as fh:
             t = json.load(fh)
         g, h = (t["sets"][k]["methods"] for k in ("grid", "heldout"))
+        diffs += [100 * (m["ferl"]["failure"] - m[n]["failure"])
+                  for m in (g, h) for n in ("nearest", "ferl_switched")]
         part = flat.split(f"Seed {seed}: ")[1]
         assert part.startswith(f"FERL-30 fails {100 * g['ferl']['failure']:.2f} % of the grid "
                                f"and {100 * h['ferl']['failure']:.2f} % of the held-out")
         for name in ("nearest", "ferl_switched"):
             assert (f"{100 * g[name]['failure']:.2f} % and {100 * h[name]['failure']:.2f} %"
                     in part.split("environment steps")[0])
-        steps = f"{t['cost']['env_steps']:,}".replace(",", " ")
-        assert f"after {steps} environment steps" in part
+        assert f"after {_thousands(t['cost']['env_steps'])} environment steps" in part
         with open(os.path.join(ROOT, "trials-c30-v64", "manifests",
                                f"pendulum-c30-s{seed}.json")) as fh:
             retried = [k for k, r in enumerate(json.load(fh)["per_center"]) if r["retries"]]
@@ -494,14 +501,6 @@ def test_k30_paragraph_of_the_experiments_page_is_the_json():
     med = v["sets"]["heldout"]["methods"]["ferl"]["median"]
     assert f"FERL-30's held-out median, {100 * med30:.2f} %, is above FERL-10's" in flat
     assert med30 > med and f"FERL-10's ({100 * med:.2f} %" in flat
-    diffs = []
-    for seed in (0, 1):
-        with open(os.path.join(ROOT, "trials-c30-v64", "trials", f"c30-s{seed}.json")) as fh:
-            t = json.load(fh)
-        for which in ("grid", "heldout"):
-            m = t["sets"][which]["methods"]
-            diffs += [100 * (m["ferl"]["failure"] - m[n]["failure"])
-                      for n in ("nearest", "ferl_switched")]
     assert f"by {min(diffs):.2f}-{max(diffs):.2f} points" in flat
     for name in ("nearest", "ferl_switched"):
         for which in ("grid", "heldout"):
@@ -533,12 +532,8 @@ def test_check_plant_refinement_paragraph_is_the_json():
         assert f"{100 * cand:.2f} %" in flat
     assert hist[-1]["action"] == "budget spent"
     assert f"at {100 * hist[-1]['check_failure']:.2f} % on the check plants" in flat
-
-    def steps(n):
-        return f"{n:,}".replace(",", " ")
-
-    assert f"after {steps(hist[-1]['env_steps'])} more" in flat
-    assert f"({steps(man['env_steps_total'])} in all" in flat
+    assert f"after {_thousands(hist[-1]['env_steps'])} more" in flat
+    assert f"({_thousands(man['env_steps_total'])} in all" in flat
     assert f"{round(man['refine_wall_time_s'] / 60)} min of refinement" in flat
     for which, label in (("grid", "of the grid"), ("heldout", "held-out")):
         before, after = (
