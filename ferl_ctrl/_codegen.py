@@ -66,6 +66,16 @@ _UNARY = {
 }
 
 
+def _constant(value):
+    """Source text of a float constant (``nan`` and ``inf`` spelt through ``np``)."""
+    value = float(value)
+    if np.isnan(value):
+        return "np.nan"
+    if np.isinf(value):
+        return "np.inf" if value > 0 else "(-np.inf)"
+    return repr(value)
+
+
 def numpy_source(fun, name="f"):
     """Python source of a NumPy function equivalent to the SX function ``fun``.
 
@@ -92,7 +102,7 @@ def numpy_source(fun, name="f"):
         elif op == ca.OP_OUTPUT:
             lines.append(f"    out{o[0]}[{o[1]}] = w{i[0]}")
         elif op == ca.OP_CONST:
-            lines.append(f"    w{o[0]} = {float(fun.instruction_constant(k))!r}")
+            lines.append(f"    w{o[0]} = {_constant(fun.instruction_constant(k))}")
         elif op == ca.OP_ASSIGN:
             lines.append(f"    w{o[0]} = w{i[0]}")
         elif op in _UNARY:

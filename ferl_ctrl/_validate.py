@@ -12,8 +12,13 @@ from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 
 def _show(value, limit=60):
-    text = np.array2string(np.asarray(value), threshold=6) if not isinstance(value, str) \
-        else repr(value)
+    if isinstance(value, str):
+        text = repr(value)
+    else:
+        try:
+            text = np.array2string(np.asarray(value), threshold=6)
+        except (TypeError, ValueError):       # ragged or unconvertible: show it as Python does
+            text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
@@ -148,6 +153,22 @@ def choice(value, name, accepted):
     """Check that ``value`` is one of ``accepted``."""
     if value not in accepted:
         raise FerlValueError(f"{name} must be one of {sorted(accepted, key=str)!r}, got {value!r}")
+    return value
+
+
+def signal_list(value, what):
+    """A list of signal names from a name or an iterable of names (else :class:`FerlArgument`)."""
+    if isinstance(value, str):
+        return [value]
+    if not hasattr(value, "__iter__"):
+        raise FerlArgument(f"{what} must be a signal name or a list of them, got {value!r}")
+    return list(value)
+
+
+def system_name(value):
+    """``value`` if it is None or a str, else :class:`FerlArgument`."""
+    if value is not None and not isinstance(value, str):
+        raise FerlArgument(f"name must be a str or None, got {value!r}")
     return value
 
 

@@ -39,7 +39,7 @@ import numbers
 import control as ct
 import numpy as np
 
-from ._validate import _show, choice, no_extra_kwargs
+from ._validate import _show, choice, no_extra_kwargs, signal_list, system_name
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["ControllerIOSystem", "create_controller_iosystem", "is_stateful",
@@ -303,6 +303,7 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
     True
     """
     no_extra_kwargs(kwargs, "create_controller_iosystem")
+    system_name(name)
     scheduling = choice(scheduling, "scheduling", SCHEDULING)
     if not (callable(ctrl) or is_stateful(ctrl)):
         raise FerlArgument(
@@ -340,6 +341,10 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
     dt = _block_dt(dt)
     defaults = {**sig["defaults"], **dict(params or {})}
     if scheduling == "fixed":
+        unknown = sorted(set(params or {}) - set(pnames))
+        if unknown:
+            raise FerlValueError(f"params {unknown} are not scheduling parameters of the "
+                                 f"controller; accepted: {pnames}")
         missing = [p for p in pnames if p not in defaults]
         if missing:
             raise FerlValueError(f"scheduling='fixed' needs default values of {missing} in "
@@ -368,7 +373,15 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
         if scheduling == "input":
             return u[:n_m], u[n_m:]
         if scheduling == "fixed":
-            return u[:n_m], np.array([float(prm.get(p, sys_params[p])) for p in pnames])
+            try:
+                pv = np.array([float(prm.get(p, sys_params[p])) for p in pnames])
+            except (TypeError, ValueError) as err:
+                raise FerlArgument(f"{label} block: params {pnames} must be real numbers, got "
+                                   f"{ {p: prm[p] for p in pnames if p in prm} }") from err
+            if not np.all(np.isfinite(pv)):
+                raise FerlValueError(f"{label} block: params {pnames} must be finite, got "
+                                     f"{dict(zip(pnames, pv.tolist()))}")
+            return u[:n_m], pv
         return u, None
 
     f = getattr(ctrl, "act64", None) or ctrl
@@ -453,9 +466,7 @@ def _names(given, declared, from_plant, what):
             f"{what}: give the signal names ({what}=[...]), a plant, or a controller that "
             f"declares them"
         )
-    if isinstance(names, str):
-        names = [names]
-    names = list(names)
+    names = signal_list(names, what)
     if not all(isinstance(n, str) for n in names) or len(set(names)) != len(names):
         raise FerlValueError(f"{what} must be distinct strings, got {names!r}")
     return names

@@ -39,7 +39,7 @@ highest-weight policy alone, i.e. the nearest centre's policy.
 import control as ct
 import numpy as np
 
-from ._validate import _show, choice, finite_array, no_extra_kwargs, positive
+from ._validate import _show, choice, finite_array, no_extra_kwargs, positive, signal_list
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .fuzzy import FuzzyPartition
 from .params import as_param_array
@@ -236,8 +236,12 @@ class FuzzyEnsemble:
             return
         for i, c in enumerate(metas):
             want = self.partition.center_dict(i)
-            if set(c) != set(want) or not np.allclose([c[n] for n in want],
-                                                      list(want.values()), rtol=1e-6):
+            try:
+                got = [float(c[n]) for n in want] if set(c) == set(want) else None
+            except (TypeError, ValueError):
+                raise FerlValueError(f"policy {i}'s metadata 'center' must map "
+                                     f"{list(want)} to numbers, got {c!r}") from None
+            if got is None or not np.allclose(got, list(want.values()), rtol=1e-6):
                 raise FerlDimension(f"policy {i} was trained at centre {c} but the partition's "
                                     f"centre {i} is {want}")
 
@@ -265,7 +269,11 @@ class FuzzyEnsemble:
         """
         if x is None:
             return self._weights(self._psi(psi))
-        xb = finite_array(x, "states").reshape(-1, np.shape(x)[-1])
+        xb = finite_array(x, "states")
+        if xb.ndim not in (1, 2) or xb.size == 0:
+            raise FerlDimension(f"states x must be one state (n_x,) or a batch (N, n_x), got "
+                                f"{_show(x)} of shape {xb.shape}")
+        xb = xb.reshape(-1, xb.shape[-1])
         pv = self._psi(psi, xb.shape[0])
         return self._switch(xb, pv, self._weights(pv))
 
@@ -549,8 +557,10 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
         defaults = {**plant.default_params, **dict(params or {})}
         plant.param_array({k: v for k, v in defaults.items() if k in pnames})
     n_in = len(sig["states"]) + (len(pnames) if scheduling == "input" else 0)
-    if inputs is not None and len(list(inputs)) != n_in or \
-            outputs is not None and len(list(outputs)) != n_u:
+    inputs = None if inputs is None else signal_list(inputs, "inputs")
+    outputs = None if outputs is None else signal_list(outputs, "outputs")
+    if inputs is not None and len(inputs) != n_in or \
+            outputs is not None and len(outputs) != n_u:
         raise FerlDimension(f"expected {n_in} input and {n_u} output names, got "
                             f"{inputs!r} and {outputs!r}")
     in_names = None if inputs is None else list(inputs)[: len(sig["states"])]

@@ -81,7 +81,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ._validate import _show, positive, positive_int
+from ._validate import _show, positive, positive_int, signal_list
 from .exceptions import FerlArgument, FerlDimension, FerlError, FerlValueError
 from .rls import (
     RLS,
@@ -957,11 +957,12 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
                          change_detection, regression, param_bounds, dead_zone, u_max,
                          **options)
     n_u = positive_int(n_inputs, "n_inputs")
-    inputs = list(inputs)
+    inputs = signal_list(inputs, "inputs")
     n_x = len(inputs) - n_u
     if n_x < 1:
         raise FerlDimension(f"inputs {inputs} must list measured states then {n_u} control(s)")
-    outputs = list(outputs) if outputs is not None else [f"{k}_hat" for k in est.param_names]
+    outputs = signal_list(outputs, "outputs") if outputs is not None else \
+        [f"{k}_hat" for k in est.param_names]
     if len(outputs) != len(est.param_names):
         raise FerlDimension(f"outputs must name {len(est.param_names)} signals, got {outputs}")
 
@@ -970,6 +971,7 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
     law = _RLSLaw(est, n_x, n_u)
     names = list(law.state_names)
     if states is not None:
+        states = signal_list(states, "states")
         if len(states) != len(names):
             raise FerlDimension(f"states must name {len(names)} states, got {len(states)}")
         names = list(states)

@@ -31,6 +31,7 @@ trajectories up to multiples of 2 pi.
 with :math:`\\Phi_h` one classical RK4 step of :math:`\\dot x = f(x, u, p)`.
 """
 
+from collections.abc import Mapping
 from types import MappingProxyType
 
 import casadi as ca
@@ -38,7 +39,7 @@ import control as ct
 import numpy as np
 
 from ._codegen import numpy_function
-from ._validate import _show, batch, positive, positive_int
+from ._validate import _show, batch, positive, positive_int, signal_list, system_name
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import ParameterSpace, as_param_array
 
@@ -71,6 +72,55 @@ def _iosys_dt(dt, default):
         return 0
     return positive(dt, "dt (0 for the continuous system, or a sample time > 0)")
 
+
+def _distinct_names(names, what):
+    """Tuple of distinct str names (else a typed error naming ``what``)."""
+    names = tuple(signal_list(names, what))
+    if not all(isinstance(n, str) for n in names) or len(set(names)) != len(names):
+        raise FerlValueError(f"{what} must be distinct strings, got {list(names)!r}")
+    return names
+
+
+def _default_params(given, names):
+    """``{name: float > 0}`` for every parameter name, from the user's dict."""
+    if not isinstance(given, Mapping):
+        raise FerlArgument(f"default_params must be a dict {list(names)} -> values, got "
+                           f"{given!r}")
+    missing = [n for n in names if n not in given]
+    if missing:
+        raise FerlValueError(f"default_params lacks {missing}; give a value for each of "
+                             f"{list(names)}")
+    out = {}
+    for n in names:
+        value = given[n]
+        if isinstance(value, (str, bytes, bool, np.bool_)):
+            raise FerlArgument(f"default_params[{n!r}] must be a number, got {value!r}")
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise FerlArgument(f"default_params[{n!r}] must be a number, got "
+                               f"{value!r}") from None
+        if not (np.isfinite(value) and value > 0):
+            raise FerlValueError(f"default_params[{n!r}] must be finite and > 0, got {value!r}")
+        out[n] = value
+    return out
+
+
+def _input_bounds(bounds, n_u):
+    """(lo, hi) arrays of shape (n_u,), lo <= hi, no NaN (inf allowed)."""
+    if bounds is None:
+        return np.full(n_u, -np.inf), np.full(n_u, np.inf)
+    try:
+        lo_in, hi_in = bounds
+        lo = np.broadcast_to(np.asarray(lo_in, float), (n_u,)).copy()
+        hi = np.broadcast_to(np.asarray(hi_in, float), (n_u,)).copy()
+    except (TypeError, ValueError):
+        raise FerlDimension(f"input_bounds must be a pair (lo, hi) of scalars or arrays of "
+                            f"{n_u} values, got {_show(bounds)}") from None
+    if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+        raise FerlValueError(f"input_bounds must satisfy lo <= hi without NaN, got lo = "
+                             f"{_show(lo)}, hi = {_show(hi)}")
+    return lo, hi
 
 class Plant:
     """A plant model written once in CasADi, with every front end generated.
@@ -136,10 +186,14 @@ class Plant:
                  outputs=None, input_bounds=None, valid=None, description="",
                  constants=None, task_factory=None):
         self.name = str(name)
-        self.state_names = tuple(state_names)
-        self.input_names = tuple(input_names)
-        self.param_names = tuple(param_names)
+        self.state_names = _distinct_names(state_names, "state_names")
+        self.input_names = _distinct_names(input_names, "input_names")
+        self.param_names = _distinct_names(param_names, "param_names")
         n_x, n_u, n_p = len(self.state_names), len(self.input_names), len(self.param_names)
+        for what, sym in (("x", x), ("u", u), ("p", p), ("xdot", xdot)):
+            if not isinstance(sym, (ca.SX, ca.MX)):
+                raise FerlArgument(f"{what} must be a CasADi SX or MX expression, got "
+                                   f"{type(sym).__name__}")
         if (x.numel(), u.numel(), p.numel(), xdot.numel()) != (n_x, n_u, n_p, n_x):
             raise FerlDimension(
                 f"symbol sizes (x {x.numel()}, u {u.numel()}, p {p.numel()}, xdot "
@@ -152,7 +206,7 @@ class Plant:
                 f"got {default_space!r}"
             )
         self.default_space = default_space
-        self.default_params = {n: float(default_params[n]) for n in self.param_names}
+        self.default_params = _default_params(default_params, self.param_names)
         self.dt = positive(dt, "dt")
         self.substeps = positive_int(substeps, "substeps")
         self.description = description
@@ -161,6 +215,8 @@ class Plant:
             raise FerlDimension(f"wrap_states {unknown} are not states {self.state_names}")
         self.wrap_states = tuple(wrap_states)
         self._wrap_idx = [self.state_names.index(n) for n in self.wrap_states]
+        if constants is not None and not isinstance(constants, dict):
+            raise FerlArgument(f"constants must be a dict or None, got {constants!r}")
         constants = dict(constants or {})
         clash = sorted(k for k in constants if not str(k).isidentifier() or k.startswith("_")
                        or hasattr(type(self), k))
@@ -170,18 +226,20 @@ class Plant:
                 "underscore, not a Plant method or property)"
             )
         self._constants = constants
-        if input_bounds is None:
-            lo, hi = np.full(n_u, -np.inf), np.full(n_u, np.inf)
-        else:
-            lo = np.broadcast_to(np.asarray(input_bounds[0], float), (n_u,)).copy()
-            hi = np.broadcast_to(np.asarray(input_bounds[1], float), (n_u,)).copy()
-        self.input_bounds = (lo, hi)
+        self.input_bounds = _input_bounds(input_bounds, n_u)
+        if outputs is not None and not isinstance(outputs, dict):
+            raise FerlArgument(f"outputs must be a dict name -> CasADi expression or None, "
+                               f"got {outputs!r}")
 
         self._x, self._u, self._p = x, u, p
         self._xdot = xdot
-        self.rhs_function = ca.Function(
-            f"{self.name}_rhs", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"]
-        )
+        try:
+            self.rhs_function = ca.Function(
+                f"{self.name}_rhs", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"]
+            )
+        except RuntimeError as err:
+            raise FerlValueError(f"xdot must depend only on the symbols x, u and p; CasADi "
+                                 f"says: {str(err).strip().splitlines()[-1][:200]}") from None
         self.output_names = tuple(outputs or {})
         out_exprs = [outputs[k] for k in self.output_names]
         self.output_function = ca.Function(
@@ -597,22 +655,42 @@ class Plant:
         names, widx = self.param_names, self._wrap_idx
 
         def params_of(u, prm):
-            vec = np.array([float(prm.get(k, sys_params[k])) for k in names])
+            try:
+                vec = np.array([float(prm.get(k, sys_params[k])) for k in names])
+            except (TypeError, ValueError) as err:
+                got = {k: prm[k] for k in names if k in prm}
+                raise FerlArgument(f"{self.name} block: parameters {list(names)} must be "
+                                   f"real numbers, got {got}") from err
             for j, i in enumerate(vidx):
                 vec[i] = u[n_u + j]
+            if not (np.all(np.isfinite(vec)) and np.all(vec > 0)):
+                raise FerlValueError(
+                    f"{self.name} block: parameters must be finite and > 0, got "
+                    f"{dict(zip(names, vec.tolist()))}"
+                    + (f" ({list(varying)} come from the block's inputs)" if varying else ""))
             return vec
 
         def columns(x, u, prm):
             x = np.asarray(x, float).reshape(-1, 1)
             u = np.asarray(u, float).reshape(-1)
+            if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u[:n_u]))):
+                raise FerlValueError(f"{self.name} block: state and inputs must be finite, got "
+                                     f"x = {_show(x[:, 0])}, u = {_show(u[:n_u])}")
             return x, u[:n_u].reshape(-1, 1), params_of(u, prm).reshape(-1, 1)
+
+        def checked(out, x):
+            if not np.all(np.isfinite(out)):
+                raise FerlValueError(f"{self.name}: state left the model's valid region from "
+                                     f"x = {_show(np.ravel(x))}: {_show(out)}")
+            return out
 
         if dt == 0:
             def updfcn(t, x, u, prm):
-                return self._np_rhs(*columns(x, u, prm))[0][:, 0]
+                return checked(self._np_rhs(*columns(x, u, prm))[0][:, 0], x)
         else:
             def updfcn(t, x, u, prm):
-                return self._np_step(*columns(x, u, prm), np.full((1, 1), dt))[0][:, 0]
+                return checked(self._np_step(*columns(x, u, prm), np.full((1, 1), dt))[0][:, 0],
+                               x)
 
         def outfcn(t, x, u, prm):
             y = np.array(x, dtype=float).reshape(-1)
@@ -621,10 +699,13 @@ class Plant:
                 return y
             return np.concatenate([y, self._np_out(*columns(x, u, prm))[0][:, 0]])
 
-        in_names = list(inputs) if inputs is not None else list(self.input_names) + list(varying)
-        out_names = list(outputs) if outputs is not None else \
+        system_name(name)
+        in_names = signal_list(inputs, "inputs") if inputs is not None else \
+            list(self.input_names) + list(varying)
+        out_names = signal_list(outputs, "outputs") if outputs is not None else \
             list(self.state_names) + list(self.output_names)
-        st_names = list(states) if states is not None else list(self.state_names)
+        st_names = signal_list(states, "states") if states is not None else \
+            list(self.state_names)
         if len(in_names) != n_u + len(varying) or len(st_names) != self.n_states or \
                 len(out_names) != self.n_states + len(self.output_names):
             raise FerlDimension(

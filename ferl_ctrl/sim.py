@@ -201,6 +201,9 @@ def evaluate_schedule(schedule, t, base):
                 f"schedule(t={t}) must return finite parameters of shape {base.shape}, "
                 f"got {_show(out)} of shape {np.shape(out)}"
             )
+        if np.any(out <= 0):
+            raise FerlValueError(f"schedule(t={t}) must return parameters > 0 (as a plant's "
+                                 f"parameters), got {_show(out[np.any(out <= 0, axis=1)][:1])}")
         return out
     raise FerlArgument(f"schedule must be None or a callable f(t, base) here (a dict "
                        f"schedule is compiled by rollout), got {type(schedule).__name__}")
@@ -221,6 +224,9 @@ def _compile_schedule(schedule, names, base):
     events = []
     for name, steps in schedule.items():
         j = names.index(name)
+        if isinstance(steps, (str, bytes)) or not hasattr(steps, "__iter__"):
+            raise FerlArgument(f"schedule[{name!r}] must be a list of (time, value) pairs, "
+                               f"got {steps!r}")
         for item in steps:
             try:
                 t0, value = item

@@ -11,11 +11,14 @@ import functools
 import json
 import re
 
+import casadi as ca
 import numpy as np
 import pytest
 
 import ferl_ctrl as fc
 from ferl_ctrl import metrics, pretrained
+from ferl_ctrl._codegen import numpy_function
+from ferl_ctrl._validate import _show
 from ferl_ctrl.cli import main
 from ferl_ctrl.models import pendulum
 from ferl_ctrl.models import slung_load as sl
@@ -895,3 +898,76 @@ def test_cli_bad_input(argv, name, capsys, tmp_path, monkeypatch):
 
 def test_enough_cases():
     assert len(CASES) + len(FILE_CASES) + len(CLI_CASES) >= 150
+
+
+# --- the bad-input audit of the plant, block and schedule front ends -------------------
+
+def _lag(**kw):
+    """A one-state plant x' = -a x + u, with ``kw`` overriding constructor arguments."""
+    x, u, a = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("a")
+    args = dict(name="lag", x=x, u=u, p=a, xdot=-a * x + u, state_names=["x"],
+                input_names=["u"], param_names=["a"], default_params={"a": 0.5},
+                default_space=fc.ParameterSpace(a=(0.1, 1.0)))
+    args.update(kw)
+    return fc.Plant(**args)
+
+
+def _free_symbol_rhs():
+    x, u, a = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("a")
+    return _lag(x=x, u=u, p=a, xdot=-a * x + u + ca.SX.sym("b"))
+
+
+def _pend_step(params):
+    sys = pend().to_iosys(params=params)
+    return sys.updfcn(0.0, [0.1, 0.0], [0.0], sys.params)
+
+
+CASES += [
+    C(lambda: _lag(input_names=["u", "u"]), ValueError,
+      "input_names", id="plant-dup-inputs"),
+    C(lambda: _lag(default_params={"a": -1.0}), ValueError, "default_params", "-1",
+      id="plant-default-negative"),
+    C(lambda: _lag(default_params={"a": NAN}), ValueError, "default_params", "nan",
+      id="plant-default-nan"),
+    C(lambda: _lag(default_params={}), ValueError, "default_params", id="plant-default-missing"),
+    C(lambda: _lag(default_params={"a": "x"}), TypeError, "default_params", "x",
+      id="plant-default-str"),
+    C(lambda: _lag(default_params=[0.5]), TypeError, "default_params", id="plant-default-list"),
+    C(lambda: _lag(input_bounds=(1.0, -1.0)), ValueError, "input_bounds", id="plant-bounds-rev"),
+    C(lambda: _lag(input_bounds=(NAN, 1.0)), ValueError, "input_bounds", "nan",
+      id="plant-bounds-nan"),
+    C(lambda: _lag(input_bounds=5.0), ValueError, "input_bounds", id="plant-bounds-scalar"),
+    C(lambda: _lag(outputs=[1]), TypeError, "outputs", id="plant-outputs-list"),
+    C(lambda: _lag(constants=[1]), TypeError, "constants", id="plant-constants-list"),
+    C(lambda: _lag(xdot=np.zeros(1)), TypeError, "xdot", "ndarray", id="plant-xdot-numpy"),
+    C(_free_symbol_rhs, ValueError, "xdot", id="plant-free-symbol"),
+    C(lambda: pend().to_iosys(name=5), TypeError, "name", "5", id="iosys-name-int"),
+    C(lambda: pend().to_iosys(inputs=5), TypeError, "inputs", "5", id="iosys-inputs-int"),
+    C(lambda: _pend_step({"m": -1.0}), ValueError, "parameters", "-1", id="iosys-param-neg"),
+    C(lambda: _pend_step({"m": "heavy"}), TypeError, "parameters", "heavy",
+      id="iosys-param-str"),
+    C(lambda: _pend_step({"l": INF}), ValueError, "parameters", "inf", id="iosys-param-inf"),
+    C(lambda: pend().to_iosys().updfcn(0.0, [NAN, 0.0], [0.0], {}), ValueError, "state",
+      "nan", id="iosys-state-nan"),
+    C(lambda: roll(schedule=lambda t, base: -base), ValueError, "schedule", id="sched-neg"),
+    C(lambda: roll(schedule={"m": 3.0}), TypeError, "schedule", "3.0", id="sched-not-list"),
+    C(lambda: ens().weights([7.0, 1.5], x=5.0), ValueError, "states", "5",
+      id="ens-weights-x-scalar"),
+    C(lambda: fc.create_ensemble_iosystem(ens(), pend(), inputs=5), TypeError, "inputs", "5",
+      id="ens-iosys-inputs-int"),
+    C(lambda: fc.create_pid_iosystem(params={"foo": 1.0}), ValueError, "params", "foo",
+      id="pid-unknown-param"),
+    C(lambda: fc.create_pid_iosystem(name=5), TypeError, "name", "5", id="pid-name-int"),
+]
+
+
+def test_show_falls_back_to_repr_on_ragged_input():
+    assert _show([[1.0], [2.0, 3.0]]) == "[[1.0], [2.0, 3.0]]"
+
+
+def test_generated_code_spells_nan_and_inf():
+    """A NaN or inf constant in a CasADi graph compiles (it once gave a NameError)."""
+    x = ca.SX.sym("x")
+    f = numpy_function(ca.Function("f", [x], [ca.vertcat(x + np.inf, x * np.nan, x - np.inf)]))
+    out = np.ravel(f(np.array([[1.0]]))[0])
+    assert out[0] == np.inf and np.isnan(out[1]) and out[2] == -np.inf

@@ -28,7 +28,7 @@ import casadi as ca
 import control as ct
 import numpy as np
 
-from .._validate import _show, batch, choice, finite_array, positive
+from .._validate import _show, batch, choice, finite_array, positive, signal_list
 from ..angles import wrap_angle
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from ..plant import Plant
@@ -94,7 +94,7 @@ def _weight(W, n, name, definite=False):
 def _indices(names, all_names, what):
     if names is None:
         return list(range(len(all_names)))
-    names = [names] if isinstance(names, str) else list(names)
+    names = signal_list(names, what)
     bad = [n for n in names if n not in all_names]
     if bad:
         raise FerlDimension(f"{what} {bad} are not among {tuple(all_names)}")
@@ -474,8 +474,8 @@ def _lqr_signals(plant, control_idx, reference, inputs, outputs):
             [f"ud[{i}]" for i in range(len(us))] + xs
     else:
         default_in = xs
-    in_names = default_in if inputs is None else list(inputs)
-    out_names = us if outputs is None else list(outputs)
+    in_names = default_in if inputs is None else signal_list(inputs, "inputs")
+    out_names = us if outputs is None else signal_list(outputs, "outputs")
     if len(in_names) != len(default_in) or len(out_names) != len(us):
         raise FerlDimension(f"expected {len(default_in)} input names and {len(us)} output "
                             f"names, got {len(in_names)} and {len(out_names)}")
@@ -586,8 +586,8 @@ def _statespace_lqr(sys, Q, R, x_eq, u_eq, params, dt, u_max, control_inputs, re
                        metadata={"baseline": "LQR", "dt": float(sysd.dt)})
     return create_controller_iosystem(
         law, None, dt=float(sysd.dt), name=name or "lqr", scheduling=None,
-        inputs=list(sys.state_labels) if inputs is None else list(inputs),
-        outputs=list(sys.input_labels) if outputs is None else list(outputs))
+        inputs=list(sys.state_labels) if inputs is None else signal_list(inputs, "inputs"),
+        outputs=list(sys.input_labels) if outputs is None else signal_list(outputs, "outputs"))
 
 
 class _LQRLaw:
@@ -834,11 +834,11 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
     us = [plant.input_names[i] for i in gs.control_idx]
     default_in = [f"xd[{i}]" for i in range(n)] + [f"ud[{i}]" for i in range(len(us))] + \
         [f"{p}_hat" for p in plant.param_names] + list(plant.state_names)
-    in_names = default_in if inputs is None else list(inputs)
+    in_names = default_in if inputs is None else signal_list(inputs, "inputs")
     if len(in_names) != len(default_in):
         raise FerlDimension(f"expected {len(default_in)} input names {default_in}, got "
                             f"{len(in_names)}")
-    out_names = us if outputs is None else list(outputs)
+    out_names = us if outputs is None else signal_list(outputs, "outputs")
     ctrl = create_controller_iosystem(_GainSchedLaw(gs), None, dt=gs.dt,
                                       name=name or "gainsched_lqr", inputs=in_names,
                                       outputs=out_names, scheduling=None)

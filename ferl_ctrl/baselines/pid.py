@@ -24,7 +24,15 @@ import numbers
 
 import numpy as np
 
-from .._validate import _show, choice, finite_array, finite_scalar, no_extra_kwargs, positive
+from .._validate import (
+    _show,
+    choice,
+    finite_array,
+    finite_scalar,
+    no_extra_kwargs,
+    positive,
+    signal_list,
+)
 from ..angles import wrap_angle
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 
@@ -334,8 +342,10 @@ def create_pid_iosystem(kp=1.0, ki=0.0, kd=0.0, dt=0.05, name=None, inputs=None,
         raise FerlArgument(f"params must be a dict or None, got {type(params).__name__}")
     sys_params = {"kp": pid.kp, "ki": pid.ki, "kd": pid.kd, **(params or {})}
     return create_controller_iosystem(
-        _PIDLaw(pid), None, dt=pid.dt, name=name or "pid", inputs=list(inputs or ["r", "y"]),
-        outputs=list(outputs or ["u"]), states=list(states or ["pid_i", "pid_d", "pid_y"]),
+        _PIDLaw(pid), None, dt=pid.dt, name=name or "pid",
+        inputs=signal_list(inputs or ["r", "y"], "inputs"),
+        outputs=signal_list(outputs or ["u"], "outputs"),
+        states=signal_list(states or ["pid_i", "pid_d", "pid_y"], "states"),
         params=sys_params, scheduling="fixed", param_names=list(_PIDLaw.param_names))
 
 
