@@ -19,10 +19,12 @@ status 130.  Output files and folders are checked before any work is done.
 """
 
 import argparse
+import contextlib
 import json
 import os
 import re
 import sys
+import tempfile
 
 from .exceptions import FerlError, FerlValueError
 
@@ -104,6 +106,22 @@ def _check_out_dir(path, option):
         what = "is not writable" if base == os.path.abspath(path) else \
             f"cannot be created: {base!r} is not writable"
         raise FerlValueError(f"{option} {path!r} {what}; give a writable folder")
+    # permission bits do not tell (root, read-only mounts, /proc): try it, leaving no trace
+    made, parent = [], os.path.abspath(path)
+    while not os.path.exists(parent):
+        made.append(parent)
+        parent = os.path.dirname(parent)
+    try:
+        os.makedirs(path, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as err:
+        raise FerlValueError(f"{option} {path!r} cannot be written ({err.strerror or err}); "
+                             f"give a writable folder") from None
+    finally:
+        for folder in made:                       # deepest first: the probe's folders only
+            with contextlib.suppress(OSError):
+                os.rmdir(folder)
 
 
 def _check_out_file(path, option):

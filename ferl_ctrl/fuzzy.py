@@ -220,6 +220,8 @@ class FuzzyPartition:
         self.q = _check_q(q)
         self.space = space
         self.features, self._fbox = _feature_box(features, space)
+        if train_memberships is not None:
+            train_memberships = _check_memberships(train_memberships, self.n_clusters)
         self.train_memberships = train_memberships
         self.history = np.asarray([] if history is None else history, dtype=float)
         self.n_iter, self.converged = n_iter, converged
@@ -373,6 +375,21 @@ class FuzzyPartition:
                 f"normalised={self.space is not None}{f})")
 
 
+def _check_memberships(u, n_clusters):
+    """Training memberships: a finite (N, K) array in [0, 1] (else a typed error)."""
+    try:
+        u = np.asarray(u, dtype=float)
+    except (TypeError, ValueError):
+        raise FerlArgument(f"train_memberships must be an (N, {n_clusters}) array of numbers, "
+                           f"got {_show(u)}") from None
+    if u.ndim != 2 or u.shape[1] != n_clusters:
+        raise FerlDimension(f"train_memberships must have shape (N, {n_clusters}) (one column "
+                            f"per centre), got shape {u.shape}")
+    if not np.all(np.isfinite(u)) or np.any(u < 0) or np.any(u > 1 + 1e-9):
+        raise FerlValueError(f"train_memberships must be finite and in [0, 1], got {_show(u)}")
+    return u
+
+
 def _check_names(names, data, where):
     """``names`` as a tuple of str, one per column of ``data`` (an array, not a dict)."""
     if isinstance(names, (str, bytes)) or not hasattr(names, "__iter__"):
@@ -382,6 +399,8 @@ def _check_names(names, data, where):
     if not all(isinstance(n, str) for n in names):
         raise FerlArgument(f"names must be a sequence of str (one per column of {where}), "
                            f"got {list(names)!r}")
+    if len(set(names)) != len(names):
+        raise FerlValueError(f"names must be distinct, got {list(names)!r}")
     if not isinstance(data, dict):
         try:
             shape = np.shape(data)

@@ -133,7 +133,8 @@ class ParameterSpace:
         names, lows, highs = [], [], []
         for name, b in bounds.items():
             if isinstance(b, (str, bytes)) or (hasattr(b, "__len__") and any(
-                    isinstance(v, (bool, np.bool_, complex, np.complexfloating)) for v in b)):
+                    isinstance(v, (bool, np.bool_, complex, np.complexfloating, str, bytes))
+                    for v in b)):
                 raise FerlArgument(
                     f"bound of {name!r} must be a pair (low, high) of real numbers, got {b!r}"
                 )

@@ -318,6 +318,9 @@ class MLPPolicy(Policy):
     def from_module(cls, module, u_max=None, observation="pendulum_cos_sin", metadata=None):
         """Build from a ``torch.nn.Sequential`` of Linear and ReLU/Tanh layers."""
         names = {torch.nn.ReLU: "relu", torch.nn.Tanh: "tanh", torch.nn.Identity: "identity"}
+        if not isinstance(module, torch.nn.Module) or not hasattr(module, "__iter__"):
+            raise FerlArgument(f"from_module needs a torch.nn.Sequential of Linear and "
+                               f"ReLU/Tanh layers, got {type(module).__name__}")
         Ws, bs, acts = [], [], []
         for layer in module:
             if isinstance(layer, torch.nn.Linear):
@@ -330,6 +333,8 @@ class MLPPolicy(Policy):
                 acts.append(names[type(layer)])
             else:
                 raise FerlArgument(f"from_module supports Linear, ReLU, Tanh; got {layer!r}")
+        if not Ws:
+            raise FerlArgument(f"from_module needs at least one Linear layer, got {module!r}")
         out_act = acts[-1] if len(acts) == len(Ws) else "identity"
         hidden = set(acts[: len(Ws) - 1]) or {"relu"}
         if len(hidden) != 1 or out_act not in ("tanh", "identity"):

@@ -92,6 +92,7 @@ class RolloutResult:
         Inputs have one sample fewer than states; they are padded with NaN at
         the end so every column has length T+1.
         """
+        i = self._plant_index(i)
         out = {"time": self.time}
         for j, n in enumerate(self.state_names):
             out[n] = self.states[i, :, j]

@@ -437,6 +437,25 @@ def compare(rates, reference="ferl", against=None, n_boot=N_BOOTSTRAP, seed=BOOT
     return out
 
 
+def _level(level):
+    if isinstance(level, (bool, np.bool_)) or not isinstance(level, (int, float, np.floating)) \
+            or not 0 < level < 1:
+        raise FerlValueError(f"level must be in (0, 1) (0.95 = 95 %), got {level!r}")
+
+
+def _outcomes(values, name):
+    """A 1-D bool array of per-case outcomes (bools, or 0/1 numbers); else a typed error."""
+    v = np.asarray(values)
+    if v.ndim != 1:
+        raise FerlDimension(f"{name} must be 1-D (one outcome per case), got shape {v.shape}")
+    if v.dtype == bool:
+        return v
+    if v.dtype.kind not in "iuf" or not np.all(np.isin(v, (0, 1))):
+        raise FerlValueError(f"{name} must hold outcomes True/False (or 1/0), got "
+                             f"{values!r:.80}")
+    return v.astype(bool)
+
+
 def wilson_interval(k, n, level=0.95):
     """Wilson score interval of a binomial rate k / n.
 
@@ -456,6 +475,13 @@ def wilson_interval(k, n, level=0.95):
     """
     from scipy.stats import norm
 
+    from ._validate import positive_int
+
+    n = positive_int(n, "n")
+    k = positive_int(k, "k", minimum=0)
+    if k > n:
+        raise FerlValueError(f"k (successes) must be <= n (trials), got k={k}, n={n}")
+    _level(level)
     z = float(norm.ppf(0.5 + level / 2))
     p = k / n
     den = 1.0 + z * z / n
@@ -476,7 +502,10 @@ def mcnemar_exact(a, b):
     """
     from scipy.stats import binomtest
 
-    a, b = np.asarray(a, bool), np.asarray(b, bool)
+    a, b = _outcomes(a, "a"), _outcomes(b, "b")
+    if a.shape != b.shape:
+        raise FerlDimension(f"paired outcomes need one value per case in both, got {a.size} a "
+                            f"and {b.size} b")
     n10, n01 = int(np.sum(a & ~b)), int(np.sum(~a & b))
     p = 1.0 if n10 + n01 == 0 else float(binomtest(n10, n10 + n01, 0.5).pvalue)
     return {"a_only": n10, "b_only": n01, "p": p}
@@ -492,7 +521,14 @@ def paired_bootstrap_difference(a, b, n_boot=10_000, seed=20240611, level=0.95):
     dict
         ``diff``, ``lo``, ``hi``.
     """
-    a, b = np.asarray(a, float), np.asarray(b, float)
+    a, b = _outcomes(a, "a").astype(float), _outcomes(b, "b").astype(float)
+    if a.shape != b.shape or a.size == 0:
+        raise FerlDimension(f"paired outcomes need the same number (>= 1) of cases in both, got "
+                            f"{a.size} a and {b.size} b")
+    _level(level)
+    from ._validate import positive_int
+
+    n_boot = positive_int(n_boot, "n_boot")
     rng = np.random.default_rng(seed)
     idx = rng.integers(0, a.size, size=(n_boot, a.size))
     d = (a[idx] - b[idx]).mean(axis=1)

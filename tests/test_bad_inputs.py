@@ -9,6 +9,7 @@ cases assert exit status 2 and a single ``ferl: error: ...`` line on stderr.
 
 import functools
 import json
+import os
 import re
 
 import casadi as ca
@@ -815,6 +816,9 @@ def test_bad_bank_folder(tmp_path, corrupt, name):
 # --- the CLI -------------------------------------------------------------------------
 
 CLI_CASES = [
+    pytest.param(["train", "--clusters", "10", "--out", "/proc/ferl-test/out"], "--out",
+                 id="cli-out-unwritable", marks=pytest.mark.skipif(
+                     not os.path.isdir("/proc/self"), reason="needs Linux /proc")),
     pytest.param(["evaluate", "no-such-bank"], "no-such-bank", id="cli-unknown-bank"),
     pytest.param(["evaluate", "pendulum-c10", "--grid", "0"], "--grid", id="cli-grid-zero"),
     pytest.param(["evaluate", "pendulum-c10", "--grid", "-1"], "--grid", id="cli-grid-neg"),
@@ -971,3 +975,38 @@ def test_generated_code_spells_nan_and_inf():
     f = numpy_function(ca.Function("f", [x], [ca.vertcat(x + np.inf, x * np.nan, x - np.inf)]))
     out = np.ravel(f(np.array([[1.0]]))[0])
     assert out[0] == np.inf and np.isnan(out[1]) and out[2] == -np.inf
+
+
+CASES += [
+    C(lambda: fc.stats.wilson_interval(5, 3), ValueError, "k", "5", id="wilson-k-above-n"),
+    C(lambda: fc.stats.wilson_interval(0, 0), ValueError, "n", "0", id="wilson-no-trials"),
+    C(lambda: fc.stats.wilson_interval(NAN, 3), TypeError, "k", "nan", id="wilson-k-nan"),
+    C(lambda: fc.stats.wilson_interval(1, 3, level=1.5), ValueError, "level", "1.5",
+      id="wilson-level"),
+    C(lambda: fc.stats.mcnemar_exact([True, False], [True]), ValueError, "paired", "2",
+      id="mcnemar-lengths"),
+    C(lambda: fc.stats.mcnemar_exact([2, 3], [1, 0]), ValueError, "a", "[2, 3]",
+      id="mcnemar-not-outcomes"),
+    C(lambda: fc.stats.paired_bootstrap_difference([1, 0, NAN], [1, 0, 1]), ValueError, "a",
+      "nan", id="pbd-nan"),
+    C(lambda: fc.stats.paired_bootstrap_difference([], []), ValueError, "paired", "0",
+      id="pbd-empty"),
+    C(lambda: fc.stats.paired_bootstrap_difference([1, 0], [1, 0], n_boot=0), ValueError,
+      "n_boot", "0", id="pbd-n-boot"),
+]
+
+
+CASES += [
+    C(lambda: roll().trajectory(5), ValueError, "i", "5", id="traj-index-range"),
+    C(lambda: roll().trajectory("a"), ValueError, "i", "a", id="traj-index-str"),
+    C(lambda: fc.MLPPolicy.from_module(5), TypeError, "from_module", "int",
+      id="mlp-from-int"),
+    C(lambda: fc.FuzzyPartition([[1.0, 2.0], [3.0, 4.0]], names=["a", "a"]), ValueError,
+      "names", "'a'", id="part-dup-names"),
+    C(lambda: fc.FuzzyPartition([[1.0, 2.0], [3.0, 4.0]], train_memberships=np.ones((3, 3))),
+      ValueError, "train_memberships", "(3, 3)", id="part-train-mu-shape"),
+    C(lambda: fc.FuzzyPartition([[1.0, 2.0], [3.0, 4.0]],
+                                train_memberships=np.full((3, 2), NAN)),
+      ValueError, "train_memberships", "nan", id="part-train-mu-nan"),
+    C(lambda: fc.ParameterSpace(l=("6", "8")), TypeError, "l", "'6'", id="space-str-bounds"),
+]
