@@ -9,6 +9,9 @@ floor-based form, bit for bit what the shipped results were computed with.)
 
 import numpy as np
 
+from ._validate import _show
+from .exceptions import FerlArgument
+
 __all__ = ["wrap_angle"]
 
 TWO_PI = 2.0 * np.pi
@@ -36,4 +39,7 @@ def wrap_angle(a):
         import torch
 
         return torch.remainder(a + np.pi, TWO_PI) - np.pi
-    return np.mod(np.asarray(a) + np.pi, TWO_PI) - np.pi
+    arr = np.asarray(a)
+    if arr.dtype.kind not in "iuf":
+        raise FerlArgument(f"angles must be real numbers (rad), got {_show(a)}")
+    return np.mod(arr + np.pi, TWO_PI) - np.pi

@@ -1010,3 +1010,23 @@ CASES += [
       ValueError, "train_memberships", "nan", id="part-train-mu-nan"),
     C(lambda: fc.ParameterSpace(l=("6", "8")), TypeError, "l", "'6'", id="space-str-bounds"),
 ]
+
+
+CASES += [
+    C(lambda: pendulum.wrap("a"), TypeError, "angles", "'a'", id="wrap-str"),
+    C(lambda: pendulum.EnergySwingUp(catch_angle=4.0), ValueError, "catch_angle", "4.0",
+      id="oracle-catch-angle"),
+    C(lambda: pendulum.EnergySwingUp(reverse_angle=3.5), ValueError, "reverse_angle", "3.5",
+      id="oracle-reverse-angle"),
+]
+
+
+CASES += [
+    C(lambda: sl.gust_wind(start=NAN), ValueError, "start", "nan", id="wind-start-nan"),
+    C(lambda: sl.wind_force({"a": 1}, [0.0]), ValueError, "wind", "'a'", id="wind-keys"),
+    C(lambda: sl.wind_force(5, [0.0]), TypeError, "wind", "int", id="wind-int"),
+    C(lambda: sl.wind_force(sl.gust_wind(), [NAN]), ValueError, "t", "nan", id="wind-t-nan"),
+    C(lambda: sl.tracking_plant(wind={**sl.gust_wind(), "ramp": -1.0}), ValueError, "ramp",
+      "-1", id="wind-ramp-negative"),
+    C(lambda: sl.tracking_x0(t0=NAN), ValueError, "t0", "nan", id="track-x0-nan"),
+]

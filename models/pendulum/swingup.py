@@ -146,6 +146,9 @@ class EnergySwingUp(Policy):
         self.dt = positive(dt, "dt")
         self.g = positive(g, "g")
         self.catch_angle = positive(catch_angle, "catch_angle")
+        if self.catch_angle > np.pi:
+            raise FerlValueError(f"catch_angle is an angle from upright in (0, pi] rad, got "
+                                 f"{catch_angle!r}")
         self.catch_margin = positive(catch_margin, "catch_margin")
         self.blend = positive(blend, "blend")
         if self.blend > 1:
@@ -170,6 +173,9 @@ class EnergySwingUp(Policy):
         self.params = np.array([[positive(p["l"], "l"), positive(p["m"], "m")]])
         self.reverse_rate = positive(reverse_rate, "reverse_rate", strict=False)
         self.reverse_angle = positive(reverse_angle, "reverse_angle", strict=False)
+        if self.reverse_angle > np.pi:
+            raise FerlValueError(f"reverse_angle is an angle from hanging in [0, pi] rad, got "
+                                 f"{reverse_angle!r}")
         self.plan = bool(plan)
         self.plan_horizon = positive(plan_horizon, "plan_horizon")
         self._rev = None        # per-plant (rate, angle) chosen by planning

@@ -13,8 +13,8 @@ find it.
 import casadi as ca
 import numpy as np
 
-from ferl_ctrl._validate import no_extra_kwargs, positive, positive_int
-from ferl_ctrl.exceptions import FerlValueError
+from ferl_ctrl._validate import finite_array, finite_scalar, no_extra_kwargs, positive, positive_int
+from ferl_ctrl.exceptions import FerlArgument, FerlValueError
 
 from .dynamics import (
     ALPHA_MAX,
@@ -144,9 +144,23 @@ def gust_wind(start=65.0, mean=(0.3, 0.3, 0.0), gust=(0.6, 0.6, -0.2), period=5.
     """
     from ferl_ctrl.rl.tracking import _vec3
 
-    return {"start": float(start), "mean": list(_vec3(mean, "mean")),
+    return {"start": finite_scalar(start, "start"), "mean": list(_vec3(mean, "mean")),
             "gust": list(_vec3(gust, "gust")), "period": positive(period, "period"),
             "ramp": positive(ramp, "ramp")}
+
+
+_WIND_KEYS = ("start", "mean", "gust", "period", "ramp")
+
+
+def _check_wind(wind):
+    """A :func:`gust_wind` spec rebuilt through its checks (else a typed error)."""
+    if not isinstance(wind, dict):
+        raise FerlArgument(f"wind must be a gust_wind(...) profile (a dict), got "
+                           f"{type(wind).__name__}")
+    if set(wind) != set(_WIND_KEYS):
+        raise FerlValueError(f"wind must be a gust_wind() profile with keys {list(_WIND_KEYS)}, "
+                             f"got {wind!r:.120}")
+    return gust_wind(**wind)
 
 
 def _wind_expr(wind, t, lib):
@@ -157,7 +171,8 @@ def _wind_expr(wind, t, lib):
 
 def wind_force(wind, t):
     """Wind force (T, 3) of a :func:`gust_wind` profile at ``t``."""
-    t = np.asarray(t, dtype=float)
+    wind = _check_wind(wind)
+    t = finite_array(t, "t")
 
     class _np:
         fmin, fmax, cos = np.minimum, np.maximum, np.cos
@@ -254,9 +269,7 @@ def tracking_plant(dt=TRACK_DT, substeps=5, k_v=K_V, k_swing=K_SWING, v_max=V_MA
         raise FerlValueError(f"alpha_max must lie in (0, pi/2) rad, got {alpha_max!r}")
     ref = reference() if ref is None else ref
     if wind is not None:
-        unknown = sorted(set(wind) - {"start", "mean", "gust", "period", "ramp"})
-        if unknown or len(wind) != 5:
-            raise FerlValueError(f"wind must be a gust_wind() profile, got {wind!r}")
+        wind = _check_wind(wind)
     x = ca.SX.sym("x", 10)
     u = ca.SX.sym("v_cmd", 3)
     p = ca.SX.sym("p", 3)
@@ -303,6 +316,7 @@ def tracking_x0(ref=None, t0=0.0):
     [0.0, 0.0, 1.2, 0.0, 0.0, 1.2, 0.0]
     """
     ref = reference() if ref is None else ref
+    t0 = finite_scalar(t0, "t0")
     x0 = np.zeros(len(TRACK_STATE_NAMES))
     x0[0:3] = ref.position(t0)
     x0[10:16] = ref.initial_state(t0)
