@@ -169,6 +169,19 @@ class Plant:
         ``plant -> ferl_ctrl.rl.Task``: the model's default training task
         (used by :meth:`to_env`).
 
+    Raises
+    ------
+    FerlArgument
+        A symbol that is not CasADi SX/MX, ``default_params``, ``outputs`` or
+        ``constants`` that is not a dict, a non-numeric default value.
+    FerlDimension
+        Symbol sizes that disagree with the names, a ``default_space`` that is not a
+        :class:`~ferl_ctrl.ParameterSpace` over ``param_names``, malformed ``input_bounds``.
+    FerlValueError
+        Repeated names, a default parameter that is not finite and > 0,
+        ``input_bounds`` with NaN or low > high, or an ``xdot`` that depends on
+        a symbol other than ``x``, ``u`` and ``p``.
+
     Examples
     --------
     A first-order lag :math:`\\dot y = (u - y) / \\tau`:
