@@ -237,7 +237,7 @@ def test_fusion_table_and_figures_of_the_experiments_page_are_the_json():
             f"selection plants, FERL {100 * c30['ferl']['failure']:.2f} % and the switched "
             f"rule {100 * c30['ferl_switched-0.6']['failure']:.2f} %") in flat
     assert f"McNemar p = {c30['ferl_switched-0.6']['p_vs_ferl']:.2g};" in flat
-    with open(os.path.join(ROOT, "select-c10", "fusions-c30-v64.json")) as fh:
+    with open(os.path.join(ROOT, "select-c10", "fusions-c30-v64-s1.json")) as fh:
         new = json.load(fh)["rules"]
     sw, near, ferl = new["ferl_switched-0.6"], new["nearest"], new["ferl"]
     assert (f"FERL fails {100 * ferl['failure']:.2f} %, the switched rule "
@@ -247,6 +247,16 @@ def test_fusion_table_and_figures_of_the_experiments_page_are_the_json():
     assert (f"({100 * sw['failure_hold_tol']:.2f} % at 0.05 rad, against "
             f"{100 * ferl['failure_hold_tol']:.2f} %; the nearest policy "
             f"{100 * near['failure_hold_tol']:.2f} %)") in flat
+    with open(os.path.join(ROOT, "select-c10", "fusions-c30-v64.json")) as fh:
+        now = json.load(fh)["rules"]                     # the seed-2 bank shipped now
+    sw, near, ferl = now["ferl_switched-0.6"], now["nearest"], now["ferl"]
+    assert (f"FERL fails {100 * ferl['failure']:.2f} %, the switched rule "
+            f"{100 * sw['failure']:.2f} % (p = {sw['p_vs_ferl']:.2f}) and the nearest policy "
+            f"{100 * near['failure']:.2f} % (p = {near['p_vs_ferl']:.2g};") in flat
+    assert (f"at 0.05 rad {100 * ferl['failure_hold_tol']:.2f} %, "
+            f"{100 * sw['failure_hold_tol']:.2f} % and {100 * near['failure_hold_tol']:.2f} %"
+            in flat)
+    assert min(sw["p_vs_ferl"], near["p_vs_ferl"]) >= 0.05
 
 
 def test_v64_seed_table_and_medians_of_the_experiments_page_are_the_json():
@@ -432,22 +442,38 @@ def test_training_page_describes_the_shipped_bank_manifest():
 def test_c30_selection_paragraph_is_the_selection_json():
     flat = _page_text("experiments.rst", "For K = 30 the same rule chose",
                       "were regenerated with it.")
-    with open(os.path.join(ROOT, "select-c10", "selection-c30.json")) as fh:
-        sel = json.load(fh)
-    c = sel["candidates"]
+    with open(os.path.join(ROOT, "select-c10", "selection-c30-s0s1.json")) as fh:
+        first = json.load(fh)
+    c = first["candidates"]
     old, s0, s1 = c["pendulum-c30"], c["pendulum-c30-s0"], c["pendulum-c30-s1"]
-    assert sel["chosen"] == "pendulum-c30-s1" and sel["ranking"][0] == "pendulum-c30-s1"
-    assert (f"The old bank fails {100 * old['failure']:.2f} % of the selection plants "
+    assert first["chosen"] == "pendulum-c30-s1" and first["ranking"][0] == "pendulum-c30-s1"
+    assert (f"the old bank fails {100 * old['failure']:.2f} % of the selection plants "
             f"({100 * old['failure_hold_tol']:.2f} % at 0.05 rad)") in flat
     assert not old["tied_with_best"] and old["p_vs_best"] < 1e-16
     assert (f"Seed 0 fails {100 * s0['failure']:.2f} % ({100 * s0['failure_hold_tol']:.2f} % "
             f"at 0.05 rad) but is not eligible") in flat
     assert s0["centers_failed"] == [14] and not s0["eligible"] and "centre 14" in flat
     assert (f"Seed 1 fails {100 * s1['failure']:.2f} % ({100 * s1['failure_hold_tol']:.2f} % "
-            f"at 0.05 rad, median offset {s1['median_offset']:.3f} rad)") in flat
+            f"at 0.05 rad, median offset {s1['median_offset']:.3f} rad) and was shipped") in flat
+    with open(os.path.join(ROOT, "select-c10", "selection-c30.json")) as fh:
+        sel = json.load(fh)
+    c = sel["candidates"]
+    assert sorted(c) == ["pendulum-c30", "pendulum-c30-s1", "pendulum-c30-s2"]
+    for name in ("pendulum-c30", "pendulum-c30-s1"):        # the same plants, the same scores
+        assert {k: c[name][k] for k in ("failure", "failure_hold_tol", "median_offset")} == \
+            {k: first["candidates"][name][k] for k in ("failure", "failure_hold_tol",
+                                                       "median_offset")}
+    s2 = c["pendulum-c30-s2"]
+    assert sel["chosen"] == "pendulum-c30-s2" and s2["tied_with_best"]
+    assert c["pendulum-c30-s1"]["tied_with_best"]
+    p = min(c["pendulum-c30-s1"]["p_vs_best"], s2["p_vs_best"])
+    assert (f"seed 2 fails {100 * s2['failure']:.2f} % ({100 * s2['failure_hold_tol']:.2f} % "
+            f"at 0.05 rad, median offset {s2['median_offset']:.3f} rad), tied with seed 1 "
+            f"(McNemar p = {p:.2f})") in flat
+    assert s2["failure_hold_tol"] < c["pendulum-c30-s1"]["failure_hold_tol"]
     with open(os.path.join(ROOT, "..", "..", "models", "pretrained", "pendulum-c30",
                            "manifest.json")) as fh:
-        assert json.load(fh)["selection"]["score"] == s1
+        assert json.load(fh)["selection"]["score"] == s2
 
 
 def test_shipped_c30_row_of_the_experiments_page_is_its_manifest():
@@ -461,8 +487,14 @@ def test_shipped_c30_row_of_the_experiments_page_is_its_manifest():
     retried = [str(i) for i, r in enumerate(per) if r.get("retries")]
     assert f"centres {', '.join(retried[:-1])} and {retried[-1]} were retried" in flat
     full = sum(r["cell_success"] == 1 for r in per)
-    short = {round(64 * r["cell_success"]) for r in per if r["cell_success"] < 1}
-    assert f"{full} policies swing up all 64" in flat and short == {63}
+    short = [(str(i), str(round(64 * r["cell_success"]))) for i, r in enumerate(per)
+             if r["cell_success"] < 1]
+    assert f"{full} policies swing up all 64" in flat
+
+    def listed(items):
+        return ", ".join(items[:-1]) + " and " + items[-1]
+    assert (f"centres {listed([i for i, _ in short])} swing up "
+            f"{listed([n for _, n in short])} of 64") in flat
     assert all(r["center_success"] for r in per)
     steps = [r["env_steps"] for r in per]
     assert f"{_thousands(m['env_steps_total'])} environment steps in all " \
@@ -473,14 +505,17 @@ def test_shipped_c30_row_of_the_experiments_page_is_its_manifest():
 def test_k30_paragraph_of_the_experiments_page_is_the_json():
     if not os.path.isdir(os.path.join(ROOT, "trials-c30-v64")):
         pytest.skip("no K = 30 trial committed")
-    flat = _page_text("experiments.rst", "K = 30 with the current training has two trials",
+    flat = _page_text("experiments.rst", "K = 30 with the current training has",
                       "The fair DR has")
     with open(os.path.join(ROOT, "trials-c30-v64", "summary.json")) as fh:
         s30 = json.load(fh)
     with open(os.path.join(ROOT, "trials-c10-v64", "summary.json")) as fh:
         v = json.load(fh)
+    seeds = s30["seeds"]
+    words = {2: "two", 3: "three", 4: "four", 5: "five"}
+    assert flat.startswith(f"{words[len(seeds)]} trials"), flat[:40]
     diffs = []                             # FERL minus nearest / switched, both sets
-    for seed in (0, 1):
+    for seed in seeds:
         with open(os.path.join(ROOT, "trials-c30-v64", "trials", f"c30-s{seed}.json")) as fh:
             t = json.load(fh)
         g, h = (t["sets"][k]["methods"] for k in ("grid", "heldout"))
@@ -497,16 +532,21 @@ def test_k30_paragraph_of_the_experiments_page_is_the_json():
                                f"pendulum-c30-s{seed}.json")) as fh:
             retried = [k for k, r in enumerate(json.load(fh)["per_center"]) if r["retries"]]
         assert f"(retried centres: {', '.join(map(str, retried))})" in part
-    med30 = s30["sets"]["heldout"]["methods"]["ferl"]["median"]
-    med = v["sets"]["heldout"]["methods"]["ferl"]["median"]
+    held = s30["sets"]["heldout"]["methods"]
+    med30, med = held["ferl"]["median"], v["sets"]["heldout"]["methods"]["ferl"]["median"]
     assert f"FERL-30's held-out median, {100 * med30:.2f} %, is above FERL-10's" in flat
     assert med30 > med and f"FERL-10's ({100 * med:.2f} %" in flat
-    assert f"by {min(diffs):.2f}-{max(diffs):.2f} points" in flat
+    assert min(diffs) > 0 and f"by {min(diffs):.2f}-{max(diffs):.2f} points" in flat
+    assert (f"K = 30 ({100 * held['nearest']['median']:.2f} % and "
+            f"{100 * held['ferl_switched']['median']:.2f} %)") in flat
+    pvalues = set()
     for name in ("nearest", "ferl_switched"):
         for which in ("grid", "heldout"):
             c = s30["sets"][which]["comparisons"][name]
-            assert c["median_difference"] > 0 and c["pvalue"] == 0.5
-    assert "Wilcoxon p = 0.5" in flat
+            assert c["median_difference"] > 0
+            pvalues.add(c["pvalue"])
+    assert len(pvalues) == 1, pvalues
+    assert f"Wilcoxon p = {pvalues.pop():g}" in flat
 
 
 def test_check_plant_refinement_paragraph_is_the_json():
