@@ -5,12 +5,13 @@
 * ``ferl evaluate BANK [--json FILE]`` -- failure statistics of a saved bank
   (a folder in the :mod:`ferl_ctrl.pretrained` layout, or a shipped name);
 * ``ferl reproduce NAME [--out DIR] [--trials-dir DIR]`` -- regenerate a result of
-  the paper: ``failures-c10``, ``failures-c30``, ``trials-c10``, ``trials-c30``
-  (training trials, resumable), ``time-varying``, ``slung-load``, ``slung-load-trials``
-  (ten trainings of the slung-load policies, resumable), ``costs`` (the training cost of
-  every method beside its failure, collected from the committed results in ``--trials-dir``,
-  ``docs/results`` by default); the failure statistics take further training trials from
-  ``--trials-dir``.
+  the paper: ``failures-c10``, ``failures-c30``, ``trials-c10``, ``trials-c30`` (the
+  training trials of ``docs/results/trials-c{10,30}-v64``, resumable: ten trials and the
+  ten-seed fair DR at K = 10, three trials at K = 30, 64 validation plants per cell),
+  ``time-varying``, ``slung-load``, ``slung-load-trials`` (ten trainings of the slung-load
+  policies, resumable), ``costs`` (the training cost of every method beside its failure,
+  collected from the committed results in ``--trials-dir``, ``docs/results`` by default); the
+  failure statistics take further training trials from ``--trials-dir``.
 
 Errors in the input (a typed :class:`ferl_ctrl.FerlError`, or a missing or
 unwritable file given on the command line) are reported on one line,
@@ -29,6 +30,10 @@ import tempfile
 from .exceptions import FerlError, FerlValueError
 
 __all__ = ["main"]
+
+REPRODUCE_TRIALS = {"10": ("--seeds", "0-9", "--dr-seeds", "0-9"), "30": ("--seeds", "0-2")}
+"""Seeds of ``ferl reproduce trials-cK``: the design of ``docs/results/trials-c{K}-v64``
+(ten ensemble trials and the ten-seed fair DR at K = 10, three trials at K = 30)."""
 
 REPRODUCE = ("failures-c10", "failures-c30", "trials-c10", "trials-c30", "time-varying",
              "slung-load", "slung-load-trials", "costs")
@@ -212,7 +217,8 @@ def _reproduce(args):
         from .experiments.trials import main as trials_main
 
         K = args.name.split("-c")[1]
-        return trials_main(["--clusters", K, "--seeds", "0-4", "--out", out])
+        return trials_main(["--clusters", K, *REPRODUCE_TRIALS[K], "--validation", "64",
+                            "--executor", "processes", "--out", out])
     elif args.name == "time-varying":
         from .experiments.time_varying import reproduce
 

@@ -306,3 +306,32 @@ def test_train_from_refuses_another_torque(tmp_path, capsys):
     rc = main(["train", "--from", "pendulum-c10", "--target-failure", "1%", "--u-max", "30",
                "--refine-budget", "0", "--out", str(tmp_path / "o")])
     assert rc != 0 and "u_max=50.0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name, seeds, dr", [("trials-c10", "0-9", "0-9"),
+                                             ("trials-c30", "0-2", None)])
+def test_reproduce_trials_runs_the_committed_design(name, seeds, dr, tmp_path, monkeypatch):
+    """``ferl reproduce trials-cK`` asks for the trials of docs/results/trials-cK-v64."""
+    import os
+
+    from ferl_ctrl.experiments import trials
+
+    seen = []
+    monkeypatch.setattr(trials, "main", lambda argv: seen.append(argv) or 0)
+    out = str(tmp_path / "t")
+    assert main(["reproduce", name, "--out", out]) == 0
+    (argv,) = seen
+
+    def opt(flag):
+        return argv[argv.index(flag) + 1] if flag in argv else None
+    assert opt("--clusters") == name.split("-c")[1] and opt("--seeds") == seeds
+    assert opt("--dr-seeds") == dr and opt("--validation") == "64" and opt("--out") == out
+    committed = os.path.join(os.path.dirname(__file__), "..", "docs", "results",
+                             f"{name}-v64", "trials")
+    have = sorted(int(f.split("-s")[1].split(".")[0]) for f in os.listdir(committed)
+                  if f.startswith("c"))
+    assert have == trials.parse_seeds(seeds)
+    cfg = trials.TrialsConfig(n_clusters=int(opt("--clusters")),
+                              seeds=trials.parse_seeds(seeds),
+                              dr_seeds=trials.parse_seeds(dr) if dr else ())
+    assert cfg.validation == 64
