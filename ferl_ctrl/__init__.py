@@ -61,6 +61,7 @@ from .policy import (
 from .refine import refine_ensemble
 from .rl.train import TrainingReport, train_policies
 from .sim import RolloutResult, rollout
+from .validity import ValidityMap, build_validity_map
 
 __version__ = "0.1.0"
 
@@ -88,6 +89,8 @@ __all__ = [
     "TrainingReport",
     "train_policies",
     "refine_ensemble",
+    "ValidityMap",
+    "build_validity_map",
     "FerlArgument",
     "FerlDimension",
     "FerlError",

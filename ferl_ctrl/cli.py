@@ -8,7 +8,8 @@
   the paper: ``failures-c10``, ``failures-c30``, ``trials-c10``, ``trials-c30`` (the
   training trials of ``docs/results/trials-c{10,30}-v64``, resumable: ten trials and the
   ten-seed fair DR at K = 10, three trials at K = 30, 64 validation plants per cell),
-  ``time-varying``, ``slung-load``, ``slung-load-trials`` (ten trainings of the slung-load
+  ``time-varying``, ``validated-c10``, ``validated-c30`` (the validity map of the shipped
+  bank and the validated fusion on the held-out plants and the grid), ``slung-load``, ``slung-load-trials`` (ten trainings of the slung-load
   policies, resumable), ``costs`` (the training cost of every method beside its failure,
   collected from the committed results in ``--trials-dir``, ``docs/results`` by default); the
   failure statistics take further training trials from ``--trials-dir``.
@@ -36,7 +37,7 @@ REPRODUCE_TRIALS = {"10": ("--seeds", "0-9", "--dr-seeds", "0-9"), "30": ("--see
 (ten ensemble trials and the ten-seed fair DR at K = 10, three trials at K = 30)."""
 
 REPRODUCE = ("failures-c10", "failures-c30", "trials-c10", "trials-c30", "time-varying",
-             "slung-load", "slung-load-trials", "costs")
+             "validated-c10", "validated-c30", "slung-load", "slung-load-trials", "costs")
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
@@ -224,6 +225,10 @@ def _reproduce(args):
 
         res = reproduce(out, _load_bank("pendulum-c10"))
         print(json.dumps({"scenario": res["scenario"]["success"]}, indent=2))
+    elif args.name.startswith("validated-"):
+        from .experiments.validated import main as validated_main
+
+        return validated_main(["pendulum-" + args.name.split("-")[1], out])
     elif args.name == "costs":
         from .experiments.costs import main as costs_main
 

@@ -15,7 +15,11 @@ with the weights chosen by ``fusion``:
   (normalised) centres that contains :math:`\\psi` take part, their
   memberships renormalised; outside the convex hull of the centres, the
   nearest centre's policy (python-control's gain-scheduling semantics);
-* ``"nearest"``: the nearest centre's policy (the paper's baseline).
+* ``"nearest"``: the nearest centre's policy (the paper's baseline);
+* ``"validated"`` (beyond the paper): the policy a
+  :class:`~ferl_ctrl.ValidityMap` chooses from validation rollouts (the one
+  that succeeds most often on the validation plants nearest :math:`\\psi`),
+  alone.
 
 Switched fusion (beyond the paper): with ``region`` (a callable of the
 states, e.g. :func:`ferl_ctrl.models.pendulum.near_upright`), the weights of
@@ -47,7 +51,7 @@ from .policy import PRECISIONS, Policy, PolicyBank, central_jacobian
 
 __all__ = ["FuzzyEnsemble", "create_ensemble_iosystem", "linearize_closed_loop"]
 
-FUSIONS = ("fcm", "hull", "nearest")
+FUSIONS = ("fcm", "hull", "nearest", "validated")
 
 
 class _Hull:
@@ -100,8 +104,9 @@ class FuzzyEnsemble:
         One policy per centre, in the partition's centre order.
     partition : FuzzyPartition
         Centres and memberships (eq. fc1).
-    fusion : {"fcm", "hull", "nearest"}, optional
-        Weighting (see the module doc); ``"fcm"`` is the paper's eq. combo.
+    fusion : {"fcm", "hull", "nearest", "validated"}, optional
+        Weighting (see the module doc); ``"fcm"`` is the paper's eq. combo;
+        ``"validated"`` needs ``validity``.
     agreement_tol : float or array_like, optional
         Agreement threshold per action; None disables the agreement rule.
     agreement_units : {"action", "range"}, optional
@@ -121,8 +126,12 @@ class FuzzyEnsemble:
         ``fusion`` applies; ``fusion_outside`` applies elsewhere (None:
         ``fusion`` everywhere, the paper).  Must be a pure function of ``x``
         (no time, no memory), so the ensemble stays a static map.
-    fusion_outside : {"fcm", "hull", "nearest"}, optional
+    fusion_outside : {"fcm", "hull", "nearest", "validated"}, optional
         The weighting outside ``region`` (default ``"nearest"``).
+    validity : ValidityMap, optional
+        Which policy works where (:func:`ferl_ctrl.build_validity_map`), for
+        ``"validated"``; one column per policy of ``bank``, the partition's
+        parameter names.
     record : bool, optional
         Append the kept mask (N, K) of every :meth:`act` call to
         ``agreement_log`` (with agreement on), so a rollout shows who
@@ -154,7 +163,8 @@ class FuzzyEnsemble:
 
     def __init__(self, bank, partition, fusion="fcm", agreement_tol=None, renormalize=True,
                  agreement_units="action", param_names=None, check_centers=True, record=False,
-                 precision="float32", region=None, fusion_outside="nearest", **kwargs):
+                 precision="float32", region=None, fusion_outside="nearest", validity=None,
+                 **kwargs):
         no_extra_kwargs(kwargs, "FuzzyEnsemble")
         self.precision = choice(precision, "precision", PRECISIONS)
         if not isinstance(bank, PolicyBank):
@@ -175,6 +185,7 @@ class FuzzyEnsemble:
             raise FerlArgument(f"region must be None or a callable region(x) -> (N,) bool, "
                                f"got {_show(region)}")
         self.region = region
+        self.validity, self._vperm = self._check_validity(validity, bank, partition)
         self.renormalize = bool(renormalize)
         self.n_act = bank.n_act
         choice(agreement_units, "agreement_units", ("action", "range"))
@@ -216,6 +227,27 @@ class FuzzyEnsemble:
         self._abuf = None
         self.record = bool(record)
         self.agreement_log = []
+
+    def _check_validity(self, validity, bank, partition):
+        from .validity import ValidityMap
+
+        used = "validated" in (self.fusion,
+                               self.fusion_outside if self.region is not None else None)
+        if validity is None:
+            if used:
+                raise FerlArgument("fusion='validated' needs validity=, a ValidityMap of the "
+                                   "bank (ferl_ctrl.build_validity_map)")
+            return None, None
+        if not isinstance(validity, ValidityMap):
+            raise FerlArgument(f"validity must be a ValidityMap, got "
+                               f"{type(validity).__name__}")
+        if validity.n_policies != len(bank):
+            raise FerlDimension(f"the validity map has {validity.n_policies} policies, the "
+                                f"bank {len(bank)}; they must match one to one")
+        if sorted(validity.names) != sorted(partition.names):
+            raise FerlDimension(f"the validity map's parameters {list(validity.names)} must "
+                                f"be the partition's {list(partition.names)}")
+        return validity, np.array([partition.names.index(n) for n in validity.names])
 
     def reset(self, x0=None, psi0=None):
         """Clear ``agreement_log`` (called by :func:`ferl_ctrl.rollout` at t = 0).
@@ -300,6 +332,8 @@ class FuzzyEnsemble:
         part = self.partition
         if fusion == "fcm":
             w = part.memberships(psi)
+        elif fusion == "validated":
+            w = self.validity.weights(psi[:, self._vperm])
         else:
             d2, nearest = part.rel_sqdist_nearest(psi)     # finite and exact for far points
             w = np.zeros_like(d2)

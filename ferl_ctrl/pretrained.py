@@ -7,6 +7,8 @@ the package) holding
   never runs code);
 * ``partition.json`` — the :class:`ferl_ctrl.FuzzyPartition` the policies were
   trained for (centres, q, parameter box), absent for a single DR policy;
+* ``validity.json`` — optionally, the bank's :class:`ferl_ctrl.ValidityMap`
+  (which policy works where, from validation rollouts; ``fusion="validated"``);
 * ``manifest.json`` — what was trained, how (task, algorithm, configuration,
   seeds, budget), the training report's figures, and the library versions.
 
@@ -33,8 +35,8 @@ from .policy import PolicyBank
 
 __all__ = ["Pretrained", "available", "check_target", "load", "load_ref", "save", "root"]
 
-MANIFEST, PARTITION, BANK = "manifest.json", "partition.json", "bank"
-_FILES = (MANIFEST, PARTITION) + tuple(f"{BANK}/{n}" for n in io.BANK_FILES)
+MANIFEST, PARTITION, BANK, VALIDITY = "manifest.json", "partition.json", "bank", "validity.json"
+_FILES = (MANIFEST, PARTITION, VALIDITY) + tuple(f"{BANK}/{n}" for n in io.BANK_FILES)
 
 
 def root():
@@ -52,6 +54,8 @@ class Pretrained:
     bank: PolicyBank
     partition: FuzzyPartition
     manifest: dict
+    validity: object = None
+    """The bank's :class:`ferl_ctrl.ValidityMap`, if the folder has one."""
 
 
 def available():
@@ -117,7 +121,19 @@ def load(name, path=None):
         if partition.n_clusters != len(bank):
             raise FerlValueError(f"{ppath}: {partition.n_clusters} centres, but the bank "
                                  f"holds {len(bank)} policies")
-    return Pretrained(str(name), bank, partition, manifest)
+    validity = None
+    if files[VALIDITY] is not None:
+        from .validity import ValidityMap
+
+        vpath = os.path.join(folder, VALIDITY)
+        try:
+            validity = ValidityMap.from_dict(io.parse_json(files[VALIDITY], vpath))
+        except FerlError as err:
+            raise FerlValueError(f"{vpath}: not a valid ValidityMap ({err})") from None
+        if validity.n_policies != len(bank):
+            raise FerlValueError(f"{vpath}: {validity.n_policies} policies, but the bank "
+                                 f"holds {len(bank)}")
+    return Pretrained(str(name), bank, partition, manifest, validity)
 
 
 def load_ref(ref, what="bank"):
@@ -176,7 +192,7 @@ def check_target(folder):
                          "pretrained folder")
 
 
-def save(folder, bank, partition=None, manifest=None):
+def save(folder, bank, partition=None, manifest=None, validity=None):
     """Write a bank, its partition and a manifest in the shipped layout, atomically.
 
     Everything is validated and encoded first, then written into a fresh
@@ -195,6 +211,8 @@ def save(folder, bank, partition=None, manifest=None):
         Must have one centre per policy.
     manifest : dict, optional
         JSON-serialisable description (task, algorithm, config, figures).
+    validity : ValidityMap, optional
+        Must have one column per policy.
     """
     folder = io._fspath(folder, "folder")
     files = {f"{BANK}/{n}": data for n, data in io.bank_files(bank).items()}
@@ -206,6 +224,16 @@ def save(folder, bank, partition=None, manifest=None):
             raise FerlValueError(f"partition has {partition.n_clusters} centres but the bank "
                                  f"{len(bank)} policies; they must match")
         files[PARTITION] = io.dumps(partition.to_dict(), "partition", indent=2).encode()
+    if validity is not None:
+        from .validity import ValidityMap
+
+        if not isinstance(validity, ValidityMap):
+            raise FerlArgument(f"validity must be a ValidityMap or None, got "
+                               f"{type(validity).__name__}")
+        if validity.n_policies != len(bank):
+            raise FerlValueError(f"validity has {validity.n_policies} policies but the bank "
+                                 f"{len(bank)}; they must match")
+        files[VALIDITY] = io.dumps(validity.to_dict(), "validity").encode()
     if manifest is not None and not isinstance(manifest, dict):
         raise FerlArgument(f"manifest must be a dict or None, got "
                               f"{type(manifest).__name__}")

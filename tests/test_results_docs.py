@@ -581,3 +581,73 @@ def test_check_plant_refinement_paragraph_is_the_json():
             ["sets"][which]["methods"]["ferl"]["failure"]
             for folder in ("trials-c10-v64", "refine-c10-check"))
         assert f"from {100 * before:.2f} % to {100 * after:.2f} % {label}" in flat
+
+
+def test_validated_fusion_table_and_paragraph_are_the_json():
+    """The validated-fusion table and prose of the experiments page equal validated-c*.json."""
+    import re
+
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
+    with open(page) as fh:
+        text = fh.read()
+    sec = text.split("Validated fusion: each plant gets")[1].split("Choosing the bank to ship")[0]
+    data = {}
+    for b in ("c10", "c30"):
+        with open(os.path.join(ROOT, f"validated-{b}", "validated.json")) as fh:
+            data[b] = json.load(fh)
+
+    def cell(r):
+        return f"{100 * r['failure']:.2f} [{100 * r['lo']:.2f}, {100 * r['hi']:.2f}]"
+
+    for b, d in data.items():
+        for st, label in (("heldout", "held-out (1000)"), ("grid", "grid (1600)")):
+            m = d["sets"][st]["methods"]
+            row = sec.split(f"* - pendulum-{b}, {label}")[1].split("* -")[0]
+            cells = re.findall(r"^\s+- (.*)$", row, re.M)
+            want = [cell(m[k]) for k in ("ferl", "nearest", "best_single", "validated")]
+            want.append(f"{100 * m['validated']['failure_vs_tol']['0.05']:.2f}")
+            assert cells == want, (b, st)
+    prose = " ".join(sec.split())
+    c10, c30 = data["c10"], data["c30"]
+    assert f":math:`k` = {c10['map']['k']} for the K = 10 bank" in prose
+    assert f":math:`k` = {c30['map']['k']} for the K = 30 bank" in prose
+
+    def p(d, st, m):
+        return d["paired"][st][f"validated vs {m}"]["p_holm"]
+
+    assert f"p = {p(c10, 'heldout', 'ferl'):.3f} at K = 10" in prose
+    assert f"p = {p(c30, 'heldout', 'ferl'):.4f} at K = 30" in prose
+    assert f"K = 30 grid (p = {p(c30, 'grid', 'ferl'):.4f})" in prose
+    assert f"K = 10 grid (p = {p(c10, 'grid', 'ferl'):.2f})" in prose
+    assert f"K = 30 grid (p = {p(c30, 'grid', 'nearest'):.3f})" in prose
+    for d in (c10, c30):                      # what the prose calls not significant is not
+        assert p(d, "heldout", "nearest") > 0.05
+    assert p(c10, "grid", "nearest") > 0.05 and p(c10, "grid", "ferl") > 0.05
+    held = c10["sets"]["heldout"]["methods"]
+    assert f"{held['validated']['median_offset_success']:.1e} rad at K = 10" in prose
+    assert f"against {held['ferl']['median_offset_success']:.4f} rad for FERL" in prose
+    for d in (c10, c30):
+        c = d["cost"]
+        assert f"{c['map_env_steps']:,}".replace(",", " ") in prose
+        assert f"{c['bank_training']['env_steps']:,}".replace(",", " ") in prose
+        assert f"{c['map_wall_time_s']:.0f} s" in prose
+        assert f"{c['bank_training']['wall_time_s'] / 60:.0f}" in prose
+    dev = os.path.join(os.path.dirname(__file__), "..", "docs", "deviations.rst")
+    with open(dev) as fh:
+        dtext = " ".join(fh.read().split())
+    f = {b: 100 * d["sets"]["heldout"]["methods"]["validated"]["failure"]
+         for b, d in data.items()}
+    assert f"fails on {f['c10']:.2f} % (K = 10) and {f['c30']:.2f} % (K = 30)" in dtext
+
+
+def test_shipped_banks_carry_the_validity_map_of_their_results():
+    import ferl_ctrl as fc
+
+    for b in ("c10", "c30"):
+        pre = fc.pretrained.load(f"pendulum-{b}")
+        with open(os.path.join(ROOT, f"validated-{b}", "validated.json")) as fh:
+            rec = json.load(fh)
+        assert pre.validity is not None and pre.validity.n_policies == len(pre.bank)
+        assert pre.validity.k == rec["map"]["k"]
+        assert pre.validity.n_plants == rec["map"]["n_validation"]
+        assert {str(k): v for k, v in pre.validity.loo.items()} == rec["map"]["loo"]

@@ -1,0 +1,178 @@
+"""The validated fusion (beyond the paper) on a shipped bank: held-out and grid failure.
+
+For one bank (``pendulum-c10`` by default):
+
+1. a :class:`ferl_ctrl.ValidityMap` is built on ``n_validation`` random
+   validation plants of the space (seed :data:`ferl_ctrl.validity.VALIDITY_SEED`,
+   never a test plant): every policy of the bank alone swings up each plant at
+   the evaluation's torque limit; ``k`` is chosen by leave-one-out on these
+   plants (the table is kept);
+2. on the test plants -- the held-out sample
+   (:func:`~ferl_ctrl.experiments.failures.heldout_plants`, 1000 plants) and
+   the paper's 1600-plant grid -- the methods ``"ferl"`` (the paper's fusion
+   with the agreement rule), ``"nearest"``, ``"validated"``
+   (``FuzzyEnsemble(fusion="validated")``), ``"best_single"`` (the bank's
+   policy that fails least *on the validation plants*, alone) and
+   ``"oracle"`` are run in one batched rollout each;
+3. each method's failure carries a 95 % Wilson interval and its
+   failure-vs-tolerance curve; ``"validated"`` is compared, paired by plant,
+   with ``"ferl"``, ``"nearest"`` and ``"best_single"`` (exact McNemar, Holm
+   over the three);
+4. the map's cost: environment steps (N x K x horizon) and wall time, beside
+   the bank's training cost from its manifest.
+
+``python -m ferl_ctrl.experiments.validated [bank] [out_dir]`` (or ``ferl
+reproduce validated-c10`` / ``validated-c30``) writes ``validated.json``; with
+``--ship`` the map is also written into the shipped bank's folder as
+``validity.json``.
+"""
+
+import json
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..stats import holm, mcnemar_exact, wilson_interval
+from ..validity import K_CANDIDATES, N_VALIDITY, VALIDITY_SEED
+
+__all__ = ["ValidatedConfig", "run_validated", "main"]
+
+METHODS = ("ferl", "nearest", "validated", "best_single", "oracle")
+"""Methods of :func:`run_validated`."""
+
+
+@dataclass
+class ValidatedConfig:
+    """Settings of :func:`run_validated` (the failure statistics' values by default)."""
+
+    n_validation: int = N_VALIDITY
+    """Random validation plants of the map."""
+    seed: int = VALIDITY_SEED
+    """Their seed."""
+    candidates: tuple = K_CANDIDATES
+    """Neighbour counts tried by leave-one-out."""
+    heldout: int = 1000
+    """Held-out test plants."""
+    grid: int = 40
+    """Grid test plants per axis."""
+    u_max: float = 50.0
+    """Torque limit (N m) of the validation and test plants."""
+    agreement_tol: float = 0.5
+    """Agreement threshold of ``"ferl"`` (fraction of the action range)."""
+
+
+def run_validated(bank="pendulum-c10", config=None, out_dir=None):
+    """Build a bank's validity map and measure the validated fusion.
+
+    Parameters
+    ----------
+    bank : str or Pretrained, optional
+        A shipped bank's name or a loaded bank (with a partition).
+    config : ValidatedConfig, optional
+    out_dir : str, optional
+        Writes ``validated.json`` there.
+
+    Returns
+    -------
+    dict
+        ``config``, ``map`` (k, leave-one-out table, validation failure of each
+        policy), ``sets`` (per test set: ``n`` and per method ``failure``,
+        ``lo``, ``hi``, ``failure_vs_tol``, ``median_offset_success``),
+        ``paired`` (per set: McNemar of validated vs each other method, Holm),
+        ``cost`` and, not written, ``validity`` (the map).
+    """
+    from .. import pretrained
+    from ..ensemble import FuzzyEnsemble
+    from ..exceptions import FerlArgument
+    from ..metrics import final_offset
+    from ..models import pendulum
+    from ..sim import rollout
+    from ..validity import build_validity_map
+    from .failures import FailureConfig, evaluate_offsets, heldout_plants, offset_summary
+    from .trials import HELDOUT_SEED, manifest_cost
+
+    cfg = config or ValidatedConfig()
+    pre = pretrained.load(bank) if isinstance(bank, str) else bank
+    if pre.partition is None:
+        raise FerlArgument(f"{pre.name}: the validated fusion needs a bank with a partition")
+    task = pendulum.swingup_task(u_max=cfg.u_max)
+    t0 = time.perf_counter()
+    vmap = build_validity_map(task, pre.bank, cfg.n_validation, seed=cfg.seed,
+                              candidates=cfg.candidates)
+    map_time = time.perf_counter() - t0
+    best = int(np.argmin(vmap.failure_of_each()))       # chosen on the validation plants
+    fcfg = FailureConfig(grid=cfg.grid, u_max=cfg.u_max, agreement_tol=cfg.agreement_tol,
+                         methods=("ferl", "nearest", "oracle"))
+    ens = FuzzyEnsemble(pre.bank, pre.partition, fusion="validated", validity=vmap,
+                        check_centers=False, param_names=("l", "m"))
+    plant = pendulum.plant(u_max=cfg.u_max)
+    sets, paired = {}, {}
+    for name, psi in (("heldout", heldout_plants(cfg.heldout, HELDOUT_SEED)), ("grid", None)):
+        psi, off = evaluate_offsets(pre.bank, pre.partition, None, fcfg, psi=psi)
+        x0 = np.tile([np.pi, 0.0], (psi.shape[0], 1))
+        for method, ctrl in (("validated", ens),
+                             ("best_single", lambda x, p: pre.bank[best](x))):
+            off[method] = final_offset(rollout(plant, ctrl, psi, x0, fcfg.steps),
+                                       hold=fcfg.hold)
+        n = psi.shape[0]
+        rows = {}
+        for method in METHODS:
+            s = offset_summary(off[method], fcfg.tol)
+            k_fail = int(round(s["failure"] * n))
+            lo, hi = wilson_interval(k_fail, n)
+            rows[method] = {"failure": s["failure"], "failures": k_fail, "lo": lo, "hi": hi,
+                            "failure_vs_tol": s["failure_vs_tol"],
+                            "median_offset_success": s["median_offset_success"]}
+        sets[name] = {"n": n, "methods": rows}
+        ok = {m: np.asarray(off[m]) <= fcfg.tol for m in METHODS}
+        tests = {f"validated vs {m}": mcnemar_exact(ok["validated"], ok[m])
+                 for m in ("ferl", "nearest", "best_single")}
+        adj = holm([t["p"] for t in tests.values()])
+        for t, p in zip(tests.values(), adj):
+            t["p_holm"] = p
+        paired[name] = tests
+    steps = int(vmap.n_plants * vmap.n_policies * task.steps)
+    out = {"bank": pre.name, "config": asdict(cfg),
+           "interval": "Wilson score, 95 %",
+           "paired_test": "exact McNemar on the plants, Holm over the three comparisons",
+           "map": {"k": vmap.k, "loo": {str(k): v for k, v in vmap.loo.items()},
+                   "n_validation": vmap.n_plants, "tol": vmap.tol,
+                   "validation_failure_each": vmap.failure_of_each().tolist(),
+                   "best_single": best},
+           "sets": sets, "paired": paired,
+           "cost": {"map_env_steps": steps, "map_wall_time_s": map_time,
+                    "bank_training": manifest_cost(pre.manifest or {})},
+           "validity": vmap}
+    if out_dir is not None:
+        os.makedirs(out_dir, exist_ok=True)
+        with open(os.path.join(out_dir, "validated.json"), "w") as fh:
+            json.dump({k: v for k, v in out.items() if k != "validity"}, fh, indent=2)
+    return out
+
+
+def main(argv=None):
+    """``python -m ferl_ctrl.experiments.validated [bank] [out_dir] [--ship]``."""
+    from .. import pretrained
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    ship = "--ship" in args
+    args = [a for a in args if a != "--ship"]
+    bank = args[0] if args else "pendulum-c10"
+    out_dir = args[1] if len(args) > 1 else os.path.join(
+        "docs", "results", bank.replace("pendulum-", "validated-"))
+    res = run_validated(bank, out_dir=out_dir)
+    if ship:
+        pre = pretrained.load(bank)
+        pretrained.save(os.path.join(pretrained.root(), bank), pre.bank, pre.partition,
+                        pre.manifest, validity=res["validity"])
+    print(json.dumps({s: {m: round(100 * r["failure"], 2) for m, r in v["methods"].items()}
+                      for s, v in res["sets"].items()}, indent=2))
+    print(f"k = {res['map']['k']}; written to {out_dir}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,306 @@
+"""Where each local policy is known to work: a validity map from validation rollouts.
+
+Beyond the paper.  Fuzzy memberships weight a policy by how close its centre
+is to the plant, not by whether it works there, and a blend of policies can
+fail where each of them alone would succeed.  A :class:`ValidityMap` records,
+for *validation* plants drawn from the parameter space (never the test
+plants), the final offset of every policy of a bank run alone on the task
+(:func:`build_validity_map`: one batched rollout per policy).  For parameters
+:math:`\\psi` it then chooses the policy with the most successes among the
+:math:`k` validation plants nearest :math:`\\psi` (in the space's normalised
+coordinates), ties going to the smaller mean offset over those plants, and
+:class:`ferl_ctrl.FuzzyEnsemble` with ``fusion="validated"`` applies that
+policy alone: a switched gain schedule whose switching surface is learned
+from rollouts instead of drawn by the cluster geometry.  The map is a static
+function of :math:`\\psi`, so the ensemble stays a static map of the state
+for fixed parameters (scheduled on RLS estimates, it switches as they move).
+
+:math:`k` is chosen by leave-one-out on the validation plants
+(:meth:`ValidityMap.select_k`: each plant's choice made from its :math:`k`
+nearest *other* plants), the largest :math:`k` on a tie.  The map is valid for
+the task it was built on (start state, horizon, torque limit, tolerance):
+another task needs another map.
+
+Nearest-neighbour queries use :class:`scipy.spatial.cKDTree` (a k-d tree;
+thousands of queries per call cost microseconds each).
+
+Examples
+--------
+Two policies, one succeeding on the light half of the space, one on the heavy
+half:
+
+>>> import numpy as np, ferl_ctrl as fc
+>>> space = fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5))
+>>> plants = np.column_stack([np.full(8, 7.0), [0.6, 0.8, 1.0, 1.2, 1.8, 2.0, 2.2, 2.4]])
+>>> heavy = plants[:, 1] > 1.5
+>>> offsets = np.column_stack([np.where(heavy, 1.0, 0.01), np.where(heavy, 0.02, 2.0)])
+>>> vmap = fc.ValidityMap(plants, offsets, space, k=1)
+>>> vmap.choose(np.array([[7.0, 0.7], [7.0, 2.3]])).tolist()
+[0, 1]
+>>> vmap.loo_failure()
+0.0
+"""
+
+import numpy as np
+
+from ._validate import _show, finite_array, positive, positive_int
+from .exceptions import FerlArgument, FerlDimension, FerlValueError
+from .params import ParameterSpace, as_param_array
+
+__all__ = ["ValidityMap", "build_validity_map", "K_CANDIDATES", "N_VALIDITY", "VALIDITY_SEED"]
+
+K_CANDIDATES = (1, 2, 3, 5, 7, 10, 20)
+"""Neighbour counts :meth:`ValidityMap.select_k` tries by default."""
+
+N_VALIDITY = 2000
+"""Default number of validation plants of :func:`build_validity_map` (random, uniform)."""
+
+VALIDITY_SEED = 7061
+"""Default seed of those plants (distinct from every test seed of the project)."""
+
+FORMAT = "ferl-validity-1"
+
+
+class ValidityMap:
+    """Which policy of a bank to apply at each plant, from validation rollouts.
+
+    Parameters
+    ----------
+    plants : array_like, shape (N, d)
+        Validation plants in physical units, columns ``space.names``.
+    offsets : array_like, shape (N, K)
+        Final offset of each of the K policies alone on each plant (the
+        task's :meth:`~ferl_ctrl.rl.Task.final_offset`; ``inf`` where the
+        rollout diverged).  Success is ``offset <= tol``.
+    space : ParameterSpace
+        Normalises the axes of the nearest-neighbour search.
+    tol : float, optional
+        Success tolerance (the task's ``success_tol``).
+    k : int, optional
+        Validation plants consulted per query (``1 <= k <= N``).
+
+    Attributes
+    ----------
+    loo : dict or None
+        ``{k: leave-one-out failure}`` of the last :meth:`select_k`.
+    """
+
+    def __init__(self, plants, offsets, space, tol=0.1, k=3):
+        if not isinstance(space, ParameterSpace):
+            raise FerlArgument(f"space must be a ParameterSpace, got {type(space).__name__}")
+        plants = finite_array(plants, "plants")
+        if plants.ndim != 2 or plants.shape[1] != space.dim or plants.shape[0] == 0:
+            raise FerlDimension(f"plants must be (N, {space.dim}) with N >= 1 (columns "
+                                f"{list(space.names)}), got shape {plants.shape}")
+        try:
+            off = np.array(offsets, dtype=float)
+        except (TypeError, ValueError):
+            raise FerlArgument(f"offsets must be a numeric (N, K) array, got "
+                               f"{_show(offsets)}") from None
+        if off.ndim != 2 or off.shape[0] != plants.shape[0] or off.shape[1] == 0:
+            raise FerlDimension(f"offsets must be ({plants.shape[0]}, K) with K >= 1, one row "
+                                f"per plant, got shape {off.shape}")
+        if np.isnan(off).any() or (off < 0).any():
+            raise FerlValueError(f"offsets must be >= 0 (inf for a diverged rollout), got "
+                                 f"{_show(off[np.isnan(off) | (off < 0)][:5])}")
+        self.space = space
+        self.plants = plants
+        self.offsets = off
+        self.tol = positive(tol, "tol")
+        self.k = self._check_k(k)
+        self.loo = None
+        from scipy.spatial import cKDTree
+
+        self._tree = cKDTree(space.normalize(plants))
+        self._success = off <= self.tol
+        self._clipped = np.minimum(off, np.pi)     # a diverged rollout counts as pi
+
+    @property
+    def n_plants(self):
+        """Validation plants N."""
+        return self.plants.shape[0]
+
+    @property
+    def n_policies(self):
+        """Policies K."""
+        return self.offsets.shape[1]
+
+    @property
+    def names(self):
+        """Parameter names (columns of ``plants``)."""
+        return self.space.names
+
+    def _check_k(self, k):
+        k = positive_int(k, "k")
+        if k > self.n_plants:
+            raise FerlValueError(f"k must be at most the {self.n_plants} validation plants, "
+                                 f"got {k}")
+        return k
+
+    def _neighbours(self, psi, k, skip_self=False):
+        z = self.space.normalize(psi)
+        _, idx = self._tree.query(z, k=k + int(skip_self))
+        idx = np.asarray(idx).reshape(z.shape[0], -1)
+        return idx[:, 1:] if skip_self else idx
+
+    def _pick(self, idx):
+        votes = self._success[idx].sum(axis=1)                 # (Nq, K)
+        mean = self._clipped[idx].mean(axis=1)                 # (Nq, K), <= pi
+        return np.argmax(votes - mean / (np.pi + 1.0), axis=1)  # ties: smaller mean offset
+
+    def _psi(self, psi):
+        arr, _ = as_param_array(psi, self.names, "psi")
+        if not np.all(np.isfinite(arr)):
+            raise FerlValueError(f"psi must be finite, got {_show(arr)}")
+        return arr
+
+    def choose(self, psi):
+        """Index of the policy to apply at each plant, shape (N,).
+
+        Parameters
+        ----------
+        psi : dict or array_like (N, d)
+            Parameters (arrays in ``names`` order).
+        """
+        return self._pick(self._neighbours(self._psi(psi), self.k))
+
+    def weights(self, psi):
+        """One-hot weights (N, K) of :meth:`choose` (the ensemble's fusion weights)."""
+        ch = self.choose(psi)
+        w = np.zeros((ch.size, self.n_policies))
+        w[np.arange(ch.size), ch] = 1.0
+        return w
+
+    def loo_failure(self, k=None):
+        """Leave-one-out failure on the validation plants.
+
+        Each plant's policy is chosen from its ``k`` nearest other plants
+        (default ``self.k``); the failure is the fraction of plants where the
+        chosen policy fails.
+        """
+        k = self.k if k is None else positive_int(k, "k")
+        if k >= self.n_plants:
+            raise FerlValueError(f"leave-one-out needs k < {self.n_plants} plants, got {k}")
+        ch = self._pick(self._neighbours(self.plants, k, skip_self=True))
+        return float(1.0 - self._success[np.arange(self.n_plants), ch].mean())
+
+    def select_k(self, candidates=K_CANDIDATES):
+        """Set ``k`` to the candidate of least leave-one-out failure (largest on a tie).
+
+        Returns
+        -------
+        ValidityMap
+            ``self``, with ``k`` and ``loo`` set.
+        """
+        ks = sorted({positive_int(k, "candidate k") for k in np.atleast_1d(candidates)})
+        ks = [k for k in ks if k < self.n_plants]
+        if not ks:
+            raise FerlValueError(f"no candidate k below the {self.n_plants} validation "
+                                 f"plants in {_show(candidates)}")
+        self.loo = {k: self.loo_failure(k) for k in ks}
+        best = min(self.loo.values())
+        self.k = max(k for k, v in self.loo.items() if v == best)
+        return self
+
+    def failure_of_each(self):
+        """Failure (K,) of each policy alone on the validation plants."""
+        return 1.0 - self._success.mean(axis=0)
+
+    def to_dict(self):
+        """JSON-ready dict (``inf`` offsets as None); :meth:`from_dict` reads it."""
+        off = np.where(np.isfinite(self.offsets), self.offsets, np.nan)
+        return {"format": FORMAT, "names": list(self.names), "bounds": {
+                    n: [float(a), float(b)] for n, (a, b) in self.space.bounds.items()},
+                "tol": self.tol, "k": self.k,
+                "loo": None if self.loo is None else {str(k): v for k, v in self.loo.items()},
+                "plants": self.plants.tolist(),
+                "offsets": [[None if np.isnan(v) else float(v) for v in row] for row in off]}
+
+    @classmethod
+    def from_dict(cls, data):
+        """The map of a :meth:`to_dict` dict (plain data: nothing is executed)."""
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            got = data.get("format") if isinstance(data, dict) else data
+            raise FerlValueError(f"not a validity map (format {FORMAT!r}): got {_show(got)}")
+        try:
+            space = ParameterSpace(**{n: tuple(data["bounds"][n]) for n in data["names"]})
+            off = np.array([[np.inf if v is None else v for v in row]
+                            for row in data["offsets"]], dtype=float)
+            vmap = cls(data["plants"], off, space, tol=data["tol"], k=data["k"])
+        except (KeyError, TypeError) as exc:
+            raise FerlValueError(f"malformed validity map: {exc!r}") from None
+        if data.get("loo") is not None:
+            vmap.loo = {int(k): float(v) for k, v in data["loo"].items()}
+        return vmap
+
+    def __repr__(self):
+        return (f"ValidityMap(N={self.n_plants}, K={self.n_policies}, k={self.k}, "
+                f"tol={self.tol:g})")
+
+
+def build_validity_map(task, bank, plants=N_VALIDITY, space=None, seed=VALIDITY_SEED,
+                       k="loo", candidates=K_CANDIDATES):
+    """Run every policy of ``bank`` alone on validation plants; return their map.
+
+    Parameters
+    ----------
+    task : ferl_ctrl.rl.Task
+        Start state, horizon, plant and success test (its ``success_tol`` is
+        the map's ``tol``).
+    bank : PolicyBank or sequence of Policy
+        The policies, in the ensemble's order.
+    plants : int or array_like (N, d), optional
+        Validation plants, or how many to draw uniformly from ``space``
+        (seeded with ``seed``).  Never the plants a result is reported on.
+    space : ParameterSpace, optional
+        ``task.plant.default_space`` by default.
+    seed : int, optional
+        Seed of the drawn plants.
+    k : int or "loo", optional
+        Neighbours per query, or chosen by leave-one-out over ``candidates``.
+    candidates : sequence of int, optional
+
+    Returns
+    -------
+    ValidityMap
+
+    Notes
+    -----
+    One batched :func:`ferl_ctrl.rollout` per policy (an offline loop over
+    the K policies, each over all N plants at once).  Offsets are rounded to
+    1e-6 rad, as :meth:`ValidityMap.to_dict` stores them, so a saved and
+    reloaded map chooses exactly as the built one.
+    """
+    from .policy import PolicyBank
+    from .rl.task import Task
+    from .sim import rollout
+
+    if not isinstance(task, Task):
+        raise FerlArgument(f"task must be a ferl_ctrl.rl.Task, got {type(task).__name__}")
+    if not isinstance(bank, PolicyBank):
+        bank = PolicyBank(list(bank))
+    space = space or task.plant.default_space
+    if not isinstance(space, ParameterSpace):
+        raise FerlArgument(f"space must be a ParameterSpace, got {type(space).__name__}")
+    if isinstance(plants, (int, np.integer)) and not isinstance(plants, bool):
+        plants = space.sample(positive_int(plants, "plants"), seed=np.random.SeedSequence(seed))
+    else:
+        plants = as_param_array(plants, space.names, "plants")[0]
+    offsets = np.empty((plants.shape[0], len(bank)))
+    names = task.plant.param_names
+    psi = plants[:, [space.names.index(n) for n in names]] if set(names) == set(space.names) \
+        else None
+    if psi is None:
+        raise FerlValueError(f"the space's names {list(space.names)} must be the plant's "
+                             f"parameters {list(names)}")
+    for j, pol in enumerate(bank):
+        res = rollout(task.plant, lambda x, p, pol=pol: pol(x), psi, task.x0, task.steps)
+        offsets[:, j] = task.final_offset(res.states)
+    offsets = np.where(np.isfinite(offsets), np.round(offsets, 6), np.inf)   # as stored
+    vmap = ValidityMap(plants, offsets, space, tol=task.success_tol,
+                       k=1 if k == "loo" else k)
+    if isinstance(k, str):
+        if k != "loo":
+            raise FerlValueError(f"k must be a positive int or 'loo', got {k!r}")
+        vmap.select_k(candidates)
+    return vmap
