@@ -9,10 +9,11 @@
   training trials of ``docs/results/trials-c{10,30}-v64``, resumable: ten trials and the
   ten-seed fair DR at K = 10, three trials at K = 30, 64 validation plants per cell),
   ``time-varying``, ``validated-c10``, ``validated-c30`` (the validity map of the shipped
-  bank and the validated fusion on the held-out plants and the grid), ``slung-load``, ``slung-load-trials`` (ten trainings of the slung-load
-  policies, resumable), ``costs`` (the training cost of every method beside its failure,
-  collected from the committed results in ``--trials-dir``, ``docs/results`` by default); the
-  failure statistics take further training trials from ``--trials-dir``.
+  bank and the validated fusion on the held-out plants and the grid), ``slung-load``,
+  ``slung-load-trials`` (ten trainings of the slung-load policies, resumable), ``costs``
+  (the training cost of every method beside its failure, collected from the committed
+  results in ``--trials-dir``, ``docs/results`` by default); the failure statistics take
+  further training trials from ``--trials-dir``.
 
 Errors in the input (a typed :class:`ferl_ctrl.FerlError`, or a missing or
 unwritable file given on the command line) are reported on one line,

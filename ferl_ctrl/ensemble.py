@@ -229,7 +229,7 @@ class FuzzyEnsemble:
         self.agreement_log = []
 
     def _check_validity(self, validity, bank, partition):
-        from .validity import ValidityMap
+        from .validity import check_validity_map
 
         used = "validated" in (self.fusion,
                                self.fusion_outside if self.region is not None else None)
@@ -238,12 +238,7 @@ class FuzzyEnsemble:
                 raise FerlArgument("fusion='validated' needs validity=, a ValidityMap of the "
                                    "bank (ferl_ctrl.build_validity_map)")
             return None, None
-        if not isinstance(validity, ValidityMap):
-            raise FerlArgument(f"validity must be a ValidityMap, got "
-                               f"{type(validity).__name__}")
-        if validity.n_policies != len(bank):
-            raise FerlDimension(f"the validity map has {validity.n_policies} policies, the "
-                                f"bank {len(bank)}; they must match one to one")
+        check_validity_map(validity, len(bank))
         if sorted(validity.names) != sorted(partition.names):
             raise FerlDimension(f"the validity map's parameters {list(validity.names)} must "
                                 f"be the partition's {list(partition.names)}")

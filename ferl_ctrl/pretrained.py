@@ -225,15 +225,10 @@ def save(folder, bank, partition=None, manifest=None, validity=None):
                                  f"{len(bank)} policies; they must match")
         files[PARTITION] = io.dumps(partition.to_dict(), "partition", indent=2).encode()
     if validity is not None:
-        from .validity import ValidityMap
+        from .validity import check_validity_map
 
-        if not isinstance(validity, ValidityMap):
-            raise FerlArgument(f"validity must be a ValidityMap or None, got "
-                               f"{type(validity).__name__}")
-        if validity.n_policies != len(bank):
-            raise FerlValueError(f"validity has {validity.n_policies} policies but the bank "
-                                 f"{len(bank)}; they must match")
-        files[VALIDITY] = io.dumps(validity.to_dict(), "validity").encode()
+        files[VALIDITY] = io.dumps(check_validity_map(validity, len(bank)).to_dict(),
+                                   "validity").encode()
     if manifest is not None and not isinstance(manifest, dict):
         raise FerlArgument(f"manifest must be a dict or None, got "
                               f"{type(manifest).__name__}")

@@ -47,7 +47,8 @@ from ._validate import _show, finite_array, positive, positive_int
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import ParameterSpace, as_param_array
 
-__all__ = ["ValidityMap", "build_validity_map", "K_CANDIDATES", "N_VALIDITY", "VALIDITY_SEED"]
+__all__ = ["ValidityMap", "build_validity_map", "check_validity_map", "K_CANDIDATES",
+           "N_VALIDITY", "VALIDITY_SEED"]
 
 K_CANDIDATES = (1, 2, 3, 5, 7, 10, 20)
 """Neighbour counts :meth:`ValidityMap.select_k` tries by default."""
@@ -236,6 +237,24 @@ class ValidityMap:
     def __repr__(self):
         return (f"ValidityMap(N={self.n_plants}, K={self.n_policies}, k={self.k}, "
                 f"tol={self.tol:g})")
+
+
+def check_validity_map(validity, n_policies):
+    """``validity`` itself if it is a :class:`ValidityMap` of ``n_policies`` policies.
+
+    Raises
+    ------
+    FerlArgument
+        Not a ValidityMap.
+    FerlDimension
+        Another number of policies.
+    """
+    if not isinstance(validity, ValidityMap):
+        raise FerlArgument(f"validity must be a ValidityMap, got {type(validity).__name__}")
+    if validity.n_policies != n_policies:
+        raise FerlDimension(f"the validity map has {validity.n_policies} policies, the bank "
+                            f"{n_policies}; they must match one to one")
+    return validity
 
 
 def build_validity_map(task, bank, plants=N_VALIDITY, space=None, seed=VALIDITY_SEED,
