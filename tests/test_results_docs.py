@@ -651,3 +651,52 @@ def test_shipped_banks_carry_the_validity_map_of_their_results():
         assert pre.validity.k == rec["map"]["k"]
         assert pre.validity.n_plants == rec["map"]["n_validation"]
         assert {str(k): v for k, v in pre.validity.loo.items()} == rec["map"]["loo"]
+
+
+def test_adaptation_table_and_paragraphs_of_the_estimation_page_are_the_json():
+    """Every row of the random-profile table and the paired figures equal adaptation.json."""
+    import re
+
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "estimation.rst")
+    with open(page) as fh:
+        text = fh.read()
+    with open(os.path.join(ROOT, "time-varying", "adaptation.json")) as fh:
+        d = json.load(fh)
+    rates, paired = d["test"]["rates"], d["test"]["paired"]
+    labels = {"FERL + RLS": "ferl+rls", "FERL at the fixed guess": "ferl (fixed guess)",
+              "FERL on the true params": "ferl (true params)",
+              "FERL validated + RLS": "ferl-validated+rls",
+              "FERL validated at the fixed guess": "ferl-validated (fixed guess)",
+              "FERL validated on the true params": "ferl-validated (true params)",
+              "DR": "dr", "oracle + RLS": "oracle+rls",
+              "oracle on the true params": "oracle (true params)"}
+    table = text.split("controller                          success on 500 profiles")[1]
+    table = table.split("\n\n")[0]
+    rows = dict(re.findall(r"^(\S.*?)\s{2,}(\d.*)$", table, re.M))
+    assert set(rows) == set(labels)
+    for label, key in labels.items():
+        r = rates[key]
+        assert rows[label] == (f"{100 * r['rate']:.1f} % [{100 * r['lo']:.1f}, "
+                               f"{100 * r['hi']:.1f}]"), label
+    prose = " ".join(text.split())
+
+    def pp(v):
+        return f"{100 * v:+.1f}"
+
+    v = paired["ferl-validated+rls - ferl-validated (true params)"]
+    assert (f"{pp(v['diff'])} pp [{pp(v['lo'])}, {pp(v['hi'])}] against the validated ensemble "
+            f"on the true parameters ({v['mcnemar']['a_only']} vs {v['mcnemar']['b_only']} "
+            f"discordant, p = {v['mcnemar']['p']:.1f}") in prose
+    v = paired["ferl-validated+rls - ferl+rls"]
+    assert (f"{pp(v['diff'])} pp [{pp(v['lo'])}, {pp(v['hi'])}] against FERL + RLS "
+            f"({v['mcnemar']['a_only']} vs {v['mcnemar']['b_only']}, "
+            f"p = {v['mcnemar']['p']:.3f}") in prose
+    assert f"succeeds on {100 * rates['ferl-validated+rls']['rate']:.1f} % (goal ≥ 99 %: **met**)" \
+        in prose and d["goals"]["ferl-validated+rls >= 99 %"]
+    assert d["goals"]["ferl-validated+rls within 0.5 pp of true params"]
+    assert not d["goals"]["ferl-validated+rls >= 20 pp above fixed guess"]
+    same = rates["ferl-validated (fixed guess)"]["successes"]
+    assert rates["ferl-validated+rls"]["successes"] == same
+    assert f"(the same {same} profiles)" in prose
+    assert f"FERL + RLS succeeds on {100 * rates['ferl+rls']['rate']:.1f} % (goal ≥ 99 %: " \
+           f"**missed**" in prose and not d["goals"]["ferl+rls >= 99 %"]

@@ -41,3 +41,40 @@ def test_schedule_changes_at_the_drawn_times():
                                    0.5 * (pr["start"][i[n], j[n]] + pr["end"][i[n], j[n]]),
                                    rtol=1e-12)
         assert sched(pr["t0"][i[n], j[n]] - 1e-9)[i[n], j[n]] == pr["start"][i[n], j[n]]
+
+
+def test_adaptation_runs_the_validated_controllers_with_a_map():
+    """With a map that always picks policy 1, "ferl-validated (true params)" is policy 1 alone."""
+    import ferl_ctrl as fc
+    from ferl_ctrl.baselines import EnergySwingUp
+    from ferl_ctrl.metrics import swingup_success
+    from ferl_ctrl.sim import rollout
+
+    space = pendulum.default_space()
+    part = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=space)
+    swing = EnergySwingUp(u_max=50.0)
+    bank = fc.PolicyBank([fc.CallablePolicy(lambda x: 0.0 * x[:, :1], 1, u_max=50.0),
+                          fc.CallablePolicy(lambda x: swing(x, np.tile([7.0, 1.5], (len(x), 1))), 1,
+                                            u_max=50.0)])
+    plants = space.sample(20, seed=0)
+    off = np.column_stack([np.full(20, 3.0), np.full(20, 0.01)])
+    vmap = fc.ValidityMap(plants, off, space, k=3)
+    cfg = tv.AdaptationConfig(n_profiles=8, steps=160, rls_candidates=(("double", {
+        "regression": "double"}),), n_boot=200, agreement_tol=None)
+    out = tv.run_adaptation(cfg, bank, part, None, validity=vmap)
+    rates = out["test"]["rates"]
+    assert {"ferl-validated+rls", "ferl-validated (fixed guess)",
+            "ferl-validated (true params)"} <= set(rates) and "dr" not in rates
+    assert "ferl-validated+rls - ferl+rls" in out["test"]["paired"]
+    assert "ferl-validated+rls >= 99 %" in out["goals"]
+    prof = tv.draw_profiles(8, cfg.test_seed, change_window=cfg.change_window,
+                            ramp_duration=cfg.ramp_duration, p_ramp=cfg.p_ramp)
+    res = rollout(pendulum.plant(u_max=50.0), lambda x, p: bank[1](x), prof["start"],
+                  np.tile([np.pi, 0.0], (8, 1)), cfg.steps, schedule=tv.ProfileSchedule(prof),
+                  noise_std=cfg.noise_std, seed=cfg.test_seed)
+    want = np.asarray(swingup_success(res), bool)
+    for name in ("ferl-validated (true params)", "ferl-validated (fixed guess)",
+                 "ferl-validated+rls"):
+        np.testing.assert_array_equal(out["success"][name], want)
+    plain = tv.run_adaptation(cfg, bank, part, None)
+    assert not any(k.startswith("ferl-validated") for k in plain["test"]["rates"])

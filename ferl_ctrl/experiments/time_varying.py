@@ -23,7 +23,9 @@ ramp once to another at a random time before or during the swing-up),
 batched in one rollout per controller, with Wilson intervals, paired
 bootstrap intervals of the differences and exact McNemar tests; RLS options
 are chosen on validation profiles (their own seed), the rates reported on test
-profiles.  :func:`run_rls_settle` measures the estimation scenario of
+profiles.  With the bank's :class:`~ferl_ctrl.ValidityMap` the same three
+FERL controllers are also run with ``fusion="validated"`` (``"ferl-validated+rls"``
+and its fixed-guess and true-parameter counterparts).  :func:`run_rls_settle` measures the estimation scenario of
 ``docs/guide/estimation.rst`` (time to 2 % after each step) on validation and
 test noise seeds.  :func:`reproduce` runs all three and writes
 ``docs/results/time-varying/``.
@@ -290,7 +292,7 @@ class ProfileSchedule:
 
 
 def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_options,
-                         methods):
+                         methods, validity=None):
     """Success (N,) of each named method on the profiles (one rollout each)."""
     from ..baselines import EnergySwingUp
     from ..ensemble import FuzzyEnsemble
@@ -307,22 +309,24 @@ def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_op
     fixed = np.tile([guess[k] for k in plant.param_names], (n, 1))
     units = "range" if cfg.agreement_tol is not None else "action"
 
-    def ens():
-        return FuzzyEnsemble(bank, partition, fusion="fcm", agreement_tol=cfg.agreement_tol,
-                             agreement_units=units, check_centers=False, param_names=plant)
+    def ens(fusion="fcm"):
+        return FuzzyEnsemble(bank, partition, fusion=fusion, agreement_tol=cfg.agreement_tol,
+                             agreement_units=units, check_centers=False, param_names=plant,
+                             validity=validity)
 
     def est():
         return ModelEstimator(pendulum, n_batch=n, forgetting=cfg.forgetting, params0=guess,
                               u_max=cfg.u_max, **rls_options)
 
     def build(name):
-        if name == "ferl+rls":
-            return EstimatorInTheLoop(ens(), est(), u_max=cfg.u_max)
-        if name == "ferl (fixed guess)":
-            e = ens()
+        fusion = "validated" if name.startswith("ferl-validated") else "fcm"
+        if name in ("ferl+rls", "ferl-validated+rls"):
+            return EstimatorInTheLoop(ens(fusion), est(), u_max=cfg.u_max)
+        if name in ("ferl (fixed guess)", "ferl-validated (fixed guess)"):
+            e = ens(fusion)
             return lambda x, psi: e(x, fixed)
-        if name == "ferl (true params)":
-            return ens()
+        if name in ("ferl (true params)", "ferl-validated (true params)"):
+            return ens(fusion)
         if name == "dr":
             return lambda x, psi: dr_policy(x)
         if name == "oracle+rls":
@@ -341,12 +345,15 @@ def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_op
     return out
 
 
-METHODS = ("ferl+rls", "ferl (fixed guess)", "ferl (true params)", "dr", "oracle+rls",
+METHODS = ("ferl+rls", "ferl (fixed guess)", "ferl (true params)", "ferl-validated+rls",
+           "ferl-validated (fixed guess)", "ferl-validated (true params)", "dr", "oracle+rls",
            "oracle (true params)")
-"""Controllers of :func:`run_adaptation` (``dr`` only with a DR policy)."""
+"""Controllers of :func:`run_adaptation` (``dr`` only with a DR policy, ``ferl-validated``
+-- the ensemble with ``fusion="validated"`` -- only with a validity map)."""
 
 
-def run_adaptation(config=None, bank=None, partition=None, dr_policy=None, out_dir=None):
+def run_adaptation(config=None, bank=None, partition=None, dr_policy=None, out_dir=None,
+                   validity=None):
     """Random time-varying profiles: does scheduling on RLS estimates pay?
 
     Protocol: each RLS candidate of ``config.rls_candidates`` runs FERL + RLS on
@@ -366,6 +373,10 @@ def run_adaptation(config=None, bank=None, partition=None, dr_policy=None, out_d
     dr_policy : Policy, optional
     out_dir : str, optional
         Writes ``adaptation.json`` and ``adaptation.png``.
+    validity : ValidityMap, optional
+        The bank's map: adds the ``ferl-validated`` controllers (the same
+        ensemble with ``fusion="validated"``; the RLS form chosen for FERL +
+        RLS), their comparisons and goals.
 
     Returns
     -------
@@ -389,25 +400,34 @@ def run_adaptation(config=None, bank=None, partition=None, dr_policy=None, out_d
     chosen = max(validation, key=lambda k: (validation[k], -list(validation).index(k)))
     opts = dict(dict(cfg.rls_candidates)[chosen])
     test = draw_profiles(cfg.n_profiles, cfg.test_seed, **draw)
-    methods = [m for m in METHODS if m != "dr" or dr_policy is not None]
+    methods = [m for m in METHODS if (m != "dr" or dr_policy is not None)
+               and (not m.startswith("ferl-validated") or validity is not None)]
     succ = _adaptation_rollouts(cfg, bank, partition, dr_policy, test, cfg.test_seed, opts,
-                                methods)
+                                methods, validity)
     n = cfg.n_profiles
     rates = {}
     for name, ok in succ.items():
         lo, hi = wilson_interval(int(ok.sum()), n)
         rates[name] = {"rate": float(ok.mean()), "successes": int(ok.sum()), "lo": lo,
                        "hi": hi}
+    pairs = [("ferl+rls", "ferl (fixed guess)"), ("ferl+rls", "ferl (true params)")]
+    if validity is not None:
+        pairs += [("ferl-validated+rls", "ferl-validated (fixed guess)"),
+                  ("ferl-validated+rls", "ferl-validated (true params)"),
+                  ("ferl-validated+rls", "ferl+rls")]
     paired = {}
-    for other in ("ferl (fixed guess)", "ferl (true params)"):
-        d = paired_bootstrap_difference(succ["ferl+rls"], succ[other], cfg.n_boot,
-                                        cfg.boot_seed)
-        paired[f"ferl+rls - {other}"] = {**d, "mcnemar": mcnemar_exact(succ["ferl+rls"],
-                                                                       succ[other])}
+    for a, b in pairs:
+        d = paired_bootstrap_difference(succ[a], succ[b], cfg.n_boot, cfg.boot_seed)
+        paired[f"{a} - {b}"] = {**d, "mcnemar": mcnemar_exact(succ[a], succ[b])}
     r = {k: v["rate"] for k, v in rates.items()}
-    goals = {"ferl+rls >= 99 %": r["ferl+rls"] >= 0.99,
-             "within 0.5 pp of true params": r["ferl+rls"] >= r["ferl (true params)"] - 0.005,
-             ">= 20 pp above fixed guess": r["ferl+rls"] >= r["ferl (fixed guess)"] + 0.20}
+    goals = {}
+    for name in ("ferl", "ferl-validated") if validity is not None else ("ferl",):
+        who = "" if name == "ferl" else f"{name}+rls "     # the paper's keys unprefixed
+        rls = r[f"{name}+rls"]
+        goals.update({
+            f"{name}+rls >= 99 %": rls >= 0.99,
+            f"{who}within 0.5 pp of true params": rls >= r[f"{name} (true params)"] - 0.005,
+            f"{who}>= 20 pp above fixed guess": rls >= r[f"{name} (fixed guess)"] + 0.20})
     out = {"config": asdict(cfg), "interval": "Wilson score, 95 %",
            "paired": "paired percentile bootstrap over profiles (95 %) and exact McNemar",
            "validation": validation, "chosen": chosen, "test": {"n": n, "rates": rates,
@@ -430,7 +450,7 @@ def _write_adaptation(out, out_dir):
     r = np.array([rates[k]["rate"] for k in names]) * 100
     err = np.array([[rates[k]["rate"] - rates[k]["lo"], rates[k]["hi"] - rates[k]["rate"]]
                     for k in names]).T * 100
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    fig, ax = plt.subplots(figsize=(7, 1.0 + 0.35 * len(names)))
     ax.barh(names, r, xerr=err, color="C0", capsize=3)
     for i, v in enumerate(r):
         ax.text(1, i, f"{v:.1f} %", va="center", color="w", fontsize=8)
@@ -567,7 +587,8 @@ def reproduce(out_dir="docs/results/time-varying", bank="pendulum-c10"):
     pre = pretrained.load(bank) if isinstance(bank, str) else bank
     dr = pretrained.load("pendulum-dr").bank[0]
     scen = run_time_varying(pre.bank, pre.partition, dr, out_dir=out_dir)
-    adapt = run_adaptation(AdaptationConfig(), pre.bank, pre.partition, dr, out_dir=out_dir)
+    adapt = run_adaptation(AdaptationConfig(), pre.bank, pre.partition, dr, out_dir=out_dir,
+                           validity=pre.validity)
     settle = run_rls_settle(out_dir=out_dir)
     return {"scenario": scen, "adaptation": adapt, "settle": settle}
 
