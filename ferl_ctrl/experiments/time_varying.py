@@ -26,8 +26,8 @@ are chosen on validation profiles (their own seed), the rates reported on test
 profiles.  With the bank's :class:`~ferl_ctrl.ValidityMap` the same three
 FERL controllers are also run with ``fusion="validated"`` (``"ferl-validated+rls"``
 and its fixed-guess and true-parameter counterparts).  :func:`run_rls_settle`
-measures the estimation scenario of ``docs/guide/estimation.rst`` (time to 2 % after each step) on validation and
-test noise seeds.  :func:`reproduce` runs all three and writes
+measures the estimation scenario of ``docs/guide/estimation.rst`` (time to 2 %
+after each step) on validation and test noise seeds.  :func:`reproduce` runs all three and writes
 ``docs/results/time-varying/``.
 """
 
