@@ -181,14 +181,15 @@ def check_target(folder):
     """Raise now if :func:`save` would refuse ``folder`` (call it before a long training run).
 
     :func:`save` replaces the whole folder, so it must be missing, empty or a
-    pretrained folder (``manifest.json``, ``partition.json``, ``bank/``).
+    pretrained folder (``manifest.json``, ``partition.json``, ``validity.json``,
+    ``bank/``).
 
     Raises
     ------
     FerlValueError
         ``folder`` is a file, or a folder holding anything else.
     """
-    io.check_replaceable(io._fspath(folder, "folder"), {MANIFEST, PARTITION, BANK},
+    io.check_replaceable(io._fspath(folder, "folder"), {MANIFEST, PARTITION, VALIDITY, BANK},
                          "pretrained folder")
 
 

@@ -2,10 +2,10 @@
 
 Beyond the paper.  Fuzzy memberships weight a policy by how close its centre
 is to the plant, not by whether it works there, and a blend of policies can
-fail where each of them alone would succeed.  A :class:`ValidityMap` records,
+fail where each of them alone would succeed.  A :class:`~ferl_ctrl.ValidityMap` records,
 for *validation* plants drawn from the parameter space (never the test
 plants), the final offset of every policy of a bank run alone on the task
-(:func:`build_validity_map`: one batched rollout per policy).  For parameters
+(:func:`~ferl_ctrl.build_validity_map`: one batched rollout per policy).  For parameters
 :math:`\\psi` it then chooses the policy with the most successes among the
 :math:`k` validation plants nearest :math:`\\psi` (in the space's normalised
 coordinates), ties going to the smaller mean offset over those plants, and
@@ -16,7 +16,7 @@ function of :math:`\\psi`, so the ensemble stays a static map of the state
 for fixed parameters (scheduled on RLS estimates, it switches as they move).
 
 :math:`k` is chosen by leave-one-out on the validation plants
-(:meth:`ValidityMap.select_k`: each plant's choice made from its :math:`k`
+(:meth:`ferl_ctrl.ValidityMap.select_k`: each plant's choice made from its :math:`k`
 nearest *other* plants), the largest :math:`k` on a tie.  The map is valid for
 the task it was built on (start state, horizon, torque limit, tolerance):
 another task needs another map.
@@ -51,10 +51,10 @@ __all__ = ["ValidityMap", "build_validity_map", "check_validity_map", "K_CANDIDA
            "N_VALIDITY", "VALIDITY_SEED"]
 
 K_CANDIDATES = (1, 2, 3, 5, 7, 10, 20)
-"""Neighbour counts :meth:`ValidityMap.select_k` tries by default."""
+"""Neighbour counts :meth:`ferl_ctrl.ValidityMap.select_k` tries by default."""
 
 N_VALIDITY = 2000
-"""Default number of validation plants of :func:`build_validity_map` (random, uniform)."""
+"""Default number of validation plants of :func:`~ferl_ctrl.build_validity_map` (uniform)."""
 
 VALIDITY_SEED = 7061
 """Default seed of those plants (distinct from every test seed of the project)."""
@@ -240,7 +240,7 @@ class ValidityMap:
 
 
 def check_validity_map(validity, n_policies):
-    """``validity`` itself if it is a :class:`ValidityMap` of ``n_policies`` policies.
+    """``validity`` itself if it is a :class:`~ferl_ctrl.ValidityMap` of ``n_policies`` policies.
 
     Raises
     ------
@@ -287,7 +287,7 @@ def build_validity_map(task, bank, plants=N_VALIDITY, space=None, seed=VALIDITY_
     -----
     One batched :func:`ferl_ctrl.rollout` per policy (an offline loop over
     the K policies, each over all N plants at once).  Offsets are rounded to
-    1e-6 rad, as :meth:`ValidityMap.to_dict` stores them, so a saved and
+    1e-6 rad, as :meth:`ferl_ctrl.ValidityMap.to_dict` stores them, so a saved and
     reloaded map chooses exactly as the built one.
     """
     from .policy import PolicyBank

@@ -700,3 +700,52 @@ def test_adaptation_table_and_paragraphs_of_the_estimation_page_are_the_json():
     assert f"(the same {same} profiles)" in prose
     assert f"FERL + RLS succeeds on {100 * rates['ferl+rls']['rate']:.1f} % (goal ≥ 99 %: " \
            f"**missed**" in prose and not d["goals"]["ferl+rls >= 99 %"]
+
+
+def test_validated_fusion_on_earlier_banks_is_the_json():
+    """The table over every bank shipped so far, and the claims made of it, equal the JSON."""
+    import re
+
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
+    with open(page) as fh:
+        text = fh.read()
+    sec = text.split("FERL and the validated fusion on every bank shipped so far")[1]
+    sec = sec.split("The rule is not the default")[0]
+    rows = re.findall(r"\* - K = (\d+), .*? \(``(\w+)``\)\n((?:\s+- .*\n){5})", sec)
+    assert len(rows) == 9
+    files = {("10", "c9572a5"): "earlier/first-success", ("10", "ab4cb47"): "earlier/v16-s0",
+             ("10", "0095cb2"): "earlier/v64-s1", ("10", "1bea4dd"): "earlier/v64-s1-refined",
+             ("10", "8f34857"): "earlier/v64-s4", ("10", "shipped"): "validated",
+             ("30", "bfd41d2"): "earlier/first-success", ("30", "07f13cc"): "earlier/s1",
+             ("30", "shipped"): "validated"}
+    recs = {}
+    for K, sha, cells in rows:
+        with open(os.path.join(ROOT, f"validated-c{K}", files[(K, sha)] + ".json")) as fh:
+            d = recs[(K, sha)] = json.load(fh)
+        h, g = d["sets"]["heldout"]["methods"], d["sets"]["grid"]["methods"]
+        p = d["paired"]["heldout"]["validated vs ferl"]["p_holm"]
+        want = [f"{100 * h['ferl']['failure']:.2f}", f"{100 * h['validated']['failure']:.2f}",
+                f"{100 * g['ferl']['failure']:.2f}", f"{100 * g['validated']['failure']:.2f}",
+                f"{p:.2g}"]
+        assert re.findall(r"- (.*)", cells) == want, (K, sha)
+        assert d["trained"]["n_clusters"] == int(K)
+        for st in ("heldout", "grid"):       # "fails less often than FERL on both test sets"
+            m = d["sets"][st]["methods"]
+            assert m["validated"]["failure"] < m["ferl"]["failure"]
+    prose = " ".join(sec.split())
+    worst = max(d["paired"]["heldout"]["validated vs ferl"]["p_holm"] for d in recs.values())
+    assert f"p ≤ {worst:.3f}" in prose
+    trio = [recs[("10", s)] for s in ("0095cb2", "8f34857", "shipped")]
+    assert [d["trained"]["seed"] for d in trio] == [1, 4, 8]
+
+    def fmt(vals):
+        return f"{vals[0]}, {vals[1]} and {vals[2]}"
+
+    for st, label in (("heldout", "held-out plants"), ("grid", "grid")):
+        v = [f"{100 * d['sets'][st]['methods']['validated']['failure']:.2f}" for d in trio]
+        assert f"{fmt(v)} % of the {label}" in prose
+    f = [f"{100 * d['sets']['heldout']['methods']['ferl']['failure']:.2f}" for d in trio]
+    assert f"(FERL {fmt(f)} %)" in prose
+    first = [recs[(K, s)]["sets"]["heldout"]["methods"]["validated"]["failure"]
+             for K, s in (("10", "c9572a5"), ("30", "bfd41d2"))]
+    assert f"{100 * first[0]:.2f} % (K = 10) and {100 * first[1]:.2f} % (K = 30)" in prose

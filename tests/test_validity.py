@@ -153,6 +153,8 @@ def test_pretrained_round_trip_with_validity(tmp_path):
     np.testing.assert_array_equal(pre.validity.offsets, vmap.offsets)
     fc.pretrained.save(tmp_path / "c", bank, part, {"task": "t"})
     assert fc.pretrained.load("c", path=str(tmp_path / "c")).validity is None
+    fc.pretrained.save(tmp_path / "b", bank, part, {"task": "t"}, validity=vmap)   # replaces it
+    assert fc.pretrained.load("b", path=str(tmp_path / "b")).validity.k == 1
     (tmp_path / "b" / "validity.json").write_text('{"format": "other"}')
     with pytest.raises(fc.FerlValueError, match="validity"):
         fc.pretrained.load("b", path=str(tmp_path / "b"))

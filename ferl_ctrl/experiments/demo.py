@@ -7,9 +7,11 @@
    each centre, :func:`~ferl_ctrl.experiments.failures.center_oracle_bank`),
    labelled as such in the table;
 3. the policies are fused into a :class:`ferl_ctrl.FuzzyEnsemble` (FERL,
-   FERLHull, nearest policy) and flown on all 1600 plants at once from the
-   hanging position (batched :func:`ferl_ctrl.rollout`, 20 s at 50 N m), beside
-   the DR policy (if shipped) and the model-based oracle;
+   FERLHull, nearest policy; with the shipped bank also ``ferl_validated``, the
+   policy its :class:`~ferl_ctrl.ValidityMap` chooses, beyond the paper) and flown
+   on all 1600 plants at once from the hanging position (batched
+   :func:`ferl_ctrl.rollout`, 20 s at 50 N m), beside the DR policy (if shipped)
+   and the model-based oracle;
 4. the time-varying pendulum (mass and length steps) is swung up by the
    ensemble scheduled on online RLS estimates.
 
@@ -49,10 +51,25 @@ def _bank(cfg):
         pre = pretrained.load(name)
         dr = pretrained.load("pendulum-dr").bank[0] \
             if "pendulum-dr" in pretrained.available() else None
-        return pre.bank, pre.partition, dr, f"DDPG ({name})"
+        return pre.bank, pre.partition, dr, f"DDPG ({name})", pre.validity
     space = pendulum.default_space()
     part = fcm(space.grid(cfg.grid), cfg.n_clusters, space=space, seed=cfg.seed)
-    return center_oracle_bank(part, cfg.u_max), part, None, "centre swing-up stand-ins"
+    return center_oracle_bank(part, cfg.u_max), part, None, "centre swing-up stand-ins", None
+
+
+def _validated_failure(bank, partition, validity, psi, cfg):
+    """Failure share of ``fusion="validated"`` on the demo's plants (one batched rollout)."""
+    import numpy as np
+
+    from ..ensemble import FuzzyEnsemble
+    from ..metrics import failure_rate, swingup_success
+    from ..models import pendulum
+    from ..sim import rollout
+
+    ens = FuzzyEnsemble(bank, partition, fusion="validated", validity=validity,
+                        check_centers=False, param_names=("l", "m"))
+    res = rollout(pendulum.plant(u_max=cfg.u_max), ens, psi, [np.pi, 0.0], 400)
+    return failure_rate(swingup_success(res))
 
 
 def run_demo(out_dir="out/demo", config=None):
@@ -80,9 +97,12 @@ def run_demo(out_dir="out/demo", config=None):
 
     cfg = config or DemoConfig()
     os.makedirs(out_dir, exist_ok=True)
-    bank, part, dr, label = _bank(cfg)
+    bank, part, dr, label, validity = _bank(cfg)
     fail = run_failure_stats([(bank, part)], [dr], FailureConfig(grid=cfg.grid, u_max=cfg.u_max),
                              label=label)
+    rates = {m: r[0] for m, r in fail.failure_rates.items()}
+    if validity is not None:                     # beyond the paper: the bank's validity map
+        rates["ferl_validated"] = _validated_failure(bank, part, validity, fail.psi, cfg)
     tv = run_time_varying(bank, part, dr)
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
@@ -102,14 +122,14 @@ def run_demo(out_dir="out/demo", config=None):
              "plants); medians over trials with intervals: `ferl reproduce trials-c10` "
              "(in the repository: docs/results/trials-c10-v64/summary.md).", "",
              "| controller | failure rate of this bank (%) |", "|---|---|"]
-    lines += [f"| {m} | {100 * r[0]:.2f} |" for m, r in fail.failure_rates.items()]
+    lines += [f"| {m} | {100 * r:.2f} |" for m, r in rates.items()]
     lines += ["", "| time-varying swing-up | success |", "|---|---|"]
     lines += [f"| {m} | {ok} |" for m, ok in tv["success"].items()]
     table = "\n".join(lines) + "\n"
     with open(os.path.join(out_dir, "table.md"), "w") as fh:
         fh.write(table)
     summary = {"config": asdict(cfg), "policies": label,
-               "failure_rates": {m: r[0] for m, r in fail.failure_rates.items()},
+               "failure_rates": rates,
                "time_varying_success": tv["success"]}
     with open(os.path.join(out_dir, "summary.json"), "w") as fh:
         json.dump(summary, fh, indent=2)

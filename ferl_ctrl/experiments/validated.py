@@ -70,7 +70,9 @@ def run_validated(bank="pendulum-c10", config=None, out_dir=None):
     Parameters
     ----------
     bank : str or Pretrained, optional
-        A shipped bank's name or a loaded bank (with a partition).
+        A shipped bank's name, a folder in the pretrained layout (e.g. an
+        earlier shipped bank taken from git history) or a loaded bank (with
+        a partition).
     config : ValidatedConfig, optional
     out_dir : str, optional
         Writes ``validated.json`` there.
@@ -95,7 +97,7 @@ def run_validated(bank="pendulum-c10", config=None, out_dir=None):
     from .trials import HELDOUT_SEED, manifest_cost
 
     cfg = config or ValidatedConfig()
-    pre = pretrained.load(bank) if isinstance(bank, str) else bank
+    pre = pretrained.load_ref(bank) if isinstance(bank, (str, os.PathLike)) else bank
     if pre.partition is None:
         raise FerlArgument(f"{pre.name}: the validated fusion needs a bank with a partition")
     task = pendulum.swingup_task(u_max=cfg.u_max)
@@ -135,7 +137,11 @@ def run_validated(bank="pendulum-c10", config=None, out_dir=None):
             t["p_holm"] = p
         paired[name] = tests
     steps = int(vmap.n_plants * vmap.n_policies * task.steps)
+    made = pre.manifest.get("pretrain") or {}
     out = {"bank": pre.name, "config": asdict(cfg),
+           "trained": {"seed": made.get("seed"), "validation": made.get("validation"),
+                       "n_clusters": len(pre.bank),
+                       "refined_from": pre.manifest.get("refined_from")},
            "interval": "Wilson score, 95 %",
            "paired_test": "exact McNemar on the plants, Holm over the three comparisons",
            "map": {"k": vmap.k, "loo": {str(k): v for k, v in vmap.loo.items()},
@@ -154,13 +160,25 @@ def run_validated(bank="pendulum-c10", config=None, out_dir=None):
 
 
 def main(argv=None):
-    """``python -m ferl_ctrl.experiments.validated [bank] [out_dir] [--ship]``."""
+    """``python -m ferl_ctrl.experiments.validated [bank] [out_dir] [--ship]``.
+
+    ``bank``: a shipped name (default ``pendulum-c10``; ``out_dir`` defaults to
+    ``docs/results/validated-c{K}``, ``--ship`` writes the map into the
+    shipped folder) or a bank folder (then ``out_dir`` is required).
+    """
     from .. import pretrained
+    from ..exceptions import FerlValueError
 
     args = list(sys.argv[1:] if argv is None else argv)
     ship = "--ship" in args
     args = [a for a in args if a != "--ship"]
     bank = args[0] if args else "pendulum-c10"
+    shipped = bank in pretrained.available() and not os.path.isdir(bank)
+    if len(args) < 2 and not shipped:
+        raise FerlValueError(f"give an output folder for the bank folder {bank!r}")
+    if ship and not shipped:
+        raise FerlValueError(f"--ship writes into a shipped bank; {bank!r} is not one of "
+                             f"{pretrained.available()}")
     out_dir = args[1] if len(args) > 1 else os.path.join(
         "docs", "results", bank.replace("pendulum-", "validated-"))
     res = run_validated(bank, out_dir=out_dir)
