@@ -5,6 +5,7 @@ ORDER = [
     "plot_fuzzy_partition.py",
     "plot_compare_controllers.py",
     "plot_failure_map.py",
+    "plot_validity_map.py",
     "plot_loop_analysis.py",
     "plot_gainsched_lqr.py",
     "plot_ferl_adaptive.py",
