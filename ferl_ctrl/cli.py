@@ -186,8 +186,9 @@ def _evaluate(args):
         raise FerlValueError(f"BANK {args.bank!r} has no partition.json, so no ensemble can "
                              f"be scheduled; give a bank trained on a fuzzy partition "
                              f"(e.g. pendulum-c10)")
-    res = run_failure_stats([(pre.bank, pre.partition)], [_dr_policy()],
-                            FailureConfig(grid=args.grid), out_dir=args.out,
+    methods = FailureConfig.methods + (("ferl_validated",) if pre.validity is not None else ())
+    res = run_failure_stats([(pre.bank, pre.partition, pre.validity)], [_dr_policy()],
+                            FailureConfig(grid=args.grid, methods=methods), out_dir=args.out,
                             label=pre.manifest.get("algo"))
     print(res.markdown())
     if args.json:
@@ -205,14 +206,16 @@ def _reproduce(args):
 
         kind = args.name.split("-")[1]
         pre = _load_bank("pendulum-" + kind)
-        trials, drs = [(pre.bank, pre.partition)], [_dr_policy()]
+        trials, drs = [(pre.bank, pre.partition, pre.validity)], [_dr_policy()]
         for folder in _trial_folders(args.trials_dir, f"pendulum-{kind}-s"):
             extra = _load_bank(folder, "--trials-dir bank")
-            trials.append((extra.bank, extra.partition))
+            trials.append((extra.bank, extra.partition, extra.validity))
             dr_dir = folder.replace(f"pendulum-{kind}-s", "pendulum-dr-s")
             drs.append(_load_bank(dr_dir, "--trials-dir bank").bank[0]
                        if os.path.isdir(dr_dir) else None)
-        res = run_failure_stats(trials, drs, FailureConfig(), out_dir=out,
+        methods = FailureConfig.methods + \
+            (("ferl_validated",) if pre.validity is not None else ())
+        res = run_failure_stats(trials, drs, FailureConfig(methods=methods), out_dir=out,
                                 label=pre.manifest.get("algo"))
         print(res.markdown())
     elif args.name.startswith("trials-"):

@@ -197,3 +197,21 @@ def test_ensemble_rejects_a_missing_or_mismatched_map():
                            k=1)
     with pytest.raises(fc.FerlDimension, match="partition's"):
         fc.FuzzyEnsemble(bank, part, fusion="validated", validity=other)
+
+
+def test_failure_statistics_run_the_validated_fusion_only_with_a_map():
+    from ferl_ctrl.experiments.failures import FailureConfig, evaluate_offsets
+
+    plant = pendulum.plant(u_max=50.0)
+    part = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=plant.default_space)
+    bank = _lqr_bank(plant, part)
+    vmap, _, _ = _halves(k=1)
+    cfg = FailureConfig(grid=3, steps=120, hold=1.0, methods=("ferl", "ferl_validated"))
+    psi, off = evaluate_offsets(bank, part, None, cfg, validity=vmap)
+    assert set(off) == {"ferl", "ferl_validated"}
+    ens = fc.FuzzyEnsemble(bank, part, fusion="validated", validity=vmap,
+                           agreement_tol=0.5, agreement_units="range", check_centers=False)
+    res = fc.rollout(plant, ens, psi, [np.pi, 0.0], 120)
+    np.testing.assert_allclose(off["ferl_validated"], fc.metrics.final_offset(res, hold=1.0))
+    _, plain = evaluate_offsets(bank, part, None, cfg)
+    assert set(plain) == {"ferl"}

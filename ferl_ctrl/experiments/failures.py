@@ -12,6 +12,8 @@ fuzzy partition, plus a domain-randomisation policy), every plant of the
 * ``"ferl_switched"`` -- beyond the paper: the nearest centre's policy while the
   pendulum swings up and the fuzzy blend (with the agreement rule) within
   ``upright_angle`` of upright (:func:`ferl_ctrl.models.pendulum.near_upright`);
+* ``"ferl_validated"`` -- beyond the paper: the policy the bank's
+  :class:`~ferl_ctrl.ValidityMap` chooses (``fusion="validated"``; only with a map);
 * ``"dr"`` -- the domain-randomisation policy;
 * ``"oracle"`` -- :class:`ferl_ctrl.EnergySwingUp` with the true parameters (what
   any controller within the torque limit could do; not in the paper).
@@ -51,8 +53,9 @@ __all__ = ["FailureConfig", "FailureResult", "evaluate_methods", "evaluate_offse
            "offset_summary", "heldout_plants", "run_failure_stats", "center_oracle_bank",
            "TOLERANCES", "HELDOUT_SEED"]
 
-METHODS = ("ferl", "ferl_hull", "nearest", "ferl_switched", "dr", "oracle")
-_ENSEMBLES = {"ferl": "fcm", "ferl_hull": "hull", "nearest": "nearest", "ferl_switched": "fcm"}
+METHODS = ("ferl", "ferl_hull", "nearest", "ferl_switched", "ferl_validated", "dr", "oracle")
+_ENSEMBLES = {"ferl": "fcm", "ferl_hull": "hull", "nearest": "nearest", "ferl_switched": "fcm",
+              "ferl_validated": "validated"}
 """The methods that are a FuzzyEnsemble of the bank, with their fusion."""
 TOLERANCES = (0.02, 0.03, 0.05, 0.07, 0.1)
 """Tolerances (rad) of the failure-vs-tolerance curve."""
@@ -168,7 +171,7 @@ def center_oracle_bank(partition, u_max=50.0):
     return PolicyBank(pols)
 
 
-def _controllers(bank, partition, dr_policy, cfg):
+def _controllers(bank, partition, dr_policy, cfg, validity=None):
     from ..baselines import EnergySwingUp
     from ..ensemble import FuzzyEnsemble
     from ..models import pendulum
@@ -177,13 +180,15 @@ def _controllers(bank, partition, dr_policy, cfg):
     tol = cfg.agreement_tol
     units = "range" if tol is not None else "action"
     for method, fusion in _ENSEMBLES.items():
-        if method in cfg.methods and bank is not None:
+        if method in cfg.methods and bank is not None and \
+                (fusion != "validated" or validity is not None):
             region = pendulum.near_upright(cfg.upright_angle) \
                 if method == "ferl_switched" else None
             out[method] = FuzzyEnsemble(bank, partition, fusion=fusion, agreement_tol=tol,
                                         agreement_units=units, check_centers=False,
                                         param_names=("l", "m"), region=region,
-                                        fusion_outside="nearest")
+                                        fusion_outside="nearest",
+                                        validity=validity if fusion == "validated" else None)
     if "dr" in cfg.methods and dr_policy is not None:
         out["dr"] = lambda x, psi: dr_policy(x)
     if "oracle" in cfg.methods:
@@ -220,7 +225,8 @@ def heldout_plants(n=1000, seed=HELDOUT_SEED):
     return pendulum.default_space().sample(n, seed=np.random.SeedSequence(int(seed)))
 
 
-def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, singles=False):
+def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, singles=False,
+                     validity=None):
     """Final offset of every plant under every method (one trial).
 
     Parameters
@@ -235,6 +241,8 @@ def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, sin
         The plants (columns "l", "m"); the ``config.grid`` grid by default.
     singles : bool, optional
         Also run each policy of the bank alone on every plant (``"single-<k>"``).
+    validity : ValidityMap, optional
+        The bank's map, for ``"ferl_validated"`` (skipped without one).
 
     Returns
     -------
@@ -267,7 +275,7 @@ def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, sin
         if psi.shape[0] == 0:
             raise FerlDimension(f"psi must be (N, 2) plants with N >= 1, got {psi.shape}")
     x0 = np.tile([np.pi, 0.0], (psi.shape[0], 1))
-    ctrls = _controllers(bank, partition, dr_policy, cfg)
+    ctrls = _controllers(bank, partition, dr_policy, cfg, validity)
     if singles and bank is not None:
         for k, pol in enumerate(bank):
             ctrls[f"single-{k}"] = lambda x, p, pol=pol: pol(x)
@@ -320,7 +328,7 @@ def offset_summary(offsets, tol=0.1, tolerances=TOLERANCES):
             "n": int(off.size)}
 
 
-def evaluate_methods(bank, partition, dr_policy=None, config=None):
+def evaluate_methods(bank, partition, dr_policy=None, config=None, validity=None):
     """Success of every method on the plant grid (one trial).
 
     Parameters
@@ -331,6 +339,8 @@ def evaluate_methods(bank, partition, dr_policy=None, config=None):
     dr_policy : Policy, optional
         The domain-randomisation policy.
     config : FailureConfig, optional
+    validity : ValidityMap, optional
+        The bank's map, for ``"ferl_validated"``.
 
     Returns
     -------
@@ -343,7 +353,7 @@ def evaluate_methods(bank, partition, dr_policy=None, config=None):
     from ..metrics import success_within
 
     cfg = config or FailureConfig()
-    psi, offsets = evaluate_offsets(bank, partition, dr_policy, cfg)
+    psi, offsets = evaluate_offsets(bank, partition, dr_policy, cfg, validity=validity)
     return psi, {m: success_within(o, cfg.tol) for m, o in offsets.items()}
 
 
@@ -352,8 +362,9 @@ def run_failure_stats(trials, dr_policies=None, config=None, out_dir=None, label
 
     Parameters
     ----------
-    trials : list of (PolicyBank, FuzzyPartition)
-        One entry per training trial (same K).
+    trials : list of (PolicyBank, FuzzyPartition) or (PolicyBank, FuzzyPartition, ValidityMap)
+        One entry per training trial (same K); the map, if any, is what
+        ``"ferl_validated"`` uses.
     dr_policies : list of Policy, optional
         One DR policy per trial (``None`` entries allowed).
     config : FailureConfig, optional
@@ -377,8 +388,9 @@ def run_failure_stats(trials, dr_policies=None, config=None, out_dir=None, label
     if len(dr_policies) != len(trials):
         raise FerlDimension(f"{len(dr_policies)} DR policies for {len(trials)} trials")
     rates, first = {}, None
-    for (bank, part), dr in zip(trials, dr_policies):
-        psi, success = evaluate_methods(bank, part, dr, cfg)
+    for trial, dr in zip(trials, dr_policies):
+        bank, part, validity = (tuple(trial) + (None,))[:3]
+        psi, success = evaluate_methods(bank, part, dr, cfg, validity)
         first = first or (psi, success, part)
         for m, s in success.items():
             rates.setdefault(m, []).append(failure_rate(s))
