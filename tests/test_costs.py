@@ -79,3 +79,24 @@ def test_committed_cost_table_is_what_the_command_collects_now():
         "median"]
     assert np.isclose(rows["ferl10-v64"]["failure"]["heldout"]["median"],
                       v64["sets"]["heldout"]["methods"]["ferl"]["median"])
+
+
+def test_validated_row_is_training_plus_map_of_the_three_banks():
+    import json
+    import os
+
+    from ferl_ctrl.experiments.costs import VALIDATED, collect_costs
+    from ferl_ctrl.stats import bootstrap_median
+
+    root = os.path.join(os.path.dirname(__file__), "..", "docs", "results")
+    row = next(r for r in collect_costs(root)["rows"] if r["key"] == VALIDATED[0])
+    recs = []
+    for f in VALIDATED[3]:
+        with open(os.path.join(root, VALIDATED[2], f)) as fh:
+            recs.append(json.load(fh))
+    assert row["trials"] == 3 == len(recs)
+    assert sorted(r["trained"]["seed"] for r in recs) == [1, 4, 8]
+    want = [r["cost"]["bank_training"]["env_steps"] + r["cost"]["map_env_steps"] for r in recs]
+    assert row["env_steps"]["values"] == want
+    held = [r["sets"]["heldout"]["methods"]["validated"]["failure"] for r in recs]
+    assert row["failure"]["heldout"]["median"] == bootstrap_median(held)["median"]

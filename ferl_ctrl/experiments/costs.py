@@ -46,7 +46,7 @@ import numpy as np
 
 from ..exceptions import FerlValueError
 
-__all__ = ["COST_SETS", "collect_costs", "markdown", "main"]
+__all__ = ["COST_SETS", "VALIDATED", "collect_costs", "markdown", "main"]
 
 COST_SETS = (
     ("ferl10-v64", "FERL-10 (DDPG), 64 validation plants per cell, one retry round",
@@ -71,6 +71,13 @@ COST_SETS = (
 """(key, label, folder of ``docs/results``, kind of trial, budget) of every method costed.
 A method with a budget and no trial in its folder is listed as not run, with that budget
 (env steps per bank before retries)."""
+
+VALIDATED = ("ferl10-validated",
+             "FERL-10 (v64) + validity map (2000 x 10 greedy rollouts), validated fusion",
+             "validated-c10", ("earlier/v64-s1.json", "earlier/v64-s4.json", "validated.json"))
+"""The validated fusion on the three independent v64 K = 10 trial banks still at hand
+(seeds 1, 4 and 8; :mod:`ferl_ctrl.experiments.validated`): the bank's training plus its
+map, and the validated fusion's failure (median over the banks, bootstrap interval)."""
 
 TIMING = ("ferl-train", "`ferl train --clusters 10 --executor processes` (seed 4)",
           "train-c10-timing")
@@ -162,6 +169,7 @@ def collect_costs(results_dir):
         row.update(env_steps=_stats(steps), wall_time_s=_stats(wall),
                    failure={s: _failure(summary, s, kind) for s in ("heldout", "grid")})
         rows.append(row)
+    rows.append(_validated_row(results_dir))
     key, label, folder = TIMING
     manifest = _read(os.path.join(results_dir, folder, "manifest.json"))
     rows.append({
@@ -173,6 +181,27 @@ def collect_costs(results_dir):
     })
     rows.sort(key=lambda r: "budget" in r)             # the methods not run last
     return {"format": "ferl-costs/1", "rows": rows}
+
+
+def _validated_row(results_dir):
+    from ..stats import bootstrap_median
+
+    key, label, folder, files = VALIDATED
+    recs = [r for r in (_read(os.path.join(results_dir, folder, f)) for f in files) if r]
+    row = {"key": key, "label": label, "source": f"{folder}/" + ", ".join(files),
+           "trials": len(recs), "machine": "shared"}
+    if not recs:
+        return {**row, "env_steps": None, "wall_time_s": None,
+                "failure": {"heldout": None, "grid": None}}
+    steps = [r["cost"]["bank_training"]["env_steps"] + r["cost"]["map_env_steps"]
+             for r in recs]
+    wall = [r["cost"]["bank_training"]["wall_time_s"] + r["cost"]["map_wall_time_s"]
+            for r in recs]
+    fail = {}
+    for s in ("heldout", "grid"):
+        b = bootstrap_median([r["sets"][s]["methods"]["validated"]["failure"] for r in recs])
+        fail[s] = {k: b[k] for k in ("median", "low", "high")}
+    return {**row, "env_steps": _stats(steps), "wall_time_s": _stats(wall), "failure": fail}
 
 
 def _range(rec, scale=1.0, fmt="{:.0f}"):
