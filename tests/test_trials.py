@@ -24,7 +24,7 @@ K = 4
 
 def _config(**kw):
     base = dict(n_clusters=K, seeds=(0, 1, 2), dr_seeds=(0, 1), total_steps=500, validation=3,
-                grid=3, heldout=6, steps=200, hold=1.0, n_boot=500)
+                grid=3, heldout=6, steps=200, hold=1.0, n_boot=500, validity_plants=40)
     base.update(kw)
     return trials.TrialsConfig(**base)
 
@@ -136,8 +136,9 @@ def test_trial_offsets_recompute_the_failures(run):
     grid = rec["sets"]["grid"]
     assert grid["n"] == 9 and rec["sets"]["heldout"]["n"] == 6
     assert set(grid["methods"]) == {"ferl", "ferl_hull", "nearest", "ferl_switched",
-                                    "oracle"} | {f"single-{k}" for k in range(K)}
+                                    "ferl_validated", "oracle"} | {f"single-{k}" for k in range(K)}
     assert rec["switched"] == {"upright_angle": 0.6, "fusion_outside": "nearest"}
+    assert rec["validity"]["n_plants"] == 40 and rec["validity"]["k"] in range(1, 40)
     np.testing.assert_array_equal(rec["sets"]["heldout"]["plants"],
                                   failures.heldout_plants(6, failures.HELDOUT_SEED))
     for s in trials.SETS:
@@ -170,7 +171,7 @@ def test_summary_equals_the_stats_functions(run):
     assert summary["seeds"] == seeds and summary["trials"] == {"ferl": seeds, "dr": [0, 1]}
     for s in trials.SETS:
         rates = {}
-        for m in ("ferl", "ferl_hull", "nearest", "ferl_switched", "oracle"):
+        for m in ("ferl", "ferl_hull", "nearest", "ferl_switched", "ferl_validated", "oracle"):
             rates[m] = np.array([recs[k]["sets"][s]["methods"][m]["failure"] for k in seeds])
         rates["best_single"] = np.array([
             recs[k]["sets"][s]["methods"][recs[k]["best_single"][s]["policy"]]["failure"]
@@ -186,7 +187,8 @@ def test_summary_equals_the_stats_functions(run):
             assert rec["values"] == [None if np.isnan(x) else x for x in v]
         assert got["methods"]["dr"]["n"] == 2
         expect = stats.compare(rates, "ferl",
-                               ["nearest", "ferl_hull", "ferl_switched", "dr", "best_single"],
+                               ["nearest", "ferl_hull", "ferl_switched", "ferl_validated", "dr",
+                                "best_single"],
                                n_boot=500)
         assert got["comparisons"] == expect
         assert got["comparisons"]["dr"]["n"] == 2             # paired by seed: 0 and 1

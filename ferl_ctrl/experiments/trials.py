@@ -17,8 +17,11 @@ is missing and evaluates every trial on two plant sets:
 Methods of an ensemble trial: ``ferl`` (fusion ``"fcm"`` with the agreement
 rule), ``ferl_hull``, ``nearest``, ``ferl_switched`` (beyond the paper: the
 nearest centre's policy while swinging up, the ``ferl`` blend within
-``upright_angle`` of upright), every policy of the bank alone
-(``single-<k>``) and the model-based ``oracle``; a DR trial evaluates ``dr``.
+``upright_angle`` of upright), ``ferl_validated`` (beyond the paper: the
+policy the bank's :class:`~ferl_ctrl.ValidityMap`, built on 2000 validation
+plants, chooses; trials evaluated before it existed lack it), every policy of
+the bank alone (``single-<k>``) and the model-based ``oracle``; a DR trial
+evaluates ``dr``.
 For each method and set the trial JSON keeps every plant's final offset
 (largest :math:`|\\operatorname{wrap}\\theta|` over the final 5 s; ``null`` when
 the state became NaN), so success at any tolerance can be recomputed, plus
@@ -75,10 +78,10 @@ __all__ = ["TrialsConfig", "run_trials", "evaluate_trial", "summarize", "markdow
 
 SETS = ("grid", "heldout")
 """The plant sets of every trial."""
-SUMMARY_METHODS = ("ferl", "ferl_hull", "nearest", "ferl_switched", "best_single", "dr",
-                   "oracle")
+SUMMARY_METHODS = ("ferl", "ferl_hull", "nearest", "ferl_switched", "ferl_validated",
+                   "best_single", "dr", "oracle")
 """Methods of the summary, in table order."""
-_AGAINST = ("nearest", "ferl_hull", "ferl_switched", "dr", "best_single")
+_AGAINST = ("nearest", "ferl_hull", "ferl_switched", "ferl_validated", "dr", "best_single")
 TRIAL_FORMAT = "ferl-trial/1"
 SUMMARY_FORMAT = "ferl-trials-summary/1"
 
@@ -128,6 +131,10 @@ class TrialsConfig:
     (``success_margin`` of :class:`~ferl_ctrl.rl.DDPGConfig`; 0: the task's own test)."""
     updates_per_step: int = 2
     """Gradient updates per environment step."""
+    validity_plants: int = 2000
+    """Validation plants of each ensemble bank's validity map, for ``ferl_validated``
+    (0: no map, no ``ferl_validated``); they are drawn with
+    :data:`ferl_ctrl.validity.VALIDITY_SEED`, never a test plant."""
     fcm_seed: int = 0
     """Seed of fuzzy c-means (fixed: every trial has the same partition)."""
     features: str = None
@@ -192,6 +199,7 @@ class TrialsConfig:
         self.upright_angle = positive(self.upright_angle, "upright_angle")
         self.grid = positive_int(self.grid, "grid", 2)
         self.heldout = positive_int(self.heldout, "heldout", 1)
+        self.validity_plants = positive_int(self.validity_plants, "validity_plants", 0)
         self.steps = positive_int(self.steps, "steps", 1)
         self.n_boot = positive_int(self.n_boot, "n_boot", 1)
         from ..features import check_features
@@ -437,16 +445,27 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
     if bank is None and dr_policy is None:
         raise FerlArgument("evaluate_trial needs a bank (ensemble trial) or a dr_policy")
     methods = ("dr",) if bank is None else \
-        ("ferl", "ferl_hull", "nearest", "ferl_switched", "oracle")
+        ("ferl", "ferl_hull", "nearest", "ferl_switched", "ferl_validated", "oracle")
     fcfg = FailureConfig(grid=cfg.grid, u_max=cfg.u_max, steps=cfg.steps, tol=cfg.tol,
                          hold=cfg.hold, agreement_tol=cfg.agreement_tol, methods=methods,
                          upright_angle=cfg.upright_angle)
     plants = {"grid": None, "heldout": heldout_plants(cfg.heldout, cfg.heldout_seed)}
     t0 = time.perf_counter()
+    vmap, validity = None, None
+    if bank is not None and cfg.validity_plants:    # beyond the paper: the bank's map
+        from ..models import pendulum
+        from ..validity import VALIDITY_SEED, build_validity_map
+
+        vmap = build_validity_map(pendulum.swingup_task(u_max=cfg.u_max, steps=cfg.steps,
+                                                        success_tol=cfg.tol,
+                                                        success_time=cfg.hold),
+                                  bank, cfg.validity_plants, seed=VALIDITY_SEED)
+        validity = {"k": vmap.k, "loo": {str(k): v for k, v in vmap.loo.items()},
+                    "n_plants": vmap.n_plants, "seed": VALIDITY_SEED}  # time: eval_wall_time_s
     sets = {}
     for name in SETS:
         psi, offsets = evaluate_offsets(bank, partition, dr_policy, fcfg, psi=plants[name],
-                                        singles=bank is not None)
+                                        singles=bank is not None, validity=vmap)
         sets[name] = {"n": int(psi.shape[0]), "plants": psi,
                       "methods": {m: {**offset_summary(o, cfg.tol, cfg.tolerances),
                                       "final_offset": o} for m, o in offsets.items()}}
@@ -459,6 +478,7 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
     if bank is not None:
         record["switched"] = {"upright_angle": float(cfg.upright_angle),
                               "fusion_outside": "nearest"}
+        record["validity"] = validity
     return _jsonable(record)
 
 
@@ -571,6 +591,7 @@ def _ci(rec, scale=100):
 
 _LABELS = {"ferl": "FERL", "ferl_hull": "FERLHull", "nearest": "nearest centre",
            "ferl_switched": "FERL switched (nearest while swinging up)",
+           "ferl_validated": "FERL validated (the validity map's policy)",
            "best_single": "best single policy", "dr": "DR", "oracle": "oracle (model-based)"}
 _SET_LABELS = {"grid": "grid", "heldout": "held-out"}
 
