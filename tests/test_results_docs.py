@@ -11,7 +11,7 @@ ROOT = os.path.join(os.path.dirname(__file__), "..", "docs", "results")
 SETS = [d for d in ("trials-c10", "trials-c10-cell", "trials-c10-retry", "refine-c10",
                     "trials-c10-hold", "trials-c10-v64", "trials-c10-phys", "trials-c10-q",
                     "refine-c10-v64", "refine-c10-check", "trials-c10-m1",
-                    "trials-c30", "trials-c30-v64")
+                    "trials-c30", "trials-c30-v64", "trials-c10-val")
         if os.path.isfile(os.path.join(ROOT, d, "summary.json"))]
 
 
@@ -749,3 +749,26 @@ def test_validated_fusion_on_earlier_banks_is_the_json():
     first = [recs[(K, s)]["sets"]["heldout"]["methods"]["validated"]["failure"]
              for K, s in (("10", "c9572a5"), ("30", "bfd41d2"))]
     assert f"{100 * first[0]:.2f} % (K = 10) and {100 * first[1]:.2f} % (K = 30)" in prose
+
+
+def test_trials_that_evaluate_the_validated_fusion_are_the_json():
+    """The paragraph on the trials of trials-c10-val quotes their trial JSON."""
+    import re
+
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
+    with open(page) as fh:
+        prose = " ".join(fh.read().split())
+    folder = os.path.join(ROOT, "trials-c10-val", "trials")
+    seeds = sorted(int(re.fullmatch(r"c10-s(\d+)\.json", f).group(1))
+                   for f in os.listdir(folder) if f.startswith("c10-s"))
+    assert seeds and min(seeds) >= 10                     # new seeds, no bank selected
+    for seed in seeds:
+        with open(os.path.join(folder, f"c10-s{seed}.json")) as fh:
+            rec = json.load(fh)
+        h, g = rec["sets"]["heldout"]["methods"], rec["sets"]["grid"]["methods"]
+        text = (f"seed {seed}: FERL {100 * h['ferl']['failure']:.2f} % of the held-out plants "
+                f"and {100 * g['ferl']['failure']:.2f} % of the grid, the validated fusion "
+                f"{100 * h['ferl_validated']['failure']:.2f} % and "
+                f"{100 * g['ferl_validated']['failure']:.2f} %")
+        assert text in prose, text
+        assert h["ferl_validated"]["failure"] <= 0.005 and g["ferl_validated"]["failure"] <= 0.005
