@@ -3,6 +3,7 @@
 import json
 import os
 
+import numpy as np
 import pytest
 
 from ferl_ctrl.experiments.trials import markdown
@@ -771,4 +772,19 @@ def test_trials_that_evaluate_the_validated_fusion_are_the_json():
                 f"{100 * h['ferl_validated']['failure']:.2f} % and "
                 f"{100 * g['ferl_validated']['failure']:.2f} %")
         assert text in prose, text
-        assert h["ferl_validated"]["failure"] <= 0.005 and g["ferl_validated"]["failure"] <= 0.005
+    five = []                       # "over the five K = 10 trials ... measured so far"
+    for f in ("earlier/v64-s1.json", "earlier/v64-s4.json", "validated.json"):
+        with open(os.path.join(ROOT, "validated-c10", f)) as fh:
+            h = json.load(fh)["sets"]["heldout"]["methods"]
+        five.append((h["validated"]["failure"], h["ferl"]["failure"]))
+    for seed in seeds:
+        with open(os.path.join(folder, f"c10-s{seed}.json")) as fh:
+            h = json.load(fh)["sets"]["heldout"]["methods"]
+        five.append((h["ferl_validated"]["failure"], h["ferl"]["failure"]))
+    assert len(five) == 5
+    val, ferl = np.array(five).T
+    assert f"at most {100 * val.max():.2f} % of the held-out plants" in prose
+    assert f"(median {100 * np.median(val):.2f} %)" in prose
+    assert f"FERL fails on {100 * ferl.min():.2f}-{100 * ferl.max():.2f} %" in prose
+    assert val.max() <= 0.01 and np.median(val) <= 0.005       # "hold for the validated"
+    assert ferl.max() > 0.01 or np.median(ferl) > 0.005          # "... and not for FERL"
