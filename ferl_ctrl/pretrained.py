@@ -123,16 +123,15 @@ def load(name, path=None):
                                  f"holds {len(bank)} policies")
     validity = None
     if files[VALIDITY] is not None:
-        from .validity import ValidityMap
+        from .validity import ValidityMap, check_validity_map
 
         vpath = os.path.join(folder, VALIDITY)
         try:
-            validity = ValidityMap.from_dict(io.parse_json(files[VALIDITY], vpath))
+            validity = check_validity_map(
+                ValidityMap.from_dict(io.parse_json(files[VALIDITY], vpath)), len(bank))
         except FerlError as err:
-            raise FerlValueError(f"{vpath}: not a valid ValidityMap ({err})") from None
-        if validity.n_policies != len(bank):
-            raise FerlValueError(f"{vpath}: {validity.n_policies} policies, but the bank "
-                                 f"holds {len(bank)}")
+            raise FerlValueError(f"{vpath}: not a valid ValidityMap for this bank ({err})") \
+                from None
     return Pretrained(str(name), bank, partition, manifest, validity)
 
 

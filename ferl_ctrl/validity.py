@@ -305,13 +305,12 @@ def build_validity_map(task, bank, plants=N_VALIDITY, space=None, seed=VALIDITY_
         plants = space.sample(positive_int(plants, "plants"), seed=np.random.SeedSequence(seed))
     else:
         plants = as_param_array(plants, space.names, "plants")[0]
-    offsets = np.empty((plants.shape[0], len(bank)))
     names = task.plant.param_names
-    psi = plants[:, [space.names.index(n) for n in names]] if set(names) == set(space.names) \
-        else None
-    if psi is None:
+    if sorted(names) != sorted(space.names):
         raise FerlValueError(f"the space's names {list(space.names)} must be the plant's "
                              f"parameters {list(names)}")
+    psi = plants[:, [space.names.index(n) for n in names]]       # the plant's column order
+    offsets = np.empty((plants.shape[0], len(bank)))
     for j, pol in enumerate(bank):
         res = rollout(task.plant, lambda x, p, pol=pol: pol(x), psi, task.x0, task.steps)
         offsets[:, j] = task.final_offset(res.states)

@@ -57,21 +57,6 @@ def _bank(cfg):
     return center_oracle_bank(part, cfg.u_max), part, None, "centre swing-up stand-ins", None
 
 
-def _validated_failure(bank, partition, validity, psi, cfg):
-    """Failure share of ``fusion="validated"`` on the demo's plants (one batched rollout)."""
-    import numpy as np
-
-    from ..ensemble import FuzzyEnsemble
-    from ..metrics import failure_rate, swingup_success
-    from ..models import pendulum
-    from ..sim import rollout
-
-    ens = FuzzyEnsemble(bank, partition, fusion="validated", validity=validity,
-                        check_centers=False, param_names=("l", "m"))
-    res = rollout(pendulum.plant(u_max=cfg.u_max), ens, psi, [np.pi, 0.0], 400)
-    return failure_rate(swingup_success(res))
-
-
 def run_demo(out_dir="out/demo", config=None):
     """Run the demo; write ``demo.png``, ``table.md`` and ``summary.json``.
 
@@ -98,11 +83,11 @@ def run_demo(out_dir="out/demo", config=None):
     cfg = config or DemoConfig()
     os.makedirs(out_dir, exist_ok=True)
     bank, part, dr, label, validity = _bank(cfg)
-    fail = run_failure_stats([(bank, part)], [dr], FailureConfig(grid=cfg.grid, u_max=cfg.u_max),
+    methods = FailureConfig.methods + (("ferl_validated",) if validity is not None else ())
+    fail = run_failure_stats([(bank, part, validity)], [dr],
+                             FailureConfig(grid=cfg.grid, u_max=cfg.u_max, methods=methods),
                              label=label)
     rates = {m: r[0] for m, r in fail.failure_rates.items()}
-    if validity is not None:                     # beyond the paper: the bank's validity map
-        rates["ferl_validated"] = _validated_failure(bank, part, validity, fail.psi, cfg)
     tv = run_time_varying(bank, part, dr)
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))

@@ -87,7 +87,6 @@ def run_validated(bank="pendulum-c10", config=None, out_dir=None):
         ``cost`` and, not written, ``validity`` (the map).
     """
     from .. import pretrained
-    from ..ensemble import FuzzyEnsemble
     from ..exceptions import FerlArgument
     from ..metrics import final_offset
     from ..models import pendulum
@@ -107,18 +106,16 @@ def run_validated(bank="pendulum-c10", config=None, out_dir=None):
     map_time = time.perf_counter() - t0
     best = int(np.argmin(vmap.failure_of_each()))       # chosen on the validation plants
     fcfg = FailureConfig(grid=cfg.grid, u_max=cfg.u_max, agreement_tol=cfg.agreement_tol,
-                         methods=("ferl", "nearest", "oracle"))
-    ens = FuzzyEnsemble(pre.bank, pre.partition, fusion="validated", validity=vmap,
-                        check_centers=False, param_names=("l", "m"))
+                         methods=("ferl", "nearest", "ferl_validated", "oracle"))
     plant = pendulum.plant(u_max=cfg.u_max)
     sets, paired = {}, {}
     for name, psi in (("heldout", heldout_plants(cfg.heldout, HELDOUT_SEED)), ("grid", None)):
-        psi, off = evaluate_offsets(pre.bank, pre.partition, None, fcfg, psi=psi)
+        psi, off = evaluate_offsets(pre.bank, pre.partition, None, fcfg, psi=psi,
+                                    validity=vmap)
+        off["validated"] = off.pop("ferl_validated")
         x0 = np.tile([np.pi, 0.0], (psi.shape[0], 1))
-        for method, ctrl in (("validated", ens),
-                             ("best_single", lambda x, p: pre.bank[best](x))):
-            off[method] = final_offset(rollout(plant, ctrl, psi, x0, fcfg.steps),
-                                       hold=fcfg.hold)
+        off["best_single"] = final_offset(rollout(plant, lambda x, p: pre.bank[best](x), psi,
+                                                  x0, fcfg.steps), hold=fcfg.hold)
         n = psi.shape[0]
         rows = {}
         for method in METHODS:
