@@ -13,7 +13,10 @@
   ``slung-load-trials`` (ten trainings of the slung-load policies, resumable), ``costs``
   (the training cost of every method beside its failure, collected from the committed
   results in ``--trials-dir``, ``docs/results`` by default); the failure statistics take
-  further training trials from ``--trials-dir``.
+  further training trials from ``--trials-dir``;
+* ``ferl status DIR [--json FILE]`` -- how far the training runs writing checkpoints
+  under ``DIR`` are (e.g. a ``ferl reproduce trials-c10`` in the background): env steps
+  against the budget, the best validation fraction, time trained and left.
 
 Errors in the input (a typed :class:`ferl_ctrl.FerlError`, or a missing or
 unwritable file given on the command line) are reported on one line,
@@ -31,7 +34,7 @@ import tempfile
 
 from .exceptions import FerlError, FerlValueError
 
-__all__ = ["main"]
+__all__ = ["main", "status_table"]
 
 REPRODUCE_TRIALS = {"10": ("--seeds", "0-9", "--dr-seeds", "0-9"), "30": ("--seeds", "0-2")}
 """Seeds of ``ferl reproduce trials-cK``: the design of ``docs/results/trials-c{K}-v64``
@@ -196,6 +199,74 @@ def _evaluate(args):
     return 0
 
 
+def _n(count):
+    return f"{count:,}".replace(",", " ")
+
+
+def _hours(seconds):
+    if seconds is None:
+        return "?"
+    return f"{seconds / 60:.0f} min" if seconds < 5400 else f"{seconds / 3600:.1f} h"
+
+
+def status_table(status):
+    """The rows of :func:`ferl_ctrl.rl.training_status` as a Markdown table.
+
+    Parameters
+    ----------
+    status : list of dict
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> print(status_table([]))
+    no training checkpoints
+    """
+    import time
+
+    if not status:
+        return "no training checkpoints"
+    lines = ["| checkpoint | algo | agents | env steps per agent | best validation "
+             "fraction (min / median / max) | trained | left, at the mean rate | written |",
+             "|---|---|---|---|---|---|---|---|"]
+    for rec in status:
+        when = time.strftime("%Y-%m-%d %H:%M", time.localtime(rec["modified"])) \
+            if "modified" in rec else "?"
+        if "error" in rec:
+            lines.append(f"| {rec['path']} | {rec['algo'] or '?'} | unreadable: "
+                         f"{rec['error']} | | | | | {when} |")
+            continue
+        steps, total = rec["env_steps"], rec["total_steps"]
+        lo, hi = min(steps), max(steps)
+        done = _n(lo) if lo == hi else f"{_n(lo)}-{_n(hi)}"
+        frac = sorted(f for f in rec["best_fraction"] if f is not None)
+        best = "not evaluated yet" if not frac else \
+            f"{frac[0]:.3f} / {frac[len(frac) // 2]:.3f} / {frac[-1]:.3f}"
+        left = "finished" if rec["done"] else _hours(rec["remaining_seconds"])
+        lines.append(f"| {rec['path']} | {rec['algo'] or '?'} | {rec['agents']} "
+                     f"({rec['active']} training) | {done} of {_n(total)} "
+                     f"({100 * hi / total:.0f} %) | {best} | {_hours(rec['wall_time'])} | "
+                     f"{left} | {when} |")
+    return "\n".join(lines)
+
+
+def _status(args):
+    from .rl import training_status
+
+    if args.json:
+        _check_out_file(args.json, "--json")
+    _check_in_dir(args.folder, "DIR")
+    status = training_status(args.folder)
+    print(status_table(status))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(status, fh, indent=1)
+    return 0
+
+
 def _reproduce(args):
     out = args.out or os.path.join("out", args.name)
     _check_out_dir(out, "--out")
@@ -290,6 +361,14 @@ def _parser():
                           "pendulum-dr-s<seed>) found in this folder, made by "
                           "'ferl train --seed S'; costs: the results folder to read "
                           "(default: docs/results)")
+    st = sub.add_parser("status", help="progress of the training runs under a folder",
+                        description="Progress of every training checkpoint under DIR (read "
+                                    "from the checkpoints' headers, so it is cheap and safe "
+                                    "while the runs write them).")
+    st.add_argument("folder", metavar="DIR",
+                    help="a run's output or checkpoint folder (searched recursively)")
+    st.add_argument("--json", default=None, metavar="FILE",
+                    help="also write the status to this file (its folder must exist)")
     return parser
 
 
@@ -313,7 +392,7 @@ def _run(argv, user_paths):
                     _check_out_dir(path, option)
         return train_main(argv[1:])
     args = _parser().parse_args(argv)
-    for name in ("bank", "json", "out", "trials_dir"):
+    for name in ("bank", "json", "out", "trials_dir", "folder"):
         if getattr(args, name, None):
             user_paths.append(getattr(args, name))
     if args.command == "demo":
@@ -324,6 +403,8 @@ def _run(argv, user_paths):
         return 0
     if args.command == "evaluate":
         return _evaluate(args)
+    if args.command == "status":
+        return _status(args)
     return _reproduce(args)
 
 

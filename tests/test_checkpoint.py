@@ -185,3 +185,86 @@ def test_changed_grouping_is_reported_not_restarted(tmp_path):
     with pytest.raises(fc.FerlValueError, match="another grouping"):
         fc.train_policies(task, centers, config=cfg, checkpoint_dir=tmp_path, progress=False,
                           executor="processes", n_workers=2, validation=0)
+
+
+def test_read_meta_is_the_header_of_load(written):
+    path, _ = written
+    assert ckpt.read_meta(path) == ckpt.load(path)[1]
+
+
+def test_read_meta_does_not_read_the_tensors(written, tmp_path):
+    """A file cut inside its tensor data still gives its header (load refuses it)."""
+    path, _ = written
+    data = path.read_bytes()
+    (n,) = np.frombuffer(data[:8], "<u8")
+    cut = tmp_path / "cut.ckpt"
+    cut.write_bytes(data[:8 + int(n) + 10])
+    assert ckpt.read_meta(cut) == ckpt.read_meta(path)
+    with pytest.raises(fc.FerlValueError, match="cut.ckpt"):
+        ckpt.load(cut)
+
+
+@pytest.mark.parametrize("content", [b"", b"\x00" * 5, pickle.dumps({"a": 1})])
+def test_read_meta_refuses_foreign_files(content, tmp_path):
+    path = tmp_path / "bad.ckpt"
+    path.write_bytes(content)
+    with pytest.raises(fc.FerlValueError, match="bad.ckpt"):
+        ckpt.read_meta(path)
+
+
+def test_progress_of_a_run_in_flight(written):
+    from ferl_ctrl.rl.ddpg import progress_of
+
+    path, tr = written
+    p = progress_of(ckpt.read_meta(path))
+    assert p["agents"] == 2 and p["active"] == 2 and not p["done"]
+    assert p["env_steps"] == [60, 60] and p["total_steps"] == 120
+    assert p["seeds"] == tr.seeds.tolist()
+    assert p["best_fraction"] == [float(f) for f in tr.best_fraction]
+    # the fixture trained outside run(), so no time was counted: no rate, no estimate
+    assert tr.wall_time == 0.0 and p["steps_per_second"] is None
+    assert p["remaining_seconds"] is None
+    meta = json.loads(ckpt.read_meta(path))
+    meta["wall_time"] = 3.0
+    p = progress_of(json.dumps(meta))
+    assert p["steps_per_second"] == 20.0 and p["remaining_seconds"] == 3.0
+
+
+def test_progress_of_a_finished_run_and_before_any_evaluation(tmp_path):
+    from ferl_ctrl.rl.ddpg import progress_of
+
+    tr = LockstepDDPG(_task(), PARAMS, SEEDS, _cfg())
+    tr.train_episode()
+    first = progress_of(tr.state_dict()[1])
+    assert first["best_fraction"] == [None, None] and not first["done"]
+    path = tmp_path / "run.ckpt"
+    tr.run(checkpoint=path, progress=False)
+    last = progress_of(ckpt.read_meta(path))
+    assert last["done"] and last["remaining_seconds"] == 0.0
+    assert last["env_steps"] == tr.env_steps.tolist()
+
+
+@pytest.mark.parametrize("meta", ['{"K": 1}', "not json", "[1, 2]"])
+def test_progress_of_other_json_is_typed(meta):
+    from ferl_ctrl.rl.ddpg import progress_of
+
+    with pytest.raises(fc.FerlValueError, match="lock-step DDPG checkpoint"):
+        progress_of(meta)
+
+
+def test_training_status_walks_a_results_folder(written, tmp_path):
+    from ferl_ctrl.rl import training_status
+
+    path, _ = written
+    run = tmp_path / "out" / "checkpoints" / "group"
+    run.mkdir(parents=True)
+    os.replace(path, run / "dr-agents0-1.ckpt")
+    (run / ".tmp-abc.ckpt").write_bytes(b"half written")
+    (tmp_path / "out" / "broken.ckpt").write_bytes(b"nonsense")
+    status = training_status(tmp_path / "out")
+    assert [r["path"] for r in status] == [
+        "broken.ckpt", os.path.join("checkpoints", "group", "dr-agents0-1.ckpt")]
+    assert "error" in status[0] and "broken.ckpt" in status[0]["error"]
+    assert status[1]["algo"] == "dr" and status[1]["env_steps"] == [60, 60]
+    with pytest.raises(fc.FerlValueError, match="existing folder"):
+        training_status(tmp_path / "nowhere")

@@ -74,7 +74,7 @@ def test_every_option_has_help():
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["demo", "--help"], ["evaluate", "--help"],
-                                  ["reproduce", "--help"]])
+                                  ["reproduce", "--help"], ["status", "--help"]])
 def test_help_is_plain_text(argv, capsys):
     with pytest.raises(SystemExit) as exc:
         main(argv)
@@ -335,3 +335,43 @@ def test_reproduce_trials_runs_the_committed_design(name, seeds, dr, tmp_path, m
                               seeds=trials.parse_seeds(seeds),
                               dr_seeds=trials.parse_seeds(dr) if dr else ())
     assert cfg.validation == 64
+
+
+# --- ferl status ------------------------------------------------------------------
+
+def _checkpoint(folder, name, steps, wall_time, fractions):
+    from ferl_ctrl.rl import checkpoint
+
+    meta = {"K": len(fractions), "steps": steps, "episodes": steps // 400,
+            "active": list(range(len(fractions))), "env_steps": [steps] * len(fractions),
+            "success": [False] * len(fractions), "best_fraction": fractions,
+            "wall_time": wall_time, "seeds": list(range(len(fractions))),
+            "config": {"total_steps": 600_000}}
+    os.makedirs(folder, exist_ok=True)
+    checkpoint.save(os.path.join(folder, name), ({}, json.dumps(meta)))
+
+
+def test_status_reports_each_checkpoint(tmp_path, capsys):
+    run = tmp_path / "run"
+    _checkpoint(run / "checkpoints" / "g", "dr-agents0-2.ckpt", 120_000, 3600.0,
+                [0.5, 0.75, 1.0])
+    _checkpoint(run / "checkpoints" / "g", "dr-agents3-3.ckpt", 600_000, 7200.0, [-1.0])
+    out_json = tmp_path / "status.json"
+    assert main(["status", str(run), "--json", str(out_json)]) == 0
+    rows = capsys.readouterr().out.strip().splitlines()
+    assert len(rows) == 4, rows
+    first = rows[2]
+    # 120 000 steps in an hour, 480 000 to go: four more hours
+    for needle in ("dr-agents0-2.ckpt", "3 (3 training)", "120 000 of 600 000 (20 %)",
+                   "0.500 / 0.750 / 1.000", "60 min", "4.0 h"):
+        assert needle in first, (needle, first)
+    assert "finished" in rows[3] and "not evaluated yet" in rows[3]
+    saved = json.loads(out_json.read_text())
+    assert [r["env_steps"] for r in saved] == [[120_000] * 3, [600_000]]
+
+
+def test_status_of_an_empty_or_missing_folder(tmp_path, capsys):
+    assert main(["status", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.strip() == "no training checkpoints"
+    assert main(["status", str(tmp_path / "nowhere")]) == 2
+    _one_line_error(capsys, "nowhere", "existing folder")

@@ -25,7 +25,7 @@ from .interop import (
 from .qlearning import QLearningConfig, train_qlearning
 from .result import DDPGResult, QLearningResult, TrainResult  # noqa: F401  (old names)
 from .task import OBSERVATIONS, Task, observe
-from .train import TrainingReport, agent_seed, train_policies
+from .train import TrainingReport, agent_seed, train_policies, training_status
 
 __all__ = [
     "DDPGConfig",
@@ -49,4 +49,5 @@ __all__ = [
     "train_ddpg",
     "train_policies",
     "train_qlearning",
+    "training_status",
 ]

@@ -12,7 +12,9 @@ previous or the new checkpoint, never a torn one.
 replacing it concurrently cannot mix two versions), parses it with
 safetensors, and checks the format, the hash and that every tensor is finite;
 anything else is a :class:`~ferl_ctrl.FerlValueError` naming the file.
-Loading never executes code.
+Loading never executes code.  :func:`read_meta` reads the JSON text alone
+from the header, without the tensors (not verified: for progress reports of a
+run still writing its checkpoints).
 
 Examples
 --------
@@ -34,7 +36,7 @@ import torch
 
 from ..exceptions import FerlArgument, FerlValueError
 
-__all__ = ["save", "load", "FORMAT"]
+__all__ = ["save", "load", "read_meta", "FORMAT"]
 
 FORMAT = "ferl-checkpoint-1"
 """Format tag stored in every checkpoint."""
@@ -88,6 +90,31 @@ def save(path, state):
             os.unlink(tmp)
 
 
+def _header(head, size, path):
+    """The checked ``__metadata__`` of a checkpoint from its first bytes ``head``."""
+    what = f"checkpoint {path!r}"
+    if size < 8:
+        raise FerlValueError(f"{what} is empty or truncated ({size} bytes); a "
+                             "safetensors checkpoint starts with an 8-byte header length")
+    (n,) = struct.unpack("<Q", head[:8])
+    if n > _MAX_HEADER or 8 + n > size:
+        raise FerlValueError(f"{what} is not a ferl checkpoint (header length {n} for a file of "
+                             f"{size} bytes: truncated, or another format such as a pickle)")
+    try:
+        header = json.loads(head[8:8 + n])
+        info = header.get("__metadata__") or {}
+    except (ValueError, AttributeError, RecursionError):
+        raise FerlValueError(f"{what} has a broken safetensors header") from None
+    if not isinstance(info, dict) or info.get("format") != FORMAT or \
+            not isinstance(info.get("meta"), str) or not isinstance(info.get("sha256"), str):
+        raise FerlValueError(
+            f"{what} is not a {FORMAT} file (its metadata has format "
+            f"{info.get('format') if isinstance(info, dict) else None!r}; it must hold "
+            "'format', 'meta' and 'sha256')"
+        )
+    return info
+
+
 def load(path):
     """Read and verify a checkpoint written by :func:`save` -> ``(tensors, meta_json)``.
 
@@ -106,26 +133,8 @@ def load(path):
             data = fh.read()
     except OSError as err:
         raise FerlValueError(f"checkpoint {path!r} cannot be read: {err}") from None
+    info = _header(data, len(data), path)
     what = f"checkpoint {path!r}"
-    if len(data) < 8:
-        raise FerlValueError(f"{what} is empty or truncated ({len(data)} bytes); a "
-                             "safetensors checkpoint starts with an 8-byte header length")
-    (n,) = struct.unpack("<Q", data[:8])
-    if n > _MAX_HEADER or 8 + n > len(data):
-        raise FerlValueError(f"{what} is not a ferl checkpoint (header length {n} for a file of "
-                             f"{len(data)} bytes: truncated, or another format such as a pickle)")
-    try:
-        header = json.loads(data[8:8 + n])
-        info = header.get("__metadata__") or {}
-    except (ValueError, AttributeError, RecursionError):
-        raise FerlValueError(f"{what} has a broken safetensors header") from None
-    if not isinstance(info, dict) or info.get("format") != FORMAT or \
-            not isinstance(info.get("meta"), str) or not isinstance(info.get("sha256"), str):
-        raise FerlValueError(
-            f"{what} is not a {FORMAT} file (its metadata has format "
-            f"{info.get('format') if isinstance(info, dict) else None!r}; it must hold "
-            "'format', 'meta' and 'sha256')"
-        )
     try:
         tensors = st_load(data)
     except Exception as err:  # safetensors raises its own error types for corrupt data
@@ -137,3 +146,39 @@ def load(path):
     if bad:
         raise FerlValueError(f"{what} holds non-finite tensors {bad[:5]}")
     return tensors, meta
+
+
+def read_meta(path):
+    """The JSON text of a checkpoint, read from its header alone.
+
+    Only the header is read (not the tensors), so this is fast on a large
+    checkpoint and safe while a run replaces it (the rename is atomic), but
+    the hash is **not** verified: use it to report progress, and
+    :func:`load` to resume.
+
+    Raises
+    ------
+    FerlValueError
+        Missing, empty, truncated or foreign file, broken header or wrong
+        format; the message names the file.
+
+    Examples
+    --------
+    >>> import tempfile, os, torch
+    >>> path = os.path.join(tempfile.mkdtemp(), "run.ckpt")
+    >>> save(path, ({"w": torch.zeros(1000)}, '{"steps": 3}'))
+    >>> read_meta(path)
+    '{"steps": 3}'
+    """
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(8)
+            if len(head) == 8:
+                (n,) = struct.unpack("<Q", head)
+                if n <= _MAX_HEADER:
+                    head += fh.read(n)
+            size = os.fstat(fh.fileno()).st_size
+    except OSError as err:
+        raise FerlValueError(f"checkpoint {path!r} cannot be read: {err}") from None
+    return _header(head, size, path)["meta"]

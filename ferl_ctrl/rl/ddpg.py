@@ -54,7 +54,7 @@ from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from .envs import VecPlantEnv
 from .result import TrainResult
 
-__all__ = ["DDPGConfig", "LockstepDDPG", "train_ddpg", "snapshot_score"]
+__all__ = ["DDPGConfig", "LockstepDDPG", "train_ddpg", "snapshot_score", "progress_of"]
 
 
 @dataclass
@@ -214,6 +214,69 @@ def snapshot_score(success_fraction, offsets, mean_return, hold_tol):
 
 
 # ---------------------------------------------------------------- stacked networks
+def progress_of(meta):
+    """How far a lock-step run is, from the JSON text of its checkpoint.
+
+    Parameters
+    ----------
+    meta : str or dict
+        The JSON text of :meth:`LockstepDDPG.state_dict` (e.g.
+        :func:`ferl_ctrl.rl.checkpoint.read_meta` of a checkpoint file).
+
+    Returns
+    -------
+    dict
+        ``agents``, ``seeds``, ``env_steps`` (per agent), ``total_steps`` (the
+        budget of each agent), ``active`` (agents still training),
+        ``success`` (100 % on the evaluation plants at some evaluation),
+        ``best_fraction`` (per agent, of its kept snapshot; ``None`` before
+        the first evaluation), ``wall_time`` (seconds trained, over every
+        resume), ``steps_per_second`` (lock-step env steps per second of
+        ``wall_time``), ``remaining_seconds`` (at that rate; 0 when done)
+        and ``done``.
+
+    Raises
+    ------
+    FerlValueError
+        ``meta`` is not the JSON of a lock-step DDPG checkpoint.
+
+    Examples
+    --------
+    >>> meta = {"K": 1, "steps": 400, "episodes": 2, "active": [0], "env_steps": [400],
+    ...         "success": [False], "best_fraction": [0.5], "wall_time": 2.0,
+    ...         "seeds": [7], "config": {"total_steps": 1000}}
+    >>> p = progress_of(meta)
+    >>> p["steps_per_second"], p["remaining_seconds"], p["done"]
+    (200.0, 3.0, False)
+    """
+    try:
+        if isinstance(meta, str):
+            meta = json.loads(meta)
+        steps, episodes = int(meta["steps"]), int(meta["episodes"])
+        total = int(meta["config"]["total_steps"])
+        active = list(meta["active"])
+        wall = float(meta["wall_time"])
+        info = {
+            "agents": int(meta["K"]), "seeds": [int(s) for s in meta["seeds"]],
+            "env_steps": [int(n) for n in meta["env_steps"]], "total_steps": total,
+            "active": len(active), "success": [bool(b) for b in meta["success"]],
+            "best_fraction": [None if f < 0 else float(f) for f in meta["best_fraction"]],
+            "wall_time": wall,
+        }
+    except (ValueError, TypeError, KeyError, AttributeError) as err:
+        raise FerlValueError(f"not the JSON of a lock-step DDPG checkpoint ({err!r}); it needs "
+                             "K, steps, episodes, active, env_steps, success, best_fraction, "
+                             "wall_time, seeds and config.total_steps") from None
+    episode = steps // episodes if episodes else 0
+    done = not active or (episode > 0 and steps + episode > total)
+    rate = steps / wall if wall > 0 else None
+    info["steps_per_second"] = rate
+    info["remaining_seconds"] = 0.0 if done else (
+        None if not rate else max(total - steps, 0) / rate)
+    info["done"] = bool(done)
+    return info
+
+
 def _linear(x, w, b):
     """One stacked dense layer: x (K, B, in) @ w (K, in, out) + b (K, 1, out).
 

@@ -51,7 +51,7 @@ from ..cells import VALIDATION
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError, require
 from ..params import ParameterSpace, as_param_array
 
-__all__ = ["TrainingReport", "train_policies", "agent_seed"]
+__all__ = ["TrainingReport", "train_policies", "agent_seed", "training_status"]
 
 ALGOS = ("ddpg", "dr", "qlearning")
 EXECUTORS = ("serial", "processes", "ray")
@@ -295,6 +295,68 @@ def _check_checkpoint_grouping(folder, algo, names):
             f"({stray}); this run groups them as {names}. Resume with the executor and "
             "n_workers that wrote them, or use an empty checkpoint_dir"
         )
+
+
+def training_status(folder):
+    """Progress of every lock-step checkpoint under ``folder``, for a run in the background.
+
+    Every ``*.ckpt`` file below ``folder`` (a run's ``checkpoint_dir``, or a
+    results folder holding several) is read with
+    ``ferl_ctrl.rl.checkpoint.read_meta`` -- its header only, so this is
+    cheap and safe while the run writes -- and summarised by
+    ``ferl_ctrl.rl.ddpg.progress_of``.
+
+    Parameters
+    ----------
+    folder : str or path
+        An existing folder.
+
+    Returns
+    -------
+    list of dict
+        One per checkpoint, sorted by path: the fields of
+        ``progress_of`` (``agents``, ``seeds``, ``env_steps``,
+        ``total_steps``, ``active``, ``success``, ``best_fraction``,
+        ``wall_time``, ``steps_per_second``, ``remaining_seconds``, ``done``)
+        plus ``path`` (relative to ``folder``), ``algo`` (from the file name
+        ``{algo}-agents{a}-{b}.ckpt``) and ``modified`` (POSIX time of the last
+        write).  A file that cannot
+        be read carries ``error`` (its message) instead of the progress.
+
+    Raises
+    ------
+    FerlValueError
+        ``folder`` is not a folder.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> training_status(tempfile.mkdtemp())
+    []
+    """
+    from . import checkpoint
+    from .ddpg import progress_of
+
+    folder = os.fspath(folder)
+    if not os.path.isdir(folder):
+        raise FerlValueError(f"training_status needs an existing folder, got {folder!r}")
+    found = []
+    for root, dirs, files in os.walk(folder):
+        dirs.sort()
+        found += [os.path.join(root, f) for f in sorted(files)
+                  if f.endswith(".ckpt") and not f.startswith(".tmp-")]
+    status = []
+    for path in found:
+        name = os.path.basename(path)
+        rec = {"path": os.path.relpath(path, folder),
+               "algo": name.split("-agents")[0] if "-agents" in name else None}
+        try:
+            rec["modified"] = os.path.getmtime(path)
+            rec.update(progress_of(checkpoint.read_meta(path)))
+        except (OSError, FerlValueError) as err:
+            rec["error"] = str(err)
+        status.append(rec)
+    return status
 
 
 def _split(n, parts):
