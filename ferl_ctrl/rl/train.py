@@ -302,9 +302,9 @@ def training_status(folder):
 
     Every ``*.ckpt`` file below ``folder`` (a run's ``checkpoint_dir``, or a
     results folder holding several) is read with
-    ``ferl_ctrl.rl.checkpoint.read_meta`` -- its header only, so this is
+    :func:`ferl_ctrl.rl.checkpoint.read_meta` -- its header only, so this is
     cheap and safe while the run writes -- and summarised by
-    ``ferl_ctrl.rl.ddpg.progress_of``.
+    :func:`ferl_ctrl.rl.ddpg.progress_of`.
 
     Parameters
     ----------
