@@ -118,6 +118,48 @@ def test_command_line_scores_folders_and_ships_the_choice(tmp_path, monkeypatch,
     assert pre.manifest["name"] == "pendulum-c2" and len(pre.bank) == 2
 
 
+def test_dr_banks_are_scored_alone_and_shipped(tmp_path, monkeypatch, capsys):
+    """A DR bank (one policy, no partition) is chosen by its own failure."""
+    law = fc.EnergySwingUp(u_max=50.0)
+    swing = fc.CallablePolicy(lambda x: law(x, np.tile([7.0, 1.5], (len(x), 1))), 1,
+                              u_max=50.0)
+    idle = fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)
+    sel = select.select_bank({"idle": (fc.PolicyBank([idle]), None),
+                              "swing": (fc.PolicyBank([swing]), None)},
+                             select.SelectConfig(n_plants=6))
+    assert sel["ranking"] == ["swing", "idle"]
+    assert sel["candidates"]["idle"]["failure"] == 1.0
+    assert sel["candidates"]["idle"]["eligible"] and \
+        sel["candidates"]["idle"]["centers_failed"] == []
+    # the swing-up law on the selection plants, scored independently of select_bank
+    psi = select.selection_plants(select.SelectConfig(n_plants=6))
+    cfg = failures.FailureConfig(methods=("dr",))
+    _, off = failures.evaluate_offsets(None, None, dr_policy=swing, config=cfg, psi=psi)
+    assert sel["candidates"]["swing"]["failure"] == pytest.approx(np.mean(off["dr"] > 0.1))
+    with pytest.raises(fc.FerlArgument, match="all ensembles or all DR"):
+        select.select_bank({"dr": (fc.PolicyBank([idle]), None),
+                            "ens": (fc.PolicyBank([idle, idle]), _part())},
+                           select.SelectConfig(n_plants=2))
+    with pytest.raises(fc.FerlArgument, match="DR bank of one policy; it has 2"):
+        select.select_bank({"x": (fc.PolicyBank([idle, idle]), None)},
+                           select.SelectConfig(n_plants=2))
+    runs = tmp_path / "banks"
+    for s, gain in ((0, 0.0), (1, -5.0)):
+        pretrained.save(runs / f"pendulum-dr-s{s}",
+                        fc.PolicyBank([fc.LinearPolicy([[gain, 0.0]], u_max=50.0)]), None,
+                        {"algo": "dr", "pretrain": {"seed": s}})
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    monkeypatch.setattr(pretrained, "root", lambda: str(shipped))
+    out = tmp_path / "sel.json"
+    assert select.main(["--candidates", str(runs), "--plants", "3", "--out", str(out),
+                        "--ship", "pendulum-dr"]) == 0
+    chosen = json.loads(out.read_text())["chosen"]
+    pre = pretrained.load("pendulum-dr", path=str(shipped / "pendulum-dr"))
+    assert pre.partition is None and len(pre.bank) == 1
+    assert pre.manifest["selection"]["source"] == chosen
+
+
 def test_candidates_of_several_runs_get_distinct_names(tmp_path):
     part = _part()
     bank = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)] * 2)

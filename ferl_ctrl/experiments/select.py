@@ -19,7 +19,10 @@ picks by
 2. among those, the failure share at ``hold_tol`` (0.05 rad: how precisely it holds),
 3. then the median final offset of its successes,
 
-and writes the scores and the choice to a JSON file.  ``--ship NAME`` copies the
+and writes the scores and the choice to a JSON file.  A domain-randomisation bank
+(one policy, no partition; e.g. the fair DR of the trials) is scored as that policy
+alone; having no centres, it is always eligible.  Candidates are all ensembles or
+all DR policies, never a mix.  ``--ship NAME`` copies the
 chosen bank into the package's shipped banks (:mod:`ferl_ctrl.pretrained`)
 with the selection recorded in its manifest.
 
@@ -50,7 +53,7 @@ import json
 import os
 import re
 import sys
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -183,7 +186,8 @@ def select_bank(candidates, config=None, out=None):
     Parameters
     ----------
     candidates : dict
-        ``name -> (bank, partition)``.
+        ``name -> (bank, partition)``; ``partition`` None for a DR bank (one
+        policy, scored alone).  All ensembles or all DR banks.
     config : SelectConfig, optional
     out : path, optional
         Write the result as JSON there.
@@ -210,13 +214,29 @@ def select_bank(candidates, config=None, out=None):
     fcfg = FailureConfig(u_max=cfg.u_max, steps=cfg.steps, tol=cfg.tol, hold=cfg.hold,
                          agreement_tol=cfg.agreement_tol, methods=("ferl",))
     scores, ok = {}, {}
+    kinds = {}
     for name, pair in candidates.items():
         if not (isinstance(pair, tuple) and len(pair) == 2):
             raise FerlArgument(f"candidate {name!r} must be a (bank, partition) pair, got "
                                f"{type(pair).__name__}")
+        kinds[name] = "ensemble" if pair[1] is not None else "dr"
+        if kinds[name] == "dr" and len(pair[0]) != 1:
+            raise FerlArgument(f"candidate {name!r} has no partition, so it must be a DR bank "
+                               f"of one policy; it has {len(pair[0])}")
+    if len(set(kinds.values())) > 1:
+        raise FerlArgument(f"candidates must be all ensembles or all DR banks, got {kinds}")
+    for name, (bank, partition) in candidates.items():
+        if partition is None:                     # a DR policy: no centres to pass
+            _, offsets = evaluate_offsets(None, None, dr_policy=bank[0],
+                                          config=replace(fcfg, methods=("dr",)), psi=psi)
+            off = np.asarray(offsets["dr"], float)
+            scores[name] = _score(off, cfg)
+            ok[name] = off <= cfg.tol
+            scores[name].update(centers_failed=[], eligible=True)
+            continue
         # one batched rollout: the selection plants, then the plants at the centres
-        centers = np.asarray(pair[1].centers, float)
-        _, offsets = evaluate_offsets(pair[0], pair[1], config=fcfg,
+        centers = np.asarray(partition.centers, float)
+        _, offsets = evaluate_offsets(bank, partition, config=fcfg,
                                       psi=np.vstack([psi, centers]))
         off = np.asarray(offsets["ferl"], float)
         scores[name] = _score(off[:len(psi)], cfg)
@@ -350,8 +370,9 @@ def main(argv=None):
 
     ap = argparse.ArgumentParser(
         prog="python -m ferl_ctrl.experiments.select",
-        description="Choose a bank among trials by its FERL failure on selection plants "
-                    "(never the test sets); optionally ship it.")
+        description="Choose a bank among trials by its FERL failure (a DR bank: its "
+                    "policy's failure) on selection plants (never the test sets); "
+                    "optionally ship it.")
     ap.add_argument("--candidates", nargs="+", required=True, metavar="DIR",
                     help="bank folders, or folders of bank folders (e.g. a trials run's banks)")
     ap.add_argument("--plants", type=int, default=SelectConfig.n_plants,
@@ -391,10 +412,14 @@ def main(argv=None):
     cands = {}
     for key, folder in folders.items():
         pre = pretrained.load(os.path.basename(folder), path=folder)
-        if pre.partition is None:
-            ap.error(f"{folder} has no fuzzy partition: only ensemble banks can be chosen")
+        if pre.partition is None and len(pre.bank) != 1:
+            ap.error(f"{folder} has no fuzzy partition and {len(pre.bank)} policies: only "
+                     "ensemble banks and DR banks (one policy) can be chosen")
         cands[key] = (pre.bank, pre.partition)
-    sel = select_bank(cands, cfg, out=args.out)
+    try:
+        sel = select_bank(cands, cfg, out=args.out)
+    except FerlArgument as err:
+        ap.error(str(err))
     for name in sel["ranking"]:
         rec = sel["candidates"][name]
         med = "-" if rec["median_offset"] is None else f"{rec['median_offset']:.3f}"
