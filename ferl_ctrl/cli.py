@@ -16,7 +16,8 @@
   further training trials from ``--trials-dir``;
 * ``ferl status DIR [--json FILE]`` -- how far the training runs writing checkpoints
   under ``DIR`` are (e.g. a ``ferl reproduce trials-c10`` in the background): env steps
-  against the budget, the best validation fraction, time trained and left.
+  against the budget, the best validation fraction, time trained and left, and the
+  banks already finished.
 
 Errors in the input (a typed :class:`ferl_ctrl.FerlError`, or a missing or
 unwritable file given on the command line) are reported on one line,
@@ -261,10 +262,26 @@ def _status(args):
     _check_in_dir(args.folder, "DIR")
     status = training_status(args.folder)
     print(status_table(status))
+    banks = _finished_banks(args.folder)
+    if banks:
+        print(f"\nfinished banks ({len(banks)}): {', '.join(banks)}")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(status, fh, indent=1)
+            json.dump({"checkpoints": status, "finished_banks": banks}, fh, indent=1)
     return 0
+
+
+def _finished_banks(folder):
+    """Bank folders (with a manifest) under ``folder``, relative to it, sorted."""
+    from .pretrained import MANIFEST
+
+    found = []
+    for root, dirs, files in os.walk(folder):
+        dirs.sort()
+        if MANIFEST in files:
+            found.append(os.path.relpath(root, folder))
+            dirs.clear()                                  # a bank holds no further banks
+    return found
 
 
 def _reproduce(args):

@@ -356,9 +356,12 @@ def test_status_reports_each_checkpoint(tmp_path, capsys):
     _checkpoint(run / "checkpoints" / "g", "dr-agents0-2.ckpt", 120_000, 3600.0,
                 [0.5, 0.75, 1.0])
     _checkpoint(run / "checkpoints" / "g", "dr-agents3-3.ckpt", 600_000, 7200.0, [-1.0])
+    _small_bank(run / "banks" / "pendulum-c4-s0")
     out_json = tmp_path / "status.json"
     assert main(["status", str(run), "--json", str(out_json)]) == 0
     rows = capsys.readouterr().out.strip().splitlines()
+    assert rows[-1] == f"finished banks (1): {os.path.join('banks', 'pendulum-c4-s0')}"
+    rows = rows[:-2]
     assert len(rows) == 4, rows
     first = rows[2]
     # 120 000 steps in an hour, 480 000 to go: four more hours
@@ -367,7 +370,8 @@ def test_status_reports_each_checkpoint(tmp_path, capsys):
         assert needle in first, (needle, first)
     assert "finished" in rows[3] and "not evaluated yet" in rows[3]
     saved = json.loads(out_json.read_text())
-    assert [r["env_steps"] for r in saved] == [[120_000] * 3, [600_000]]
+    assert [r["env_steps"] for r in saved["checkpoints"]] == [[120_000] * 3, [600_000]]
+    assert saved["finished_banks"] == [os.path.join("banks", "pendulum-c4-s0")]
 
 
 def test_status_of_an_empty_or_missing_folder(tmp_path, capsys):
