@@ -45,7 +45,7 @@ Examples
 
 import numpy as np
 
-from ._validate import choice
+from ._validate import _show, choice
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = [
@@ -96,21 +96,34 @@ def summary_statistics(values, axis=-1):
     Returns
     -------
     dict
-        ``median, q1, q3, iqr, mean, min, max, n``.
+        ``median, q1, q3, iqr, mean, min, max, n``; NaN values (e.g. a trial
+        without that method) are left out of every statistic, and ``n`` counts
+        the values used (an int, or an int array for several slices).
+
+    Raises
+    ------
+    FerlValueError
+        No values, or a slice along ``axis`` whose values are all NaN.
 
     Examples
     --------
     >>> s = summary_statistics([0.1, 0.2, 0.3, 0.4, 0.5])
     >>> float(s["median"]), float(s["q1"]), float(s["q3"]), s["n"]
     (0.3, 0.2, 0.4, 5)
+    >>> summary_statistics([0.1, float("nan"), 0.3])["n"]
+    2
     """
     v = _numbers(values, "values")
     if v.size == 0:
         raise FerlValueError("summary_statistics needs at least one value")
+    n = np.sum(~np.isnan(v), axis=axis)
+    if np.any(n == 0):
+        raise FerlValueError(f"summary_statistics needs a value that is not NaN in every "
+                             f"slice along axis {axis}, got {_show(v)}")
     q1, med, q3 = np.nanpercentile(v, [25, 50, 75], axis=axis)
     return {"median": med, "q1": q1, "q3": q3, "iqr": q3 - q1, "mean": np.nanmean(v, axis=axis),
             "min": np.nanmin(v, axis=axis), "max": np.nanmax(v, axis=axis),
-            "n": int(v.shape[axis])}
+            "n": int(n) if np.ndim(n) == 0 else n.astype(int)}
 
 
 def mann_whitney(a, b, alternative="two-sided"):

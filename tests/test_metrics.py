@@ -123,6 +123,15 @@ def test_statistics_and_mann_whitney_match_scipy():
     assert s["median"] == pytest.approx(np.median(a))
     assert s["q1"] == pytest.approx(np.percentile(a, 25))
     assert s["iqr"] == pytest.approx(np.percentile(a, 75) - np.percentile(a, 25))
+    # NaN (a trial without the method) is left out, also from the count
+    s_nan = metrics.summary_statistics(np.r_[a, np.nan])
+    assert s_nan["n"] == 12 and s_nan["median"] == pytest.approx(np.median(a))
+    both = metrics.summary_statistics(np.array([np.r_[a, np.nan], np.r_[b, 0.2]]), axis=1)
+    assert both["n"].tolist() == [12, 13]
+    with pytest.raises(fc.FerlValueError, match="not NaN"):
+        metrics.summary_statistics([np.nan, np.nan])
+    with pytest.raises(fc.FerlValueError, match="not NaN"):
+        metrics.summary_statistics([[1.0, 2.0], [np.nan, np.nan]], axis=1)
     r = metrics.mann_whitney(a, b)
     ref = stats.mannwhitneyu(a, b, alternative="two-sided")
     assert r["statistic"] == ref.statistic and r["pvalue"] == pytest.approx(ref.pvalue)
