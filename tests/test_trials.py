@@ -203,6 +203,26 @@ def test_summary_equals_the_stats_functions(run):
     assert summary["cost"]["dr"]["env_steps"]["values"] == [2000, 1999]
 
 
+def test_summary_takes_costs_from_the_committed_manifests(run, tmp_path):
+    """A manifest in manifests/ (both stages of a refined bank) overrides the copy of its
+    cost in the trial record, which older trials made of the first stage only."""
+    import shutil
+
+    out, _, _ = run
+    copy = tmp_path / "set"
+    shutil.copytree(out / "trials", copy / "trials")
+    (copy / "manifests").mkdir()
+    (copy / "manifests" / "pendulum-c4-s1.json").write_text(json.dumps(
+        {"env_steps_total": 5000, "wall_time_s": 100.0, "refine_wall_time_s": 50.0,
+         "pretrain": {"total_steps": 500}}))
+    summary = trials.write_summary(copy, _config(plots=False))
+    cost = summary["cost"]["ferl"]
+    assert cost["env_steps"]["values"] == [2000, 5000, 1998]
+    assert cost["wall_time_s"]["values"] == [10.0, 150.0, 12.0]
+    # the trial records themselves are left as they are
+    assert _read(copy / "trials" / "c4-s1.json")["cost"]["wall_time_s"] == 11.0
+
+
 def test_trials_evaluated_before_a_method_existed_pair_on_the_others(run):
     """Old trial JSONs lack "ferl_switched": the summary counts it where it exists and
     pairs FERL with it on those trials only."""

@@ -706,9 +706,31 @@ def _save_fig(fig, path):
             os.unlink(tmp)
 
 
+def _manifest_costs(out_dir, trials):
+    """Take each trial's cost from its bank's manifest where ``out_dir/manifests/`` has it.
+
+    The manifest is the training's own record (a refined bank's holds both stages); the
+    trial record's ``cost`` is a copy made when it was evaluated, which for trials
+    evaluated before :func:`manifest_cost` summed the stages lacks the second one.
+    """
+    folder = os.path.join(out_dir, "manifests")
+    for records in trials.values():
+        for rec in records.values():
+            path = os.path.join(folder, f"{rec.get('bank')}.json")
+            if rec.get("bank") and os.path.isfile(path):
+                with open(path) as fh:
+                    rec["cost"] = manifest_cost(json.load(fh))
+    return trials
+
+
 def write_summary(out_dir, config):
-    """Recompute ``summary.json``, ``summary.md`` and the figures from the trial JSONs."""
-    trials = _load_trials(os.path.join(out_dir, "trials"), config.n_clusters)
+    """Recompute ``summary.json``, ``summary.md`` and the figures from the trial JSONs.
+
+    Training costs come from the bank manifests in ``out_dir/manifests/`` where present
+    (else from the trial records).
+    """
+    trials = _manifest_costs(out_dir,
+                             _load_trials(os.path.join(out_dir, "trials"), config.n_clusters))
     if not trials["ferl"] and not trials["dr"]:
         return None
     summary = summarize(trials, config.n_clusters, config.n_boot, config.boot_seed)
