@@ -69,8 +69,8 @@ COST_SETS = (
      "trials-c10-v64", "dr", 10 * 60_000),
 )
 """(key, label, folder of ``docs/results``, kind of trial, budget) of every method costed.
-A method with a budget and no trial in its folder is listed as not run, with that budget
-(env steps per bank before retries)."""
+A method with a budget and no trial in its folder is listed as having no result yet, with
+that budget (env steps per bank before retries)."""
 
 VALIDATED = ("ferl10-validated",
              "FERL-10 (v64) + validity map (2000 x 10 greedy rollouts), validated fusion",
@@ -147,7 +147,7 @@ def collect_costs(results_dir):
         ``min``, ``max``, or None), ``machine`` (``"shared"`` or ``"alone"``),
         ``failure`` (``{"heldout", "grid"}``: the method's median failure over
         trials with its 95 % interval -- FERL's for an ensemble, the DR
-        policy's for DR -- or None) and, for a method not run, ``budget`` and
+        policy's for DR -- or None) and, for a method without a result, ``budget`` and
         ``note``.
     """
     if not os.path.isdir(results_dir):
@@ -162,7 +162,7 @@ def collect_costs(results_dir):
         if not seeds and budget is not None:
             row.update(source=None, env_steps=None, wall_time_s=None, machine=None,
                        failure={"heldout": None, "grid": None}, budget=int(budget),
-                       note="not run")
+                       note="no result yet")
             rows.append(row)
             continue
         steps, wall = _bank_costs(results_dir, folder, kind, seeds, summary)
