@@ -223,6 +223,6 @@ def test_to_env_default_task_and_vectorized(plant):
     check_env(env, skip_render_check=True)
     assert float(env.task.u_max[0]) == 50.0 and env.task.dt == plant.dt
     vec = plant.to_env(params=[[6.0, 0.5], [8.0, 2.5]], vectorized=True)
-    assert vec.reset().shape == (2, 3)
+    assert vec.reset(seed=0)[0].shape == (2, 3)
     with pytest.raises(fc.FerlValueError, match="vectorized"):
         plant.to_env(space=plant.default_space, vectorized=True)

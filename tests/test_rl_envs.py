@@ -2,6 +2,7 @@
 
 import warnings
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -96,19 +97,98 @@ def test_vec_env_matches_single_envs(task):
     params = np.array([[6.0, 0.5], [7.0, 1.0], [8.0, 2.5]])
     vec = VecPlantEnv(task, params)
     singles = [PlantEnv(task, params=p) for p in params]
-    obs = vec.reset()
+    obs, info = vec.reset(seed=0)
+    assert obs.dtype == np.float32 and obs.shape == (3, task.n_obs)
+    np.testing.assert_array_equal(info["params"], params)
     single_obs = [e.reset()[0] for e in singles]
-    np.testing.assert_allclose(obs, single_obs, atol=1e-6)
+    np.testing.assert_array_equal(obs, single_obs)
     rng = np.random.default_rng(1)
     for _ in range(30):
-        a = rng.uniform(-1, 1, (3, 1))
-        obs, r, trunc = vec.step(a)
+        a = rng.uniform(-1, 1, (3, 1)).astype(np.float32)
+        obs, r, term, trunc, info = vec.step(a)
+        assert not term.any() and not trunc.any()
         for k, e in enumerate(singles):
-            o, rk, *_ = e.step(a[k].astype(np.float32))
-            assert rk == pytest.approx(r[k], rel=1e-5)
-            np.testing.assert_allclose(o, obs[k], rtol=1e-5, atol=1e-6)
+            o, rk, tk, uk, ik = e.step(a[k])
+            assert rk == pytest.approx(r[k], rel=1e-12)
+            np.testing.assert_array_equal(o, obs[k])
+            np.testing.assert_array_equal(ik["u"], info["u"][k])
     with pytest.raises(fc.FerlDimension):
-        vec.reset(params=params[:2])
+        vec.reset(options={"params": params[:2]})
+    with pytest.raises(fc.FerlArgument, match="accepted"):
+        vec.reset(options={"mass": 1.0})
+
+
+def test_vec_env_raw_batch_loop_is_the_gymnasium_one_unclipped(task):
+    """The trainers' reset_batch / step_batch give the same trajectory in float64."""
+    params = np.array([[6.0, 0.5], [8.0, 2.5]])
+    raw, gym_env = VecPlantEnv(task, params), VecPlantEnv(task, params)
+    o_raw = raw.reset_batch()
+    o_gym, _ = gym_env.reset()
+    np.testing.assert_array_equal(o_raw.astype(np.float32), o_gym)
+    a = np.full((2, 1), 0.5, np.float32)
+    o_raw, r_raw, t_raw = raw.step_batch(a)
+    o_gym, r_gym, _, t_gym, _ = gym_env.step(a)
+    assert o_raw.dtype == np.float64 and t_raw is False and not t_gym.any()
+    np.testing.assert_array_equal(o_raw.astype(np.float32), o_gym)
+    np.testing.assert_array_equal(r_raw, r_gym)
+    with pytest.raises(fc.FerlDimension):
+        raw.reset_batch(params=params[:1])
+
+
+def test_vec_env_truncates_then_autoresets_next_step():
+    from ferl_ctrl.models import pendulum
+
+    task = pendulum.swingup_task(steps=3, success_time=0.05)
+    env = VecPlantEnv(task, [[6.0, 0.5], [8.0, 2.5]])
+    first, _ = env.reset(seed=1)
+    a = np.ones((2, 1), np.float32)
+    truncs = [env.step(a)[3].tolist() for _ in range(3)]
+    assert truncs == [[False, False], [False, False], [True, True]]
+    obs, r, term, trunc, info = env.step(a)         # next-step autoreset: actions ignored
+    np.testing.assert_array_equal(obs, first)
+    assert r.tolist() == [0.0, 0.0] and not term.any() and not trunc.any() and info == {}
+    obs, *_ = env.step(a)                           # a new episode's first step
+    assert not np.array_equal(obs, first)
+    assert env.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+
+
+def test_gymnasium_vector_wrapper_counts_the_episodes():
+    """Gymnasium's own RecordEpisodeStatistics sees K episodes of task.steps steps whose
+    returns are the sums of the rewards, and a new episode after the autoreset."""
+    from ferl_ctrl.models import pendulum
+
+    task = pendulum.swingup_task(steps=3, success_time=0.05)
+    env = gym.wrappers.vector.RecordEpisodeStatistics(
+        VecPlantEnv(task, [[6.0, 0.5], [8.0, 2.5]]))
+    env.reset(seed=0)
+    a = np.ones((2, 1), np.float32)
+    total = np.zeros(2)
+    for _ in range(3):
+        _, r, _, _, info = env.step(a)
+        total += r
+    assert info["episode"]["l"].tolist() == [3, 3]
+    np.testing.assert_allclose(info["episode"]["r"], total)
+    env.step(a)                                         # the autoreset step
+    for _ in range(3):
+        *_, info = env.step(a)
+    np.testing.assert_allclose(info["episode"]["r"], total)   # same plants, same episode
+
+
+def test_vec_env_spaces_and_bad_actions(task):
+    env = VecPlantEnv(task, [[6.0, 0.5], [7.0, 1.0], [8.0, 2.5]])
+    assert isinstance(env, gym.vector.VectorEnv) and env.num_envs == 3
+    assert env.single_action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    assert env.action_space.shape == (3, 1)
+    assert env.observation_space.shape == (3, task.n_obs)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert env.action_space.contains(env.action_space.sample())
+    with pytest.raises(fc.FerlDimension, match=r"shape \(3, 1\)"):
+        env.step(np.zeros((2, 1), np.float32))
+    with pytest.raises(fc.FerlDimension, match="finite"):
+        env.step(np.full((3, 1), np.nan, np.float32))
+    with pytest.raises(fc.FerlValueError, match="reset"):
+        VecPlantEnv(task, [[7.0, 1.0]]).step(np.zeros((1, 1), np.float32))
 
 
 def test_task_pickles_through_its_factory(task):
@@ -135,7 +215,7 @@ def test_make_env_is_what_plant_to_env_forwards_to():
         np.testing.assert_array_equal(ra[0], rb[0])
         assert ra[1] == rb[1]
     vec = fc.rl.make_env(task, params=[[7.0, 1.0], [6.5, 2.0]], vectorized=True)
-    assert np.asarray(vec.reset()).shape == (2, 3)
+    assert vec.reset(seed=0)[0].shape == (2, 3)
     with pytest.raises(fc.FerlArgument, match="task"):
         fc.rl.make_env("pendulum")
     with pytest.raises(fc.FerlValueError, match="vectorized"):

@@ -527,7 +527,7 @@ class LockstepDDPG:
         """Collect one episode per active agent, updating after every step."""
         cfg = self.cfg
         pars = self._draw_episode()
-        obs = self.env.reset(params=pars)
+        obs = self.env.reset_batch(params=pars)
         noise = np.zeros((len(self.active), self.n_act))
         for t in range(self.task.steps):
             # -- act: greedy actor + exploration noise on the normalised action
@@ -545,7 +545,7 @@ class LockstepDDPG:
                 elif cfg.noise == "gaussian":
                     action = action + self.sigma * self.ep_eps[t]
                 action = np.clip(action, -1.0, 1.0)
-            obs2, reward, _ = self.env.step(action)
+            obs2, reward, _ = self.env.step_batch(action)
             # -- store (never terminal: episodes are only truncated, so always bootstrap)
             i = self.steps % self.capacity
             self.buf["obs"][:, i] = torch.from_numpy(obs)

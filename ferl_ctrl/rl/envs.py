@@ -3,7 +3,8 @@
 * :class:`PlantEnv` — one plant, the standard ``gymnasium.Env`` API
   (``check_env`` passes with no warnings);
 * :class:`VecPlantEnv` — K plants with different parameters stepped in one
-  batched call of the plant's generated NumPy step (what the trainer uses).
+  batched call of the plant's generated NumPy step, a Gymnasium
+  ``VectorEnv`` (the trainers use its raw batch methods).
 
 Actions are normalised to [-1, 1] and scaled to the plant's input bounds
 inside; the reward is the task's (paper: :math:`r = -(\\theta^2 +
@@ -129,8 +130,20 @@ class PlantEnv(gym.Env):
         return self._obs(), reward, False, truncated, {"u": u}
 
 
-class VecPlantEnv:
+class VecPlantEnv(gym.vector.VectorEnv):
     """K plants with their own parameters, stepped in one batched call.
+
+    A Gymnasium vector environment (:class:`gymnasium.vector.VectorEnv`):
+    ``reset(seed=, options=)`` returns ``(obs, info)`` and ``step(actions)``
+    the 5-tuple of ``(K, ...)`` arrays, with float32 observations clipped as
+    :class:`PlantEnv`'s, next-step autoreset (the step after a truncation
+    starts new episodes and ignores its actions) and ``single_*`` / batched
+    spaces.  Every K-th environment equals a :class:`PlantEnv` with that row
+    of parameters.
+
+    The lock-step trainers use the raw batch methods :meth:`reset_batch` and
+    :meth:`step_batch` instead (float64, no clipping, no autoreset: all K
+    episodes have the task's fixed length and are reset together).
 
     Parameters
     ----------
@@ -140,22 +153,26 @@ class VecPlantEnv:
     x0 : array_like, optional
         Initial state(s), (n_x,) or (K, n_x); ``task.x0`` by default.
 
-    Notes
-    -----
-    No auto-reset: all K episodes have the task's fixed length, so the caller
-    resets every plant at once (the trainer's lock-step loop).
-
     Examples
     --------
     >>> from ferl_ctrl.models import pendulum
     >>> env = VecPlantEnv(pendulum.swingup_task(), [[6.0, 0.5], [8.0, 2.5]])
-    >>> obs = env.reset()
-    >>> obs.shape
-    (2, 3)
-    >>> obs, r, truncated = env.step(np.ones((2, 1)))
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, env.single_action_space.shape, info["params"].tolist()
+    ((2, 3), (1,), [[6.0, 0.5], [8.0, 2.5]])
+    >>> obs, r, terminated, truncated, info = env.step(np.ones((2, 1), np.float32))
     >>> r.round(2), truncated
-    (array([-9.95, -9.96]), False)
+    (array([-9.95, -9.96]), array([False, False]))
+
+    The trainers' raw loop:
+
+    >>> obs = env.reset_batch()
+    >>> obs, r, truncated = env.step_batch(np.ones((2, 1)))
+    >>> obs.dtype, truncated
+    (dtype('float64'), False)
     """
+
+    metadata = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
 
     def __init__(self, task, params, x0=None):
         self.task = task
@@ -165,9 +182,29 @@ class VecPlantEnv:
         self._x0 = task.x0 if x0 is None else x0
         self.x = None
         self.t = 0
+        self.render_mode = None
+        n_u = task.plant.n_inputs
+        self.single_action_space = gym.spaces.Box(-1.0, 1.0, (n_u,), np.float32)
+        self.single_observation_space = gym.spaces.Box(-_BIG, _BIG, (task.n_obs,), np.float32)
+        self._autoreset = False
 
-    def reset(self, params=None, x0=None):
-        """Reset all K plants (optionally with new parameters / initial states)."""
+    @property
+    def action_space(self):
+        """The batched action space, ``(K, n_u)`` in [-1, 1] (K = ``num_envs``)."""
+        return gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
+
+    @property
+    def observation_space(self):
+        """The batched observation space, ``(K, n_obs)``."""
+        return gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+
+    # ------------------------------------------------------------ the trainers' raw loop
+
+    def reset_batch(self, params=None, x0=None):
+        """Reset all K plants (optionally with new parameters / initial states) -> obs.
+
+        Raw: float64 observations ``(K, n_obs)``, unclipped.
+        """
         if params is not None:
             p = self.task.plant.param_array(np.asarray(params, float))
             if p.shape != self.params.shape:
@@ -180,10 +217,15 @@ class VecPlantEnv:
             raise FerlDimension(f"x0 must have 1 or {self.num_envs} rows, got {xb.shape[0]}")
         self.x = np.broadcast_to(xb, (self.num_envs, xb.shape[1])).copy()
         self.t = 0
+        self._autoreset = False
         return self.task.observe(self.x)
 
-    def step(self, action):
-        """Step all plants with normalised actions (K, n_u) -> (obs, reward, truncated)."""
+    def step_batch(self, action):
+        """Step all plants with normalised actions (K, n_u) -> (obs, reward, truncated).
+
+        Raw: float64, unchecked (the trainer's actions are finite by construction),
+        ``truncated`` one bool for all K (their episodes have one length).
+        """
         a = np.asarray(action, dtype=float).reshape(self.num_envs, -1)
         u = np.clip(a, -1.0, 1.0) * self.task.u_max
         x_next = self.task.plant._step_batch(self.x, u, self.params, self.task.dt)
@@ -191,6 +233,51 @@ class VecPlantEnv:
         self.x = x_next
         self.t += 1
         return self.task.observe(x_next), reward, self.t >= self.task.steps
+
+    # ------------------------------------------------------------ Gymnasium's vector API
+
+    def _obs(self, raw):
+        return np.clip(raw, -_BIG, _BIG).astype(np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        """Start K episodes; ``options`` may hold ``params`` (K, n_p) and ``x0``.
+
+        Returns ``(obs, info)``: float32 observations ``(K, n_obs)`` and
+        ``info["params"]``, the (K, n_p) parameters.
+        """
+        if seed is not None:
+            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"params", "x0"})
+        if unknown:
+            raise FerlArgument(f"reset options {unknown} unknown; accepted: ['params', 'x0']")
+        obs = self.reset_batch(options.get("params"), options.get("x0"))
+        return self._obs(obs), {"params": self.params.copy()}
+
+    def step(self, actions):
+        """Apply normalised actions (K, n_u) in [-1, 1]; returns the vector 5-tuple.
+
+        ``(obs, rewards, terminations, truncations, info)``, arrays over the K
+        plants (never terminated; truncated after ``task.steps`` steps).  The
+        call after a truncation resets every plant and ignores ``actions``
+        (reward 0), Gymnasium's next-step autoreset.
+        """
+        a = np.asarray(actions, dtype=float)
+        shape = (self.num_envs,) + self.single_action_space.shape
+        if a.shape != shape or not np.all(np.isfinite(a)):
+            raise FerlDimension(f"actions must be finite with shape {shape}, got {_show(a)}")
+        if self.x is None:
+            raise FerlValueError("call reset() before step()")
+        done = np.zeros(self.num_envs, bool)
+        if self._autoreset:
+            obs = self.reset_batch()
+            return self._obs(obs), np.zeros(self.num_envs), done, done.copy(), {}
+        obs, reward, truncated = self.step_batch(a)
+        self._autoreset = bool(truncated)
+        u = np.clip(a, -1.0, 1.0) * self.task.u_max
+        return (self._obs(obs), np.asarray(reward, float), done,
+                np.full(self.num_envs, bool(truncated)),
+                {"u": u, "_u": np.ones(self.num_envs, bool)})
 
 
 def make_env(task, params=None, x0=None, space=None, vectorized=False):
@@ -209,8 +296,8 @@ def make_env(task, params=None, x0=None, space=None, vectorized=False):
         Draw the parameters from this box at every reset (domain
         randomisation; single environment only).
     vectorized : bool, optional
-        A :class:`VecPlantEnv` of K plants stepped in one batched call instead
-        of one ``gymnasium.Env``.
+        A :class:`VecPlantEnv` of K plants stepped in one batched call (a
+        ``gymnasium.vector.VectorEnv``) instead of one ``gymnasium.Env``.
 
     Returns
     -------

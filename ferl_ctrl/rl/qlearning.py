@@ -264,7 +264,7 @@ def train_qlearning(task, params, seeds, config=None, progress=True, eval_params
         draws = [(r.random(T), r.integers(0, cfg.n_actions, T)) for r in rngs]
         explore_u = np.stack([d[0] for d in draws], axis=1)          # (T, K)
         random_a = np.stack([d[1] for d in draws], axis=1)
-        obs = env.reset(x0=_episode_starts(cfg, task, rngs))
+        obs = env.reset_batch(x0=_episode_starts(cfg, task, rngs))
         x_obs = OBSERVATIONS[cfg.observation](env.x)
         cell = tuple(discretize(x_obs, bins).T)
         for t in range(T):
@@ -272,7 +272,7 @@ def train_qlearning(task, params, seeds, config=None, progress=True, eval_params
             eps = cfg.epsilon_start + frac * (cfg.epsilon_end - cfg.epsilon_start)
             greedy = np.argmax(q[(rows, *cell)], axis=1)
             a = np.where(explore_u[t] < eps, random_a[t], greedy)
-            obs, r, _ = env.step(actions[a][:, None])
+            obs, r, _ = env.step_batch(actions[a][:, None])
             cell2 = tuple(discretize(OBSERVATIONS[cfg.observation](env.x), bins).T)
             target = r + cfg.gamma * q[(rows, *cell2)].max(axis=1)
             idx = (rows, *cell, a)
