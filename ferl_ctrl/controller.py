@@ -195,6 +195,22 @@ class ControllerIOSystem(ct.NonlinearIOSystem):
     scheduling : {"input", "fixed", None}
     param_names : list of str
         Scheduling parameters, in the order the controller takes them.
+
+    Examples
+    --------
+    The LQR of the pendulum as a block scheduled at fixed parameters; its
+    linearisation is the gain itself, ``D = -K``:
+
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> plant = pendulum.plant(u_max=50.0)
+    >>> lqr = fc.LQR(plant, Q=np.diag([10.0, 1.0]), R=0.01)
+    >>> ctrl = fc.create_controller_iosystem(lqr, plant, scheduling="fixed",
+    ...                                      params={"l": 7.0, "m": 1.0})
+    >>> type(ctrl).__name__, ctrl.scheduling, ctrl.param_names, ctrl.x0()
+    ('ControllerIOSystem', 'fixed', ['l', 'm'], array([], dtype=float64))
+    >>> ctrl.linearize([], [0.0, 0.0]).D.round(1)
+    array([[-192.5, -190.4]])
     """
 
     def __init__(self, controller, scheduling, param_names, n_meas, jacobian, *args,

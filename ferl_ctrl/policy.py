@@ -68,7 +68,9 @@ def central_jacobian(fn, x0):
 class Policy:
     """A deterministic static map from plant states to actions.
 
-    Subclasses implement ``_act_obs(obs) -> (N, n_act)`` on observations.
+    Subclasses call ``_init_common(n_act, u_max, observation, metadata)`` and
+    implement ``_act_obs(obs) -> (N, n_act)`` on observations; :meth:`act` (and
+    a :class:`PolicyBank`) saturate what it returns at ``u_max``.
 
     Attributes
     ----------
@@ -82,6 +84,24 @@ class Policy:
         Width of the observation (None when not known).
     metadata : dict
         Free JSON-serialisable data (centre, training config, seed, ...).
+
+    Examples
+    --------
+    A damping law on the raw state, saturated at 5 N m:
+
+    >>> import numpy as np
+    >>> class Damping(Policy):
+    ...     def __init__(self, gain, u_max):
+    ...         self.gain = gain
+    ...         self._init_common(1, u_max, "identity", {"gain": gain})
+    ...     def _act_obs(self, obs):
+    ...         return -self.gain * obs[:, 1:2]
+    >>> pol = Damping(2.0, u_max=5.0)
+    >>> pol(np.array([[0.1, 1.0], [0.1, 3.0]]))
+    array([[-2.],
+           [-5.]])
+    >>> PolicyBank([pol, Damping(1.0, u_max=5.0)]).act(np.array([[0.0, 3.0]]))[:, 0, 0]
+    array([-5., -3.])
     """
 
     n_act = 1
@@ -117,6 +137,7 @@ class Policy:
         single = xb.ndim == 1
         out = np.asarray(self._act_obs(self.observe(xb[None] if single else xb)), dtype=float)
         _check_actions(out, self)
+        out = self._clip(out)
         return out[0] if single else out
 
     def __call__(self, x, psi=None):
@@ -738,7 +759,7 @@ class PolicyBank:
                         K.transpose(0, 2, 1)
                 out[idx] = np.clip(u, -u_max[:, None, :], u_max[:, None, :])
             else:
-                out[idx[0]] = impl._act_obs(impl.observe(xb))
+                out[idx[0]] = impl._clip(np.asarray(impl._act_obs(impl.observe(xb)), float))
         if not np.isfinite(out).all():
             bad = np.flatnonzero(~np.all(np.isfinite(out), axis=(1, 2)))
             for j in bad:                       # MLPs: float32 overflow, redo in float64

@@ -187,6 +187,25 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
         :meth:`ferl_ctrl.rl.TrainingReport.per_center`) and whether it was
         ``kept`` (``"new"``) or not (``"old"``); the last row's action says
         why it stopped.
+
+    Examples
+    --------
+    ``budget=0`` only measures: two model-based swing-ups, each designed for its
+    centre's pendulum, fused over 20 validation plants (a real refinement trains
+    new DDPG agents where this fails):
+
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> space = pendulum.default_space()
+    >>> part = fc.fcm(space.grid(6), 2, space=space, seed=0)
+    >>> law = fc.EnergySwingUp(u_max=50.0)
+    >>> bank = fc.PolicyBank([fc.CallablePolicy(
+    ...     lambda x, c=c: law(x, np.tile(c, (len(x), 1))), 1, u_max=50.0)
+    ...     for c in part.centers])
+    >>> bank, part, history = refine_ensemble(pendulum.swingup_task(u_max=50.0), part,
+    ...                                       bank, budget=0, n_validation=20, n_check=0)
+    >>> history[-1]["failure"], history[-1]["action"]
+    (0.45, 'budget spent')
     """
     from .ensemble import FuzzyEnsemble
     from .fuzzy import FuzzyPartition

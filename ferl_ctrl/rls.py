@@ -67,6 +67,26 @@ class ChangeDetection:
         a noise-free run, whose noise scale sits at ``noise_floor``, reset P
         to about ``theta^2 / 1e-18`` and the next update lost positive
         definiteness to rounding (and the detector to a NaN).
+
+    Examples
+    --------
+    The first parameter jumps from 1 to 3 after 200 samples; the detector raises
+    one alarm three samples later and resets the covariance, so the estimate
+    follows at once (with forgetting alone it is still near 1.1 ten samples on):
+
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> rng = np.random.default_rng(0)
+    >>> rls = fc.RLS(2, theta0=[0.0, 0.0], P0=100.0,
+    ...              change_detection=ChangeDetection(threshold=5.0))
+    >>> alarms = []
+    >>> for t in range(400):
+    ...     phi = rng.normal(size=2)
+    ...     theta = [1.0, 2.0] if t < 200 else [3.0, 2.0]
+    ...     _ = rls.update(phi, phi @ theta + 0.01 * rng.normal())
+    ...     if rls.alarm:
+    ...         alarms.append(t)
+    >>> alarms, rls.theta.round(2)
+    ([202], array([3., 2.]))
     """
 
     threshold: float = 5.0

@@ -60,6 +60,21 @@ class RolloutResult:
     extra : dict
         Further per-run arrays a front end attaches (e.g. the estimates of
         :class:`~ferl_ctrl.EstimatorInTheLoop`).
+
+    Examples
+    --------
+    Two pendulums swung up by the model-based law for 20 s (400 samples):
+
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> res = fc.rollout(pendulum.plant(u_max=50.0), fc.EnergySwingUp(u_max=50.0),
+    ...                  [[7.0, 1.0], [6.0, 2.5]], [np.pi, 0.0], 400)
+    >>> res.n, res.states.shape, res.actions.shape, res.state("theta").shape
+    (2, (2, 401, 2), (2, 400, 1), (2, 401))
+    >>> res.param("m")[:, 0], res.terminated, fc.swingup_success(res)
+    (array([1. , 2.5]), array([-1, -1]), array([ True,  True]))
+    >>> sorted(res.trajectory(1))
+    ['l', 'm', 'omega', 'theta', 'time', 'u']
     """
 
     time: np.ndarray

@@ -84,6 +84,22 @@ class ValidityMap:
     ----------
     loo : dict or None
         ``{k: leave-one-out failure}`` of the last :meth:`select_k`.
+
+    Examples
+    --------
+    Offsets of two policies on four plants (the first fails on the heavy two);
+    each query gets the policy that succeeds at its two nearest plants, and the
+    map round-trips through its JSON dict:
+
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> space = fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5))
+    >>> plants = [[7.0, 0.6], [7.0, 0.9], [7.0, 2.1], [7.0, 2.4]]
+    >>> offsets = [[0.01, 0.05], [0.02, 0.04], [3.0, 0.03], [np.inf, 0.02]]
+    >>> vmap = ValidityMap(plants, offsets, space, k=2)
+    >>> vmap.failure_of_each().tolist(), vmap.choose({"l": [7.0, 7.0], "m": [0.7, 2.3]})
+    ([0.5, 0.0], array([0, 1]))
+    >>> ValidityMap.from_dict(vmap.to_dict()).weights([[7.0, 2.3]])
+    array([[0., 1.]])
     """
 
     def __init__(self, plants, offsets, space, tol=0.1, k=3):
@@ -289,6 +305,25 @@ def build_validity_map(task, bank, plants=N_VALIDITY, space=None, seed=VALIDITY_
     the K policies, each over all N plants at once).  Offsets are rounded to
     1e-6 rad, as :meth:`ferl_ctrl.ValidityMap.to_dict` stores them, so a saved and
     reloaded map chooses exactly as the built one.
+
+    Examples
+    --------
+    Two model-based swing-ups, one designed for a light and one for a heavy
+    pendulum, on 40 validation plants: alone they fail on 65 % and 25 % of
+    them; the map gives each plant the one that works near it.
+
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> law = fc.EnergySwingUp(u_max=50.0)
+    >>> light, heavy = (fc.CallablePolicy(
+    ...     lambda x, p=p: law(x, np.tile(p, (len(x), 1))), 1, u_max=50.0)
+    ...     for p in ([7.0, 1.0], [7.0, 2.2]))
+    >>> vmap = build_validity_map(pendulum.swingup_task(u_max=50.0), [light, heavy],
+    ...                           plants=40, candidates=(1, 3, 5))
+    >>> vmap.failure_of_each().round(2).tolist(), vmap.k
+    ([0.65, 0.25], 3)
+    >>> vmap.choose(np.array([[7.0, 0.7], [7.0, 2.4]])).tolist()
+    [0, 1]
     """
     from .policy import PolicyBank
     from .rl.task import Task

@@ -135,6 +135,22 @@ class TrainingReport:
         :func:`~ferl_ctrl.train_policies`); a retried centre's extra agents are extra
         columns of the ``(K, S)`` arrays (padding: seed -1, no success, 0
         steps, for centres that were not retried).
+
+    Examples
+    --------
+    Forty steps per agent swing up nothing; the report says so per centre and per
+    evaluation plant (the centre, then four validation plants of its cell):
+
+    >>> from ferl_ctrl.models import pendulum
+    >>> from ferl_ctrl.rl import DDPGConfig
+    >>> task = pendulum.swingup_task(steps=20, success_time=0.5)
+    >>> cfg = DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)
+    >>> bank, report = train_policies(task, [[6.0, 1.0], [8.0, 2.0]], config=cfg,
+    ...                               validation=4, retries=0, progress=False)
+    >>> report.center_success.tolist(), report.cell_success.tolist()
+    ([False, False], [0.0, 0.0])
+    >>> report.env_steps.tolist(), report.eval_params.shape
+    ([[40], [40]], (2, 5, 2))
     """
 
     algo: str
@@ -486,6 +502,21 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
         K policies (``len(dr_seeds)`` for ``"dr"``), metadata holding the
         centre, the seed, the training result and the configuration.
     report : TrainingReport
+
+    Examples
+    --------
+    Two centres, a budget far too small to swing up (the real one is 60 000 steps
+    per agent): each policy is an MLP on the task's observation, its metadata the
+    centre it was trained at.
+
+    >>> from ferl_ctrl.models import pendulum
+    >>> from ferl_ctrl.rl import DDPGConfig
+    >>> task = pendulum.swingup_task(steps=20, success_time=0.5)
+    >>> cfg = DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)
+    >>> bank, report = train_policies(task, [[6.0, 1.0], [8.0, 2.0]], config=cfg,
+    ...                               retries=0, progress=False)
+    >>> len(bank), type(bank[1]).__name__, bank[1].metadata["center"]
+    (2, 'MLPPolicy', {'l': 8.0, 'm': 2.0})
     """
     if "seeds_per_centre" in kwargs:                 # the spelling before 0.1
         warnings.warn("train_policies(seeds_per_centre=...) is now seeds_per_center=...",
