@@ -63,6 +63,18 @@ class DDPGConfig:
 
     Every field carries a one-line doc below; options beyond the paper are
     off unless noted (see the "Training" section of the deviations page).
+
+    Examples
+    --------
+    >>> cfg = DDPGConfig(total_steps=20_000, batch_size=64)
+    >>> cfg.total_steps, cfg.actor_hidden, cfg.actor_lr, cfg.critic_lr
+    (20000, (200, 100), 0.0001, 0.001)
+    >>> DDPGConfig(**cfg.to_dict()) == cfg
+    True
+    >>> DDPGConfig(actor_lr=-1.0)
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: actor_lr must be finite and > 0, got -1.0
     """
 
     total_steps: int = 60_000
@@ -411,6 +423,26 @@ class LockstepDDPG:
     train_pool : array_like, shape (K, P, n_p), optional
         Local domain randomisation: each agent draws its plant of every
         episode uniformly from its own P plants (e.g. plants of its fuzzy cell).
+
+    Examples
+    --------
+    Two agents, three 20-step episodes, checkpointed; a new trainer resumes from
+    the file where the first stopped:
+
+    >>> import os, tempfile
+    >>> from ferl_ctrl.models import pendulum
+    >>> from ferl_ctrl.rl import checkpoint
+    >>> task = pendulum.swingup_task(steps=20, success_time=0.5)
+    >>> cfg = DDPGConfig(total_steps=60, learning_starts=20, batch_size=8)
+    >>> path = os.path.join(tempfile.mkdtemp(), "run.ckpt")
+    >>> tr = LockstepDDPG(task, [[6.0, 1.0], [8.0, 2.0]], seeds=[0, 1], config=cfg)
+    >>> res = tr.run(checkpoint=path, progress=False)
+    >>> tr.done, tr.episodes, res.env_steps.tolist()
+    (True, 3, [60, 60])
+    >>> again = LockstepDDPG(task, [[6.0, 1.0], [8.0, 2.0]], seeds=[0, 1], config=cfg)
+    >>> again.load_state_dict(checkpoint.load(path))
+    >>> again.steps, again.done
+    (60, True)
     """
 
     def __init__(self, task, params, seeds, config=None, eval_params=None, space=None,
@@ -923,6 +955,16 @@ def train_ddpg(task, params, seeds, config=None, eval_params=None, space=None,
     -------
     TrainResult
         ``algo="ddpg"``; ``weights[k]`` is the kept actor's arrays.
+
+    Examples
+    --------
+    >>> from ferl_ctrl.models import pendulum
+    >>> task = pendulum.swingup_task(steps=20, success_time=0.5)
+    >>> cfg = DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)
+    >>> res = train_ddpg(task, [[6.0, 1.0], [8.0, 2.0]], seeds=[0, 1], config=cfg,
+    ...                  progress=False)
+    >>> len(res.weights), res.weights[1]["actor.W2"].shape, res.success.tolist()
+    (2, (100, 1), [False, False])
     """
     trainer = LockstepDDPG(task, params, seeds, config, eval_params=eval_params, space=space,
                            train_pool=train_pool)

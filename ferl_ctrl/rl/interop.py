@@ -248,6 +248,19 @@ def to_torchscript(policy, f):
     f : str, path or binary file object
         Where to write.  TorchScript is code: reading it back needs
         ``from_torchscript(f, trusted=True)``.
+
+    Examples
+    --------
+    >>> import io, numpy as np, ferl_ctrl as fc
+    >>> pol = fc.MLPPolicy([np.ones((4, 3)), np.ones((1, 4))], [np.zeros(4), np.zeros(1)],
+    ...                    u_max=2.0, observation="pendulum_cos_sin")
+    >>> buf = io.BytesIO()
+    >>> to_torchscript(pol, buf)
+    >>> _ = buf.seek(0)
+    >>> back = from_torchscript(buf, trusted=True)
+    >>> x = np.array([[np.pi, 0.0], [0.1, -0.2]])
+    >>> np.allclose(back(x), pol(x)), back.observation
+    (True, 'pendulum_cos_sin')
     """
     with warnings.catch_warnings():   # torch >= 2.10 deprecates TorchScript; it still works
         warnings.simplefilter("ignore", DeprecationWarning)
@@ -281,6 +294,16 @@ def from_torchscript(f, *, trusted=False):
         Not trusted (nothing is read), or a corrupt file (the message names it).
     FerlArgument
         A valid TorchScript archive that is not a ferl_ctrl policy.
+
+    Examples
+    --------
+    Without ``trusted=True`` nothing is read:
+
+    >>> import io
+    >>> from_torchscript(io.BytesIO(b"anything"))
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: from_torchscript refuses to load <BytesIO>: ...
     """
     if not _trusted(trusted):
         _refuse("TorchScript", "from_torchscript", f,

@@ -43,7 +43,14 @@ __all__ = ["QLearningConfig", "train_qlearning", "default_bins"]
 
 @dataclass
 class QLearningConfig:
-    """Hyper-parameters of tabular Q-learning (one-line doc per field)."""
+    """Hyper-parameters of tabular Q-learning (one-line doc per field).
+
+    Examples
+    --------
+    >>> cfg = QLearningConfig(bins=(41, 41), n_actions=9)
+    >>> cfg.observation, cfg.bins, cfg.n_actions, QLearningConfig().bins
+    ('pendulum_wrap', (41, 41), 9, (31, 31))
+    """
 
     total_steps: int = 400_000
     """Environment steps per agent."""
@@ -225,6 +232,21 @@ def train_qlearning(task, params, seeds, config=None, progress=True, eval_params
     TrainResult
         ``algo="qlearning"``; each agent's best-scoring table (the first to pass all its
         evaluation plants when ``stop_on_success``).
+
+    Examples
+    --------
+    Two agents, ten 20-step episodes each (far too few to swing up): each
+    result is a Q table over the 11 x 11 cells and 3 torque levels, its bin
+    edges and the torques.
+
+    >>> from ferl_ctrl.models import pendulum
+    >>> task = pendulum.swingup_task(steps=20, success_time=0.5)
+    >>> cfg = QLearningConfig(total_steps=200, bins=(11, 11), n_actions=3)
+    >>> res = train_qlearning(task, [[6.0, 1.0], [8.0, 2.0]], seeds=[0, 1], config=cfg,
+    ...                       progress=False)
+    >>> q, edges, torques = res.weights[0]
+    >>> res.algo, res.env_steps.tolist(), q.shape, torques.shape
+    ('qlearning', [200, 200], (11, 11, 3), (3,))
     """
     cfg = config if config is not None else QLearningConfig()
     if not isinstance(cfg, QLearningConfig):

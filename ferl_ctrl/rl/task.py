@@ -96,6 +96,23 @@ class Task:
 
     which for the pendulum is the paper's
     :math:`r = -(\\theta^2 + 0.1\\dot\\theta^2 + 0.0001 u_{t-1}^2)`.
+
+    Examples
+    --------
+    The pendulum's swing-up task: 400 steps from hanging, success over the final
+    5 s (100 samples):
+
+    >>> import numpy as np
+    >>> from ferl_ctrl.models import pendulum
+    >>> task = pendulum.swingup_task(u_max=50.0)
+    >>> task.steps, task.x0.tolist(), task.success_window, task.n_obs
+    (400, [3.141592653589793, 0.0], 100, 3)
+    >>> x = np.array([[np.pi, 0.0], [0.1, -0.2]])
+    >>> task.observe(x).round(3)
+    array([[-1.   ,  0.   ,  0.   ],
+           [ 0.995,  0.1  , -0.2  ]])
+    >>> task.reward(x, np.zeros((2, 1))).round(3)
+    array([-9.87 , -0.014])
     """
 
     name: str

@@ -95,6 +95,18 @@ class UprightRegion:
     The ``region`` of a switched :class:`~ferl_ctrl.FuzzyEnsemble`; made by
     :func:`ferl_ctrl.models.pendulum.near_upright`.  A small class rather than a closure so
     that it pickles (process executors) and prints.
+
+    Parameters
+    ----------
+    angle : float, optional
+        Half-width in rad, in (0, pi].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> region = UprightRegion(0.5)
+    >>> region, region(np.array([[0.2, 0.0], [3.0, 0.0], [2 * np.pi - 0.1, 1.0]]))
+    (near_upright(0.5), array([ True, False,  True]))
     """
 
     def __init__(self, angle=UPRIGHT_ANGLE):

@@ -170,7 +170,28 @@ def _wind_expr(wind, t, lib):
 
 
 def wind_force(wind, t):
-    """Wind force (T, 3) of a :func:`gust_wind` profile at ``t``."""
+    """Wind force (T, 3) of a :func:`gust_wind` profile at ``t``.
+
+    Parameters
+    ----------
+    wind : dict
+        A :func:`gust_wind` profile.
+    t : array_like, shape (T,)
+        Times (s).
+
+    Returns
+    -------
+    ndarray, shape (T, 3)
+        Force on the load (N), x, y, z.
+
+    Examples
+    --------
+    Calm before the start (65 s), the mean ramped in over a second, then gusts:
+
+    >>> w = gust_wind()
+    >>> wind_force(w, [0.0, 65.5, 66.0]).round(3).tolist()
+    [[0.0, 0.0, 0.0], [0.179, 0.179, -0.01], [0.507, 0.507, -0.069]]
+    """
     wind = _check_wind(wind)
     t = finite_array(t, "t")
 
