@@ -120,6 +120,20 @@ def policy_from_sb3(model, u_max=None, observation="pendulum_cos_sin", metadata=
     FerlValueError
         A path without ``trusted=True`` (nothing is read), or a file SB3
         cannot load.
+
+    Examples
+    --------
+    With the ``sb3`` extra (``pip install "ferl_ctrl[sb3]"``):
+
+    >>> import numpy as np
+    >>> from stable_baselines3 import TD3                         # doctest: +SKIP
+    >>> from ferl_ctrl.models import pendulum
+    >>> from ferl_ctrl.rl import PlantEnv
+    >>> env = PlantEnv(pendulum.swingup_task(u_max=50.0), params={"l": 7.0, "m": 1.0})
+    >>> model = TD3("MlpPolicy", env, seed=0).learn(2_000)        # doctest: +SKIP
+    >>> pol = policy_from_sb3(model, observation="pendulum_cos_sin")  # doctest: +SKIP
+    >>> pol(np.array([[np.pi, 0.0]])).shape                       # doctest: +SKIP
+    (1, 1)
     """
     if isinstance(model, (str, bytes, os.PathLike)):
         if not _trusted(trusted):
@@ -335,6 +349,20 @@ def to_onnx(policy, path):
     policy : ferl_ctrl.MLPPolicy
     path : str or path
         The ``.onnx`` file written.
+
+    Examples
+    --------
+    With the ``onnx`` extra (``pip install "ferl_ctrl[onnx]"``):
+
+    >>> import os, tempfile, numpy as np, ferl_ctrl as fc
+    >>> pol = fc.MLPPolicy([np.ones((4, 3)), np.ones((1, 4))], [np.zeros(4), np.zeros(1)],
+    ...                    u_max=2.0, observation="pendulum_cos_sin")
+    >>> path = os.path.join(tempfile.mkdtemp(), "policy.onnx")
+    >>> to_onnx(pol, path)                                        # doctest: +SKIP
+    >>> back = from_onnx(path)                                    # doctest: +SKIP
+    >>> x = np.array([[np.pi, 0.0], [0.1, -0.2]])
+    >>> np.allclose(back(x), pol(x))                              # doctest: +SKIP
+    True
     """
     onnx = require("onnx", "onnx")
     mod = _module(policy)
@@ -371,6 +399,19 @@ def from_onnx(path):
         Missing, truncated or corrupt file (the message names it).
     FerlArgument
         A valid ONNX model that is not a ferl_ctrl policy.
+
+    Examples
+    --------
+    See :func:`to_onnx`; a file that is not ONNX is refused by name:
+
+    >>> import os, tempfile
+    >>> path = os.path.join(tempfile.mkdtemp(), "junk.onnx")
+    >>> with open(path, "wb") as fh:
+    ...     _ = fh.write(b"not protobuf")
+    >>> from_onnx(path)                                           # doctest: +SKIP
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: ...junk.onnx...
     """
     onnx = require("onnx", "onnx")
     from onnx import numpy_helper
