@@ -16,7 +16,8 @@
   further training trials from ``--trials-dir``;
 * ``ferl status DIR [--json FILE]`` -- how far the training runs writing checkpoints
   under ``DIR`` are (e.g. a ``ferl reproduce trials-c10`` in the background): env steps
-  against the budget, the best validation fraction, time trained and left, and the
+  against the budget, the best validation fraction, time trained and left (at the
+  recent training rate), and the
   banks already finished.
 
 Errors in the input (a typed :class:`ferl_ctrl.FerlError`, or a missing or
@@ -231,7 +232,7 @@ def status_table(status):
     if not status:
         return "no training checkpoints"
     lines = ["| checkpoint | algo | agents | env steps per agent | best validation "
-             "fraction (min / median / max) | trained | left, at the mean rate | written |",
+             "fraction (min / median / max) | trained | left, at the recent rate | written |",
              "|---|---|---|---|---|---|---|---|"]
     for rec in status:
         when = time.strftime("%Y-%m-%d %H:%M", time.localtime(rec["modified"])) \

@@ -244,6 +244,25 @@ def test_progress_of_a_finished_run_and_before_any_evaluation(tmp_path):
     assert last["env_steps"] == tr.env_steps.tolist()
 
 
+def test_progress_uses_the_recent_rate_of_the_timeline(tmp_path):
+    """A run that sped up: the time left is at the rate of its recent checkpoints."""
+    from ferl_ctrl.rl.ddpg import TIMELINE, progress_of
+
+    tr = LockstepDDPG(_task(), PARAMS, SEEDS, _cfg())
+    path = tmp_path / "run.ckpt"
+    tr.run(checkpoint=path, progress=False)
+    meta = json.loads(ckpt.read_meta(path))
+    assert [s for _, s in meta["timeline"]] == [30, 60, 90, 120]      # every episode
+    assert meta["timeline"][-1][0] == pytest.approx(meta["wall_time"])
+    assert len(meta["timeline"]) <= TIMELINE
+    meta.update(steps=60, episodes=2, active=[0, 1], wall_time=100.0,
+                timeline=[[90.0, 40], [100.0, 60]])       # 40 steps in 90 s, then 2/s
+    p = progress_of(meta)
+    assert p["steps_per_second"] == 2.0 and p["remaining_seconds"] == 30.0
+    del meta["timeline"]                                  # an older checkpoint: the mean
+    assert progress_of(meta)["steps_per_second"] == 0.6
+
+
 @pytest.mark.parametrize("meta", ['{"K": 1}', "not json", "[1, 2]"])
 def test_progress_of_other_json_is_typed(meta):
     from ferl_ctrl.rl.ddpg import progress_of

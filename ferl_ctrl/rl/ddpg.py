@@ -226,6 +226,10 @@ def snapshot_score(success_fraction, offsets, mean_return, hold_tol):
 
 
 # ---------------------------------------------------------------- stacked networks
+TIMELINE = 20
+"""Checkpoints whose ``(wall_time, steps)`` a checkpoint keeps, for the recent training rate."""
+
+
 def progress_of(meta):
     """How far a lock-step run is, from the JSON text of its checkpoint.
 
@@ -282,6 +286,9 @@ def progress_of(meta):
     episode = steps // episodes if episodes else 0
     done = not active or (episode > 0 and steps + episode > total)
     rate = steps / wall if wall > 0 else None
+    line = meta.get("timeline") or []
+    if len(line) >= 2 and line[-1][0] > line[0][0]:       # the recent checkpoints' rate
+        rate = (line[-1][1] - line[0][1]) / (line[-1][0] - line[0][0])
     info["steps_per_second"] = rate
     info["remaining_seconds"] = 0.0 if done else (
         None if not rate else max(total - steps, 0) / rate)
@@ -526,6 +533,7 @@ class LockstepDDPG:
         self.best = [None] * K
         self.history = [[] for _ in range(K)]
         self.wall_time = 0.0
+        self.timeline = []          # (wall_time, steps) at every checkpoint, for progress_of
 
     def _leaves(self):
         for t in self.p.values():
@@ -768,6 +776,8 @@ class LockstepDDPG:
                     bar.set_postfix(active=len(self.active), solved=int(self.success.sum()))
                 if checkpoint is not None and (
                         self.episodes % self.cfg.checkpoint_every == 0 or self.done):
+                    self.timeline = (self.timeline + [(self.wall_time, int(self.steps))])[
+                        -TIMELINE:]
                     ckpt.save(checkpoint, self.state_dict())
         finally:
             torch.set_num_threads(threads)
@@ -869,6 +879,7 @@ class LockstepDDPG:
             "streak": self.streak.tolist(),
             "has_best": [w is not None for w in self.best], "history": self.history,
             "rngs": [r.bit_generator.state for r in self.rngs], "wall_time": self.wall_time,
+            "timeline": [list(e) for e in self.timeline],
             "config": self.cfg.to_dict(), "seeds": self.seeds.tolist(),
         }
         return tensors, json.dumps(meta)
@@ -929,6 +940,7 @@ class LockstepDDPG:
         for r, s in zip(self.rngs, meta["rngs"]):
             r.bit_generator.state = s
         self.wall_time = meta["wall_time"]
+        self.timeline = [tuple(e) for e in meta.get("timeline", [])]   # older checkpoints: none
 
 
 def train_ddpg(task, params, seeds, config=None, eval_params=None, space=None,
