@@ -51,6 +51,17 @@ def cell_partition(centers, space):
         Centres in physical units, columns ``space.names``.
     space : ParameterSpace
         Normalises the axes when ``centers`` is not a partition.
+
+    Returns
+    -------
+    FuzzyPartition
+
+    Examples
+    --------
+    >>> from ferl_ctrl.models import pendulum
+    >>> part = cell_partition([[6.5, 1.0], [7.5, 2.0]], pendulum.default_space())
+    >>> part.n_clusters, cell_index(part, [[6.1, 0.6], [7.9, 2.4]]).tolist()
+    (2, [0, 1])
     """
     from .fuzzy import FuzzyPartition
 
@@ -62,7 +73,27 @@ def cell_partition(centers, space):
 
 
 def cell_index(partition, psi):
-    """The cell (index of the largest membership) of each plant, (N,)."""
+    """The cell (index of the largest membership) of each plant, (N,).
+
+    Parameters
+    ----------
+    partition : FuzzyPartition
+    psi : array_like (N, d) or dict
+        Plants, columns ``partition.names``.
+
+    Returns
+    -------
+    ndarray of int, shape (N,)
+
+    Examples
+    --------
+    >>> import ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> space = pendulum.default_space()
+    >>> part = fc.fcm(space.grid(6), 3, space=space, seed=0)
+    >>> cell_index(part, [[6.1, 0.6], [7.9, 2.4]]).tolist()
+    [1, 0]
+    """
     return partition.nearest(psi)
 
 
@@ -88,6 +119,18 @@ def sample_cells(partition, n, seed=None, space=None, cells=None, max_draws=2_00
     -------
     ndarray, shape (len(cells), n, d)
         Physical units, columns ``partition.names``.
+
+    Examples
+    --------
+    Four plants of each of three cells, each inside its own cell:
+
+    >>> import ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> space = pendulum.default_space()
+    >>> part = fc.fcm(space.grid(6), 3, space=space, seed=0)
+    >>> plants = sample_cells(part, 4, seed=0)
+    >>> plants.shape, cell_index(part, plants.reshape(-1, 2)).reshape(3, 4).tolist()
+    ((3, 4, 2), [[0, 0, 0, 0], [1, 1, 1, 1], [2, 2, 2, 2]])
     """
     n = positive_int(n, "n", 1)
     space = space if space is not None else partition.space

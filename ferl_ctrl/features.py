@@ -58,6 +58,16 @@ class FeatureMap:
         ``(N, d) -> (N, d)`` arrays.
     kwargs : dict
         Keywords that rebuild it with ``get_feature_map(name, **kwargs)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> fmap = pendulum_dimensionless(u_max=50.0)
+    >>> z = fmap.forward(np.array([[7.0, 1.0]]))
+    >>> fmap.feature_names, z.round(4), fmap.inverse(z)
+    (('omega0', 'torque_ratio'), array([[1.1838, 0.7281]]), array([[7., 1.]]))
+    >>> get_feature_map(**fmap.to_dict()["kwargs"], name=fmap.name).kwargs
+    {'u_max': 50.0, 'g': 9.81}
     """
 
     def __init__(self, name, param_names, feature_names, forward, inverse, kwargs):
@@ -123,6 +133,15 @@ def pendulum_dimensionless(u_max=50.0, g=G):
     Returns
     -------
     FeatureMap
+
+    Examples
+    --------
+    A 7 m, 1 kg pendulum: natural frequency :math:`\\sqrt{9.81/7}` rad/s and a
+    torque limit of 0.73 times its largest gravity torque.
+
+    >>> import numpy as np
+    >>> pendulum_dimensionless(u_max=50.0).forward(np.array([[7.0, 1.0]])).round(4)
+    array([[1.1838, 0.7281]])
     """
     u_max, g = positive(u_max, "u_max"), positive(g, "g")
 
@@ -174,6 +193,18 @@ def get_feature_map(name, **kwargs):
         A key of :data:`FEATURES` (a FeatureMap passes through).
     **kwargs
         Its keywords (e.g. ``u_max=50.0``).
+
+    Returns
+    -------
+    FeatureMap
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> get_feature_map("identity", param_names=["l", "m"]).forward(np.array([[7.0, 1.0]]))
+    array([[7., 1.]])
+    >>> get_feature_map("pendulum_dimensionless", u_max=30.0).kwargs["u_max"]
+    30.0
     """
     if isinstance(name, FeatureMap):
         return name

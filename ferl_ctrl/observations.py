@@ -136,6 +136,14 @@ def observe(name, x):
     Returns
     -------
     ndarray (N, width)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> observe("pendulum_wrap", np.array([[3 * np.pi / 2, 1.0]])).round(4)
+    array([[-1.5708,  1.    ]])
+    >>> observe("pendulum_cos_sin", np.array([[0.0, 2.0]]))
+    array([[1., 0., 2.]])
     """
     fn = OBSERVATIONS[_check_observation(name)]
     n_x, width = _OBS_SHAPES.get(name, (None, None))

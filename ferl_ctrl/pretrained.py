@@ -40,7 +40,14 @@ _FILES = (MANIFEST, PARTITION, VALIDITY) + tuple(f"{BANK}/{n}" for n in io.BANK_
 
 
 def root():
-    """Folder of the shipped banks (inside the installed ``ferl_ctrl.models``)."""
+    """Folder of the shipped banks (inside the installed ``ferl_ctrl.models``).
+
+    Examples
+    --------
+    >>> import os
+    >>> sorted(os.listdir(os.path.join(root(), "pendulum-c10")))
+    ['bank', 'manifest.json', 'partition.json', 'validity.json']
+    """
     import ferl_ctrl.models
 
     return os.path.join(os.path.dirname(ferl_ctrl.models.__file__), "pretrained")
@@ -48,7 +55,26 @@ def root():
 
 @dataclass
 class Pretrained:
-    """A shipped bank with its partition and manifest."""
+    """A shipped bank with its partition and manifest.
+
+    Attributes
+    ----------
+    name : str
+    bank : PolicyBank
+    partition : FuzzyPartition or None
+        None for a single DR policy.
+    manifest : dict
+        What was trained and how (``manifest.json``).
+    validity : ValidityMap or None
+
+    Examples
+    --------
+    >>> pre = load("pendulum-c10")
+    >>> pre.name, len(pre.bank), pre.partition.n_clusters, pre.manifest["algo"]
+    ('pendulum-c10', 10, 10, 'ddpg')
+    >>> pre.validity
+    ValidityMap(N=2000, K=10, k=7, tol=0.1)
+    """
 
     name: str
     bank: PolicyBank
@@ -59,7 +85,13 @@ class Pretrained:
 
 
 def available():
-    """Names of the shipped banks, sorted."""
+    """Names of the shipped banks, sorted.
+
+    Examples
+    --------
+    >>> available()
+    ['pendulum-c10', 'pendulum-c30', 'pendulum-dr', 'slung-load-L0.5', 'slung-load-L1.0']
+    """
     base = root()
     if not os.path.isdir(base):
         return []
@@ -90,6 +122,18 @@ def load(name, path=None):
         Unknown name; a folder that is missing, lacks ``manifest.json`` or the
         bank, or holds invalid JSON, a corrupt bank, or a partition that does
         not match the bank (the message names the file).
+
+    Examples
+    --------
+    >>> import ferl_ctrl as fc
+    >>> pre = fc.pretrained.load("pendulum-c10")
+    >>> ens = fc.FuzzyEnsemble(pre.bank, pre.partition)
+    >>> ens.act([[3.14, 0.0]], [[7.0, 1.0]]).shape
+    (1, 1)
+    >>> fc.pretrained.load("pendulum-c99")
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: no pretrained bank 'pendulum-c99'; shipped: [...]
     """
     if path is None:
         if not isinstance(name, str) or name not in available():
@@ -183,10 +227,26 @@ def check_target(folder):
     pretrained folder (``manifest.json``, ``partition.json``, ``validity.json``,
     ``bank/``).
 
+    Parameters
+    ----------
+    folder : str or path
+
     Raises
     ------
     FerlValueError
         ``folder`` is a file, or a folder holding anything else.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> out = tempfile.mkdtemp()
+    >>> check_target(os.path.join(out, "new-bank"))            # missing: fine
+    >>> with open(os.path.join(out, "notes.txt"), "w") as fh:
+    ...     _ = fh.write("mine")
+    >>> check_target(out)
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: ... holds ['notes.txt'], so it is not a pretrained folder ...
     """
     io.check_replaceable(io._fspath(folder, "folder"), {MANIFEST, PARTITION, VALIDITY, BANK},
                          "pretrained folder")
@@ -213,6 +273,18 @@ def save(folder, bank, partition=None, manifest=None, validity=None):
         JSON-serialisable description (task, algorithm, config, figures).
     validity : ValidityMap, optional
         Must have one column per policy.
+
+    Examples
+    --------
+    Copy a shipped bank with a manifest of one's own, and load it back:
+
+    >>> import os, tempfile
+    >>> pre = load("pendulum-c10")
+    >>> folder = os.path.join(tempfile.mkdtemp(), "my-bank")
+    >>> save(folder, pre.bank, pre.partition, {"algo": "ddpg", "note": "a copy"})
+    >>> mine = load("my-bank", path=folder)
+    >>> mine.manifest, len(mine.bank), mine.validity is None
+    ({'algo': 'ddpg', 'note': 'a copy'}, 10, True)
     """
     folder = io._fspath(folder, "folder")
     files = {f"{BANK}/{n}": data for n, data in io.bank_files(bank).items()}

@@ -481,10 +481,21 @@ def wilson_interval(k, n, level=0.95):
     k, n : int
         Successes and trials (n >= 1).
     level : float, optional
+        Confidence level in (0, 1).
 
     Returns
     -------
     (float, float)
+
+    Examples
+    --------
+    No success in 10 trials still allows a rate up to :math:`z^2/(n+z^2)`:
+
+    >>> lo, hi = wilson_interval(0, 10)
+    >>> lo, round(hi, 4), round(1.959964**2 / (10 + 1.959964**2), 4)
+    (0.0, 0.2775, 0.2775)
+    >>> [round(v, 4) for v in wilson_interval(492, 500)]
+    [0.9687, 0.9919]
     """
     from scipy.stats import norm
 
@@ -506,12 +517,27 @@ def wilson_interval(k, n, level=0.95):
 def mcnemar_exact(a, b):
     """Exact McNemar test of paired successes ``a`` and ``b`` (bool arrays).
 
+    Parameters
+    ----------
+    a, b : array_like of bool (or 1/0), same shape
+        Success of two methods on the same cases (plants, profiles).
+
     Returns
     -------
     dict
         ``a_only`` (a succeeded, b failed), ``b_only`` and the two-sided exact
         p value (binomial test of ``a_only`` out of the discordant pairs at 1/2;
         1.0 without discordant pairs).
+
+    Examples
+    --------
+    ``b`` fails on six cases ``a`` passes and nowhere else: :math:`p = 2 / 2^6`.
+
+    >>> import numpy as np
+    >>> a = np.ones(100, bool)
+    >>> b = a.copy(); b[:6] = False
+    >>> mcnemar_exact(a, b)
+    {'a_only': 6, 'b_only': 0, 'p': 0.03125}
     """
     from scipy.stats import binomtest
 
@@ -529,10 +555,33 @@ def paired_bootstrap_difference(a, b, n_boot=10_000, seed=20240611, level=0.95):
 
     Profiles are resampled with replacement (the same index for both methods).
 
+    Parameters
+    ----------
+    a, b : array_like of bool (or 1/0), same shape (n,)
+        Success of two methods on the same n cases.
+    n_boot : int, optional
+        Bootstrap resamples.
+    seed : int, optional
+        Seed of the resampling.
+    level : float, optional
+        Confidence level in (0, 1).
+
     Returns
     -------
     dict
         ``diff``, ``lo``, ``hi``.
+
+    Examples
+    --------
+    ``a`` succeeds on 6 more of 100 cases; the interval of the difference stays
+    above zero because the two never disagree the other way:
+
+    >>> import numpy as np
+    >>> a = np.ones(100, bool)
+    >>> b = a.copy(); b[:6] = False
+    >>> r = paired_bootstrap_difference(a, b, n_boot=2000)
+    >>> round(r["diff"], 2), r["lo"] > 0, r["hi"] <= 0.12
+    (0.06, True, True)
     """
     a, b = _outcomes(a, "a").astype(float), _outcomes(b, "b").astype(float)
     if a.shape != b.shape or a.size == 0:
