@@ -138,8 +138,8 @@ class VecPlantEnv(gym.vector.VectorEnv):
     the 5-tuple of ``(K, ...)`` arrays, with float32 observations clipped as
     :class:`PlantEnv`'s, next-step autoreset (the step after a truncation
     starts new episodes and ignores its actions) and ``single_*`` / batched
-    spaces.  Every K-th environment equals a :class:`PlantEnv` with that row
-    of parameters.
+    spaces.  Each of the K environments equals a :class:`PlantEnv` with its
+    row of parameters.
 
     The lock-step trainers use the raw batch methods :meth:`reset_batch` and
     :meth:`step_batch` instead (float64, no clipping, no autoreset: all K
