@@ -540,7 +540,8 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
     inputs, outputs : list of str, optional
         Override the signal names.
     params : dict, optional
-        Default parameter values for ``"fixed"`` (the plant's defaults).
+        Default parameter values for ``"fixed"`` (the plant's defaults);
+        refused with ``"input"``, where they would have no effect.
     states : None or 0, optional
         Accepted for python-control's signature; the block is static.
 
@@ -582,6 +583,11 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
                             f"{n_u} inputs {sig['inputs']}")
     if params is not None and not isinstance(params, dict):
         raise FerlArgument(f"params must be a dict or None, got {type(params).__name__}")
+    if params and scheduling == "input":
+        raise FerlArgument(f"params={params!r} would have no effect with scheduling='input' "
+                           f"(the parameters come from the inputs "
+                           f"{[n + '_hat' for n in pnames]}); pass scheduling='fixed' to "
+                           f"schedule on params, or leave params out")
     if scheduling == "fixed" and isinstance(plant, Plant):
         defaults = {**plant.default_params, **dict(params or {})}
         plant.param_array({k: v for k, v in defaults.items() if k in pnames})

@@ -540,6 +540,8 @@ CASES += [
       id="ensblk-dt-zero"),
     C(lambda: fc.create_ensemble_iosystem(ens(), pend(), bogus=1), TypeError, "bogus",
       id="ensblk-unknown-kw"),
+    C(lambda: fc.create_ensemble_iosystem(ens(), pend(), params={"l": 7.0}), TypeError,
+      "scheduling='fixed'", "{'l': 7.0}", id="ensblk-params-with-input-scheduling"),
     C(lambda: fc.create_ensemble_iosystem("ens", pend()), TypeError, "ensemble",
       id="ensblk-not-ensemble"),
     C(lambda: fc.linearize_closed_loop(pend(), lin(), [NAN, 0.0], P), ValueError, "x_eq",
