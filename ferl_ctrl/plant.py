@@ -744,7 +744,8 @@ class Plant:
                               states=st_names, dt=dt, params=sys_params, name=name or self.name)
 
     # ------------------------------------------------------------------ Gymnasium
-    def to_env(self, task=None, params=None, x0=None, space=None, vectorized=False):
+    def to_env(self, task=None, params=None, x0=None, space=None, vectorized=False,
+               num_envs=None):
         """Gymnasium environment of a training task on this plant.
 
         A thin forward to :func:`ferl_ctrl.rl.make_env` with the model's
@@ -756,7 +757,7 @@ class Plant:
             The task (reward, horizon, observation); by default the model's own
             (:attr:`task_factory`, e.g. the pendulum swing-up at this plant's
             torque limit and sample time).
-        params, x0, space, vectorized
+        params, x0, space, vectorized, num_envs
             As for :func:`ferl_ctrl.rl.make_env`.
 
         Returns
@@ -784,7 +785,8 @@ class Plant:
             raise FerlDimension(
                 f"task {task.name!r} is for plant {plant.name!r}, not {self.name!r}"
             )
-        return make_env(task, params=params, x0=x0, space=space, vectorized=vectorized)
+        return make_env(task, params=params, x0=x0, space=space, vectorized=vectorized,
+                        num_envs=num_envs)
 
 
 class _PlantIOSystem(ct.NonlinearIOSystem):

@@ -218,5 +218,51 @@ def test_make_env_is_what_plant_to_env_forwards_to():
     assert vec.reset(seed=0)[0].shape == (2, 3)
     with pytest.raises(fc.FerlArgument, match="task"):
         fc.rl.make_env("pendulum")
-    with pytest.raises(fc.FerlValueError, match="vectorized"):
+    with pytest.raises(fc.FerlValueError, match="num_envs"):
         fc.rl.make_env(task, space=pendulum.default_space(), vectorized=True)
+    with pytest.raises(fc.FerlArgument, match="not both"):
+        fc.rl.make_env(task, params=[[7.0, 1.0]], space=pendulum.default_space(),
+                       vectorized=True, num_envs=1)
+    with pytest.raises(fc.FerlArgument, match="vectorized=True"):
+        fc.rl.make_env(task, num_envs=3)
+    dr = pendulum.plant(u_max=30.0).to_env(task, space=pendulum.default_space(),
+                                           vectorized=True, num_envs=3)
+    assert dr.reset(seed=0)[1]["params"].shape == (3, 2)
+
+
+def test_vec_env_domain_randomisation_redraws_at_every_reset():
+    """With space=, each reset (and the next-step autoreset) draws K new plants from the box
+    with the seeded generator; each environment then steps as a PlantEnv of its plant."""
+    from ferl_ctrl.models import pendulum
+
+    task = pendulum.swingup_task(steps=3, success_time=0.05)
+    space = pendulum.default_space()
+    env = VecPlantEnv(task, space=space, num_envs=4)
+    _, info = env.reset(seed=7)
+    first = info["params"]
+    assert first.shape == (4, 2) and space.contains(first).all()
+    assert len(np.unique(first[:, 0])) == 4
+    again = VecPlantEnv(task, space=space, num_envs=4)
+    np.testing.assert_array_equal(again.reset(seed=7)[1]["params"], first)
+    singles = [PlantEnv(task, params=p) for p in first]
+    for e in singles:
+        e.reset()
+    a = np.linspace(-1, 1, 4, dtype=np.float32).reshape(4, 1)
+    for _ in range(3):
+        obs, r, *_ = env.step(a)
+        for k, e in enumerate(singles):
+            o, rk, *_ = e.step(a[k])
+            np.testing.assert_array_equal(o, obs[k])
+            assert rk == pytest.approx(r[k], rel=1e-12)
+    env.step(a)                                          # autoreset: new plants
+    assert space.contains(env.params).all() and not np.array_equal(env.params, first)
+    _, info = env.reset(options={"params": first})       # explicit rows win over the draw
+    np.testing.assert_array_equal(info["params"], first)
+    with pytest.raises(fc.FerlValueError, match="num_envs"):
+        VecPlantEnv(task, space=space, num_envs=0)
+    with pytest.raises(fc.FerlArgument, match="ParameterSpace"):
+        VecPlantEnv(task, space=[(6, 8), (0.5, 2.5)], num_envs=2)
+    with pytest.raises(fc.FerlArgument, match="params"):
+        VecPlantEnv(task)
+    with pytest.raises(fc.FerlDimension, match="num_envs=3"):
+        VecPlantEnv(task, [[7.0, 1.0]], num_envs=3)

@@ -145,13 +145,25 @@ class VecPlantEnv(gym.vector.VectorEnv):
     :meth:`step_batch` instead (float64, no clipping, no autoreset: all K
     episodes have the task's fixed length and are reset together).
 
+    With ``space=`` (domain randomisation) every Gymnasium reset, the
+    autoreset included, draws K new rows of parameters uniformly from the
+    box with the environment's seeded generator (``reset(seed=...)``); an
+    explicit ``options["params"]`` takes their place.  The raw
+    :meth:`reset_batch` keeps the current rows unless given new ones.
+
     Parameters
     ----------
     task : ferl_ctrl.rl.Task
-    params : array_like, shape (K, n_p) or dict
-        One row of parameters per plant (columns ``plant.param_names``).
+    params : array_like, shape (K, n_p) or dict, optional
+        One row of parameters per plant (columns ``plant.param_names``);
+        required without ``space``.
     x0 : array_like, optional
         Initial state(s), (n_x,) or (K, n_x); ``task.x0`` by default.
+    space : ParameterSpace, optional
+        Draw the K rows from this box at every reset instead (then give
+        ``num_envs`` and no ``params``).
+    num_envs : int, optional
+        K with ``space`` (the number of rows of ``params`` otherwise).
 
     Examples
     --------
@@ -170,14 +182,40 @@ class VecPlantEnv(gym.vector.VectorEnv):
     >>> obs, r, truncated = env.step_batch(np.ones((2, 1)))
     >>> obs.dtype, truncated
     (dtype('float64'), False)
+
+    Domain randomisation: four plants drawn from the box at every reset:
+
+    >>> dr = VecPlantEnv(pendulum.swingup_task(), space=pendulum.default_space(), num_envs=4)
+    >>> _, info = dr.reset(seed=0)
+    >>> info["params"].shape, bool(pendulum.default_space().contains(info["params"]).all())
+    ((4, 2), True)
     """
 
     metadata = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
 
-    def __init__(self, task, params, x0=None):
+    def __init__(self, task, params=None, x0=None, space=None, num_envs=None):
         self.task = task
-        self.params = task.plant.param_array(np.asarray(params, float)
-                                             if not isinstance(params, dict) else params)
+        if space is None:
+            if params is None:
+                raise FerlArgument("VecPlantEnv needs params (K rows) or space= with num_envs=")
+            self.params = task.plant.param_array(np.asarray(params, float)
+                                                 if not isinstance(params, dict) else params)
+            if num_envs is not None and num_envs != self.params.shape[0]:
+                raise FerlDimension(f"num_envs={num_envs!r} but params has "
+                                    f"{self.params.shape[0]} rows")
+        else:
+            if not isinstance(space, ParameterSpace):
+                raise FerlArgument(f"space must be a ParameterSpace, got {type(space).__name__}")
+            if space.names != task.plant.param_names:
+                raise FerlDimension(f"space names {space.names} must be the plant's "
+                                    f"{task.plant.param_names}")
+            if params is not None:
+                raise FerlArgument("give params or space (domain randomisation), not both")
+            if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
+                    or num_envs < 1:
+                raise FerlValueError(f"space= needs num_envs, an int >= 1, got {num_envs!r}")
+            self.params = np.repeat(task.plant.param_array(None), int(num_envs), axis=0)
+        self.space = space
         self.num_envs = self.params.shape[0]
         self._x0 = task.x0 if x0 is None else x0
         self.x = None
@@ -251,8 +289,15 @@ class VecPlantEnv(gym.vector.VectorEnv):
         unknown = sorted(set(options) - {"params", "x0"})
         if unknown:
             raise FerlArgument(f"reset options {unknown} unknown; accepted: ['params', 'x0']")
-        obs = self.reset_batch(options.get("params"), options.get("x0"))
+        params = options["params"] if "params" in options else self._draw()
+        obs = self.reset_batch(params, options.get("x0"))
         return self._obs(obs), {"params": self.params.copy()}
+
+    def _draw(self):
+        """K new rows from ``space`` (None without domain randomisation)."""
+        if self.space is None:
+            return None
+        return self.space.sample(self.num_envs, seed=self.np_random)
 
     def step(self, actions):
         """Apply normalised actions (K, n_u) in [-1, 1]; returns the vector 5-tuple.
@@ -270,7 +315,7 @@ class VecPlantEnv(gym.vector.VectorEnv):
             raise FerlValueError("call reset() before step()")
         done = np.zeros(self.num_envs, bool)
         if self._autoreset:
-            obs = self.reset_batch()
+            obs = self.reset_batch(self._draw())
             return self._obs(obs), np.zeros(self.num_envs), done, done.copy(), {}
         obs, reward, truncated = self.step_batch(a)
         self._autoreset = bool(truncated)
@@ -280,7 +325,7 @@ class VecPlantEnv(gym.vector.VectorEnv):
                 {"u": u, "_u": np.ones(self.num_envs, bool)})
 
 
-def make_env(task, params=None, x0=None, space=None, vectorized=False):
+def make_env(task, params=None, x0=None, space=None, vectorized=False, num_envs=None):
     """The Gymnasium environment of a training task.
 
     Parameters
@@ -294,10 +339,13 @@ def make_env(task, params=None, x0=None, space=None, vectorized=False):
         Initial state (the task's by default).
     space : ParameterSpace, optional
         Draw the parameters from this box at every reset (domain
-        randomisation; single environment only).
+        randomisation; with ``vectorized=True`` K rows, ``num_envs``).
     vectorized : bool, optional
         A :class:`VecPlantEnv` of K plants stepped in one batched call (a
         ``gymnasium.vector.VectorEnv``) instead of one ``gymnasium.Env``.
+    num_envs : int, optional
+        K of a vectorised domain randomisation (``vectorized=True`` and
+        ``space``).
 
     Returns
     -------
@@ -318,6 +366,10 @@ def make_env(task, params=None, x0=None, space=None, vectorized=False):
                            f"got {_show(task)} ({type(task).__name__})")
     if vectorized:
         if space is not None:
-            raise FerlValueError("space (domain randomisation) needs vectorized=False")
-        return VecPlantEnv(task, task.plant.param_array(params), x0=x0)
+            if params is not None:
+                raise FerlArgument("give params or space (domain randomisation), not both")
+            return VecPlantEnv(task, x0=x0, space=space, num_envs=num_envs)
+        return VecPlantEnv(task, task.plant.param_array(params), x0=x0, num_envs=num_envs)
+    if num_envs is not None:
+        raise FerlArgument(f"num_envs={num_envs!r} needs vectorized=True")
     return PlantEnv(task, params=params, x0=x0, space=space)
