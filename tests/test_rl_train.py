@@ -1,5 +1,7 @@
 """train_policies: bank and report, executors, seeds per centre, DR, checkpoints."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -76,6 +78,16 @@ def test_checkpoint_dir_resumes_a_finished_run(task, cfg, tmp_path):
     x = np.array([[np.pi, 0.0]])
     np.testing.assert_array_equal(b1.act(x), b2.act(x))
     np.testing.assert_array_equal(r1.env_steps, r2.env_steps)
+    # the resumed run reports the training time its checkpoint holds, not just this call's
+    from ferl_ctrl.rl import checkpoint
+
+    # (one group per stage here: the first training and its retry round's)
+    trained = [json.loads(checkpoint.read_meta(f))["wall_time"]
+               for f in sorted(tmp_path.rglob("*.ckpt"))]
+    assert len(trained) == 2 and r1.retries.any() and min(trained) > 0
+    assert r1.resumed_wall_time == 0.0
+    assert r2.resumed_wall_time == pytest.approx(sum(trained), rel=1e-12)
+    assert r2.wall_time >= sum(trained)
 
 
 def test_domain_randomisation(task, cfg):

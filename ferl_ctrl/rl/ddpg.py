@@ -533,6 +533,7 @@ class LockstepDDPG:
         self.best = [None] * K
         self.history = [[] for _ in range(K)]
         self.wall_time = 0.0
+        self.resumed_wall_time = 0.0  # seconds trained before this process (a resumed run)
         self.timeline = []          # (wall_time, steps) at every checkpoint, for progress_of
 
     def _leaves(self):
@@ -797,7 +798,8 @@ class LockstepDDPG:
         return TrainResult(weights, self.success.copy(), self.steps_to_success.copy(),
                           self.best_return.copy(), self.env_steps.copy(),
                           [list(h) for h in self.history], self.seeds.copy(), self.wall_time,
-                          {"updates": self.updates, "episodes": self.episodes},
+                          {"updates": self.updates, "episodes": self.episodes,
+                           "resumed_wall_time": self.resumed_wall_time},
                           success_fraction=np.maximum(self.best_fraction, 0.0),
                           plant_success=self.plant_success.copy(),
                           plant_offset=self.plant_offset.copy(), algo="ddpg")
@@ -940,6 +942,7 @@ class LockstepDDPG:
         for r, s in zip(self.rngs, meta["rngs"]):
             r.bit_generator.state = s
         self.wall_time = meta["wall_time"]
+        self.resumed_wall_time = float(meta["wall_time"])
         self.timeline = [tuple(e) for e in meta.get("timeline", [])]   # older checkpoints: none
 
 

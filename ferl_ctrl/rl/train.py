@@ -116,9 +116,14 @@ class TrainingReport:
     chosen : ndarray of int, shape (K,)
         Seed index kept for each centre.
     wall_time : float
-        Seconds for the whole call.
+        Seconds for the whole call, plus what a resumed run trained before it
+        (``resumed_wall_time``), so a run stopped and resumed reports all of
+        its training time.
     config : dict
     executor : str
+    resumed_wall_time : float
+        Seconds the resumed checkpoints had trained before this call (0 for
+        a fresh run; included in ``wall_time``).
     history : list
         Per centre, per seed: ``(env_steps, greedy_return, success_fraction)``
         list.
@@ -171,6 +176,7 @@ class TrainingReport:
     plant_offset: np.ndarray = None
     train_on: str = "center"
     retries: np.ndarray = None
+    resumed_wall_time: float = 0.0
 
     def _kept(self, arr):
         return arr[np.arange(len(self.chosen)), self.chosen]
@@ -283,6 +289,11 @@ class TrainingReport:
 
 
 # ---------------------------------------------------------------- groups of agents
+def _resumed_wall_time(results):
+    """Seconds the groups trained before this call: they run side by side, so the longest."""
+    return max((float(r.extra.get("resumed_wall_time", 0.0)) for r in results), default=0.0)
+
+
 def _run_group(algo, task, params, seeds, config, eval_params, space, checkpoint, resume,
                progress, train_pool=None):
     """Train one lock-step group (top level so processes and Ray can call it)."""
@@ -537,8 +548,9 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
                                ray_address, validation, validation_seed, train_on, subset,
                                hard_plants=hard_plants, dr_seeds=dr_seeds)
     report.retries = np.zeros(len(report.chosen), dtype=int)
+    prior = report.resumed_wall_time                     # trained before a resume
     if algo == "dr" or retries == 0:
-        report.wall_time = time.perf_counter() - t0
+        report.wall_time = time.perf_counter() - t0 + prior
         return bank, report
     base = config.seed
     rounds = np.zeros(len(report.chosen), dtype=int)
@@ -557,10 +569,12 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
             None if checkpoint_dir is None else os.path.join(checkpoint_dir, f"retry{r}"),
             resume, progress, n_workers, space, ray_address, validation,
             validation_seed, train_on, sub, vseed_base=base, hard_plants=hard_plants)
+        prior += new.resumed_wall_time
         bank, report = _merge_retry(bank, report, new_bank, new, weak, config)
         rounds[weak] += 1
     report.retries = rounds
-    report.wall_time = time.perf_counter() - t0
+    report.wall_time = time.perf_counter() - t0 + prior
+    report.resumed_wall_time = prior
     return bank, report
 
 
@@ -784,7 +798,8 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
     report = TrainingReport(
         algo=algo, centers=centers, param_names=names, seeds=seeds, success=success,
         steps_to_success=steps, best_return=best_return, env_steps=env_steps, chosen=chosen,
-        wall_time=time.perf_counter() - t0, config=cfg_dict, executor=executor,
+        wall_time=time.perf_counter() - t0 + _resumed_wall_time(results), config=cfg_dict,
+        executor=executor, resumed_wall_time=_resumed_wall_time(results),
         history=[history[k * S:(k + 1) * S] for k in range(K)], eval_params=ev,
         plant_success=plant_ok, plant_offset=plant_off, train_on=train_on,
     )
