@@ -242,6 +242,13 @@ def test_progress_of_a_finished_run_and_before_any_evaluation(tmp_path):
     last = progress_of(ckpt.read_meta(path))
     assert last["done"] and last["remaining_seconds"] == 0.0
     assert last["env_steps"] == tr.env_steps.tolist()
+    # the curve summary is the agents' own evaluation history
+    for k, c in enumerate(last["curve"]):
+        h = tr.history[k]
+        fr = [e[2] for e in h]
+        assert c["evaluations"] == len(h)
+        assert c["best_first_steps"] == h[fr.index(max(fr))][0]
+        assert c["late_mean_fraction"] == pytest.approx(np.mean(fr[len(fr) // 2:]))
 
 
 def test_progress_uses_the_recent_rate_of_the_timeline(tmp_path):

@@ -248,8 +248,13 @@ def progress_of(meta):
         ``best_fraction`` (per agent, of its kept snapshot; ``None`` before
         the first evaluation), ``wall_time`` (seconds trained, over every
         resume), ``steps_per_second`` (lock-step env steps per second of
-        ``wall_time``), ``remaining_seconds`` (at that rate; 0 when done)
-        and ``done``.
+        ``wall_time``), ``remaining_seconds`` (at that rate; 0 when done),
+        ``done`` and, when the checkpoint holds the evaluation history,
+        ``curve``: per agent ``evaluations`` (how many), ``best_first_steps``
+        (its env steps at the first evaluation that reached its best
+        validation fraction) and ``late_mean_fraction`` (the mean fraction over
+        the second half of its evaluations: how well the training holds what
+        it found).
 
     Raises
     ------
@@ -264,6 +269,10 @@ def progress_of(meta):
     >>> p = progress_of(meta)
     >>> p["steps_per_second"], p["remaining_seconds"], p["done"]
     (200.0, 3.0, False)
+    >>> meta["history"] = [[[100, -50.0, 0.25], [200, -40.0, 0.5], [300, -45.0, 0.0],
+    ...                     [400, -42.0, 0.5]]]
+    >>> progress_of(meta)["curve"]
+    [{'evaluations': 4, 'best_first_steps': 200, 'late_mean_fraction': 0.25}]
     """
     try:
         if isinstance(meta, str):
@@ -293,7 +302,20 @@ def progress_of(meta):
     info["remaining_seconds"] = 0.0 if done else (
         None if not rate else max(total - steps, 0) / rate)
     info["done"] = bool(done)
+    if meta.get("history") is not None:
+        info["curve"] = [_curve(h) for h in meta["history"]]
     return info
+
+
+def _curve(history):
+    """Summary of one agent's ``(env_steps, greedy_return, fraction)`` evaluations."""
+    if not history:
+        return {"evaluations": 0, "best_first_steps": None, "late_mean_fraction": None}
+    frac = np.array([float(e[2]) for e in history])
+    best = frac.max()
+    first = next(int(e[0]) for e, f in zip(history, frac) if f == best)
+    return {"evaluations": len(history), "best_first_steps": first,
+            "late_mean_fraction": float(frac[len(frac) // 2:].mean())}
 
 
 def _linear(x, w, b):
