@@ -507,7 +507,7 @@ def test_k30_paragraph_of_the_experiments_page_is_the_json():
     if not os.path.isdir(os.path.join(ROOT, "trials-c30-v64")):
         pytest.skip("no K = 30 trial committed")
     flat = _page_text("experiments.rst", "K = 30 with the current training has",
-                      "The fair DR has")
+                      "The fair DR's row")
     with open(os.path.join(ROOT, "trials-c30-v64", "summary.json")) as fh:
         s30 = json.load(fh)
     with open(os.path.join(ROOT, "trials-c10-v64", "summary.json")) as fh:
@@ -701,6 +701,9 @@ def test_adaptation_table_and_paragraphs_of_the_estimation_page_are_the_json():
     assert f"(the same {same} profiles)" in prose
     assert f"FERL + RLS succeeds on {100 * rates['ferl+rls']['rate']:.1f} % (goal ≥ 99 %: " \
            f"**missed**" in prose and not d["goals"]["ferl+rls >= 99 %"]
+    dr = rates["dr"]["rate"]
+    assert f"needs no estimate and succeeds on {100 * dr:.1f} % of the profiles" in prose
+    assert dr == rates["ferl-validated+rls"]["rate"] > rates["ferl+rls"]["rate"]
 
 
 def test_validated_fusion_on_earlier_banks_is_the_json():
@@ -788,3 +791,101 @@ def test_trials_that_evaluate_the_validated_fusion_are_the_json():
     assert f"FERL fails on {100 * ferl.min():.2f}-{100 * ferl.max():.2f} %" in prose
     assert val.max() <= 0.01 and np.median(val) <= 0.005       # "hold for the validated"
     assert ferl.max() > 0.01 or np.median(ferl) > 0.005          # "... and not for FERL"
+
+
+def test_fair_dr_table_and_paragraphs_of_the_experiments_page_are_the_json():
+    """Every row of the seed-by-seed DR table is its trial JSON, manifest and training curve;
+    the medians, paired tests and curve figures quoted under it are the summary's."""
+    import re
+
+    import numpy as np
+
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "guide", "experiments.rst")
+    with open(page) as fh:
+        text = fh.read()
+    part = text.split("The fair DR against the ensembles\n")[1].split("What the last failures")[0]
+    table = part.split(".. list-table:: The fair DR, seed by seed")[1].split("\n\n")[1]
+    rows = re.findall(r"^   \* - (\d+)\n((?:     - .*\n?)+)", table, re.M)
+    d = os.path.join(ROOT, "trials-c10-v64")
+    with open(os.path.join(d, "summary.json")) as fh:
+        summary = json.load(fh)
+    with open(os.path.join(d, "dr-training-status.json")) as fh:
+        status = json.load(fh)
+    curves = [c for ck in status["checkpoints"] for c in ck["curve"]]
+    assert [int(r[0]) for r in rows] == summary["trials"]["dr"] == list(range(len(curves)))
+    pct = []
+    for seed, cells in rows:
+        cells = re.findall(r"^     - (.*)$", cells, re.M)
+        with open(os.path.join(d, "trials", f"c10-s{seed}.json")) as fh:
+            f = json.load(fh)
+        with open(os.path.join(d, "trials", f"dr-s{seed}.json")) as fh:
+            r = json.load(fh)
+        with open(os.path.join(d, "manifests", f"pendulum-dr-s{seed}.json")) as fh:
+            m = json.load(fh)
+        fg, fh_ = (f["sets"][k]["methods"]["ferl"]["failure"] for k in ("grid", "heldout"))
+        dg, dh = (r["sets"][k]["methods"]["dr"] for k in ("grid", "heldout"))
+        assert m["env_steps_total"] == r["cost"]["env_steps"] == 600000
+        assert cells == [f"{100 * fg:.2f} / {100 * fh_:.2f}",
+                         f"{100 * dg['failure']:.2f} / {100 * dh['failure']:.2f}",
+                         f"{100 * dg['failure_vs_tol']['0.05']:.2f} / "
+                         f"{100 * dh['failure_vs_tol']['0.05']:.2f}",
+                         f"{dh['median_offset_success']:.3f}",
+                         str(round(640 * m["per_center"][0]["cell_success"])),
+                         _thousands(curves[int(seed)]["best_first_steps"])], seed
+        pct.append(100 * dh["failure"])
+    flat = " ".join(part.split())
+    g, h = (summary["sets"][k]["methods"] for k in ("grid", "heldout"))
+    assert (f"DR fails a median {100 * g['dr']['median']:.2f} % of the grid "
+            f"[{100 * g['dr']['low']:.2f}, {100 * g['dr']['high']:.2f}] and "
+            f"{100 * h['dr']['median']:.2f} % of the held-out plants "
+            f"[{100 * h['dr']['low']:.2f}, {100 * h['dr']['high']:.2f}], against FERL's "
+            f"{100 * g['ferl']['median']:.2f} % [{100 * g['ferl']['low']:.2f}, "
+            f"{100 * g['ferl']['high']:.2f}] and {100 * h['ferl']['median']:.2f} %") in flat
+    for name, word in (("heldout", "held-out"), ("grid", "grid")):
+        c = summary["sets"][name]["comparisons"]["dr"]
+        wins = sum(a < b for a, b in zip(summary["sets"][name]["methods"]["ferl"]["values"],
+                                         summary["sets"][name]["methods"]["dr"]["values"]))
+        assert (f"in {wins} of 10 {word} pairs, by {'a median ' if name == 'heldout' else ''}"
+                f"{-100 * c['median_difference']:.2f}") in flat
+        assert f"[{-100 * c['high']:.2f}, {-100 * c['low']:.2f}]" in flat
+        assert f"p = {c['pvalue']:#.2g}, Holm p = {c['pvalue_holm']:#.2g}" in \
+            flat.replace("Wilcoxon p", "p")
+        assert c["pvalue_holm"] >= 0.05             # hence "not met"
+    assert "is **not met**" in flat and summary["sets"]["heldout"]["comparisons"]["dr"][
+        "pvalue"] < 0.05
+    assert (f"At 0.05 rad DR fails a median {100 * g['dr']['curve']['0.05']:.2f} % of the grid "
+            f"and {100 * h['dr']['curve']['0.05']:.2f} % of the held-out plants (FERL "
+            f"{100 * g['ferl']['curve']['0.05']:.2f} % and {100 * h['ferl']['curve']['0.05']:.2f}"
+            f" %)") in flat
+    first = [c["best_first_steps"] for c in curves]
+    late = [100 * c["late_mean_fraction"] for c in curves]
+    assert (f"after {_thousands(min(first))}-{_thousands(max(first))} environment steps "
+            f"(median {_thousands(int(np.median(first)))}") in flat
+    assert f"a mean of {min(late):.1f}-{max(late):.0f} % of the validation plants" in flat
+    cost = summary["cost"]
+    assert f"{round(cost['dr']['wall_time_s']['median'] / 60)} min per seed" in flat
+    assert f"median {round(cost['ferl']['wall_time_s']['median'] / 60)} min per ensemble" in flat
+    wall = status["checkpoints"][0]["wall_time"]
+    assert f"{wall / 3600:.2f} h on a machine shared" in flat
+
+
+def test_shipped_dr_row_of_the_experiments_page_is_its_manifest_and_selection():
+    flat = _page_text("experiments.rst", "   * - ``pendulum-dr``", "   * - ``slung-load-L0.5``")
+    with open(os.path.join(ROOT, "..", "..", "models", "pretrained", "pendulum-dr",
+                           "manifest.json")) as fh:
+        m = json.load(fh)
+    with open(os.path.join(ROOT, "select-c10", "selection-dr.json")) as fh:
+        sel = json.load(fh)
+    chosen = sel["chosen"]
+    assert m["selection"]["source"] == chosen == f"pendulum-dr-s{m['pretrain']['seed']}"
+    assert f"seed {m['pretrain']['seed']} of the fair DR" in flat
+    c = sel["candidates"]
+    best = min(v["failure"] for v in c.values())
+    assert (f"it fails {100 * c[chosen]['failure']:.2f} % of them, tied with the best "
+            f"({100 * best:.2f} %)") in flat and c[chosen]["tied_with_best"]
+    tied = [n for n, v in c.items() if v["tied_with_best"]]
+    assert min(tied, key=lambda n: c[n]["failure_hold_tol"]) == chosen
+    assert f"{100 * c[chosen]['failure_hold_tol']:.2f} % failing at 0.05 rad" in flat
+    assert f"{_thousands(m['env_steps_total'])} environment steps" in flat
+    assert f"{round(640 * m['per_center'][0]['cell_success'])} of 640 validation" in flat
+    assert f"{_thousands(round(m['wall_time_s']))} s on the loaded machine" in flat
