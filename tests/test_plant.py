@@ -224,5 +224,7 @@ def test_to_env_default_task_and_vectorized(plant):
     assert float(env.task.u_max[0]) == 50.0 and env.task.dt == plant.dt
     vec = plant.to_env(params=[[6.0, 0.5], [8.0, 2.5]], vectorized=True)
     assert vec.reset(seed=0)[0].shape == (2, 3)
-    with pytest.raises(fc.FerlValueError, match="vectorized"):
+    with pytest.raises(fc.FerlValueError, match="num_envs"):
         plant.to_env(space=plant.default_space, vectorized=True)
+    dr = plant.to_env(space=plant.default_space, vectorized=True, num_envs=2)
+    assert plant.default_space.contains(dr.reset(seed=0)[1]["params"]).all()
