@@ -47,6 +47,7 @@ REPRODUCE = ("failures-c10", "failures-c30", "trials-c10", "trials-c30", "time-v
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141
 
 
 def plain_text(text):
@@ -262,13 +263,13 @@ def _status(args):
         _check_out_file(args.json, "--json")
     _check_in_dir(args.folder, "DIR")
     status = training_status(args.folder)
-    print(status_table(status))
     banks = _finished_banks(args.folder)
-    if banks:
-        print(f"\nfinished banks ({len(banks)}): {', '.join(banks)}")
-    if args.json:
+    if args.json:                           # first: the file does not depend on the terminal
         with open(args.json, "w") as fh:
             json.dump({"checkpoints": status, "finished_banks": banks}, fh, indent=1)
+    print(status_table(status))
+    if banks:
+        print(f"\nfinished banks ({len(banks)}): {', '.join(banks)}")
     return 0
 
 
@@ -446,7 +447,9 @@ def main(argv=None):
     A :class:`ferl_ctrl.FerlError`, or an ``OSError`` (missing file, no
     permission, ...) on a path given on the command line, is printed as one
     line ``ferl: error: ...`` and gives exit status 2; Ctrl-C gives one line
-    and status 130.  Any other exception is a bug and keeps its traceback.
+    and status 130; a closed output pipe (``ferl status DIR | head``) ends
+    quietly with status 141, as a shell tool killed by SIGPIPE.  Any other
+    exception is a bug and keeps its traceback.
 
     Parameters
     ----------
@@ -461,7 +464,15 @@ def main(argv=None):
     argv = sys.argv[1:] if argv is None else [os.fspath(a) for a in argv]
     user_paths = []
     try:
-        return _run(argv, user_paths)
+        status = _run(argv, user_paths)
+        sys.stdout.flush()                  # a closed pipe shows here, not at exit
+        return status
+    except BrokenPipeError:
+        # the reader went away: no traceback; point stdout at devnull so the
+        # interpreter's final flush does not raise again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except KeyboardInterrupt:
         print("ferl: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -374,6 +374,27 @@ def test_status_reports_each_checkpoint(tmp_path, capsys):
     assert saved["finished_banks"] == [os.path.join("banks", "pendulum-c4-s0")]
 
 
+def test_status_into_a_closed_pipe_ends_quietly_and_still_writes_its_json(tmp_path):
+    """``ferl status DIR --json F | head``: the reader closing early is no traceback, and the
+    JSON file is written before the table."""
+    import subprocess
+    import sys
+
+    _checkpoint(tmp_path / "run", "dr-agents0-0.ckpt", 1000, 10.0, [0.5])
+    out_json = tmp_path / "status.json"
+    code = ("import sys; from ferl_ctrl.cli import main; "
+            f"sys.exit(main(['status', {str(tmp_path / 'run')!r}, '--json', "
+            f"{str(out_json)!r}]))")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()                     # before the child has printed anything
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    assert proc.wait(timeout=120) == 141, err
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert json.loads(out_json.read_text())["checkpoints"][0]["env_steps"] == [1000]
+
+
 def test_status_of_an_empty_or_missing_folder(tmp_path, capsys):
     assert main(["status", str(tmp_path)]) == 0
     assert capsys.readouterr().out.strip() == "no training checkpoints"
