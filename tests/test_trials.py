@@ -487,3 +487,24 @@ def test_evaluate_only_scores_a_refined_bank_larger_than_k(tmp_path):
     assert res["evaluated"] == [f"pendulum-c{K}-s0"]
     rec = _read(tmp_path / "b" / "trials" / f"c{K}-s0.json")
     assert rec["n_clusters"] == K + 1
+
+
+def test_two_centres_leave_ferl_hull_out_and_say_why():
+    """K = 2 centres span no triangle: the trial is evaluated without FERLHull (no crash after
+    the training), the record says why, and the other methods are those of a hull-free run."""
+    import ferl_ctrl as fc
+    from ferl_ctrl.experiments.failures import center_oracle_bank
+    from ferl_ctrl.experiments.trials import TrialsConfig, evaluate_trial
+    from ferl_ctrl.models import pendulum
+
+    space = pendulum.default_space()
+    part = fc.fcm(space.grid(8), 2, space=space, seed=0)
+    rec = evaluate_trial(center_oracle_bank(part), part,
+                         TrialsConfig(n_clusters=2, grid=2, heldout=3, validity_plants=0))
+    methods = rec["sets"]["grid"]["methods"]
+    assert "ferl_hull" not in methods and {"ferl", "nearest", "oracle"} <= set(methods)
+    assert "2 centres span no hull in 2-D" in rec["omitted"]["ferl_hull"]
+    three = fc.fcm(space.grid(8), 3, space=space, seed=0)
+    assert "omitted" not in evaluate_trial(center_oracle_bank(three), three,
+                                           TrialsConfig(n_clusters=3, grid=2, heldout=3,
+                                                        validity_plants=0))

@@ -82,6 +82,25 @@ def failure_anatomy(bank, partition, plants, u_max=50.0, steps=400, tol=0.1, hol
     dict
         ``"failures"`` (one dict per failing plant, see the module docs),
         ``"summary"`` and ``"settings"``.
+
+    Examples
+    --------
+    Model-based stand-ins for a bank of three policies on a 3 x 3 grid (20 s episodes):
+
+    >>> import ferl_ctrl as fc
+    >>> from ferl_ctrl.experiments.failures import center_oracle_bank
+    >>> from ferl_ctrl.models import pendulum
+    >>> space = pendulum.default_space()
+    >>> part = fc.fcm(space.grid(8), 3, space=space, seed=0)
+    >>> rec = failure_anatomy(center_oracle_bank(part), part, space.grid(3))
+    >>> s = rec["summary"]
+    >>> s["n_failures"], s["late"], s["per_cell"], s["solved_by_a_single"]
+    (3, 0, [0, 1, 2], 1)
+    >>> [(r["l"], r["m"], round(r["first_upright_s"], 2), r["stays_after"])
+    ...  for r in rec["failures"]]                   # upright once, then lost
+    [(7.0, 2.5, 10.95, False), (8.0, 1.5, 10.0, False), (8.0, 2.5, 12.1, False)]
+    >>> s["capture"]["oracle"]["failure_with_margin"]["3"]   # 1 of 9 captured after 12 s
+    0.1111111111111111
     """
     from ..angles import wrap_angle
     from ..baselines import EnergySwingUp

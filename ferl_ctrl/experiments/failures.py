@@ -72,7 +72,16 @@ is reused here.
 
 @dataclass
 class FailureConfig:
-    """Settings of the failure statistics (the paper's values by default)."""
+    """Settings of the failure statistics (the paper's values by default).
+
+    Examples
+    --------
+    >>> cfg = FailureConfig(grid=4, methods=("ferl", "oracle"))
+    >>> cfg.grid ** 2, cfg.steps * 0.05, cfg.tol, cfg.hold     # 16 plants, 20 s episodes
+    (16, 20.0, 0.1, 5.0)
+    >>> FailureConfig().methods
+    ('ferl', 'ferl_hull', 'nearest', 'dr', 'oracle')
+    """
 
     grid: int = 40
     """Plants per axis (40 x 40 = 1600)."""
@@ -153,6 +162,20 @@ def center_oracle_bank(partition, u_max=50.0):
     Returns
     -------
     PolicyBank
+
+    Examples
+    --------
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> space = pendulum.default_space()
+    >>> part = fc.fcm(space.grid(8), 3, space=space, seed=0)
+    >>> bank = center_oracle_bank(part)
+    >>> len(bank), bank[0].metadata["algo"]
+    (3, 'centre-oracle')
+    >>> {k: round(v, 2) for k, v in bank[0].metadata["center"].items()}
+    {'l': 6.61, 'm': 0.89}
+    >>> bank[0](np.array([[np.pi, 0.0]])).tolist()      # hanging at rest: full torque
+    [[50.0]]
     """
     from ..baselines import EnergySwingUp
     from ..policy import CallablePolicy, PolicyBank
@@ -252,6 +275,24 @@ def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, sin
         ``config.hold`` seconds (``inf`` where the state became NaN); a plant
         succeeds when its offset is at most the tolerance
         (:func:`ferl_ctrl.metrics.success_within`).
+
+    Examples
+    --------
+    Two plants, the fuzzy ensemble of model-based stand-ins
+    (:func:`center_oracle_bank`), the oracle and each policy of the bank alone:
+
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> space = pendulum.default_space()
+    >>> part = fc.fcm(space.grid(8), 3, space=space, seed=0)
+    >>> cfg = FailureConfig(methods=("ferl", "oracle"))
+    >>> psi, off = evaluate_offsets(center_oracle_bank(part), part, config=cfg,
+    ...                             psi=[[7.0, 1.5], [6.2, 2.4]], singles=True)
+    >>> psi.shape, list(off)
+    ((2, 2), ['ferl', 'oracle', 'single-0', 'single-1', 'single-2'])
+    >>> {m: (o <= cfg.tol).tolist() for m, o in off.items()}
+    {'ferl': [True, True], 'oracle': [True, True], 'single-0': [False, False],
+     'single-1': [True, True], 'single-2': [True, True]}
     """
     from ..estimator import EstimatorInTheLoop, ModelEstimator
     from ..metrics import final_offset
@@ -349,6 +390,23 @@ def evaluate_methods(bank, partition, dr_policy=None, config=None, validity=None
     success : dict
         ``method -> bool (N,)``, success within ``config.tol`` over the final
         ``config.hold`` seconds (:func:`ferl_ctrl.swingup_success`).
+
+    Examples
+    --------
+    A 4 x 4 grid; the DR stand-in is the swing-up designed for the centre of the box:
+
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> space = pendulum.default_space()
+    >>> part = fc.fcm(space.grid(8), 3, space=space, seed=0)
+    >>> law = fc.EnergySwingUp(u_max=50.0)
+    >>> swing = fc.CallablePolicy(lambda x: law(x, np.tile([7.0, 1.5], (len(x), 1))), 1,
+    ...                           u_max=50.0)
+    >>> cfg = FailureConfig(grid=4, methods=("ferl", "nearest", "dr", "oracle"))
+    >>> psi, ok = evaluate_methods(center_oracle_bank(part), part, dr_policy=swing,
+    ...                            config=cfg)
+    >>> psi.shape, {m: int(s.sum()) for m, s in ok.items()}      # successes of 16
+    ((16, 2), {'ferl': 11, 'nearest': 11, 'dr': 11, 'oracle': 16})
     """
     from ..metrics import success_within
 
@@ -378,6 +436,41 @@ def run_failure_stats(trials, dr_policies=None, config=None, out_dir=None, label
     Returns
     -------
     FailureResult
+
+    Examples
+    --------
+    Two trials on a 4 x 4 grid: model-based stand-ins (:func:`center_oracle_bank`)
+    and a bank that never acts, each with the same DR stand-in:
+
+    >>> import os, tempfile
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> space = pendulum.default_space()
+    >>> part = fc.fcm(space.grid(8), 3, space=space, seed=0)
+    >>> law = fc.EnergySwingUp(u_max=50.0)
+    >>> swing = fc.CallablePolicy(lambda x: law(x, np.tile([7.0, 1.5], (len(x), 1))), 1,
+    ...                           u_max=50.0)
+    >>> idle = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)] * 3)
+    >>> cfg = FailureConfig(grid=4, methods=("ferl", "nearest", "dr", "oracle"))
+    >>> out = tempfile.mkdtemp()
+    >>> res = run_failure_stats([(center_oracle_bank(part), part), (idle, part)],
+    ...                         dr_policies=[swing, swing], config=cfg, out_dir=out,
+    ...                         label="demo")
+    >>> res.failure_rates
+    {'ferl': [0.3125, 1.0], 'nearest': [0.3125, 1.0], 'dr': [0.3125, 0.3125],
+     'oracle': [0.0, 0.0]}
+    >>> print(res.markdown())
+    | method (K = 3) | trials | median failure % | quartiles % | p vs FERL |
+    |---|---|---|---|---|
+    | ferl | 2 | 65.62 | 48.44 - 82.81 | - |
+    | nearest | 2 | 65.62 | 48.44 - 82.81 | 1 |
+    | dr | 2 | 31.25 | 31.25 - 31.25 | 0.617 |
+    | oracle | 2 | 0.00 | 0.00 - 0.00 | 0.221 |
+    <BLANKLINE>
+    >>> res.psi.shape, int(res.success["ferl"].sum()), res.config["policies"]  # trial 0
+    ((16, 2), 11, 'demo')
+    >>> sorted(os.listdir(out))
+    ['failure_map.png', 'failures.json', 'failures.md', 'failures_box.png']
     """
     from ..metrics import failure_rate, mann_whitney, summary_statistics
 

@@ -33,7 +33,21 @@ __all__ = ["PretrainConfig", "ALGOS", "check_algo", "default_total_steps",
 
 @dataclass
 class PretrainConfig:
-    """Settings of a pendulum bank."""
+    """Settings of a pendulum bank.
+
+    Examples
+    --------
+    >>> cfg = PretrainConfig()
+    >>> cfg.n_clusters, cfg.algo, cfg.total_steps, cfg.train_on
+    (10, 'ddpg', 60000, 'center')
+    >>> cfg = PretrainConfig(n_clusters=30, algo="qlearning", train_on="centre")
+    >>> cfg.total_steps, cfg.train_on                # the Q-learning budget; one spelling
+    (400000, 'center')
+    >>> PretrainConfig(total_steps=100)
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: total_steps=100 is less than one 400-step ...
+    """
 
     n_clusters: int = 10
     """Fuzzy clusters = policies (the paper: 10 and 30)."""
@@ -146,7 +160,19 @@ ALGOS = ("ddpg", "qlearning")
 def check_algo(algo, qlearning=None):
     """``(algo, qlearning)`` checked: a name of :data:`ALGOS` and a dict of QLearningConfig
     fields (only with ``"qlearning"``; ``total_steps`` and ``seed`` come from the caller's
-    own fields)."""
+    own fields).
+
+    Examples
+    --------
+    >>> check_algo("ddpg")
+    ('ddpg', None)
+    >>> check_algo("qlearning", {"bins": [41, 41], "n_actions": 9})
+    ('qlearning', {'bins': [41, 41], 'n_actions': 9})
+    >>> check_algo("ddpg", {"bins": [41, 41]})
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: qlearning options are for algo='qlearning', ...
+    """
     from ..exceptions import FerlValueError
 
     if algo not in ALGOS:
@@ -172,7 +198,13 @@ def check_algo(algo, qlearning=None):
 
 
 def default_total_steps(algo):
-    """Environment steps per agent when none are given: 60 000 (DDPG), 400 000 (Q-learning)."""
+    """Environment steps per agent when none are given: 60 000 (DDPG), 400 000 (Q-learning).
+
+    Examples
+    --------
+    >>> default_total_steps("ddpg"), default_total_steps("qlearning")
+    (60000, 400000)
+    """
     if algo == "qlearning":
         from ..rl.qlearning import QLearningConfig
 

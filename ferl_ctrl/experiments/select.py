@@ -84,6 +84,16 @@ class SelectConfig:
     The episode and success settings default to those of the failure statistics
     (:class:`~ferl_ctrl.experiments.failures.FailureConfig`), so a bank is chosen
     under the test's own rules.
+
+    Examples
+    --------
+    >>> cfg = SelectConfig(n_plants=8, seed=3)
+    >>> cfg.n_plants, cfg.seed, cfg.steps, cfg.tol, cfg.hold_tol    # the seed as a tuple
+    (8, (3,), 400, 0.1, 0.05)
+    >>> SelectConfig(alpha=1.5)
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: alpha must be a probability in (0, 1), got 1.5
     """
 
     n_plants: int = 2000
@@ -120,7 +130,20 @@ class SelectConfig:
 
 
 def selection_plants(config=None):
-    """The selection plants, shape ``(n_plants, 2)``, columns ``("l", "m")``."""
+    """The selection plants, shape ``(n_plants, 2)``, columns ``("l", "m")``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ferl_ctrl.experiments.failures import heldout_plants
+    >>> psi = selection_plants(SelectConfig(n_plants=5))
+    >>> psi.shape, psi[0].round(3).tolist()
+    ((5, 2), [7.28, 2.098])
+    >>> bool(np.array_equal(selection_plants(SelectConfig(n_plants=8))[:5], psi))
+    True
+    >>> bool(np.isin(psi, heldout_plants(5)).any())       # not the test plants
+    False
+    """
     from ..models import pendulum
 
     cfg = config or SelectConfig()

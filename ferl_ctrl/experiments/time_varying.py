@@ -46,7 +46,14 @@ __all__ = ["TimeVaryingConfig", "run_time_varying", "plot_response", "Adaptation
 
 @dataclass
 class TimeVaryingConfig:
-    """The paper's scenario (defaults)."""
+    """The paper's scenario (defaults).
+
+    Examples
+    --------
+    >>> cfg = TimeVaryingConfig()
+    >>> cfg.params0, cfg.schedule, cfg.steps * 0.05
+    ({'l': 7.0, 'm': 2.0}, {'m': [(2.0, 3.0)], 'l': [(4.0, 8.0)]}, 20.0)
+    """
 
     params0: dict = field(default_factory=lambda: {"l": 7.0, "m": 2.0})
     """True parameters at t = 0."""
@@ -86,6 +93,32 @@ def run_time_varying(bank, partition, dr_policy=None, config=None, out_dir=None)
         ``success`` and ``final_offset`` (largest ``abs(wrap(theta))`` over the final
         5 s, rad) per controller, ``time``, ``theta``/``u`` trajectories and the RLS
         ``estimates`` (T, 2) of the FERL loop.
+
+    Examples
+    --------
+    With model-based stand-ins for the bank
+    (:func:`~ferl_ctrl.experiments.failures.center_oracle_bank`) and, as DR policy,
+    the swing-up designed for the centre of the box: the 3 kg mass is outside the
+    box, and only the oracle on the RLS estimates swings it up.
+
+    >>> import os, tempfile
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.experiments.failures import center_oracle_bank
+    >>> from ferl_ctrl.models import pendulum
+    >>> space = pendulum.default_space()
+    >>> part = fc.fcm(space.grid(8), 3, space=space, seed=0)
+    >>> law = fc.EnergySwingUp(u_max=50.0)
+    >>> swing = fc.CallablePolicy(lambda x: law(x, np.tile([7.0, 1.5], (len(x), 1))), 1,
+    ...                           u_max=50.0)
+    >>> out_dir = tempfile.mkdtemp()
+    >>> out = run_time_varying(center_oracle_bank(part), part, dr_policy=swing,
+    ...                        out_dir=out_dir)
+    >>> out["success"]
+    {'ferl+rls': False, 'ferl (true params)': False, 'dr': False, 'oracle+rls': True}
+    >>> out["time"].shape, out["estimates"].shape, out["estimates"][-1].round(2).tolist()
+    ((401,), (400, 2), [8.0, 3.0])
+    >>> sorted(os.listdir(out_dir))
+    ['time_varying.json', 'time_varying.png']
     """
     from ..baselines import EnergySwingUp
     from ..ensemble import FuzzyEnsemble
@@ -180,7 +213,16 @@ def _write(out, out_dir):
 # ---------------------------------------------------------------- random profiles
 @dataclass
 class AdaptationConfig:
-    """Random time-varying profiles: which, how many, and the loop settings."""
+    """Random time-varying profiles: which, how many, and the loop settings.
+
+    Examples
+    --------
+    >>> cfg = AdaptationConfig(n_profiles=20)
+    >>> cfg.n_profiles, cfg.validation_seed, cfg.test_seed
+    (20, 1, 2)
+    >>> [label for label, _ in cfg.rls_candidates]
+    ['integral', 'double', 'double+isolation']
+    """
 
     n_profiles: int = 500
     """Profiles per split (validation and test each)."""
@@ -242,6 +284,16 @@ def draw_profiles(n, seed, space=None, change_window=(0.0, 8.0), ramp_duration=(
     -------
     dict
         ``names``, ``start``, ``end`` (n, d), ``t0`` and ``duration`` (n, d) in s.
+
+    Examples
+    --------
+    >>> from ferl_ctrl.models import pendulum
+    >>> pr = draw_profiles(4, seed=0)
+    >>> pr["names"], pr["start"].shape, pr["duration"].round(2).tolist()   # 0: a step
+    (('l', 'm'), (4, 2), [[0.0, 3.03], [0.0, 0.0], [0.0, 0.0], [0.0, 1.75]])
+    >>> space = pendulum.default_space()
+    >>> bool(all(((pr[k] >= space.low) & (pr[k] <= space.high)).all() for k in ("start", "end")))
+    True
     """
     from .._validate import positive_int
     from ..exceptions import FerlValueError
@@ -276,6 +328,21 @@ class ProfileSchedule:
     ----------
     profiles : dict
         From :func:`draw_profiles`.
+
+    Examples
+    --------
+    One profile: l ramps from 6 to 8 m over 1 s to 3 s, m steps from 1 to 2 kg at 2 s.
+
+    >>> import numpy as np
+    >>> pr = {"names": ("l", "m"), "start": np.array([[6.0, 1.0]]),
+    ...       "end": np.array([[8.0, 2.0]]), "t0": np.array([[1.0, 2.0]]),
+    ...       "duration": np.array([[2.0, 0.0]])}
+    >>> sched = ProfileSchedule(pr)
+    >>> [sched(t).tolist() for t in (0.0, 1.0, 2.0, 3.0)]
+    [[[6.0, 1.0]], [[6.0, 1.0]], [[7.0, 2.0]], [[8.0, 2.0]]]
+    >>> sched = ProfileSchedule(draw_profiles(5, seed=1))   # as a rollout's ``schedule``
+    >>> sched(0.0).shape
+    (5, 2)
     """
 
     def __init__(self, profiles):
@@ -467,7 +534,14 @@ def _write_adaptation(out, out_dir):
 # ---------------------------------------------------------------- RLS settle time
 @dataclass
 class RLSSettleConfig:
-    """The estimation scenario of ``docs/guide/estimation.rst`` over noise seeds."""
+    """The estimation scenario of ``docs/guide/estimation.rst`` over noise seeds.
+
+    Examples
+    --------
+    >>> cfg = RLSSettleConfig()
+    >>> cfg.n_seeds, [label for label, _ in cfg.noises], len(cfg.estimators), cfg.goal_noise
+    (10, ['noise-free', '16-bit', '12-bit'], 6, '16-bit')
+    """
 
     n_seeds: int = 10
     """Noise realisations per case (one batched rollout)."""
@@ -531,6 +605,18 @@ def run_rls_settle(config=None, out_dir=None):
         (None: never within 2 % before the next step or the end), and
         ``goal``: the chosen estimator, its medians on both splits and whether
         the larger test median is at most ``goal_seconds``.
+
+    Examples
+    --------
+    One estimator, one noise, two noise seeds per split and 6 s runs:
+
+    >>> cfg = RLSSettleConfig(n_seeds=2, noises=(("16-bit", (3.3e-5, 1e-3)),),
+    ...                       estimators=(("double", {"regression": "double"}),), t_end=6.0)
+    >>> out = run_rls_settle(cfg)
+    >>> out["test"]["16-bit"]["double"]                # seconds after the m and l steps
+    {'median': [1.125, 0.725], 'worst': [1.15, 0.85]}
+    >>> out["goal"]["estimator"], out["goal"]["met_on_test"]
+    ('double', False)
     """
     cfg = config or RLSSettleConfig()
     out = {"config": asdict(cfg)}

@@ -88,7 +88,23 @@ SUMMARY_FORMAT = "ferl-trials-summary/1"
 
 @dataclass
 class TrialsConfig:
-    """Settings of a set of training trials and their evaluation."""
+    """Settings of a set of training trials and their evaluation.
+
+    Examples
+    --------
+    >>> cfg = TrialsConfig(n_clusters=3, seeds="0-2", grid=2, heldout=4)
+    >>> cfg.seeds, cfg.algo, cfg.total_steps        # seeds may be given as text
+    ((0, 1, 2), 'ddpg', 60000)
+    >>> ev = cfg.evaluation()                        # what a stored trial must match
+    >>> ev["grid"], ev["heldout"], ev["steps"], ev["tol"]
+    (2, 4, 400, 0.1)
+    >>> TrialsConfig(algo="qlearning").total_steps
+    400000
+    >>> TrialsConfig(algo="qlearning", dr_seeds=(0,))
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: DR trials and refinement train DDPG policies; ...
+    """
 
     n_clusters: int = 10
     """K: fuzzy clusters = policies of every ensemble trial."""
@@ -437,7 +453,38 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
         The trial record (see the module docs): ``"sets" -> set -> {"n",
         "plants", "methods" -> method -> {"failure", "failure_vs_tol",
         "median_offset_success", "n", "final_offset"}}``, ``"best_single"``,
-        ``"cost"``, ``"evaluation"`` and ``"eval_wall_time_s"``.
+        ``"cost"``, ``"evaluation"`` and ``"eval_wall_time_s"``; ``"omitted"``
+        names a method left out and why (``ferl_hull`` when the K centres
+        span no hull, e.g. K = 2 in a 2-D space).
+
+    Examples
+    --------
+    A tiny evaluation (2 x 2 grid, 4 held-out plants, no validity map) of
+    model-based stand-ins (:func:`~ferl_ctrl.experiments.failures.center_oracle_bank`):
+
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.experiments.failures import center_oracle_bank
+    >>> from ferl_ctrl.models import pendulum
+    >>> space = pendulum.default_space()
+    >>> part = fc.fcm(space.grid(8), 3, space=space, seed=0)
+    >>> cfg = TrialsConfig(n_clusters=3, grid=2, heldout=4, validity_plants=0)
+    >>> rec = evaluate_trial(center_oracle_bank(part), part, cfg)
+    >>> rec["kind"], rec["n_clusters"], {s: v["n"] for s, v in rec["sets"].items()}
+    ('ferl', 3, {'grid': 4, 'heldout': 4})
+    >>> {m: v["failure"] for m, v in rec["sets"]["heldout"]["methods"].items()}
+    {'ferl': 0.5, 'ferl_hull': 0.5, 'nearest': 0.5, 'ferl_switched': 0.5, 'oracle': 0.0,
+     'single-0': 0.75, 'single-1': 0.25, 'single-2': 0.25}
+    >>> rec["best_single"]["grid"]                  # chosen on the other set
+    {'policy': 'single-1', 'chosen_on': 'heldout', 'failure_on_selection': 0.25}
+
+    A DR trial evaluates its one policy, here the swing-up designed for the box's centre:
+
+    >>> law = fc.EnergySwingUp(u_max=50.0)
+    >>> swing = fc.CallablePolicy(lambda x: law(x, np.tile([7.0, 1.5], (len(x), 1))), 1,
+    ...                           u_max=50.0)
+    >>> dr = evaluate_trial(None, None, cfg, dr_policy=swing)
+    >>> dr["kind"], {s: v["methods"]["dr"]["failure"] for s, v in dr["sets"].items()}
+    ('dr', {'grid': 0.25, 'heldout': 0.5})
     """
     from .failures import FailureConfig, evaluate_offsets, heldout_plants, offset_summary
 
@@ -446,6 +493,12 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
         raise FerlArgument("evaluate_trial needs a bank (ensemble trial) or a dr_policy")
     methods = ("dr",) if bank is None else \
         ("ferl", "ferl_hull", "nearest", "ferl_switched", "ferl_validated", "oracle")
+    omitted = {}
+    if bank is not None and not _spans_hull(partition.centers):
+        methods = tuple(m for m in methods if m != "ferl_hull")
+        omitted["ferl_hull"] = (f"the {len(partition.centers)} centres span no hull in "
+                                f"{partition.centers.shape[1]}-D (d + 1 not on one "
+                                f"hyperplane are needed)")
     fcfg = FailureConfig(grid=cfg.grid, u_max=cfg.u_max, steps=cfg.steps, tol=cfg.tol,
                          hold=cfg.hold, agreement_tol=cfg.agreement_tol, methods=methods,
                          upright_angle=cfg.upright_angle)
@@ -479,7 +532,16 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
         record["switched"] = {"upright_angle": float(cfg.upright_angle),
                               "fusion_outside": "nearest"}
         record["validity"] = validity
+    if omitted:
+        record["omitted"] = omitted
     return _jsonable(record)
+
+
+def _spans_hull(centers):
+    """Whether FERLHull can triangulate these centres (d + 1 affinely independent)."""
+    c = np.asarray(centers, dtype=float)
+    return c.shape[0] > c.shape[1] and \
+        np.linalg.matrix_rank(c[1:] - c[0]) == c.shape[1]
 
 
 # ----------------------------------------------------------------------------- summary
@@ -529,6 +591,29 @@ def summarize(trials, n_clusters, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED):
         -> {"values", "median", "low", "high", "n", "curve"}, "singles",
         "comparisons"}`` and ``"cost" -> kind -> {"trials", "env_steps",
         "wall_time_s"}`` (median and per-trial values).
+
+    Examples
+    --------
+    Five ensemble trials given as minimal records (:func:`evaluate_trial` writes
+    full ones), FERL failing less often than the nearest centre in every trial:
+
+    >>> def record(failures):                  # the fields of a trial record read here
+    ...     methods = {m: {"failure": f, "failure_vs_tol": {"0.1": f}}
+    ...                for m, f in failures.items()}
+    ...     return {"evaluation": {"tol": 0.1, "tolerances": [0.1]},
+    ...             "cost": {"env_steps": 600_000, "wall_time_s": 5400.0},
+    ...             "sets": {s: {"n": 100, "methods": methods} for s in ("grid", "heldout")}}
+    >>> pairs = [(0.01, 0.03), (0.02, 0.05), (0.00, 0.04), (0.01, 0.02), (0.03, 0.06)]
+    >>> trials = {"ferl": {seed: record({"ferl": f, "nearest": n})
+    ...                    for seed, (f, n) in enumerate(pairs)}}
+    >>> summary = summarize(trials, n_clusters=3, n_boot=200)
+    >>> summary["seeds"], summary["sets"]["grid"]["methods"]["ferl"]["median"]
+    ([0, 1, 2, 3, 4], 0.01)
+    >>> c = summary["sets"]["grid"]["comparisons"]["nearest"]
+    >>> c["median_difference"], c["n"], c["pvalue"]    # exact: 2 / 2**5, all signs agree
+    (-0.03, 5, 0.0625)
+    >>> summary["cost"]["ferl"]["env_steps"]["median"]
+    600000.0
     """
     ferl, dr = trials.get("ferl", {}), trials.get("dr", {})
     seeds = sorted(set(ferl) | set(dr))
@@ -602,6 +687,31 @@ def markdown(summary):
     Failure shares are in % (median over trials [95 % bootstrap interval]),
     differences in percentage points, env steps as counts and wall time in
     hours; every number is the summary's, rounded.
+
+    Examples
+    --------
+    The tables of five ensemble trials given as minimal records (see :func:`summarize`):
+
+    >>> def record(failures):                  # the fields of a trial record read here
+    ...     methods = {m: {"failure": f, "failure_vs_tol": {"0.1": f}}
+    ...                for m, f in failures.items()}
+    ...     return {"evaluation": {"tol": 0.1, "tolerances": [0.1]},
+    ...             "cost": {"env_steps": 600_000, "wall_time_s": 5400.0},
+    ...             "sets": {s: {"n": 100, "methods": methods} for s in ("grid", "heldout")}}
+    >>> pairs = [(0.01, 0.03), (0.02, 0.05), (0.00, 0.04), (0.01, 0.02), (0.03, 0.06)]
+    >>> trials = {"ferl": {seed: record({"ferl": f, "nearest": n})
+    ...                    for seed, (f, n) in enumerate(pairs)}}
+    >>> md = markdown(summarize(trials, n_clusters=3, n_boot=200))
+    >>> for line in md.splitlines()[4:8]:            # the first table
+    ...     print(line)
+    | method | trials | grid (100 plants) | held-out (100 plants) |
+    |---|---|---|---|
+    | FERL | 5 | 1.00 [0.00, 3.00] | 1.00 [0.00, 3.00] |
+    | nearest centre | 5 | 4.00 [2.00, 6.00] | 4.00 [2.00, 6.00] |
+    >>> [line for line in md.splitlines() if line.startswith("### ")]
+    ['### Failure rate at 0.1 rad (K = 3; 5 ensemble trials, 0 DR trials)',
+     '### Paired comparisons (FERL minus method, percentage points)',
+     '### Failure vs tolerance (median over trials, %)', '### Training cost (median over trials)']
     """
     K = summary["n_clusters"]
     sets = summary["sets"]
