@@ -1032,3 +1032,23 @@ CASES += [
       "-1", id="wind-ramp-negative"),
     C(lambda: sl.tracking_x0(t0=NAN), ValueError, "t0", "nan", id="track-x0-nan"),
 ]
+
+
+def _failure_config(**kw):
+    from ferl_ctrl.experiments.failures import FailureConfig
+
+    return FailureConfig(**kw)
+
+
+CASES += [
+    C(lambda: _failure_config(grid=0), ValueError, "grid", "0", id="failcfg-grid-zero"),
+    C(lambda: _failure_config(tol=NAN), ValueError, "tol", "nan", id="failcfg-tol-nan"),
+    C(lambda: _failure_config(methods=("ferl", "psychic")), TypeError, "methods",
+      "psychic", id="failcfg-unknown-method"),
+    C(lambda: _failure_config(methods="ferl"), TypeError, "methods", "'ferl'",
+      id="failcfg-methods-string"),
+    C(lambda: _failure_config(estimate="guess"), ValueError, "estimate", "guess",
+      id="failcfg-estimate"),
+    C(lambda: _failure_config(agreement_tol=-0.1), ValueError, "agreement_tol", "-0.1",
+      id="failcfg-agreement-negative"),
+]

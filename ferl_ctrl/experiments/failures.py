@@ -45,7 +45,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .._validate import choice
+from .._validate import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from ..models.pendulum.dynamics import UPRIGHT_ANGLE
 
@@ -104,6 +104,32 @@ class FailureConfig:
     """Memberships from the "true" parameters or from online "rls" estimates."""
     rls_params0: dict = field(default_factory=lambda: {"l": 7.0, "m": 1.5})
     """Initial RLS guesses when estimate="rls" (the centre of the box)."""
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self):
+        """Check every setting (at construction, and again before an evaluation).
+
+        Raises
+        ------
+        FerlArgument, FerlValueError
+            A setting of the wrong type or outside its range; the message
+            shows the value and what is accepted.
+        """
+        positive_int(self.grid, "grid")
+        positive_int(self.steps, "steps")
+        for name in ("u_max", "tol", "hold", "upright_angle"):
+            positive(getattr(self, name), name)
+        if self.agreement_tol is not None:
+            positive(self.agreement_tol, "agreement_tol", strict=False)
+        if isinstance(self.methods, str):
+            raise FerlArgument(f"methods must be a tuple of names, got the string "
+                               f"{self.methods!r}; accepted names {list(METHODS)}")
+        unknown = sorted(set(self.methods) - set(METHODS))
+        if unknown:
+            raise FerlArgument(f"unknown methods {unknown}; accepted {list(METHODS)}")
+        choice(self.estimate, "estimate", ("true", "rls"))
 
 
 @dataclass
@@ -301,10 +327,7 @@ def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, sin
     from ..sim import rollout
 
     cfg = config or FailureConfig()
-    choice(cfg.estimate, "estimate", ("true", "rls"))
-    unknown = sorted(set(cfg.methods) - set(METHODS))
-    if unknown:
-        raise FerlArgument(f"unknown methods {unknown}; accepted {list(METHODS)}")
+    cfg.validate()                                  # fields may have changed since
     if bank is not None and len(bank) != partition.n_clusters:
         raise FerlDimension(f"bank has {len(bank)} policies, partition "
                             f"{partition.n_clusters} centres")
