@@ -10,7 +10,41 @@ import numpy as np
 from .exceptions import FerlArgument, FerlDimension
 from .params import as_param_array
 
-__all__ = ["plot_estimates", "plot_partition"]
+__all__ = ["figure", "plot_estimates", "plot_partition"]
+
+
+def figure(**kwargs):
+    """A matplotlib figure that pyplot does not manage, for writing files.
+
+    Drawing and ``savefig`` on it never switch the caller's backend, open a
+    window or keep the figure alive in pyplot's list, so a library function
+    may write its PNG from inside a notebook or a GUI session.  The experiment
+    writers use it.
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to :class:`matplotlib.figure.Figure` (e.g. ``figsize``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import matplotlib.pyplot as plt
+    >>> fig = figure(figsize=(3, 2))
+    >>> ax = fig.subplots()
+    >>> _ = ax.plot([0, 1], [1, 0])
+    >>> path = os.path.join(tempfile.mkdtemp(), "line.png")
+    >>> fig.savefig(path)
+    >>> os.path.getsize(path) > 0, plt.get_fignums()
+    (True, [])
+    """
+    from matplotlib.figure import Figure
+
+    return Figure(**kwargs)
 
 
 def _axes(ax):

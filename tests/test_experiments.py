@@ -157,3 +157,30 @@ def test_offset_summary_closed_form():
     assert failures.offset_summary([np.inf])["median_offset_success"] is None
     with pytest.raises(fc.FerlValueError, match="at least one"):
         failures.offset_summary([])
+
+
+def test_writing_result_figures_leaves_the_callers_matplotlib_alone(tmp_path):
+    """The writers draw on pyplot-free figures: the backend a user chose (here svg, as a
+    notebook's inline one would be) stays, and pyplot holds no figure afterwards."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    import ferl_ctrl as fc
+    from ferl_ctrl.experiments.failures import (FailureConfig, center_oracle_bank,
+                                                run_failure_stats)
+    from ferl_ctrl.models import pendulum
+
+    before = matplotlib.get_backend()
+    plt.close("all")
+    try:
+        matplotlib.use("svg")
+        space = pendulum.default_space()
+        part = fc.fcm(space.grid(8), 3, space=space, seed=0)
+        run_failure_stats([(center_oracle_bank(part), part)],
+                          config=FailureConfig(grid=3, methods=("ferl", "oracle")),
+                          out_dir=str(tmp_path))
+        assert matplotlib.get_backend() == "svg" and plt.get_fignums() == []
+        assert (tmp_path / "failures_box.png").stat().st_size > 0
+        assert (tmp_path / "failure_map.png").read_bytes()[:4] == b"\x89PNG"
+    finally:
+        matplotlib.use(before)

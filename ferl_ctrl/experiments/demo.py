@@ -71,12 +71,7 @@ def run_demo(out_dir="out/demo", config=None):
     dict
         The summary (also written as JSON).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..plotting import plot_partition
+    from ..plotting import figure, plot_partition
     from .failures import FailureConfig, run_failure_stats
     from .time_varying import plot_response, run_time_varying
 
@@ -90,7 +85,8 @@ def run_demo(out_dir="out/demo", config=None):
     rates = {m: r[0] for m, r in fail.failure_rates.items()}
     tv = run_time_varying(bank, part, dr)
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    fig = figure(figsize=(15, 4.2))
+    axes = fig.subplots(1, 3)
     plot_partition(part, fail.psi, failed=~fail.success["ferl"], ax=axes[0])
     axes[0].set_title(f"FERL failures over {fail.psi.shape[0]} plants (K = {part.n_clusters})")
     plot_response(tv, theta_ax=axes[1], estimate_ax=axes[2])
@@ -99,7 +95,6 @@ def run_demo(out_dir="out/demo", config=None):
     axes[2].set_title("online RLS estimates (forgetting 0.998)")
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "demo.png"), dpi=110)
-    plt.close(fig)
 
     lines = [f"Policies: {label}.  {fail.psi.shape[0]} pendulums from theta = pi, 20 s at "
              f"{cfg.u_max:g} N m; success = |theta| <= 0.1 rad over the final 5 s.",

@@ -523,18 +523,14 @@ def run_failure_stats(trials, dr_policies=None, config=None, out_dir=None, label
 
 
 def _write(result, partition, out_dir):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..plotting import plot_partition
+    from ..plotting import figure, plot_partition
 
     os.makedirs(out_dir, exist_ok=True)
     result.save_json(os.path.join(out_dir, "failures.json"))
     with open(os.path.join(out_dir, "failures.md"), "w") as fh:
         fh.write(result.markdown())
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig = figure(figsize=(6, 3.5))
+    ax = fig.subplots()
     names = list(result.failure_rates)
     ax.boxplot([100 * np.asarray(result.failure_rates[m]) for m in names])
     ax.set_xticks(range(1, len(names) + 1), names)
@@ -542,9 +538,8 @@ def _write(result, partition, out_dir):
     ax.set_title(f"{result.psi.shape[0]} pendulums, K = {result.n_clusters}")
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "failures_box.png"), dpi=120)
-    plt.close(fig)
     if "ferl" in result.success:
-        ax = plot_partition(partition, result.psi, failed=~result.success["ferl"])
+        ax = plot_partition(partition, result.psi, failed=~result.success["ferl"],
+                            ax=figure(figsize=(5, 4)).subplots())
         ax.set_title(f"FERL failures, K = {result.n_clusters}")
         ax.figure.savefig(os.path.join(out_dir, "failure_map.png"), dpi=120)
-        plt.close(ax.figure)

@@ -418,14 +418,11 @@ def _jsonable(d):
 
 def _figure(result, cfg, path):
     """x(t) with its reference and phases; the last cycle in 3-D."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..plotting import figure
 
     res = result.rollout
     t, s = res.time, res.states[0]
-    fig = plt.figure(figsize=(11, 4.2))
+    fig = figure(figsize=(11, 4.2))
     ax = fig.add_subplot(1, 2, 1)
     ax.plot(t, s[:, 10], "k--", lw=1, label="reference")
     ax.plot(t, s[:, 0], "C0", lw=1.2, label="quadrotor x")
@@ -450,7 +447,6 @@ def _figure(result, cfg, path):
     ax3.set_title(f"last cycle, {cfg.switch_times[3]:g} <= t <= {cfg.t_end:g} s", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return os.fspath(path)
 
 

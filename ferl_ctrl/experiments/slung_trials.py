@@ -322,12 +322,10 @@ def markdown(summary):
 
 def _figure(summary, flights, path):
     """Box plots of the 3-D RMSE per controller, calm and wind; trials joined."""
-    import matplotlib
+    from ..plotting import figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axs = plt.subplots(1, len(CONDITIONS), figsize=(9, 3.6), sharey=True)
+    fig = figure(figsize=(9, 3.6))
+    axs = fig.subplots(1, len(CONDITIONS), sharey=True)
     for ax, cond in zip(np.atleast_1d(axs), CONDITIONS):
         data = [summary["controllers"][c][cond]["3d"]["values"] for c in CONTROLLERS]
         ax.boxplot(data, widths=0.5)
@@ -342,7 +340,6 @@ def _figure(summary, flights, path):
                  "(lines join one trial)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 

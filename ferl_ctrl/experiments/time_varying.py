@@ -194,17 +194,14 @@ def plot_response(out, theta_ax=None, torque_ax=None, estimate_ax=None):
 
 
 def _write(out, out_dir):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..plotting import figure
 
     os.makedirs(out_dir, exist_ok=True)
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    fig = figure(figsize=(7, 7))
+    axes = fig.subplots(3, 1, sharex=True)
     plot_response(out, *axes)
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "time_varying.png"), dpi=120)
-    plt.close(fig)
     with open(os.path.join(out_dir, "time_varying.json"), "w") as fh:
         json.dump({"config": out["config"], "success": out["success"],
                    "final_offset": out["final_offset"]}, fh, indent=2)
@@ -506,10 +503,7 @@ def run_adaptation(config=None, bank=None, partition=None, dr_policy=None, out_d
 
 
 def _write_adaptation(out, out_dir):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..plotting import figure
 
     os.makedirs(out_dir, exist_ok=True)
     rates = out["test"]["rates"]
@@ -517,7 +511,8 @@ def _write_adaptation(out, out_dir):
     r = np.array([rates[k]["rate"] for k in names]) * 100
     err = np.array([[rates[k]["rate"] - rates[k]["lo"], rates[k]["hi"] - rates[k]["rate"]]
                     for k in names]).T * 100
-    fig, ax = plt.subplots(figsize=(7, 1.0 + 0.35 * len(names)))
+    fig = figure(figsize=(7, 1.0 + 0.35 * len(names)))
+    ax = fig.subplots()
     ax.barh(names, r, xerr=err, color="C0", capsize=3)
     for i, v in enumerate(r):
         ax.text(1, i, f"{v:.1f} %", va="center", color="w", fontsize=8)
@@ -526,7 +521,6 @@ def _write_adaptation(out, out_dir):
     ax.set_xlabel(f"swing-up success on {out['test']['n']} random profiles (%, 95 % Wilson)")
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "adaptation.png"), dpi=120)
-    plt.close(fig)
     with open(os.path.join(out_dir, "adaptation.json"), "w") as fh:
         json.dump({k: v for k, v in out.items() if k != "success"}, fh, indent=2)
 

@@ -766,15 +766,13 @@ def markdown(summary):
 
 
 def _plots(summary, out_dir):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..plotting import figure
 
     sets = [s for s in SETS if summary["sets"].get(s, {}).get("methods")]
     if not sets:
         return
-    fig, axes = plt.subplots(1, len(sets), figsize=(5 * len(sets), 3.6), squeeze=False)
+    fig = figure(figsize=(5 * len(sets), 3.6))
+    axes = fig.subplots(1, len(sets), squeeze=False)
     for ax, s in zip(axes[0], sets):
         meth = summary["sets"][s]["methods"]
         names = [m for m in SUMMARY_METHODS if m in meth]
@@ -787,7 +785,8 @@ def _plots(summary, out_dir):
     fig.suptitle(f"K = {summary['n_clusters']}, {len(summary['seeds'])} trials")
     fig.tight_layout()
     _save_fig(fig, os.path.join(out_dir, "trials_box.png"))
-    fig, axes = plt.subplots(1, len(sets), figsize=(5 * len(sets), 3.6), squeeze=False)
+    fig = figure(figsize=(5 * len(sets), 3.6))
+    axes = fig.subplots(1, len(sets), squeeze=False)
     for ax, s in zip(axes[0], sets):
         for m, rec in summary["sets"][s]["methods"].items():
             t = [float(k) for k in rec["curve"]]
@@ -801,8 +800,6 @@ def _plots(summary, out_dir):
 
 
 def _save_fig(fig, path):
-    import matplotlib.pyplot as plt
-
     fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".png",
                                dir=os.path.dirname(path))
     os.close(fd)
@@ -811,7 +808,6 @@ def _save_fig(fig, path):
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
-        plt.close(fig)
         if os.path.exists(tmp):
             os.unlink(tmp)
 
