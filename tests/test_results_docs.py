@@ -889,3 +889,26 @@ def test_shipped_dr_row_of_the_experiments_page_is_its_manifest_and_selection():
     assert f"{_thousands(m['env_steps_total'])} environment steps" in flat
     assert f"{round(640 * m['per_center'][0]['cell_success'])} of 640 validation" in flat
     assert f"{_thousands(round(m['wall_time_s']))} s on the loaded machine" in flat
+
+
+def test_the_too_short_wall_time_of_the_costs_paragraph_is_the_manifests():
+    import numpy as np
+
+    flat = _page_text("experiments.rst", "One wall time is too short", "K = 30 with the")
+    d = os.path.join(ROOT, "trials-c10-v64", "manifests")
+    walls = {}
+    for s in range(10):
+        with open(os.path.join(d, f"pendulum-c10-s{s}.json")) as fh:
+            m = json.load(fh)
+        walls[s] = (m["env_steps_total"], m["wall_time_s"])
+    with open(os.path.join(ROOT, "train-c10-timing", "manifest.json")) as fh:
+        alone = json.load(fh)
+    rate = {s: n / w for s, (n, w) in walls.items()}
+    fast = max(rate, key=rate.get)
+    ratio = rate[fast] / (alone["env_steps_total"] / alone["wall_time_s"])
+    assert fast == 2 and (f"trial seed {fast} of ``trials-c10-v64`` records "
+                          f"{round(walls[fast][1])} s for {_thousands(walls[fast][0])}") in flat
+    assert f"{ratio:.1f} times the rate of the unshared" in flat and ratio > 2
+    others = sorted(w for s, (_, w) in walls.items() if s != fast)
+    worst = np.median(others + [np.inf])            # seed 2 at any longer time
+    assert f"at most {np.ceil(worst / 60):.0f} min" in flat
