@@ -166,8 +166,7 @@ def test_writing_result_figures_leaves_the_callers_matplotlib_alone(tmp_path):
     import matplotlib.pyplot as plt
 
     import ferl_ctrl as fc
-    from ferl_ctrl.experiments.failures import (FailureConfig, center_oracle_bank,
-                                                run_failure_stats)
+    from ferl_ctrl.experiments.failures import FailureConfig, center_oracle_bank, run_failure_stats
     from ferl_ctrl.models import pendulum
 
     before = matplotlib.get_backend()
