@@ -28,6 +28,15 @@ _BIG = 1e6
 """Observation-space bound (finite, so check_env has no warning); observations are clipped."""
 
 
+def _check_space(task, space):
+    """``space`` (domain randomisation) must be a ParameterSpace over the plant's parameters."""
+    if not isinstance(space, ParameterSpace):
+        raise FerlArgument(f"space must be a ParameterSpace, got {type(space).__name__}")
+    if space.names != task.plant.param_names:
+        raise FerlDimension(f"space names {space.names} must be the plant's "
+                            f"{task.plant.param_names}")
+
+
 def _params_row(task, params):
     return task.plant.param_array(params)[0] if params is not None else \
         task.plant.param_array(None)[0]
@@ -66,12 +75,8 @@ class PlantEnv(gym.Env):
     def __init__(self, task, params=None, x0=None, space=None, render_mode=None):
         if render_mode is not None:
             raise FerlArgument(f"render_mode must be None (no rendering), got {render_mode!r}")
-        if space is not None and not isinstance(space, ParameterSpace):
-            raise FerlArgument(f"space must be a ParameterSpace, got {type(space).__name__}")
-        if space is not None and space.names != task.plant.param_names:
-            raise FerlDimension(
-                f"space names {space.names} must be the plant's {task.plant.param_names}"
-            )
+        if space is not None:
+            _check_space(task, space)
         self.task = task
         self.render_mode = None
         self.space = space
@@ -204,11 +209,7 @@ class VecPlantEnv(gym.vector.VectorEnv):
                 raise FerlDimension(f"num_envs={num_envs!r} but params has "
                                     f"{self.params.shape[0]} rows")
         else:
-            if not isinstance(space, ParameterSpace):
-                raise FerlArgument(f"space must be a ParameterSpace, got {type(space).__name__}")
-            if space.names != task.plant.param_names:
-                raise FerlDimension(f"space names {space.names} must be the plant's "
-                                    f"{task.plant.param_names}")
+            _check_space(task, space)
             if params is not None:
                 raise FerlArgument("give params or space (domain randomisation), not both")
             if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
@@ -364,12 +365,9 @@ def make_env(task, params=None, x0=None, space=None, vectorized=False, num_envs=
     if not isinstance(task, Task):
         raise FerlArgument(f"task must be a ferl_ctrl.rl.Task (e.g. pendulum.swingup_task()), "
                            f"got {_show(task)} ({type(task).__name__})")
-    if vectorized:
-        if space is not None:
-            if params is not None:
-                raise FerlArgument("give params or space (domain randomisation), not both")
-            return VecPlantEnv(task, x0=x0, space=space, num_envs=num_envs)
-        return VecPlantEnv(task, task.plant.param_array(params), x0=x0, num_envs=num_envs)
+    if vectorized:                   # params=None: the defaults, unless the rows are drawn
+        rows = None if params is None and space is not None else task.plant.param_array(params)
+        return VecPlantEnv(task, rows, x0=x0, space=space, num_envs=num_envs)
     if num_envs is not None:
         raise FerlArgument(f"num_envs={num_envs!r} needs vectorized=True")
     return PlantEnv(task, params=params, x0=x0, space=space)
