@@ -19,20 +19,32 @@ never modified once it is visible.  Readers (:func:`read_snapshot`) open the
 folder once and read every file relative to that one directory handle, so
 they see exactly one version; if the sentinel has vanished by the end of the
 read, the version was being deleted under them and they read again.
+
+The file primitives themselves (no-follow reads with size caps, atomic swaps,
+refusing symbolic-link targets, removing dead writers' leftovers, JSON) live
+in :mod:`ferl_ctrl._io`.
 """
 
-import errno
 import hashlib
-import json
-import math
 import os
 import platform
-import secrets
-import shutil
-import time
 
 import numpy as np
 
+from . import _io
+from ._io import (  # noqa: F401 - the file layer, re-exported for the bank's callers
+    _EXCHANGE,
+    READ_TIMEOUT,
+    check_replaceable,
+    clean_stale,
+    dumps,
+    parse_json,
+    write_files,
+    write_folder,
+)
+from ._io import discard as _discard  # noqa: F401
+from ._io import hidden as _hidden  # noqa: F401
+from ._io import jsonable as _jsonable
 from .exceptions import FerlArgument, FerlDimension, FerlError, FerlValueError
 
 FORMAT = "ferl_ctrl.PolicyBank"
@@ -40,8 +52,8 @@ FORMAT_VERSION = 1
 JSON_NAME = "bank.json"
 WEIGHTS_NAME = "weights.safetensors"
 BANK_FILES = (JSON_NAME, WEIGHTS_NAME)
-READ_TIMEOUT = 5.0
-"""Seconds a reader keeps retrying while the folder is being swapped."""
+BANK_CAPS = {JSON_NAME: _io.JSON_CAP, WEIGHTS_NAME: _io.WEIGHTS_CAP}
+"""Size caps of the bank's files (:mod:`ferl_ctrl._io`)."""
 
 
 def _versions():
@@ -54,263 +66,13 @@ def _versions():
             "safetensors": safetensors.__version__, "python": platform.python_version()}
 
 
-# ---------------------------------------------------------------- atomic folders
-
 def _fspath(path, what):
-    try:
-        return os.path.abspath(os.fspath(path))
-    except TypeError:
-        raise FerlArgument(f"{what} must be a str or os.PathLike folder path, got "
-                           f"{type(path).__name__} {path!r}") from None
+    return _io.fspath(path, what)
 
 
-def _hidden(path, tag):
-    parent, base = os.path.split(path)
-    return os.path.join(parent, f".{base}.{tag}-{os.getpid()}-{secrets.token_hex(4)}")
-
-
-_EXCHANGE = [None]   # libc renameat2, False once known to be unavailable
-
-
-def _exchange(a, b):
-    """Atomically swap folders ``a`` and ``b``; False if ``b`` is missing or unsupported."""
-    if _EXCHANGE[0] is None:
-        _EXCHANGE[0] = False
-        if hasattr(os, "O_DIRECTORY") and platform.system() == "Linux":
-            try:
-                import ctypes
-
-                libc = ctypes.CDLL(None, use_errno=True)
-                fn = libc.renameat2
-                fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
-                               ctypes.c_uint]
-                _EXCHANGE[0] = fn
-            except (OSError, AttributeError):
-                pass
-    fn = _EXCHANGE[0]
-    if not fn:
-        return False
-    import ctypes
-
-    at_fdcwd, rename_exchange = -100, 2
-    if fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
-        return True
-    err = ctypes.get_errno()
-    if err == errno.ENOENT:
-        return False
-    if err in (errno.EINVAL, errno.ENOSYS, errno.EOPNOTSUPP, errno.EPERM, errno.EXDEV):
-        _EXCHANGE[0] = False       # file system without RENAME_EXCHANGE: two renames
-        return False
-    raise OSError(err, os.strerror(err), b)
-
-
-def _discard(folder, sentinel):
-    try:
-        os.unlink(os.path.join(folder, sentinel))   # readers of this version retry
-    except FileNotFoundError:
-        pass
-    shutil.rmtree(folder, ignore_errors=True)
-
-
-def check_replaceable(path, allowed, what):
-    """Refuse to replace anything at ``path`` but an empty folder or one of ours."""
-    for _ in range(1000):
-        try:                           # one look, so a concurrent writer cannot race it
-            entries = os.listdir(path)
-            break
-        except FileNotFoundError:      # missing, or another writer moved it aside just now
-            if not os.path.lexists(path):
-                return
-            if os.path.islink(path) and not os.path.exists(path):
-                raise FerlValueError(f"{path!r} is a broken link; a {what} is a folder "
-                                     f"(pick another path)") from None
-            # another writer swapped its version in between the two looks: look again
-        except NotADirectoryError:
-            raise FerlValueError(f"{path!r} exists and is not a folder; a {what} is a folder "
-                                 f"(pick another path)") from None
-    else:
-        raise OSError(errno.EBUSY, f"could not check {path!r}: too many concurrent writers")
-    extra = sorted(e for e in entries if e not in allowed and not e.endswith(".tmp"))
-    if extra:
-        raise FerlValueError(
-            f"{path!r} exists and holds {extra[:5]}, so it is not a {what} (which holds only "
-            f"{sorted(allowed)}); refusing to replace it: pick a new or empty folder"
-        )
-
-
-def write_folder(path, write, sentinel):
-    """Build a folder with ``write(tmp)`` and swap it in at ``path`` atomically."""
-    parent = os.path.dirname(path)
-    os.makedirs(parent, exist_ok=True)
-    tmp = _hidden(path, "tmp")
-    os.mkdir(tmp)
-    try:
-        write(tmp)
-        for _ in range(10000):
-            if _exchange(tmp, path):                 # tmp now holds the old version
-                _discard(tmp, sentinel)
-                return
-            try:
-                os.rename(tmp, path)                 # path missing (or an empty folder)
-                return
-            except OSError as err:
-                if err.errno not in (errno.ENOTEMPTY, errno.EEXIST):
-                    raise
-            if _EXCHANGE[0] is False and os.path.isdir(path):
-                aside = _hidden(path, "old")
-                try:
-                    os.rename(path, aside)
-                except FileNotFoundError:            # another writer moved it: try again
-                    continue
-                try:
-                    os.rename(tmp, path)
-                except OSError as err:               # another writer got in between
-                    if err.errno not in (errno.ENOTEMPTY, errno.EEXIST):
-                        raise
-                    _discard(aside, sentinel)
-                    continue
-                _discard(aside, sentinel)
-                return
-        raise OSError(errno.EBUSY, f"could not swap in {path!r}: too many concurrent writers")
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
-class _Retry(Exception):
-    pass
-
-
-def _read_at(dfd, rel, where):
-    """Bytes of ``rel`` below directory handle ``dfd``, or None if it is missing."""
-    parts = rel.split("/")
-    fds = []
-    try:
-        cur = dfd
-        for d in parts[:-1]:
-            try:
-                cur = os.open(d, os.O_RDONLY | os.O_DIRECTORY, dir_fd=cur)
-            except (FileNotFoundError, NotADirectoryError):
-                return None
-            fds.append(cur)
-        try:
-            fd = os.open(parts[-1], os.O_RDONLY, dir_fd=cur)
-        except FileNotFoundError:
-            return None
-        with os.fdopen(fd, "rb") as fh:
-            try:
-                return fh.read()
-            except IsADirectoryError:
-                raise FerlValueError(f"{os.path.join(where, rel)} is a folder, not a file") \
-                    from None
-    finally:
-        for fd in fds:
-            os.close(fd)
-
-
-def read_snapshot(path, names, sentinel, what):
-    """Read files ``names`` (relative, "/"-separated) of one version of folder ``path``.
-
-    Returns
-    -------
-    dict
-        name -> bytes, or None for a file the version does not have.
-
-    Raises
-    ------
-    FerlValueError
-        ``path`` does not exist or is not a folder.
-    """
-    if not (hasattr(os, "O_DIRECTORY") and os.open in os.supports_dir_fd):
-        if not os.path.isdir(path):            # pragma: no cover - non-POSIX fallback
-            raise FerlValueError(f"{what} folder {path!r} does not exist")
-        out = {}
-        for n in names:                        # pragma: no cover
-            f = os.path.join(path, *n.split("/"))
-            out[n] = open(f, "rb").read() if os.path.isfile(f) else None
-        return out
-    deadline = time.monotonic() + READ_TIMEOUT
-    while True:
-        try:
-            dfd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
-        except FileNotFoundError:
-            # really missing, or between the two renames of a non-atomic swap (then the
-            # writer's ".<name>.old-*" folder exists next to it)
-            parent, base = os.path.split(path)
-            try:
-                swapping = any(e.startswith(f".{base}.old-") for e in os.listdir(parent))
-            except OSError:
-                swapping = False
-            if not swapping or time.monotonic() > deadline:
-                raise FerlValueError(f"{what} folder {path!r} does not exist") from None
-            time.sleep(0.002)
-            continue
-        except NotADirectoryError:
-            raise FerlValueError(f"{path!r} is a file, not a {what} folder") from None
-        try:
-            out = {n: _read_at(dfd, n, path) for n in names}
-            try:
-                os.stat(sentinel, dir_fd=dfd)
-                return out                      # no deletion of this version had begun
-            except FileNotFoundError:
-                pass
-            try:
-                live = os.path.samestat(os.stat(path), os.fstat(dfd))
-            except FileNotFoundError:
-                live = False
-            if live:                            # the current version has no sentinel
-                return out
-        finally:
-            os.close(dfd)
-        if time.monotonic() > deadline:
-            raise FerlValueError(f"{what} folder {path!r}: kept changing while being read "
-                                 f"for {READ_TIMEOUT} s")
-        time.sleep(0.001)
-
-
-# ---------------------------------------------------------------- JSON
-
-def _reject_constant(name):
-    raise ValueError(f"{name} is not JSON (non-finite numbers are not allowed)")
-
-
-def parse_json(data, where):
-    """Parse JSON bytes of file ``where``; typed error for anything invalid."""
-    try:
-        return json.loads(data.decode("utf-8"), parse_constant=_reject_constant)
-    except RecursionError:
-        raise FerlValueError(f"{where}: not valid JSON (nested too deeply)") from None
-    except (UnicodeDecodeError, ValueError) as err:   # JSONDecodeError is a ValueError
-        raise FerlValueError(f"{where}: not valid JSON ({err})") from None
-
-
-def dumps(obj, where, indent=1):
-    """JSON text of ``obj``, checked before anything is written."""
-    obj = _jsonable(obj, where)
-    try:
-        return json.dumps(obj, indent=indent, allow_nan=False)
-    except (ValueError, RecursionError) as err:   # pragma: no cover - _jsonable checks
-        raise FerlValueError(f"{where} is not JSON data ({err})") from None
-
-
-def _jsonable(value, where):
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v, f"{where}[{k!r}]") for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v, f"{where}[{i}]") for i, v in enumerate(value)]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist(), where)
-    if isinstance(value, np.generic):
-        return _jsonable(value.item(), where)
-    if isinstance(value, float) and not math.isfinite(value):
-        raise FerlValueError(f"{where} holds {value!r}; JSON data must be finite numbers "
-                             f"(use None for a missing value)")
-    if value is None or isinstance(value, (str, int, float, bool)):
-        return value
-    raise FerlArgument(
-        f"{where} must be JSON data (dict, list, str, number, bool, None, arrays), "
-        f"got {type(value).__name__}"
-    )
+def read_snapshot(path, names, sentinel, what, caps=None):
+    """:func:`ferl_ctrl._io.read_snapshot` (one version, links kept inside, sizes capped)."""
+    return _io.read_snapshot(path, names, sentinel, what, caps)
 
 
 _KINDS = {}
@@ -356,14 +118,6 @@ def _spec(i, p, tensors):
     )
 
 
-def _sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def bank_files(bank, metadata=None):
     """Validate ``bank`` and build its files -> {name: bytes}; writes nothing."""
     from safetensors.numpy import save
@@ -385,23 +139,12 @@ def bank_files(bank, metadata=None):
     return {JSON_NAME: text.encode("utf-8"), WEIGHTS_NAME: weights}
 
 
-def write_files(folder, files):
-    """Write {relative name: bytes} into a fresh folder (sub-folders created)."""
-    for name, data in files.items():
-        target = os.path.join(folder, *name.split("/"))
-        os.makedirs(os.path.dirname(target), exist_ok=True)
-        with open(target, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-
-
 def save_bank(bank, path, metadata=None):
     """Write ``bank`` to directory ``path`` atomically (fresh folder + swap)."""
     path = _fspath(path, "path")
     files = bank_files(bank, metadata)                 # every check before any write
     check_replaceable(path, set(BANK_FILES), "policy bank")
-    write_folder(path, lambda tmp: write_files(tmp, files), JSON_NAME)
+    write_folder(path, lambda tmp: write_files(tmp, files), JSON_NAME, "policy bank")
 
 
 def _need(d, key, kind, where):
@@ -430,7 +173,7 @@ def _shape(s, key, where, ndim=None):
 def load_bank(cls, path):
     """Read a bank directory written by :func:`save_bank` (one consistent version)."""
     path = _fspath(path, "path")
-    files = read_snapshot(path, BANK_FILES, JSON_NAME, "policy bank")
+    files = read_snapshot(path, BANK_FILES, JSON_NAME, "policy bank", BANK_CAPS)
     return bank_from_files(cls, path, files[JSON_NAME], files[WEIGHTS_NAME])
 
 

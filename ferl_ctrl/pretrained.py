@@ -28,6 +28,7 @@ True
 import os
 from dataclasses import dataclass
 
+from . import _io
 from . import _policy_io as io
 from .exceptions import FerlArgument, FerlError, FerlValueError
 from .fuzzy import FuzzyPartition
@@ -37,6 +38,10 @@ __all__ = ["Pretrained", "available", "check_target", "load", "load_ref", "save"
 
 MANIFEST, PARTITION, BANK, VALIDITY = "manifest.json", "partition.json", "bank", "validity.json"
 _FILES = (MANIFEST, PARTITION, VALIDITY) + tuple(f"{BANK}/{n}" for n in io.BANK_FILES)
+_CAPS = {MANIFEST: _io.JSON_CAP, PARTITION: _io.JSON_CAP, VALIDITY: _io.VALIDITY_CAP,
+         **{f"{BANK}/{n}": cap for n, cap in io.BANK_CAPS.items()}}
+"""Size caps of the folder's files (:mod:`ferl_ctrl._io`: 64 MiB of JSON, 256 MiB of
+validity map, 4 GiB of weights)."""
 
 
 def root():
@@ -104,6 +109,11 @@ def load(name, path=None):
 
     Reads only JSON and safetensors (never runs code), and reads one version
     of the folder: a concurrent :func:`save` is seen entirely or not at all.
+    Every file is read from inside the folder (a symbolic link that leads out
+    of it, or a link loop, is refused), must be a regular file (not a folder,
+    FIFO or device) and is read with a size cap (64 MiB of JSON, 256 MiB for
+    ``validity.json``, 4 GiB of weights).  A ``validity.json`` whose parameter
+    names or bounds disagree with ``partition.json`` is refused.
 
     Parameters
     ----------
@@ -120,8 +130,10 @@ def load(name, path=None):
     ------
     FerlValueError
         Unknown name; a folder that is missing, lacks ``manifest.json`` or the
-        bank, or holds invalid JSON, a corrupt bank, or a partition that does
-        not match the bank (the message names the file).
+        bank, or holds invalid JSON, a corrupt bank, a partition or validity
+        map that does not match the bank, or a file that is a link out of the
+        folder, not a regular file, too large or unreadable (the message names
+        the file).
 
     Examples
     --------
@@ -141,7 +153,7 @@ def load(name, path=None):
         folder = os.path.join(root(), name)
     else:
         folder = io._fspath(path, "path")
-    files = io.read_snapshot(folder, _FILES, MANIFEST, "pretrained")
+    files = io.read_snapshot(folder, _FILES, MANIFEST, "pretrained", _CAPS)
     mpath = os.path.join(folder, MANIFEST)
     if files[MANIFEST] is None:
         raise FerlValueError(f"{folder!r} is not a pretrained folder: no {MANIFEST} (it holds "
@@ -172,9 +184,13 @@ def load(name, path=None):
         vpath = os.path.join(folder, VALIDITY)
         try:
             validity = check_validity_map(
-                ValidityMap.from_dict(io.parse_json(files[VALIDITY], vpath)), len(bank))
+                ValidityMap.from_dict(io.parse_json(files[VALIDITY], vpath),
+                                      space=None if partition is None else partition.space),
+                len(bank))
         except FerlError as err:
-            raise FerlValueError(f"{vpath}: not a valid ValidityMap for this bank ({err})") \
+            msg = str(err)
+            raise FerlValueError(msg if msg.startswith(vpath) else
+                                 f"{vpath}: not a valid ValidityMap for this bank ({msg})") \
                 from None
     return Pretrained(str(name), bank, partition, manifest, validity)
 
@@ -209,7 +225,7 @@ def load_ref(ref, what="bank"):
                            f"{type(ref).__name__}")
     ref = os.fspath(ref)
     if os.path.isdir(ref):
-        if not os.path.isfile(os.path.join(ref, MANIFEST)):
+        if not os.path.lexists(os.path.join(ref, MANIFEST)):
             raise FerlValueError(f"{what} {ref!r} is a folder without {MANIFEST}; give a "
                                  f"bank folder (ferl_ctrl.pretrained layout) or a shipped "
                                  f"name: {available()}")
@@ -225,7 +241,7 @@ def check_target(folder):
 
     :func:`save` replaces the whole folder, so it must be missing, empty or a
     pretrained folder (``manifest.json``, ``partition.json``, ``validity.json``,
-    ``bank/``).
+    ``bank/``), and not a symbolic link.
 
     Parameters
     ----------
@@ -234,7 +250,7 @@ def check_target(folder):
     Raises
     ------
     FerlValueError
-        ``folder`` is a file, or a folder holding anything else.
+        ``folder`` is a file, a symbolic link, or a folder holding anything else.
 
     Examples
     --------
@@ -261,6 +277,11 @@ def save(folder, bank, partition=None, manifest=None, validity=None):
     one.  An existing ``folder`` is replaced entirely (a ``partition.json`` of
     the old version does not survive a save with ``partition=None``); it must
     be empty or a pretrained folder.  Files are readable by everyone (0644).
+    A ``folder`` that is a symbolic link is refused (nothing is written
+    through a link: give the folder it points to); the old version is deleted
+    only inside the folder that was swapped out, and hidden temporary folders
+    ``.NAME.tmp-PID-*`` left by writers that died are removed (their process
+    is gone, or they are more than an hour old).
 
     Parameters
     ----------
@@ -316,4 +337,4 @@ def save(folder, bank, partition=None, manifest=None, validity=None):
                 os.chmod(os.path.join(base, f), 0o644)
         os.chmod(tmp, 0o755)
 
-    io.write_folder(folder, write, MANIFEST)
+    io.write_folder(folder, write, MANIFEST, "pretrained folder")

@@ -234,20 +234,112 @@ class ValidityMap:
                 "offsets": [[None if np.isnan(v) else float(v) for v in row] for row in off]}
 
     @classmethod
-    def from_dict(cls, data):
-        """The map of a :meth:`to_dict` dict (plain data: nothing is executed)."""
+    def from_dict(cls, data, space=None):
+        """The map of a :meth:`to_dict` dict (plain data: nothing is executed).
+
+        Every field is checked (types, a rectangular numeric ``offsets`` table,
+        ``loo`` a ``{k: share}`` object, ``names`` matching ``bounds``); a
+        malformed field raises a typed error naming it.
+
+        Parameters
+        ----------
+        data : dict
+        space : ParameterSpace, optional
+            The space the map must be over (a bank's partition's): the stored
+            names must be its names in its order and the bounds its bounds,
+            else :class:`~ferl_ctrl.FerlValueError` (a relabelled or swapped
+            map would choose policies for other plants).
+
+        Raises
+        ------
+        FerlValueError
+            A malformed field, or names and bounds other than ``space``'s.
+        """
         if not isinstance(data, dict) or data.get("format") != FORMAT:
             got = data.get("format") if isinstance(data, dict) else data
             raise FerlValueError(f"not a validity map (format {FORMAT!r}): got {_show(got)}")
+        missing = [key for key in ("names", "bounds", "tol", "k", "plants", "offsets")
+                   if key not in data]
+        if missing:
+            raise FerlValueError(f"malformed validity map: missing keys {missing} (a map holds "
+                                 f"format, names, bounds, tol, k, loo, plants, offsets)")
+        names, bounds = data["names"], data["bounds"]
+        if not isinstance(names, list) or not names or \
+                not all(isinstance(n, str) for n in names) or len(set(names)) != len(names):
+            raise FerlValueError(f"validity map 'names' must be a list of distinct parameter "
+                                 f"names, got {_show(names)}")
+        if not isinstance(bounds, dict) or sorted(bounds) != sorted(names):
+            got = sorted(bounds) if isinstance(bounds, dict) else _show(bounds)
+            raise FerlValueError(f"validity map 'bounds' must be an object with the keys "
+                                 f"{names} ('names'), got {got}")
+        box = {}
+        for n in names:
+            b = bounds[n]
+            if not isinstance(b, list) or len(b) != 2 or not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in b):
+                raise FerlValueError(f"validity map 'bounds'[{n!r}] must be [low, high] "
+                                     f"numbers, got {_show(b)}")
+            box[n] = (float(b[0]), float(b[1]))
+        if space is not None:
+            if list(space.names) != names:
+                raise FerlValueError(
+                    f"validity map names {names} are not the partition's parameters "
+                    f"{list(space.names)} in that order; the map was built for another space")
+            other = {n: box[n] for n in names
+                     if not np.allclose(box[n], space.bounds[n], rtol=1e-9, atol=0.0)}
+            if other:
+                raise FerlValueError(
+                    f"validity map bounds {other} differ from the partition's "
+                    f"{ {n: tuple(space.bounds[n]) for n in other} }; the map was built for "
+                    f"another parameter box")
+        for key, kinds in (("tol", (int, float)), ("k", (int,))):
+            v = data[key]
+            if not isinstance(v, kinds) or isinstance(v, bool):
+                raise FerlValueError(f"validity map {key!r} must be a "
+                                     f"{'number' if key == 'tol' else 'int'}, got {_show(v)}")
+        plants, offsets = data["plants"], data["offsets"]
+        for key, rows, allow_none in (("plants", plants, False), ("offsets", offsets, True)):
+            if not isinstance(rows, list) or not rows:
+                raise FerlValueError(f"validity map {key!r} must be a non-empty list of rows, "
+                                     f"got {_show(rows)}")
+            width = None
+            for r, row in enumerate(rows):
+                if not isinstance(row, list) or not all(
+                        (v is None and allow_none) or
+                        (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in row):
+                    what = "numbers or null (a diverged rollout)" if allow_none else "numbers"
+                    raise FerlValueError(f"validity map {key!r} row {r} must be a list of "
+                                         f"{what}, got {_show(row)}")
+                if width is None:
+                    width = len(row)
+                elif len(row) != width:
+                    raise FerlValueError(f"validity map {key!r} is ragged: row {r} has "
+                                         f"{len(row)} values, row 0 has {width}")
+        off = np.array([[np.inf if v is None else v for v in row] for row in offsets],
+                       dtype=float)
         try:
-            space = ParameterSpace(**{n: tuple(data["bounds"][n]) for n in data["names"]})
-            off = np.array([[np.inf if v is None else v for v in row]
-                            for row in data["offsets"]], dtype=float)
-            vmap = cls(data["plants"], off, space, tol=data["tol"], k=data["k"])
-        except (KeyError, TypeError) as exc:
-            raise FerlValueError(f"malformed validity map: {exc!r}") from None
-        if data.get("loo") is not None:
-            vmap.loo = {int(k): float(v) for k, v in data["loo"].items()}
+            space_ = ParameterSpace(**box)
+        except (FerlValueError, FerlArgument, FerlDimension) as err:
+            raise FerlValueError(f"validity map 'bounds' are not a parameter space: "
+                                 f"{err}") from None
+        try:
+            vmap = cls(plants, off, space_ if space is None else space, tol=data["tol"],
+                       k=data["k"])
+        except (FerlValueError, FerlArgument, FerlDimension) as err:
+            raise FerlValueError(f"malformed validity map: {err}") from None
+        loo = data.get("loo")
+        if loo is not None:
+            if not isinstance(loo, dict):
+                raise FerlValueError(f"validity map 'loo' must be null or an object "
+                                     f"{{k: leave-one-out failure}}, got {_show(loo)}")
+            parsed = {}
+            for key, v in loo.items():
+                if not key.isdigit() or int(key) < 1 or not isinstance(v, (int, float)) or \
+                        isinstance(v, bool) or not 0.0 <= v <= 1.0:
+                    raise FerlValueError(f"validity map 'loo' entries must be k >= 1 -> a "
+                                         f"share in [0, 1], got {key!r}: {_show(v)}")
+                parsed[int(key)] = float(v)
+            vmap.loo = parsed
         return vmap
 
     def __repr__(self):
