@@ -771,13 +771,11 @@ class LockstepDDPG:
         """
         from . import checkpoint as ckpt
 
-        if checkpoint is not None and resume and os.path.exists(checkpoint):
+        if checkpoint is not None and resume and os.path.lexists(checkpoint):
             try:
-                self.load_state_dict(ckpt.load(checkpoint))
+                self.load_state_dict(ckpt.load(checkpoint, required=self._required_tensors()))
             except FerlValueError as err:
-                msg = str(err)
-                raise FerlValueError(msg if os.fspath(checkpoint) in msg
-                                     else f"checkpoint {os.fspath(checkpoint)!r}: {msg}") from None
+                raise ckpt.refusal(checkpoint, err) from None
         threads = torch.get_num_threads()
         if self.cfg.threads:
             torch.set_num_threads(self.cfg.threads)
@@ -860,6 +858,11 @@ class LockstepDDPG:
             bad("best_fraction", meta["best_fraction"], "shares in [0, 1] (or -1: none yet)")
         if not 0 < meta["sigma"] <= self.cfg.noise_sigma + 1e-12 and self.cfg.noise_sigma > 0:
             bad("noise sigma", meta["sigma"], f"in (0, {self.cfg.noise_sigma}]")
+        need = [n for n in self._required_tensors() if n not in tensors] + [
+            f"best{k}.{n}" for k, has in enumerate(meta["has_best"]) if has
+            for n in self.actor_names if f"best{k}.{n}" not in tensors]
+        if need:
+            bad("tensor set", f"missing {need[:5]}", "every tensor the trainer saves")
         Ka = len(active)
         for group, d in (("p", self.p), ("target", self.target)):
             for n, t in d.items():
@@ -868,6 +871,13 @@ class LockstepDDPG:
                 got = tuple(tensors[f"{group}.{n}"].shape)
                 if got != want:
                     bad(f"tensor {group}.{n} shape", got, want)
+        for name, names in (("actor_opt", self.actor_names), ("critic_opt", self.critic_names)):
+            for i, n in enumerate(names):
+                want = tuple(tensors[f"p.{n}"].shape)
+                for mv in "mv":
+                    got = tuple(tensors[f"{name}.{mv}{i}"].shape)
+                    if got != want:
+                        bad(f"tensor {name}.{mv}{i} shape", got, want)
         for n, t in self.buf.items():
             got = tuple(tensors[f"buf.{n}"].shape)
             if got != (Ka, *t.shape[1:]):
@@ -875,6 +885,15 @@ class LockstepDDPG:
         if tuple(tensors["env.params"].shape) != (Ka, self.task.plant.n_params):
             bad("tensor env.params shape", tuple(tensors["env.params"].shape),
                 (Ka, self.task.plant.n_params))
+
+    def _required_tensors(self):
+        """Names of the tensors every checkpoint of this trainer holds (shapes: checked
+        against the active agents by :meth:`_check_state`)."""
+        names = [f"p.{n}" for n in self.p] + [f"target.{n}" for n in self.target]
+        for name, opt in (("actor_opt", self.actor_opt), ("critic_opt", self.critic_opt)):
+            names += [f"{name}.{mv}{i}" for i in range(len(opt.m)) for mv in "mv"]
+        names += [f"buf.{n}" for n in self.buf] + ["env.params"]
+        return dict.fromkeys(names)
 
     def state_dict(self):
         """Everything needed to continue bit-identically (tensors and JSON text)."""
