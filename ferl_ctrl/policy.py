@@ -803,7 +803,10 @@ class PolicyBank:
         NaN in ``metadata`` raises and leaves no trace); the files go into a
         fresh hidden folder next to ``path`` that is then swapped in, so a
         reader sees the old or the new bank, never a mix.  An existing
-        ``path`` must be empty or a bank (it is replaced entirely).
+        ``path`` must be empty or a bank (it is replaced entirely), and not a
+        symbolic link (refused: nothing is written through a link).  The old
+        version is deleted only inside the folder swapped out, and hidden
+        ``.NAME.tmp-PID-*`` folders of writers that died are removed.
 
         Parameters
         ----------
@@ -814,8 +817,8 @@ class PolicyBank:
         Raises
         ------
         FerlValueError
-            Non-finite metadata, or ``path`` is a file or a folder that is
-            not a bank.
+            Non-finite metadata, or ``path`` is a file, a symbolic link or a
+            folder that is not a bank, or cannot be written.
         FerlArgument
             Metadata that is not JSON data, or a policy that is code
             (:class:`CallablePolicy`).
@@ -831,14 +834,19 @@ class PolicyBank:
         entirely or not at all) and verifies the weights' SHA-256.  Floating
         weights of any width (float16/32/64) are converted to the policy's
         compute type (float32 for MLPs, float64 otherwise), so a policy and
-        the bank act alike; integer or bool tensors are refused.
+        the bank act alike; integer or bool tensors are refused.  Files are
+        read only from inside ``path`` (a symbolic link out of it is refused),
+        must be regular files (not a FIFO or device) and are read with a size
+        cap (64 MiB of JSON, 4 GiB of weights).
 
         Raises
         ------
         FerlValueError, FerlDimension
             Missing folder or files, invalid JSON, a hash mismatch, a file
-            that is not safetensors (e.g. a pickle), a non-float tensor, or a
-            malformed policy spec; the message names the file.
+            that is not safetensors (e.g. a pickle), a non-float tensor, a
+            malformed policy spec, or a file that leads out of the folder, is
+            not a regular file, is too large or unreadable; the message names
+            the file.
         """
 
         return load_bank(cls, path)
