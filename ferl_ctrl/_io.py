@@ -279,10 +279,35 @@ def _open_root(path, what):
         raise typed(err, repr(path), f"give a readable {what} folder") from None
 
 
-def read_file(path, cap, what):
-    """Bytes of one file, read as a file of the folder that holds it (see the module)."""
+def read_file(path, cap, what, root=None):
+    """Bytes of one file, read from inside the folder that holds it (see the module).
+
+    Parameters
+    ----------
+    path : str or path
+    cap : int
+        Largest size accepted, in bytes.
+    what : str
+        What the file is, for messages ("checkpoint", "results file").
+    root : str, optional
+        The folder the caller was given, an ancestor of ``path``: links are
+        then followed only while they stay inside ``root`` (by default: inside
+        ``path``'s own folder).
+
+    Raises
+    ------
+    FerlValueError
+        Missing, a link out of the folder or a loop, not a regular file,
+        beyond ``cap``, or unreadable; the message names the file.
+    """
     path = fspath(path, what)
     folder, base = os.path.split(path)
+    if root is not None:
+        root = fspath(root, what)
+        rel = os.path.relpath(path, root)
+        if rel == ".." or rel.startswith(".." + os.sep) or os.path.isabs(rel):
+            raise FerlValueError(f"{path!r} is not inside {root!r}")
+        folder, base = root, rel.replace(os.sep, "/")
     try:
         dfd = _open_root(folder, what)
     except FileNotFoundError:
@@ -727,10 +752,15 @@ def parse_json(data, where):
         raise FerlValueError(f"{where}: not valid JSON ({err})") from None
 
 
-def read_json(path, cap=JSON_CAP, what="JSON file"):
-    """Parsed JSON of file ``path`` (:func:`read_file` then :func:`parse_json`)."""
+def read_json(path, cap=JSON_CAP, what="JSON file", root=None, missing=False):
+    """Parsed JSON of file ``path`` (:func:`read_file` then :func:`parse_json`).
+
+    With ``missing=True`` a file that does not exist (nor its folder) gives None.
+    """
     path = fspath(path, what)
-    return parse_json(read_file(path, cap, what), path)
+    if missing and not os.path.lexists(path):
+        return None
+    return parse_json(read_file(path, cap, what, root), path)
 
 
 def jsonable(value, where):

@@ -367,8 +367,9 @@ def _parser():
                     help="write the statistics to this file (its folder must exist)")
     ev.add_argument("--out", default=None, metavar="DIR",
                     help="folder for the figures and table, created if missing")
-    ev.add_argument("--grid", type=_positive_int, default=40, metavar="N",
-                    help="plants per axis, an integer >= 1 (default: %(default)s)")
+    ev.add_argument("--grid", type=_grid, default=40, metavar="N",
+                    help=f"plants per axis, an integer from 1 to {MAX_GRID} (default: "
+                         f"%(default)s)")
     rep = sub.add_parser("reproduce", help="regenerate a result of the paper",
                          description="Regenerate a result of the paper.")
     rep.add_argument("name", choices=REPRODUCE, metavar="NAME",
@@ -400,11 +401,84 @@ def _train_paths(argv):
     return {"--out": known.out, "--checkpoint-dir": known.checkpoint_dir}
 
 
+MAX_GRID = 300
+"""Largest ``ferl evaluate --grid N``: N x N plants are rolled out at once (N = 300 is
+90 000 plants, about 1.5 GB per batched rollout of 400 samples)."""
+
+U_MAX_RANGE = (0.1, 1e6)
+"""Accepted ``ferl train --u-max`` (N m): below 0.1 N m no pendulum of the box moves
+measurably in a 20 s episode (gravity's torque is 29-196 N m), above 10^6 the torque
+limit is no limit."""
+
+TRAIN_LIMITS = {"--clusters": 1000, "--seeds-per-center": 100, "--validation": 100_000,
+                "--refine-validation": 1_000_000, "--refine-check": 1_000_000}
+"""Upper bounds of the ``ferl train`` sizes that allocate (agents, rollout batches)."""
+
+REFINE_OPTIONS = ("--refine-budget", "--refine-action", "--refine-validation", "--refine-check")
+"""``ferl train`` options that only act on a refinement, so they need ``--target-failure``."""
+
+
+def _check_train_args(argv):
+    """Refuse ``ferl train`` arguments that would make the run meaningless (before training).
+
+    Plausibility range of ``--u-max``, upper bounds of the sizes in
+    :data:`TRAIN_LIMITS`, and the refinement options given without
+    ``--target-failure`` (they would be silently ignored).  Other checks are
+    :class:`~ferl_ctrl.experiments.pretrain.PretrainConfig`'s.  Options are
+    recognised by their full names (``--opt VALUE`` or ``--opt=VALUE``).
+    """
+    given, values = set(), {}
+    for i, a in enumerate(argv):
+        name, eq, val = a.partition("=")
+        if name == "--seeds-per-centre":
+            name = "--seeds-per-center"
+        if name in TRAIN_LIMITS or name in REFINE_OPTIONS or name in ("--u-max",
+                                                                      "--target-failure"):
+            given.add(name)
+            if eq:
+                values[name] = val
+            elif i + 1 < len(argv):
+                values[name] = argv[i + 1]
+    if "--u-max" in values:
+        lo, hi = U_MAX_RANGE
+        try:
+            u = float(values["--u-max"])
+        except ValueError:
+            u = None                          # the parser reports a non-number
+        if u is not None and not lo <= u <= hi:
+            raise FerlValueError(f"--u-max {values['--u-max']} N m is not a plausible torque "
+                                 f"limit; accepted: {lo:g} to {hi:g} N m (default 50)")
+    for name, hi in TRAIN_LIMITS.items():
+        try:
+            n = int(values[name]) if name in values else None
+        except ValueError:
+            n = None
+        if n is not None and n > hi:
+            raise FerlValueError(f"{name} {n} is too large (it sizes what is allocated); "
+                                 f"accepted: at most {hi}")
+    if "--target-failure" not in given:
+        extra = [o for o in REFINE_OPTIONS if o in given]
+        if extra:
+            raise FerlValueError(f"{', '.join(extra)} only act on a refinement, which "
+                                 f"--target-failure asks for; give --target-failure (e.g. "
+                                 f"0.5%) or leave {'them' if len(extra) > 1 else 'it'} out")
+
+
+def _grid(text):
+    value = _positive_int(text)
+    if value > MAX_GRID:
+        raise argparse.ArgumentTypeError(
+            f"expected at most {MAX_GRID} plants per axis, got {text!r} ({value}^2 plants "
+            f"would not fit in memory)")
+    return value
+
+
 def _run(argv, user_paths):
     if argv[:1] == ["train"]:
         from .experiments.pretrain import main as train_main
 
         if not {"-h", "--help"} & set(argv[1:]):
+            _check_train_args(argv[1:])
             for option, path in _train_paths(argv[1:]).items():
                 if path is not None:
                     user_paths.append(path)
@@ -480,6 +554,10 @@ def main(argv=None):
         message = " ".join(str(err).split()) or type(err).__name__
         print(f"ferl: error: {message}", file=sys.stderr)
         return EXIT_USAGE
+    except MemoryError:
+        print("ferl: error: out of memory (try a smaller --grid, fewer plants or fewer "
+              "agents)", file=sys.stderr)
+        return 1
     except OSError as err:
         if not _on_user_path(err, user_paths):
             raise

@@ -98,15 +98,29 @@ def _failure(summary, set_name, kind):
     return {k: rec.get(k) for k in ("median", "low", "high")}
 
 
-def _read(path):
-    """A committed JSON file, or None if it does not exist (typed error if it is not JSON)."""
-    from .._policy_io import parse_json
+def _read(path, root=None):
+    """A committed JSON object, or None if it does not exist.
 
+    Read through :mod:`ferl_ctrl._io` (inside ``root``, a regular file, at most
+    64 MiB); anything that is not a JSON object is a typed error naming the file.
+    """
+    from .. import _io
+
+    doc = _io.read_json(path, what="results file", root=root, missing=True)
+    if doc is not None and not isinstance(doc, dict):
+        raise FerlValueError(f"{path}: must hold a JSON object, got {type(doc).__name__}")
+    return doc
+
+
+def _field(path, fn):
+    """``fn()``, with a missing or mistyped field of results file ``path`` as a typed error."""
     try:
-        with open(path, "rb") as fh:
-            return parse_json(fh.read(), path)
-    except FileNotFoundError:
-        return None
+        return fn()
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as err:
+        if isinstance(err, FerlValueError):
+            raise
+        raise FerlValueError(f"{path}: malformed results file ({type(err).__name__}: "
+                             f"{err}); it holds the fields its writer records") from None
 
 
 def _bank_costs(results_dir, folder, kind, seeds, summary):
@@ -119,12 +133,15 @@ def _bank_costs(results_dir, folder, kind, seeds, summary):
     prefix = "pendulum-dr-s" if kind == "dr" else f"pendulum-c{K}-s"
     steps, wall = [], []
     for i, seed in enumerate(seeds):
-        manifest = _read(os.path.join(results_dir, folder, "manifests", f"{prefix}{seed}.json"))
+        mpath = os.path.join(results_dir, folder, "manifests", f"{prefix}{seed}.json")
+        manifest = _read(mpath, results_dir)
         if manifest is not None:
-            c = manifest_cost(manifest)
+            c = _field(mpath, lambda m=manifest: manifest_cost(m))
         else:
-            c = {k: (cost.get(k, {}).get("values") or [None] * len(seeds))[i]
-                 for k in ("env_steps", "wall_time_s")}
+            spath = os.path.join(results_dir, folder, "summary.json")
+            c = _field(spath, lambda i=i: {
+                k: (cost.get(k, {}).get("values") or [None] * len(seeds))[i]
+                for k in ("env_steps", "wall_time_s")})
         steps.append(c["env_steps"])
         wall.append(c["wall_time_s"])
     return steps, wall
@@ -149,14 +166,25 @@ def collect_costs(results_dir):
         trials with its 95 % interval -- FERL's for an ensemble, the DR
         policy's for DR -- or None) and, for a method without a result, ``budget`` and
         ``note``.
+
+    Raises
+    ------
+    FerlValueError
+        ``results_dir`` is not a folder, or holds none of the result folders
+        the table reads (an empty folder is said as such, not tabulated as
+        "no result yet"); a results file that is not a JSON object, lacks a
+        field, is a link out of ``results_dir``, not a regular file or larger
+        than 64 MiB (the message names the file).
     """
     if not os.path.isdir(results_dir):
         raise FerlValueError(f"results_dir {results_dir!r} is not a folder; give the "
                              f"docs/results folder")
+    _check_not_empty(results_dir)
     rows = []
     for key, label, folder, kind, budget in COST_SETS:
-        summary = _read(os.path.join(results_dir, folder, "summary.json")) or {}
-        seeds = summary.get("trials", {}).get(kind, [])
+        spath = os.path.join(results_dir, folder, "summary.json")
+        summary = _read(spath, results_dir) or {}
+        seeds = _field(spath, lambda s=summary, k=kind: list(s.get("trials", {}).get(k, [])))
         row = {"key": key, "label": label, "source": f"{folder}/manifests",
                "trials": len(seeds), "machine": "shared"}
         if not seeds and budget is not None:
@@ -166,33 +194,60 @@ def collect_costs(results_dir):
             rows.append(row)
             continue
         steps, wall = _bank_costs(results_dir, folder, kind, seeds, summary)
-        row.update(env_steps=_stats(steps), wall_time_s=_stats(wall),
-                   failure={s: _failure(summary, s, kind) for s in ("heldout", "grid")})
+        row.update(env_steps=_field(spath, lambda v=steps: _stats(v)),
+                   wall_time_s=_field(spath, lambda v=wall: _stats(v)),
+                   failure=_field(spath, lambda s_=summary, k=kind: {
+                       s: _failure(s_, s, k) for s in ("heldout", "grid")}))
         rows.append(row)
     rows.append(_validated_row(results_dir))
     key, label, folder = TIMING
-    manifest = _read(os.path.join(results_dir, folder, "manifest.json"))
+    tpath = os.path.join(results_dir, folder, "manifest.json")
+    manifest = _read(tpath, results_dir)
     rows.append({
         "key": key, "label": label, "source": f"{folder}/manifest.json",
         "trials": 0 if manifest is None else 1,
-        "env_steps": None if manifest is None else _stats([manifest["env_steps_total"]]),
-        "wall_time_s": None if manifest is None else _stats([manifest["wall_time_s"]]),
+        "env_steps": None if manifest is None else
+        _field(tpath, lambda: _stats([manifest["env_steps_total"]])),
+        "wall_time_s": None if manifest is None else
+        _field(tpath, lambda: _stats([manifest["wall_time_s"]])),
         "machine": "alone", "failure": {"heldout": None, "grid": None},
     })
     rows.sort(key=lambda r: "budget" in r)             # the methods not run last
     return {"format": "ferl-costs/1", "rows": rows}
 
 
+def _check_not_empty(results_dir):
+    """Raise if ``results_dir`` holds none of the result folders the table reads."""
+    folders = {f for _, _, f, _, _ in COST_SETS} | {VALIDATED[2], TIMING[2]}
+    found = sorted(f for f in folders if os.path.isdir(os.path.join(results_dir, f)))
+    if not found:
+        raise FerlValueError(
+            f"results_dir {results_dir!r} holds none of the result folders of the cost table "
+            f"(e.g. trials-c10-v64/summary.json, {TIMING[2]}/manifest.json): it is empty or "
+            f"not a results folder; give the docs/results folder")
+
+
 def _validated_row(results_dir):
     from ..stats import bootstrap_median
 
     key, label, folder, files = VALIDATED
-    recs = [r for r in (_read(os.path.join(results_dir, folder, f)) for f in files) if r]
-    row = {"key": key, "label": label, "source": f"{folder}/" + ", ".join(files),
-           "trials": len(recs), "machine": "shared"}
-    if not recs:
-        return {**row, "env_steps": None, "wall_time_s": None,
-                "failure": {"heldout": None, "grid": None}}
+    paths = [os.path.join(results_dir, folder, f) for f in files]
+    pairs = [(p, r) for p, r in ((p, _read(p, results_dir)) for p in paths) if r]
+    if pairs:
+        return _field(", ".join(p for p, _ in pairs),
+                      lambda: _validated_figures(_row_of(key, label, folder, files, pairs),
+                                                 [r for _, r in pairs], bootstrap_median))
+    return {**_row_of(key, label, folder, files, pairs), "env_steps": None,
+            "wall_time_s": None, "failure": {"heldout": None, "grid": None}}
+
+
+def _row_of(key, label, folder, files, pairs):
+    """The identifying fields of the validated row."""
+    return {"key": key, "label": label, "source": f"{folder}/" + ", ".join(files),
+            "trials": len(pairs), "machine": "shared"}
+
+
+def _validated_figures(row, recs, bootstrap_median):
     steps = [r["cost"]["bank_training"]["env_steps"] + r["cost"]["map_env_steps"]
              for r in recs]
     wall = [r["cost"]["bank_training"]["wall_time_s"] + r["cost"]["map_wall_time_s"]
@@ -249,15 +304,20 @@ def main(argv=None):
     ap.add_argument("--out", default=None, metavar="DIR",
                     help="where costs.json and costs.md go (default: --results)")
     args = ap.parse_args(argv)
-    costs = collect_costs(args.results)
-    out = args.out or args.results
-    os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "costs.json"), "w") as fh:
-        json.dump(costs, fh, indent=1)
-        fh.write("\n")
-    text = markdown(costs)
-    with open(os.path.join(out, "costs.md"), "w") as fh:
-        fh.write(text)
+    from .. import _io
+    from ..exceptions import FerlError
+
+    try:
+        costs = collect_costs(args.results)
+        out = args.out or args.results
+        _io.write_file(os.path.join(out, "costs.json"), json.dumps(costs, indent=1) + "\n",
+                       "costs.json")
+        text = markdown(costs)
+        _io.write_file(os.path.join(out, "costs.md"), text, "costs.md")
+    except FerlError as err:
+        if argv is not None:
+            raise                       # a caller (ferl reproduce costs) reports it
+        ap.exit(2, f"{ap.prog}: error: {' '.join(str(err).split())}\n")
     print(text)
     return 0
 
