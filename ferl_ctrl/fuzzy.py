@@ -565,11 +565,13 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
     if space is None:
         z = x
     else:
-        with np.errstate(over="ignore"):
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             z = _to_unit(x, space, fmap, fbox)
         if not np.all(np.isfinite(z)):
             raise FerlValueError(f"samples overflow when normalised to {space}: "
-                                 f"{_show(x[~np.all(np.isfinite(z), axis=1)][:1])}")
+                                 f"{_show(x[~np.all(np.isfinite(z), axis=1)][:1])}; accepted: "
+                                 f"samples and bounds whose differences are finite doubles "
+                                 f"(rescale the units, e.g. to SI prefixes)")
     # clustering is invariant to a common scale: very large (or tiny) coordinates
     # are divided by a power of two (exact) so squared distances neither
     # overflow nor underflow; centres are scaled back at the end

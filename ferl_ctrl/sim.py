@@ -29,7 +29,20 @@ from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import as_param_array
 from .plant import Plant
 
-__all__ = ["RolloutResult", "rollout", "evaluate_schedule"]
+__all__ = ["RolloutResult", "rollout", "evaluate_schedule", "RUNAWAY_LIMIT", "RK4_FAR"]
+
+RUNAWAY_LIMIT = 1e10
+"""A state component beyond this magnitude (in the plant's units) has run away: no
+physical plant of the library gets there (a pendulum at 10^10 rad/s), only an
+integration that diverged (a tiny mass under a large gain); :func:`rollout` ends that
+episode as it ends one leaving the model's valid region (``terminated``)."""
+
+RK4_FAR = 10.0
+"""Largest :math:`|\\lambda| h` :func:`rollout` accepts, with :math:`\\lambda` the fastest
+eigenvalue of the plant's Jacobian at the start and :math:`h` = dt / substeps.  RK4 is
+stable up to about 2.8 (on the real and the imaginary axis); at 10 a stable mode is
+amplified about 290-fold per substep, so the result would be numerical divergence, not
+the plant."""
 
 
 def _index(name, names, what):
@@ -53,7 +66,8 @@ class RolloutResult:
     params : ndarray, shape (N, T+1, d)
         Parameters in force at each sample (columns ``param_names``).
     terminated : ndarray of int, shape (N,)
-        Sample at which a plant left its valid region, or -1.
+        Sample at which a plant left its valid region (or its state ran away
+        beyond :data:`RUNAWAY_LIMIT`), or -1.
     measurements : ndarray or None
         What the controller saw, when measurement noise was added.
     state_names, input_names, param_names : tuple of str
@@ -286,6 +300,32 @@ def _compile_schedule(schedule, names, base):
     return f
 
 
+def _check_dt(plant, dt, x, psi):
+    """Refuse a ``dt`` far outside RK4's stability region at the start (:data:`RK4_FAR`)."""
+    rows = np.unique(np.concatenate([x, psi], axis=1), axis=0)
+    n_x = plant.n_states
+    try:
+        jac = plant._jacobian_functions()["rhs"]
+        A = np.array(jac(rows[:, :n_x].T, np.zeros((plant.n_inputs, len(rows))),
+                         rows[:, n_x:].T)[0])
+        A = A.reshape(n_x, len(rows), n_x).transpose(1, 0, 2)
+        with np.errstate(all="ignore"):
+            lam = np.abs(np.linalg.eigvals(A[np.all(np.isfinite(A), axis=(1, 2))]))
+    except (RuntimeError, np.linalg.LinAlgError, ValueError):   # pragma: no cover
+        return
+    if lam.size == 0 or not np.isfinite(lam).any():
+        return
+    fastest = float(np.nanmax(np.where(np.isfinite(lam), lam, np.nan)))
+    h = dt / plant.substeps
+    if fastest * h > RK4_FAR:
+        raise FerlValueError(
+            f"dt = {dt:g} s is far outside the stability region of the RK4 integrator for "
+            f"{plant.name}: its fastest mode |lambda| = {fastest:.3g} 1/s times the substep "
+            f"dt/{plant.substeps} = {h:.3g} s is {fastest * h:.3g} (RK4 is stable up to about "
+            f"2.8); accepted: dt <= {RK4_FAR * plant.substeps / fastest:.3g} s for these "
+            f"plants (the plant's own dt is {plant.dt:g} s)")
+
+
 def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_std=None,
             seed=None, backend="numpy", **kwargs):
     """Simulate N closed loops at once with zero-order hold.
@@ -309,7 +349,10 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     steps : int
         Number of samples T.
     dt : float, optional
-        Sample time (``plant.dt`` by default).
+        Sample time (``plant.dt`` by default).  A ``dt`` far outside the RK4
+        integrator's stability region for the plant (:data:`RK4_FAR`, from the
+        Jacobian's eigenvalues at ``x0``, zero input and the initial
+        parameters) is refused.
     schedule : dict or callable, optional
         Time-varying parameters (see :func:`~ferl_ctrl.sim.evaluate_schedule`), e.g.
         ``{"m": [(2.0, 3.0)]}`` steps the mass to 3 kg at t = 2 s.
@@ -324,6 +367,15 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     Returns
     -------
     RolloutResult
+        A plant whose state leaves the model's valid region, or runs away
+        beyond :data:`RUNAWAY_LIMIT` (an integration that diverged), ends its
+        episode there (``terminated``; its later states are NaN).
+
+    Raises
+    ------
+    FerlValueError
+        A ``dt`` far outside RK4's stability region for the plant, ``x0``
+        outside the valid region, non-finite controller actions, bad sizes.
 
     Examples
     --------
@@ -387,6 +439,7 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
         )
     x = xb
     psi = evaluate_schedule(sched, 0.0, pb)
+    _check_dt(plant, dt, x, psi)
     stateful = is_stateful(controller)
     timed = bool(getattr(controller, "time_varying", False))
     if stateful:
@@ -429,6 +482,8 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
         x_next = plant._step_batch(x, np.nan_to_num(u), psi, dt, backend)
         psi = evaluate_schedule(sched, time[k + 1], pb)
         ok = plant.is_valid(x_next) if n > 1 else np.atleast_1d(plant.is_valid(x_next))
+        with np.errstate(invalid="ignore"):
+            ok = ok & np.all(np.abs(x_next) <= RUNAWAY_LIMIT, axis=1)    # ran away: diverged
         newly = alive & ~ok
         if np.any(newly):
             terminated[newly] = k + 1
