@@ -305,20 +305,12 @@ def _trial_name(kind, K, seed):
 
 
 def _write_atomic(path, data, mode="w"):
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", dir=folder)
-    try:
-        with os.fdopen(fd, mode) as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write ``data`` (str or bytes; ``mode`` is kept for callers) to ``path`` atomically,
+    world-readable, by :func:`ferl_ctrl._io.write_file` (a symbolic link at ``path`` is
+    refused, dead writers' temporary files are removed)."""
+    from .. import _io
+
+    _io.write_file(path, data, os.path.basename(os.fspath(path)))
 
 
 def _jsonable(value):
