@@ -522,8 +522,9 @@ def main(argv=None):
     permission, ...) on a path given on the command line, is printed as one
     line ``ferl: error: ...`` and gives exit status 2; Ctrl-C gives one line
     and status 130; a closed output pipe (``ferl status DIR | head``) ends
-    quietly with status 141, as a shell tool killed by SIGPIPE.  Any other
-    exception is a bug and keeps its traceback.
+    quietly with status 141, as a shell tool killed by SIGPIPE; running out of
+    memory is one line and status 1.  Any other exception is a bug and keeps
+    its traceback.
 
     Parameters
     ----------
