@@ -13,7 +13,10 @@
   ``slung-load-trials`` (ten trainings of the slung-load policies, resumable), ``costs``
   (the training cost of every method beside its failure, collected from the committed
   results in ``--trials-dir``, ``docs/results`` by default); the failure statistics take
-  further training trials from ``--trials-dir``;
+  further training trials from ``--trials-dir``; beyond the paper, ``hard-box`` (the
+  choice of the hard family's box on box-selection plants) and ``hard-c10``,
+  ``hard-c30`` (the training trials on that box, ``docs/results/hard-c{10,30}``,
+  resumable: five ensemble trials and five DR seeds at K = 10, three trials at K = 30);
 * ``ferl status DIR [--json FILE]`` -- how far the training runs writing checkpoints
   under ``DIR`` are (e.g. a ``ferl reproduce trials-c10`` in the background): env steps
   against the budget, the best validation fraction, time trained and left (at the
@@ -42,8 +45,13 @@ REPRODUCE_TRIALS = {"10": ("--seeds", "0-9", "--dr-seeds", "0-9"), "30": ("--see
 """Seeds of ``ferl reproduce trials-cK``: the design of ``docs/results/trials-c{K}-v64``
 (ten ensemble trials and the ten-seed fair DR at K = 10, three trials at K = 30)."""
 
+REPRODUCE_HARD = {"10": ("--seeds", "0-4", "--dr-seeds", "0-4"), "30": ("--seeds", "0-2")}
+"""Seeds of ``ferl reproduce hard-cK``: the design of ``docs/results/hard-c{K}`` (five
+ensemble trials and five DR seeds at K = 10, three trials at K = 30)."""
+
 REPRODUCE = ("failures-c10", "failures-c30", "trials-c10", "trials-c30", "time-varying",
-             "validated-c10", "validated-c30", "slung-load", "slung-load-trials", "costs")
+             "validated-c10", "validated-c30", "slung-load", "slung-load-trials", "costs",
+             "hard-box", "hard-c10", "hard-c30")
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
@@ -314,6 +322,18 @@ def _reproduce(args):
         K = args.name.split("-c")[1]
         return trials_main(["--clusters", K, *REPRODUCE_TRIALS[K], "--validation", "64",
                             "--executor", "processes", "--out", out])
+    elif args.name == "hard-box":
+        from .experiments.hard import box_markdown, select_box, write_selection
+
+        print(box_markdown(write_selection(out, select_box())))
+    elif args.name.startswith("hard-"):
+        from .experiments.hard import HARD_BOX, HARD_STEPS
+        from .experiments.trials import main as trials_main
+
+        K = args.name.split("-c")[1]
+        box = ",".join(f"{n}={lo:g}:{hi:g}" for n, (lo, hi) in HARD_BOX.items())
+        return trials_main(["--clusters", K, *REPRODUCE_HARD[K], "--validation", "64",
+                            "--steps", str(HARD_STEPS), "--box", box, "--out", out])
     elif args.name == "time-varying":
         from .experiments.time_varying import reproduce
 

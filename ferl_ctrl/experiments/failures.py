@@ -104,6 +104,9 @@ class FailureConfig:
     """Memberships from the "true" parameters or from online "rls" estimates."""
     rls_params0: dict = field(default_factory=lambda: {"l": 7.0, "m": 1.5})
     """Initial RLS guesses when estimate="rls" (the centre of the box)."""
+    box: dict = None
+    """Parameter box of the grid, ``{"l": (lo, hi), "m": (lo, hi)}`` (None: the paper's;
+    :func:`ferl_ctrl.experiments.pretrain.check_box`)."""
 
     def __post_init__(self):
         self.validate()
@@ -130,6 +133,9 @@ class FailureConfig:
         if unknown:
             raise FerlArgument(f"unknown methods {unknown}; accepted {list(METHODS)}")
         choice(self.estimate, "estimate", ("true", "rls"))
+        from .pretrain import check_box
+
+        self.box = check_box(self.box)
 
 
 @dataclass
@@ -245,7 +251,7 @@ def _controllers(bank, partition, dr_policy, cfg, validity=None):
     return out
 
 
-def heldout_plants(n=1000, seed=HELDOUT_SEED):
+def heldout_plants(n=1000, seed=HELDOUT_SEED, space=None):
     """A held-out random sample of the pendulum box (the test plants).
 
     Parameters
@@ -255,11 +261,14 @@ def heldout_plants(n=1000, seed=HELDOUT_SEED):
     seed : int, optional
         Entropy of ``numpy.random.SeedSequence``; :data:`HELDOUT_SEED` by
         default (never used in training, validation or refinement).
+    space : ParameterSpace, optional
+        The box over ("l", "m"); the paper's by default.
 
     Returns
     -------
     ndarray, shape (n, 2)
-        Columns ("l", "m"), uniform over l in [6, 8] m, m in [0.5, 2.5] kg.
+        Columns ("l", "m"), uniform over the box (by default l in [6, 8] m,
+        m in [0.5, 2.5] kg).
 
     Examples
     --------
@@ -271,7 +280,10 @@ def heldout_plants(n=1000, seed=HELDOUT_SEED):
     from ..models import pendulum
 
     n = positive_int(n, "n", 1)
-    return pendulum.default_space().sample(n, seed=np.random.SeedSequence(int(seed)))
+    space = pendulum.default_space() if space is None else space
+    if tuple(space.names) != ("l", "m"):
+        raise FerlValueError(f"space must be over ('l', 'm'), got {tuple(space.names)}")
+    return space.sample(n, seed=np.random.SeedSequence(int(seed)))
 
 
 def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, singles=False,
@@ -333,7 +345,9 @@ def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, sin
                             f"{partition.n_clusters} centres")
     plant = pendulum.plant(u_max=cfg.u_max)
     if psi is None:
-        psi = plant.default_space.grid(cfg.grid)
+        from .pretrain import pendulum_box
+
+        psi = pendulum_box(cfg.box).grid(cfg.grid)
     else:
         psi = as_param_array(psi, ("l", "m"), "psi")[0]
         if psi.shape[0] == 0:

@@ -26,7 +26,7 @@ from .. import pretrained
 from .._validate import positive, positive_int
 from ..cells import VALIDATION
 
-__all__ = ["PretrainConfig", "ALGOS", "check_algo", "default_total_steps",
+__all__ = ["PretrainConfig", "ALGOS", "check_box", "pendulum_box", "check_algo", "default_total_steps",
            "train_pendulum_bank", "refine_pendulum_bank", "train_pendulum_dr",
            "export_slung_load", "main"]
 
@@ -104,9 +104,14 @@ class PretrainConfig:
     refine_validation; 0: stop on the validation plants)."""
     features: str = None
     """Clustering coordinates: None (normalised l, m; the paper) or "pendulum_dimensionless"."""
+    box: dict = None
+    """Parameter box ``{"l": (lo, hi), "m": (lo, hi)}`` clustered (and randomised by DR);
+    None: the paper's l in [6, 8] m, m in [0.5, 2.5] kg (:func:`pendulum_box`)."""
 
     def __post_init__(self):
         from ..exceptions import FerlValueError
+
+        self.box = check_box(self.box)
 
         self.n_clusters = positive_int(self.n_clusters, "n_clusters", 2)
         self.algo, self.qlearning = check_algo(self.algo, self.qlearning)
@@ -155,6 +160,63 @@ class PretrainConfig:
 
 ALGOS = ("ddpg", "qlearning")
 """Learners a pendulum bank can be trained with."""
+
+
+def check_box(box):
+    """A pendulum parameter box checked: None or ``{"l": [lo, hi], "m": [lo, hi]}``.
+
+    Both bounds of each parameter must be finite and positive with ``lo < hi``;
+    the result has lists of floats (as the JSON of a manifest stores it).
+
+    Examples
+    --------
+    >>> check_box(None) is None
+    True
+    >>> check_box({"m": (0.5, 2.5), "l": (1, 8)})
+    {'l': [1.0, 8.0], 'm': [0.5, 2.5]}
+    >>> check_box({"l": (1, 8)})
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: box must give bounds for exactly l and m, ...
+    """
+    from ..exceptions import FerlValueError
+
+    if box is None:
+        return None
+    if not isinstance(box, dict) or set(box) != {"l", "m"}:
+        raise FerlValueError(f"box must give bounds for exactly l and m, e.g. "
+                             f"{{'l': [1, 8], 'm': [0.5, 2.5]}}, got {box!r}")
+    out = {}
+    for name in ("l", "m"):
+        try:
+            lo, hi = (float(v) for v in box[name])
+        except (TypeError, ValueError) as err:
+            raise FerlValueError(f"box[{name!r}] must be two numbers (lo, hi), got "
+                                 f"{box[name]!r}") from err
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+            raise FerlValueError(f"box[{name!r}] must be finite with 0 < lo < hi, got "
+                                 f"{[lo, hi]}")
+        out[name] = [lo, hi]
+    return out
+
+
+def pendulum_box(box=None):
+    """The :class:`~ferl_ctrl.ParameterSpace` of a pendulum box (None: the paper's).
+
+    Examples
+    --------
+    >>> pendulum_box()
+    ParameterSpace(l=(6, 8), m=(0.5, 2.5))
+    >>> pendulum_box({"l": [1, 8], "m": [0.5, 2.5]})
+    ParameterSpace(l=(1, 8), m=(0.5, 2.5))
+    """
+    from ..models import pendulum
+    from ..params import ParameterSpace
+
+    box = check_box(box)
+    if box is None:
+        return pendulum.default_space()
+    return ParameterSpace(l=tuple(box["l"]), m=tuple(box["m"]))
 
 
 def check_algo(algo, qlearning=None):
@@ -278,7 +340,7 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
 
     cfg = config or PretrainConfig()
     pretrained.check_target(out_dir)               # refuse a bad --out before hours of training
-    space = pendulum.default_space()
+    space = pendulum_box(cfg.box)
     features = None
     if cfg.features is not None:
         from ..features import get_feature_map
@@ -485,7 +547,7 @@ def train_pendulum_dr_seeds(out_dirs, configs, checkpoint_dir=None, executor="se
         pretrained.check_target(d)
     task = pendulum.swingup_task(u_max=base.u_max)
     bank, report = train_policies(task, None, algo="dr", config=_ddpg_config(configs[0]),
-                                  space=pendulum.default_space(), executor=executor,
+                                  space=pendulum_box(base.box), executor=executor,
                                   checkpoint_dir=checkpoint_dir, progress=progress,
                                   validation=base.validation,
                                   dr_seeds=[c.seed for c in configs])
@@ -493,7 +555,7 @@ def train_pendulum_dr_seeds(out_dirs, configs, checkpoint_dir=None, executor="se
     share = kept / kept.sum() if kept.sum() > 0 else np.full(len(kept), 1 / len(kept))
     run = {"seeds": [int(c.seed) for c in configs], "wall_time_s": float(report.wall_time),
            "executor": executor}
-    extra = {"space": pendulum.default_space().bounds}
+    extra = {"space": pendulum_box(base.box).bounds}
     if len(configs) > 1:
         extra["lockstep"] = run
     out = []

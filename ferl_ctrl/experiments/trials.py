@@ -73,7 +73,7 @@ from ..exceptions import FerlArgument, FerlValueError
 from ..stats import BOOTSTRAP_SEED, N_BOOTSTRAP, bootstrap_median, compare
 from .failures import HELDOUT_SEED, TOLERANCES, UPRIGHT_ANGLE
 
-__all__ = ["TrialsConfig", "run_trials", "evaluate_trial", "summarize", "markdown", "main",
+__all__ = ["TrialsConfig", "parse_box", "run_trials", "evaluate_trial", "summarize", "markdown", "main",
            "SETS", "SUMMARY_METHODS"]
 
 SETS = ("grid", "heldout")
@@ -166,6 +166,10 @@ class TrialsConfig:
     """Test seed of the held-out plants (SeedSequence entropy; not used in training)."""
     u_max: float = 50.0
     """Torque limit of training and evaluation (N m)."""
+    box: dict = None
+    """Parameter box ``{"l": (lo, hi), "m": (lo, hi)}`` of training (clustering, DR) and of
+    both test sets (None: the paper's l in [6, 8] m, m in [0.5, 2.5] kg); e.g. the hard
+    family of :data:`ferl_ctrl.experiments.hard.HARD_BOX`."""
     steps: int = 400
     """Samples per evaluation episode (20 s)."""
     hold: float = 5.0
@@ -221,6 +225,9 @@ class TrialsConfig:
         from ..features import check_features
 
         self.features = check_features(self.features)
+        from .pretrain import check_box
+
+        self.box = check_box(self.box)
         from ..rl.train import normalize_train_on
 
         self.train_on = normalize_train_on(self.train_on)
@@ -246,8 +253,11 @@ class TrialsConfig:
                 self.target_failure = 0.005
 
     def evaluation(self):
-        """The settings a trial JSON depends on (a stored trial must match them)."""
-        return {"grid": self.grid, "heldout": self.heldout, "heldout_seed": self.heldout_seed,
+        """The settings a trial JSON depends on (a stored trial must match them; ``box``
+        only when it is not the paper's)."""
+        box = {} if self.box is None else {"box": self.box}
+        return {**box, "grid": self.grid, "heldout": self.heldout,
+                "heldout_seed": self.heldout_seed,
                 "u_max": float(self.u_max), "steps": self.steps, "hold": float(self.hold),
                 "tol": float(self.tol), "tolerances": list(self.tolerances),
                 "agreement_tol": self.agreement_tol}
@@ -267,6 +277,31 @@ def _seed_list(seeds, name, allow_none=False):
     if any(s < 0 for s in out) or len(set(out)) != len(out):
         raise FerlValueError(f"{name} must be distinct non-negative integers, got {list(out)}")
     return out
+
+
+def parse_box(text):
+    """``"l=1:8,m=0.5:2.5"`` -> ``{"l": [1.0, 8.0], "m": [0.5, 2.5]}``; None stays None.
+
+    Examples
+    --------
+    >>> parse_box("l=1:8,m=0.5:2.5")
+    {'l': [1.0, 8.0], 'm': [0.5, 2.5]}
+    >>> parse_box("l=1-8")
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: box must look like l=1:8,m=0.5:2.5, got 'l=1-8'
+    """
+    from .pretrain import check_box
+
+    if text is None:
+        return None
+    box = {}
+    for part in str(text).split(","):
+        m = re.fullmatch(r"\s*(\w+)\s*=\s*([^:\s]+)\s*:\s*([^:\s]+)\s*", part)
+        if not m or m.group(1) in box:
+            raise FerlValueError(f"box must look like l=1:8,m=0.5:2.5, got {text!r}")
+        box[m.group(1)] = (m.group(2), m.group(3))
+    return check_box(box)
 
 
 def parse_seeds(text):
@@ -348,7 +383,8 @@ def _found_seeds(banks_dir, kind, K):
 def _pretrain_config(cfg, kind, seed):
     from .pretrain import PretrainConfig
 
-    common = dict(u_max=cfg.u_max, seed=seed, fcm_seed=cfg.fcm_seed, patience=cfg.patience,
+    common = dict(u_max=cfg.u_max, box=cfg.box, seed=seed, fcm_seed=cfg.fcm_seed,
+                  patience=cfg.patience,
                   updates_per_step=cfg.updates_per_step, success_margin=cfg.success_margin)
     if kind == "dr":
         return PretrainConfig(n_clusters=2, total_steps=cfg.n_clusters * cfg.total_steps,
@@ -479,6 +515,7 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
     ('dr', {'grid': 0.25, 'heldout': 0.5})
     """
     from .failures import FailureConfig, evaluate_offsets, heldout_plants, offset_summary
+    from .pretrain import pendulum_box
 
     cfg = config or TrialsConfig()
     if bank is None and dr_policy is None:
@@ -493,8 +530,9 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
                                 f"hyperplane are needed)")
     fcfg = FailureConfig(grid=cfg.grid, u_max=cfg.u_max, steps=cfg.steps, tol=cfg.tol,
                          hold=cfg.hold, agreement_tol=cfg.agreement_tol, methods=methods,
-                         upright_angle=cfg.upright_angle)
-    plants = {"grid": None, "heldout": heldout_plants(cfg.heldout, cfg.heldout_seed)}
+                         upright_angle=cfg.upright_angle, box=cfg.box)
+    space = pendulum_box(cfg.box)
+    plants = {"grid": None, "heldout": heldout_plants(cfg.heldout, cfg.heldout_seed, space)}
     t0 = time.perf_counter()
     vmap, validity = None, None
     if bank is not None and cfg.validity_plants:    # beyond the paper: the bank's map
@@ -504,7 +542,7 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
         vmap = build_validity_map(pendulum.swingup_task(u_max=cfg.u_max, steps=cfg.steps,
                                                         success_tol=cfg.tol,
                                                         success_time=cfg.hold),
-                                  bank, cfg.validity_plants, seed=VALIDITY_SEED)
+                                  bank, cfg.validity_plants, space=space, seed=VALIDITY_SEED)
         validity = {"k": vmap.k, "loo": {str(k): v for k, v in vmap.loo.items()},
                     "n_plants": vmap.n_plants, "seed": VALIDITY_SEED}  # time: eval_wall_time_s
     sets = {}
@@ -995,6 +1033,10 @@ def _check_budget(bank_dir, manifest, pcfg):
         raise FerlValueError(
             f"{bank_dir} holds {manifest.get('algo')!r} policies, the trials ask for "
             f"algo={pcfg.algo!r}; use another --out folder")
+    if made.get("box") != pcfg.box:                  # older manifests: the paper's box
+        raise FerlValueError(
+            f"{bank_dir} was trained on the box {made.get('box')!r} (None: the paper's), the "
+            f"trials ask for box={pcfg.box!r}; use another --out folder")
     if made.get("features") != pcfg.features:        # older manifests: raw parameters
         raise FerlValueError(
             f"{bank_dir} was clustered with features={made.get('features')!r}, the trials ask "
@@ -1037,6 +1079,9 @@ def main(argv=None):
                     help="held-out plants (default %(default)s)")
     ap.add_argument("--heldout-seed", type=int, default=d.heldout_seed,
                     help="test seed of the held-out plants (default %(default)s)")
+    ap.add_argument("--box", default=None, metavar="l=LO:HI,m=LO:HI",
+                    help="parameter box of training and both test sets, e.g. l=1:8,m=0.5:2.5 "
+                         "(default: the paper's l=6:8,m=0.5:2.5)")
     ap.add_argument("--banks", default=None,
                     help="folder of the banks (default OUT/banks)")
     ap.add_argument("--evaluate-only", action="store_true",
@@ -1061,7 +1106,8 @@ def main(argv=None):
                            retries=args.retries, success_margin=args.success_margin,
                            executor=args.executor, grid=args.grid,
                            heldout=args.heldout,
-                           heldout_seed=args.heldout_seed, evaluate_only=args.evaluate_only,
+                           heldout_seed=args.heldout_seed, box=parse_box(args.box),
+                           evaluate_only=args.evaluate_only,
                            banks_dir=args.banks)
     except (FerlValueError, FerlArgument) as err:
         ap.error(str(err))

@@ -463,7 +463,8 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
         Groups for the parallel executors (``os.cpu_count()`` by default).
     space : ParameterSpace, optional
         Randomisation box for ``algo="dr"`` and the box cells are drawn from
-        (``task.plant.default_space`` by default).
+        (by default the space of ``centers`` when it is a partition that has one,
+        else ``task.plant.default_space``).
     ray_address : str, optional
     validation : int, optional
         Validation plants per centre drawn at random from its cell (16; 0:
@@ -650,7 +651,11 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
     expected = "QLearningConfig" if algo == "qlearning" else "DDPGConfig"
     if type(config).__name__ != expected:
         raise FerlArgument(f"algo={algo!r} takes a {expected}, got {type(config).__name__}")
-    space = space if space is not None else plant.default_space
+    if space is None:
+        own = getattr(centers, "space", None) if isinstance(centers, FuzzyPartition) else None
+        space = plant.default_space if own is None or \
+            set(own.names) != set(plant.param_names) else \
+            ParameterSpace(**{n: tuple(own.bounds[n]) for n in plant.param_names})
     if not isinstance(space, ParameterSpace) or space.names != plant.param_names:
         raise FerlDimension(
             f"space must be a ParameterSpace over {plant.param_names}, got {space!r}"

@@ -1,0 +1,106 @@
+"""The hard family (issue 28): the box option of training and trials, and the box choice."""
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ferl_ctrl as fc
+from ferl_ctrl import pretrained
+from ferl_ctrl.exceptions import FerlValueError
+from ferl_ctrl.experiments import failures, hard, trials
+from ferl_ctrl.experiments.pretrain import PretrainConfig, check_box, pendulum_box
+from ferl_ctrl.models import pendulum
+
+BOX = {"l": [1.0, 8.0], "m": [0.5, 2.5]}
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
+
+
+@pytest.mark.parametrize("bad", [{"l": (1, 8)}, {"l": (8, 1), "m": (0.5, 2.5)},
+                                 {"l": (0, 8), "m": (0.5, 2.5)},
+                                 {"l": (1, float("inf")), "m": (0.5, 2.5)},
+                                 {"l": "1:8", "m": (0.5, 2.5)}, [1, 8],
+                                 {"l": (1, 8), "m": (0.5, 2.5), "g": (9, 10)}])
+def test_check_box_refuses_bad_boxes(bad):
+    with pytest.raises(FerlValueError, match="box"):
+        check_box(bad)
+
+
+@pytest.mark.parametrize("text", ["l=1-8,m=0.5:2.5", "l=1:8,l=2:3", "l=1:8", "m=0.5:2.5,x",
+                                  "l=a:8,m=0.5:2.5"])
+def test_parse_box_refuses_bad_text(text):
+    with pytest.raises(FerlValueError):
+        trials.parse_box(text)
+
+
+def test_box_reaches_the_space_the_heldout_plants_and_the_grid():
+    space = pendulum_box(BOX)
+    assert space.bounds == {"l": (1.0, 8.0), "m": (0.5, 2.5)}
+    psi = failures.heldout_plants(500, space=space)
+    assert psi.min(0)[0] < 6.0 and ((psi >= [1, 0.5]) & (psi <= [8, 2.5])).all()
+    # the same seed on the paper's box gives the paper's held-out plants
+    np.testing.assert_array_equal(failures.heldout_plants(5), failures.heldout_plants(
+        5, space=pendulum.default_space()))
+    cfg = failures.FailureConfig(grid=3, box=BOX, methods=("oracle",))
+    grid, _ = failures.evaluate_offsets(None, None, config=cfg, singles=False)
+    np.testing.assert_allclose(np.unique(grid[:, 0]), [1.0, 4.5, 8.0])
+
+
+def test_paper_box_trials_keep_their_evaluation_record():
+    """Old trial JSONs (no box) still match a config without a box."""
+    assert "box" not in trials.TrialsConfig().evaluation()
+    assert trials.TrialsConfig(box=BOX).evaluation()["box"] == BOX
+    assert PretrainConfig().box is None and PretrainConfig(box=BOX).box == BOX
+
+
+def test_cells_are_drawn_from_the_partitions_own_box():
+    """A partition of a box disjoint from the plant's default one trains: its validation
+    cells come from the partition's box (with the plant's box they would be empty)."""
+    space = fc.ParameterSpace(l=(1.0, 3.0), m=(0.5, 2.5))
+    part = fc.fcm(space.grid(10), 2, space=space, seed=0)
+    task = pendulum.swingup_task(u_max=50.0, steps=40, success_time=1.0)
+    cfg = fc.rl.DDPGConfig(total_steps=1000, learning_starts=500, seed=0, patience=0)
+    bank, report = fc.train_policies(task, part, config=cfg, validation=2, progress=False,
+                                     retries=0)
+    assert len(bank) == 2 and len(report.success) == 2
+
+
+def test_a_bank_of_another_box_is_refused(tmp_path):
+    """A bank trained on the paper's box cannot be scored as a hard-box trial."""
+    space = pendulum.default_space()
+    bank = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0) for _ in range(3)])
+    part = fc.fcm(space.grid(8), 3, space=space, seed=0)
+    cfg = trials.TrialsConfig(n_clusters=3, seeds=(0,), total_steps=500, validation=3,
+                              grid=2, heldout=2, steps=50, hold=1.0, box=BOX, plots=False)
+    pcfg = PretrainConfig(n_clusters=3, total_steps=500, validation=3, seed=0)   # no box
+    bank_dir = tmp_path / "out" / "banks" / "pendulum-c3-s0"
+    pretrained.save(bank_dir, bank, part, {"algo": "ddpg", "pretrain": asdict(pcfg)})
+    with pytest.raises(FerlValueError, match="box"):
+        trials.run_trials(cfg, tmp_path / "out", progress=False)
+
+
+def test_select_box_ranks_the_hard_box_above_the_papers():
+    """The wide box's best fixed-parameter swing-up fails far more than on the paper's box,
+    while the oracle with true parameters fails (almost) nowhere on either."""
+    res = hard.select_box(candidates=(pendulum_box().bounds, BOX), n=150, n_clusters=4)
+    paper, wide = res["candidates"]
+    assert paper["oracle"]["failed"] == 0 and wide["oracle"]["failure"] <= 0.02
+    assert wide["best_centre_oracle"]["failure"] > paper["best_centre_oracle"]["failure"] + 0.05
+    assert wide["inertia"] == [0.5, 160.0]
+    np.testing.assert_allclose(wide["torque_ratio"], [50 / (9.81 * 20), 50 / (9.81 * 0.5)])
+    assert res["chosen"] in (None, BOX)          # 150 plants: the Wilson bound may be > 1 %
+    assert "| l 1-8, m 0.5-2.5 |" in hard.box_markdown(res)
+
+
+def test_committed_selection_chose_the_hard_box():
+    """The committed record is what chose HARD_BOX, by the module's own rule."""
+    with open(RESULTS / "hard-box" / "selection.json") as fh:
+        sel = json.load(fh)
+    assert sel["chosen"] == hard.HARD_BOX
+    first = next(c for c in sel["candidates"] if c["passes"])
+    assert first["box"] == hard.HARD_BOX
+    for c in sel["candidates"]:
+        assert c["passes"] == (c["oracle"]["wilson95"][1] <= hard.ORACLE_MAX
+                               and c["best_centre_oracle"]["failure"] >= hard.SINGLE_MIN)
