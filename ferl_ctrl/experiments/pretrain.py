@@ -26,7 +26,8 @@ from .. import pretrained
 from .._validate import positive, positive_int
 from ..cells import VALIDATION
 
-__all__ = ["PretrainConfig", "ALGOS", "check_box", "pendulum_box", "check_algo", "default_total_steps",
+__all__ = ["PretrainConfig", "ALGOS", "check_box", "pendulum_box", "check_algo",
+           "default_total_steps",
            "train_pendulum_bank", "refine_pendulum_bank", "train_pendulum_dr",
            "export_slung_load", "main"]
 

@@ -73,7 +73,8 @@ from ..exceptions import FerlArgument, FerlValueError
 from ..stats import BOOTSTRAP_SEED, N_BOOTSTRAP, bootstrap_median, compare
 from .failures import HELDOUT_SEED, TOLERANCES, UPRIGHT_ANGLE
 
-__all__ = ["TrialsConfig", "parse_box", "run_trials", "evaluate_trial", "summarize", "markdown", "main",
+__all__ = ["TrialsConfig", "parse_box", "run_trials", "evaluate_trial", "summarize",
+           "markdown", "main",
            "SETS", "SUMMARY_METHODS"]
 
 SETS = ("grid", "heldout")
