@@ -2,36 +2,45 @@
 
 A training trial is one bank trained with a new seed; every method evaluated
 on that trial gives one number (e.g. its failure rate on the 1600-plant
-grid).  Methods are compared *paired by trial*:
+grid).  Methods are compared *paired by trial*.  The tests and intervals are
+SciPy's (:mod:`scipy.stats`); this module chooses their settings, forms the
+inputs and keeps by hand only what SciPy lacks (Holm's adjustment):
 
 * :func:`wilcoxon_signed_rank` -- the exact two-sided Wilcoxon signed-rank
-  test of the paired differences.  Without zero differences and without ties
-  among ``|d|`` it is :func:`scipy.stats.wilcoxon` with ``method="exact"`` (the exact
-  null distribution of :math:`W^+` over the :math:`2^n` sign patterns).  With
-  ties or zeros that table is not exact, so instead: zero differences are
-  dropped (Wilcoxon's ``zero_method="wilcox"``, ``n_zero`` is reported), the
-  remaining ``|d|`` get mid-ranks, and the p-value is the exact conditional
-  one over all :math:`2^{n'}` equally likely sign flips of those mid-ranks
-  (the null distribution of :math:`W^+` computed exactly by convolution;
-  the same as :func:`scipy.stats.wilcoxon` with
-  ``PermutationMethod(n_resamples=inf)``).  The ``method`` entry of the
-  result says which was used.  All differences zero gives p = 1.
+  test of the paired differences, :func:`scipy.stats.wilcoxon`.  The
+  differences are first rounded to :data:`TIE_DECIMALS` decimals of the
+  data's scale, so differences equal up to floating-point error tie (two
+  failure rates of 1600 plants that differ by the same number of plants give
+  differences that are not bit-equal; unrounded, real ties got distinct
+  ranks).  Without zero differences and without ties among ``|d|`` the test
+  is ``method="exact"`` (the exact null distribution of :math:`W^+` over the
+  :math:`2^n` sign patterns).  With ties or zeros that table is not exact, so
+  instead zero differences are dropped (``zero_method="wilcox"``, ``n_zero``
+  is reported), the remaining ``|d|`` get mid-ranks, and the p-value is the
+  exact conditional one over all :math:`2^{n'}` equally likely sign flips
+  (``method=PermutationMethod(n_resamples=inf)``; above
+  :data:`EXACT_PERMUTATION_MAX` nonzero pairs a seeded Monte Carlo
+  permutation test of :data:`N_PERMUTATIONS` flips).  The ``method`` entry of
+  the result says which was used.  All differences zero gives p = 1.
 * :func:`bootstrap_median` / :func:`bootstrap_median_difference` -- 95 %
   percentile intervals of the median over trials (and of the median paired
-  difference), from :data:`N_BOOTSTRAP` resamples of the trials with
-  replacement, seeded (:data:`BOOTSTRAP_SEED`), vectorised.
-* :func:`holm` -- Holm's step-down adjustment over a family of p-values.
+  difference), :func:`scipy.stats.bootstrap` with ``method="percentile"``,
+  :data:`N_BOOTSTRAP` resamples of the trials with replacement, seeded
+  (:data:`BOOTSTRAP_SEED`).
+* :func:`holm` -- Holm's step-down adjustment over a family of p-values
+  (SciPy has none; by hand, tested against its closed form).
 * :func:`compare` -- all of the above for a reference method against others.
   The deterministic ``"oracle"`` (a model-based controller with the true
   parameters: every trial gives the same value) is never tested.
 * :func:`wilson_interval`, :func:`mcnemar_exact`,
   :func:`paired_bootstrap_difference` -- one rate over many plants or profiles
-  (a binomial interval), and two methods compared on the *same* plants (the
-  exact McNemar test of the discordant pairs, a paired bootstrap interval of
-  the difference of rates).
+  (the Wilson score interval of :meth:`scipy.stats.binomtest`'s
+  ``proportion_ci``), and two methods compared on the *same* plants (the
+  exact McNemar test: :func:`scipy.stats.binomtest` of the discordant pairs;
+  a paired :func:`scipy.stats.bootstrap` interval of the difference of rates).
 * :func:`~ferl_ctrl.summary_statistics`, :func:`~ferl_ctrl.mann_whitney` -- median and quartiles,
-  and the unpaired two-sided Mann-Whitney U test (also importable from
-  :mod:`ferl_ctrl.metrics`).
+  and the unpaired two-sided Mann-Whitney U test (:func:`scipy.stats.mannwhitneyu`;
+  also importable from :mod:`ferl_ctrl.metrics`).
 
 Examples
 --------
@@ -41,6 +50,17 @@ Examples
 (0.0625, 'exact')
 >>> stats.holm([0.01, 0.04, 0.03]).round(3).tolist()
 [0.03, 0.06, 0.06]
+
+Failure rates of 1600 plants, the second trial's and the third's both one plant
+apart: their differences tie (mid-ranks 1.5, 1.5, 3), though ``0.0075 - 0.00625``
+and ``0.00375 - 0.0025`` are not bit-equal floats:
+
+>>> a, b = [0.01, 0.0075, 0.00375], [0.005, 0.00625, 0.0025]
+>>> a[1] - b[1] == a[2] - b[2]
+False
+>>> r = stats.wilcoxon_signed_rank(a, b)
+>>> r["ties"], r["method"], r["pvalue"]          # all three positive: 2 / 2**3
+(True, 'exact-permutation', 0.25)
 """
 
 import numpy as np
@@ -52,6 +72,9 @@ __all__ = [
     "N_BOOTSTRAP",
     "BOOTSTRAP_SEED",
     "DETERMINISTIC",
+    "TIE_DECIMALS",
+    "EXACT_PERMUTATION_MAX",
+    "N_PERMUTATIONS",
     "summary_statistics",
     "mann_whitney",
     "wilcoxon_signed_rank",
@@ -70,6 +93,18 @@ BOOTSTRAP_SEED = 20240611
 """Default seed of the bootstrap resampling (intervals are reproducible)."""
 DETERMINISTIC = ("oracle",)
 """Methods that give the same value in every trial; never tested."""
+TIE_DECIMALS = 12
+"""Decimals, relative to the largest ``|value|`` of a test, to which paired differences
+are rounded before ranking: differences equal up to floating-point error (about
+1e-16 of that scale) tie; failure rates of n plants that differ (steps of 1/n,
+n < 10**9) stay apart."""
+EXACT_PERMUTATION_MAX = 13
+"""Nonzero pairs up to which a Wilcoxon test with ties or zeros enumerates all
+2**n sign flips (exact; SciPy's own limit for ``method="auto"``, 2**13 < 9999,
+and about a second per test); above, :data:`N_PERMUTATIONS` seeded random flips."""
+N_PERMUTATIONS = 9999
+"""Random sign flips of the Monte Carlo permutation test (above
+:data:`EXACT_PERMUTATION_MAX` nonzero pairs), seeded with :data:`BOOTSTRAP_SEED`."""
 
 
 def _numbers(values, name):
@@ -184,8 +219,15 @@ def _pairs(a, b, names=("a", "b")):
     return x[keep], y[keep]
 
 
+def _tie_rounded(d, scale):
+    """Differences rounded to :data:`TIE_DECIMALS` decimals of ``scale`` (ties tie)."""
+    if not scale > 0:
+        return d
+    return np.round(d / scale, TIE_DECIMALS) * scale
+
+
 def wilcoxon_signed_rank(a, b=None, alternative="two-sided"):
-    """Exact Wilcoxon signed-rank test of paired trials.
+    """Exact Wilcoxon signed-rank test of paired trials (:func:`scipy.stats.wilcoxon`).
 
     Parameters
     ----------
@@ -206,12 +248,21 @@ def wilcoxon_signed_rank(a, b=None, alternative="two-sided"):
         differences, dropped), ``ties`` (whether nonzero ``|d|`` tie) and
         ``method``: ``"exact"`` (scipy's exact table: no ties, no zeros),
         ``"exact-permutation"`` (exact conditional p over all sign flips of
-        the mid-ranks: ties or zeros) or ``"all-zero"`` (p = 1).
+        the mid-ranks: ties or zeros), ``"permutation"`` (ties or zeros and
+        more than :data:`EXACT_PERMUTATION_MAX` nonzero pairs:
+        :data:`N_PERMUTATIONS` seeded random flips) or ``"all-zero"`` (p = 1).
 
     Raises
     ------
     FerlValueError
-        No pair of finite values.
+        No pair of finite values, or an unknown ``alternative``.
+
+    Notes
+    -----
+    The differences are rounded to :data:`TIE_DECIMALS` decimals of the
+    largest ``|value|`` (of ``a`` and ``b``, or of the differences) before
+    ranking, so that differences equal up to floating-point error are ties
+    and zeros are zeros.
 
     Examples
     --------
@@ -227,55 +278,52 @@ def wilcoxon_signed_rank(a, b=None, alternative="two-sided"):
     if b is None:
         d = _vector(a, "differences")
         d = d[np.isfinite(d)]
+        scale = float(np.max(np.abs(d))) if d.size else 0.0
     else:
         x, y = _pairs(a, b)
         d = x - y
+        scale = float(max(np.max(np.abs(x)), np.max(np.abs(y)))) if d.size else 0.0
     n = int(d.size)
     if n == 0:
         raise FerlValueError("wilcoxon_signed_rank needs at least one pair of finite values")
+    d = _tie_rounded(d, scale)
     nz = d[d != 0]
     out = {"n": n, "n_zero": int(n - nz.size)}
     if nz.size == 0:
         return {**out, "statistic": 0.0, "pvalue": 1.0, "ties": False, "method": "all-zero"}
     ties = bool(np.unique(np.abs(nz)).size < nz.size)
-    ranks = stats.rankdata(np.abs(nz))                       # mid-ranks of the ties
-    w_plus = float(ranks[nz > 0].sum())
+    w_plus = float(stats.rankdata(np.abs(nz))[nz > 0].sum())   # mid-ranks of the ties
     if not ties and out["n_zero"] == 0:
-        method = "exact"
-        p = float(stats.wilcoxon(nz, alternative=alternative, method="exact").pvalue)
+        method, how = "exact", "exact"
+    elif nz.size <= EXACT_PERMUTATION_MAX:
+        method, how = "exact-permutation", stats.PermutationMethod(n_resamples=np.inf)
     else:
-        method = "exact-permutation"
-        p = _sign_flip_pvalue(ranks, w_plus, alternative)
+        method = "permutation"
+        how = stats.PermutationMethod(n_resamples=N_PERMUTATIONS,
+                                      rng=np.random.default_rng(BOOTSTRAP_SEED))
+    p = float(stats.wilcoxon(nz, zero_method="wilcox", alternative=alternative,
+                             method=how).pvalue)
     return {**out, "statistic": w_plus, "pvalue": float(min(1.0, p)), "ties": ties,
             "method": method}
 
 
-def _sign_flip_pvalue(ranks, w_plus, alternative):
-    """Exact p of W+ under independent fair signs of the given (mid-)ranks.
+def _percentile_bootstrap(values, statistic, n_boot, seed, level):
+    """scipy.stats.bootstrap's percentile interval of ``statistic`` of a 1-D sample.
 
-    Mid-ranks are multiples of 1/2, so the doubled ranks are integers and the
-    null distribution of 2 W+ is the product of the polynomials
-    ``(1 + z**(2 r_i)) / 2`` (a convolution per rank).
+    The resamples are one ``(n_boot, n)`` index array of
+    ``numpy.random.default_rng(seed).integers(0, n, ...)`` (SciPy's); a sample of
+    one value (which SciPy refuses) gives that value at both ends, as every
+    resample does.
     """
-    twice = np.rint(2 * np.asarray(ranks)).astype(int)
-    dist = np.zeros(int(twice.sum()) + 1)
-    dist[0] = 1.0
-    for r in twice:
-        dist[r:] = 0.5 * dist[r:] + 0.5 * dist[:dist.size - r].copy()
-        dist[:r] *= 0.5
-    k = int(round(2 * w_plus))
-    p_greater, p_less = float(dist[k:].sum()), float(dist[:k + 1].sum())
-    if alternative == "greater":
-        return p_greater
-    if alternative == "less":
-        return p_less
-    return min(1.0, 2 * min(p_greater, p_less))
+    from scipy import stats
 
-
-def _resample_medians(values, n_boot, seed):
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, values.size, size=(int(n_boot), values.size))
-    return np.median(values[idx], axis=1)
+    if values.size == 1:
+        v = float(statistic(values, axis=-1))
+        return v, v
+    res = stats.bootstrap((values,), statistic, n_resamples=int(n_boot), vectorized=True,
+                          method="percentile", confidence_level=level,
+                          rng=np.random.default_rng(seed))
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
 def _interval(values, n_boot, seed, level, name):
@@ -283,23 +331,23 @@ def _interval(values, n_boot, seed, level, name):
     v = v[np.isfinite(v)]
     if v.size == 0:
         raise FerlValueError(f"{name}: a bootstrap interval needs at least one finite value")
-    if not 0 < level < 1:
-        raise FerlValueError(f"level must be in (0, 1) (0.95 = 95 %), got {level!r}")
-    if int(n_boot) < 1:
-        raise FerlValueError(f"n_boot must be a positive number of resamples, got {n_boot!r}")
-    meds = _resample_medians(v, n_boot, seed)
-    lo, hi = np.percentile(meds, [50 * (1 - level), 50 * (1 + level)])
-    return {"median": float(np.median(v)), "low": float(lo), "high": float(hi),
+    _level(level)
+    from ._validate import positive_int
+
+    n_boot = positive_int(n_boot, "n_boot")
+    lo, hi = _percentile_bootstrap(v, np.median, n_boot, seed, level)
+    return {"median": float(np.median(v)), "low": lo, "high": hi,
             "n": int(v.size), "n_boot": int(n_boot), "level": float(level)}
 
 
 def bootstrap_median(values, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED, level=0.95):
-    """Median over trials with a bootstrap percentile interval.
+    """Median over trials with a bootstrap percentile interval (:func:`scipy.stats.bootstrap`).
 
     The trials are resampled with replacement ``n_boot`` times (one
     ``(n_boot, n)`` index array from ``numpy.random.default_rng(seed)``); the
-    interval is the ``(1 - level) / 2`` and ``(1 + level) / 2`` percentiles of
-    the resampled medians.  NaN values (missing trials) are dropped.
+    interval is the ``(1 - level) / 2`` and ``(1 + level) / 2`` quantiles of
+    the resampled medians (``method="percentile"``).  NaN values (missing
+    trials) are dropped.
 
     Parameters
     ----------
@@ -314,6 +362,11 @@ def bootstrap_median(values, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED, level=0.95
     -------
     dict
         ``median, low, high, n, n_boot, level``.
+
+    Raises
+    ------
+    FerlValueError
+        No finite value, ``level`` outside (0, 1) or ``n_boot < 1``.
 
     Examples
     --------
@@ -470,7 +523,7 @@ def _outcomes(values, name):
 
 
 def wilson_interval(k, n, level=0.95):
-    """Wilson score interval of a binomial rate k / n.
+    """Wilson score interval of a binomial rate k / n (scipy's ``binomtest(k, n).proportion_ci``).
 
     .. math::
 
@@ -487,6 +540,11 @@ def wilson_interval(k, n, level=0.95):
     -------
     (float, float)
 
+    Raises
+    ------
+    FerlValueError
+        ``n < 1``, ``k`` outside ``[0, n]`` or ``level`` outside (0, 1).
+
     Examples
     --------
     No success in 10 trials still allows a rate up to :math:`z^2/(n+z^2)`:
@@ -497,7 +555,7 @@ def wilson_interval(k, n, level=0.95):
     >>> [round(v, 4) for v in wilson_interval(492, 500)]
     [0.9687, 0.9919]
     """
-    from scipy.stats import norm
+    from scipy.stats import binomtest
 
     from ._validate import positive_int
 
@@ -506,12 +564,8 @@ def wilson_interval(k, n, level=0.95):
     if k > n:
         raise FerlValueError(f"k (successes) must be <= n (trials), got k={k}, n={n}")
     _level(level)
-    z = float(norm.ppf(0.5 + level / 2))
-    p = k / n
-    den = 1.0 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return float(max(0.0, mid - half)), float(min(1.0, mid + half))
+    ci = binomtest(k, n).proportion_ci(confidence_level=float(level), method="wilson")
+    return float(max(0.0, ci.low)), float(min(1.0, ci.high))
 
 
 def mcnemar_exact(a, b):
@@ -550,10 +604,12 @@ def mcnemar_exact(a, b):
     return {"a_only": n10, "b_only": n01, "p": p}
 
 
-def paired_bootstrap_difference(a, b, n_boot=10_000, seed=20240611, level=0.95):
+def paired_bootstrap_difference(a, b, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED, level=0.95):
     """Difference of success rates a - b with a paired percentile bootstrap interval.
 
-    Profiles are resampled with replacement (the same index for both methods).
+    Cases are resampled with replacement, the same index for both methods
+    (:func:`scipy.stats.bootstrap` of the mean of the paired differences
+    ``a - b``, ``method="percentile"``).
 
     Parameters
     ----------
@@ -570,6 +626,12 @@ def paired_bootstrap_difference(a, b, n_boot=10_000, seed=20240611, level=0.95):
     -------
     dict
         ``diff``, ``lo``, ``hi``.
+
+    Raises
+    ------
+    FerlValueError
+        Outcomes that are not True/False (or 1/0), different numbers of cases
+        or none, ``level`` outside (0, 1), ``n_boot < 1``.
 
     Examples
     --------
@@ -591,8 +653,5 @@ def paired_bootstrap_difference(a, b, n_boot=10_000, seed=20240611, level=0.95):
     from ._validate import positive_int
 
     n_boot = positive_int(n_boot, "n_boot")
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, a.size, size=(n_boot, a.size))
-    d = (a[idx] - b[idx]).mean(axis=1)
-    q = np.quantile(d, [0.5 - level / 2, 0.5 + level / 2])
-    return {"diff": float(a.mean() - b.mean()), "lo": float(q[0]), "hi": float(q[1])}
+    lo, hi = _percentile_bootstrap(a - b, np.mean, n_boot, seed, level)
+    return {"diff": float(a.mean() - b.mean()), "lo": lo, "hi": hi}

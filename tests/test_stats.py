@@ -11,7 +11,10 @@ from ferl_ctrl import metrics, stats
 
 
 def _brute_force(d, alternative="two-sided"):
-    """Exact conditional p over all 2^n sign flips of the mid-ranks (zeros dropped)."""
+    """Exact conditional p over all 2^n sign flips of the mid-ranks (zeros dropped).
+
+    ``d`` must be exact (e.g. integer plant counts): ties are taken as given.
+    """
     nz = np.asarray(d, float)
     nz = nz[nz != 0]
     r = sst.rankdata(np.abs(nz))
@@ -19,6 +22,21 @@ def _brute_force(d, alternative="two-sided"):
     flips = np.array(list(itertools.product([0, 1], repeat=nz.size)))
     null = flips @ r
     ge, le = np.mean(null >= w - 1e-9), np.mean(null <= w + 1e-9)
+    return {"greater": ge, "less": le, "two-sided": min(1.0, 2 * min(ge, le))}[alternative]
+
+
+def _convolution(d, alternative="two-sided"):
+    """The same exact p by convolution of the doubled mid-ranks (feasible for n ~ 30)."""
+    nz = np.asarray(d, float)
+    nz = nz[nz != 0]
+    r = sst.rankdata(np.abs(nz))
+    twice = np.rint(2 * r).astype(int)
+    dist = np.zeros(int(twice.sum()) + 1)
+    dist[0] = 1.0
+    for t in twice:
+        dist = 0.5 * dist + 0.5 * np.concatenate([np.zeros(t), dist[:dist.size - t]])
+    k = int(round(2 * r[nz > 0].sum()))
+    ge, le = dist[k:].sum(), dist[:k + 1].sum()
     return {"greater": ge, "less": le, "two-sided": min(1.0, 2 * min(ge, le))}[alternative]
 
 
@@ -50,16 +68,73 @@ def test_wilcoxon_without_ties_is_scipy_exact(n, alternative):
 @pytest.mark.parametrize("alternative", ["two-sided", "greater", "less"])
 def test_wilcoxon_ties_and_zeros_are_exact_sign_flips(alternative):
     # failure rates of 1600 plants tie often: 1/1600 steps
-    a = np.array([5, 7, 7, 3, 9, 4, 6, 8]) / 1600
-    b = np.array([4, 5, 5, 3, 6, 6, 6, 4]) / 1600
-    d = a - b
-    r = stats.wilcoxon_signed_rank(a, b, alternative=alternative)
+    ka = np.array([5, 7, 7, 3, 9, 4, 6, 8])
+    kb = np.array([4, 5, 5, 3, 6, 6, 6, 4])
+    dk = ka - kb                                          # exact: plant counts
+    r = stats.wilcoxon_signed_rank(ka / 1600, kb / 1600, alternative=alternative)
     assert r["method"] == "exact-permutation" and r["ties"] and r["n_zero"] == 2
     assert r["n"] == 8
-    assert r["pvalue"] == pytest.approx(_brute_force(d, alternative), rel=1e-12)
-    ref = sst.wilcoxon(d[d != 0], alternative=alternative,
+    assert r["statistic"] == sst.rankdata(np.abs(dk[dk != 0]))[dk[dk != 0] > 0].sum()
+    assert r["pvalue"] == pytest.approx(_brute_force(dk, alternative), rel=1e-12)
+    ref = sst.wilcoxon(dk[dk != 0], alternative=alternative,
                        method=sst.PermutationMethod(n_resamples=np.inf))
-    assert r["pvalue"] == pytest.approx(float(ref.pvalue), rel=1e-9)
+    assert r["pvalue"] == pytest.approx(float(ref.pvalue), rel=1e-12)
+    # the same differences given directly, and given as counts: the same test
+    assert stats.wilcoxon_signed_rank(ka / 1600 - kb / 1600, alternative=alternative) == r
+    assert stats.wilcoxon_signed_rank(ka, kb, alternative=alternative) == r
+
+
+def test_wilcoxon_float_rates_tie_as_their_plant_counts():
+    # differences of 2 plants (of 1600) that are not bit-equal as floats
+    ka, kb = np.array([5, 12, 7, 6, 30]), np.array([3, 10, 5, 4, 9])
+    fa, fb = ka / 1600, kb / 1600
+    d = fa - fb
+    assert len(set(d[:4].tolist())) > 1                   # the floats differ ...
+    r = stats.wilcoxon_signed_rank(fa, fb)
+    assert r["ties"] and r["method"] == "exact-permutation"   # ... but tie
+    # mid-ranks 2.5 x 4 and 5, all positive: W+ = 15, p = 2 / 2**5
+    assert r["statistic"] == 15.0 and r["pvalue"] == pytest.approx(1 / 16, abs=1e-15)
+    # one negative tie: ranking the floats gave it a rank of 1..4 by rounding noise
+    kb2 = kb.copy()
+    kb2[2] = 9
+    dk = ka - kb2
+    r = stats.wilcoxon_signed_rank(fa, kb2 / 1600)
+    assert r["statistic"] == 12.5
+    assert r["pvalue"] == pytest.approx(_brute_force(dk), rel=1e-12)
+    ref = sst.wilcoxon(dk, method=sst.PermutationMethod(n_resamples=np.inf))
+    assert r["pvalue"] == pytest.approx(float(ref.pvalue), rel=1e-12)
+
+
+def test_wilcoxon_zeros_up_to_rounding_are_zeros():
+    # 0.1 + 0.2 - 0.3 is 5.6e-17, not 0: a zero difference, dropped
+    r = stats.wilcoxon_signed_rank([0.1 + 0.2, 0.5, 0.7, 0.9], [0.3, 0.1, 0.2, 0.3])
+    assert r["n_zero"] == 1 and r["method"] == "exact-permutation"
+    assert r["pvalue"] == pytest.approx(_brute_force([0.4, 0.5, 0.6]), rel=1e-12)
+    # tiny differences of tiny values are not rounded away (the scale is the data's)
+    a = np.array([3.0, 1.0, 2.0, 5.0, 4.0]) * 1e-20
+    r = stats.wilcoxon_signed_rank(a, np.zeros(5), alternative="greater")
+    assert (r["n_zero"], r["method"], r["pvalue"]) == (0, "exact", 1 / 32)
+
+
+def test_wilcoxon_many_tied_pairs_use_seeded_permutations():
+    alternative = "two-sided"
+    rng = np.random.default_rng(3)
+    dk = rng.integers(1, 5, size=stats.EXACT_PERMUTATION_MAX + 2) * rng.choice([-1, 1, 1], 15)
+    r = stats.wilcoxon_signed_rank(dk / 1600, alternative=alternative)
+    assert r["method"] == "permutation" and r["ties"] and r["n_zero"] == 0
+    exact = _convolution(dk, alternative)
+    se = np.sqrt(exact * (1 - exact) / stats.N_PERMUTATIONS)
+    assert abs(r["pvalue"] - exact) < 4 * se + 1e-12
+    assert stats.wilcoxon_signed_rank(dk / 1600, alternative=alternative) == r   # seeded
+
+
+def test_wilcoxon_exact_enumeration_up_to_its_limit():
+    rng = np.random.default_rng(4)
+    dk = rng.integers(1, 4, size=stats.EXACT_PERMUTATION_MAX) * rng.choice([-1, 1, 1], 13)
+    dk = np.concatenate([dk, [0, 0]])                    # zeros do not count to the limit
+    r = stats.wilcoxon_signed_rank(dk / 1600)
+    assert r["method"] == "exact-permutation" and r["n_zero"] == 2
+    assert r["pvalue"] == pytest.approx(_convolution(dk), rel=1e-9)
 
 
 def test_wilcoxon_all_zero_nan_pairs_and_bad_input():
@@ -173,3 +248,52 @@ def test_mcnemar_exact_and_paired_bootstrap():
     assert d == {"diff": 0.0, "lo": 0.0, "hi": 0.0}
     d = stats.paired_bootstrap_difference(a, b, n_boot=2000, seed=0)
     assert d["diff"] == pytest.approx(0.5) and d["lo"] <= 0.5 <= d["hi"]
+
+
+def test_bootstrap_intervals_are_scipys_percentile_bootstrap():
+    x = np.array([0.009, 0.011, 0.0145, 0.0085, 0.03, 0.0125, 0.01])
+    r = stats.bootstrap_median(x, n_boot=3000, seed=5, level=0.9)
+    ref = sst.bootstrap((x,), np.median, n_resamples=3000, method="percentile",
+                        confidence_level=0.9, rng=np.random.default_rng(5))
+    assert (r["low"], r["high"]) == (ref.confidence_interval.low, ref.confidence_interval.high)
+    assert (r["n_boot"], r["level"]) == (3000, 0.9)
+    a = np.array([1, 1, 0, 1, 1, 1, 0, 1, 1, 1], bool)
+    b = np.array([1, 0, 0, 1, 0, 1, 0, 1, 1, 0], bool)
+    d = stats.paired_bootstrap_difference(a, b, n_boot=4000, seed=7)
+    # the documented resampling: the same (n_boot, n) case indices for both methods
+    idx = np.random.default_rng(7).integers(0, a.size, size=(4000, a.size))
+    lo, hi = np.quantile(a[idx].mean(axis=1) - b[idx].mean(axis=1), [0.025, 0.975])
+    assert d["diff"] == pytest.approx(0.3)
+    assert d["lo"] == pytest.approx(lo, abs=1e-12) and d["hi"] == pytest.approx(hi, abs=1e-12)
+    # one trial: every resample is that trial (scipy refuses one observation)
+    assert stats.bootstrap_median([0.02], n_boot=50) == {
+        "median": 0.02, "low": 0.02, "high": 0.02, "n": 1, "n_boot": 50, "level": 0.95}
+    with pytest.raises(fc.FerlValueError, match="n_boot"):
+        stats.bootstrap_median([0.1, 0.2], n_boot=0)
+
+
+@pytest.mark.parametrize("k, n", [(0, 1), (1, 1), (3, 1000), (492, 500), (17, 1600)])
+@pytest.mark.parametrize("level", [0.9, 0.95])
+def test_wilson_interval_is_scipys_and_its_closed_form(k, n, level):
+    lo, hi = stats.wilson_interval(k, n, level)
+    ci = sst.binomtest(k, n).proportion_ci(confidence_level=level, method="wilson")
+    assert (lo, hi) == (pytest.approx(ci.low, abs=1e-15), pytest.approx(ci.high, abs=1e-15))
+    z, p = sst.norm.ppf(0.5 + level / 2), k / n
+    mid, half = p + z * z / (2 * n), z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    den = 1 + z * z / n
+    assert lo == pytest.approx(max(0.0, (mid - half) / den), abs=1e-12)
+    assert hi == pytest.approx(min(1.0, (mid + half) / den), abs=1e-12)
+    assert 0.0 <= lo <= p <= hi <= 1.0
+
+
+def test_mcnemar_exact_is_the_two_sided_binomial_of_the_discordant_pairs():
+    rng = np.random.default_rng(11)
+    a, b = rng.random(300) < 0.9, rng.random(300) < 0.8
+    m = stats.mcnemar_exact(a, b)
+    n10, n01 = int(np.sum(a & ~b)), int(np.sum(~a & b))
+    assert (m["a_only"], m["b_only"]) == (n10, n01)
+    # closed form: twice the smaller binomial tail at 1/2
+    n, k = n10 + n01, min(n10, n01)
+    tail = sum(sst.binom.pmf(i, n, 0.5) for i in range(k + 1))
+    assert m["p"] == pytest.approx(min(1.0, 2 * tail), rel=1e-10)
+    assert stats.mcnemar_exact(b, a)["p"] == m["p"]
