@@ -16,7 +16,9 @@
   further training trials from ``--trials-dir``; beyond the paper, ``hard-box`` (the
   choice of the hard family's box on box-selection plants) and ``hard-c10``,
   ``hard-c30`` (the training trials on that box, ``docs/results/hard-c{10,30}``,
-  resumable: five ensemble trials and five DR seeds at K = 10, three trials at K = 30);
+  resumable: five ensemble trials and five DR seeds at K = 10, three trials at K = 30),
+  ``which-controller`` (the short answer of the docs page "Which controller to use", from
+  the committed summaries in ``--trials-dir``, ``docs/results`` by default);
 * ``ferl status DIR [--json FILE]`` -- how far the training runs writing checkpoints
   under ``DIR`` are (e.g. a ``ferl reproduce trials-c10`` in the background): env steps
   against the budget, the best validation fraction, time trained and left (at the
@@ -51,7 +53,7 @@ ensemble trials and five DR seeds at K = 10, three trials at K = 30)."""
 
 REPRODUCE = ("failures-c10", "failures-c30", "trials-c10", "trials-c30", "time-varying",
              "validated-c10", "validated-c30", "slung-load", "slung-load-trials", "costs",
-             "hard-box", "hard-c10", "hard-c30")
+             "hard-box", "hard-c10", "hard-c30", "which-controller")
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
@@ -322,6 +324,13 @@ def _reproduce(args):
         K = args.name.split("-c")[1]
         return trials_main(["--clusters", K, *REPRODUCE_TRIALS[K], "--validation", "64",
                             "--executor", "processes", "--out", out])
+    elif args.name == "which-controller":
+        from .experiments.answer import rst_table, write_answer
+
+        results = args.trials_dir or os.path.join("docs", "results")
+        _check_in_dir(results, "--trials-dir")
+        for box in write_answer(results, out_dir=out):
+            print(rst_table(box))
     elif args.name == "hard-box":
         from .experiments.hard import box_markdown, select_box, write_selection
 

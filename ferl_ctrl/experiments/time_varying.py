@@ -235,6 +235,10 @@ class AdaptationConfig:
     """Probability that a parameter ramps (else it steps)."""
     guess: dict = None
     """Fixed guess and initial RLS estimate (None: the centre of the space)."""
+    box: dict = None
+    """Parameter box of the profiles, ``{"l": (lo, hi), "m": (lo, hi)}`` (None: the paper's,
+    ``pendulum.default_space()``); the RLS estimates are clipped to half its lower and
+    twice its upper bounds."""
     rls_candidates: tuple = (("integral", {"regression": "integral"}),
                              ("double", {"regression": "double"}),
                              ("double+isolation", {"regression": "double",
@@ -365,9 +369,12 @@ def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_op
     from ..models import pendulum
     from ..sim import rollout
 
+    from .pretrain import pendulum_box
+
     plant = pendulum.plant(u_max=cfg.u_max)
     n = profiles["start"].shape[0]
-    space = pendulum.default_space()
+    space = pendulum_box(cfg.box)
+    bounds = {k: (0.5 * lo, 2.0 * hi) for k, (lo, hi) in space.bounds.items()}
     guess = cfg.guess or dict(zip(space.names, 0.5 * (np.asarray(space.low, float)
                                                       + np.asarray(space.high, float))))
     fixed = np.tile([guess[k] for k in plant.param_names], (n, 1))
@@ -380,7 +387,7 @@ def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_op
 
     def est():
         return ModelEstimator(pendulum, n_batch=n, forgetting=cfg.forgetting, params0=guess,
-                              u_max=cfg.u_max, **rls_options)
+                              u_max=cfg.u_max, **{"param_bounds": bounds, **rls_options})
 
     def build(name):
         fusion = "validated" if name.startswith("ferl-validated") else "fcm"
@@ -452,9 +459,11 @@ def run_adaptation(config=None, bank=None, partition=None, dr_policy=None, out_d
 
     if bank is None or partition is None:
         raise FerlArgument("run_adaptation needs a bank and its partition")
+    from .pretrain import pendulum_box
+
     cfg = config or AdaptationConfig()
     draw = dict(change_window=cfg.change_window, ramp_duration=cfg.ramp_duration,
-                p_ramp=cfg.p_ramp)
+                p_ramp=cfg.p_ramp, space=pendulum_box(cfg.box))
     val = draw_profiles(cfg.n_profiles, cfg.validation_seed, **draw)
     validation = {}
     for label, opts in cfg.rls_candidates:

@@ -1,0 +1,240 @@
+"""Which controller to use: the short answer, generated from the committed trials.
+
+For each parameter box with committed training trials (the paper's box and the
+hard family of :mod:`ferl_ctrl.experiments.hard`), one table: every controller's
+held-out and grid failure (median over training trials with its bootstrap 95 %
+interval), the paired comparison with FERL (Holm-adjusted exact Wilcoxon p on
+the held-out plants), the training cost of its bank, and a verdict derived from
+those numbers by a fixed rule (:func:`verdicts`):
+
+* the *best* learned controller is the one with the lowest held-out median;
+* a learned controller is *tied with the best* when its interval overlaps the
+  best one's (with one trial, when its median is within 0.5 pp);
+* among the tied ones the cheapest (fewest env steps per bank, then the
+  fewest trials missing) is *recommended*; the others are "tied, at Nx the
+  training"; the rest "fails X pp more than the best";
+* the oracle is the model-based reference with the true parameters, never a
+  recommendation.
+
+:func:`write_answer` writes ``docs/results/which-controller.txt`` (reStructuredText,
+included by the docs page "Which controller") and ``which-controller.json``; a
+test regenerates both from the JSON and compares.  Command line:
+``ferl reproduce which-controller``.
+"""
+
+import json
+import os
+
+import numpy as np
+
+__all__ = ["BOXES", "collect", "verdicts", "rst_table", "write_answer"]
+
+BOXES = (
+    {"key": "paper", "title": "The paper's box: l in [6, 8] m, m in [0.5, 2.5] kg",
+     "trials": {10: "trials-c10-v64", 30: "trials-c30-v64"},
+     "extra": {("ferl_validated", 10): "trials-c10-val"}},
+    {"key": "hard", "title": "The hard box: l in [1, 8] m, m in [0.5, 2.5] kg",
+     "trials": {10: "hard-c10", 30: "hard-c30"}, "extra": {}},
+)
+"""Boxes of the answer, the results folders of their K = 10 and K = 30 trials, and
+folders that hold a method the main trials lack (the paper box's validated fusion comes
+from the later trials of ``trials-c10-val``, evaluated after the validity maps existed)."""
+
+_ROWS = (("ferl", 10, "FERL (u = sum mu_i pi_i, agreement filter)"),
+         ("ferl_hull", 10, "FERLHull"),
+         ("nearest", 10, "nearest centre's policy"),
+         ("ferl_switched", 10, "FERL switched (nearest while swinging up)"),
+         ("ferl_validated", 10, "validated fusion (the validity map's policy)"),
+         ("best_single", 10, "best single policy (chosen on the other set)"),
+         ("ferl", 30, "FERL"),
+         ("ferl_validated", 30, "validated fusion"),
+         ("dr", 10, "domain randomisation (one policy, the ensemble's budget)"),
+         ("oracle", 10, "oracle (true parameters, model-based)"))
+TIE_ONE_TRIAL = 0.005
+"""With a single trial (no interval), medians within this share are tied."""
+
+
+def _load(path):
+    if not os.path.isfile(path):
+        return None
+    with open(path) as fh:
+        return json.load(fh)
+
+
+def collect(results_dir):
+    """The rows of every box from the committed summaries.
+
+    Parameters
+    ----------
+    results_dir : str
+        The results folder (``docs/results``).
+
+    Returns
+    -------
+    list of dict
+        One entry per box of :data:`BOXES`: ``key``, ``title``, ``rows``
+        (method, K, label, trials, held-out and grid median / low / high,
+        Holm p against FERL, env steps and wall time per bank) and
+        ``evaluation`` (the test settings); a box with no summary has no rows.
+    """
+    out = []
+    for box in BOXES:
+        rows, evaluation = [], None
+        for method, K, label in _ROWS:
+            folder = box["extra"].get((method, K), box["trials"][K])
+            summ = _load(os.path.join(results_dir, folder, "summary.json"))
+            if summ is None:
+                continue
+            evaluation = evaluation or summ.get("evaluation")
+            sets = summ["sets"]
+            if method not in sets["heldout"]["methods"]:
+                continue
+            kind = "dr" if method == "dr" else "ferl"
+            cost = summ.get("cost", {}).get(kind) or {}
+            row = {"method": method, "K": K, "label": label, "source": folder}
+            for s in ("heldout", "grid"):
+                st = sets[s]["methods"][method]
+                row[s] = {"median": st["median"], "low": st.get("low"),
+                          "high": st.get("high"), "n": st["n"]}
+            comp = sets["heldout"].get("comparisons", {}).get(method)
+            row["holm_p"] = None if comp is None else comp.get("pvalue_holm")
+            row["trials"] = row["heldout"]["n"]
+            if method == "oracle":
+                row["env_steps"], row["wall_time_s"] = 0, 0.0
+            else:
+                row["env_steps"] = (cost.get("env_steps") or {}).get("median")
+                row["wall_time_s"] = (cost.get("wall_time_s") or {}).get("median")
+            if method == "ferl_validated" and row["env_steps"] is not None:
+                n_val = _validity_plants(results_dir, folder)
+                row["validity_rollout_steps"] = None if n_val is None else \
+                    n_val * K * int(summ["evaluation"]["steps"])
+            rows.append(row)
+        out.append({"key": box["key"], "title": box["title"], "rows": verdicts(rows),
+                    "evaluation": evaluation})
+    return out
+
+
+def _validity_plants(results_dir, folder):
+    trials_dir = os.path.join(results_dir, folder, "trials")
+    if not os.path.isdir(trials_dir):
+        return None
+    for f in sorted(os.listdir(trials_dir)):
+        if f.startswith("c") and f.endswith(".json"):
+            rec = _load(os.path.join(trials_dir, f))
+            if (rec.get("validity") or {}).get("n_plants"):
+                return int(rec["validity"]["n_plants"])
+    return None
+
+
+def _tied(a, b):
+    if a["n"] > 1 and b["n"] > 1 and a["low"] is not None and b["low"] is not None:
+        return a["low"] <= b["high"] and b["low"] <= a["high"]
+    return abs(a["median"] - b["median"]) <= TIE_ONE_TRIAL
+
+
+def verdicts(rows):
+    """Add each row's ``verdict`` by the module's rule (see the module docs).
+
+    Examples
+    --------
+    >>> r = lambda m, med, lo, hi, steps: {"method": m, "env_steps": steps, "heldout":
+    ...     {"median": med, "low": lo, "high": hi, "n": 5}}
+    >>> out = verdicts([r("ferl", 0.02, 0.01, 0.03, 400_000), r("dr", 0.25, 0.2, 0.3, 400_000),
+    ...                 r("nearest", 0.025, 0.02, 0.04, 400_000),
+    ...                 r("oracle", 0.0, 0.0, 0.0, 0)])
+    >>> [row["verdict"] for row in out]          # doctest: +NORMALIZE_WHITESPACE
+    ['recommended: lowest failure within the intervals, least training',
+     'fails 23.0 pp more than the best (held-out medians)',
+     'tied with the best (intervals overlap), at 1.0x the training',
+     'reference: needs the model and the true parameters']
+    """
+    learned = [r for r in rows if r["method"] != "oracle"]
+    if not learned:
+        return rows
+    best = min(learned, key=lambda r: r["heldout"]["median"])
+    tied = [r for r in learned if _tied(r["heldout"], best["heldout"])]
+    cheapest = min(tied, key=lambda r: (np.nan_to_num(_steps(r), nan=np.inf),
+                                        r["heldout"]["median"]))
+    for r in rows:
+        if r["method"] == "oracle":
+            r["verdict"] = "reference: needs the model and the true parameters"
+        elif r is cheapest:
+            r["verdict"] = ("recommended: lowest failure within the intervals, least training"
+                            if len(tied) > 1 else "recommended: lowest failure, no other "
+                            "controller's interval overlaps")
+        elif r in tied:
+            ratio = _steps(r) / _steps(cheapest) if _steps(cheapest) else np.nan
+            r["verdict"] = (f"tied with the best (intervals overlap), at {ratio:.1f}x the "
+                            f"training")
+        else:
+            gap = 100 * (r["heldout"]["median"] - best["heldout"]["median"])
+            r["verdict"] = f"fails {gap:.1f} pp more than the best (held-out medians)"
+    return rows
+
+
+def _steps(r):
+    if r.get("env_steps") is None:
+        return np.nan
+    return r["env_steps"] + (r.get("validity_rollout_steps") or 0)
+
+
+def _pct(st):
+    if st["n"] > 1 and st.get("low") is not None:
+        return f"{100 * st['median']:.2f} [{100 * st['low']:.2f}, {100 * st['high']:.2f}]"
+    return f"{100 * st['median']:.2f} (1 trial)"
+
+
+def _cost(r):
+    if r["method"] == "oracle":
+        return "none (a model)"
+    if r.get("env_steps") is None:
+        return "-"
+    text = f"{r['env_steps'] / 1000:,.0f} k steps"
+    if r.get("wall_time_s"):
+        text += f", {r['wall_time_s'] / 60:.0f} min"
+    if r.get("validity_rollout_steps"):
+        text += f" + {r['validity_rollout_steps'] / 1e6:.1f} M map rollout steps"
+    return text
+
+
+def rst_table(box):
+    """One box's table as reStructuredText (a ``list-table``)."""
+    lines = [box["title"], "-" * len(box["title"]), ""]
+    if not box["rows"]:
+        return "\n".join(lines + ["No training trial is committed yet for this box.", ""])
+    ev = box["evaluation"] or {}
+    lines += [f"Start hanging, {ev.get('steps', 400) * 0.05:g} s at {ev.get('u_max', 50):g} N m, "
+              f"success = within {ev.get('tol', 0.1):g} rad over the final "
+              f"{ev.get('hold', 5):g} s; held-out: {ev.get('heldout', 1000)} random plants of "
+              f"the box, grid: {ev.get('grid', 40)} x {ev.get('grid', 40)}. Failure in %, "
+              f"median over training trials [bootstrap 95 %]; Holm p: FERL (K = 10) against "
+              f"the row on the held-out plants (exact Wilcoxon, paired by trial).", "",
+              ".. list-table::", "   :header-rows: 1", "",
+              "   * - controller", "     - K", "     - trials", "     - held-out failure %",
+              "     - grid failure %", "     - Holm p vs FERL", "     - training per bank",
+              "     - verdict"]
+    for r in box["rows"]:
+        p = "-" if r.get("holm_p") is None else f"{r['holm_p']:.3g}"
+        k = "-" if r["method"] in ("dr", "oracle") else str(r["K"])
+        lines += [f"   * - {r['label']}", f"     - {k}", f"     - {r['trials']}",
+                  f"     - {_pct(r['heldout'])}", f"     - {_pct(r['grid'])}", f"     - {p}",
+                  f"     - {_cost(r)}", f"     - {r['verdict']}"]
+    return "\n".join(lines + [""])
+
+
+def write_answer(results_dir="docs/results", out_dir=None):
+    """Write ``which-controller.txt`` and ``.json`` (into ``results_dir`` by default).
+
+    Returns
+    -------
+    list of dict
+        :func:`collect`'s boxes.
+    """
+    from .trials import _dump, _write_atomic
+
+    boxes = collect(results_dir)
+    out_dir = out_dir or results_dir
+    text = "\n".join(rst_table(b) for b in boxes)
+    _write_atomic(os.path.join(out_dir, "which-controller.txt"), text)
+    _write_atomic(os.path.join(out_dir, "which-controller.json"), _dump(boxes))
+    return boxes

@@ -1,0 +1,51 @@
+"""The short answer of the docs page "Which controller to use" (issue 28, item 5)."""
+
+import json
+from pathlib import Path
+
+from ferl_ctrl.experiments import answer
+
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
+
+
+def _row(method, med, lo, hi, steps, n=5):
+    return {"method": method, "env_steps": steps,
+            "heldout": {"median": med, "low": lo, "high": hi, "n": n}}
+
+
+def test_the_rule_recommends_the_cheapest_of_the_tied_and_never_the_oracle():
+    rows = answer.verdicts([_row("ferl", 0.02, 0.01, 0.03, 400_000),
+                            _row("nearest", 0.022, 0.015, 0.05, 400_000),
+                            _row("dr", 0.021, 0.0, 0.2, 300_000),
+                            _row("best_single", 0.2, 0.15, 0.25, 400_000),
+                            _row("oracle", 0.0, 0.0, 0.0, 0)])
+    v = {r["method"]: r["verdict"] for r in rows}
+    assert v["dr"].startswith("recommended")           # tied with the best, cheapest
+    assert v["ferl"].startswith("tied") and "1.3x" in v["ferl"]
+    assert v["best_single"] == "fails 18.0 pp more than the best (held-out medians)"
+    assert v["oracle"].startswith("reference")
+    assert sum(x.startswith("recommended") for x in v.values()) == 1
+
+
+def test_single_trials_tie_within_half_a_point():
+    rows = answer.verdicts([_row("ferl", 0.010, None, None, 10, n=1),
+                            _row("nearest", 0.014, None, None, 5, n=1),
+                            _row("dr", 0.03, None, None, 5, n=1)])
+    v = {r["method"]: r["verdict"] for r in rows}
+    assert v["nearest"].startswith("recommended") and v["ferl"].startswith("tied")
+    assert v["dr"].startswith("fails 2.0 pp")
+
+
+def test_committed_answer_matches_the_committed_summaries(tmp_path):
+    """which-controller.txt/.json are what the command writes from today's JSON."""
+    answer.write_answer(str(RESULTS), out_dir=str(tmp_path))
+    for name in ("which-controller.txt", "which-controller.json"):
+        assert (tmp_path / name).read_text() == (RESULTS / name).read_text(), \
+            f"docs/results/{name} is stale: run ferl reproduce which-controller " \
+            f"--out docs/results"
+    boxes = json.loads((RESULTS / "which-controller.json").read_text())
+    assert [b["key"] for b in boxes] == ["paper", "hard"]
+    paper = {(r["method"], r["K"]): r for r in boxes[0]["rows"]}
+    summ = json.loads((RESULTS / "trials-c10-v64" / "summary.json").read_text())
+    assert paper[("ferl", 10)]["heldout"]["median"] == \
+        summ["sets"]["heldout"]["methods"]["ferl"]["median"]
