@@ -368,7 +368,6 @@ def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_op
     from ..metrics import swingup_success
     from ..models import pendulum
     from ..sim import rollout
-
     from .pretrain import pendulum_box
 
     plant = pendulum.plant(u_max=cfg.u_max)
