@@ -474,7 +474,7 @@ def _check_train_args(argv):
             u = float(values["--u-max"])
         except ValueError:
             u = None                          # the parser reports a non-number
-        if u is not None and not lo <= u <= hi:
+        if u is not None and not lo <= u <= hi and not u <= 0:    # <= 0: the config's error
             raise FerlValueError(f"--u-max {values['--u-max']} N m is not a plausible torque "
                                  f"limit; accepted: {lo:g} to {hi:g} N m (default 50)")
     for name, hi in TRAIN_LIMITS.items():
