@@ -293,6 +293,11 @@ def wilcoxon_signed_rank(a, b=None, alternative="two-sided"):
         return {**out, "statistic": 0.0, "pvalue": 1.0, "ties": False, "method": "all-zero"}
     ties = bool(np.unique(np.abs(nz)).size < nz.size)
     w_plus = float(stats.rankdata(np.abs(nz))[nz > 0].sum())   # mid-ranks of the ties
+    if nz.size == 1:                  # two equally likely signs (scipy's permutation needs 2)
+        p = {"greater": 0.5 if w_plus > 0 else 1.0, "less": 1.0 if w_plus > 0 else 0.5,
+             "two-sided": 1.0}[alternative]
+        return {**out, "statistic": w_plus, "pvalue": p, "ties": False,
+                "method": "exact" if out["n_zero"] == 0 else "exact-permutation"}
     if not ties and out["n_zero"] == 0:
         method, how = "exact", "exact"
     elif nz.size <= EXACT_PERMUTATION_MAX:

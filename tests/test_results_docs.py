@@ -912,3 +912,36 @@ def test_the_too_short_wall_time_of_the_costs_paragraph_is_the_manifests():
     others = sorted(w for s, (_, w) in walls.items() if s != fast)
     worst = np.median(others + [np.inf])            # seed 2 at any longer time
     assert f"at most {np.ceil(worst / 60):.0f} min" in flat
+
+
+def test_statistics_paragraph_of_the_deviations_is_the_json_and_the_float_ranking():
+    """The one changed comparison: the JSON's p now, the float-ranked p it replaced."""
+    import itertools
+
+    from scipy import stats as sst
+
+    from ferl_ctrl.stats import holm
+
+    path = os.path.join(os.path.dirname(__file__), "..", "docs", "deviations.rst")
+    with open(path) as fh:
+        flat = " ".join(fh.read().split("The statistics are SciPy's")[1].split("* **")[0]
+                        .split())
+    with open(os.path.join(ROOT, "trials-c10-v64", "summary.json")) as fh:
+        grid = json.load(fh)["sets"]["grid"]
+    c = grid["comparisons"]["dr"]
+    d = np.array(grid["methods"]["ferl"]["values"]) - np.array(grid["methods"]["dr"]["values"])
+    # ties in plant counts (the grid has 1600 plants) ...
+    counts = np.rint(d * grid["n_plants"])
+    assert np.unique(np.abs(counts)).size < counts.size and c["test"] == "exact-permutation"
+    # ... that the float differences partly hide: ranked as floats, fewer |d| tie
+    ranks = sst.rankdata(np.abs(d))
+    assert np.unique(ranks).size > np.unique(sst.rankdata(np.abs(counts))).size
+    flips = np.array(list(itertools.product([0, 1], repeat=d.size))) @ ranks
+    w = ranks[d > 0].sum()
+    old = min(1.0, 2 * min(np.mean(flips >= w - 1e-9), np.mean(flips <= w + 1e-9)))
+    family = grid["holm_family"]
+    old_holm = holm([old if m == "dr" else grid["comparisons"][m]["pvalue"]
+                     for m in family])[family.index("dr")]
+    assert (f"p {old:.3f} -> {c['pvalue']:.3f}, Holm p {old_holm:.3f} -> "
+            f"{c['pvalue_holm']:.3f}") in flat
+    assert c["pvalue_holm"] >= 0.05 and old_holm >= 0.05       # "not significant either way"

@@ -140,6 +140,11 @@ def test_wilcoxon_exact_enumeration_up_to_its_limit():
 def test_wilcoxon_all_zero_nan_pairs_and_bad_input():
     r = stats.wilcoxon_signed_rank([0.1, 0.2], [0.1, 0.2])
     assert (r["pvalue"], r["method"], r["n_zero"]) == (1.0, "all-zero", 2)
+    # one nonzero difference beside zeros: its two signs are equally likely
+    for alt, p in (("two-sided", 1.0), ("greater", 0.5), ("less", 1.0)):
+        r = stats.wilcoxon_signed_rank([0.3, 0.1, 0.2], [0.1, 0.1, 0.2], alternative=alt)
+        assert (r["pvalue"], r["n_zero"], r["method"]) == (p, 2, "exact-permutation")
+        assert r["pvalue"] == _brute_force([0.2], alt)
     r = stats.wilcoxon_signed_rank([0.3, np.nan, 0.5, 0.2], [0.0, 0.1, np.nan, 0.1])
     assert r["n"] == 2 and r["pvalue"] == 0.5          # two positive differences: 2 / 4
     with pytest.raises(fc.FerlValueError, match="at least one pair"):
