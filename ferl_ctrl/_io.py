@@ -736,6 +736,13 @@ def _reject_constant(name):
     raise ValueError(f"{name} is not JSON (non-finite numbers are not allowed)")
 
 
+def _finite_float(text):
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"{text} overflows a double (non-finite numbers are not allowed)")
+    return value
+
+
 def parse_json(data, where):
     """Parse JSON bytes of file ``where``; typed error for anything invalid."""
     try:
@@ -745,7 +752,7 @@ def parse_json(data, where):
     if text.startswith("\ufeff"):
         text = text[1:]
     try:
-        return json.loads(text, parse_constant=_reject_constant)
+        return json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float)
     except RecursionError:
         raise FerlValueError(f"{where}: not valid JSON (nested too deeply)") from None
     except ValueError as err:   # JSONDecodeError is a ValueError

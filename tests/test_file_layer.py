@@ -383,6 +383,31 @@ def test_a_fifo_given_as_the_bank_folder_is_typed(tmp_path):
     _typed(lambda: fc.PolicyBank.load(tmp_path / "fifo"), "fifo")
 
 
+@pytest.mark.skipif(not ROOT or not hasattr(os, "mknod"), reason="mknod needs root")
+def test_a_device_node_in_a_files_place_is_refused(folder):
+    os.unlink(folder / "validity.json")
+    os.mknod(folder / "validity.json", 0o600 | __import__("stat").S_IFCHR, os.makedev(1, 5))
+    _typed(lambda: _load(folder), "validity.json", "character device")
+
+
+@needs_fifo
+def test_a_link_inside_to_a_fifo_inside_is_refused_as_a_fifo(folder):
+    os.mkfifo(folder / "pipe")
+    os.unlink(folder / "manifest.json")
+    os.symlink("pipe", folder / "manifest.json")
+    _typed(lambda: _load(folder), "manifest.json", "FIFO")
+
+
+@pytest.mark.parametrize("value", ["1e999", "-1e999"])
+def test_an_overflowing_offset_in_a_validity_map_is_refused(folder, value):
+    text = (folder / "validity.json").read_text()
+    doc = json.loads(text)
+    doc["offsets"][0][0] = 12345.678
+    text = json.dumps(doc).replace("12345.678", value)
+    (folder / "validity.json").write_text(text)
+    _typed(lambda: _load(folder), "validity.json", "overflows")
+
+
 def test_a_socket_in_a_files_place_is_typed(folder):
     path = folder / "manifest.json"
     os.unlink(path)
@@ -456,6 +481,9 @@ def test_an_os_error_on_open_is_typed_even_as_root(folder, monkeypatch, name, er
     (b"{\"a\": 1", "JSON"),
     (b"", "JSON"),
     (b"{\"a\": NaN}", "non-finite"),
+    (b"{\"a\": -Infinity}", "non-finite"),
+    (b"{\"a\": 1e999}", "overflows"),
+    (b"{\"a\": " + b"9" * 5000 + b"}", "JSON"),
     (b"[" * 100000 + b"]" * 100000, "JSON"),
     (b"[1, 2, 3]", "object"),
     (b"\x00\x00\x00", "JSON"),
