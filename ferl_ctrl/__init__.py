@@ -18,6 +18,7 @@ from .baselines import (
     create_swingup_iosystem,
 )
 from .controller import ControllerIOSystem, create_controller_iosystem, is_stateful
+from .convert import SampledIOSystem, as_plant, sample_system
 from .ensemble import FuzzyEnsemble, create_ensemble_iosystem, linearize_closed_loop
 from .estimator import (
     RLS,
@@ -114,6 +115,9 @@ __all__ = [
     "fcm",
     "ParameterSpace",
     "Plant",
+    "as_plant",
+    "sample_system",
+    "SampledIOSystem",
     "plot_partition",
     "plotting",
     "pretrained",

@@ -31,6 +31,7 @@ trajectories up to multiples of 2 pi.
 with :math:`\\Phi_h` one classical RK4 step of :math:`\\dot x = f(x, u, p)`.
 """
 
+import re
 from collections.abc import Mapping
 from types import MappingProxyType
 
@@ -81,8 +82,8 @@ def _distinct_names(names, what):
     return names
 
 
-def _default_params(given, names):
-    """``{name: float > 0}`` for every parameter name, from the user's dict."""
+def _default_params(given, names, positive_only=True):
+    """``{name: float}`` (> 0 when ``positive_only``) for every name, from the user's dict."""
     if not isinstance(given, Mapping):
         raise FerlArgument(f"default_params must be a dict {list(names)} -> values, got "
                            f"{given!r}")
@@ -100,8 +101,9 @@ def _default_params(given, names):
         except (TypeError, ValueError):
             raise FerlArgument(f"default_params[{n!r}] must be a number, got "
                                f"{value!r}") from None
-        if not (np.isfinite(value) and value > 0):
-            raise FerlValueError(f"default_params[{n!r}] must be finite and > 0, got {value!r}")
+        if not np.isfinite(value) or (positive_only and value <= 0):
+            bound = " and > 0" if positive_only else ""
+            raise FerlValueError(f"default_params[{n!r}] must be finite{bound}, got {value!r}")
         out[n] = value
     return out
 
@@ -140,10 +142,13 @@ class Plant:
         Signal names, in symbol order.
     default_params : dict
         Value of every parameter when a caller gives none.
-    default_space : ParameterSpace
-        The uncertain box; its names must be ``param_names`` in order.
+    default_space : ParameterSpace or None
+        The uncertain box; its names must be ``param_names`` in order.  None
+        for a plant used without one (rollouts, LQR, blocks); what needs the
+        box (training, validity maps) then raises :class:`FerlValueError`.
     dt : float, optional
-        Default sample time of the discrete step (the agent rate).
+        Default sample time of the discrete step (the agent rate); for a
+        ``discrete`` plant the sample time of its map.
     substeps : int, optional
         RK4 substeps per sample.
     wrap_states : sequence of str, optional
@@ -168,6 +173,16 @@ class Plant:
     task_factory : callable, optional
         ``plant -> ferl_ctrl.rl.Task``: the model's default training task
         (used by :meth:`to_env`).
+    discrete : bool, optional
+        ``xdot`` is not a derivative but the state update
+        :math:`x_{k+1} = F(x_k, u_k, p)` of a sampled model at sample time
+        ``dt`` (a discrete ``ct.nlsys``): :meth:`step` applies it as it is,
+        :meth:`linearize` and :meth:`to_iosys` give the discrete system, and
+        :meth:`rhs` and other sample times are refused.
+    positive_params : bool, optional
+        Refuse parameter values <= 0 (physical masses and lengths; the
+        default).  Plants converted from python-control systems
+        (:meth:`from_iosys`) accept any finite value.
 
     Raises
     ------
@@ -197,8 +212,12 @@ class Plant:
     def __init__(self, name, x, u, p, xdot, state_names, input_names, param_names,
                  default_params, default_space, dt=0.05, substeps=2, wrap_states=(),
                  outputs=None, input_bounds=None, valid=None, description="",
-                 constants=None, task_factory=None):
+                 constants=None, task_factory=None, discrete=False, positive_params=True):
         self.name = str(name)
+        self._fid = "f_" + "_".join(re.findall(r"[A-Za-z0-9]+", self.name))  # CasADi names
+        self.discrete = bool(discrete)
+        """Whether the model is a sampled map (see the ``discrete`` parameter)."""
+        self.positive_params = bool(positive_params)
         self.state_names = _distinct_names(state_names, "state_names")
         self.input_names = _distinct_names(input_names, "input_names")
         self.param_names = _distinct_names(param_names, "param_names")
@@ -212,14 +231,15 @@ class Plant:
                 f"symbol sizes (x {x.numel()}, u {u.numel()}, p {p.numel()}, xdot "
                 f"{xdot.numel()}) do not match the names ({n_x}, {n_u}, {n_p}, {n_x})"
             )
-        if not isinstance(default_space, ParameterSpace) or \
-                default_space.names != self.param_names:
+        if default_space is not None and (not isinstance(default_space, ParameterSpace) or
+                                          default_space.names != self.param_names):
             raise FerlDimension(
-                f"default_space must be a ParameterSpace over {self.param_names}, "
+                f"default_space must be a ParameterSpace over {self.param_names} or None, "
                 f"got {default_space!r}"
             )
-        self.default_space = default_space
-        self.default_params = _default_params(default_params, self.param_names)
+        self._space = default_space
+        self.default_params = _default_params(default_params, self.param_names,
+                                              self.positive_params)
         self.dt = positive(dt, "dt")
         self.substeps = positive_int(substeps, "substeps")
         self.description = description
@@ -247,22 +267,24 @@ class Plant:
         self._x, self._u, self._p = x, u, p
         self._xdot = xdot
         try:
-            self.rhs_function = ca.Function(
-                f"{self.name}_rhs", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"]
-            )
+            fun = ca.Function(f"{self._fid}_{'map' if self.discrete else 'rhs'}", [x, u, p],
+                              [xdot], ["x", "u", "p"], ["x_next" if self.discrete else "xdot"])
         except RuntimeError as err:
             raise FerlValueError(f"xdot must depend only on the symbols x, u and p; CasADi "
                                  f"says: {str(err).strip().splitlines()[-1][:200]}") from None
+        self.rhs_function = None if self.discrete else fun
+        """The continuous rhs as a ``ca.Function`` (None for a ``discrete`` plant)."""
         self.output_names = tuple(outputs or {})
         out_exprs = [outputs[k] for k in self.output_names]
         self.output_function = ca.Function(
-            f"{self.name}_out", [x, u, p], [ca.vertcat(*out_exprs) if out_exprs
+            f"{self._fid}_out", [x, u, p], [ca.vertcat(*out_exprs) if out_exprs
                                             else ca.SX(0, 1)], ["x", "u", "p"], ["y"]
         )
         self.valid_function = None if valid is None else ca.Function(
-            f"{self.name}_valid", [x], [valid], ["x"], ["valid"]
+            f"{self._fid}_valid", [x], [valid], ["x"], ["valid"]
         )
-        self._np_rhs = numpy_function(self.rhs_function, "rhs")
+        self._np_rhs = None if self.discrete else numpy_function(fun, "rhs")
+        self._map_function = fun
         self._np_out = numpy_function(self.output_function, "out") if out_exprs else None
         self._np_valid = numpy_function(self.valid_function, "valid") if valid is not None \
             else None
@@ -284,7 +306,103 @@ class Plant:
         raise AttributeError(f"{type(self).__name__} {self.__dict__.get('name', '')!r} has no "
                              f"attribute {name!r}")
 
+    # ------------------------------------------------------------------ conversions
+    @staticmethod
+    def from_iosys(sys, space=None, **kwargs):
+        """A plant from a python-control ``nlsys`` (see :func:`ferl_ctrl.convert.from_iosys`).
+
+        Parameters
+        ----------
+        sys : control.NonlinearIOSystem
+            Continuous or discrete; its update function is traced with CasADi.
+        space : ParameterSpace, optional
+            The box of the uncertain parameters (names from ``sys.params``).
+        **kwargs
+            ``dt``, ``substeps``, ``params``, ``name``, ``wrap_states``,
+            ``input_bounds``, ``description``.
+        """
+        from .convert import from_iosys
+
+        return from_iosys(sys, space, **kwargs)
+
+    @staticmethod
+    def from_rhs(rhs, states, inputs, params=None, space=None, **kwargs):
+        """A plant from ``rhs(x, u, params)`` (see :func:`ferl_ctrl.convert.from_rhs`).
+
+        Parameters
+        ----------
+        rhs : callable or casadi.Function
+            NumPy or CasADi right-hand side (or map, with ``discrete=True``).
+        states, inputs : int or list of str
+            Numbers or names of the states and inputs.
+        params : dict, optional
+            Parameter names and defaults.
+        space : ParameterSpace, optional
+            The box of the uncertain parameters.
+        **kwargs
+            ``dt`` (required), ``substeps``, ``name``, ``discrete``,
+            ``wrap_states``, ``input_bounds``, ``description``.
+        """
+        from .convert import from_rhs
+
+        return from_rhs(rhs, states, inputs, params, space, **kwargs)
+
+    @staticmethod
+    def from_statespace(sys, dt=None, **kwargs):
+        """A plant from a linear ``ct.StateSpace`` (see :func:`ferl_ctrl.convert.from_statespace`).
+
+        Parameters
+        ----------
+        sys : control.StateSpace
+            Continuous (needs ``dt``) or discrete.
+        dt : float, optional
+            Sample time of the plant's step.
+        **kwargs
+            ``substeps``, ``name``, ``wrap_states``, ``input_bounds``.
+        """
+        from .convert import from_statespace
+
+        return from_statespace(sys, dt, **kwargs)
+
     # ------------------------------------------------------------------ helpers
+    @property
+    def default_space(self):
+        """The uncertain parameter box (:class:`~ferl_ctrl.ParameterSpace`).
+
+        Raises :class:`~ferl_ctrl.FerlValueError` for a plant made without one.
+        """
+        if self._space is None:
+            raise FerlValueError(
+                f"plant {self.name!r} has no parameter box: give space=fc.ParameterSpace("
+                f"{', '.join(f'{n}=(low, high)' for n in self.param_names) or '...'}) when "
+                f"converting it (fc.as_plant / fc.Plant.from_iosys) or to the call that needs it")
+        return self._space
+
+    @property
+    def has_space(self):
+        """Whether the plant carries a parameter box (:attr:`default_space`)."""
+        return self._space is not None
+
+    def isctime(self):
+        """True for a continuous model (python-control's name), False for a sampled map."""
+        return not self.discrete
+
+    def isdtime(self):
+        """True for a sampled map (``discrete``), False for a continuous model."""
+        return self.discrete
+
+    def _sample_time(self, dt, what="dt"):
+        """``dt`` checked (> 0); for a discrete plant it must be the map's own."""
+        if dt is None:
+            return self.dt
+        dt = positive(dt, what)
+        if self.discrete and not np.isclose(dt, self.dt, rtol=1e-9, atol=0.0):
+            raise FerlValueError(
+                f"{what} = {dt!r}: plant {self.name!r} is a discrete map sampled at dt = "
+                f"{self.dt!r} s; accepted: {what}=None or {self.dt!r} (resample the continuous "
+                f"model with fc.sample_system for another rate)")
+        return self.dt if self.discrete else dt
+
     @property
     def constants(self):
         """Named model constants (read-only mapping), also readable as attributes."""
@@ -311,8 +429,9 @@ class Plant:
         return self.input_bounds[1].copy()
 
     def __repr__(self):
+        kind = ", discrete" if self.discrete else ""
         return (f"Plant({self.name!r}, states={self.state_names}, inputs={self.input_names}, "
-                f"params={self.param_names}, dt={self.dt})")
+                f"params={self.param_names}, dt={self.dt}{kind})")
 
     def param_array(self, p=None, n=1):
         """Parameters as an (N, n_p) array; missing dict entries take the defaults.
@@ -331,6 +450,11 @@ class Plant:
         """
         if p is None:
             p = {}
+        if not self.param_names:
+            if isinstance(p, dict) and not p or np.size(p) == 0:
+                return np.zeros((max(int(n), 1), 0))
+            raise FerlDimension(f"{self.name} has no parameters; pass params=None (or {{}}), "
+                                f"got {_show(p)}")
         if isinstance(p, dict):
             unknown = sorted(set(p) - set(self.param_names))
             if unknown:
@@ -339,7 +463,7 @@ class Plant:
                 )
             p = {**self.default_params, **p}
         arr, _ = as_param_array(p, self.param_names, where=f"{self.name} parameters")
-        if np.any(arr <= 0):
+        if self.positive_params and np.any(arr <= 0):
             bad = {self.param_names[j]: float(arr[i, j]) for i, j in zip(*np.nonzero(arr <= 0))}
             raise FerlValueError(
                 f"{self.name} parameters must be > 0, got {bad} (names {self.param_names})"
@@ -389,6 +513,10 @@ class Plant:
         ndarray
             Same shape as ``x`` (symbolic if the inputs are CasADi symbols).
         """
+        if self.discrete:
+            raise FerlValueError(
+                f"plant {self.name!r} is a discrete map x[k+1] = F(x[k], u[k], p) at dt = "
+                f"{self.dt} s and has no continuous rhs; use step(x, u, p)")
         if isinstance(x, (ca.SX, ca.MX)) or isinstance(u, (ca.SX, ca.MX)):
             return self.rhs_function(x, u, p)
         xb, ub, pb, single = self._xup(x, u, p)
@@ -416,6 +544,10 @@ class Plant:
     def _build_step(self):
         x, u, p = self._x, self._u, self._p
         dt = ca.SX.sym("dt")
+        if self.discrete:                       # the map itself; dt is checked by the callers
+            return ca.Function(f"{self._fid}_step", [x, u, p, dt],
+                               [self._map_function(x, u, p)], ["x", "u", "p", "dt"],
+                               ["x_next"])
         h = dt / self.substeps
         f = self.rhs_function
         xk = x
@@ -425,7 +557,7 @@ class Plant:
             k3 = f(xk + h / 2 * k2, u, p)
             k4 = f(xk + h * k3, u, p)
             xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return ca.Function(f"{self.name}_step", [x, u, p, dt], [xk],
+        return ca.Function(f"{self._fid}_step", [x, u, p, dt], [xk],
                            ["x", "u", "p", "dt"], ["x_next"])
 
     def step_function(self):
@@ -480,7 +612,7 @@ class Plant:
         FerlValueError
             If a resulting state leaves the model's valid region.
         """
-        dt = self.dt if dt is None else positive(dt, "dt")
+        dt = self._sample_time(dt)
         xb, ub, pb, single = self._xup(x, u, p)
         out = self._step_batch(xb, ub, pb, dt, backend, wrap=bool(wrap))
         if self._np_valid is not None or not np.all(np.isfinite(out)):
@@ -524,12 +656,13 @@ class Plant:
             y = self.output_function(x, u, p)
 
             def jac(tag, expr, args):
-                return ca.Function(f"{self.name}_{tag}_jac", args,
+                return ca.Function(f"{self._fid}_{tag}_jac", args,
                                    [ca.densify(ca.jacobian(expr, v)) for v in (x, u, p)])
 
-            self._jacobians = {"rhs": jac("rhs", xdot, [x, u, p]),
-                               "step": jac("step", xn, [x, u, p, dt]),
+            self._jacobians = {"step": jac("step", xn, [x, u, p, dt]),
                                "out": jac("out", y, [x, u, p])}
+            if not self.discrete:
+                self._jacobians["rhs"] = jac("rhs", xdot, [x, u, p])
         return self._jacobians
 
     def linearize(self, x0, u0, p=None, dt=None):
@@ -543,7 +676,9 @@ class Plant:
             One parameter vector.
         dt : float, optional
             If given, the zero-order-hold sampled system (exact discretisation
-            of the linearisation, ``ct.c2d(..., "zoh")``).
+            of the linearisation, ``ct.c2d(..., "zoh")``).  A ``discrete``
+            plant gives the Jacobian of its map, at its own ``dt`` (another
+            ``dt`` is refused).
 
         Returns
         -------
@@ -563,11 +698,18 @@ class Plant:
         if xb.shape[0] != 1:
             raise FerlDimension(f"linearize takes one operating point: p must be one "
                                 f"parameter vector, got {xb.shape[0]} rows")
-        A, B, _ = (np.array(m) for m in self._jacobian_functions()["rhs"](xb[0], ub[0], pb[0]))
+        if self.discrete:
+            dt = self._sample_time(dt)
+            A, B, _ = (np.array(m) for m in
+                       self._jacobian_functions()["step"](xb[0], ub[0], pb[0], dt))
+        else:
+            A, B, _ = (np.array(m) for m in
+                       self._jacobian_functions()["rhs"](xb[0], ub[0], pb[0]))
         sys = ct.ss(A, B, np.eye(self.n_states), np.zeros((self.n_states, self.n_inputs)),
-                    inputs=list(self.input_names), outputs=list(self.state_names),
-                    states=list(self.state_names), name=f"{self.name}_lin")
-        if dt is not None:
+                    self.dt if self.discrete else 0, inputs=list(self.input_names),
+                    outputs=list(self.state_names), states=list(self.state_names),
+                    name=f"{self.name}_lin")
+        if dt is not None and not self.discrete:
             sys = ct.c2d(sys, positive(dt, "dt"), "zoh")
         return sys
 
@@ -658,6 +800,12 @@ class Plant:
         True
         """
         dt = _iosys_dt(dt, self.dt)
+        if self.discrete:
+            if dt == 0:
+                raise FerlValueError(
+                    f"plant {self.name!r} is a discrete map at dt = {self.dt} s and has no "
+                    f"continuous system; accepted: dt=None or dt={self.dt}")
+            dt = self._sample_time(dt)
         varying = tuple(varying)
         unknown = sorted(set(varying) - set(self.param_names))
         if unknown:
@@ -676,9 +824,10 @@ class Plant:
                                    f"real numbers, got {got}") from err
             for j, i in enumerate(vidx):
                 vec[i] = u[n_u + j]
-            if not (np.all(np.isfinite(vec)) and np.all(vec > 0)):
+            if not (np.all(np.isfinite(vec)) and (not self.positive_params or np.all(vec > 0))):
                 raise FerlValueError(
-                    f"{self.name} block: parameters must be finite and > 0, got "
+                    f"{self.name} block: parameters must be finite"
+                    f"{' and > 0' if self.positive_params else ''}, got "
                     f"{dict(zip(names, vec.tolist()))}"
                     + (f" ({list(varying)} come from the block's inputs)" if varying else ""))
             return vec

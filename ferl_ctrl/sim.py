@@ -22,12 +22,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validate import _show, batch, finite_array, positive, positive_int, real_check
+from ._validate import _show, batch, finite_array, positive_int, real_check
 from ._validate import rng as _rng
 from .controller import is_stateful
+from .convert import as_plant
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import as_param_array
-from .plant import Plant
 
 __all__ = ["RolloutResult", "rollout", "evaluate_schedule", "RUNAWAY_LIMIT", "RK4_FAR"]
 
@@ -302,6 +302,8 @@ def _compile_schedule(schedule, names, base):
 
 def _check_dt(plant, dt, x, psi):
     """Refuse a ``dt`` far outside RK4's stability region at the start (:data:`RK4_FAR`)."""
+    if plant.discrete:                       # a sampled map: no integrator to check
+        return
     rows = np.unique(np.concatenate([x, psi], axis=1), axis=0)
     n_x = plant.n_states
     try:
@@ -332,7 +334,11 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
 
     Parameters
     ----------
-    plant : ferl_ctrl.Plant
+    plant : ferl_ctrl.Plant or python-control system
+        A plant, or anything :func:`ferl_ctrl.as_plant` converts (a ``ct.nlsys``,
+        continuous or discrete, a ``ct.StateSpace``, ``fc.sample_system(...)``),
+        converted once here; a continuous system is stepped at ``dt`` (else the
+        controller's ``dt``) by RK4, a discrete one at its own sample time.
     controller : static map or stateful controller
         The contract of :mod:`ferl_ctrl.controller`: ``controller(x, psi) ->
         u`` with ``x`` the (measured) plant states (N, n_x) and ``psi`` the
@@ -389,18 +395,18 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     """
     if kwargs:
         raise FerlArgument(f"rollout() got unknown keyword(s) {sorted(kwargs)!r}")
-    if not isinstance(plant, Plant):
-        raise FerlArgument(f"plant must be a ferl_ctrl.Plant (e.g. pendulum.plant()), got "
-                           f"{type(plant).__name__}")
+    plant = as_plant(plant, where="rollout", dt=dt if dt is not None else
+                     getattr(controller, "dt", None),
+                     param_names=getattr(controller, "param_names", None))
     if not (callable(controller) or is_stateful(controller)):
         raise FerlArgument(
             f"controller must be callable (x, psi) -> u or a stateful controller "
             f"(initial_state, output, update), got {type(controller).__name__}"
         )
     steps = positive_int(steps, "steps")
-    dt = plant.dt if dt is None else positive(dt, "dt")
+    dt = plant._sample_time(dt)
     xb, _ = batch(x0, plant.n_states, "x0")
-    pb = plant.param_array(params) if isinstance(params, dict) else \
+    pb = plant.param_array(params) if isinstance(params, dict) or not plant.param_names else \
         plant.param_array(as_param_array(params, plant.param_names)[0])
     n = max(xb.shape[0], pb.shape[0])
     for arr, what in ((xb, "x0"), (pb, "params")):
