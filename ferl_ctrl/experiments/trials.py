@@ -708,7 +708,8 @@ def _ci(rec, scale=100):
 _LABELS = {"ferl": "FERL", "ferl_hull": "FERLHull", "nearest": "nearest centre",
            "ferl_switched": "FERL switched (nearest while swinging up)",
            "ferl_validated": "FERL validated (the validity map's policy)",
-           "best_single": "best single policy", "dr": "DR", "oracle": "oracle (model-based)"}
+           "best_single": "best single policy", "dr": "DR",
+           "oracle": "oracle (model-based, true parameters)"}
 _SET_LABELS = {"grid": "grid", "heldout": "held-out"}
 
 
