@@ -295,8 +295,9 @@ class ValidityMap:
         for key, kinds in (("tol", (int, float)), ("k", (int,))):
             v = data[key]
             if not isinstance(v, kinds) or isinstance(v, bool):
-                raise FerlValueError(f"validity map {key!r} must be a "
-                                     f"{'number' if key == 'tol' else 'int'}, got {_show(v)}")
+                raise FerlValueError(f"validity map {key!r} must be "
+                                     f"{'a number' if key == 'tol' else 'an int'}, got "
+                                     f"{_show(v)}")
         plants, offsets = data["plants"], data["offsets"]
         for key, rows, allow_none in (("plants", plants, False), ("offsets", offsets, True)):
             if not isinstance(rows, list) or not rows:

@@ -704,6 +704,12 @@ def test_a_folder_as_checkpoint_is_typed(tmp_path):
            "run.ckpt", "folder")
 
 
+@pytest.mark.parametrize("path, exc", [(None, TypeError), (5, TypeError), ("", ValueError)])
+@pytest.mark.parametrize("reader", [ckpt.load, ckpt.read_meta])
+def test_a_checkpoint_path_that_is_no_path_is_typed(reader, path, exc):
+    _typed(lambda: reader(path), "checkpoint path", exc=exc)
+
+
 def test_a_checkpoint_beyond_its_cap_is_refused(written, monkeypatch):
     monkeypatch.setattr(_io, "CHECKPOINT_CAP", 64)
     _typed(lambda: ckpt.load(written), "run.ckpt", "64 bytes")

@@ -176,7 +176,7 @@ def load(path, required=None):
     """
     from safetensors.torch import load as st_load
 
-    path = os.fspath(path)
+    path = _io.fspath(path, "checkpoint path")
     try:
         data = _io.read_file(path, _io.CHECKPOINT_CAP, "checkpoint")
     except FerlValueError as err:
@@ -247,7 +247,7 @@ def read_meta(path):
     >>> read_meta(path)
     '{"steps": 3}'
     """
-    path = os.fspath(path)
+    path = _io.fspath(path, "checkpoint path")
     try:
         head, size = _read_head(path)
     except FerlValueError as err:
