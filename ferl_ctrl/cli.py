@@ -17,7 +17,10 @@
   choice of the hard family's box on box-selection plants) and ``hard-c10``,
   ``hard-c30`` (the training trials on that box, ``docs/results/hard-c{10,30}``,
   resumable: five ensemble trials and five DR seeds at K = 10, three trials at K = 30),
-  ``which-controller`` (the short answer of the docs page "Which controller to use", from
+  ``hard-time-varying`` (random l, m profiles inside the hard box: FERL + RLS against the
+  fixed guess and the true parameters, for the bank ``pendulum-c10-s0`` in
+  ``--trials-dir``, ``docs/results/hard-c10/banks`` by default), ``which-controller``
+  (the short answer of the docs page "Which controller to use", from
   the committed summaries in ``--trials-dir``, ``docs/results`` by default);
 * ``ferl status DIR [--json FILE]`` -- how far the training runs writing checkpoints
   under ``DIR`` are (e.g. a ``ferl reproduce trials-c10`` in the background): env steps
@@ -53,7 +56,7 @@ ensemble trials and five DR seeds at K = 10, three trials at K = 30)."""
 
 REPRODUCE = ("failures-c10", "failures-c30", "trials-c10", "trials-c30", "time-varying",
              "validated-c10", "validated-c30", "slung-load", "slung-load-trials", "costs",
-             "hard-box", "hard-c10", "hard-c30", "which-controller")
+             "hard-box", "hard-c10", "hard-c30", "hard-time-varying", "which-controller")
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
@@ -335,6 +338,17 @@ def _reproduce(args):
         from .experiments.hard import box_markdown, select_box, write_selection
 
         print(box_markdown(write_selection(out, select_box())))
+    elif args.name == "hard-time-varying":
+        from .experiments.hard import run_hard_adaptation
+
+        banks = args.trials_dir or os.path.join("docs", "results", "hard-c10", "banks")
+        _check_in_dir(banks, "--trials-dir")
+        dr = os.path.join(banks, "pendulum-dr-s0")
+        res = run_hard_adaptation(os.path.join(banks, "pendulum-c10-s0"), out_dir=out,
+                                  dr_dir=dr if os.path.isdir(dr) else None)
+        print(json.dumps({k: round(100 * v["rate"], 1)
+                          for k, v in res["test"]["rates"].items()}, indent=2))
+        print(json.dumps(res["hard_goals"], indent=2))
     elif args.name.startswith("hard-"):
         from .experiments.hard import HARD_BOX, HARD_STEPS
         from .experiments.trials import main as trials_main
@@ -451,8 +465,9 @@ def _check_train_args(argv):
     """Refuse ``ferl train`` arguments that would make the run meaningless (before training).
 
     Plausibility range of ``--u-max``, upper bounds of the sizes in
-    :data:`TRAIN_LIMITS`, and the refinement options given without
-    ``--target-failure`` (they would be silently ignored).  Other checks are
+    :data:`TRAIN_LIMITS`, and options that would be silently ignored: the
+    refinement options without ``--target-failure``, ``--clusters`` with
+    ``--dr``.  Other checks are
     :class:`~ferl_ctrl.experiments.pretrain.PretrainConfig`'s.  Options are
     recognised by their full names (``--opt VALUE`` or ``--opt=VALUE``).
     """
@@ -485,6 +500,9 @@ def _check_train_args(argv):
         if n is not None and n > hi:
             raise FerlValueError(f"{name} {n} is too large (it sizes what is allocated); "
                                  f"accepted: at most {hi}")
+    if "--dr" in argv and "--clusters" in given:
+        raise FerlValueError("--clusters has no effect with --dr (the DR baseline is one "
+                             "policy for the whole box); give one of them")
     if "--target-failure" not in given:
         extra = [o for o in REFINE_OPTIONS if o in given]
         if extra:

@@ -81,6 +81,14 @@ def test_a_bank_of_another_box_is_refused(tmp_path):
         trials.run_trials(cfg, tmp_path / "out", progress=False)
 
 
+def test_hard_adaptation_refuses_a_bank_of_another_box(tmp_path):
+    bank, part, manifest = _stand_in_bank(tmp_path, hard.HARD_BOX)
+    placeholder = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)] * 3)
+    pretrained.save(tmp_path / "paper", placeholder, part, {**manifest, "pretrain": {}})
+    with pytest.raises(FerlValueError, match="hard box"):
+        hard.run_hard_adaptation(str(tmp_path / "paper"), n_profiles=4, validity_plants=0)
+
+
 def test_select_box_ranks_the_hard_box_above_the_papers():
     """The wide box's best fixed-parameter swing-up fails far more than on the paper's box,
     while the oracle with true parameters fails (almost) nowhere on either."""
@@ -104,3 +112,41 @@ def test_committed_selection_chose_the_hard_box():
     for c in sel["candidates"]:
         assert c["passes"] == (c["oracle"]["wilson95"][1] <= hard.ORACLE_MAX
                                and c["best_centre_oracle"]["failure"] >= hard.SINGLE_MIN)
+
+
+def _stand_in_bank(tmp_path, box):
+    """Centre swing-ups of a K = 3 partition of ``box``, saved as linear placeholders."""
+    space = pendulum_box(box)
+    part = fc.fcm(space.grid(8), 3, space=space, seed=0)
+    bank = failures.center_oracle_bank(part)
+    pcfg = PretrainConfig(n_clusters=3, total_steps=500, validation=3, seed=0, box=box)
+    return bank, part, {"algo": "centre-oracle", "pretrain": asdict(pcfg)}
+
+
+@pytest.mark.slow
+def test_hard_adaptation_runs_on_the_hard_box_and_refuses_other_banks(tmp_path, monkeypatch):
+    bank, part, manifest = _stand_in_bank(tmp_path, hard.HARD_BOX)
+    saved = tmp_path / "bank"
+    placeholder = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)] * 3)
+    pretrained.save(saved, placeholder, part, manifest)
+    real_load = pretrained.load
+
+    def load(name, path=None, **kw):           # the placeholders act as centre swing-ups
+        pre = real_load(name, path=path, **kw)
+        pre.bank = bank
+        return pre
+
+    monkeypatch.setattr(pretrained, "load", load)
+    res = hard.run_hard_adaptation(str(saved), out_dir=str(tmp_path / "out"), n_profiles=12,
+                                   validity_plants=30)
+    assert res["box"] == hard.HARD_BOX and set(res["hard_goals"]) == set(hard.ADAPTATION_GOALS)
+    rates = res["test"]["rates"]
+    assert {"ferl+rls", "ferl (fixed guess)", "ferl (true params)",
+            "ferl-validated+rls", "oracle (true params)"} <= set(rates)
+    assert res["hard_goals"]["ferl+rls >= 95 %"] == (rates["ferl+rls"]["rate"] >= 0.95)
+    assert "goals" not in res                   # the paper box's thresholds are dropped
+    assert (tmp_path / "out" / "adaptation.json").is_file()
+    other = tmp_path / "paper"
+    pretrained.save(other, placeholder, part, {**manifest, "pretrain": {"box": None}})
+    with pytest.raises(FerlValueError, match="hard box"):
+        hard.run_hard_adaptation(str(other), n_profiles=4, validity_plants=0)

@@ -29,8 +29,14 @@ with ``box=HARD_BOX`` (:func:`hard_trials_config`): the same test sets (the
 40 x 40 grid and 1000 held-out plants, now of the hard box), methods and
 paired statistics as on the paper's box.
 
+:func:`run_hard_adaptation` is the time-varying family on the box: random step
+and ramp profiles of l and m inside it
+(:func:`ferl_ctrl.experiments.time_varying.run_adaptation` with
+``AdaptationConfig(box=HARD_BOX)``), FERL + RLS against FERL held at a fixed guess
+(the box's centre) and FERL on the true parameters, for a trained bank.
+
 Command line: ``ferl reproduce hard-box``, ``ferl reproduce hard-c10``,
-``ferl reproduce hard-c30``.
+``ferl reproduce hard-c30``, ``ferl reproduce hard-time-varying``.
 """
 
 import json
@@ -43,7 +49,8 @@ from .._validate import positive, positive_int
 from ..exceptions import FerlValueError
 
 __all__ = ["HARD_BOX", "BOX_SEED", "CANDIDATES", "ORACLE_MAX", "SINGLE_MIN", "HARD_STEPS",
-           "select_box", "confirm_box", "hard_trials_config", "box_markdown"]
+           "select_box", "confirm_box", "hard_trials_config", "box_markdown",
+           "write_selection", "run_hard_adaptation"]
 
 HARD_BOX = {"l": [1.0, 8.0], "m": [0.5, 2.5]}
 """The hard family: l in [1, 8] m, m in [0.5, 2.5] kg (the paper's masses and heavy
@@ -259,3 +266,66 @@ def write_selection(out_dir, selection):
     _write_atomic(os.path.join(out_dir, "selection.json"), _dump(selection))
     _write_atomic(os.path.join(out_dir, "selection.md"), box_markdown(selection))
     return json.loads(_dump(selection))
+
+
+ADAPTATION_GOALS = {"ferl+rls >= 95 %": ("ferl+rls", None, 0.95),
+                    "ferl+rls >= 10 pp above the fixed guess": ("ferl+rls",
+                                                                 "ferl (fixed guess)", 0.10)}
+"""Goals of the hard time-varying family (issue 28): (method, baseline, margin)."""
+
+
+def run_hard_adaptation(bank_dir, out_dir=None, n_profiles=500, dr_dir=None,
+                        validity_plants=2000):
+    """The time-varying family on the hard box for one trained bank.
+
+    Parameters
+    ----------
+    bank_dir : str
+        A bank folder (pretrained layout) trained on :data:`HARD_BOX`.
+    out_dir : str, optional
+        Writes ``adaptation.json`` and ``adaptation.png``.
+    n_profiles : int, optional
+        Profiles per split (validation chooses the RLS form, test reports).
+    dr_dir : str, optional
+        A DR bank folder of the same box (adds ``"dr"``).
+    validity_plants : int, optional
+        Validation plants of the bank's validity map (adds the
+        ``ferl-validated`` controllers; 0: none).
+
+    Returns
+    -------
+    dict
+        :func:`~ferl_ctrl.experiments.time_varying.run_adaptation`'s record
+        plus ``"bank"``, ``"box"`` and ``"hard_goals"`` (:data:`ADAPTATION_GOALS`).
+    """
+    from .. import pretrained
+    from ..models import pendulum
+    from ..validity import VALIDITY_SEED, build_validity_map
+    from .time_varying import AdaptationConfig, _write_adaptation, run_adaptation
+
+    pre = pretrained.load(os.path.basename(os.path.normpath(bank_dir)), path=bank_dir)
+    made = (pre.manifest.get("pretrain") or {}).get("box")
+    if made != HARD_BOX:
+        raise FerlValueError(f"{bank_dir} was trained on the box {made!r}, not the hard box "
+                             f"{HARD_BOX}")
+    dr = None
+    if dr_dir is not None:
+        dr = pretrained.load(os.path.basename(os.path.normpath(dr_dir)), path=dr_dir).bank[0]
+    vmap = None
+    if validity_plants:
+        vmap = build_validity_map(pendulum.swingup_task(u_max=50.0), pre.bank,
+                                  positive_int(validity_plants, "validity_plants"),
+                                  space=_space(HARD_BOX), seed=VALIDITY_SEED)
+    cfg = AdaptationConfig(box=HARD_BOX, n_profiles=positive_int(n_profiles, "n_profiles"))
+    out = run_adaptation(cfg, bank=pre.bank, partition=pre.partition, dr_policy=dr,
+                         validity=vmap)
+    rates = {k: v["rate"] for k, v in out["test"]["rates"].items()}
+    goals = {}
+    for name, (method, base, margin) in ADAPTATION_GOALS.items():
+        goals[name] = bool(rates[method] >= (margin if base is None else rates[base] + margin))
+    out.update(bank=os.path.basename(os.path.normpath(bank_dir)), box=HARD_BOX,
+               hard_goals=goals)
+    out.pop("goals", None)              # the paper box's thresholds do not apply here
+    if out_dir is not None:
+        _write_adaptation(out, out_dir)
+    return out
