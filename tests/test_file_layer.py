@@ -746,6 +746,8 @@ CLI_CASES = [
                  "--seeds-per-center", id="seeds-huge"),
     pytest.param(["train", "--validation", "999999999", "--out", "OUT"], "--validation",
                  id="validation-huge"),
+    pytest.param(["train", "--dr", "--clusters", "10", "--out", "OUT"], "--clusters",
+                 id="dr-with-clusters"),
     pytest.param(["reproduce", "costs", "--trials-dir", "EMPTY", "--out", "OUT"], "EMPTY",
                  id="costs-empty-results"),
 ]
