@@ -14,7 +14,9 @@
   (the training cost of every method beside its failure, collected from the committed
   results in ``--trials-dir``, ``docs/results`` by default); the failure statistics take
   further training trials from ``--trials-dir``; beyond the paper, ``hard-box`` (the
-  choice of the hard family's box on box-selection plants) and ``hard-c10``,
+  choice of the hard family's box on box-selection plants; with ``--trials-dir DIR``, the
+  check of that choice with the trained banks ``pendulum-c10-s*`` in ``DIR``) and
+  ``hard-c10``,
   ``hard-c30`` (the training trials on that box, ``docs/results/hard-c{10,30}``,
   resumable: five ensemble trials and five DR seeds at K = 10, three trials at K = 30),
   ``hard-time-varying`` (random l, m profiles inside the hard box: FERL + RLS against the
@@ -334,6 +336,14 @@ def _reproduce(args):
         _check_in_dir(results, "--trials-dir")
         for box in write_answer(results, out_dir=out):
             print(rst_table(box))
+    elif args.name == "hard-box" and args.trials_dir is not None:
+        from .experiments.hard import write_confirmation
+
+        res = write_confirmation(out, args.trials_dir)
+        print(json.dumps({b: {"best": r["best"]["index"],
+                              "failure %": round(100 * r["best"]["failure"], 2),
+                              "passes": r["passes"]} for b, r in res["banks"].items()},
+                         indent=2))
     elif args.name == "hard-box":
         from .experiments.hard import box_markdown, select_box, write_selection
 

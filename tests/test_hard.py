@@ -150,3 +150,19 @@ def test_hard_adaptation_runs_on_the_hard_box_and_refuses_other_banks(tmp_path, 
     pretrained.save(other, placeholder, part, {**manifest, "pretrain": {"box": None}})
     with pytest.raises(FerlValueError, match="hard box"):
         hard.run_hard_adaptation(str(other), n_profiles=4, validity_plants=0)
+
+
+def test_confirmation_scores_each_policy_alone_on_the_selection_plants(tmp_path):
+    """Idle policies fail every plant: the best single one fails 100 % >= SINGLE_MIN."""
+    _, part, manifest = _stand_in_bank(tmp_path, hard.HARD_BOX)
+    idle = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)] * 3)
+    pretrained.save(tmp_path / "banks" / "pendulum-c3-s0", idle, part, manifest)
+    pretrained.save(tmp_path / "banks" / "pendulum-c3-s1", idle, part,
+                    {**manifest, "pretrain": {"box": None}})           # another box: skipped
+    rec = hard.write_confirmation(str(tmp_path / "out"), str(tmp_path / "banks"), n=10)
+    assert list(rec["banks"]) == ["pendulum-c3-s0"]
+    r = rec["banks"]["pendulum-c3-s0"]
+    assert [s["failed"] for s in r["singles"]] == [10, 10, 10] and r["passes"]
+    assert json.loads((tmp_path / "out" / "confirm.json").read_text()) == rec
+    with pytest.raises(FerlValueError, match="no bank"):
+        hard.write_confirmation(str(tmp_path / "o2"), str(tmp_path / "out"))

@@ -50,7 +50,7 @@ from ..exceptions import FerlValueError
 
 __all__ = ["HARD_BOX", "BOX_SEED", "CANDIDATES", "ORACLE_MAX", "SINGLE_MIN", "HARD_STEPS",
            "select_box", "confirm_box", "hard_trials_config", "box_markdown",
-           "write_selection", "run_hard_adaptation"]
+           "write_selection", "write_confirmation", "run_hard_adaptation"]
 
 HARD_BOX = {"l": [1.0, 8.0], "m": [0.5, 2.5]}
 """The hard family: l in [1, 8] m, m in [0.5, 2.5] kg (the paper's masses and heavy
@@ -266,6 +266,39 @@ def write_selection(out_dir, selection):
     _write_atomic(os.path.join(out_dir, "selection.json"), _dump(selection))
     _write_atomic(os.path.join(out_dir, "selection.md"), box_markdown(selection))
     return json.loads(_dump(selection))
+
+
+def write_confirmation(out_dir, banks_dir, n=2000):
+    """:func:`confirm_box` for every hard-box bank ``pendulum-c*-s*`` in ``banks_dir``.
+
+    Writes ``confirm.json`` into ``out_dir``: per bank the failure of each policy alone
+    on the box-selection plants, the best one and whether it still fails at least
+    :data:`SINGLE_MIN` (the box's single-policy criterion, now with trained policies).
+    """
+    import re
+
+    from .. import pretrained
+    from .trials import _dump, _write_atomic
+
+    names = sorted(d for d in os.listdir(banks_dir)
+                   if re.fullmatch(r"pendulum-c\d+-s\d+", d)
+                   and os.path.isfile(os.path.join(banks_dir, d, "manifest.json")))
+    if not names:
+        raise FerlValueError(f"{banks_dir!r} holds no bank folder pendulum-cK-sS")
+    banks = {}
+    for name in names:
+        pre = pretrained.load(name, path=os.path.join(banks_dir, name))
+        if (pre.manifest.get("pretrain") or {}).get("box") != HARD_BOX:
+            continue
+        banks[name] = confirm_box(pre.bank, n=n)
+    if not banks:
+        raise FerlValueError(f"no bank in {banks_dir!r} was trained on the hard box "
+                             f"{HARD_BOX}")
+    rec = {"format": "ferl-hard-confirm/1", "box": HARD_BOX, "single_min": SINGLE_MIN,
+           "banks": banks}
+    os.makedirs(out_dir, exist_ok=True)
+    _write_atomic(os.path.join(out_dir, "confirm.json"), _dump(rec))
+    return json.loads(_dump(rec))
 
 
 ADAPTATION_GOALS = {"ferl+rls >= 95 %": ("ferl+rls", None, 0.95),
