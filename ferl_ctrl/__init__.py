@@ -18,7 +18,7 @@ from .baselines import (
     create_swingup_iosystem,
 )
 from .controller import ControllerIOSystem, create_controller_iosystem, is_stateful
-from .convert import SampledIOSystem, as_plant, sample_system
+from .convert import as_plant, sample_system
 from .ensemble import FuzzyEnsemble, create_ensemble_iosystem, linearize_closed_loop
 from .estimator import (
     RLS,
@@ -117,7 +117,6 @@ __all__ = [
     "Plant",
     "as_plant",
     "sample_system",
-    "SampledIOSystem",
     "plot_partition",
     "plotting",
     "pretrained",

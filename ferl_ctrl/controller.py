@@ -84,22 +84,27 @@ def is_stateful(ctrl):
     return all(callable(getattr(ctrl, m, None)) for m in ("initial_state", "output", "update"))
 
 
-def plant_signals(plant):
+def plant_signals(plant, where="block"):
     """Signal names, parameters and sample time of a plant or its system.
 
     Parameters
     ----------
     plant : ferl_ctrl.Plant or control.NonlinearIOSystem
         A plant, the system made by ``plant.to_iosys()``, or any other
-        python-control system (its outputs are taken as the measured signals
-        and its inputs as the controller's outputs).
+        discrete python-control system (its outputs are taken as the measured
+        signals and its inputs as the controller's outputs).  A continuous
+        system (dt = 0) is refused: the blocks are discrete, so it must be
+        sampled first (:func:`ferl_ctrl.sample_system`).
+    where : str, optional
+        The caller, for error messages.
 
     Returns
     -------
     dict
         ``states`` (signals the controller measures), ``inputs`` (signals it
         drives), ``params`` (parameter names), ``defaults`` (their values),
-        ``dt`` (sample time, None if unknown).
+        ``dt`` (sample time, None if unknown), ``fixed_dt`` (True when the
+        plant is a discrete system, whose sample time the block must share).
 
     Examples
     --------
@@ -109,28 +114,37 @@ def plant_signals(plant):
     >>> sig["states"], sig["inputs"], sig["params"]
     (['theta', 'omega'], ['u'], ['l', 'm'])
     """
+    from .convert import ACCEPTED_PLANTS
     from .plant import Plant, _PlantIOSystem
 
+    if isinstance(plant, ct.InputOutputSystem) and not isinstance(plant.dt, bool) and \
+            plant.dt == 0:
+        raise FerlValueError(
+            f"{where}: the plant system {plant.name!r} is continuous (dt = 0) and the block is "
+            f"discrete, so python-control cannot interconnect them; sample the plant first: "
+            f"fc.sample_system(sys, dt) (zero-order hold, RK4 substeps, same names and params)"
+            f" and interconnect the sampled system (or pass the fc.Plant)")
     if isinstance(plant, _PlantIOSystem):
         src = plant.plant
         dt = plant.dt if plant.dt not in (0, True) else src.dt
         return {"states": list(plant.output_labels[: src.n_states]),
                 "inputs": list(plant.input_labels[: src.n_inputs]),
                 "params": list(src.param_names),
-                "defaults": {**src.default_params, **plant.params}, "dt": dt}
+                "defaults": {**src.default_params, **plant.params}, "dt": dt,
+                "fixed_dt": plant.dt not in (0, True)}
     if isinstance(plant, Plant):
         return {"states": list(plant.state_names), "inputs": list(plant.input_names),
                 "params": list(plant.param_names), "defaults": dict(plant.default_params),
-                "dt": plant.dt}
+                "dt": plant.dt, "fixed_dt": plant.discrete}
     if isinstance(plant, ct.InputOutputSystem):
         dt = plant.dt if isinstance(plant.dt, numbers.Real) and not isinstance(plant.dt, bool) \
             and plant.dt > 0 else None
         return {"states": list(plant.output_labels), "inputs": list(plant.input_labels),
-                "params": list(plant.params), "defaults": dict(plant.params), "dt": dt}
-    raise FerlArgument(
-        f"plant must be a ferl_ctrl.Plant or a python-control system (e.g. plant.to_iosys()), "
-        f"got {type(plant).__name__}"
-    )
+                "params": list(getattr(plant, "params", {}) or {}),
+                "defaults": dict(getattr(plant, "params", {}) or {}), "dt": dt,
+                "fixed_dt": dt is not None}
+    raise FerlArgument(f"{where}: plant must be {ACCEPTED_PLANTS}; got {_show(plant)} "
+                       f"({type(plant).__name__})")
 
 
 def static_states(states, what):
@@ -333,8 +347,9 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
         )
     if params is not None and not isinstance(params, dict):
         raise FerlArgument(f"params must be a dict or None, got {type(params).__name__}")
-    sig = plant_signals(plant) if plant is not None else \
-        {"states": None, "inputs": None, "params": [], "defaults": {}, "dt": None}
+    sig = plant_signals(plant, "create_controller_iosystem") if plant is not None else \
+        {"states": None, "inputs": None, "params": [], "defaults": {}, "dt": None,
+         "fixed_dt": False}
     meas = _names(inputs, getattr(ctrl, "input_names", None), sig["states"], "inputs")
     drive = _names(outputs, getattr(ctrl, "output_names", None), sig["inputs"], "outputs")
     own = getattr(ctrl, "param_names", None)
@@ -355,6 +370,11 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
     if dt is None:
         raise FerlValueError("dt is required: no plant or ctrl.dt gives the sample time")
     dt = _block_dt(dt)
+    if sig["fixed_dt"] and not np.isclose(dt, sig["dt"], rtol=1e-9, atol=0.0):
+        raise FerlValueError(
+            f"dt = {dt!r}: the plant is sampled at dt = {sig['dt']!r} s and a block at another "
+            f"rate cannot be interconnected with it; accepted: dt=None or {sig['dt']!r} (for "
+            f"another rate, sample the continuous plant with fc.sample_system(sys, dt))")
     defaults = {**sig["defaults"], **dict(params or {})}
     if scheduling == "fixed":
         unknown = sorted(set(params or {}) - set(pnames))

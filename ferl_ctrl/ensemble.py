@@ -40,6 +40,8 @@ the kept weights renormalised.  If no two policies agree, the anchor is the
 highest-weight policy alone, i.e. the nearest centre's policy.
 """
 
+import warnings
+
 import control as ct
 import numpy as np
 
@@ -141,6 +143,19 @@ class FuzzyEnsemble:
         :meth:`PolicyBank.act`): float32 for batched rollouts, float64 exact,
         bfloat16 fastest for thousands of plants on CPUs with AMX.  Blocks
         made by :func:`create_ensemble_iosystem` always evaluate in float64.
+    dt : float, optional
+        Sample time (s) the policies were trained at; by default the
+        ``"dt"`` their metadata records (:func:`ferl_ctrl.train_policies`
+        writes it), None when none does.  Blocks run at it, and a plant
+        system sampled at another rate is refused.
+
+    Warns
+    -----
+    UserWarning
+        When scheduled at parameters outside the partition's box
+        (:meth:`in_domain`): once until :meth:`reset` (which
+        :func:`ferl_ctrl.rollout` calls at the start, and
+        :func:`create_ensemble_iosystem` when it makes a block).
 
     Examples
     --------
@@ -164,7 +179,7 @@ class FuzzyEnsemble:
     def __init__(self, bank, partition, fusion="fcm", agreement_tol=None, renormalize=True,
                  agreement_units="action", param_names=None, check_centers=True, record=False,
                  precision="float32", region=None, fusion_outside="nearest", validity=None,
-                 **kwargs):
+                 dt=None, **kwargs):
         no_extra_kwargs(kwargs, "FuzzyEnsemble")
         self.precision = choice(precision, "precision", PRECISIONS)
         if not isinstance(bank, PolicyBank):
@@ -227,6 +242,69 @@ class FuzzyEnsemble:
         self._abuf = None
         self.record = bool(record)
         self.agreement_log = []
+        self.dt = self._trained_dt(dt)
+        """Sample time (s) the policies were trained at, or None when unknown."""
+        self._outside_warned = False
+
+    def _trained_dt(self, dt):
+        """``dt`` checked, else the one the policies' metadata agree on (or None)."""
+        if dt is not None:
+            return positive(dt, "dt (the policies' sample time)")
+        seen = {float(p.metadata["dt"]) for p in self.bank
+                if isinstance(getattr(p, "metadata", None), dict)
+                and isinstance(p.metadata.get("dt"), (int, float))}
+        if len(seen) > 1:
+            raise FerlValueError(f"the policies were trained at different sample times "
+                                 f"{sorted(seen)} s (metadata 'dt'); pass dt=... to choose")
+        return seen.pop() if seen else None
+
+    # ------------------------------------------------------------------ domain
+    def in_domain(self, psi):
+        """Whether parameters lie in the partition's box (where the policies were trained).
+
+        Parameters
+        ----------
+        psi : dict or array_like, (N, d) or (d,)
+            As for :meth:`act` (a dict by name, or columns in ``param_names``).
+
+        Returns
+        -------
+        ndarray of bool, shape (N,)
+            True everywhere for a partition without a box (``space=None``).
+
+        Examples
+        --------
+        >>> import ferl_ctrl as fc
+        >>> space = fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5))
+        >>> ens = fc.FuzzyEnsemble([fc.LinearPolicy([[1.0, 0.0]])] * 2,
+        ...                        fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=space))
+        >>> ens.in_domain([[7.0, 1.0], [9.0, 3.0]])
+        array([ True, False])
+        """
+        return self._inside(self._psi(psi))
+
+    def _inside(self, pv):
+        space = self.partition.space
+        if space is None:
+            return np.ones(pv.shape[0], dtype=bool)
+        return np.all((pv >= space.low) & (pv <= space.high), axis=1)
+
+    def _warn_outside(self, pv):
+        """One ``UserWarning`` (until :meth:`reset`) for parameters outside the box."""
+        if self._outside_warned:
+            return
+        # python-control probes a block at zero input: psi = 0 is no plant, not a schedule
+        out = ~self._inside(pv) & np.any(pv != 0, axis=1)
+        if not np.any(out):
+            return
+        self._outside_warned = True
+        space = self.partition.space
+        row = dict(zip(self.partition.names, pv[np.flatnonzero(out)[0]].tolist()))
+        warnings.warn(
+            f"FuzzyEnsemble scheduled outside its partition's box "
+            f"{ {n: list(b) for n, b in space.bounds.items()} }: psi = {row} ({int(out.sum())} "
+            f"of {len(out)} plants); the policies were trained inside it, so the action there "
+            f"is an extrapolation (warned once until reset())", UserWarning, stacklevel=4)
 
     def _check_validity(self, validity, bank, partition):
         from .validity import check_validity_map
@@ -256,6 +334,7 @@ class FuzzyEnsemble:
         if psi0 is not None:
             self._psi(psi0)
         self.agreement_log = []
+        self._outside_warned = False
 
     def _check_centers(self):
         metas = [p.metadata.get("center", p.metadata.get("centre")) for p in self.bank]
@@ -325,6 +404,7 @@ class FuzzyEnsemble:
                 np.array_equal(cached_psi, psi):
             return cached_w
         part = self.partition
+        self._warn_outside(psi)
         if fusion == "fcm":
             w = part.memberships(psi)
         elif fusion == "validated":
@@ -526,16 +606,21 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
     Parameters
     ----------
     ensemble : FuzzyEnsemble
-    plant : ferl_ctrl.Plant
+    plant : ferl_ctrl.Plant or discrete python-control system
         Supplies the signal names: inputs are ``plant.state_names`` (the
-        plant block's outputs), the output is ``plant.input_names``.
+        plant block's outputs), the output is ``plant.input_names``.  A
+        system (``plant.to_iosys()``, :func:`ferl_ctrl.sample_system`, any
+        discrete ``ct.nlsys``) gives its outputs, inputs, ``params`` (the
+        partition's names among them; the others stay fixed) and sample
+        time; a continuous one is refused with the advice to sample it.
     scheduling : {"input", "fixed"}, optional
         ``"input"``: the parameters are extra inputs named ``<name>_hat``
         (e.g. fed by an estimator); ``"fixed"``: they are system parameters
         named as the plant's, so ``ct.input_output_response(...,
         params={"l": 7.0, "m": 1.0})`` schedules on the true plant.
     dt : float, optional
-        Sample time (``plant.dt`` by default).
+        Sample time: the ensemble's (:attr:`FuzzyEnsemble.dt`, the rate its
+        policies were trained at; another is refused), else the plant's.
     name : str, optional
     inputs, outputs : list of str, optional
         Override the signal names.
@@ -572,8 +657,20 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
     if not isinstance(ensemble, FuzzyEnsemble):
         raise FerlArgument(f"ensemble must be a FuzzyEnsemble, got {type(ensemble).__name__}")
     choice(scheduling, "scheduling", ("input", "fixed"))
-    sig = plant_signals(plant)
+    sig = plant_signals(plant, "create_ensemble_iosystem")
     pnames = sig["params"]
+    if set(ensemble.partition.names) < set(pnames):    # the system's other params stay fixed
+        pnames = [n for n in pnames if n in ensemble.partition.names]
+    if ensemble.dt is not None:
+        want = ensemble.dt
+        given = dt if dt is not None else (sig["dt"] if sig["fixed_dt"] else None)
+        if given is not None and not np.isclose(positive(given, "dt"), want, rtol=1e-9,
+                                                atol=0.0):
+            raise FerlValueError(
+                f"the ensemble's policies were trained at dt = {want!r} s; a block at dt = "
+                f"{given!r} s would run them at another rate; accepted: dt=None or {want!r} "
+                f"(sample the continuous plant at that rate: fc.sample_system(sys, {want!r}))")
+        dt = want
     if sorted(ensemble.partition.names) != sorted(pnames):
         raise FerlDimension(f"the partition's names {list(ensemble.partition.names)} are not "
                             f"the plant's parameters {list(pnames)}")
@@ -599,6 +696,7 @@ def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name=
         raise FerlDimension(f"expected {n_in} input and {n_u} output names, got "
                             f"{inputs!r} and {outputs!r}")
     in_names = None if inputs is None else list(inputs)[: len(sig["states"])]
+    ensemble._outside_warned = False                 # warn once per block
     sys = create_controller_iosystem(
         ensemble, plant, dt=dt, name=name, inputs=in_names, outputs=outputs,
         params=params if scheduling == "fixed" else None, scheduling=scheduling,
@@ -627,7 +725,9 @@ def linearize_closed_loop(plant, controller, x_eq, params, u_eq=None, dt=None):
 
     Parameters
     ----------
-    plant : ferl_ctrl.Plant
+    plant : ferl_ctrl.Plant or python-control system
+        Converted by :func:`ferl_ctrl.as_plant` (a continuous system at
+        ``dt``, else the controller's ``dt``; a discrete one at its own).
     controller : Policy, FuzzyEnsemble or callable ``(x, psi) -> u``
         A generic callable gets ``psi`` in ``plant.param_names`` order.
     x_eq : array_like, (n_x,)
@@ -658,7 +758,12 @@ def linearize_closed_loop(plant, controller, x_eq, params, u_eq=None, dt=None):
     >>> bool(np.all(np.abs(eig) < 1))
     True
     """
-    dt = plant.dt if dt is None else positive(dt, "dt")
+    from .convert import as_plant
+
+    plant = as_plant(plant, where="linearize_closed_loop",
+                     dt=dt if dt is not None else getattr(controller, "dt", None),
+                     param_names=getattr(controller, "param_names", None))
+    dt = plant._sample_time(dt)
     p = plant.param_array(params)
     x0 = finite_array(x_eq, "x_eq").reshape(-1)
     if x0.shape != (plant.n_states,):

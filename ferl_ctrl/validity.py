@@ -366,8 +366,42 @@ def check_validity_map(validity, n_policies):
     return validity
 
 
+def _start_states(task, x0, n, rng):
+    """Start states (n, n_x) of the validation rollouts (see :func:`build_validity_map`)."""
+    from ._validate import batch
+
+    n_x = task.plant.n_states
+    if x0 is None:
+        x0 = getattr(task, "sample_x0", None) or task.x0
+    if callable(x0):
+        out = x0(n, rng)
+        xb, _ = batch(out, n_x, "x0(n, rng)")
+        if xb.shape[0] != n:
+            raise FerlDimension(f"x0(n, rng) must return ({n}, {n_x}) start states, got shape "
+                                f"{np.shape(out)}")
+        return xb
+    xb, _ = batch(x0, n_x, "x0")
+    if xb.shape[0] not in (1, n):
+        raise FerlDimension(f"x0 must be one start state ({n_x},) or one per plant ({n}, "
+                            f"{n_x}), got shape {np.shape(x0)}")
+    return np.repeat(xb, n, axis=0) if xb.shape[0] == 1 else xb
+
+
+def _factor_grid(psi_factors, d):
+    """Scalings (M, d) of the true plant: every combination of 1 and 1/f per parameter."""
+    if psi_factors is None:
+        return np.ones((1, d))
+    f = finite_array(psi_factors, "psi_factors").reshape(-1)
+    if f.size == 0 or np.any(f <= 0):
+        raise FerlValueError(f"psi_factors must be positive factors (estimate / true "
+                             f"parameter, e.g. (0.9, 1.1)), got {_show(psi_factors)}")
+    levels = np.unique(np.concatenate([[1.0], 1.0 / f]))
+    grids = np.meshgrid(*[levels] * d, indexing="ij")
+    return np.stack([g.reshape(-1) for g in grids], axis=1)
+
+
 def build_validity_map(task, bank, plants=N_VALIDITY, space=None, seed=VALIDITY_SEED,
-                       k="loo", candidates=K_CANDIDATES):
+                       k="loo", candidates=K_CANDIDATES, x0=None, psi_factors=None):
     """Run every policy of ``bank`` alone on validation plants; return their map.
 
     Parameters
@@ -387,6 +421,21 @@ def build_validity_map(task, bank, plants=N_VALIDITY, space=None, seed=VALIDITY_
     k : int or "loo", optional
         Neighbours per query, or chosen by leave-one-out over ``candidates``.
     candidates : sequence of int, optional
+    x0 : None, array_like or callable, optional
+        Start states of the validation rollouts: None, the task's own (its
+        start-state distribution ``task.sample_x0(n, rng)`` when it has one,
+        else ``task.x0``); one state (n_x,) or one per plant (N, n_x); or a
+        sampler ``x0(n, rng) -> (n, n_x)``, drawn with a generator seeded from
+        ``seed``.  Every policy (and every perturbed plant) starts from the
+        same states.
+    psi_factors : sequence of float, optional
+        The scheduling error to tolerate, as factors estimate / true
+        parameter (e.g. ``(0.9, 1.1)``: an estimator 10 % off).  A policy
+        then counts as working at a validation point :math:`\\psi_i` only if it
+        works on every plant that could be behind that estimate,
+        :math:`\\psi_i \\oslash f` for every combination ``f`` of 1 and the
+        factors, one per parameter (:math:`3^d` plants for two factors); the
+        map's offset there is the worst of them.  None: exact parameters.
 
     Returns
     -------
@@ -438,10 +487,15 @@ def build_validity_map(task, bank, plants=N_VALIDITY, space=None, seed=VALIDITY_
         raise FerlValueError(f"the space's names {list(space.names)} must be the plant's "
                              f"parameters {list(names)}")
     psi = plants[:, [space.names.index(n) for n in names]]       # the plant's column order
-    offsets = np.empty((plants.shape[0], len(bank)))
+    n = plants.shape[0]
+    starts = _start_states(task, x0, n, np.random.default_rng(np.random.SeedSequence(
+        [int(seed), 0x5A27])))
+    scales = _factor_grid(psi_factors, psi.shape[1])
+    offsets = np.full((n, len(bank)), -np.inf)
     for j, pol in enumerate(bank):
-        res = rollout(task.plant, lambda x, p, pol=pol: pol(x), psi, task.x0, task.steps)
-        offsets[:, j] = task.final_offset(res.states)
+        for f in scales:
+            res = rollout(task.plant, lambda x, p, pol=pol: pol(x), psi * f, starts, task.steps)
+            offsets[:, j] = np.maximum(offsets[:, j], task.final_offset(res.states))
     offsets = np.where(np.isfinite(offsets), np.round(offsets, 6), np.inf)   # as stored
     vmap = ValidityMap(plants, offsets, space, tol=task.success_tol,
                        k=1 if k == "loo" else k)

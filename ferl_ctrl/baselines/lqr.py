@@ -102,11 +102,16 @@ def _indices(names, all_names, what):
 
 
 # ------------------------------------------------------------------------------ batched design
-def _check_plant(plant):
-    """Raise :class:`FerlArgument` unless ``plant`` is a :class:`ferl_ctrl.Plant`."""
-    if not isinstance(plant, Plant):
-        raise FerlArgument(f"plant must be a ferl_ctrl.Plant (e.g. pendulum.plant()), got "
-                           f"{_show(plant)} ({type(plant).__name__})")
+def _check_plant(plant, where, dt=None, continuous_only=False, param_names=None):
+    """``plant`` as a :class:`ferl_ctrl.Plant` (:func:`ferl_ctrl.as_plant`, once, at the entry)."""
+    from ..convert import as_plant
+
+    plant = as_plant(plant, where=where, dt=dt, param_names=param_names)
+    if continuous_only and plant.discrete:
+        raise FerlValueError(f"{where} needs a continuous plant (it samples the Jacobians by "
+                             f"zero-order hold); {plant.name!r} is a discrete map at dt = "
+                             f"{plant.dt} s: use plant.linearize(x0, u0, p) per plant")
+    return plant
 
 
 def linearize_batch(plant, x0, u0, params):
@@ -114,7 +119,7 @@ def linearize_batch(plant, x0, u0, params):
 
     Parameters
     ----------
-    plant : ferl_ctrl.Plant
+    plant : ferl_ctrl.Plant or continuous python-control system
     x0 : array_like, (n_x,) or (N, n_x)
     u0 : array_like, (n_u,) or (N, n_u)
     params : dict or array_like
@@ -133,7 +138,8 @@ def linearize_batch(plant, x0, u0, params):
     >>> A[:, 1, 0].tolist(), B[:, 1, 0].round(5).tolist()
     ([1.0, 2.0], [0.01039, 0.02078])
     """
-    _check_plant(plant)
+    plant = _check_plant(plant, "linearize_batch", plant.dt if isinstance(plant, Plant) else
+                         None, continuous_only=True)
     xb, ub, pb, _ = plant._xup(x0, u0, params)
     fun = getattr(plant, "_ferl_jac_fun", None)
     if fun is None:
@@ -313,7 +319,9 @@ class LQR(Policy):
 
     Parameters
     ----------
-    plant : ferl_ctrl.Plant
+    plant : ferl_ctrl.Plant or python-control system
+        Converted by :func:`ferl_ctrl.as_plant` (a continuous system at
+        ``dt``; a discrete one, designed on its map's Jacobian, at its own).
     Q : array_like, optional
         State weight, (n_x, n_x), a diagonal (n_x,) or a scalar (identity).
     R : array_like, optional
@@ -359,10 +367,10 @@ class LQR(Policy):
 
     def __init__(self, plant, Q=None, R=None, x_eq=None, u_eq=None, params=None, dt=None,
                  x_ref=None, u_ref=None, u_max="plant", control_inputs=None):
-        _check_plant(plant)
+        plant = _check_plant(plant, "LQR", dt)
         n, nu = plant.n_states, plant.n_inputs
         self.plant = plant
-        self.dt = plant.dt if dt is None else positive(dt, "dt")
+        self.dt = plant._sample_time(dt)
         self.x_eq = np.zeros(n) if x_eq is None else finite_array(x_eq, "x_eq").reshape(-1)
         self.u_eq = np.zeros(nu) if u_eq is None else finite_array(u_eq, "u_eq").reshape(-1)
         if self.x_eq.shape != (n,) or self.u_eq.shape != (nu,):
@@ -489,9 +497,10 @@ def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None
 
     Parameters
     ----------
-    plant : ferl_ctrl.Plant, the system ``plant.to_iosys()`` made, or a ct.StateSpace
+    plant : ferl_ctrl.Plant, python-control system or ct.StateSpace
         A plant system brings its parameters (the design point unless
-        ``params`` is given) and sample time.  A linear ``ct.StateSpace``
+        ``params`` is given) and sample time; any ``ct.nlsys`` is converted
+        by :func:`ferl_ctrl.as_plant` (a continuous one needs ``dt``).  A linear ``ct.StateSpace``
         is used as it is (sampled by zero-order hold at ``dt`` when
         continuous); the block then measures its states and drives its
         inputs, ``u = u_eq - K (x - x_eq)``, saturated at ``u_max`` if given.
@@ -533,7 +542,7 @@ def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None
     if isinstance(plant, ct.StateSpace):
         return _statespace_lqr(plant, Q, R, x_eq, u_eq, params, dt, u_max, control_inputs,
                                reference, name, inputs, outputs)
-    plant, params, dt = _from_plant_system(plant, params, dt)
+    plant, params, dt = _from_plant_system(plant, params, dt, "create_lqr_iosystem")
     lqr = LQR(plant, Q=Q, R=R, x_eq=x_eq, u_eq=u_eq, params=params, dt=dt, u_max=u_max,
               control_inputs=control_inputs)
     in_names, out_names = _lqr_signals(plant, lqr.control_idx, reference, inputs, outputs)
@@ -542,13 +551,14 @@ def create_lqr_iosystem(plant, Q=None, R=None, x_eq=None, u_eq=None, params=None
                                       scheduling=None)
 
 
-def _from_plant_system(plant, params, dt):
+def _from_plant_system(plant, params, dt, where, param_names=None):
     """The Plant behind the system ``plant.to_iosys()`` made, with its parameters and dt as
-    the defaults of ``params`` and ``dt``; anything else is returned as it is."""
+    the defaults of ``params`` and ``dt``; anything else converted by
+    :func:`ferl_ctrl.as_plant` (once, here)."""
     from ..plant import _PlantIOSystem
 
     if not isinstance(plant, _PlantIOSystem):
-        return plant, params, dt
+        return _check_plant(plant, where, dt, param_names=param_names), params, dt
     params = dict(plant.params) if params is None else params
     dt = (plant.dt if plant.dt not in (0, True) else None) if dt is None else dt
     return plant.plant, params, dt
@@ -649,7 +659,8 @@ class GainScheduledLQR(Policy):
 
     Parameters
     ----------
-    plant : ferl_ctrl.Plant
+    plant : ferl_ctrl.Plant or python-control system
+        Converted by :func:`ferl_ctrl.as_plant` (see :class:`LQR`).
     centers : array_like (K, d) or FuzzyPartition
         Scheduling points in ``plant.param_names`` order (a partition's
         centres, say).
@@ -678,7 +689,8 @@ class GainScheduledLQR(Policy):
 
     def __init__(self, plant, centers, Q=None, R=None, x_eq=None, u_eq=None, dt=None,
                  u_max="plant", control_inputs=None, method="linear", gains=None):
-        _check_plant(plant)
+        plant = _check_plant(plant, "GainScheduledLQR", dt,
+                             param_names=getattr(centers, "names", None))
         pts = getattr(centers, "centers", centers)
         pts = finite_array(pts, "centers")
         pts = pts.reshape(-1, 1) if pts.ndim == 1 else pts
@@ -778,7 +790,9 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
 
     Parameters
     ----------
-    plant : ferl_ctrl.Plant or the system ``plant.to_iosys()`` made
+    plant : ferl_ctrl.Plant or python-control system
+        The system ``plant.to_iosys()`` made (its params and dt the
+        defaults), or any system :func:`ferl_ctrl.as_plant` converts.
     centers : array_like (K, d) or FuzzyPartition
     Q, R, x_eq, u_eq, dt, control_inputs
         As for :class:`LQR`.
@@ -827,7 +841,8 @@ def create_gainsched_lqr_iosystem(plant, centers, Q=None, R=None, x_eq=None, u_e
     from ..controller import create_controller_iosystem, static_states
 
     static_states(states, "gain-scheduled LQR")
-    plant, params, dt = _from_plant_system(plant, params, dt)
+    plant, params, dt = _from_plant_system(plant, params, dt, "create_gainsched_lqr_iosystem",
+                                           getattr(centers, "names", None))
     gs = GainScheduledLQR(plant, centers, Q=Q, R=R, x_eq=x_eq, u_eq=u_eq, dt=dt,
                           control_inputs=control_inputs, method=method, u_max=None, gains=gains)
     n = plant.n_states

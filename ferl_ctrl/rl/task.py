@@ -63,8 +63,11 @@ class Task:
     ----------
     name : str
         Task name (stored in policy metadata).
-    plant : ferl_ctrl.Plant
-        The plant; its ``input_bounds`` scale normalised actions.
+    plant : ferl_ctrl.Plant or python-control system
+        The plant; its ``input_bounds`` scale normalised actions.  A
+        ``ct.nlsys`` is converted by :func:`ferl_ctrl.as_plant` (a continuous
+        one sampled first with :func:`ferl_ctrl.sample_system`, which gives
+        the task its sample time).
     x0 : ndarray, shape (n_x,)
         Initial state of every episode (the swing-up starts hanging, θ = π).
     steps : int
@@ -128,6 +131,9 @@ class Task:
     factory: tuple = field(default=None, repr=False)
 
     def __post_init__(self):
+        from ..convert import as_plant
+
+        self.plant = as_plant(self.plant, where="Task")      # converted once, here
         self.x0 = np.asarray(self.x0, dtype=float).reshape(-1)
         if self.x0.shape != (self.plant.n_states,):
             raise FerlDimension(

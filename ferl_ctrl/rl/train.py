@@ -433,7 +433,10 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
     Parameters
     ----------
     task : ferl_ctrl.rl.Task
-        E.g. ``pendulum.swingup_task(u_max=30.0)``.
+        E.g. ``pendulum.swingup_task(u_max=30.0)``; its plant may be any
+        system :func:`ferl_ctrl.as_plant` converts (the task converts it when
+        made).  Each policy's metadata records the task's sample time
+        (``"dt"``), which :class:`~ferl_ctrl.FuzzyEnsemble` carries.
     centers : FuzzyPartition, array_like (K, d) or dict
         Training plants, columns ``task.plant.param_names``.  A
         :class:`~ferl_ctrl.FuzzyPartition` also defines the cells (largest
@@ -796,6 +799,7 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
             "validation_success": float(frac[k, chosen[k]]),
             "validation_plants": int(E), "train_on": train_on,
             "env_steps": int(env_steps[k, chosen[k]]), "config": cfg_dict, "versions": versions,
+            "dt": float(task.dt),
         }
         if algo == "dr":
             meta["space"] = {n: list(b) for n, b in space.bounds.items()}
