@@ -26,7 +26,8 @@ def test_converges_to_the_known_optimal_policy(x0):
     cfg = QLearningConfig(total_steps=12_000, observation="identity", bins=(8,),
                           obs_low=(-2.0,), obs_high=(2.0,), n_actions=3, alpha=0.2,
                           gamma=0.95, epsilon_decay_steps=6_000, eval_every=5,
-                          stop_on_success=False)
+                          stop_on_success=False, n_envs=1, n_step=1, exploring_starts=0.0,
+                          bin_power=1.0, shaping=0.0)
     res = train_qlearning(task, [[1.0], [0.5]], seeds=[0, 1], config=cfg, progress=False)
     assert res.success.all()
     for q, bins, actions in res.weights:
@@ -39,7 +40,8 @@ def test_lockstep_equals_separate():
     task = _integrator_task()
     cfg = QLearningConfig(total_steps=2000, observation="identity", bins=(8,),
                           obs_low=(-2.0,), obs_high=(2.0,), n_actions=3,
-                          stop_on_success=False)
+                          stop_on_success=False, n_envs=8, start_low=(-2.0,),
+                          start_high=(2.0,), shaping=0.0)
     both = train_qlearning(task, [[1.0], [2.0]], seeds=[3, 4], config=cfg, progress=False)
     one = train_qlearning(task, [[2.0]], seeds=[4], config=cfg, progress=False)
     np.testing.assert_array_equal(both.weights[1][0], one.weights[0][0])
@@ -70,7 +72,8 @@ def test_both_trainers_return_one_result_type():
 
     task = _integrator_task()
     cfg = QLearningConfig(total_steps=200, observation="identity", bins=(8,),
-                          obs_low=(-2.0,), obs_high=(2.0,), n_actions=3, stop_on_success=False)
+                          obs_low=(-2.0,), obs_high=(2.0,), n_actions=3, stop_on_success=False,
+                          exploring_starts=0.0, shaping=0.0)
     q = train_qlearning(task, [[1.0]], seeds=[0], config=cfg, progress=False)
     d = train_ddpg(task, [[1.0]], [0], DDPGConfig(total_steps=80, learning_starts=40,
                                                   batch_size=8), progress=False)
@@ -85,7 +88,8 @@ def test_exploring_starts_draw_from_the_box_and_only_when_asked():
 
     task = _integrator_task(1.2)
     cfg = QLearningConfig(observation="identity", bins=(8,), obs_low=(-2.0,), obs_high=(2.0,),
-                          exploring_starts=0.5, start_low=(-0.5,), start_high=(0.25,))
+                          exploring_starts=0.5, start_low=(-0.5,), start_high=(0.25,),
+                          n_envs=1)
     rngs = [np.random.default_rng(s) for s in range(4)]
     starts = np.concatenate([_episode_starts(cfg, task, rngs) for _ in range(500)])
     moved = starts[:, 0] != 1.2
@@ -95,16 +99,18 @@ def test_exploring_starts_draw_from_the_box_and_only_when_asked():
     assert abs(np.mean(starts[moved]) - (-0.125)) < 0.02
     again = [np.random.default_rng(s) for s in range(4)]
     np.testing.assert_array_equal(_episode_starts(cfg, task, again), starts[:4])   # seeded
-    off = QLearningConfig(observation="identity", bins=(8,), obs_low=(-2.0,), obs_high=(2.0,))
+    off = QLearningConfig(observation="identity", bins=(8,), obs_low=(-2.0,), obs_high=(2.0,),
+                          exploring_starts=0.0)
     assert np.all(_episode_starts(off, task, rngs) == 1.2)
 
 
 def test_exploring_starts_train_the_cells_a_swing_up_never_reaches():
     task = pendulum.swingup_task(u_max=50.0, steps=40, success_time=0.5)  # 2 s: never upright
-    base = dict(total_steps=4_000, bins=(15, 15), stop_on_success=False, eval_every=100)
+    base = dict(total_steps=4_000, bins=(15, 15), stop_on_success=False, eval_every=100,
+                bin_power=1.0)
     upright = (7, 7)                                        # the cell holding theta = 0, omega = 0
     plain = train_qlearning(task, [[7.0, 1.5]], seeds=[0], progress=False,
-                            config=QLearningConfig(**base))
+                            config=QLearningConfig(exploring_starts=0.0, **base))
     explored = train_qlearning(task, [[7.0, 1.5]], seeds=[0], progress=False,
                                config=QLearningConfig(exploring_starts=1.0,
                                                       start_low=(-0.2, -0.3),
@@ -122,4 +128,93 @@ def test_exploring_starts_train_the_cells_a_swing_up_never_reaches():
 ])
 def test_exploring_start_settings_are_checked(kw, match):
     with pytest.raises(fc.FerlValueError, match=match):
+        QLearningConfig(**kw)
+
+
+def _still_task(steps=40):
+    """x' = 0: the state never moves from x0 = 1, every reward is -x0^2 = -1."""
+    x, u, p = ca.SX.sym("x", 1), ca.SX.sym("u", 1), ca.SX.sym("p", 1)
+    plant = fc.Plant("still", x, u, p, 0.0 * p[0] * u[0], state_names=("x",),
+                     input_names=("u",), param_names=("k",), default_params={"k": 1.0},
+                     default_space=fc.ParameterSpace(k=(0.5, 2.0)), dt=0.1, substeps=1,
+                     input_bounds=(-1.0, 1.0))
+    return Task("still", plant, x0=[1.0], steps=steps, observation="identity",
+                state_cost=[1.0], input_cost=[0.0], success_tol=0.15, success_window=1)
+
+
+@pytest.mark.parametrize("n_step", [1, 3, 7])
+def test_n_step_returns_converge_to_the_discounted_value(n_step):
+    # One cell, reward -1 forever: Q* = -1 / (1 - gamma) for every action, whatever n.
+    # A wrong discount or a missing reward in the n-step return moves the fixed point.
+    cfg = QLearningConfig(total_steps=4_000, observation="identity", bins=(2,),
+                          obs_low=(-2.0,), obs_high=(2.0,), n_actions=2, alpha=0.5, gamma=0.8,
+                          n_step=n_step, n_envs=4, exploring_starts=0.0, shaping=0.0,
+                          stop_on_success=False, eval_every=1000)
+    res = train_qlearning(_still_task(), [[1.0]], seeds=[0], config=cfg, progress=False)
+    q = res.weights[0][0]
+    np.testing.assert_allclose(q[1], -1.0 / (1 - 0.8), rtol=1e-6)
+    assert np.all(q[0] == 0.0)                                 # the cell never visited
+
+
+def test_short_episodes_flush_their_n_step_returns():
+    # n_step longer than the episode: every pair gets the return of the rest of its episode
+    # bootstrapped from the last state, so the value still converges to -1 / (1 - gamma).
+    task = _still_task(steps=3)
+    cfg = QLearningConfig(total_steps=6_000, observation="identity", bins=(2,),
+                          obs_low=(-2.0,), obs_high=(2.0,), n_actions=2, alpha=0.5, gamma=0.8,
+                          n_step=10, n_envs=2, exploring_starts=0.0, stop_on_success=False,
+                          eval_every=1000, shaping=0.0)
+    q = train_qlearning(task, [[1.0]], seeds=[0], config=cfg, progress=False).weights[0][0]
+    np.testing.assert_allclose(q[1], -5.0, rtol=1e-6)
+
+
+def test_duplicate_pairs_move_by_their_mean_error():
+    from ferl_ctrl.rl.qlearning import _update
+
+    q = np.zeros(4)
+    _update(q, np.array([1, 1, 1, 3]), np.array([1.0, 2.0, 6.0, -4.0]), 0.5)
+    np.testing.assert_allclose(q, [0.0, 1.5, 0.0, -2.0])       # (1 + 2 + 6) / 3 * 0.5
+
+
+def test_reference_check_a_light_pendulum_swings_up():
+    """The reference check: a light pendulum with a high torque ratio (u_max / (m g l) = 1.7,
+    one swing), where tabular Q-learning is known to work: the learner swings it up
+    from hanging and holds it, and its table becomes a TabularPolicy that does the same."""
+    task = pendulum.swingup_task(u_max=50.0, observation="pendulum_wrap")
+    cfg = QLearningConfig(total_steps=1_024_000, epsilon_decay_steps=500_000, eval_every=4,
+                          stop_on_success=True)
+    res = train_qlearning(task, [[6.0, 0.5]], seeds=[0], config=cfg, progress=False)
+    assert res.success.all() and 0 < res.steps_to_success[0] <= 1_024_000
+    pol = fc.TabularPolicy(*res.weights[0], observation="pendulum_wrap")
+    x = np.array([[np.pi, 0.0]])
+    thetas = []
+    for _ in range(task.steps):
+        x = task.plant.step(x, pol(x), [6.0, 0.5])
+        thetas.append(pendulum.wrap(x[0, 0]))
+    assert np.max(np.abs(thetas[-100:])) <= 0.1
+
+
+def test_energy_potential_is_the_energy_gap_and_needs_a_pendulum():
+    from ferl_ctrl.rl.qlearning import energy_potential
+
+    plant = pendulum.plant()
+    p = np.array([[7.0, 2.0]] * 3)
+    x = np.array([[np.pi, 0.0], [0.0, 0.0], [np.pi / 2, 0.0]])
+    np.testing.assert_allclose(energy_potential(plant, x, p), [-1.0, 0.0, -0.5], atol=1e-12)
+    with pytest.raises(fc.FerlValueError, match="pendulum"):
+        energy_potential(_integrator_task().plant, np.zeros((1, 1)), np.ones((1, 1)))
+    cfg = QLearningConfig(total_steps=200, observation="identity", bins=(8,), obs_low=(-2.0,),
+                          obs_high=(2.0,), shaping=10.0, start_low=(-1.0,), start_high=(1.0,))
+    with pytest.raises(fc.FerlValueError, match="pendulum"):
+        train_qlearning(_integrator_task(), [[1.0]], seeds=[0], config=cfg, progress=False)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"n_step": 0}, "n_step.*0"),
+    ({"n_envs": 0}, "n_envs.*0"),
+    ({"shaping": -1.0}, "shaping.*-1"),
+    ({"n_step": 2.5}, "n_step"),
+])
+def test_new_settings_are_checked(kw, match):
+    with pytest.raises((fc.FerlValueError, fc.FerlArgument), match=match):
         QLearningConfig(**kw)

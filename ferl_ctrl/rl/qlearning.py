@@ -5,22 +5,28 @@ not depend on the learning algorithm.  Here the observation (``[wrap θ, θ̇]``
 by default) is discretised on a grid of cells (:func:`ferl_ctrl.observations.discretize`),
 the torque on ``n_actions`` evenly spaced levels in ``[-u_max, u_max]``, and
 each of K agents keeps its own table ``Q[k]`` (one ``(K, cells..., actions)``
-array, updated for all agents with one fancy-indexed NumPy expression):
+array).  Every agent steps ``n_envs`` copies of its plant at once (one NumPy
+call for all ``K x n_envs`` environments, no Python loop over them), and each
+visited pair is moved towards its ``n_step`` return
 
 .. math::
 
-    Q(s, a) \\leftarrow Q(s, a) + \\alpha\\left(r + \\gamma \\max_{a'} Q(s', a')
-    - Q(s, a)\\right)
+    G = \\sum_{i=0}^{n-1} \\gamma^i r_{t+i} + \\gamma^n \\max_{a'} Q(s_{t+n}, a'),
+    \\qquad Q(s_t, a_t) \\leftarrow Q(s_t, a_t) + \\alpha\\,(G - Q(s_t, a_t))
 
-with ε-greedy exploration decaying linearly over ``epsilon_decay_steps``.
-The result becomes :class:`ferl_ctrl.TabularPolicy` members of a bank.
+(``n_step = 1``: one-step Q-learning; pairs visited by several environments
+in one step move by the mean of their errors), with ε-greedy exploration
+decaying linearly over ``epsilon_decay_steps``, episodes started from random
+states (``exploring_starts``) and, optionally, the potential-based energy
+shaping of the pendulum (``shaping``, Ng et al. 1999: it keeps the optimal
+policy).  The result becomes :class:`ferl_ctrl.TabularPolicy` members of a bank.
 
 Examples
 --------
 >>> import numpy as np
 >>> from ferl_ctrl.models import pendulum
 >>> task = pendulum.swingup_task(steps=20, success_time=0.5)
->>> cfg = QLearningConfig(total_steps=200, bins=(8, 8))
+>>> cfg = QLearningConfig(total_steps=200, bins=(8, 8), n_envs=2, n_actions=5)
 >>> res = train_qlearning(task, [[9.81, 1.0]], seeds=[0], config=cfg, progress=False)
 >>> res.weights[0][0].shape
 (8, 8, 5)
@@ -38,55 +44,84 @@ from ..policy import OBSERVATIONS, discretize
 from .envs import VecPlantEnv
 from .result import TrainResult
 
-__all__ = ["QLearningConfig", "train_qlearning", "default_bins"]
+__all__ = ["QLearningConfig", "train_qlearning", "default_bins", "energy_potential"]
 
 
 @dataclass
 class QLearningConfig:
     """Hyper-parameters of tabular Q-learning (one-line doc per field).
 
+    The defaults are those measured on the paper's box at 50 N m
+    (``docs/deviations.rst``, "Tabular Q-learning"): 64 environments per
+    agent, half the episodes from random starts, angle and rate cells finer
+    near upright, 9 torque levels, 16-step returns at gamma 0.998 and the
+    energy shaping.  The default budget (``total_steps``) swings up light
+    pendulums (torque ratio ``u_max / (m g l)`` above about 0.5); the heavy
+    corner of the paper's box needs about 10 million steps per agent.
+
     Examples
     --------
     >>> cfg = QLearningConfig(bins=(41, 41), n_actions=9)
     >>> cfg.observation, cfg.bins, cfg.n_actions, QLearningConfig().bins
-    ('pendulum_wrap', (41, 41), 9, (31, 31))
+    ('pendulum_wrap', (41, 41), 9, (81, 61))
+    >>> QLearningConfig(n_step=0)
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: n_step must be an integer >= 1, got 0
     """
 
     total_steps: int = 400_000
-    """Environment steps per agent."""
+    """Environment steps per agent (all its ``n_envs`` environments together); the
+    trials on the paper's box use 10 000 000."""
     observation: str = "pendulum_wrap"
     """Observation that is discretised ([wrap θ, θ̇])."""
-    bins: tuple = (31, 31)
+    bins: tuple = (81, 61)
     """Cells per observation axis (each >= 2)."""
-    obs_low: tuple = (-np.pi, -6.0)
+    obs_low: tuple = (-np.pi, -4.0)
     """Lower edge of the grid per axis (values beyond fall in the outer cell)."""
-    obs_high: tuple = (np.pi, 6.0)
-    """Upper edge of the grid per axis."""
-    bin_power: object = 1.0
+    obs_high: tuple = (np.pi, 4.0)
+    """Upper edge of the grid per axis (4 rad/s: above the 2 sqrt(g / l) <= 2.6 rad/s
+    with which the box's pendulums pass hanging on their way up)."""
+    bin_power: object = 1.5
     """Spacing of the cells, one number for every axis or one per axis: 1 uniform; p > 1
     puts finer cells near the middle of the range (edges ``mid + half * sign(s) |s|**p``
     for ``s`` uniform in [-1, 1]), where a swing-up policy must balance."""
-    n_actions: int = 5
-    """Torque levels (>= 2), evenly spaced in [-u_max, u_max]."""
-    alpha: float = 0.1
+    n_actions: int = 9
+    """Torque levels (>= 2), evenly spaced in [-u_max, u_max] (both limits included)."""
+    alpha: float = 0.2
     """Learning rate, in (0, 1]."""
-    gamma: float = 0.99
-    """Discount factor (paper), in [0, 1)."""
+    gamma: float = 0.998
+    """Discount factor, in [0, 1) (the paper's DDPG: 0.99; a horizon of 1 / (1 - gamma)
+    = 500 steps, 25 s, covers the several energy pumps of a heavy pendulum)."""
+    n_step: int = 16
+    """Steps of the return each update looks ahead (1: one-step Q-learning)."""
+    n_envs: int = 64
+    """Environments each agent steps at once (its copies of its plant); fewer when the
+    budget is smaller than ``n_envs x task.steps`` (``total_steps // task.steps``, at
+    least one)."""
+    shaping: float = 3000.0
+    """Weight of the potential-based energy shaping (0: off, needed for plants other than
+    the pendulum).  Each step's reward gains
+    ``shaping * (gamma * Phi(x') - Phi(x))`` with ``Phi`` = :func:`energy_potential` (the
+    pendulum's energy gap to upright rest, in units of ``2 m g l``); potential-based, so
+    the optimal policy is unchanged.  Pendulum plants only."""
     epsilon_start: float = 1.0
     """Initial exploration probability."""
     epsilon_end: float = 0.05
     """Final exploration probability."""
-    epsilon_decay_steps: int = 200_000
-    """Steps over which epsilon decays linearly."""
-    eval_every: int = 10
-    """Greedy evaluation every this many episodes."""
+    epsilon_decay_steps: int = None
+    """Steps (per agent) over which epsilon decays linearly (None: half of total_steps)."""
+    eval_every: int = 4
+    """Greedy evaluation every this many rounds (a round: one episode in every
+    environment, ``n_envs x task.steps`` steps per agent)."""
     stop_on_success: bool = True
     """Freeze an agent at its first greedy success."""
-    exploring_starts: float = 0.0
-    """Share of each agent's training episodes that start from a state drawn uniformly in
+    exploring_starts: float = 0.5
+    """Share of the training episodes that start from a state drawn uniformly in
     [start_low, start_high] instead of the task's x0 (exploring starts; 0: never, the
-    paper).  A swing-up from hanging seldom visits the cells near upright, so their
-    actions stay untrained; these episodes visit them."""
+    paper; 1: always).  A swing-up from hanging seldom visits the cells near upright, so
+    their actions stay untrained; these episodes visit them, while the others train the
+    first, small pumps from hanging, which random starts seldom reach."""
     start_low: tuple = (-np.pi, -2.0)
     """Lower corner of the exploring-start states (plant state: theta, omega)."""
     start_high: tuple = (np.pi, 2.0)
@@ -95,8 +130,11 @@ class QLearningConfig:
     """Base seed (int >= 0)."""
 
     def __post_init__(self):
-        for name in ("total_steps", "n_actions", "eval_every", "epsilon_decay_steps"):
+        for name in ("total_steps", "n_actions", "eval_every", "n_step", "n_envs"):
             setattr(self, name, positive_int(getattr(self, name), name))
+        if self.epsilon_decay_steps is not None:
+            self.epsilon_decay_steps = positive_int(self.epsilon_decay_steps,
+                                                    "epsilon_decay_steps")
         if isinstance(self.bins, (str, bytes)) or not hasattr(self.bins, "__iter__"):
             raise FerlArgument(f"bins must be a sequence of int >= 2 (cells per observation "
                                f"axis), got {self.bins!r}")
@@ -145,6 +183,8 @@ class QLearningConfig:
         if self.gamma >= 1:
             raise FerlValueError(f"gamma (discount factor) must be in [0, 1), got "
                                  f"{self.gamma!r}")
+        self.shaping = positive(self.shaping, "shaping (weight of the energy shaping, >= 0)",
+                                strict=False)
         for name in ("epsilon_start", "epsilon_end"):
             v = positive(getattr(self, name), name, strict=False)
             if v > 1:
@@ -173,6 +213,48 @@ def default_bins(config):
     return out
 
 
+def energy_potential(plant, x, params):
+    """The shaping potential of a pendulum: minus its energy gap to upright rest.
+
+    ``Phi = -|E| / (2 m g l)`` with ``E = m l^2 omega^2 / 2 + m g l (cos theta - 1)``
+    (0 at upright rest, -1 hanging at rest).
+
+    Parameters
+    ----------
+    plant : ferl_ctrl.Plant
+        A pendulum (states ``theta, omega``, parameters ``l, m``, constant ``g``).
+    x : ndarray, shape (N, 2)
+    params : ndarray, shape (N, 2)
+
+    Returns
+    -------
+    ndarray, shape (N,)
+
+    Raises
+    ------
+    FerlValueError
+        The plant is not a pendulum.
+
+    Examples
+    --------
+    >>> from ferl_ctrl.models import pendulum
+    >>> p = pendulum.plant()
+    >>> energy_potential(p, np.array([[np.pi, 0.0], [0.0, 0.0]]), np.array([[7.0, 1.0]] * 2))
+    array([-1., -0.])
+    """
+    if plant.param_names != ("l", "m") or plant.state_names[:2] != ("theta", "omega") \
+            or "g" not in plant.constants:
+        raise FerlValueError(f"shaping (the energy potential) needs a pendulum plant (states "
+                             f"theta, omega; parameters l, m; constant g), got "
+                             f"{plant.name!r} with parameters {plant.param_names}; give "
+                             f"shaping=0 for other plants")
+    g = float(plant.constants["g"])
+    lm = np.asarray(params, float)
+    ln, m = lm[:, 0], lm[:, 1]
+    e = 0.5 * m * ln**2 * x[:, 1] ** 2 + m * g * ln * (np.cos(x[:, 0]) - 1.0)
+    return -np.abs(e) / (2.0 * m * g * ln)
+
+
 def _greedy_eval(task, q, bins, actions, observation, eval_params):
     """Greedy episodes of K tables on their (K, E) plants.
 
@@ -195,21 +277,37 @@ def _greedy_eval(task, q, bins, actions, observation, eval_params):
     return ret.reshape(K, E).mean(1), off <= task.success_tol, off
 
 
-def _episode_starts(cfg, task, rngs):
-    """Initial states (K, n_x) of one training episode: x0, or exploring starts."""
-    K, n_x = len(rngs), task.plant.n_states
-    x0 = np.broadcast_to(np.asarray(task.x0, float).reshape(1, -1), (K, n_x)).copy()
+def _episode_starts(cfg, task, rngs, n_envs=None):
+    """Initial states (K n_envs, n_x) of one round: x0, or exploring starts.
+
+    Rows ``k n_envs ... (k + 1) n_envs - 1`` are agent ``k``'s, drawn from its own
+    generator ``rngs[k]`` (so an agent trains alike alone or in a group);
+    ``n_envs`` defaults to ``cfg.n_envs``.
+    """
+    n_envs = cfg.n_envs if n_envs is None else n_envs
+    K, E, n_x = len(rngs), n_envs, task.plant.n_states
+    x0 = np.broadcast_to(np.asarray(task.x0, float).reshape(1, -1), (K * E, n_x)).copy()
     if cfg.exploring_starts == 0:                   # no draws: the paper's streams unchanged
         return x0
     lo, hi = np.asarray(cfg.start_low), np.asarray(cfg.start_high)
     if lo.size != n_x:
         raise FerlValueError(f"start_low/start_high need one entry per plant state ({n_x}), "
-                             f"got {lo.size}")
+                             f"got {lo.size}: give this plant's box of exploring starts, or "
+                             f"exploring_starts=0 (every episode from the task's x0)")
     for k, r in enumerate(rngs):                    # each agent's own stream
-        pick, u = r.random(), r.random(n_x)
-        if pick < cfg.exploring_starts:
-            x0[k] = lo + (hi - lo) * u
+        pick, u = r.random(E), r.random((E, n_x))
+        rows = k * E + np.flatnonzero(pick < cfg.exploring_starts)
+        x0[rows] = lo + (hi - lo) * u[pick < cfg.exploring_starts]
     return x0
+
+
+def _update(qflat, pair, target, alpha):
+    """Move ``qflat[pair]`` towards ``target`` by ``alpha`` (duplicate pairs: the mean error)."""
+    if pair.size == 0:
+        return
+    uniq, inv = np.unique(pair, return_inverse=True)
+    err = target - qflat[pair]
+    qflat[uniq] += alpha * np.bincount(inv, err) / np.bincount(inv)
 
 
 def train_qlearning(task, params, seeds, config=None, progress=True, eval_params=None):
@@ -235,18 +333,18 @@ def train_qlearning(task, params, seeds, config=None, progress=True, eval_params
 
     Examples
     --------
-    Two agents, ten 20-step episodes each (far too few to swing up): each
+    Two agents, two environments each, 200 steps (far too few to swing up): each
     result is a Q table over the 11 x 11 cells and 3 torque levels, its bin
     edges and the torques.
 
     >>> from ferl_ctrl.models import pendulum
     >>> task = pendulum.swingup_task(steps=20, success_time=0.5)
-    >>> cfg = QLearningConfig(total_steps=200, bins=(11, 11), n_actions=3)
+    >>> cfg = QLearningConfig(total_steps=200, bins=(11, 11), n_actions=3, n_envs=2)
     >>> res = train_qlearning(task, [[6.0, 1.0], [8.0, 2.0]], seeds=[0, 1], config=cfg,
     ...                       progress=False)
     >>> q, edges, torques = res.weights[0]
-    >>> res.algo, res.env_steps.tolist(), q.shape, torques.shape
-    ('qlearning', [200, 200], (11, 11, 3), (3,))
+    >>> res.algo, res.env_steps.tolist(), q.shape, torques.tolist()
+    ('qlearning', [200, 200], (11, 11, 3), [-30.0, 0.0, 30.0])
     """
     cfg = config if config is not None else QLearningConfig()
     if not isinstance(cfg, QLearningConfig):
@@ -254,20 +352,39 @@ def train_qlearning(task, params, seeds, config=None, progress=True, eval_params
     t_start = time.perf_counter()
     seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
     K = len(seeds)
-    env = VecPlantEnv(task, params)
+    env = VecPlantEnv(task, params)                  # checks the parameter rows
     if env.num_envs != K:
         raise FerlValueError(f"{env.num_envs} parameter rows but {K} seeds")
     ev = env.params[:, None, :] if eval_params is None else \
         np.asarray(eval_params, float).reshape(K, -1, task.plant.n_params)
-    E = ev.shape[1]
-    best_frac = np.full(K, -1.0)
-    plant_ok = np.zeros((K, E), dtype=bool)
-    plant_off = np.full((K, E), np.inf)
+    E_ev = ev.shape[1]
+    T, n, A = min(task.steps, cfg.total_steps), cfg.n_step, cfg.n_actions
+    E = max(1, min(cfg.n_envs, cfg.total_steps // T))   # a small budget: fewer environments
+    N = K * E
+    plant, dt = task.plant, task.dt
+    p_env = np.repeat(env.params, E, axis=0)                        # (N, n_p)
+    if cfg.shaping:
+        energy_potential(plant, np.zeros((1, plant.n_states)), p_env[:1])   # a pendulum?
     rngs = [np.random.default_rng(int(s)) for s in seeds]
     bins = default_bins(cfg)
-    actions = np.linspace(-1.0, 1.0, cfg.n_actions)                 # normalised
-    q = np.zeros((K, *cfg.bins, cfg.n_actions))
-    rows = np.arange(K)
+    actions = np.linspace(-1.0, 1.0, A)                             # normalised
+    torques = actions[:, None] * task.u_max[None, :]                # (A, n_u)
+    q = np.zeros((K, *cfg.bins, A))
+    qflat = q.reshape(-1)
+    n_cells = int(np.prod(cfg.bins))
+    agent = np.repeat(np.arange(K), E)                              # env -> agent
+    obs_fn = OBSERVATIONS[cfg.observation]
+    cell_shape = cfg.bins
+
+    def state_index(x):
+        return agent * n_cells + np.ravel_multi_index(tuple(discretize(obs_fn(x), bins).T),
+                                                      cell_shape)
+
+    qs = q.reshape(K * n_cells, A)
+    disc = cfg.gamma ** np.arange(n + 1)
+    best_frac = np.full(K, -1.0)
+    plant_ok = np.zeros((K, E_ev), dtype=bool)
+    plant_off = np.full((K, E_ev), np.inf)
     active = np.ones(K, dtype=bool)
     best = [None] * K
     best_ret = np.full(K, -np.inf)
@@ -275,38 +392,54 @@ def train_qlearning(task, params, seeds, config=None, progress=True, eval_params
     to_success = np.full(K, -1, dtype=np.int64)
     env_steps = np.zeros(K, dtype=np.int64)
     history = [[] for _ in range(K)]
-    T = task.steps
-    steps = episode = 0
+    rounds_total = cfg.total_steps // (E * T)
+    decay = cfg.epsilon_decay_steps or max(1, cfg.total_steps // 2)
+    steps = rnd = 0
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=cfg.total_steps // T, desc=f"Q-learning x{K}", unit="ep", leave=False)
-    while steps + T <= cfg.total_steps and active.any():
-        draws = [(r.random(T), r.integers(0, cfg.n_actions, T)) for r in rngs]
-        explore_u = np.stack([d[0] for d in draws], axis=1)          # (T, K)
-        random_a = np.stack([d[1] for d in draws], axis=1)
-        obs = env.reset_batch(x0=_episode_starts(cfg, task, rngs))
-        x_obs = OBSERVATIONS[cfg.observation](env.x)
-        cell = tuple(discretize(x_obs, bins).T)
+        bar = tqdm(total=rounds_total, desc=f"Q-learning x{K}x{E}", unit="round", leave=False)
+    p_buf = np.zeros((n, N), dtype=np.intp)
+    r_buf = np.zeros((n, N))
+    while rnd < rounds_total and active.any():
+        x = _episode_starts(cfg, task, rngs, E)
+        draws = [(r.random((T, E)), r.integers(0, A, (T, E))) for r in rngs]
+        explore_u = np.concatenate([d[0] for d in draws], axis=1)   # (T, N)
+        random_a = np.concatenate([d[1] for d in draws], axis=1)
+        live = np.repeat(active, E)
+        s = state_index(x)
+        phi = energy_potential(plant, x, p_env) if cfg.shaping else None
         for t in range(T):
-            frac = min(1.0, steps / cfg.epsilon_decay_steps)
+            frac = min(1.0, steps / decay)
             eps = cfg.epsilon_start + frac * (cfg.epsilon_end - cfg.epsilon_start)
-            greedy = np.argmax(q[(rows, *cell)], axis=1)
-            a = np.where(explore_u[t] < eps, random_a[t], greedy)
-            obs, r, _ = env.step_batch(actions[a][:, None])
-            cell2 = tuple(discretize(OBSERVATIONS[cfg.observation](env.x), bins).T)
-            target = r + cfg.gamma * q[(rows, *cell2)].max(axis=1)
-            idx = (rows, *cell, a)
-            q[idx] += np.where(active, cfg.alpha * (target - q[idx]), 0.0)
-            cell = cell2
-            steps += 1
-        del obs
-        episode += 1
+            a = np.where(explore_u[t] < eps, random_a[t], np.argmax(qs[s], axis=1))
+            u = torques[a]
+            x = plant._step_batch(x, u, p_env, dt)
+            r = task.reward(x, u)
+            if cfg.shaping:
+                phi2 = energy_potential(plant, x, p_env)
+                r = r + cfg.shaping * (cfg.gamma * phi2 - phi)
+                phi = phi2
+            s2 = state_index(x)
+            j = t % n
+            p_buf[j], r_buf[j] = s * A + a, r
+            if t >= n - 1:                            # the pair n - 1 steps back: n rewards
+                o = (t + 1) % n                       # its slot (the oldest)
+                order = (o + np.arange(n)) % n
+                g = disc[:n] @ r_buf[order] + disc[n] * qs[s2].max(axis=1)
+                _update(qflat, p_buf[o][live], g[live], cfg.alpha)
+            s = s2
+            steps += E
+        vmax = qs[s].max(axis=1)                      # the episode ends: shorter returns
+        for m in range(min(n - 1, T), 0, -1):         # for the last pairs: m < n rewards
+            order = (T - m + np.arange(m)) % n
+            g = disc[:m] @ r_buf[order] + disc[m] * vmax
+            _update(qflat, p_buf[order[0]][live], g[live], cfg.alpha)
+        rnd += 1
         env_steps[active] = steps
-        if episode % cfg.eval_every == 0:
-            ret, pok, off = _greedy_eval(task, q, bins, actions * task.u_max,
-                                         cfg.observation, ev)
+        if rnd % cfg.eval_every == 0 or rnd == rounds_total:
+            ret, pok, off = _greedy_eval(task, q, bins, torques[:, 0], cfg.observation, ev)
             frac = pok.mean(1)
             for k in np.flatnonzero(active):
                 history[k].append((int(steps), float(ret[k]), float(frac[k])))
@@ -321,9 +454,9 @@ def train_qlearning(task, params, seeds, config=None, progress=True, eval_params
             bar.update(1)
     if bar is not None:
         bar.close()
-    weights = [((best[k] if best[k] is not None else q[k].copy()), bins, actions * task.u_max)
+    weights = [((best[k] if best[k] is not None else q[k].copy()), bins, torques[:, 0].copy())
                for k in range(K)]
     return TrainResult(weights, success, to_success, best_ret, env_steps, history, seeds,
-                           time.perf_counter() - t_start, {"episodes": episode},
-                           success_fraction=np.maximum(best_frac, 0.0), plant_success=plant_ok,
-                           plant_offset=plant_off, algo="qlearning")
+                       time.perf_counter() - t_start, {"episodes": rnd * E, "rounds": rnd},
+                       success_fraction=np.maximum(best_frac, 0.0), plant_success=plant_ok,
+                       plant_offset=plant_off, algo="qlearning")
