@@ -109,8 +109,9 @@ class SlungLoadTracker:
 
     Parameters
     ----------
-    plant : ferl_ctrl.Plant
-        ``ferl_ctrl.models.slung_load.plant()`` (force inputs + wind).
+    plant : ferl_ctrl.Plant or python-control system
+        ``ferl_ctrl.models.slung_load.plant()`` (force inputs + wind), or a
+        system :func:`ferl_ctrl.as_plant` converts (e.g. its ``to_iosys()``).
     reference : object or callable, optional
         ``position(t)``, ``velocity(t)`` (and optionally ``acceleration``,
         ``jerk``) or ``t -> (p, v, a)``;
@@ -151,6 +152,9 @@ class SlungLoadTracker:
 
     def __init__(self, plant, reference=None, params=None, Q=None, R=None, dt=None,
                  integral=True, wind=None):
+        from ferl_ctrl.convert import as_plant
+
+        plant = as_plant(plant, where="SlungLoadTracker", dt=dt)
         if tuple(plant.state_names) != _STATES or plant.n_inputs < 3:
             raise FerlDimension(f"SlungLoadTracker needs the slung-load force plant with states "
                                 f"{_STATES}, got {plant.state_names}")
@@ -275,7 +279,9 @@ def create_slung_load_tracker_iosystem(plant, reference=None, params=None, Q=Non
     (['Fx', 'Fy', 'Fz'], 3, 0.02)
     """
     from ferl_ctrl.controller import create_controller_iosystem
+    from ferl_ctrl.convert import as_plant
 
+    plant = as_plant(plant, where="create_slung_load_tracker_iosystem", dt=dt)
     trk = SlungLoadTracker(plant, reference=reference, params=params, Q=Q, R=R, dt=dt,
                            integral=integral)
     law = _TrackerLaw(trk) if trk.integral else _TrackerMap(trk)
