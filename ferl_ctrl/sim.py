@@ -34,15 +34,16 @@ __all__ = ["RolloutResult", "rollout", "evaluate_schedule", "RUNAWAY_LIMIT", "RK
 RUNAWAY_LIMIT = 1e10
 """A state component beyond this magnitude (in the plant's units) has run away: no
 physical plant of the library gets there (a pendulum at 10^10 rad/s), only an
-integration that diverged (a tiny mass under a large gain); :func:`rollout` ends that
-episode as it ends one leaving the model's valid region (``terminated``)."""
+integration that diverged (a tiny mass under a large gain);
+:func:`ferl_ctrl.rollout` ends that episode as it ends one leaving the model's valid
+region (``terminated``)."""
 
 RK4_FAR = 10.0
-"""Largest :math:`|\\lambda| h` :func:`rollout` accepts, with :math:`\\lambda` the fastest
-eigenvalue of the plant's Jacobian at the start and :math:`h` = dt / substeps.  RK4 is
-stable up to about 2.8 (on the real and the imaginary axis); at 10 a stable mode is
-amplified about 290-fold per substep, so the result would be numerical divergence, not
-the plant."""
+"""Largest :math:`|\\lambda| h` :func:`ferl_ctrl.rollout` accepts, with :math:`\\lambda`
+the fastest eigenvalue of the plant's Jacobian at the start and :math:`h` = dt /
+substeps.  RK4 is stable up to about 2.8 (on the real and the imaginary axis); at 10 a
+stable mode is amplified about 290-fold per substep, so the result would be numerical
+divergence, not the plant."""
 
 
 def _index(name, names, what):
@@ -67,7 +68,7 @@ class RolloutResult:
         Parameters in force at each sample (columns ``param_names``).
     terminated : ndarray of int, shape (N,)
         Sample at which a plant left its valid region (or its state ran away
-        beyond :data:`RUNAWAY_LIMIT`), or -1.
+        beyond ``ferl_ctrl.sim.RUNAWAY_LIMIT`` (1e10)), or -1.
     measurements : ndarray or None
         What the controller saw, when measurement noise was added.
     state_names, input_names, param_names : tuple of str
@@ -356,7 +357,7 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
         Number of samples T.
     dt : float, optional
         Sample time (``plant.dt`` by default).  A ``dt`` far outside the RK4
-        integrator's stability region for the plant (:data:`RK4_FAR`, from the
+        integrator's stability region for the plant (``ferl_ctrl.sim.RK4_FAR`` = 10, from the
         Jacobian's eigenvalues at ``x0``, zero input and the initial
         parameters) is refused.
     schedule : dict or callable, optional
@@ -374,7 +375,7 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     -------
     RolloutResult
         A plant whose state leaves the model's valid region, or runs away
-        beyond :data:`RUNAWAY_LIMIT` (an integration that diverged), ends its
+        beyond ``ferl_ctrl.sim.RUNAWAY_LIMIT`` = 1e10 (an integration that diverged), ends its
         episode there (``terminated``; its later states are NaN).
 
     Raises

@@ -5,7 +5,7 @@ replay buffers, best snapshots) plus one JSON text (counters, random-generator
 states, histories, the configuration) stored as safetensors metadata, with a
 SHA-256 over every tensor's name, dtype, shape and bytes and over the JSON
 text.  It is written to a temporary file ``.NAME.tmp-PID-HEX`` in the same
-folder and renamed over the old one (``os.replace``, :mod:`ferl_ctrl._io`), so
+folder and renamed over the old one (``os.replace``, ``ferl_ctrl._io``), so
 a run killed at any instant leaves either the previous or the new checkpoint,
 never a torn one; the temporary files of runs that died are removed by the
 next save.  A checkpoint path that is a symbolic link is refused (never
@@ -14,7 +14,7 @@ written through).
 :func:`load` reads the file once (one open file, so a writer replacing it
 concurrently cannot mix two versions) without following a link out of its
 folder, refusing anything but a regular file (a FIFO or a device) and files
-beyond :data:`ferl_ctrl._io.CHECKPOINT_CAP`; it parses it with safetensors,
+beyond ``ferl_ctrl._io.CHECKPOINT_CAP`` (16 GiB); it parses it with safetensors,
 and checks the format, the hash, that every tensor is finite and, given
 ``required``, that the tensor set is complete and of the right shapes;
 anything else is a :class:`~ferl_ctrl.FerlValueError` naming the file and
@@ -170,7 +170,7 @@ def load(path, required=None):
     FerlValueError
         Missing, empty, truncated or foreign file (e.g. a pickle), a link out of
         its folder, not a regular file, larger than
-        :data:`ferl_ctrl._io.CHECKPOINT_CAP`, broken header, wrong format, hash
+        ``ferl_ctrl._io.CHECKPOINT_CAP`` (16 GiB), broken header, wrong format, hash
         mismatch, non-finite tensors, or a missing or misshapen ``required``
         tensor; the message names the file and says how to restart from scratch.
     """
