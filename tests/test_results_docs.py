@@ -600,9 +600,12 @@ def test_validated_fusion_table_and_paragraph_are_the_json():
     def cell(r):
         return f"{100 * r['failure']:.2f} [{100 * r['lo']:.2f}, {100 * r['hi']:.2f}]"
 
+    with open(os.path.join(ROOT, "validated-fresh", "validated-fresh.json")) as fh:
+        fresh = json.load(fh)
     for b, d in data.items():
-        for st, label in (("heldout", "held-out (1000)"), ("grid", "grid (1600)")):
-            m = d["sets"][st]["methods"]
+        for st, label in (("heldout", "held-out (1000, reused)"), ("grid", "grid (1600)"),
+                          ("fresh", f"fresh ({fresh['plants']['n']})")):
+            m = (fresh["banks"][f"pendulum-{b}"] if st == "fresh" else d["sets"][st])["methods"]
             row = sec.split(f"* - pendulum-{b}, {label}")[1].split("* -")[0]
             cells = re.findall(r"^\s+- (.*)$", row, re.M)
             want = [cell(m[k]) for k in ("ferl", "nearest", "best_single", "validated")]
@@ -623,6 +626,39 @@ def test_validated_fusion_table_and_paragraph_are_the_json():
     assert f"K = 30 grid (p = {p(c30, 'grid', 'nearest'):.3f})" in prose
     for d in (c10, c30):                      # what the prose calls not significant is not
         assert p(d, "heldout", "nearest") > 0.05
+    # the fresh plants: which plants, the command, and the paired tests quoted
+    from ferl_ctrl.experiments.failures import HELDOUT_SEED
+    from ferl_ctrl.experiments.validated import FRESH_COMMAND, FRESH_SEED
+
+    plants = fresh["plants"]
+    assert plants["seed"] == FRESH_SEED != HELDOUT_SEED and plants["n"] >= 2000
+    assert fresh["command"] == FRESH_COMMAND and f"``{FRESH_COMMAND}``" in prose
+    assert (f"{plants['n']} new random plants of the box, drawn with a seed no earlier "
+            f"experiment used ({plants['seed']})") in prose
+    assert f"held-out plants (1000, seed {HELDOUT_SEED})" in prose
+    fb = {b: fresh["banks"][f"pendulum-{b}"] for b in ("c10", "c30")}
+
+    def fp(b, m):
+        return fb[b]["paired"][f"validated vs {m}"]["p_holm"]
+
+    def pct(b, m):
+        return f"{100 * fb[b]['methods'][m]['failure']:.2f} %"
+
+    assert (f"at K = 30 the validated fusion fails {pct('c30', 'validated')} against FERL's "
+            f"{pct('c30', 'ferl')} (Holm p = {fp('c30', 'ferl'):.1e}; against the nearest "
+            f"policy p = {fp('c30', 'nearest'):.2g}, against the best single policy p = "
+            f"{fp('c30', 'best_single'):.2g})") in prose
+    assert fp("c30", "ferl") < 0.05 and fp("c30", "nearest") < 0.05
+    assert fp("c30", "best_single") < 0.05
+    assert (f"at K = 10 it fails {pct('c10', 'validated')} against FERL's {pct('c10', 'ferl')}, "
+            f"not significantly (Holm p = {fp('c10', 'ferl'):.2f}; against the best single "
+            f"policy p = {fp('c10', 'best_single'):.2f})") in prose
+    assert fp("c10", "ferl") > 0.05 and fp("c10", "best_single") > 0.05
+    v = fb["c10"]["methods"]["validated"]
+    assert (f"there it fails {100 * v['failure']:.2f} % [{100 * v['lo']:.2f}, "
+            f"{100 * v['hi']:.2f}]") in prose
+    for b in fb:                              # "fails less often than FERL on every set"
+        assert fb[b]["methods"]["validated"]["failure"] < fb[b]["methods"]["ferl"]["failure"]
     assert p(c10, "grid", "nearest") > 0.05 and p(c10, "grid", "ferl") > 0.05
     held = c10["sets"]["heldout"]["methods"]
     assert f"{held['validated']['median_offset_success']:.1e} rad at K = 10" in prose
@@ -639,6 +675,11 @@ def test_validated_fusion_table_and_paragraph_are_the_json():
     f = {b: 100 * d["sets"]["heldout"]["methods"]["validated"]["failure"]
          for b, d in data.items()}
     assert f"fails on {f['c10']:.2f} % (K = 10) and {f['c30']:.2f} % (K = 30)" in dtext
+    ff = {b: fb[b]["methods"] for b in fb}
+    assert (f"on {plants['n']} fresh plants {100 * ff['c10']['validated']['failure']:.2f} % and "
+            f"{100 * ff['c30']['validated']['failure']:.2f} %, against FERL's "
+            f"{100 * ff['c10']['ferl']['failure']:.2f} and "
+            f"{100 * ff['c30']['ferl']['failure']:.2f} %: significant at K = 30 only") in dtext
 
 
 def test_shipped_banks_carry_the_validity_map_of_their_results():
@@ -945,3 +986,39 @@ def test_statistics_paragraph_of_the_deviations_is_the_json_and_the_float_rankin
     assert (f"p {old:.3f} -> {c['pvalue']:.3f}, Holm p {old_holm:.3f} -> "
             f"{c['pvalue_holm']:.3f}") in flat
     assert c["pvalue_holm"] >= 0.05 and old_holm >= 0.05       # "not significant either way"
+
+
+def test_fresh_plant_measurement_is_consistent_and_its_seed_new():
+    """validated-fresh.json: Wilson intervals of its counts, Holm of its McNemar p-values,
+    plants of the box from its seed, and a seed that no other code or result uses."""
+    import glob
+
+    from ferl_ctrl.experiments.failures import heldout_plants
+    from ferl_ctrl.experiments.validated import FRESH_SEED
+    from ferl_ctrl.stats import holm, wilson_interval
+
+    with open(os.path.join(ROOT, "validated-fresh", "validated-fresh.json")) as fh:
+        fresh = json.load(fh)
+    n = fresh["plants"]["n"]
+    psi = heldout_plants(n, fresh["plants"]["seed"])
+    (l_lo, l_hi), (m_lo, m_hi) = fresh["plants"]["box"]["l"], fresh["plants"]["box"]["m"]
+    assert psi.shape == (n, 2) and (psi[:, 0] >= l_lo).all() and (psi[:, 0] <= l_hi).all()
+    assert (psi[:, 1] >= m_lo).all() and (psi[:, 1] <= m_hi).all()
+    assert set(fresh["banks"]) == {"pendulum-c10", "pendulum-c30"}
+    for rec in fresh["banks"].values():
+        for m in rec["methods"].values():
+            assert m["failures"] == round(m["failure"] * n)
+            assert (m["lo"], m["hi"]) == pytest.approx(wilson_interval(m["failures"], n))
+        tests = list(rec["paired"].values())
+        np.testing.assert_allclose([t["p_holm"] for t in tests], holm([t["p"] for t in tests]))
+        assert rec["methods"]["oracle"]["failures"] == 0
+    # a seed never used before: nowhere in the package but its definition, in no other result
+    here = os.path.join(os.path.dirname(__file__), "..")
+    for path in glob.glob(os.path.join(here, "ferl_ctrl", "**", "*.py"), recursive=True):
+        if not path.endswith(os.path.join("experiments", "validated.py")):
+            with open(path) as fh:
+                assert str(FRESH_SEED) not in fh.read(), path
+    for path in glob.glob(os.path.join(ROOT, "**", "*.json"), recursive=True):
+        if "validated-fresh" not in path and os.path.getsize(path) < 5_000_000:
+            with open(path) as fh:
+                assert str(FRESH_SEED) not in fh.read(), path
