@@ -553,7 +553,7 @@ def as_plant(plant, *, where="plant", dt=None, space=None, substeps=None, param_
         A plant, the system ``plant.to_iosys()`` or :func:`sample_system`
         made (their plant at the system's sample time and parameters), or
         any python-control system (:func:`from_iosys`,
-        :func:`from_statespace`).
+        :func:`from_statespace`; a transfer function through ``ct.ss``).
     where : str, optional
         The caller, for error messages (``"rollout"``, ...).
     dt : float, optional
@@ -597,6 +597,8 @@ def as_plant(plant, *, where="plant", dt=None, space=None, substeps=None, param_
         src = as_plant(plant.continuous, where=where, dt=plant.dt, space=space,
                        substeps=plant.substeps, param_names=param_names)
         return _replace(src, dt=plant.dt, substeps=plant.substeps, defaults=plant.params)
+    if isinstance(plant, ct.LTI) and not isinstance(plant, ct.StateSpace):
+        plant = ct.ss(plant)                  # a transfer function: python-control's realisation
     if isinstance(plant, ct.StateSpace):
         return from_statespace(plant, dt=dt, substeps=substeps or SUBSTEPS, space=space)
     if isinstance(plant, ct.NonlinearIOSystem):
