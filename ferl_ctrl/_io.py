@@ -352,6 +352,8 @@ def read_snapshot(path, names, sentinel, what, caps=None):
         regular file inside the folder within its cap.
     """
     caps = dict(caps or {})
+    if not (_O_DIRECTORY and os.open in os.supports_dir_fd):   # pragma: no cover - not POSIX
+        return _read_by_path(path, names, what, caps)
     deadline = time.monotonic() + READ_TIMEOUT
     while True:
         try:
@@ -398,6 +400,32 @@ def read_snapshot(path, names, sentinel, what, caps=None):
             raise FerlValueError(f"{what} folder {path!r}: kept changing while being read "
                                  f"for {READ_TIMEOUT} s")
         time.sleep(0.001)
+
+
+def _read_by_path(path, names, what, caps):  # pragma: no cover - platforms without dir_fd
+    """:func:`read_snapshot` without directory handles: the same checks, by path."""
+    if not os.path.isdir(path):
+        raise FerlValueError(f"{what} folder {path!r} does not exist or is not a folder")
+    real = os.path.realpath(path)
+    out = {}
+    for n in names:
+        f = os.path.join(path, *n.split("/"))
+        if not os.path.lexists(f):
+            out[n] = None
+            continue
+        target = os.path.realpath(f)
+        if os.path.commonpath([real, target]) != real:
+            raise _outside(f, target, path, f"{what} file")
+        try:
+            fd = os.open(target, os.O_RDONLY | _O_NONBLOCK | getattr(os, "O_BINARY", 0))
+        except OSError as err:
+            raise typed(err, f, f"a {what} file is a readable regular file") from None
+        try:
+            cap = caps.get(n, JSON_CAP if n.endswith(".json") else WEIGHTS_CAP)
+            out[n] = read_fd(fd, f, cap, f"{what} file")
+        finally:
+            os.close(fd)
+    return out
 
 
 # ---------------------------------------------------------------- leftovers
