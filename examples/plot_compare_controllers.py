@@ -65,13 +65,29 @@ for task, x0 in tasks.items():
         print(f"  {name:15s} success {ok!s:5s}  upright from {t_up:5.2f} s  "
               f"max |theta| over the last 5 s {offset:.2e} rad")
 
+# %%
+# The figure
+# ----------
+# The angle is plotted unwrapped (``np.unwrap`` along time): a swing-up
+# that goes over the top ends at a multiple of :math:`2\pi`, upright as
+# well, instead of jumping between :math:`+\pi` and :math:`-\pi`.  The
+# torque is the one applied to the pendulum, the controller's command
+# saturated at :math:`\pm 50` N m (``res.actions`` holds the command before
+# the plant's saturation), drawn as the zero-order hold it is.
+
+u_lo, u_hi = plant.input_bounds
 fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
 for j, task in enumerate(tasks):
     for name in controllers:
         res = results[task, name]
-        axes[0, j].plot(res.time, res.state("theta")[0], label=name)
-        axes[1, j].plot(res.time[:-1], res.actions[0, :, 0], label=name)
-    axes[0, j].set(title=task, ylabel="theta (rad)")
-    axes[1, j].set(xlabel="t (s)", ylabel="u (N m)")
+        theta = np.unwrap(res.state("theta")[0])
+        applied = np.clip(res.actions[0, :, 0], u_lo[0], u_hi[0])
+        axes[0, j].plot(res.time, theta, label=name)
+        axes[1, j].plot(res.time[:-1], applied, drawstyle="steps-post", label=name)
+    for bound in (u_lo[0], u_hi[0]):
+        axes[1, j].axhline(bound, color="k", ls=":", lw=0.8)
+    axes[0, j].set(title=task, ylabel="theta (rad), unwrapped")
+    axes[1, j].set(xlabel="t (s)", ylabel="applied torque u (N m), saturated at ±50")
+fc.plotting.pi_ticks(axes[0, 0], step=0.5)
 axes[0, 0].legend(fontsize=8)
 axes[0, 1].set_ylim(-0.1, 0.25)

@@ -61,9 +61,11 @@ for ax, (name, (fm, t_up)) in zip(axes, maps.items()):
     mesh = ax.pcolormesh(fm["l"], fm["m"], np.where(np.isfinite(grid), grid, np.nan),
                          shading="auto", cmap="viridis", vmin=0, vmax=20)
     jj, ii = np.nonzero(fm["failed"])
-    ax.plot(fm["l"][ii], fm["m"][jj], "kx", ms=8, mew=2, label="failed")
+    ax.plot(fm["l"][ii], fm["m"][jj], "kx", ms=8, mew=2, label="failed", zorder=4)
     ax.plot(*pre.partition.centers.T, "rX", ms=9, mec="k", label="centres")
-    ax.set(xlabel="l (m)", title=f"{name}: {100 * fm['rate']:.2f} % failed")
+    ax.set(xlabel="l (m)", title=f"{name}, {fc.plotting.grid_label(psi)}: "
+                                 f"{100 * fm['rate']:.2f} % failed ({fm['failed'].sum()} of "
+                                 f"{psi.shape[0]})")
 axes[0].set_ylabel("m (kg)")
 axes[0].legend(loc="upper left", fontsize=8)
 fig.colorbar(mesh, ax=axes, label="swing-up time (s)")

@@ -55,10 +55,16 @@ def schedule(loop, prm, n):
 # Three plants: a light short one, the middle, and a heavy long one outside
 # the convex hull of the centres (where python-control's scheduling uses the
 # nearest centre's gain).  ``ct.linearize`` of each loop at upright gives its
-# poles.
+# poles.  The loops' output ``u`` is the controller's command; the torque
+# the pendulum receives is that command saturated at the plant's 50 N m, and
+# that is what the lower row draws (solid, as the zero-order hold it is).
+# Where the LQR asks for more, on the heavy, long plant, its unsaturated
+# command is drawn thin and dashed: the linear design wants about -70 N m
+# there and the loop recovers on the saturated torque.
 
 plants = [{"l": 6.2, "m": 0.6}, {"l": 7.0, "m": 1.5}, {"l": 7.9, "m": 2.45}]
 t = np.arange(201) * plant.dt
+u_lo, u_hi = plant.input_bounds[0][0], plant.input_bounds[1][0]
 fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True, constrained_layout=True)
 for j, prm in enumerate(plants):
     for name, loop in (("gain-scheduled LQR", gs_loop), ("FERL", ferl_loop)):
@@ -67,12 +73,21 @@ for j, prm in enumerate(plants):
         lin = ct.linearize(loop, [0.0, 0.0], U[:, 0], params=prm)
         radius = np.abs(ct.poles(lin)).max()
         print(f"l = {prm['l']}, m = {prm['m']}: {name:18s} largest |pole| {radius:.4f}, "
-              f"final theta {resp.outputs[0, -1]:+.2e} rad")
-        axes[0, j].plot(t, resp.outputs[0], label=f"{name} (|z|max {radius:.3f})")
-        axes[1, j].plot(t, resp.outputs[2], label=name)
+              f"final theta {resp.outputs[0, -1]:+.2e} rad, largest |command| "
+              f"{np.abs(resp.outputs[2]).max():.1f} N m")
+        line, = axes[0, j].plot(t, resp.outputs[0], label=f"{name} (|z|max {radius:.3f})")
+        command = resp.outputs[2]
+        axes[1, j].plot(t, np.clip(command, u_lo, u_hi), drawstyle="steps-post",
+                        color=line.get_color(), label=f"{name}, applied")
+        if np.any((command < u_lo) | (command > u_hi)):
+            axes[1, j].plot(t, command, "--", drawstyle="steps-post", lw=0.8,
+                            color=line.get_color(), label=f"{name}, unsaturated command")
+    for bound in (u_lo, u_hi):
+        axes[1, j].axhline(bound, color="k", ls=":", lw=0.8)
     axes[0, j].set(title=f"l = {prm['l']} m, m = {prm['m']} kg", ylabel="theta (rad)")
     axes[0, j].legend(fontsize=8)
-    axes[1, j].set(xlabel="t (s)", ylabel="u (N m)")
+    axes[1, j].set(xlabel="t (s)", ylabel="torque u (N m), saturated at ±50")
+axes[1, 2].legend(fontsize=7, loc="center right")
 
 # %%
 # Over the box, from two starts

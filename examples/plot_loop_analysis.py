@@ -77,7 +77,7 @@ print("poles at the equilibrium:", ct.poles(ct.linearize(loop, op, params=p)))
 P = ct.linearize(sys_p, [0.0, 0.0], [0.0])
 C = ct.linearize(ctrl, [], [0.0, 0.0], params=p)
 print("controller gain du/dx:", C.D)
-L = (-C) * P
+L = ct.ss((-C) * P, name="L")
 print("open-loop poles of L:", ct.poles(L), "(one outside the unit circle: upright is unstable)")
 print("poles of ct.feedback(1, L):", ct.poles(ct.feedback(1, L)))
 
@@ -90,19 +90,47 @@ print("poles of ct.feedback(1, L):", ct.poles(ct.feedback(1, L)))
 # a loop the gain margin ``ct.stability_margins`` reports is smaller than 1: a
 # *lower* gain margin, the factor by which the controller's gain could be
 # reduced before the loop goes unstable.  The stability margin ``sm`` is the
-# smallest distance of the Nyquist curve to -1.  The Bode plot ends at the
-# Nyquist frequency :math:`\pi/dt` of the 0.05 s sample time.
+# smallest distance of the Nyquist curve to -1.
+#
+# The Bode plot is python-control's, in dB with the margins marked
+# (``display_margins=True``): dotted lines at 0 dB and -180 deg, the phase
+# margin as a solid bar at the gain crossover.  python-control reads the
+# margins off the plotted frequency response, which starts at 0.1 rad/s; the
+# phase of this loop reaches -180 deg only at :math:`\omega = 0` (the
+# phase crossover ``wpc`` printed below), so the automatic heading would say
+# "Gm = inf".  We mark the lower gain margin at the left edge, where the
+# magnitude has reached its DC value, and write the margins of
+# ``ct.stability_margins(L)`` (computed from the system itself) in the
+# heading.  The plot ends at the Nyquist frequency :math:`\pi/dt` of the
+# 0.05 s sample time (dashed).
 
 gm, pm, sm, wpc, wgc, wms = ct.stability_margins(L)
-print(f"gain margin {gm:.3f} (at {wpc:.2f} rad/s), phase margin {pm:.1f} deg "
-      f"(at {wgc:.2f} rad/s), stability margin {sm:.3f}")
-print("Nyquist encirclements of -1:", ct.nyquist_response(L).count)
+print(f"gain margin {gm:.3f} = {20 * np.log10(gm):.1f} dB (at {wpc:.2f} rad/s), phase margin "
+      f"{pm:.1f} deg (at {wgc:.2f} rad/s), stability margin {sm:.3f}")
+encirclements = ct.nyquist_response(L).count
+print("Nyquist encirclements of -1:", encirclements)
 
 plt.figure(figsize=(7, 6))
-ct.bode_plot(L, title="FERL loop at upright, L = -C P")
+cplt = ct.bode_plot(L, dB=True, display_margins=True,
+                    title="Bode plot of the FERL loop at upright, L = -C P")
+ax_mag, ax_phase = cplt.axes[:, 0]
+w_low = ax_mag.get_lines()[0].get_xdata()[0]
+gm_db = 20 * np.log10(gm)
+ax_mag.plot([w_low, w_low], [0.0, -gm_db], "k", lw=2.5)
+ax_mag.annotate(f"lower gain margin {gm_db:.1f} dB\n(phase -180 deg at 0 rad/s)",
+                (w_low, -gm_db / 2), xytext=(8, 0), textcoords="offset points", va="center",
+                fontsize=8)
+ax_mag.set_title(f"Gm = {gm_db:.1f} dB (lower, at {wpc:.0f} rad/s), Pm = {pm:.1f} deg "
+                 f"(at {wgc:.2f} rad/s)", fontsize=9)
+ax_phase.set_yticks(np.arange(-180, -89, 15))
+ax_phase.annotate("Nyquist frequency", (np.pi / plant.dt, -120), xytext=(-4, 0),
+                  textcoords="offset points", rotation=90, ha="right", va="center",
+                  fontsize=8)
 
 plt.figure(figsize=(6, 6))
-ct.nyquist_plot(L, title="Nyquist plot of L = -C P")
+ct.nyquist_plot(L, title=f"Nyquist plot of L = -C P: N = {encirclements} (one counter-"
+                         "clockwise\nencirclement of -1, for one unstable open-loop pole)")
+plt.gca().set_aspect("equal", adjustable="datalim")
 
 # %%
 # Over the whole parameter box
@@ -129,18 +157,23 @@ print(f"{len(psi)} plants: largest |z| {radius.max():.4f}, all stable: {bool(np.
 print(f"phase margin from {margins[:, 1].min():.1f} to {margins[:, 1].max():.1f} deg, "
       f"lower gain margin from {margins[:, 0].min():.3f} to {margins[:, 0].max():.3f}")
 
+where = fc.plotting.grid_label(psi)             # "12 x 12 grid"
 fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), constrained_layout=True)
-phi = np.linspace(0, 2 * np.pi, 200)
-axes[0].plot(np.cos(phi), np.sin(phi), "k", lw=0.8)
+phi = np.linspace(0, 2 * np.pi, 400)
+axes[0].plot(np.cos(phi), np.sin(phi), "k", lw=0.8, label="unit circle")
 sc = axes[0].scatter(poles.real.ravel(), poles.imag.ravel(), c=np.repeat(psi[:, 1], 2),
                      s=10, cmap="viridis")
 fig.colorbar(sc, ax=axes[0], label="m (kg)")
-axes[0].set(xlim=(min(poles.real.min(), 0.9) - 0.05, 1.05), xlabel="Re z", ylabel="Im z",
-            title=f"closed-loop poles, {len(psi)} plants")
-for ax, values, label in ((axes[1], radius, "largest |z|"),
+x_low = min(poles.real.min(), 0.9) - 0.05       # zoom on the poles: equal axes, |y| <= half
+half = (1.05 - x_low) / 2                       # the width, the unit circle's arc at z = 1
+axes[0].set(xlim=(x_low, 1.05), ylim=(-half, half), aspect="equal", xlabel="Re z",
+            ylabel="Im z", title=f"closed-loop poles, {where}")
+axes[0].legend(loc="upper left", fontsize=8)
+for ax, values, label in ((axes[1], radius, "largest pole modulus |z|"),
                           (axes[2], margins[:, 1], "phase margin (deg)")):
     grid = values.reshape(12, 12).T             # space.grid: m varies fastest
     mesh = ax.pcolormesh(np.unique(psi[:, 0]), np.unique(psi[:, 1]), grid, shading="auto")
     fig.colorbar(mesh, ax=ax, label=label)
-    ax.plot(*pre.partition.centers.T, "rX", ms=8, mec="k")
-    ax.set(xlabel="l (m)", ylabel="m (kg)", title=label)
+    ax.plot(*pre.partition.centers.T, "rX", ms=8, mec="k", label="centres")
+    ax.set(xlabel="l (m)", ylabel="m (kg)", title=f"{label}, {where}")
+axes[1].legend(loc="upper left", fontsize=8)

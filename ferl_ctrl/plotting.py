@@ -10,7 +10,7 @@ import numpy as np
 from .exceptions import FerlArgument, FerlDimension
 from .params import as_param_array
 
-__all__ = ["figure", "plot_estimates", "plot_partition"]
+__all__ = ["figure", "grid_label", "pi_ticks", "plot_estimates", "plot_partition"]
 
 
 def figure(**kwargs):
@@ -34,17 +34,105 @@ def figure(**kwargs):
     --------
     >>> import os, tempfile
     >>> import matplotlib.pyplot as plt
+    >>> before = plt.get_fignums()
     >>> fig = figure(figsize=(3, 2))
     >>> ax = fig.subplots()
     >>> _ = ax.plot([0, 1], [1, 0])
     >>> path = os.path.join(tempfile.mkdtemp(), "line.png")
     >>> fig.savefig(path)
-    >>> os.path.getsize(path) > 0, plt.get_fignums()
-    (True, [])
+    >>> os.path.getsize(path) > 0, plt.get_fignums() == before
+    (True, True)
     """
     from matplotlib.figure import Figure
 
     return Figure(**kwargs)
+
+
+def grid_label(psi):
+    """How a set of plants is laid out, for figure titles: ``"20 x 20 grid"``.
+
+    Parameters
+    ----------
+    psi : array_like, shape (M, d)
+        Plant parameters, one row per plant.
+
+    Returns
+    -------
+    str
+        ``"n1 x n2 x ... grid"`` when the rows are every combination of
+        their distinct values per column (as
+        :meth:`ferl_ctrl.ParameterSpace.grid` makes them), otherwise
+        ``"M plants"``.
+
+    Examples
+    --------
+    >>> import ferl_ctrl as fc
+    >>> space = fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5))
+    >>> grid_label(space.grid(20)), grid_label(space.grid(20)[:7])
+    ('20 x 20 grid', '7 plants')
+    """
+    psi = np.asarray(psi, dtype=float)
+    psi = psi.reshape(psi.shape[0], -1) if psi.ndim else psi.reshape(1, 1)
+    m = psi.shape[0]
+    sizes = [np.unique(psi[:, j]).size for j in range(psi.shape[1])]
+    if min(sizes) > 1 and int(np.prod(sizes)) == m == np.unique(psi, axis=0).shape[0]:
+        return " x ".join(str(n) for n in sizes) + " grid"
+    return f"{m} plant" + ("" if m == 1 else "s")
+
+
+def pi_ticks(ax, axis="y", step=1.0):
+    """Ticks at multiples of ``step`` * pi, labelled in pi (for angle axes).
+
+    Plot angles unwrapped (``numpy.unwrap`` along time), so a pendulum that
+    goes over the top shows as a continuous curve ending at a multiple of
+    2 pi rather than a jump between +pi and -pi; these ticks make those
+    multiples readable.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    axis : {"y", "x"}, optional
+    step : float, optional
+        Tick spacing in units of pi (0.5 gives pi/2 ticks).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> fig = figure()
+    >>> ax = fig.subplots()
+    >>> _ = ax.plot([0, 1, 2], np.unwrap([3.0, -3.1, -2.0]))
+    >>> _ = pi_ticks(ax, step=0.5)
+    >>> fmt = ax.yaxis.get_major_formatter()
+    >>> [fmt(v, None) for v in np.pi * np.array([-2, -0.5, 0, 1, 1.5])]
+    ['-2π', '-π/2', '0', 'π', '3π/2']
+    """
+    from fractions import Fraction
+
+    from matplotlib.ticker import FuncFormatter, MultipleLocator
+
+    if axis not in ("x", "y"):
+        raise FerlArgument(f"axis must be 'x' or 'y', got {axis!r}")
+
+    def label(value, _pos):
+        f = Fraction(value / np.pi).limit_denominator(12)
+        if f == 0:
+            return "0"
+        num = {1: "", -1: "-"}.get(f.numerator, str(f.numerator))
+        return f"{num}π" + ("" if f.denominator == 1 else f"/{f.denominator}")
+
+    target = ax.yaxis if axis == "y" else ax.xaxis
+    target.set_major_locator(MultipleLocator(step * np.pi))
+    target.set_major_formatter(FuncFormatter(label))
+    return ax
+
+
+def _label(name, units):
+    unit = (units or {}).get(name)
+    return f"{name} ({unit})" if unit else name
 
 
 def _axes(ax):
@@ -56,7 +144,7 @@ def _axes(ax):
 
 
 def plot_partition(partition, samples=None, failed=None, ax=None, axes=None,
-                   color_by_cluster=True):
+                   color_by_cluster=True, units=None):
     """Centres as X, plants as o, failed plants marked (paper's Fig. clusters).
 
     Parameters
@@ -72,6 +160,9 @@ def plot_partition(partition, samples=None, failed=None, ax=None, axes=None,
         default; the paper plots mass against length).
     color_by_cluster : bool, optional
         Colour each plant by its highest-membership cluster.
+    units : dict, optional
+        Unit of each parameter for the axis labels, e.g. ``{"l": "m", "m":
+        "kg"}`` gives ``"l (m)"``.
 
     Returns
     -------
@@ -85,9 +176,12 @@ def plot_partition(partition, samples=None, failed=None, ax=None, axes=None,
     >>> space = fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5))
     >>> psi = space.grid(8)
     >>> part = fc.fcm(psi, 4, space=space, seed=0)
-    >>> ax = plot_partition(part, psi, failed=psi[:, 1] > 2.3, axes=("m", "l"))
+    >>> ax = plot_partition(part, psi, failed=psi[:, 1] > 2.3, axes=("m", "l"),
+    ...                     units={"l": "m", "m": "kg"})
     >>> ax.get_xlabel(), ax.get_ylabel()
-    ('m', 'l')
+    ('m (kg)', 'l (m)')
+    >>> ax.get_title()
+    'fuzzy partition, K = 4, q = 2, 8 x 8 grid'
     """
     from .fuzzy import FuzzyPartition
 
@@ -117,9 +211,10 @@ def plot_partition(partition, samples=None, failed=None, ax=None, axes=None,
     c = partition.centers
     ax.scatter(c[:, ix], c[:, iy], s=90, marker="X", color="crimson", edgecolors="k",
                linewidths=0.6, label="centres", zorder=3)
-    ax.set_xlabel(axes[0])
-    ax.set_ylabel(axes[1])
-    ax.set_title(f"fuzzy partition, K = {partition.n_clusters}, q = {partition.q:g}")
+    ax.set_xlabel(_label(axes[0], units))
+    ax.set_ylabel(_label(axes[1], units))
+    where = "" if samples is None else f", {grid_label(psi)}"
+    ax.set_title(f"fuzzy partition, K = {partition.n_clusters}, q = {partition.q:g}{where}")
     ax.legend(loc="best", fontsize="small")
     return ax
 
@@ -152,7 +247,7 @@ def _estimate_series(result, i):
 
 
 def plot_estimates(result, truth=None, i=0, axes=None, tol=None, label="estimate",
-                   style=None):
+                   style=None, units=None):
     """Online parameter estimates against the truth (paper's Fig. parameters).
 
     Parameters
@@ -176,6 +271,9 @@ def plot_estimates(result, truth=None, i=0, axes=None, tol=None, label="estimate
         Legend entry of the estimate.
     style : dict, optional
         Keyword arguments of the estimate's line.
+    units : dict, optional
+        Unit of each parameter for the axis labels, e.g. ``{"l": "m", "m":
+        "kg"}``.
 
     Returns
     -------
@@ -191,6 +289,16 @@ def plot_estimates(result, truth=None, i=0, axes=None, tol=None, label="estimate
     ...                       {"time": t, "l": np.full(5, 7.0)}, tol=0.02)
     >>> [ax.get_ylabel() for ax in axes]
     ['l']
+
+    Drawn twice on the same axes (two estimators), the truth and the band are
+    drawn and labelled once:
+
+    >>> axes = plot_estimates({"time": t, "l": [6, 6.5, 7, 7, 7]},
+    ...                       {"time": t, "l": np.full(5, 7.0)}, tol=0.02, units={"l": "m"})
+    >>> axes = plot_estimates({"time": t, "l": [6, 7, 7, 7, 7]},
+    ...                       {"time": t, "l": np.full(5, 7.0)}, axes=axes, label="other")
+    >>> axes[0].get_legend_handles_labels()[1], axes[0].get_ylabel()
+    (['true', '±2 %', 'estimate', 'other'], 'l (m)')
     """
     time, est = _estimate_series(result, i)
     if truth is None and hasattr(result, "params"):
@@ -216,13 +324,15 @@ def plot_estimates(result, truth=None, i=0, axes=None, tol=None, label="estimate
     if axes.shape[0] != len(names):
         raise FerlDimension(f"axes must hold {len(names)} axes ({names}), got {axes.shape[0]}")
     for ax, n in zip(axes, names):
-        if n in tr:
+        drawn = ax.get_legend_handles_labels()[1]
+        if n in tr and "true" not in drawn:          # once per axes, however many estimates
             ax.step(tr_time, tr[n], where="post", color="k", lw=1.2, label="true")
-            if tol:
-                ax.fill_between(tr_time, tr[n] * (1 - tol), tr[n] * (1 + tol), step="post",
-                                color="0.85", label=f"+-{tol:.0%}")
+        if n in tr and tol and not any(lab.startswith("±") for lab in drawn):
+            ax.fill_between(tr_time, tr[n] * (1 - tol), tr[n] * (1 + tol), step="post",
+                            color="0.85", label=f"±{100 * tol:g} %")
         ax.plot(time, est[n], label=label, **(style or {}))
-        ax.set_ylabel(n)
+        if units is not None or not ax.get_ylabel():
+            ax.set_ylabel(_label(n, units))
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="best", fontsize="small")
     axes[-1].set_xlabel("time (s)")

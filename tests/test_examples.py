@@ -5,6 +5,7 @@ import pathlib
 import re
 import sys
 
+import numpy as np
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -58,3 +59,137 @@ def test_reading_order_names_existing_examples():
     assert set(gallery_order.ORDER) <= names, set(gallery_order.ORDER) - names
     key = gallery_order.ReadingOrder("examples")
     assert sorted(names, key=key)[: len(gallery_order.ORDER)] == gallery_order.ORDER
+
+
+# --- the figures themselves (the examples run here as the docs build runs them) ------------
+
+def _run_example(name, tmp_path, monkeypatch):
+    """Run examples/<name> with the Agg backend; return the pyplot figures it left open."""
+    import runpy
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    monkeypatch.setenv("FERL_EXAMPLES_OUT", str(tmp_path))
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    runpy.run_path(str(ROOT / "examples" / name), run_name="__main__")
+    figures = [plt.figure(n) for n in plt.get_fignums()]
+    yield figures
+    plt.close("all")
+
+
+def _data_lines(ax):
+    """The plotted curves of ``ax`` (not the axhline / axvline guides)."""
+    return [ln for ln in ax.get_lines()
+            if np.size(ln.get_xdata()) > 2 and ln.get_transform() == ax.transData]
+
+
+@pytest.fixture(scope="module")
+def module_tmp(tmp_path_factory):
+    return tmp_path_factory.mktemp("examples")
+
+
+@pytest.fixture(scope="module")
+def compare_figures(module_tmp):
+    with pytest.MonkeyPatch.context() as mp:
+        yield from _run_example("plot_compare_controllers.py", module_tmp, mp)
+
+
+@pytest.fixture(scope="module")
+def loop_figures(module_tmp):
+    with pytest.MonkeyPatch.context() as mp:
+        yield from _run_example("plot_loop_analysis.py", module_tmp, mp)
+
+
+@pytest.fixture(scope="module")
+def gainsched_figures(module_tmp):
+    with pytest.MonkeyPatch.context() as mp:
+        yield from _run_example("plot_gainsched_lqr.py", module_tmp, mp)
+
+
+@pytest.fixture(scope="module")
+def failure_map_figures(module_tmp):
+    with pytest.MonkeyPatch.context() as mp:
+        yield from _run_example("plot_failure_map.py", module_tmp, mp)
+
+
+def test_compare_controllers_angles_are_unwrapped(compare_figures):
+    """No curve of the angle row jumps by 2 pi between samples (np.unwrap along time)."""
+    (fig,) = compare_figures
+    theta_axes = [ax for ax in fig.axes if ax.get_ylabel().startswith("theta")]
+    assert len(theta_axes) == 2
+    for ax in theta_axes:
+        lines = _data_lines(ax)
+        assert len(lines) == 4, [ln.get_label() for ln in lines]
+        for ln in lines:
+            jumps = np.abs(np.diff(np.asarray(ln.get_ydata(), float)))
+            assert jumps.max() < np.pi, (ax.get_title(), ln.get_label(), jumps.max())
+    swing = theta_axes[0]
+    assert swing.get_lines()[0].get_ydata()[0] == pytest.approx(np.pi)
+
+
+def test_compare_controllers_torque_is_the_applied_one(compare_figures):
+    (fig,) = compare_figures
+    torque_axes = [ax for ax in fig.axes if "torque" in ax.get_ylabel()]
+    assert len(torque_axes) == 2
+    for ax in torque_axes:
+        assert "saturated" in ax.get_ylabel()
+        for ln in _data_lines(ax):
+            assert np.abs(ln.get_ydata()).max() <= 50.0 + 1e-9, ln.get_label()
+
+
+def test_loop_bode_is_in_db_with_margins(loop_figures):
+    bode = next(f for f in loop_figures if "Bode" in f.get_suptitle())
+    ax_mag, ax_phase = bode.axes[:2]
+    assert "dB" in ax_mag.get_ylabel() and ax_mag.get_yscale() == "linear"
+    assert ax_mag.get_xscale() == "log"
+    # python-control's margin marks: dotted 0 dB and -180 deg lines, a solid phase margin bar
+    assert any(ln.get_linestyle() == ":" and np.allclose(ln.get_ydata(), 0.0)
+               for ln in ax_mag.get_lines())
+    assert any(ln.get_linestyle() == ":" and np.allclose(ln.get_ydata(), -180.0)
+               for ln in ax_phase.get_lines())
+    bars = [ln for ln in ax_phase.get_lines() if ln.get_linestyle() == "-"
+            and np.size(ln.get_xdata()) == 2 and ln.get_xdata()[0] == ln.get_xdata()[1]]
+    assert bars and np.ptp(bars[0].get_ydata()) == pytest.approx(66.7, abs=5.0)
+    # the lower gain margin (phase crossover at omega = 0) is marked and in the heading
+    gm_bars = [ln for ln in ax_mag.get_lines() if np.size(ln.get_xdata()) == 2
+               and ln.get_xdata()[0] == ln.get_xdata()[1] and ln.get_ydata()[0] == 0.0]
+    assert gm_bars and gm_bars[0].get_ydata()[1] > 0.0
+    title = ax_mag.get_title()
+    assert "Gm = -" in title and "dB" in title and "inf" not in title and "Pm = " in title
+
+
+def test_loop_maps_state_the_grid(loop_figures):
+    maps = loop_figures[-1]
+    titles = [ax.get_title() for ax in maps.axes if ax.get_title()]
+    assert len(titles) == 3 and all("12 x 12 grid" in t for t in titles), titles
+    z_plane = maps.axes[0]
+    assert z_plane.get_aspect() == 1.0
+
+
+def test_gainsched_torque_is_saturated_or_labelled(gainsched_figures):
+    """A command beyond the plant's 50 N m is drawn only with a label saying so."""
+    (fig,) = gainsched_figures
+    torque_axes = [ax for ax in fig.axes if "torque" in ax.get_ylabel()]
+    assert len(torque_axes) == 3
+    labels = []
+    for ax in torque_axes:
+        for ln in _data_lines(ax):
+            labels.append(ln.get_label())
+            if np.abs(ln.get_ydata()).max() > 50.0 + 1e-9:
+                assert "unsaturated" in ln.get_label(), ln.get_label()
+            else:
+                assert "applied" in ln.get_label(), ln.get_label()
+    # the heavy, long plant: the LQR's -70 N m command is shown, labelled
+    assert any("unsaturated" in lab for lab in labels)
+
+
+def test_failure_map_titles_state_the_grid(failure_map_figures):
+    (fig,) = failure_map_figures
+    titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+    assert len(titles) == 2
+    for title in titles:
+        assert "20 x 20 grid" in title and "% failed" in title and "of 400" in title, title
