@@ -52,21 +52,35 @@ res = fc.rollout(plant, ens, {"l": 7.0, "m": 2.0}, [np.pi, 0.0], 400,
 # %%
 # Angle, torque and estimates
 # ---------------------------
+# The angle is unwrapped along time (``np.unwrap``): both runs pump energy
+# with swings past the bottom and end upright at a multiple of
+# :math:`2\pi`.  The torque is the one applied (the ensemble's output lies
+# within the plant's 50 N m), drawn as the zero-order hold it is.
 
-fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-axes[0].plot(t, resp.outputs[0], label="FERL + RLS (ct.interconnect)")
-axes[0].plot(res.time, res.state("theta")[0], "--", label="FERL, true parameters (rollout)")
-axes[0].set_ylabel(r"$\theta$ (rad)")
+u_lo, u_hi = plant.input_bounds[0][0], plant.input_bounds[1][0]
+fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
+axes[0].plot(t, np.unwrap(resp.outputs[0]), label="FERL + RLS (ct.interconnect)")
+axes[0].plot(res.time, np.unwrap(res.state("theta")[0]), "--",
+             label="FERL, true parameters (rollout)")
+axes[0].set_ylabel(r"$\theta$ (rad), unwrapped")
+fc.plotting.pi_ticks(axes[0])
 axes[0].legend(fontsize=8)
-axes[1].plot(t, resp.outputs[1])
-axes[1].set_ylabel("u (N m)")
-axes[2].plot(t, resp.outputs[2], label=r"$\hat l$")
-axes[2].plot(t, l_true, "k--", lw=0.8)
-axes[2].plot(t, resp.outputs[3], label=r"$\hat m$")
-axes[2].plot(t, m_true, "k--", lw=0.8)
-axes[2].set_ylabel("estimates")
+axes[0].set_title("time-varying pendulum: m 2 -> 3 kg at 2 s, l 7 -> 8 m at 4 s")
+axes[1].plot(t, np.clip(resp.outputs[1], u_lo, u_hi), drawstyle="steps-post",
+             label="FERL + RLS")
+axes[1].plot(res.time[:-1], np.clip(res.actions[0, :, 0], u_lo, u_hi), "--",
+             drawstyle="steps-post", label="FERL, true parameters")
+for bound in (u_lo, u_hi):
+    axes[1].axhline(bound, color="k", ls=":", lw=0.8)
+axes[1].set_ylabel("applied torque u (N m)")
+axes[1].legend(fontsize=8, loc="upper right")
+axes[2].plot(t, resp.outputs[2], label=r"$\hat l$ (m)")
+axes[2].plot(t, resp.outputs[3], label=r"$\hat m$ (kg)")
+axes[2].step(t, l_true, "k--", where="post", lw=0.8, label="true values")
+axes[2].step(t, m_true, "k--", where="post", lw=0.8)
+axes[2].set_ylabel("RLS estimates (m, kg)")
 axes[2].set_xlabel("t (s)")
-axes[2].legend(fontsize=8)
+axes[2].legend(fontsize=8, loc="center right")
 fig.tight_layout()
 out = os.environ.get("FERL_EXAMPLES_OUT", "out/examples")
 os.makedirs(out, exist_ok=True)

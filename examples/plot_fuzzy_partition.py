@@ -73,17 +73,22 @@ L, M = fine[:, 0].reshape(shape), fine[:, 1].reshape(shape)
 fig, axes = plt.subplots(2, 2, figsize=(10, 8), constrained_layout=True)
 axes[0, 0].plot(list(xb), list(xb.values()), "o-", label="Xie-Beni (lower is better)")
 axes[0, 0].plot(list(fpc), list(fpc.values()), "s-", label="FPC (higher is crisper)")
-axes[0, 0].set(xlabel="number of clusters K", ylabel="index",
-               title="fc.choose_n_clusters on the 1600-plant grid")
+axes[0, 0].set(xlabel="number of clusters K", ylabel="validity index",
+               title=f"fc.choose_n_clusters, {fc.plotting.grid_label(psi)}")
 axes[0, 0].legend(fontsize=8)
-fc.plot_partition(part, space.grid(20), ax=axes[0, 1])
+units = {"l": "m", "m": "kg"}
+fc.plot_partition(part, space.grid(20), ax=axes[0, 1], units=units)
+axes[0, 1].set_title("K = 10 partition (fit on the 40 x 40 grid; 20 x 20 plants drawn)",
+                     fontsize=10)
 k = 6
 cs = axes[1, 0].contourf(L, M, mu[:, k].reshape(shape), levels=np.linspace(0, 1, 11))
-fig.colorbar(cs, ax=axes[1, 0])
+fig.colorbar(cs, ax=axes[1, 0], label=f"membership $\\mu_{{{k}}}$")
 axes[1, 0].plot(*part.centers[k], "rX", ms=10)
-axes[1, 0].set(xlabel="l", ylabel="m", title=f"membership of centre {k}")
+axes[1, 0].set(xlabel="l (m)", ylabel="m (kg)",
+               title=f"membership of centre {k} (l = {part.centers[k, 0]:.2f} m, "
+                     f"m = {part.centers[k, 1]:.2f} kg)")
 cs = axes[1, 1].contourf(L, M, mu.max(axis=1).reshape(shape), levels=np.linspace(0, 1, 11),
                          cmap="magma")
-fig.colorbar(cs, ax=axes[1, 1])
+fig.colorbar(cs, ax=axes[1, 1], label="largest membership")
 axes[1, 1].plot(part.centers[:, 0], part.centers[:, 1], "wX", ms=8)
-axes[1, 1].set(xlabel="l", ylabel="m", title="largest membership (1 at a centre)")
+axes[1, 1].set(xlabel="l (m)", ylabel="m (kg)", title="largest membership (1 at a centre)")

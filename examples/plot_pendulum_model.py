@@ -16,6 +16,7 @@ import control as ct
 import matplotlib.pyplot as plt
 import numpy as np
 
+import ferl_ctrl as fc
 from ferl_ctrl.models import pendulum
 
 # %%
@@ -67,8 +68,10 @@ for name, op in ops.items():
 # beyond the angle printed below the heaviest, longest plant of the box
 # needs more than the 50 N m the motor has: the saturated model has no
 # operating point there, the solver reports failure (``return_result=True``)
-# and the curve stops.  A linear controller that starts beyond that angle
-# saturates, and from hanging the task is a swing-up.
+# and the curve stops (on the 5 deg steps of the solve; the dot on the
+# 50 N m line is the exact limit :math:`\arcsin(u_{max} / (m g l))`).  A
+# linear controller that starts beyond that angle saturates, and from
+# hanging the task is a swing-up.
 
 angles = np.deg2rad(np.arange(0, 91, 5))
 corners = {"l = 6 m, m = 0.5 kg": {"l": 6.0, "m": 0.5},
@@ -102,12 +105,18 @@ print(f"unstable pole from {poles.max(axis=1).min():.3f} to {poles.max(axis=1).m
 
 fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
 for label, u in hold.items():
-    axes[0].plot(np.rad2deg(angles), np.abs(u), label=label)
+    line, = axes[0].plot(np.rad2deg(angles), np.abs(u), "o-", ms=3, label=label)
+    prm = corners[label]
+    ratio = plant.u_max[0] / (prm["m"] * plant.g * prm["l"])
+    if ratio < 1:                                   # the exact holdable limit at u_max
+        axes[0].plot(np.rad2deg(np.arcsin(ratio)), plant.u_max[0], "o", ms=7,
+                     color=line.get_color(), mec="k")
 axes[0].axhline(plant.u_max[0], color="k", ls="--", lw=0.8, label="u_max = 50 N m")
 axes[0].set(xlabel="held angle theta (deg)", ylabel="|holding torque| (N m)",
             title="ct.find_operating_point: torque to hold an angle")
 axes[0].legend(fontsize=8)
 sc = axes[1].scatter(poles.max(axis=1), gain, c=psi[:, 1], s=14, cmap="viridis")
 fig.colorbar(sc, ax=axes[1], label="m (kg)")
-axes[1].set(xlabel="unstable upright pole sqrt(g/l) (rad/s)", ylabel="input gain 1/(m l^2)",
-            title="the family over the 6-8 m, 0.5-2.5 kg box")
+axes[1].set(xlabel="unstable upright pole sqrt(g/l) (rad/s)",
+            ylabel="input gain 1/(m l^2) (1/(kg m^2))",
+            title=f"the family: {fc.plotting.grid_label(psi)} of the 6-8 m, 0.5-2.5 kg box")

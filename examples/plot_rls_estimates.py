@@ -55,19 +55,28 @@ def settle(res):
 # %%
 # One run of each, plotted against the truth
 # ------------------------------------------
+# The grey band is the 2 % tolerance around the true value; the dotted
+# lines mark the two steps.  The first second, while the pendulum starts to
+# swing and the regressors carry little information, has large transients;
+# the axes are limited to the parameter range of interest so the
+# convergence to the band stays readable (the transients leave the axes).
 plain = run(change_detection=False, regression="difference")   # the paper's RLS
 cd = run()                                                       # the FERL-loop default
 
-fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
+units = {"l": "m", "m": "kg"}
 fc.plotting.plot_estimates(plain, axes=axes, tol=0.02, label="plain RLS (paper)",
-                           style={"color": "tab:orange"})
+                           style={"color": "tab:orange"}, units=units)
 fc.plotting.plot_estimates(cd, axes=axes, label="RLS + change detection",
-                           style={"color": "tab:blue"})
+                           style={"color": "tab:blue"}, units=units)
 for ax in axes:
     for t0 in EVENTS:
         ax.axvline(t0, color="0.6", ls=":", lw=0.8)
-axes[0].legend(loc="lower right", fontsize="small")
-axes[0].set_title("RLS estimates, lambda = 0.998, 16-bit-class encoder noise")
+axes[0].set_ylim(5.0, 9.5)
+axes[1].set_ylim(0.0, 4.5)
+axes[0].legend(loc="lower right", fontsize="small", ncol=2)
+axes[0].set_title("RLS estimates in the swing-up loop, forgetting 0.998, "
+                  "16-bit-class encoder noise", fontsize=10)
 fig.tight_layout()
 out = os.environ.get("FERL_EXAMPLES_OUT", "out/examples")
 os.makedirs(out, exist_ok=True)

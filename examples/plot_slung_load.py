@@ -63,12 +63,15 @@ for name, r in flights.items():
     error = np.linalg.norm(r.states[0, :, 0:3] - r.states[0, :, 10:13], axis=1)
     axes[0].plot(r.time, 100 * error, label=name)
 axes[0].axvspan(30, 45, color="0.92", label="wind")
-axes[0].set(xlabel="t (s)", ylabel="|p - r| (cm)", title="3-D tracking error")
-axes[0].legend(fontsize=8, loc="upper left")
+axes[0].set(xlabel="t (s)", ylabel="|p - r| (cm)", ylim=(0, None),
+            title="3-D tracking error of the quadrotor, L = 0.75 m")
+axes[0].legend(fontsize=8, loc="upper left", ncol=4)
+axes[0].set_ylim(top=1.2 * axes[0].get_ylim()[1])          # room for the legend
 res = flights["ensemble"]
 last = res.time >= 30.0
 axes[1].plot(res.state("x_ref")[0, last], res.state("y_ref")[0, last], "k--", lw=1,
              label="reference")
 axes[1].plot(res.state("x")[0, last], res.state("y")[0, last], label="ensemble, with wind")
-axes[1].set(xlabel="x (m)", ylabel="y (m)", aspect="equal", title="last cycle, seen from above")
+axes[1].set(xlabel="x (m)", ylabel="y (m)", aspect="equal",
+            title="last cycle (30-45 s, with wind), seen from above")
 axes[1].legend(fontsize=8)

@@ -72,8 +72,11 @@ res = fc.rollout(task.plant, ens, part.centers, task.x0, task.steps)
 print("swing-up success at the centres:", fc.swingup_success(res).tolist())
 
 fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
-for i, centre in enumerate(part.centers):
-    ax.plot(res.time, res.state("theta")[i], label=f"l = {centre[0]:.2f} m, m = {centre[1]:.2f} kg")
-ax.set(xlabel="t (s)", ylabel="theta (rad)",
-       title="the tiny ensemble at its centres (800 steps per agent: not trained)")
-ax.legend(fontsize=8)
+for i, centre in enumerate(part.centers):                   # unwrapped along time
+    ax.plot(res.time, np.unwrap(res.state("theta")[i]),
+            label=f"l = {centre[0]:.2f} m, m = {centre[1]:.2f} kg")
+ax.set(xlabel="t (s)", ylabel="theta (rad), unwrapped",
+       title="the tiny ensemble at its centres, from hanging at 30 N m\n"
+             "(800 steps per agent: not a working policy)")
+fc.plotting.pi_ticks(ax, step=0.25)
+ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))

@@ -44,16 +44,21 @@ print(f"the map picks another policy than the nearest centre's on "
 share = np.bincount(chosen, minlength=len(pre.bank)) / chosen.size
 print("share of the box given to each policy (%):", (100 * share).round(1))
 
+where = fc.plotting.grid_label(psi)
+l_axis, m_axis = np.unique(psi[:, 0]), np.unique(psi[:, 1])
 fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True, constrained_layout=True)
-for ax, idx, title in ((axes[0], cell, "fuzzy cells (nearest centre)"),
-                       (axes[1], chosen, f"validity map (k = {vmap.k})")):
-    ax.scatter(psi[:, 0], psi[:, 1], c=idx, cmap="tab10", vmin=-0.5, vmax=9.5, s=6,
-               marker="s")
+for ax, idx, title in ((axes[0], cell, f"fuzzy cells (nearest centre), {where}"),
+                       (axes[1], chosen, f"validity map's choice (k = {vmap.k}), {where}")):
+    # space.grid: m varies fastest, so rows of the reshaped index are l
+    mesh = ax.pcolormesh(l_axis, m_axis, idx.reshape(l_axis.size, m_axis.size).T,
+                         cmap="tab10", vmin=-0.5, vmax=9.5, shading="auto")
     ax.plot(*part.centers.T, "kX", ms=9, mec="w")
     for i, (l, m) in enumerate(part.centers):
-        ax.annotate(str(i), (l, m), xytext=(4, 4), textcoords="offset points", fontsize=8)
+        ax.annotate(str(i), (l, m), xytext=(5, 4), textcoords="offset points", fontsize=9,
+                    fontweight="bold")
     ax.set(xlabel="l (m)", title=title)
 axes[0].set_ylabel("m (kg)")
+fig.colorbar(mesh, ax=axes, ticks=range(10), label="policy (centre index)")
 out = os.environ.get("FERL_EXAMPLES_OUT", "out/examples")
 os.makedirs(out, exist_ok=True)
 fig.savefig(os.path.join(out, "validity_map.png"), dpi=110)

@@ -329,7 +329,7 @@ def plot_estimates(result, truth=None, i=0, axes=None, tol=None, label="estimate
             ax.step(tr_time, tr[n], where="post", color="k", lw=1.2, label="true")
         if n in tr and tol and not any(lab.startswith("±") for lab in drawn):
             ax.fill_between(tr_time, tr[n] * (1 - tol), tr[n] * (1 + tol), step="post",
-                            color="0.85", label=f"±{100 * tol:g} %")
+                            color="0.85", zorder=0, label=f"±{100 * tol:g} %")
         ax.plot(time, est[n], label=label, **(style or {}))
         if units is not None or not ax.get_ylabel():
             ax.set_ylabel(_label(n, units))
