@@ -206,7 +206,7 @@ def plot_partition(partition, samples=None, failed=None, ax=None, axes=None,
             if failed.shape != (psi.shape[0],):
                 raise FerlDimension(f"failed must have shape ({psi.shape[0]},), got "
                                     f"{failed.shape}")
-            ax.scatter(psi[failed, ix], psi[failed, iy], s=18, marker="*", color="k",
+            ax.scatter(psi[failed, ix], psi[failed, iy], s=45, marker="*", color="k",
                        label=f"failed ({int(failed.sum())})")
     c = partition.centers
     ax.scatter(c[:, ix], c[:, iy], s=90, marker="X", color="crimson", edgecolors="k",

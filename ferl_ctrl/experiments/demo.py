@@ -71,7 +71,9 @@ def run_demo(out_dir="out/demo", config=None):
     dict
         The summary (also written as JSON).
     """
-    from ..plotting import figure, plot_partition
+    import numpy as np
+
+    from ..plotting import figure, grid_label, pi_ticks, plot_partition
     from .failures import FailureConfig, run_failure_stats
     from .time_varying import plot_response, run_time_varying
 
@@ -85,14 +87,23 @@ def run_demo(out_dir="out/demo", config=None):
     rates = {m: r[0] for m, r in fail.failure_rates.items()}
     tv = run_time_varying(bank, part, dr)
 
-    fig = figure(figsize=(15, 4.2))
+    fig = figure(figsize=(15, 4.4))
     axes = fig.subplots(1, 3)
-    plot_partition(part, fail.psi, failed=~fail.success["ferl"], ax=axes[0])
-    axes[0].set_title(f"FERL failures over {fail.psi.shape[0]} plants (K = {part.n_clusters})")
-    plot_response(tv, theta_ax=axes[1], estimate_ax=axes[2])
-    axes[1].set_title("time-varying pendulum (m: 2 -> 3 kg at 2 s, l: 7 -> 8 m at 4 s)")
-    axes[1].set_xlabel("t (s)")
-    axes[2].set_title("online RLS estimates (forgetting 0.998)")
+    failed = ~fail.success["ferl"]
+    plot_partition(part, fail.psi, failed=failed, ax=axes[0], units={"l": "m", "m": "kg"})
+    axes[0].set_title(f"FERL failures: {int(failed.sum())} of {fail.psi.shape[0]} plants "
+                      f"({grid_label(fail.psi)}, K = {part.n_clusters})", fontsize=10)
+    axes[0].legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, fontsize="small")
+    for name, theta in tv["theta"].items():          # unwrapped: upright at multiples of 2 pi
+        ok = "ok" if tv["success"][name] else "failed"
+        axes[1].plot(tv["time"], np.unwrap(theta), label=f"{name} ({ok})")
+    axes[1].set(xlabel="t (s)", ylabel=r"$\theta$ (rad), unwrapped")
+    pi_ticks(axes[1])
+    axes[1].legend(fontsize=7)
+    plot_response(tv, estimate_ax=axes[2])
+    axes[1].set_title("time-varying pendulum (m: 2 -> 3 kg at 2 s, l: 7 -> 8 m at 4 s)",
+                      fontsize=10)
+    axes[2].set_title("online RLS estimates (forgetting 0.998)", fontsize=10)
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "demo.png"), dpi=110)
 
