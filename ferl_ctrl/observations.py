@@ -5,6 +5,8 @@ data; the functions live in the registry :data:`~ferl_ctrl.OBSERVATIONS`.  The b
 ones accept NumPy arrays and torch tensors (for exact autograd Jacobians).
 """
 
+import re
+
 import numpy as np
 import torch
 
@@ -86,8 +88,53 @@ importing the (heavier) model on ``import ferl_ctrl``; ``tests/test_persistence.
 checks every entry in a fresh interpreter."""
 
 
+_COS_SIN = re.compile(r"^cos_sin\[(\d+(?:,\d+)*)\]$")
+"""``cos_sin[i,j,...]``: the states with the angle states i, j, ... as (cos, sin)."""
+
+
+def cos_sin_name(indices):
+    """The observation name of the states with angle states ``indices`` as (cos, sin).
+
+    ``"identity"`` when there are none.  The name carries the indices, so a
+    saved policy naming it loads in a fresh process (it is registered on first
+    use, like the model-provided observations).
+
+    Parameters
+    ----------
+    indices : sequence of int
+        Indices of the wrapped (angle) states.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> name = cos_sin_name([0])
+    >>> name, observe(name, np.array([[0.0, 2.0]]))
+    ('cos_sin[0]', array([[1., 0., 2.]]))
+    """
+    idx = sorted({int(i) for i in indices})
+    if any(i < 0 for i in idx):
+        raise FerlValueError(f"angle state indices must be >= 0, got {list(indices)!r}")
+    return "identity" if not idx else "cos_sin[" + ",".join(map(str, idx)) + "]"
+
+
+def _cos_sin(idx):
+    def fn(x):
+        lib = torch if isinstance(x, torch.Tensor) else np
+        if x.shape[1] <= max(idx):
+            raise FerlDimension(f"observation cos_sin{list(idx)} needs states with more than "
+                                f"{max(idx)} columns, got shape {tuple(x.shape)}")
+        cols = []
+        for j in range(x.shape[1]):
+            cols += [lib.cos(x[:, j]), lib.sin(x[:, j])] if j in idx else [x[:, j]]
+        return lib.stack(cols, **({"dim": 1} if lib is torch else {"axis": 1}))
+    return fn
+
+
 def _known():
-    return sorted(set(OBSERVATIONS) | set(_PROVIDERS))
+    return sorted(set(OBSERVATIONS) | set(_PROVIDERS)) + ["cos_sin[i,j,...]"]
 
 
 def _provide(name):
@@ -115,6 +162,9 @@ def _check_observation(name):
         )
     if name not in OBSERVATIONS and name in _PROVIDERS:
         _provide(name)
+    if name not in OBSERVATIONS and _COS_SIN.match(name):
+        idx = tuple(int(i) for i in _COS_SIN.match(name).group(1).split(","))
+        OBSERVATIONS[name] = _cos_sin(idx)
     if name not in OBSERVATIONS:
         raise FerlValueError(
             f"unknown observation {name!r}: known observations are {_known()} "

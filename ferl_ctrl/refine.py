@@ -66,7 +66,8 @@ def validation_failures(task, controller, plants):
     Parameters
     ----------
     task : ferl_ctrl.rl.Task
-        Start state, horizon, plant and success test.
+        Start state (its fixed draws :meth:`~ferl_ctrl.rl.Task.start_states`
+        for a task with a start distribution), horizon, plant and success test.
     controller : callable
         ``controller(x, psi) -> u`` (an ensemble, a policy ...).
     plants : ndarray (N, d)
@@ -74,7 +75,8 @@ def validation_failures(task, controller, plants):
     """
     from .sim import rollout
 
-    res = rollout(task.plant, controller, plants, task.x0, task.steps)
+    x0 = task.start_states(len(plants)) if task.random_start else task.x0   # fixed draws
+    res = rollout(task.plant, controller, plants, x0, task.steps)
     off = task.final_offset(res.states)
     return off > task.success_tol, off
 

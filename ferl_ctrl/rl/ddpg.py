@@ -579,6 +579,10 @@ class LockstepDDPG:
             uni.append(r.random((T * U, cfg.batch_size)))
             if cfg.target_noise > 0:
                 smooth.append(r.standard_normal((T * U, cfg.batch_size, self.n_act)))
+        # a task with a start-state distribution: one draw per agent and episode (last, so
+        # the other streams are those of a fixed-start task)
+        self.ep_x0 = np.concatenate([self.task.sample_x0(1, self.rngs[k]) for k in self.active]) \
+            if self.task.random_start else None
         self.ep_eps = np.stack(eps, axis=1)                               # (T, K, n_act)
         self.ep_warm = np.stack(warm, axis=1)
         self.ep_uni = torch.tensor(np.stack(uni, axis=1))                 # (T U, K, B) float64
@@ -590,7 +594,7 @@ class LockstepDDPG:
         """Collect one episode per active agent, updating after every step."""
         cfg = self.cfg
         pars = self._draw_episode()
-        obs = self.env.reset_batch(params=pars)
+        obs = self.env.reset_batch(params=pars, x0=self.ep_x0)
         noise = np.zeros((len(self.active), self.n_act))
         for t in range(self.task.steps):
             # -- act: greedy actor + exploration noise on the normalised action
@@ -685,7 +689,8 @@ class LockstepDDPG:
         task = self.task
         ev = self.eval_params[self.active]                                 # (Ka, E, n_p)
         Ka, E = ev.shape[:2]
-        x = np.broadcast_to(task.x0, (Ka * E, task.plant.n_states)).copy()
+        x = np.tile(task.start_states(E), (Ka, 1)) if task.random_start else \
+            np.broadcast_to(task.x0, (Ka * E, task.plant.n_states)).copy()  # same for all
         pe = ev.reshape(Ka * E, -1)
         states = np.empty((Ka * E, task.steps + 1, task.plant.n_states))
         states[:, 0] = x

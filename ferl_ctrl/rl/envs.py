@@ -82,6 +82,7 @@ class PlantEnv(gym.Env):
         self.space = space
         self._params = _params_row(task, params)
         self._x0 = task.x0.copy() if x0 is None else batch(x0, task.plant.n_states, "x0")[0][0]
+        self._draw_x0 = x0 is None and task.random_start    # the task's start distribution
         n_u = task.plant.n_inputs
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n_u,), np.float32)
         self.observation_space = gym.spaces.Box(-_BIG, _BIG, (task.n_obs,), np.float32)
@@ -114,6 +115,8 @@ class PlantEnv(gym.Env):
             self._params = self.space.sample(1, seed=self.np_random)[0]
         if "x0" in options:
             self._x0 = batch(options["x0"], self.task.plant.n_states, "x0")[0][0]
+        elif self._draw_x0:
+            self._x0 = self.task.sample_x0(1, self.np_random)[0]
         self._x = self._x0.copy()
         self._t = 0
         return self._obs(), {"params": self.params}
@@ -219,6 +222,7 @@ class VecPlantEnv(gym.vector.VectorEnv):
         self.space = space
         self.num_envs = self.params.shape[0]
         self._x0 = task.x0 if x0 is None else x0
+        self._draw_x0 = x0 is None and task.random_start    # the task's start distribution
         self.x = None
         self.t = 0
         self.render_mode = None
@@ -251,6 +255,8 @@ class VecPlantEnv(gym.vector.VectorEnv):
             self.params = p
         if x0 is not None:
             self._x0 = x0
+        elif self._draw_x0:
+            self._x0 = self.task.sample_x0(self.num_envs, self.np_random)
         xb, _ = batch(self._x0, self.task.plant.n_states, "x0")
         if xb.shape[0] not in (1, self.num_envs):
             raise FerlDimension(f"x0 must have 1 or {self.num_envs} rows, got {xb.shape[0]}")
