@@ -193,3 +193,17 @@ def test_failure_map_titles_state_the_grid(failure_map_figures):
     assert len(titles) == 2
     for title in titles:
         assert "20 x 20 grid" in title and "% failed" in title and "of 400" in title, title
+
+
+def test_quickstart_failure_rate_is_the_committed_one():
+    """The quick start's FERL rate on the 40 x 40 grid is the committed failures-c10 JSON's,
+    and it says that the gallery's failure map is on another grid."""
+    import json
+
+    rec = json.loads((ROOT / "docs/results/pendulum-c10/failures.json").read_text())
+    text = (ROOT / "docs/guide/quickstart.rst").read_text()
+    grid, rate = rec["config"]["grid"], 100 * rec["failure_rates"]["ferl"][0]
+    assert f"{rate:.2f} %" in text and f"{grid} x {grid} grid" in text
+    failure_map = (ROOT / "examples/plot_failure_map.py").read_text()
+    n = int(re.search(r"default_space\.grid\((\d+)\)", failure_map).group(1))
+    assert f"{n} x {n} grid" in text and f"{n} x {n} grid" in failure_map
