@@ -3,7 +3,7 @@
 A user brings a plant family in the form they already have -- a python-control
 ``nlsys`` (continuous or sampled), a ``ct.StateSpace``, a numpy or CasADi
 ``rhs(x, u, params)`` or a :class:`~ferl_ctrl.Plant` -- and every entry point
-of the toolbox converts it once, at the entry, with :func:`as_plant`:
+of the toolbox converts it once, at the entry, with :func:`~ferl_ctrl.as_plant`:
 
 * the update function is **traced** with CasADi symbols (the states and inputs
   as NumPy object arrays of ``SX`` scalars, the parameters as ``SX`` symbols),
@@ -18,7 +18,7 @@ of the toolbox converts it once, at the entry, with :func:`as_plant`:
   (``space``) is the user's, and names the uncertain ones (the other
   numeric ``params`` stay fixed at their values).
 
-:func:`sample_system` is the one sampling helper: a continuous system becomes a
+:func:`~ferl_ctrl.sample_system` is the one sampling helper: a continuous system becomes a
 discrete ``ct.nlsys`` (zero-order hold on inputs and parameters, RK4 substeps)
 with the same names and params, so it meets the discrete blocks of the FERL
 loop in ``ct.interconnect``; its samples equal :func:`ferl_ctrl.rollout` of
@@ -48,12 +48,12 @@ __all__ = ["as_plant", "from_iosys", "from_rhs", "from_statespace", "sample_syst
 
 SUBSTEPS = 2
 """Default RK4 substeps per sample of a converted continuous plant and of
-:func:`sample_system` (the pendulum's, ``Plant``'s default)."""
+:func:`~ferl_ctrl.sample_system` (the pendulum's, ``Plant``'s default)."""
 
 ACCEPTED_PLANTS = ("a ferl_ctrl.Plant, a python-control system (ct.nlsys continuous or "
                    "discrete, ct.StateSpace, plant.to_iosys(), fc.sample_system(...)) or a "
                    "callable rhs(x, u, params) through fc.Plant.from_rhs")
-"""What :func:`as_plant` accepts (quoted by every entry point's error)."""
+"""What :func:`~ferl_ctrl.as_plant` accepts (quoted by every entry point's error)."""
 
 _CHECK_POINTS = 6
 _CHECK_TOL = 1e-8
@@ -281,7 +281,7 @@ def from_iosys(sys, space=None, *, dt=None, substeps=SUBSTEPS, params=None, name
     sys : control.NonlinearIOSystem
         The system (``ct.nlsys``; a ``ct.StateSpace`` goes to
         :func:`from_statespace`, ``plant.to_iosys()`` and
-        :func:`sample_system` systems give back their plant).
+        :func:`~ferl_ctrl.sample_system` systems give back their plant).
     space : ParameterSpace, optional
         The box of the uncertain parameters; its names must be numeric
         ``sys.params`` (the others stay fixed at their values).  Without it
@@ -544,13 +544,17 @@ def _replace(plant, dt=None, substeps=None, defaults=None):
     return new
 
 
-def as_plant(plant, *, where="plant", dt=None, space=None, substeps=None, param_names=None):
+_OPTIONS = ("wrap_states", "input_bounds", "name", "params", "description")
+
+
+def as_plant(plant, *, where="plant", dt=None, space=None, substeps=None, param_names=None,
+             **options):
     """Any accepted plant as a :class:`~ferl_ctrl.Plant`, converted once (the entry helper).
 
     Parameters
     ----------
     plant : Plant, control.NonlinearIOSystem or control.StateSpace
-        A plant, the system ``plant.to_iosys()`` or :func:`sample_system`
+        A plant, the system ``plant.to_iosys()`` or :func:`~ferl_ctrl.sample_system`
         made (their plant at the system's sample time and parameters), or
         any python-control system (:func:`from_iosys`,
         :func:`from_statespace`; a transfer function through ``ct.ss``).
@@ -566,6 +570,9 @@ def as_plant(plant, *, where="plant", dt=None, space=None, substeps=None, param_
     param_names : sequence of str, optional
         The uncertain parameters of a converted system without ``space``
         (see :func:`from_iosys`).
+    **options
+        ``wrap_states``, ``input_bounds``, ``name``, ``params``,
+        ``description`` of a converted system (see :func:`from_iosys`).
 
     Returns
     -------
@@ -588,6 +595,13 @@ def as_plant(plant, *, where="plant", dt=None, space=None, substeps=None, param_
     ...
     ferl_ctrl.exceptions.FerlArgument: rollout: plant must be a ferl_ctrl.Plant, a python-control...
     """
+    unknown = sorted(set(options) - set(_OPTIONS))
+    if unknown:
+        raise FerlArgument(f"as_plant() got unknown keyword(s) {unknown}; accepted: "
+                           f"where, dt, space, substeps, param_names, {', '.join(_OPTIONS)}")
+    if options and isinstance(plant, (Plant, _PlantIOSystem)):
+        raise FerlArgument(f"{where}: {sorted(options)} apply to a converted python-control "
+                           f"system; {type(plant).__name__} {plant.name!r} already has them")
     if isinstance(plant, Plant):
         return plant
     if isinstance(plant, _PlantIOSystem):
@@ -595,16 +609,19 @@ def as_plant(plant, *, where="plant", dt=None, space=None, substeps=None, param_
         return _replace(plant.plant, dt=sys_dt, defaults=plant.params)
     if isinstance(plant, SampledIOSystem):
         src = as_plant(plant.continuous, where=where, dt=plant.dt, space=space,
-                       substeps=plant.substeps, param_names=param_names)
+                       substeps=plant.substeps, param_names=param_names, **options)
         return _replace(src, dt=plant.dt, substeps=plant.substeps, defaults=plant.params)
     if isinstance(plant, ct.LTI) and not isinstance(plant, ct.StateSpace):
         plant = ct.ss(plant)                  # a transfer function: python-control's realisation
     if isinstance(plant, ct.StateSpace):
-        return from_statespace(plant, dt=dt, substeps=substeps or SUBSTEPS, space=space)
+        extra = {k: options[k] for k in ("wrap_states", "input_bounds", "name")
+                 if k in options}
+        return from_statespace(plant, dt=dt, substeps=substeps or SUBSTEPS, space=space,
+                               **extra)
     if isinstance(plant, ct.NonlinearIOSystem):
         try:
             return from_iosys(plant, space, dt=dt, substeps=substeps or SUBSTEPS,
-                              param_names=param_names)
+                              param_names=param_names, **options)
         except FerlValueError as err:
             raise FerlValueError(f"{where}: {err}") from None
     raise FerlArgument(f"{where}: plant must be {ACCEPTED_PLANTS}; got {_show(plant)} "
@@ -613,7 +630,7 @@ def as_plant(plant, *, where="plant", dt=None, space=None, substeps=None, param_
 
 # ------------------------------------------------------------------------------ sampling
 class SampledIOSystem(ct.NonlinearIOSystem):
-    """A continuous system sampled by :func:`sample_system` (a discrete ``ct.nlsys``).
+    """A continuous system sampled by :func:`~ferl_ctrl.sample_system` (a discrete ``ct.nlsys``).
 
     Parameters
     ----------

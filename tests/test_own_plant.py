@@ -304,3 +304,26 @@ def test_validity_map_random_starts_and_psi_factors():
         fc.build_validity_map(task, [light], plants=4, x0=lambda n, rng: np.zeros((1, 2)))
     with pytest.raises(fc.FerlValueError, match="psi_factors"):
         fc.build_validity_map(task, [light], plants=4, psi_factors=(0.0,))
+
+
+def test_a_users_nlsys_end_to_end_public_api_only():
+    """nlsys -> Plant -> Task -> fcm -> train_policies -> ensemble -> rollout == ct loop."""
+    sysc = pend_sys()
+    unbounded = fc.as_plant(sysc, space=BOX, dt=0.05, wrap_states=["theta"])
+    part = fc.fcm(BOX.grid(5), n_clusters=2, space=BOX, seed=0)
+    cfg = fc.rl.DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)
+    with pytest.raises(fc.FerlValueError, match="input_bounds"):
+        fc.train_policies(fc.rl.Task.from_names(unbounded, "theta", steps=20), part,
+                          config=cfg, progress=False)
+    plant = fc.as_plant(sysc, space=BOX, dt=0.05, wrap_states=["theta"],
+                        input_bounds=(-50.0, 50.0))
+    task = fc.rl.Task.from_names(plant, "theta", start={"theta": (-0.3, 0.3)}, steps=20)
+    bank, _ = fc.train_policies(task, part, config=cfg, progress=False, validation=2)
+    ens = fc.FuzzyEnsemble(bank, part, precision="float64")
+    assert ens.dt == 0.05
+    res = fc.rollout(sysc, ens, P, [0.2, 0.0], 40)
+    sysd = fc.sample_system(sysc, 0.05)
+    loop = ct.interconnect([sysd, fc.create_ensemble_iosystem(ens, sysd, scheduling="fixed")],
+                           inputs=[], outputs=["theta", "omega"])
+    resp = ct.input_output_response(loop, res.time, 0, X0=[0.2, 0.0], params=P)
+    np.testing.assert_allclose(resp.outputs.T, res.states[0], atol=1e-9)

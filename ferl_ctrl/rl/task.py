@@ -27,7 +27,7 @@ from ..policy import OBSERVATIONS
 __all__ = ["Task", "OBSERVATIONS", "observe", "observation_size"]
 
 START_SEED = 0xE7A1
-"""Seed of :meth:`Task.start_states`, the fixed random starts of evaluations."""
+"""Seed of :meth:`ferl_ctrl.rl.Task.start_states`, the fixed random starts of evaluations."""
 
 
 def observe(name, x):
