@@ -4,6 +4,7 @@ table below covers every such callable."""
 
 import inspect
 
+import control as ct
 import numpy as np
 import pytest
 
@@ -60,6 +61,8 @@ CALLS = {
     "choose_n_clusters": lambda kw: fc.choose_n_clusters(
         pendulum.default_space().grid(4), [2, 3], **kw),
     "fcm": lambda kw: fc.fcm(pendulum.default_space().grid(4), 2, **kw),
+    "as_plant": lambda kw: fc.as_plant(
+        ct.nlsys(lambda t, x, u, p: -x + u, None, states=1, inputs=1, outputs=1), dt=0.1, **kw),
     "rollout": lambda kw: fc.rollout(_plant(), _ens(), {"l": 7.0, "m": 1.0}, [0.1, 0.0],
                                      steps=2, **kw),
 }
