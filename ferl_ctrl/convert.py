@@ -280,7 +280,7 @@ def from_iosys(sys, space=None, *, dt=None, substeps=SUBSTEPS, params=None, name
     ----------
     sys : control.NonlinearIOSystem
         The system (``ct.nlsys``; a ``ct.StateSpace`` goes to
-        :func:`from_statespace`, ``plant.to_iosys()`` and
+        :func:`~ferl_ctrl.convert.from_statespace`, ``plant.to_iosys()`` and
         :func:`~ferl_ctrl.sample_system` systems give back their plant).
     space : ParameterSpace, optional
         The box of the uncertain parameters; its names must be numeric
@@ -402,7 +402,7 @@ def from_rhs(rhs, states, inputs, params=None, space=None, *, dt, substeps=SUBST
     rhs : callable or casadi.Function
         ``rhs(x, u, params) -> dx/dt`` (or the next state when
         ``discrete``), ``params`` a dict name -> value; traced with CasADi
-        symbols as in :func:`from_iosys`.  A ``ca.Function`` of three inputs
+        symbols as in :func:`~ferl_ctrl.convert.from_iosys`.  A ``ca.Function`` of three inputs
         ``(x, u, p)`` is called with ``p`` the parameter vector in ``params``
         order.
     states, inputs : int or list of str
@@ -411,7 +411,7 @@ def from_rhs(rhs, states, inputs, params=None, space=None, *, dt, substeps=SUBST
     params : dict, optional
         Parameter names and default values.
     space : ParameterSpace, optional
-        The uncertain box (see :func:`from_iosys`).
+        The uncertain box (see :func:`~ferl_ctrl.convert.from_iosys`).
     dt : float
         Sample time of the plant's discrete step (the map's, if ``discrete``).
     substeps : int, optional
@@ -420,7 +420,7 @@ def from_rhs(rhs, states, inputs, params=None, space=None, *, dt, substeps=SUBST
     discrete : bool, optional
         ``rhs`` is the state update of a sampled model.
     wrap_states, input_bounds, description
-        As for :func:`from_iosys`.
+        As for :func:`~ferl_ctrl.convert.from_iosys`.
 
     Returns
     -------
@@ -486,7 +486,7 @@ def from_statespace(sys, dt=None, *, substeps=SUBSTEPS, name=None, space=None, w
     space : None
         Accepted for a uniform signature; a state space has no parameters.
     wrap_states, input_bounds
-        As for :func:`from_iosys`.
+        As for :func:`~ferl_ctrl.convert.from_iosys`.
 
     Returns
     -------
@@ -556,23 +556,23 @@ def as_plant(plant, *, where="plant", dt=None, space=None, substeps=None, param_
     plant : Plant, control.NonlinearIOSystem or control.StateSpace
         A plant, the system ``plant.to_iosys()`` or :func:`~ferl_ctrl.sample_system`
         made (their plant at the system's sample time and parameters), or
-        any python-control system (:func:`from_iosys`,
-        :func:`from_statespace`; a transfer function through ``ct.ss``).
+        any python-control system (:func:`~ferl_ctrl.convert.from_iosys`,
+        :func:`~ferl_ctrl.convert.from_statespace`; a transfer function through ``ct.ss``).
     where : str, optional
         The caller, for error messages (``"rollout"``, ...).
     dt : float, optional
-        Sample time for a continuous system (see :func:`from_iosys`); a
+        Sample time for a continuous system (see :func:`~ferl_ctrl.convert.from_iosys`); a
         :class:`Plant` is returned as it is.
     space : ParameterSpace, optional
         The box of a converted system's parameters.
     substeps : int, optional
-        RK4 substeps of a converted continuous system (:data:`SUBSTEPS`).
+        RK4 substeps of a converted continuous system (:data:`~ferl_ctrl.convert.SUBSTEPS`).
     param_names : sequence of str, optional
         The uncertain parameters of a converted system without ``space``
-        (see :func:`from_iosys`).
+        (see :func:`~ferl_ctrl.convert.from_iosys`).
     **options
         ``wrap_states``, ``input_bounds``, ``name``, ``params``,
-        ``description`` of a converted system (see :func:`from_iosys`).
+        ``description`` of a converted system (see :func:`~ferl_ctrl.convert.from_iosys`).
 
     Returns
     -------
@@ -581,7 +581,7 @@ def as_plant(plant, *, where="plant", dt=None, space=None, substeps=None, param_
     Raises
     ------
     FerlArgument
-        Anything else, with :data:`ACCEPTED_PLANTS` in the message.
+        Anything else, with :data:`~ferl_ctrl.convert.ACCEPTED_PLANTS` in the message.
 
     Examples
     --------
