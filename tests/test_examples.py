@@ -207,3 +207,39 @@ def test_quickstart_failure_rate_is_the_committed_one():
     failure_map = (ROOT / "examples/plot_failure_map.py").read_text()
     n = int(re.search(r"default_space\.grid\((\d+)\)", failure_map).group(1))
     assert f"{n} x {n} grid" in text and f"{n} x {n} grid" in failure_map
+
+
+def _is_colorbar(ax):
+    return ax.get_label() == "<colorbar>" or hasattr(ax, "_colorbar")
+
+
+def _has_data(ax):
+    return bool(_data_lines(ax) or ax.collections or ax.images)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", PLOTS, ids=lambda p: p.name)
+def test_every_gallery_figure_reads(path, tmp_path, monkeypatch):
+    """Every figure of the gallery: labelled axes (or sharing a labelled one), angles plotted
+    continuous (no jump of pi or more between samples), torques within the plant's 50 N m
+    unless labelled unsaturated."""
+    for figures in _run_example(path.name, tmp_path, monkeypatch):
+        assert figures, f"{path.name} draws no figure"
+        for fig in figures:
+            for ax in fig.axes:
+                if _is_colorbar(ax) or not _has_data(ax) or hasattr(ax, "get_zlabel"):
+                    continue
+                where = f"{path.name}: axes {ax.get_title()!r}"
+                for axis, shared in (("x", ax.get_shared_x_axes()), ("y", ax.get_shared_y_axes())):
+                    labels = [getattr(a, f"get_{axis}label")() for a in shared.get_siblings(ax)]
+                    assert any(labels), f"{where} has no {axis} label"
+                ylabel = ax.get_ylabel()
+                if "theta" in ylabel or "θ" in ylabel:
+                    for ln in _data_lines(ax):
+                        y = np.asarray(ln.get_ydata(), float)
+                        assert np.nanmax(np.abs(np.diff(y))) < np.pi, (where, ln.get_label())
+                if "torque" in ylabel or ylabel.startswith("u ("):
+                    for ln in _data_lines(ax):
+                        if "unsaturated" not in ln.get_label():
+                            assert np.nanmax(np.abs(ln.get_ydata())) <= 50.0 + 1e-9, \
+                                (where, ln.get_label())
