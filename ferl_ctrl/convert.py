@@ -705,6 +705,29 @@ def sample_system(sys, dt, substeps=SUBSTEPS, name=None):
     >>> resp = ct.input_output_response(lagd, np.arange(11) * 0.1, 1.0, X0=0.0)
     >>> bool(abs(resp.outputs[-1] - (1 - np.exp(-0.5))) < 1e-8)
     True
+
+    The sampled-data loop next to the continuous plant: a pendulum written for
+    python-control, held upright by a discrete state feedback at 20 Hz; the
+    continuous plant (python-control's ODE solver), driven sample by sample by
+    the same held inputs, passes through the sampled system's states.
+
+    >>> def f(t, x, u, p):
+    ...     return np.array([x[1], p["g"] / p["l"] * np.sin(x[0]) + u[0] / (p["m"] * p["l"] ** 2)])
+    >>> pend = ct.nlsys(f, None, states=["theta", "omega"], inputs=["u"],
+    ...                 outputs=["theta", "omega"], params={"g": 9.81, "l": 7.0, "m": 1.0})
+    >>> pend_d = fc.sample_system(pend, 0.05, substeps=4)
+    >>> K = ct.ss([], [], [], [[-300.0, -150.0]], dt=0.05, inputs=["theta", "omega"],
+    ...           outputs=["u"])
+    >>> loop = ct.interconnect([pend_d, K], inputs=[], outputs=["theta", "omega", "u"])
+    >>> sampled = ct.input_output_response(loop, np.arange(41) * 0.05, 0, X0=[0.3, 0.0])
+    >>> x, err = np.array([0.3, 0.0]), 0.0
+    >>> for k in range(40):                           # zero-order hold, one sample at a time
+    ...     seg = ct.input_output_response(pend, [0.0, 0.05], sampled.outputs[2, k], X0=x,
+    ...                                    solve_ivp_kwargs={"rtol": 1e-11, "atol": 1e-12})
+    ...     x = seg.states[:, -1]
+    ...     err = max(err, np.abs(x - sampled.states[:, k + 1]).max())
+    >>> bool(err < 1e-7), bool(abs(sampled.states[0, -1]) < abs(sampled.states[0, 0]))
+    (True, True)
     """
     if isinstance(sys, Plant):
         sys = sys.to_iosys(dt=0)
