@@ -102,7 +102,7 @@ class QLearningConfig:
     shaping: float = 3000.0
     """Weight of the potential-based energy shaping (0: off, needed for plants other than
     the pendulum).  Each step's reward gains
-    ``shaping * (gamma * Phi(x') - Phi(x))`` with ``Phi`` = :func:`energy_potential` (the
+    ``shaping * (gamma * Phi(x') - Phi(x))`` with ``Phi`` = ``energy_potential`` (the
     pendulum's energy gap to upright rest, in units of ``2 m g l``); potential-based, so
     the optimal policy is unchanged.  Pendulum plants only."""
     epsilon_start: float = 1.0
