@@ -78,15 +78,17 @@ axes[0, 0].set(xlabel="number of clusters K", ylabel="validity index",
 axes[0, 0].legend(fontsize=8)
 units = {"l": "m", "m": "kg"}
 fc.plot_partition(part, space.grid(20), ax=axes[0, 1], units=units)
-axes[0, 1].set_title("K = 10 partition (fit on the 40 x 40 grid; 20 x 20 plants drawn)",
-                     fontsize=10)
+axes[0, 1].get_legend().remove()
+axes[0, 1].set_title("K = 10 partition of the 40 x 40 grid: centres (X),\n"
+                     "a 20 x 20 grid of plants (o) coloured by their nearest centre",
+                     fontsize=9)
 k = 6
 cs = axes[1, 0].contourf(L, M, mu[:, k].reshape(shape), levels=np.linspace(0, 1, 11))
 fig.colorbar(cs, ax=axes[1, 0], label=f"membership $\\mu_{{{k}}}$")
 axes[1, 0].plot(*part.centers[k], "rX", ms=10)
 axes[1, 0].set(xlabel="l (m)", ylabel="m (kg)",
-               title=f"membership of centre {k} (l = {part.centers[k, 0]:.2f} m, "
-                     f"m = {part.centers[k, 1]:.2f} kg)")
+               title=f"membership of centre {k} ({part.centers[k, 0]:.2f} m, "
+                     f"{part.centers[k, 1]:.2f} kg)")
 cs = axes[1, 1].contourf(L, M, mu.max(axis=1).reshape(shape), levels=np.linspace(0, 1, 11),
                          cmap="magma")
 fig.colorbar(cs, ax=axes[1, 1], label="largest membership")

@@ -87,7 +87,7 @@ for j, prm in enumerate(plants):
     axes[0, j].set(title=f"l = {prm['l']} m, m = {prm['m']} kg", ylabel="theta (rad)")
     axes[0, j].legend(fontsize=8)
     axes[1, j].set(xlabel="t (s)", ylabel="torque u (N m), saturated at ±50")
-axes[1, 2].legend(fontsize=7, loc="center right")
+axes[1, 2].legend(fontsize=7, loc="lower right")
 
 # %%
 # Over the box, from two starts
