@@ -458,9 +458,11 @@ class Plant:
         if isinstance(p, dict):
             unknown = sorted(set(p) - set(self.param_names))
             if unknown:
+                fixed = [k for k in unknown if k in self._constants]
                 raise FerlDimension(
                     f"unknown parameter name(s) {unknown}; {self.name} has {self.param_names}"
-                )
+                    + (f" ({fixed} are fixed constants of the plant: convert the system with "
+                       f"a space or param_names naming them to vary them)" if fixed else ""))
             p = {**self.default_params, **p}
         arr, _ = as_param_array(p, self.param_names, where=f"{self.name} parameters")
         if self.positive_params and np.any(arr <= 0):
