@@ -93,7 +93,8 @@ for name, res in (("plain RLS", plain), ("change detection", cd)):
 # Ten independent noise realisations per case, all in one batched rollout.
 rows = [("plain, difference (paper)", dict(change_detection=False, regression="difference")),
         ("CD, difference", dict(regression="difference")),
-        ("CD, integral (default)", dict())]
+        ("CD, integral", dict(regression="integral", change_isolation=False)),
+        ("CD, double + isolation (default)", dict())]
 for noise_name, noise in (("noise-free", None), ("16-bit", ENCODER_16BIT),
                           ("12-bit", ENCODER_12BIT)):
     for name, opts in rows:

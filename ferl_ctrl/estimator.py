@@ -241,7 +241,7 @@ class ModelEstimator:
       :math:`y_k = (\\omega_k - \\omega_{k-1})/dt`.  Differencing the
       measured rate doubles its noise and makes it a moving average
       (:math:`(v_k - v_{k-1})/dt`), which least squares handles poorly.
-    * ``"integral"`` (default) -- the running sum of the same equation,
+    * ``"integral"`` -- the running sum of the same equation,
 
       .. math::
 
@@ -328,8 +328,13 @@ class ModelEstimator:
         On by default (the FERL loop needs to follow steps); ``True`` means
         ``ChangeDetection(reset_scale=0.5)`` (covariance reset relative to
         the estimate).
-    regression : {"integral", "difference", "double"}, optional
-        Form of the regression (see above).
+    regression : {"auto", "integral", "difference", "double"}, optional
+        Form of the regression (see above); ``"auto"`` (default) is ``"double"``
+        when the model has the ``rls_angle_regression`` hook (the pendulum does),
+        else ``"integral"``: the form that settled fastest with encoder noise on the
+        validation scenarios of
+        :func:`ferl_ctrl.experiments.time_varying.choose_default_estimator`
+        (``docs/results/rls-default/choice.json``).
     param_bounds : dict or None, optional
         ``{name: (lo, hi)}`` clip of the physical estimates; default half the
         lower and twice the upper bound of ``model.default_space()``.
@@ -346,10 +351,13 @@ class ModelEstimator:
         ``"double"`` only: :math:`\\sigma_\\omega dt / \\sigma_\\theta`, the
         rate noise against the angle noise (sets the prior of :math:`c_1`);
         sqrt(2) by default, the rate of an encoder differenced over dt.
-    change_isolation : bool, optional
+    change_isolation : bool or "auto", optional
         Report the estimate of the accepted single-parameter hypothesis
-        after a change alarm (see above); off by default.  Needs change
-        detection and ``param_bounds``.
+        after a change alarm (see above).  Needs change detection and
+        ``param_bounds``; ``"auto"`` (default) turns it on when both are there
+        and the model has more than one parameter (with ``"double"``, the
+        only form that settled within its window in every validation scenario
+        and noise).
     isolation_threshold : float, optional
         Largest chi-square statistic :math:`q_j` at which a hypothesis is
         accepted (default 9, about 3 sigma for the one constraint of the
@@ -374,24 +382,26 @@ class ModelEstimator:
     """
 
     def __init__(self, model, n_batch=1, forgetting=0.998, params0=None, theta0=None, P0=1e4,
-                 dt=0.05, change_detection=True, regression="integral",
+                 dt=0.05, change_detection=True, regression="auto",
                  param_bounds="default", dead_zone="default", u_max=None,
                  anchor_window=DOUBLE_ANCHOR_WINDOW, rate_noise_ratio=_SQRT2,
-                 change_isolation=False, isolation_threshold=ISOLATION_THRESHOLD,
+                 change_isolation="auto", isolation_threshold=ISOLATION_THRESHOLD,
                  **options):
         self.model = model = _model_hooks(model)
         self.dt = positive(dt, "dt")
         self.u_max = None if u_max is None else positive(u_max, "u_max")
         if not isinstance(regression, str):
             raise FerlArgument(
-                f"regression must be 'integral', 'difference' or 'double', got "
+                f"regression must be 'auto', 'integral', 'difference' or 'double', got "
                 f"{_show(regression)}"
             )
-        if regression not in ("integral", "difference", "double"):
+        if regression not in ("auto", "integral", "difference", "double"):
             raise FerlValueError(
-                f"regression must be one of ['difference', 'double', 'integral'], got "
-                f"{regression!r}"
+                f"regression must be one of ['auto', 'difference', 'double', 'integral'], "
+                f"got {regression!r}"
             )
+        if regression == "auto":                # the fastest with noise, where it exists
+            regression = "double" if model.rls_angle_regression is not None else "integral"
         if regression == "double" and model.rls_angle_regression is None:
             raise FerlArgument(f"regression='double' needs the model hook "
                                f"rls_angle_regression; model {model.name!r} lacks it")
@@ -466,8 +476,10 @@ class ModelEstimator:
                     det.P_reset, n, "P_reset", self._c_vars)})
             self._c_var = _C_VAR
             theta0 = th0
+        if isinstance(change_isolation, str) and change_isolation == "auto":
+            change_isolation = det is not None and param_bounds is not None and n > 1
         if not isinstance(change_isolation, bool):
-            raise FerlArgument(f"change_isolation must be True or False, got "
+            raise FerlArgument(f"change_isolation must be True, False or 'auto', got "
                                f"{_show(change_isolation)}")
         if change_isolation and det is None:
             raise FerlArgument("change_isolation needs change_detection (its hypotheses "
@@ -883,7 +895,7 @@ def _flat_layout(state):
 def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=1e4,
                          dt=0.05, params0=None, change_detection=True, name="rls",
                          inputs=("theta", "omega", "u"), outputs=None, n_inputs=1,
-                         regression="integral", param_bounds="default", dead_zone="default",
+                         regression="auto", param_bounds="default", dead_zone="default",
                          u_max=None, states=None, params=None, **options):
     """RLS estimator as a discrete ``ct.NonlinearIOSystem``.
 

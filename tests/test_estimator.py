@@ -729,7 +729,7 @@ def test_block_with_isolation_equals_the_recursion(regression):
 
 
 def test_isolation_options_are_validated():
-    with pytest.raises(fc.FerlArgument, match="change_isolation must be True or False"):
+    with pytest.raises(fc.FerlArgument, match="change_isolation must be True, False or 'auto'"):
         fc.ModelEstimator(pendulum, change_isolation="yes")
     with pytest.raises(fc.FerlArgument, match="needs change_detection"):
         fc.ModelEstimator(pendulum, change_isolation=True, change_detection=False)
@@ -737,3 +737,22 @@ def test_isolation_options_are_validated():
         fc.ModelEstimator(pendulum, change_isolation=True, param_bounds=None)
     with pytest.raises(fc.FerlValueError, match="isolation_threshold"):
         fc.ModelEstimator(pendulum, change_isolation=True, isolation_threshold=-1.0)
+
+
+def test_default_is_the_form_chosen_on_the_validation_scenarios():
+    """regression and change_isolation default to "auto": double + isolation for the
+    pendulum (docs/results/rls-default/choice.json), integral without isolation where
+    the model lacks the hooks or the bounds."""
+    import json
+    from pathlib import Path
+
+    est = fc.ModelEstimator(pendulum)
+    assert est.regression == "double" and est.change_isolation is True
+    assert fc.ModelEstimator(pendulum, param_bounds=None).change_isolation is False
+    assert fc.ModelEstimator(pendulum, change_detection=False).change_isolation is False
+    choice = json.loads((Path(__file__).resolve().parents[1] / "docs" / "results"
+                         / "rls-default" / "choice.json").read_text())
+    assert choice["chosen"] == "change detection, double, isolation"
+    assert choice["split"] == "validation seeds only"
+    opts = dict(choice["config"]["estimators"])[choice["chosen"]]
+    assert opts == {"regression": "double", "change_isolation": True}

@@ -41,7 +41,8 @@ from ..stats import mcnemar_exact, paired_bootstrap_difference, wilson_interval
 
 __all__ = ["TimeVaryingConfig", "run_time_varying", "plot_response", "AdaptationConfig",
            "draw_profiles", "ProfileSchedule", "run_adaptation", "RLSSettleConfig",
-           "run_rls_settle", "reproduce"]
+           "run_rls_settle", "PAPER_STEPS", "VALIDATION_STEPS", "choose_default_estimator",
+           "reproduce"]
 
 
 @dataclass
@@ -574,22 +575,81 @@ class RLSSettleConfig:
     """Goal on the larger of the two medians (s)."""
 
 
-def _settle(opts, noise, seed, n, t_end):
+PAPER_STEPS = {"label": "paper: m 2 -> 3 at 2 s, l 7 -> 8 at 4 s", "params0": {"l": 7.0, "m": 2.0},
+               "schedule": {"m": [(2.0, 3.0)], "l": [(4.0, 8.0)]}, "guess": {"l": 6.0, "m": 2.5}}
+"""The estimation scenario of ``docs/guide/estimation.rst`` (the paper's steps)."""
+
+VALIDATION_STEPS = (
+    PAPER_STEPS,
+    {"label": "down: m 2 -> 1 at 2 s, l 7.5 -> 6.5 at 4 s", "params0": {"l": 7.5, "m": 2.0},
+     "schedule": {"m": [(2.0, 1.0)], "l": [(4.0, 6.5)]}, "guess": {"l": 7.0, "m": 1.5}},
+    {"label": "small: m 1 -> 1.4 at 2.5 s, l 6.5 -> 7 at 5 s", "params0": {"l": 6.5, "m": 1.0},
+     "schedule": {"m": [(2.5, 1.4)], "l": [(5.0, 7.0)]}, "guess": {"l": 6.5, "m": 1.0}},
+    {"label": "far guess: m 2.5 -> 1.5 at 3 s, l 6 -> 7.5 at 5.5 s",
+     "params0": {"l": 6.0, "m": 2.5}, "schedule": {"m": [(3.0, 1.5)], "l": [(5.5, 7.5)]},
+     "guess": {"l": 8.0, "m": 0.5}},
+)
+"""Scenarios (two steps each) on which :func:`choose_default_estimator` chooses the
+estimator's default form; none of them is a test of the goal."""
+
+
+def _settle(opts, noise, seed, n, t_end, scenario=PAPER_STEPS):
     from ..baselines import EnergySwingUp
     from ..estimator import EstimatorInTheLoop, ModelEstimator, time_to_tolerance
     from ..models import pendulum
     from ..sim import rollout
 
     dt = 0.05
-    est = ModelEstimator(pendulum, n_batch=n, forgetting=0.998, params0={"l": 6.0, "m": 2.5},
+    est = ModelEstimator(pendulum, n_batch=n, forgetting=0.998, params0=scenario["guess"],
                          dt=dt, **opts)
     loop = EstimatorInTheLoop(EnergySwingUp(u_max=50.0, dt=dt), est, u_max=50.0)
-    res = rollout(pendulum.plant(u_max=50.0), loop, {"l": 7.0, "m": 2.0},
+    events = sorted(t for steps in scenario["schedule"].values() for t, _ in steps)
+    res = rollout(pendulum.plant(u_max=50.0), loop, scenario["params0"],
                   np.tile([np.pi, 0.0], (n, 1)), int(round(t_end / dt)), dt=dt,
-                  schedule={"m": [(2.0, 3.0)], "l": [(4.0, 8.0)]},
+                  schedule=scenario["schedule"],
                   noise_std=None if noise is None else list(noise), seed=seed)
     return time_to_tolerance(res.time[:-1], loop.estimates_array(), res.params[:, :-1],
-                             (2.0, 4.0))
+                             events)
+
+
+def choose_default_estimator(config=None, scenarios=VALIDATION_STEPS, out_dir=None):
+    """Choose the estimator's default form on validation scenarios with noise.
+
+    Every estimator of ``config.estimators`` runs every scenario under every
+    noise of ``config.noises`` except the noise-free one, on the validation
+    seeds only; its score is the worst, over scenarios and noises, of the larger
+    median settle time (first or second step); the smallest score wins (the
+    first on ties; never settling scores inf).
+
+    Returns
+    -------
+    dict
+        ``"scores"`` (seconds per estimator; None for never), ``"rows"``
+        (per scenario, noise and estimator the two medians), ``"chosen"``; also
+        written to ``out_dir/choice.json``.
+    """
+    cfg = config or RLSSettleConfig()
+    rows, worst = [], {label: 0.0 for label, _ in cfg.estimators}
+    for sc in scenarios:
+        for noise_name, noise in cfg.noises:
+            if noise is None:
+                continue
+            for label, opts in cfg.estimators:
+                med = np.median(_settle(dict(opts), noise, cfg.validation_seed, cfg.n_seeds,
+                                        cfg.t_end, sc), axis=0)
+                rows.append({"scenario": sc["label"], "noise": noise_name,
+                             "estimator": label, "median": _seconds(med)})
+                worst[label] = max(worst[label], float(np.max(med)))
+    chosen = min(worst, key=lambda k: worst[k])
+    out = {"config": asdict(cfg), "scenarios": [dict(sc) for sc in scenarios],
+           "split": "validation seeds only", "rule": "smallest worst-case larger median",
+           "scores": {k: _seconds([v])[0] for k, v in worst.items()}, "rows": rows,
+           "chosen": chosen}
+    if out_dir is not None:
+        os.makedirs(out_dir, exist_ok=True)
+        with open(os.path.join(out_dir, "choice.json"), "w") as fh:
+            json.dump(out, fh, indent=2, default=str)
+    return out
 
 
 def run_rls_settle(config=None, out_dir=None):
