@@ -87,6 +87,9 @@ def _user_line(err):
 
 def _hint(err):
     text = str(err)
+    if isinstance(err, KeyError):
+        return (f"the function reads params[{text}], which the system does not declare; give "
+                f"it in the system's params (its default value)")
     if "truth value" in text:
         return ("a Python if/and/or/while or a comparison used as a bool on a signal; write "
                 "the branch as np.where(cond, a, b) (or ca.if_else)")

@@ -121,6 +121,7 @@ def test_statespace_continuous_and_discrete():
     (lambda t, x, u, p: np.array([x[1], -np.sin(float(x[0]))]), "NaN"),
     (lambda t, x, u, p: np.linalg.solve(np.eye(2), np.array([x[1], -x[0]])), "NumPy function"),
     (lambda t, x, u, p: np.array([x[1], -x[0] + np.sin(t)]), "depends on the time"),
+    (lambda t, x, u, p: np.array([x[1], -p["k"] * x[0]]), "does not declare"),
 ])
 def test_untraceable_updates_are_refused_with_what_to_change(body, match):
     sys = ct.nlsys(body, None, states=2, inputs=1, outputs=2, name="bad")
