@@ -67,7 +67,7 @@ fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
 units = {"l": "m", "m": "kg"}
 fc.plotting.plot_estimates(plain, axes=axes, tol=0.02, label="plain RLS (paper)",
                            style={"color": "tab:orange"}, units=units)
-fc.plotting.plot_estimates(cd, axes=axes, label="RLS + change detection",
+fc.plotting.plot_estimates(cd, axes=axes, label="default (change detection)",
                            style={"color": "tab:blue"}, units=units)
 for ax in axes:
     for t0 in EVENTS:
