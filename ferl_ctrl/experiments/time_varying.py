@@ -173,18 +173,21 @@ def plot_response(out, theta_ax=None, torque_ax=None, estimate_ax=None):
     theta_ax, torque_ax, estimate_ax : matplotlib.axes.Axes, optional
         Where the angles, the torques and the RLS estimates go (skipped when None).
     """
+    from ..plotting import pi_ticks
+
     t = out["time"]
     for name, th in out["theta"].items():
         ok = "ok" if out["success"][name] else "failed"
-        if theta_ax is not None:
-            theta_ax.plot(t, th, label=f"{name} ({ok})")
+        if theta_ax is not None:             # unwrapped: a full turn is not a jump
+            theta_ax.plot(t, np.unwrap(np.asarray(th, float)), label=f"{name} ({ok})")
         if torque_ax is not None:
-            torque_ax.plot(t[:-1], out["u"][name], lw=0.8)
+            torque_ax.step(t[:-1], out["u"][name], where="post", lw=0.8)
     if theta_ax is not None:
-        theta_ax.set_ylabel(r"$\theta$ (rad)")
+        theta_ax.set_ylabel(r"$\theta$ (rad, unwrapped)")
+        pi_ticks(theta_ax)
         theta_ax.legend(fontsize=7)
     if torque_ax is not None:
-        torque_ax.set_ylabel("u (N m)")
+        torque_ax.set_ylabel("u applied (N m)")
     if estimate_ax is not None:
         for j, (name, c) in enumerate((("l", "C0"), ("m", "C1"))):
             estimate_ax.plot(t[:-1], out["estimates"][:, j], c, label=f"{name} estimate")

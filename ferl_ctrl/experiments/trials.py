@@ -797,6 +797,15 @@ def markdown(summary):
     return "\n".join(lines) + "\n"
 
 
+def _set_title(summary, s):
+    """``"grid: 40 x 40 plants"`` / ``"held-out: 1000 random plants"`` (figure titles)."""
+    n = summary["sets"][s]["n_plants"]
+    g = (summary.get("evaluation") or {}).get("grid")
+    if s == "grid" and g:
+        return f"grid: {g} x {g} plants"
+    return f"{_SET_LABELS[s]}: {n} random plants" if s == "heldout" else f"{s}: {n} plants"
+
+
 def _plots(summary, out_dir):
     from ..plotting import figure
 
@@ -813,7 +822,7 @@ def _plots(summary, out_dir):
         ax.set_xticks(range(1, len(names) + 1), [_LABELS[m].split(" (")[0] for m in names],
                       rotation=30, ha="right")
         ax.set_ylabel("failure rate (%)")
-        ax.set_title(f"{_SET_LABELS[s]}, {summary['sets'][s]['n_plants']} plants")
+        ax.set_title(_set_title(summary, s))
     fig.suptitle(f"K = {summary['n_clusters']}, {len(summary['seeds'])} trials")
     fig.tight_layout()
     _save_fig(fig, os.path.join(out_dir, "trials_box.png"))
@@ -825,7 +834,7 @@ def _plots(summary, out_dir):
             ax.plot(t, [100 * v for v in rec["curve"].values()], "o-", label=_LABELS[m])
         ax.set_xlabel("tolerance (rad)")
         ax.set_ylabel("median failure (%)")
-        ax.set_title(_SET_LABELS[s])
+        ax.set_title(_set_title(summary, s))
     axes[0][-1].legend(fontsize=7)
     fig.tight_layout()
     _save_fig(fig, os.path.join(out_dir, "trials_tolerance.png"))
