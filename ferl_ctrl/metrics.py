@@ -7,7 +7,8 @@
   generalisation benchmark the paper cites (:math:`\\pi/3` over the final 100
   steps).  A trajectory with NaN in its window (a plant that left its valid
   region) is a failure.
-* :func:`~ferl_ctrl.failure_rate`, :func:`~ferl_ctrl.failure_map` - over a parameter grid.
+* :func:`~ferl_ctrl.failure_rate`, :func:`~ferl_ctrl.failure_map` - over a parameter grid;
+  the rate is a :class:`Rate`, a float that prints as a percentage with its count.
 * :func:`~ferl_ctrl.tracking_rmse` - RMSE per axis and in 3-D, over consecutive time
   windows (the paper's table uses 15 s windows).
 * :func:`final_offset` - the largest :math:`|\\operatorname{wrap}\\theta|` over the
@@ -50,6 +51,7 @@ __all__ = [
     "final_offset",
     "success_within",
     "failure_rate",
+    "Rate",
     "failure_map",
     "tracking_rmse",
     "summary_statistics",
@@ -275,6 +277,62 @@ def swingup_time(trajectories, dt=None, tol=SUCCESS_TOL, angle="theta"):
     return np.where(last_out == T - 1, np.inf, t)
 
 
+class Rate(float):
+    """A share of trials: a float (the fraction, 0 to 1) that prints as a percentage.
+
+    ``repr`` and ``str`` are ``"1.00 % (16 of 1600)"``: the percentage to two
+    decimals and the count it comes from.  Everything else is the float's:
+    arithmetic and comparisons (with numbers and NumPy arrays) give plain
+    floats or arrays, ``round(rate, 4)``, ``f"{rate:.3f}"``,
+    ``f"{100 * rate:.2f} %"`` and ``json.dumps`` see the fraction
+    (``0.010000000000000009``), and it pickles.
+
+    Parameters
+    ----------
+    value : float
+        The fraction.
+    count : int
+        Trials counted (e.g. failures).
+    total : int
+        Trials in all.
+
+    Attributes
+    ----------
+    count, total : int
+
+    Examples
+    --------
+    >>> import json
+    >>> r = Rate(1 - 0.99, 16, 1600)
+    >>> r
+    1.00 % (16 of 1600)
+    >>> print("failure:", r)
+    failure: 1.00 % (16 of 1600)
+    >>> r < 0.02, round(r, 4), f"{100 * r:.1f} %", json.dumps({"failure": r})
+    (True, 0.01, '1.0 %', '{"failure": 0.010000000000000009}')
+    >>> r.count, r.total, type(2 * r).__name__
+    (16, 1600, 'float')
+    """
+
+    __slots__ = ("count", "total")
+
+    def __new__(cls, value, count, total):
+        self = super().__new__(cls, value)
+        self.count, self.total = int(count), int(total)
+        return self
+
+    def __repr__(self):
+        return f"{100 * float(self):.2f} % ({self.count} of {self.total})"
+
+    __str__ = __repr__
+
+    def __format__(self, spec):
+        return repr(self) if not spec else float(self).__format__(spec)
+
+    def __reduce__(self):
+        return (type(self), (float(self), self.count, self.total))
+
+
 def failure_rate(success):
     """Fraction of failures in a boolean success array.
 
@@ -285,19 +343,26 @@ def failure_rate(success):
 
     Returns
     -------
-    float
+    Rate
+        A float, the fraction of failures (``1 - mean(success)``), that
+        prints as a percentage with the count: ``1.00 % (16 of 1600)``.  Use
+        it as any float (``100 * rate``, ``rate < 0.02``, ``json.dumps``);
+        ``float(rate)`` drops the count.
 
     Examples
     --------
-    >>> failure_rate([True, True, False, True])
-    0.25
+    >>> rate = failure_rate([True, True, False, True])
+    >>> rate
+    25.00 % (1 of 4)
+    >>> rate == 0.25, rate.count, rate.total
+    (True, 1, 4)
     """
     s = np.asarray(success)
     if s.size == 0:
         raise FerlValueError("failure_rate needs at least one trial, got an empty array")
     if s.dtype != bool:
         raise FerlArgument(f"success must be booleans, got dtype {s.dtype}")
-    return float(1.0 - s.mean())
+    return Rate(float(1.0 - s.mean()), int(s.size - np.count_nonzero(s)), int(s.size))
 
 
 def failure_map(success, psi, names=("l", "m")):
@@ -315,7 +380,7 @@ def failure_map(success, psi, names=("l", "m")):
     -------
     dict
         ``{names[0]: (n0,) grid values, names[1]: (n1,) grid values,
-        "failed": (n1, n0) bool array, "rate": float}``; ``failed[j, i]`` is the
+        "failed": (n1, n0) bool array, "rate": Rate}``; ``failed[j, i]`` is the
         trial at ``(values0[i], values1[j])``, NaN-free; missing grid points
         are reported as failures.
 
@@ -325,7 +390,7 @@ def failure_map(success, psi, names=("l", "m")):
     >>> psi = np.array([[6.0, 1.0], [8.0, 1.0], [6.0, 2.0], [8.0, 2.0]])
     >>> fm = failure_map([True, False, True, True], psi)
     >>> fm["failed"].astype(int).tolist(), fm["rate"]
-    ([[0, 1], [0, 0]], 0.25)
+    ([[0, 1], [0, 0]], 25.00 % (1 of 4))
     """
     s = np.asarray(success)
     if s.dtype != bool:

@@ -56,6 +56,13 @@ def _index(name, names, what):
 class RolloutResult:
     """Trajectories of a batched closed loop.
 
+    The arrays are batch-first, ``(N, time, n)`` (plants, samples, signals), so
+    ``res.states[i]`` is plant ``i``'s trajectory.  python-control orders one
+    response ``(n, time)``: :meth:`to_response` gives plant ``i`` as a
+    ``ct.TimeResponseData`` (``.time``, ``.outputs``, ``.states``,
+    ``.inputs`` in that order, ``.plot()``), as ``ct.input_output_response``
+    returns it.
+
     Attributes
     ----------
     time : ndarray, shape (T+1,)
@@ -90,6 +97,12 @@ class RolloutResult:
     (array([1. , 2.5]), array([-1, -1]), array([ True,  True]))
     >>> sorted(res.trajectory(1))
     ['l', 'm', 'omega', 'theta', 'time', 'u']
+
+    The python-control view of plant 1, signals first:
+
+    >>> resp = res.to_response(1)
+    >>> resp.time.shape, resp.outputs.shape, resp.states.shape, resp.inputs.shape
+    ((401,), (2, 401), (2, 401), (1, 401))
     """
 
     time: np.ndarray
@@ -329,8 +342,41 @@ def _check_dt(plant, dt, x, psi):
             f"plants (the plant's own dt is {plant.dt:g} s)")
 
 
-def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_std=None,
-            seed=None, backend="numpy", **kwargs):
+def _steps_of(steps, T, dt):
+    """The number of samples from ``steps=`` or python-control's time vector ``T=``."""
+    if T is None:
+        if steps is None:
+            raise FerlArgument("rollout needs the length of the run: steps=N (samples) or "
+                               "T=time vector (as ct.input_output_response), got neither")
+        return positive_int(steps, "steps")
+    if steps is not None:
+        raise FerlArgument(f"give steps= or T=, not both (steps={steps!r}, T of "
+                           f"{np.size(T)} samples)")
+    if isinstance(T, (str, bytes)):
+        raise FerlArgument(f"T must be a time vector (array of s), got {T!r}")
+    T = finite_array(T, "T")
+    if T.ndim != 1 or T.size < 2:
+        raise FerlDimension(f"T must be a 1-D time vector of at least 2 samples (0, dt, ..., "
+                            f"steps * dt), got {_show(T)} of shape {T.shape}")
+    k = np.arange(T.size)
+    tol = 1e-9 * max(dt, float(np.max(np.abs(T))))
+    if abs(T[0]) > tol:
+        raise FerlValueError(f"T must start at 0 (the rollout starts at t = 0), got T[0] = "
+                             f"{float(T[0]):.6g}; accepted: T = np.arange(steps + 1) * {dt:g}")
+    spacing = np.diff(T)
+    off = np.abs(T - k * dt) > tol
+    if np.any(off):
+        j = int(np.flatnonzero(off)[0])
+        raise FerlValueError(
+            f"T must be spaced by the sample time dt = {dt:g} s, got a spacing of "
+            f"{float(spacing[max(j - 1, 0)]):.6g} s (T[{j}] = {float(T[j]):.6g}, expected "
+            f"{float(k[j] * dt):.6g}); accepted: T = np.arange(steps + 1) * {dt:g} (or pass "
+            f"dt= for a continuous plant)")
+    return int(T.size - 1)
+
+
+def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, noise_std=None,
+            seed=None, backend="numpy", T=None, **kwargs):
     """Simulate N closed loops at once with zero-order hold.
 
     Parameters
@@ -353,8 +399,8 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
         Parameters at t = 0: one vector for all plants or one row per plant.
     x0 : array_like, (n_x,) or (N, n_x)
         Initial states.
-    steps : int
-        Number of samples T.
+    steps : int, optional
+        Number of samples (the run lasts ``steps * dt``).  Give ``steps`` or ``T``.
     dt : float, optional
         Sample time (``plant.dt`` by default).  A ``dt`` far outside the RK4
         integrator's stability region for the plant (``ferl_ctrl.sim.RK4_FAR`` = 10, from the
@@ -370,10 +416,18 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
         Seed of the measurement noise.
     backend : str, optional
         Plant stepping backend (see :meth:`ferl_ctrl.Plant.step`).
+    T : array_like, optional
+        Time vector, as ``ct.input_output_response``: ``0, dt, ..., steps * dt``
+        (``np.arange(steps + 1) * dt``), spaced by the sample time ``dt``
+        (the plant's unless given).  The same run as ``steps=len(T) - 1``, bit
+        for bit; ``res.time`` is ``k * dt``.  A ``T`` that does not start at 0
+        or is spaced otherwise is refused.
 
     Returns
     -------
     RolloutResult
+        Batch arrays ``(N, time, n)``; :meth:`RolloutResult.to_response` gives
+        one plant as python-control's ``ct.TimeResponseData`` (``(n, time)``).
         A plant whose state leaves the model's valid region, or runs away
         beyond ``ferl_ctrl.sim.RUNAWAY_LIMIT`` = 1e10 (an integration that diverged), ends its
         episode there (``terminated``; its later states are NaN).
@@ -382,7 +436,10 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     ------
     FerlValueError
         A ``dt`` far outside RK4's stability region for the plant, ``x0``
-        outside the valid region, non-finite controller actions, bad sizes.
+        outside the valid region, non-finite controller actions, bad sizes, a
+        ``T`` not starting at 0 or not spaced by ``dt``.
+    FerlArgument
+        Neither ``steps`` nor ``T``, or both.
 
     Examples
     --------
@@ -393,6 +450,19 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
     ...                  {"l": 7.0, "m": 1.0}, [0.2, 0.0], steps=200)
     >>> res.states.shape, bool(abs(res.states[0, -1, 0]) < 1e-3)
     ((1, 201, 2), True)
+
+    With python-control's time vector, and one plant's response in its ``(n, time)`` order:
+
+    >>> T = np.arange(201) * plant.dt                  # 0 to 10 s
+    >>> resp = fc.rollout(plant, lambda x, psi: (-x @ [300.0, 150.0])[:, None],
+    ...                   {"l": 7.0, "m": 1.0}, [0.2, 0.0], T=T).to_response()
+    >>> resp.time.shape, resp.outputs.shape, bool(np.array_equal(resp.states.T, res.states[0]))
+    ((201,), (2, 201), True)
+    >>> fc.rollout(plant, lambda x, psi: 0 * x[:, :1], {"l": 7.0, "m": 1.0}, [0.2, 0.0],
+    ...            T=np.linspace(0, 10, 101))
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: T must be spaced by the sample time dt = 0.05 s, ...
     """
     if kwargs:
         raise FerlArgument(f"rollout() got unknown keyword(s) {sorted(kwargs)!r}")
@@ -404,8 +474,8 @@ def rollout(plant, controller, params, x0, steps, dt=None, schedule=None, noise_
             f"controller must be callable (x, psi) -> u or a stateful controller "
             f"(initial_state, output, update), got {type(controller).__name__}"
         )
-    steps = positive_int(steps, "steps")
     dt = plant._sample_time(dt)
+    steps = _steps_of(steps, T, dt)
     xb, _ = batch(x0, plant.n_states, "x0")
     pb = plant.param_array(params) if isinstance(params, dict) or not plant.param_names else \
         plant.param_array(as_param_array(params, plant.param_names)[0])

@@ -179,7 +179,7 @@ def test_writing_result_figures_leaves_the_callers_matplotlib_alone(tmp_path):
                           config=FailureConfig(grid=3, methods=("ferl", "oracle")),
                           out_dir=str(tmp_path))
         assert matplotlib.get_backend() == "svg" and plt.get_fignums() == []
-        assert (tmp_path / "failures_box.png").stat().st_size > 0
+        assert (tmp_path / "failures_bar.png").stat().st_size > 0     # one bank: bars
         assert (tmp_path / "failure_map.png").read_bytes()[:4] == b"\x89PNG"
     finally:
         matplotlib.use(before)

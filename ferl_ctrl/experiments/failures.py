@@ -25,8 +25,15 @@ two-sided Mann-Whitney U test of FERL against every other method, a box plot,
 a failure map over (l, m) and a markdown table.  All 1600 plants of one method
 are one batched :func:`ferl_ctrl.rollout`.
 
-The memberships use the true parameters by default, as in the paper's
-statistics; ``estimate="rls"`` schedules on online RLS estimates instead.
+The memberships use the true parameters by default (``estimate=None``), as in the
+paper's statistics; ``estimate="rls"`` schedules on online RLS estimates instead.
+
+Every table states the test it reports (grid, box, start, duration, torque limit and
+success tolerance, :meth:`FailureResult.conditions`); one bank (one training trial)
+gets a one-bank table (failure % and count per method) and a bar chart, several
+trials the medians, quartiles and tests across trials and a box plot.  The JSON
+stores every rate as a fraction of the plants (0 to 1) and says so in its
+``units`` entry.
 
 Beyond the paper, :func:`evaluate_offsets` returns every plant's *final
 offset* (:func:`ferl_ctrl.metrics.final_offset`, the largest
@@ -41,6 +48,7 @@ trials.
 
 import json
 import os
+import sys
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -51,7 +59,7 @@ from ..models.pendulum.dynamics import UPRIGHT_ANGLE
 
 __all__ = ["FailureConfig", "FailureResult", "evaluate_methods", "evaluate_offsets",
            "offset_summary", "heldout_plants", "run_failure_stats", "center_oracle_bank",
-           "TOLERANCES", "HELDOUT_SEED"]
+           "TOLERANCES", "HELDOUT_SEED", "UNITS"]
 
 METHODS = ("ferl", "ferl_hull", "nearest", "ferl_switched", "ferl_validated", "dr", "oracle")
 _ENSEMBLES = {"ferl": "fcm", "ferl_hull": "hull", "nearest": "nearest", "ferl_switched": "fcm",
@@ -100,8 +108,9 @@ class FailureConfig:
     upright_angle: float = UPRIGHT_ANGLE
     """Half-width (rad) of the region where ``"ferl_switched"`` blends; outside it the
     nearest centre's policy acts (:data:`ferl_ctrl.models.pendulum.dynamics.UPRIGHT_ANGLE`)."""
-    estimate: str = "true"
-    """Memberships from the "true" parameters or from online "rls" estimates."""
+    estimate: str = None
+    """Where the memberships come from: None, the true parameters (the paper's), or
+    ``"rls"``, online RLS estimates.  ``"true"`` is accepted for None (older JSON)."""
     rls_params0: dict = field(default_factory=lambda: {"l": 7.0, "m": 1.5})
     """Initial RLS guesses when estimate="rls" (the centre of the box)."""
     box: dict = None
@@ -132,15 +141,47 @@ class FailureConfig:
         unknown = sorted(set(self.methods) - set(METHODS))
         if unknown:
             raise FerlArgument(f"unknown methods {unknown}; accepted {list(METHODS)}")
-        choice(self.estimate, "estimate", ("true", "rls"))
+        if isinstance(self.estimate, str) and self.estimate == "true":
+            self.estimate = None                    # the spelling of older results
+        choice(self.estimate, "estimate", (None, "rls"))
         from .pretrain import check_box
 
         self.box = check_box(self.box)
 
 
+UNITS = {
+    "failure_rates": "fraction of the plants that fail (0 to 1), one per trial",
+    "failed_plants": "number of plants that fail, one per trial",
+    "statistics": "fractions of the plants (0 to 1) across trials; n: number of trials",
+    "tests": "two-sided Mann-Whitney U test of FERL's failure fractions against the "
+             "method's, across trials (pvalue: probability, 0 to 1)",
+}
+"""What each number of ``failures.json`` is (stored in it as ``units``): every rate is a
+fraction of the plants; the tables print percentages."""
+
+
 @dataclass
 class FailureResult:
-    """Failure rates per method and trial, and the per-plant outcomes of trial 0."""
+    """Failure rates per method and trial, and the per-plant outcomes of trial 0.
+
+    Attributes
+    ----------
+    config : dict
+        The :class:`FailureConfig` fields, with ``policies`` (the label).
+    n_clusters : int
+    failure_rates : dict
+        ``method -> [fraction of the plants that fail, one per trial]`` (0 to 1).
+    statistics : dict
+        ``method -> summary`` (median, quartiles, ... of the fractions across trials).
+    tests : dict
+        ``method -> Mann-Whitney U test against "ferl"`` (only with several trials).
+    psi : ndarray, shape (N, 2)
+        The plants (columns "l", "m").
+    success : dict
+        ``method -> bool (N,)`` of trial 0.
+    failed_plants : dict
+        ``method -> [number of plants that fail, one per trial]``.
+    """
 
     config: dict
     n_clusters: int
@@ -149,10 +190,74 @@ class FailureResult:
     tests: dict
     psi: np.ndarray
     success: dict
+    failed_plants: dict = None
+
+    def __post_init__(self):
+        if self.failed_plants is None:
+            n = self.psi.shape[0]
+            self.failed_plants = {m: [int(round(r * n)) for r in v]
+                                  for m, v in self.failure_rates.items()}
+
+    @property
+    def n_trials(self):
+        """Training trials (banks) evaluated."""
+        return max((len(v) for v in self.failure_rates.values()), default=0)
+
+    def test_conditions(self):
+        """The test the rates are from, as typed values with their units in the keys.
+
+        Returns
+        -------
+        dict
+            ``plants``, ``grid`` ([n, n]), ``box`` (``{"l": [lo, hi] (m), "m":
+            [lo, hi] (kg)}``), ``x0`` ([theta (rad), omega (rad/s)]: hanging at
+            rest), ``steps``, ``dt_s``, ``duration_s``, ``u_max_N_m``,
+            ``tol_rad``, ``hold_s``, ``memberships`` (``"true parameters"`` or
+            ``"rls estimates"``).
+        """
+        from ..models.pendulum.dynamics import DT
+
+        c = self.config
+        box = c.get("box") or {"l": [6.0, 8.0], "m": [0.5, 2.5]}
+        return {"plants": int(self.psi.shape[0]), "grid": [int(c["grid"])] * 2,
+                "box": {k: [float(v) for v in b] for k, b in box.items()},
+                "x0": [float(np.pi), 0.0], "steps": int(c["steps"]), "dt_s": DT,
+                "duration_s": float(c["steps"] * DT), "u_max_N_m": float(c["u_max"]),
+                "tol_rad": float(c["tol"]), "hold_s": float(c["hold"]),
+                "memberships": "true parameters" if c.get("estimate") is None
+                else "rls estimates"}
+
+    def conditions(self):
+        """The test in one sentence (the first line of :meth:`markdown`)."""
+        t = self.test_conditions()
+        box = ", ".join(f"{n} in [{lo:g}, {hi:g}] {u}" for (n, (lo, hi)), u in
+                        zip(t["box"].items(), ("m", "kg")))
+        return (f"Test: {t['plants']} pendulums on a {t['grid'][0]} x {t['grid'][1]} grid "
+                f"({box}), each starting at theta = pi (hanging at rest), "
+                f"{t['duration_s']:g} s ({t['steps']} samples of {t['dt_s']:g} s) at "
+                f"{t['u_max_N_m']:g} N m; a plant fails unless |theta| <= {t['tol_rad']:g} "
+                f"rad over the final {t['hold_s']:g} s; memberships from the "
+                f"{t['memberships']}.")
 
     def markdown(self):
-        """The table (median [quartiles] of the failure rate, %)."""
-        lines = [f"| method (K = {self.n_clusters}) | trials | median failure % | "
+        """The table, after a line stating the test.
+
+        One trial (one bank): failure % and failed plants per method.  Several
+        trials: median and quartiles of the failure % across trials and the
+        p-value of the Mann-Whitney U test against FERL.
+        """
+        n = self.psi.shape[0]
+        head = self.conditions()
+        if self.n_trials <= 1:
+            lines = [head, "", f"| method (K = {self.n_clusters}, one bank) | failure % | "
+                     "failed plants |", "|---|---|---|"]
+            for m, rates in self.failure_rates.items():
+                lines.append(f"| {m} | {100 * rates[0]:.2f} | {self.failed_plants[m][0]} of "
+                             f"{n} |")
+            return "\n".join(lines) + "\n"
+        lines = [head + f" Over {self.n_trials} training trials: median and quartiles across "
+                 f"trials, p of a two-sided Mann-Whitney U test against FERL.", "",
+                 f"| method (K = {self.n_clusters}) | trials | median failure % | "
                  "quartiles % | p vs FERL |", "|---|---|---|---|---|"]
         for m, rates in self.failure_rates.items():
             st = self.statistics[m]
@@ -163,10 +268,17 @@ class FailureResult:
         return "\n".join(lines) + "\n"
 
     def to_dict(self):
-        """The figures as a dict (values may be NumPy scalars)."""
-        return {"config": self.config, "n_clusters": self.n_clusters,
-                "failure_rates": self.failure_rates, "statistics": self.statistics,
-                "tests": self.tests}
+        """The figures as a dict (values may be NumPy scalars).
+
+        Every rate is a fraction of the plants (0 to 1), as ``units`` says
+        (:data:`UNITS`); ``test_conditions`` holds the test with the unit of each
+        value in its key; ``config["estimate"]`` is None (true parameters) or
+        ``"rls"``.
+        """
+        return {"config": self.config, "test_conditions": self.test_conditions(),
+                "n_clusters": self.n_clusters, "n_trials": self.n_trials,
+                "failure_rates": self.failure_rates, "failed_plants": self.failed_plants,
+                "statistics": self.statistics, "tests": self.tests, "units": dict(UNITS)}
 
     def save_json(self, path):
         """Write :meth:`to_dict` as JSON (NumPy values as numbers and lists)."""
@@ -174,6 +286,32 @@ class FailureResult:
             json.dump(self.to_dict(), fh, indent=2,
                       default=lambda v: v.tolist() if isinstance(v, (np.ndarray, np.generic))
                       else str(v))
+
+
+class _Progress:
+    """Progress of the rollouts on stderr: a tqdm bar, one step per method and trial."""
+
+    def __init__(self, total, desc):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, desc=desc, unit="rollout", file=sys.stderr,
+                        dynamic_ncols=True)
+
+    def start(self, label):
+        self.bar.set_postfix_str(label, refresh=True)
+
+    def done(self):
+        self.bar.update(1)
+
+    def close(self):
+        self.bar.close()
+
+
+def _methods_run(cfg, bank, dr_policy, validity):
+    """How many controllers :func:`evaluate_offsets` runs (for the progress bar)."""
+    n = sum(1 for m, f in _ENSEMBLES.items() if m in cfg.methods and bank is not None
+            and (f != "validated" or validity is not None))
+    return n + ("dr" in cfg.methods and dr_policy is not None) + ("oracle" in cfg.methods)
 
 
 def center_oracle_bank(partition, u_max=50.0):
@@ -287,7 +425,7 @@ def heldout_plants(n=1000, seed=HELDOUT_SEED, space=None):
 
 
 def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, singles=False,
-                     validity=None):
+                     validity=None, progress=False):
     """Final offset of every plant under every method (one trial).
 
     Parameters
@@ -304,6 +442,9 @@ def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, sin
         Also run each policy of the bank alone on every plant (``"single-<k>"``).
     validity : ValidityMap, optional
         The bank's map, for ``"ferl_validated"`` (skipped without one).
+    progress : bool, optional
+        Show a progress bar on stderr, one step per method (each a batched
+        rollout of every plant).
 
     Returns
     -------
@@ -358,13 +499,21 @@ def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, sin
         for k, pol in enumerate(bank):
             ctrls[f"single-{k}"] = lambda x, p, pol=pol: pol(x)
     offsets = {}
+    bar = progress if isinstance(progress, _Progress) else \
+        _Progress(len(ctrls), f"{psi.shape[0]} plants") if progress else None
     for method, ctrl in ctrls.items():
+        if bar is not None:
+            bar.start(method)
         if cfg.estimate == "rls" and (method in _ENSEMBLES or method == "oracle"):
             est = ModelEstimator(pendulum, n_batch=psi.shape[0], params0=cfg.rls_params0,
                                  u_max=cfg.u_max)
             ctrl = EstimatorInTheLoop(ctrl, est, u_max=cfg.u_max)
         res = rollout(plant, ctrl, psi, x0, cfg.steps)
         offsets[method] = final_offset(res, hold=cfg.hold)
+        if bar is not None:
+            bar.done()
+    if bar is not None and bar is not progress:
+        bar.close()
     return psi, offsets
 
 
@@ -399,14 +548,15 @@ def offset_summary(offsets, tol=0.1, tolerances=TOLERANCES):
     if off.size == 0:
         raise FerlValueError("offset_summary needs at least one plant")
     ok = success_within(off, tol)
-    return {"failure": failure_rate(ok),
-            "failure_vs_tol": {repr(float(t)): failure_rate(success_within(off, t))
+    return {"failure": float(failure_rate(ok)),
+            "failure_vs_tol": {repr(float(t)): float(failure_rate(success_within(off, t)))
                                for t in tolerances},
             "median_offset_success": float(np.median(off[ok])) if ok.any() else None,
             "n": int(off.size)}
 
 
-def evaluate_methods(bank, partition, dr_policy=None, config=None, validity=None):
+def evaluate_methods(bank, partition, dr_policy=None, config=None, validity=None,
+                     progress=False):
     """Success of every method on the plant grid (one trial).
 
     Parameters
@@ -419,6 +569,8 @@ def evaluate_methods(bank, partition, dr_policy=None, config=None, validity=None
     config : FailureConfig, optional
     validity : ValidityMap, optional
         The bank's map, for ``"ferl_validated"``.
+    progress : bool, optional
+        Show a progress bar on stderr, one step per method.
 
     Returns
     -------
@@ -448,11 +600,13 @@ def evaluate_methods(bank, partition, dr_policy=None, config=None, validity=None
     from ..metrics import success_within
 
     cfg = config or FailureConfig()
-    psi, offsets = evaluate_offsets(bank, partition, dr_policy, cfg, validity=validity)
+    psi, offsets = evaluate_offsets(bank, partition, dr_policy, cfg, validity=validity,
+                                    progress=progress)
     return psi, {m: success_within(o, cfg.tol) for m, o in offsets.items()}
 
 
-def run_failure_stats(trials, dr_policies=None, config=None, out_dir=None, label=None):
+def run_failure_stats(trials, dr_policies=None, config=None, out_dir=None, label=None,
+                      progress=False):
     """Failure statistics over training trials; figures, JSON and table.
 
     Parameters
@@ -464,11 +618,16 @@ def run_failure_stats(trials, dr_policies=None, config=None, out_dir=None, label
         One DR policy per trial (``None`` entries allowed).
     config : FailureConfig, optional
     out_dir : str, optional
-        Writes ``failures.json``, ``failures.md``, ``failures_box.png`` and
-        ``failure_map.png`` (trial 0) when given.
+        Writes ``failures.json``, ``failures.md``, ``failure_map.png`` (trial 0)
+        and, with several trials, ``failures_box.png`` (the failure % across
+        trials per method), with one trial ``failures_bar.png`` (its failure %
+        per method) when given.
     label : str, optional
         What the policies are (e.g. ``"ddpg"`` or ``"centre-oracle"``), stored
         in the outputs.
+    progress : bool, optional
+        Show a progress bar on stderr, one step per method and trial (each a
+        batched rollout of every plant; ``ferl evaluate`` shows it).
 
     Returns
     -------
@@ -497,6 +656,12 @@ def run_failure_stats(trials, dr_policies=None, config=None, out_dir=None, label
     {'ferl': [0.3125, 1.0], 'nearest': [0.3125, 1.0], 'dr': [0.3125, 0.3125],
      'oracle': [0.0, 0.0]}
     >>> print(res.markdown())
+    Test: 16 pendulums on a 4 x 4 grid (l in [6, 8] m, m in [0.5, 2.5] kg), each starting
+    at theta = pi (hanging at rest), 20 s (400 samples of 0.05 s) at 50 N m; a plant fails
+    unless |theta| <= 0.1 rad over the final 5 s; memberships from the true parameters.
+    Over 2 training trials: median and quartiles across trials, p of a two-sided
+    Mann-Whitney U test against FERL.
+    <BLANKLINE>
     | method (K = 3) | trials | median failure % | quartiles % | p vs FERL |
     |---|---|---|---|---|
     | ferl | 2 | 65.62 | 48.44 - 82.81 | - |
@@ -508,6 +673,23 @@ def run_failure_stats(trials, dr_policies=None, config=None, out_dir=None, label
     ((16, 2), 11, 'demo')
     >>> sorted(os.listdir(out))
     ['failure_map.png', 'failures.json', 'failures.md', 'failures_box.png']
+
+    One bank: its failure % and count per method, and a bar chart:
+
+    >>> one = run_failure_stats([(center_oracle_bank(part), part)], dr_policies=[swing],
+    ...                         config=cfg, out_dir=out)
+    >>> print(one.markdown())
+    Test: 16 pendulums on a 4 x 4 grid ... memberships from the true parameters.
+    <BLANKLINE>
+    | method (K = 3, one bank) | failure % | failed plants |
+    |---|---|---|
+    | ferl | 31.25 | 5 of 16 |
+    | nearest | 31.25 | 5 of 16 |
+    | dr | 31.25 | 5 of 16 |
+    | oracle | 0.00 | 0 of 16 |
+    <BLANKLINE>
+    >>> "failures_bar.png" in os.listdir(out), one.to_dict()["units"]["failure_rates"]
+    (True, 'fraction of the plants that fail (0 to 1), one per trial')
     """
     from ..metrics import failure_rate, mann_whitney, summary_statistics
 
@@ -517,20 +699,35 @@ def run_failure_stats(trials, dr_policies=None, config=None, out_dir=None, label
     dr_policies = list(dr_policies or [None] * len(trials))
     if len(dr_policies) != len(trials):
         raise FerlDimension(f"{len(dr_policies)} DR policies for {len(trials)} trials")
-    rates, first = {}, None
-    for trial, dr in zip(trials, dr_policies):
-        bank, part, validity = (tuple(trial) + (None,))[:3]
-        psi, success = evaluate_methods(bank, part, dr, cfg, validity)
-        first = first or (psi, success, part)
-        for m, s in success.items():
-            rates.setdefault(m, []).append(failure_rate(s))
+    unpacked = [(tuple(trial) + (None,))[:3] for trial in trials]
+    bar = None
+    if progress:
+        total = sum(_methods_run(cfg, bank, dr, validity)
+                    for (bank, _, validity), dr in zip(unpacked, dr_policies))
+        bar = _Progress(total, f"{len(trials)} trial{'s' if len(trials) > 1 else ''} x "
+                               f"{cfg.grid ** 2} plants")
+    rates, counts, first = {}, {}, None
+    try:
+        for t, ((bank, part, validity), dr) in enumerate(zip(unpacked, dr_policies)):
+            if bar is not None and len(trials) > 1:
+                bar.bar.set_description(f"trial {t + 1} of {len(trials)}, "
+                                        f"{cfg.grid ** 2} plants")
+            psi, success = evaluate_methods(bank, part, dr, cfg, validity, progress=bar)
+            first = first or (psi, success, part)
+            for m, s in success.items():
+                r = failure_rate(s)
+                rates.setdefault(m, []).append(float(r))
+                counts.setdefault(m, []).append(r.count)
+    finally:
+        if bar is not None:
+            bar.close()
     stats = {m: summary_statistics(np.asarray(v)) for m, v in rates.items()}
     tests = {m: mann_whitney(rates["ferl"], v) for m, v in rates.items()
              if m != "ferl" and "ferl" in rates and len(v) > 1 and len(rates["ferl"]) > 1}
     conf = asdict(cfg)
     conf["policies"] = label
     result = FailureResult(conf, trials[0][1].n_clusters, rates, stats, tests, first[0],
-                           first[1])
+                           first[1], counts)
     if out_dir is not None:
         _write(result, first[2], out_dir)
     return result
@@ -543,17 +740,36 @@ def _write(result, partition, out_dir):
     result.save_json(os.path.join(out_dir, "failures.json"))
     with open(os.path.join(out_dir, "failures.md"), "w") as fh:
         fh.write(result.markdown())
+    t = result.test_conditions()
+    grid = f"{t['grid'][0]} x {t['grid'][1]} grid"
     fig = figure(figsize=(6, 3.5))
     ax = fig.subplots()
     names = list(result.failure_rates)
-    ax.boxplot([100 * np.asarray(result.failure_rates[m]) for m in names])
-    ax.set_xticks(range(1, len(names) + 1), names)
-    ax.set_ylabel("failure rate (%)")
-    ax.set_title(f"{result.psi.shape[0]} pendulums, K = {result.n_clusters}")
+    if result.n_trials > 1:
+        ax.boxplot([100 * np.asarray(result.failure_rates[m]) for m in names])
+        ax.set_xticks(range(1, len(names) + 1), names)
+        ax.set_ylabel("failure rate (%)")
+        ax.set_title(f"{t['plants']} pendulums ({grid}), K = {result.n_clusters}, "
+                     f"{result.n_trials} trials", fontsize=10)
+        name = "failures_box.png"
+    else:                                     # one value per method: bars, not boxes
+        values = [100 * result.failure_rates[m][0] for m in names]
+        bars = ax.bar(range(len(names)), values, color="tab:blue")
+        ax.bar_label(bars, labels=[f"{v:.2f} %" for v in values], fontsize=8)
+        ax.set_xticks(range(len(names)), names)
+        ax.set_ylabel("failure (% of the plants)")
+        ax.set_ylim(0, max(max(values) * 1.2, 1.0))
+        ax.set_title(f"{t['plants']} pendulums ({grid}), K = {result.n_clusters}, one bank",
+                     fontsize=10)
+        name = "failures_bar.png"
+    ax.tick_params(axis="x", labelsize=8)
     fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "failures_box.png"), dpi=120)
+    fig.savefig(os.path.join(out_dir, name), dpi=120)
     if "ferl" in result.success:
         ax = plot_partition(partition, result.psi, failed=~result.success["ferl"],
-                            ax=figure(figsize=(5, 4)).subplots())
-        ax.set_title(f"FERL failures, K = {result.n_clusters}")
+                            ax=figure(figsize=(5, 4)).subplots(), units={"l": "m", "m": "kg"})
+        n_failed = int((~result.success["ferl"]).sum())
+        ax.set_title(f"FERL failures: {n_failed} of {t['plants']} ({grid}), "
+                     f"K = {result.n_clusters}", fontsize=10)
+        ax.figure.tight_layout()
         ax.figure.savefig(os.path.join(out_dir, "failure_map.png"), dpi=120)
