@@ -1,9 +1,13 @@
 """The ``ferl`` command line.
 
 * ``ferl demo [--out DIR]`` -- the short demo of the whole pipeline;
-* ``ferl train --clusters K --out DIR`` (or ``--dr``) -- train a pendulum bank;
+* ``ferl train --clusters K --out DIR`` (or ``--dr``) -- train a pendulum bank; a run
+  whose policies fail their own centre exits with status 1 and leaves ``DIR`` as it
+  was, unless ``--keep-partial`` keeps the partial bank;
 * ``ferl evaluate BANK [--json FILE]`` -- failure statistics of a saved bank
-  (a folder in the :mod:`ferl_ctrl.pretrained` layout, or a shipped name);
+  (a folder in the :mod:`ferl_ctrl.pretrained` layout, or a shipped name), with a
+  progress bar on stderr; the table states the test (grid, start at theta = pi,
+  20 s, 50 N m, 0.1 rad) and the JSON stores fractions (``units`` says so);
 * ``ferl reproduce NAME [--out DIR] [--trials-dir DIR]`` -- regenerate a result of
   the paper: ``failures-c10``, ``failures-c30``, ``trials-c10``, ``trials-c30`` (the
   training trials of ``docs/results/trials-c{10,30}-v64``, resumable: ten trials and the
@@ -32,8 +36,9 @@
 
 Errors in the input (a typed :class:`ferl_ctrl.FerlError`, or a missing or
 unwritable file given on the command line) are reported on one line,
-``ferl: error: ...``, with exit status 2; an interruption (Ctrl-C) exits with
-status 130.  Output files and folders are checked before any work is done.
+``ferl: error: ...``, with exit status 2; a training whose policies fail their own
+centre (without ``--keep-partial``) exits with status 1; an interruption (Ctrl-C)
+exits with status 130.  Output files and folders are checked before any work is done.
 """
 
 import argparse
@@ -210,7 +215,7 @@ def _evaluate(args):
     methods = FailureConfig.methods + (("ferl_validated",) if pre.validity is not None else ())
     res = run_failure_stats([(pre.bank, pre.partition, pre.validity)], [_dr_policy()],
                             FailureConfig(grid=args.grid, methods=methods), out_dir=args.out,
-                            label=pre.manifest.get("algo"))
+                            label=pre.manifest.get("algo"), progress=True)
     print(res.markdown())
     if args.json:
         res.save_json(args.json)
@@ -321,7 +326,7 @@ def _reproduce(args):
         methods = FailureConfig.methods + \
             (("ferl_validated",) if pre.validity is not None else ())
         res = run_failure_stats(trials, drs, FailureConfig(methods=methods), out_dir=out,
-                                label=pre.manifest.get("algo"))
+                                label=pre.manifest.get("algo"), progress=True)
         print(res.markdown())
     elif args.name.startswith("trials-"):
         from .experiments.trials import main as trials_main

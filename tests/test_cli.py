@@ -400,3 +400,117 @@ def test_status_of_an_empty_or_missing_folder(tmp_path, capsys):
     assert capsys.readouterr().out.strip() == "no training checkpoints"
     assert main(["status", str(tmp_path / "nowhere")]) == 2
     _one_line_error(capsys, "nowhere", "existing folder")
+
+
+# --- issue 30: train exit codes, evaluate's progress, tables and JSON --------------------
+
+def _fake_training(monkeypatch, centre_success):
+    """Replace the training by a bank whose manifest says which centres swing up."""
+    from ferl_ctrl.experiments import pretrain
+
+    calls = []
+
+    def fake(out_dir, config=None, executor="serial", checkpoint_dir=None, progress=True):
+        calls.append(out_dir)
+        _small_bank(out_dir)
+        rows = [{"center": {"l": 6.0 + k, "m": 1.0}, "center_success": ok}
+                for k, ok in enumerate(centre_success)]
+        pretrained.save(out_dir, pretrained.load("x", path=out_dir).bank,
+                        pretrained.load("x", path=out_dir).partition,
+                        {"name": "pendulum-c4", "algo": "lqr-like", "per_center": rows,
+                         "success": [[ok] for ok in centre_success]})
+        return pretrained.load("pendulum-c4", path=out_dir)
+
+    monkeypatch.setattr(pretrain, "train_pendulum_bank", fake)
+    return calls
+
+
+def test_train_with_failing_centres_exits_1_and_writes_nothing(monkeypatch, tmp_path, capsys):
+    calls = _fake_training(monkeypatch, [True, False, True, False])
+    out = tmp_path / "bank"
+    assert main(["train", "--clusters", "4", "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("ferl: error: 2 of 4 policies fail their own centre"), err
+    for needle in ("centre 1 (l = 7, m = 1)", "centre 3 (l = 9, m = 1)", "--keep-partial",
+                   "--steps", "not written"):
+        assert needle in err, (needle, err)
+    assert not out.exists()                                 # no bank that looks usable
+    assert not os.path.exists(calls[0])                     # nor the staging folder
+    assert [p for p in os.listdir(tmp_path)] == []
+
+
+def test_train_keep_partial_keeps_the_bank_and_exits_0(monkeypatch, tmp_path, capsys):
+    _fake_training(monkeypatch, [True, False, True, True])
+    out = tmp_path / "bank"
+    assert main(["train", "--clusters", "4", "--out", str(out), "--keep-partial"]) == 0
+    text = capsys.readouterr().out
+    assert "3/4 policies swing up their own centre" in text and "partial bank kept" in text
+    pre = pretrained.load("pendulum-c4", path=out)
+    assert len(pre.bank) == 4 and pre.manifest["per_center"][1]["center_success"] is False
+    assert sorted(os.listdir(tmp_path)) == ["bank"]
+
+
+def test_train_all_centres_pass_exits_0(monkeypatch, tmp_path, capsys):
+    _fake_training(monkeypatch, [True] * 4)
+    out = tmp_path / "bank"
+    assert main(["train", "--clusters", "4", "--out", str(out)]) == 0
+    assert "4/4 policies swing up their own centre -> " in capsys.readouterr().out
+    assert (out / "manifest.json").is_file()
+
+
+def test_tiny_real_training_fails_its_centres_and_exits_1(tmp_path, capsys):
+    """The issue's case: a tiny ``ferl train`` that swings up no centre is an error."""
+    out = tmp_path / "tiny"
+    rc = main(["train", "--clusters", "2", "--steps", "1200", "--validation", "0",
+               "--retries", "0", "--patience", "0", "--out", str(out)])
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "2 of 2 policies fail their own centre" in err and "--keep-partial" in err
+    assert not out.exists()
+
+
+def test_evaluate_one_bank_table_progress_and_json(tmp_path, capsys):
+    bank = _small_bank(tmp_path / "bank")
+    out, target = tmp_path / "out", tmp_path / "s.json"
+    assert main(["evaluate", str(bank), "--grid", "3", "--out", str(out),
+                 "--json", str(target)]) == 0
+    captured = capsys.readouterr()
+    table = captured.out
+    # the test conditions, stated with the table
+    for needle in ("3 x 3 grid", "theta = pi", "20 s", "50 N m", "0.1 rad", "final 5 s",
+                   "true parameters"):
+        assert needle in table, (needle, table)
+    # one bank: no trial statistics
+    assert "| method (K = 4, one bank) | failure % | failed plants |" in table
+    for word in ("trials", "quartiles", "p vs FERL", "median"):
+        assert word not in table, (word, table)
+    assert "of 9 |" in table
+    # progress on stderr (a tqdm bar, one step per method)
+    assert "9 plants" in captured.err and "rollout" in captured.err
+    # figures: bars and the failure map, no box plot of one value per method
+    files = sorted(os.listdir(out))
+    assert "failures_bar.png" in files and "failure_map.png" in files
+    assert "failures_box.png" not in files
+    # JSON: one unit (fractions, said so), typed fields
+    data = json.loads(target.read_text())
+    assert data["config"]["estimate"] is None
+    assert data["units"]["failure_rates"].startswith("fraction")
+    assert data["n_trials"] == 1 and data["test_conditions"]["grid"] == [3, 3]
+    tc = data["test_conditions"]
+    assert (tc["duration_s"], tc["u_max_N_m"], tc["tol_rad"], tc["hold_s"]) == (20.0, 50.0, 0.1,
+                                                                               5.0)
+    assert tc["memberships"] == "true parameters" and tc["plants"] == 9
+    for m, rates in data["failure_rates"].items():
+        assert all(isinstance(r, float) and 0.0 <= r <= 1.0 for r in rates)
+        assert data["failed_plants"][m] == [round(rates[0] * 9)]
+        assert f"| {m} | {100 * rates[0]:.2f} | {data['failed_plants'][m][0]} of 9 |" in table
+
+
+def test_failure_config_estimate_is_none_or_rls():
+    from ferl_ctrl.experiments.failures import FailureConfig
+
+    assert FailureConfig().estimate is None
+    assert FailureConfig(estimate="true").estimate is None        # older JSON's spelling
+    assert FailureConfig(estimate="rls").estimate == "rls"
+    with pytest.raises(fc.FerlValueError, match="estimate .*None, 'rls'.* got 'guess'"):
+        FailureConfig(estimate="guess")

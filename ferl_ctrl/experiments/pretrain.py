@@ -737,6 +737,10 @@ def main(argv=None):
     ap.add_argument("--checkpoint-dir", default=None,
                     help="resumable checkpoints here (a rerun continues)")
     ap.add_argument("--out", required=True, help="output folder")
+    ap.add_argument("--keep-partial", action="store_true",
+                    help="keep a bank some of whose policies fail their own centre (exit 0); "
+                         "without it such a run exits with status 1, says which centres "
+                         "failed and leaves --out as it was")
     args = ap.parse_args(argv)
     cfg = PretrainConfig(n_clusters=args.clusters if not args.dr else 2, u_max=args.u_max,
                          total_steps=args.steps, seeds_per_center=args.seeds_per_center,
@@ -760,11 +764,78 @@ def main(argv=None):
               + ("" if check is None else f", check {check:.2%}")
               + f" after {last['env_steps']} env steps ({last['action']}) -> {args.out}")
         return 0
-    if args.dr:
-        pre = train_pendulum_dr(args.out, cfg, checkpoint_dir=args.checkpoint_dir)
-    else:
-        pre = train_pendulum_bank(args.out, cfg, executor=args.executor,
-                                  checkpoint_dir=args.checkpoint_dir)
-    ok = [bool(np.any(s)) for s in pre.manifest["success"]]
-    print(f"{pre.manifest['name']}: {sum(ok)}/{len(ok)} policies succeeded -> {args.out}")
+    import shutil
+    import sys
+    import tempfile
+
+    pretrained.check_target(args.out)               # refuse a bad --out before training
+    parent = os.path.dirname(os.path.abspath(args.out))
+    os.makedirs(parent, exist_ok=True)
+    staging = tempfile.mkdtemp(prefix=".ferl-train-", dir=parent)   # --out stays untouched
+    try:
+        if args.dr:
+            pre = train_pendulum_dr(staging, cfg, checkpoint_dir=args.checkpoint_dir)
+        else:
+            pre = train_pendulum_bank(staging, cfg, executor=args.executor,
+                                      checkpoint_dir=args.checkpoint_dir)
+        failed = failed_centres(pre.manifest)
+        n = len(pre.bank)
+        if failed and not args.keep_partial:
+            where = "; ".join(f"centre {k} ({_centre_text(c)})" for k, c in failed[:5])
+            more = f" and {len(failed) - 5} more" if len(failed) > 5 else ""
+            resume = (f"rerun with the same --checkpoint-dir {args.checkpoint_dir!r} and "
+                      f"--keep-partial to keep it without training again, "
+                      if args.checkpoint_dir else "")
+            print(f"ferl: error: {len(failed)} of {n} policies fail their own centre "
+                  f"({where}{more}) after {cfg.total_steps} env steps per agent, so the "
+                  f"bank is partial and was not written to {args.out!r}; train longer "
+                  f"(--steps) or with more agents per centre (--seeds-per-center), "
+                  f"{resume}or give --keep-partial to keep a partial bank",
+                  file=sys.stderr)
+            return 1
+        pretrained.save(args.out, pre.bank, pre.partition, pre.manifest, pre.validity)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    kept = f" (partial bank kept: centres {[k for k, _ in failed]} fail their own centre)" \
+        if failed else ""
+    print(f"{pre.manifest['name']}: {n - len(failed)}/{n} policies swing up their own "
+          f"centre{kept} -> {args.out}")
     return 0
+
+
+def failed_centres(manifest):
+    """The centres whose policy fails its own centre plant, from a bank's manifest.
+
+    Parameters
+    ----------
+    manifest : dict
+        A training manifest: its ``per_center`` rows (``center_success``), or
+        else its ``success`` (K x agents) table.
+
+    Returns
+    -------
+    list of (int, dict)
+        ``(index, centre parameters)`` of each failing centre, in order.
+
+    Examples
+    --------
+    >>> failed_centres({"per_center": [
+    ...     {"center": {"l": 6.5, "m": 1.0}, "center_success": True},
+    ...     {"center": {"l": 7.5, "m": 2.0}, "center_success": False}]})
+    [(1, {'l': 7.5, 'm': 2.0})]
+    >>> failed_centres({"success": [[False, True], [False, False]], "centers": [[6, 1], [8, 2]],
+    ...                 "param_names": ["l", "m"]})
+    [(1, {'l': 8, 'm': 2})]
+    """
+    rows = manifest.get("per_center")
+    if rows:
+        return [(k, dict(r.get("center") or {})) for k, r in enumerate(rows)
+                if not r.get("center_success", True)]
+    names = manifest.get("param_names") or []
+    centres = manifest.get("centers") or []
+    return [(k, dict(zip(names, centres[k])) if k < len(centres) else {})
+            for k, s in enumerate(manifest.get("success") or []) if not np.any(s)]
+
+
+def _centre_text(centre):
+    return ", ".join(f"{n} = {v:.3g}" for n, v in centre.items()) or "?"
