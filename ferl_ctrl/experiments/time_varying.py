@@ -243,8 +243,9 @@ class AdaptationConfig:
     """Parameter box of the profiles, ``{"l": (lo, hi), "m": (lo, hi)}`` (None: the paper's,
     ``pendulum.default_space()``); the RLS estimates are clipped to half its lower and
     twice its upper bounds."""
-    rls_candidates: tuple = (("integral", {"regression": "integral"}),
-                             ("double", {"regression": "double"}),
+    rls_candidates: tuple = (("integral", {"regression": "integral",
+                                           "change_isolation": False}),
+                             ("double", {"regression": "double", "change_isolation": False}),
                              ("double+isolation", {"regression": "double",
                                                    "change_isolation": True}))
     """(label, ModelEstimator options) tried on the validation profiles."""
@@ -561,9 +562,11 @@ class RLSSettleConfig:
     estimators: tuple = (
         ("plain RLS (paper, difference)", {"change_detection": False,
                                            "regression": "difference"}),
-        ("change detection, difference", {"regression": "difference"}),
-        ("change detection, integral", {"regression": "integral"}),
-        ("change detection, double", {"regression": "double"}),
+        ("change detection, difference", {"regression": "difference",
+                                          "change_isolation": False}),
+        ("change detection, integral", {"regression": "integral",
+                                        "change_isolation": False}),
+        ("change detection, double", {"regression": "double", "change_isolation": False}),
         ("change detection, integral, isolation", {"regression": "integral",
                                                    "change_isolation": True}),
         ("change detection, double, isolation", {"regression": "double",
@@ -676,7 +679,8 @@ def run_rls_settle(config=None, out_dir=None):
     One estimator, one noise, two noise seeds per split and 6 s runs:
 
     >>> cfg = RLSSettleConfig(n_seeds=2, noises=(("16-bit", (3.3e-5, 1e-3)),),
-    ...                       estimators=(("double", {"regression": "double"}),), t_end=6.0)
+    ...                       estimators=(("double", {"regression": "double",
+    ...                                              "change_isolation": False}),), t_end=6.0)
     >>> out = run_rls_settle(cfg)
     >>> out["test"]["16-bit"]["double"]                # seconds after the m and l steps
     {'median': [1.125, 0.725], 'worst': [1.15, 0.85]}
