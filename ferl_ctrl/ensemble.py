@@ -572,10 +572,34 @@ class FuzzyEnsemble:
         return u[0] if single else u
 
     def __repr__(self):
+        """Two or three lines: K and the fusion, the parameter box, the sample time.
+
+        Examples
+        --------
+        >>> import ferl_ctrl as fc
+        >>> pre = fc.pretrained.load("pendulum-c10")
+        >>> fc.FuzzyEnsemble(pre.bank, pre.partition, agreement_tol=0.5,
+        ...                  agreement_units="range", dt=0.05)
+        FuzzyEnsemble(K=10, fusion='fcm', agreement_tol=0.5, names=('l', 'm'))
+          box: l in [6, 8], m in [0.5, 2.5]
+          dt = 0.05 s
+        """
+        from .policy import _box_text
+
         switched = "" if self.region is None else \
             f", region={self.region!r}, fusion_outside={self.fusion_outside!r}"
-        return (f"FuzzyEnsemble(K={len(self.bank)}, fusion={self.fusion!r}{switched}, "
-                f"agreement_tol={self.agreement_tol!r}, names={self.partition.names})")
+        lines = [f"FuzzyEnsemble(K={len(self.bank)}, fusion={self.fusion!r}{switched}, "
+                 f"agreement_tol={self.agreement_tol!r}, names={self.partition.names})"]
+        space = self.partition.space
+        if space is not None:
+            lines.append(f"  box: {_box_text(space.bounds)}")
+        else:
+            c = np.asarray(self.partition.centers, dtype=float)
+            lines.append("  centres: " + _box_text(
+                {n: (c[:, j].min(), c[:, j].max()) for j, n in enumerate(self.partition.names)}))
+        if self.dt is not None:
+            lines.append(f"  dt = {self.dt:g} s")
+        return "\n".join(lines)
 
 
 def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name="ferl",

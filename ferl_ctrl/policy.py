@@ -852,8 +852,54 @@ class PolicyBank:
         return load_bank(cls, path)
 
     def __repr__(self):
+        """A few lines: K and the policy types, the centres' span, learner and sample time.
+
+        Examples
+        --------
+        >>> import ferl_ctrl as fc
+        >>> fc.pretrained.load("pendulum-c10").bank
+        PolicyBank(K=10, n_act=1, types=['MLPPolicy'])
+          centres: l in [6.27, 7.73], m in [0.772, 2.23]
+          trained: ddpg on pendulum-swingup
+        """
         kinds = sorted({type(p).__name__ for p in self.policies})
-        return f"PolicyBank(K={len(self)}, n_act={self.n_act}, types={kinds})"
+        lines = [f"PolicyBank(K={len(self)}, n_act={self.n_act}, types={kinds})"]
+        metas = [p.metadata if isinstance(getattr(p, "metadata", None), dict) else {}
+                 for p in self.policies]
+        spaces = [m["space"] for m in metas if isinstance(m.get("space"), dict)]
+        centres = [m["center"] for m in metas if isinstance(m.get("center"), dict)]
+        if spaces:
+            lines.append(f"  box: {_box_text(spaces[0])}")
+        elif centres and len(centres) == len(metas):
+            names = list(centres[0])
+            try:
+                span = {n: (min(float(c[n]) for c in centres), max(float(c[n]) for c in centres))
+                        for n in names}
+            except (KeyError, TypeError, ValueError):
+                span = None
+            if span:
+                lines.append(f"  {'centre' if len(centres) == 1 else 'centres'}: "
+                             f"{_box_text(span)}")
+        trained = _common(metas, "algo"), _common(metas, "task"), _common(metas, "dt")
+        if any(v is not None for v in trained):
+            algo, task, dt = trained
+            text = " on ".join(str(v) for v in (algo, task) if v is not None)
+            if isinstance(dt, (int, float)):
+                text += (", " if text else "") + f"dt = {dt:g} s"
+            lines.append(f"  trained: {text}")
+        return "\n".join(lines)
+
+
+def _common(metas, key):
+    """The value of ``key`` all metadata dicts agree on (None if absent or differing)."""
+    values = {repr(m.get(key)) for m in metas}
+    return metas[0].get(key) if metas and len(values) == 1 else None
+
+
+def _box_text(bounds, digits=3):
+    """``{"l": (6, 8), "m": (0.5, 2.5)}`` as ``"l in [6, 8], m in [0.5, 2.5]"`` (for reprs)."""
+    return ", ".join(f"{n} in [{float(lo):.{digits}g}, {float(hi):.{digits}g}]"
+                     for n, (lo, hi) in bounds.items())
 
 
 for _name, _cls in (("mlp", MLPPolicy), ("linear", LinearPolicy), ("tabular", TabularPolicy)):

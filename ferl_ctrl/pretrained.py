@@ -69,16 +69,24 @@ class Pretrained:
     partition : FuzzyPartition or None
         None for a single DR policy.
     manifest : dict
-        What was trained and how (``manifest.json``).
+        What was trained and how (``manifest.json``); the repr only summarises it.
     validity : ValidityMap or None
+    path : str or None
+        The folder it was loaded from.
 
     Examples
     --------
     >>> pre = load("pendulum-c10")
+    >>> pre
+    Pretrained('pendulum-c10'): K = 10 ddpg policies for pendulum-swingup, dt = 0.05 s
+      box: l in [6, 8], m in [0.5, 2.5] (fuzzy partition); validity map of 2000 plants
+      source: shipped, .../pendulum-c10 (created 2026-12-22T01:38:37Z)
+      manifest: .manifest (16 entries: name, task, algo, pretrain, config, ...)
     >>> pre.name, len(pre.bank), pre.partition.n_clusters, pre.manifest["algo"]
     ('pendulum-c10', 10, 10, 'ddpg')
     >>> pre.validity
     ValidityMap(N=2000, K=10, k=7, tol=0.1)
+      box: l in [6, 8], m in [0.5, 2.5]
     """
 
     name: str
@@ -87,6 +95,67 @@ class Pretrained:
     manifest: dict
     validity: object = None
     """The bank's :class:`ferl_ctrl.ValidityMap`, if the folder has one."""
+    path: str = None
+    """The folder it was loaded from (None if made in memory)."""
+
+    @property
+    def dt(self):
+        """The policies' sample time (s): their metadata's, else their task's (None if unknown)."""
+        seen = {float(p.metadata["dt"]) for p in self.bank
+                if isinstance(getattr(p, "metadata", None), dict)
+                and isinstance(p.metadata.get("dt"), (int, float))}
+        if len(seen) == 1:
+            return seen.pop()
+        task = self.manifest.get("task") if isinstance(self.manifest, dict) else None
+        if isinstance(task, str) and task in _TASK_DT:
+            import importlib
+
+            module, attr = _TASK_DT[task]
+            return float(getattr(importlib.import_module(module), attr))
+        return None
+
+    def __repr__(self):
+        from .policy import _box_text
+
+        m = self.manifest if isinstance(self.manifest, dict) else {}
+        algo = m.get("algo")
+        task = m.get("task")
+        head = f"Pretrained({self.name!r}): K = {len(self.bank)}" + \
+            (f" {algo}" if algo else "") + f" polic{'y' if len(self.bank) == 1 else 'ies'}" + \
+            (f" for {task}" if task else "") + \
+            (f", dt = {self.dt:g} s" if self.dt is not None else ", dt not recorded")
+        lines = [head]
+        part = self.partition
+        box = None
+        if part is not None and part.space is not None:
+            box = f"{_box_text(part.space.bounds)} (fuzzy partition)"
+        elif self.validity is not None:
+            box = _box_text(self.validity.space.bounds)
+        else:
+            first = self.bank[0].metadata if len(self.bank) else {}
+            if isinstance(first, dict) and isinstance(first.get("space"), dict):
+                box = f"{_box_text(first['space'])} (domain randomisation)"
+            elif isinstance(m.get("centre"), dict):
+                lines.append("  centre: " + ", ".join(
+                    f"{k} = {v:g}" for k, v in m["centre"].items() if isinstance(v, (int, float))))
+        if box is not None or self.validity is not None:
+            val = "" if self.validity is None else \
+                f"validity map of {self.validity.n_plants} plants"
+            lines.append("  box: " + "; ".join(t for t in (box, val) if t))
+        where = "in memory" if self.path is None else self.path
+        shipped = self.path is not None and os.path.dirname(os.path.abspath(self.path)) == \
+            os.path.abspath(root())
+        created = f" (created {m['created']})" if isinstance(m.get("created"), str) else ""
+        lines.append(f"  source: {'shipped, ' if shipped else ''}{where}{created}")
+        keys = list(m)
+        shown = ", ".join(keys[:5]) + (", ..." if len(keys) > 5 else "")
+        lines.append(f"  manifest: .manifest ({len(keys)} entries: {shown})")
+        return "\n".join(lines)
+
+
+_TASK_DT = {"pendulum-swingup": ("ferl_ctrl.models.pendulum.dynamics", "DT"),
+            "slung_load_tracking": ("ferl_ctrl.models.slung_load.tracking", "TRACK_DT")}
+"""Sample time of the tasks of the shipped banks whose policies do not record one."""
 
 
 def available():
@@ -192,7 +261,7 @@ def load(name, path=None):
             raise FerlValueError(msg if msg.startswith(vpath) else
                                  f"{vpath}: not a valid ValidityMap for this bank ({msg})") \
                 from None
-    return Pretrained(str(name), bank, partition, manifest, validity)
+    return Pretrained(str(name), bank, partition, manifest, validity, path=str(folder))
 
 
 def load_ref(ref, what="bank"):

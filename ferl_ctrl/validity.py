@@ -344,8 +344,11 @@ class ValidityMap:
         return vmap
 
     def __repr__(self):
+        """Two lines: plants, policies, neighbours and tolerance; the parameter box."""
+        from .policy import _box_text
+
         return (f"ValidityMap(N={self.n_plants}, K={self.n_policies}, k={self.k}, "
-                f"tol={self.tol:g})")
+                f"tol={self.tol:g})\n  box: {_box_text(self.space.bounds)}")
 
 
 def check_validity_map(validity, n_policies):

@@ -154,6 +154,11 @@ class TrainingReport:
     ...                               validation=4, retries=0, progress=False)
     >>> report.center_success.tolist(), report.cell_success.tolist()
     ([False, False], [0.0, 0.0])
+    >>> report                                          # doctest: +ELLIPSIS
+    TrainingReport(algo='ddpg', K=2, agents per centre=1, train_on='center', executor='serial')
+      centres: l in [6, 8], m in [1, 2]
+      centres swung up: 0 of 2; cell plants swung up: median 0%
+      env steps: 80; wall time ... s
     >>> report.env_steps.tolist(), report.eval_params.shape
     ([[40], [40]], (2, 5, 2))
     """
@@ -180,6 +185,27 @@ class TrainingReport:
 
     def _kept(self, arr):
         return arr[np.arange(len(self.chosen)), self.chosen]
+
+    def __repr__(self):
+        """Four lines: learner and K, the centres' span, success, cost (all arrays stay
+        attributes; :meth:`summary` is the one-line console form)."""
+        from ..policy import _box_text
+
+        K = len(self.chosen)
+        c = np.asarray(self.centers, dtype=float).reshape(K, -1)
+        span = {n: (c[:, j].min(), c[:, j].max()) for j, n in enumerate(self.param_names)} \
+            if K else {}
+        agents = np.asarray(self.seeds).shape[1] if np.ndim(self.seeds) == 2 else 1
+        lines = [f"TrainingReport(algo={self.algo!r}, K={K}, agents per centre={agents}, "
+                 f"train_on={self.train_on!r}, executor={self.executor!r})",
+                 f"  centres: {_box_text(span)}"]
+        ok = "?" if self.plant_success is None else str(int(self.center_success.sum()))
+        cell = "" if self.plant_success is None or np.all(np.isnan(self.cell_success)) else \
+            f"; cell plants swung up: median {np.nanmedian(self.cell_success):.0%}"
+        lines.append(f"  centres swung up: {ok} of {K}{cell}")
+        steps = np.asarray(self.env_steps)
+        lines.append(f"  env steps: {int(steps.sum())}; wall time {self.wall_time:.0f} s")
+        return "\n".join(lines)
 
     @property
     def center_success(self):
