@@ -222,17 +222,18 @@ def test_new_settings_are_checked(kw, match):
 
 @pytest.mark.slow
 def test_heavy_centres_of_the_paper_box_swing_up():
-    """Two heavy centres of the paper's K = 10 partition (torque ratio u_max / (m g l) 0.39 and
-    0.33: two to three energy pumps) swing up from hanging with the default settings and
-    the trials' budget, as the same agents of trial seed 0 (docs/results/trials-c10-q2) did:
-    training does not depend on the evaluation plants, and agents train alike alone or in
-    a group, so these are those agents."""
+    """The three heaviest centres of the paper's K = 10 partition (torque ratio
+    u_max / (m g l) 0.39, 0.33 and 0.30: two to three energy pumps) swing up from hanging
+    with the default settings and the trials' budget, as the same agents of trial seed 0
+    (docs/results/trials-c10-q3) did: training does not depend on the evaluation plants,
+    and agents train alike alone or in a group, so these are those agents."""
     from ferl_ctrl.rl import agent_seed
 
     task = pendulum.swingup_task(u_max=50.0, observation="pendulum_wrap")
-    centres = [[7.305458038813573, 1.8054580412878631], [6.904393016586646, 2.226108928666698]]
+    centres = [[7.305458038813573, 1.8054580412878631], [6.904393016586646, 2.226108928666698],
+               [7.724497274456892, 2.2244972744943814]]
     cfg = QLearningConfig(total_steps=10_000_000, stop_on_success=True)
-    res = train_qlearning(task, centres, seeds=[agent_seed(0, 1, 0), agent_seed(0, 5, 0)],
+    res = train_qlearning(task, centres, seeds=[agent_seed(0, k, 0) for k in (1, 5, 7)],
                           config=cfg, progress=False)
-    assert res.success.tolist() == [True, True]
+    assert res.success.tolist() == [True, True, True]
     assert np.all(res.plant_offset[:, 0] <= 0.1)

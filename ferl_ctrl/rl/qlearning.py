@@ -54,8 +54,8 @@ class QLearningConfig:
     The defaults are those measured on the paper's box at 50 N m
     (``docs/deviations.rst``, "Tabular Q-learning"): 64 environments per
     agent, half the episodes from random starts, angle and rate cells finer
-    near upright, 9 torque levels, 16-step returns at gamma 0.998 and the
-    energy shaping.  The default budget (``total_steps``) swings up light
+    near upright, 9 torque levels, learning rate 0.1, 16-step returns at gamma
+    0.998 and the energy shaping.  The default budget (``total_steps``) swings up light
     pendulums (torque ratio ``u_max / (m g l)`` above about 0.5); the heavy
     corner of the paper's box needs about 10 million steps per agent.
 
@@ -88,8 +88,9 @@ class QLearningConfig:
     for ``s`` uniform in [-1, 1]), where a swing-up policy must balance."""
     n_actions: int = 9
     """Torque levels (>= 2), evenly spaced in [-u_max, u_max] (both limits included)."""
-    alpha: float = 0.2
-    """Learning rate, in (0, 1]."""
+    alpha: float = 0.1
+    """Learning rate, in (0, 1] (0.2, the outside probe's, left the heaviest centre of the
+    paper's box hanging in every trial)."""
     gamma: float = 0.998
     """Discount factor, in [0, 1) (the paper's DDPG: 0.99; a horizon of 1 / (1 - gamma)
     = 500 steps, 25 s, covers the several energy pumps of a heavy pendulum)."""
