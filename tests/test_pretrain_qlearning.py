@@ -29,8 +29,8 @@ def test_command_line_trains_a_qlearning_bank(tmp_path, capsys):
     out = tmp_path / "q"
     assert main(["--clusters", "2", "--algo", "qlearning", "--steps", "800", "--validation",
                  "1", "--retries", "0", "--q-option", "bins=[8,8]", "--q-option",
-                 "n_actions=3", "--out", str(out)]) == 0
+                 "n_actions=3", "--keep-partial", "--out", str(out)]) == 0
     pre = pretrained.load("q", path=out)
     assert pre.manifest["algo"] == "qlearning"
     assert pre.bank[0].q_table.shape == (8, 8, 3)
-    assert "policies succeeded" in capsys.readouterr().out
+    assert "policies swing up their own centre" in capsys.readouterr().out
