@@ -108,10 +108,7 @@ class Pretrained:
             return seen.pop()
         task = self.manifest.get("task") if isinstance(self.manifest, dict) else None
         if isinstance(task, str) and task in _TASK_DT:
-            import importlib
-
-            module, attr = _TASK_DT[task]
-            return float(getattr(importlib.import_module(module), attr))
+            return float(_TASK_DT[task]())
         return None
 
     def __repr__(self):
@@ -153,8 +150,19 @@ class Pretrained:
         return "\n".join(lines)
 
 
-_TASK_DT = {"pendulum-swingup": ("ferl_ctrl.models.pendulum.dynamics", "DT"),
-            "slung_load_tracking": ("ferl_ctrl.models.slung_load.tracking", "TRACK_DT")}
+def _pendulum_dt():
+    from .models.pendulum.dynamics import DT
+
+    return DT
+
+
+def _slung_load_dt():
+    from .models.slung_load.tracking import TRACK_DT
+
+    return TRACK_DT
+
+
+_TASK_DT = {"pendulum-swingup": _pendulum_dt, "slung_load_tracking": _slung_load_dt}
 """Sample time of the tasks of the shipped banks whose policies do not record one."""
 
 

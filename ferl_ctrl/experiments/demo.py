@@ -83,7 +83,7 @@ def run_demo(out_dir="out/demo", config=None):
     methods = FailureConfig.methods + (("ferl_validated",) if validity is not None else ())
     fail = run_failure_stats([(bank, part, validity)], [dr],
                              FailureConfig(grid=cfg.grid, u_max=cfg.u_max, methods=methods),
-                             label=label)
+                             label=label, progress=True)
     rates = {m: r[0] for m, r in fail.failure_rates.items()}
     tv = run_time_varying(bank, part, dr)
 
