@@ -441,13 +441,13 @@ def test_train_with_failing_centres_exits_1_and_writes_nothing(monkeypatch, tmp_
 
 def test_train_keep_partial_keeps_the_bank_and_exits_0(monkeypatch, tmp_path, capsys):
     _fake_training(monkeypatch, [True, False, True, True])
-    out = tmp_path / "bank"
+    out = tmp_path / "new" / "bank"                         # missing folders are made
     assert main(["train", "--clusters", "4", "--out", str(out), "--keep-partial"]) == 0
     text = capsys.readouterr().out
     assert "3/4 policies swing up their own centre" in text and "partial bank kept" in text
     pre = pretrained.load("pendulum-c4", path=out)
     assert len(pre.bank) == 4 and pre.manifest["per_center"][1]["center_success"] is False
-    assert sorted(os.listdir(tmp_path)) == ["bank"]
+    assert sorted(os.listdir(tmp_path)) == ["new"] and os.listdir(out.parent) == ["bank"]
 
 
 def test_train_all_centres_pass_exits_0(monkeypatch, tmp_path, capsys):

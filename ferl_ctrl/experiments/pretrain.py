@@ -769,9 +769,7 @@ def main(argv=None):
     import tempfile
 
     pretrained.check_target(args.out)               # refuse a bad --out before training
-    parent = os.path.dirname(os.path.abspath(args.out))
-    os.makedirs(parent, exist_ok=True)
-    staging = tempfile.mkdtemp(prefix=".ferl-train-", dir=parent)   # --out stays untouched
+    staging = tempfile.mkdtemp(prefix="ferl-train-")    # --out stays untouched until the end
     try:
         if args.dr:
             pre = train_pendulum_dr(staging, cfg, checkpoint_dir=args.checkpoint_dir)
