@@ -32,9 +32,10 @@ __all__ = ["BOXES", "collect", "verdicts", "rst_table", "write_answer"]
 BOXES = (
     {"key": "paper", "title": "The paper's box: l in [6, 8] m, m in [0.5, 2.5] kg",
      "trials": {10: "trials-c10-v64", 30: "trials-c30-v64"},
-     "extra": {("ferl_validated", 10): "trials-c10-val"}},
+     "extra": {("ferl_validated", 10): "trials-c10-val"},
+     "reused": {"trials-c10-val": ("validated-fresh", "pendulum-c10")}},
     {"key": "hard", "title": "The hard box: l in [1, 8] m, m in [0.5, 2.5] kg",
-     "trials": {10: "hard-c10", 30: "hard-c30"}, "extra": {}},
+     "trials": {10: "hard-c10", 30: "hard-c30"}, "extra": {}, "reused": {}},
 )
 """Boxes of the answer, the results folders of their K = 10 and K = 30 trials, and
 folders that hold a method the main trials lack (the paper box's validated fusion comes
@@ -91,7 +92,9 @@ def collect(results_dir):
                 continue
             kind = "dr" if method == "dr" else "ferl"
             cost = summ.get("cost", {}).get(kind) or {}
-            row = {"method": method, "K": K, "label": label, "source": folder}
+            row = {"method": method, "K": K, "source": folder,
+                   "label": label + (" (held-out set reused: see the note)"
+                                     if folder in box["reused"] else "")}
             for s in ("heldout", "grid"):
                 st = sets[s]["methods"][method]
                 row[s] = {"median": st["median"], "low": st.get("low"),
@@ -109,8 +112,18 @@ def collect(results_dir):
                 row["validity_rollout_steps"] = None if n_val is None else \
                     n_val * K * int(summ["evaluation"]["steps"])
             rows.append(row)
+        notes = []
+        for folder, (fresh_dir, bank) in box["reused"].items():
+            fresh = _load(os.path.join(results_dir, fresh_dir, "validated-fresh.json"))
+            if fresh is None or not any(r["source"] == folder for r in rows):
+                continue
+            m = fresh["banks"][bank]["methods"]
+            notes.append({"source": folder, "fresh": fresh_dir, "bank": bank,
+                          "n": fresh["plants"]["n"],
+                          "validated": [m["validated"][k] for k in ("failure", "lo", "hi")],
+                          "ferl": [m["ferl"][k] for k in ("failure", "lo", "hi")]})
         out.append({"key": box["key"], "title": box["title"], "rows": verdicts(rows),
-                    "evaluation": evaluation})
+                    "evaluation": evaluation, "notes": notes})
     return out
 
 
@@ -159,9 +172,15 @@ def verdicts(rows):
         if r["method"] == "oracle":
             r["verdict"] = "reference: needs the model and the true parameters"
         elif r is cheapest:
-            r["verdict"] = ("recommended: lowest failure within the intervals, least training"
-                            if len(tied) > 1 else "recommended: lowest failure, no other "
-                            "controller's interval overlaps")
+            one = r["heldout"]["n"] < 2
+            r["verdict"] = (
+                "recommended: lowest failure within the intervals, least training"
+                if len(tied) > 1 and not one else
+                "recommended: lowest failure and least training of those within 0.5 pp "
+                "(one trial: no interval yet)" if len(tied) > 1 else
+                "recommended: lowest failure, no other within 0.5 pp (one trial: no "
+                "interval yet)" if one else
+                "recommended: lowest failure, no other controller's interval overlaps")
         elif r in tied:
             ratio = _steps(r) / _steps(cheapest) if _steps(cheapest) else np.nan
             r["verdict"] = (f"tied with the best (intervals overlap), at {ratio:.1f}x the "
@@ -208,17 +227,27 @@ def rst_table(box):
               f"{ev.get('hold', 5):g} s; held-out: {ev.get('heldout', 1000)} random plants of "
               f"the box, grid: {ev.get('grid', 40)} x {ev.get('grid', 40)}. Failure in %, "
               f"median over training trials [bootstrap 95 %]; Holm p: FERL (K = 10) against "
-              f"the row on the held-out plants (exact Wilcoxon, paired by trial).", "",
+              f"the row on the held-out plants (exact Wilcoxon, paired by trial; none with "
+              f"one trial).", "",
               ".. list-table::", "   :header-rows: 1", "",
               "   * - controller", "     - K", "     - trials", "     - held-out failure %",
               "     - grid failure %", "     - Holm p vs FERL", "     - training per bank",
               "     - verdict"]
     for r in box["rows"]:
-        p = "-" if r.get("holm_p") is None else f"{r['holm_p']:.3g}"
+        p = "-" if r.get("holm_p") is None or r["trials"] < 2 else f"{r['holm_p']:.3g}"
         k = "-" if r["method"] in ("dr", "oracle") else str(r["K"])
         lines += [f"   * - {r['label']}", f"     - {k}", f"     - {r['trials']}",
                   f"     - {_pct(r['heldout'])}", f"     - {_pct(r['grid'])}", f"     - {p}",
                   f"     - {_cost(r)}", f"     - {r['verdict']}"]
+    for note in box.get("notes", []):
+        v, f = note["validated"], note["ferl"]
+        lines += ["", f"The held-out plants of ``{note['source']}`` were reused for more "
+                  f"than 15 configurations before it was measured, so its held-out figure is "
+                  f"optimistic.  On {note['n']} fresh plants (``docs/results/{note['fresh']}"
+                  f"``) the shipped ``{note['bank']}`` fails {100 * v[0]:.2f} % "
+                  f"[{100 * v[1]:.2f}, {100 * v[2]:.2f}] with the validated fusion and "
+                  f"{100 * f[0]:.2f} % [{100 * f[1]:.2f}, {100 * f[2]:.2f}] with FERL "
+                  f"(Wilson 95 %)."]
     return "\n".join(lines + [""])
 
 
