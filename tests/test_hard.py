@@ -166,3 +166,19 @@ def test_confirmation_scores_each_policy_alone_on_the_selection_plants(tmp_path)
     assert json.loads((tmp_path / "out" / "confirm.json").read_text()) == rec
     with pytest.raises(FerlValueError, match="no bank"):
         hard.write_confirmation(str(tmp_path / "o2"), str(tmp_path / "out"))
+
+
+def test_readme_quotes_the_committed_hard_trials():
+    """The README's hard-box figures are the committed summary's held-out medians."""
+    summ = json.loads((RESULTS / "hard-c10" / "summary.json").read_text())
+    held = summ["sets"]["heldout"]
+    med = {m: 100 * held["methods"][m]["median"] for m in ("best_single", "ferl",
+                                                           "ferl_validated", "oracle")}
+    text = " ".join((RESULTS.parents[1] / "README.md").read_text().split())
+    n_trials = len(summ["seeds"])
+    assert ("the first training trial" in text) == (n_trials == 1)
+    assert f"best single policy failing {med['best_single']:.1f} % of " \
+           f"{held['n_plants']} held-out plants" in text
+    assert f"FERL {med['ferl']:.1f} % and the validated fusion {med['ferl_validated']:.1f} %" \
+        in text
+    assert f"against {med['oracle']:.1f} % for the oracle with true parameters" in text
