@@ -33,9 +33,11 @@ BOXES = (
     {"key": "paper", "title": "The paper's box: l in [6, 8] m, m in [0.5, 2.5] kg",
      "trials": {10: "trials-c10-v64", 30: "trials-c30-v64"},
      "extra": {("ferl_validated", 10): "trials-c10-val"},
-     "reused": {"trials-c10-val": ("validated-fresh", "pendulum-c10")}},
+     "reused": {"trials-c10-val": ("validated-fresh", "pendulum-c10")},
+     "adaptation": "time-varying/adaptation.json"},
     {"key": "hard", "title": "The hard box: l in [1, 8] m, m in [0.5, 2.5] kg",
-     "trials": {10: "hard-c10", 30: "hard-c30"}, "extra": {}, "reused": {}},
+     "trials": {10: "hard-c10", 30: "hard-c30"}, "extra": {}, "reused": {},
+     "adaptation": "hard-c10/time-varying/adaptation.json"},
 )
 """Boxes of the answer, the results folders of their K = 10 and K = 30 trials, and
 folders that hold a method the main trials lack (the paper box's validated fusion comes
@@ -122,8 +124,15 @@ def collect(results_dir):
                           "n": fresh["plants"]["n"],
                           "validated": [m["validated"][k] for k in ("failure", "lo", "hi")],
                           "ferl": [m["ferl"][k] for k in ("failure", "lo", "hi")]})
+        adapt = _load(os.path.join(results_dir, box["adaptation"]))
+        if adapt is not None:
+            t = adapt["test"]
+            adapt = {"source": box["adaptation"], "n": t["n"],
+                     "rates": {k: [v["rate"], v["lo"], v["hi"]] for k, v in t["rates"].items()},
+                     "paired": {k: {"diff": v["diff"], "lo": v["lo"], "hi": v["hi"],
+                                    "p": v["mcnemar"]["p"]} for k, v in t["paired"].items()}}
         out.append({"key": box["key"], "title": box["title"], "rows": verdicts(rows),
-                    "evaluation": evaluation, "notes": notes})
+                    "evaluation": evaluation, "notes": notes, "adaptation": adapt})
     return out
 
 
@@ -239,6 +248,27 @@ def rst_table(box):
         lines += [f"   * - {r['label']}", f"     - {k}", f"     - {r['trials']}",
                   f"     - {_pct(r['heldout'])}", f"     - {_pct(r['grid'])}", f"     - {p}",
                   f"     - {_cost(r)}", f"     - {r['verdict']}"]
+    ad = box.get("adaptation")
+    if ad:
+        r = ad["rates"]
+
+        def rate(k):
+            v = r[k]
+            return f"{100 * v[0]:.1f} % [{100 * v[1]:.1f}, {100 * v[2]:.1f}]"
+
+        d = ad["paired"].get("ferl+rls - ferl (fixed guess)")
+        lines += ["", f"Time-varying parameters: {ad['n']} random step and ramp profiles of "
+                  f"l and m inside the box (test profiles, ``docs/results/{ad['source']}``; "
+                  f"swing-up success, Wilson 95 %): FERL scheduled on online RLS estimates "
+                  f"{rate('ferl+rls')}, held at a fixed guess (the box's centre) "
+                  f"{rate('ferl (fixed guess)')}, on the true parameters "
+                  f"{rate('ferl (true params)')}"
+                  + (f"; RLS minus the fixed guess {100 * d['diff']:+.1f} pp "
+                     f"[{100 * d['lo']:+.1f}, {100 * d['hi']:+.1f}] (paired bootstrap; exact "
+                     f"McNemar p = {d['p']:.2g})" if d else "")
+                  + (f"; the validated fusion on RLS estimates {rate('ferl-validated+rls')}"
+                     if "ferl-validated+rls" in r else "")
+                  + (f"; DR {rate('dr')}" if "dr" in r else "") + "."]
     for note in box.get("notes", []):
         v, f = note["validated"], note["ferl"]
         lines += ["", f"The held-out plants of ``{note['source']}`` were reused for more "
