@@ -311,9 +311,6 @@ def _reproduce(args):
     _check_out_dir(out, "--out")
     if args.trials_dir is not None:
         _check_in_dir(args.trials_dir, "--trials-dir")
-    if not args.name.startswith("hard-") and args.name != "which-controller":
-        print(f"ferl reproduce {args.name}: started, writing to {out}", file=sys.stderr,
-              flush=True)
     if args.name.startswith("failures-"):
         from .experiments.failures import FailureConfig, run_failure_stats
 
@@ -557,9 +554,6 @@ def _run(argv, user_paths):
         from .experiments.demo import run_demo
 
         _check_out_dir(args.out, "--out")
-        print(f"ferl demo: started, writing to {args.out} (the failure statistics show a "
-              f"progress bar, then the time-varying pendulum runs)", file=sys.stderr,
-              flush=True)
         run_demo(args.out)
         return 0
     if args.command == "evaluate":
