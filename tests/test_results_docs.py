@@ -12,7 +12,8 @@ ROOT = os.path.join(os.path.dirname(__file__), "..", "docs", "results")
 SETS = [d for d in ("trials-c10", "trials-c10-cell", "trials-c10-retry", "refine-c10",
                     "trials-c10-hold", "trials-c10-v64", "trials-c10-phys", "trials-c10-q",
                     "refine-c10-v64", "refine-c10-check", "trials-c10-m1",
-                    "trials-c30", "trials-c30-v64", "trials-c10-val")
+                    "trials-c30", "trials-c30-v64", "trials-c10-val", "trials-c10-q2",
+                    "trials-c10-q3", "hard-c10")
         if os.path.isfile(os.path.join(ROOT, d, "summary.json"))]
 
 
