@@ -31,7 +31,7 @@ __all__ = ["BOXES", "collect", "verdicts", "rst_table", "write_answer"]
 
 BOXES = (
     {"key": "paper", "title": "The paper's box: l in [6, 8] m, m in [0.5, 2.5] kg",
-     "trials": {10: "trials-c10-v64", 30: "trials-c30-v64"},
+     "trials": {10: "trials-c10-v64", 30: "trials-c30-v64", "q10": "trials-c10-q3"},
      "extra": {("ferl_validated", 10): "trials-c10-val"},
      "reused": {"trials-c10-val": ("validated-fresh", "pendulum-c10")},
      "adaptation": "time-varying/adaptation.json"},
@@ -51,6 +51,8 @@ _ROWS = (("ferl", 10, "FERL (u = sum mu_i pi_i, agreement filter)"),
          ("best_single", 10, "best single policy (chosen on the other set)"),
          ("ferl", 30, "FERL"),
          ("ferl_validated", 30, "validated fusion"),
+         ("ferl", "q10", "FERL, tabular Q-learning policies"),
+         ("ferl_validated", "q10", "validated fusion, tabular Q-learning policies"),
          ("dr", 10, "domain randomisation (one policy, the ensemble's budget)"),
          ("oracle", 10, "oracle (true parameters, model-based)"))
 TIE_ONE_TRIAL = 0.005
@@ -84,7 +86,9 @@ def collect(results_dir):
     for box in BOXES:
         rows, evaluation = [], None
         for method, K, label in _ROWS:
-            folder = box["extra"].get((method, K), box["trials"][K])
+            folder = box["extra"].get((method, K), box["trials"].get(K))
+            if folder is None:
+                continue
             summ = _load(os.path.join(results_dir, folder, "summary.json"))
             if summ is None:
                 continue
@@ -102,7 +106,8 @@ def collect(results_dir):
                 row[s] = {"median": st["median"], "low": st.get("low"),
                           "high": st.get("high"), "n": st["n"]}
             comp = sets["heldout"].get("comparisons", {}).get(method)
-            row["holm_p"] = None if comp is None else comp.get("pvalue_holm")
+            same = folder == box["trials"].get(10)      # tested against this FERL row
+            row["holm_p"] = None if comp is None or not same else comp.get("pvalue_holm")
             row["trials"] = row["heldout"]["n"]
             if method == "oracle":
                 row["env_steps"], row["wall_time_s"] = 0, 0.0
@@ -112,7 +117,7 @@ def collect(results_dir):
             if method == "ferl_validated" and row["env_steps"] is not None:
                 n_val = _validity_plants(results_dir, folder)
                 row["validity_rollout_steps"] = None if n_val is None else \
-                    n_val * K * int(summ["evaluation"]["steps"])
+                    n_val * _k(K) * int(summ["evaluation"]["steps"])
             rows.append(row)
         notes = []
         for folder, (fresh_dir, bank) in box["reused"].items():
@@ -134,6 +139,11 @@ def collect(results_dir):
         out.append({"key": box["key"], "title": box["title"], "rows": verdicts(rows),
                     "evaluation": evaluation, "notes": notes, "adaptation": adapt})
     return out
+
+
+def _k(K):
+    """The number of policies of a row key (``"q10"``: ten tabular policies)."""
+    return int(str(K).lstrip("q"))
 
 
 def _validity_plants(results_dir, folder):
@@ -244,7 +254,7 @@ def rst_table(box):
               "     - verdict"]
     for r in box["rows"]:
         p = "-" if r.get("holm_p") is None or r["trials"] < 2 else f"{r['holm_p']:.3g}"
-        k = "-" if r["method"] in ("dr", "oracle") else str(r["K"])
+        k = "-" if r["method"] in ("dr", "oracle") else str(_k(r["K"]))
         lines += [f"   * - {r['label']}", f"     - {k}", f"     - {r['trials']}",
                   f"     - {_pct(r['heldout'])}", f"     - {_pct(r['grid'])}", f"     - {p}",
                   f"     - {_cost(r)}", f"     - {r['verdict']}"]
