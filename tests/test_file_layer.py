@@ -858,3 +858,16 @@ def test_fcm_normalises_raw_values_near_1e300():
         part = fc.fcm(x, 3, seed=0)
     assert np.isfinite(part.centers).all() and np.isfinite(part.memberships(x)).all()
     assert (part.centers > 1e299).all()
+
+
+@pytest.mark.onnx
+def test_from_onnx_refuses_a_file_too_large_to_be_a_model(tmp_path):
+    """A sparse 3 GiB file is refused by size before a byte of it is read."""
+    pytest.importorskip("onnx", reason="onnx is not installed (extra 'onnx')")
+    from ferl_ctrl.rl import interop
+
+    big = tmp_path / "big.onnx"
+    with open(big, "wb") as fh:
+        fh.truncate(3 * 2**30)
+    with pytest.raises(fc.FerlValueError, match="more than an ONNX model can hold"):
+        interop.from_onnx(big)

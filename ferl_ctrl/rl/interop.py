@@ -377,6 +377,10 @@ def to_onnx(policy, path):
     onnx.save(model, str(path))
 
 
+ONNX_CAP = 2**31 - 1
+"""Largest ONNX file :func:`from_onnx` reads (protobuf's limit on one message)."""
+
+
 def from_onnx(path):
     """Read an MLPPolicy written by :func:`to_onnx` (extra ``onnx``).
 
@@ -418,7 +422,11 @@ def from_onnx(path):
 
     where = _name(path)
     if not os.path.isfile(os.fspath(path)):
-        raise FerlValueError(f"{where}: no such ONNX file")
+        raise FerlValueError(f"{where}: no such ONNX file (or not a regular file)")
+    size = os.path.getsize(os.fspath(path))
+    if size > ONNX_CAP:                 # protobuf cannot parse more; do not read it
+        raise FerlValueError(f"{where}: {size} bytes, more than an ONNX model can hold "
+                             f"({ONNX_CAP} bytes, protobuf's 2 GiB limit)")
     try:
         # protobuf parsing only; external tensor files are not followed
         model = onnx.load(os.fspath(path), load_external_data=False)
