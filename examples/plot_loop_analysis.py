@@ -39,7 +39,8 @@ p = {"l": 7.0, "m": 1.5}
 # interconnection numerically; the blocks' own Jacobians are exact).  The
 # discrete loop is stable when every pole lies inside the unit circle.
 
-sys_cl, eig = fc.linearize_closed_loop(plant, ens, [0.0, 0.0], p)
+sys_cl = fc.linearize_closed_loop(plant, ens, [0.0, 0.0], params=p)
+eig = ct.poles(sys_cl)
 print("linearize_closed_loop poles:", eig, " |z|:", np.abs(eig))
 
 sys_p = plant.to_iosys(params=p)
@@ -147,7 +148,7 @@ psi = plant.default_space.grid(12)
 poles, margins = [], []
 for row in psi:
     prm = dict(zip(plant.param_names, row))
-    poles.append(fc.linearize_closed_loop(plant, ens, [0.0, 0.0], prm)[1])
+    poles.append(ct.poles(fc.linearize_closed_loop(plant, ens, [0.0, 0.0], params=prm)))
     P_i = ct.linearize(sys_p, [0.0, 0.0], [0.0], params=prm)
     C_i = ct.linearize(ctrl, [], [0.0, 0.0], params=prm)
     margins.append(ct.stability_margins((-C_i) * P_i)[:3])

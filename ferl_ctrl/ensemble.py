@@ -736,7 +736,7 @@ def _jacobian(controller, x0, psi):
     return central_jacobian(lambda pts: controller(pts, np.repeat(psi, len(pts), axis=0)), x0)
 
 
-def linearize_closed_loop(plant, controller, x_eq, params, u_eq=None, dt=None):
+def linearize_closed_loop(plant, controller, x_eq, params=None, u_eq=None, dt=None):
     """Linearise the sampled closed loop x+ = F(x, pi(x, psi)) about x_eq.
 
     .. math::
@@ -757,7 +757,8 @@ def linearize_closed_loop(plant, controller, x_eq, params, u_eq=None, dt=None):
     x_eq : array_like, (n_x,)
         Equilibrium state (e.g. upright, zeros).
     params : dict or array_like
-        Plant parameters (``plant.param_names`` order for arrays).
+        Plant parameters (``plant.param_names`` order for arrays); required
+        for a plant with parameters.
     u_eq : array_like, optional
         Input at the equilibrium (``controller(x_eq, psi)`` by default).
     dt : float, optional
@@ -765,21 +766,21 @@ def linearize_closed_loop(plant, controller, x_eq, params, u_eq=None, dt=None):
 
     Returns
     -------
-    sys : control.StateSpace
-        Discrete closed loop; input: an additive disturbance at the plant
-        input; outputs: the states.  Exact: CasADi's Jacobian of the sampled
-        plant and the float64 autograd Jacobian of learned policies.
-    eigenvalues : ndarray
-        Closed-loop poles (stable when all lie inside the unit circle).
+    control.StateSpace
+        Discrete closed loop, as ``ct.linearize`` returns one system; input:
+        an additive disturbance at the plant input; outputs: the states.  Its
+        poles (``ct.poles(sys)``) are the closed-loop eigenvalues, stable
+        inside the unit circle.  Exact: CasADi's Jacobian of the sampled plant
+        and the float64 autograd Jacobian of learned policies.
 
     Examples
     --------
-    >>> import numpy as np, ferl_ctrl as fc
+    >>> import numpy as np, control as ct, ferl_ctrl as fc
     >>> from ferl_ctrl.models import pendulum
     >>> plant = pendulum.plant()
-    >>> sys, eig = fc.linearize_closed_loop(plant, fc.LinearPolicy([[300.0, 150.0]]),
-    ...                                     [0.0, 0.0], {"l": 7.0, "m": 1.0})
-    >>> bool(np.all(np.abs(eig) < 1))
+    >>> sys = fc.linearize_closed_loop(plant, fc.LinearPolicy([[300.0, 150.0]]),
+    ...                                [0.0, 0.0], params={"l": 7.0, "m": 1.0})
+    >>> bool(np.all(np.abs(ct.poles(sys)) < 1))
     True
     """
     from .convert import as_plant
@@ -788,6 +789,10 @@ def linearize_closed_loop(plant, controller, x_eq, params, u_eq=None, dt=None):
                      dt=dt if dt is not None else getattr(controller, "dt", None),
                      param_names=getattr(controller, "param_names", None))
     dt = plant._sample_time(dt)
+    if params is None and plant.n_params:
+        raise FerlArgument(f"linearize_closed_loop needs params= for the plant's parameters "
+                           f"{list(plant.param_names)}, e.g. "
+                           f"params={dict.fromkeys(plant.param_names, 1.0)}")
     p = plant.param_array(params)
     x0 = finite_array(x_eq, "x_eq").reshape(-1)
     if x0.shape != (plant.n_states,):
@@ -803,4 +808,4 @@ def linearize_closed_loop(plant, controller, x_eq, params, u_eq=None, dt=None):
     sys = ct.ss(A, lin.B, np.eye(plant.n_states), np.zeros((plant.n_states, plant.n_inputs)),
                 dt=dt, inputs=list(plant.input_names), outputs=list(plant.state_names),
                 states=list(plant.state_names), name=f"{plant.name}_closed_loop")
-    return sys, np.linalg.eigvals(A)
+    return sys

@@ -667,15 +667,16 @@ class Plant:
                 self._jacobians["rhs"] = jac("rhs", xdot, [x, u, p])
         return self._jacobians
 
-    def linearize(self, x0, u0, p=None, dt=None):
+    def linearize(self, x0, u0, params=None, dt=None):
         """Jacobian linearisation about (x0, u0) as a ``ct.StateSpace``.
 
         Parameters
         ----------
         x0 : array_like, (n_x,)
         u0 : array_like, (n_u,)
-        p : dict or array_like, optional
-            One parameter vector.
+        params : dict or array_like, optional
+            One parameter vector (a dict by name, as python-control's
+            ``params=``; the plant's defaults when omitted).
         dt : float, optional
             If given, the zero-order-hold sampled system (exact discretisation
             of the linearisation, ``ct.c2d(..., "zoh")``).  A ``discrete``
@@ -696,9 +697,9 @@ class Plant:
                     f"linearize takes one operating point: {what} must have shape ({n},) "
                     f"{list(names)}, got shape {np.shape(value)}"
                 )
-        xb, ub, pb, single = self._xup(xb, ub, p)
+        xb, ub, pb, single = self._xup(xb, ub, params)
         if xb.shape[0] != 1:
-            raise FerlDimension(f"linearize takes one operating point: p must be one "
+            raise FerlDimension(f"linearize takes one operating point: params must be one "
                                 f"parameter vector, got {xb.shape[0]} rows")
         if self.discrete:
             dt = self._sample_time(dt)

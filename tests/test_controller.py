@@ -312,7 +312,7 @@ def test_linearize_closed_loop_of_gain_scheduled_lqr_uses_the_scheduled_gain(pla
     gs = fc.GainScheduledLQR(plant, centres, Q=[10.0, 1.0], R=1e-3)
     psi = np.array([7.7, 2.2])
     np.testing.assert_allclose(gs.jacobian([0.0, 0.0], psi), -gs.lqrs[3].K, rtol=1e-6)
-    _, eig = fc.linearize_closed_loop(plant, gs, [0.0, 0.0], {"l": 7.7, "m": 2.2})
+    eig = ct.poles(fc.linearize_closed_loop(plant, gs, [0.0, 0.0], params={"l": 7.7, "m": 2.2}))
     lin = plant.linearize([0.0, 0.0], [0.0], {"l": 7.7, "m": 2.2}, dt=plant.dt)
     ref = np.linalg.eigvals(lin.A - lin.B @ gs.lqrs[3].K)     # the design at that centre
     np.testing.assert_allclose(np.sort(np.abs(eig)), np.sort(np.abs(ref)), rtol=1e-6)

@@ -236,22 +236,23 @@ def test_param_name_order_is_by_name(plant):
 def test_each_centre_policy_stabilises_its_plant(plant, part, lqr_bank):
     for i in range(part.n_clusters):
         c = part.center_dict(i)
-        sys, eig = fc.linearize_closed_loop(plant, lqr_bank[i], [0.0, 0.0], c)
+        sys = fc.linearize_closed_loop(plant, lqr_bank[i], [0.0, 0.0], params=c)
+        eig = ct.poles(sys)
         _, E = _lqr(plant, c)
         assert np.all(np.abs(eig) < 1) and sys.dt == DT
         assert np.allclose(np.sort_complex(eig), np.sort_complex(E), atol=1e-9)
     # the ensemble's Jacobian is the weighted sum of the policies' gains
     ens = fc.FuzzyEnsemble(lqr_bank, part)
     c = {"l": 7.1, "m": 1.3}
-    _, eig = fc.linearize_closed_loop(plant, ens, [0.0, 0.0], c)
+    eig = ct.poles(fc.linearize_closed_loop(plant, ens, [0.0, 0.0], params=c))
     mu = part.memberships(c)[0]
     K = -np.einsum("k,kan->an", mu, np.stack([p.K for p in lqr_bank]))
     lin = plant.linearize([0.0, 0.0], [0.0], c, dt=DT)
     assert np.allclose(np.sort_complex(eig), np.sort_complex(np.linalg.eigvals(
         lin.A + lin.B @ K)), atol=1e-10)
     # a plain callable is differentiated numerically
-    _, eig_fd = fc.linearize_closed_loop(plant, lambda x, p: ens.act(x, p), [0.0, 0.0],
-                                         [c["l"], c["m"]])
+    eig_fd = ct.poles(fc.linearize_closed_loop(plant, lambda x, p: ens.act(x, p), [0.0, 0.0],
+                                               params=[c["l"], c["m"]]))
     assert np.allclose(np.sort_complex(eig_fd), np.sort_complex(eig), atol=1e-6)
 
 
@@ -402,3 +403,15 @@ def test_agreement_matches_literal_rule(part, seed):
                            agreement_tol=[1.0, 1.5])
     kept, _ = ens._agree(a, w)
     assert np.array_equal(kept, _agree_reference(a, w, np.array([1.0, 1.5])))
+
+
+def test_linearize_closed_loop_returns_one_system_as_ct_linearize_does(lqr_bank):
+    """One StateSpace (poles via ct.poles), params= by keyword; a missing params is refused."""
+    plant = pendulum.plant(u_max=50.0)
+    sys = fc.linearize_closed_loop(plant, lqr_bank[0], [0.0, 0.0],
+                                   params={"l": 7.0, "m": 1.5})
+    assert isinstance(sys, ct.StateSpace) and sys.dt == plant.dt
+    lin = plant.linearize([0.0, 0.0], [0.0], params={"l": 7.0, "m": 1.5}, dt=plant.dt)
+    np.testing.assert_allclose(sys.B, lin.B)
+    with pytest.raises(fc.FerlArgument, match="params="):
+        fc.linearize_closed_loop(plant, lqr_bank[0], [0.0, 0.0])

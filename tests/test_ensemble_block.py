@@ -110,7 +110,7 @@ def test_loop_linearize_float64_to_forward_difference_accuracy(plant, part, bank
     x_eq = np.zeros(2)
     u_eq = ens.act(x_eq[None], P)[0]
     A = ct.linearize(loop, x_eq, [], params=P).A
-    exact, _ = fc.linearize_closed_loop(plant, ens, x_eq, P, u_eq=u_eq)
+    exact = fc.linearize_closed_loop(plant, ens, x_eq, params=P, u_eq=u_eq)
     assert isinstance(exact, ct.StateSpace)
     lin = plant.linearize(x_eq, u_eq, P, dt=DT)
     np.testing.assert_allclose(exact.A, lin.A + lin.B @ ens.jacobian(x_eq, P), rtol=1e-12)

@@ -110,7 +110,7 @@ def _check_plant(plant, where, dt=None, continuous_only=False, param_names=None)
     if continuous_only and plant.discrete:
         raise FerlValueError(f"{where} needs a continuous plant (it samples the Jacobians by "
                              f"zero-order hold); {plant.name!r} is a discrete map at dt = "
-                             f"{plant.dt} s: use plant.linearize(x0, u0, p) per plant")
+                             f"{plant.dt} s: use plant.linearize(x0, u0, params) per plant")
     return plant
 
 
