@@ -39,7 +39,8 @@ def test_single_trials_tie_within_half_a_point():
 def test_committed_answer_matches_the_committed_summaries(tmp_path):
     """which-controller.txt/.json are what the command writes from today's JSON."""
     answer.write_answer(str(RESULTS), out_dir=str(tmp_path))
-    for name in ("which-controller.txt", "which-controller.json"):
+    for name in ("which-controller.txt", "which-controller-short.txt",
+                 "which-controller.json"):
         assert (tmp_path / name).read_text() == (RESULTS / name).read_text(), \
             f"docs/results/{name} is stale: run ferl reproduce which-controller " \
             f"--out docs/results"

@@ -27,7 +27,7 @@ import os
 
 import numpy as np
 
-__all__ = ["BOXES", "collect", "verdicts", "rst_table", "write_answer"]
+__all__ = ["BOXES", "collect", "verdicts", "rst_table", "short_table", "write_answer"]
 
 BOXES = (
     {"key": "paper", "title": "The paper's box: l in [6, 8] m, m in [0.5, 2.5] kg",
@@ -99,6 +99,7 @@ def collect(results_dir):
             kind = "dr" if method == "dr" else "ferl"
             cost = summ.get("cost", {}).get(kind) or {}
             row = {"method": method, "K": K, "source": folder,
+                   "reused": folder in box["reused"],
                    "label": label + (" (held-out set reused: see the note)"
                                      if folder in box["reused"] else "")}
             for s in ("heldout", "grid"):
@@ -180,7 +181,11 @@ def verdicts(rows):
      'tied with the best (intervals overlap), at 1.0x the training',
      'reference: needs the model and the true parameters']
     """
-    learned = [r for r in rows if r["method"] != "oracle"]
+    learned = [r for r in rows if r["method"] != "oracle" and not r.get("reused")]
+    for r in rows:
+        if r.get("reused"):
+            r["verdict"] = ("not ranked: its held-out set was reused (fresh-plant figure: "
+                            "docs/results/validated-fresh)")
     if not learned:
         return rows
     best = min(learned, key=lambda r: r["heldout"]["median"])
@@ -188,6 +193,8 @@ def verdicts(rows):
     cheapest = min(tied, key=lambda r: (np.nan_to_num(_steps(r), nan=np.inf),
                                         r["heldout"]["median"]))
     for r in rows:
+        if r.get("reused"):
+            continue
         if r["method"] == "oracle":
             r["verdict"] = "reference: needs the model and the true parameters"
         elif r is cheapest:
@@ -291,8 +298,35 @@ def rst_table(box):
     return "\n".join(lines + [""])
 
 
+_SHORT = (("ferl", 10), ("ferl_validated", 10), ("best_single", 10), ("dr", 10),
+          ("oracle", 10))
+
+
+def short_table(boxes):
+    """The one-screen answer: per box the recommended controller, FERL, the validated fusion,
+    the best single policy, DR and the oracle (held-out failure, training, verdict)."""
+    lines = [".. list-table::", "   :header-rows: 1", "",
+             "   * - box", "     - controller", "     - trials",
+             "     - held-out failure %", "     - training per bank", "     - verdict"]
+    for box in boxes:
+        rows = {(r["method"], r["K"]): r for r in box["rows"]}
+        pick = [rows[k] for k in _SHORT if k in rows]
+        rec = [r for r in box["rows"] if r["verdict"].startswith("recommended")]
+        pick = rec + [r for r in pick if r not in rec]
+        name = box["title"].split(":")[0]
+        if not pick:
+            lines += [f"   * - {name}", "     - no trial yet", "     - 0", "     - -",
+                      "     - -", "     - -"]
+        for i, r in enumerate(pick):
+            first = name if i == 0 else "\\ "           # an empty cell
+            lines += [f"   * - {first}", f"     - {r['label']}",
+                      f"     - {r['trials']}", f"     - {_pct(r['heldout'])}",
+                      f"     - {_cost(r)}", f"     - {r['verdict']}"]
+    return "\n".join(lines + [""])
+
+
 def write_answer(results_dir="docs/results", out_dir=None):
-    """Write ``which-controller.txt`` and ``.json`` (into ``results_dir`` by default).
+    """Write ``which-controller.txt``, ``-short.txt`` and ``.json`` (into ``results_dir``).
 
     Returns
     -------
@@ -305,5 +339,6 @@ def write_answer(results_dir="docs/results", out_dir=None):
     out_dir = out_dir or results_dir
     text = "\n".join(rst_table(b) for b in boxes)
     _write_atomic(os.path.join(out_dir, "which-controller.txt"), text)
+    _write_atomic(os.path.join(out_dir, "which-controller-short.txt"), short_table(boxes))
     _write_atomic(os.path.join(out_dir, "which-controller.json"), _dump(boxes))
     return boxes
