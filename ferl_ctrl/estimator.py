@@ -893,10 +893,10 @@ def _flat_layout(state):
 
 
 def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=1e4,
-                         dt=0.05, params0=None, change_detection=True, name="rls",
-                         inputs=("theta", "omega", "u"), outputs=None, n_inputs=1,
+                         dt=None, params0=None, change_detection=True, name="rls",
+                         inputs=None, outputs=None, n_inputs=None,
                          regression="auto", param_bounds="default", dead_zone="default",
-                         u_max=None, states=None, params=None, **options):
+                         u_max=None, states=None, params=None, plant=None, **options):
     """RLS estimator as a discrete ``ct.NonlinearIOSystem``.
 
     Inputs are the measured state and the applied control (by signal name,
@@ -912,9 +912,10 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
 
     Parameters
     ----------
-    model_or_regressors : module
-        A model providing ``params_to_rls``, ``rls_regression`` and
-        ``rls_to_params`` (e.g. ``ferl_ctrl.models.pendulum``).
+    model_or_regressors : RLSModel or module
+        The regression model, e.g. ``pendulum.RLS_MODEL`` (or a module providing
+        ``params_to_rls``, ``rls_regression`` and ``rls_to_params``, such as
+        ``ferl_ctrl.models.pendulum``).
     forgetting : float, optional
         Forgetting factor lambda in (0, 1].
     theta0 : array_like, optional
@@ -922,7 +923,8 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
     P0 : float or array_like, optional
         Initial covariance.
     dt : float, optional
-        Sample time (s); the block is discrete at ``dt``.
+        Sample time (s); the block is discrete at ``dt``.  By default the
+        ``plant``'s sample time, else 0.05 s (the paper's agent rate).
     params0 : dict, optional
         Initial physical guesses, e.g. ``{"l": 6.0, "m": 2.5}``.
     change_detection : bool, dict or ChangeDetection, optional
@@ -930,17 +932,24 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
     name : str, optional
         System name.
     inputs : sequence of str, optional
-        Measured states then controls.
+        Measured states then controls; by default the ``plant``'s state and
+        input names, else ``("theta", "omega", "u")``.
     outputs : sequence of str, optional
         Default ``<param>_hat`` for each parameter (``l_hat, m_hat``).
     n_inputs : int, optional
-        How many of ``inputs`` are controls (at the end).
+        How many of ``inputs`` are controls (at the end); by default the
+        ``plant``'s number of inputs, else 1.
     regression, param_bounds, dead_zone, u_max, **options
         As in :class:`ModelEstimator`.
     states : list of str, optional
         Override the state names (same number as the default names).
     params : dict, optional
         Stored as the system's ``params`` (the recursion does not use them).
+    plant : ferl_ctrl.Plant or python-control system, optional
+        The plant whose parameters are estimated (converted by
+        :func:`ferl_ctrl.as_plant`): the sample time, the signal names, the
+        number of controls and the torque limit (``u_max``) come from it
+        unless given.
 
     Returns
     -------
@@ -965,6 +974,22 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
     >>> resp.outputs[:, -1].round(2)
     array([7., 2.])
     """
+    if plant is not None:
+        from .convert import as_plant
+
+        plant = as_plant(plant, where="create_rls_estimator", dt=dt)
+        if dt is None:
+            dt = plant.dt
+        if inputs is None:
+            inputs = tuple(plant.state_names) + tuple(plant.input_names)
+        if n_inputs is None:
+            n_inputs = plant.n_inputs
+        if u_max is None and getattr(plant, "u_max", None) is not None \
+                and np.all(np.isfinite(plant.u_max)) and np.size(plant.u_max) == 1:
+            u_max = float(np.asarray(plant.u_max).reshape(-1)[0])
+    dt = 0.05 if dt is None else dt
+    inputs = ("theta", "omega", "u") if inputs is None else inputs
+    n_inputs = 1 if n_inputs is None else n_inputs
     est = ModelEstimator(model_or_regressors, 1, forgetting, params0, theta0, P0, dt,
                          change_detection, regression, param_bounds, dead_zone, u_max,
                          **options)

@@ -756,3 +756,24 @@ def test_default_is_the_form_chosen_on_the_validation_scenarios():
     assert choice["split"] == "validation seeds only"
     opts = dict(choice["config"]["estimators"])[choice["chosen"]]
     assert opts == {"regression": "double", "change_isolation": True}
+
+
+def test_rls_block_takes_its_sample_time_and_names_from_a_plant():
+    """create_rls_estimator(RLS_MODEL, plant=...) reads dt, signal names, controls and u_max
+    from the plant; it equals the block built with them spelled out."""
+    import control as ct
+
+    plant = pendulum.plant(u_max=40.0, dt=0.025)
+    est = fc.create_rls_estimator(pendulum.RLS_MODEL, plant=plant,
+                                  params0={"l": 6.0, "m": 2.5})
+    assert est.dt == 0.025 and est.input_labels == ["theta", "omega", "u"]
+    assert est.controller.estimator.u_max == 40.0
+    ref = fc.create_rls_estimator(pendulum.RLS_MODEL, dt=0.025, u_max=40.0,
+                                  params0={"l": 6.0, "m": 2.5})
+    T = np.arange(41) * 0.025
+    U = np.vstack([np.sin(T), np.cos(T), 40.0 * np.sign(np.sin(3 * T))])
+    a = ct.input_output_response(est, T, U, est.x0())
+    b = ct.input_output_response(ref, T, U, ref.x0())
+    np.testing.assert_array_equal(a.outputs, b.outputs)
+    with pytest.raises(fc.FerlArgument):
+        fc.create_rls_estimator(pendulum.RLS_MODEL, plant="pendulum")

@@ -378,7 +378,7 @@ def to_onnx(policy, path):
 
 
 ONNX_CAP = 2**31 - 1
-"""Largest ONNX file :func:`from_onnx` reads (protobuf's limit on one message)."""
+"""Largest ONNX file ``from_onnx`` reads (protobuf's limit on one message)."""
 
 
 def from_onnx(path):
