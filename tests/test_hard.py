@@ -175,10 +175,8 @@ def test_readme_quotes_the_committed_hard_trials():
     med = {m: 100 * held["methods"][m]["median"] for m in ("best_single", "ferl",
                                                            "ferl_validated", "oracle")}
     text = " ".join((RESULTS.parents[1] / "README.md").read_text().split())
-    n_trials = len(summ["seeds"])
-    assert ("the first training trial" in text) == (n_trials == 1)
-    assert f"best single policy failing {med['best_single']:.1f} % of " \
-           f"{held['n_plants']} held-out plants" in text
-    assert f"FERL {med['ferl']:.1f} % and the validated fusion {med['ferl_validated']:.1f} %" \
-        in text
-    assert f"against {med['oracle']:.1f} % for the oracle with true parameters" in text
+    assert f"over {len(summ['seeds'])} training trials" in text
+    assert f"median held-out failure of {held['n_plants']} plants" in text
+    assert f"the best single policy fails {med['best_single']:.2f} %, FERL {med['ferl']:.2f} % " \
+           f"and the validated fusion {med['ferl_validated']:.2f} %, against " \
+           f"{med['oracle']:.2f} % for the oracle with true parameters" in text
