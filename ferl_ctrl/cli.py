@@ -51,7 +51,7 @@ import tempfile
 
 from .exceptions import FerlError, FerlValueError
 
-__all__ = ["main", "status_table"]
+__all__ = ["main", "status_table", "elapsed_ticker", "TICKED"]
 
 REPRODUCE_TRIALS = {"10": ("--seeds", "0-9", "--dr-seeds", "0-9"), "30": ("--seeds", "0-2")}
 """Seeds of ``ferl reproduce trials-cK``: the design of ``docs/results/trials-c{K}-v64``
@@ -560,7 +560,69 @@ def _run(argv, user_paths):
         return _evaluate(args)
     if args.command == "status":
         return _status(args)
+    if args.name in TICKED:
+        with elapsed_ticker(f"ferl reproduce {args.name}"):
+            return _reproduce(args)
     return _reproduce(args)
+
+
+TICKED = ("time-varying", "validated-c10", "validated-c30", "slung-load", "hard-box",
+          "hard-time-varying", "costs")
+"""``ferl reproduce`` names whose work shows no bar of its own: :func:`elapsed_ticker`
+reports their elapsed time on stderr (the trials commands show their training bars)."""
+
+
+@contextlib.contextmanager
+def elapsed_ticker(label, after=2.0, every=None, stream=None):
+    """Report ``label: N s`` on stderr while a command runs longer than ``after`` seconds.
+
+    On a terminal the line is rewritten every second; otherwise a line is
+    written every ``every`` seconds (15 by default), so logs stay short.  The
+    ticker is a daemon thread; it stops (and ends its line) when the block
+    exits, also on an error, so an error message still starts on its own line.
+
+    Examples
+    --------
+    >>> import io, time
+    >>> out = io.StringIO()
+    >>> with elapsed_ticker("job", after=0.05, every=0.05, stream=out):
+    ...     time.sleep(0.2)
+    >>> out.getvalue().splitlines()[0].startswith("job: running, ")
+    True
+    """
+    import threading
+    import time
+
+    stream = sys.stderr if stream is None else stream
+    tty = bool(getattr(stream, "isatty", lambda: False)())
+    every = (1.0 if tty else 15.0) if every is None else every
+    stop, t0, wrote = threading.Event(), time.monotonic(), []
+
+    def run():
+        if stop.wait(after):
+            return
+        while True:
+            text = f"{label}: running, {time.monotonic() - t0:.0f} s"
+            try:
+                stream.write(("\r" + text) if tty else text + "\n")
+                stream.flush()
+            except (OSError, ValueError):          # a closed stream: stop quietly
+                return
+            wrote.append(True)
+            if stop.wait(every):
+                return
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join(timeout=1.0)
+        if wrote and tty:
+            with contextlib.suppress(OSError, ValueError):
+                stream.write("\n")
+                stream.flush()
 
 
 def _on_user_path(err, user_paths):

@@ -514,3 +514,28 @@ def test_failure_config_estimate_is_none_or_rls():
     assert FailureConfig(estimate="rls").estimate == "rls"
     with pytest.raises(fc.FerlValueError, match="estimate .*None, 'rls'.* got 'guess'"):
         FailureConfig(estimate="guess")
+
+
+def test_elapsed_ticker_reports_long_commands_and_stops_on_errors():
+    """Silent reproduce commands get an elapsed-time line after 2 s; it stops with the block,
+    also when the block raises, and a quick block writes nothing."""
+    import io
+    import time
+
+    from ferl_ctrl.cli import TICKED, elapsed_ticker
+
+    assert "time-varying" in TICKED and "trials-c10" not in TICKED
+    out = io.StringIO()
+    with elapsed_ticker("quick", after=0.5, stream=out):
+        pass
+    assert out.getvalue() == ""
+    out = io.StringIO()
+    with pytest.raises(RuntimeError):
+        with elapsed_ticker("job", after=0.05, every=0.05, stream=out):
+            time.sleep(0.3)
+            raise RuntimeError("boom")
+    lines = out.getvalue().splitlines()
+    assert lines and all(line.startswith("job: running, ") for line in lines)
+    n = len(lines)
+    time.sleep(0.2)
+    assert len(out.getvalue().splitlines()) == n          # stopped with the block
