@@ -13,6 +13,7 @@ ORDER = [
     "plot_baselines.py",
     "plot_slung_load.py",
     "plot_train_tiny_bank.py",
+    "plot_own_plant.py",
     "train_pendulum_ddpg.py",
 ]
 
