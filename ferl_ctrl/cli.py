@@ -7,7 +7,13 @@
 * ``ferl evaluate BANK [--json FILE]`` -- failure statistics of a saved bank
   (a folder in the :mod:`ferl_ctrl.pretrained` layout, or a shipped name), with a
   progress bar on stderr; the table states the test (grid, start at theta = pi,
-  20 s, 50 N m, 0.1 rad) and the JSON stores fractions (``units`` says so);
+  20 s, 50 N m, 0.1 rad) and the JSON stores fractions (``units`` says so); for a
+  bank of any plant, ``ferl evaluate --model package.module:function BANK`` (the
+  model is not needed for a shipped one such as ``cartpole-c8``) rolls the
+  ensembles, each policy alone and a per-plant LQR out on held-out random plants
+  (``--plants N``) from the task's start states, with Wilson intervals;
+* ``ferl train --model package.module:function --out DIR`` -- a bank for the task
+  that function returns (any plant); the manifest records the spec;
 * ``ferl reproduce NAME [--out DIR] [--trials-dir DIR]`` -- regenerate a result of
   the paper: ``failures-c10``, ``failures-c30``, ``trials-c10``, ``trials-c30`` (the
   training trials of ``docs/results/trials-c{10,30}-v64``, resumable: ten trials and the
@@ -207,7 +213,19 @@ def _evaluate(args):
         _check_out_file(args.json, "--json")
     if args.out:
         _check_out_dir(args.out, "--out")
-    pre = _load_bank(args.bank)
+    if args.model is not None:
+        from . import pretrained
+
+        # the user named the module on the command line: importing it is their consent
+        task = pretrained.model_task(args.model, "--model")
+        pre = pretrained.load_ref(args.bank, "BANK", task=task)
+    else:
+        pre = _load_bank(args.bank)
+    if pre.task is not None:
+        return _evaluate_task(args, pre)
+    if args.plants is not None:
+        raise FerlValueError("--plants sets the held-out plants of a --model bank; the "
+                             "pendulum banks are evaluated on the --grid")
     if pre.partition is None:
         raise FerlValueError(f"BANK {args.bank!r} has no partition.json, so no ensemble can "
                              f"be scheduled; give a bank trained on a fuzzy partition "
@@ -219,6 +237,27 @@ def _evaluate(args):
     print(res.markdown())
     if args.json:
         res.save_json(args.json)
+    return 0
+
+
+def _evaluate_task(args, pre):
+    """``ferl evaluate`` of a bank with a task (``--model`` or a manifest's model)."""
+    from .experiments.pretrain import HELDOUT_SEED, evaluate_task_bank, task_markdown
+
+    if pre.partition is None:
+        raise FerlValueError(f"BANK {args.bank!r} has no partition.json, so no ensemble can "
+                             f"be scheduled; give a bank trained on a fuzzy partition")
+    res = evaluate_task_bank(pre.bank, pre.partition, pre.task, pre.validity,
+                             plants=500 if args.plants is None else args.plants,
+                             seed=HELDOUT_SEED)
+    res = {"bank": pre.name, "model": args.model or pre.manifest.get("model"), **res}
+    print(task_markdown(res))
+    if args.out:
+        with open(os.path.join(args.out, "evaluation.json"), "w") as fh:
+            json.dump(res, fh, indent=1)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(res, fh, indent=1)
     return 0
 
 
@@ -413,14 +452,24 @@ def _parser():
                                       "table.")
     demo.add_argument("--out", default="out/demo", metavar="DIR",
                       help="output folder, created if missing (default: %(default)s)")
-    sub.add_parser("train", help="train a pendulum bank (see ferl train --help)",
+    sub.add_parser("train", help="train a pendulum bank or one of any --model (see ferl "
+                                 "train --help)",
                    add_help=False)
     ev = sub.add_parser("evaluate", help="failure statistics of a saved bank",
-                        description="Failure statistics of a saved bank over the grid of "
-                                    "pendulums.")
+                        description="Failure statistics of a saved bank: over the grid of "
+                                    "pendulums, or, for a bank of a --model task, on "
+                                    "held-out random plants of its box against a per-plant "
+                                    "LQR.")
     ev.add_argument("bank", metavar="BANK",
                     help="bank folder (ferl_ctrl.pretrained layout) or shipped name "
-                         "(e.g. pendulum-c10)")
+                         "(e.g. pendulum-c10, cartpole-c8)")
+    ev.add_argument("--model", default=None, metavar="package.module:function",
+                    help="the bank's task: this function returns it (the module is "
+                         "imported, i.e. its code runs, because you name it here); needed "
+                         "for a bank trained with 'ferl train --model' unless it is a "
+                         "shipped model")
+    ev.add_argument("--plants", type=_positive_int, default=None, metavar="N",
+                    help="held-out random plants of a --model bank (default 500)")
     ev.add_argument("--json", default=None, metavar="FILE",
                     help="write the statistics to this file (its folder must exist)")
     ev.add_argument("--out", default=None, metavar="DIR",

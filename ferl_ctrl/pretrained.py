@@ -15,6 +15,15 @@ the package) holding
 Nothing is downloaded: a name that is not shipped raises
 :class:`ferl_ctrl.FerlValueError` listing the names that are.
 
+A bank trained by ``ferl train --model package.module:function`` records that
+*model spec* in its manifest (``"model"``): the function, called with no
+arguments, returns the bank's :class:`ferl_ctrl.rl.Task`.  :func:`load` gives
+that task as :attr:`Pretrained.task`, but importing a module is running code,
+so it imports a model only when the caller says so (``trusted=True``) or when
+the spec is one of the library's own (:data:`SHIPPED_MODELS`); otherwise it
+refuses with a :class:`~ferl_ctrl.FerlValueError` that says how to go on
+(``trusted=True``, or the task given as ``task=``).
+
 Examples
 --------
 >>> import ferl_ctrl as fc
@@ -26,6 +35,7 @@ True
 """
 
 import os
+import re
 from dataclasses import dataclass
 
 from . import _io
@@ -34,7 +44,8 @@ from .exceptions import FerlArgument, FerlError, FerlValueError
 from .fuzzy import FuzzyPartition
 from .policy import PolicyBank
 
-__all__ = ["Pretrained", "available", "check_target", "load", "load_ref", "save", "root"]
+__all__ = ["Pretrained", "available", "check_target", "load", "load_ref", "save", "root",
+           "check_model_spec", "model_task", "MODEL_FORM", "SHIPPED_MODELS"]
 
 MANIFEST, PARTITION, BANK, VALIDITY = "manifest.json", "partition.json", "bank", "validity.json"
 _FILES = (MANIFEST, PARTITION, VALIDITY) + tuple(f"{BANK}/{n}" for n in io.BANK_FILES)
@@ -42,6 +53,122 @@ _CAPS = {MANIFEST: _io.JSON_CAP, PARTITION: _io.JSON_CAP, VALIDITY: _io.VALIDITY
          **{f"{BANK}/{n}": cap for n, cap in io.BANK_CAPS.items()}}
 """Size caps of the folder's files (:mod:`ferl_ctrl._io`: 64 MiB of JSON, 256 MiB of
 validity map, 4 GiB of weights)."""
+
+
+MODEL_FORM = "package.module:function"
+"""The accepted form of a model spec (``--model``, a manifest's ``"model"``)."""
+
+SHIPPED_MODELS = ("ferl_ctrl.models.cartpole:task", "ferl_ctrl.models.pendulum:swingup_task")
+"""Model specs of the library's own tasks: :func:`load` calls them without ``trusted=True``
+(they run no code but the installed library's)."""
+
+_SPEC = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*:[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def check_model_spec(spec, what="--model"):
+    """A model spec checked, without importing anything: ``package.module:function``.
+
+    Parameters
+    ----------
+    spec : str
+        Dotted module path, a colon, and the name of a function in it.
+    what : str, optional
+        How the caller calls it, for the error message.
+
+    Returns
+    -------
+    str
+        ``spec`` with surrounding blanks removed.
+
+    Raises
+    ------
+    FerlValueError
+        ``spec`` is not of the form :data:`MODEL_FORM`.
+
+    Examples
+    --------
+    >>> check_model_spec(" ferl_ctrl.models.cartpole:task ")
+    'ferl_ctrl.models.cartpole:task'
+    >>> check_model_spec("mymodels/plant.py")
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlValueError: --model 'mymodels/plant.py' is not a model spec; ...
+    """
+    if not isinstance(spec, str) or not _SPEC.match(spec.strip()):
+        raise FerlValueError(
+            f"{what} {spec!r} is not a model spec; accepted: {MODEL_FORM}, an importable "
+            f"module and the function in it that returns a ferl_ctrl Task (e.g. "
+            f"ferl_ctrl.models.cartpole:task or mymodels.plants:my_task)")
+    return spec.strip()
+
+
+def model_task(spec, what="--model"):
+    """Import the model function of ``spec`` and call it: the :class:`~ferl_ctrl.rl.Task`.
+
+    Importing a module runs its code: call this only with a spec the user
+    named (a command-line option) or trusts.
+
+    Parameters
+    ----------
+    spec : str
+        ``package.module:function`` (:func:`check_model_spec`); the function
+        takes no arguments and returns a :class:`ferl_ctrl.rl.Task`.
+    what : str, optional
+        How the caller calls it, for the error messages.
+
+    Returns
+    -------
+    ferl_ctrl.rl.Task
+        With a ``factory`` (the function itself when it gives none), so the
+        task pickles to worker processes that can import the module.
+
+    Raises
+    ------
+    FerlValueError
+        A malformed spec, a module that cannot be imported, a missing function.
+    FerlArgument
+        The name is not a function, or it does not return a ``Task``.
+
+    Examples
+    --------
+    >>> task = model_task("ferl_ctrl.models.cartpole:task")
+    >>> task.name, task.plant.param_names
+    ('cartpole-balance', ('M', 'm', 'l'))
+    >>> model_task("ferl_ctrl.models.cartpole:BOX")
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlArgument: --model 'ferl_ctrl.models.cartpole:BOX' names a dict, ...
+    """
+    import importlib
+    from dataclasses import replace
+
+    from .rl.task import Task
+
+    spec = check_model_spec(spec, what)
+    module_name, _, func_name = spec.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as err:
+        raise FerlValueError(
+            f"{what} {spec!r}: module {module_name!r} cannot be imported "
+            f"({type(err).__name__}: {err}); install it or put its folder on PYTHONPATH "
+            f"(accepted: {MODEL_FORM})") from None
+    func = getattr(module, func_name, None)
+    if func is None:
+        raise FerlValueError(f"{what} {spec!r}: module {module_name!r} has no "
+                             f"{func_name!r} (accepted: {MODEL_FORM}, a function of that "
+                             f"module returning a ferl_ctrl Task)")
+    if not callable(func):
+        raise FerlArgument(f"{what} {spec!r} names a {type(func).__name__}, not a function; "
+                           f"give {MODEL_FORM} with a function that returns a ferl_ctrl Task")
+    task = func()
+    if not isinstance(task, Task):
+        raise FerlArgument(
+            f"{what} {spec!r} returned a {type(task).__name__}, not a ferl_ctrl Task; the "
+            f"function must return one (e.g. ferl_ctrl.rl.Task.from_names(plant, ...))")
+    if task.factory is None:
+        task = replace(task, factory=(model_task, {"spec": spec, "what": what}))
+    return task
 
 
 def root():
@@ -73,6 +200,8 @@ class Pretrained:
     validity : ValidityMap or None
     path : str or None
         The folder it was loaded from.
+    task : ferl_ctrl.rl.Task or None
+        The task of a bank whose manifest names a model (``"model"``), else None.
 
     Examples
     --------
@@ -97,6 +226,8 @@ class Pretrained:
     """The bank's :class:`ferl_ctrl.ValidityMap`, if the folder has one."""
     path: str = None
     """The folder it was loaded from (None if made in memory)."""
+    task: object = None
+    """The bank's :class:`~ferl_ctrl.rl.Task` when its manifest names a model (else None)."""
 
     @property
     def dt(self):
@@ -181,10 +312,11 @@ def available():
                   and os.path.isfile(os.path.join(base, d, MANIFEST)))
 
 
-def load(name, path=None):
+def load(name, path=None, *, trusted=False, task=None):
     """Load a shipped (or any saved) bank by name.
 
-    Reads only JSON and safetensors (never runs code), and reads one version
+    Reads only JSON and safetensors (never runs code unless ``trusted=True``),
+    and reads one version
     of the folder: a concurrent :func:`save` is seen entirely or not at all.
     Every file is read from inside the folder (a symbolic link that leads out
     of it, or a link loop, is refused), must be a regular file (not a folder,
@@ -198,6 +330,13 @@ def load(name, path=None):
         One of :func:`available` (e.g. ``"pendulum-c10"``).
     path : str, optional
         Load from this folder instead of the shipped ones.
+    trusted : bool, optional
+        The manifest's model spec (``"model"``, written by ``ferl train
+        --model``) may be imported and called to give :attr:`Pretrained.task`.
+        Without it only the library's own specs (:data:`SHIPPED_MODELS`) are.
+    task : ferl_ctrl.rl.Task, optional
+        The bank's task, given explicitly (nothing is imported); its plant's
+        parameter names must be the partition's.
 
     Returns
     -------
@@ -206,7 +345,9 @@ def load(name, path=None):
     Raises
     ------
     FerlValueError
-        Unknown name; a folder that is missing, lacks ``manifest.json`` or the
+        A manifest naming a model that is not the library's, without
+        ``trusted=True`` or ``task``; a model spec that is malformed or cannot
+        be imported; unknown name; a folder that is missing, lacks ``manifest.json`` or the
         bank, or holds invalid JSON, a corrupt bank, a partition or validity
         map that does not match the bank, or a file that is a link out of the
         folder, not a regular file, too large or unreadable (the message names
@@ -269,10 +410,38 @@ def load(name, path=None):
             raise FerlValueError(msg if msg.startswith(vpath) else
                                  f"{vpath}: not a valid ValidityMap for this bank ({msg})") \
                 from None
-    return Pretrained(str(name), bank, partition, manifest, validity, path=str(folder))
+    task = _bank_task(manifest, mpath, trusted, task, partition)
+    return Pretrained(str(name), bank, partition, manifest, validity, path=str(folder),
+                      task=task)
 
 
-def load_ref(ref, what="bank"):
+def _bank_task(manifest, mpath, trusted, task, partition):
+    """The task of a bank: ``task`` checked, or its manifest's model (imported if allowed)."""
+    from .rl.task import Task
+
+    spec = manifest.get("model")
+    if task is not None:
+        if not isinstance(task, Task):
+            raise FerlArgument(f"task must be a ferl_ctrl Task (the bank's task), got "
+                               f"{type(task).__name__}")
+    elif spec is not None:
+        spec = check_model_spec(spec, f"{mpath}: model")
+        if not trusted and spec not in SHIPPED_MODELS:
+            raise FerlValueError(
+                f"{mpath} names the model {spec!r}; loading it would import and run that "
+                f"code, which load() does only when asked: pass trusted=True if you trust "
+                f"this folder, or give the task explicitly (task=..., the Task that "
+                f"{spec!r} returns; on the command line --model {spec})")
+        task = model_task(spec, f"{mpath}: model")
+    if task is not None and partition is not None and partition.space is not None and \
+            tuple(task.plant.param_names) != tuple(partition.space.names):
+        raise FerlValueError(f"the task's plant has parameters {task.plant.param_names}, but "
+                             f"the bank's partition {partition.space.names}; give the task "
+                             f"the bank was trained for")
+    return task
+
+
+def load_ref(ref, what="bank", *, trusted=False, task=None):
     """Load a bank given as a folder (the shipped layout) or as a shipped name.
 
     Parameters
@@ -282,6 +451,8 @@ def load_ref(ref, what="bank"):
         :func:`available`.
     what : str, optional
         How the caller calls it, for the error message (e.g. ``"--from"``).
+    trusted, task : optional
+        As :func:`load`.
 
     Returns
     -------
@@ -306,11 +477,12 @@ def load_ref(ref, what="bank"):
             raise FerlValueError(f"{what} {ref!r} is a folder without {MANIFEST}; give a "
                                  f"bank folder (ferl_ctrl.pretrained layout) or a shipped "
                                  f"name: {available()}")
-        return load(os.path.basename(os.path.normpath(ref)), path=ref)
+        return load(os.path.basename(os.path.normpath(ref)), path=ref, trusted=trusted,
+                    task=task)
     if ref not in available():
         raise FerlValueError(f"{what} {ref!r} is neither a bank folder nor a shipped bank; "
                              f"shipped: {available()}")
-    return load(ref)
+    return load(ref, trusted=trusted, task=task)
 
 
 def check_target(folder):

@@ -8,7 +8,12 @@
   every episode (the paper's domain-randomisation baseline);
 * ``slung-load-L0.5`` / ``slung-load-L1.0``: the two tracking policies of the
   slung-load experiment (:mod:`ferl_ctrl.experiments.slung_load`), exported
-  from a trained bank folder.
+  from a trained bank folder;
+* any plant: ``ferl train --model package.module:function`` clusters the box
+  of the task that function returns (its plant's ``default_space``) and trains
+  one policy per centre for that task; the manifest records the spec
+  (``"model"``), so :func:`ferl_ctrl.pretrained.load` gives the task back
+  (importing the module only with ``trusted=True``).
 
 Training is long (minutes to hours on two cores); the shipped banks were made
 with exactly these functions and their manifests record the budget, the
@@ -27,9 +32,16 @@ from .._validate import positive, positive_int
 from ..cells import VALIDATION
 
 __all__ = ["PretrainConfig", "ALGOS", "check_box", "pendulum_box", "check_algo",
-           "default_total_steps",
+           "default_total_steps", "model_grid",
            "train_pendulum_bank", "refine_pendulum_bank", "train_pendulum_dr",
-           "export_slung_load", "main"]
+           "export_slung_load", "evaluate_task_bank", "task_markdown", "HELDOUT_SEED",
+           "main"]
+
+HELDOUT_SEED = 20261224
+"""Seed of the held-out plants and start states of :func:`evaluate_task_bank`
+(``numpy.random.default_rng(20261224)``), distinct from the training seeds (cell
+validation ``SeedSequence([seed, 0xCE11])``, agents ``SeedSequence([seed, centre,
+index])``) and from the validity maps' :data:`ferl_ctrl.validity.VALIDITY_SEED`."""
 
 
 @dataclass
@@ -81,6 +93,10 @@ class PretrainConfig:
     """Where each episode's plant comes from: "center" (the paper; or "centre") or "cell"."""
     patience: int = 10
     """Stop an agent after this many evaluations in a row at 100 % validation success."""
+    settle_after: int = 0
+    """Stop an agent once its kept snapshot passes all its validation plants and this many
+    evaluations have not beaten it (``settle_after`` of :class:`~ferl_ctrl.rl.DDPGConfig`;
+    0: off)."""
     retries: int = 1
     """Rounds of retraining, with new seeds, the centres that fail a validation plant."""
     success_margin: float = 0.0
@@ -108,11 +124,23 @@ class PretrainConfig:
     box: dict = None
     """Parameter box ``{"l": (lo, hi), "m": (lo, hi)}`` clustered (and randomised by DR);
     None: the paper's l in [6, 8] m, m in [0.5, 2.5] kg (:func:`pendulum_box`)."""
+    model: str = None
+    """A model spec ``package.module:function`` whose function returns the task (any
+    plant; :func:`ferl_ctrl.pretrained.model_task`), None: the pendulum.  Its plant's box
+    is clustered on :func:`model_grid` points (``grid`` per axis for d <= 2); ``u_max``,
+    ``box`` and ``features`` are the pendulum's and are refused with it."""
 
     def __post_init__(self):
         from ..exceptions import FerlValueError
 
         self.box = check_box(self.box)
+        if self.model is not None:
+            self.model = pretrained.check_model_spec(self.model, "model")
+            bad = [n for n, v in (("box", self.box), ("features", self.features)) if v]
+            if bad:
+                raise FerlValueError(f"{', '.join(bad)} belong to the pendulum; with "
+                                     f"model={self.model!r} the task's own plant and box "
+                                     f"are used: leave {', '.join(bad)} out")
 
         self.n_clusters = positive_int(self.n_clusters, "n_clusters", 2)
         self.algo, self.qlearning = check_algo(self.algo, self.qlearning)
@@ -127,6 +155,7 @@ class PretrainConfig:
         self.seeds_per_center = positive_int(self.seeds_per_center, "seeds_per_center")
         self.validation = positive_int(self.validation, "validation", minimum=0)
         self.patience = positive_int(self.patience, "patience", minimum=0)
+        self.settle_after = positive_int(self.settle_after, "settle_after", minimum=0)
         self.success_margin = positive(self.success_margin, "success_margin", strict=False)
         self.retries = positive_int(self.retries, "retries", minimum=0)
         self.grid = positive_int(self.grid, "grid", 2)
@@ -260,6 +289,26 @@ def check_algo(algo, qlearning=None):
     return algo, dict(qlearning)
 
 
+def model_grid(space, grid=40):
+    """Clustering points of a model's box: ``grid`` per axis up to d = 2, about 1728 beyond.
+
+    A full-factorial grid of ``grid`` points per axis for one or two
+    parameters (the paper's 1600 for the pendulum); for d >= 3 the points per
+    axis are ``round(1728 ** (1 / d))`` (12 for three parameters), so fuzzy
+    c-means stays fast.
+
+    Examples
+    --------
+    >>> import ferl_ctrl as fc
+    >>> model_grid(fc.ParameterSpace(a=(0, 1), b=(0, 1))).shape
+    (1600, 2)
+    >>> model_grid(fc.ParameterSpace(a=(0, 1), b=(0, 1), c=(1, 2))).shape
+    (1728, 3)
+    """
+    d = len(space.names)
+    return space.grid(grid if d <= 2 else max(2, int(round(1728 ** (1.0 / d)))))
+
+
 def default_total_steps(algo):
     """Environment steps per agent when none are given: 60 000 (DDPG), 400 000 (Q-learning).
 
@@ -287,6 +336,7 @@ def _ddpg_config(cfg):
 
     return DDPGConfig(total_steps=cfg.total_steps, seed=cfg.seed,
                       updates_per_step=cfg.updates_per_step, patience=cfg.patience,
+                      settle_after=cfg.settle_after,
                       success_margin=cfg.success_margin, threads=cfg.threads)
 
 
@@ -300,8 +350,20 @@ def _agent_config(cfg):
     return _ddpg_config(cfg)
 
 
+def _pretrain_dict(cfg):
+    """The config as the manifest stores it (a model bank drops the pendulum's fields)."""
+    out = asdict(cfg)
+    if cfg.model is None:
+        out.pop("model")
+    else:
+        for name in ("u_max", "box", "features"):
+            out.pop(name)
+    return out
+
+
 def _manifest(kind, cfg, task, report, extra=None):
-    out = {"name": kind, "task": task.name, "algo": report.algo, "pretrain": asdict(cfg),
+    out = {"name": kind, "task": task.name, "algo": report.algo,
+           "pretrain": _pretrain_dict(cfg),
            "config": report.config, "centers": np.asarray(report.centers).tolist(),
            "param_names": list(report.param_names),
            "success": np.asarray(report.success).tolist(),
@@ -311,6 +373,7 @@ def _manifest(kind, cfg, task, report, extra=None):
            "per_center": report.to_dict()["per_center"],
            "train_on": report.train_on,
            "wall_time_s": float(report.wall_time),
+           "timing_s": {k: float(v) for k, v in (report.timing or {}).items()},
            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     out.update(extra or {})
     return out
@@ -318,13 +381,15 @@ def _manifest(kind, cfg, task, report, extra=None):
 
 def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=None,
                         progress=True):
-    """Cluster the pendulum box and train one DDPG policy per centre.
+    """Cluster the pendulum box (or a model's) and train one DDPG policy per centre.
 
     Parameters
     ----------
     out_dir : str
         Folder written in the shipped layout (:func:`ferl_ctrl.pretrained.save`).
     config : PretrainConfig, optional
+        With ``model`` set, the task of that spec and its plant's box (the
+        bank is named ``<plant>-c<K>`` and its manifest records the spec).
     executor : str, optional
         See :func:`ferl_ctrl.train_policies`.
     checkpoint_dir : str, optional
@@ -341,16 +406,24 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
 
     cfg = config or PretrainConfig()
     pretrained.check_target(out_dir)               # refuse a bad --out before hours of training
-    space = pendulum_box(cfg.box)
+    if cfg.model is not None:
+        task = pretrained.model_task(cfg.model, "model")
+        space = task.plant.default_space
+        points = model_grid(space, cfg.grid)
+        kind = f"{task.plant.name}-c{cfg.n_clusters}"
+    else:
+        task = pendulum.swingup_task(u_max=cfg.u_max)
+        space = pendulum_box(cfg.box)
+        points = space.grid(cfg.grid)
+        kind = f"pendulum-c{cfg.n_clusters}"
     features = None
     if cfg.features is not None:
         from ..features import get_feature_map
 
         kw = {"u_max": cfg.u_max} if cfg.features == "pendulum_dimensionless" else {}
         features = get_feature_map(cfg.features, **kw)
-    part = fcm(space.grid(cfg.grid), cfg.n_clusters, q=cfg.q, space=space, seed=cfg.fcm_seed,
+    part = fcm(points, cfg.n_clusters, q=cfg.q, space=space, seed=cfg.fcm_seed,
                features=features)
-    task = pendulum.swingup_task(u_max=cfg.u_max)
     bank, report = train_policies(task, part, algo=cfg.algo, config=_agent_config(cfg),
                                   seeds_per_center=cfg.seeds_per_center, executor=executor,
                                   checkpoint_dir=checkpoint_dir, progress=progress,
@@ -370,9 +443,11 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
         extra = {"refinement": history,
                  "env_steps_total": int(np.asarray(report.env_steps).sum())
                  + int(history[-1]["env_steps"])}
-    manifest = _manifest(f"pendulum-c{cfg.n_clusters}", cfg, task, report, extra)
+    if cfg.model is not None:
+        extra = {**extra, "model": cfg.model, "space": space.bounds}
+    manifest = _manifest(kind, cfg, task, report, extra)
     pretrained.save(out_dir, bank, part, manifest)
-    return pretrained.load(manifest["name"], path=out_dir)
+    return pretrained.load(manifest["name"], path=out_dir, task=task)
 
 
 def refined_per_center(rows, history):
@@ -667,7 +742,7 @@ def add_training_arguments(ap, defaults):
     """The training options shared by ``ferl train`` and the trials runner.
 
     ``--steps``, ``--train-on``, ``--validation``, ``--retries``,
-    ``--success-margin`` and ``--features``, with the defaults of ``defaults``
+    ``--settle-after``, ``--success-margin`` and ``--features``, with the defaults of ``defaults``
     (a :class:`PretrainConfig` or a ``TrialsConfig``).
     """
     from ..features import FEATURES
@@ -686,6 +761,10 @@ def add_training_arguments(ap, defaults):
     ap.add_argument("--retries", type=int, default=d.retries,
                     help="rounds of retraining, with new seeds, the centres that fail a "
                          "validation plant (default %(default)s; 0: none)")
+    ap.add_argument("--settle-after", type=int, default=d.settle_after,
+                    help="stop an agent once its kept snapshot passes all its validation "
+                         "plants and this many evaluations have not beaten it (default "
+                         "%(default)s: off)")
     ap.add_argument("--success-margin", type=float, default=d.success_margin,
                     metavar="SECONDS",
                     help="validation asks each swing-up to arrive this much before the "
@@ -706,11 +785,16 @@ def add_algo_arguments(ap):
 
 
 def main(argv=None):
-    """``ferl train``: train a pendulum bank or the DR baseline."""
+    """``ferl train``: train a pendulum bank, the DR baseline, or a bank of any ``--model``."""
     from ..cli import FerlArgumentParser, plain_text
 
     ap = FerlArgumentParser(prog="ferl train", description=plain_text(__doc__.splitlines()[0]))
     d = PretrainConfig()
+    ap.add_argument("--model", default=None, metavar="package.module:function",
+                    help="train for the task this function returns (any plant; the module "
+                         "is imported, i.e. its code runs, because you name it here); the "
+                         "bank is named <plant>-c<K> and its manifest records the spec "
+                         "(default: the pendulum swing-up)")
     ap.add_argument("--clusters", type=int, default=d.n_clusters,
                     help="fuzzy clusters = policies, at least 2 (default %(default)s)")
     ap.add_argument("--dr", action="store_true", help="train the DR baseline instead")
@@ -721,8 +805,9 @@ def main(argv=None):
                     help="agents per centre, the best on its cell is kept (default %(default)s)")
     ap.add_argument("--seed", type=int, default=d.seed,
                     help="base seed of the agents: one training trial (default %(default)s)")
-    ap.add_argument("--u-max", type=float, default=d.u_max,
-                    help="torque limit in N m (default %(default)s)")
+    ap.add_argument("--u-max", type=float, default=None,
+                    help=f"pendulum torque limit in N m (default {d.u_max:g}; a --model "
+                         f"task brings its own)")
     ap.add_argument("--updates-per-step", type=int, default=d.updates_per_step,
                     help="gradient updates per environment step (default %(default)s)")
     ap.add_argument("--patience", type=int, default=d.patience,
@@ -742,11 +827,22 @@ def main(argv=None):
                          "without it such a run exits with status 1, says which centres "
                          "failed and leaves --out as it was")
     args = ap.parse_args(argv)
-    cfg = PretrainConfig(n_clusters=args.clusters if not args.dr else 2, u_max=args.u_max,
+    if args.model is not None:
+        bad = [o for o, given in (("--dr", args.dr), ("--from", args.source is not None),
+                                  ("--u-max", args.u_max is not None),
+                                  ("--features", args.features is not None)) if given]
+        if bad:
+            ap.error(f"{', '.join(bad)} belong to the pendulum banks; with --model the "
+                     f"task's own plant, force limits and box are used: leave "
+                     f"{', '.join(bad)} out")
+    cfg = PretrainConfig(n_clusters=args.clusters if not args.dr else 2,
+                         u_max=d.u_max if args.u_max is None else args.u_max,
+                         model=args.model,
                          total_steps=args.steps, seeds_per_center=args.seeds_per_center,
                          seed=args.seed, updates_per_step=args.updates_per_step,
                          validation=args.validation, train_on=args.train_on,
-                         patience=args.patience, retries=args.retries,
+                         patience=args.patience, settle_after=args.settle_after,
+                         retries=args.retries,
                          success_margin=args.success_margin,
                          target_failure=args.target_failure,
                          refine_budget=args.refine_budget, refine_action=args.refine_action,
@@ -796,7 +892,8 @@ def main(argv=None):
         shutil.rmtree(staging, ignore_errors=True)
     kept = f" (partial bank kept: centres {[k for k, _ in failed]} fail their own centre)" \
         if failed else ""
-    print(f"{pre.manifest['name']}: {n - len(failed)}/{n} policies swing up their own "
+    goal = "swing up" if args.model is None else "succeed on"
+    print(f"{pre.manifest['name']}: {n - len(failed)}/{n} policies {goal} their own "
           f"centre{kept} -> {args.out}")
     return 0
 
@@ -837,3 +934,173 @@ def failed_centres(manifest):
 
 def _centre_text(centre):
     return ", ".join(f"{n} = {v:.3g}" for n, v in centre.items()) or "?"
+
+
+def _per_plant_lqr(task, psi):
+    """Per-plant discrete LQR at the task's target (true parameters), saturated; or None.
+
+    Designed with the task's own weights (``Q = diag(state_cost)``, ``R =
+    diag(input_cost)``) on the zero-order-hold linearisation at ``target``,
+    ``u = 0``; None (with the reason) when the target is no equilibrium at zero
+    input or an input weight is zero.
+    """
+    from ..baselines import dlqr_batch, linearize_batch, zoh_batch
+
+    plant = task.plant
+    u0 = np.zeros(plant.n_inputs)
+    if np.any(task.input_cost <= 0):
+        return None, "an input weight of the task is zero (LQR needs R > 0)"
+    if not plant.discrete:
+        drift = np.abs(plant.rhs(np.tile(task.target, (len(psi), 1)),
+                                 np.zeros((len(psi), plant.n_inputs)), psi)).max()
+        if drift > 1e-9:
+            return None, f"the target is no equilibrium at zero input (|xdot| = {drift:.3g})"
+        A, B = linearize_batch(plant, task.target, u0, psi)
+        A, B = zoh_batch(A, B, plant.dt)
+    else:
+        A, B = linearize_batch(plant, task.target, u0, psi)
+    K, _ = dlqr_batch(A, B, np.diag(task.state_cost), np.diag(task.input_cost))
+    lo, hi = plant.input_bounds
+
+    def law(x, _psi):
+        return np.clip(-np.einsum("nij,nj->ni", K, task.wrapped(x - task.target)), lo, hi)
+
+    return law, None
+
+
+def evaluate_task_bank(bank, partition, task, validity=None, plants=500, seed=HELDOUT_SEED,
+                       lqr=True):
+    """Held-out failure statistics of a bank on its task (any plant).
+
+    Random plants drawn uniformly from the partition's box and random start
+    states from the task's start-state distribution (both from
+    ``default_rng(seed)``), the same for every method; each method is one
+    batched :func:`ferl_ctrl.rollout` of the task's episode, judged by the
+    task's success test.  Methods: ``"ferl"`` (fuzzy c-means fusion),
+    ``"ferl_hull"``, ``"nearest"``, ``"ferl_validated"`` (with a validity map),
+    every policy alone (``"single-<k>"``, the best reported as
+    ``"best_single"``), and ``"lqr"``: a per-plant discrete LQR designed on the
+    true parameters at the task's target with the task's weights, saturated at
+    the input bounds (when the target is an equilibrium at zero input).
+
+    Parameters
+    ----------
+    bank : PolicyBank
+    partition : FuzzyPartition
+    task : ferl_ctrl.rl.Task
+    validity : ValidityMap, optional
+    plants : int, optional
+        Held-out plants.
+    seed : int, optional
+    lqr : bool, optional
+        Include the per-plant LQR reference.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``methods`` (failures, n, failure share and its 95 %
+        Wilson interval per method), ``best_single``, ``plants`` and ``x0``
+        (the held-out set), ``success`` (per plant and method), ``lqr_note``.
+
+    Examples
+    --------
+    Five LQR gains designed at the centres of the cart-pole box, as a bank, on
+    20 held-out plants:
+
+    >>> import ferl_ctrl as fc
+    >>> from ferl_ctrl.models import cartpole
+    >>> task = cartpole.task()
+    >>> space = task.plant.default_space
+    >>> part = fc.fcm(space.grid(4), 5, space=space, seed=0)
+    >>> bank = fc.PolicyBank([fc.LinearPolicy(fc.LQR(task.plant, Q=task.state_cost, R=1e-3,
+    ...                                               params=c).K, u_max=15.0)
+    ...                       for c in part.centers])
+    >>> res = evaluate_task_bank(bank, part, task, plants=20)
+    >>> res["n_plants"], res["methods"]["ferl"]["failures"], res["methods"]["lqr"]["failures"]
+    (20, 0, 0)
+    >>> sorted(m for m in res["methods"] if not m.startswith("single"))
+    ['ferl', 'ferl_hull', 'lqr', 'nearest']
+
+    ``skipped`` says which fusions could not be built (the hull needs d + 1
+    centres spanning the box).
+    """
+    from ..ensemble import FuzzyEnsemble
+    from ..exceptions import FerlValueError
+    from ..sim import rollout
+    from ..stats import wilson_interval
+
+    n = positive_int(plants, "plants")
+    space = partition.space if partition.space is not None else task.plant.default_space
+    rng = np.random.default_rng(seed)
+    psi = space.sample(n, rng)
+    x0 = task.sample_x0(n, rng)
+    ctrls, skipped = {}, {}
+    for method, fusion in (("ferl", "fcm"), ("ferl_hull", "hull"), ("nearest", "nearest"),
+                           ("ferl_validated", "validated")):
+        if fusion == "validated" and validity is None:
+            continue
+        try:
+            ctrls[method] = FuzzyEnsemble(bank, partition, fusion=fusion, check_centers=False,
+                                          fusion_outside="nearest",
+                                          validity=validity if fusion == "validated" else None)
+        except FerlValueError as err:             # the hull needs d + 1 spanning centres
+            skipped[method] = str(err)
+    for k, pol in enumerate(bank):
+        ctrls[f"single-{k}"] = (lambda x, _psi, pol=pol: pol(x))
+    note = None
+    if lqr:
+        law, note = _per_plant_lqr(task, psi)
+        if law is not None:
+            ctrls["lqr"] = law
+    methods, success = {}, {}
+    for name, ctrl in ctrls.items():
+        res = rollout(task.plant, ctrl, psi, x0, steps=task.steps)
+        ok = task.success(res.states)
+        fails = int((~ok).sum())
+        lo, hi = wilson_interval(fails, n)
+        methods[name] = {"failures": fails, "n": n, "failure": fails / n,
+                         "wilson95": [lo, hi]}
+        success[name] = ok.astype(bool).tolist()
+    singles = [m for m in methods if m.startswith("single-")]
+    best = min(singles, key=lambda m: (methods[m]["failure"], m))
+    return {"task": task.name, "n_plants": n, "seed": int(seed), "units": "fractions",
+            "test": {"steps": task.steps, "dt": task.dt, "success_tol": task.success_tol,
+                     "success_window": task.success_window,
+                     "success_states": [task.plant.state_names[i]
+                                        for i in task.success_states],
+                     "random_start": task.random_start},
+            "param_names": list(space.names), "methods": methods,
+            "best_single": {"method": best, **methods[best]},
+            "lqr_note": note, "skipped": skipped, "plants": psi.tolist(), "x0": x0.tolist(),
+            "success": success}
+
+
+def task_markdown(result):
+    """A Markdown table of :func:`evaluate_task_bank`'s failure rates (single policies
+    summarised by the best).
+
+    Examples
+    --------
+    >>> print(task_markdown({"task": "t", "n_plants": 10, "methods": {
+    ...     "ferl": {"failures": 1, "n": 10, "failure": 0.1, "wilson95": [0.018, 0.404]}},
+    ...     "best_single": {"method": "single-0", "failures": 2, "n": 10, "failure": 0.2,
+    ...                     "wilson95": [0.057, 0.51]}}))
+    | t, 10 held-out plants | failures | failure % [95 % Wilson] |
+    |---|---|---|
+    | ferl | 1 | 10.00 [1.80, 40.40] |
+    | best single (single-0) | 2 | 20.00 [5.70, 51.00] |
+    """
+    rows = [f"| {result['task']}, {result['n_plants']} held-out plants | failures | "
+            f"failure % [95 % Wilson] |", "|---|---|---|"]
+
+    def row(label, m):
+        lo, hi = m["wilson95"]
+        return f"| {label} | {m['failures']} | {100 * m['failure']:.2f} " \
+               f"[{100 * lo:.2f}, {100 * hi:.2f}] |"
+
+    for name, m in result["methods"].items():
+        if not name.startswith("single-"):
+            rows.append(row(name, m))
+    b = result["best_single"]
+    rows.append(row(f"best single ({b['method']})", b))
+    return "\n".join(rows)
