@@ -141,6 +141,10 @@ class TrialsConfig:
     default 0.5 %) instead of training new ones; the trial banks may then hold more than K."""
     patience: int = 10
     """Stop an agent after this many evaluations in a row at 100 % validation success."""
+    settle_after: int = 0
+    """Stop an agent once its kept snapshot passes all its validation plants and this many
+    evaluations have not beaten it (``settle_after`` of :class:`~ferl_ctrl.rl.DDPGConfig`;
+    0: off, the rule every committed trial ran)."""
     retries: int = 1
     """Rounds of retraining, with new seeds, the centres that fail a validation plant."""
     success_margin: float = 0.0
@@ -385,7 +389,7 @@ def _pretrain_config(cfg, kind, seed):
     from .pretrain import PretrainConfig
 
     common = dict(u_max=cfg.u_max, box=cfg.box, seed=seed, fcm_seed=cfg.fcm_seed,
-                  patience=cfg.patience,
+                  patience=cfg.patience, settle_after=cfg.settle_after,
                   updates_per_step=cfg.updates_per_step, success_margin=cfg.success_margin)
     if kind == "dr":
         return PretrainConfig(n_clusters=2, total_steps=cfg.n_clusters * cfg.total_steps,
@@ -1114,7 +1118,8 @@ def main(argv=None):
                            refine_action=args.refine_action,
                            refine_validation=args.refine_validation,
                            refine_check=args.refine_check,
-                           retries=args.retries, success_margin=args.success_margin,
+                           retries=args.retries, settle_after=args.settle_after,
+                           success_margin=args.success_margin,
                            executor=args.executor, grid=args.grid,
                            heldout=args.heldout,
                            heldout_seed=args.heldout_seed, box=parse_box(args.box),

@@ -129,6 +129,12 @@ class DDPGConfig:
     """Freeze an agent at its first greedy success on all its evaluation plants (the old rule)."""
     patience: int = 10
     """Stop an agent once its evaluation success has been 100 % this many evaluations in a row."""
+    settle_after: int = 0
+    """Stop an agent once its kept snapshot passes every evaluation plant and this many
+    evaluations in a row have not beaten it (:func:`snapshot_score`; 0: off).  Most agents
+    reach 100 % once and then drift, so ``patience``'s run of 100 % evaluations never comes
+    and they spend the whole budget on snapshots that are never kept; see the "Training"
+    section of the deviations page for the measurements."""
     hold_tol: float = 0.05
     """Second key of the snapshot score: the share of evaluation plants held within this
     angle over the success window (rad), after the success share and before the return, so
@@ -157,7 +163,7 @@ class DDPGConfig:
         for name in ("total_steps", "batch_size", "buffer_size", "policy_delay", "updates_per_step",
                      "eval_every", "checkpoint_every", "critic_act_hidden"):
             setattr(self, name, positive_int(getattr(self, name), name))
-        for name in ("learning_starts", "warmup_steps", "patience"):
+        for name in ("learning_starts", "warmup_steps", "patience", "settle_after"):
             setattr(self, name, positive_int(getattr(self, name), name, minimum=0))
         for name in ("actor_lr", "critic_lr", "tau", "noise_dt"):
             setattr(self, name, positive(getattr(self, name), name))
@@ -223,6 +229,12 @@ def snapshot_score(success_fraction, offsets, mean_return, hold_tol):
         return (float(success_fraction), ret)
     held = float(np.mean(np.asarray(offsets) <= hold_tol)) if np.size(offsets) else 0.0
     return (float(success_fraction), held, ret)
+
+
+TIMING = ("acting", "env_steps", "buffer", "updates", "validation", "checkpoints")
+"""Phases of :attr:`LockstepDDPG.timing` (seconds): the actor's exploratory actions, the
+plants' steps, writing the replay buffers, the gradient updates, the greedy validation
+rollouts and the checkpoint writes."""
 
 
 # ---------------------------------------------------------------- stacked networks
@@ -552,6 +564,9 @@ class LockstepDDPG:
         self.plant_success = np.zeros((K, E), dtype=bool)
         self.plant_offset = np.full((K, E), np.inf)
         self.streak = np.zeros(K, dtype=np.int64)    # evaluations in a row at 100 %
+        self.since_best = np.zeros(K, dtype=np.int64)  # evaluations since the kept snapshot
+        self.kept_steps = np.full(K, -1, dtype=np.int64)  # env steps of the kept snapshot
+        self.timing = dict.fromkeys(TIMING, 0.0)     # seconds per phase (see TIMING)
         self.best = [None] * K
         self.history = [[] for _ in range(K)]
         self.wall_time = 0.0
@@ -593,9 +608,13 @@ class LockstepDDPG:
     def train_episode(self):
         """Collect one episode per active agent, updating after every step."""
         cfg = self.cfg
+        clock, tm = time.perf_counter, self.timing
+        t0 = clock()
         pars = self._draw_episode()
         obs = self.env.reset_batch(params=pars, x0=self.ep_x0)
         noise = np.zeros((len(self.active), self.n_act))
+        t1 = clock()
+        tm["acting"] += t1 - t0
         for t in range(self.task.steps):
             # -- act: greedy actor + exploration noise on the normalised action
             if self.steps < cfg.warmup_steps:
@@ -612,7 +631,9 @@ class LockstepDDPG:
                 elif cfg.noise == "gaussian":
                     action = action + self.sigma * self.ep_eps[t]
                 action = np.clip(action, -1.0, 1.0)
+            t2 = clock()
             obs2, reward, _ = self.env.step_batch(action)
+            t3 = clock()
             # -- store (never terminal: episodes are only truncated, so always bootstrap)
             i = self.steps % self.capacity
             self.buf["obs"][:, i] = torch.from_numpy(obs)
@@ -622,9 +643,16 @@ class LockstepDDPG:
             obs = obs2
             self.steps += 1
             self.sigma *= 1.0 - cfg.noise_decay
+            t4 = clock()
             if self.steps >= cfg.learning_starts:
                 for j in range(cfg.updates_per_step):
                     self.update(t * cfg.updates_per_step + j)
+            t5 = clock()
+            tm["acting"] += t2 - t1
+            tm["env_steps"] += t3 - t2
+            tm["buffer"] += t4 - t3
+            tm["updates"] += t5 - t4
+            t1 = t5
         self.env_steps[self.active] = self.steps
         self.episodes += 1
 
@@ -721,7 +749,9 @@ class LockstepDDPG:
                                self.best_return[k], cfg.hold_tol)
             if ok[j] and not self.success[k]:
                 self.steps_to_success[k] = self.steps
+            self.since_best[k] = 0 if better else self.since_best[k] + 1
             if better:
+                self.kept_steps[k] = self.steps
                 self.best[k] = self._snapshot(j)
                 self.best_return[k] = returns[j]
                 self.best_fraction[k] = frac[j]
@@ -731,6 +761,9 @@ class LockstepDDPG:
         self.streak[self.active] = np.where(ok, self.streak[self.active] + 1, 0)
         need = 1 if cfg.stop_on_success else cfg.patience
         settled = self.streak[self.active] >= need if need > 0 else np.zeros(len(ok), bool)
+        if cfg.settle_after > 0:           # the kept snapshot passes all and is not beaten
+            settled |= (self.best_fraction[self.active] == 1.0) & \
+                (self.since_best[self.active] >= cfg.settle_after)
         if np.any(settled):
             self._keep(~settled)
 
@@ -795,7 +828,9 @@ class LockstepDDPG:
                 t0 = time.perf_counter()
                 self.train_episode()
                 if self.episodes % self.cfg.eval_every == 0:
+                    t1 = time.perf_counter()
                     self._after_evaluation(*self.evaluate())
+                    self.timing["validation"] += time.perf_counter() - t1
                 self.wall_time += time.perf_counter() - t0
                 if bar is not None:
                     bar.update(1)
@@ -804,7 +839,11 @@ class LockstepDDPG:
                         self.episodes % self.cfg.checkpoint_every == 0 or self.done):
                     self.timeline = (self.timeline + [(self.wall_time, int(self.steps))])[
                         -TIMELINE:]
+                    t1 = time.perf_counter()
                     ckpt.save(checkpoint, self.state_dict())
+                    spent = time.perf_counter() - t1
+                    self.timing["checkpoints"] += spent
+                    self.wall_time += spent
         finally:
             torch.set_num_threads(threads)
             if bar is not None:
@@ -827,7 +866,8 @@ class LockstepDDPG:
                            "resumed_wall_time": self.resumed_wall_time},
                           success_fraction=np.maximum(self.best_fraction, 0.0),
                           plant_success=self.plant_success.copy(),
-                          plant_offset=self.plant_offset.copy(), algo="ddpg")
+                          plant_offset=self.plant_offset.copy(), algo="ddpg",
+                          kept_steps=self.kept_steps.copy(), timing=dict(self.timing))
 
     # ------------------------------------------------------------ checkpoints
     def _check_state(self, tensors, meta):
@@ -924,7 +964,8 @@ class LockstepDDPG:
             "best_fraction": [float(b) for b in self.best_fraction],
             "plant_success": self.plant_success.tolist(),
             "plant_offset": [[float(o) for o in row] for row in self.plant_offset],
-            "streak": self.streak.tolist(),
+            "streak": self.streak.tolist(), "since_best": self.since_best.tolist(),
+            "kept_steps": self.kept_steps.tolist(), "timing": self.timing,
             "has_best": [w is not None for w in self.best], "history": self.history,
             "rngs": [r.bit_generator.state for r in self.rngs], "wall_time": self.wall_time,
             "timeline": [list(e) for e in self.timeline],
@@ -950,9 +991,12 @@ class LockstepDDPG:
                                  f"{err})") from None
         free = ("threads", "checkpoint_every")          # may change between runs
 
-        def same(a, b):
-            return {k: v for k, v in a.items() if k not in free} == \
-                {k: v for k, v in b.items() if k not in free}
+        defaults = DDPGConfig().to_dict()
+
+        def same(saved, ours):
+            # an option added after the checkpoint was written matches at its default
+            return all(saved.get(k, defaults[k]) == v for k, v in ours.items()
+                       if k not in free) and set(saved) <= set(ours)
 
         if meta["seeds"] != self.seeds.tolist() or not same(meta["config"], self.cfg.to_dict()):
             raise FerlValueError(
@@ -980,6 +1024,11 @@ class LockstepDDPG:
         self.plant_success = np.asarray(meta["plant_success"], dtype=bool)
         self.plant_offset = np.asarray(meta["plant_offset"], dtype=float)
         self.streak = np.asarray(meta["streak"], dtype=np.int64)
+        # a checkpoint written before the settle rule and the timing existed holds neither:
+        # its run had the rule off, and its phases are not known (they start at zero here)
+        self.since_best = np.asarray(meta.get("since_best", [0] * self.K), dtype=np.int64)
+        self.kept_steps = np.asarray(meta.get("kept_steps", [-1] * self.K), dtype=np.int64)
+        self.timing = {k: float((meta.get("timing") or {}).get(k, 0.0)) for k in TIMING}
         self.best = [
             {n: tensors[f"best{k}.{n}"].numpy().copy() for n in self.actor_names} if has
             else None for k, has in enumerate(meta["has_best"])

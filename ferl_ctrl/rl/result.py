@@ -50,6 +50,12 @@ class TrainResult:
         (:meth:`ferl_ctrl.rl.Task.final_offset`).
     algo : {"ddpg", "qlearning"}
         The algorithm that made it.
+    kept_steps : ndarray of int, optional
+        Environment steps of each agent when its kept weights were evaluated
+        (-1: never evaluated; None: the learner does not record it).
+    timing : dict, optional
+        Seconds per training phase (for DDPG the keys of
+        :data:`ferl_ctrl.rl.ddpg.TIMING`); None: not recorded.
 
     Examples
     --------
@@ -71,6 +77,8 @@ class TrainResult:
     plant_success: np.ndarray = None
     plant_offset: np.ndarray = None
     algo: str = "ddpg"
+    kept_steps: np.ndarray = None
+    timing: dict = None
 
 
 DDPGResult = TrainResult

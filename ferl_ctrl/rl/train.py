@@ -140,6 +140,16 @@ class TrainingReport:
         :func:`~ferl_ctrl.train_policies`); a retried centre's extra agents are extra
         columns of the ``(K, S)`` arrays (padding: seed -1, no success, 0
         steps, for centres that were not retried).
+    kept_steps : ndarray of int, shape (K, S)
+        Environment steps of each agent when its kept policy was evaluated
+        (-1: never evaluated or not recorded, e.g. Q-learning).
+    timing : dict
+        Seconds per phase, summed over the lock-step groups and retry rounds
+        (with a parallel executor the sum exceeds the wall time): for DDPG
+        ``acting``, ``env_steps``, ``buffer``, ``updates``, ``validation``
+        and ``checkpoints`` (:data:`ferl_ctrl.rl.ddpg.TIMING`), then
+        ``selection`` (choosing each centre's agent and building the
+        policies).  Empty when the learner does not record it.
 
     Examples
     --------
@@ -182,6 +192,8 @@ class TrainingReport:
     train_on: str = "center"
     retries: np.ndarray = None
     resumed_wall_time: float = 0.0
+    kept_steps: np.ndarray = None
+    timing: dict = field(default_factory=dict)
 
     def _kept(self, arr):
         return arr[np.arange(len(self.chosen)), self.chosen]
@@ -242,6 +254,7 @@ class TrainingReport:
                 "steps_to_success": int(self.steps_to_success[k, c]),
                 "final_offset": float(self.final_offset[k]),
                 "retries": 0 if self.retries is None else int(self.retries[k]),
+                "kept_steps": -1 if self.kept_steps is None else int(self.kept_steps[k, c]),
             })
         return rows
 
@@ -272,6 +285,7 @@ class TrainingReport:
                        chosen=take(self.chosen), eval_params=take(self.eval_params),
                        plant_success=take(self.plant_success),
                        plant_offset=take(self.plant_offset), retries=take(self.retries),
+                       kept_steps=take(self.kept_steps),
                        history=[self.history[i] for i in idx] if self.history else [],
                        wall_time=self.wall_time if wall_time is None else float(wall_time))
 
@@ -288,7 +302,16 @@ class TrainingReport:
                 f"{len(self.chosen)} centres swung up{cell_txt}; "
                 f"{int(self.env_steps[np.arange(len(self.chosen)), self.chosen].sum())} env "
                 f"steps kept of {int(self.env_steps.sum())}; {self.wall_time:.0f} s "
-                f"({self.executor})")
+                f"({self.executor}){self.timing_text()}")
+
+    def timing_text(self):
+        """Where the training time went, as ``"; updates 71 %, ..."`` (empty if unknown)."""
+        total = sum(self.timing.values()) if self.timing else 0.0
+        if total <= 0:
+            return ""
+        parts = sorted(self.timing.items(), key=lambda kv: -kv[1])
+        return "; time: " + ", ".join(f"{k.replace('_', ' ')} {v / total:.0%}"
+                                      for k, v in parts if v > 0)
 
     def to_dict(self):
         """JSON-ready dict (infinite values as None)."""
@@ -617,6 +640,13 @@ def _best_seed(plant_ok, plant_off, best_return, hold_tol):
     return int(max(range(len(scores)), key=lambda i: (scores[i], i)))   # ties: the last
 
 
+def _kept_steps(report):
+    """A report's ``kept_steps``, all -1 (unknown) when it records none."""
+    if report.kept_steps is None:
+        return np.full(np.shape(report.seeds), -1, dtype=np.int64)
+    return report.kept_steps
+
+
 def _merge_retry(bank, report, new_bank, new, weak, config):
     """Append the retried agents of centres ``weak`` as extra seeds; keep the best."""
     from ..policy import PolicyBank
@@ -638,6 +668,7 @@ def _merge_retry(bank, report, new_bank, new, weak, config):
         "env_steps": widen(report.env_steps, new.env_steps, 0),
         "plant_success": widen(report.plant_success, new.plant_success, False),
         "plant_offset": widen(report.plant_offset, new.plant_offset, np.inf),
+        "kept_steps": widen(_kept_steps(report), _kept_steps(new), -1),
     }
     width = report.seeds.shape[1]
     history = [list(h) + ([[]] * n_new) for h in report.history]
@@ -650,7 +681,10 @@ def _merge_retry(bank, report, new_bank, new, weak, config):
         if c >= width:
             policies[k] = new_bank[j]
         chosen[k] = c
-    merged = replace(report, chosen=chosen, history=history, **fields)
+    timing = dict(report.timing)
+    for key, sec in new.timing.items():
+        timing[key] = timing.get(key, 0.0) + sec
+    merged = replace(report, chosen=chosen, history=history, timing=timing, **fields)
     return PolicyBank(policies), merged
 
 
@@ -803,7 +837,14 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
     def cat(attr):
         return np.concatenate([np.asarray(getattr(r, attr)) for r in results]).reshape(K, S)
 
+    t_sel = time.perf_counter()
     success, steps = cat("success"), cat("steps_to_success")
+    kept_steps = cat("kept_steps") if all(r.kept_steps is not None for r in results) else \
+        np.full((K, S), -1, dtype=np.int64)
+    timing = {}
+    for r in results:
+        for key, sec in (r.timing or {}).items():
+            timing[key] = timing.get(key, 0.0) + float(sec)
     best_return, env_steps = cat("best_return"), cat("env_steps")
     E = eval_params.shape[1]
     plant_ok = np.concatenate([np.asarray(r.plant_success) for r in results]).reshape(K, S, E)
@@ -842,5 +883,8 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
         executor=executor, resumed_wall_time=_resumed_wall_time(results),
         history=[history[k * S:(k + 1) * S] for k in range(K)], eval_params=ev,
         plant_success=plant_ok, plant_offset=plant_off, train_on=train_on,
+        kept_steps=kept_steps, timing=timing,
     )
+    if timing:
+        report.timing["selection"] = time.perf_counter() - t_sel
     return PolicyBank(policies), report
