@@ -18,7 +18,7 @@ from .baselines import (
     create_swingup_iosystem,
 )
 from .controller import ControllerIOSystem, create_controller_iosystem, is_stateful
-from .convert import as_plant, sample_system
+from .convert import as_plant, from_iosys, from_rhs, from_statespace, sample_system
 from .ensemble import FuzzyEnsemble, create_ensemble_iosystem, linearize_closed_loop
 from .estimator import (
     RLS,
@@ -116,6 +116,9 @@ __all__ = [
     "ParameterSpace",
     "Plant",
     "as_plant",
+    "from_iosys",
+    "from_rhs",
+    "from_statespace",
     "sample_system",
     "plot_partition",
     "plotting",

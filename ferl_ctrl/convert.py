@@ -52,7 +52,7 @@ SUBSTEPS = 2
 
 ACCEPTED_PLANTS = ("a ferl_ctrl.Plant, a python-control system (ct.nlsys continuous or "
                    "discrete, ct.StateSpace, plant.to_iosys(), fc.sample_system(...)) or a "
-                   "callable rhs(x, u, params) through fc.Plant.from_rhs")
+                   "callable rhs(x, u, params) through fc.from_rhs")
 """What :func:`~ferl_ctrl.as_plant` accepts (quoted by every entry point's error)."""
 
 _CHECK_POINTS = 6
@@ -333,7 +333,7 @@ def from_iosys(sys, space=None, *, dt=None, substeps=SUBSTEPS, params=None, name
     >>> sys = ct.nlsys(f, None, states=["theta", "omega"], inputs=["u"],
     ...                outputs=["theta", "omega"], params={"g": 9.81, "l": 1.0, "m": 1.0},
     ...                name="pend")
-    >>> plant = fc.Plant.from_iosys(sys, space=fc.ParameterSpace(l=(0.5, 1.5), m=(1, 2)),
+    >>> plant = fc.from_iosys(sys, space=fc.ParameterSpace(l=(0.5, 1.5), m=(1, 2)),
     ...                             dt=0.05)
     >>> plant.param_names, plant.constants["g"], plant.linearize([0, 0], [0]).A
     (('l', 'm'), 9.81, array([[0.  , 1.  ],
@@ -343,7 +343,7 @@ def from_iosys(sys, space=None, *, dt=None, substeps=SUBSTEPS, params=None, name
 
     >>> bad = ct.nlsys(lambda t, x, u, p: [x[1], 1.0 if x[0] > 0 else -1.0], None,
     ...                states=2, inputs=1, outputs=2)
-    >>> fc.Plant.from_iosys(bad, dt=0.1)
+    >>> fc.from_iosys(bad, dt=0.1)
     Traceback (most recent call last):
     ...
     ferl_ctrl.exceptions.FerlValueError: ... Cause: a Python if/and/or/while ... np.where...
@@ -432,7 +432,7 @@ def from_rhs(rhs, states, inputs, params=None, space=None, *, dt, substeps=SUBST
     Examples
     --------
     >>> import numpy as np, ferl_ctrl as fc
-    >>> lag = fc.Plant.from_rhs(lambda x, u, p: (u - x) / p["tau"], ["y"], ["u"],
+    >>> lag = fc.from_rhs(lambda x, u, p: (u - x) / p["tau"], ["y"], ["u"],
     ...                         {"tau": 2.0}, dt=0.1)
     >>> lag.linearize([0.0], [0.0]).A, lag.param_names
     (array([[-0.5]]), ('tau',))
@@ -499,7 +499,7 @@ def from_statespace(sys, dt=None, *, substeps=SUBSTEPS, name=None, space=None, w
     --------
     >>> import control as ct, ferl_ctrl as fc
     >>> dbl = ct.ss([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], 0, name="dbl")
-    >>> plant = fc.Plant.from_statespace(dbl, dt=0.1)
+    >>> plant = fc.from_statespace(dbl, dt=0.1)
     >>> plant.state_names, plant.output_names, plant.n_params
     (('x[0]', 'x[1]'), ('y[0]',), 0)
     """
@@ -507,7 +507,7 @@ def from_statespace(sys, dt=None, *, substeps=SUBSTEPS, name=None, space=None, w
         raise FerlArgument(f"sys must be a ct.StateSpace, got {type(sys).__name__}")
     if space is not None:
         raise FerlValueError("a ct.StateSpace has no parameters, so it takes no space; write "
-                             "the family as a ct.nlsys with params (or fc.Plant.from_rhs)")
+                             "the family as a ct.nlsys with params (or fc.from_rhs)")
     system_name(name)
     sample, discrete = _dt_of(sys, dt, "from_statespace")
     A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))

@@ -12,7 +12,6 @@ A plant model is written once, symbolically, as ``rhs(x, u, p)`` in CasADi
 * ``ct.NonlinearIOSystem`` objects with named signals (:meth:`ferl_ctrl.Plant.to_iosys`):
   the continuous system of the rhs (``dt=0``) and the sampled plant (``dt>0``),
   whose ``ct.linearize`` is CasADi's exact Jacobian;
-* Gymnasium environments of the model's training task (:meth:`ferl_ctrl.Plant.to_env`).
 
 Angles are wrapped where they are observed, never inside the state update, so
 equilibria stay equilibria: the ct systems integrate the unwrapped angle and
@@ -172,7 +171,7 @@ class Plant:
         (``plant.g``).
     task_factory : callable, optional
         ``plant -> ferl_ctrl.rl.Task``: the model's default training task
-        (used by :meth:`to_env`).
+        (``ferl_ctrl.rl.make_env(task)`` makes its Gymnasium environment).
     discrete : bool, optional
         ``xdot`` is not a derivative but the state update
         :math:`x_{k+1} = F(x_k, u_k, p)` of a sampled model at sample time
@@ -182,7 +181,7 @@ class Plant:
     positive_params : bool, optional
         Refuse parameter values <= 0 (physical masses and lengths; the
         default).  Plants converted from python-control systems
-        (:meth:`from_iosys`) accept any finite value.
+        (:func:`ferl_ctrl.from_iosys`) accept any finite value.
 
     Raises
     ------
@@ -306,64 +305,6 @@ class Plant:
         raise AttributeError(f"{type(self).__name__} {self.__dict__.get('name', '')!r} has no "
                              f"attribute {name!r}")
 
-    # ------------------------------------------------------------------ conversions
-    @staticmethod
-    def from_iosys(sys, space=None, **kwargs):
-        """A plant from a python-control ``nlsys`` (see :func:`ferl_ctrl.convert.from_iosys`).
-
-        Parameters
-        ----------
-        sys : control.NonlinearIOSystem
-            Continuous or discrete; its update function is traced with CasADi.
-        space : ParameterSpace, optional
-            The box of the uncertain parameters (names from ``sys.params``).
-        **kwargs
-            ``dt``, ``substeps``, ``params``, ``name``, ``wrap_states``,
-            ``input_bounds``, ``description``.
-        """
-        from .convert import from_iosys
-
-        return from_iosys(sys, space, **kwargs)
-
-    @staticmethod
-    def from_rhs(rhs, states, inputs, params=None, space=None, **kwargs):
-        """A plant from ``rhs(x, u, params)`` (see :func:`ferl_ctrl.convert.from_rhs`).
-
-        Parameters
-        ----------
-        rhs : callable or casadi.Function
-            NumPy or CasADi right-hand side (or map, with ``discrete=True``).
-        states, inputs : int or list of str
-            Numbers or names of the states and inputs.
-        params : dict, optional
-            Parameter names and defaults.
-        space : ParameterSpace, optional
-            The box of the uncertain parameters.
-        **kwargs
-            ``dt`` (required), ``substeps``, ``name``, ``discrete``,
-            ``wrap_states``, ``input_bounds``, ``description``.
-        """
-        from .convert import from_rhs
-
-        return from_rhs(rhs, states, inputs, params, space, **kwargs)
-
-    @staticmethod
-    def from_statespace(sys, dt=None, **kwargs):
-        """A plant from a linear ``ct.StateSpace`` (see :func:`ferl_ctrl.convert.from_statespace`).
-
-        Parameters
-        ----------
-        sys : control.StateSpace
-            Continuous (needs ``dt``) or discrete.
-        dt : float, optional
-            Sample time of the plant's step.
-        **kwargs
-            ``substeps``, ``name``, ``wrap_states``, ``input_bounds``.
-        """
-        from .convert import from_statespace
-
-        return from_statespace(sys, dt, **kwargs)
-
     # ------------------------------------------------------------------ helpers
     @property
     def default_space(self):
@@ -375,7 +316,7 @@ class Plant:
             raise FerlValueError(
                 f"plant {self.name!r} has no parameter box: give space=fc.ParameterSpace("
                 f"{', '.join(f'{n}=(low, high)' for n in self.param_names) or '...'}) when "
-                f"converting it (fc.as_plant / fc.Plant.from_iosys) or to the call that needs it")
+                f"converting it (fc.as_plant / fc.from_iosys) or to the call that needs it")
         return self._space
 
     @property
@@ -894,51 +835,6 @@ class Plant:
         return _PlantIOSystem(jacobians, updfcn, outfcn, plant=self, inputs=in_names,
                               outputs=out_names,
                               states=st_names, dt=dt, params=sys_params, name=name or self.name)
-
-    # ------------------------------------------------------------------ Gymnasium
-    def to_env(self, task=None, params=None, x0=None, space=None, vectorized=False,
-               num_envs=None):
-        """Gymnasium environment of a training task on this plant.
-
-        A thin forward to :func:`ferl_ctrl.rl.make_env` with the model's
-        default task when ``task`` is None.
-
-        Parameters
-        ----------
-        task : ferl_ctrl.rl.Task, optional
-            The task (reward, horizon, observation); by default the model's own
-            (:attr:`task_factory`, e.g. the pendulum swing-up at this plant's
-            torque limit and sample time).
-        params, x0, space, vectorized, num_envs
-            As for :func:`ferl_ctrl.rl.make_env`.
-
-        Returns
-        -------
-        ferl_ctrl.rl.envs.PlantEnv or ferl_ctrl.rl.envs.VecPlantEnv
-
-        Examples
-        --------
-        >>> from ferl_ctrl.models import pendulum
-        >>> env = pendulum.plant(u_max=30.0).to_env(params={"l": 7.0, "m": 1.0})
-        >>> obs, info = env.reset(seed=0)
-        >>> obs.shape, env.action_space.shape
-        ((3,), (1,))
-        """
-        from .rl.envs import make_env
-
-        if task is None:
-            if self.task_factory is None:
-                raise FerlValueError(
-                    f"{self.name} has no default task; pass task=... (a ferl_ctrl.rl.Task)"
-                )
-            task = self.task_factory(self)
-        plant = getattr(task, "plant", None)
-        if plant is not None and plant.name != self.name:
-            raise FerlDimension(
-                f"task {task.name!r} is for plant {plant.name!r}, not {self.name!r}"
-            )
-        return make_env(task, params=params, x0=x0, space=space, vectorized=vectorized,
-                        num_envs=num_envs)
 
 
 class _PlantIOSystem(ct.NonlinearIOSystem):

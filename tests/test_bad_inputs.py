@@ -694,7 +694,7 @@ CASES += [
       id="pend-lin-u0-nan"),
     C(lambda: pendulum.plant(dt="0.05"), TypeError, "dt", "0.05", id="pend-dt-str"),
     C(lambda: roll(dt="0.05"), TypeError, "dt", "0.05", id="roll-dt-str"),
-    C(lambda: pend().to_env(task="x"), TypeError, "task", id="pend-env-task"),
+    C(lambda: fc.rl.make_env(task="x"), TypeError, "task", id="make-env-task"),
     C(lambda: fc.create_rls_estimator(pendulum, params0={"l": NAN, "m": 1.0}), ValueError,
       "params0", "nan", id="rlsblk-params0-nan"),
     C(lambda: fc.create_rls_estimator(pendulum, params0={"l": -1.0, "m": 1.0}), ValueError,

@@ -45,7 +45,7 @@ def ensemble():
 
 # ------------------------------------------------------------------ item 1: conversion
 def test_traced_continuous_nlsys_is_the_shipped_pendulum():
-    plant = fc.Plant.from_iosys(pend_sys(), space=BOX, dt=0.05, wrap_states=["theta"])
+    plant = fc.from_iosys(pend_sys(), space=BOX, dt=0.05, wrap_states=["theta"])
     ref = pendulum.plant(u_max=50.0)
     assert plant.param_names == ("l", "m") and plant.constants["g"] == 9.81
     rng = np.random.default_rng(0)
@@ -88,12 +88,12 @@ def test_discrete_nlsys_is_its_map():
 def test_from_rhs_numpy_and_casadi_function():
     import casadi as ca
 
-    lag = fc.Plant.from_rhs(lambda x, u, p: (u - x) / p["tau"], ["y"], ["u"], {"tau": 2.0},
+    lag = fc.from_rhs(lambda x, u, p: (u - x) / p["tau"], ["y"], ["u"], {"tau": 2.0},
                             dt=0.1)
     np.testing.assert_allclose(lag.rhs([1.0], [0.0]), [-0.5])
     x, u, p = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("p")
     fun = ca.Function("lag", [x, u, p], [(u - x) / p])
-    lag2 = fc.Plant.from_rhs(fun, 1, 1, {"tau": 2.0}, dt=0.1)
+    lag2 = fc.from_rhs(fun, 1, 1, {"tau": 2.0}, dt=0.1)
     np.testing.assert_allclose(lag2.step([1.0], [0.0]), lag.step([1.0], [0.0]), rtol=1e-15)
     # closed form of one sample under ZOH, to RK4's accuracy
     assert abs(lag.step([0.0], [1.0], wrap=False)[0] - (1 - np.exp(-0.05))) < 1e-8
@@ -126,7 +126,7 @@ def test_statespace_continuous_and_discrete():
 def test_untraceable_updates_are_refused_with_what_to_change(body, match):
     sys = ct.nlsys(body, None, states=2, inputs=1, outputs=2, name="bad")
     with pytest.raises(fc.FerlValueError, match=match):
-        fc.Plant.from_iosys(sys, dt=0.1)
+        fc.from_iosys(sys, dt=0.1)
 
 
 def test_the_refusal_names_the_users_line():

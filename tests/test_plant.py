@@ -216,15 +216,18 @@ def test_bad_input(plant, call, err, text):
         call(plant)
 
 
-def test_to_env_default_task_and_vectorized(plant):
+def test_make_env_of_the_models_task_and_vectorized(plant):
     from gymnasium.utils.env_checker import check_env
 
-    env = plant.to_env(params={"l": 7.0, "m": 1.0})
+    from ferl_ctrl.models import pendulum
+
+    task = pendulum.swingup_task(u_max=50.0)
+    env = fc.rl.make_env(task, params={"l": 7.0, "m": 1.0})
     check_env(env, skip_render_check=True)
     assert float(env.task.u_max[0]) == 50.0 and env.task.dt == plant.dt
-    vec = plant.to_env(params=[[6.0, 0.5], [8.0, 2.5]], vectorized=True)
+    vec = fc.rl.make_env(task, params=[[6.0, 0.5], [8.0, 2.5]], vectorized=True)
     assert vec.reset(seed=0)[0].shape == (2, 3)
     with pytest.raises(fc.FerlValueError, match="num_envs"):
-        plant.to_env(space=plant.default_space, vectorized=True)
-    dr = plant.to_env(space=plant.default_space, vectorized=True, num_envs=2)
+        fc.rl.make_env(task, space=plant.default_space, vectorized=True)
+    dr = fc.rl.make_env(task, space=plant.default_space, vectorized=True, num_envs=2)
     assert plant.default_space.contains(dr.reset(seed=0)[1]["params"]).all()

@@ -199,13 +199,13 @@ def test_task_pickles_through_its_factory(task):
     assert float(again.u_max[0]) == 30.0
 
 
-def test_make_env_is_what_plant_to_env_forwards_to():
+def test_make_env_builds_the_plant_env_of_the_task():
     import ferl_ctrl as fc
     from ferl_ctrl.models import pendulum
 
     task = pendulum.swingup_task(u_max=30.0)
     a = fc.rl.make_env(task, params={"l": 7.0, "m": 1.0})
-    b = pendulum.plant(u_max=30.0).to_env(task, params={"l": 7.0, "m": 1.0})
+    b = fc.rl.PlantEnv(task, params={"l": 7.0, "m": 1.0})
     oa, _ = a.reset(seed=3)
     ob, _ = b.reset(seed=3)
     np.testing.assert_array_equal(oa, ob)
@@ -225,8 +225,7 @@ def test_make_env_is_what_plant_to_env_forwards_to():
                        vectorized=True, num_envs=1)
     with pytest.raises(fc.FerlArgument, match="vectorized=True"):
         fc.rl.make_env(task, num_envs=3)
-    dr = pendulum.plant(u_max=30.0).to_env(task, space=pendulum.default_space(),
-                                           vectorized=True, num_envs=3)
+    dr = fc.rl.make_env(task, space=pendulum.default_space(), vectorized=True, num_envs=3)
     assert dr.reset(seed=0)[1]["params"].shape == (3, 2)
 
 

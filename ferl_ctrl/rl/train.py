@@ -714,7 +714,7 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
         raise FerlValueError(
             f"plant {plant.name!r} has unbounded inputs {list(plant.input_names)} (input_bounds "
             f"{plant.input_bounds[1].tolist()}); the policies' actions are scaled by the bounds: "
-            f"give input_bounds=(low, high) to fc.as_plant / fc.Plant.from_iosys")
+            f"give input_bounds=(low, high) to fc.as_plant / fc.from_iosys")
     config = config if config is not None else _default_config(algo)
     expected = "QLearningConfig" if algo == "qlearning" else "DDPGConfig"
     if type(config).__name__ != expected:
