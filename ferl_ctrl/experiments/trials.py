@@ -67,9 +67,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import positive, positive_int
+from .._validate import choice, positive, positive_int
 from ..cells import VALIDATION
-from ..exceptions import FerlArgument, FerlValueError
+from ..exceptions import FerlArgument, FerlValueError, require
 from ..stats import BOOTSTRAP_SEED, N_BOOTSTRAP, bootstrap_median, compare
 from .failures import HELDOUT_SEED, TOLERANCES, UPRIGHT_ANGLE
 
@@ -82,6 +82,8 @@ SETS = ("grid", "heldout")
 SUMMARY_METHODS = ("ferl", "ferl_hull", "nearest", "ferl_switched", "ferl_validated",
                    "best_single", "dr", "oracle")
 """Methods of the summary, in table order."""
+TRIAL_EXECUTORS = ("serial", "ray")
+"""Accepted ``TrialsConfig.trial_executor`` values."""
 _AGAINST = ("nearest", "ferl_hull", "ferl_switched", "ferl_validated", "dr", "best_single")
 TRIAL_FORMAT = "ferl-trial/1"
 SUMMARY_FORMAT = "ferl-trials-summary/1"
@@ -163,6 +165,13 @@ class TrialsConfig:
     name of :data:`ferl_ctrl.features.FEATURES`, e.g. "pendulum_dimensionless"."""
     executor: str = "serial"
     """Where the agents of one bank train ("serial", "processes", "ray")."""
+    trial_executor: str = "serial"
+    """Where whole trials run: "serial" (one after another, here) or "ray" (each missing
+    ensemble trial, and the missing DR seeds together, as a Ray task on the cluster at
+    ``ray_address``; each bank and trial file is written here as its task finishes)."""
+    ray_address: str = None
+    """``ray.init(address=...)`` of ``trial_executor="ray"`` (None: Ray's default, a local
+    instance unless one is running)."""
     grid: int = 40
     """Plants per axis of the grid set (40: the paper's 1600)."""
     heldout: int = 1000
@@ -220,7 +229,15 @@ class TrialsConfig:
         if self.refine_check is not None:
             self.refine_check = positive_int(self.refine_check, "refine_check", minimum=0)
         self.retries = positive_int(self.retries, "retries", minimum=0)
+        self.settle_after = positive_int(self.settle_after, "settle_after", minimum=0)
         self.success_margin = positive(self.success_margin, "success_margin", strict=False)
+        choice(self.trial_executor, "trial_executor", TRIAL_EXECUTORS)
+        if self.trial_executor == "ray" and self.refine_from is not None:
+            raise FerlValueError("refine_from refines banks found here, one after another: "
+                                 "give trial_executor='serial' with it")
+        if self.ray_address is not None and not isinstance(self.ray_address, str):
+            raise FerlArgument(f"ray_address must be a str (e.g. 'auto' or 'ray://host:10001'),"
+                               f" got {self.ray_address!r}")
         self.upright_angle = positive(self.upright_angle, "upright_angle")
         self.grid = positive_int(self.grid, "grid", 2)
         self.heldout = positive_int(self.heldout, "heldout", 1)
@@ -973,6 +990,16 @@ def run_trials(config, out_dir, progress=True, train=None, load=None, train_dr=N
     dr_missing = [] if config.evaluate_only or train_dr is None else \
         [s for s in seeds["dr"] if not os.path.isfile(trial_file("dr", s))
          and not has_bank("dr", s)]
+    if config.trial_executor == "ray" and not config.evaluate_only:
+        todo = {kind: [s for s in seeds[kind]
+                       if not os.path.isfile(trial_file(kind, s)) and not has_bank(kind, s)]
+                for kind in ("ferl", "dr")}
+        for name, rec_paths in _ray_trials(config, out_dir, banks_dir, todo["ferl"],
+                                           todo["dr"], train, load, train_dr, say):
+            done["trained"].append(name)
+            done["evaluated"] += rec_paths
+            done["summary"] = write_summary(out_dir, config)
+        dr_missing = []
     for kind, seed in order:
         name = _bank_name(kind, K, seed)
         bank_dir = os.path.join(banks_dir, name)
@@ -1014,29 +1041,110 @@ def run_trials(config, out_dir, progress=True, train=None, load=None, train_dr=N
                 train(kind, bank_dir, _pretrain_config(config, kind, seed), ck,
                       config.executor, progress)
             done["trained"].append(name)
-        bank, part, manifest = load(bank_dir)
-        if not config.evaluate_only:
-            _check_budget(bank_dir, manifest, _pretrain_config(config, kind, seed))
-        # a bank refined earlier (its manifest says so) may be larger than K, also when
-        # it is only scored again (--evaluate-only)
-        refined = config.refine_from is not None or manifest.get("refined_from") is not None
-        if kind == "ferl" and (part is None or len(bank) < K or
-                               (len(bank) != K and not refined)):
-            raise FerlValueError(f"{bank_dir}: expected a bank of K = {K} policies with a "
-                                 f"partition, got {len(bank)} policies"
-                                 f"{'' if part is not None else ' and no partition'}")
         say(f"{name}: evaluating")
-        if kind == "dr":
-            rec = evaluate_trial(None, None, config, dr_policy=bank[0], manifest=manifest)
-        else:
-            rec = evaluate_trial(bank, part, config, manifest=manifest)
-        rec.update({"seed": int(seed), "bank": name})
+        rec = _evaluate_bank(config, kind, seed, bank_dir, load)
         _write_atomic(trial_path, _dump(rec))
         done["evaluated"].append(name)
         done["summary"] = write_summary(out_dir, config)
     if done["summary"] is None:
         done["summary"] = write_summary(out_dir, config)
     return done
+
+
+def _evaluate_bank(config, kind, seed, bank_dir, load):
+    """The trial record of one trained bank (the runner's evaluation step)."""
+    K = config.n_clusters
+    bank, part, manifest = load(bank_dir)
+    if not config.evaluate_only:
+        _check_budget(bank_dir, manifest, _pretrain_config(config, kind, seed))
+    # a bank refined earlier (its manifest says so) may be larger than K, also when it is
+    # only scored again (--evaluate-only)
+    refined = config.refine_from is not None or manifest.get("refined_from") is not None
+    if kind == "ferl" and (part is None or len(bank) < K or (len(bank) != K and not refined)):
+        raise FerlValueError(f"{bank_dir}: expected a bank of K = {K} policies with a "
+                             f"partition, got {len(bank)} policies"
+                             f"{'' if part is not None else ' and no partition'}")
+    if kind == "dr":
+        rec = evaluate_trial(None, None, config, dr_policy=bank[0], manifest=manifest)
+    else:
+        rec = evaluate_trial(bank, part, config, manifest=manifest)
+    rec.update({"seed": int(seed), "bank": _bank_name(kind, config.n_clusters, seed)})
+    return rec
+
+
+def _folder_files(folder):
+    """{relative name: bytes} of every regular file under ``folder``."""
+    out = {}
+    for root, _, names in os.walk(folder):
+        for n in names:
+            path = os.path.join(root, n)
+            if os.path.isfile(path) and not os.path.islink(path):
+                with open(path, "rb") as fh:
+                    out[os.path.relpath(path, folder).replace(os.sep, "/")] = fh.read()
+    return out
+
+
+def _remote_trial(config, kind, seeds, checkpoint_root, train, load, train_dr):
+    """One Ray task: train the bank(s) of ``seeds`` in a scratch folder, evaluate each, and
+    return ``[(bank name, {file: bytes}, trial record)]`` (so no shared file system is
+    needed; checkpoints go to ``checkpoint_root`` on the worker's machine)."""
+    import tempfile
+
+    K = config.n_clusters
+    with tempfile.TemporaryDirectory(prefix="ferl-trial-") as scratch:
+        dirs = [os.path.join(scratch, _bank_name(kind, K, s)) for s in seeds]
+        if kind == "dr" and train_dr is not None:
+            group = "pendulum-dr-" + "-".join(f"s{s}" for s in seeds)
+            train_dr(dirs, [_pretrain_config(config, "dr", s) for s in seeds],
+                     os.path.join(checkpoint_root, group), config.executor, False)
+        else:
+            for s, d in zip(seeds, dirs):
+                train(kind, d, _pretrain_config(config, kind, s),
+                      os.path.join(checkpoint_root, os.path.basename(d)), config.executor,
+                      False)
+        return [(os.path.basename(d), _folder_files(d), _evaluate_bank(config, kind, s, d, load))
+                for s, d in zip(seeds, dirs)]
+
+
+def _ray_trials(config, out_dir, banks_dir, ferl_seeds, dr_seeds, train, load, train_dr, say):
+    """Run the missing trials as Ray tasks; yield ``(bank name, [trial paths])`` as each task
+    finishes, after its banks and trial files are written (atomically) under ``out_dir``."""
+    from .. import _io
+
+    ray = require("ray", "ray")
+    if not ray.is_initialized():
+        ray.init(address=config.ray_address, include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(_remote_trial)
+    ck_root = os.path.join(os.path.abspath(out_dir), "checkpoints")
+    jobs = {remote.remote(config, "ferl", [s], ck_root, train, load, train_dr):
+            _bank_name("ferl", config.n_clusters, s) for s in ferl_seeds}
+    if dr_seeds:
+        jobs[remote.remote(config, "dr", list(dr_seeds), ck_root, train, load, train_dr)] = \
+            ", ".join(_bank_name("dr", config.n_clusters, s) for s in dr_seeds)
+    say(f"{len(jobs)} Ray task(s): {', '.join(jobs.values())}")
+    pending, failed = list(jobs), []
+    while pending:
+        ready, pending = ray.wait(pending, num_returns=1)
+        try:
+            results = ray.get(ready[0])
+        except Exception as err:         # the others go on; this one is rerun next time
+            failed.append(f"{jobs[ready[0]]}: {type(err).__name__}: {err}")
+            say(f"{jobs[ready[0]]}: failed ({type(err).__name__})")
+            continue
+        for name, files, rec in results:
+            _io.write_folder(os.path.join(banks_dir, name),
+                             lambda tmp, files=files: _io.write_files(tmp, files),
+                             "manifest.json", what="bank")
+            kind = "dr" if name.startswith("pendulum-dr-") else "ferl"
+            path = os.path.join(out_dir, "trials",
+                                _trial_name(kind, config.n_clusters, rec["seed"]) + ".json")
+            _write_atomic(path, _dump(rec))
+            say(f"{name}: trained and evaluated (Ray)")
+            yield name, [name]
+    if failed:
+        raise FerlValueError(f"{len(failed)} of {len(jobs)} Ray trial task(s) failed, the "
+                             f"others are written: {'; '.join(failed)}; rerun the same "
+                             f"command to train what is missing")
 
 
 def _check_budget(bank_dir, manifest, pcfg):
@@ -1088,6 +1196,11 @@ def main(argv=None):
     add_refine_arguments(ap, d.refine_action)
     ap.add_argument("--executor", default=d.executor, choices=["serial", "processes", "ray"],
                     help="where the agents of a bank train (default %(default)s)")
+    ap.add_argument("--trial-executor", default=d.trial_executor, choices=list(TRIAL_EXECUTORS),
+                    help="where whole trials run: here one after another, or each as a Ray "
+                         "task (default %(default)s)")
+    ap.add_argument("--ray-address", default=None,
+                    help="Ray cluster of --trial-executor ray (default: Ray's own choice)")
     ap.add_argument("--grid", type=int, default=d.grid,
                     help="plants per axis of the grid set (default %(default)s)")
     ap.add_argument("--heldout", type=int, default=d.heldout,
@@ -1120,7 +1233,8 @@ def main(argv=None):
                            refine_check=args.refine_check,
                            retries=args.retries, settle_after=args.settle_after,
                            success_margin=args.success_margin,
-                           executor=args.executor, grid=args.grid,
+                           executor=args.executor, trial_executor=args.trial_executor,
+                           ray_address=args.ray_address, grid=args.grid,
                            heldout=args.heldout,
                            heldout_seed=args.heldout_seed, box=parse_box(args.box),
                            evaluate_only=args.evaluate_only,
