@@ -375,6 +375,16 @@ def _steps_of(steps, T, dt):
     return int(T.size - 1)
 
 
+def _trained_dt(controller):
+    """The sample time a controller carries: its ``dt``, else a policy's ``metadata["dt"]``
+    (the sample time it was trained at), else None."""
+    dt = getattr(controller, "dt", None)
+    if dt is None:
+        meta = getattr(controller, "metadata", None)
+        dt = meta.get("dt") if isinstance(meta, dict) else None
+    return dt
+
+
 def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, noise_std=None,
             seed=None, backend="numpy", T=None, **kwargs):
     """Simulate N closed loops at once with zero-order hold.
@@ -467,7 +477,7 @@ def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, n
     if kwargs:
         raise FerlArgument(f"rollout() got unknown keyword(s) {sorted(kwargs)!r}")
     plant = as_plant(plant, where="rollout", dt=dt if dt is not None else
-                     getattr(controller, "dt", None),
+                     _trained_dt(controller),
                      param_names=getattr(controller, "param_names", None))
     if not (callable(controller) or is_stateful(controller)):
         raise FerlArgument(

@@ -201,6 +201,18 @@ def test_ensemble_carries_its_sample_time(ensemble):
         fc.FuzzyEnsemble([pol, other], fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=BOX))
 
 
+def test_rollout_of_a_continuous_system_takes_a_policys_trained_sample_time():
+    """A policy trained at dt = 0.05 (its metadata) runs a continuous nlsys sampled at 0.05
+    without dt=, as the same rollout with dt=0.05 given; a policy with none still needs it."""
+    pol = fc.LinearPolicy([[300.0, 150.0]], u_max=50.0, metadata={"dt": 0.05})
+    a = fc.rollout(pend_sys(), pol, P, [0.2, 0.0], 40)
+    b = fc.rollout(pend_sys(), pol, P, [0.2, 0.0], 40, dt=0.05)
+    np.testing.assert_array_equal(a.states, b.states)
+    assert a.states.shape == (1, 41, 2)
+    with pytest.raises(fc.FerlValueError, match="sample time"):
+        fc.rollout(pend_sys(), fc.LinearPolicy([[300.0, 150.0]], u_max=50.0), P, [0.2, 0.0], 40)
+
+
 # ------------------------------------------------------------------ item 2: every entry point
 def _entry_points(ensemble):
     sysd = fc.sample_system(pend_sys(), 0.05)

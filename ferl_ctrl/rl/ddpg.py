@@ -232,7 +232,7 @@ def snapshot_score(success_fraction, offsets, mean_return, hold_tol):
 
 
 TIMING = ("acting", "env_steps", "buffer", "updates", "validation", "checkpoints")
-"""Phases of :attr:`LockstepDDPG.timing` (seconds): the actor's exploratory actions, the
+"""Phases of ``LockstepDDPG.timing`` (seconds): the actor's exploratory actions, the
 plants' steps, writing the replay buffers, the gradient updates, the greedy validation
 rollouts and the checkpoint writes."""
 

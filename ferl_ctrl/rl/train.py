@@ -519,10 +519,10 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
         else ``task.plant.default_space``).
     ray_address : str, optional
     validation : int, optional
-        Validation plants per centre drawn at random from its cell (16; 0:
-        the centre only, the paper's check).  Each snapshot and seed is scored
-        by the fraction of the centre and these plants swung up, then by the
-        mean return.
+        Validation plants per centre drawn at random from its cell
+        (:data:`ferl_ctrl.cells.VALIDATION`, 64; 0: the centre only, the
+        paper's check).  Each snapshot and seed is scored by the fraction of
+        the centre and these plants swung up, then by the mean return.
     validation_seed : int, optional
         Seed of the validation plants (derived from ``config.seed`` by
         default; the same for every seed of a centre).
