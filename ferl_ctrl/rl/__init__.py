@@ -23,7 +23,7 @@ from .interop import (
     to_torchscript,
 )
 from .qlearning import QLearningConfig, train_qlearning
-from .result import DDPGResult, QLearningResult, TrainResult  # noqa: F401  (old names)
+from .result import TrainResult
 from .task import OBSERVATIONS, Task, observe
 from .train import TrainingReport, agent_seed, train_policies, training_status
 

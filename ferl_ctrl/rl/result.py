@@ -1,9 +1,8 @@
 """The result of a lock-step training run, whatever the algorithm.
 
 :func:`ferl_ctrl.rl.train_ddpg` and :func:`ferl_ctrl.rl.train_qlearning` both
-return a :class:`TrainResult` (``DDPGResult`` and ``QLearningResult`` are
-other names of the same class); only ``weights`` differs in kind, and
-``algo`` says which.
+return a :class:`TrainResult`; only ``weights`` differs in kind, and ``algo``
+says which.
 """
 
 from dataclasses import dataclass, field
@@ -59,9 +58,13 @@ class TrainResult:
 
     Examples
     --------
-    >>> from ferl_ctrl.rl import DDPGResult, QLearningResult, TrainResult
-    >>> DDPGResult is TrainResult is QLearningResult
-    True
+    >>> from ferl_ctrl.models import pendulum
+    >>> from ferl_ctrl.rl import DDPGConfig, train_ddpg
+    >>> task = pendulum.swingup_task(steps=20, success_time=0.5)
+    >>> cfg = DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)
+    >>> res = train_ddpg(task, [[7.0, 1.0]], seeds=[0], config=cfg, progress=False)
+    >>> res.algo, res.env_steps.tolist(), res.kept_steps.tolist(), sorted(res.timing)[:2]
+    ('ddpg', [40], [40], ['acting', 'buffer'])
     """
 
     weights: list
@@ -80,8 +83,3 @@ class TrainResult:
     kept_steps: np.ndarray = None
     timing: dict = None
 
-
-DDPGResult = TrainResult
-"""The result of :func:`ferl_ctrl.rl.train_ddpg` (the same class as :class:`TrainResult`)."""
-QLearningResult = TrainResult
-"""The result of :func:`ferl_ctrl.rl.train_qlearning` (the same class as :class:`TrainResult`)."""

@@ -41,7 +41,6 @@ import json
 import os
 import platform
 import time
-import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -582,10 +581,6 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
     >>> len(bank), type(bank[1]).__name__, bank[1].metadata["center"]
     (2, 'MLPPolicy', {'l': 8.0, 'm': 2.0})
     """
-    if "seeds_per_centre" in kwargs:                 # the spelling before 0.1
-        warnings.warn("train_policies(seeds_per_centre=...) is now seeds_per_center=...",
-                      FutureWarning, stacklevel=2)
-        seeds_per_center = kwargs.pop("seeds_per_centre")
     if kwargs:
         raise FerlArgument(f"train_policies() got unknown keyword(s) {sorted(kwargs)!r}")
     if dr_seeds is not None and algo != "dr":
