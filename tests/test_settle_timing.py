@@ -11,7 +11,7 @@ import ferl_ctrl as fc
 from ferl_ctrl.models import pendulum
 from ferl_ctrl.rl import DDPGConfig, LockstepDDPG
 from ferl_ctrl.rl import checkpoint as ckpt
-from ferl_ctrl.rl.ddpg import TIMING
+from ferl_ctrl.rl.ddpg import TIMING, progress_of
 
 PARAMS = np.array([[6.0, 0.5], [7.0, 1.5], [8.0, 2.5]])
 
@@ -90,6 +90,7 @@ def test_timing_adds_up_and_survives_a_resume(tmp_path):
     again = LockstepDDPG(task, PARAMS[:2], [3, 4], cfg)
     again.load_state_dict(ckpt.load(ck))
     assert again.timing == first.timing and set(again.timing) == set(TIMING)
+    assert progress_of(ckpt.read_meta(ck))["timing"] == first.timing     # ferl status
     np.testing.assert_array_equal(again.since_best, first.since_best)
     np.testing.assert_array_equal(again.kept_steps, first.kept_steps)
     res = again.run(checkpoint=ck, progress=False)

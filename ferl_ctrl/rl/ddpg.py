@@ -266,7 +266,8 @@ def progress_of(meta):
         (its env steps at the first evaluation that reached its best
         validation fraction) and ``late_mean_fraction`` (the mean fraction over
         the second half of its evaluations: how well the training holds what
-        it found).
+        it found), and when it records them ``timing``: seconds per phase
+        (:data:`TIMING`).
 
     Raises
     ------
@@ -316,6 +317,8 @@ def progress_of(meta):
     info["done"] = bool(done)
     if meta.get("history") is not None:
         info["curve"] = [_curve(h) for h in meta["history"]]
+    if meta.get("timing"):
+        info["timing"] = {k: float(v) for k, v in meta["timing"].items()}
     return info
 
 
