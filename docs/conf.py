@@ -215,7 +215,33 @@ def _write_cli_page(app):
             fh.write(text)
 
 
+def _write_architecture(app):
+    """The import picture and its floors (docs/architecture.py), for architecture.rst."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import architecture
+
+    out = os.path.join(app.srcdir, "generated")
+    os.makedirs(out, exist_ok=True)
+    graph = architecture.imports()
+    architecture.draw(graph, os.path.join(out, "architecture.png"))
+    fl = architecture.floors(graph)
+    rows = [f"* **floor {f}**: " + ", ".join(f"``{m.replace('ferl_ctrl.', '')}``"
+                                              for m in sorted(graph) if fl[m] == f)
+            for f in range(max(fl.values()) + 1)]
+    circ = architecture.circles(graph)
+    rows += ["", f"{len(graph)} modules, {sum(map(len, graph.values()))} imports, "
+             f"{len(circ)} circle{'s' if len(circ) != 1 else ''}" +
+             (": " + "; ".join(", ".join(f"``{m.replace('ferl_ctrl.', '')}``" for m in c)
+                               for c in circ) if circ else "") + "."]
+    text = "\n".join(rows) + "\n"
+    path = os.path.join(out, "architecture.txt")
+    if not os.path.exists(path) or open(path).read() != text:
+        with open(path, "w") as fh:
+            fh.write(text)
+
+
 def setup(app):
+    app.connect("builder-inited", _write_architecture)
     app.connect("builder-inited", _write_cli_page)
     app.connect("builder-inited", _check_api_page)
     app.connect("autodoc-skip-member", _skip_listed)

@@ -1,0 +1,76 @@
+"""The import structure (docs/architecture.py, read from the source): no new circle, the
+library below the reproduction, the reader agrees with Python's own imports."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(__file__)), "docs"))
+import architecture  # noqa: E402
+
+KNOWN_CIRCLES = [
+    # the command and the experiments (the experiments take the command's parser): issue 31
+    {"ferl_ctrl.cli"} | {f"ferl_ctrl.experiments.{m}" for m in (
+        "answer", "costs", "demo", "failures", "hard", "pretrain", "slung_trials",
+        "time_varying", "trials", "validated")},
+    # the observation registry loads the slung-load model's observation on first use
+    {"ferl_ctrl.observations", "ferl_ctrl.policy", "ferl_ctrl.rl.task", "ferl_ctrl.rl.tracking",
+     "ferl_ctrl.models.slung_load.tracking"},
+]
+
+
+@pytest.fixture(scope="module")
+def graph():
+    return architecture.imports()
+
+
+def test_no_circle_beyond_the_known_ones(graph):
+    circles = [set(c) for c in architecture.circles(graph)]
+    new = [sorted(c) for c in circles if not any(c <= k for k in KNOWN_CIRCLES)]
+    assert new == [], f"new import circle(s): {new}"
+
+
+def test_the_library_does_not_import_the_reproduction(graph):
+    top = ("ferl_ctrl.experiments", "ferl_ctrl.cli")
+    bad = {m: sorted(d for d in deps if d.startswith(top))
+           for m, deps in graph.items() if not m.startswith(top) and m != "ferl_ctrl"}
+    assert {m: d for m, d in bad.items() if d} == {}
+
+
+def test_floors_order_every_import_outside_circles(graph):
+    fl = architecture.floors(graph)
+    in_circle = {m for c in architecture.circles(graph) for m in c}
+    up = [(m, d) for m, deps in graph.items() for d in deps
+          if fl[d] >= fl[m] and not (m in in_circle and d in in_circle)]
+    assert up == []
+    assert fl["ferl_ctrl.exceptions"] == 0 and fl["ferl_ctrl.cli"] >= fl["ferl_ctrl.ensemble"]
+
+
+def test_circles_and_floors_on_a_small_graph():
+    g = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()}
+    assert architecture.circles(g) == [["a", "b", "c"]]
+    fl = architecture.floors(g)
+    assert fl["e"] == 0 and fl["a"] == fl["b"] == fl["c"] == 0 and fl["d"] == 1
+
+
+def test_the_reader_sees_what_python_imports():
+    """Oracle: the modules a fresh interpreter has loaded after importing ferl_ctrl.sim
+    are among what the reader says sim reaches (its transitive imports)."""
+    graph = architecture.imports()
+    reach, todo = set(), ["ferl_ctrl.sim"]
+    while todo:
+        m = todo.pop()
+        for d in graph[m]:
+            if d not in reach:
+                reach.add(d)
+                todo.append(d)
+    code = ("import sys, ferl_ctrl.sim; print('\\n'.join(m for m in sys.modules "
+            "if m.startswith('ferl_ctrl')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    loaded = {m for m in out if m in graph} - {"ferl_ctrl.sim", "ferl_ctrl"}
+    # importing ferl_ctrl.sim runs ferl_ctrl/__init__, which loads the flat API: so check
+    # the other direction, sim's own reach is loaded
+    assert reach - {"ferl_ctrl"} <= loaded | {"ferl_ctrl"}
