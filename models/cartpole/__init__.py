@@ -22,6 +22,7 @@ from .dynamics import (
     F_MAX,
     NOMINAL,
     PARAM_NAMES,
+    POS_TOL,
     RAIL,
     STATE_NAMES,
     STEPS,
@@ -30,6 +31,7 @@ from .dynamics import (
     SUCCESS_TIME,
     SUCCESS_TOL,
     THETA0,
+    BalanceTask,
     G,
     accelerations,
     default_space,
@@ -40,6 +42,7 @@ from .dynamics import (
 )
 
 __all__ = ["G", "NOMINAL", "F_MAX", "DT", "STEPS", "THETA0", "SUCCESS_TOL", "SUCCESS_TIME",
-           "RAIL", "STOP_STIFFNESS", "STOP_DAMPING", "end_stop_force", "STATE_NAMES",
+           "POS_TOL", "RAIL", "STOP_STIFFNESS", "STOP_DAMPING", "end_stop_force", "STATE_NAMES",
+           "BalanceTask",
            "PARAM_NAMES", "BOX", "default_space", "plant", "task", "accelerations",
            "upright_linearization"]

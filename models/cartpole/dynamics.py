@@ -48,15 +48,20 @@ Examples
 [0.0, 1.0, 0.0, -2.0]
 """
 
+from dataclasses import dataclass
+
 import casadi as ca
 import numpy as np
 
 from ferl_ctrl._validate import no_extra_kwargs, positive, positive_int
+from ferl_ctrl.angles import wrap_angle
 from ferl_ctrl.params import ParameterSpace
 from ferl_ctrl.plant import Plant
+from ferl_ctrl.rl.task import Task
 
 __all__ = ["G", "NOMINAL", "F_MAX", "DT", "STEPS", "THETA0", "SUCCESS_TOL", "SUCCESS_TIME",
-           "RAIL", "STOP_STIFFNESS", "STOP_DAMPING", "end_stop_force", "STATE_NAMES",
+           "POS_TOL", "RAIL", "STOP_STIFFNESS", "STOP_DAMPING", "end_stop_force", "STATE_NAMES",
+           "BalanceTask",
            "PARAM_NAMES", "BOX", "default_space", "plant", "task", "accelerations",
            "upright_linearization"]
 
@@ -80,7 +85,9 @@ STEPS = 200
 THETA0 = 0.3
 """Start angles are drawn uniformly from [-THETA0, THETA0] rad, the cart at rest at 0."""
 SUCCESS_TOL = 0.1
-"""Success: ``|theta| <= 0.1`` rad and ``|pos| <= 0.1`` m ..."""
+"""Success: ``|theta| <= 0.1`` rad ..."""
+POS_TOL = 0.5
+"""... and ``|pos| <= 0.5`` m (the cart near the middle of its +-2.4 m track) ..."""
 SUCCESS_TIME = 2.0
 """... over the final 2 s of the episode."""
 RAIL = 2.4
@@ -213,19 +220,63 @@ def plant(F_max=F_MAX, dt=DT, substeps=2, g=G, **kwargs):
     )
 
 
+@dataclass(eq=False)
+class BalanceTask(Task):
+    """The cart-pole's task: its success test has a tolerance per state.
+
+    A :class:`~ferl_ctrl.rl.Task` whose success reads the pole angle (state
+    2, wrapped) with ``success_tol`` (rad) and the cart position (state 0)
+    with ``pos_tol`` (m): :meth:`final_offset` is the larger of
+    :math:`|\theta|` and :math:`|x| \\cdot` ``success_tol / pos_tol`` over the
+    window, in radians, so ``final_offset <= success_tol`` is both tests at
+    once and every consumer of the offset (training validation, validity
+    maps, evaluation) applies both.  Made by :func:`task`.
+
+    Parameters
+    ----------
+    pos_tol : float
+        Tolerance on the cart position (m); the other parameters are
+        :class:`~ferl_ctrl.rl.Task`'s.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = task()
+    >>> s = np.zeros((3, t.steps + 1, 4))
+    >>> s[1, -1, 0], s[2, -1, 2] = 0.4, 0.12       # cart 0.4 m off; pole 0.12 rad off
+    >>> t.final_offset(s).round(3).tolist(), t.success(s).tolist()
+    ([0.0, 0.08, 0.12], [True, True, False])
+    """
+
+    pos_tol: float = POS_TOL
+
+    def __post_init__(self):
+        super().__post_init__()
+        self.pos_tol = positive(self.pos_tol, "pos_tol")
+
+    def final_offset(self, states, window=None):
+        """Largest of ``|wrap theta|`` and ``|pos| * success_tol / pos_tol`` over the window."""
+        window = self.success_window if window is None else positive_int(window, "window")
+        s = np.asarray(states, dtype=float)[:, -window:]
+        theta = np.abs(wrap_angle(s[..., 2] - self.target[2])).max(axis=1)
+        pos = np.abs(s[..., 0] - self.target[0]).max(axis=1) * (self.success_tol / self.pos_tol)
+        return np.nan_to_num(np.maximum(theta, pos), nan=np.inf)
+
+
 def _default_task(plant):
     """The plant's own balance-and-recover task (its force limit and sample time)."""
     return task(F_max=float(plant.u_max[0]), dt=plant.dt)
 
 
 def task(F_max=F_MAX, dt=DT, steps=STEPS, theta0=THETA0, success_tol=SUCCESS_TOL,
-         success_time=SUCCESS_TIME, **kwargs):
+         success_time=SUCCESS_TIME, pos_tol=POS_TOL, **kwargs):
     """The cart-pole's balance-and-recover task.
 
     Every episode starts with the pole tilted, ``theta`` uniform in
     ``[-theta0, theta0]`` rad, the cart at rest at ``pos = 0``; success when
-    both ``|theta| <= success_tol`` (rad) and ``|pos| <= success_tol`` (m)
-    over the final ``success_time`` seconds of the ``steps``-sample episode.
+    both ``|theta| <= success_tol`` (rad) and ``|pos| <= pos_tol`` (m)
+    over the final ``success_time`` seconds of the ``steps``-sample episode
+    (:class:`BalanceTask`).
     The reward is :math:`-(x^2 + 0.1 v^2 + \\theta^2 + 0.1\\omega^2 +
     10^{-3} F^2)`; the observation is ``[pos, vel, cos theta, sin theta,
     omega]`` (:meth:`ferl_ctrl.rl.Task.from_names`' default).
@@ -241,12 +292,15 @@ def task(F_max=F_MAX, dt=DT, steps=STEPS, theta0=THETA0, success_tol=SUCCESS_TOL
     theta0 : float, optional
         Half-width of the start angles (rad).
     success_tol : float, optional
+        Angle tolerance (rad).
     success_time : float, optional
         Final window of the success test (s).
+    pos_tol : float, optional
+        Cart position tolerance (m).
 
     Returns
     -------
-    ferl_ctrl.rl.Task
+    BalanceTask
         Rebuilt from this function when pickled (process executors).
 
     Examples
@@ -257,9 +311,7 @@ def task(F_max=F_MAX, dt=DT, steps=STEPS, theta0=THETA0, success_tol=SUCCESS_TOL
     >>> t.x0_low.tolist(), t.x0_high.tolist()
     ([0.0, 0.0, -0.3, 0.0], [0.0, 0.0, 0.3, 0.0])
     """
-    from dataclasses import replace
-
-    from ferl_ctrl.rl.task import Task
+    from dataclasses import fields
 
     no_extra_kwargs(kwargs, "cartpole.task")
     dt = positive(dt, "dt")
@@ -267,9 +319,11 @@ def task(F_max=F_MAX, dt=DT, steps=STEPS, theta0=THETA0, success_tol=SUCCESS_TOL
     steps = positive_int(steps, "steps")
     window = int(round(positive(success_time, "success_time") / dt))
     kw = {"F_max": float(F_max), "dt": dt, "steps": steps, "theta0": theta0,
-          "success_tol": float(success_tol), "success_time": float(success_time)}
+          "success_tol": float(success_tol), "success_time": float(success_time),
+          "pos_tol": float(pos_tol)}
     t = Task.from_names(plant(F_max=F_max, dt=dt), ["theta", "pos"], tol=success_tol,
                         window=window, steps=steps, start={"theta": (-theta0, theta0)},
                         state_cost={"pos": 1.0, "vel": 0.1, "theta": 1.0, "omega": 0.1},
                         input_cost=1e-3, name="cartpole-balance")
-    return replace(t, factory=(task, kw))
+    base = {f.name: getattr(t, f.name) for f in fields(Task)}
+    return BalanceTask(**{**base, "factory": (task, kw)}, pos_tol=pos_tol)
