@@ -148,3 +148,26 @@ def test_ray_cluster_runs_whole_trials(serial, tmp_path):
         assert _records(tmp_path) == _records(serial)
     finally:
         ray.shutdown()
+
+
+def test_publish_copies_trials_manifests_and_banks(serial, tmp_path):
+    """publish_trials: the results folder gets the trial files (byte-equal), the manifests
+    the summary reads and the banks; publishing again copies nothing; a differing trial
+    already there is refused."""
+    cfg = _config(plots=False)
+    dest = tmp_path / "results"
+    copied = trials.publish_trials(serial, dest, cfg)
+    assert copied == ["c4-s0", "c4-s1", "c4-s2", "dr-s0", "dr-s1"]
+    for name in copied:
+        assert (dest / "trials" / f"{name}.json").read_bytes() == \
+            (serial / "trials" / f"{name}.json").read_bytes()
+    assert sorted(os.listdir(dest / "manifests")) == sorted(
+        os.listdir(serial / "banks")[i] + ".json" for i in range(5))
+    assert (dest / "banks" / "pendulum-c4-s1" / "manifest.json").is_file()
+    with open(dest / "summary.json") as a, open(serial / "summary.json") as b:
+        assert json.load(a)["sets"] == json.load(b)["sets"]
+    assert trials.publish_trials(serial, dest, cfg) == []
+    path = dest / "trials" / "c4-s0.json"
+    path.write_text(path.read_text().replace('"seed": 0', '"seed": 0 '))
+    with pytest.raises(FerlValueError, match="differs"):
+        trials.publish_trials(serial, dest, cfg)

@@ -909,6 +909,55 @@ def write_summary(out_dir, config):
     return summary
 
 
+def publish_trials(src, dest, config, banks=True):
+    """Copy the finished trials of ``src`` into a results folder ``dest`` and summarise it.
+
+    Every ``trials/*.json`` of K = ``config.n_clusters`` (and the DR trials) is copied to
+    ``dest/trials``, its bank's ``manifest.json`` to ``dest/manifests/NAME.json`` (the
+    training cost the summary reads) and, with ``banks``, the bank folder to
+    ``dest/banks/NAME``; then :func:`write_summary` runs on ``dest`` with ``config``.  A
+    trial already in ``dest`` must be the same file (else a typed error, nothing copied).
+
+    Returns
+    -------
+    list of str
+        The trials copied (names without ``.json``); those already there are left out.
+    """
+    from .. import _io
+
+    src, dest = os.fspath(src), os.fspath(dest)
+    names = sorted(n[:-5] for n in os.listdir(os.path.join(src, "trials"))
+                   if n.endswith(".json") and
+                   re.fullmatch(rf"(c{config.n_clusters}|dr)-s\d+", n[:-5]))
+    plan = []
+    for name in names:
+        with open(os.path.join(src, "trials", name + ".json"), "rb") as fh:
+            data = fh.read()
+        target = os.path.join(dest, "trials", name + ".json")
+        if os.path.isfile(target):
+            with open(target, "rb") as fh:
+                if fh.read() != data:
+                    raise FerlValueError(f"{target} exists and differs from the trial in "
+                                         f"{src}; remove it or publish to another folder")
+            continue
+        bank = json.loads(data)["bank"]
+        bank_dir = os.path.join(src, "banks", bank)
+        if not os.path.isfile(os.path.join(bank_dir, "manifest.json")):
+            raise FerlValueError(f"{name}: its bank {bank_dir} has no manifest.json")
+        plan.append((name, data, bank, bank_dir))
+    for name, data, bank, bank_dir in plan:
+        if banks:
+            files = _folder_files(bank_dir)
+            _io.write_folder(os.path.join(dest, "banks", bank),
+                             lambda tmp, files=files: _io.write_files(tmp, files),
+                             "manifest.json", what="bank")
+        with open(os.path.join(bank_dir, "manifest.json"), "rb") as fh:
+            _write_atomic(os.path.join(dest, "manifests", bank + ".json"), fh.read())
+        _write_atomic(os.path.join(dest, "trials", name + ".json"), data)
+    write_summary(dest, config)
+    return [p[0] for p in plan]
+
+
 # ----------------------------------------------------------------------------- runner
 
 def run_trials(config, out_dir, progress=True, train=None, load=None, train_dr=None):
@@ -1196,6 +1245,9 @@ def main(argv=None):
     add_refine_arguments(ap, d.refine_action)
     ap.add_argument("--executor", default=d.executor, choices=["serial", "processes", "ray"],
                     help="where the agents of a bank train (default %(default)s)")
+    ap.add_argument("--publish", default=None, metavar="DIR",
+                    help="afterwards copy the finished trials, their manifests and banks "
+                         "into this results folder and summarise it there")
     ap.add_argument("--trial-executor", default=d.trial_executor, choices=list(TRIAL_EXECUTORS),
                     help="where whole trials run: here one after another, or each as a Ray "
                          "task (default %(default)s)")
@@ -1246,6 +1298,13 @@ def main(argv=None):
         print(markdown(res["summary"]))
     print(f"trained {len(res['trained'])}, evaluated {len(res['evaluated'])}, missing "
           f"{len(res['missing'])} -> {args.out}")
+    if args.publish is not None:
+        try:
+            copied = publish_trials(args.out, args.publish, cfg)
+        except FerlValueError as err:
+            ap.error(str(err))
+        print(f"published {len(copied)} trial(s) -> {args.publish}"
+              + (f": {', '.join(copied)}" if copied else ""))
     return 0
 
 
