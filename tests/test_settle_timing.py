@@ -152,3 +152,29 @@ def test_training_report_says_where_the_time_went():
     assert row["kept_steps"] == int(rep.kept_steps[0, rep.chosen[0]])
     d = rep.to_dict()
     assert set(d["timing"]) == set(rep.timing) and len(d["kept_steps"]) == 2
+
+
+def test_training_guide_quotes_the_replayed_rules():
+    """The stop-rule table of the training guide is docs/results/stop-rules/rules.json."""
+    import os
+    import re
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, "docs/results/stop-rules/rules.json")) as fh:
+        rules = {r["rule"]: r for r in json.load(fh)["rules"]}
+    with open(os.path.join(root, "docs/guide/training.rst")) as fh:
+        text = fh.read()
+    rows = {"``settle_after=3``": "settle_after=3", "``settle_after=10``": "settle_after=10",
+            "``settle_after=20``": "settle_after=20",
+            "``settle_after=10`` and give up after 30 evaluations below 100 %":
+                "settle_after=10, give up after 30",
+            "``settle_after=10``, validating every second episode":
+                "settle_after=10, validation every2"}
+    for label, key in rows.items():
+        m = re.search(r"   \* - " + re.escape(label) + r"\n     - ([0-9.]+)\n     - (\d+)\n",
+                      text)
+        assert m, label
+        assert float(m.group(1)) == round(rules[key]["steps_ratio"], 2), label
+        assert int(m.group(2)) == rules[key]["agents_with_lower_share"], label
+    with open(os.path.join(root, "docs/results/stop-rules/rules.json")) as fh:
+        assert f"on the {json.load(fh)['agents']} agents" in text
