@@ -29,7 +29,8 @@ from ..exceptions import FerlValueError
 from .pretrain import HELDOUT_SEED, PretrainConfig, evaluate_task_bank, task_markdown
 
 __all__ = ["MODEL", "BANK", "VALIDATION_SEED", "HELDOUT_SEED", "N_VALIDATION", "N_HELDOUT",
-           "train_bank", "evaluate_bank", "plot_partition_3d", "plot_failures", "main"]
+           "train_bank", "evaluate_bank", "plot_partition_3d", "plot_failures", "docs_table",
+           "main"]
 
 MODEL = "ferl_ctrl.models.cartpole:task"
 """The model spec of the cart-pole task (recorded in the bank's manifest)."""
@@ -153,7 +154,7 @@ def plot_failures(result, ax=None):
     """
     import matplotlib.pyplot as plt
 
-    labels = {"ferl": "FERL (fcm)", "ferl_hull": "hull", "nearest": "nearest",
+    labels = {"ferl": "FERL (fcm)", "ferl_hull": "FERL hull", "nearest": "nearest",
               "ferl_validated": "validated", "lqr": "per-plant LQR"}
     rows = [(labels[m], result["methods"][m]) for m in labels if m in result["methods"]]
     b = result["best_single"]
@@ -261,6 +262,75 @@ def evaluate_bank(bank=BANK, out_dir=None, plants=N_HELDOUT, seed=HELDOUT_SEED,
     return res
 
 
+_LABELS = {"ferl": "FERL (fcm fusion)", "ferl_hull": "FERL, hull fusion",
+           "nearest": "nearest centre", "ferl_validated": "validated fusion (validity map)",
+           "lqr": "per-plant LQR, true parameters (reference)"}
+
+
+def docs_table(result):
+    """The reStructuredText table and goal line of the docs, made from a result.
+
+    ``docs/guide/models.rst`` quotes this text verbatim (a test checks it
+    against ``docs/results/cartpole/cartpole.json``).
+
+    Parameters
+    ----------
+    result : dict
+        :func:`evaluate_bank`'s result (or the JSON it wrote).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> res = {"n_plants": 10, "methods": {
+    ...     "ferl": {"failures": 1, "n": 10, "failure": 0.1, "wilson95": [0.018, 0.404]},
+    ...     "lqr": {"failures": 0, "n": 10, "failure": 0.0, "wilson95": [0.0, 0.278]}},
+    ...     "best_single": {"method": "single-3", "failures": 4, "n": 10, "failure": 0.4,
+    ...                     "wilson95": [0.168, 0.687]},
+    ...     "goals": {"ferl_minus_lqr_pp": 10.0, "ferl_within_2pp_of_lqr": False}}
+    >>> print(docs_table(res))
+    .. list-table:: Cart-pole, 10 held-out plants with random starts
+       :header-rows: 1
+    <BLANKLINE>
+       * - method
+         - failures
+         - failure % [95 % Wilson interval]
+       * - FERL (fcm fusion)
+         - 1 / 10
+         - 10.00 [1.80, 40.40]
+       * - per-plant LQR, true parameters (reference)
+         - 0 / 10
+         - 0.00 [0.00, 27.80]
+       * - best single policy (policy 3)
+         - 4 / 10
+         - 40.00 [16.80, 68.70]
+    <BLANKLINE>
+    FERL minus LQR: +10.00 percentage points (goal: at most 2, missed).
+    """
+    rows = [(label, result["methods"][m]) for m, label in _LABELS.items()
+            if m in result["methods"]]
+    b = result["best_single"]
+    rows.append((f"best single policy (policy {b['method'].split('-')[1]})", b))
+    out = [f".. list-table:: Cart-pole, {result['n_plants']} held-out plants with random "
+           f"starts", "   :header-rows: 1", "",
+           "   * - method", "     - failures", "     - failure % [95 % Wilson interval]"]
+    for label, r in rows:
+        lo, hi = r["wilson95"]
+        out += [f"   * - {label}", f"     - {r['failures']} / {r['n']}",
+                f"     - {100 * r['failure']:.2f} [{100 * lo:.2f}, {100 * hi:.2f}]"]
+    g = result["goals"]
+    line = (f"FERL minus LQR: {g['ferl_minus_lqr_pp']:+.2f} percentage points (goal: at most "
+            f"2, {'met' if g['ferl_within_2pp_of_lqr'] else 'missed'})")
+    if "validated_no_worse_than_ferl" in g:
+        v, f = result["methods"]["ferl_validated"], result["methods"]["ferl"]
+        line += (f"; validated fusion {v['failures']} failures against FERL's "
+                 f"{f['failures']} (goal: no worse, "
+                 f"{'met' if g['validated_no_worse_than_ferl'] else 'missed'})")
+    return "\n".join(out + ["", line + "."])
+
+
 def main(argv=None):
     """``python -m ferl_ctrl.experiments.cartpole {train,evaluate}``."""
     from ..cli import FerlArgumentParser, plain_text
@@ -293,7 +363,7 @@ def main(argv=None):
         return 0
     res = evaluate_bank(args.bank, args.out, plants=args.plants)
     print(task_markdown(res))
-    print(json.dumps(res["goals"], indent=1))
+    print(docs_table(res))
     return 0
 
 
