@@ -51,11 +51,11 @@ import argparse
 import contextlib
 import json
 import os
-import re
 import sys
 import tempfile
 
 from .exceptions import FerlError, FerlValueError
+from .experiments.cli_args import EXIT_USAGE, FerlArgumentParser, plain_text
 
 __all__ = ["main", "status_table", "elapsed_ticker", "TICKED"]
 
@@ -71,44 +71,8 @@ REPRODUCE = ("failures-c10", "failures-c30", "trials-c10", "trials-c30", "time-v
              "validated-c10", "validated-c30", "slung-load", "slung-load-trials", "costs",
              "hard-box", "hard-c10", "hard-c30", "hard-time-varying", "which-controller")
 
-EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141
-
-
-def plain_text(text):
-    """Convert reStructuredText to plain text for ``--help``.
-
-    Roles (``:mod:`x```, ``:class:`~a.B```) become their target, ``literals`` and
-    `interpreted text` lose their backquotes, and escaped characters their backslash.
-    Every ``ferl`` sub-command uses it for the description taken from a docstring.
-
-    Parameters
-    ----------
-    text : str
-        reStructuredText, e.g. a module docstring.
-
-    Returns
-    -------
-    str
-        The same text without the markup, stripped.
-    """
-    text = re.sub(r":[\w:+-]+:`~?([^`<]*?)(?:\s*<[^`>]*>)?`", r"\1", text)
-    text = re.sub(r"``(.+?)``", r"\1", text)
-    text = re.sub(r"`([^`]+)`_{0,2}", r"\1", text)
-    return re.sub(r"\\(.)", r"\1", text).strip()
-
-
-class FerlArgumentParser(argparse.ArgumentParser):
-    """An argument parser whose usage errors are one line: ``ferl: error: ...``.
-
-    The line ends with a pointer to ``PROG --help``; the exit status is 2.  Every
-    ``ferl`` sub-command (``ferl train`` too) should build its parser from this class.
-    """
-
-    def error(self, message):
-        hint = f" (see '{self.prog} --help')"
-        self.exit(EXIT_USAGE, f"ferl: error: {message}{hint}\n")
 
 
 def _positive_int(text):

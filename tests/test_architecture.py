@@ -11,11 +11,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(__file__)), "doc
 import architecture  # noqa: E402
 
 KNOWN_CIRCLES = [
-    # the command and the experiments (the experiments take the command's parser): issue 31
-    {"ferl_ctrl.cli"} | {f"ferl_ctrl.experiments.{m}" for m in (
-        "answer", "costs", "demo", "failures", "hard", "pretrain", "slung_trials",
-        "time_varying", "trials", "validated")},
     # the observation registry loads the slung-load model's observation on first use
+    # (issue 31)
     {"ferl_ctrl.observations", "ferl_ctrl.policy", "ferl_ctrl.rl.task", "ferl_ctrl.rl.tracking",
      "ferl_ctrl.models.slung_load.tracking"},
 ]

@@ -131,6 +131,10 @@ def plot_partition_3d(partition, result=None, ax=None):
                edgecolors="k", depthshade=False, label=f"centres (K = {len(c)})")
     for k, ck in enumerate(c):
         ax.text(ck[0], ck[1], ck[2], f" {k}", fontsize=8)
+    (x0, x1), (y0, y1), (z0, z1) = partition.space.bounds.values()
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_zlim(z0, z1)
     units = {"M": "kg", "m": "kg", "l": "m"}
     ax.set_xlabel(f"{names[0]} ({units.get(names[0], '')})")
     ax.set_ylabel(f"{names[1]} ({units.get(names[1], '')})")
@@ -189,6 +193,10 @@ def plot_failures(result, ax=None):
         ax2.scatter(mass_ratio[bad], length[bad], marker=marker, s=28,
                     label=f"{label} fails ({int(bad.sum())})", **style)
     ax2.set_xscale("log")
+    from matplotlib.ticker import NullFormatter
+
+    ax2.xaxis.set_minor_formatter(NullFormatter())
+    ax2.set_xticks([0.03, 0.1, 0.3, 1.0], ["0.03", "0.1", "0.3", "1"])
     ax2.set_xlabel(f"mass ratio {names[1]} / {names[0]}")
     ax2.set_ylabel(f"pole length {names[2]} (m)")
     ax2.set_title("where the failures lie")
@@ -333,7 +341,7 @@ def docs_table(result):
 
 def main(argv=None):
     """``python -m ferl_ctrl.experiments.cartpole {train,evaluate}``."""
-    from ..cli import FerlArgumentParser, plain_text
+    from .cli_args import FerlArgumentParser, plain_text
 
     ap = FerlArgumentParser(prog="python -m ferl_ctrl.experiments.cartpole",
                             description=plain_text(__doc__.splitlines()[0]))

@@ -786,7 +786,7 @@ def add_algo_arguments(ap):
 
 def main(argv=None):
     """``ferl train``: train a pendulum bank, the DR baseline, or a bank of any ``--model``."""
-    from ..cli import FerlArgumentParser, plain_text
+    from .cli_args import FerlArgumentParser, plain_text
 
     ap = FerlArgumentParser(prog="ferl train", description=plain_text(__doc__.splitlines()[0]))
     d = PretrainConfig()
