@@ -31,8 +31,6 @@ import json
 import os
 import sys
 
-import numpy as np
-
 SETTLE = (0, 3, 5, 10, 20)
 GIVE_UP = (20, 30, 50)
 

@@ -134,3 +134,11 @@ __all__ = [
     "RolloutResult",
     "rollout",
 ]
+
+# The shipped slung-load banks name the model's tracking observation: registered here, once
+# the package is imported, so that they load in a fresh process (the registry itself knows
+# no model).
+from .models.slung_load.tracking import register_tracking_observation as _register  # noqa: E402
+
+_register()
+del _register

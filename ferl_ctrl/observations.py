@@ -74,20 +74,6 @@ def register_observation(name, fn, n_x=None, obs_dim=None, overwrite=False):
     _OBS_SHAPES[name] = (n_x, obs_dim)
 
 
-def _provide_slung_load_tracking():
-    from .models.slung_load.tracking import register_tracking_observation
-
-    register_tracking_observation()
-
-
-_PROVIDERS = {"slung_load_tracking": _provide_slung_load_tracking}
-"""Observations defined by a model of this package, registered on first use:
-name -> function that registers it.  So a saved bank naming one of them loads
-in a fresh process without the caller importing the model first, and without
-importing the (heavier) model on ``import ferl_ctrl``; ``tests/test_persistence.py``
-checks every entry in a fresh interpreter."""
-
-
 _COS_SIN = re.compile(r"^cos_sin\[(\d+(?:,\d+)*)\]$")
 """``cos_sin[i,j,...]``: the states with the angle states i, j, ... as (cos, sin)."""
 
@@ -97,7 +83,7 @@ def cos_sin_name(indices):
 
     ``"identity"`` when there are none.  The name carries the indices, so a
     saved policy naming it loads in a fresh process (it is registered on first
-    use, like the model-provided observations).
+    use).
 
     Parameters
     ----------
@@ -134,24 +120,7 @@ def _cos_sin(idx):
 
 
 def _known():
-    return sorted(set(OBSERVATIONS) | set(_PROVIDERS)) + ["cos_sin[i,j,...]"]
-
-
-def _provide(name):
-    """Register the provided observation ``name`` (call its provider)."""
-    provider = _PROVIDERS[name]
-    try:
-        provider()
-    except ImportError as err:
-        raise FerlValueError(
-            f"observation {name!r} is provided by a model that cannot be loaded "
-            f"({type(err).__name__}: {err}); known observations: {_known()}"
-        ) from err
-    if name not in OBSERVATIONS:
-        raise FerlValueError(
-            f"the provider of observation {name!r} did not register it; "
-            f"known observations: {_known()}"
-        )
+    return sorted(OBSERVATIONS) + ["cos_sin[i,j,...]"]
 
 
 def _check_observation(name):
@@ -160,8 +129,6 @@ def _check_observation(name):
             f"observation must be a str naming a registered observation, one of "
             f"{_known()} (see register_observation), got {type(name).__name__} {name!r}"
         )
-    if name not in OBSERVATIONS and name in _PROVIDERS:
-        _provide(name)
     if name not in OBSERVATIONS and _COS_SIN.match(name):
         idx = tuple(int(i) for i in _COS_SIN.match(name).group(1).split(","))
         OBSERVATIONS[name] = _cos_sin(idx)

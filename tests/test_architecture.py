@@ -1,4 +1,4 @@
-"""The import structure (docs/architecture.py, read from the source): no new circle, the
+"""The import structure (docs/architecture.py, read from the source): no circle, the
 library below the reproduction, the reader agrees with Python's own imports."""
 
 import os
@@ -10,23 +10,14 @@ import pytest
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(__file__)), "docs"))
 import architecture  # noqa: E402
 
-KNOWN_CIRCLES = [
-    # the observation registry loads the slung-load model's observation on first use
-    # (issue 31)
-    {"ferl_ctrl.observations", "ferl_ctrl.policy", "ferl_ctrl.rl.task", "ferl_ctrl.rl.tracking",
-     "ferl_ctrl.models.slung_load.tracking"},
-]
-
 
 @pytest.fixture(scope="module")
 def graph():
     return architecture.imports()
 
 
-def test_no_circle_beyond_the_known_ones(graph):
-    circles = [set(c) for c in architecture.circles(graph)]
-    new = [sorted(c) for c in circles if not any(c <= k for k in KNOWN_CIRCLES)]
-    assert new == [], f"new import circle(s): {new}"
+def test_no_import_circle(graph):
+    assert architecture.circles(graph) == []
 
 
 def test_the_library_does_not_import_the_reproduction(graph):

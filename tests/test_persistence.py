@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import ferl_ctrl as fc
-from ferl_ctrl import observations, pretrained
+from ferl_ctrl import pretrained
 from ferl_ctrl.rl import interop
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -80,14 +80,11 @@ def test_shipped_bank_loads_and_acts_in_a_fresh_process(name):
     assert res.stdout.startswith("OK")
 
 
-def test_every_observation_provider_resolves_in_a_fresh_process():
-    names = sorted(observations._PROVIDERS)
-    res = _run(f"""
-        from ferl_ctrl.observations import OBSERVATIONS, _check_observation
-        for name in {names!r}:
-            assert name not in OBSERVATIONS
-            _check_observation(name)
-            assert name in OBSERVATIONS
+def test_the_shipped_models_observations_are_registered_in_a_fresh_process():
+    """Importing any part of ferl_ctrl registers the observations its shipped banks name."""
+    res = _run("""
+        from ferl_ctrl.observations import OBSERVATIONS
+        assert "slung_load_tracking" in OBSERVATIONS, sorted(OBSERVATIONS)
         print("OK")
     """)
     assert res.returncode == 0, res.stderr[-3000:]
@@ -102,26 +99,17 @@ def test_unknown_observation_names_it_and_the_known_ones():
         fc.LinearPolicy([[1.0, 0.0]], observation=3)
 
 
-def test_broken_provider_gives_a_typed_error(monkeypatch):
-    def ghost():
-        import ferl_ctrl.no_such_module  # noqa: F401
-
-    monkeypatch.setitem(observations._PROVIDERS, "ghost", ghost)
-    monkeypatch.setitem(observations._PROVIDERS, "silent", lambda: None)
-    with pytest.raises(fc.FerlValueError, match="ghost.*no_such_module.*known observations"):
-        observations._check_observation("ghost")
-    with pytest.raises(fc.FerlValueError, match="did not register it"):
-        observations._check_observation("silent")
-
-
-def test_no_string_imports_in_the_package():
-    """Providers and pickled tasks name functions, never modules by string."""
+def test_no_string_imports_between_our_modules():
+    """Pickled tasks name functions, never modules by string.  Two imports by name remain,
+    neither of our own modules: exceptions.require (optional dependencies) and
+    pretrained.model_task (the user's ``--model package.module:function``, imported only
+    when the user names it, or a manifest names it and the caller says trusted=True)."""
     import pathlib
 
     root = pathlib.Path(fc.__file__).parent
-    hits = [str(p.relative_to(root)) for p in root.rglob("*.py")
-            if "import_module(" in p.read_text() and p.name != "exceptions.py"]
-    assert hits == []              # exceptions.optional_import: optional dependencies only
+    hits = sorted(str(p.relative_to(root)) for p in root.rglob("*.py")
+                  if "import_module(" in p.read_text())
+    assert hits == ["exceptions.py", "pretrained.py"]
 
 
 def test_saved_bank_with_provided_observation_loads_in_a_fresh_process(tmp_path):

@@ -204,8 +204,8 @@ def wind_force(wind, t):
 def register_tracking_observation():
     """Register the observation ``"slung_load_tracking"`` of the tracking policies (idempotent).
 
-    :mod:`ferl_ctrl.observations` calls it the first time a policy names that
-    observation, so saved tracking banks load in a fresh process.
+    ``import ferl_ctrl`` calls it, so saved tracking banks load in a fresh
+    process.
     """
     from ferl_ctrl.policy import OBSERVATIONS, register_observation
     from ferl_ctrl.rl.tracking import tracking_observation
