@@ -213,7 +213,7 @@ def test_read_meta_refuses_foreign_files(content, tmp_path):
 
 
 def test_progress_of_a_run_in_flight(written):
-    from ferl_ctrl.rl.ddpg import progress_of
+    from ferl_ctrl.rl.ddpg_state import progress_of
 
     path, tr = written
     p = progress_of(ckpt.read_meta(path))
@@ -231,7 +231,7 @@ def test_progress_of_a_run_in_flight(written):
 
 
 def test_progress_of_a_finished_run_and_before_any_evaluation(tmp_path):
-    from ferl_ctrl.rl.ddpg import progress_of
+    from ferl_ctrl.rl.ddpg_state import progress_of
 
     tr = LockstepDDPG(_task(), PARAMS, SEEDS, _cfg())
     tr.train_episode()
@@ -253,7 +253,7 @@ def test_progress_of_a_finished_run_and_before_any_evaluation(tmp_path):
 
 def test_progress_uses_the_recent_rate_of_the_timeline(tmp_path):
     """A run that sped up: the time left is at the rate of its recent checkpoints."""
-    from ferl_ctrl.rl.ddpg import TIMELINE, progress_of
+    from ferl_ctrl.rl.ddpg_state import TIMELINE, progress_of
 
     tr = LockstepDDPG(_task(), PARAMS, SEEDS, _cfg())
     path = tmp_path / "run.ckpt"
@@ -272,7 +272,7 @@ def test_progress_uses_the_recent_rate_of_the_timeline(tmp_path):
 
 @pytest.mark.parametrize("meta", ['{"K": 1}', "not json", "[1, 2]"])
 def test_progress_of_other_json_is_typed(meta):
-    from ferl_ctrl.rl.ddpg import progress_of
+    from ferl_ctrl.rl.ddpg_state import progress_of
 
     with pytest.raises(fc.FerlValueError, match="lock-step DDPG checkpoint"):
         progress_of(meta)

@@ -11,7 +11,7 @@ import ferl_ctrl as fc
 from ferl_ctrl.models import pendulum
 from ferl_ctrl.rl import DDPGConfig, LockstepDDPG
 from ferl_ctrl.rl import checkpoint as ckpt
-from ferl_ctrl.rl.ddpg import TIMING, progress_of
+from ferl_ctrl.rl.ddpg_state import TIMING, progress_of
 
 PARAMS = np.array([[6.0, 0.5], [7.0, 1.5], [8.0, 2.5]])
 

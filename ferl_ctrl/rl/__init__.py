@@ -5,7 +5,8 @@ fuzzy centre (times ``seeds_per_center``), K agents in lock-step in one
 process, and returns a :class:`ferl_ctrl.PolicyBank`.
 
 Modules: :mod:`~ferl_ctrl.rl.task` (what is learnt), :mod:`~ferl_ctrl.rl.envs`
-(Gymnasium environments), :mod:`~ferl_ctrl.rl.ddpg` (lock-step DDPG),
+(Gymnasium environments), :mod:`~ferl_ctrl.rl.ddpg` (lock-step DDPG) and
+:mod:`~ferl_ctrl.rl.ddpg_state` (its checkpoint state and progress),
 :mod:`~ferl_ctrl.rl.qlearning` (tabular), :mod:`~ferl_ctrl.rl.result` (what both
 return), :mod:`~ferl_ctrl.rl.train` (``train_policies`` and executors),
 :mod:`~ferl_ctrl.rl.checkpoint`,

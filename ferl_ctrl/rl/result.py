@@ -54,7 +54,7 @@ class TrainResult:
         (-1: never evaluated; None: the learner does not record it).
     timing : dict, optional
         Seconds per training phase (for DDPG the keys of
-        :data:`ferl_ctrl.rl.ddpg.TIMING`); None: not recorded.
+        :data:`ferl_ctrl.rl.ddpg_state.TIMING`); None: not recorded.
 
     Examples
     --------

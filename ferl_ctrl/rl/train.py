@@ -146,7 +146,7 @@ class TrainingReport:
         Seconds per phase, summed over the lock-step groups and retry rounds
         (with a parallel executor the sum exceeds the wall time): for DDPG
         ``acting``, ``env_steps``, ``buffer``, ``updates``, ``validation``
-        and ``checkpoints`` (:data:`ferl_ctrl.rl.ddpg.TIMING`), then
+        and ``checkpoints`` (:data:`ferl_ctrl.rl.ddpg_state.TIMING`), then
         ``selection`` (choosing each centre's agent and building the
         policies).  Empty when the learner does not record it.
 
@@ -379,7 +379,7 @@ def training_status(folder):
     results folder holding several) is read with
     :func:`ferl_ctrl.rl.checkpoint.read_meta` -- its header only, so this is
     cheap and safe while the run writes -- and summarised by
-    :func:`ferl_ctrl.rl.ddpg.progress_of`.
+    :func:`ferl_ctrl.rl.ddpg_state.progress_of`.
 
     Parameters
     ----------
@@ -410,7 +410,7 @@ def training_status(folder):
     []
     """
     from . import checkpoint
-    from .ddpg import progress_of
+    from .ddpg_state import progress_of
 
     folder = os.fspath(folder)
     if not os.path.isdir(folder):
