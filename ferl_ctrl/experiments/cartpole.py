@@ -29,8 +29,8 @@ from ..exceptions import FerlValueError
 from .pretrain import HELDOUT_SEED, PretrainConfig, evaluate_task_bank, task_markdown
 
 __all__ = ["MODEL", "BANK", "VALIDATION_SEED", "HELDOUT_SEED", "N_VALIDATION", "N_HELDOUT",
-           "train_bank", "evaluate_bank", "plot_partition_3d", "plot_failures", "docs_table",
-           "main"]
+           "train_bank", "refine_bank", "evaluate_bank", "plot_partition_3d", "plot_failures",
+           "docs_table", "main"]
 
 MODEL = "ferl_ctrl.models.cartpole:task"
 """The model spec of the cart-pole task (recorded in the bank's manifest)."""
@@ -94,6 +94,76 @@ def train_bank(out_dir, n_clusters=8, total_steps=30_000, seed=0, validation=16,
                     total_wall_time_s=time.perf_counter() - t0)
     pretrained.save(out_dir, pre.bank, pre.partition, manifest, vmap)
     return pretrained.load(pre.name, path=out_dir)
+
+
+def refine_bank(source, out_dir, budget=100_000, total_steps=50_000, action="add", seeds=1,
+                n_validation=N_VALIDATION, progress=True):
+    """Add centres where a cart-pole bank fails (:func:`ferl_ctrl.refine_ensemble`).
+
+    The refinement looks for failures on its own random validation plants
+    (``refine_ensemble``'s seed 7919, never the held-out plants), adds a
+    centre at the medoid of the failures (``action="add"``) with a new DDPG
+    agent of ``total_steps``, and keeps it only if the fused ensemble then
+    fails fewer validation plants; the validity map is rebuilt for the new
+    bank (seed :data:`VALIDATION_SEED`).
+
+    Parameters
+    ----------
+    source : str
+        A shipped name or bank folder (a cart-pole bank).
+    out_dir : str
+        Folder of the refined bank (named ``cartpole-c<K>`` after its size).
+    budget : int, optional
+        Environment steps the refinement may spend.
+    total_steps : int, optional
+        Steps of each new agent.
+    action : str, optional
+        See :func:`ferl_ctrl.refine_ensemble`.
+    seeds : int, optional
+        Agents per move.
+    n_validation : int, optional
+        Validation plants of the refinement and of the rebuilt validity map.
+    progress : bool, optional
+
+    Returns
+    -------
+    ferl_ctrl.pretrained.Pretrained
+    """
+    from .. import pretrained
+    from ..refine import refine_ensemble
+    from ..rl.ddpg import DDPGConfig
+    from ..validity import build_validity_map
+
+    pre = pretrained.load_ref(source, "source")
+    if pre.manifest.get("model") != MODEL:
+        raise FerlValueError(f"{source!r} is not a cart-pole bank (model "
+                             f"{pre.manifest.get('model')!r}, expected {MODEL!r})")
+    pretrained.check_target(out_dir)
+    cfg = DDPGConfig(**{**(pre.manifest.get("config") or {}),
+                        "total_steps": positive_int(total_steps, "total_steps")})
+    t0 = time.perf_counter()
+    bank, part, history = refine_ensemble(pre.task, pre.partition, pre.bank, target=0.0,
+                                          budget=budget, n_validation=n_validation,
+                                          n_check=0, config=cfg, seeds=seeds, action=action,
+                                          cell_validation=16, progress=progress)
+    t1 = time.perf_counter()
+    vmap = build_validity_map(pre.task, bank, plants=n_validation, space=part.space,
+                              seed=VALIDATION_SEED)
+    name = f"cartpole-c{part.n_clusters}"
+    manifest = dict(pre.manifest, name=name, refined_from=pre.name, refinement=history,
+                    centers=np.asarray(part.centers).tolist(),
+                    refine_config={"budget": budget, "total_steps": total_steps,
+                                   "action": action, "seeds": seeds,
+                                   "n_validation": n_validation},
+                    refine_wall_time_s=t1 - t0,
+                    env_steps_total=int(pre.manifest.get("env_steps_total", 0))
+                    + int(history[-1]["env_steps"]),
+                    validity={"plants": int(n_validation), "seed": VALIDATION_SEED,
+                              "starts": "the task's random starts",
+                              "build_time_s": time.perf_counter() - t1},
+                    created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+    pretrained.save(out_dir, bank, part, manifest, vmap)
+    return pretrained.load(name, path=out_dir)
 
 
 def plot_partition_3d(partition, result=None, ax=None):
@@ -356,6 +426,13 @@ def main(argv=None):
                     help="cell validation plants per centre (default 16)")
     tr.add_argument("--retries", type=int, default=1)
     tr.add_argument("--checkpoint-dir", default=None)
+    rf = sub.add_parser("refine", help="add centres where a bank fails (refine_ensemble)")
+    rf.add_argument("source", nargs="?", default=BANK)
+    rf.add_argument("--out", required=True, help="folder of the refined bank")
+    rf.add_argument("--budget", type=int, default=100_000,
+                    help="env steps the refinement may spend (default 100000)")
+    rf.add_argument("--steps", type=int, default=50_000,
+                    help="env steps of each new agent (default 50000)")
     ev = sub.add_parser("evaluate", help="held-out comparison, JSON and figures")
     ev.add_argument("bank", nargs="?", default=BANK)
     ev.add_argument("--out", default=os.path.join("docs", "results", "cartpole"))
@@ -368,6 +445,11 @@ def main(argv=None):
         ok = sum(bool(r.get("center_success")) for r in pre.manifest["per_center"])
         print(f"{pre.name}: {ok}/{len(pre.bank)} policies succeed on their own centre; "
               f"validity map of {pre.validity.n_plants} plants -> {args.out}")
+        return 0
+    if args.command == "refine":
+        pre = refine_bank(args.source, args.out, budget=args.budget, total_steps=args.steps)
+        print(f"{pre.name}: {len(pre.bank)} policies after the refinement of "
+              f"{pre.manifest['refined_from']} -> {args.out}")
         return 0
     res = evaluate_bank(args.bank, args.out, plants=args.plants)
     print(task_markdown(res))
