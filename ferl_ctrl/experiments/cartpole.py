@@ -6,9 +6,10 @@ pole mass ``m`` and pole length ``l``, one DDPG balance-and-recover policy per
 centre (:func:`ferl_ctrl.train_policies`, through ``ferl train --model
 ferl_ctrl.models.cartpole:task``'s own function), the validity map on
 validation plants (:data:`VALIDATION_SEED`), and the held-out comparison
-(:data:`HELDOUT_SEED`, distinct from both) of FERL, the hull and nearest
-fusions, the validated fusion, each policy alone and a per-plant discrete LQR
-designed on the true parameters, saturated at the force limit.
+(:data:`~ferl_ctrl.experiments.pretrain.HELDOUT_SEED`, distinct from both) of
+FERL, the hull and nearest fusions, the validated fusion, each policy alone and
+a per-plant discrete LQR designed on the true parameters, saturated at the force
+limit.
 
 * ``python -m ferl_ctrl.experiments.cartpole train --out DIR`` trains the bank
   (``--clusters``, ``--steps``) and writes it with its validity map;
@@ -28,7 +29,7 @@ from .._validate import positive_int
 from ..exceptions import FerlValueError
 from .pretrain import HELDOUT_SEED, PretrainConfig, evaluate_task_bank, task_markdown
 
-__all__ = ["MODEL", "BANK", "VALIDATION_SEED", "HELDOUT_SEED", "N_VALIDATION", "N_HELDOUT",
+__all__ = ["MODEL", "BANK", "VALIDATION_SEED", "N_VALIDATION", "N_HELDOUT",
            "train_bank", "refine_bank", "evaluate_bank", "plot_partition_3d", "plot_failures",
            "docs_table", "main"]
 
@@ -288,7 +289,8 @@ def evaluate_bank(bank=BANK, out_dir=None, plants=N_HELDOUT, seed=HELDOUT_SEED,
         ``failures.png``.
     plants : int, optional
     seed : int, optional
-        Seed of the held-out plants and starts (:data:`HELDOUT_SEED`).
+        Seed of the held-out plants and starts
+        (:data:`~ferl_ctrl.experiments.pretrain.HELDOUT_SEED`).
     figures : bool, optional
 
     Returns

@@ -1,11 +1,12 @@
 """The cart-pole, in one place: a third shipped model that is not a pendulum.
 
-* :mod:`~ferl_ctrl.models.cartpole.dynamics`: the model (:func:`plant`, its
-  three-parameter box ``M, m, l``, the force limit) and the balance-and-recover
-  task (:func:`task`).
+* :mod:`~ferl_ctrl.models.cartpole.dynamics`: the model
+  (:func:`~ferl_ctrl.models.cartpole.dynamics.plant`, its three-parameter box
+  ``M, m, l``, the force limit) and the balance-and-recover task
+  (:func:`~ferl_ctrl.models.cartpole.dynamics.task`).
 
 ``ferl evaluate --model ferl_ctrl.models.cartpole:task`` and the shipped bank
-``cartpole-c8`` use :func:`task`.
+``cartpole-c8`` use :func:`~ferl_ctrl.models.cartpole.dynamics.task`.
 
 Examples
 --------
