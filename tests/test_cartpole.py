@@ -4,6 +4,7 @@ import json
 import os
 
 import numpy as np
+import pytest
 
 import ferl_ctrl as fc
 from ferl_ctrl.models import cartpole
@@ -111,20 +112,25 @@ def test_shipped_policies_balance_their_own_centres():
     assert task.success(res.states).mean() >= 0.75
 
 
-def test_committed_results_match_the_docs():
+@pytest.mark.parametrize("sub, bank", [("", "cartpole-c8"), ("refined", None)])
+def test_committed_results_match_the_docs(sub, bank):
     from ferl_ctrl.experiments.cartpole import docs_table
 
-    with open(os.path.join(RESULTS, "cartpole.json")) as fh:
+    folder = os.path.join(RESULTS, sub)
+    if sub and not os.path.isdir(folder):
+        pytest.skip("no refined cart-pole results committed")
+    with open(os.path.join(folder, "cartpole.json")) as fh:
         res = json.load(fh)
     with open(DOCS) as fh:
         text = fh.read()
     assert docs_table(res) in text
     m = res["methods"]
-    assert res["n_plants"] == 500 and res["bank"] == "cartpole-c8"
+    assert res["n_plants"] == 500 and res["bank"] == (bank or res["bank"])
+    assert res["bank"] in fc.pretrained.available()
     for r in m.values():
         assert r["n"] == 500 and abs(r["failure"] - r["failures"] / 500) < 1e-12
         assert r["wilson95"][0] <= r["failure"] <= r["wilson95"][1]
     assert res["goals"]["ferl_within_2pp_of_lqr"] == \
         (100 * (m["ferl"]["failure"] - m["lqr"]["failure"]) <= 2.0)
     for name in ("partition.png", "failures.png"):
-        assert os.path.isfile(os.path.join(RESULTS, name))
+        assert os.path.isfile(os.path.join(folder, name))
