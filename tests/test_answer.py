@@ -50,3 +50,19 @@ def test_committed_answer_matches_the_committed_summaries(tmp_path):
     summ = json.loads((RESULTS / "trials-c10-v64" / "summary.json").read_text())
     assert paper[("ferl", 10)]["heldout"]["median"] == \
         summ["sets"]["heldout"]["methods"]["ferl"]["median"]
+
+
+def test_which_controller_quotes_the_map_and_training_times():
+    """The page's evaluation-vs-training times are the committed hard trials' range."""
+    import re
+
+    root = Path(__file__).resolve().parents[1]
+    recs = [json.loads(f.read_text())
+            for f in (root / "docs/results/hard-c10/trials").glob("c10-s*.json")]
+    ev = [r["eval_wall_time_s"] for r in recs]
+    tr = [r["cost"]["wall_time_s"] / 60 for r in recs]
+    text = " ".join((root / "docs/guide/which_controller.rst").read_text().split())
+    m = re.search(r"took (\d+) to (\d+) s against (\d+) to (\d+) min of training", text)
+    assert m, "the sentence is gone"
+    assert [int(g) for g in m.groups()] == [round(min(ev)), round(max(ev)), round(min(tr)),
+                                            round(max(tr))]

@@ -10,9 +10,13 @@ those numbers by a fixed rule (:func:`verdicts`):
 * the *best* learned controller is the one with the lowest held-out median;
 * a learned controller is *tied with the best* when its interval overlaps the
   best one's (with one trial, when its median is within 0.5 pp);
-* among the tied ones the cheapest (fewest env steps per bank, then the
-  fewest trials missing) is *recommended*; the others are "tied, at Nx the
-  training"; the rest "fails X pp more than the best";
+* among the tied ones the cheapest (fewest training env steps per bank, then
+  the lowest held-out median) is *recommended*; the others are "tied, at Nx the
+  training"; the rest "fails X pp more than the best".  A validity map's
+  rollouts are shown beside the training cost, not added to it: they are greedy
+  rollouts of the trained bank (no gradient step, one batched call), a small
+  fraction of the training's wall time, and counting each as a training step
+  made the validated fusion look 20x dearer than the bank it uses;
 * the oracle is the model-based reference with the true parameters, never a
   recommendation.
 
@@ -210,7 +214,8 @@ def verdicts(rows):
         elif r in tied:
             ratio = _steps(r) / _steps(cheapest) if _steps(cheapest) else np.nan
             r["verdict"] = (f"tied with the best (intervals overlap), at {ratio:.1f}x the "
-                            f"training")
+                            f"training" + (" (and its map's rollouts)"
+                                           if r.get("validity_rollout_steps") else ""))
         else:
             gap = 100 * (r["heldout"]["median"] - best["heldout"]["median"])
             r["verdict"] = f"fails {gap:.1f} pp more than the best (held-out medians)"
@@ -218,9 +223,10 @@ def verdicts(rows):
 
 
 def _steps(r):
+    """Training env steps of a row's bank (its validity map's rollouts are not training)."""
     if r.get("env_steps") is None:
         return np.nan
-    return r["env_steps"] + (r.get("validity_rollout_steps") or 0)
+    return r["env_steps"]
 
 
 def _pct(st):
@@ -238,7 +244,7 @@ def _cost(r):
     if r.get("wall_time_s"):
         text += f", {r['wall_time_s'] / 60:.0f} min"
     if r.get("validity_rollout_steps"):
-        text += f" + {r['validity_rollout_steps'] / 1e6:.1f} M map rollout steps"
+        text += f"; map: {r['validity_rollout_steps'] / 1e6:.1f} M greedy rollout steps"
     return text
 
 
