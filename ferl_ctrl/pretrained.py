@@ -303,8 +303,8 @@ def available():
     Examples
     --------
     >>> available()
-    ['cartpole-c8', 'pendulum-c10', 'pendulum-c30', 'pendulum-dr', 'slung-load-L0.5',
-     'slung-load-L1.0']
+    ['cartpole-c10', 'cartpole-c8', 'pendulum-c10', 'pendulum-c30', 'pendulum-dr',
+     'slung-load-L0.5', 'slung-load-L1.0']
     """
     base = root()
     if not os.path.isdir(base):

@@ -80,14 +80,15 @@ def test_lqr_balances_the_nominal_plant():
 
 # ------------------------------------------------------------------ the shipped bank
 
-def test_shipped_bank_loads_with_its_task_map_and_3d_partition():
+@pytest.mark.parametrize("name, k", [("cartpole-c8", 8), ("cartpole-c10", 10)])
+def test_shipped_bank_loads_with_its_task_map_and_3d_partition(name, k):
     from ferl_ctrl.experiments.cartpole import MODEL, VALIDATION_SEED
 
-    pre = fc.pretrained.load("cartpole-c8")                  # shipped model: no trusted=True
+    pre = fc.pretrained.load(name)                           # shipped model: no trusted=True
     assert isinstance(pre.task, cartpole.BalanceTask) and pre.manifest["model"] == MODEL
-    assert len(pre.bank) == pre.partition.n_clusters == 8
-    assert pre.partition.space.names == ("M", "m", "l") and pre.partition.centers.shape == (8, 3)
-    assert pre.validity is not None and pre.validity.n_policies == 8
+    assert len(pre.bank) == pre.partition.n_clusters == k
+    assert pre.partition.space.names == ("M", "m", "l") and pre.partition.centers.shape == (k, 3)
+    assert pre.validity is not None and pre.validity.n_policies == k
     assert pre.manifest["validity"]["seed"] == VALIDATION_SEED
     assert pre.dt == cartpole.DT
 
@@ -112,7 +113,7 @@ def test_shipped_policies_balance_their_own_centres():
     assert task.success(res.states).mean() >= 0.75
 
 
-@pytest.mark.parametrize("sub, bank", [("", "cartpole-c8"), ("refined", None)])
+@pytest.mark.parametrize("sub, bank", [("", "cartpole-c8"), ("refined", "cartpole-c10")])
 def test_committed_results_match_the_docs(sub, bank):
     from ferl_ctrl.experiments.cartpole import docs_table
 
