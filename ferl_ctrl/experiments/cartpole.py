@@ -27,7 +27,13 @@ import numpy as np
 
 from .._validate import positive_int
 from ..exceptions import FerlValueError
-from .pretrain import HELDOUT_SEED, PretrainConfig, evaluate_task_bank, task_markdown
+from .pretrain import (
+    HELDOUT_SEED,
+    PretrainConfig,
+    evaluate_task_bank,
+    refined_per_center,
+    task_markdown,
+)
 
 __all__ = ["MODEL", "BANK", "VALIDATION_SEED", "N_VALIDATION", "N_HELDOUT",
            "train_bank", "refine_bank", "evaluate_bank", "plot_partition_3d", "plot_failures",
@@ -153,6 +159,7 @@ def refine_bank(source, out_dir, budget=100_000, total_steps=50_000, action="add
     name = f"cartpole-c{part.n_clusters}"
     manifest = dict(pre.manifest, name=name, refined_from=pre.name, refinement=history,
                     centers=np.asarray(part.centers).tolist(),
+                    per_center=refined_per_center(pre.manifest.get("per_center"), history),
                     refine_config={"budget": budget, "total_steps": total_steps,
                                    "action": action, "seeds": seeds,
                                    "n_validation": n_validation},
