@@ -63,10 +63,12 @@ def test_shipped_bank_loads_and_acts_in_a_fresh_process(name):
     res = _run(f"""
         import numpy as np
         import ferl_ctrl as fc
-        from ferl_ctrl.observations import _OBS_SHAPES
+        from ferl_ctrl.observations import _COS_SIN, _OBS_SHAPES
         pre = fc.pretrained.load({name!r})
         for pol in pre.bank:
-            n_x = _OBS_SHAPES.get(pol.observation, (None, None))[0] or pol.obs_dim
+            angles = _COS_SIN.match(pol.observation)      # each angle state: two inputs
+            n_x = pol.obs_dim - len(angles.group(1).split(",")) if angles else \
+                _OBS_SHAPES.get(pol.observation, (None, None))[0] or pol.obs_dim
             x = np.zeros((3, n_x)) + 0.1
             u = pol.act(x)
             assert u.shape == (3, pol.n_act) and np.all(np.isfinite(u)), u
