@@ -181,7 +181,7 @@ class Plant:
     positive_params : bool, optional
         Refuse parameter values <= 0 (physical masses and lengths; the
         default).  Plants converted from python-control systems
-        (:func:`ferl_ctrl.from_iosys`) accept any finite value.
+        (:func:`ferl_ctrl.convert.from_iosys`) accept any finite value.
 
     Raises
     ------

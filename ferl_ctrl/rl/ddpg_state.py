@@ -31,7 +31,7 @@ def progress_of(meta):
     Parameters
     ----------
     meta : str or dict
-        The JSON text of :meth:`ferl_ctrl.rl.LockstepDDPG.state_dict` (e.g.
+        The JSON text of :meth:`ferl_ctrl.rl.ddpg_state.LockstepState.state_dict` (e.g.
         :func:`ferl_ctrl.rl.checkpoint.read_meta` of a checkpoint file).
 
     Returns
