@@ -142,7 +142,7 @@ def test_train_policies_validates_on_the_cell(part):
     rows = rep.per_center()
     assert len(rows) == 4 and set(rows[0]) == {"center", "cell_success", "center_success",
                                                "env_steps", "steps_to_success", "final_offset",
-                                               "retries"}
+                                               "retries", "kept_steps"}
     assert bank[0].metadata["validation_plants"] == 6
     # same validation plants for the same config seed, cells with train_on="cell"
     _, rep2 = fc.train_policies(task, part, config=cfg, validation=5, train_on="cell",
