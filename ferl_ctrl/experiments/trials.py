@@ -923,7 +923,6 @@ def publish_trials(src, dest, config, banks=True):
     list of str
         The trials copied (names without ``.json``); those already there are left out.
     """
-    from .. import _io
 
     src, dest = os.fspath(src), os.fspath(dest)
     names = sorted(n[:-5] for n in os.listdir(os.path.join(src, "trials"))
@@ -948,9 +947,7 @@ def publish_trials(src, dest, config, banks=True):
     for name, data, bank, bank_dir in plan:
         if banks:
             files = _folder_files(bank_dir)
-            _io.write_folder(os.path.join(dest, "banks", bank),
-                             lambda tmp, files=files: _io.write_files(tmp, files),
-                             "manifest.json", what="bank")
+            _write_bank(os.path.join(dest, "banks", bank), files)
         with open(os.path.join(bank_dir, "manifest.json"), "rb") as fh:
             _write_atomic(os.path.join(dest, "manifests", bank + ".json"), fh.read())
         _write_atomic(os.path.join(dest, "trials", name + ".json"), data)
@@ -1133,6 +1130,14 @@ def _folder_files(folder):
     return out
 
 
+def _write_bank(folder, files):
+    """Swap in a bank folder holding ``files`` ({relative name: bytes}) atomically."""
+    from .. import _io
+
+    _io.write_folder(folder, lambda tmp: _io.write_files(tmp, files), "manifest.json",
+                     what="bank")
+
+
 def _remote_trial(config, kind, seeds, checkpoint_root, train, load, train_dr):
     """One Ray task: train the bank(s) of ``seeds`` in a scratch folder, evaluate each, and
     return ``[(bank name, {file: bytes}, trial record)]`` (so no shared file system is
@@ -1158,7 +1163,6 @@ def _remote_trial(config, kind, seeds, checkpoint_root, train, load, train_dr):
 def _ray_trials(config, out_dir, banks_dir, ferl_seeds, dr_seeds, train, load, train_dr, say):
     """Run the missing trials as Ray tasks; yield ``(bank name, [trial paths])`` as each task
     finishes, after its banks and trial files are written (atomically) under ``out_dir``."""
-    from .. import _io
 
     ray = require("ray", "ray")
     if not ray.is_initialized():
@@ -1181,9 +1185,7 @@ def _ray_trials(config, out_dir, banks_dir, ferl_seeds, dr_seeds, train, load, t
             say(f"{jobs[ready[0]]}: failed ({type(err).__name__})")
             continue
         for name, files, rec in results:
-            _io.write_folder(os.path.join(banks_dir, name),
-                             lambda tmp, files=files: _io.write_files(tmp, files),
-                             "manifest.json", what="bank")
+            _write_bank(os.path.join(banks_dir, name), files)
             kind = "dr" if name.startswith("pendulum-dr-") else "ferl"
             path = os.path.join(out_dir, "trials",
                                 _trial_name(kind, config.n_clusters, rec["seed"]) + ".json")
