@@ -5,17 +5,14 @@ ParameterSpace -> fcm -> train_policies -> FuzzyEnsemble -> python-control block
 """
 
 from . import metrics, plotting, pretrained, rl, stats
+from ._io import __version__  # noqa: F401 (the package's version)
 from .baselines import (
     LQR,
     PID,
-    EnergySwingUp,
     GainScheduledLQR,
-    SlungLoadTracker,
     create_gainsched_lqr_iosystem,
     create_lqr_iosystem,
     create_pid_iosystem,
-    create_slung_load_tracker_iosystem,
-    create_swingup_iosystem,
 )
 from .controller import ControllerIOSystem, create_controller_iosystem, is_stateful
 from .convert import as_plant, from_iosys, from_rhs, from_statespace, sample_system
@@ -46,6 +43,8 @@ from .metrics import (
     swingup_time,
     tracking_rmse,
 )
+from .models.pendulum.swingup import EnergySwingUp, create_swingup_iosystem
+from .models.slung_load.tracker import SlungLoadTracker, create_slung_load_tracker_iosystem
 from .params import ParameterSpace
 from .plant import Plant
 from .plotting import plot_partition
@@ -63,8 +62,6 @@ from .refine import refine_ensemble
 from .rl.train import TrainingReport, train_policies
 from .sim import RolloutResult, rollout
 from .validity import ValidityMap, build_validity_map
-
-__version__ = "0.1.0"
 
 __all__ = [
     "metrics",

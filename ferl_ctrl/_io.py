@@ -58,6 +58,10 @@ import numpy as np
 
 from .exceptions import FerlArgument, FerlValueError
 
+__version__ = "0.1.0"
+"""The package's version (``ferl_ctrl.__version__``), kept on the ground floor so
+that every writer can stamp it without importing the package's face."""
+
 MiB = 2 ** 20
 GiB = 2 ** 30
 
@@ -826,3 +830,33 @@ def dumps(obj, where, indent=1):
         return json.dumps(obj, indent=indent, allow_nan=False)
     except (ValueError, RecursionError) as err:   # pragma: no cover - jsonable checks
         raise FerlValueError(f"{where} is not JSON data ({err})") from None
+
+
+def versions(*extra):
+    """Versions stamped into every file ferl_ctrl writes (banks, reports, checkpoints).
+
+    Parameters
+    ----------
+    *extra : str
+        Names of further importable packages to record (e.g. ``"safetensors"``).
+
+    Returns
+    -------
+    dict
+        ``{"ferl_ctrl", "numpy", "torch", *extra, "python"}`` to version strings.
+
+    Examples
+    --------
+    >>> from ferl_ctrl import _io
+    >>> sorted(_io.versions("safetensors"))
+    ['ferl_ctrl', 'numpy', 'python', 'safetensors', 'torch']
+    """
+    import importlib
+
+    import torch
+
+    out = {"ferl_ctrl": __version__, "numpy": np.__version__, "torch": torch.__version__}
+    for name in extra:
+        out[name] = importlib.import_module(name).__version__
+    out["python"] = platform.python_version()
+    return out

@@ -27,7 +27,6 @@ in :mod:`ferl_ctrl._io`.
 
 import hashlib
 import os
-import platform
 
 import numpy as np
 
@@ -54,16 +53,6 @@ WEIGHTS_NAME = "weights.safetensors"
 BANK_FILES = (JSON_NAME, WEIGHTS_NAME)
 BANK_CAPS = {JSON_NAME: _io.JSON_CAP, WEIGHTS_NAME: _io.WEIGHTS_CAP}
 """Size caps of the bank's files (:mod:`ferl_ctrl._io`)."""
-
-
-def _versions():
-    import safetensors
-    import torch
-
-    from . import __version__
-
-    return {"ferl_ctrl": __version__, "numpy": np.__version__, "torch": torch.__version__,
-            "safetensors": safetensors.__version__, "python": platform.python_version()}
 
 
 def _fspath(path, what):
@@ -132,7 +121,7 @@ def bank_files(bank, metadata=None):
     specs = [_spec(i, p, tensors) for i, p in enumerate(policies)]
     weights = save(tensors)
     doc = {"format": FORMAT, "format_version": FORMAT_VERSION, "n_policies": len(specs),
-           "versions": _versions(), "metadata": meta,
+           "versions": _io.versions("safetensors"), "metadata": meta,
            "weights": WEIGHTS_NAME, "weights_sha256": hashlib.sha256(weights).hexdigest(),
            "policies": specs}
     text = dumps(doc, JSON_NAME)

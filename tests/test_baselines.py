@@ -335,7 +335,7 @@ def test_slung_load_tracker_tracks_slow_circle_at_L075():
     sl = _slung()
     plant = sl.plant()
     p = {**sl.NOMINAL, "L": 0.75}
-    trk = fc.baselines.SlungLoadTracker(plant, params=p)           # circle r 0.5 m, 20 s lap
+    trk = fc.SlungLoadTracker(plant, params=p)           # circle r 0.5 m, 20 s lap
     assert np.all(np.abs(trk.E) < 1)
     res = fc.rollout(plant, trk, p, np.r_[0.0, 0.0, 1.0, np.zeros(7)], steps=1500)
     ref = trk.reference.position(res.time)
@@ -353,14 +353,14 @@ def test_slung_load_tracker_rejects_wind_and_saturates():
     plant = sl.plant()
     p = dict(sl.NOMINAL)
     wind = lambda t: np.array([0.5, 0.5, 0.0]) * (t >= 5.0)  # noqa: E731
-    trk = fc.baselines.SlungLoadTracker(plant, params=p, wind=wind)
+    trk = fc.SlungLoadTracker(plant, params=p, wind=wind)
     res = fc.rollout(plant, trk, p, np.r_[0.0, 0.0, 1.0, np.zeros(7)], steps=1500)
     assert np.allclose(res.actions[0, 300:, 3:5], 0.5)
     r = metrics.tracking_rmse(res.states[0, :, :3], trk.reference.position(res.time),
                               res.time, window=15.0)
     assert r["3d"][1] <= 1e-3          # integral action removes the steady wind offset
     # a far set point saturates the force at the box, and the integrator is frozen
-    far = fc.baselines.SlungLoadTracker(plant, reference=lambda t: (np.array([20.0, 0, 1]),
+    far = fc.SlungLoadTracker(plant, reference=lambda t: (np.array([20.0, 0, 1]),
                                                                     np.zeros(3), np.zeros(3)))
     u = far(np.r_[0.0, 0.0, 1.0, np.zeros(7)][None])
     assert u[0, 0] == pytest.approx(sl.F_MAX) and np.all(far._z == 0)
@@ -369,7 +369,7 @@ def test_slung_load_tracker_rejects_wind_and_saturates():
 def test_slung_load_tracker_block_matches_batched():
     sl = _slung()
     plant = sl.plant()
-    blk = fc.baselines.create_slung_load_tracker_iosystem(plant)
+    blk = fc.create_slung_load_tracker_iosystem(plant)
     sys = plant.to_iosys(plant.dt)
     cl = ct.interconnect([sys, blk], inplist=["wx", "wy", "wz"], inputs=["wx", "wy", "wz"],
                          outlist=list(plant.state_names))

@@ -46,7 +46,7 @@ def test_schedule_changes_at_the_drawn_times():
 def test_adaptation_runs_the_validated_controllers_with_a_map():
     """With a map that always picks policy 1, "ferl-validated (true params)" is policy 1 alone."""
     import ferl_ctrl as fc
-    from ferl_ctrl.baselines import EnergySwingUp
+    from ferl_ctrl import EnergySwingUp
     from ferl_ctrl.metrics import swingup_success
     from ferl_ctrl.sim import rollout
 

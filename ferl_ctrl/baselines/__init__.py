@@ -21,7 +21,8 @@ One module each: :mod:`~ferl_ctrl.baselines.pid`, :mod:`~ferl_ctrl.baselines.lqr
 and gain-scheduled LQR, batched design); the two baselines that are one plant's physics live
 next to their model: the pendulum's energy swing-up in
 :mod:`ferl_ctrl.models.pendulum.swingup`, the slung-load tracker in
-:mod:`ferl_ctrl.models.slung_load.tracker`.  Import them from here or from ``ferl_ctrl``.
+:mod:`ferl_ctrl.models.slung_load.tracker`.  Import those two from ``ferl_ctrl`` (or
+their model): this package stays below the models, so it does not import them.
 
 Examples
 --------
@@ -34,12 +35,6 @@ Examples
 [True, True]
 """
 
-from ..models.pendulum.swingup import EnergySwingUp, create_swingup_iosystem
-from ..models.slung_load.tracker import (
-    SlungLoadTracker,
-    circle_reference,
-    create_slung_load_tracker_iosystem,
-)
 from .lqr import (
     LQR,
     GainScheduledLQR,
@@ -58,11 +53,6 @@ __all__ = [
     "create_lqr_iosystem",
     "GainScheduledLQR",
     "create_gainsched_lqr_iosystem",
-    "EnergySwingUp",
-    "create_swingup_iosystem",
-    "SlungLoadTracker",
-    "create_slung_load_tracker_iosystem",
-    "circle_reference",
     "linearize_batch",
     "zoh_batch",
     "dlqr_batch",

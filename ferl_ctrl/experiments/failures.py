@@ -347,7 +347,7 @@ def center_oracle_bank(partition, u_max=50.0):
     >>> bank[0](np.array([[np.pi, 0.0]])).tolist()      # hanging at rest: full torque
     [[50.0]]
     """
-    from ..baselines import EnergySwingUp
+    from ..models.pendulum.swingup import EnergySwingUp
     from ..policy import CallablePolicy, PolicyBank
 
     order = [list(partition.names).index(n) for n in ("l", "m")]
@@ -365,9 +365,9 @@ def center_oracle_bank(partition, u_max=50.0):
 
 
 def _controllers(bank, partition, dr_policy, cfg, validity=None):
-    from ..baselines import EnergySwingUp
     from ..ensemble import FuzzyEnsemble
     from ..models import pendulum
+    from ..models.pendulum.swingup import EnergySwingUp
 
     out = {}
     tol = cfg.agreement_tol

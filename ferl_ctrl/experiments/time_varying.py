@@ -121,11 +121,11 @@ def run_time_varying(bank, partition, dr_policy=None, config=None, out_dir=None)
     >>> sorted(os.listdir(out_dir))
     ['time_varying.json', 'time_varying.png']
     """
-    from ..baselines import EnergySwingUp
     from ..ensemble import FuzzyEnsemble
     from ..estimator import EstimatorInTheLoop, ModelEstimator
     from ..metrics import final_offset, swingup_success
     from ..models import pendulum
+    from ..models.pendulum.swingup import EnergySwingUp
     from ..sim import rollout
 
     cfg = config or TimeVaryingConfig()
@@ -367,11 +367,11 @@ class ProfileSchedule:
 def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_options,
                          methods, validity=None):
     """Success (N,) of each named method on the profiles (one rollout each)."""
-    from ..baselines import EnergySwingUp
     from ..ensemble import FuzzyEnsemble
     from ..estimator import EstimatorInTheLoop, ModelEstimator
     from ..metrics import swingup_success
     from ..models import pendulum
+    from ..models.pendulum.swingup import EnergySwingUp
     from ..sim import rollout
     from .pretrain import pendulum_box
 
@@ -600,9 +600,9 @@ estimator's default form; none of them is a test of the goal."""
 
 
 def _settle(opts, noise, seed, n, t_end, scenario=PAPER_STEPS):
-    from ..baselines import EnergySwingUp
     from ..estimator import EstimatorInTheLoop, ModelEstimator, time_to_tolerance
     from ..models import pendulum
+    from ..models.pendulum.swingup import EnergySwingUp
     from ..sim import rollout
 
     dt = 0.05

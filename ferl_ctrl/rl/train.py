@@ -39,12 +39,12 @@ with a fresh seed: two agents per centre, the better kept.
 
 import json
 import os
-import platform
 import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .. import _io
 from .._validate import choice, positive, positive_int
 from ..cells import VALIDATION
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError, require
@@ -449,15 +449,6 @@ def _default_config(algo):
     return DDPGConfig()
 
 
-def _versions():
-    import torch
-
-    import ferl_ctrl
-
-    return {"ferl_ctrl": ferl_ctrl.__version__, "torch": torch.__version__,
-            "numpy": np.__version__, "python": platform.python_version()}
-
-
 def _make_policy(algo, task, weights, config, meta):
     from ..policy import MLPPolicy, TabularPolicy
 
@@ -852,7 +843,7 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
                        for k in range(K)])
     names = plant.param_names
     cfg_dict = config.to_dict()
-    versions = _versions()
+    versions = _io.versions()
     policies = []
     for k in range(K):
         i = k * S + int(chosen[k])

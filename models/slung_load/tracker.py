@@ -140,7 +140,7 @@ class SlungLoadTracker:
     Examples
     --------
     >>> import numpy as np, ferl_ctrl as fc
-    >>> from ferl_ctrl.baselines import SlungLoadTracker
+    >>> from ferl_ctrl.models.slung_load.tracker import SlungLoadTracker
     >>> from ferl_ctrl.models import slung_load
     >>> plant = slung_load.plant()
     >>> trk = SlungLoadTracker(plant)
