@@ -5,7 +5,6 @@ ParameterSpace -> fcm -> train_policies -> FuzzyEnsemble -> python-control block
 """
 
 from . import metrics, plotting, pretrained, rl, stats
-from ._io import __version__  # noqa: F401 (the package's version)
 from .baselines import (
     LQR,
     PID,
@@ -60,6 +59,7 @@ from .policy import (
 )
 from .refine import refine_ensemble
 from .rl.train import TrainingReport, train_policies
+from .safeio import __version__  # noqa: F401 (the package's version)
 from .sim import RolloutResult, rollout
 from .validity import ValidityMap, build_validity_map
 

@@ -22,7 +22,7 @@ read, the version was being deleted under them and they read again.
 
 The file primitives themselves (no-follow reads with size caps, atomic swaps,
 refusing symbolic-link targets, removing dead writers' leftovers, JSON) live
-in :mod:`ferl_ctrl._io`.
+in :mod:`ferl_ctrl.safeio`.
 """
 
 import hashlib
@@ -30,8 +30,9 @@ import os
 
 import numpy as np
 
-from . import _io
-from ._io import (  # noqa: F401 - the file layer, re-exported for the bank's callers
+from . import safeio
+from .exceptions import FerlArgument, FerlDimension, FerlError, FerlValueError
+from .safeio import (  # noqa: F401 - the file layer, re-exported for the bank's callers
     _EXCHANGE,
     READ_TIMEOUT,
     check_replaceable,
@@ -41,27 +42,26 @@ from ._io import (  # noqa: F401 - the file layer, re-exported for the bank's ca
     write_files,
     write_folder,
 )
-from ._io import discard as _discard  # noqa: F401
-from ._io import hidden as _hidden  # noqa: F401
-from ._io import jsonable as _jsonable
-from .exceptions import FerlArgument, FerlDimension, FerlError, FerlValueError
+from .safeio import discard as _discard  # noqa: F401
+from .safeio import hidden as _hidden  # noqa: F401
+from .safeio import jsonable as _jsonable
 
 FORMAT = "ferl_ctrl.PolicyBank"
 FORMAT_VERSION = 1
 JSON_NAME = "bank.json"
 WEIGHTS_NAME = "weights.safetensors"
 BANK_FILES = (JSON_NAME, WEIGHTS_NAME)
-BANK_CAPS = {JSON_NAME: _io.JSON_CAP, WEIGHTS_NAME: _io.WEIGHTS_CAP}
-"""Size caps of the bank's files (:mod:`ferl_ctrl._io`)."""
+BANK_CAPS = {JSON_NAME: safeio.JSON_CAP, WEIGHTS_NAME: safeio.WEIGHTS_CAP}
+"""Size caps of the bank's files (:mod:`ferl_ctrl.safeio`)."""
 
 
 def _fspath(path, what):
-    return _io.fspath(path, what)
+    return safeio.fspath(path, what)
 
 
 def read_snapshot(path, names, sentinel, what, caps=None):
-    """:func:`ferl_ctrl._io.read_snapshot` (one version, links kept inside, sizes capped)."""
-    return _io.read_snapshot(path, names, sentinel, what, caps)
+    """:func:`ferl_ctrl.safeio.read_snapshot` (one version, links kept inside, sizes capped)."""
+    return safeio.read_snapshot(path, names, sentinel, what, caps)
 
 
 _KINDS = {}
@@ -121,7 +121,7 @@ def bank_files(bank, metadata=None):
     specs = [_spec(i, p, tensors) for i, p in enumerate(policies)]
     weights = save(tensors)
     doc = {"format": FORMAT, "format_version": FORMAT_VERSION, "n_policies": len(specs),
-           "versions": _io.versions("safetensors"), "metadata": meta,
+           "versions": safeio.versions("safetensors"), "metadata": meta,
            "weights": WEIGHTS_NAME, "weights_sha256": hashlib.sha256(weights).hexdigest(),
            "policies": specs}
     text = dumps(doc, JSON_NAME)

@@ -9,7 +9,7 @@ floor-based form, bit for bit what the shipped results were computed with.)
 
 import numpy as np
 
-from ._validate import _show
+from .checks import _show
 from .exceptions import FerlArgument
 
 __all__ = ["wrap_angle"]

@@ -26,7 +26,7 @@ True
 
 import numpy as np
 
-from ._validate import positive_int
+from .checks import positive_int
 from .exceptions import FerlArgument, FerlValueError
 from .params import ParameterSpace
 

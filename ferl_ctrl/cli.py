@@ -405,7 +405,7 @@ def _reproduce(args):
 
 
 def _parser():
-    from ._io import __version__
+    from .safeio import __version__
 
     parser = FerlArgumentParser(prog="ferl", description=plain_text(__doc__),
                      formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -39,7 +39,7 @@ import numbers
 import control as ct
 import numpy as np
 
-from ._validate import _show, choice, no_extra_kwargs, signal_list, system_name
+from .checks import _show, choice, no_extra_kwargs, signal_list, system_name
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["ControllerIOSystem", "create_controller_iosystem", "is_stateful",

@@ -38,7 +38,7 @@ import casadi as ca
 import control as ct
 import numpy as np
 
-from ._validate import _show, positive, positive_int, system_name
+from .checks import _show, positive, positive_int, system_name
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import ParameterSpace
 from .plant import Plant, _PlantIOSystem

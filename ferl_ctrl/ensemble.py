@@ -45,7 +45,7 @@ import warnings
 import control as ct
 import numpy as np
 
-from ._validate import _show, choice, finite_array, no_extra_kwargs, positive, signal_list
+from .checks import _show, choice, finite_array, no_extra_kwargs, positive, signal_list
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .fuzzy import FuzzyPartition
 from .params import as_param_array

@@ -81,7 +81,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ._validate import _show, positive, positive_int, signal_list
+from .checks import _show, positive, positive_int, signal_list
 from .exceptions import FerlArgument, FerlDimension, FerlError, FerlValueError
 from .rls import (
     RLS,

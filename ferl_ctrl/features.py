@@ -34,7 +34,7 @@ True
 
 import numpy as np
 
-from ._validate import _show, positive
+from .checks import _show, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["FeatureMap", "FEATURES", "get_feature_map", "check_features",

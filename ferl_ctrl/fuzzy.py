@@ -29,8 +29,8 @@ import numbers
 import numpy as np
 from scipy.spatial.distance import cdist
 
-from ._validate import _show, choice, finite_array, positive, positive_int, real_check
-from ._validate import rng as _rng
+from .checks import _show, choice, finite_array, positive, positive_int, real_check
+from .checks import rng as _rng
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import ParameterSpace, as_param_array
 

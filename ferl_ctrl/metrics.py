@@ -36,8 +36,8 @@ Examples
 
 import numpy as np
 
-from ._validate import _show, choice, finite_array, finite_scalar, no_extra_kwargs, positive
 from .angles import wrap_angle
+from .checks import _show, choice, finite_array, finite_scalar, no_extra_kwargs, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .stats import mann_whitney, summary_statistics  # noqa: F401 (re-exported)
 

@@ -8,8 +8,8 @@ have shape ``(N, d)`` with columns in ``ParameterSpace.names`` order; dicts
 
 import numpy as np
 
-from ._validate import _show, positive, positive_int, real_check
-from ._validate import rng as _rng
+from .checks import _show, positive, positive_int, real_check
+from .checks import rng as _rng
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["ParameterSpace", "as_param_array"]

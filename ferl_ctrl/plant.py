@@ -39,7 +39,7 @@ import control as ct
 import numpy as np
 
 from ._codegen import numpy_function
-from ._validate import _show, batch, positive, positive_int, signal_list, system_name
+from .checks import _show, batch, positive, positive_int, signal_list, system_name
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import ParameterSpace, as_param_array
 

@@ -20,7 +20,7 @@ import torch
 
 from ._policy_io import load_bank, register_kind, save_bank
 from ._threads import torch_threads
-from ._validate import _show, batch, choice, finite_array, positive_int, real_check
+from .checks import _show, batch, choice, finite_array, positive_int, real_check
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .observations import (
     OBSERVATIONS,

@@ -38,8 +38,8 @@ import os
 import re
 from dataclasses import dataclass
 
-from . import _io
 from . import _policy_io as io
+from . import safeio
 from .exceptions import FerlArgument, FerlError, FerlValueError
 from .fuzzy import FuzzyPartition
 from .policy import PolicyBank
@@ -49,9 +49,9 @@ __all__ = ["Pretrained", "available", "check_target", "load", "load_ref", "save"
 
 MANIFEST, PARTITION, BANK, VALIDITY = "manifest.json", "partition.json", "bank", "validity.json"
 _FILES = (MANIFEST, PARTITION, VALIDITY) + tuple(f"{BANK}/{n}" for n in io.BANK_FILES)
-_CAPS = {MANIFEST: _io.JSON_CAP, PARTITION: _io.JSON_CAP, VALIDITY: _io.VALIDITY_CAP,
+_CAPS = {MANIFEST: safeio.JSON_CAP, PARTITION: safeio.JSON_CAP, VALIDITY: safeio.VALIDITY_CAP,
          **{f"{BANK}/{n}": cap for n, cap in io.BANK_CAPS.items()}}
-"""Size caps of the folder's files (:mod:`ferl_ctrl._io`: 64 MiB of JSON, 256 MiB of
+"""Size caps of the folder's files (:mod:`ferl_ctrl.safeio`: 64 MiB of JSON, 256 MiB of
 validity map, 4 GiB of weights)."""
 
 

@@ -51,8 +51,8 @@ import time
 
 import numpy as np
 
-from ._validate import choice, positive, positive_int
 from .cells import VALIDATION
+from .checks import choice, positive, positive_int
 from .exceptions import FerlArgument, FerlValueError
 
 __all__ = ["refine_ensemble", "validation_failures"]

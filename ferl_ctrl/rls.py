@@ -15,7 +15,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ._validate import _show, no_extra_kwargs, positive, positive_int
+from .checks import _show, no_extra_kwargs, positive, positive_int
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["ChangeDetection", "BatchRLS", "RLS"]

@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validate import _show, batch, finite_array, positive_int, real_check
-from ._validate import rng as _rng
+from .checks import _show, batch, finite_array, positive_int, real_check
+from .checks import rng as _rng
 from .controller import is_stateful
 from .convert import as_plant
 from .exceptions import FerlArgument, FerlDimension, FerlValueError

@@ -65,7 +65,7 @@ False
 
 import numpy as np
 
-from ._validate import _show, choice
+from .checks import _show, choice
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = [
@@ -109,7 +109,7 @@ N_PERMUTATIONS = 9999
 
 def _numbers(values, name):
     """Real numbers as a float array (NaN allowed: the statistics are NaN-aware)."""
-    from ._validate import real_check
+    from .checks import real_check
 
     real_check(values, name)
     try:
@@ -337,7 +337,7 @@ def _interval(values, n_boot, seed, level, name):
     if v.size == 0:
         raise FerlValueError(f"{name}: a bootstrap interval needs at least one finite value")
     _level(level)
-    from ._validate import positive_int
+    from .checks import positive_int
 
     n_boot = positive_int(n_boot, "n_boot")
     lo, hi = _percentile_bootstrap(v, np.median, n_boot, seed, level)
@@ -562,7 +562,7 @@ def wilson_interval(k, n, level=0.95):
     """
     from scipy.stats import binomtest
 
-    from ._validate import positive_int
+    from .checks import positive_int
 
     n = positive_int(n, "n")
     k = positive_int(k, "k", minimum=0)
@@ -655,7 +655,7 @@ def paired_bootstrap_difference(a, b, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED, l
         raise FerlDimension(f"paired outcomes need the same number (>= 1) of cases in both, got "
                             f"{a.size} a and {b.size} b")
     _level(level)
-    from ._validate import positive_int
+    from .checks import positive_int
 
     n_boot = positive_int(n_boot, "n_boot")
     lo, hi = _percentile_bootstrap(a - b, np.mean, n_boot, seed, level)

@@ -43,7 +43,7 @@ half:
 
 import numpy as np
 
-from ._validate import _show, finite_array, positive, positive_int
+from .checks import _show, finite_array, positive, positive_int
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import ParameterSpace, as_param_array
 
@@ -371,7 +371,7 @@ def check_validity_map(validity, n_policies):
 
 def _start_states(task, x0, n, rng):
     """Start states (n, n_x) of the validation rollouts (see :func:`build_validity_map`)."""
-    from ._validate import batch
+    from .checks import batch
 
     n_x = task.plant.n_states
     if x0 is None:

@@ -62,3 +62,55 @@ def test_the_reader_sees_what_python_imports():
     # importing ferl_ctrl.sim runs ferl_ctrl/__init__, which loads the flat API: so check
     # the other direction, sim's own reach is loaded
     assert reach - {"ferl_ctrl"} <= loaded | {"ferl_ctrl"}
+
+
+def _private_imports(path, package):
+    """(line, module, name) of every import in ``path`` of a private ferl_ctrl name: a
+    module path with a ``_``-component or an imported name starting with ``_``.
+    ``package`` is the dotted package of ``path``, for relative imports."""
+    import ast
+
+    out = []
+    for node in ast.walk(ast.parse(open(path).read())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            if not mod.startswith("ferl_ctrl"):
+                continue
+            for a in node.names:
+                full = f"{mod}.{a.name}"
+                if full.startswith("ferl_ctrl.experiments."):
+                    continue            # the reproduction's own modules
+                if any(p.startswith("_") and p != "__version__" for p in full.split(".")):
+                    out.append((node.lineno, mod, a.name))
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.startswith("ferl_ctrl") and any(
+                        p.startswith("_") for p in a.name.split(".")):
+                    out.append((node.lineno, a.name, ""))
+    return out
+
+
+def test_the_reproduction_imports_no_private_name():
+    root = os.path.join(os.path.dirname(os.path.dirname(__file__)), "ferl_ctrl")
+    paths = [(os.path.join(root, "cli.py"), "ferl_ctrl")]
+    exp = os.path.join(root, "experiments")
+    paths += [(os.path.join(exp, f), "ferl_ctrl.experiments")
+              for f in sorted(os.listdir(exp)) if f.endswith(".py")]
+    bad = {os.path.basename(p): hits for p, pkg in paths
+           if (hits := _private_imports(p, pkg))}
+    assert bad == {}
+
+
+def test_the_private_import_reader_sees_private_names(tmp_path):
+    """Oracle for the reader above: a file with known private imports."""
+    f = tmp_path / "m.py"
+    f.write_text("from .. import _policy_io\nfrom ..rl.train import _make_policy\n"
+                 "from ferl_ctrl.safeio import write_file\nfrom .trials import _dump\n"
+                 "import ferl_ctrl._threads\nfrom .. import __version__\n")
+    got = _private_imports(str(f), "ferl_ctrl.experiments")
+    assert [(line, name) for line, _, name in got] == [(1, "_policy_io"), (2, "_make_policy"),
+                                                        (5, "")]

@@ -19,7 +19,7 @@ import pytest
 import ferl_ctrl as fc
 from ferl_ctrl import metrics, pretrained
 from ferl_ctrl._codegen import numpy_function
-from ferl_ctrl._validate import _show
+from ferl_ctrl.checks import _show
 from ferl_ctrl.cli import main
 from ferl_ctrl.models import pendulum
 from ferl_ctrl.models import slung_load as sl

@@ -23,7 +23,7 @@ import pytest
 import torch
 
 import ferl_ctrl as fc
-from ferl_ctrl import _io, pretrained
+from ferl_ctrl import pretrained, safeio
 from ferl_ctrl.cli import main
 from ferl_ctrl.models import pendulum
 from ferl_ctrl.rl import DDPGConfig, LockstepDDPG
@@ -158,21 +158,21 @@ def test_discard_of_a_swapped_in_link_unlinks_only_the_link(tmp_path):
     other = _save(tmp_path / "other")
     before = _tree(other)
     os.symlink(other, tmp_path / "swapped")
-    _io.discard(str(tmp_path / "swapped"), "manifest.json")
+    safeio.discard(str(tmp_path / "swapped"), "manifest.json")
     assert not os.path.lexists(tmp_path / "swapped") and _tree(other) == before
 
 
 def test_a_file_write_through_a_symlink_is_refused(tmp_path):
     (tmp_path / "precious.json").write_text("{}")
     os.symlink(tmp_path / "precious.json", tmp_path / "out.json")
-    _typed(lambda: _io.write_file(tmp_path / "out.json", "{\"x\": 1}", "summary"), "out.json",
+    _typed(lambda: safeio.write_file(tmp_path / "out.json", "{\"x\": 1}", "summary"), "out.json",
            "symbolic link")
     assert (tmp_path / "precious.json").read_text() == "{}"
 
 
 def test_a_file_write_onto_a_folder_is_refused(tmp_path):
     (tmp_path / "out.json").mkdir()
-    _typed(lambda: _io.write_file(tmp_path / "out.json", "{}", "summary"), "out.json",
+    _typed(lambda: safeio.write_file(tmp_path / "out.json", "{}", "summary"), "out.json",
            "folder")
 
 
@@ -225,7 +225,7 @@ def test_a_live_writers_recent_temporary_folder_is_kept(tmp_path):
 def test_an_old_temporary_folder_is_removed_even_if_its_pid_lives(tmp_path):
     old = tmp_path / f".x.old-{os.getppid()}-0123abcd"
     old.mkdir()
-    t = time.time() - 2 * _io.STALE_SECONDS
+    t = time.time() - 2 * safeio.STALE_SECONDS
     os.utime(old, (t, t))
     _bank().save(tmp_path / "x")
     assert not old.exists()
@@ -242,11 +242,11 @@ def test_a_link_named_like_a_leftover_is_neither_followed_nor_removed(tmp_path):
 
 def test_a_killed_writer_leaves_a_folder_the_next_save_removes(tmp_path):
     code = ("import os, ferl_ctrl as fc\n"
-            "from ferl_ctrl import _io\n"
+            "from ferl_ctrl import safeio\n"
             "def write(tmp):\n"
             "    open(os.path.join(tmp, 'bank.json'), 'w').write('{}')\n"
             "    os._exit(9)\n"
-            f"_io.write_folder({str(tmp_path / 'x')!r}, write, 'bank.json')\n")
+            f"safeio.write_folder({str(tmp_path / 'x')!r}, write, 'bank.json')\n")
     subprocess.run([sys.executable, "-c", code], env={**os.environ, "OMP_NUM_THREADS": "1"},
                    check=False)
     assert [e for e in os.listdir(tmp_path) if e.startswith(".x.tmp-")]
@@ -258,7 +258,7 @@ def test_checkpoint_leftovers_of_dead_writers_are_removed(tmp_path):
     (tmp_path / f".run.ckpt.tmp-{_dead_pid()}-0123abcd").write_bytes(b"partial")
     legacy = tmp_path / ".tmp-abcd1234.ckpt"
     legacy.write_bytes(b"partial")
-    t = time.time() - 2 * _io.STALE_SECONDS
+    t = time.time() - 2 * safeio.STALE_SECONDS
     os.utime(legacy, (t, t))
     ckpt.save(tmp_path / "run.ckpt", ({"w": torch.ones(2)}, "{}"))
     assert sorted(os.listdir(tmp_path)) == ["run.ckpt"]
@@ -418,10 +418,10 @@ def test_a_socket_in_a_files_place_is_typed(folder):
         _typed(lambda: _load(folder), "manifest.json")
 
 
-@pytest.mark.parametrize("name, cap", [("manifest.json", _io.JSON_CAP),
-                                       ("validity.json", _io.VALIDITY_CAP),
-                                       ("partition.json", _io.JSON_CAP),
-                                       ("bank/bank.json", _io.JSON_CAP)])
+@pytest.mark.parametrize("name, cap", [("manifest.json", safeio.JSON_CAP),
+                                       ("validity.json", safeio.VALIDITY_CAP),
+                                       ("partition.json", safeio.JSON_CAP),
+                                       ("bank/bank.json", safeio.JSON_CAP)])
 def test_a_huge_sparse_file_is_refused_by_its_size(folder, name, cap):
     with open(folder / name, "r+b") as fh:
         fh.truncate(cap + 1)                      # sparse: nothing is written or read
@@ -469,7 +469,7 @@ def test_an_os_error_on_open_is_typed_even_as_root(folder, monkeypatch, name, er
             raise OSError(code, os.strerror(code), path)
         return real(path, flags, *args, **kw)
 
-    monkeypatch.setattr(_io.os, "open", refusing)
+    monkeypatch.setattr(safeio.os, "open", refusing)
     msg = _typed(lambda: _load(folder), name)
     assert "Errno" not in msg and ("permission denied" in msg or "input/output" in msg)
 
@@ -519,7 +519,7 @@ def test_a_nul_in_the_path_is_typed(tmp_path):
 def test_read_file_refuses_a_path_outside_its_root(tmp_path):
     (tmp_path / "a").mkdir()
     (tmp_path / "x.json").write_text("{}")
-    _typed(lambda: _io.read_file(tmp_path / "x.json", 100, "results file",
+    _typed(lambda: safeio.read_file(tmp_path / "x.json", 100, "results file",
                                  root=tmp_path / "a"), "not inside")
 
 
@@ -711,7 +711,7 @@ def test_a_checkpoint_path_that_is_no_path_is_typed(reader, path, exc):
 
 
 def test_a_checkpoint_beyond_its_cap_is_refused(written, monkeypatch):
-    monkeypatch.setattr(_io, "CHECKPOINT_CAP", 64)
+    monkeypatch.setattr(safeio, "CHECKPOINT_CAP", 64)
     _typed(lambda: ckpt.load(written), "run.ckpt", "64 bytes")
 
 

@@ -28,8 +28,8 @@ import casadi as ca
 import control as ct
 import numpy as np
 
-from .._validate import _show, batch, choice, finite_array, positive, signal_list
 from ..angles import wrap_angle
+from ..checks import _show, batch, choice, finite_array, positive, signal_list
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from ..plant import Plant
 from ..policy import Policy, central_jacobian

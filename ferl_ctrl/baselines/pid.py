@@ -24,7 +24,8 @@ import numbers
 
 import numpy as np
 
-from .._validate import (
+from ..angles import wrap_angle
+from ..checks import (
     _show,
     choice,
     finite_array,
@@ -33,7 +34,6 @@ from .._validate import (
     positive,
     signal_list,
 )
-from ..angles import wrap_angle
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 
 __all__ = ["PID", "create_pid_iosystem"]

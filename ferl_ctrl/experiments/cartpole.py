@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from .._validate import positive_int
+from ..checks import positive_int
 from ..exceptions import FerlValueError
 from .pretrain import (
     HELDOUT_SEED,

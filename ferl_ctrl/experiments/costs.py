@@ -101,12 +101,12 @@ def _failure(summary, set_name, kind):
 def _read(path, root=None):
     """A committed JSON object, or None if it does not exist.
 
-    Read through :mod:`ferl_ctrl._io` (inside ``root``, a regular file, at most
+    Read through :mod:`ferl_ctrl.safeio` (inside ``root``, a regular file, at most
     64 MiB); anything that is not a JSON object is a typed error naming the file.
     """
-    from .. import _io
+    from .. import safeio
 
-    doc = _io.read_json(path, what="results file", root=root, missing=True)
+    doc = safeio.read_json(path, what="results file", root=root, missing=True)
     if doc is not None and not isinstance(doc, dict):
         raise FerlValueError(f"{path}: must hold a JSON object, got {type(doc).__name__}")
     return doc
@@ -304,16 +304,16 @@ def main(argv=None):
     ap.add_argument("--out", default=None, metavar="DIR",
                     help="where costs.json and costs.md go (default: --results)")
     args = ap.parse_args(argv)
-    from .. import _io
+    from .. import safeio
     from ..exceptions import FerlError
 
     try:
         costs = collect_costs(args.results)
         out = args.out or args.results
-        _io.write_file(os.path.join(out, "costs.json"), json.dumps(costs, indent=1) + "\n",
+        safeio.write_file(os.path.join(out, "costs.json"), json.dumps(costs, indent=1) + "\n",
                        "costs.json")
         text = markdown(costs)
-        _io.write_file(os.path.join(out, "costs.md"), text, "costs.md")
+        safeio.write_file(os.path.join(out, "costs.md"), text, "costs.md")
     except FerlError as err:
         if argv is not None:
             raise                       # a caller (ferl reproduce costs) reports it

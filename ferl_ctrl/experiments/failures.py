@@ -53,7 +53,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .._validate import choice, positive, positive_int
+from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from ..models.pendulum.dynamics import UPRIGHT_ANGLE
 
@@ -414,7 +414,7 @@ def heldout_plants(n=1000, seed=HELDOUT_SEED, space=None):
     >>> psi.shape, bool(((psi >= [6, 0.5]) & (psi <= [8, 2.5])).all())
     ((3, 2), True)
     """
-    from .._validate import positive_int
+    from ..checks import positive_int
     from ..models import pendulum
 
     n = positive_int(n, "n", 1)

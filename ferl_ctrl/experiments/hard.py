@@ -45,7 +45,7 @@ import time
 
 import numpy as np
 
-from .._validate import positive, positive_int
+from ..checks import positive, positive_int
 from ..exceptions import FerlValueError
 
 __all__ = ["HARD_BOX", "BOX_SEED", "CANDIDATES", "ORACLE_MAX", "SINGLE_MIN", "HARD_STEPS",

@@ -28,8 +28,8 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from .. import pretrained
-from .._validate import positive, positive_int
 from ..cells import VALIDATION
+from ..checks import positive, positive_int
 
 __all__ = ["PretrainConfig", "ALGOS", "check_box", "pendulum_box", "check_algo",
            "default_total_steps", "model_grid",

@@ -57,7 +57,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from .._validate import positive, positive_int
+from ..checks import positive, positive_int
 from ..exceptions import FerlArgument, FerlValueError
 from .failures import FailureConfig
 

@@ -48,7 +48,7 @@ from dataclasses import asdict, dataclass, field
 import control as ct
 import numpy as np
 
-from .._validate import choice, positive, positive_int
+from ..checks import choice, positive, positive_int
 from ..exceptions import FerlValueError
 
 __all__ = ["SlungLoadConfig", "SlungLoadResult", "run_slung_load", "lqr_bank", "train_bank",

@@ -57,7 +57,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .._validate import choice, positive, positive_int
+from ..checks import choice, positive, positive_int
 from ..exceptions import FerlValueError
 from .slung_load import ROWS, SlungLoadConfig, run_slung_load, train_agents
 from .trials import _dump, _write_atomic

@@ -301,7 +301,7 @@ def draw_profiles(n, seed, space=None, change_window=(0.0, 8.0), ramp_duration=(
     >>> bool(all(((pr[k] >= space.low) & (pr[k] <= space.high)).all() for k in ("start", "end")))
     True
     """
-    from .._validate import positive_int
+    from ..checks import positive_int
     from ..exceptions import FerlValueError
     from ..models import pendulum
 

@@ -67,8 +67,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import choice, positive, positive_int
 from ..cells import VALIDATION
+from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlValueError, require
 from ..stats import BOOTSTRAP_SEED, N_BOOTSTRAP, bootstrap_median, compare
 from .failures import HELDOUT_SEED, TOLERANCES, UPRIGHT_ANGLE
@@ -363,11 +363,11 @@ def _trial_name(kind, K, seed):
 
 def _write_atomic(path, data, mode="w"):
     """Write ``data`` (str or bytes; ``mode`` is kept for callers) to ``path`` atomically,
-    world-readable, by :func:`ferl_ctrl._io.write_file` (a symbolic link at ``path`` is
+    world-readable, by :func:`ferl_ctrl.safeio.write_file` (a symbolic link at ``path`` is
     refused, dead writers' temporary files are removed)."""
-    from .. import _io
+    from .. import safeio
 
-    _io.write_file(path, data, os.path.basename(os.fspath(path)))
+    safeio.write_file(path, data, os.path.basename(os.fspath(path)))
 
 
 def _jsonable(value):
@@ -1132,9 +1132,9 @@ def _folder_files(folder):
 
 def _write_bank(folder, files):
     """Swap in a bank folder holding ``files`` ({relative name: bytes}) atomically."""
-    from .. import _io
+    from .. import safeio
 
-    _io.write_folder(folder, lambda tmp: _io.write_files(tmp, files), "manifest.json",
+    safeio.write_folder(folder, lambda tmp: safeio.write_files(tmp, files), "manifest.json",
                      what="bank")
 
 

@@ -233,7 +233,7 @@ def run_validated_fresh(banks=("pendulum-c10", "pendulum-c30"), n=FRESH_PLANTS,
     True
     """
     from .. import pretrained
-    from .._validate import positive_int
+    from ..checks import positive_int
     from ..exceptions import FerlArgument
     from ..models import pendulum
     from .failures import heldout_plants

@@ -5,7 +5,7 @@ replay buffers, best snapshots) plus one JSON text (counters, random-generator
 states, histories, the configuration) stored as safetensors metadata, with a
 SHA-256 over every tensor's name, dtype, shape and bytes and over the JSON
 text.  It is written to a temporary file ``.NAME.tmp-PID-HEX`` in the same
-folder and renamed over the old one (``os.replace``, ``ferl_ctrl._io``), so
+folder and renamed over the old one (``os.replace``, ``ferl_ctrl.safeio``), so
 a run killed at any instant leaves either the previous or the new checkpoint,
 never a torn one; the temporary files of runs that died are removed by the
 next save.  A checkpoint path that is a symbolic link is refused (never
@@ -14,7 +14,7 @@ written through).
 :func:`load` reads the file once (one open file, so a writer replacing it
 concurrently cannot mix two versions) without following a link out of its
 folder, refusing anything but a regular file (a FIFO or a device) and files
-beyond ``ferl_ctrl._io.CHECKPOINT_CAP`` (16 GiB); it parses it with safetensors,
+beyond ``ferl_ctrl.safeio.CHECKPOINT_CAP`` (16 GiB); it parses it with safetensors,
 and checks the format, the hash, that every tensor is finite and, given
 ``required``, that the tensor set is complete and of the right shapes;
 anything else is a :class:`~ferl_ctrl.FerlValueError` naming the file and
@@ -43,7 +43,7 @@ import time
 
 import torch
 
-from .. import _io
+from .. import safeio
 from ..exceptions import FerlArgument, FerlValueError
 
 __all__ = ["save", "load", "read_meta", "refusal", "restart_hint", "FORMAT"]
@@ -86,9 +86,9 @@ def save(path, state):
     bad = [k for k, v in tensors.items() if v.is_floating_point() and not torch.isfinite(v).all()]
     if bad:
         raise FerlValueError(f"refusing to checkpoint non-finite tensors {bad[:5]}")
-    path = _io.fspath(path, "checkpoint path")
+    path = safeio.fspath(path, "checkpoint path")
     _clean_legacy(os.path.dirname(path))
-    _io.write_file_with(path, lambda tmp: save_file(
+    safeio.write_file_with(path, lambda tmp: save_file(
         tensors, tmp, metadata={"format": FORMAT, "meta": meta,
                                 "sha256": _digest(tensors, meta)}), "checkpoint")
 
@@ -106,7 +106,7 @@ def _clean_legacy(folder):
     for e in entries:
         try:
             if _LEGACY.match(e.name) and e.is_file(follow_symlinks=False) and \
-                    now - e.stat(follow_symlinks=False).st_mtime > _io.STALE_SECONDS:
+                    now - e.stat(follow_symlinks=False).st_mtime > safeio.STALE_SECONDS:
                 os.unlink(e.path)
         except OSError:
             pass
@@ -170,15 +170,15 @@ def load(path, required=None):
     FerlValueError
         Missing, empty, truncated or foreign file (e.g. a pickle), a link out of
         its folder, not a regular file, larger than
-        ``ferl_ctrl._io.CHECKPOINT_CAP`` (16 GiB), broken header, wrong format, hash
+        ``ferl_ctrl.safeio.CHECKPOINT_CAP`` (16 GiB), broken header, wrong format, hash
         mismatch, non-finite tensors, or a missing or misshapen ``required``
         tensor; the message names the file and says how to restart from scratch.
     """
     from safetensors.torch import load as st_load
 
-    path = _io.fspath(path, "checkpoint path")
+    path = safeio.fspath(path, "checkpoint path")
     try:
-        data = _io.read_file(path, _io.CHECKPOINT_CAP, "checkpoint")
+        data = safeio.read_file(path, safeio.CHECKPOINT_CAP, "checkpoint")
     except FerlValueError as err:
         raise FerlValueError(f"checkpoint {path!r} cannot be read: {err}; "
                              f"{restart_hint(path)}") from None
@@ -247,7 +247,7 @@ def read_meta(path):
     >>> read_meta(path)
     '{"steps": 3}'
     """
-    path = _io.fspath(path, "checkpoint path")
+    path = safeio.fspath(path, "checkpoint path")
     try:
         head, size = _read_head(path)
     except FerlValueError as err:
@@ -257,14 +257,14 @@ def read_meta(path):
 
 def _read_head(path):
     """The first bytes of checkpoint ``path`` (length and header) and its size."""
-    apath = _io.fspath(path, "checkpoint")
+    apath = safeio.fspath(path, "checkpoint")
     folder, base = os.path.split(apath)
     try:
         dfd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
     except OSError as err:
-        raise _io.typed(err, repr(folder), "a checkpoint is in a readable folder") from None
+        raise safeio.typed(err, repr(folder), "a checkpoint is in a readable folder") from None
     try:
-        fd = _io.open_in(dfd, folder, os.path.realpath(folder), base, "checkpoint")
+        fd = safeio.open_in(dfd, folder, os.path.realpath(folder), base, "checkpoint")
     finally:
         os.close(dfd)
     if fd is None:
@@ -272,7 +272,7 @@ def _read_head(path):
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
-            raise FerlValueError(f"{apath!r} is {_io._kind(st.st_mode)}, not a regular file")
+            raise FerlValueError(f"{apath!r} is {safeio._kind(st.st_mode)}, not a regular file")
         head = os.read(fd, 8)
         if len(head) == 8:
             (n,) = struct.unpack("<Q", head)
@@ -284,6 +284,6 @@ def _read_head(path):
                     head += chunk
         return head, st.st_size
     except OSError as err:
-        raise _io.typed(err, repr(apath), "a checkpoint is a readable regular file") from None
+        raise safeio.typed(err, repr(apath), "a checkpoint is a readable regular file") from None
     finally:
         os.close(fd)

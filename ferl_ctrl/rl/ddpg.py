@@ -48,7 +48,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import torch
 
-from .._validate import choice, positive, positive_int
+from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from .ddpg_state import TIMELINE, TIMING, LockstepState
 from .envs import VecPlantEnv

@@ -18,7 +18,7 @@ uniformly at every reset from the seeded generator (domain randomisation).
 import gymnasium as gym
 import numpy as np
 
-from .._validate import _show, batch
+from ..checks import _show, batch
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from ..params import ParameterSpace
 

@@ -38,7 +38,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .._validate import choice, positive, positive_int
+from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlValueError
 from ..policy import OBSERVATIONS, discretize
 from .envs import VecPlantEnv

@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import policy as _policy
-from .._validate import _show, finite_array, positive, positive_int
-from .._validate import rng as _rng
 from ..angles import wrap_angle
+from ..checks import _show, finite_array, positive, positive_int
+from ..checks import rng as _rng
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from ..observations import cos_sin_name
 from ..policy import OBSERVATIONS

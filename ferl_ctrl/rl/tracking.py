@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .._validate import _show, choice, finite_array, positive
+from ..checks import _show, choice, finite_array, positive
 from ..exceptions import FerlDimension, FerlValueError
 from ..plant import Plant
 from .task import Task

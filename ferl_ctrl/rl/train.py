@@ -44,9 +44,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .. import _io
-from .._validate import choice, positive, positive_int
+from .. import safeio
 from ..cells import VALIDATION
+from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError, require
 from ..params import ParameterSpace, as_param_array
 
@@ -843,7 +843,7 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
                        for k in range(K)])
     names = plant.param_names
     cfg_dict = config.to_dict()
-    versions = _io.versions()
+    versions = safeio.versions()
     policies = []
     for k in range(K):
         i = k * S + int(chosen[k])

@@ -53,8 +53,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ferl_ctrl._validate import no_extra_kwargs, positive, positive_int
 from ferl_ctrl.angles import wrap_angle
+from ferl_ctrl.checks import no_extra_kwargs, positive, positive_int
 from ferl_ctrl.params import ParameterSpace
 from ferl_ctrl.plant import Plant
 from ferl_ctrl.rl.task import Task

@@ -28,8 +28,8 @@ array([[0., 1.],
 import casadi as ca
 import numpy as np
 
-from ferl_ctrl._validate import no_extra_kwargs, positive
 from ferl_ctrl.angles import wrap_angle
+from ferl_ctrl.checks import no_extra_kwargs, positive
 from ferl_ctrl.estimator import RLSModel
 from ferl_ctrl.exceptions import FerlDimension, FerlValueError
 from ferl_ctrl.params import ParameterSpace
@@ -264,7 +264,7 @@ def swingup_task(u_max=U_MAX_TRAIN, steps=400, observation="pendulum_cos_sin", d
 # ---------------------------------------------------------------- online identification
 def _rls_pair(params):
     """(l, m) arrays from a dict or an (.., 2) array in ``("l", "m")`` order."""
-    from ferl_ctrl._validate import _show
+    from ferl_ctrl.checks import _show
     from ferl_ctrl.exceptions import FerlDimension, FerlValueError
 
     if isinstance(params, dict):
@@ -392,7 +392,7 @@ def rls_regression(x_prev, x, u_prev, dt, scheme="average", u_max=None, g=G):
     >>> bool(abs(phi @ theta - y) < 1e-6 * abs(y))
     True
     """
-    from ferl_ctrl._validate import _show, choice
+    from ferl_ctrl.checks import _show, choice
     from ferl_ctrl.exceptions import FerlDimension, FerlValueError
 
     dt = positive(dt, "dt")
@@ -545,7 +545,7 @@ def rls_to_params(theta, g=G, bounds=None):
     >>> rls_to_params([-1.0, 1.0], bounds={"l": (3, 16), "m": (0.25, 5)})["m"]
     5.0
     """
-    from ferl_ctrl._validate import _show
+    from ferl_ctrl.checks import _show
     from ferl_ctrl.exceptions import FerlDimension, FerlValueError
 
     g = positive(g, "g")

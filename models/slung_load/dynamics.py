@@ -86,7 +86,7 @@ array([0.6082])
 import casadi as ca
 import numpy as np
 
-from ferl_ctrl._validate import _show, batch, no_extra_kwargs, positive, positive_int
+from ferl_ctrl.checks import _show, batch, no_extra_kwargs, positive, positive_int
 from ferl_ctrl.exceptions import FerlDimension, FerlValueError
 from ferl_ctrl.params import ParameterSpace, as_param_array
 from ferl_ctrl.plant import Plant

@@ -24,7 +24,7 @@ LQR gain on :math:`\\alpha, \\beta, \\dot\\alpha, \\dot\\beta`.
 import control as ct
 import numpy as np
 
-from ferl_ctrl._validate import _show, finite_array, positive
+from ferl_ctrl.checks import _show, finite_array, positive
 from ferl_ctrl.exceptions import FerlArgument, FerlDimension
 
 __all__ = ["circle_reference", "SlungLoadTracker", "create_slung_load_tracker_iosystem"]

@@ -13,7 +13,7 @@ find it.
 import casadi as ca
 import numpy as np
 
-from ferl_ctrl._validate import finite_array, finite_scalar, no_extra_kwargs, positive, positive_int
+from ferl_ctrl.checks import finite_array, finite_scalar, no_extra_kwargs, positive, positive_int
 from ferl_ctrl.exceptions import FerlArgument, FerlValueError
 
 from .dynamics import (

@@ -1,7 +1,17 @@
-"""Input checks shared by every module (internal).
+"""Input checks shared by every module, and by code built on ferl_ctrl.
 
 Each helper raises a typed error from :mod:`ferl_ctrl.exceptions` whose message
-shows the bad value and what is accepted.
+shows the bad value and what is accepted.  They are public so that your own blocks,
+configs and scripts (the paper's reproduction in :mod:`ferl_ctrl.experiments` among
+them) refuse bad input with the same errors as the toolbox.
+
+Examples
+--------
+>>> from ferl_ctrl import checks
+>>> checks.positive_int(3, "clusters")
+3
+>>> checks.choice("ddpg", "algo", ("ddpg", "qlearning"))
+'ddpg'
 """
 
 import numbers

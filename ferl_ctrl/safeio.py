@@ -1,4 +1,9 @@
-"""Safe file primitives (internal): every file ferl_ctrl reads or writes goes through here.
+"""Safe file primitives: every file ferl_ctrl reads or writes goes through here.
+
+Public so that code built on the toolbox (the paper's reproduction in
+:mod:`ferl_ctrl.experiments` among it) writes its results with the same rules:
+:func:`write_file`, :func:`write_folder`, :func:`write_files`, :func:`read_json` and
+:func:`dumps`.
 
 One place for the rules of the file layer, used by :mod:`ferl_ctrl.pretrained`,
 :class:`ferl_ctrl.PolicyBank` (``_policy_io``), the validity maps,
@@ -847,8 +852,8 @@ def versions(*extra):
 
     Examples
     --------
-    >>> from ferl_ctrl import _io
-    >>> sorted(_io.versions("safetensors"))
+    >>> from ferl_ctrl import safeio
+    >>> sorted(safeio.versions("safetensors"))
     ['ferl_ctrl', 'numpy', 'python', 'safetensors', 'torch']
     """
     import importlib
