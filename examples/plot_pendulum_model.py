@@ -107,7 +107,7 @@ fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
 for label, u in hold.items():
     line, = axes[0].plot(np.rad2deg(angles), np.abs(u), "o-", ms=3, label=label)
     prm = corners[label]
-    ratio = plant.u_max[0] / (prm["m"] * plant.g * prm["l"])
+    ratio = plant.u_max[0] / (prm["m"] * plant.constants["g"] * prm["l"])
     if ratio < 1:                                   # the exact holdable limit at u_max
         axes[0].plot(np.rad2deg(np.arcsin(ratio)), plant.u_max[0], "o", ms=7,
                      color=line.get_color(), mec="k")

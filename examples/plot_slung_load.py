@@ -44,7 +44,7 @@ print("ensemble weights at L = 0.75 m:", ens.weights(plant.param_array(p)).round
 # eight) after a 15 s lead-in; the last window has the wind.
 
 controllers = {"policy L = 0.5 m": bank[0], "policy L = 1 m": bank[1], "ensemble": ens}
-x0 = sl.tracking_x0(plant.reference)
+x0 = sl.tracking_x0(plant.constants["reference"])
 steps = int(round(45.0 / plant.dt))
 flights = {name: fc.rollout(plant, ctrl, p, x0, steps) for name, ctrl in controllers.items()}
 for name, res in flights.items():

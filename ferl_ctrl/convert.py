@@ -391,8 +391,7 @@ def from_iosys(sys, space=None, *, dt=None, substeps=SUBSTEPS, params=None, name
     return Plant(name or sys.name, x, u, p, col, list(sys.state_labels), list(sys.input_labels),
                  names, defaults, space, dt=sample, substeps=substeps, wrap_states=wrap_states,
                  outputs=outputs, input_bounds=input_bounds, description=description,
-                 constants={k: v for k, v in fixed.items() if str(k).isidentifier()
-                            and not k.startswith("_") and not hasattr(Plant, k)},
+                 constants=dict(fixed),
                  discrete=discrete, positive_params=False)
 
 

@@ -167,11 +167,7 @@ class Plant:
         One line for reprs.
     constants : dict, optional
         Named model constants ``{name: value}`` (e.g. ``{"g": 9.81}``),
-        read-only in :attr:`constants` and readable as attributes
-        (``plant.g``).
-    task_factory : callable, optional
-        ``plant -> ferl_ctrl.rl.Task``: the model's default training task
-        (``ferl_ctrl.rl.make_env(task)`` makes its Gymnasium environment).
+        read-only in :attr:`constants` (``plant.constants["g"]``).
     discrete : bool, optional
         ``xdot`` is not a derivative but the state update
         :math:`x_{k+1} = F(x_k, u_k, p)` of a sampled model at sample time
@@ -204,14 +200,14 @@ class Plant:
     >>> x, u, p = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("p")
     >>> lag = fc.Plant("lag", x, u, p, (u - x) / p, ["y"], ["u"], ["tau"], {"tau": 2.0},
     ...                fc.ParameterSpace(tau=(1.0, 3.0)), constants={"order": 1})
-    >>> lag.linearize([0.0], [0.0]).A, lag.order
+    >>> lag.linearize([0.0], [0.0]).A, lag.constants["order"]
     (array([[-0.5]]), 1)
     """
 
     def __init__(self, name, x, u, p, xdot, state_names, input_names, param_names,
                  default_params, default_space, dt=0.05, substeps=2, wrap_states=(),
                  outputs=None, input_bounds=None, valid=None, description="",
-                 constants=None, task_factory=None, discrete=False, positive_params=True):
+                 constants=None, discrete=False, positive_params=True):
         self.name = str(name)
         self._fid = "f_" + "_".join(re.findall(r"[A-Za-z0-9]+", self.name))  # CasADi names
         self.discrete = bool(discrete)
@@ -249,15 +245,7 @@ class Plant:
         self._wrap_idx = [self.state_names.index(n) for n in self.wrap_states]
         if constants is not None and not isinstance(constants, dict):
             raise FerlArgument(f"constants must be a dict or None, got {constants!r}")
-        constants = dict(constants or {})
-        clash = sorted(k for k in constants if not str(k).isidentifier() or k.startswith("_")
-                       or hasattr(type(self), k))
-        if clash:
-            raise FerlValueError(
-                f"constants {clash} cannot be attribute names (identifiers, no leading "
-                "underscore, not a Plant method or property)"
-            )
-        self._constants = constants
+        self._constants = dict(constants or {})
         self.input_bounds = _input_bounds(input_bounds, n_u)
         if outputs is not None and not isinstance(outputs, dict):
             raise FerlArgument(f"outputs must be a dict name -> CasADi expression or None, "
@@ -291,19 +279,6 @@ class Plant:
         self._np_step = numpy_function(self._step_fun, "step")
         self._maps = {}
         self._jacobians = None
-        if task_factory is not None and not callable(task_factory):
-            raise FerlArgument(f"task_factory must be callable plant -> Task, got "
-                               f"{type(task_factory).__name__}")
-        self.task_factory = task_factory
-        """Callable ``plant -> ferl_ctrl.rl.Task``: the model's default task."""
-
-    def __getattr__(self, name):
-        # only called when normal lookup fails: model constants as attributes
-        constants = self.__dict__.get("_constants")
-        if constants is not None and not name.startswith("_") and name in constants:
-            return constants[name]
-        raise AttributeError(f"{type(self).__name__} {self.__dict__.get('name', '')!r} has no "
-                             f"attribute {name!r}")
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -346,7 +321,7 @@ class Plant:
 
     @property
     def constants(self):
-        """Named model constants (read-only mapping), also readable as attributes."""
+        """Named model constants (read-only mapping)."""
         return MappingProxyType(self._constants)
 
     @property

@@ -294,30 +294,20 @@ def test_to_response_bad_index(swing, i):
 # ------------------------------------------------------------------ Plant fields
 def test_model_constants_are_constructor_fields():
     pl = pendulum.plant(g=9.0)
-    assert pl.g == 9.0 and dict(pl.constants) == {"g": 9.0}
-    assert pendulum.plant().g == G
+    assert dict(pl.constants) == {"g": 9.0}
+    assert pendulum.plant().constants["g"] == G
     with pytest.raises(TypeError):
         pl.constants["g"] = 1.0
-    with pytest.raises(AttributeError, match="gravity"):
-        pl.gravity  # noqa: B018
-    task = pl.task_factory(pl)
-    assert task.plant.dt == pl.dt and float(task.u_max[0]) == 50.0
 
 
-def test_plant_constructor_checks_constants_and_task_factory():
+def test_plant_constructor_checks_constants():
     import casadi as ca
 
     x, u, p = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("p")
     args = ("lag", x, u, p, (u - x) / p, ["y"], ["u"], ["tau"], {"tau": 2.0},
             fc.ParameterSpace(tau=(1.0, 3.0)))
-    with pytest.raises(fc.FerlValueError, match="step"):
-        fc.Plant(*args, constants={"step": 1.0})
-    with pytest.raises(fc.FerlValueError, match="_x"):
-        fc.Plant(*args, constants={"_x": 1.0})
-    with pytest.raises(fc.FerlArgument, match="task_factory"):
-        fc.Plant(*args, task_factory=3)
-    lag = fc.Plant(*args, constants={"k": 2})
-    assert lag.k == 2 and lag.task_factory is None
+    lag = fc.Plant(*args, constants={"k": 2, "step": 1.0})
+    assert dict(lag.constants) == {"k": 2, "step": 1.0}
     # no angle states: outputs are the states, to_iosys(dt=0) is the lag itself
     lin = ct.linearize(lag.to_iosys(dt=0), [1.0], [0.0])
     np.testing.assert_allclose([lin.A[0, 0], lin.B[0, 0]], [-0.5, 0.5], atol=1e-15)

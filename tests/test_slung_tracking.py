@@ -25,16 +25,16 @@ def task():
 
 
 def _hover(plant):
-    return sl.tracking_x0(plant.reference)
+    return sl.tracking_x0(plant.constants["reference"])
 
 
 # ------------------------------------------------------------------ the augmented model
 def test_reference_states_follow_closed_form(plant):
     res = fc.rollout(plant, lambda x, psi: np.zeros((len(x), 3)), {"L": 0.5},
                      _hover(plant), steps=300)
-    t = res.time
-    np.testing.assert_allclose(res.states[0, :, 10:13], plant.reference.position(t), atol=1e-6)
-    np.testing.assert_allclose(res.states[0, :, 13:16], plant.reference.velocity(t), atol=1e-6)
+    t, ref = res.time, plant.constants["reference"]
+    np.testing.assert_allclose(res.states[0, :, 10:13], ref.position(t), atol=1e-6)
+    np.testing.assert_allclose(res.states[0, :, 13:16], ref.velocity(t), atol=1e-6)
     np.testing.assert_allclose(res.states[0, :, 16], t, atol=1e-12)
 
 

@@ -224,18 +224,18 @@ def lqr_bank(L_values, plant=None, q=SlungLoadConfig.lqr_q, r=SlungLoadConfig.lq
     from ..policy import LinearPolicy, PolicyBank
 
     plant = sl.tracking_plant() if plant is None else plant
-    pols = []
+    pols, x0 = [], sl.tracking_x0(plant.constants["reference"])
     for L in L_values:
         p = {"L": positive(L, "L")}
-        lin = plant.linearize(sl.tracking_x0(plant.reference), np.zeros(3), p, dt=plant.dt)
+        lin = plant.linearize(x0, np.zeros(3), p, dt=plant.dt)
         K, _, _ = ct.dlqr(lin.A[:10, :10], lin.B[:10], np.diag(q), r * np.eye(3))
         K = np.asarray(K)
         Ko = np.hstack([K[:, 0:3], K[:, 5:8], -np.eye(3), K[:, 3:5], K[:, 8:10]])
         meta = {"algo": "lqr", "center": dict(zip(sl.PARAM_NAMES, plant.param_array(p)[0]
                                                   .tolist())),
                 "note": "model-based fallback: ct.dlqr on the hover linearisation"}
-        pols.append(LinearPolicy(Ko, u_max=plant.v_max, observation=sl.TRACKING_OBSERVATION,
-                                 metadata=meta))
+        pols.append(LinearPolicy(Ko, u_max=plant.constants["v_max"],
+                                 observation=sl.TRACKING_OBSERVATION, metadata=meta))
     return PolicyBank(pols)
 
 
@@ -380,7 +380,7 @@ def run_slung_load(config=None, out_dir="out/slung_load"):
 
     ctrl = _ScheduledController(ens, cfg.switch_times, [-1, 0, 1, 2])
     steps = int(round(cfg.t_end / plant.dt))
-    x0 = sl.tracking_x0(plant.reference)
+    x0 = sl.tracking_x0(plant.constants["reference"])
     res = rollout(plant, ctrl, np.repeat(psi, len(ROWS), axis=0), x0, steps)
     if np.any(res.terminated >= 0):
         info["terminated"] = {ROWS[i]: float(res.time[k]) for i, k in
@@ -393,8 +393,9 @@ def run_slung_load(config=None, out_dir="out/slung_load"):
     rows = {row: {ax: [float(v) for v in rm[ax][i]] for ax in axes}
             for i, row in enumerate(ROWS) if i > 0}
     info["wind"] = wind
-    info["reference"] = plant.reference.to_dict()
-    info["inner_loop"] = {"k_v": plant.k_v, "k_swing": plant.k_swing, "v_max": plant.v_max,
+    info["reference"] = plant.constants["reference"].to_dict()
+    c = plant.constants
+    info["inner_loop"] = {"k_v": c["k_v"], "k_swing": c["k_swing"], "v_max": c["v_max"],
                           "dt": plant.dt}
     info["max_swing_deg"] = float(np.rad2deg(np.nanmax(np.abs(res.states[0, :, 3:5]))))
     out = SlungLoadResult(table, rows, windows, cfg.policies, weights, res,

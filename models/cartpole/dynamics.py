@@ -216,7 +216,7 @@ def plant(F_max=F_MAX, dt=DT, substeps=2, g=G, **kwargs):
         substeps=positive_int(substeps, "substeps"), wrap_states=("theta",),
         input_bounds=(-F_max, F_max),
         description=f"cart-pole, theta = 0 upright, |F| <= {F_max:g} N",
-        constants={"g": g}, task_factory=_default_task,
+        constants={"g": g},
     )
 
 
@@ -261,11 +261,6 @@ class BalanceTask(Task):
         theta = np.abs(wrap_angle(s[..., 2] - self.target[2])).max(axis=1)
         pos = np.abs(s[..., 0] - self.target[0]).max(axis=1) * (self.success_tol / self.pos_tol)
         return np.nan_to_num(np.maximum(theta, pos), nan=np.inf)
-
-
-def _default_task(plant):
-    """The plant's own balance-and-recover task (its force limit and sample time)."""
-    return task(F_max=float(plant.u_max[0]), dt=plant.dt)
 
 
 def task(F_max=F_MAX, dt=DT, steps=STEPS, theta0=THETA0, success_tol=SUCCESS_TOL,

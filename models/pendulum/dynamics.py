@@ -185,8 +185,8 @@ def plant(u_max=U_MAX_SIM, dt=DT, substeps=2, g=G, **kwargs):
     array([-3.141593,  0.      ])
     >>> p.step([np.pi, 0.0], [0.0], {"l": 7.0, "m": 1.0}, wrap=False).round(6)
     array([3.141593, 0.      ])
-    >>> p.g, p.constants["g"]
-    (9.81, 9.81)
+    >>> p.constants["g"]
+    9.81
     """
     no_extra_kwargs(kwargs, "pendulum.plant")
     u_max = positive(u_max, "u_max")
@@ -204,13 +204,8 @@ def plant(u_max=U_MAX_SIM, dt=DT, substeps=2, g=G, **kwargs):
         default_params=NOMINAL, default_space=default_space(), dt=dt, substeps=substeps,
         wrap_states=("theta",), input_bounds=(-u_max, u_max),
         description=f"inverted pendulum, theta = 0 upright, |u| <= {u_max:g} N m",
-        constants={"g": g}, task_factory=_default_task,
+        constants={"g": g},
     )
-
-
-def _default_task(plant):
-    """The plant's own swing-up task (its torque limit and sample time)."""
-    return swingup_task(u_max=float(plant.u_max[0]), dt=plant.dt)
 
 
 def swingup_task(u_max=U_MAX_TRAIN, steps=400, observation="pendulum_cos_sin", dt=DT,

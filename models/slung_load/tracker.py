@@ -167,7 +167,7 @@ class SlungLoadTracker:
         self.wind = wind
         self.params = plant.param_array(params)[0]
         m_q, m_l = self.params[0], self.params[1]
-        self.g = float(getattr(plant, "g", 9.81))
+        self.g = float(plant.constants.get("g", 9.81))
         self.mass = m_q + m_l
         self.integral = bool(integral)
         n_i = 3 if self.integral else 0
