@@ -503,8 +503,6 @@ def _check_train_args(argv):
     given, values = set(), {}
     for i, a in enumerate(argv):
         name, eq, val = a.partition("=")
-        if name == "--seeds-per-centre":
-            name = "--seeds-per-center"
         if name in TRAIN_LIMITS or name in REFINE_OPTIONS or name in ("--u-max",
                                                                       "--target-failure"):
             given.add(name)

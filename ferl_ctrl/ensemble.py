@@ -121,8 +121,8 @@ class FuzzyEnsemble:
         ``param_names``, which is what :func:`ferl_ctrl.rollout` passes);
         the partition's names by default.  Dicts are matched by name.
     check_centers : bool, optional
-        When every policy's metadata records a ``"center"`` (or ``"centre"``)
-        dict, check it matches the partition's centre of the same index.
+        When every policy's metadata records a ``"center"`` dict, check it
+        matches the partition's centre of the same index.
     region : callable, optional
         ``region(x) -> (N,) bool`` on the states given to :meth:`act`: where
         ``fusion`` applies; ``fusion_outside`` applies elsewhere (None:
@@ -337,7 +337,7 @@ class FuzzyEnsemble:
         self._outside_warned = False
 
     def _check_centers(self):
-        metas = [p.metadata.get("center", p.metadata.get("centre")) for p in self.bank]
+        metas = [p.metadata.get("center") for p in self.bank]
         if not all(isinstance(c, dict) for c in metas):
             return
         for i, c in enumerate(metas):

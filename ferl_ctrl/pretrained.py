@@ -263,9 +263,9 @@ class Pretrained:
             first = self.bank[0].metadata if len(self.bank) else {}
             if isinstance(first, dict) and isinstance(first.get("space"), dict):
                 box = f"{_box_text(first['space'])} (domain randomisation)"
-            elif isinstance(m.get("centre"), dict):
+            elif isinstance(m.get("center"), dict):
                 lines.append("  centre: " + ", ".join(
-                    f"{k} = {v:g}" for k, v in m["centre"].items() if isinstance(v, (int, float))))
+                    f"{k} = {v:g}" for k, v in m["center"].items() if isinstance(v, (int, float))))
         if box is not None or self.validity is not None:
             val = "" if self.validity is None else \
                 f"validity map of {self.validity.n_plants} plants"

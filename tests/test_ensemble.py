@@ -309,10 +309,6 @@ def test_bad_ensemble_inputs(plant, part, lqr_bank, states, psis):
                for i in range(6)]
     with pytest.raises(fc.FerlDimension, match="trained at centre"):
         fc.FuzzyEnsemble(swapped, part)
-    british = [fc.LinearPolicy([[1.0, 0.0]], metadata={"centre": part.center_dict(5 - i)})
-               for i in range(6)]
-    with pytest.raises(fc.FerlDimension, match="trained at centre"):
-        fc.FuzzyEnsemble(british, part)
     line = fc.FuzzyPartition([[6.0, 1.0], [7.0, 1.0], [8.0, 1.0]], space=plant.default_space)
     with pytest.raises(fc.FerlValueError, match="Delaunay"):
         fc.FuzzyEnsemble(list(lqr_bank)[:3], line, fusion="hull", check_centers=False)

@@ -15,7 +15,7 @@ def test_shipped_slung_load_banks_load_and_act():
         assert len(pre.bank) == 1 and pre.partition is None
         assert pre.manifest["task"] == "slung_load_tracking" and pre.manifest["success"]
         assert pre.bank[0].observation == "slung_load_tracking"
-        assert pre.manifest["centre"]["L"] == float(name.split("L")[-1])
+        assert pre.manifest["center"]["L"] == float(name.split("L")[-1])
 
 
 def test_unknown_name_lists_the_shipped_ones():
@@ -44,14 +44,12 @@ def test_shipped_pendulum_bank_matches_its_partition(name, k):
     assert pre.partition.names == ("l", "m")
     for pol, centre in zip(pre.bank, pre.partition.centers):
         assert pol.observation == "pendulum_cos_sin"
-        meta_centre = pol.metadata.get("center", pol.metadata.get("centre"))
-        got = [meta_centre[n] for n in ("l", "m")] if isinstance(meta_centre, dict) \
-            else meta_centre
+        got = [pol.metadata["center"][n] for n in ("l", "m")]
         assert np.allclose(got, centre)
     # every centre's kept policy swings up its centre (after a retry round, if it took one)
-    per = pre.manifest.get("per_center") or pre.manifest.get("per_centre")
+    per = pre.manifest.get("per_center")
     if per is not None:
-        assert all(rec.get("center_success", rec.get("centre_success")) for rec in per)
+        assert all(rec["center_success"] for rec in per)
     else:
         assert all(any(s) for s in pre.manifest["success"])
     # the bank acts on plant states, batched: (K, N, 1) bounded by the torque limit

@@ -39,7 +39,7 @@ def policy():
     shapes = [(200, 3), (100, 200), (1, 100)]
     Ws = [rng.normal(0, 1 / np.sqrt(s[1]), s) for s in shapes]
     bs = [rng.normal(0, 0.1, s[0]) for s in shapes]
-    return fc.MLPPolicy(Ws, bs, u_max=30.0, metadata={"centre": {"l": 7.0, "m": 1.0}})
+    return fc.MLPPolicy(Ws, bs, u_max=30.0, metadata={"center": {"l": 7.0, "m": 1.0}})
 
 
 def test_torchscript_round_trip(policy, tmp_path):
@@ -104,7 +104,7 @@ def test_sb3_actor_to_onnx_runtime(tmp_path):
     sb3 = _need_sb3()
     ort = _need_onnx()
     model = _sb3_model(sb3, "TD3")
-    pol = policy_from_sb3(model, u_max=30.0, metadata={"centre": {"l": 7.0, "m": 1.0}})
+    pol = policy_from_sb3(model, u_max=30.0, metadata={"center": {"l": 7.0, "m": 1.0}})
     to_onnx(pol, tmp_path / "td3.onnx")
     again = from_onnx(tmp_path / "td3.onnx")
     assert again.metadata == pol.metadata and again.observation == pol.observation

@@ -148,18 +148,6 @@ def test_bad_arguments(task, cfg):
         fc.train_policies(task, CENTERS, config=cfg, seeds_per_center=0)
 
 
-def test_centre_spelling_of_train_on_and_no_old_keyword():
-    """``train_on="centre"`` is read as "center"; the pre-0.1 ``seeds_per_centre=`` is gone
-    (an unknown keyword, a typed error)."""
-    task = pendulum.swingup_task(steps=20, success_time=0.5)
-    cfg = DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)
-    bank, rep = fc.train_policies(task, CENTERS[:1], config=cfg, seeds_per_center=2,
-                                  train_on="centre", validation=0, retries=0, progress=False)
-    assert rep.train_on == "center" and rep.env_steps.shape == (1, 2)
-    with pytest.raises(fc.FerlArgument, match="seeds_per_centre"):
-        fc.train_policies(task, CENTERS[:1], config=cfg, seeds_per_centre=2, progress=False)
-
-
 def test_hard_plants_join_the_evaluation_plants_and_the_pool():
     task = pendulum.swingup_task(steps=20, success_time=0.5)
     cfg = DDPGConfig(total_steps=40, learning_starts=20, batch_size=8)

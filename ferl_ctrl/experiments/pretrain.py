@@ -53,9 +53,9 @@ class PretrainConfig:
     >>> cfg = PretrainConfig()
     >>> cfg.n_clusters, cfg.algo, cfg.total_steps, cfg.train_on
     (10, 'ddpg', 60000, 'center')
-    >>> cfg = PretrainConfig(n_clusters=30, algo="qlearning", train_on="centre")
-    >>> cfg.total_steps, cfg.train_on                # the Q-learning budget; one spelling
-    (400000, 'center')
+    >>> cfg = PretrainConfig(n_clusters=30, algo="qlearning", train_on="cell")
+    >>> cfg.total_steps, cfg.train_on                # the Q-learning budget
+    (400000, 'cell')
     >>> PretrainConfig(total_steps=100)
     Traceback (most recent call last):
     ...
@@ -90,7 +90,7 @@ class PretrainConfig:
     validation: int = VALIDATION
     """Validation plants per centre drawn from its fuzzy cell (0: the centre only, the paper)."""
     train_on: str = "center"
-    """Where each episode's plant comes from: "center" (the paper; or "centre") or "cell"."""
+    """Where each episode's plant comes from: "center" (the paper) or "cell"."""
     patience: int = 10
     """Stop an agent after this many evaluations in a row at 100 % validation success."""
     settle_after: int = 0
@@ -174,9 +174,6 @@ class PretrainConfig:
                                  f"{self.refine_action!r}")
         if self.refine_budget is not None:
             self.refine_budget = positive_int(self.refine_budget, "refine_budget", minimum=0)
-        from ..rl.train import normalize_train_on
-
-        self.train_on = normalize_train_on(self.train_on)
         if self.train_on not in ("center", "cell"):
             raise FerlValueError(f"train_on must be 'center' or 'cell', got {self.train_on!r}")
         if self.target_failure is not None and not 0 <= self.target_failure < 1:
@@ -651,7 +648,7 @@ def export_slung_load(bank_dir, out_root=None):
     ----------
     bank_dir : str
         A :class:`ferl_ctrl.PolicyBank` folder whose policies carry a
-        ``centre`` with ``L`` in their metadata.
+        ``"center"`` with ``L`` in their metadata.
     out_root : str, optional
         Where the entries go (the shipped folder by default).
 
@@ -666,7 +663,7 @@ def export_slung_load(bank_dir, out_root=None):
     names = []
     for pol in bank:
         meta = dict(pol.metadata)
-        center = meta.get("center", meta.get("centre"))     # older banks wrote "centre"
+        center = meta["center"]
         L = float(center["L"])
         name = f"slung-load-L{L:.1f}"
         manifest = {"name": name, "task": "slung_load_tracking", "algo": meta.get("algo"),
@@ -697,13 +694,6 @@ def add_refine_arguments(ap, default_action):
     ap.add_argument("--refine-check", type=int, default=None,
                     help="further random plants on which it decides to stop (default: as many "
                          "as --refine-validation; 0: stop on the validation plants)")
-
-
-def _train_on(text):
-    """argparse type of ``--train-on``: ``centre`` is read as ``center``."""
-    from ..rl.train import normalize_train_on
-
-    return normalize_train_on(str(text).strip())
 
 
 def _share(text):
@@ -752,7 +742,6 @@ def add_training_arguments(ap, defaults):
                     help="environment steps per agent; the DR policy gets K x this (default "
                          "60000 for DDPG, 400000 for Q-learning)")
     ap.add_argument("--train-on", default=d.train_on, choices=["center", "cell"],
-                    type=_train_on,
                     help="plant of each episode: the centre or drawn from its cell (default "
                          "%(default)s)")
     ap.add_argument("--validation", type=int, default=d.validation,
@@ -800,7 +789,7 @@ def main(argv=None):
     ap.add_argument("--dr", action="store_true", help="train the DR baseline instead")
     add_algo_arguments(ap)
     add_training_arguments(ap, d)
-    ap.add_argument("--seeds-per-center", "--seeds-per-centre", type=int,
+    ap.add_argument("--seeds-per-center", type=int,
                     default=d.seeds_per_center,
                     help="agents per centre, the best on its cell is kept (default %(default)s)")
     ap.add_argument("--seed", type=int, default=d.seed,

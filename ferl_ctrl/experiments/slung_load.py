@@ -368,7 +368,7 @@ def run_slung_load(config=None, out_dir="out/slung_load"):
         bank, report = train_bank(cfg, out_dir)
         info["training"] = report.summary()
     info["policy_metadata"] = [
-        {"center": m.get("center", m.get("centre")),        # banks before 0.1 wrote "centre"
+        {"center": m.get("center"),
          **{k: m.get(k) for k in ("algo", "seed", "success", "greedy_return", "env_steps")}}
         for m in bank.metadata]
     centers = np.array([[sl.M_Q, sl.M_L, L] for L in cfg.L_train])
@@ -458,7 +458,7 @@ def main(argv=None):
     ap.add_argument("--policies", choices=("ddpg", "lqr"), default="ddpg")
     ap.add_argument("--bank", default=None, help="saved PolicyBank folder (skip training)")
     ap.add_argument("--train-steps", type=int, default=SlungLoadConfig.train_steps)
-    ap.add_argument("--seeds-per-center", "--seeds-per-centre", type=int, default=1)
+    ap.add_argument("--seeds-per-center", type=int, default=1)
     ap.add_argument("--quick", action="store_true", help="CI mode (no long training)")
     args = ap.parse_args(argv)
     cfg = SlungLoadConfig(policies=args.policies, bank=args.bank, train_steps=args.train_steps,

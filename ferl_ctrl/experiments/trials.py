@@ -123,7 +123,7 @@ class TrialsConfig:
     qlearning: dict = None
     """Further QLearningConfig fields when ``algo="qlearning"`` (None: its defaults)."""
     train_on: str = "center"
-    """Episode plants of the ensemble agents: "center" (the paper; or "centre") or "cell"."""
+    """Episode plants of the ensemble agents: "center" (the paper) or "cell"."""
     validation: int = VALIDATION
     """Validation plants per cell; DR validates on n_clusters x this random plants."""
     target_failure: float = None
@@ -250,9 +250,6 @@ class TrialsConfig:
         from .pretrain import check_box
 
         self.box = check_box(self.box)
-        from ..rl.train import normalize_train_on
-
-        self.train_on = normalize_train_on(self.train_on)
         if self.train_on not in ("center", "cell"):
             raise FerlValueError(f"train_on must be 'center' or 'cell', got {self.train_on!r}")
         if not (isinstance(self.tol, (int, float)) and self.tol > 0):

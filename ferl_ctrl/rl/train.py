@@ -63,11 +63,6 @@ RETRY_SEED_STRIDE = 1_000_003
 """A retry round ``r`` trains with ``config.seed + r * RETRY_SEED_STRIDE``."""
 
 
-def normalize_train_on(value):
-    """``"centre"`` -> ``"center"`` (both spellings accepted); other values unchanged."""
-    return "center" if value == "centre" else value
-
-
 def agent_seed(base, center, index):
     """The seed of agent ``(centre, index)`` derived from ``base``.
 
@@ -517,8 +512,7 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
         Seed of the validation plants (derived from ``config.seed`` by
         default; the same for every seed of a centre).
     train_on : {"center", "cell"}, optional
-        ``"center"`` (also spelt ``"centre"``): every episode at the centre
-        (the paper); ``"cell"``:
+        ``"center"``: every episode at the centre (the paper); ``"cell"``:
         each episode's plant drawn from the centre's cell (256 plants per
         agent, seeded).
     subset : sequence of int, optional
@@ -692,7 +686,7 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
         )
     algo = choice(algo, "algo", ALGOS)
     executor = choice(executor, "executor", EXECUTORS)
-    train_on = choice(normalize_train_on(train_on), "train_on", TRAIN_ON)
+    train_on = choice(train_on, "train_on", TRAIN_ON)
     S = positive_int(seeds_per_center, "seeds_per_center")
     n_val = positive_int(validation, "validation", minimum=0)
     plant = task.plant
