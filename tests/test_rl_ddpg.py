@@ -81,7 +81,7 @@ def test_balancing_is_learnt():
 
 def test_finished_agents_are_dropped_without_changing_the_others():
     task = _short_task(steps=30)
-    cfg = DDPGConfig(total_steps=90, learning_starts=30, batch_size=16, stop_on_success=True)
+    cfg = DDPGConfig(total_steps=90, learning_starts=30, batch_size=16, patience=1)
     tr = LockstepDDPG(task, PARAMS, [0, 1, 2], cfg)
     tr.train_episode()
     ok = np.array([[True], [False], [True]])

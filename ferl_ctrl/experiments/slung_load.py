@@ -243,9 +243,8 @@ def train_bank(config, out_dir=None, progress=False):
     """Train the two DDPG policies (:func:`ferl_ctrl.train_policies`).
 
     The paper's networks (actor 200 -> 100, two-branch critic; the trainer's
-    defaults) on :func:`~ferl_ctrl.models.slung_load.tracking_task`;
-    ``stop_on_success=False`` so each agent keeps its best-evaluated
-    snapshot over the whole budget.  As in the paper (and the shipped
+    defaults) on :func:`~ferl_ctrl.models.slung_load.tracking_task`; each
+    agent keeps its best-evaluated snapshot over the whole budget.  As in the paper (and the shipped
     ``slung-load-L*`` banks) each policy is checked at its own centre only:
     no cell validation plants and no retry round.
 
@@ -287,7 +286,7 @@ def train_agents(config, repeats=1, executor="serial", n_workers=None, checkpoin
     torch.set_num_threads(1)
     task = sl.tracking_task(L=config.L_train[0])
     cfg = DDPGConfig(total_steps=config.train_steps, noise_sigma=config.noise_sigma,
-                     stop_on_success=False, threads=1, seed=config.seed,
+                     threads=1, seed=config.seed,
                      learning_starts=min(1000, config.train_steps // 2))
     centers = [[sl.M_Q, sl.M_L, L] for _ in range(positive_int(repeats, "repeats"))
                for L in config.L_train]

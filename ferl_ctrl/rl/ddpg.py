@@ -125,8 +125,6 @@ class DDPGConfig:
     """Actor and target updates every this many critic updates (1: DDPG)."""
     eval_every: int = 1
     """Greedy evaluation every this many episodes."""
-    stop_on_success: bool = False
-    """Freeze an agent at its first greedy success on all its evaluation plants (the old rule)."""
     patience: int = 10
     """Stop an agent once its evaluation success has been 100 % this many evaluations in a row."""
     settle_after: int = 0
@@ -664,8 +662,8 @@ class LockstepDDPG(LockstepState):
                 self.plant_offset[k] = offset[j]
                 self.success[k] |= bool(ok[j])
         self.streak[self.active] = np.where(ok, self.streak[self.active] + 1, 0)
-        need = 1 if cfg.stop_on_success else cfg.patience
-        settled = self.streak[self.active] >= need if need > 0 else np.zeros(len(ok), bool)
+        settled = self.streak[self.active] >= cfg.patience if cfg.patience > 0 else \
+            np.zeros(len(ok), bool)
         if cfg.settle_after > 0:           # the kept snapshot passes all and is not beaten
             settled |= (self.best_fraction[self.active] == 1.0) & \
                 (self.since_best[self.active] >= cfg.settle_after)
