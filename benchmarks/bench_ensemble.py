@@ -189,7 +189,7 @@ def block_main(args):
     def ens_for(precision="float32"):
         return fc.FuzzyEnsemble(pre.bank, pre.partition, fusion="fcm", agreement_tol=0.5,
                                 agreement_units="range", check_centers=False,
-                                param_names=plant, precision=precision)
+                                param_names=plant.param_names, precision=precision)
 
     loops = {"ensemble_block": ct.interconnect(
         [plant.to_iosys(), fc.create_ensemble_iosystem(ens_for(), plant, scheduling="fixed")],

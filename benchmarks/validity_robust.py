@@ -83,11 +83,11 @@ def main():
         warnings.simplefilter("ignore", UserWarning)      # psi x 1.1 leaves the box at times
         for label, vmap in maps.items():
             ens = fc.FuzzyEnsemble(pre.bank, pre.partition, fusion="validated", validity=vmap,
-                                   param_names=plant)
+                                   param_names=plant.param_names)
             results[f"map:{label}"] = {f"x{s:g}": rate(fails(ens, s)) for s in SCALES}
             print(label, {k: round(v["rate"] * 100, 2)
                           for k, v in results[f"map:{label}"].items()}, flush=True)
-        ferl = fc.FuzzyEnsemble(pre.bank, pre.partition, param_names=plant)
+        ferl = fc.FuzzyEnsemble(pre.bank, pre.partition, param_names=plant.param_names)
         results["ferl"] = {f"x{s:g}": rate(fails(ferl, s)) for s in SCALES}
         pol = pre.bank[best]
         single = rate(fails(lambda x, p: pol(x), 1.0))

@@ -32,9 +32,9 @@ p = {"l": 7.0, "m": 1.5}
 pre = fc.pretrained.load("pendulum-c10")
 controllers = {
     "FERL": fc.FuzzyEnsemble(pre.bank, pre.partition, fusion="fcm", agreement_tol=0.5,
-                             agreement_units="range", param_names=plant),
+                             agreement_units="range", param_names=plant.param_names),
     "nearest policy": fc.FuzzyEnsemble(pre.bank, pre.partition, fusion="nearest",
-                                       param_names=plant),
+                                       param_names=plant.param_names),
     "LQR": fc.LQR(plant, Q=[10.0, 1.0], R=1e-3, params=p),
     "PID": fc.PID(kp=400.0, ki=50.0, kd=150.0, u_max=50.0, wrap=True),
 }

@@ -32,7 +32,7 @@ psi = plant.default_space.grid(20)                 # 400 plants, columns (l, m)
 maps = {}
 for name, kwargs in {"FERL": dict(fusion="fcm", agreement_tol=0.5, agreement_units="range"),
                      "nearest policy": dict(fusion="nearest")}.items():
-    ens = fc.FuzzyEnsemble(pre.bank, pre.partition, param_names=plant, **kwargs)
+    ens = fc.FuzzyEnsemble(pre.bank, pre.partition, param_names=plant.param_names, **kwargs)
     t0 = time.perf_counter()
     res = fc.rollout(plant, ens, psi, [np.pi, 0.0], steps=400)
     elapsed = time.perf_counter() - t0

@@ -23,7 +23,7 @@ from ferl_ctrl.models import pendulum
 plant = pendulum.plant(u_max=50.0)
 pre = fc.pretrained.load("pendulum-c10")
 ens = fc.FuzzyEnsemble(pre.bank, pre.partition, fusion="fcm", agreement_tol=0.5,
-                       agreement_units="range", param_names=plant)
+                       agreement_units="range", param_names=plant.param_names)
 p = {"l": 7.0, "m": 1.5}
 
 # %%

@@ -32,7 +32,7 @@ print(plant)
 bank = fc.PolicyBank([fc.pretrained.load(f"slung-load-L{L}").bank[0] for L in ("0.5", "1.0")])
 part = fc.FuzzyPartition([[sl.M_Q, sl.M_L, 0.5], [sl.M_Q, sl.M_L, 1.0]],
                          space=plant.default_space)
-ens = fc.FuzzyEnsemble(bank, part, param_names=plant, check_centers=False)
+ens = fc.FuzzyEnsemble(bank, part, param_names=plant.param_names, check_centers=False)
 p = {"L": 0.75}
 print("ensemble weights at L = 0.75 m:", ens.weights(plant.param_array(p)).round(3))
 

@@ -67,7 +67,7 @@ again = fc.PolicyBank.load(path)
 x = np.array([[np.pi, 0.0], [0.1, 0.0]])
 print("reloaded bank acts identically:", np.array_equal(bank.act(x), again.act(x)))
 
-ens = fc.FuzzyEnsemble(again, part, param_names=task.plant)
+ens = fc.FuzzyEnsemble(again, part, param_names=task.plant.param_names)
 res = fc.rollout(task.plant, ens, part.centers, task.x0, task.steps)
 print("swing-up success at the centres:", fc.swingup_success(res).tolist())
 

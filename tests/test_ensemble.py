@@ -211,7 +211,7 @@ def test_param_name_order_is_by_name(plant):
     space_ml = fc.ParameterSpace(m=(0.5, 2.5), l=(6.0, 8.0))
     part = fc.fcm(space_ml.grid(8), 4, space=space_ml, seed=0)
     pols = [fc.LinearPolicy([[200.0 + 50 * i, 100.0]], u_max=50.0) for i in range(4)]
-    ens = fc.FuzzyEnsemble(pols, part, param_names=plant)   # psi arrays in (l, m) order
+    ens = fc.FuzzyEnsemble(pols, part, param_names=plant.param_names)   # psi in (l, m) order
     assert ens.param_names == ("l", "m")
     psi_lm = plant.default_space.sample(5, seed=0)
     x = np.tile([0.02, 0.01], (5, 1))                          # unsaturated, gains differ

@@ -205,7 +205,8 @@ def test_block_cache_recomputes_on_changed_input_or_params(plant, part, bank, mo
 
 def test_block_float64_on_the_shipped_bank_linearizes_exactly(plant):
     pre = fc.pretrained.load("pendulum-c10")
-    ens = fc.FuzzyEnsemble(pre.bank, pre.partition, check_centers=False, param_names=plant)
+    ens = fc.FuzzyEnsemble(pre.bank, pre.partition, check_centers=False,
+                           param_names=plant.param_names)
     ctrl = fc.create_ensemble_iosystem(ens, plant, scheduling="fixed")
     p = {"l": 7.0, "m": 1.5}
     J = ens.jacobian([0.0, 0.0], p)

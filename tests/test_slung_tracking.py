@@ -197,7 +197,7 @@ def test_ensemble_block_matches_rollout(plant):
     bank = exp.lqr_bank([0.5, 1.0], plant)
     part = fc.FuzzyPartition([[sl.M_Q, sl.M_L, 0.5], [sl.M_Q, sl.M_L, 1.0]],
                              space=plant.default_space)
-    ens = fc.FuzzyEnsemble(bank, part, param_names=plant)
+    ens = fc.FuzzyEnsemble(bank, part, param_names=plant.param_names)
     p = {"m_q": sl.M_Q, "m_l": sl.M_L, "L": 0.75}
     steps = 60
     res = fc.rollout(plant, ens, p, _hover(plant), steps=steps)

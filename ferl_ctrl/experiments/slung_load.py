@@ -373,7 +373,7 @@ def run_slung_load(config=None, out_dir="out/slung_load"):
     centers = np.array([[sl.M_Q, sl.M_L, L] for L in cfg.L_train])
     part = FuzzyPartition(centers, space=plant.default_space)
     ens = FuzzyEnsemble(bank, part, fusion=cfg.fusion, agreement_tol=cfg.agreement_tol,
-                        param_names=plant, check_centers=False)
+                        param_names=plant.param_names, check_centers=False)
     psi = plant.param_array({"L": cfg.L_true})
     weights = ens.weights(psi)[0]
 

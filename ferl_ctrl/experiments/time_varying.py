@@ -134,7 +134,8 @@ def run_time_varying(bank, partition, dr_policy=None, config=None, out_dir=None)
 
     def ensemble():
         return FuzzyEnsemble(bank, partition, fusion="fcm", agreement_tol=cfg.agreement_tol,
-                             agreement_units=units, check_centers=False, param_names=plant)
+                             agreement_units=units, check_centers=False,
+                             param_names=plant.param_names)
 
     def estimator():
         return ModelEstimator(pendulum, n_batch=1, forgetting=cfg.forgetting,
@@ -386,8 +387,8 @@ def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_op
 
     def ens(fusion="fcm"):
         return FuzzyEnsemble(bank, partition, fusion=fusion, agreement_tol=cfg.agreement_tol,
-                             agreement_units=units, check_centers=False, param_names=plant,
-                             validity=validity)
+                             agreement_units=units, check_centers=False,
+                             param_names=plant.param_names, validity=validity)
 
     def est():
         return ModelEstimator(pendulum, n_batch=n, forgetting=cfg.forgetting, params0=guess,
