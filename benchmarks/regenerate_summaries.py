@@ -53,8 +53,8 @@ def regenerate_trials(folder):
 
 def regenerate_slung(folder):
     """Rewrite the slung-load trials' ``summary.json`` / ``summary.md`` from the flights."""
+    from ferl_ctrl import safeio
     from ferl_ctrl.experiments import slung_trials as st
-    from ferl_ctrl.experiments.trials import _dump, _write_atomic
 
     with open(os.path.join(folder, "summary.json")) as fh:
         old = json.load(fh)
@@ -64,8 +64,8 @@ def regenerate_slung(folder):
             flights.append(json.load(fh))
     summary = st.summarize(flights)
     summary["config"] = old["config"]
-    _write_atomic(os.path.join(folder, "summary.json"), _dump(summary))
-    _write_atomic(os.path.join(folder, "summary.md"), st.markdown(summary))
+    safeio.write_json(os.path.join(folder, "summary.json"), summary)
+    safeio.write_file(os.path.join(folder, "summary.md"), st.markdown(summary))
     return summary
 
 

@@ -54,6 +54,7 @@ import os
 import sys
 import tempfile
 
+from . import safeio
 from .exceptions import FerlError, FerlValueError
 from .experiments.cli_args import EXIT_USAGE, FerlArgumentParser, plain_text
 
@@ -218,11 +219,9 @@ def _evaluate_task(args, pre):
     res = {"bank": pre.name, "model": args.model or pre.manifest.get("model"), **res}
     print(task_markdown(res))
     if args.out:
-        with open(os.path.join(args.out, "evaluation.json"), "w") as fh:
-            json.dump(res, fh, indent=1)
+        safeio.write_json(os.path.join(args.out, "evaluation.json"), res)
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=1)
+        safeio.write_json(args.json, res)
     return 0
 
 
@@ -289,8 +288,7 @@ def _status(args):
     status = training_status(args.folder)
     banks = _finished_banks(args.folder)
     if args.json:                           # first: the file does not depend on the terminal
-        with open(args.json, "w") as fh:
-            json.dump({"checkpoints": status, "finished_banks": banks}, fh, indent=1)
+        safeio.write_json(args.json, {"checkpoints": status, "finished_banks": banks})
     print(status_table(status))
     if banks:
         print(f"\nfinished banks ({len(banks)}): {', '.join(banks)}")

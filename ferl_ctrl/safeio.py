@@ -807,17 +807,25 @@ def read_json(path, cap=JSON_CAP, what="JSON file", root=None, missing=False):
     return parse_json(read_file(path, cap, what, root), path)
 
 
-def jsonable(value, where):
-    """``value`` as plain JSON data (arrays to lists); typed error for anything else."""
+def jsonable(value, where, nonfinite="raise"):
+    """``value`` as plain JSON data (arrays to lists); typed error for anything else.
+
+    ``nonfinite="raise"`` refuses NaN and infinities with a typed error;
+    ``nonfinite="null"`` writes them as None (a result's missing value).
+    """
+    if nonfinite not in ("raise", "null"):
+        raise FerlArgument(f"nonfinite must be 'raise' or 'null', got {nonfinite!r}")
     if isinstance(value, dict):
-        return {str(k): jsonable(v, f"{where}[{k!r}]") for k, v in value.items()}
+        return {str(k): jsonable(v, f"{where}[{k!r}]", nonfinite) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [jsonable(v, f"{where}[{i}]") for i, v in enumerate(value)]
+        return [jsonable(v, f"{where}[{i}]", nonfinite) for i, v in enumerate(value)]
     if isinstance(value, np.ndarray):
-        return jsonable(value.tolist(), where)
+        return jsonable(value.tolist(), where, nonfinite)
     if isinstance(value, np.generic):
-        return jsonable(value.item(), where)
+        return jsonable(value.item(), where, nonfinite)
     if isinstance(value, float) and not math.isfinite(value):
+        if nonfinite == "null":
+            return None
         raise FerlValueError(f"{where} holds {value!r}; JSON data must be finite numbers "
                              f"(use None for a missing value)")
     if value is None or isinstance(value, (str, int, float, bool)):
@@ -828,13 +836,54 @@ def jsonable(value, where):
     )
 
 
-def dumps(obj, where, indent=1):
-    """JSON text of ``obj``, checked before anything is written."""
-    obj = jsonable(obj, where)
+def dumps(obj, where, indent=1, nonfinite="raise"):
+    """JSON text of ``obj``, checked before anything is written (:func:`jsonable`)."""
+    obj = jsonable(obj, where, nonfinite)
     try:
         return json.dumps(obj, indent=indent, allow_nan=False)
     except (ValueError, RecursionError) as err:   # pragma: no cover - jsonable checks
         raise FerlValueError(f"{where} is not JSON data ({err})") from None
+
+
+def write_json(path, obj, indent=1, nonfinite="null", what=None):
+    """Atomically write ``obj`` as JSON (and a final newline) to file ``path``.
+
+    The one JSON writer of results, reports and summaries: :func:`dumps` (NaN and
+    infinities as ``null`` by default: a result's missing value) then
+    :func:`write_file` (a symbolic link at ``path`` is refused).
+
+    Examples
+    --------
+    >>> import json, os, tempfile, numpy as np
+    >>> from ferl_ctrl import safeio
+    >>> path = os.path.join(tempfile.mkdtemp(), "r.json")
+    >>> safeio.write_json(path, {"rate": np.float64(0.25), "missing": float("nan")})
+    >>> json.load(open(path))
+    {'rate': 0.25, 'missing': None}
+    """
+    name = what or os.path.basename(os.fspath(path))
+    write_file(path, dumps(obj, name, indent, nonfinite) + "\n", name)
+
+
+def save_figure(fig, path, dpi=120, what=None):
+    """Atomically save matplotlib figure ``fig`` to file ``path`` (format from its suffix).
+
+    Examples
+    --------
+    >>> import os, tempfile, matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> from ferl_ctrl import safeio
+    >>> fig, ax = plt.subplots()
+    >>> path = os.path.join(tempfile.mkdtemp(), "f.png")
+    >>> safeio.save_figure(fig, path)
+    >>> open(path, "rb").read(4)[1:]
+    b'PNG'
+    >>> plt.close(fig)
+    """
+    name = what or os.path.basename(os.fspath(path))
+    fmt = os.path.splitext(os.fspath(path))[1].lstrip(".") or "png"
+    write_file_with(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt), name)
 
 
 def versions(*extra):

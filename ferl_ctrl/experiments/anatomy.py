@@ -40,12 +40,12 @@ Examples
 """
 
 import argparse
-import json
 import os
 import sys
 
 import numpy as np
 
+from .. import safeio
 from ..exceptions import FerlArgument
 
 __all__ = ["failure_anatomy", "main"]
@@ -229,9 +229,7 @@ def main(argv=None):
               + ", ".join(f"{k}: {s['capture']['ferl']['failure_with_margin'][k]:.3f} "
                           f"(oracle {s['capture']['oracle']['failure_with_margin'][k]:.3f})"
                           for k in s["capture"]["ferl"]["failure_with_margin"]))
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "anatomy.json"), "w") as fh:
-        json.dump(out, fh, indent=1)
+    safeio.write_json(os.path.join(args.out, "anatomy.json"), out)
     return 0
 
 

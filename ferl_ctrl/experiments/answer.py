@@ -339,12 +339,12 @@ def write_answer(results_dir="docs/results", out_dir=None):
     list of dict
         :func:`collect`'s boxes.
     """
-    from .trials import _dump, _write_atomic
+    from .. import safeio
 
     boxes = collect(results_dir)
     out_dir = out_dir or results_dir
     text = "\n".join(rst_table(b) for b in boxes)
-    _write_atomic(os.path.join(out_dir, "which-controller.txt"), text)
-    _write_atomic(os.path.join(out_dir, "which-controller-short.txt"), short_table(boxes))
-    _write_atomic(os.path.join(out_dir, "which-controller.json"), _dump(boxes))
+    safeio.write_file(os.path.join(out_dir, "which-controller.txt"), text)
+    safeio.write_file(os.path.join(out_dir, "which-controller-short.txt"), short_table(boxes))
+    safeio.write_json(os.path.join(out_dir, "which-controller.json"), boxes)
     return boxes

@@ -19,12 +19,12 @@ limit.
   that fail lie) into ``DIR`` (``docs/results/cartpole`` by default).
 """
 
-import json
 import os
 import time
 
 import numpy as np
 
+from .. import safeio
 from ..checks import positive_int
 from ..exceptions import FerlValueError
 from .pretrain import (
@@ -333,9 +333,7 @@ def evaluate_bank(bank=BANK, out_dir=None, plants=N_HELDOUT, seed=HELDOUT_SEED,
                                            for r in man.get("per_center") or []]},
            "validity": man.get("validity"), "eval_time_s": time.perf_counter() - t0}
     if out_dir is not None:
-        os.makedirs(out_dir, exist_ok=True)
-        with open(os.path.join(out_dir, "cartpole.json"), "w") as fh:
-            json.dump(res, fh, indent=1)
+        safeio.write_json(os.path.join(out_dir, "cartpole.json"), res)
         if figures:
             import matplotlib
 
@@ -344,7 +342,7 @@ def evaluate_bank(bank=BANK, out_dir=None, plants=N_HELDOUT, seed=HELDOUT_SEED,
 
             for name, fig in (("partition.png", plot_partition_3d(pre.partition, res)),
                               ("failures.png", plot_failures(res))):
-                fig.savefig(os.path.join(out_dir, name), dpi=120)
+                safeio.save_figure(fig, os.path.join(out_dir, name))
                 plt.close(fig)
     return res
 

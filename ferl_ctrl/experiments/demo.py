@@ -19,9 +19,10 @@ It writes ``demo.png`` (partition with failures, the time-varying response and
 its estimates), ``table.md`` (failure rates) and ``summary.json``.
 """
 
-import json
 import os
 from dataclasses import asdict, dataclass
+
+from .. import safeio
 
 __all__ = ["DemoConfig", "run_demo"]
 
@@ -105,7 +106,7 @@ def run_demo(out_dir="out/demo", config=None):
                       fontsize=10)
     axes[2].set_title("online RLS estimates (forgetting 0.998)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "demo.png"), dpi=110)
+    safeio.save_figure(fig, os.path.join(out_dir, "demo.png"), dpi=110)
 
     lines = [f"Policies: {label}.  {fail.psi.shape[0]} pendulums from theta = pi, 20 s at "
              f"{cfg.u_max:g} N m; success = |theta| <= 0.1 rad over the final 5 s.",
@@ -117,12 +118,10 @@ def run_demo(out_dir="out/demo", config=None):
     lines += ["", "| time-varying swing-up | success |", "|---|---|"]
     lines += [f"| {m} | {ok} |" for m, ok in tv["success"].items()]
     table = "\n".join(lines) + "\n"
-    with open(os.path.join(out_dir, "table.md"), "w") as fh:
-        fh.write(table)
+    safeio.write_file(os.path.join(out_dir, "table.md"), table)
     summary = {"config": asdict(cfg), "policies": label,
                "failure_rates": rates,
                "time_varying_success": tv["success"]}
-    with open(os.path.join(out_dir, "summary.json"), "w") as fh:
-        json.dump(summary, fh, indent=2)
+    safeio.write_json(os.path.join(out_dir, "summary.json"), summary, indent=2)
     print(table)
     return summary

@@ -46,13 +46,13 @@ of the successes.  :mod:`ferl_ctrl.experiments.trials` runs this over training
 trials.
 """
 
-import json
 import os
 import sys
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from .. import safeio
 from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from ..models.pendulum.dynamics import UPRIGHT_ANGLE
@@ -282,10 +282,7 @@ class FailureResult:
 
     def save_json(self, path):
         """Write :meth:`to_dict` as JSON (NumPy values as numbers and lists)."""
-        with open(path, "w") as fh:
-            json.dump(self.to_dict(), fh, indent=2,
-                      default=lambda v: v.tolist() if isinstance(v, (np.ndarray, np.generic))
-                      else str(v))
+        safeio.write_json(path, self.to_dict(), indent=2)
 
 
 class _Progress:
@@ -738,8 +735,7 @@ def _write(result, partition, out_dir):
 
     os.makedirs(out_dir, exist_ok=True)
     result.save_json(os.path.join(out_dir, "failures.json"))
-    with open(os.path.join(out_dir, "failures.md"), "w") as fh:
-        fh.write(result.markdown())
+    safeio.write_file(os.path.join(out_dir, "failures.md"), result.markdown())
     t = result.test_conditions()
     grid = f"{t['grid'][0]} x {t['grid'][1]} grid"
     fig = figure(figsize=(6, 3.5))
@@ -764,7 +760,7 @@ def _write(result, partition, out_dir):
         name = "failures_bar.png"
     ax.tick_params(axis="x", labelsize=8)
     fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, name), dpi=120)
+    safeio.save_figure(fig, os.path.join(out_dir, name))
     if "ferl" in result.success:
         ax = plot_partition(partition, result.psi, failed=~result.success["ferl"],
                             ax=figure(figsize=(5, 4)).subplots(), units={"l": "m", "m": "kg"})
@@ -772,4 +768,4 @@ def _write(result, partition, out_dir):
         ax.set_title(f"FERL failures: {n_failed} of {t['plants']} ({grid}), "
                      f"K = {result.n_clusters}", fontsize=10)
         ax.figure.tight_layout()
-        ax.figure.savefig(os.path.join(out_dir, "failure_map.png"), dpi=120)
+        safeio.save_figure(ax.figure, os.path.join(out_dir, "failure_map.png"))

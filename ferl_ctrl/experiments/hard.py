@@ -39,7 +39,6 @@ Command line: ``ferl reproduce hard-box``, ``ferl reproduce hard-c10``,
 ``ferl reproduce hard-c30``, ``ferl reproduce hard-time-varying``.
 """
 
-import json
 import os
 import time
 
@@ -260,12 +259,12 @@ def box_markdown(selection):
 
 def write_selection(out_dir, selection):
     """Write ``selection.json`` and ``selection.md`` atomically into ``out_dir``."""
-    from .trials import _dump, _write_atomic
+    from .. import safeio
 
     os.makedirs(out_dir, exist_ok=True)
-    _write_atomic(os.path.join(out_dir, "selection.json"), _dump(selection))
-    _write_atomic(os.path.join(out_dir, "selection.md"), box_markdown(selection))
-    return json.loads(_dump(selection))
+    safeio.write_json(os.path.join(out_dir, "selection.json"), selection)
+    safeio.write_file(os.path.join(out_dir, "selection.md"), box_markdown(selection))
+    return safeio.jsonable(selection, "selection", "null")
 
 
 def write_confirmation(out_dir, banks_dir, n=2000):
@@ -277,8 +276,7 @@ def write_confirmation(out_dir, banks_dir, n=2000):
     """
     import re
 
-    from .. import pretrained
-    from .trials import _dump, _write_atomic
+    from .. import pretrained, safeio
 
     names = sorted(d for d in os.listdir(banks_dir)
                    if re.fullmatch(r"pendulum-c\d+-s\d+", d)
@@ -297,8 +295,8 @@ def write_confirmation(out_dir, banks_dir, n=2000):
     rec = {"format": "ferl-hard-confirm/1", "box": HARD_BOX, "single_min": SINGLE_MIN,
            "banks": banks}
     os.makedirs(out_dir, exist_ok=True)
-    _write_atomic(os.path.join(out_dir, "confirm.json"), _dump(rec))
-    return json.loads(_dump(rec))
+    safeio.write_json(os.path.join(out_dir, "confirm.json"), rec)
+    return safeio.jsonable(rec, "confirm", "null")
 
 
 ADAPTATION_GOALS = {"ferl+rls >= 95 %": ("ferl+rls", None, 0.95),

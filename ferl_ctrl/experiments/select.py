@@ -49,7 +49,6 @@ Examples
 
 import argparse
 import datetime
-import json
 import os
 import re
 import sys
@@ -57,6 +56,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from .. import safeio
 from ..checks import positive, positive_int
 from ..exceptions import FerlArgument, FerlValueError
 from .failures import FailureConfig
@@ -197,10 +197,7 @@ def _write_json(result, out):
     """Write ``result`` as indented JSON to ``out`` (nothing when ``out`` is None)."""
     if out is None:
         return
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    with open(out, "w") as fh:
-        json.dump(result, fh, indent=1)
-        fh.write("\n")
+    safeio.write_json(out, result)
 
 
 def select_bank(candidates, config=None, out=None):

@@ -48,6 +48,7 @@ from dataclasses import asdict, dataclass, field
 import control as ct
 import numpy as np
 
+from .. import safeio
 from ..checks import choice, positive, positive_int
 from ..exceptions import FerlValueError
 
@@ -403,10 +404,8 @@ def run_slung_load(config=None, out_dir="out/slung_load"):
         if cfg.figure:
             info["figure"] = _figure(out, cfg, os.path.join(out_dir, "slung_load.png"))
         info["wall_time"] = time.perf_counter() - t_start
-        with open(os.path.join(out_dir, "results.json"), "w") as f:
-            json.dump(out.to_dict(), f, indent=1)
-        with open(os.path.join(out_dir, "table.md"), "w") as f:
-            f.write(out.markdown())
+        safeio.write_json(os.path.join(out_dir, "results.json"), out.to_dict())
+        safeio.write_file(os.path.join(out_dir, "table.md"), out.markdown())
     info["wall_time"] = time.perf_counter() - t_start
     return out
 
@@ -446,7 +445,7 @@ def _figure(result, cfg, path):
     ax3.legend(fontsize=8)
     ax3.set_title(f"last cycle, {cfg.switch_times[3]:g} <= t <= {cfg.t_end:g} s", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    safeio.save_figure(fig, path)
     return os.fspath(path)
 
 

@@ -57,10 +57,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .. import safeio
 from ..checks import choice, positive, positive_int
 from ..exceptions import FerlValueError
 from .slung_load import ROWS, SlungLoadConfig, run_slung_load, train_agents
-from .trials import _dump, _write_atomic
 
 __all__ = ["SlungTrialsConfig", "run_slung_trials", "summarize", "markdown", "main"]
 
@@ -140,7 +140,7 @@ def _check_identity(out_dir, config):
                 f"asks for {ident}. Rerun with those settings to continue it, or use a new "
                 "--out folder")
     else:
-        _write_atomic(path, _dump(ident))
+        safeio.write_json(path, ident)
 
 
 def _train(config, out_dir, progress):
@@ -165,7 +165,7 @@ def _train(config, out_dir, progress):
         os.makedirs(folder, exist_ok=True)
         PolicyBank([bank[i] for i in range(own.start, own.stop)]).save(
             os.path.join(folder, "bank"))
-        _write_atomic(os.path.join(folder, "training_report.json"), _dump(summary))
+        safeio.write_json(os.path.join(folder, "training_report.json"), summary)
 
 
 def run_slung_trials(config=None, out_dir="out/slung_trials", progress=True):
@@ -206,8 +206,8 @@ def run_slung_trials(config=None, out_dir="out/slung_trials", progress=True):
     summary = summarize(flights)
     summary["config"] = cfg.identity()
     summary["config"]["executor"] = cfg.executor
-    _write_atomic(os.path.join(out_dir, "summary.json"), _dump(summary))
-    _write_atomic(os.path.join(out_dir, "summary.md"), markdown(summary))
+    safeio.write_json(os.path.join(out_dir, "summary.json"), summary)
+    safeio.write_file(os.path.join(out_dir, "summary.md"), markdown(summary))
     _figure(summary, flights, os.path.join(out_dir, "slung_trials.png"))
     return summary
 
@@ -339,7 +339,7 @@ def _figure(summary, flights, path):
     fig.suptitle(f"Slung load at L = 0.75 m, {summary['n_trials']} training trials "
                  "(lines join one trial)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    safeio.save_figure(fig, path)
     return path
 
 

@@ -37,6 +37,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from .. import safeio
 from ..stats import mcnemar_exact, paired_bootstrap_difference, wilson_interval
 
 __all__ = ["TimeVaryingConfig", "run_time_varying", "plot_response", "AdaptationConfig",
@@ -206,10 +207,10 @@ def _write(out, out_dir):
     axes = fig.subplots(3, 1, sharex=True)
     plot_response(out, *axes)
     fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "time_varying.png"), dpi=120)
-    with open(os.path.join(out_dir, "time_varying.json"), "w") as fh:
-        json.dump({"config": out["config"], "success": out["success"],
-                   "final_offset": out["final_offset"]}, fh, indent=2)
+    safeio.save_figure(fig, os.path.join(out_dir, "time_varying.png"))
+    safeio.write_json(os.path.join(out_dir, "time_varying.json"),
+                      {"config": out["config"], "success": out["success"],
+                       "final_offset": out["final_offset"]}, indent=2)
 
 
 # ---------------------------------------------------------------- random profiles
@@ -534,9 +535,9 @@ def _write_adaptation(out, out_dir):
     ax.invert_yaxis()
     ax.set_xlabel(f"swing-up success on {out['test']['n']} random profiles (%, 95 % Wilson)")
     fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "adaptation.png"), dpi=120)
-    with open(os.path.join(out_dir, "adaptation.json"), "w") as fh:
-        json.dump({k: v for k, v in out.items() if k != "success"}, fh, indent=2)
+    safeio.save_figure(fig, os.path.join(out_dir, "adaptation.png"))
+    safeio.write_json(os.path.join(out_dir, "adaptation.json"),
+                      {k: v for k, v in out.items() if k != "success"}, indent=2)
 
 
 # ---------------------------------------------------------------- RLS settle time
@@ -653,9 +654,7 @@ def choose_default_estimator(config=None, scenarios=VALIDATION_STEPS, out_dir=No
            "scores": {k: _seconds([v])[0] for k, v in worst.items()}, "rows": rows,
            "chosen": chosen}
     if out_dir is not None:
-        os.makedirs(out_dir, exist_ok=True)
-        with open(os.path.join(out_dir, "choice.json"), "w") as fh:
-            json.dump(out, fh, indent=2, default=str)
+        safeio.write_json(os.path.join(out_dir, "choice.json"), out, indent=2)
     return out
 
 
@@ -712,9 +711,7 @@ def run_rls_settle(config=None, out_dir=None):
                        "met_on_test": bool(all(v is not None and v <= cfg.goal_seconds
                                                for v in test))}
     if out_dir is not None:
-        os.makedirs(out_dir, exist_ok=True)
-        with open(os.path.join(out_dir, "rls_settle.json"), "w") as fh:
-            json.dump(out, fh, indent=2, default=str)
+        safeio.write_json(os.path.join(out_dir, "rls_settle.json"), out, indent=2)
     return out
 
 

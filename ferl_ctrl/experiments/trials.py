@@ -67,6 +67,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import safeio
 from ..cells import VALIDATION
 from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlValueError, require
@@ -358,35 +359,6 @@ def _trial_name(kind, K, seed):
     return f"dr-s{seed}" if kind == "dr" else f"c{K}-s{seed}"
 
 
-def _write_atomic(path, data, mode="w"):
-    """Write ``data`` (str or bytes; ``mode`` is kept for callers) to ``path`` atomically,
-    world-readable, by :func:`ferl_ctrl.safeio.write_file` (a symbolic link at ``path`` is
-    refused, dead writers' temporary files are removed)."""
-    from .. import safeio
-
-    safeio.write_file(path, data, os.path.basename(os.fspath(path)))
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, (np.integer, int)):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        return float(value) if np.isfinite(value) else None
-    return value
-
-
-def _dump(obj):
-    return json.dumps(_jsonable(obj), indent=1, allow_nan=False) + "\n"
-
-
 def _found_seeds(banks_dir, kind, K):
     prefix = "pendulum-dr-s" if kind == "dr" else f"pendulum-c{K}-s"
     if not os.path.isdir(banks_dir):
@@ -583,7 +555,7 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
         record["validity"] = validity
     if omitted:
         record["omitted"] = omitted
-    return _jsonable(record)
+    return safeio.jsonable(record, "trial", "null")
 
 
 def _spans_hull(centers):
@@ -711,7 +683,7 @@ def summarize(trials, n_clusters, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED):
             known = [x for x in v if x is not None]
             cost[key] = {"values": v, "median": float(np.median(known)) if known else None}
         out["cost"][kind] = cost
-    return _jsonable(out)
+    return safeio.jsonable(out, "trial", "null")
 
 
 def _pct(v):
@@ -843,7 +815,7 @@ def _plots(summary, out_dir):
         ax.set_title(_set_title(summary, s))
     fig.suptitle(f"K = {summary['n_clusters']}, {len(summary['seeds'])} trials")
     fig.tight_layout()
-    _save_fig(fig, os.path.join(out_dir, "trials_box.png"))
+    safeio.save_figure(fig, os.path.join(out_dir, "trials_box.png"))
     fig = figure(figsize=(5 * len(sets), 3.6))
     axes = fig.subplots(1, len(sets), squeeze=False)
     for ax, s in zip(axes[0], sets):
@@ -855,20 +827,7 @@ def _plots(summary, out_dir):
         ax.set_title(_set_title(summary, s))
     axes[0][-1].legend(fontsize=7)
     fig.tight_layout()
-    _save_fig(fig, os.path.join(out_dir, "trials_tolerance.png"))
-
-
-def _save_fig(fig, path):
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".png",
-                               dir=os.path.dirname(path))
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=120)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    safeio.save_figure(fig, os.path.join(out_dir, "trials_tolerance.png"))
 
 
 def _manifest_costs(out_dir, trials):
@@ -899,8 +858,8 @@ def write_summary(out_dir, config):
     if not trials["ferl"] and not trials["dr"]:
         return None
     summary = summarize(trials, config.n_clusters, config.n_boot, config.boot_seed)
-    _write_atomic(os.path.join(out_dir, "summary.json"), _dump(summary))
-    _write_atomic(os.path.join(out_dir, "summary.md"), markdown(summary))
+    safeio.write_json(os.path.join(out_dir, "summary.json"), summary)
+    safeio.write_file(os.path.join(out_dir, "summary.md"), markdown(summary))
     if config.plots:
         _plots(summary, out_dir)
     return summary
@@ -946,8 +905,8 @@ def publish_trials(src, dest, config, banks=True):
             files = _folder_files(bank_dir)
             _write_bank(os.path.join(dest, "banks", bank), files)
         with open(os.path.join(bank_dir, "manifest.json"), "rb") as fh:
-            _write_atomic(os.path.join(dest, "manifests", bank + ".json"), fh.read())
-        _write_atomic(os.path.join(dest, "trials", name + ".json"), data)
+            safeio.write_file(os.path.join(dest, "manifests", bank + ".json"), fh.read())
+        safeio.write_file(os.path.join(dest, "trials", name + ".json"), data)
     write_summary(dest, config)
     return [p[0] for p in plan]
 
@@ -1059,7 +1018,7 @@ def run_trials(config, out_dir, progress=True, train=None, load=None, train_dr=N
         if os.path.isfile(trial_path):
             with open(trial_path) as fh:
                 stored = json.load(fh).get("evaluation")
-            if stored != _jsonable(config.evaluation()):
+            if stored != safeio.jsonable(config.evaluation(), "trial", "null"):
                 raise FerlValueError(
                     f"{trial_path} was evaluated with {stored}, not the requested "
                     f"{config.evaluation()}; use another --out folder or delete the trials")
@@ -1086,7 +1045,7 @@ def run_trials(config, out_dir, progress=True, train=None, load=None, train_dr=N
             done["trained"].append(name)
         say(f"{name}: evaluating")
         rec = _evaluate_bank(config, kind, seed, bank_dir, load)
-        _write_atomic(trial_path, _dump(rec))
+        safeio.write_json(trial_path, rec)
         done["evaluated"].append(name)
         done["summary"] = write_summary(out_dir, config)
     if done["summary"] is None:
@@ -1129,18 +1088,14 @@ def _folder_files(folder):
 
 def _write_bank(folder, files):
     """Swap in a bank folder holding ``files`` ({relative name: bytes}) atomically."""
-    from .. import safeio
-
     safeio.write_folder(folder, lambda tmp: safeio.write_files(tmp, files), "manifest.json",
-                     what="bank")
+                        what="bank")
 
 
 def _remote_trial(config, kind, seeds, checkpoint_root, train, load, train_dr):
     """One Ray task: train the bank(s) of ``seeds`` in a scratch folder, evaluate each, and
     return ``[(bank name, {file: bytes}, trial record)]`` (so no shared file system is
     needed; checkpoints go to ``checkpoint_root`` on the worker's machine)."""
-    import tempfile
-
     K = config.n_clusters
     with tempfile.TemporaryDirectory(prefix="ferl-trial-") as scratch:
         dirs = [os.path.join(scratch, _bank_name(kind, K, s)) for s in seeds]
@@ -1186,7 +1141,7 @@ def _ray_trials(config, out_dir, banks_dir, ferl_seeds, dr_seeds, train, load, t
             kind = "dr" if name.startswith("pendulum-dr-") else "ferl"
             path = os.path.join(out_dir, "trials",
                                 _trial_name(kind, config.n_clusters, rec["seed"]) + ".json")
-            _write_atomic(path, _dump(rec))
+            safeio.write_json(path, rec)
             say(f"{name}: trained and evaluated (Ray)")
             yield name, [name]
     if failed:

@@ -42,6 +42,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .. import safeio
 from ..stats import holm, mcnemar_exact, wilson_interval
 from ..validity import K_CANDIDATES, N_VALIDITY, VALIDITY_SEED
 
@@ -178,9 +179,8 @@ def run_validated(bank="pendulum-c10", config=None, out_dir=None):
                     "bank_training": manifest_cost(pre.manifest or {})},
            "validity": vmap}
     if out_dir is not None:
-        os.makedirs(out_dir, exist_ok=True)
-        with open(os.path.join(out_dir, "validated.json"), "w") as fh:
-            json.dump({k: v for k, v in out.items() if k != "validity"}, fh, indent=2)
+        safeio.write_json(os.path.join(out_dir, "validated.json"),
+                          {k: v for k, v in out.items() if k != "validity"}, indent=2)
     return out
 
 
@@ -267,9 +267,7 @@ def run_validated_fresh(banks=("pendulum-c10", "pendulum-c30"), n=FRESH_PLANTS,
             "methods": rows["methods"], "paired": tests}
     out["wall_time_s"] = time.perf_counter() - t0
     if out_dir is not None:
-        os.makedirs(out_dir, exist_ok=True)
-        with open(os.path.join(out_dir, "validated-fresh.json"), "w") as fh:
-            json.dump(out, fh, indent=2)
+        safeio.write_json(os.path.join(out_dir, "validated-fresh.json"), out, indent=2)
     return out
 
 

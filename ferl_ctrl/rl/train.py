@@ -37,7 +37,6 @@ with a fresh seed: two agents per centre, the better kept.
 ([1, 1], (2, 2))
 """
 
-import json
 import os
 import time
 from dataclasses import dataclass, field, replace
@@ -327,8 +326,7 @@ class TrainingReport:
 
     def save(self, path):
         """Write :meth:`to_dict` as JSON."""
-        with open(path, "w") as f:
-            json.dump(self.to_dict(), f, indent=1)
+        safeio.write_json(path, self.to_dict())
 
 
 # ---------------------------------------------------------------- groups of agents
