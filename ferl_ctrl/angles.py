@@ -2,10 +2,9 @@
 
 :func:`wrap_angle` maps angles to [-pi, pi) as ``mod(a + pi, 2 pi) - pi`` for
 NumPy arrays and torch tensors (``torch.remainder``, so policies' Jacobians
-go through autograd); the plant's chart (:meth:`ferl_ctrl.Plant.wrap`, the
-states :meth:`ferl_ctrl.Plant.step` and :func:`ferl_ctrl.rollout` return, the
-angle outputs of ``Plant.to_iosys``), the baselines, metrics, tasks and
-observations all call it.
+go through autograd); the baselines, metrics, tasks and observations all call
+it.  (The plant's integrator chart, :meth:`ferl_ctrl.Plant.wrap`, keeps its own
+floor-based form, bit for bit what the shipped results were computed with.)
 """
 
 import numpy as np
