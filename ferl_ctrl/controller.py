@@ -17,7 +17,9 @@ Every controller of the toolbox is written once, batched and pure, in one of two
 Optional hooks a controller may offer (the adapter uses them when present):
 ``input_names``, ``output_names`` (signal names when there is no plant to take
 them from), ``param_names`` (its scheduling parameters), ``act64(x, psi)`` (the
-same map evaluated in float64, for an exact ``ct.linearize``),
+same map evaluated in float64, for an exact ``ct.linearize``), ``block_map(names)``
+(the float64 map of a scheduled block, taking ``psi`` checked and in the block's
+order ``names``, so the controller settles its parameter order once per block),
 ``jacobian(x, psi)`` (du/dx at one point, exact) and ``time_varying = True``
 (the law depends on time: ``__call__``, ``output`` and ``update`` then take the
 keyword ``t``, the simulation time in seconds).
@@ -420,7 +422,6 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
             return u[:n_m], pv
         return u, None
 
-    f = getattr(ctrl, "act64", None) or ctrl
     timed = bool(getattr(ctrl, "time_varying", False))
 
     def at(t):
@@ -431,6 +432,9 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
     else:
         def psi_of(pv):       # the controller's own order
             return (pv if perm is None else pv[perm])[None]
+    f, f_psi = getattr(ctrl, "act64", None) or ctrl, psi_of
+    if scheduling is not None and hasattr(ctrl, "block_map"):    # psi as split checked it
+        f, f_psi = ctrl.block_map(pnames), lambda pv: pv[None]
 
     def check(y, what):
         y = np.asarray(y, dtype=float).reshape(-1)
@@ -455,7 +459,7 @@ def create_controller_iosystem(ctrl, plant=None, *, dt=None, name=None, inputs=N
             xm, pv = split(u, prm)
             key = xm.tobytes() + (b"" if pv is None else pv.tobytes()) + \
                 (np.float64(t).tobytes() if timed else b"")
-            return cache.get(key, lambda: check(f(xm[None], psi_of(pv), **at(t)), "output"))
+            return cache.get(key, lambda: check(f(xm[None], f_psi(pv), **at(t)), "output"))
 
         return ControllerIOSystem(ctrl, scheduling, pnames, n_m, jacobian, None, outfcn,
                                   inputs=in_names, outputs=drive, dt=dt, name=name,

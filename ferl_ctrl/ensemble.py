@@ -47,7 +47,7 @@ import numpy as np
 
 from .checks import _show, choice, finite_array, no_extra_kwargs, positive, signal_list
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
-from .fuzzy import FuzzyPartition
+from .fuzzy import FuzzyPartition, _memberships, _rel_sqdist_nearest
 from .params import as_param_array
 from .policy import PRECISIONS, Policy, PolicyBank, central_jacobian
 
@@ -116,10 +116,10 @@ class FuzzyEnsemble:
         range ``2 u_max`` (needs bounded policies).
     renormalize : bool, optional
         Renormalise the kept weights to sum 1 after agreement.
-    param_names : sequence of str or Plant, optional
-        Column order of ``psi`` arrays given to :meth:`act` (a plant means its
-        ``param_names``, which is what :func:`ferl_ctrl.rollout` passes);
-        the partition's names by default.  Dicts are matched by name.
+    param_names : sequence of str, optional
+        Column order of ``psi`` arrays given to :meth:`act` (``rollout``
+        passes ``plant.param_names``); the partition's names by default.
+        Dicts are matched by name.
     check_centers : bool, optional
         When every policy's metadata records a ``"center"`` dict, check it
         matches the partition's centre of the same index.
@@ -220,25 +220,20 @@ class FuzzyEnsemble:
                 tol = tol * 2.0 * u_max
             self._tol = tol
         names = partition.names
-        if param_names is None:
-            param_names = names
-        elif hasattr(param_names, "param_names"):
-            param_names = param_names.param_names
+        param_names = names if param_names is None else param_names
         if isinstance(param_names, (str, bytes)) or not hasattr(param_names, "__iter__"):
-            raise FerlArgument(f"param_names must be a sequence of str or a Plant, got "
-                               f"{param_names!r}")
+            raise FerlArgument(f"param_names must be a sequence of str, got {param_names!r}")
         param_names = tuple(param_names)
         if sorted(param_names) != sorted(names):
             raise FerlDimension(f"param_names {list(param_names)} must be the partition's "
                                 f"names {list(names)} in some order")
         self.param_names = param_names
-        self._perm = np.array([param_names.index(n) for n in names])
+        self._perm = np.array([param_names.index(n) for n in names])   # -> partition order
         if check_centers:
             self._check_centers()
         hull = self.fusion == "hull" or (region is not None and self.fusion_outside == "hull")
         self._hull = _Hull(partition.normalized_centers) if hull else None
         self._cache = {}                  # fusion -> (psi, weights) of its last call
-        self._block_w = (None, None)      # weights of the block's last parameters
         self._abuf = None
         self.record = bool(record)
         self.agreement_log = []
@@ -353,12 +348,12 @@ class FuzzyEnsemble:
 
     # ------------------------------------------------------------------ weights
     def _psi(self, psi, n=None):
-        """Parameters as (N, d) in the partition's names order."""
+        """User psi checked and as (N, d) in the partition's order (the one place it is)."""
+        if psi is None:
+            raise FerlArgument("psi (plant parameters) is required by FuzzyEnsemble.act")
         if isinstance(psi, dict):
-            arr, _ = as_param_array(psi, self.partition.names, where="psi")
+            arr = as_param_array(psi, self.partition.names, where="psi")[0]
         else:
-            if psi is None:
-                raise FerlArgument("psi (plant parameters) is required by FuzzyEnsemble.act")
             arr = as_param_array(psi, self.param_names, where="psi")[0][:, self._perm]
         if n is not None and arr.shape[0] != n:
             if arr.shape[0] != 1:
@@ -380,11 +375,12 @@ class FuzzyEnsemble:
             raise FerlDimension(f"states x must be one state (n_x,) or a batch (N, n_x), got "
                                 f"{_show(x)} of shape {xb.shape}")
         xb = xb.reshape(-1, xb.shape[-1])
-        pv = self._psi(psi, xb.shape[0])
-        return self._switch(xb, pv, self._weights(pv))
+        return self._switch(xb, self._psi(psi, xb.shape[0]))
 
-    def _switch(self, xb, psi, w):
-        """Weights of ``fusion`` inside ``region``, of ``fusion_outside`` elsewhere."""
+    def _switch(self, xb, psi):
+        """Weights of ``fusion`` inside ``region``, of ``fusion_outside`` elsewhere, from
+        checked states (N, n_x) and parameters (N, d) in the partition's order."""
+        w = self._weights(psi)
         if self.region is None:
             return w
         inside = np.asarray(self.region(xb))
@@ -396,8 +392,8 @@ class FuzzyEnsemble:
         return np.where(inside[:, None], w, self._weights(psi, self.fusion_outside))
 
     def _weights(self, psi, fusion=None):
-        """Weights of ``fusion`` (default ``self.fusion``) from parameters in the
-        partition's names order."""
+        """Weights of ``fusion`` (default ``self.fusion``) from checked parameters in
+        the partition's names order (the last ``psi`` of each fusion is remembered)."""
         fusion = fusion or self.fusion
         cached_psi, cached_w = self._cache.get(fusion, (None, None))
         if cached_psi is not None and cached_psi.shape == psi.shape and \
@@ -405,23 +401,23 @@ class FuzzyEnsemble:
             return cached_w
         part = self.partition
         self._warn_outside(psi)
+        if fusion == "validated":
+            pick = self.validity._choose(psi[:, self._vperm])
+        else:        # normalised once; distances finite and exact for far points
+            z = part._unit(psi)
+            d2, pick = _rel_sqdist_nearest(z, part.normalized_centers)
         if fusion == "fcm":
-            w = part.memberships(psi)
-        elif fusion == "validated":
-            w = self.validity.weights(psi[:, self._vperm])
+            w = _memberships(d2, part.q)
         else:
-            d2, nearest = part.rel_sqdist_nearest(psi)     # finite and exact for far points
-            w = np.zeros_like(d2)
-            w[np.arange(len(w)), nearest] = 1.0
-            if fusion == "hull":
-                from .fuzzy import _memberships
-
-                mask, inside = self._hull.vertex_mask(part.normalize(psi))
-                mu = _memberships(d2[inside], part.q) * mask[inside]
-                tot = mu.sum(axis=1, keepdims=True)
-                ok = tot[:, 0] > 0
-                rows = np.flatnonzero(inside)[ok]
-                w[rows] = mu[ok] / tot[ok]
+            w = np.zeros((psi.shape[0], part.n_clusters))
+            w[np.arange(len(w)), pick] = 1.0
+        if fusion == "hull":
+            mask, inside = self._hull.vertex_mask(z)
+            mu = _memberships(d2[inside], part.q) * mask[inside]
+            tot = mu.sum(axis=1, keepdims=True)
+            ok = tot[:, 0] > 0
+            rows = np.flatnonzero(inside)[ok]
+            w[rows] = mu[ok] / tot[ok]
         w.setflags(write=False)
         self._cache[fusion] = (psi.copy(), w)
         return w
@@ -494,8 +490,7 @@ class FuzzyEnsemble:
         xb = xb[None] if single else xb
         if xb.ndim != 2:
             raise FerlDimension(f"states must have shape (N, n_x), got {xb.shape}")
-        pv = self._psi(psi, xb.shape[0])
-        w = self._switch(xb, pv, self._weights(pv))
+        w = self._switch(xb, self._psi(psi, xb.shape[0]))
         return (single,) + self._combine(xb, w, precision or self.precision)
 
     def _combine(self, xb, w, precision):
@@ -556,20 +551,30 @@ class FuzzyEnsemble:
         return np.einsum("k,kan->an", wk, self.bank.jacobians(x0))
 
     def act64(self, x, psi):
-        """:meth:`act` evaluated in float64 (policies and fusion), the block's map.
-
-        The weights of the last ``psi`` are remembered, so one plant stepped
-        through time costs one membership evaluation per parameter change.
-        """
-        xb = finite_array(x, "states")
-        single = xb.ndim == 1
-        xb = xb[None] if single else xb
-        pv = self._psi(psi, xb.shape[0])
-        key = pv.tobytes()
-        if self._block_w[0] != key:
-            self._block_w = (key, self._weights(pv))
-        u = self._combine(xb, self._switch(xb, pv, self._block_w[1]), "exact")[0]
+        """:meth:`act` evaluated in float64 (policies and fusion)."""
+        single, u, *_ = self._fuse(x, psi, "exact")
         return u[0] if single else u
+
+    def block_map(self, param_names):
+        """The block's float64 map, parameters in ``param_names`` order.
+
+        ``f(x, psi) -> u`` for states (N, n_x) and parameters (N, d) that the
+        adapter (:func:`ferl_ctrl.create_controller_iosystem`) has checked;
+        the permutation into the partition's order is resolved here, once
+        per block.
+
+        Examples
+        --------
+        >>> import numpy as np, ferl_ctrl as fc
+        >>> part = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]],
+        ...                          space=fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5)))
+        >>> ens = fc.FuzzyEnsemble([fc.LinearPolicy([[100.0, 0.0]]),
+        ...                         fc.LinearPolicy([[300.0, 0.0]])], part)
+        >>> ens.block_map(["m", "l"])(np.array([[0.1, 0.0]]), np.array([[1.5, 7.0]]))
+        array([[-20.]])
+        """
+        perm = np.array([list(param_names).index(n) for n in self.partition.names])
+        return lambda xb, pv: self._combine(xb, self._switch(xb, pv[:, perm]), "exact")[0]
 
     def __repr__(self):
         """Two or three lines: K and the fusion, the parameter box, the sample time.

@@ -42,8 +42,8 @@ def _sqdist(z, c):
     return cdist(z, c, "sqeuclidean")
 
 
-def _rel_sqdist(z, c):
-    """Squared distances (N, K) scaled per row by a power of two, always finite.
+def _rel_sqdist_nearest(z, c):
+    """Squared distances (N, K) scaled per row, always finite, and the nearest centre (N,).
 
     Memberships (eq. fc1) and the nearest centre depend only on the ratios of
     a row's distances, so each row may be scaled freely.  Rows whose squared
@@ -51,13 +51,6 @@ def _rel_sqdist(z, c):
     from coordinates divided by a power of two near the row's largest
     coordinate (exact division), so far points get their true limit instead of
     ``inf / inf = NaN``.
-    """
-    return _rel_sqdist_nearest(z, c)[0]
-
-
-def _rel_sqdist_nearest(z, c):
-    """:func:`_rel_sqdist` and the index (N,) of the nearest centre.
-
     For far (rescaled) rows the squared distances agree to rounding, so the
     nearest centre is found by comparing centres pairwise with
     :math:`|z - C_j|^2 - |z - C_b|^2 = (C_j - C_b) \\cdot (C_j + C_b - 2 z)`,
@@ -178,7 +171,10 @@ class FuzzyPartition:
 
     Attributes
     ----------
-    centers : ndarray (K, d)
+    centers, normalized_centers : ndarray (K, d)
+        Centres in physical units and in the clustering's (normalised)
+        coordinates, computed once and read-only (:meth:`with_centers` makes
+        another partition).
     names : tuple of str
     q : float
     space : ParameterSpace or None
@@ -216,10 +212,12 @@ class FuzzyPartition:
         c, _ = as_param_array(centers, self.names, where="centers")
         if c.shape[0] < 1:
             raise FerlDimension("a partition needs at least one centre")
-        self.centers = c
         self.q = _check_q(q)
         self.space = space
-        self.features, self._fbox = _feature_box(features, space)
+        self.features, self._box = _unit_box(features, space)
+        self.centers, self.normalized_centers = c, self._unit(c)     # settled once, read-only
+        for a in (c, self.normalized_centers):
+            a.setflags(write=False)
         if train_memberships is not None:
             train_memberships = _check_memberships(train_memberships, self.n_clusters)
         self.train_memberships = train_memberships
@@ -245,11 +243,14 @@ class FuzzyPartition:
         Min-max normalised axes of the space, or of the feature map's image of
         the space when the partition has ``features``.
         """
-        arr, _ = as_param_array(psi, self.names, where="parameters psi")
+        return self._unit(as_param_array(psi, self.names, where="parameters psi")[0])
+
+    def _unit(self, arr):
+        """:meth:`normalize` of a checked (N, d) array in ``names`` order."""
         if self.space is None:
             return arr
         with np.errstate(over="ignore"):
-            z = _to_unit(arr, self.space, self.features, self._fbox)
+            z = self._box._unit(arr if self.features is None else self.features.forward(arr))
         if not np.all(np.isfinite(z)):
             rows = np.flatnonzero(~np.all(np.isfinite(z), axis=1))
             raise FerlValueError(
@@ -258,11 +259,6 @@ class FuzzyPartition:
                 f"normalised coordinates are finite floats"
             )
         return z
-
-    @property
-    def normalized_centers(self):
-        """Centres in the clustering's (normalised) coordinates, (K, d)."""
-        return self.normalize(self.centers)
 
     def sqdist(self, psi):
         """Squared distances (N, K) of parameters to the centres (normalised axes)."""
@@ -286,15 +282,11 @@ class FuzzyPartition:
         ordinary points), so ratios, memberships and the nearest centre are
         exact even for points ~1e300 away.
         """
-        return _rel_sqdist(self.normalize(psi), self.normalized_centers)
-
-    def rel_sqdist_nearest(self, psi):
-        """:meth:`rel_sqdist` and :meth:`nearest` in one pass, ``(d2, index)``."""
-        return _rel_sqdist_nearest(self.normalize(psi), self.normalized_centers)
+        return _rel_sqdist_nearest(self.normalize(psi), self.normalized_centers)[0]
 
     def nearest(self, psi):
         """Index (N,) of the nearest centre (normalised axes), exact for far points."""
-        return self.rel_sqdist_nearest(psi)[1]
+        return _rel_sqdist_nearest(self.normalize(psi), self.normalized_centers)[1]
 
     def center_dict(self, i):
         """Centre ``i`` as ``{name: value}``.
@@ -414,32 +406,18 @@ def _check_names(names, data, where):
     return names
 
 
-def _feature_box(features, space):
-    """``(FeatureMap, (low, high))`` of the features over ``space`` (or ``(None, None)``)."""
+def _unit_box(features, space):
+    """``(FeatureMap or None, box)``: the box (a ParameterSpace) normalised to [0, 1],
+    ``space`` itself or the features' image of it."""
     if features is None:
-        return None, None
+        return None, space
     from .features import feature_bounds, get_feature_map
 
     fmap = get_feature_map(features)
     if space is None:
         raise FerlArgument(f"features={fmap.name!r} needs a space (its image is normalised)")
-    return fmap, feature_bounds(fmap, space)
-
-
-def _to_unit(x, space, features, fbox):
-    """Parameters -> the clustering's unit coordinates."""
-    if features is None:
-        return (x - space.low) / (space.high - space.low)
-    lo, hi = fbox
-    return (features.forward(x) - lo) / (hi - lo)
-
-
-def _from_unit(z, space, features, fbox):
-    """Inverse of :func:`_to_unit` (physical parameters)."""
-    if features is None:
-        return space.low + z * (space.high - space.low)
-    lo, hi = fbox
-    return features.inverse(lo + z * (hi - lo))
+    lo, hi = feature_bounds(fmap, space)
+    return fmap, ParameterSpace(**{n: b for n, *b in zip(fmap.feature_names, lo, hi)})
 
 
 def _check_q(q):
@@ -561,12 +539,12 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
     tol = positive(tol, "tol")
     max_iter = positive_int(max_iter, "max_iter")
     n_init = positive_int(n_init, "n_init")
-    fmap, fbox = _feature_box(features, space)
+    fmap, box = _unit_box(features, space)
     if space is None:
         z = x
     else:
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            z = _to_unit(x, space, fmap, fbox)
+            z = box._unit(x if fmap is None else fmap.forward(x))
         if not np.all(np.isfinite(z)):
             raise FerlValueError(f"samples overflow when normalised to {space}: "
                                  f"{_show(x[~np.all(np.isfinite(z), axis=1)][:1])}; accepted: "
@@ -619,7 +597,8 @@ def fcm(samples, n_clusters, q=2.0, space=None, tol=1e-5, max_iter=1000, seed=No
             best, best_key = (c, u, hist, it, conv), key
     c, u, hist, it, conv = best
     cz = c * zscale
-    centers = cz if space is None else _from_unit(cz, space, fmap, fbox)
+    centers = cz if space is None else box.denormalize(cz)
+    centers = centers if fmap is None else fmap.inverse(centers)
     part = FuzzyPartition(centers, q=q, space=space, names=names, train_memberships=u,
                           history=hist, n_iter=it, converged=conv, features=fmap)
     part.xie_beni = _xie_beni(z, c, u, q)

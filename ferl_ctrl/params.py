@@ -216,13 +216,17 @@ class ParameterSpace:
     def normalize(self, psi):
         """Map parameters to [0, 1] per axis (same shape as given, as an array)."""
         arr, single = as_param_array(psi, self._names)
-        out = (arr - self._low) / (self._high - self._low)
+        out = self._unit(arr)
         return out[0] if single else out
 
     def denormalize(self, z, as_dict=False):
         """Map normalised coordinates back to physical units."""
         arr, single = as_param_array(z, self._names, where="normalised parameters")
         return self._out(self._low + arr * (self._high - self._low), single, as_dict)
+
+    def _unit(self, arr):
+        """:meth:`normalize` of checked (N, d) arrays: the one min-max normalisation."""
+        return (arr - self._low) / (self._high - self._low)
 
     def contains(self, psi, atol=0.0):
         """Boolean mask (or bool) telling which points lie in the box."""

@@ -128,7 +128,7 @@ class ValidityMap:
         self.loo = None
         from scipy.spatial import cKDTree
 
-        self._tree = cKDTree(space.normalize(plants))
+        self._tree = cKDTree(space._unit(plants))
         self._success = off <= self.tol
         self._clipped = np.minimum(off, np.pi)     # a diverged rollout counts as pi
 
@@ -154,8 +154,8 @@ class ValidityMap:
                                  f"got {k}")
         return k
 
-    def _neighbours(self, psi, k, skip_self=False):
-        z = self.space.normalize(psi)
+    def _neighbours(self, arr, k, skip_self=False):
+        z = self.space._unit(arr)
         _, idx = self._tree.query(z, k=k + int(skip_self))
         idx = np.asarray(idx).reshape(z.shape[0], -1)
         return idx[:, 1:] if skip_self else idx
@@ -165,12 +165,6 @@ class ValidityMap:
         mean = self._clipped[idx].mean(axis=1)                 # (Nq, K), <= pi
         return np.argmax(votes - mean / (np.pi + 1.0), axis=1)  # ties: smaller mean offset
 
-    def _psi(self, psi):
-        arr, _ = as_param_array(psi, self.names, "psi")
-        if not np.all(np.isfinite(arr)):
-            raise FerlValueError(f"psi must be finite, got {_show(arr)}")
-        return arr
-
     def choose(self, psi):
         """Index of the policy to apply at each plant, shape (N,).
 
@@ -179,7 +173,11 @@ class ValidityMap:
         psi : dict or array_like (N, d)
             Parameters (arrays in ``names`` order).
         """
-        return self._pick(self._neighbours(self._psi(psi), self.k))
+        return self._choose(as_param_array(psi, self.names, "psi")[0])
+
+    def _choose(self, arr):
+        """:meth:`choose` of checked parameters (N, d) in ``names`` order."""
+        return self._pick(self._neighbours(arr, self.k))
 
     def weights(self, psi):
         """One-hot weights (N, K) of :meth:`choose` (the ensemble's fusion weights)."""
