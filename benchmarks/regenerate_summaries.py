@@ -14,7 +14,7 @@ records it was computed from:
   the Wilson interval of each stored failure count (the McNemar tests need the
   per-plant outcomes, which are not stored; they were SciPy's binomtest already).
 
-``costs.json`` reads these summaries: rerun ``python -m ferl_ctrl.experiments.costs``
+``costs.json`` reads these summaries: rerun ``ferl reproduce costs``
 afterwards.
 
 Command (from the repository root)::

@@ -174,31 +174,22 @@ CLI_COMMANDS = [
     ("ferl train", ["train", "--help"]),
     ("ferl evaluate", ["evaluate", "--help"]),
     ("ferl reproduce", ["reproduce", "--help"]),
-    ("python -m ferl_ctrl.experiments.trials", "trials"),
-    ("python -m ferl_ctrl.experiments.select", "select"),
-    ("python -m ferl_ctrl.experiments.anatomy", "anatomy"),
+    ("ferl reproduce trials", ["reproduce", "trials", "--help"]),
+    ("ferl reproduce select", ["reproduce", "select", "--help"]),
+    ("ferl reproduce anatomy", ["reproduce", "anatomy", "--help"]),
 ]
 
 
 def _help_text(argv):
-    """What ``--help`` prints, from the parser itself (no subprocess).
-
-    ``argv``: arguments of ``ferl``, or the name of a module of
-    :mod:`ferl_ctrl.experiments` whose ``main`` is called with ``--help``.
-    """
+    """What ``ferl ARGV`` prints for ``--help``, from the parser itself (no subprocess)."""
     import contextlib
     import io
 
     from ferl_ctrl import cli
-    from ferl_ctrl.experiments import anatomy, select, trials
 
-    mains = {"trials": trials.main, "select": select.main, "anatomy": anatomy.main}
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf), contextlib.suppress(SystemExit):
-        if isinstance(argv, str):
-            mains[argv](["--help"])
-        else:
-            cli.main(argv)
+        cli.main(argv)
     return buf.getvalue()
 
 

@@ -19,7 +19,8 @@
   training trials of ``docs/results/trials-c{10,30}-v64``, resumable: ten trials and the
   ten-seed fair DR at K = 10, three trials at K = 30, 64 validation plants per cell),
   ``time-varying``, ``validated-c10``, ``validated-c30`` (the validity map of the shipped
-  bank and the validated fusion on the held-out plants and the grid), ``slung-load``,
+  bank and the validated fusion on the held-out plants and the grid), ``validated-fresh``
+  (the validated fusion of both shipped banks on 2000 fresh plants), ``slung-load``,
   ``slung-load-trials`` (ten trainings of the slung-load policies, resumable), ``costs``
   (the training cost of every method beside its failure, collected from the committed
   results in ``--trials-dir``, ``docs/results`` by default); the failure statistics take
@@ -33,7 +34,14 @@
   fixed guess and the true parameters, for the bank ``pendulum-c10-s0`` in
   ``--trials-dir``, ``docs/results/hard-c10/banks`` by default), ``which-controller``
   (the short answer of the docs page "Which controller to use", from
-  the committed summaries in ``--trials-dir``, ``docs/results`` by default);
+  the committed summaries in ``--trials-dir``, ``docs/results`` by default); the named
+  trials results, ``validated-c*`` (``--ship``), ``slung-load`` (``--policies lqr``,
+  ``--bank DIR``, ``--train``), ``slung-load-trials`` and ``costs`` take further options of
+  their runner after the name (``ferl reproduce hard-c10 --seeds 6-7``);
+* ``ferl reproduce RUNNER [options]`` -- an experiment runner with all its options:
+  ``trials`` (training trials of any configuration, resumable), ``anatomy``, ``select``,
+  ``cartpole``, ``validated`` (``ferl reproduce RUNNER --help``); the one command line of the
+  reproduction (its modules have no ``python -m`` entry points of their own);
 * ``ferl status DIR [--json FILE]`` -- how far the training runs writing checkpoints
   under ``DIR`` are (e.g. a ``ferl reproduce trials-c10`` in the background): env steps
   against the budget, the best validation fraction, time trained and left (at the
@@ -70,8 +78,24 @@ ensemble trials, the fewest whose exact Wilcoxon tests can pass Holm over five c
 and five DR seeds at K = 10; three trials at K = 30)."""
 
 REPRODUCE = ("failures-c10", "failures-c30", "trials-c10", "trials-c30", "time-varying",
-             "validated-c10", "validated-c30", "slung-load", "slung-load-trials", "costs",
-             "hard-box", "hard-c10", "hard-c30", "hard-time-varying", "which-controller")
+             "validated-c10", "validated-c30", "validated-fresh", "slung-load",
+             "slung-load-trials", "costs", "hard-box", "hard-c10", "hard-c30",
+             "hard-time-varying", "which-controller")
+
+RUNNERS = {
+    "trials": "training trials of any configuration and their statistics (resumable)",
+    "anatomy": "where and why the ensembles of given banks fail",
+    "select": "choose the bank to ship among trained candidates, on selection plants",
+    "cartpole": "train, refine or evaluate a cart-pole bank",
+    "validated": "the validity map and validated fusion of any bank folder",
+}
+"""``ferl reproduce RUNNER [options]``: the experiment runners behind the named results,
+with every option of theirs (``ferl reproduce RUNNER --help``)."""
+
+FORWARDED = ("trials-c10", "trials-c30", "hard-c10", "hard-c30", "slung-load",
+             "slung-load-trials", "costs", "validated-c10", "validated-c30")
+"""Named results that take further options of their runner after the name (e.g.
+``ferl reproduce hard-c10 --seeds 6-7``): later options override the preset's."""
 
 EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141
@@ -308,7 +332,30 @@ def _finished_banks(folder):
     return found
 
 
-def _reproduce(args):
+def _runner(name, argv):
+    """``ferl reproduce NAME argv...`` of a runner of :data:`RUNNERS` (or the runner behind
+    a name of :data:`FORWARDED`)."""
+    if name == "trials" or name.startswith(("trials-", "hard-c")):
+        from .experiments.trials import main
+    elif name == "anatomy":
+        from .experiments.anatomy import main
+    elif name == "select":
+        from .experiments.select import main
+    elif name.startswith("validated"):
+        from .experiments.validated import main
+    elif name == "slung-load":
+        from .experiments.slung_load import main
+    elif name == "slung-load-trials":
+        from .experiments.slung_trials import main
+    elif name == "costs":
+        from .experiments.costs import main
+    else:
+        from .experiments.cartpole import main
+    status = main(argv)
+    return status if isinstance(status, int) else 0
+
+
+def _reproduce(args, extra=()):
     out = args.out or os.path.join("out", args.name)
     _check_out_dir(out, "--out")
     if args.trials_dir is not None:
@@ -335,7 +382,7 @@ def _reproduce(args):
 
         K = args.name.split("-c")[1]
         return trials_main(["--clusters", K, *REPRODUCE_TRIALS[K], "--validation", "64",
-                            "--executor", "processes", "--out", out])
+                            "--executor", "processes", "--out", out, *extra])
     elif args.name == "which-controller":
         from .experiments.answer import rst_table, write_answer
 
@@ -373,31 +420,37 @@ def _reproduce(args):
         K = args.name.split("-c")[1]
         box = ",".join(f"{n}={lo:g}:{hi:g}" for n, (lo, hi) in HARD_BOX.items())
         return trials_main(["--clusters", K, *REPRODUCE_HARD[K], "--validation", "64",
-                            "--steps", str(HARD_STEPS), "--box", box, "--out", out])
+                            "--steps", str(HARD_STEPS), "--box", box, "--out", out, *extra])
     elif args.name == "time-varying":
         from .experiments.time_varying import reproduce
 
         res = reproduce(out, _load_bank("pendulum-c10"))
-        print(json.dumps({"scenario": res["scenario"]["success"]}, indent=2))
+        print(json.dumps({"scenario": res["scenario"]["success"],
+                          "adaptation": res["adaptation"]["test"]["rates"],
+                          "chosen": res["adaptation"]["chosen"],
+                          "goals": res["adaptation"]["goals"]}, indent=2))
+    elif args.name == "validated-fresh":
+        from .experiments.validated import main as validated_main
+
+        return validated_main(["--fresh", out])
     elif args.name.startswith("validated-"):
         from .experiments.validated import main as validated_main
 
-        return validated_main(["pendulum-" + args.name.split("-")[1], out])
+        return validated_main(["pendulum-" + args.name.split("-")[1], out, *extra])
     elif args.name == "costs":
         from .experiments.costs import main as costs_main
 
         results = args.trials_dir or os.path.join("docs", "results")
         _check_in_dir(results, "--trials-dir")
-        return costs_main(["--results", results, "--out", out])
+        return costs_main(["--results", results, "--out", out, *extra])
     elif args.name == "slung-load-trials":
-        from .experiments.slung_trials import markdown, run_slung_trials
+        from .experiments.slung_trials import main as slung_trials_main
 
-        print(markdown(run_slung_trials(out_dir=out)))
+        slung_trials_main(["--out", out, *extra])
     else:
-        from .experiments.slung_load import SlungLoadConfig, run_slung_load
+        from .experiments.slung_load import main as slung_main
 
-        res = run_slung_load(SlungLoadConfig(bank="pretrained"), out_dir=out)
-        print(res.markdown())
+        slung_main(["--out", out, *extra])
     print(f"-> {out}")
     return 0
 
@@ -440,10 +493,18 @@ def _parser():
     ev.add_argument("--grid", type=_grid, default=40, metavar="N",
                     help=f"plants per axis, an integer from 1 to {MAX_GRID} (default: "
                          f"%(default)s)")
-    rep = sub.add_parser("reproduce", help="regenerate a result of the paper",
-                         description="Regenerate a result of the paper.")
-    rep.add_argument("name", choices=REPRODUCE, metavar="NAME",
-                     help="the result: " + ", ".join(REPRODUCE))
+    rep = sub.add_parser("reproduce", help="regenerate a result of the paper, or run an "
+                                           "experiment runner",
+                         description="Regenerate a result of the paper (NAME), or run an "
+                                     "experiment runner with its own options: "
+                         + "; ".join(f"'ferl reproduce {k} --help' ({v})"
+                                     for k, v in RUNNERS.items())
+                         + ".  The named results " + ", ".join(FORWARDED) + " take further "
+                           "options of their runner after the name (they override the "
+                           "preset's, e.g. 'ferl reproduce hard-c10 --seeds 6-7').")
+    rep.add_argument("name", choices=REPRODUCE + tuple(RUNNERS), metavar="NAME",
+                     help="the result: " + ", ".join(REPRODUCE) + "; or a runner: "
+                          + ", ".join(RUNNERS))
     rep.add_argument("--out", default=None, metavar="DIR",
                      help="output folder, created if missing (default: out/NAME)")
     rep.add_argument("--trials-dir", default=None, metavar="DIR",
@@ -556,7 +617,15 @@ def _run(argv, user_paths):
                     user_paths.append(path)
                     _check_out_dir(path, option)
         return train_main(argv[1:])
-    args = _parser().parse_args(argv)
+    if argv[:1] == ["reproduce"] and argv[1:2] and argv[1] in RUNNERS:
+        return _runner(argv[1], argv[2:])
+    if argv[:1] == ["reproduce"] and argv[1:2] and argv[1] in FORWARDED \
+            and {"-h", "--help"} & set(argv[2:]):
+        return _runner(argv[1], ["--help"])          # the options it forwards
+    parser = _parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra and not (args.command == "reproduce" and args.name in FORWARDED):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
     for name in ("bank", "json", "out", "trials_dir", "folder"):
         if getattr(args, name, None):
             user_paths.append(getattr(args, name))
@@ -572,11 +641,12 @@ def _run(argv, user_paths):
         return _status(args)
     if args.name in TICKED:
         with elapsed_ticker(f"ferl reproduce {args.name}"):
-            return _reproduce(args)
-    return _reproduce(args)
+            return _reproduce(args, extra)
+    return _reproduce(args, extra)
 
 
-TICKED = ("time-varying", "validated-c10", "validated-c30", "slung-load", "hard-box",
+TICKED = ("time-varying", "validated-c10", "validated-c30", "validated-fresh", "slung-load",
+          "hard-box",
           "hard-time-varying", "costs")
 """``ferl reproduce`` names whose work shows no bar of its own: :func:`elapsed_ticker`
 reports their elapsed time on stderr (the trials commands show their training bars)."""

@@ -539,3 +539,48 @@ def test_elapsed_ticker_reports_long_commands_and_stops_on_errors():
     n = len(lines)
     time.sleep(0.2)
     assert len(out.getvalue().splitlines()) == n          # stopped with the block
+
+
+@pytest.mark.parametrize("runner", sorted(cli.RUNNERS))
+def test_every_runner_answers_help_as_ferl_reproduce(runner, capsys):
+    """``ferl reproduce RUNNER --help`` is the runner's own parser, named as ferl's."""
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", runner, "--help"])
+    assert exc.value.code == 0
+    assert f"usage: ferl reproduce {runner}" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name, runner", [("hard-c10", "trials"), ("trials-c30", "trials"),
+                                          ("slung-load", "slung-load"), ("costs", "costs"),
+                                          ("slung-load-trials", "slung-load-trials"),
+                                          ("validated-c10", "validated")])
+def test_forwarded_names_show_their_runner_options(name, runner, capsys):
+    assert name in cli.FORWARDED
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", name, "--help"])
+    assert exc.value.code == 0
+    assert f"usage: ferl reproduce {runner}" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["time-varying", "which-controller", "validated-c10"])
+def test_a_named_result_refuses_unknown_options_before_any_work(name, capsys, monkeypatch):
+    from ferl_ctrl.experiments import time_varying, validated
+
+    def boom(*a, **k):
+        raise AssertionError("work started")
+
+    monkeypatch.setattr(time_varying, "reproduce", boom)
+    monkeypatch.setattr(validated, "run_validated", boom)
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", name, "--bogus", "1"])
+    assert exc.value.code == 2
+    assert "unrecognized arguments: --bogus" in capsys.readouterr().err
+
+
+def test_the_reproduction_has_no_python_m_entry_points():
+    """One command line: no module of ferl_ctrl.experiments runs as ``python -m``."""
+    import pathlib
+
+    root = pathlib.Path(cli.__file__).parent / "experiments"
+    with_main = sorted(p.name for p in root.glob("*.py") if "__main__" in p.read_text())
+    assert with_main == []

@@ -41,7 +41,6 @@ Examples
 
 import argparse
 import os
-import sys
 
 import numpy as np
 
@@ -199,7 +198,7 @@ def main(argv=None):
     from .. import pretrained
     from .failures import HELDOUT_SEED, heldout_plants
 
-    ap = argparse.ArgumentParser(prog="python -m ferl_ctrl.experiments.anatomy",
+    ap = argparse.ArgumentParser(prog="ferl reproduce anatomy",
                                  description="Why an ensemble fails: per-failure records.")
     ap.add_argument("--bank", action="append", required=True,
                     help="a shipped name or a bank folder (repeat for several)")
@@ -231,7 +230,3 @@ def main(argv=None):
                           for k in s["capture"]["ferl"]["failure_with_margin"]))
     safeio.write_json(os.path.join(args.out, "anatomy.json"), out)
     return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

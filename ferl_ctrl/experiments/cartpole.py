@@ -11,9 +11,9 @@ FERL, the hull and nearest fusions, the validated fusion, each policy alone and
 a per-plant discrete LQR designed on the true parameters, saturated at the force
 limit.
 
-* ``python -m ferl_ctrl.experiments.cartpole train --out DIR`` trains the bank
+* ``ferl reproduce cartpole train --out DIR`` trains the bank
   (``--clusters``, ``--steps``) and writes it with its validity map;
-* ``python -m ferl_ctrl.experiments.cartpole evaluate [BANK] [--out DIR]`` writes
+* ``ferl reproduce cartpole evaluate [BANK] [--out DIR]`` writes
   ``cartpole.json`` (failures with 95 % Wilson intervals), ``partition.png`` (the
   centres in 3-D) and ``failures.png`` (the failure rates and where the plants
   that fail lie) into ``DIR`` (``docs/results/cartpole`` by default).
@@ -417,10 +417,10 @@ def docs_table(result):
 
 
 def main(argv=None):
-    """``python -m ferl_ctrl.experiments.cartpole {train,evaluate}``."""
+    """``ferl reproduce cartpole {train,evaluate}``."""
     from .cli_args import FerlArgumentParser, plain_text
 
-    ap = FerlArgumentParser(prog="python -m ferl_ctrl.experiments.cartpole",
+    ap = FerlArgumentParser(prog="ferl reproduce cartpole",
                             description=plain_text(__doc__.splitlines()[0]))
     sub = ap.add_subparsers(dest="command", required=True)
     tr = sub.add_parser("train", help="train the cart-pole bank with its validity map")
@@ -463,8 +463,3 @@ def main(argv=None):
     print(docs_table(res))
     return 0
 
-
-if __name__ == "__main__":  # pragma: no cover
-    import sys
-
-    sys.exit(main())

@@ -17,7 +17,7 @@ took on this 2-core machine, and most runs shared it with other jobs (the
 Command line (reads ``docs/results``, writes ``costs.json`` and ``costs.md``
 there)::
 
-    python -m ferl_ctrl.experiments.costs [--results docs/results] [--out DIR]
+    ferl reproduce costs [--trials-dir docs/results] [--out DIR]
 
 Examples
 --------
@@ -40,7 +40,6 @@ Examples
 import argparse
 import json
 import os
-import sys
 
 import numpy as np
 
@@ -296,7 +295,7 @@ def markdown(costs):
 
 def main(argv=None):
     """Command line of :func:`collect_costs`: write ``costs.json`` and ``costs.md``."""
-    ap = argparse.ArgumentParser(prog="python -m ferl_ctrl.experiments.costs",
+    ap = argparse.ArgumentParser(prog="ferl reproduce costs",
                                  description="Collect the training cost of every method "
                                              "from the committed results.")
     ap.add_argument("--results", default=os.path.join("docs", "results"), metavar="DIR",
@@ -320,7 +319,3 @@ def main(argv=None):
         ap.exit(2, f"{ap.prog}: error: {' '.join(str(err).split())}\n")
     print(text)
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -28,7 +28,7 @@ with the selection recorded in its manifest.
 
 Command line::
 
-    python -m ferl_ctrl.experiments.select --candidates /work/runs/trials-c10-v64/banks \\
+    ferl reproduce select --candidates /work/runs/trials-c10-v64/banks \\
         --out docs/results/select-c10.json [--ship pendulum-c10]
 
 Examples
@@ -51,7 +51,6 @@ import argparse
 import datetime
 import os
 import re
-import sys
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -389,7 +388,7 @@ def main(argv=None):
     from .. import pretrained
 
     ap = argparse.ArgumentParser(
-        prog="python -m ferl_ctrl.experiments.select",
+        prog="ferl reproduce select",
         description="Choose a bank among trials by its FERL failure (a DR bank: its "
                     "policy's failure) on selection plants (never the test sets); "
                     "optionally ship it.")
@@ -452,7 +451,3 @@ def main(argv=None):
         target = _ship(folders[sel["chosen"]], args.ship, sel, args.out)
         print(f"shipped as {args.ship}: {target}")
     return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

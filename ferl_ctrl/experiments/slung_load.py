@@ -450,21 +450,23 @@ def _figure(result, cfg, path):
 
 
 def main(argv=None):
-    """Command line: ``python -m ferl_ctrl.experiments.slung_load``."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    """``ferl reproduce slung-load [options]`` (the shipped policies unless told otherwise)."""
+    ap = argparse.ArgumentParser(prog="ferl reproduce slung-load",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="out/slung_load", help="output folder")
     ap.add_argument("--policies", choices=("ddpg", "lqr"), default="ddpg")
-    ap.add_argument("--bank", default=None, help="saved PolicyBank folder (skip training)")
+    ap.add_argument("--bank", default="pretrained",
+                    help="saved PolicyBank folder, or 'pretrained' for the shipped policies "
+                         "(default %(default)s; --train trains new ones)")
+    ap.add_argument("--train", action="store_true",
+                    help="train the two DDPG policies (--train-steps each) instead of loading")
     ap.add_argument("--train-steps", type=int, default=SlungLoadConfig.train_steps)
     ap.add_argument("--seeds-per-center", type=int, default=1)
     ap.add_argument("--quick", action="store_true", help="CI mode (no long training)")
     args = ap.parse_args(argv)
-    cfg = SlungLoadConfig(policies=args.policies, bank=args.bank, train_steps=args.train_steps,
+    bank = None if args.train or args.policies == "lqr" else args.bank
+    cfg = SlungLoadConfig(policies=args.policies, bank=bank, train_steps=args.train_steps,
                           seeds_per_center=args.seeds_per_center, quick=args.quick)
     res = run_slung_load(cfg, out_dir=args.out)
     print(res.markdown())
     return res
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()

@@ -29,10 +29,9 @@ every trial's bank and flight are saved as they are made, and a rerun
 continues; the summary is rewritten from the saved flights.  A folder holds one
 run: its ``n_trials``, ``seed`` and training settings are fixed when it starts.
 
-``python -m ferl_ctrl.experiments.slung_trials --trials 10 --out DIR`` (or ``ferl
-reproduce slung-load-trials``) writes ``DIR/trials/s<j>/`` (bank, training
-summary, ``results.json``), ``DIR/summary.json``, ``DIR/summary.md`` and
-``DIR/slung_trials.png``.
+``ferl reproduce slung-load-trials --trials 10 --out DIR`` writes
+``DIR/trials/s<j>/`` (bank, training summary, ``results.json``),
+``DIR/summary.json``, ``DIR/summary.md`` and ``DIR/slung_trials.png``.
 
 Examples
 --------
@@ -344,8 +343,9 @@ def _figure(summary, flights, path):
 
 
 def main(argv=None):
-    """Command line: ``python -m ferl_ctrl.experiments.slung_trials``."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    """``ferl reproduce slung-load-trials [options]``."""
+    ap = argparse.ArgumentParser(prog="ferl reproduce slung-load-trials",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="out/slung_trials", metavar="DIR",
                     help="the run's folder, created if missing; a rerun continues it "
                          "(default: %(default)s)")
@@ -362,7 +362,3 @@ def main(argv=None):
     summary = run_slung_trials(cfg, args.out)
     print(markdown(summary))
     return summary
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()

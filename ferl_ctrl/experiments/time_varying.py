@@ -31,7 +31,6 @@ after each step) on validation and test noise seeds.  :func:`reproduce` runs all
 ``docs/results/time-varying/``.
 """
 
-import json
 import os
 from dataclasses import asdict, dataclass, field
 
@@ -744,19 +743,3 @@ def reproduce(out_dir="docs/results/time-varying", bank="pendulum-c10"):
                            validity=pre.validity)
     settle = run_rls_settle(out_dir=out_dir)
     return {"scenario": scen, "adaptation": adapt, "settle": settle}
-
-
-def main(argv=None):
-    """``python -m ferl_ctrl.experiments.time_varying [out_dir] [bank]``."""
-    import sys
-
-    args = list(sys.argv[1:] if argv is None else argv)
-    res = reproduce(*args)
-    print(json.dumps({"scenario": res["scenario"]["success"],
-                      "adaptation": res["adaptation"]["test"]["rates"],
-                      "chosen": res["adaptation"]["chosen"],
-                      "goals": res["adaptation"]["goals"]}, indent=2))
-
-
-if __name__ == "__main__":
-    main()

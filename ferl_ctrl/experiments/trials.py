@@ -52,8 +52,8 @@ each kind of bank.  :func:`markdown` renders it.
 
 Command line::
 
-    python -m ferl_ctrl.experiments.trials --clusters 10 --seeds 0-4 --dr-seeds 0-4 --out DIR
-    python -m ferl_ctrl.experiments.trials --clusters 10 --out DIR --evaluate-only
+    ferl reproduce trials --clusters 10 --seeds 0-4 --dr-seeds 0-4 --out DIR
+    ferl reproduce trials --clusters 10 --out DIR --evaluate-only
 """
 
 import argparse
@@ -1180,7 +1180,7 @@ def main(argv=None):
     from .pretrain import add_algo_arguments, add_refine_arguments, add_training_arguments
 
     d = TrialsConfig()
-    ap = argparse.ArgumentParser(prog="python -m ferl_ctrl.experiments.trials",
+    ap = argparse.ArgumentParser(prog="ferl reproduce trials",
                                  description="Train and evaluate FERL/DR training trials; "
                                              "resumable (a rerun continues).")
     ap.add_argument("--clusters", type=int, default=d.n_clusters,
@@ -1260,8 +1260,4 @@ def main(argv=None):
         print(f"published {len(copied)} trial(s) -> {args.publish}"
               + (f": {', '.join(copied)}" if copied else ""))
     return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
 

@@ -21,15 +21,15 @@ For one bank (``pendulum-c10`` by default):
 4. the map's cost: environment steps (N x K x horizon) and wall time, beside
    the bank's training cost from its manifest.
 
-``python -m ferl_ctrl.experiments.validated [bank] [out_dir]`` (or ``ferl
+``ferl reproduce validated [bank] [out_dir]`` (or ``ferl
 reproduce validated-c10`` / ``validated-c30``) writes ``validated.json``; with
 ``--ship`` the map is also written into the shipped bank's folder as
 ``validity.json``.
 
 The held-out sample of step 2 has been the test set of more than 15
 configurations, so a figure on it is optimistic for whichever configuration was
-kept.  :func:`run_validated_fresh` (``python -m ferl_ctrl.experiments.validated
---fresh``) measures the shipped banks, with their shipped maps, on
+kept.  :func:`run_validated_fresh` (``ferl reproduce validated-fresh``) measures the
+shipped banks, with their shipped maps, on
 :data:`FRESH_PLANTS` fresh random plants of the box (seed :data:`FRESH_SEED`,
 never used before) and writes ``docs/results/validated-fresh/validated-fresh.json``.
 """
@@ -59,7 +59,7 @@ refinement, nor in any earlier test set: the held-out sample
 configurations)."""
 FRESH_PLANTS = 2000
 """Fresh test plants of :func:`run_validated_fresh`."""
-FRESH_COMMAND = "python -m ferl_ctrl.experiments.validated --fresh"
+FRESH_COMMAND = "ferl reproduce validated-fresh"
 """The command that writes ``docs/results/validated-fresh/validated-fresh.json``."""
 
 
@@ -272,7 +272,7 @@ def run_validated_fresh(banks=("pendulum-c10", "pendulum-c30"), n=FRESH_PLANTS,
 
 
 def main(argv=None):
-    """``python -m ferl_ctrl.experiments.validated [bank] [out_dir] [--ship]``.
+    """``ferl reproduce validated [bank] [out_dir] [--ship]``.
 
     ``bank``: a shipped name (default ``pendulum-c10``; ``out_dir`` defaults to
     ``docs/results/validated-c{K}``, ``--ship`` writes the map into the
@@ -283,10 +283,25 @@ def main(argv=None):
     """
     from .. import pretrained
     from ..exceptions import FerlValueError
+    from .cli_args import FerlArgumentParser
 
-    args = list(sys.argv[1:] if argv is None else argv)
-    if "--fresh" in args:
-        args = [a for a in args if a != "--fresh"]
+    ap = FerlArgumentParser(prog="ferl reproduce validated",
+                            description="The validity map and the validated fusion of a bank "
+                                        "(or, with --fresh, of both shipped banks on fresh "
+                                        "plants).")
+    ap.add_argument("paths", nargs="*", metavar="[BANK] [OUT]",
+                    help="a shipped name (default pendulum-c10; OUT defaults to "
+                         "docs/results/validated-cK) or a bank folder (then OUT is needed); "
+                         "with --fresh only OUT (default docs/results/validated-fresh)")
+    ap.add_argument("--ship", action="store_true",
+                    help="also write the map into the shipped bank's folder")
+    ap.add_argument("--fresh", action="store_true",
+                    help="run_validated_fresh of the shipped pendulum-c10 and pendulum-c30")
+    opts = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    args = list(opts.paths)
+    if len(args) > (1 if opts.fresh else 2):
+        ap.error(f"too many paths: {' '.join(args)}")
+    if opts.fresh:
         out_dir = args[0] if args else os.path.join("docs", "results", "validated-fresh")
         res = run_validated_fresh(out_dir=out_dir)
         print(json.dumps({b: {m: f"{r['failures']}/{res['plants']['n']} = "
@@ -295,8 +310,7 @@ def main(argv=None):
                           for b, v in res["banks"].items()}, indent=2))
         print(f"written to {out_dir}")
         return 0
-    ship = "--ship" in args
-    args = [a for a in args if a != "--ship"]
+    ship = opts.ship
     bank = args[0] if args else "pendulum-c10"
     shipped = bank in pretrained.available() and not os.path.isdir(bank)
     if len(args) < 2 and not shipped:
@@ -315,7 +329,3 @@ def main(argv=None):
                       for s, v in res["sets"].items()}, indent=2))
     print(f"k = {res['map']['k']}; written to {out_dir}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
