@@ -109,6 +109,7 @@ def _spec(i, p, tensors):
 
 def bank_files(bank, metadata=None):
     """Validate ``bank`` and build its files -> {name: bytes}; writes nothing."""
+    import safetensors
     from safetensors.numpy import save
 
     policies = getattr(bank, "policies", None)
@@ -121,7 +122,7 @@ def bank_files(bank, metadata=None):
     specs = [_spec(i, p, tensors) for i, p in enumerate(policies)]
     weights = save(tensors)
     doc = {"format": FORMAT, "format_version": FORMAT_VERSION, "n_policies": len(specs),
-           "versions": safeio.versions("safetensors"), "metadata": meta,
+           "versions": safeio.versions(safetensors=safetensors.__version__), "metadata": meta,
            "weights": WEIGHTS_NAME, "weights_sha256": hashlib.sha256(weights).hexdigest(),
            "policies": specs}
     text = dumps(doc, JSON_NAME)

@@ -886,13 +886,14 @@ def save_figure(fig, path, dpi=120, what=None):
     write_file_with(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt), name)
 
 
-def versions(*extra):
+def versions(**extra):
     """Versions stamped into every file ferl_ctrl writes (banks, reports, checkpoints).
 
     Parameters
     ----------
-    *extra : str
-        Names of further importable packages to record (e.g. ``"safetensors"``).
+    **extra : str
+        Further packages' versions to record, by name (e.g.
+        ``safetensors=safetensors.__version__``).
 
     Returns
     -------
@@ -902,15 +903,10 @@ def versions(*extra):
     Examples
     --------
     >>> from ferl_ctrl import safeio
-    >>> sorted(safeio.versions("safetensors"))
+    >>> sorted(safeio.versions(safetensors="0.7.0"))
     ['ferl_ctrl', 'numpy', 'python', 'safetensors', 'torch']
     """
-    import importlib
-
     import torch
 
-    out = {"ferl_ctrl": __version__, "numpy": np.__version__, "torch": torch.__version__}
-    for name in extra:
-        out[name] = importlib.import_module(name).__version__
-    out["python"] = platform.python_version()
-    return out
+    return {"ferl_ctrl": __version__, "numpy": np.__version__, "torch": torch.__version__,
+            **{k: str(v) for k, v in extra.items()}, "python": platform.python_version()}
