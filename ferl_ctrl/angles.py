@@ -1,10 +1,12 @@
 """Angle wrapping: one definition for the whole package.
 
-:func:`wrap_angle` maps angles to [-pi, pi) as ``mod(a + pi, 2 pi) - pi`` for
-NumPy arrays and torch tensors (``torch.remainder``, so policies' Jacobians
-go through autograd); the baselines, metrics, tasks and observations all call
-it.  (The plant's integrator chart, :meth:`ferl_ctrl.Plant.wrap`, keeps its own
-floor-based form, bit for bit what the shipped results were computed with.)
+:func:`wrap_angle` maps angles to [-pi, pi) as
+``a - 2 pi floor((a + pi) / 2 pi)`` for NumPy arrays and torch tensors
+(``torch.floor`` has zero gradient, so policies' Jacobians go through autograd
+unchanged); an angle already in [-pi, pi) is returned exactly.  The plant's
+chart (:meth:`ferl_ctrl.Plant.wrap`, the states :meth:`ferl_ctrl.Plant.step`
+and :func:`ferl_ctrl.rollout` return, the angle outputs of ``Plant.to_iosys``),
+the baselines, metrics, tasks and observations all call it.
 """
 
 import numpy as np
@@ -38,8 +40,8 @@ def wrap_angle(a):
     if type(a).__module__.startswith("torch"):
         import torch
 
-        return torch.remainder(a + np.pi, TWO_PI) - np.pi
+        return a - TWO_PI * torch.floor((a + np.pi) / TWO_PI)
     arr = np.asarray(a)
     if arr.dtype.kind not in "iuf":
         raise FerlArgument(f"angles must be real numbers (rad), got {_show(a)}")
-    return np.mod(arr + np.pi, TWO_PI) - np.pi
+    return arr - TWO_PI * np.floor((arr + np.pi) / TWO_PI)

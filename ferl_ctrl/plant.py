@@ -39,23 +39,17 @@ import control as ct
 import numpy as np
 
 from ._codegen import numpy_function
+from .angles import wrap_angle
 from .checks import _show, batch, positive, positive_int, signal_list, system_name
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import ParameterSpace, as_param_array
 
 __all__ = ["Plant"]
 
-_TWO_PI = 2.0 * np.pi
-
-
-def _wrap_np(theta):
-    """Map angles to [-pi, pi) (the chart of :meth:`ferl_ctrl.Plant.step`)."""
-    return theta - _TWO_PI * np.floor((theta + np.pi) / _TWO_PI)
-
 
 def _wrap_observed(theta):
     """Angles in [-pi, pi] unchanged, others mapped to [-pi, pi) (ct outputs)."""
-    return np.where(np.abs(theta) <= np.pi, theta, _wrap_np(theta))
+    return np.where(np.abs(theta) <= np.pi, theta, wrap_angle(theta))
 
 
 def _iosys_dt(dt, default):
@@ -497,7 +491,7 @@ class Plant:
         """
         out = np.array(x, dtype=float)
         if self._wrap_idx:
-            out[..., self._wrap_idx] = _wrap_np(out[..., self._wrap_idx])
+            out[..., self._wrap_idx] = wrap_angle(out[..., self._wrap_idx])
         return out
 
     def step(self, x, u, p=None, dt=None, backend="numpy", wrap=True):
@@ -561,7 +555,7 @@ class Plant:
                 f"backend must be one of ['casadi', 'casadi-map', 'numpy'], got {backend!r}"
             )
         if wrap and self._wrap_idx:
-            out[:, self._wrap_idx] = _wrap_np(out[:, self._wrap_idx])
+            out[:, self._wrap_idx] = wrap_angle(out[:, self._wrap_idx])
         return out
 
     # ------------------------------------------------------------------ analysis
