@@ -32,7 +32,7 @@ ens = fc.FuzzyEnsemble(pre.bank, pre.partition, fusion="fcm", agreement_tol=0.5,
                        agreement_units="range", param_names=plant.param_names)
 
 # python-control: plant (l, m as inputs) + RLS estimator + ensemble, connected by name
-rls = fc.create_rls_estimator(pendulum, params0={"l": 6.0, "m": 2.5})
+rls = fc.create_rls_estimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5})
 ctrl = fc.create_ensemble_iosystem(ens, plant, scheduling="input")
 loop = ct.interconnect([plant.to_iosys(varying=("l", "m")), rls, ctrl], inplist=["l", "m"],
                        outlist=["theta", "u", "l_hat", "m_hat"])

@@ -35,14 +35,13 @@ ENCODER_12BIT = [4.4e-4, 1e-2]
 
 def run(n=1, noise=ENCODER_16BIT, seed=0, **options):
     """Swing up n pendulums (independent noise) with the estimator in the loop."""
-    est = fc.ModelEstimator(pendulum, n_batch=n, forgetting=0.998,
+    est = fc.ModelEstimator(pendulum.RLS_MODEL, n_batch=n, forgetting=0.998,
                             params0={"l": 6.0, "m": 2.5}, dt=DT, **options)
     loop = fc.EstimatorInTheLoop(fc.EnergySwingUp(u_max=50.0, dt=DT), est, u_max=50.0)
     res = fc.rollout(pendulum.plant(u_max=50.0), loop, {"l": 7.0, "m": 2.0},
                      np.tile([np.pi, 0.0], (n, 1)), int(round(T_END / DT)), dt=DT,
                      schedule=STEPS, noise_std=noise, seed=seed)
-    res.extra["estimates"] = loop.estimates_array()
-    res.extra["n_alarms"] = est.rls.n_alarms
+    res.extra["n_alarms"] = res.extra["alarm"].sum(axis=1)   # the rollout kept "estimates"
     return res
 
 

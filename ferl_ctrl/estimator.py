@@ -1,79 +1,24 @@
-"""Online identification: RLS with forgetting, batched, and as a ct block.
+"""Online identification of a plant's physical parameters, in the loop.
 
-The paper identifies the plant parameters online with recursive least squares
-with forgetting factor :math:`\\lambda` (eq. rls and the two that follow):
-
-.. math::
-
-    \\hat\\psi(t) = \\hat\\psi(t-1) + L(t)\\,[y(t) - \\varphi^T(t)\\hat\\psi(t-1)]
-
-    L(t) = \\frac{P(t-1)\\varphi(t)}{\\lambda + \\varphi^T(t) P(t-1) \\varphi(t)}
-
-    P(t) = \\frac{1}{\\lambda}\\left[P(t-1) - \\frac{P(t-1)\\varphi(t)\\varphi^T(t)
-    P(t-1)}{\\lambda + \\varphi^T(t) P(t-1)\\varphi(t)}\\right]
-
-Engine.  The recursion is written here in vectorised NumPy (``einsum`` over
-N plants), not delegated to ``filterpy``: the failure statistics run it on 1600
-plants at once, and ``filterpy.kalman.KalmanFilter`` is one filter per Python
-object (a Python loop over plants) with no place for the safeguards below.
-RLS with forgetting is a Kalman filter with F = I, Q = 0, R = 1, H = phi^T and
-fading memory ``alpha = 1/sqrt(lambda)``; the tests check that this module
-matches ``filterpy``'s ``predict(); update()`` step for step to 1e-10.
-
-Safeguards (each an option with a default; on well-excited data and with the
-covariance inside its bound none of them acts, so ``RLS(n, forgetting,
-theta0, P0)`` is exactly the paper's recursion):
-
-* ``trace_max`` -- covariance bound: when ``trace(P) >= trace_max`` forgetting
-  is stopped (lambda = 1 for that sample), so ``trace(P) <= trace_max /
-  lambda`` forever, however long the regressor carries no information
-  (without it P grows like :math:`\\lambda^{-k}`);
-* ``dead_zone`` -- a sample whose regressor satisfies ``|phi_i| <= dead_zone_i``
-  for every i carries no information: it is skipped (no update, no
-  forgetting) and counted in ``n_dead``;
-* NaN/inf in ``phi`` or ``y`` -- the sample is skipped, the estimate held, and
-  ``n_skipped`` incremented; the estimate is never NaN;
-* an update that would overflow (e.g. ``phi = [1e308, 1e308]``) or leave P
-  not symmetric positive definite (rounding, with P huge against phi) is
-  refused the same way: the whole state of that row is kept and
-  ``n_skipped`` incremented, so theta, P and the detector's statistics stay
-  finite and P stays positive definite at every sample;
-* ``bounds`` -- projection of the estimate onto a box; the pendulum block also
-  clips the *physical* estimates (``l_hat``, ``m_hat``) to a valid range.
-
-Tracking abrupt changes.  Once P has converged, lambda = 0.998 remembers about
-500 samples (25 s at 0.05 s), so plain RLS follows a parameter step slowly.
-``change_detection=True`` adds a two-sided CUSUM on the normalised innovation
-
-.. math::
-
-    z_k = \\frac{y_k - \\varphi_k^T \\hat\\psi_{k-1}}
-              {\\hat\\sigma_k \\sqrt{1 + \\varphi_k^T P_{k-1} \\varphi_k / \\lambda}},
-    \\quad
-    g^\\pm_k = \\max(0,\\; g^\\pm_{k-1} \\pm \\operatorname{clip}(z_k, \\pm z_c) - \\kappa)
-
-with :math:`\\hat\\sigma` a winsorised running estimate of the noise scale
-(frozen while a change is building up).  When :math:`\\max g^\\pm > h` the
-covariance is reset to ``P_reset`` *before* the sample is used, so the new
-data dominates at once; after an alarm the detector holds off for a few
-samples.  A reset relative to the estimate (``reset_scale``) is bounded by
-``reset_max`` (default ``100 * P0_ii``): on noise-free data the noise scale
-sits at its floor and the unbounded reset, about ``theta^2 / 1e-18``, lost
-positive definiteness in the next update.  See :class:`~ferl_ctrl.ChangeDetection` for
-the defaults.  ``ModelEstimator(change_isolation=True)`` also tests, after an alarm,
-whether a single physical parameter changed, and reports the constrained
-estimate of the hypothesis the data accept (see :class:`ModelEstimator`).
+:class:`RLSModel` is what a plant model declares for it (its regression and
+parametrisation); :class:`ModelEstimator` runs the recursion of
+:mod:`ferl_ctrl.rls` on a model's regression for N plants (the integral and
+double-summed forms, change isolation); :class:`EstimatorInTheLoop` is the one
+scheduled composition of a controller and the estimator, a stateful controller of
+the contract (:mod:`ferl_ctrl.controller`) that :func:`ferl_ctrl.rollout` and the
+python-control adapter both drive; :func:`create_rls_estimator` is the estimator
+alone as a python-control block.
 
 Examples
 --------
 >>> import numpy as np, ferl_ctrl as fc
->>> rng = np.random.default_rng(0)
->>> rls = fc.RLS(2, forgetting=1.0, P0=1e6)
->>> for _ in range(50):
-...     phi = rng.standard_normal(2)
-...     _ = rls.update(phi, phi @ [2.0, -1.0])
->>> rls.theta.round(6)
-array([ 2., -1.])
+>>> from ferl_ctrl.models import pendulum
+>>> loop = fc.EstimatorInTheLoop(fc.EnergySwingUp(u_max=50.0),
+...                              fc.ModelEstimator(pendulum.RLS_MODEL), u_max=50.0)
+>>> res = fc.rollout(pendulum.plant(u_max=50.0), loop, {"l": 7.0, "m": 2.0},
+...                  [np.pi, 0.0], 60)
+>>> res.extra["estimates"].shape, np.round(res.extra["estimates"][0, -1], 2)
+((1, 60, 2), array([7., 2.]))
 """
 
 import numbers
@@ -82,17 +27,18 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .checks import _show, positive, positive_int, signal_list
+from .controller import create_controller_iosystem, is_stateful
 from .exceptions import FerlArgument, FerlDimension, FerlError, FerlValueError
 from .rls import (
     RLS,
     BatchRLS,
     ChangeDetection,
-    _as_detector,
-    _covariance,
-    _real_array,
-    _rls_step,
-    _theta0,
-    _vector_option,
+    as_covariance,
+    as_detector,
+    as_theta,
+    as_vector,
+    real_array,
+    rls_step,
 )
 
 __all__ = ["ChangeDetection", "BatchRLS", "RLS", "RLSModel", "ModelEstimator",
@@ -106,9 +52,8 @@ __all__ = ["ChangeDetection", "BatchRLS", "RLS", "RLSModel", "ModelEstimator",
 class RLSModel:
     """What the adaptive observer needs from a plant model, as one explicit object.
 
-    A model module declares one (``ferl_ctrl.models.pendulum.RLS_MODEL``);
-    :class:`ModelEstimator` also accepts the module itself and reads these
-    hooks from it once (:meth:`from_module`).
+    A model module declares one (``ferl_ctrl.models.pendulum.RLS_MODEL``), and
+    :class:`ModelEstimator` and :func:`create_rls_estimator` take it.
 
     Parameters
     ----------
@@ -135,8 +80,6 @@ class RLSModel:
     >>> from ferl_ctrl.models import pendulum
     >>> pendulum.RLS_MODEL.name, pendulum.RLS_MODEL.dead_zone
     ('pendulum', (0.05, 0.01))
-    >>> RLSModel.from_module(pendulum) == pendulum.RLS_MODEL
-    True
     """
 
     name: str
@@ -158,29 +101,17 @@ class RLSModel:
                 raise FerlArgument(f"RLSModel {self.name!r}: {f} must be callable or None, "
                                    f"got {type(v).__name__}")
 
-    @classmethod
-    def from_module(cls, module):
-        """The hooks of a model module (``RLS_MODEL`` if it declares one)."""
-        declared = getattr(module, "RLS_MODEL", None)
-        if isinstance(declared, cls):
-            return declared
-        missing = [f for f in ("params_to_rls", "rls_regression", "rls_to_params")
-                   if not callable(getattr(module, f, None))]
-        if missing:
-            raise FerlArgument(
-                f"model must be an RLSModel or provide params_to_rls, rls_regression and "
-                f"rls_to_params (e.g. ferl_ctrl.models.pendulum); {module!r} lacks {missing}"
-            )
-        return cls(name=getattr(module, "__name__", type(module).__name__).rsplit(".", 1)[-1],
-                   params_to_rls=module.params_to_rls, rls_regression=module.rls_regression,
-                   rls_to_params=module.rls_to_params,
-                   rls_angle_regression=getattr(module, "rls_angle_regression", None),
-                   dead_zone=getattr(module, "RLS_DEAD_ZONE", 0.0),
-                   default_space=getattr(module, "default_space", None))
 
-
-def _model_hooks(model):
-    return model if isinstance(model, RLSModel) else RLSModel.from_module(model)
+def _as_model(model):
+    """``model`` if it is an :class:`RLSModel`, else a typed error naming what is accepted."""
+    if isinstance(model, RLSModel):
+        return model
+    hint = (f"; the module declares one: pass "
+            f"{getattr(model, '__name__', 'the module')}.RLS_MODEL"
+            if isinstance(getattr(model, "RLS_MODEL", None), RLSModel) else "")
+    raise FerlArgument(f"model must be an RLSModel (its hooks params_to_rls, rls_regression "
+                       f"and rls_to_params; e.g. ferl_ctrl.models.pendulum.RLS_MODEL), got "
+                       f"{_show(model)}{hint}")
 
 
 def _default_bounds(model, names):
@@ -215,12 +146,12 @@ _Q_NEVER = float(np.finfo(float).max)
 
 def _augment(P, n, name, c_vars=(_C_VAR,)):
     """Covariance of [psi', c...] from one of psi' (offsets independent, given variances)."""
-    arr = _real_array(P, name, "numeric (a scalar or an array of real numbers)") \
+    arr = real_array(P, name, "numeric (a scalar or an array of real numbers)") \
         if P is not None else np.asarray(1e4)
     k = len(c_vars)
     if arr.shape == (n + k, n + k):
         return arr
-    base = _covariance(arr, n, 1, name)[0]
+    base = as_covariance(arr, n, 1, name)[0]
     out = np.zeros((n + k, n + k))
     out[:n, :n] = base
     out[np.arange(n, n + k), np.arange(n, n + k)] = c_vars
@@ -306,10 +237,8 @@ class ModelEstimator:
 
     Parameters
     ----------
-    model : RLSModel or module
-        The model's hooks (:class:`RLSModel`), e.g. ``pendulum.RLS_MODEL``, or
-        a model module such as ``ferl_ctrl.models.pendulum`` (its hooks are read
-        once).
+    model : RLSModel
+        The model's hooks, e.g. ``ferl_ctrl.models.pendulum.RLS_MODEL``.
     n_batch : int, optional
         Number of plants N.
     forgetting : float, optional
@@ -370,7 +299,7 @@ class ModelEstimator:
     >>> import numpy as np, ferl_ctrl as fc
     >>> from ferl_ctrl.models import pendulum
     >>> plant = pendulum.plant()
-    >>> est = fc.ModelEstimator(pendulum, params0={"l": 6.0, "m": 2.5})
+    >>> est = fc.ModelEstimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5})
     >>> x, truth = np.array([[2.0, 0.0]]), {"l": 7.0, "m": 2.0}
     >>> est.reset(x)
     >>> for k in range(20):
@@ -387,7 +316,7 @@ class ModelEstimator:
                  anchor_window=DOUBLE_ANCHOR_WINDOW, rate_noise_ratio=_SQRT2,
                  change_isolation="auto", isolation_threshold=ISOLATION_THRESHOLD,
                  **options):
-        self.model = model = _model_hooks(model)
+        self.model = model = _as_model(model)
         self.dt = positive(dt, "dt")
         self.u_max = None if u_max is None else positive(u_max, "u_max")
         if not isinstance(regression, str):
@@ -417,7 +346,7 @@ class ModelEstimator:
                 params0 = dict(zip(space.names, 0.5 * (np.asarray(space.low, float)
                                                        + np.asarray(space.high, float))))
             elif isinstance(params0, dict):
-                params0 = {k: _real_array(v, f"params0[{k!r}]") for k, v in params0.items()}
+                params0 = {k: real_array(v, f"params0[{k!r}]") for k, v in params0.items()}
                 bad = [k for k, v in params0.items() if not np.all(np.isfinite(v))]
                 if bad:
                     raise FerlValueError(
@@ -425,7 +354,7 @@ class ModelEstimator:
                         f"{ {k: _show(params0[k]) for k in bad} }"
                     )
             else:
-                params0 = _real_array(params0, "params0", "a dict {name: value} or an array")
+                params0 = real_array(params0, "params0", "a dict {name: value} or an array")
                 if not np.all(np.isfinite(params0)):
                     raise FerlValueError(f"params0 must be finite (no NaN or inf), got "
                                          f"{_show(params0)}")
@@ -433,7 +362,7 @@ class ModelEstimator:
                 theta0 = model.params_to_rls(params0)
             except FerlError as err:
                 raise type(err)(f"params0 is not accepted by the model: {err}") from err
-        theta0 = _real_array(theta0, "theta0")
+        theta0 = real_array(theta0, "theta0")
         if theta0.ndim not in (1, 2) or theta0.shape[-1] < 1:
             raise FerlDimension(f"theta0 must have shape (n,) or (N, n), got {theta0.shape}")
         if not np.all(np.isfinite(theta0)):
@@ -456,12 +385,12 @@ class ModelEstimator:
         self.param_bounds = param_bounds
         if isinstance(dead_zone, str) and dead_zone == "default":
             dead_zone = model.dead_zone                           # the model's declared hook
-        self.dead_zone = _vector_option(dead_zone, n, "dead_zone", allow_none=False)
+        self.dead_zone = as_vector(dead_zone, n, "dead_zone", allow_none=False)
         if np.any(self.dead_zone < 0) or not np.all(np.isfinite(self.dead_zone)):
             raise FerlValueError(f"dead_zone must be finite and >= 0, got {dead_zone!r}")
         if change_detection is True:
             change_detection = ChangeDetection(reset_scale=0.5)
-        det = _as_detector(change_detection)
+        det = as_detector(change_detection)
         self._c_vars = {"integral": (_C_VAR,),
                         "double": (self.rate_noise_ratio**2, _C_VAR)}.get(regression, ())
         if self._c_vars:
@@ -490,8 +419,8 @@ class ModelEstimator:
         self.change_isolation = change_isolation
         self.isolation_threshold = positive(isolation_threshold, "isolation_threshold")
         self.rls = BatchRLS(theta0.shape[-1], n_batch, forgetting, theta0, P0,
-                            change_detection=det if det is not None else False, **options)
-        self.rls._n_relative = n
+                            change_detection=det if det is not None else False, n_relative=n,
+                            **options)
         self.reset()
 
     @property
@@ -503,6 +432,54 @@ class ModelEstimator:
     def state(self):
         """The whole recursion state (dict of (N, ...) arrays)."""
         return self.rls.state
+
+    def initial_state(self, theta0=None, n_states=0):
+        """The whole recursion state at the start, as a new dict (nothing is changed).
+
+        Parameters
+        ----------
+        theta0 : array_like, (d,) or (N, d), optional
+            Initial RLS vector psi' (finite); the stored one by default.
+        n_states : int, optional
+            Width of the stored previous measurement (``x_prev``, zeros until the
+            first sample).
+
+        Returns
+        -------
+        dict of (N, ...) arrays
+            The state :meth:`step` advances.
+
+        Examples
+        --------
+        >>> import ferl_ctrl as fc
+        >>> from ferl_ctrl.models import pendulum
+        >>> st = fc.ModelEstimator(pendulum.RLS_MODEL).initial_state(n_states=2)
+        >>> st["theta"].shape, st["x_prev"].shape, st["started"]
+        ((1, 4), (1, 2), array([0.]))
+        """
+        st = self.rls.initial_state(None if theta0 is None else self._theta0(theta0))
+        N = self.n_batch
+        st["started"] = np.zeros(N)
+        st["x_prev"] = np.zeros((N, n_states))
+        if self.regression == "integral":
+            st.update(Phi=np.zeros((N, self.n_model)), Y=np.zeros(N), gap=np.zeros(N))
+        elif self.regression == "double":
+            st.update(Phi=np.zeros((N, self.n_model)), Phi2=np.zeros((N, self.n_model)),
+                      Q=np.zeros(N), K=np.zeros(N), rate_a=np.zeros(N), gap=np.ones(N))
+        if self.change_isolation:
+            d, psi0 = len(self.param_names), st["theta"][:, :self.n_model].copy()
+            st.update(iso_on=np.zeros(N), iso_base=np.zeros((N, d)), iso_u=np.zeros((N, d)),
+                      iso_q=np.zeros((N, d)), iso_selected=np.zeros(N), psi_sel=psi0,
+                      psi_calm=psi0.copy())
+        return st
+
+    def _theta0(self, theta0):
+        """psi' (d,) or (N, d) checked, with the offsets' zeros appended."""
+        theta0 = as_theta(theta0, self.n_model, self.n_batch)
+        if self._c_vars:
+            theta0 = np.concatenate([theta0, np.zeros((self.n_batch, len(self._c_vars)))],
+                                    axis=1)
+        return theta0
 
     def reset(self, x0=None, theta0=None):
         """Restart from the initial estimate; remember ``x0`` (N, n_x) if given.
@@ -516,36 +493,20 @@ class ModelEstimator:
             New initial RLS vector psi' (finite), kept for later resets.
         """
         if theta0 is not None:
-            theta0 = _theta0(theta0, self.n_model, self.n_batch)
-            if self._c_vars:
-                theta0 = np.concatenate([theta0, np.zeros((self.n_batch, len(self._c_vars)))],
-                                        axis=1)
+            self.rls.reset(self._theta0(theta0))
         if x0 is not None:
             x0 = self._states(x0, "x0")
             if not np.all(np.isfinite(x0)):
                 raise FerlValueError(f"x0 must be finite (no NaN or inf), got {_show(x0)}")
-        self.rls.reset(theta0)
-        st = self.rls.state
-        N = self.n_batch
-        st["started"] = np.zeros(N)
-        st["x_prev"] = np.zeros((N, 0))
-        if self.regression == "integral":
-            st.update(Phi=np.zeros((N, self.n_model)), Y=np.zeros(N), gap=np.zeros(N))
-        elif self.regression == "double":
-            st.update(Phi=np.zeros((N, self.n_model)), Phi2=np.zeros((N, self.n_model)),
-                      Q=np.zeros(N), K=np.zeros(N), rate_a=np.zeros(N), gap=np.ones(N))
-        if self.change_isolation:
-            d, psi0 = len(self.param_names), st["theta"][:, :self.n_model].copy()
-            st.update(iso_on=np.zeros(N), iso_base=np.zeros((N, d)), iso_u=np.zeros((N, d)),
-                      iso_q=np.zeros((N, d)), iso_selected=np.zeros(N), psi_sel=psi0,
-                      psi_calm=psi0.copy())
+        st = self.initial_state()
         if x0 is not None:
-            st["x_prev"], st["started"] = x0, np.ones(N)
+            st["x_prev"], st["started"] = x0, np.ones(self.n_batch)
+        self.rls.state = st
 
     def _states(self, x, name, width=None):
         """``x`` as a float (N, width) array (one row is repeated for every plant)."""
         N = self.n_batch
-        arr = _real_array(x, name, "an array of real numbers")
+        arr = real_array(x, name, "an array of real numbers")
         if arr.ndim == 1:
             arr = arr[None]
         if arr.ndim != 2 or arr.shape[0] not in (1, N) or arr.shape[1] < 1 or \
@@ -556,8 +517,32 @@ class ModelEstimator:
             )
         return np.array(np.broadcast_to(arr, (N, arr.shape[1])))
 
-    def _step(self, st, x, u_prev):
-        """Pure step: state dict, measured x (N, n_x), held u (N, n_u) -> state."""
+    def step(self, st, x, u_prev):
+        """One sample of the recursion, pure: the state after it, as a new dict.
+
+        Parameters
+        ----------
+        st : dict
+            The state (:meth:`initial_state`); not changed.
+        x : ndarray, (N, n_x)
+            Measured state x_k (NaN/inf: a missing measurement).
+        u_prev : ndarray, (N, n_u)
+            Control held over [k-1, k].
+
+        Returns
+        -------
+        dict
+            The state after x_k; :meth:`estimates` reads the estimates from it.
+
+        Examples
+        --------
+        >>> import numpy as np, ferl_ctrl as fc
+        >>> from ferl_ctrl.models import pendulum
+        >>> est = fc.ModelEstimator(pendulum.RLS_MODEL)
+        >>> st = est.step(est.initial_state(), np.array([[2.0, 0.0]]), np.zeros((1, 1)))
+        >>> st["started"], est.state["started"]
+        (array([1.]), array([0.]))
+        """
         N, n = self.n_batch, self.n_model
         x = np.array(np.broadcast_to(np.atleast_2d(np.asarray(x, float)),
                                      (N, np.shape(x)[-1])))
@@ -603,7 +588,7 @@ class ModelEstimator:
                               ph)
                 return th, P, ph, np.where(alarm, dy, yy)
 
-            new = _rls_step({**st, "theta": theta, "P": P}, reg, out, self.rls, dead=dead,
+            new = rls_step({**st, "theta": theta, "P": P}, reg, out, self.rls, dead=dead,
                             active=started, on_alarm=on_alarm)
             if "alarm" in rows:                 # an alarm the step's guard refused is none
                 re = rows["alarm"] & (new["alarm"] > 0)
@@ -612,7 +597,7 @@ class ModelEstimator:
             new.update(Phi=Phi, Y=Y,
                        gap=np.where(started & ~ok, 1.0, np.where(inc, 0.0, st["gap"])))
         else:
-            new = _rls_step(st, phi, y, self.rls, dead=dead, active=started)
+            new = rls_step(st, phi, y, self.rls, dead=dead, active=started)
         if self.change_isolation:
             self._isolate(st, new)
         new["x_prev"], new["started"] = x, np.ones(N)
@@ -655,7 +640,7 @@ class ModelEstimator:
             ph = np.where(alarm[:, None], first["phi"], ph)
             return th, P, ph, np.where(alarm, first["y"], yy)
 
-        new = _rls_step({**st, "theta": theta, "P": P}, reg, out, self.rls, dead=dead,
+        new = rls_step({**st, "theta": theta, "P": P}, reg, out, self.rls, dead=dead,
                         active=started, on_alarm=on_alarm)
         sums = {k: np.where(inc.reshape((-1,) + (1,) * (np.ndim(v) - 1)), v, sums[k])
                 for k, v in step["sums"].items()}
@@ -787,8 +772,8 @@ class ModelEstimator:
         """
         prev = self.rls.state["x_prev"]
         x = self._states(x, "x", prev.shape[1] if prev.shape[1] else None)
-        u_prev = _real_array(u_prev, "u_prev", "a real array (the model checks its shape)")
-        self.rls.state = self._step(self.rls.state, x, u_prev)
+        u_prev = real_array(u_prev, "u_prev", "a real array (the model checks its shape)")
+        self.rls.state = self.step(self.rls.state, x, u_prev)
         return self.estimates()
 
     def params(self, state=None):
@@ -804,95 +789,287 @@ class ModelEstimator:
 
 
 class EstimatorInTheLoop:
-    """A rollout controller scheduled on online estimates instead of the truth.
+    """A controller scheduled on online estimates, as one stateful controller.
 
-    At each sample it feeds the measured state and the last applied torque
-    to a :class:`ModelEstimator` and calls ``controller(x, psi_hat)``; the
-    true parameters that :func:`ferl_ctrl.rollout` hands it are ignored.
-    A stateful controller's ``reset(x0, psi_hat0)`` is called on reset.
-    The estimates are recorded in ``history`` (list of (N, d)).
+    At sample k the estimator takes the measured state and the control held
+    over the last sample; the controller gets the estimates instead of the
+    true parameters (which :func:`ferl_ctrl.rollout` hands it; they are ignored):
+    :math:`s_k = \\text{RLS}(s_{k-1}; x_k, u_{k-1})`,
+    :math:`u_k = \\operatorname{sat}(c(x_k, \\hat\\psi(s_k)))`.
+
+    The stateful form of the contract (:mod:`ferl_ctrl.controller`): the rows
+    (N, n_s) hold the recursion's state (estimate, covariance, previous sample,
+    sums, counters, detector, the reported estimates), then the controller's
+    own state when it is stateful; the object keeps none, so ``rollout`` and
+    :func:`ferl_ctrl.create_controller_iosystem` (``scheduling=None``) run the
+    same law.  The RLS step runs once per sample: :meth:`update` reuses the
+    step :meth:`output` made (the last few are remembered by the value of
+    their inputs).  ``rollout`` keeps :meth:`record` of every state:
+    ``res.extra["estimates"]`` (N, T, d), the estimates u_k was computed from,
+    and ``res.extra["alarm"]`` (N, T).  With ``controller=None`` it is the
+    estimator alone (the law of :func:`create_rls_estimator`): it measures the
+    states then the applied controls and outputs the estimates.
 
     Parameters
     ----------
-    controller : callable
-        ``(x, psi) -> u`` with psi in the estimator's ``param_names`` order.
+    controller : static map, stateful controller or None
+        ``(x, psi) -> u``, psi in the estimator's ``param_names`` order, or the
+        stateful form.  A static map's ``reset(x0, psi0)`` is called by
+        :meth:`initial_state` with the initial estimates (as ``rollout`` does).
     estimator : ModelEstimator
-        Its ``n_batch`` must match the rollout's N.
+        The recursion (not changed); its ``n_batch`` is the number of plants.
     u_max : float, optional
-        Saturation applied to the controller's output before it is fed back
-        to the estimator (the plant saturates too).
+        Saturation of the controller's output (what the estimator is fed).
+    n_states : int, optional
+        Number of measured states, needed for ``state_names`` (else
+        :meth:`initial_state` takes it from ``x0``).
+    n_inputs : int, optional
+        Number of controls; with ``controller=None`` the last measured signals.
 
     Examples
     --------
-    >>> import numpy as np, ferl_ctrl as fc
+    The energy swing-up on the estimates, in a rollout and as a python-control block:
+
+    >>> import numpy as np, control as ct, ferl_ctrl as fc
     >>> from ferl_ctrl.models import pendulum
-    >>> est = fc.ModelEstimator(pendulum, params0={"l": 6.0, "m": 2.5})
-    >>> loop = fc.EstimatorInTheLoop(lambda x, p: 50.0 * np.sign(x[:, 1:] + 1e-9), est)
-    >>> res = fc.rollout(pendulum.plant(), loop, {"l": 7.0, "m": 2.0}, [3.0, 0.0], 40)
-    >>> np.round(loop.history[-1], 2)
+    >>> plant = pendulum.plant(u_max=50.0)
+    >>> est = fc.ModelEstimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5})
+    >>> loop = fc.EstimatorInTheLoop(fc.EnergySwingUp(u_max=50.0), est, u_max=50.0,
+    ...                              n_states=2)
+    >>> res = fc.rollout(plant, loop, {"l": 7.0, "m": 2.0}, [3.0, 0.0], 40)
+    >>> np.round(res.extra["estimates"][:, -1], 2)
     array([[7., 2.]])
+    >>> blk = fc.create_controller_iosystem(loop, plant, scheduling=None)
+    >>> sys = ct.interconnect([plant.to_iosys(params={"l": 7.0, "m": 2.0}), blk],
+    ...                       inputs=[], outputs=["u"])
+    >>> resp = ct.input_output_response(sys, res.time[:-1], 0,
+    ...                                 np.concatenate([[3.0, 0.0], blk.x0()]))
+    >>> bool(np.allclose(resp.outputs, res.actions[0, :, 0], atol=1e-8))
+    True
     """
 
-    def __init__(self, controller, estimator, u_max=None):
-        if not callable(controller):
-            raise FerlArgument(f"controller must be callable, got {controller!r}")
+    MEMO = 4
+    """Steps remembered (python-control asks for outputs at a few inputs per sample)."""
+
+    def __init__(self, controller, estimator, u_max=None, n_states=None, n_inputs=1):
+        if controller is not None and not (callable(controller) or is_stateful(controller)):
+            raise FerlArgument(f"controller must be a static map (x, psi) -> u, a stateful "
+                               f"controller or None, got {_show(controller)}")
         if not isinstance(estimator, ModelEstimator):
-            raise FerlArgument(f"estimator must be a ModelEstimator, got {estimator!r}")
-        self.controller, self.estimator = controller, estimator
+            raise FerlArgument(f"estimator must be a ModelEstimator, got {_show(estimator)}")
+        self.controller, self.estimator, self.dt = controller, estimator, estimator.dt
         self.u_max = None if u_max is None else positive(u_max, "u_max")
-        self.history, self._u = [], None
+        self.n_states = None if n_states is None else positive_int(n_states, "n_states")
+        self.n_inputs = positive_int(n_inputs, "n_inputs")
+        self._inner = controller is not None and is_stateful(controller)
+        self._n_c = len(controller.state_names) if self._inner else 0
+        st = {**estimator.initial_state(), "u_prev": np.zeros((1, self.n_inputs)),
+              "psi_hat": np.zeros((1, len(estimator.param_names)))}
+        del st["x_prev"]                          # last but the controller's: its width varies
+        self._layout, self._names, off = [], [], 0     # (key, kind, offset, size, P's index)
+        for key in sorted(st, key=lambda k: (np.ndim(st[k]) > 1, k)):   # the scalars first
+            shape = np.shape(st[key])[1:]
+            if key == "P":
+                k = shape[0]
+                iu = np.triu_indices(k)
+                tri = np.zeros((k, k), int)
+                tri[iu] = np.arange(len(iu[0]))
+                idx = (off + np.maximum(tri, tri.T)).reshape(-1), iu, k
+                self._names += [f"P[{i},{j}]" for i, j in zip(*iu)]
+                size = len(iu[0])
+            else:
+                idx, size = None, int(np.prod(shape)) if shape else 1
+                self._names += [key] if not shape else [f"{key}[{i}]" for i in range(size)]
+            self._layout.append((key, 2 if key == "P" else int(bool(shape)), off, size, idx))
+            off += size
+        self._n_fixed, self._memo, self._last, self._adv = off, {}, (None, None), None
+        self._scalars = [key for key, kind, *_ in self._layout if kind == 0]
+        cols = {key: (off, size) for key, _kind, off, size, _idx in self._layout}
+        self._record = cols["alarm"][0], cols["psi_hat"]
 
-    def reset(self, x0, psi0=None):
-        """Restart the estimator; the first call stores the first measurement."""
-        n = np.atleast_2d(x0).shape[0]
-        if n != self.estimator.n_batch:
-            raise FerlDimension(
-                f"the rollout has {n} plants but the estimator n_batch={self.estimator.n_batch}"
-            )
-        self.estimator.reset()
-        self.history, self._u = [], None
-        if hasattr(self.controller, "reset"):
-            self.controller.reset(x0, self.estimator.estimates())
+    @property
+    def time_varying(self):
+        """Whether the controller takes the time ``t``."""
+        return bool(getattr(self.controller, "time_varying", False))
 
-    def estimates_array(self):
-        """Recorded estimates as one array (N, T, d) (sample k: after x_k)."""
-        if not self.history:
-            return np.zeros((self.estimator.n_batch, 0, len(self.estimator.param_names)))
-        return np.stack(self.history, axis=1)
+    @property
+    def state_names(self):
+        """Names of the state's columns (needs ``n_states``)."""
+        if self.n_states is None:
+            raise FerlValueError("EstimatorInTheLoop: give n_states= (the number of measured "
+                                 "states) to name its states")
+        return tuple(self._names + [f"x_prev[{i}]" for i in range(self.n_states)]
+                     + [f"ctrl_{n}" for n in (self.controller.state_names if self._inner
+                                              else ())])
 
-    def __call__(self, x, psi=None):
-        u_prev = np.zeros((np.shape(x)[0], 1)) if self._u is None else self._u
-        psi_hat = self.estimator.update(x, u_prev)
-        self.history.append(psi_hat)
-        u = np.asarray(self.controller(x, psi_hat), dtype=float)
-        if u.ndim == 1:
-            u = u[:, None]
-        if self.u_max is not None:
-            u = np.clip(u, -self.u_max, self.u_max)
-        self._u = u
-        return u
+    def pack(self, st):
+        """A state dict (:meth:`unpack`) as rows (N, n_s)."""
+        x_prev, end = st["x_prev"], self._n_fixed + st["x_prev"].shape[1]
+        out = np.empty((x_prev.shape[0], end + self._n_c))
+        n_sc = len(self._scalars)
+        np.stack([st[key] for key in self._scalars], axis=1, out=out[:, :n_sc])
+        for key, kind, off, size, idx in self._layout[n_sc:]:
+            out[:, off:off + size] = st[key] if kind == 1 else st[key][:, idx[1][0], idx[1][1]]
+        out[:, self._n_fixed:end] = x_prev
+        if self._inner:
+            out[:, end:] = st["ctrl"]
+        return out
 
+    def unpack(self, X):
+        """Rows (N, n_s) as a dict: the recursion's state (:meth:`ModelEstimator.step`),
+        ``u_prev``, ``psi_hat`` (the reported estimates), ``ctrl`` (a stateful
+        controller's state)."""
+        X = np.asarray(X, float)
+        N, est = X.shape[0], self.estimator
+        if X.ndim != 2 or N != est.n_batch or X.shape[1] <= self._n_fixed + self._n_c:
+            raise FerlDimension(f"EstimatorInTheLoop runs {est.n_batch} estimator(s) with more "
+                                f"than {self._n_fixed + self._n_c} state columns, got shape "
+                                f"{np.shape(X)}")
+        # contiguous copies: the same arrays (and roundings) as the recursion's own
+        st = {key: X[:, off].copy() if kind == 0 else X[:, off:off + size].copy() if kind == 1
+              else X[:, idx[0]].reshape(N, idx[2], idx[2])
+              for key, kind, off, size, idx in self._layout}
+        end = X.shape[1] - self._n_c
+        st["x_prev"] = X[:, self._n_fixed:end].copy()
+        if self._inner:
+            st["ctrl"] = X[:, end:].copy()
+        return st
 
-# ---------------------------------------------------------------------- ct block
-def _flat_layout(state):
-    """Names and slices of a (1, ...) state dict flattened into one vector."""
-    layout, names, off = [], [], 0
-    for key in sorted(state):
-        shape = np.shape(state[key])[1:]
-        if key == "P":
-            k = shape[0]
-            iu = np.triu_indices(k)
-            size = len(iu[0])
-            names += [f"P[{i},{j}]" for i, j in zip(*iu)]
+    def initial_state(self, n, x0=None, psi0=None, params0=None):
+        """Initial rows (n, n_s), from the estimator's guesses or ``params0``.
+
+        Parameters
+        ----------
+        n : int
+            Number of plants (the estimator's ``n_batch``).
+        x0 : array_like, (n, n_x), optional
+            Initial states (their width is ``n_states`` when that is not given).
+        psi0 : ignored
+            The true parameters.
+        params0 : dict, optional
+            New physical guesses, e.g. ``{"l": 7.5, "m": 1.0}``.
+
+        Returns
+        -------
+        ndarray, (n, n_s)
+        """
+        est = self.estimator
+        if n != est.n_batch:
+            raise FerlDimension(f"the rollout has {n} plants but the estimator "
+                                f"n_batch={est.n_batch}")
+        if self.n_states is None and x0 is None:
+            raise FerlValueError("EstimatorInTheLoop.initial_state: give x0 or n_states=")
+        theta0 = None if params0 is None else np.atleast_2d(est.model.params_to_rls(params0))
+        st = est.initial_state(theta0, self.n_states or np.shape(np.atleast_2d(x0))[1])
+        st.update(u_prev=np.zeros((n, self.n_inputs)), psi_hat=est.estimates(st))
+        if self._inner:
+            st["ctrl"] = np.asarray(self.controller.initial_state(n, x0, st["psi_hat"]), float)
+        elif hasattr(self.controller, "reset"):
+            self.controller.reset(x0, st["psi_hat"])
+        out = self.pack(st)
+        self._last = out, st
+        return out
+
+    def _advance(self, s, x):
+        """The state dict after x_k (a controller's state not advanced), remembered.
+
+        ``rollout`` hands back the rows :meth:`update` made and the same ``x`` to
+        :meth:`output` and :meth:`update` (found by identity: rows are never changed
+        in place); python-control's calls are found by value."""
+        s, x = np.asarray(s, float), np.asarray(x, float)
+        x = x[:, :x.shape[1] - self.n_inputs] if self.controller is None else x
+        if self._adv is not None and self._adv[0] is s and self._adv[1] is x:
+            return self._adv[2]
+        if s is self._last[0]:
+            hit = self._step(dict(self._last[1]), x)
+            self._adv = s, x, hit
+            return hit
+        key = s.tobytes() + x.tobytes()        # the step does not depend on this u
+        hit = self._memo.pop(key, None)
+        if hit is None:
+            hit = self._step(self.unpack(s), x)
+            if len(self._memo) >= self.MEMO:
+                del self._memo[next(iter(self._memo))]
+        self._memo[key] = hit
+        return hit
+
+    def _step(self, st, x):
+        own = {k: st.pop(k) for k in ("u_prev", "psi_hat", "ctrl") if k in st}
+        hit = {**self.estimator.step(st, x, own["u_prev"]), **own}
+        hit["psi_hat"] = self.estimator.estimates(hit)
+        return hit
+
+    def output(self, s, x, psi=None, t=None):
+        """The control u_k (N, n_u); the estimates (N, d) with ``controller=None``.
+
+        Parameters
+        ----------
+        s : ndarray, (N, n_s)
+            State.
+        x : ndarray, (N, n_x)
+            Measured states (then the applied controls with ``controller=None``).
+        psi : ignored
+            The true parameters.
+        t : float, optional
+            Time, for a time-varying controller.
+
+        Returns
+        -------
+        ndarray
+        """
+        st = self._advance(s, x)
+        if self.controller is None:
+            return st["psi_hat"].copy()
+        at = {"t": t} if self.time_varying else {}
+        u = np.asarray(self.controller.output(st["ctrl"], x, st["psi_hat"], **at) if self._inner
+                       else self.controller(x, st["psi_hat"], **at), dtype=float)
+        u = u[:, None] if u.ndim == 1 else u
+        return u if self.u_max is None else np.clip(u, -self.u_max, self.u_max)
+
+    def update(self, s, x, psi, u, t=None):
+        """The state after sample k, rows (N, n_s).
+
+        Parameters
+        ----------
+        s, x, psi, t
+            As in :meth:`output`.
+        u : ndarray, (N, n_u)
+            The output at this sample (the applied control).
+
+        Returns
+        -------
+        ndarray
+        """
+        st, x = {**self._advance(s, x)}, np.asarray(x, float)
+        if self.controller is None:
+            st["u_prev"] = x[:, x.shape[1] - self.n_inputs:]
         else:
-            size = int(np.prod(shape)) if shape else 1
-            names += [key] if not shape else [f"{key}[{i}]" for i in range(size)]
-        layout.append((key, shape, off, size))
-        off += size
-    return layout, names
+            st["u_prev"] = np.asarray(u, dtype=float).reshape(x.shape[0], self.n_inputs)
+        if self._inner:
+            st["ctrl"] = np.asarray(self.controller.update(
+                st["ctrl"], x, st["psi_hat"], st["u_prev"],
+                **({"t": t} if self.time_varying else {})), dtype=float)
+        out = self.pack(st)
+        self._last = out, st
+        return out
+
+    def record(self, s):
+        """``{"estimates": (N, d), "alarm": (N,)}`` of a state (what ``rollout`` keeps).
+
+        Parameters
+        ----------
+        s : ndarray, (N, n_s)
+            State.
+
+        Returns
+        -------
+        dict
+        """
+        a, (p, d) = self._record
+        return {"estimates": np.array(s[:, p:p + d], float), "alarm": s[:, a] > 0}
 
 
-def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=1e4,
+def create_rls_estimator(model, forgetting=0.998, theta0=None, P0=1e4,
                          dt=None, params0=None, change_detection=True, name="rls",
                          inputs=None, outputs=None, n_inputs=None,
                          regression="auto", param_bounds="default", dead_zone="default",
@@ -904,18 +1081,17 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
     estimates (``l_hat, m_hat``), which include the current measurement
     (direct feedthrough from the measured state only, never from ``u``, so
     the block closes a loop with a controller without an algebraic loop).
-    States: the RLS vector ``theta[i]`` (psi', plus the offset of the
-    integral form), the upper triangle of ``P``, the previous measurement
-    and control (for the finite difference), the running sums, counters and
-    the detector's statistics.  The recursion is :class:`ModelEstimator`'s
-    (one implementation for every front end).
+    States: the RLS vector ``theta[i]`` (psi', plus the offsets of the
+    summed forms), the upper triangle of ``P``, the previous measurement
+    and control, the running sums, counters, the detector's statistics and
+    the reported estimates.  The law is :class:`EstimatorInTheLoop` without a
+    controller, the recursion :class:`ModelEstimator`'s (one implementation
+    for every front end).
 
     Parameters
     ----------
-    model_or_regressors : RLSModel or module
-        The regression model, e.g. ``pendulum.RLS_MODEL`` (or a module providing
-        ``params_to_rls``, ``rls_regression`` and ``rls_to_params``, such as
-        ``ferl_ctrl.models.pendulum``).
+    model : RLSModel
+        The regression model, e.g. ``ferl_ctrl.models.pendulum.RLS_MODEL``.
     forgetting : float, optional
         Forgetting factor lambda in (0, 1].
     theta0 : array_like, optional
@@ -956,13 +1132,14 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
     ferl_ctrl.ControllerIOSystem
         ``sys.x0(params0=None)`` returns the initial state for
         ``ct.input_output_response`` (optionally from new physical guesses);
-        ``sys.controller.estimator`` is the underlying :class:`ModelEstimator`.
+        ``sys.controller`` is the law (:class:`EstimatorInTheLoop`),
+        ``sys.controller.estimator`` the :class:`ModelEstimator`.
 
     Examples
     --------
     >>> import numpy as np, control as ct, ferl_ctrl as fc
     >>> from ferl_ctrl.models import pendulum
-    >>> est = fc.create_rls_estimator(pendulum, params0={"l": 6.0, "m": 2.5})
+    >>> est = fc.create_rls_estimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5})
     >>> est.input_labels, est.output_labels
     (['theta', 'omega', 'u'], ['l_hat', 'm_hat'])
     >>> plant = pendulum.plant().to_iosys(varying=("l", "m"))
@@ -990,7 +1167,7 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
     dt = 0.05 if dt is None else dt
     inputs = ("theta", "omega", "u") if inputs is None else inputs
     n_inputs = 1 if n_inputs is None else n_inputs
-    est = ModelEstimator(model_or_regressors, 1, forgetting, params0, theta0, P0, dt,
+    est = ModelEstimator(model, 1, forgetting, params0, theta0, P0, dt,
                          change_detection, regression, param_bounds, dead_zone, u_max,
                          **options)
     n_u = positive_int(n_inputs, "n_inputs")
@@ -1002,10 +1179,7 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
         [f"{k}_hat" for k in est.param_names]
     if len(outputs) != len(est.param_names):
         raise FerlDimension(f"outputs must name {len(est.param_names)} signals, got {outputs}")
-
-    from .controller import create_controller_iosystem
-
-    law = _RLSLaw(est, n_x, n_u)
+    law = EstimatorInTheLoop(None, est, n_states=n_x, n_inputs=n_u)
     names = list(law.state_names)
     if states is not None:
         states = signal_list(states, "states")
@@ -1017,85 +1191,6 @@ def create_rls_estimator(model_or_regressors, forgetting=0.998, theta0=None, P0=
     return create_controller_iosystem(law, None, dt=dt, name=name, inputs=inputs,
                                       outputs=outputs, states=names, params=params,
                                       scheduling=None)
-
-
-class _RLSLaw:
-    """The RLS block in the stateful form of the controller contract.
-
-    Measured signals: the plant states then the applied controls; state: the
-    recursion's state (:class:`ModelEstimator`) flattened (``theta``, the upper
-    triangle of ``P``, the previous measurement and control, sums, counters);
-    output: the clipped physical estimates after this sample's update.
-    Batched over ``estimator.n_batch`` rows (1 for the python-control block).
-    """
-
-    def __init__(self, estimator, n_x, n_u):
-        self.estimator, self._n_x, self._n_u = estimator, n_x, n_u
-        self.dt = estimator.dt
-        self._layout, names = _flat_layout(self._state(None))
-        self.state_names = tuple(names)
-
-    def _state(self, theta0):
-        est = self.estimator
-        est.reset(theta0=theta0)
-        st = dict(est.state)
-        st["x_prev"] = np.zeros((est.n_batch, self._n_x))
-        st["u_prev"] = np.zeros((est.n_batch, self._n_u))
-        return st
-
-    def pack(self, st):
-        """The state dict as rows (N, n_s)."""
-        parts = []
-        for key, shape, _off, _size in self._layout:
-            v = np.asarray(st[key], float)
-            v = v.reshape(v.shape[0], *shape) if shape else v.reshape(-1, 1)
-            if key == "P":
-                iu = np.triu_indices(shape[0])
-                parts.append(v[:, iu[0], iu[1]])
-            else:
-                parts.append(v.reshape(v.shape[0], -1))
-        return np.concatenate(parts, axis=1)
-
-    def unpack(self, X):
-        """Rows (N, n_s) as the state dict."""
-        X = np.asarray(X, float)
-        N = X.shape[0]
-        if N != self.estimator.n_batch:
-            raise FerlDimension(f"the RLS law runs {self.estimator.n_batch} estimator(s), got "
-                                f"{N} state rows")
-        st = {}
-        for key, shape, off, size in self._layout:
-            v = X[:, off:off + size]
-            if key == "P":
-                k = shape[0]
-                P = np.zeros((N, k, k))
-                iu = np.triu_indices(k)
-                P[:, iu[0], iu[1]] = v
-                v = P + np.triu(P, 1).transpose(0, 2, 1)
-            st[key] = v.reshape((N,) + shape)
-        return st
-
-    def initial_state(self, n=1, x0=None, psi0=None, params0=None):
-        """Initial rows (n, n_s), from the estimator's guesses or from ``params0``."""
-        theta0 = None if params0 is None else \
-            np.atleast_2d(self.estimator.model.params_to_rls(params0))
-        out = self.pack(self._state(theta0))
-        if n != out.shape[0]:
-            raise FerlDimension(f"the RLS law runs {out.shape[0]} estimator(s), asked for {n}")
-        return out
-
-    def _advance(self, s, v):
-        st = self.unpack(s)
-        u_prev = st.pop("u_prev")
-        new = self.estimator._step(st, v[:, : self._n_x], u_prev)
-        new["u_prev"] = v[:, self._n_x:]
-        return new
-
-    def output(self, s, v, psi=None):
-        return self.estimator.estimates(self._advance(s, v))
-
-    def update(self, s, v, psi, u):
-        return self.pack(self._advance(s, v))
 
 
 def double_sum_step(sums, phi, phi_w, dq, dt):
@@ -1182,11 +1277,11 @@ def time_to_tolerance(time, estimates, truth, events, tol=0.02, end=None):
     >>> time_to_tolerance(t, np.ones((10, 1)), truth, events=[0.0, 2.0]).tolist()
     [0.0, inf]
     """
-    t = _real_array(time, "time", "a 1-D array of sample times")
+    t = real_array(time, "time", "a 1-D array of sample times")
     if t.ndim != 1 or t.size == 0 or not np.all(np.isfinite(t)):
         raise FerlDimension(f"time must be a non-empty finite 1-D array, got {_show(t)}")
-    est = _real_array(estimates, "estimates")
-    tru = _real_array(truth, "truth")
+    est = real_array(estimates, "estimates")
+    tru = real_array(truth, "truth")
     if est.ndim not in (2, 3) or tru.ndim not in (2, 3):
         raise FerlDimension(
             f"estimates and truth must be (T, d) or (N, T, d), got {est.shape} and {tru.shape}"
@@ -1196,13 +1291,13 @@ def time_to_tolerance(time, estimates, truth, events, tol=0.02, end=None):
             f"truth must be finite and nonzero (the errors are relative), got {_show(tru)}"
         )
     tol = positive(tol, "tol")
-    ev = _real_array(events, "events", "a sequence of event times")
+    ev = real_array(events, "events", "a sequence of event times")
     if ev.ndim != 1:
         raise FerlDimension(f"events must be a 1-D sequence of times, got shape {ev.shape}")
     if not np.all(np.isfinite(ev)):
         raise FerlValueError(f"events must be finite times, got {_show(ev)}")
     if end is not None:
-        end = _real_array(end, "end", "a real number")
+        end = real_array(end, "end", "a real number")
         if end.ndim != 0 or not np.isfinite(end):
             raise FerlValueError(f"end must be a finite time, got {_show(end)}")
     single = est.ndim == 2

@@ -224,8 +224,8 @@ def _estimate_series(result, i):
     if hasattr(result, "extra") and hasattr(result, "param_names"):
         if "estimates" not in result.extra:
             raise FerlArgument(
-                "the RolloutResult carries no estimates; set result.extra['estimates'] = "
-                "loop.estimates_array() (an EstimatorInTheLoop) first"
+                "the RolloutResult carries no estimates (extra['estimates']); roll out an "
+                "EstimatorInTheLoop, whose estimates the rollout keeps there"
             )
         est = np.asarray(result.extra["estimates"], dtype=float)[i]
         names = result.extra.get("estimate_names", result.param_names)
@@ -253,8 +253,8 @@ def plot_estimates(result, truth=None, i=0, axes=None, tol=None, label="estimate
     Parameters
     ----------
     result : RolloutResult, control.TimeResponseData or dict
-        A rollout whose ``extra["estimates"]`` is (N, T, d) (see
-        :meth:`ferl_ctrl.EstimatorInTheLoop.estimates_array`), a response
+        A rollout whose ``extra["estimates"]`` is (N, T, d) (a rollout of
+        :class:`ferl_ctrl.EstimatorInTheLoop` keeps them there), a response
         with outputs ``l_hat, m_hat`` (the :func:`ferl_ctrl.create_rls_estimator`
         block), or ``{"time": t, "l": ..., "m": ...}``.
     truth : RolloutResult, dict, optional

@@ -1,13 +1,82 @@
-"""The RLS recursion and its options.
+"""The RLS recursion and its options (plain, batched, change detection).
 
-The equations are in :mod:`ferl_ctrl.estimator`, which builds the model
-estimator, the rollout front end and the python-control block on this module
-(and re-exports its classes).
+The paper identifies the plant parameters online with recursive least squares
+with forgetting factor :math:`\\lambda` (eq. rls and the two that follow):
+
+.. math::
+
+    \\hat\\psi(t) = \\hat\\psi(t-1) + L(t)\\,[y(t) - \\varphi^T(t)\\hat\\psi(t-1)]
+
+    L(t) = \\frac{P(t-1)\\varphi(t)}{\\lambda + \\varphi^T(t) P(t-1) \\varphi(t)}
+
+    P(t) = \\frac{1}{\\lambda}\\left[P(t-1) - \\frac{P(t-1)\\varphi(t)\\varphi^T(t)
+    P(t-1)}{\\lambda + \\varphi^T(t) P(t-1)\\varphi(t)}\\right]
+
+Engine.  The recursion is written here in vectorised NumPy (``einsum`` over
+N plants), not delegated to ``filterpy``: the failure statistics run it on 1600
+plants at once, and ``filterpy.kalman.KalmanFilter`` is one filter per Python
+object (a Python loop over plants) with no place for the safeguards below.
+RLS with forgetting is a Kalman filter with F = I, Q = 0, R = 1, H = phi^T and
+fading memory ``alpha = 1/sqrt(lambda)``; the tests check that this module
+matches ``filterpy``'s ``predict(); update()`` step for step to 1e-10.
+
+Safeguards (each an option with a default; on well-excited data and with the
+covariance inside its bound none of them acts, so ``RLS(n, forgetting,
+theta0, P0)`` is exactly the paper's recursion):
+
+* ``trace_max`` -- covariance bound: when ``trace(P) >= trace_max`` forgetting
+  is stopped (lambda = 1 for that sample), so ``trace(P) <= trace_max /
+  lambda`` forever, however long the regressor carries no information
+  (without it P grows like :math:`\\lambda^{-k}`);
+* ``dead_zone`` -- a sample whose regressor satisfies ``|phi_i| <= dead_zone_i``
+  for every i carries no information: it is skipped (no update, no
+  forgetting) and counted in ``n_dead``;
+* NaN/inf in ``phi`` or ``y`` -- the sample is skipped, the estimate held, and
+  ``n_skipped`` incremented; the estimate is never NaN;
+* an update that would overflow (e.g. ``phi = [1e308, 1e308]``) or leave P
+  not symmetric positive definite (rounding, with P huge against phi) is
+  refused the same way: the whole state of that row is kept and
+  ``n_skipped`` incremented, so theta, P and the detector's statistics stay
+  finite and P stays positive definite at every sample;
+* ``bounds`` -- projection of the estimate onto a box; the pendulum block also
+  clips the *physical* estimates (``l_hat``, ``m_hat``) to a valid range.
+
+Tracking abrupt changes.  Once P has converged, lambda = 0.998 remembers about
+500 samples (25 s at 0.05 s), so plain RLS follows a parameter step slowly.
+``change_detection=True`` adds a two-sided CUSUM on the normalised innovation
+
+.. math::
+
+    z_k = \\frac{y_k - \\varphi_k^T \\hat\\psi_{k-1}}
+              {\\hat\\sigma_k \\sqrt{1 + \\varphi_k^T P_{k-1} \\varphi_k / \\lambda}},
+    \\quad
+    g^\\pm_k = \\max(0,\\; g^\\pm_{k-1} \\pm \\operatorname{clip}(z_k, \\pm z_c) - \\kappa)
+
+with :math:`\\hat\\sigma` a winsorised running estimate of the noise scale
+(frozen while a change is building up).  When :math:`\\max g^\\pm > h` the
+covariance is reset to ``P_reset`` *before* the sample is used, so the new
+data dominates at once; after an alarm the detector holds off for a few
+samples.  A reset relative to the estimate (``reset_scale``) is bounded by
+``reset_max`` (default ``100 * P0_ii``): on noise-free data the noise scale
+sits at its floor and the unbounded reset, about ``theta^2 / 1e-18``, lost
+positive definiteness in the next update.  See :class:`~ferl_ctrl.ChangeDetection` for
+the defaults.
 
 :class:`BatchRLS` advances N independent estimators with ``einsum`` (no
 Python loop over plants); :class:`RLS` is the one-estimator view; every front
-end (the model estimator, the python-control block) calls the same
-functional step ``_rls_step``.
+end (:class:`~ferl_ctrl.ModelEstimator`, :class:`~ferl_ctrl.EstimatorInTheLoop`,
+the python-control block) calls the same functional step :func:`rls_step`.
+
+Examples
+--------
+>>> import numpy as np, ferl_ctrl as fc
+>>> rng = np.random.default_rng(0)
+>>> rls = fc.RLS(2, forgetting=1.0, P0=1e6)
+>>> for _ in range(50):
+...     phi = rng.standard_normal(2)
+...     _ = rls.update(phi, phi @ [2.0, -1.0])
+>>> rls.theta.round(6)
+array([ 2., -1.])
 """
 
 import numbers
@@ -118,7 +187,19 @@ class ChangeDetection:
         positive_int(self.holdoff, "holdoff", minimum=0)
 
 
-def _as_detector(change_detection):
+def as_detector(change_detection):
+    """The detector options ``change_detection`` stands for, or None (off).
+
+    Parameters
+    ----------
+    change_detection : bool, None, dict or ChangeDetection
+        ``True``: the defaults; a dict: :class:`ChangeDetection` fields.
+
+    Examples
+    --------
+    >>> as_detector({"threshold": 3.0}).threshold, as_detector(False)
+    (3.0, None)
+    """
     if change_detection is False or change_detection is None:
         return None
     if change_detection is True:
@@ -147,8 +228,26 @@ def _forgetting(value):
     return float(value)
 
 
-def _real_array(value, name, accepted="a real number or an array of real numbers"):
-    """``value`` as a float array; strings, objects and complex numbers are refused."""
+def real_array(value, name, accepted="a real number or an array of real numbers"):
+    """``value`` as a float array; strings, objects and complex numbers are refused.
+
+    Parameters
+    ----------
+    value : array_like
+    name, accepted : str
+        The argument's name and what is accepted, for the error.
+
+    Returns
+    -------
+    ndarray of float
+
+    Examples
+    --------
+    >>> real_array([1, 2], "phi"), real_array(1j, "y")
+    Traceback (most recent call last):
+    ...
+    ferl_ctrl.exceptions.FerlArgument: y must be a real number or an array of real numbers, ...
+    """
     if np.iscomplexobj(value):
         raise FerlArgument(f"{name} must be {accepted}, got complex {_show(value)}")
     try:
@@ -157,9 +256,23 @@ def _real_array(value, name, accepted="a real number or an array of real numbers
         raise FerlArgument(f"{name} must be {accepted}, got {_show(value)}") from err
 
 
-def _theta0(value, n, n_batch, name="theta0"):
-    """Initial estimate as a finite (N, n) array."""
-    th = _real_array(value, name)
+def as_theta(value, n, n_batch, name="theta0"):
+    """An estimate as a finite (N, n) array (one (n,) row is repeated).
+
+    Parameters
+    ----------
+    value : array_like, (n,) or (N, n)
+    n, n_batch : int
+        Parameters per estimator and number of estimators N.
+    name : str, optional
+        For the error.
+
+    Examples
+    --------
+    >>> as_theta([1.0, 2.0], 2, 3).shape
+    (3, 2)
+    """
+    th = real_array(value, name)
     if th.shape == (n,):
         th = np.broadcast_to(th, (n_batch, n))
     if th.shape != (n_batch, n):
@@ -171,11 +284,27 @@ def _theta0(value, n, n_batch, name="theta0"):
     return np.array(th)
 
 
-def _covariance(P, n, n_batch, name):
-    """P as (N, n, n), checked symmetric positive definite."""
+def as_covariance(P, n, n_batch, name):
+    """A covariance as (N, n, n), checked symmetric positive definite.
+
+    Parameters
+    ----------
+    P : float or array_like
+        Scalar (times I), (n,) diagonal, (n, n) or (N, n, n); None: 1e3 * I.
+    n, n_batch : int
+        Parameters per estimator and number of estimators N.
+    name : str
+        For the error.
+
+    Examples
+    --------
+    >>> as_covariance([1.0, 4.0], 2, 1, "P0")
+    array([[[1., 0.],
+            [0., 4.]]])
+    """
     if P is None:
         P = 1e3
-    arr = _real_array(P, name, "numeric (a scalar or an array of real numbers)")
+    arr = real_array(P, name, "numeric (a scalar or an array of real numbers)")
     if not np.all(np.isfinite(arr)):
         raise FerlValueError(f"{name} must be finite, got {_show(arr)}")
     if arr.ndim == 0:
@@ -201,10 +330,27 @@ def _covariance(P, n, n_batch, name):
     return np.array(arr, dtype=float)
 
 
-def _vector_option(value, n, name, allow_none=True):
+def as_vector(value, n, name, allow_none=True):
+    """A per-parameter option as an (n,) array (a scalar is repeated).
+
+    Parameters
+    ----------
+    value : float, array_like or None
+    n : int
+        Number of parameters.
+    name : str
+        For the error.
+    allow_none : bool, optional
+        Whether None passes through (as None).
+
+    Examples
+    --------
+    >>> as_vector(0.5, 2, "dead_zone")
+    array([0.5, 0.5])
+    """
     if value is None and allow_none:
         return None
-    arr = _real_array(value, name, f"a real scalar or a ({n},) array")
+    arr = real_array(value, name, f"a real scalar or a ({n},) array")
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
@@ -238,6 +384,11 @@ class BatchRLS:
         Box (lo, hi) the estimate is projected onto after each update.
     change_detection : bool, dict or ChangeDetection, optional
         CUSUM change detection with covariance resetting (off by default).
+    n_relative : int, optional
+        How many leading parameters a relative reset (``reset_scale``) scales;
+        the others (e.g. the offsets of :class:`~ferl_ctrl.ModelEstimator`'s
+        summed regressions, whose estimate is near 0) reset to ``P_reset``.
+        All of them by default.
 
     Attributes
     ----------
@@ -269,22 +420,25 @@ class BatchRLS:
 
     def __init__(self, n_params, n_batch=1, forgetting=0.998, theta0=None, P0=None,
                  trace_max=None, dead_zone=0.0, bounds=None, change_detection=False,
-                 **kwargs):
+                 n_relative=None, **kwargs):
         no_extra_kwargs(kwargs, "BatchRLS")
         self.n_params = n = positive_int(n_params, "n_params")
+        self.n_relative = n if n_relative is None else positive_int(n_relative, "n_relative")
+        if self.n_relative > n:
+            raise FerlValueError(f"n_relative must be at most n_params = {n}, got {n_relative}")
         self.n_batch = N = positive_int(n_batch, "n_batch")
         self.forgetting = _forgetting(forgetting)
-        self.theta0 = _theta0(np.zeros(n) if theta0 is None else theta0, n, N)
-        self.P0 = _covariance(P0, n, N, "P0")
-        self.detector = _as_detector(change_detection)
+        self.theta0 = as_theta(np.zeros(n) if theta0 is None else theta0, n, N)
+        self.P0 = as_covariance(P0, n, N, "P0")
+        self.detector = as_detector(change_detection)
         pr = None if self.detector is None else self.detector.P_reset
-        self.P_reset = self.P0.copy() if pr is None else _covariance(pr, n, N, "P_reset")
+        self.P_reset = self.P0.copy() if pr is None else as_covariance(pr, n, N, "P_reset")
         if trace_max is None:
             trace_max = 100.0 * max(np.trace(self.P0, axis1=1, axis2=2).max(),
                                     np.trace(self.P_reset, axis1=1, axis2=2).max())
         self.trace_max = np.inf if isinstance(trace_max, numbers.Real) and \
             trace_max == np.inf else positive(trace_max, "trace_max")
-        dz = _vector_option(dead_zone, n, "dead_zone", allow_none=False)
+        dz = as_vector(dead_zone, n, "dead_zone", allow_none=False)
         if not np.all(np.isfinite(dz)) or np.any(dz < 0):
             raise FerlValueError(f"dead_zone must be finite and >= 0, got {_show(dz)}")
         self.dead_zone = dz
@@ -295,7 +449,7 @@ class BatchRLS:
                 lo, hi = bounds
             except (TypeError, ValueError) as err:
                 raise FerlArgument(f"bounds must be a pair (lo, hi), got {bounds!r}") from err
-            lo, hi = _vector_option(lo, n, "bounds[0]"), _vector_option(hi, n, "bounds[1]")
+            lo, hi = as_vector(lo, n, "bounds[0]"), as_vector(hi, n, "bounds[1]")
             if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
                 raise FerlValueError(f"bounds need lo <= hi, got {_show(lo)}, {_show(hi)}")
             self.bounds = (lo, hi)
@@ -311,11 +465,35 @@ class BatchRLS:
             New initial estimate, (n,) or (N, n), finite; it replaces the old
             one for later resets too.
         """
-        n, N = self.n_params, self.n_batch
         if theta0 is not None:
-            self.theta0 = _theta0(theta0, n, N)
-        self.state = {
-            "theta": self.theta0.copy(),
+            self.theta0 = as_theta(theta0, self.n_params, self.n_batch)
+        self.state = self.initial_state()
+
+    def initial_state(self, theta0=None):
+        """The recursion's state at the start, as a new dict (nothing is changed).
+
+        Parameters
+        ----------
+        theta0 : array_like, optional
+            Initial estimate, (n,) or (N, n); the stored ``theta0`` by default.
+
+        Returns
+        -------
+        dict
+            ``theta`` (N, n), ``P`` (N, n, n), the counters and the detector's
+            statistics, each an (N,) array; the state :func:`rls_step` advances.
+
+        Examples
+        --------
+        >>> import ferl_ctrl as fc
+        >>> st = fc.BatchRLS(2, n_batch=3).initial_state([1.0, 2.0])
+        >>> st["theta"].shape, st["P"].shape, sorted(st)[:3]
+        ((3, 2), (3, 2, 2), ['P', 'alarm', 'g_neg'])
+        """
+        n, N = self.n_params, self.n_batch
+        theta = self.theta0.copy() if theta0 is None else as_theta(theta0, n, N)
+        return {
+            "theta": theta,
             "P": self.P0.copy(),
             "n_skipped": np.zeros(N),
             "n_dead": np.zeros(N),
@@ -381,8 +559,8 @@ class BatchRLS:
             The new estimates (a copy).
         """
         N, n = self.n_batch, self.n_params
-        phi = _real_array(phi, "phi", f"a ({N}, {n}) array of real numbers")
-        y = _real_array(y, "y", f"a ({N},) array of real numbers")
+        phi = real_array(phi, "phi", f"a ({N}, {n}) array of real numbers")
+        y = real_array(y, "y", f"a ({N},) array of real numbers")
         if phi.shape == (n,) and N == 1:
             phi = phi[None]
         if y.ndim == 0 or y.shape == (N, 1):
@@ -391,7 +569,7 @@ class BatchRLS:
             raise FerlDimension(
                 f"phi must have shape ({N}, {n}) and y ({N},), got {phi.shape} and {y.shape}"
             )
-        self.state = _rls_step(self.state, phi, y, self)
+        self.state = rls_step(self.state, phi, y, self)
         return self.theta
 
 
@@ -421,13 +599,39 @@ def _positive_definite(P):
         return np.linalg.eigvalsh(P).min(axis=1) > 0.0
 
 
-def _rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
-    """Functional RLS step on the state dict (shared by every front end).
+def rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
+    """One RLS step on a state dict, pure (shared by every front end).
 
-    ``dead`` overrides the dead-zone test (rows with no information);
-    rows outside ``active`` are returned unchanged (not even counted);
-    ``on_alarm(alarm, theta, P, phi, y, sigma2) -> (theta, P, phi, y)`` may
-    rewrite the state and the sample of rows whose covariance was just reset.
+    Parameters
+    ----------
+    st : dict
+        The state (:meth:`BatchRLS.initial_state`); not changed.
+    phi : ndarray, (N, n)
+        Regressors (NaN/inf rows are skipped and counted).
+    y : ndarray, (N,)
+        Measured outputs.
+    cfg : BatchRLS
+        The options (forgetting, bounds, detector, ...); its own state is not used.
+    dead : ndarray of bool, (N,), optional
+        Rows with no information (overrides the dead-zone test).
+    active : ndarray of bool, (N,), optional
+        Rows outside it are returned unchanged (not even counted).
+    on_alarm : callable, optional
+        ``on_alarm(alarm, theta, P, phi, y, sigma2) -> (theta, P, phi, y)`` may
+        rewrite the state and the sample of rows whose covariance was just reset.
+
+    Returns
+    -------
+    dict
+        The state after the sample.
+
+    Examples
+    --------
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> cfg = fc.BatchRLS(2, forgetting=1.0, P0=1e6)
+    >>> st = rls_step(cfg.initial_state(), np.array([[1.0, 0.0]]), np.array([3.0]), cfg)
+    >>> st["theta"].round(4), cfg.theta
+    (array([[3., 0.]]), array([[0., 0.]]))
     """
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         new, info = _rls_step_raw(st, phi, y, cfg, dead, on_alarm)
@@ -454,7 +658,7 @@ def _rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
 
 
 def _rls_step_raw(st, phi, y, cfg, dead, on_alarm):
-    """The recursion without the final guard (see :func:`_rls_step`); also
+    """The recursion without the final guard (see :func:`rls_step`); also
     returns the rows that carried information (the only ones whose P moved)."""
     lam = cfg.forgetting
     theta, P = st["theta"], st["P"]
@@ -507,7 +711,7 @@ def _rls_step_raw(st, phi, y, cfg, dead, on_alarm):
                    n_alarms=st["n_alarms"] + alarm)
         P_reset = cfg.P_reset
         if det.reset_scale is not None and np.any(alarm):
-            k = getattr(cfg, "_n_relative", theta.shape[1])
+            k = cfg.n_relative
             idx = np.arange(k)
             P_reset = np.array(np.broadcast_to(P_reset, P.shape))
             P_reset[:, :k, :] = 0.0
@@ -617,11 +821,11 @@ class RLS(BatchRLS):
         -------
         ndarray, (n,)
         """
-        phi = _real_array(phi, "phi", f"a ({self.n_params},) array of real numbers")
+        phi = real_array(phi, "phi", f"a ({self.n_params},) array of real numbers")
         if phi.shape != (self.n_params,):
             raise FerlDimension(f"phi must have shape ({self.n_params},), got {phi.shape}")
-        y = _real_array(y, "y", "a real scalar")
+        y = real_array(y, "y", "a real scalar")
         if np.ndim(y) != 0 and np.shape(y) != (1,):
             raise FerlDimension(f"y must be a scalar, got shape {np.shape(y)}")
-        self.state = _rls_step(self.state, phi[None], y.reshape(1), self)
+        self.state = rls_step(self.state, phi[None], y.reshape(1), self)
         return self.theta

@@ -80,8 +80,9 @@ class RolloutResult:
         What the controller saw, when measurement noise was added.
     state_names, input_names, param_names : tuple of str
     extra : dict
-        Further per-run arrays a front end attaches (e.g. the estimates of
-        :class:`~ferl_ctrl.EstimatorInTheLoop`).
+        Per-sample arrays ``(N, T, ...)`` a stateful controller's ``record``
+        reads off its state after each sample (e.g. ``extra["estimates"]`` of
+        :class:`~ferl_ctrl.EstimatorInTheLoop`), and any a front end attaches.
 
     Examples
     --------
@@ -402,9 +403,11 @@ def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, n
         parameters (N, d) in ``plant.param_names`` order, returning (N, n_u)
         (or (N,) when n_u = 1); or an object with ``initial_state(n, x0,
         psi0)``, ``output(s, x, psi)`` and ``update(s, x, psi, u)``, whose
-        state ``s`` the rollout carries.  A callable with a ``reset(x0,
-        psi0)`` method has it called first (controllers that keep their
-        state inside, such as an estimator-scheduled ensemble).
+        state ``s`` the rollout carries; if it also has ``record(s) -> {name:
+        (N, ...) array}``, those are kept after every sample in
+        ``res.extra[name]`` (N, T, ...).  A callable with a ``reset(x0,
+        psi0)`` method has it called first (controllers that keep state
+        inside, such as the ensemble's agreement log).
     params : dict or array_like
         Parameters at t = 0: one vector for all plants or one row per plant.
     x0 : array_like, (n_x,) or (N, n_x)
@@ -529,6 +532,8 @@ def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, n
     _check_dt(plant, dt, x, psi)
     stateful = is_stateful(controller)
     timed = bool(getattr(controller, "time_varying", False))
+    record = getattr(controller, "record", None) if stateful else None
+    kept = {}
     if stateful:
         cstate = np.asarray(controller.initial_state(n, x, psi), dtype=float)
     elif hasattr(controller, "reset"):
@@ -566,6 +571,9 @@ def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, n
         actions[:, k] = u
         if stateful:
             cstate = np.asarray(controller.update(cstate, y, psi, u, **at), dtype=float)
+            if record is not None:
+                for key, v in record(cstate).items():
+                    kept.setdefault(key, []).append(v)
         x_next = plant._step_batch(x, np.nan_to_num(u), psi, dt, backend)
         psi = evaluate_schedule(sched, time[k + 1], pb)
         ok = plant.is_valid(x_next) if n > 1 else np.atleast_1d(plant.is_valid(x_next))
@@ -583,4 +591,5 @@ def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, n
     if meas is not None:
         meas[:, steps] = x if noise_std is None else x + rng.standard_normal(x.shape) * noise_std
     return RolloutResult(time, states, actions, params_t, terminated, plant.state_names,
-                         plant.input_names, plant.param_names, meas)
+                         plant.input_names, plant.param_names, meas,
+                         {k: np.stack(v, axis=1) for k, v in kept.items()})

@@ -185,7 +185,7 @@ DISCRETE_BLOCKS = {
     "swingup": lambda pl, dt: fc.create_swingup_iosystem(dt=dt),
     "lqr": lambda pl, dt: fc.create_lqr_iosystem(pl, dt=dt),
     "ensemble": lambda pl, dt: fc.create_ensemble_iosystem(_ensemble(pl), pl, dt=dt),
-    "rls": lambda pl, dt: fc.create_rls_estimator(pendulum, dt=dt),
+    "rls": lambda pl, dt: fc.create_rls_estimator(pendulum.RLS_MODEL, dt=dt),
 }
 
 

@@ -252,7 +252,7 @@ def test_gainsched_on_collinear_centres_is_a_typed_error(plant):
 
 
 def test_rls_block_is_a_stateful_law_of_the_adapter():
-    rls = fc.create_rls_estimator(pendulum, params0={"l": 6.0, "m": 2.5})
+    rls = fc.create_rls_estimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5})
     assert isinstance(rls, fc.ControllerIOSystem)
     assert isinstance(rls.controller.estimator, fc.ModelEstimator)
     law = rls.controller

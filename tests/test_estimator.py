@@ -58,14 +58,14 @@ class Excite:
 
 def scenario(change_detection, n=4, noise=NOISE, seed=0, T=10.0, controller=None, **kw):
     """The paper's Fig. 'parameters': m 2 -> 3 kg at 2 s, l 7 -> 8 m at 4 s."""
-    est = fc.ModelEstimator(pendulum, n_batch=n, params0={"l": 6.0, "m": 2.5},
+    est = fc.ModelEstimator(pendulum.RLS_MODEL, n_batch=n, params0={"l": 6.0, "m": 2.5},
                             change_detection=change_detection, **kw)
     ctrl = controller or fc.EnergySwingUp(u_max=50.0)      # scheduled on the estimates
     loop = fc.EstimatorInTheLoop(ctrl, est, u_max=50.0)
     res = fc.rollout(pendulum.plant(u_max=50.0), loop, TRUTH, np.tile([np.pi, 0.0], (n, 1)),
                      int(round(T / 0.05)), schedule={"m": [(2.0, 3.0)], "l": [(4.0, 8.0)]},
                      noise_std=noise, seed=seed)
-    return res, np.stack(loop.history, axis=1), est
+    return res, res.extra["estimates"], res.extra["alarm"].sum(axis=1)
 
 
 def times_to_tol(res, hist, steps_at=(2.0, 4.0), tol=0.02):
@@ -197,7 +197,7 @@ def test_nan_sample_is_skipped_counted_and_held():
 
 def test_nan_measurement_in_the_model_estimator_and_block():
     plant = pendulum.plant()
-    est = fc.ModelEstimator(pendulum, params0={"l": 6.0, "m": 2.5})
+    est = fc.ModelEstimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5})
     x = np.array([[2.0, 0.0]])
     est.reset(x)
     for k in range(40):
@@ -242,7 +242,7 @@ def test_bounds_project_the_estimate():
 def test_long_rest_then_step_recovers(capsys, dead_zone):
     """60 s held at rest (no excitation), then a mass step with excitation."""
     plant = pendulum.plant()
-    est = fc.ModelEstimator(pendulum, params0={"l": 7.0, "m": 2.0}, P0=1e4,
+    est = fc.ModelEstimator(pendulum.RLS_MODEL, params0={"l": 7.0, "m": 2.0}, P0=1e4,
                             dead_zone=dead_zone, trace_max=1e5)
     rng = np.random.default_rng(9)
     x = np.array([[np.pi, 0.0]])
@@ -360,7 +360,7 @@ def test_pendulum_regression_saturates_and_rejects_bad_shapes():
 
 # ----------------------------------------------------------------- python-control block
 def test_block_signals_and_initial_state():
-    est = fc.create_rls_estimator(pendulum, params0={"l": 6.0, "m": 2.5})
+    est = fc.create_rls_estimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5})
     assert est.input_labels == ["theta", "omega", "u"]
     assert est.output_labels == ["l_hat", "m_hat"]
     assert est.isdtime() and est.dt == 0.05
@@ -369,13 +369,13 @@ def test_block_signals_and_initial_state():
     np.testing.assert_allclose(y0, [6.0, 2.5])
     y1 = est.output(0.0, est.x0(params0={"l": 7.5, "m": 1.0}), [np.pi, 0.0, 0.0])
     np.testing.assert_allclose(y1, [7.5, 1.0])
-    named = fc.create_rls_estimator(pendulum, name="id", inputs=["th", "w", "tau"],
+    named = fc.create_rls_estimator(pendulum.RLS_MODEL, name="id", inputs=["th", "w", "tau"],
                                     outputs=["L", "M"],
                                     states=[f"s{i}" for i in range(est.nstates)])
     assert named.name == "id" and named.input_labels == ["th", "w", "tau"]
     assert named.output_labels == ["L", "M"] and named.state_labels[0] == "s0"
     with pytest.raises(ValueError, match="states must name"):
-        fc.create_rls_estimator(pendulum, states=["a"])
+        fc.create_rls_estimator(pendulum.RLS_MODEL, states=["a"])
 
 
 def test_block_in_interconnect_equals_the_recursion():
@@ -385,7 +385,7 @@ def test_block_in_interconnect_equals_the_recursion():
     ens = fc.FuzzyEnsemble([fc.LinearPolicy([[300.0, 150.0]]),
                             fc.LinearPolicy([[400.0, 200.0]])], part)
     ctrl = fc.create_ensemble_iosystem(ens, plant, scheduling="input")
-    rls = fc.create_rls_estimator(pendulum, params0={"l": 6.0, "m": 2.5})
+    rls = fc.create_rls_estimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5})
     loop = ct.interconnect([plant.to_iosys(varying=("l", "m")), rls, ctrl],
                            inplist=["l", "m"], outlist=["theta", "omega", "u", "l_hat", "m_hat"],
                            dt=0.05)
@@ -394,7 +394,7 @@ def test_block_in_interconnect_equals_the_recursion():
     x0 = np.concatenate([[0.6, -0.5], rls.x0(), np.zeros(0)])
     resp = ct.input_output_response(loop, T, U, x0)
     theta, omega, u, l_hat, m_hat = resp.outputs
-    ref = fc.ModelEstimator(pendulum, params0={"l": 6.0, "m": 2.5})
+    ref = fc.ModelEstimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5})
     u_prev = np.zeros((1, 1))
     for k in range(len(T)):
         out = ref.update([[theta[k], omega[k]]], u_prev)
@@ -410,35 +410,35 @@ def test_paper_scenario_change_detection_catches_every_step(capsys):
     Controller: the energy swing-up oracle scheduled on the estimates (~20 s).
     """
     res_p, hist_p, _ = scenario(False, n=4, regression="difference")     # the paper's RLS
-    res_c, hist_c, est_c = scenario(True, n=4)
+    res_c, hist_c, alarms_c = scenario(True, n=4)
     t_plain, t_cd = times_to_tol(res_p, hist_p), times_to_tol(res_c, hist_c)
     with capsys.disabled():
         for name, tt in (("plain RLS", t_plain), ("change detection", t_cd)):
             print(f"\n[scenario] {name}: time to 2 % after the m step "
                   f"{np.round(tt[0], 2).tolist()} s, after the l step "
                   f"{np.round(tt[1], 2).tolist()} s")
-    assert np.all(est_c.rls.n_alarms >= 2)                  # every step detected
+    assert np.all(alarms_c >= 2)                            # every step detected
     assert np.all(t_cd[0] <= 1.5) and np.all(t_cd[1] <= 2.5)   # measured ~1.0 / ~1.5 s
     assert np.all(np.isinf(t_plain[0])) and np.all(np.isinf(t_plain[1]))
 
 
 def test_paper_scenario_noise_free_within_half_a_second():
-    res, hist, est = scenario(True, n=1, noise=None, T=6.0)
+    res, hist, alarms = scenario(True, n=1, noise=None, T=6.0)
     t1, t2 = times_to_tol(res, hist)
     assert t1[0] <= 0.5 and t2[0] <= 0.5                      # measured 0.15 / 0.15 s
-    assert est.rls.n_alarms[0] >= 2
+    assert alarms[0] >= 2
 
 
 def test_paper_scenario_with_a_persistently_exciting_controller(capsys):
     """Fast version of the scenario (the labelled Excite controller): plain vs CD."""
     res_p, hist_p, _ = scenario(False, n=4, controller=Excite(), regression="difference")
-    res_c, hist_c, est_c = scenario(True, n=4, controller=Excite())
+    res_c, hist_c, alarms_c = scenario(True, n=4, controller=Excite())
     t_plain, t_cd = times_to_tol(res_p, hist_p), times_to_tol(res_c, hist_c)
     with capsys.disabled():
         print(f"\n[scenario, Excite] CD: m step {np.round(t_cd[0], 2).tolist()} s, l step "
               f"{np.round(t_cd[1], 2).tolist()} s; plain: {t_plain[0].tolist()}, "
               f"{t_plain[1].tolist()}")
-    assert np.all(est_c.rls.n_alarms >= 2)
+    assert np.all(alarms_c >= 2)
     assert np.all(t_cd[0] <= 1.5) and np.all(t_cd[1] <= 2.0)
     assert np.all(np.isinf(t_plain[0])) and np.all(np.isinf(t_plain[1]))
 
@@ -493,7 +493,7 @@ def test_wrong_shapes_and_keywords():
     with pytest.raises(TypeError, match="params_to_rls"):
         fc.create_rls_estimator(object())
     with pytest.raises(ValueError, match="regression"):
-        fc.ModelEstimator(pendulum, regression="euler")
+        fc.ModelEstimator(pendulum.RLS_MODEL, regression="euler")
 
 
 # ---------------------------------------------------------------- double-summed regression
@@ -540,46 +540,35 @@ def test_angle_regression_matches_the_plant():
 
 
 def test_double_regression_tracks_steps_noise_free():
-    est = fc.ModelEstimator(pendulum, params0={"l": 6.0, "m": 2.5}, regression="double")
+    est = fc.ModelEstimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5}, regression="double")
     loop = fc.EstimatorInTheLoop(fc.EnergySwingUp(u_max=50.0), est, u_max=50.0)
     res = fc.rollout(pendulum.plant(u_max=50.0), loop, {"l": 7.0, "m": 2.0}, [np.pi, 0.0], 200,
                      schedule={"m": [(2.0, 3.0)], "l": [(4.0, 8.0)]})
-    tt = fc.estimator.time_to_tolerance(res.time[:-1], loop.estimates_array(),
+    tt = fc.estimator.time_to_tolerance(res.time[:-1], res.extra["estimates"],
                                         res.params[:, :-1], (2.0, 4.0))
     assert np.all(tt[0] <= 1.0)
-    np.testing.assert_allclose(loop.history[-1][0], [8.0, 3.0], rtol=1e-4)
+    np.testing.assert_allclose(res.extra["estimates"][0, -1], [8.0, 3.0], rtol=1e-4)
     assert est.state["theta"].shape == (1, 4)
 
 
 def test_double_regression_needs_the_angle_hook():
-    class NoHook:
-        params_to_rls = staticmethod(pendulum.params_to_rls)
-        rls_regression = staticmethod(pendulum.rls_regression)
-        rls_to_params = staticmethod(pendulum.rls_to_params)
-        default_space = staticmethod(pendulum.default_space)
-
+    no_hook = fc.RLSModel("no-hook", pendulum.params_to_rls, pendulum.rls_regression,
+                          pendulum.rls_to_params, default_space=pendulum.default_space)
     with pytest.raises(fc.FerlArgument, match="rls_angle_regression"):
-        fc.ModelEstimator(NoHook(), regression="double")
+        fc.ModelEstimator(no_hook, regression="double")
 
 
 def test_rls_model_is_the_explicit_hook_object():
-    """The module and its RLS_MODEL give the same estimator; a bad hook is a typed error."""
+    """Only an RLSModel is a model (a module is refused, naming its RLS_MODEL); a bad hook
+    is a typed error."""
     import ferl_ctrl as fc
     from ferl_ctrl.models import pendulum
 
-    assert fc.RLSModel.from_module(pendulum) is pendulum.RLS_MODEL
-    x = np.array([[2.0, 0.0]])
-    runs = []
-    for model in (pendulum, pendulum.RLS_MODEL):
-        est = fc.ModelEstimator(model, params0={"l": 6.0, "m": 2.5})
-        est.reset(x)
-        xs, plant = x, pendulum.plant()
-        for k in range(15):
-            u = np.array([[50.0 * (-1) ** (k // 5)]])
-            xs = plant.step(xs, u, {"l": 7.0, "m": 2.0})
-            est.update(xs, u)
-        runs.append(est.params())
-    assert runs[0] == runs[1] and est.model.dead_zone == pendulum.RLS_DEAD_ZONE
+    for make in (fc.ModelEstimator, fc.create_rls_estimator):
+        with pytest.raises(fc.FerlArgument, match=r"RLSModel.*pass .*pendulum\.RLS_MODEL"):
+            make(pendulum)
+    est = fc.ModelEstimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5})
+    assert est.model is pendulum.RLS_MODEL and est.model.dead_zone == pendulum.RLS_DEAD_ZONE
     with pytest.raises(fc.FerlArgument, match="rls_regression must be callable"):
         fc.RLSModel("bad", pendulum.params_to_rls, 3, pendulum.rls_to_params)
     bare = fc.RLSModel("bare", pendulum.params_to_rls, pendulum.rls_regression,
@@ -605,13 +594,24 @@ class _Recording(fc.ModelEstimator):
 
 
 def _isolation_run(n=2, noise=NOISE, seed=7, T=6.0, cls=_Recording, **kw):
-    """The estimation scenario (m 2 -> 3 kg at 2 s, l 7 -> 8 m at 4 s), recorded."""
+    """The estimation scenario (m 2 -> 3 kg at 2 s, l 7 -> 8 m at 4 s), recorded.
+
+    The loop changes no estimator: a ``_Recording`` estimator replays the measurements
+    and controls of the run afterwards (its estimates are checked against the loop's)."""
     kw = {"regression": "double", "change_isolation": True, **kw}
-    est = cls(pendulum, n_batch=n, params0={"l": 6.0, "m": 2.5}, **kw)
+    est = cls(pendulum.RLS_MODEL, n_batch=n, params0={"l": 6.0, "m": 2.5}, **kw)
     loop = fc.EstimatorInTheLoop(fc.EnergySwingUp(u_max=50.0), est, u_max=50.0)
     res = fc.rollout(pendulum.plant(u_max=50.0), loop, TRUTH, np.tile([np.pi, 0.0], (n, 1)),
                      int(round(T / 0.05)), schedule={"m": [(2.0, 3.0)], "l": [(4.0, 8.0)]},
                      noise_std=noise, seed=seed)
+    if cls is _Recording:
+        meas = res.states if res.measurements is None else res.measurements
+        est.reset()
+        u_prev = np.zeros((n, 1))
+        for k in range(res.actions.shape[1]):
+            np.testing.assert_array_equal(est.update(meas[:, k], u_prev),
+                                          res.extra["estimates"][:, k])
+            u_prev = res.actions[:, k]
     return res, loop, est
 
 
@@ -672,22 +672,22 @@ def test_isolation_starts_from_the_estimate_before_the_change():
 
 def test_isolation_leaves_the_recursion_unchanged():
     """Same RLS state with and without isolation; it only changes what is reported."""
-    _r1, loop1, plain = _isolation_run(n=2, change_isolation=False, seed=3, T=3.0)
-    _r2, loop2, iso = _isolation_run(n=2, change_isolation=True, seed=3, T=3.0)
+    r1, _loop1, plain = _isolation_run(n=2, change_isolation=False, seed=3, T=3.0)
+    r2, _loop2, iso = _isolation_run(n=2, change_isolation=True, seed=3, T=3.0)
     first = min(k for k, st in enumerate(iso.log) if np.any(st["alarm"] > 0))
     # the loops see the same data until the first alarm (the controller uses the estimates)
-    np.testing.assert_array_equal(loop1.estimates_array()[:, :first],
-                                  loop2.estimates_array()[:, :first])
+    np.testing.assert_array_equal(r1.extra["estimates"][:, :first],
+                                  r2.extra["estimates"][:, :first])
     for key in ("theta", "P", "g_pos", "g_neg", "sigma2"):
         np.testing.assert_array_equal(plain.log[first][key], iso.log[first][key])
 
 
 def test_isolation_noise_free_reports_the_truth_of_the_changed_parameter():
     """Noise-free, only m steps: hypothesis "m" is accepted and gives m = 3 kg, l = 7 m."""
-    _res, loop, est = _isolation_run(n=1, noise=None, T=3.5)
+    res, _loop, est = _isolation_run(n=1, noise=None, T=3.5)
     k = int(round(2.6 / 0.05))                               # 0.6 s after the m step
     assert est.log[k]["iso_selected"][0] == 2                # hypothesis j = 1: the mass
-    np.testing.assert_allclose(loop.estimates_array()[0, k], [7.0, 3.0], rtol=1e-5)
+    np.testing.assert_allclose(res.extra["estimates"][0, k], [7.0, 3.0], rtol=1e-5)
 
 
 def test_isolation_settles_faster_than_the_plain_double_form():
@@ -698,7 +698,7 @@ def test_isolation_settles_faster_than_the_plain_double_form():
     for iso in (False, True):
         res, loop, _est = _isolation_run(n=4, seed=11, T=8.0, cls=fc.ModelEstimator,
                                          change_isolation=iso)
-        out[iso] = time_to_tolerance(res.time[:-1], loop.estimates_array(),
+        out[iso] = time_to_tolerance(res.time[:-1], res.extra["estimates"],
                                      res.params[:, :-1], (2.0, 4.0))
     assert np.all(out[True] <= 0.9)          # measured 0.4-0.7 s (m), 0.3-0.65 s (l)
     # without isolation 0.95-1.15 s and 0.7-0.95 s
@@ -710,7 +710,7 @@ def test_block_with_isolation_equals_the_recursion(regression):
     """The python-control block carries the isolation state: same estimates as the class."""
     plant = pendulum.plant(u_max=50.0)
     kw = {"params0": {"l": 6.0, "m": 2.5}, "regression": regression, "change_isolation": True}
-    rls = fc.create_rls_estimator(pendulum, **kw)
+    rls = fc.create_rls_estimator(pendulum.RLS_MODEL, **kw)
     loop = ct.interconnect([plant.to_iosys(varying=("l", "m")), rls],
                            inplist=["u", "l", "m"], outlist=["theta", "omega", "l_hat", "m_hat"],
                            dt=0.05)
@@ -719,7 +719,7 @@ def test_block_with_isolation_equals_the_recursion(regression):
     U = np.vstack([u, np.full_like(T, 7.0), np.where(T < 2.0, 2.0, 3.0)])
     resp = ct.input_output_response(loop, T, U, np.concatenate([[np.pi - 0.3, 0.0], rls.x0()]))
     theta, omega, l_hat, m_hat = resp.outputs
-    ref = fc.ModelEstimator(pendulum, **kw)
+    ref = fc.ModelEstimator(pendulum.RLS_MODEL, **kw)
     u_prev = np.zeros((1, 1))
     for k in range(len(T)):
         out = ref.update([[theta[k], omega[k]]], u_prev)
@@ -730,13 +730,13 @@ def test_block_with_isolation_equals_the_recursion(regression):
 
 def test_isolation_options_are_validated():
     with pytest.raises(fc.FerlArgument, match="change_isolation must be True, False or 'auto'"):
-        fc.ModelEstimator(pendulum, change_isolation="yes")
+        fc.ModelEstimator(pendulum.RLS_MODEL, change_isolation="yes")
     with pytest.raises(fc.FerlArgument, match="needs change_detection"):
-        fc.ModelEstimator(pendulum, change_isolation=True, change_detection=False)
+        fc.ModelEstimator(pendulum.RLS_MODEL, change_isolation=True, change_detection=False)
     with pytest.raises(fc.FerlArgument, match="needs param_bounds"):
-        fc.ModelEstimator(pendulum, change_isolation=True, param_bounds=None)
+        fc.ModelEstimator(pendulum.RLS_MODEL, change_isolation=True, param_bounds=None)
     with pytest.raises(fc.FerlValueError, match="isolation_threshold"):
-        fc.ModelEstimator(pendulum, change_isolation=True, isolation_threshold=-1.0)
+        fc.ModelEstimator(pendulum.RLS_MODEL, change_isolation=True, isolation_threshold=-1.0)
 
 
 def test_default_is_the_form_chosen_on_the_validation_scenarios():
@@ -746,10 +746,10 @@ def test_default_is_the_form_chosen_on_the_validation_scenarios():
     import json
     from pathlib import Path
 
-    est = fc.ModelEstimator(pendulum)
+    est = fc.ModelEstimator(pendulum.RLS_MODEL)
     assert est.regression == "double" and est.change_isolation is True
-    assert fc.ModelEstimator(pendulum, param_bounds=None).change_isolation is False
-    assert fc.ModelEstimator(pendulum, change_detection=False).change_isolation is False
+    assert fc.ModelEstimator(pendulum.RLS_MODEL, param_bounds=None).change_isolation is False
+    assert fc.ModelEstimator(pendulum.RLS_MODEL, change_detection=False).change_isolation is False
     choice = json.loads((Path(__file__).resolve().parents[1] / "docs" / "results"
                          / "rls-default" / "choice.json").read_text())
     assert choice["chosen"] == "change detection, double, isolation"

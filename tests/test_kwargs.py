@@ -51,9 +51,9 @@ CALLS = {
         pendulum.swingup_task(steps=20, success_time=0.5), _part(), _ens().bank, budget=0,
         n_validation=4, config=TINY, **kw),
     "BatchRLS": lambda kw: fc.BatchRLS(2, **kw),
-    "ModelEstimator": lambda kw: fc.ModelEstimator(pendulum, **kw),
+    "ModelEstimator": lambda kw: fc.ModelEstimator(pendulum.RLS_MODEL, **kw),
     "RLS": lambda kw: fc.RLS(2, **kw),
-    "create_rls_estimator": lambda kw: fc.create_rls_estimator(pendulum, **kw),
+    "create_rls_estimator": lambda kw: fc.create_rls_estimator(pendulum.RLS_MODEL, **kw),
     "FuzzyEnsemble": lambda kw: fc.FuzzyEnsemble(_ens().bank, _part(), **kw),
     "create_ensemble_iosystem": lambda kw: fc.create_ensemble_iosystem(_ens(), _plant(), **kw),
     "create_controller_iosystem": lambda kw: fc.create_controller_iosystem(

@@ -27,7 +27,7 @@ def _rest_then_steps(regression, steps=(("m", 2.5), ("l", 8.0), ("m", 1.5), ("l"
     """
     rng = np.random.default_rng(0)
     plant = pendulum.plant(u_max=50.0)
-    est = fc.ModelEstimator(pendulum, params0={"l": 6.0, "m": 2.5}, regression=regression,
+    est = fc.ModelEstimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5}, regression=regression,
                             **options)
     truth = {"l": 7.0, "m": 1.5}
     x = np.array([[np.pi, 0.0]])
@@ -196,8 +196,8 @@ def test_overflowing_row_does_not_touch_the_other_plants():
 
 # ----------------------------------------------------------------- bad arguments
 def _bad_inputs():
-    est = fc.ModelEstimator(pendulum)
-    batch_est = fc.ModelEstimator(pendulum, n_batch=2)
+    est = fc.ModelEstimator(pendulum.RLS_MODEL)
+    batch_est = fc.ModelEstimator(pendulum.RLS_MODEL, n_batch=2)
     batch_est.update(np.ones((2, 2)), np.zeros((2, 1)))
     ttt = fc.estimator.time_to_tolerance
     t, ones = np.arange(3.0), np.ones((3, 1))
@@ -230,23 +230,28 @@ def _bad_inputs():
         (lambda: fc.ChangeDetection(noise_memory="a"), fc.FerlArgument,
          ["noise_memory", "(0, 1)"]),
         (lambda: fc.ChangeDetection(noise_std=np.nan), fc.FerlValueError, ["noise_std"]),
-        (lambda: fc.ModelEstimator(pendulum, params0={"l": "a", "m": 2.0}), fc.FerlArgument,
+        (lambda: fc.ModelEstimator(pendulum.RLS_MODEL,
+                                   params0={"l": "a", "m": 2.0}), fc.FerlArgument,
          ["params0['l']", "real"]),
-        (lambda: fc.ModelEstimator(pendulum, params0={"l": 1j, "m": 2.0}), fc.FerlArgument,
+        (lambda: fc.ModelEstimator(pendulum.RLS_MODEL,
+                                   params0={"l": 1j, "m": 2.0}), fc.FerlArgument,
          ["params0['l']", "complex"]),
-        (lambda: fc.ModelEstimator(pendulum, params0={"l": np.nan, "m": 2.0}),
+        (lambda: fc.ModelEstimator(pendulum.RLS_MODEL, params0={"l": np.nan, "m": 2.0}),
          fc.FerlValueError, ["finite"]),
-        (lambda: fc.ModelEstimator(pendulum, theta0=["a", 2]), fc.FerlArgument,
+        (lambda: fc.ModelEstimator(pendulum.RLS_MODEL, theta0=["a", 2]), fc.FerlArgument,
          ["theta0", "real"]),
-        (lambda: fc.ModelEstimator(pendulum, theta0=[np.nan, 2]), fc.FerlValueError,
+        (lambda: fc.ModelEstimator(pendulum.RLS_MODEL, theta0=[np.nan, 2]), fc.FerlValueError,
          ["theta0", "finite"]),
-        (lambda: fc.ModelEstimator(pendulum, P0=1j), fc.FerlArgument, ["P0", "complex"]),
-        (lambda: fc.ModelEstimator(pendulum, P0=np.inf), fc.FerlValueError, ["P0", "finite"]),
-        (lambda: fc.ModelEstimator(pendulum, dt="a"), fc.FerlArgument, ["dt", "real number"]),
-        (lambda: fc.ModelEstimator(pendulum, dt=np.nan), fc.FerlValueError, ["dt", "> 0"]),
-        (lambda: fc.ModelEstimator(pendulum, regression=3), fc.FerlArgument,
+        (lambda: fc.ModelEstimator(pendulum.RLS_MODEL, P0=1j), fc.FerlArgument, ["P0", "complex"]),
+        (lambda: fc.ModelEstimator(pendulum.RLS_MODEL,
+                                   P0=np.inf), fc.FerlValueError, ["P0", "finite"]),
+        (lambda: fc.ModelEstimator(pendulum.RLS_MODEL,
+                                   dt="a"), fc.FerlArgument, ["dt", "real number"]),
+        (lambda: fc.ModelEstimator(pendulum.RLS_MODEL,
+                                   dt=np.nan), fc.FerlValueError, ["dt", "> 0"]),
+        (lambda: fc.ModelEstimator(pendulum.RLS_MODEL, regression=3), fc.FerlArgument,
          ["regression", "'integral', 'difference' or 'double'"]),
-        (lambda: fc.ModelEstimator(pendulum, param_bounds={"l": (5, 1), "m": (1, 2)}),
+        (lambda: fc.ModelEstimator(pendulum.RLS_MODEL, param_bounds={"l": (5, 1), "m": (1, 2)}),
          fc.FerlValueError, ["param_bounds", "lo <= hi"]),
         (lambda: est.reset(theta0=[1, 2, 3]), fc.FerlDimension, ["theta0", "(2,)"]),
         (lambda: est.reset(theta0=[np.nan, 2]), fc.FerlValueError, ["theta0", "finite"]),
@@ -258,7 +263,7 @@ def _bad_inputs():
          ["x", "(2, 2)"]),
         (lambda: batch_est.update(np.ones((2, 3)), np.zeros((2, 1))), fc.FerlDimension,
          ["x", "(2, 2)"]),
-        (lambda: fc.create_rls_estimator(pendulum, params=3), fc.FerlArgument,
+        (lambda: fc.create_rls_estimator(pendulum.RLS_MODEL, params=3), fc.FerlArgument,
          ["params", "dict"]),
         (lambda: ttt(t, ones, ones, [0.0], tol=-1), fc.FerlValueError, ["tol", "> 0"]),
         (lambda: ttt(t, ones, 0 * ones, [0.0]), fc.FerlValueError, ["truth", "nonzero"]),

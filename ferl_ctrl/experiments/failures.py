@@ -502,7 +502,7 @@ def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, sin
         if bar is not None:
             bar.start(method)
         if cfg.estimate == "rls" and (method in _ENSEMBLES or method == "oracle"):
-            est = ModelEstimator(pendulum, n_batch=psi.shape[0], params0=cfg.rls_params0,
+            est = ModelEstimator(pendulum.RLS_MODEL, n_batch=psi.shape[0], params0=cfg.rls_params0,
                                  u_max=cfg.u_max)
             ctrl = EstimatorInTheLoop(ctrl, est, u_max=cfg.u_max)
         res = rollout(plant, ctrl, psi, x0, cfg.steps)

@@ -138,7 +138,7 @@ def run_time_varying(bank, partition, dr_policy=None, config=None, out_dir=None)
                              param_names=plant.param_names)
 
     def estimator():
-        return ModelEstimator(pendulum, n_batch=1, forgetting=cfg.forgetting,
+        return ModelEstimator(pendulum.RLS_MODEL, n_batch=1, forgetting=cfg.forgetting,
                               params0=cfg.guess, u_max=cfg.u_max)
 
     loops = {"ferl+rls": EstimatorInTheLoop(ensemble(), estimator(), u_max=cfg.u_max),
@@ -156,7 +156,7 @@ def run_time_varying(bank, partition, dr_policy=None, config=None, out_dir=None)
         out["theta"][name] = res.state("theta")[0]
         out["u"][name] = np.clip(res.actions[0, :, 0], -cfg.u_max, cfg.u_max)
         if name == "ferl+rls":
-            out["estimates"] = ctrl.estimates_array()[0]
+            out["estimates"] = res.extra["estimates"][0]
             out["truth"] = res.params[0, :-1]
     out["time"] = res.time
     if out_dir is not None:
@@ -391,8 +391,9 @@ def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_op
                              param_names=plant.param_names, validity=validity)
 
     def est():
-        return ModelEstimator(pendulum, n_batch=n, forgetting=cfg.forgetting, params0=guess,
-                              u_max=cfg.u_max, **{"param_bounds": bounds, **rls_options})
+        return ModelEstimator(pendulum.RLS_MODEL, n_batch=n, forgetting=cfg.forgetting,
+                              params0=guess, u_max=cfg.u_max,
+                              **{"param_bounds": bounds, **rls_options})
 
     def build(name):
         fusion = "validated" if name.startswith("ferl-validated") else "fcm"
@@ -607,7 +608,7 @@ def _settle(opts, noise, seed, n, t_end, scenario=PAPER_STEPS):
     from ..sim import rollout
 
     dt = 0.05
-    est = ModelEstimator(pendulum, n_batch=n, forgetting=0.998, params0=scenario["guess"],
+    est = ModelEstimator(pendulum.RLS_MODEL, n_batch=n, forgetting=0.998, params0=scenario["guess"],
                          dt=dt, **opts)
     loop = EstimatorInTheLoop(EnergySwingUp(u_max=50.0, dt=dt), est, u_max=50.0)
     events = sorted(t for steps in scenario["schedule"].values() for t, _ in steps)
@@ -615,7 +616,7 @@ def _settle(opts, noise, seed, n, t_end, scenario=PAPER_STEPS):
                   np.tile([np.pi, 0.0], (n, 1)), int(round(t_end / dt)), dt=dt,
                   schedule=scenario["schedule"],
                   noise_std=None if noise is None else list(noise), seed=seed)
-    return time_to_tolerance(res.time[:-1], loop.estimates_array(), res.params[:, :-1],
+    return time_to_tolerance(res.time[:-1], res.extra["estimates"], res.params[:, :-1],
                              events)
 
 
