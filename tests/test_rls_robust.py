@@ -27,8 +27,8 @@ def _rest_then_steps(regression, steps=(("m", 2.5), ("l", 8.0), ("m", 1.5), ("l"
     """
     rng = np.random.default_rng(0)
     plant = pendulum.plant(u_max=50.0)
-    est = fc.ModelEstimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5}, regression=regression,
-                            **options)
+    est = fc.ModelEstimator(pendulum.RLS_MODEL, params0={"l": 6.0, "m": 2.5},
+                            regression=regression, **options)
     truth = {"l": 7.0, "m": 1.5}
     x = np.array([[np.pi, 0.0]])
     est.reset(x)
@@ -89,13 +89,19 @@ def test_noise_free_rest_then_steps_keeps_P_positive_definite(regression):
     assert errors.max() < 1e-4, errors
 
 
-def test_guard_alone_keeps_P_positive_definite_with_an_unbounded_reset():
+def test_guard_alone_keeps_P_from_going_indefinite_with_an_unbounded_reset():
     """The old unbounded reset (reset_max huge): the step's guard refuses the
-    updates that rounding would make indefinite, so P stays SPD and the
-    detector finite; the estimates still re-converge."""
+    updates that rounding would make indefinite, so P never has a negative
+    eigenvalue beyond an eigensolver's rounding and the detector stays finite;
+    the estimates still re-converge.  (With P reset to about 1e16 its smallest
+    eigenvalue is below that rounding, eps x trace(P), so "> 0" cannot be
+    asked of it: P can be singular to working precision; the bounded default
+    reset keeps it well conditioned, see the test above.)"""
     det = fc.ChangeDetection(reset_scale=0.5, reset_max=1e30)
     errors, checks, _bound, est = _rest_then_steps("difference", change_detection=det)
-    assert checks["nonfinite"] == 0 and checks["min_eig"] > 0.0 and checks["asym"] == 0.0
+    rounding = 16 * np.finfo(float).eps * checks["max_trace"]
+    assert checks["nonfinite"] == 0 and checks["min_eig"] >= -rounding
+    assert checks["asym"] == 0.0
     assert est.rls.n_skipped[0] > 0            # the refused updates are counted
     assert errors.max() < 1e-4, errors
 
