@@ -86,7 +86,7 @@ for label, prm in corners.items():
                                      return_result=True)
         hold[label].append(op.inputs[0] if op.result.success else np.nan)
 heavy = corners["l = 8 m, m = 2.5 kg"]
-limit = np.arcsin(plant.u_max[0] / (heavy["m"] * plant.g * heavy["l"]))
+limit = np.arcsin(plant.u_max[0] / (heavy["m"] * plant.constants["g"] * heavy["l"]))
 print(f"l = 8 m, m = 2.5 kg: holdable up to {np.rad2deg(limit):.1f} deg at 50 N m")
 
 # %%
