@@ -190,21 +190,24 @@ def test_training_guide_quotes_the_settle_trial():
         with open(os.path.join(root, rel)) as fh:
             return json.load(fh)
 
-    new = load("docs/results/settle-c10/trials/c10-s0.json")
-    old = load("docs/results/trials-c10-v64/trials/c10-s0.json")
-    man = load("docs/results/settle-c10/manifests/pendulum-c10-s0.json")
-    assert man["pretrain"]["settle_after"] == 10
     with open(os.path.join(root, "docs/guide/training.rst")) as fh:
         text = " ".join(fh.read().split())
 
     def pct(rec, s):
         return f"{100 * rec['sets'][s]['methods']['ferl']['failure']:.2f} %"
 
-    assert f"took {new['cost']['env_steps']:,} env steps".replace(",", " ") in text
-    assert f"against {old['cost']['env_steps']:,} for the same seed".replace(",", " ") in text
-    assert f"FERL failed {pct(new, 'heldout')} of the held-out plants against " \
-           f"{pct(old, 'heldout')}, and {pct(new, 'grid')} of the grid against " \
-           f"{pct(old, 'grid')}" in text
+    for seed in (0, 1):
+        new = load(f"docs/results/settle-c10/trials/c10-s{seed}.json")
+        old = load(f"docs/results/trials-c10-v64/trials/c10-s{seed}.json")
+        assert load(f"docs/results/settle-c10/manifests/pendulum-c10-s{seed}.json")[
+            "pretrain"]["settle_after"] == 10
+        assert f"took {new['cost']['env_steps']:,} env steps".replace(",", " ") in text
+        assert f"against {old['cost']['env_steps']:,} for the same seed".replace(",", " ") \
+            in text
+        assert f"FERL failed {pct(new, 'heldout')} of the held-out plants against " \
+               f"{pct(old, 'heldout')}, and {pct(new, 'grid')} of the grid against " \
+               f"{pct(old, 'grid')}" in text
+    man = load("docs/results/settle-c10/manifests/pendulum-c10-s0.json")
     total = sum(man["timing_s"].values())
     share = {k: f"{100 * v / total:.1f} %" for k, v in man["timing_s"].items()}
     assert f"gradient updates {share['updates']}, validation {share['validation']}" in text
