@@ -33,7 +33,9 @@ def _show(value, limit=60):
 
 
 def real_check(value, name):
-    """Raise :class:`FerlArgument` if ``value`` is complex, boolean or text (not a real number).
+    """Raise :class:`~ferl_ctrl.FerlArgument` if ``value`` is complex, boolean or text.
+
+    That is, if it is not a real number.
 
     Cheap for arrays (a dtype check); lists are converted once to find out.
     Strings are refused even when they spell a number (``"0.05"``): a str is
@@ -167,7 +169,10 @@ def choice(value, name, accepted):
 
 
 def signal_list(value, what):
-    """A list of signal names from a name or an iterable of names (else :class:`FerlArgument`)."""
+    """A list of signal names from a name or an iterable of names.
+
+    Anything else raises :class:`~ferl_ctrl.FerlArgument`.
+    """
     if isinstance(value, str):
         return [value]
     if not hasattr(value, "__iter__"):
@@ -176,14 +181,14 @@ def signal_list(value, what):
 
 
 def system_name(value):
-    """``value`` if it is None or a str, else :class:`FerlArgument`."""
+    """``value`` if it is None or a str, else :class:`~ferl_ctrl.FerlArgument`."""
     if value is not None and not isinstance(value, str):
         raise FerlArgument(f"name must be a str or None, got {value!r}")
     return value
 
 
 def no_extra_kwargs(kwargs, where):
-    """Raise :class:`FerlArgument` (a ``TypeError``) for unknown keywords."""
+    """Raise :class:`~ferl_ctrl.FerlArgument` (a ``TypeError``) for unknown keywords."""
     if kwargs:
         raise FerlArgument(f"{where}() got unknown keyword(s) {sorted(kwargs)!r}")
 
@@ -193,7 +198,7 @@ def rng(seed, name="seed"):
 
     Accepted: None, an int >= 0 (not a bool), a :class:`numpy.random.Generator`
     or a :class:`numpy.random.SeedSequence`; anything else (a str, a float, a
-    negative int, ...) raises :class:`FerlArgument` naming ``name``.
+    negative int, ...) raises :class:`~ferl_ctrl.FerlArgument` naming ``name``.
     """
     if isinstance(seed, (np.random.Generator, np.random.SeedSequence)) or seed is None:
         return np.random.default_rng(seed)

@@ -6,7 +6,7 @@ parametrisation); :class:`ModelEstimator` runs the recursion of
 double-summed forms, change isolation); :class:`EstimatorInTheLoop` is the one
 scheduled composition of a controller and the estimator, a stateful controller of
 the contract (:mod:`ferl_ctrl.controller`) that :func:`ferl_ctrl.rollout` and the
-python-control adapter both drive; :func:`create_rls_estimator` is the estimator
+python-control adapter both drive; :func:`~ferl_ctrl.create_rls_estimator` is the estimator
 alone as a python-control block.
 
 Examples
@@ -53,7 +53,7 @@ class RLSModel:
     """What the adaptive observer needs from a plant model, as one explicit object.
 
     A model module declares one (``ferl_ctrl.models.pendulum.RLS_MODEL``), and
-    :class:`ModelEstimator` and :func:`create_rls_estimator` take it.
+    :class:`ModelEstimator` and :func:`~ferl_ctrl.create_rls_estimator` take it.
 
     Parameters
     ----------
@@ -807,7 +807,7 @@ class EstimatorInTheLoop:
     their inputs).  ``rollout`` keeps :meth:`record` of every state:
     ``res.extra["estimates"]`` (N, T, d), the estimates u_k was computed from,
     and ``res.extra["alarm"]`` (N, T).  With ``controller=None`` it is the
-    estimator alone (the law of :func:`create_rls_estimator`): it measures the
+    estimator alone (the law of :func:`~ferl_ctrl.create_rls_estimator`): it measures the
     states then the applied controls and outputs the estimates.
 
     Parameters

@@ -65,7 +65,7 @@ the defaults.
 :class:`BatchRLS` advances N independent estimators with ``einsum`` (no
 Python loop over plants); :class:`RLS` is the one-estimator view; every front
 end (:class:`~ferl_ctrl.ModelEstimator`, :class:`~ferl_ctrl.EstimatorInTheLoop`,
-the python-control block) calls the same functional step :func:`rls_step`.
+the python-control block) calls the same functional step :func:`~ferl_ctrl.rls.rls_step`.
 
 Examples
 --------
@@ -87,7 +87,7 @@ import numpy as np
 from .checks import _show, no_extra_kwargs, positive, positive_int
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 
-__all__ = ["ChangeDetection", "BatchRLS", "RLS"]
+__all__ = ["ChangeDetection", "BatchRLS", "RLS", "rls_step"]
 
 _RESET_HEADROOM = 100.0
 """Default bound of a relative reset, in units of the prior: ``P_ii <= 100 * P0_ii``
@@ -481,7 +481,7 @@ class BatchRLS:
         -------
         dict
             ``theta`` (N, n), ``P`` (N, n, n), the counters and the detector's
-            statistics, each an (N,) array; the state :func:`rls_step` advances.
+            statistics, each an (N,) array; the state :func:`~ferl_ctrl.rls.rls_step` advances.
 
         Examples
         --------
@@ -605,7 +605,7 @@ def rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
     Parameters
     ----------
     st : dict
-        The state (:meth:`BatchRLS.initial_state`); not changed.
+        The state (:meth:`~ferl_ctrl.BatchRLS.initial_state`); not changed.
     phi : ndarray, (N, n)
         Regressors (NaN/inf rows are skipped and counted).
     y : ndarray, (N,)
@@ -658,7 +658,7 @@ def rls_step(st, phi, y, cfg, dead=None, active=None, on_alarm=None):
 
 
 def _rls_step_raw(st, phi, y, cfg, dead, on_alarm):
-    """The recursion without the final guard (see :func:`rls_step`); also
+    """The recursion without the final guard (see :func:`~ferl_ctrl.rls.rls_step`); also
     returns the rows that carried information (the only ones whose P moved)."""
     lam = cfg.forgetting
     theta, P = st["theta"], st["P"]
