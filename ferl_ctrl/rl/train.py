@@ -307,21 +307,10 @@ class TrainingReport:
                                       for k, v in parts if v > 0)
 
     def to_dict(self):
-        """JSON-ready dict (infinite values as None)."""
-        def clean(v):
-            if isinstance(v, np.ndarray):
-                v = v.tolist()
-            if isinstance(v, float) and not np.isfinite(v):
-                return None
-            if isinstance(v, (list, tuple)):
-                return [clean(e) for e in v]
-            if isinstance(v, dict):
-                return {k: clean(e) for k, e in v.items()}
-            return v
-
-        out = {k: clean(v) for k, v in self.__dict__.items()}
+        """JSON-ready dict (infinite values as None; :func:`ferl_ctrl.safeio.jsonable`)."""
+        out = safeio.jsonable(dict(self.__dict__), "TrainingReport", nonfinite="null")
         out["param_names"] = list(self.param_names)
-        out["per_center"] = clean(self.per_center())
+        out["per_center"] = safeio.jsonable(self.per_center(), "per_center", nonfinite="null")
         return out
 
     def save(self, path):
