@@ -196,7 +196,7 @@ def test_training_guide_quotes_the_settle_trial():
     def pct(rec, s):
         return f"{100 * rec['sets'][s]['methods']['ferl']['failure']:.2f} %"
 
-    for seed in (0, 1):
+    for seed in (0, 1, 2):
         new = load(f"docs/results/settle-c10/trials/c10-s{seed}.json")
         old = load(f"docs/results/trials-c10-v64/trials/c10-s{seed}.json")
         assert load(f"docs/results/settle-c10/manifests/pendulum-c10-s{seed}.json")[
@@ -207,6 +207,9 @@ def test_training_guide_quotes_the_settle_trial():
         assert f"FERL failed {pct(new, 'heldout')} of the held-out plants against " \
                f"{pct(old, 'heldout')}, and {pct(new, 'grid')} of the grid against " \
                f"{pct(old, 'grid')}" in text
+    steps = sorted(load(f"docs/results/settle-c10/trials/c10-s{s}.json")["cost"]["env_steps"]
+                   for s in (0, 1, 2))
+    assert f"The median of the three is {steps[1]:,} env steps".replace(",", " ") in text
     man = load("docs/results/settle-c10/manifests/pendulum-c10-s0.json")
     total = sum(man["timing_s"].values())
     share = {k: f"{100 * v / total:.1f} %" for k, v in man["timing_s"].items()}
