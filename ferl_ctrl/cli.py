@@ -378,11 +378,9 @@ def _reproduce(args, extra=()):
                                 label=pre.manifest.get("algo"), progress=True)
         print(res.markdown())
     elif args.name.startswith("trials-"):
-        from .experiments.trials import main as trials_main
-
         K = args.name.split("-c")[1]
-        return trials_main(["--clusters", K, *REPRODUCE_TRIALS[K], "--validation", "64",
-                            "--executor", "processes", "--out", out, *extra])
+        return _runner("trials", ["--clusters", K, *REPRODUCE_TRIALS[K], "--validation", "64",
+                                  "--executor", "processes", "--out", out, *extra])
     elif args.name == "which-controller":
         from .experiments.answer import rst_table, write_answer
 
@@ -415,12 +413,12 @@ def _reproduce(args, extra=()):
         print(json.dumps(res["hard_goals"], indent=2))
     elif args.name.startswith("hard-"):
         from .experiments.hard import HARD_BOX, HARD_STEPS
-        from .experiments.trials import main as trials_main
 
         K = args.name.split("-c")[1]
         box = ",".join(f"{n}={lo:g}:{hi:g}" for n, (lo, hi) in HARD_BOX.items())
-        return trials_main(["--clusters", K, *REPRODUCE_HARD[K], "--validation", "64",
-                            "--steps", str(HARD_STEPS), "--box", box, "--out", out, *extra])
+        return _runner("trials", ["--clusters", K, *REPRODUCE_HARD[K], "--validation", "64",
+                                  "--steps", str(HARD_STEPS), "--box", box, "--out", out,
+                                  *extra])
     elif args.name == "time-varying":
         from .experiments.time_varying import reproduce
 
@@ -430,27 +428,17 @@ def _reproduce(args, extra=()):
                           "chosen": res["adaptation"]["chosen"],
                           "goals": res["adaptation"]["goals"]}, indent=2))
     elif args.name == "validated-fresh":
-        from .experiments.validated import main as validated_main
-
-        return validated_main(["--fresh", out])
+        return _runner("validated", ["--fresh", out])
     elif args.name.startswith("validated-"):
-        from .experiments.validated import main as validated_main
-
-        return validated_main(["pendulum-" + args.name.split("-")[1], out, *extra])
+        return _runner("validated", ["pendulum-" + args.name.split("-")[1], out, *extra])
     elif args.name == "costs":
-        from .experiments.costs import main as costs_main
-
         results = args.trials_dir or os.path.join("docs", "results")
         _check_in_dir(results, "--trials-dir")
-        return costs_main(["--results", results, "--out", out, *extra])
+        return _runner("costs", ["--results", results, "--out", out, *extra])
     elif args.name == "slung-load-trials":
-        from .experiments.slung_trials import main as slung_trials_main
-
-        slung_trials_main(["--out", out, *extra])
+        _runner("slung-load-trials", ["--out", out, *extra])
     else:
-        from .experiments.slung_load import main as slung_main
-
-        slung_main(["--out", out, *extra])
+        _runner("slung-load", ["--out", out, *extra])
     print(f"-> {out}")
     return 0
 

@@ -815,16 +815,20 @@ def jsonable(value, where, nonfinite="raise"):
     """
     if nonfinite not in ("raise", "null"):
         raise FerlArgument(f"nonfinite must be 'raise' or 'null', got {nonfinite!r}")
+    return _plain(value, where, nonfinite == "null")
+
+
+def _plain(value, where, null):
     if isinstance(value, dict):
-        return {str(k): jsonable(v, f"{where}[{k!r}]", nonfinite) for k, v in value.items()}
+        return {str(k): _plain(v, f"{where}[{k!r}]", null) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [jsonable(v, f"{where}[{i}]", nonfinite) for i, v in enumerate(value)]
+        return [_plain(v, f"{where}[{i}]", null) for i, v in enumerate(value)]
     if isinstance(value, np.ndarray):
-        return jsonable(value.tolist(), where, nonfinite)
+        return _plain(value.tolist(), where, null)
     if isinstance(value, np.generic):
-        return jsonable(value.item(), where, nonfinite)
+        return _plain(value.item(), where, null)
     if isinstance(value, float) and not math.isfinite(value):
-        if nonfinite == "null":
+        if null:
             return None
         raise FerlValueError(f"{where} holds {value!r}; JSON data must be finite numbers "
                              f"(use None for a missing value)")

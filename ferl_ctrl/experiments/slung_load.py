@@ -464,7 +464,7 @@ def main(argv=None):
     ap.add_argument("--seeds-per-center", type=int, default=1)
     ap.add_argument("--quick", action="store_true", help="CI mode (no long training)")
     args = ap.parse_args(argv)
-    bank = None if args.train or args.policies == "lqr" else args.bank
+    bank = None if args.train else args.bank
     cfg = SlungLoadConfig(policies=args.policies, bank=bank, train_steps=args.train_steps,
                           seeds_per_center=args.seeds_per_center, quick=args.quick)
     res = run_slung_load(cfg, out_dir=args.out)
