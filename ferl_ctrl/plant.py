@@ -537,7 +537,7 @@ class Plant:
         return out[0] if single else out
 
     def _step_batch(self, xb, ub, pb, dt, backend="numpy", wrap=True):
-        """Unchecked batched step on (N, .) arrays (used by rollout and the envs).
+        """Unchecked batched step on (N, .) arrays (driven by :class:`ferl_ctrl.sim.Stepper`).
 
         With ``wrap`` the angle states of the result are mapped to [-pi, pi).
         """

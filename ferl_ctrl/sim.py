@@ -4,7 +4,8 @@
 statistics need thousands.  :func:`~ferl_ctrl.rollout` advances N plants at once with the
 vectorised step generated from the plant's CasADi model, calling the controller
 once per sample on all N states.  A test shows both front ends give the same
-trajectory.
+trajectory.  Its step, :class:`~ferl_ctrl.sim.Stepper`, is the one the environments,
+the trainers and the swing-up oracle's planner use too.
 
 The loop, at sample k (time :math:`t_k = k\\,dt`), is
 
@@ -27,9 +28,10 @@ from .checks import rng as _rng
 from .controller import is_stateful
 from .convert import as_plant
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
-from .params import as_param_array
+from .plant import Plant
 
-__all__ = ["RolloutResult", "rollout", "evaluate_schedule", "RUNAWAY_LIMIT", "RK4_FAR"]
+__all__ = ["RolloutResult", "rollout", "Stepper", "evaluate_schedule", "RUNAWAY_LIMIT",
+           "RK4_FAR"]
 
 RUNAWAY_LIMIT = 1e10
 """A state component beyond this magnitude (in the plant's units) has run away: no
@@ -315,6 +317,120 @@ def _compile_schedule(schedule, names, base):
     return f
 
 
+class Stepper:
+    """N plants advanced together under zero-order-held actions.
+
+    The one closed-loop step of the library: :func:`~ferl_ctrl.rollout`, the
+    environments and trainers of :mod:`ferl_ctrl.rl` and the swing-up oracle's
+    planner advance their plants here; what they do with the states (the
+    controller contract, rewards, exploration, scores) stays with them.
+    :meth:`step` holds ``u`` over ``dt`` on all N plants in one batched call of
+    the plant's generated step, wraps the angle states of the result (as an
+    encoder reads them) and moves the parameters to the schedule's value.
+
+    Parameters
+    ----------
+    plant : ferl_ctrl.Plant
+    x0 : array_like, (n_x,) or (N, n_x)
+    params : dict or array_like
+        Parameters at t = 0: one vector for all plants or one row per plant.
+    dt : float, optional
+        Sample time (``plant.dt`` by default).
+    schedule : dict or callable, optional
+        Time-varying parameters (see :func:`~ferl_ctrl.sim.evaluate_schedule`).
+    terminate : bool, optional
+        End a plant's episode when it leaves the model's valid region or runs
+        away beyond ``RUNAWAY_LIMIT`` (``x0`` must be valid): its later states
+        are NaN and ``x`` keeps its initial state as a finite placeholder.
+        ``False`` steps every plant on, as the environments and the trainers'
+        greedy evaluations do (the committed banks were trained so).
+    backend : str, optional
+        Plant stepping backend (see :meth:`ferl_ctrl.Plant.step`).
+
+    Attributes
+    ----------
+    x, psi : ndarray, shapes (N, n_x) and (N, d)
+        States and parameters at the current sample ``k`` (samples taken).
+    alive, terminated : ndarray, shape (N,)
+        Plants still running; the sample at which each ended, or -1.
+
+    Examples
+    --------
+    >>> from ferl_ctrl.models import pendulum
+    >>> loop = Stepper(pendulum.plant(), [0.2, 0.0], [[7.0, 1.0], [6.0, 2.0]])
+    >>> states, cost = loop.run(lambda x, psi: -x @ [[300.0], [150.0]], 10,
+    ...                         reward=lambda x, u: x[:, 0] ** 2)
+    >>> states.shape, cost.shape, loop.k, loop.terminated.tolist()
+    ((2, 11, 2), (2,), 10, [-1, -1])
+    >>> loop.step(np.zeros((2, 1))).shape, loop.k
+    ((2, 2), 11)
+    """
+
+    def __init__(self, plant, x0, params, dt=None, *, schedule=None, terminate=True,
+                 backend="numpy"):
+        if not isinstance(plant, Plant):
+            raise FerlArgument(f"plant must be a ferl_ctrl.Plant (fc.as_plant converts python-"
+                               f"control systems), got {type(plant).__name__}")
+        self.plant, self.dt = plant, plant._sample_time(dt)
+        self.terminate, self.backend = bool(terminate), backend
+        xb, _ = batch(x0, plant.n_states, "x0")
+        pb = plant.param_array(params)
+        n = max(xb.shape[0], pb.shape[0])
+        for arr, what in ((xb, "x0"), (pb, "params")):
+            if arr.shape[0] not in (1, n):
+                raise FerlDimension(f"x0 has {xb.shape[0]} rows and params {pb.shape[0]}; they "
+                                    f"must match (or one of them be a single row), {what} is off")
+        self.x = self._x0 = np.repeat(xb, n, axis=0) if xb.shape[0] == 1 else xb.copy()
+        self._base = np.repeat(pb, n, axis=0) if pb.shape[0] == 1 else pb
+        self._schedule = _compile_schedule(schedule, plant.param_names, self._base)
+        self.psi = evaluate_schedule(self._schedule, 0.0, self._base)
+        self.k = 0
+        self.alive = np.atleast_1d(plant.is_valid(self.x)) if self.terminate else np.ones(n, bool)
+        self.terminated = np.full(n, -1, dtype=int)
+        if not np.all(self.alive):
+            raise FerlValueError(f"x0 rows {np.flatnonzero(~self.alive)[:5].tolist()} lie "
+                                 f"outside the valid region of {plant.name}")
+
+    def step(self, u):
+        """Hold ``u`` (N, n_u) over one sample; returns the new states (N, n_x).
+
+        Rows of plants that have ended (``terminate``) are NaN in the result.
+        """
+        x_next = self.plant._step_batch(self.x, u, self.psi, self.dt, self.backend)
+        self.k += 1
+        self.psi = evaluate_schedule(self._schedule, self.k * self.dt, self._base)
+        if not self.terminate:
+            self.x = x_next
+            return x_next
+        ok = np.atleast_1d(self.plant.is_valid(x_next))
+        with np.errstate(invalid="ignore"):
+            ok &= np.all(np.abs(x_next) <= RUNAWAY_LIMIT, axis=1)        # ran away: diverged
+        self.terminated[self.alive & ~ok] = self.k
+        self.alive = self.alive & ok
+        x_next[~self.alive] = np.nan
+        self.x = np.where(self.alive[:, None], x_next, self._x0)         # finite placeholder
+        return x_next
+
+    def run(self, policy, steps, reward=None):
+        """Close the loop with a static map ``policy(x, psi) -> u`` for ``steps`` samples.
+
+        Returns the states (N, steps + 1, n_x) from the current sample on
+        and, with ``reward(x_next, u) -> (N,)``, the sum of the rewards (N,).
+        """
+        if not callable(policy) or not (reward is None or callable(reward)):
+            raise FerlArgument(f"policy (x, psi) -> u and reward (x_next, u) -> r must be "
+                               f"callables, got {_show(policy)} and {_show(reward)}")
+        states = np.empty((len(self.x), positive_int(steps, "steps") + 1, self.plant.n_states))
+        states[:, 0] = self.x
+        total = None if reward is None else np.zeros(len(self.x))
+        for j in range(1, steps + 1):
+            u = policy(self.x, self.psi)
+            states[:, j] = x = self.step(u)
+            if total is not None:
+                total += reward(x, u)
+        return states if total is None else (states, total)
+
+
 def _check_dt(plant, dt, x, psi):
     """Refuse a ``dt`` far outside RK4's stability region at the start (:data:`RK4_FAR`)."""
     if plant.discrete:                       # a sampled map: no integrator to check
@@ -489,19 +605,7 @@ def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, n
         )
     dt = plant._sample_time(dt)
     steps = _steps_of(steps, T, dt)
-    xb, _ = batch(x0, plant.n_states, "x0")
-    pb = plant.param_array(params) if isinstance(params, dict) or not plant.param_names else \
-        plant.param_array(as_param_array(params, plant.param_names)[0])
-    n = max(xb.shape[0], pb.shape[0])
-    for arr, what in ((xb, "x0"), (pb, "params")):
-        if arr.shape[0] not in (1, n):
-            raise FerlDimension(
-                f"x0 has {xb.shape[0]} rows and params {pb.shape[0]}; they must match "
-                f"(or one of them be a single row), {what} is off"
-            )
-    xb = np.repeat(xb, n, axis=0) if xb.shape[0] == 1 else xb.copy()
-    pb = np.repeat(pb, n, axis=0) if pb.shape[0] == 1 else pb
-    sched = _compile_schedule(schedule, plant.param_names, pb)
+    loop = Stepper(plant, x0, params, dt, schedule=schedule, backend=backend)
     if noise_std is not None:
         noise_std = finite_array(noise_std, "noise_std")
         if noise_std.ndim > 1 or noise_std.size not in (1, plant.n_states):
@@ -514,33 +618,25 @@ def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, n
             raise FerlValueError(f"noise_std must be finite and >= 0, got {_show(noise_std)}")
     rng = _rng(seed)
 
-    n_x, n_u, d = plant.n_states, plant.n_inputs, plant.n_params
+    n, n_x, n_u, d = len(loop.x), plant.n_states, plant.n_inputs, plant.n_params
     time = np.arange(steps + 1) * dt
     states = np.full((n, steps + 1, n_x), np.nan)
     actions = np.full((n, steps, n_u), np.nan)
     params_t = np.empty((n, steps + 1, d))
     meas = None if noise_std is None else np.full((n, steps + 1, n_x), np.nan)
-    terminated = np.full(n, -1, dtype=int)
-    alive = plant.is_valid(xb) if n > 1 else np.atleast_1d(plant.is_valid(xb))
-    if not np.all(alive):
-        raise FerlValueError(
-            f"x0 rows {np.flatnonzero(~alive)[:5].tolist()} lie outside the valid region "
-            f"of {plant.name}"
-        )
-    x = xb
-    psi = evaluate_schedule(sched, 0.0, pb)
-    _check_dt(plant, dt, x, psi)
+    _check_dt(plant, dt, loop.x, loop.psi)
     stateful = is_stateful(controller)
     timed = bool(getattr(controller, "time_varying", False))
     record = getattr(controller, "record", None) if stateful else None
     kept = {}
     if stateful:
-        cstate = np.asarray(controller.initial_state(n, x, psi), dtype=float)
+        cstate = np.asarray(controller.initial_state(n, loop.x, loop.psi), dtype=float)
     elif hasattr(controller, "reset"):
-        controller.reset(x, psi)
-    states[:, 0] = x
-    params_t[:, 0] = psi
+        controller.reset(loop.x, loop.psi)
+    states[:, 0] = loop.x
+    params_t[:, 0] = loop.psi
     for k in range(steps):
+        x, psi = loop.x, loop.psi
         y = x if noise_std is None else x + rng.standard_normal(x.shape) * noise_std
         if meas is not None:
             meas[:, k] = y
@@ -548,13 +644,11 @@ def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, n
         u = controller.output(cstate, y, psi, **at) if stateful else controller(y, psi, **at)
         if getattr(u, "dtype", None) is None or u.dtype.kind not in "fiu":
             real_check(u, "controller output")
-            try:
-                u = np.asarray(u, dtype=float)
-            except (TypeError, ValueError) as err:
-                raise FerlArgument(f"controller must return numbers (N, {n_u}), got "
-                                   f"{_show(u)}") from err
-        else:
+        try:
             u = np.asarray(u, dtype=float)
+        except (TypeError, ValueError) as err:
+            raise FerlArgument(f"controller must return numbers (N, {n_u}), got "
+                               f"{_show(u)}") from err
         if u.ndim == 1 and n_u == 1 and u.shape[0] == n:
             u = u[:, None]
         if u.shape != (n, n_u):
@@ -562,7 +656,7 @@ def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, n
                 f"controller returned shape {u.shape}; expected ({n}, {n_u}) "
                 f"(N plants x inputs {plant.input_names})"
             )
-        bad = ~np.isfinite(u).all(axis=1) & alive
+        bad = ~np.isfinite(u).all(axis=1) & loop.alive
         if np.any(bad):
             raise FerlValueError(
                 f"controller returned non-finite actions at t = {time[k]:g} s for plants "
@@ -574,22 +668,10 @@ def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, n
             if record is not None:
                 for key, v in record(cstate).items():
                     kept.setdefault(key, []).append(v)
-        x_next = plant._step_batch(x, np.nan_to_num(u), psi, dt, backend)
-        psi = evaluate_schedule(sched, time[k + 1], pb)
-        ok = plant.is_valid(x_next) if n > 1 else np.atleast_1d(plant.is_valid(x_next))
-        with np.errstate(invalid="ignore"):
-            ok = ok & np.all(np.abs(x_next) <= RUNAWAY_LIMIT, axis=1)    # ran away: diverged
-        newly = alive & ~ok
-        if np.any(newly):
-            terminated[newly] = k + 1
-            alive = alive & ok
-        x_next[~alive] = np.nan
-        states[:, k + 1] = x_next
-        params_t[:, k + 1] = psi
-        # frozen rows keep a finite placeholder so the controller never sees NaN
-        x = np.where(alive[:, None], x_next, xb)
+        states[:, k + 1] = loop.step(np.nan_to_num(u))
+        params_t[:, k + 1] = loop.psi
     if meas is not None:
-        meas[:, steps] = x if noise_std is None else x + rng.standard_normal(x.shape) * noise_std
-    return RolloutResult(time, states, actions, params_t, terminated, plant.state_names,
-                         plant.input_names, plant.param_names, meas,
+        meas[:, steps] = loop.x + rng.standard_normal(loop.x.shape) * noise_std
+    return RolloutResult(time, states, actions, params_t, loop.terminated,
+                         plant.state_names, plant.input_names, plant.param_names, meas,
                          {k: np.stack(v, axis=1) for k, v in kept.items()})

@@ -179,7 +179,34 @@ def test_measurement_noise_reproducible(plant):
     assert not np.array_equal(a.measurements[:, :-1], a.states[:, :-1])
 
 
+def test_stepper_is_rollouts_step_and_can_run_on(plant):
+    """Oracle: rollout's own trajectory; the runaway plant ends there only with terminate."""
+    from ferl_ctrl.sim import Stepper
+
+    psi = [[7.0, 1.0], [1.0, 1e-12]]                   # the second runs away at once
+
+    def ctrl(x, p):
+        return np.full((x.shape[0], 1), 50.0)
+
+    res = fc.rollout(plant, ctrl, psi, [0.1, 0.0], 20)
+    loop = Stepper(plant, [0.1, 0.0], psi)
+    states = loop.run(ctrl, 20)
+    assert np.array_equal(states, res.states, equal_nan=True)
+    assert loop.terminated.tolist() == res.terminated.tolist() == [-1, 1]
+    assert np.all(np.isfinite(loop.x))                 # the ended plant's placeholder
+    on = Stepper(plant, [0.1, 0.0], psi, terminate=False)
+    states, ret = on.run(ctrl, 20, reward=lambda x, u: np.ones(len(x)))
+    assert np.array_equal(states[0], res.states[0]) and on.terminated.tolist() == [-1, -1]
+    assert np.abs(states[1, -1]).max() > fc.sim.RUNAWAY_LIMIT and ret.tolist() == [20.0, 20.0]
+
+
 BAD_CASES = [
+    (lambda p: fc.sim.Stepper(p.to_iosys(), [0.0, 0.0], {}), fc.FerlArgument, "Plant"),
+    (lambda p: fc.sim.Stepper(p, np.zeros((3, 2)), np.ones((2, 2))), fc.FerlDimension, "rows"),
+    (lambda p: fc.sim.Stepper(p, [np.nan, 0.0], {}), fc.FerlValueError, "x0"),
+    (lambda p: fc.sim.Stepper(p, [0.0, 0.0], {}).run(lambda x, q: x[:, :1], 0),
+     fc.FerlValueError, "steps"),
+    (lambda p: fc.sim.Stepper(p, [0.0, 0.0], {}).run(None, 5), fc.FerlArgument, "callable"),
     (lambda p: p.step([0.0, 0.0], [0.0], {"l": -7.0, "m": 1.0}), fc.FerlValueError, "> 0"),
     (lambda p: p.step([0.0, 0.0], [0.0], {"l": 7.0, "m": 0.0}), fc.FerlValueError, "> 0"),
     (lambda p: p.step([0.0, 0.0], [0.0], {"l": np.nan, "m": 1.0}), fc.FerlValueError, "finite"),

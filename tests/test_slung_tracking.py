@@ -146,7 +146,7 @@ def test_the_trainer_scores_a_tracking_task_by_its_rmse(task, monkeypatch):
     tr = LockstepDDPG(task, [[sl.M_Q, sl.M_L, 0.75]], [0],
                       DDPGConfig(total_steps=task.steps, learning_starts=0))
     monkeypatch.setattr(type(task.plant), "_step_batch",
-                        lambda self, x, u, p, dt: np.broadcast_to(s[0, 0], x.shape).copy())
+                        lambda self, x, u, p, dt, *a: np.broadcast_to(s[0, 0], x.shape).copy())
     _, ok, offset = tr.evaluate()                      # every state 3 cm off in y
     assert ok.tolist() == [[True]] and offset[0, 0] == pytest.approx(0.03)
 

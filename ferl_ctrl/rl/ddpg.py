@@ -50,6 +50,7 @@ import torch
 
 from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
+from ..sim import Stepper
 from .ddpg_state import TIMELINE, TIMING, LockstepState
 from .envs import VecPlantEnv
 from .result import TrainResult
@@ -608,6 +609,9 @@ class LockstepDDPG(LockstepState):
     def evaluate(self):
         """Greedy episodes of every active agent on its evaluation plants.
 
+        Episodes run to the end even beyond the model's valid region
+        (``Stepper(terminate=False)``), as the committed banks were trained.
+
         Returns
         -------
         returns : ndarray (K_active,)
@@ -620,20 +624,16 @@ class LockstepDDPG(LockstepState):
         task = self.task
         ev = self.eval_params[self.active]                                 # (Ka, E, n_p)
         Ka, E = ev.shape[:2]
-        x = np.tile(task.start_states(E), (Ka, 1)) if task.random_start else \
-            np.broadcast_to(task.x0, (Ka * E, task.plant.n_states)).copy()  # same for all
-        pe = ev.reshape(Ka * E, -1)
-        states = np.empty((Ka * E, task.steps + 1, task.plant.n_states))
-        states[:, 0] = x
-        ret = np.zeros(Ka * E)
+        x = np.tile(task.start_states(E), (Ka, 1)) if task.random_start else task.x0
+
+        def greedy(x, psi):
+            obs = torch.tensor(task.observe(x), dtype=torch.float32).view(Ka, E, -1)
+            return _actor(self.p, obs, self.n_actor)[0].reshape(Ka * E, -1).double().numpy() \
+                * task.u_max
+
+        loop = Stepper(task.plant, x, ev.reshape(Ka * E, -1), task.dt, terminate=False)
         with torch.no_grad():
-            for t in range(task.steps):
-                obs = torch.tensor(task.observe(x), dtype=torch.float32).view(Ka, E, -1)
-                a, _ = _actor(self.p, obs, self.n_actor)
-                u = a.reshape(Ka * E, -1).double().numpy() * task.u_max
-                x = task.plant._step_batch(x, u, pe, task.dt)
-                ret += task.reward(x, u)
-                states[:, t + 1] = x
+            states, ret = loop.run(greedy, task.steps, reward=task.reward)
         offset = task.final_offset(states, window=self.eval_window).reshape(Ka, E)
         return ret.reshape(Ka, E).mean(1), offset <= task.success_tol, offset
 

@@ -21,6 +21,7 @@ import numpy as np
 from ..checks import _show, batch
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
 from ..params import ParameterSpace
+from ..sim import Stepper
 
 __all__ = ["PlantEnv", "VecPlantEnv", "make_env"]
 
@@ -38,8 +39,7 @@ def _check_space(task, space):
 
 
 def _params_row(task, params):
-    return task.plant.param_array(params)[0] if params is not None else \
-        task.plant.param_array(None)[0]
+    return task.plant.param_array(params)[0]
 
 
 class PlantEnv(gym.Env):
@@ -86,8 +86,7 @@ class PlantEnv(gym.Env):
         n_u = task.plant.n_inputs
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n_u,), np.float32)
         self.observation_space = gym.spaces.Box(-_BIG, _BIG, (task.n_obs,), np.float32)
-        self._x = self._x0.copy()
-        self._t = 0
+        self._loop = Stepper(task.plant, self._x0, self._params, task.dt, terminate=False)
 
     @property
     def params(self):
@@ -97,10 +96,10 @@ class PlantEnv(gym.Env):
     @property
     def state(self):
         """Current plant state (a copy)."""
-        return self._x.copy()
+        return self._loop.x[0].copy()
 
     def _obs(self):
-        return np.clip(self.task.observe(self._x[None])[0], -_BIG, _BIG).astype(np.float32)
+        return np.clip(self.task.observe(self._loop.x)[0], -_BIG, _BIG).astype(np.float32)
 
     def reset(self, *, seed=None, options=None):
         """Start an episode; ``options`` may hold ``params`` and ``x0``."""
@@ -117,8 +116,8 @@ class PlantEnv(gym.Env):
             self._x0 = batch(options["x0"], self.task.plant.n_states, "x0")[0][0]
         elif self._draw_x0:
             self._x0 = self.task.sample_x0(1, self.np_random)[0]
-        self._x = self._x0.copy()
-        self._t = 0
+        self._loop = Stepper(self.task.plant, self._x0, self._params, self.task.dt,
+                             terminate=False)
         return self._obs(), {"params": self.params}
 
     def step(self, action):
@@ -129,12 +128,9 @@ class PlantEnv(gym.Env):
                 f"action must be finite with shape {self.action_space.shape}, got {_show(a)}"
             )
         u = np.clip(a, -1.0, 1.0) * self.task.u_max
-        x_next = self.task.plant._step_batch(self._x[None], u[None], self._params[None],
-                                             self.task.dt)[0]
+        x_next = self._loop.step(u[None])[0]
         reward = float(self.task.reward(x_next[None], u[None])[0])
-        self._x = x_next
-        self._t += 1
-        truncated = self._t >= self.task.steps
+        truncated = self._loop.k >= self.task.steps
         return self._obs(), reward, False, truncated, {"u": u}
 
 
@@ -223,13 +219,17 @@ class VecPlantEnv(gym.vector.VectorEnv):
         self.num_envs = self.params.shape[0]
         self._x0 = task.x0 if x0 is None else x0
         self._draw_x0 = x0 is None and task.random_start    # the task's start distribution
-        self.x = None
-        self.t = 0
+        self._loop = None
         self.render_mode = None
         n_u = task.plant.n_inputs
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (n_u,), np.float32)
         self.single_observation_space = gym.spaces.Box(-_BIG, _BIG, (task.n_obs,), np.float32)
         self._autoreset = False
+
+    @property
+    def x(self):
+        """Current plant states (K, n_x), None before the first reset."""
+        return None if self._loop is None else self._loop.x
 
     @property
     def action_space(self):
@@ -260,8 +260,7 @@ class VecPlantEnv(gym.vector.VectorEnv):
         xb, _ = batch(self._x0, self.task.plant.n_states, "x0")
         if xb.shape[0] not in (1, self.num_envs):
             raise FerlDimension(f"x0 must have 1 or {self.num_envs} rows, got {xb.shape[0]}")
-        self.x = np.broadcast_to(xb, (self.num_envs, xb.shape[1])).copy()
-        self.t = 0
+        self._loop = Stepper(self.task.plant, xb, self.params, self.task.dt, terminate=False)
         self._autoreset = False
         return self.task.observe(self.x)
 
@@ -273,11 +272,9 @@ class VecPlantEnv(gym.vector.VectorEnv):
         """
         a = np.asarray(action, dtype=float).reshape(self.num_envs, -1)
         u = np.clip(a, -1.0, 1.0) * self.task.u_max
-        x_next = self.task.plant._step_batch(self.x, u, self.params, self.task.dt)
-        reward = self.task.reward(x_next, u)
-        self.x = x_next
-        self.t += 1
-        return self.task.observe(x_next), reward, self.t >= self.task.steps
+        x_next = self._loop.step(u)
+        return self.task.observe(x_next), self.task.reward(x_next, u), \
+            self._loop.k >= self.task.steps
 
     # ------------------------------------------------------------ Gymnasium's vector API
 

@@ -41,6 +41,7 @@ import numpy as np
 from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlValueError
 from ..policy import OBSERVATIONS, discretize
+from ..sim import Stepper
 from .envs import VecPlantEnv
 from .result import TrainResult
 
@@ -262,18 +263,14 @@ def _greedy_eval(task, q, bins, actions, observation, eval_params):
     Returns mean returns (K,), per-plant success (K, E) and final offsets (K, E).
     """
     K, E = eval_params.shape[:2]
-    pe = eval_params.reshape(K * E, -1)
-    x = np.broadcast_to(task.x0, (K * E, task.plant.n_states)).copy()
-    states = np.empty((K * E, task.steps + 1, task.plant.n_states))
-    states[:, 0] = x
-    ret = np.zeros(K * E)
     rows = np.repeat(np.arange(K), E)
-    for t in range(task.steps):
+
+    def greedy(x, psi):
         cell = tuple(discretize(OBSERVATIONS[observation](x), bins).T)
-        u = actions[np.argmax(q[(rows, *cell)], axis=1)][:, None]
-        x = task.plant._step_batch(x, u, pe, task.dt)
-        ret += task.reward(x, u)
-        states[:, t + 1] = x
+        return actions[np.argmax(q[(rows, *cell)], axis=1)][:, None]
+
+    loop = Stepper(task.plant, task.x0, eval_params.reshape(K * E, -1), task.dt, terminate=False)
+    states, ret = loop.run(greedy, task.steps, reward=task.reward)
     off = task.final_offset(states).reshape(K, E)
     return ret.reshape(K, E).mean(1), off <= task.success_tol, off
 
@@ -405,6 +402,7 @@ def train_qlearning(task, params, seeds, config=None, progress=True, eval_params
     r_buf = np.zeros((n, N))
     while rnd < rounds_total and active.any():
         x = _episode_starts(cfg, task, rngs, E)
+        loop = Stepper(plant, x, p_env, dt, terminate=False)
         draws = [(r.random((T, E)), r.integers(0, A, (T, E))) for r in rngs]
         explore_u = np.concatenate([d[0] for d in draws], axis=1)   # (T, N)
         random_a = np.concatenate([d[1] for d in draws], axis=1)
@@ -416,7 +414,7 @@ def train_qlearning(task, params, seeds, config=None, progress=True, eval_params
             eps = cfg.epsilon_start + frac * (cfg.epsilon_end - cfg.epsilon_start)
             a = np.where(explore_u[t] < eps, random_a[t], np.argmax(qs[s], axis=1))
             u = torques[a]
-            x = plant._step_batch(x, u, p_env, dt)
+            x = loop.step(u)
             r = task.reward(x, u)
             if cfg.shaping:
                 phi2 = energy_potential(plant, x, p_env)

@@ -354,11 +354,8 @@ class Task:
         return observe(self.observation, x)
 
     def wrapped(self, x):
-        """States with the angle states wrapped to [-pi, pi)."""
-        x = np.array(x, dtype=float)
-        if self._wrap.any():
-            x[..., self._wrap] = wrap_angle(x[..., self._wrap])
-        return x
+        """States with the angle states wrapped to [-pi, pi) (:meth:`ferl_ctrl.Plant.wrap`)."""
+        return self.plant.wrap(x)
 
     def reward(self, x_next, u):
         """Reward (N,) after applying physical input ``u`` (N, n_u) and reaching ``x_next``."""

@@ -75,6 +75,7 @@ from ferl_ctrl.baselines.lqr import _check_weight, dlqr_batch, zoh_batch
 from ferl_ctrl.checks import _show, batch, choice, finite_array, positive
 from ferl_ctrl.exceptions import FerlArgument, FerlDimension, FerlValueError
 from ferl_ctrl.policy import Policy
+from ferl_ctrl.sim import Stepper
 
 from .dynamics import G as _G
 
@@ -197,16 +198,13 @@ class EnergySwingUp(Policy):
         n, cands = x0.shape[0], np.array(PLAN_CANDIDATES, dtype=float)
         k = cands.shape[0]
         plant = pendulum.plant(u_max=self.torque_limit, dt=self.dt, g=self.g)
-        x = np.tile(x0, (k, 1))
-        p = np.tile(psi, (k, 1))
+        loop = Stepper(plant, np.tile(x0, (k, 1)), np.tile(psi, (k, 1)), self.dt, terminate=False)
         rev = np.repeat(cands.T, n, axis=1)
         steps = int(round(self.plan_horizon / self.dt))
         last_out = np.zeros(k * n, dtype=int)
         for j in range(steps):
-            u = self._law(x, p, rev)
-            x = plant._step_batch(x, u, p, self.dt)
-            th = wrap_angle(x[:, 0])
-            last_out = np.where(np.abs(th) > 0.1, j + 1, last_out)
+            x = loop.step(self._law(loop.x, loop.psi, rev))
+            last_out = np.where(np.abs(wrap_angle(x[:, 0])) > 0.1, j + 1, last_out)
         t_cap = last_out.reshape(k, n).astype(float)
         t_cap[t_cap >= steps] = np.inf
         best = np.argmin(t_cap, axis=0)                  # ties: the earlier candidate
