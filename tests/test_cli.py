@@ -315,6 +315,7 @@ def test_reproduce_trials_runs_the_committed_design(name, seeds, dr, tmp_path, m
     import os
 
     from ferl_ctrl.experiments import trials
+    from ferl_ctrl.experiments.pretrain import PretrainConfig
 
     seen = []
     monkeypatch.setattr(trials, "main", lambda argv: seen.append(argv) or 0)
@@ -331,10 +332,10 @@ def test_reproduce_trials_runs_the_committed_design(name, seeds, dr, tmp_path, m
     have = sorted(int(f.split("-s")[1].split(".")[0]) for f in os.listdir(committed)
                   if f.startswith("c"))
     assert have == trials.parse_seeds(seeds)
-    cfg = trials.TrialsConfig(n_clusters=int(opt("--clusters")),
+    cfg = trials.TrialsConfig(PretrainConfig(n_clusters=int(opt("--clusters"))),
                               seeds=trials.parse_seeds(seeds),
                               dr_seeds=trials.parse_seeds(dr) if dr else ())
-    assert cfg.validation == 64
+    assert cfg.bank.validation == 64
 
 
 # --- ferl status ------------------------------------------------------------------

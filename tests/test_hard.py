@@ -51,7 +51,7 @@ def test_box_reaches_the_space_the_heldout_plants_and_the_grid():
 def test_paper_box_trials_keep_their_evaluation_record():
     """Old trial JSONs (no box) still match a config without a box."""
     assert "box" not in trials.TrialsConfig().evaluation()
-    assert trials.TrialsConfig(box=BOX).evaluation()["box"] == BOX
+    assert trials.TrialsConfig(PretrainConfig(box=BOX)).evaluation()["box"] == BOX
     assert PretrainConfig().box is None and PretrainConfig(box=BOX).box == BOX
 
 
@@ -72,8 +72,9 @@ def test_a_bank_of_another_box_is_refused(tmp_path):
     space = pendulum.default_space()
     bank = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0) for _ in range(3)])
     part = fc.fcm(space.grid(8), 3, space=space, seed=0)
-    cfg = trials.TrialsConfig(n_clusters=3, seeds=(0,), total_steps=500, validation=3,
-                              grid=2, heldout=2, steps=50, hold=1.0, box=BOX, plots=False)
+    cfg = trials.TrialsConfig(PretrainConfig(n_clusters=3, total_steps=500, validation=3,
+                                             box=BOX),
+                              seeds=(0,), grid=2, heldout=2, steps=50, hold=1.0, plots=False)
     pcfg = PretrainConfig(n_clusters=3, total_steps=500, validation=3, seed=0)   # no box
     bank_dir = tmp_path / "out" / "banks" / "pendulum-c3-s0"
     pretrained.save(bank_dir, bank, part, {"algo": "ddpg", "pretrain": asdict(pcfg)})

@@ -8,7 +8,7 @@ swing-ups designed for seed-perturbed centres, so trials differ.
 import json
 import os
 import re
-from dataclasses import asdict
+from dataclasses import asdict, fields
 
 import numpy as np
 import pytest
@@ -16,17 +16,23 @@ import pytest
 import ferl_ctrl as fc
 from ferl_ctrl import pretrained, stats
 from ferl_ctrl.experiments import failures, trials
+from ferl_ctrl.experiments.pretrain import PretrainConfig
 from ferl_ctrl.metrics import failure_rate, success_within
 from ferl_ctrl.models import pendulum
 
 K = 4
 
 
+BANK = {f.name for f in fields(PretrainConfig)} - {"grid"}     # grid: the test grid's
+
+
 def _config(**kw):
+    """Small trials; keywords naming a PretrainConfig field go to the bank."""
     base = dict(n_clusters=K, seeds=(0, 1, 2), dr_seeds=(0, 1), total_steps=500, validation=3,
                 grid=3, heldout=6, steps=200, hold=1.0, n_boot=500, validity_plants=40)
     base.update(kw)
-    return trials.TrialsConfig(**base)
+    bank = PretrainConfig(**{k: base.pop(k) for k in BANK & set(base)})
+    return trials.TrialsConfig(bank, **base)
 
 
 class StandIn:
@@ -357,6 +363,7 @@ def test_config_and_seed_parsing():
     assert trials.parse_seeds("0-4") == [0, 1, 2, 3, 4]
     assert trials.parse_seeds(" None ") == []           # DR trials only
     assert trials.TrialsConfig(seeds="2,5-6").seeds == (2, 5, 6)
+    assert trials.TrialsConfig().bank == PretrainConfig()
     for bad in ("3-1", "a", "1,1", ""):
         with pytest.raises(fc.FerlValueError, match="seeds"):
             trials.parse_seeds(bad)
@@ -365,9 +372,11 @@ def test_config_and_seed_parsing():
     with pytest.raises(fc.FerlValueError, match="distinct"):
         trials.TrialsConfig(seeds=(1, 1))
     with pytest.raises(fc.FerlValueError, match="n_clusters"):
-        trials.TrialsConfig(n_clusters=1)
-    with pytest.raises(fc.FerlValueError, match="train_on"):
-        trials.TrialsConfig(train_on="box")
+        trials.TrialsConfig(PretrainConfig(n_clusters=1))
+    with pytest.raises(fc.FerlArgument, match="bank must be a PretrainConfig"):
+        trials.TrialsConfig({"n_clusters": 4})
+    with pytest.raises(fc.FerlValueError, match="bank.model must be None"):
+        trials.TrialsConfig(PretrainConfig(model="ferl_ctrl.models.cartpole:task"))
     with pytest.raises(fc.FerlArgument, match="TrialsConfig"):
         trials.run_trials({"n_clusters": 4}, "x")
 
@@ -409,7 +418,7 @@ def test_refine_from_refines_the_source_banks_and_accepts_a_larger_k(tmp_path):
         pretrained.save(bank_dir, bank, part, dict(pre.manifest, refined_from=source))
 
     cfg = _config(plots=False, dr_seeds=(), refine_from=str(src))
-    assert cfg.target_failure == 0.005                 # the default target of a refinement
+    assert cfg.bank.target_failure == 0.005            # the default target of a refinement
     res = trials.run_trials(cfg, tmp_path / "out", progress=False, train=refine,
                             load=StandIn.load)
     assert [c[1] for c in calls] == [f"pendulum-c{K}-s0", f"pendulum-c{K}-s1"]
@@ -426,8 +435,8 @@ def test_refine_from_refines_the_source_banks_and_accepts_a_larger_k(tmp_path):
 def test_qlearning_trials_config():
     cfg = _config(algo="qlearning", dr_seeds=(), total_steps=None,
                   qlearning={"bins": [9, 9], "n_actions": 3})
-    assert cfg.total_steps == fc.rl.QLearningConfig.total_steps      # the learner's budget
-    assert _config(total_steps=None).total_steps == 60_000           # DDPG's
+    assert cfg.bank.total_steps == fc.rl.QLearningConfig.total_steps  # the learner's budget
+    assert _config(total_steps=None).bank.total_steps == 60_000      # DDPG's
     pcfg = trials._pretrain_config(cfg, "ferl", 2)
     assert (pcfg.algo, pcfg.qlearning, pcfg.seed) == ("qlearning", {"bins": [9, 9],
                                                                     "n_actions": 3}, 2)
@@ -451,8 +460,8 @@ def test_banks_of_another_learner_are_refused(tmp_path):
     bank = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)] * 2)
     pretrained.save(tmp_path / "pendulum-c2-s0", bank, part,
                     {"algo": "ddpg", "pretrain": {"seed": 0, "total_steps": 400_000}})
-    cfg = trials.TrialsConfig(n_clusters=2, seeds=(0,), algo="qlearning", grid=3, heldout=4,
-                              banks_dir=str(tmp_path), plots=False)
+    cfg = trials.TrialsConfig(PretrainConfig(n_clusters=2, algo="qlearning"), seeds=(0,),
+                              grid=3, heldout=4, banks_dir=str(tmp_path), plots=False)
     with pytest.raises(fc.FerlValueError, match="holds 'ddpg' policies.*algo='qlearning'"):
         trials.run_trials(cfg, tmp_path / "o", progress=False)
 
@@ -500,11 +509,12 @@ def test_two_centres_leave_ferl_hull_out_and_say_why():
     space = pendulum.default_space()
     part = fc.fcm(space.grid(8), 2, space=space, seed=0)
     rec = evaluate_trial(center_oracle_bank(part), part,
-                         TrialsConfig(n_clusters=2, grid=2, heldout=3, validity_plants=0))
+                         TrialsConfig(PretrainConfig(n_clusters=2), grid=2, heldout=3,
+                                      validity_plants=0))
     methods = rec["sets"]["grid"]["methods"]
     assert "ferl_hull" not in methods and {"ferl", "nearest", "oracle"} <= set(methods)
     assert "2 centres span no hull in 2-D" in rec["omitted"]["ferl_hull"]
     three = fc.fcm(space.grid(8), 3, space=space, seed=0)
     assert "omitted" not in evaluate_trial(center_oracle_bank(three), three,
-                                           TrialsConfig(n_clusters=3, grid=2, heldout=3,
-                                                        validity_plants=0))
+                                           TrialsConfig(PretrainConfig(n_clusters=3), grid=2,
+                                                        heldout=3, validity_plants=0))

@@ -44,3 +44,70 @@ class FerlArgumentParser(argparse.ArgumentParser):
     def error(self, message):
         hint = f" (see '{self.prog} --help')"
         self.exit(EXIT_USAGE, f"ferl: error: {message}{hint}\n")
+
+
+def field_docs(cls):
+    """``{field: doc}`` of a dataclass: the string under each field in its source, on one line.
+
+    Examples
+    --------
+    >>> from ferl_ctrl.experiments.pretrain import PretrainConfig
+    >>> field_docs(PretrainConfig)["seed"]
+    'Base seed of the trainer (a training trial).'
+    """
+    import ast
+    import inspect
+    import textwrap
+
+    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
+    return {a.target.id: " ".join(b.value.value.split()) for a, b in zip(body, body[1:])
+            if isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr)
+            and isinstance(b.value, ast.Constant) and isinstance(b.value.value, str)}
+
+
+def _shown(value):
+    """A default as the command line spells it (seeds ``0,1,2``, an empty tuple ``none``)."""
+    if isinstance(value, tuple):
+        return ",".join(map(str, value)) or "none"
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def add_config_options(ap, cls, options):
+    """Add one option per field of the dataclass ``cls`` named in ``options``.
+
+    Parameters
+    ----------
+    ap : argparse.ArgumentParser
+    cls : type
+        A dataclass whose fields carry a doc string.
+    options : dict
+        ``{field: (flag, add_argument keywords)}``, in the order of the help.
+        The option's ``dest`` is the field and its help the field's doc (plain
+        text) with the field's default; ``type`` defaults to the default's
+        type, a ``False`` default makes a switch.  An option not given is
+        absent from the parsed namespace (``argparse.SUPPRESS``), so the
+        config keeps its own default.
+
+    Returns
+    -------
+    list of str
+        The fields added (the keywords of ``cls`` to read from the namespace).
+    """
+    from dataclasses import MISSING, fields
+
+    docs = field_docs(cls)
+    defaults = {f.name: f.default for f in fields(cls) if f.default is not MISSING}
+    for name, (flag, kw) in options.items():
+        kw, default = dict(kw), defaults.get(name)
+        if default is False:
+            kw.setdefault("action", "store_true")
+        elif "action" not in kw and default is not None:
+            kw.setdefault("type", type(default))
+        if "choices" not in kw and kw.get("action") != "store_true":
+            kw.setdefault("metavar", flag.lstrip("-").upper().replace("-", "_"))
+        doc = plain_text(docs[name]).rstrip(".").replace("%", "%%")
+        shown = "" if default is None or isinstance(default, bool) else \
+            f" (default {_shown(default)})"
+        ap.add_argument(flag, dest=name, default=argparse.SUPPRESS, **kw,
+                        help=(doc if doc[:2].isupper() else doc[:1].lower() + doc[1:]) + shown)
+    return list(options)

@@ -219,16 +219,21 @@ def confirm_box(bank, box=HARD_BOX, n=2000, u_max=50.0, seed=BOX_SEED, steps=400
 def hard_trials_config(n_clusters=10, seeds=(0, 1, 2, 3, 4), dr_seeds=(), **kwargs):
     """The :class:`~ferl_ctrl.experiments.trials.TrialsConfig` of the hard-family trials.
 
+    Its banks are trained on :data:`HARD_BOX` with :data:`HARD_STEPS` env steps per
+    agent and 64 validation plants per cell; ``kwargs`` are further TrialsConfig fields.
+
     Examples
     --------
     >>> cfg = hard_trials_config(seeds="0-1")
-    >>> cfg.box, cfg.total_steps, cfg.validation, cfg.seeds
+    >>> cfg.bank.box, cfg.bank.total_steps, cfg.bank.validation, cfg.seeds
     ({'l': [1.0, 8.0], 'm': [0.5, 2.5]}, 40000, 64, (0, 1))
     """
+    from .pretrain import PretrainConfig
     from .trials import TrialsConfig
 
-    opts = {"total_steps": HARD_STEPS, "validation": 64, "box": HARD_BOX, **kwargs}
-    return TrialsConfig(n_clusters=n_clusters, seeds=seeds, dr_seeds=dr_seeds, **opts)
+    bank = PretrainConfig(n_clusters=n_clusters, total_steps=HARD_STEPS, validation=64,
+                          box=HARD_BOX)
+    return TrialsConfig(bank, seeds=seeds, dr_seeds=dr_seeds, **kwargs)
 
 
 def box_markdown(selection):

@@ -48,6 +48,11 @@ index])``) and from the validity maps' :data:`ferl_ctrl.validity.VALIDITY_SEED`.
 class PretrainConfig:
     """Settings of a pendulum bank.
 
+    The fields named as a field of the learner's config (:class:`~ferl_ctrl.rl.DDPGConfig`
+    or :class:`~ferl_ctrl.rl.QLearningConfig`: ``total_steps``, ``seed``, ...) are passed
+    to it; a :class:`~ferl_ctrl.experiments.trials.TrialsConfig` holds one as ``bank``.
+    The options of ``ferl train`` and of the trials runner are made from these fields.
+
     Examples
     --------
     >>> cfg = PretrainConfig()
@@ -63,20 +68,23 @@ class PretrainConfig:
     """
 
     n_clusters: int = 10
-    """Fuzzy clusters = policies (the paper: 10 and 30)."""
+    """Fuzzy clusters = policies, at least 2 (the paper: 10 and 30)."""
     u_max: float = 50.0
-    """Torque limit of the training plant (N m; the paper's simulations use 50)."""
+    """Torque limit of the pendulum in N m (the paper's simulations use 50; a model's task
+    brings its own)."""
     total_steps: int = None
-    """Environment steps budget per agent (None: 60 000 for DDPG, ``QLearningConfig``'s
-    400 000 for Q-learning)."""
+    """Environment steps per agent; the DR policy gets K x this (None: 60000 for DDPG,
+    400000 for Q-learning)."""
     algo: str = "ddpg"
     """Learner of the local policies: "ddpg" (the paper's main one) or "qlearning"
     (tabular, :func:`ferl_ctrl.rl.train_qlearning`; the paper's second)."""
     qlearning: dict = None
     """Further :class:`~ferl_ctrl.rl.QLearningConfig` fields when ``algo="qlearning"``
-    (e.g. ``{"bins": [41, 41], "n_actions": 9}``; None: its defaults)."""
+    (e.g. ``{"bins": [41, 41], "n_actions": 9}``; None: its defaults); on the command
+    line KEY=VALUE with VALUE in JSON, e.g. bins=[41,41] or n_actions=9 (repeat for
+    several)."""
     seeds_per_center: int = 1
-    """Agents per centre; the best is kept."""
+    """Agents per centre, the best on its cell is kept."""
     seed: int = 0
     """Base seed of the trainer (a training trial)."""
     fcm_seed: int = 0
@@ -88,26 +96,30 @@ class PretrainConfig:
     updates_per_step: int = 2
     """Gradient updates per environment step (DDPGConfig's default; 1 is plain DDPG)."""
     validation: int = VALIDATION
-    """Validation plants per centre drawn from its fuzzy cell (0: the centre only, the paper)."""
+    """Validation plants per centre drawn from its fuzzy cell (0: the centre only, the
+    paper); the DR policy gets K x this."""
     train_on: str = "center"
     """Where each episode's plant comes from: "center" (the paper) or "cell"."""
     patience: int = 10
-    """Stop an agent after this many evaluations in a row at 100 % validation success."""
+    """Stop an agent after this many evaluations in a row at 100 % validation success
+    (0: the whole budget)."""
     settle_after: int = 0
     """Stop an agent once its kept snapshot passes all its validation plants and this many
     evaluations have not beaten it (``settle_after`` of :class:`~ferl_ctrl.rl.DDPGConfig`;
     0: off)."""
     retries: int = 1
-    """Rounds of retraining, with new seeds, the centres that fail a validation plant."""
+    """Rounds of retraining, with new seeds, the centres that fail a validation plant (0:
+    none)."""
     success_margin: float = 0.0
-    """Seconds of head start the validation asks for
+    """Seconds before the test's deadline by which validation asks each success to arrive
     (``success_margin`` of :class:`~ferl_ctrl.rl.DDPGConfig`; 0: the task's own test)."""
     threads: int = 1
     """torch threads of the trainer."""
     target_failure: float = None
-    """Refine (:func:`ferl_ctrl.refine_ensemble`) until the validation failure is <= this."""
+    """Refine (:func:`ferl_ctrl.refine_ensemble`) until the validation failure is at most
+    this, e.g. 0.5% or 0.005."""
     refine_budget: int = None
-    """Environment steps the refinement may spend (default: 4 new agents' budgets)."""
+    """Environment steps the refinement may spend (None: 4 x total_steps)."""
     refine_action: str = "auto"
     """Moves of the refinement: "auto" (per cell: focus, then retrain or add), "focus",
     "add" or "retrain" (see :func:`ferl_ctrl.refine_ensemble`)."""
@@ -115,18 +127,22 @@ class PretrainConfig:
     """Agreement threshold of the refined ensemble, a fraction of the action range (None:
     off); the trials evaluate with 0.5."""
     refine_validation: int = 1000
-    """Random validation plants of the refinement (never the test grid)."""
+    """Random plants where the refinement looks for failures and judges its moves (never
+    the test grid)."""
     refine_check: int = None
     """Random check plants on which the refinement decides to stop (None: as many as
     refine_validation; 0: stop on the validation plants)."""
     features: str = None
-    """Clustering coordinates: None (normalised l, m; the paper) or "pendulum_dimensionless"."""
+    """Coordinates of clustering and memberships: None (normalised l, m; the paper) or a
+    name of :data:`ferl_ctrl.features.FEATURES`, e.g. "pendulum_dimensionless"."""
     box: dict = None
-    """Parameter box ``{"l": (lo, hi), "m": (lo, hi)}`` clustered (and randomised by DR);
-    None: the paper's l in [6, 8] m, m in [0.5, 2.5] kg (:func:`pendulum_box`)."""
+    """Parameter box ``{"l": (lo, hi), "m": (lo, hi)}`` clustered (and randomised by DR),
+    on the command line l=LO:HI,m=LO:HI (None: the paper's l in [6, 8] m, m in [0.5, 2.5]
+    kg, :func:`pendulum_box`)."""
     model: str = None
     """A model spec ``package.module:function`` whose function returns the task (any
-    plant; :func:`ferl_ctrl.pretrained.model_task`), None: the pendulum.  Its plant's box
+    plant; :func:`ferl_ctrl.pretrained.model_task`; the module is imported, i.e. its code
+    runs; None: the pendulum swing-up).  Its plant's box
     is clustered on :func:`model_grid` points (``grid`` per axis for d <= 2); ``u_max``,
     ``box`` and ``features`` are the pendulum's and are refused with it."""
 
@@ -328,23 +344,21 @@ def _agreement(cfg):
     return {"agreement_tol": cfg.refine_agreement, "agreement_units": "range"}
 
 
-def _ddpg_config(cfg):
+def _agent_config(cfg, algo=None):
+    """The learner's configuration of a bank: DDPGConfig or QLearningConfig (``algo``;
+    None: the bank's), given every field of ``cfg`` that has a learner field's name
+    (``total_steps``, ``seed``, and for DDPG ``updates_per_step``, ``patience``,
+    ``settle_after``, ``success_margin``, ``threads``)."""
+    from dataclasses import fields
+
     from ..rl.ddpg import DDPGConfig
+    from ..rl.qlearning import QLearningConfig
 
-    return DDPGConfig(total_steps=cfg.total_steps, seed=cfg.seed,
-                      updates_per_step=cfg.updates_per_step, patience=cfg.patience,
-                      settle_after=cfg.settle_after,
-                      success_margin=cfg.success_margin, threads=cfg.threads)
-
-
-def _agent_config(cfg):
-    """The learner's configuration of a bank: DDPGConfig or QLearningConfig."""
-    if cfg.algo == "qlearning":
-        from ..rl.qlearning import QLearningConfig
-
-        opts = {"stop_on_success": False, **(cfg.qlearning or {})}   # keep the best table
-        return QLearningConfig(total_steps=cfg.total_steps, seed=cfg.seed, **opts)
-    return _ddpg_config(cfg)
+    cls, opts = DDPGConfig, {}
+    if (algo or cfg.algo) == "qlearning":
+        cls, opts = QLearningConfig, {"stop_on_success": False, **(cfg.qlearning or {})}
+    return cls(**{f.name: getattr(cfg, f.name) for f in fields(cls) if hasattr(cfg, f.name)},
+               **opts)
 
 
 def _pretrain_dict(cfg):
@@ -434,7 +448,7 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
         bank, part, history = refine_ensemble(
             task, part, bank, target=cfg.target_failure, budget=budget,
             n_validation=cfg.refine_validation, n_check=cfg.refine_check,
-            config=_ddpg_config(cfg),
+            config=_agent_config(cfg, "ddpg"),
             cell_validation=cfg.validation, action=cfg.refine_action, executor=executor,
             progress=progress, **_agreement(cfg))
         extra = {"refinement": history,
@@ -538,7 +552,7 @@ def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progre
     bank, part, history = refine_ensemble(
         task, pre.partition, pre.bank, target=target, budget=budget,
         n_validation=cfg.refine_validation, n_check=cfg.refine_check,
-        config=_ddpg_config(cfg),
+        config=_agent_config(cfg, "ddpg"),
         cell_validation=cfg.validation, action=cfg.refine_action, executor=executor,
         progress=progress, **_agreement(cfg))
     manifest = dict(pre.manifest)
@@ -619,7 +633,7 @@ def train_pendulum_dr_seeds(out_dirs, configs, checkpoint_dir=None, executor="se
     for d in out_dirs:
         pretrained.check_target(d)
     task = pendulum.swingup_task(u_max=base.u_max)
-    bank, report = train_policies(task, None, algo="dr", config=_ddpg_config(configs[0]),
+    bank, report = train_policies(task, None, algo="dr", config=_agent_config(configs[0], "ddpg"),
                                   space=pendulum_box(base.box), executor=executor,
                                   checkpoint_dir=checkpoint_dir, progress=progress,
                                   validation=base.validation,
@@ -676,26 +690,6 @@ def export_slung_load(bank_dir, out_root=None):
     return names
 
 
-def add_refine_arguments(ap, default_action):
-    """The refinement options shared by ``ferl train`` and the trials runner."""
-    from ..refine import ACTIONS
-
-    ap.add_argument("--target-failure", type=_share, default=None,
-                    help="refine the bank(s) until the validation failure is at most this, "
-                         "e.g. 0.5%% or 0.005")
-    ap.add_argument("--refine-budget", type=int, default=None,
-                    help="environment steps a refinement may spend (default 4 x --steps)")
-    ap.add_argument("--refine-action", default=default_action, choices=list(ACTIONS),
-                    help="moves of the refinement: focus on the failing plants, retrain "
-                         "cells, add centres, or auto (default %(default)s)")
-    ap.add_argument("--refine-validation", type=int, default=1000,
-                    help="random plants where the refinement looks for failures and judges "
-                         "its moves (default %(default)s)")
-    ap.add_argument("--refine-check", type=int, default=None,
-                    help="further random plants on which it decides to stop (default: as many "
-                         "as --refine-validation; 0: stop on the validation plants)")
-
-
 def _share(text):
     """``"0.5%"`` -> 0.005, ``"0.005"`` -> 0.005 (argparse type)."""
     t = str(text).strip()
@@ -723,54 +717,47 @@ def _q_option(text):
 
 class _QOptions(argparse.Action):
     def __call__(self, parser, namespace, value, option_string=None):
-        opts = dict(getattr(namespace, self.dest) or {})
+        opts = dict(getattr(namespace, self.dest, None) or {})
         opts[value[0]] = value[1]
         setattr(namespace, self.dest, opts)
 
 
-def add_training_arguments(ap, defaults):
-    """The training options shared by ``ferl train`` and the trials runner.
+TRAINING = ("algo", "qlearning", "total_steps", "train_on", "validation", "retries",
+            "settle_after", "success_margin", "features")
+"""The :class:`PretrainConfig` fields that ``ferl train`` and the trials runner both expose."""
+REFINING = ("target_failure", "refine_budget", "refine_action", "refine_validation",
+            "refine_check")
+"""The refinement fields, also exposed by both."""
 
-    ``--steps``, ``--train-on``, ``--validation``, ``--retries``,
-    ``--settle-after``, ``--success-margin`` and ``--features``, with the defaults of ``defaults``
-    (a :class:`PretrainConfig` or a ``TrialsConfig``).
+
+def add_bank_options(ap, *names):
+    """Add the options of the :class:`PretrainConfig` fields ``names``, in this order.
+
+    The one table of option names of a bank's settings (``n_clusters`` is
+    ``--clusters``, ``total_steps`` ``--steps``, ``qlearning`` ``--q-option``,
+    the others their field's name); help and default come from the field
+    (:func:`~ferl_ctrl.experiments.cli_args.add_config_options`).
+
+    Returns
+    -------
+    list of str
+        The fields added.
     """
     from ..features import FEATURES
+    from ..refine import ACTIONS
+    from .cli_args import add_config_options
 
-    d = defaults
-    ap.add_argument("--steps", type=int, default=None,
-                    help="environment steps per agent; the DR policy gets K x this (default "
-                         "60000 for DDPG, 400000 for Q-learning)")
-    ap.add_argument("--train-on", default=d.train_on, choices=["center", "cell"],
-                    help="plant of each episode: the centre or drawn from its cell (default "
-                         "%(default)s)")
-    ap.add_argument("--validation", type=int, default=d.validation,
-                    help="validation plants per cell, 0 = centre only; the DR policy gets "
-                         "K x this (default %(default)s)")
-    ap.add_argument("--retries", type=int, default=d.retries,
-                    help="rounds of retraining, with new seeds, the centres that fail a "
-                         "validation plant (default %(default)s; 0: none)")
-    ap.add_argument("--settle-after", type=int, default=d.settle_after,
-                    help="stop an agent once its kept snapshot passes all its validation "
-                         "plants and this many evaluations have not beaten it (default "
-                         "%(default)s: off)")
-    ap.add_argument("--success-margin", type=float, default=d.success_margin,
-                    metavar="SECONDS",
-                    help="validation asks each swing-up to arrive this much before the "
-                         "test's deadline (default %(default)s: the test itself)")
-    ap.add_argument("--features", default=None, choices=sorted(FEATURES),
-                    help="coordinates of clustering and memberships (default: the raw "
-                         "parameters, as the paper)")
-
-
-def add_algo_arguments(ap):
-    """``--algo`` and ``--q-option KEY=VALUE`` (shared by ``ferl train`` and the trials)."""
-    ap.add_argument("--algo", default="ddpg", choices=list(ALGOS),
-                    help="learner of the local policies (default %(default)s)")
-    ap.add_argument("--q-option", type=_q_option, action=_QOptions, default=None,
-                    metavar="KEY=VALUE",
-                    help="a QLearningConfig field for --algo qlearning, VALUE in JSON, e.g. "
-                         "bins=[41,41] or n_actions=9 (repeat for several)")
+    flags = {"n_clusters": "--clusters", "total_steps": "--steps", "qlearning": "--q-option"}
+    kw = {"model": {"type": str, "metavar": "package.module:function"},
+          "algo": {"choices": list(ALGOS)}, "total_steps": {"type": int},
+          "qlearning": {"type": _q_option, "action": _QOptions, "metavar": "KEY=VALUE"},
+          "train_on": {"choices": ["center", "cell"]}, "success_margin": {"metavar": "SECONDS"},
+          "features": {"type": str, "choices": sorted(FEATURES)},
+          "target_failure": {"type": _share}, "refine_budget": {"type": int},
+          "refine_action": {"choices": list(ACTIONS)}, "refine_check": {"type": int},
+          "box": {"type": str, "metavar": "l=LO:HI,m=LO:HI"}}
+    return add_config_options(ap, PretrainConfig, {
+        n: (flags.get(n, "--" + n.replace("_", "-")), kw.get(n, {})) for n in names})
 
 
 def main(argv=None):
@@ -778,31 +765,10 @@ def main(argv=None):
     from .cli_args import FerlArgumentParser, plain_text
 
     ap = FerlArgumentParser(prog="ferl train", description=plain_text(__doc__.splitlines()[0]))
-    d = PretrainConfig()
-    ap.add_argument("--model", default=None, metavar="package.module:function",
-                    help="train for the task this function returns (any plant; the module "
-                         "is imported, i.e. its code runs, because you name it here); the "
-                         "bank is named <plant>-c<K> and its manifest records the spec "
-                         "(default: the pendulum swing-up)")
-    ap.add_argument("--clusters", type=int, default=d.n_clusters,
-                    help="fuzzy clusters = policies, at least 2 (default %(default)s)")
+    names = add_bank_options(ap, "model", "n_clusters")
     ap.add_argument("--dr", action="store_true", help="train the DR baseline instead")
-    add_algo_arguments(ap)
-    add_training_arguments(ap, d)
-    ap.add_argument("--seeds-per-center", type=int,
-                    default=d.seeds_per_center,
-                    help="agents per centre, the best on its cell is kept (default %(default)s)")
-    ap.add_argument("--seed", type=int, default=d.seed,
-                    help="base seed of the agents: one training trial (default %(default)s)")
-    ap.add_argument("--u-max", type=float, default=None,
-                    help=f"pendulum torque limit in N m (default {d.u_max:g}; a --model "
-                         f"task brings its own)")
-    ap.add_argument("--updates-per-step", type=int, default=d.updates_per_step,
-                    help="gradient updates per environment step (default %(default)s)")
-    ap.add_argument("--patience", type=int, default=d.patience,
-                    help="stop an agent after this many evaluations at 100 %% (default "
-                         "%(default)s; 0: whole budget)")
-    add_refine_arguments(ap, d.refine_action)
+    names += add_bank_options(ap, *TRAINING, "seeds_per_center", "seed", "u_max",
+                              "updates_per_step", "patience", *REFINING)
     ap.add_argument("--from", dest="source", default=None, metavar="BANK",
                     help="refine this saved bank (folder or shipped name) instead of training "
                          "one; needs --target-failure")
@@ -816,31 +782,18 @@ def main(argv=None):
                          "without it such a run exits with status 1, says which centres "
                          "failed and leaves --out as it was")
     args = ap.parse_args(argv)
-    if args.model is not None:
-        bad = [o for o, given in (("--dr", args.dr), ("--from", args.source is not None),
-                                  ("--u-max", args.u_max is not None),
-                                  ("--features", args.features is not None)) if given]
+    given = {n: getattr(args, n) for n in names if hasattr(args, n)}
+    if "model" in given:
+        bad = [o for o, n in (("--dr", args.dr), ("--from", args.source is not None),
+                              ("--u-max", "u_max" in given),
+                              ("--features", "features" in given)) if n]
         if bad:
             ap.error(f"{', '.join(bad)} belong to the pendulum banks; with --model the "
                      f"task's own plant, force limits and box are used: leave "
                      f"{', '.join(bad)} out")
-    cfg = PretrainConfig(n_clusters=args.clusters if not args.dr else 2,
-                         u_max=d.u_max if args.u_max is None else args.u_max,
-                         model=args.model,
-                         total_steps=args.steps, seeds_per_center=args.seeds_per_center,
-                         seed=args.seed, updates_per_step=args.updates_per_step,
-                         validation=args.validation, train_on=args.train_on,
-                         patience=args.patience, settle_after=args.settle_after,
-                         retries=args.retries,
-                         success_margin=args.success_margin,
-                         target_failure=args.target_failure,
-                         refine_budget=args.refine_budget, refine_action=args.refine_action,
-                         refine_validation=args.refine_validation,
-                         refine_check=args.refine_check,
-                         features=args.features, algo=args.algo,
-                         qlearning=args.q_option or None)
+    cfg = PretrainConfig(**{**given, "n_clusters": 2} if args.dr else given)
     if args.source is not None:
-        if args.dr or args.target_failure is None:
+        if args.dr or cfg.target_failure is None:
             ap.error("--from refines a bank: give --target-failure, and not --dr")
         pre = refine_pendulum_bank(args.source, args.out, cfg, executor=args.executor)
         last = pre.manifest["refinement"][-1]
@@ -881,7 +834,7 @@ def main(argv=None):
         shutil.rmtree(staging, ignore_errors=True)
     kept = f" (partial bank kept: centres {[k for k, _ in failed]} fail their own centre)" \
         if failed else ""
-    goal = "swing up" if args.model is None else "succeed on"
+    goal = "swing up" if cfg.model is None else "succeed on"
     print(f"{pre.manifest['name']}: {n - len(failed)}/{n} policies {goal} their own "
           f"centre{kept} -> {args.out}")
     return 0

@@ -63,16 +63,16 @@ import re
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
 from .. import safeio
-from ..cells import VALIDATION
 from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlValueError, require
 from ..stats import BOOTSTRAP_SEED, N_BOOTSTRAP, bootstrap_median, compare
 from .failures import HELDOUT_SEED, TOLERANCES, UPRIGHT_ANGLE
+from .pretrain import PretrainConfig, check_box
 
 __all__ = ["TrialsConfig", "parse_box", "run_trials", "evaluate_trial", "summarize",
            "markdown", "main",
@@ -94,76 +94,45 @@ SUMMARY_FORMAT = "ferl-trials-summary/1"
 class TrialsConfig:
     """Settings of a set of training trials and their evaluation.
 
+    The training of every bank is one :class:`~ferl_ctrl.experiments.pretrain.PretrainConfig`
+    (``bank``); the other fields say which trials run, where, and how they are evaluated.
+
     Examples
     --------
-    >>> cfg = TrialsConfig(n_clusters=3, seeds="0-2", grid=2, heldout=4)
-    >>> cfg.seeds, cfg.algo, cfg.total_steps        # seeds may be given as text
+    >>> from ferl_ctrl.experiments.pretrain import PretrainConfig
+    >>> cfg = TrialsConfig(PretrainConfig(n_clusters=3), seeds="0-2", grid=2, heldout=4)
+    >>> cfg.seeds, cfg.bank.algo, cfg.bank.total_steps        # seeds may be given as text
     ((0, 1, 2), 'ddpg', 60000)
     >>> ev = cfg.evaluation()                        # what a stored trial must match
     >>> ev["grid"], ev["heldout"], ev["steps"], ev["tol"]
     (2, 4, 400, 0.1)
-    >>> TrialsConfig(algo="qlearning").total_steps
+    >>> TrialsConfig(PretrainConfig(algo="qlearning")).bank.total_steps
     400000
-    >>> TrialsConfig(algo="qlearning", dr_seeds=(0,))
+    >>> TrialsConfig(PretrainConfig(algo="qlearning"), dr_seeds=(0,))
     Traceback (most recent call last):
     ...
     ferl_ctrl.exceptions.FerlValueError: DR trials and refinement train DDPG policies; ...
     """
 
-    n_clusters: int = 10
-    """K: fuzzy clusters = policies of every ensemble trial."""
+    bank: PretrainConfig = field(default_factory=PretrainConfig)
+    """Training of every ensemble bank (each trial gives its own ``seed``; its ``u_max`` and
+    ``box`` are also those of both test sets).  A DR bank takes its learner settings,
+    ``u_max``, ``box`` and ``fcm_seed``, with ``n_clusters`` x its ``total_steps`` and
+    ``validation``."""
     seeds: tuple = (0, 1, 2, 3, 4)
-    """Trainer seeds of the ensemble trials (None with evaluate_only: every bank found)."""
+    """Ensemble trainer seeds, e.g. 0-4, or none (None with evaluate_only: every bank
+    found)."""
     dr_seeds: tuple = ()
-    """Trainer seeds of the DR trials (DR seed s is paired with ensemble seed s)."""
-    total_steps: int = None
-    """Environment steps per agent; a DR policy gets n_clusters x this (None: 60 000 for
-    DDPG, 400 000 for Q-learning)."""
-    algo: str = "ddpg"
-    """Learner of the ensemble policies: "ddpg" or "qlearning" (tabular; no DR trials)."""
-    qlearning: dict = None
-    """Further QLearningConfig fields when ``algo="qlearning"`` (None: its defaults)."""
-    train_on: str = "center"
-    """Episode plants of the ensemble agents: "center" (the paper) or "cell"."""
-    validation: int = VALIDATION
-    """Validation plants per cell; DR validates on n_clusters x this random plants."""
-    target_failure: float = None
-    """Refine each bank until its validation failure is at most this (None: no refinement)."""
-    refine_budget: int = None
-    """Environment steps a refinement may spend (None: 4 agents' budgets)."""
-    refine_action: str = "auto"
-    """Moves of each refinement: "auto", "focus", "add" or "retrain"
-    (:func:`ferl_ctrl.refine_ensemble`)."""
-    refine_validation: int = 1000
-    """Random plants where each refinement looks for failures and judges its moves."""
-    refine_check: int = None
-    """Further random plants on which each refinement decides to stop (None: as many as
-    refine_validation; 0: stop on the validation plants)."""
+    """DR trainer seeds, e.g. 0-4 (DR seed s is paired with ensemble seed s; None with
+    evaluate_only: every DR bank found)."""
     refine_from: str = None
-    """Folder of trained banks ``pendulum-c{K}-s{seed}``: refine them (to target_failure,
-    default 0.5 %) instead of training new ones; the trial banks may then hold more than K."""
-    patience: int = 10
-    """Stop an agent after this many evaluations in a row at 100 % validation success."""
-    settle_after: int = 0
-    """Stop an agent once its kept snapshot passes all its validation plants and this many
-    evaluations have not beaten it (``settle_after`` of :class:`~ferl_ctrl.rl.DDPGConfig`;
-    0: off, the rule every committed trial ran)."""
-    retries: int = 1
-    """Rounds of retraining, with new seeds, the centres that fail a validation plant."""
-    success_margin: float = 0.0
-    """Seconds of head start the validation asks for
-    (``success_margin`` of :class:`~ferl_ctrl.rl.DDPGConfig`; 0: the task's own test)."""
-    updates_per_step: int = 2
-    """Gradient updates per environment step."""
+    """Folder of trained banks pendulum-cK-s<seed>: refine them (to the bank's
+    target_failure, default 0.5 %) instead of training new ones; the trial banks may then
+    hold more than K."""
     validity_plants: int = 2000
     """Validation plants of each ensemble bank's validity map, for ``ferl_validated``
     (0: no map, no ``ferl_validated``); they are drawn with
     :data:`ferl_ctrl.validity.VALIDITY_SEED`, never a test plant."""
-    fcm_seed: int = 0
-    """Seed of fuzzy c-means (fixed: every trial has the same partition)."""
-    features: str = None
-    """Coordinates of clustering and memberships: None (the paper's raw parameters) or a
-    name of :data:`ferl_ctrl.features.FEATURES`, e.g. "pendulum_dimensionless"."""
     executor: str = "serial"
     """Where the agents of one bank train ("serial", "processes", "ray")."""
     trial_executor: str = "serial"
@@ -179,12 +148,6 @@ class TrialsConfig:
     """Plants of the held-out set (at least 1000 for reported results)."""
     heldout_seed: int = HELDOUT_SEED
     """Test seed of the held-out plants (SeedSequence entropy; not used in training)."""
-    u_max: float = 50.0
-    """Torque limit of training and evaluation (N m)."""
-    box: dict = None
-    """Parameter box ``{"l": (lo, hi), "m": (lo, hi)}`` of training (clustering, DR) and of
-    both test sets (None: the paper's l in [6, 8] m, m in [0.5, 2.5] kg); e.g. the hard
-    family of :data:`ferl_ctrl.experiments.hard.HARD_BOX`."""
     steps: int = 400
     """Samples per evaluation episode (20 s)."""
     hold: float = 5.0
@@ -211,27 +174,17 @@ class TrialsConfig:
     """Seed of the bootstrap."""
 
     def __post_init__(self):
-        self.n_clusters = positive_int(self.n_clusters, "n_clusters", 2)
+        if not isinstance(self.bank, PretrainConfig):
+            raise FerlArgument(f"bank must be a PretrainConfig, got {type(self.bank).__name__}")
+        if self.bank.model is not None:
+            raise FerlValueError(f"trials train pendulum banks; bank.model must be None, got "
+                                 f"{self.bank.model!r}")
         self.seeds = _seed_list(self.seeds, "seeds", allow_none=self.evaluate_only)
         self.dr_seeds = _seed_list(self.dr_seeds, "dr_seeds", allow_none=self.evaluate_only)
-        from .pretrain import check_algo, default_total_steps
-
-        self.algo, self.qlearning = check_algo(self.algo, self.qlearning)
-        if self.total_steps is None:
-            self.total_steps = default_total_steps(self.algo)
-        self.total_steps = positive_int(self.total_steps, "total_steps", 400)
-        if self.algo != "ddpg" and (self.dr_seeds or self.target_failure is not None
-                                    or self.refine_from is not None):
+        if self.bank.algo != "ddpg" and (self.dr_seeds or self.refine_from is not None):
             raise FerlValueError(f"DR trials and refinement train DDPG policies; with "
-                                 f"algo={self.algo!r} give neither dr_seeds nor "
-                                 f"target_failure nor refine_from")
-        self.validation = positive_int(self.validation, "validation", minimum=0)
-        self.refine_validation = positive_int(self.refine_validation, "refine_validation")
-        if self.refine_check is not None:
-            self.refine_check = positive_int(self.refine_check, "refine_check", minimum=0)
-        self.retries = positive_int(self.retries, "retries", minimum=0)
-        self.settle_after = positive_int(self.settle_after, "settle_after", minimum=0)
-        self.success_margin = positive(self.success_margin, "success_margin", strict=False)
+                                 f"algo={self.bank.algo!r} give neither dr_seeds nor "
+                                 f"refine_from")
         choice(self.trial_executor, "trial_executor", TRIAL_EXECUTORS)
         if self.trial_executor == "ray" and self.refine_from is not None:
             raise FerlValueError("refine_from refines banks found here, one after another: "
@@ -245,23 +198,12 @@ class TrialsConfig:
         self.validity_plants = positive_int(self.validity_plants, "validity_plants", 0)
         self.steps = positive_int(self.steps, "steps", 1)
         self.n_boot = positive_int(self.n_boot, "n_boot", 1)
-        from ..features import check_features
-
-        self.features = check_features(self.features)
-        from .pretrain import check_box
-
-        self.box = check_box(self.box)
-        if self.train_on not in ("center", "cell"):
-            raise FerlValueError(f"train_on must be 'center' or 'cell', got {self.train_on!r}")
         if not (isinstance(self.tol, (int, float)) and self.tol > 0):
             raise FerlValueError(f"tol must be a positive angle (rad), got {self.tol!r}")
         tols = tuple(float(t) for t in self.tolerances)
         if not tols or min(tols) <= 0:
             raise FerlValueError(f"tolerances must be positive angles (rad), got {tols}")
         self.tolerances = tols
-        if self.target_failure is not None and not 0 <= self.target_failure < 1:
-            raise FerlValueError(f"target_failure is a share in [0, 1), got "
-                                 f"{self.target_failure!r}")
         if self.refine_from is not None:
             if not os.path.isdir(self.refine_from):
                 raise FerlValueError(f"refine_from must be a folder of trained banks, got "
@@ -269,16 +211,16 @@ class TrialsConfig:
             if self.dr_seeds:
                 raise FerlValueError(f"refine_from refines ensemble banks; dr_seeds must be "
                                      f"empty, got {self.dr_seeds!r}")
-            if self.target_failure is None:
-                self.target_failure = 0.005
+            if self.bank.target_failure is None:
+                self.bank = replace(self.bank, target_failure=0.005)
 
     def evaluation(self):
         """The settings a trial JSON depends on (a stored trial must match them; ``box``
         only when it is not the paper's)."""
-        box = {} if self.box is None else {"box": self.box}
+        box = {} if self.bank.box is None else {"box": self.bank.box}
         return {**box, "grid": self.grid, "heldout": self.heldout,
                 "heldout_seed": self.heldout_seed,
-                "u_max": float(self.u_max), "steps": self.steps, "hold": float(self.hold),
+                "u_max": float(self.bank.u_max), "steps": self.steps, "hold": float(self.hold),
                 "tol": float(self.tol), "tolerances": list(self.tolerances),
                 "agreement_tol": self.agreement_tol}
 
@@ -311,8 +253,6 @@ def parse_box(text):
     ...
     ferl_ctrl.exceptions.FerlValueError: box must look like l=1:8,m=0.5:2.5, got 'l=1-8'
     """
-    from .pretrain import check_box
-
     if text is None:
         return None
     box = {}
@@ -371,23 +311,24 @@ def _found_seeds(banks_dir, kind, K):
 
 # ----------------------------------------------------------------------------- training
 
-def _pretrain_config(cfg, kind, seed):
-    from .pretrain import PretrainConfig
+_DR_SHARED = ("u_max", "box", "fcm_seed")
+"""Fields of the trials' bank that a DR bank shares beside the learner's settings."""
 
-    common = dict(u_max=cfg.u_max, box=cfg.box, seed=seed, fcm_seed=cfg.fcm_seed,
-                  patience=cfg.patience, settle_after=cfg.settle_after,
-                  updates_per_step=cfg.updates_per_step, success_margin=cfg.success_margin)
-    if kind == "dr":
-        return PretrainConfig(n_clusters=2, total_steps=cfg.n_clusters * cfg.total_steps,
-                              validation=cfg.n_clusters * cfg.validation, **common)
-    return PretrainConfig(n_clusters=cfg.n_clusters, total_steps=cfg.total_steps,
-                          algo=cfg.algo, qlearning=cfg.qlearning,
-                          validation=cfg.validation, train_on=cfg.train_on,
-                          target_failure=cfg.target_failure, refine_budget=cfg.refine_budget,
-                          refine_action=cfg.refine_action,
-                          refine_validation=cfg.refine_validation,
-                          refine_check=cfg.refine_check, features=cfg.features,
-                          retries=cfg.retries, **common)
+
+def _pretrain_config(cfg, kind, seed):
+    """The bank settings of trial ``seed``: ``cfg.bank`` with that seed, or for a DR trial
+    its learner settings, ``u_max``, ``box`` and ``fcm_seed`` with K x the steps and
+    validation plants (the rest the PretrainConfig defaults)."""
+    from ..rl.ddpg import DDPGConfig
+
+    b = cfg.bank
+    if kind != "dr":
+        return replace(b, seed=seed)
+    shared = {f.name for f in fields(DDPGConfig)}.union(_DR_SHARED)
+    return PretrainConfig(**{**{n: getattr(b, n) for n in shared if hasattr(b, n)},
+                             "n_clusters": 2, "seed": seed,
+                             "total_steps": b.n_clusters * b.total_steps,
+                             "validation": b.n_clusters * b.validation})
 
 
 def _default_train(kind, bank_dir, pretrain_config, checkpoint_dir, executor, progress,
@@ -483,10 +424,11 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
 
     >>> import numpy as np, ferl_ctrl as fc
     >>> from ferl_ctrl.experiments.failures import center_oracle_bank
+    >>> from ferl_ctrl.experiments.pretrain import PretrainConfig
     >>> from ferl_ctrl.models import pendulum
     >>> space = pendulum.default_space()
     >>> part = fc.fcm(space.grid(8), 3, space=space, seed=0)
-    >>> cfg = TrialsConfig(n_clusters=3, grid=2, heldout=4, validity_plants=0)
+    >>> cfg = TrialsConfig(PretrainConfig(n_clusters=3), grid=2, heldout=4, validity_plants=0)
     >>> rec = evaluate_trial(center_oracle_bank(part), part, cfg)
     >>> rec["kind"], rec["n_clusters"], {s: v["n"] for s, v in rec["sets"].items()}
     ('ferl', 3, {'grid': 4, 'heldout': 4})
@@ -519,10 +461,11 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
         omitted["ferl_hull"] = (f"the {len(partition.centers)} centres span no hull in "
                                 f"{partition.centers.shape[1]}-D (d + 1 not on one "
                                 f"hyperplane are needed)")
-    fcfg = FailureConfig(grid=cfg.grid, u_max=cfg.u_max, steps=cfg.steps, tol=cfg.tol,
+    u_max, box = cfg.bank.u_max, cfg.bank.box
+    fcfg = FailureConfig(grid=cfg.grid, u_max=u_max, steps=cfg.steps, tol=cfg.tol,
                          hold=cfg.hold, agreement_tol=cfg.agreement_tol, methods=methods,
-                         upright_angle=cfg.upright_angle, box=cfg.box)
-    space = pendulum_box(cfg.box)
+                         upright_angle=cfg.upright_angle, box=box)
+    space = pendulum_box(box)
     plants = {"grid": None, "heldout": heldout_plants(cfg.heldout, cfg.heldout_seed, space)}
     t0 = time.perf_counter()
     vmap, validity = None, None
@@ -530,7 +473,7 @@ def evaluate_trial(bank, partition, config=None, dr_policy=None, manifest=None):
         from ..models import pendulum
         from ..validity import VALIDITY_SEED, build_validity_map
 
-        vmap = build_validity_map(pendulum.swingup_task(u_max=cfg.u_max, steps=cfg.steps,
+        vmap = build_validity_map(pendulum.swingup_task(u_max=u_max, steps=cfg.steps,
                                                         success_tol=cfg.tol,
                                                         success_time=cfg.hold),
                                   bank, cfg.validity_plants, space=space, seed=VALIDITY_SEED)
@@ -854,10 +797,10 @@ def write_summary(out_dir, config):
     (else from the trial records).
     """
     trials = _manifest_costs(out_dir,
-                             _load_trials(os.path.join(out_dir, "trials"), config.n_clusters))
+                             _load_trials(os.path.join(out_dir, "trials"), config.bank.n_clusters))
     if not trials["ferl"] and not trials["dr"]:
         return None
-    summary = summarize(trials, config.n_clusters, config.n_boot, config.boot_seed)
+    summary = summarize(trials, config.bank.n_clusters, config.n_boot, config.boot_seed)
     safeio.write_json(os.path.join(out_dir, "summary.json"), summary)
     safeio.write_file(os.path.join(out_dir, "summary.md"), markdown(summary))
     if config.plots:
@@ -868,7 +811,7 @@ def write_summary(out_dir, config):
 def publish_trials(src, dest, config, banks=True):
     """Copy the finished trials of ``src`` into a results folder ``dest`` and summarise it.
 
-    Every ``trials/*.json`` of K = ``config.n_clusters`` (and the DR trials) is copied to
+    Every ``trials/*.json`` of K = ``config.bank.n_clusters`` (and the DR trials) is copied to
     ``dest/trials``, its bank's ``manifest.json`` to ``dest/manifests/NAME.json`` (the
     training cost the summary reads) and, with ``banks``, the bank folder to
     ``dest/banks/NAME``; then :func:`write_summary` runs on ``dest`` with ``config``.  A
@@ -883,7 +826,7 @@ def publish_trials(src, dest, config, banks=True):
     src, dest = os.fspath(src), os.fspath(dest)
     names = sorted(n[:-5] for n in os.listdir(os.path.join(src, "trials"))
                    if n.endswith(".json") and
-                   re.fullmatch(rf"(c{config.n_clusters}|dr)-s\d+", n[:-5]))
+                   re.fullmatch(rf"(c{config.bank.n_clusters}|dr)-s\d+", n[:-5]))
     plan = []
     for name in names:
         with open(os.path.join(src, "trials", name + ".json"), "rb") as fh:
@@ -967,7 +910,7 @@ def run_trials(config, out_dir, progress=True, train=None, load=None, train_dr=N
     train = train or _default_train
     load = load or _default_load
     banks_dir = config.banks_dir or os.path.join(out_dir, "banks")
-    K = config.n_clusters
+    K = config.bank.n_clusters
     done = {"trained": [], "evaluated": [], "missing": [], "summary": None}
 
     def say(msg):
@@ -1055,7 +998,7 @@ def run_trials(config, out_dir, progress=True, train=None, load=None, train_dr=N
 
 def _evaluate_bank(config, kind, seed, bank_dir, load):
     """The trial record of one trained bank (the runner's evaluation step)."""
-    K = config.n_clusters
+    K = config.bank.n_clusters
     bank, part, manifest = load(bank_dir)
     if not config.evaluate_only:
         _check_budget(bank_dir, manifest, _pretrain_config(config, kind, seed))
@@ -1070,7 +1013,7 @@ def _evaluate_bank(config, kind, seed, bank_dir, load):
         rec = evaluate_trial(None, None, config, dr_policy=bank[0], manifest=manifest)
     else:
         rec = evaluate_trial(bank, part, config, manifest=manifest)
-    rec.update({"seed": int(seed), "bank": _bank_name(kind, config.n_clusters, seed)})
+    rec.update({"seed": int(seed), "bank": _bank_name(kind, config.bank.n_clusters, seed)})
     return rec
 
 
@@ -1096,7 +1039,7 @@ def _remote_trial(config, kind, seeds, checkpoint_root, train, load, train_dr):
     """One Ray task: train the bank(s) of ``seeds`` in a scratch folder, evaluate each, and
     return ``[(bank name, {file: bytes}, trial record)]`` (so no shared file system is
     needed; checkpoints go to ``checkpoint_root`` on the worker's machine)."""
-    K = config.n_clusters
+    K = config.bank.n_clusters
     with tempfile.TemporaryDirectory(prefix="ferl-trial-") as scratch:
         dirs = [os.path.join(scratch, _bank_name(kind, K, s)) for s in seeds]
         if kind == "dr" and train_dr is not None:
@@ -1122,10 +1065,10 @@ def _ray_trials(config, out_dir, banks_dir, ferl_seeds, dr_seeds, train, load, t
     remote = ray.remote(_remote_trial)
     ck_root = os.path.join(os.path.abspath(out_dir), "checkpoints")
     jobs = {remote.remote(config, "ferl", [s], ck_root, train, load, train_dr):
-            _bank_name("ferl", config.n_clusters, s) for s in ferl_seeds}
+            _bank_name("ferl", config.bank.n_clusters, s) for s in ferl_seeds}
     if dr_seeds:
         jobs[remote.remote(config, "dr", list(dr_seeds), ck_root, train, load, train_dr)] = \
-            ", ".join(_bank_name("dr", config.n_clusters, s) for s in dr_seeds)
+            ", ".join(_bank_name("dr", config.bank.n_clusters, s) for s in dr_seeds)
     say(f"{len(jobs)} Ray task(s): {', '.join(jobs.values())}")
     pending, failed = list(jobs), []
     while pending:
@@ -1140,7 +1083,7 @@ def _ray_trials(config, out_dir, banks_dir, ferl_seeds, dr_seeds, train, load, t
             _write_bank(os.path.join(banks_dir, name), files)
             kind = "dr" if name.startswith("pendulum-dr-") else "ferl"
             path = os.path.join(out_dir, "trials",
-                                _trial_name(kind, config.n_clusters, rec["seed"]) + ".json")
+                                _trial_name(kind, config.bank.n_clusters, rec["seed"]) + ".json")
             safeio.write_json(path, rec)
             say(f"{name}: trained and evaluated (Ray)")
             yield name, [name]
@@ -1177,74 +1120,42 @@ def _check_budget(bank_dir, manifest, pcfg):
 
 def main(argv=None):
     """Command line of :func:`run_trials`."""
-    from .pretrain import add_algo_arguments, add_refine_arguments, add_training_arguments
+    from .cli_args import add_config_options
+    from .pretrain import REFINING, TRAINING, add_bank_options
 
-    d = TrialsConfig()
     ap = argparse.ArgumentParser(prog="ferl reproduce trials",
                                  description="Train and evaluate FERL/DR training trials; "
                                              "resumable (a rerun continues).")
-    ap.add_argument("--clusters", type=int, default=d.n_clusters,
-                    help="K, policies per ensemble (default %(default)s)")
-    ap.add_argument("--seeds", default=None,
-                    help="ensemble trainer seeds, e.g. 0-4, or none (default 0-4; with "
-                         "--evaluate-only every bank found)")
-    ap.add_argument("--dr-seeds", default=None,
-                    help="DR trainer seeds, e.g. 0-4 (default none; with --evaluate-only every "
-                         "DR bank found)")
-    add_algo_arguments(ap)
-    add_training_arguments(ap, d)
-    ap.add_argument("--refine-from", default=None, metavar="DIR",
-                    help="refine the banks pendulum-cK-s<seed> of this folder (to "
-                         "--target-failure, default 0.5%%) instead of training new ones")
-    add_refine_arguments(ap, d.refine_action)
-    ap.add_argument("--executor", default=d.executor, choices=["serial", "processes", "ray"],
-                    help="where the agents of a bank train (default %(default)s)")
+    text = {"type": str}
+
+    def trial(**options):                          # {field: (flag, add_argument keywords)}
+        return add_config_options(ap, TrialsConfig, options)
+
+    banks = add_bank_options(ap, "n_clusters")
+    names = trial(seeds=("--seeds", text), dr_seeds=("--dr-seeds", text))
+    banks += add_bank_options(ap, *TRAINING)
+    names += trial(refine_from=("--refine-from", {**text, "metavar": "DIR"}))
+    banks += add_bank_options(ap, *REFINING)
+    names += trial(executor=("--executor", {"choices": ["serial", "processes", "ray"]}))
     ap.add_argument("--publish", default=None, metavar="DIR",
                     help="afterwards copy the finished trials, their manifests and banks "
                          "into this results folder and summarise it there")
-    ap.add_argument("--trial-executor", default=d.trial_executor, choices=list(TRIAL_EXECUTORS),
-                    help="where whole trials run: here one after another, or each as a Ray "
-                         "task (default %(default)s)")
-    ap.add_argument("--ray-address", default=None,
-                    help="Ray cluster of --trial-executor ray (default: Ray's own choice)")
-    ap.add_argument("--grid", type=int, default=d.grid,
-                    help="plants per axis of the grid set (default %(default)s)")
-    ap.add_argument("--heldout", type=int, default=d.heldout,
-                    help="held-out plants (default %(default)s)")
-    ap.add_argument("--heldout-seed", type=int, default=d.heldout_seed,
-                    help="test seed of the held-out plants (default %(default)s)")
-    ap.add_argument("--box", default=None, metavar="l=LO:HI,m=LO:HI",
-                    help="parameter box of training and both test sets, e.g. l=1:8,m=0.5:2.5 "
-                         "(default: the paper's l=6:8,m=0.5:2.5)")
-    ap.add_argument("--banks", default=None,
-                    help="folder of the banks (default OUT/banks)")
-    ap.add_argument("--evaluate-only", action="store_true",
-                    help="never train: evaluate the banks found")
+    names += trial(trial_executor=("--trial-executor", {"choices": list(TRIAL_EXECUTORS)}),
+                   ray_address=("--ray-address", text), grid=("--grid", {}),
+                   heldout=("--heldout", {}), heldout_seed=("--heldout-seed", {}))
+    banks += add_bank_options(ap, "box")
+    names += trial(banks_dir=("--banks", text), evaluate_only=("--evaluate-only", {}))
     ap.add_argument("--quiet", action="store_true", help="no progress messages")
     ap.add_argument("--out", required=True, help="output folder")
     args = ap.parse_args(argv)
+    bank = {n: getattr(args, n) for n in banks if hasattr(args, n)}
+    kw = {n: getattr(args, n) for n in names if hasattr(args, n)}
+    if kw.get("evaluate_only"):                   # every bank found, unless seeds are given
+        kw = {"seeds": None, "dr_seeds": None, **kw}
     try:
-        seeds = parse_seeds(args.seeds) if args.seeds is not None else \
-            (None if args.evaluate_only else d.seeds)
-        dr_seeds = parse_seeds(args.dr_seeds) if args.dr_seeds is not None else \
-            (None if args.evaluate_only else ())
-        cfg = TrialsConfig(n_clusters=args.clusters, seeds=seeds, dr_seeds=dr_seeds,
-                           total_steps=args.steps, algo=args.algo,
-                           qlearning=args.q_option or None, train_on=args.train_on,
-                           validation=args.validation, features=args.features,
-                           target_failure=args.target_failure,
-                           refine_from=args.refine_from, refine_budget=args.refine_budget,
-                           refine_action=args.refine_action,
-                           refine_validation=args.refine_validation,
-                           refine_check=args.refine_check,
-                           retries=args.retries, settle_after=args.settle_after,
-                           success_margin=args.success_margin,
-                           executor=args.executor, trial_executor=args.trial_executor,
-                           ray_address=args.ray_address, grid=args.grid,
-                           heldout=args.heldout,
-                           heldout_seed=args.heldout_seed, box=parse_box(args.box),
-                           evaluate_only=args.evaluate_only,
-                           banks_dir=args.banks)
+        if "box" in bank:
+            bank["box"] = parse_box(bank["box"])
+        cfg = TrialsConfig(PretrainConfig(**bank), **kw)
     except (FerlValueError, FerlArgument) as err:
         ap.error(str(err))
     res = run_trials(cfg, args.out, progress=not args.quiet)
