@@ -71,7 +71,7 @@ from .. import safeio
 from ..cells import VALIDATION
 from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlValueError, require
-from ..stats import BOOTSTRAP_SEED, N_BOOTSTRAP, bootstrap_median, compare
+from ..stats import BOOTSTRAP_SEED, N_BOOTSTRAP, bootstrap_median, compare, holm
 from .failures import HELDOUT_SEED, TOLERANCES, UPRIGHT_ANGLE
 
 __all__ = ["TrialsConfig", "parse_box", "run_trials", "evaluate_trial", "summarize",
@@ -86,6 +86,13 @@ SUMMARY_METHODS = ("ferl", "ferl_hull", "nearest", "ferl_switched", "ferl_valida
 TRIAL_EXECUTORS = ("serial", "ray")
 """Accepted ``TrialsConfig.trial_executor`` values."""
 _AGAINST = ("nearest", "ferl_hull", "ferl_switched", "ferl_validated", "dr", "best_single")
+GOAL_FAMILY = (("ferl", "best_single"), ("ferl", "dr"),
+               ("ferl_validated", "best_single"), ("ferl_validated", "dr"))
+"""The fusion goal's comparisons (candidate, baseline), one Holm family: a fusion rule pays
+when FERL or the validated fusion fails :data:`GOAL_MARGIN` less than the best single
+policy *and* than DR, significant after Holm over these four."""
+GOAL_MARGIN = 0.10
+"""Failure share a candidate must save against each baseline (10 percentage points)."""
 TRIAL_FORMAT = "ferl-trial/1"
 SUMMARY_FORMAT = "ferl-trials-summary/1"
 
@@ -674,6 +681,9 @@ def summarize(trials, n_clusters, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED):
         comps = compare(rates, "ferl", against, n_boot=n_boot, seed=seed) if against else {}
         out["sets"][name] = {"n_plants": n_plants, "methods": methods, "singles": singles,
                              "comparisons": comps, "holm_family": against}
+        goal = goal_test(rates, n_boot=n_boot, seed=seed)
+        if goal is not None:
+            out["sets"][name]["goal"] = goal
     for kind, src in (("ferl", ferl), ("dr", dr)):
         if not src:
             continue
@@ -684,6 +694,70 @@ def summarize(trials, n_clusters, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED):
             cost[key] = {"values": v, "median": float(np.median(known)) if known else None}
         out["cost"][kind] = cost
     return safeio.jsonable(out, "trial", "null")
+
+
+def goal_test(rates, margin=GOAL_MARGIN, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED):
+    """Does a fusion rule pay?  The :data:`GOAL_FAMILY` comparisons, Holm over the family.
+
+    Parameters
+    ----------
+    rates : dict
+        ``method -> per-trial failure shares`` in one trial order (NaN where a
+        trial lacks the method), as :func:`summarize` builds them.
+    margin : float, optional
+        Failure share a candidate must save against each baseline.
+    n_boot, seed : optional
+        Of the bootstrap intervals.
+
+    Returns
+    -------
+    dict or None
+        ``{"family", "complete", "margin", "comparisons", "met"}``: the pairs
+        tested (those with a shared trial), whether all four were, each pair's
+        :func:`ferl_ctrl.stats.compare` record keyed ``"candidate-baseline"``
+        with ``pvalue_holm`` adjusted over the whole family (an untested pair
+        counting as p = 1), and per candidate
+        whether it met the goal (median saving >= ``margin`` and Holm p <= 0.05
+        against both baselines; False while a baseline is missing).  None when
+        no pair shares a trial.
+
+    Examples
+    --------
+    Eight trials where the validated fusion saves 12 points against both
+    baselines in every trial (an exact two-sided Wilcoxon p of 2 / 2**8; Holm
+    over four needs at least eight pairs to reach 0.05):
+
+    >>> r = {"ferl": [0.05, 0.04, 0.06, 0.05, 0.07, 0.05, 0.04, 0.06],
+    ...      "ferl_validated": [0.0] * 8,
+    ...      "best_single": [0.12, 0.13, 0.125, 0.14, 0.15, 0.12, 0.16, 0.13],
+    ...      "dr": [0.12, 0.15, 0.16, 0.13, 0.12, 0.14, 0.13, 0.17]}
+    >>> g = goal_test(r, n_boot=200)
+    >>> g["complete"], g["met"]
+    (True, {'ferl': False, 'ferl_validated': True})
+    >>> g["comparisons"]["ferl_validated-dr"]["pvalue_holm"]   # 4 x 2 / 2**8
+    0.03125
+    """
+    pairs, comps = [], {}
+    for a, b in GOAL_FAMILY:
+        if a in rates and b in rates and np.any(np.isfinite(np.asarray(rates[a], float))
+                                                & np.isfinite(np.asarray(rates[b], float))):
+            pairs.append((a, b))
+            comps[f"{a}-{b}"] = compare(rates, a, [b], n_boot=n_boot, seed=seed)[b]
+    if not pairs:
+        return None
+    # Holm over the whole family: a pair without trials counts as p = 1, so a
+    # missing baseline never makes the correction of the others milder.
+    ps = [comps[f"{a}-{b}"]["pvalue"] if (a, b) in pairs else 1.0 for a, b in GOAL_FAMILY]
+    for (a, b), p in zip(GOAL_FAMILY, holm(ps)):
+        if (a, b) in pairs:
+            comps[f"{a}-{b}"]["pvalue_holm"] = float(p)
+    met = {}
+    for a in dict.fromkeys(a for a, _ in GOAL_FAMILY):
+        recs = [comps.get(f"{a}-{b}") for b in ("best_single", "dr")]
+        met[a] = all(c is not None and c["median_difference"] <= -margin
+                     and c["pvalue_holm"] <= 0.05 for c in recs)
+    return {"family": [list(p) for p in pairs], "complete": len(pairs) == len(GOAL_FAMILY),
+            "margin": float(margin), "comparisons": comps, "met": met}
 
 
 def _pct(v):
@@ -775,6 +849,7 @@ def markdown(summary):
                 curve = sets[s]["methods"][m]["curve"]
                 lines.append(f"| {_SET_LABELS[s]} | {_LABELS[m]} | "
                              + " | ".join(_pct(curve[t]) for t in tols) + " |")
+    lines += _goal_lines(sets)
     lines += ["", "### Training cost (median over trials)", "",
               "| bank | trials | env steps | wall time (h) |", "|---|---|---|---|"]
     names = {"ferl": f"ensemble, K = {K} (FERL, FERLHull, nearest, singles)",
@@ -785,6 +860,33 @@ def markdown(summary):
                      f"{'-' if steps is None else f'{steps:.0f}'} | "
                      f"{'-' if wall is None else f'{wall / 3600:.2f}'} |")
     return "\n".join(lines) + "\n"
+
+
+def _goal_lines(sets):
+    """The fusion goal's table (:func:`goal_test`), when the summary has one."""
+    goals = {s: sets[s]["goal"] for s in SETS if sets.get(s, {}).get("goal")}
+    if not goals:
+        return []
+    g = next(iter(goals.values()))
+    lines = ["", "### Fusion goal (candidate minus baseline, percentage points)", "",
+             f"FERL or the validated fusion pays when it fails at least "
+             f"{100 * g['margin']:g} pp less than the best single policy and than DR, "
+             "significant after Holm over the family of four (FERL and the validated "
+             "fusion, each against both; a comparison without trials counts as p = 1), "
+             "exact two-sided Wilcoxon signed-rank over paired trials.", "",
+             "| set | candidate | baseline | pairs | median difference [95 % CI] | p | Holm p |",
+             "|---|---|---|---|---|---|---|"]
+    for s, g in goals.items():
+        for (a, b), c in zip(g["family"], g["comparisons"].values()):
+            rec = {"median": c["median_difference"], "low": c["low"], "high": c["high"]}
+            lines.append(f"| {_SET_LABELS[s]} | {_LABELS[a]} | {_LABELS[b]} | {c['n']} | "
+                         f"{_ci(rec)} | {c['pvalue']:.4g} | {c['pvalue_holm']:.4g} |")
+    for s, g in goals.items():
+        verdict = ", ".join(f"{_LABELS[a]} {'met' if ok else 'not met'}"
+                            for a, ok in g["met"].items())
+        missing = "" if g["complete"] else " (incomplete family: a baseline has no trials)"
+        lines += ["", f"Goal on the {_SET_LABELS[s]} set: {verdict}{missing}."]
+    return lines
 
 
 def _set_title(summary, s):
