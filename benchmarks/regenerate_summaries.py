@@ -41,11 +41,12 @@ def trial_folders(results):
 
 def regenerate_trials(folder):
     """Rewrite ``summary.json`` / ``summary.md`` of one trials folder from its trial JSONs."""
+    from ferl_ctrl.experiments.pretrain import PretrainConfig
     from ferl_ctrl.experiments.trials import TrialsConfig, write_summary
 
     with open(os.path.join(folder, "summary.json")) as fh:
         old = json.load(fh)
-    cfg = TrialsConfig(n_clusters=old["n_clusters"], seeds=None, dr_seeds=None,
+    cfg = TrialsConfig(PretrainConfig(n_clusters=old["n_clusters"]), seeds=None, dr_seeds=None,
                        evaluate_only=True, plots=False, n_boot=old["n_boot"],
                        boot_seed=old["boot_seed"])
     return write_summary(folder, cfg)

@@ -1,4 +1,4 @@
-"""The argument parser of the ``ferl`` command and of the experiments' own mains.
+"""The argument parser of the ``ferl`` command and the options built from config fields.
 
 It sits under both (the command imports the experiments; the experiments build their
 parsers from this class), so neither imports the other back.
