@@ -3,6 +3,8 @@
 import json
 from pathlib import Path
 
+import pytest
+
 from ferl_ctrl.experiments import answer
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
@@ -66,3 +68,24 @@ def test_which_controller_quotes_the_map_and_training_times():
     assert m, "the sentence is gone"
     assert [int(g) for g in m.groups()] == [round(min(ev)), round(max(ev)), round(min(tr)),
                                             round(max(tr))]
+
+
+def test_the_goal_paragraph_quotes_the_summary_goal():
+    """Each box's 'Does fusion pay here?' numbers are its K = 10 summary's held-out goal."""
+    import re
+
+    boxes = json.loads((RESULTS / "which-controller.json").read_text())
+    text = (RESULTS / "which-controller.txt").read_text()
+    paragraphs = [p for p in text.split("\n\n") if p.startswith("Does fusion pay here?")]
+    with_goal = [b for b in boxes if b.get("goal")]
+    assert len(paragraphs) == len(with_goal) >= 1
+    for box, para in zip(with_goal, paragraphs):
+        goal = json.loads((RESULTS / box["goal"]["source"] / "summary.json").read_text())[
+            "sets"]["heldout"]["goal"]
+        found = re.findall(r"([+-]\d+\.\d\d) pp \((\d+) pairs, Holm p = ([\d.e-]+)\)", para)
+        assert len(found) == len(goal["comparisons"])
+        for (diff, n, holm), c in zip(found, goal["comparisons"].values()):
+            assert float(diff) == pytest.approx(100 * c["median_difference"], abs=0.005)
+            assert int(n) == c["n"]
+            assert float(holm) == pytest.approx(c["pvalue_holm"], rel=2e-3)
+        assert ("Goal not met" in para) == (not any(goal["met"].values()))

@@ -142,8 +142,48 @@ def collect(results_dir):
                      "paired": {k: {"diff": v["diff"], "lo": v["lo"], "hi": v["hi"],
                                     "p": v["mcnemar"]["p"]} for k, v in t["paired"].items()}}
         out.append({"key": box["key"], "title": box["title"], "rows": verdicts(rows),
-                    "evaluation": evaluation, "notes": notes, "adaptation": adapt})
+                    "evaluation": evaluation, "notes": notes, "adaptation": adapt,
+                    "goal": _goal(results_dir, box)})
     return out
+
+
+def _goal(results_dir, box):
+    """The K = 10 trials' fusion goal (:func:`ferl_ctrl.experiments.trials.goal_test`) on
+    the held-out set, as the summary holds it; None before a summary carries one."""
+    folder = box["trials"].get(10)
+    summ = None if folder is None else _load(os.path.join(results_dir, folder, "summary.json"))
+    goal = None if summ is None else summ["sets"]["heldout"].get("goal")
+    if goal is None:
+        return None
+    return {"source": folder, "complete": goal["complete"], "margin": goal["margin"],
+            "met": goal["met"],
+            "comparisons": {k: {"diff": c["median_difference"], "n": c["n"],
+                                "p": c["pvalue"], "holm": c["pvalue_holm"]}
+                            for k, c in goal["comparisons"].items()}}
+
+
+_GOAL_NAMES = {"ferl": "FERL", "ferl_validated": "the validated fusion",
+               "best_single": "the best single policy", "dr": "DR"}
+
+
+def _goal_text(goal):
+    """The fusion goal's verdict as one paragraph."""
+    parts = []
+    for key, c in goal["comparisons"].items():
+        a, b = key.split("-")
+        parts.append(f"{_GOAL_NAMES[a]} minus {_GOAL_NAMES[b]} {100 * c['diff']:+.2f} pp "
+                     f"({c['n']} pairs, Holm p = {c['holm']:.3g})")
+    met = [_GOAL_NAMES[a] for a, ok in goal["met"].items() if ok]
+    missing = [f"{_GOAL_NAMES[a]} against {_GOAL_NAMES[b]}" for a in ("ferl", "ferl_validated")
+               for b in ("best_single", "dr") if f"{a}-{b}" not in goal["comparisons"]]
+    verdict = (f"met by {' and '.join(met)}" if met else "not met") + \
+        (f" (no paired trials yet for {' or '.join(missing)}; an untested comparison "
+         f"counts as p = 1)" if missing else "")
+    return (f"Does fusion pay here?  The criterion (fixed for the hard box before its trials ran, applied to both boxes): FERL or the "
+            f"validated fusion fails at least {100 * goal['margin']:g} pp less than the best "
+            f"single policy and than DR, significant after Holm over the four comparisons "
+            f"(held-out plants, exact Wilcoxon paired by trial, ``docs/results/"
+            f"{goal['source']}``): " + "; ".join(parts) + f".  Goal {verdict}.")
 
 
 def _k(K):
@@ -292,6 +332,8 @@ def rst_table(box):
                   + (f"; the validated fusion on RLS estimates {rate('ferl-validated+rls')}"
                      if "ferl-validated+rls" in r else "")
                   + (f"; DR {rate('dr')}" if "dr" in r else "") + "."]
+    if box.get("goal"):
+        lines += ["", _goal_text(box["goal"])]
     for note in box.get("notes", []):
         v, f = note["validated"], note["ferl"]
         lines += ["", f"The held-out plants of ``{note['source']}`` were reused for more "
