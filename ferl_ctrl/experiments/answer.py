@@ -179,7 +179,8 @@ def _goal_text(goal):
     verdict = (f"met by {' and '.join(met)}" if met else "not met") + \
         (f" (no paired trials yet for {' or '.join(missing)}; an untested comparison "
          f"counts as p = 1)" if missing else "")
-    return (f"Does fusion pay here?  The criterion (fixed for the hard box before its trials ran, applied to both boxes): FERL or the "
+    return ("Does fusion pay here?  The criterion (fixed for the hard box before its trials "
+            "ran, applied to both boxes): FERL or the "
             f"validated fusion fails at least {100 * goal['margin']:g} pp less than the best "
             f"single policy and than DR, significant after Holm over the four comparisons "
             f"(held-out plants, exact Wilcoxon paired by trial, ``docs/results/"
