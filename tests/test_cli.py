@@ -405,7 +405,7 @@ def test_status_of_an_empty_or_missing_folder(tmp_path, capsys):
 
 # --- issue 30: train exit codes, evaluate's progress, tables and JSON --------------------
 
-def _fake_training(monkeypatch, centre_success):
+def _fake_training(monkeypatch, center_success):
     """Replace the training by a bank whose manifest says which centres swing up."""
     from ferl_ctrl.experiments import pretrain
 
@@ -415,11 +415,11 @@ def _fake_training(monkeypatch, centre_success):
         calls.append(out_dir)
         _small_bank(out_dir)
         rows = [{"center": {"l": 6.0 + k, "m": 1.0}, "center_success": ok}
-                for k, ok in enumerate(centre_success)]
+                for k, ok in enumerate(center_success)]
         pretrained.save(out_dir, pretrained.load("x", path=out_dir).bank,
                         pretrained.load("x", path=out_dir).partition,
                         {"name": "pendulum-c4", "algo": "lqr-like", "per_center": rows,
-                         "success": [[ok] for ok in centre_success]})
+                         "success": [[ok] for ok in center_success]})
         return pretrained.load("pendulum-c4", path=out_dir)
 
     monkeypatch.setattr(pretrain, "train_pendulum_bank", fake)

@@ -96,7 +96,7 @@ def test_select_box_ranks_the_hard_box_above_the_papers():
     res = hard.select_box(candidates=(pendulum_box().bounds, BOX), n=150, n_clusters=4)
     paper, wide = res["candidates"]
     assert paper["oracle"]["failed"] == 0 and wide["oracle"]["failure"] <= 0.02
-    assert wide["best_centre_oracle"]["failure"] > paper["best_centre_oracle"]["failure"] + 0.05
+    assert wide["best_center_oracle"]["failure"] > paper["best_center_oracle"]["failure"] + 0.05
     assert wide["inertia"] == [0.5, 160.0]
     np.testing.assert_allclose(wide["torque_ratio"], [50 / (9.81 * 20), 50 / (9.81 * 0.5)])
     assert res["chosen"] in (None, BOX)          # 150 plants: the Wilson bound may be > 1 %
@@ -112,7 +112,7 @@ def test_committed_selection_chose_the_hard_box():
     assert first["box"] == hard.HARD_BOX
     for c in sel["candidates"]:
         assert c["passes"] == (c["oracle"]["wilson95"][1] <= hard.ORACLE_MAX
-                               and c["best_centre_oracle"]["failure"] >= hard.SINGLE_MIN)
+                               and c["best_center_oracle"]["failure"] >= hard.SINGLE_MIN)
 
 
 def _stand_in_bank(tmp_path, box):

@@ -329,7 +329,7 @@ def evaluate_bank(bank=BANK, out_dir=None, plants=N_HELDOUT, seed=HELDOUT_SEED,
                         "total_steps": man.get("pretrain", {}).get("total_steps"),
                         "env_steps_total": man.get("env_steps_total"),
                         "wall_time_s": man.get("wall_time_s"),
-                        "centre_success": [r.get("center_success")
+                        "center_success": [r.get("center_success")
                                            for r in man.get("per_center") or []]},
            "validity": man.get("validity"), "eval_time_s": time.perf_counter() - t0}
     if out_dir is not None:

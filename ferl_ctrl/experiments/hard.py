@@ -12,7 +12,7 @@ and heavy long ones several full-torque pumps.
 the smallest change of the paper's box to the largest):
 
 * ``oracle`` -- :class:`~ferl_ctrl.EnergySwingUp` with the true parameters;
-* ``best_centre_oracle`` / ``nearest_centre_oracle`` -- the same swing-up
+* ``best_center_oracle`` / ``nearest_center_oracle`` -- the same swing-up
   designed for each of K fuzzy centres and applied with its fixed parameters
   (the best one alone, and the nearest centre's): a model-based stand-in for a
   local policy, available before any training;
@@ -122,8 +122,8 @@ def select_box(candidates=CANDIDATES, n=2000, n_clusters=10, u_max=50.0, seed=BO
     -------
     dict
         ``"candidates"``: per box its torque ratio and inertia ranges, the
-        ``oracle``, ``best_centre_oracle`` (with its index) and
-        ``nearest_centre_oracle`` failures (count, n, share, Wilson 95 %
+        ``oracle``, ``best_center_oracle`` (with its index) and
+        ``nearest_center_oracle`` failures (count, n, share, Wilson 95 %
         interval) and whether it ``passes``; ``"chosen"``: the first box that
         passes (None if none does) and ``"rule"``.
 
@@ -169,10 +169,10 @@ def select_box(candidates=CANDIDATES, n=2000, n_clusters=10, u_max=50.0, seed=BO
                "torque_ratio": [u_max / (g * m1 * l1), u_max / (g * m0 * l0)],
                "inertia": [m0 * l0 ** 2, m1 * l1 ** 2],
                "oracle": _rate(oracle, n),
-               "best_centre_oracle": {**_rate(singles[best], n), "index": best},
-               "nearest_centre_oracle": _rate(nearest, n)}
+               "best_center_oracle": {**_rate(singles[best], n), "index": best},
+               "nearest_center_oracle": _rate(nearest, n)}
         row["passes"] = bool(row["oracle"]["wilson95"][1] <= ORACLE_MAX
-                             and row["best_centre_oracle"]["failure"] >= SINGLE_MIN)
+                             and row["best_center_oracle"]["failure"] >= SINGLE_MIN)
         if row["passes"] and chosen is None:
             chosen = box
         out.append(row)
@@ -253,7 +253,7 @@ def box_markdown(selection):
         lines.append(f"| l {b['l'][0]:g}-{b['l'][1]:g}, m {b['m'][0]:g}-{b['m'][1]:g} | "
                      f"{c['torque_ratio'][0]:.2f}-{c['torque_ratio'][1]:.1f} | "
                      f"{c['inertia'][0]:.2g}-{c['inertia'][1]:.3g} | {pct(c['oracle'])} | "
-                     f"{pct(c['best_centre_oracle'])} | {pct(c['nearest_centre_oracle'])} | "
+                     f"{pct(c['best_center_oracle'])} | {pct(c['nearest_center_oracle'])} | "
                      f"{'yes' if c['passes'] else 'no'} |")
     ch = selection["chosen"]
     lines += ["", "Chosen: " + ("none" if ch is None else
