@@ -399,7 +399,7 @@ def run_slung_load(config=None, out_dir="out/slung_load"):
                           "dt": plant.dt}
     info["max_swing_deg"] = float(np.rad2deg(np.nanmax(np.abs(res.states[0, :, 3:5]))))
     out = SlungLoadResult(table, rows, windows, cfg.policies, weights, res,
-                          config=_jsonable(asdict(cfg)), info=info)
+                          config=safeio.jsonable(asdict(cfg), "SlungLoadConfig"), info=info)
     if out_dir is not None:
         if cfg.figure:
             info["figure"] = _figure(out, cfg, os.path.join(out_dir, "slung_load.png"))
@@ -408,11 +408,6 @@ def run_slung_load(config=None, out_dir="out/slung_load"):
         safeio.write_file(os.path.join(out_dir, "table.md"), out.markdown())
     info["wall_time"] = time.perf_counter() - t_start
     return out
-
-
-def _jsonable(d):
-    return json.loads(json.dumps(d, default=lambda v: list(v) if isinstance(v, tuple)
-                                 else str(v)))
 
 
 def _figure(result, cfg, path):
