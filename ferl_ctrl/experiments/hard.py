@@ -12,7 +12,7 @@ and heavy long ones several full-torque pumps.
 the smallest change of the paper's box to the largest):
 
 * ``oracle`` -- :class:`~ferl_ctrl.EnergySwingUp` with the true parameters;
-* ``best_centre_oracle`` / ``nearest_centre_oracle`` -- the same swing-up
+* ``best_center_oracle`` / ``nearest_center_oracle`` -- the same swing-up
   designed for each of K fuzzy centres and applied with its fixed parameters
   (the best one alone, and the nearest centre's): a model-based stand-in for a
   local policy, available before any training;
@@ -122,8 +122,8 @@ def select_box(candidates=CANDIDATES, n=2000, n_clusters=10, u_max=50.0, seed=BO
     -------
     dict
         ``"candidates"``: per box its torque ratio and inertia ranges, the
-        ``oracle``, ``best_centre_oracle`` (with its index) and
-        ``nearest_centre_oracle`` failures (count, n, share, Wilson 95 %
+        ``oracle``, ``best_center_oracle`` (with its index) and
+        ``nearest_center_oracle`` failures (count, n, share, Wilson 95 %
         interval) and whether it ``passes``; ``"chosen"``: the first box that
         passes (None if none does) and ``"rule"``.
 
@@ -169,10 +169,10 @@ def select_box(candidates=CANDIDATES, n=2000, n_clusters=10, u_max=50.0, seed=BO
                "torque_ratio": [u_max / (g * m1 * l1), u_max / (g * m0 * l0)],
                "inertia": [m0 * l0 ** 2, m1 * l1 ** 2],
                "oracle": _rate(oracle, n),
-               "best_centre_oracle": {**_rate(singles[best], n), "index": best},
-               "nearest_centre_oracle": _rate(nearest, n)}
+               "best_center_oracle": {**_rate(singles[best], n), "index": best},
+               "nearest_center_oracle": _rate(nearest, n)}
         row["passes"] = bool(row["oracle"]["wilson95"][1] <= ORACLE_MAX
-                             and row["best_centre_oracle"]["failure"] >= SINGLE_MIN)
+                             and row["best_center_oracle"]["failure"] >= SINGLE_MIN)
         if row["passes"] and chosen is None:
             chosen = box
         out.append(row)
@@ -219,16 +219,21 @@ def confirm_box(bank, box=HARD_BOX, n=2000, u_max=50.0, seed=BOX_SEED, steps=400
 def hard_trials_config(n_clusters=10, seeds=(0, 1, 2, 3, 4), dr_seeds=(), **kwargs):
     """The :class:`~ferl_ctrl.experiments.trials.TrialsConfig` of the hard-family trials.
 
+    Its banks are trained on :data:`HARD_BOX` with :data:`HARD_STEPS` env steps per
+    agent and 64 validation plants per cell; ``kwargs`` are further TrialsConfig fields.
+
     Examples
     --------
     >>> cfg = hard_trials_config(seeds="0-1")
-    >>> cfg.box, cfg.total_steps, cfg.validation, cfg.seeds
+    >>> cfg.bank.box, cfg.bank.total_steps, cfg.bank.validation, cfg.seeds
     ({'l': [1.0, 8.0], 'm': [0.5, 2.5]}, 40000, 64, (0, 1))
     """
+    from .pretrain import PretrainConfig
     from .trials import TrialsConfig
 
-    opts = {"total_steps": HARD_STEPS, "validation": 64, "box": HARD_BOX, **kwargs}
-    return TrialsConfig(n_clusters=n_clusters, seeds=seeds, dr_seeds=dr_seeds, **opts)
+    bank = PretrainConfig(n_clusters=n_clusters, total_steps=HARD_STEPS, validation=64,
+                          box=HARD_BOX)
+    return TrialsConfig(bank, seeds=seeds, dr_seeds=dr_seeds, **kwargs)
 
 
 def box_markdown(selection):
@@ -248,7 +253,7 @@ def box_markdown(selection):
         lines.append(f"| l {b['l'][0]:g}-{b['l'][1]:g}, m {b['m'][0]:g}-{b['m'][1]:g} | "
                      f"{c['torque_ratio'][0]:.2f}-{c['torque_ratio'][1]:.1f} | "
                      f"{c['inertia'][0]:.2g}-{c['inertia'][1]:.3g} | {pct(c['oracle'])} | "
-                     f"{pct(c['best_centre_oracle'])} | {pct(c['nearest_centre_oracle'])} | "
+                     f"{pct(c['best_center_oracle'])} | {pct(c['nearest_center_oracle'])} | "
                      f"{'yes' if c['passes'] else 'no'} |")
     ch = selection["chosen"]
     lines += ["", "Chosen: " + ("none" if ch is None else
