@@ -9,7 +9,7 @@ parameters.  This script rebuilds it with :func:`ferl_ctrl.build_validity_map`
   as working at a validation point only if it works on the 9 plants an
   estimate 10 % off (per parameter) could hide,
 
-and measures every map (``fusion="validated"``), FERL (``fusion="fcm"``, the
+and measures every map (:class:`ferl_ctrl.ValidatedEnsemble`), FERL (``fusion="fcm"``, the
 agreement rule off) and the best single policy on 1000 *fresh* plants of the box
 (a seed no map or training used), each from a fresh random start, scheduled on
 psi, psi x 0.9 and psi x 1.1 (both parameters scaled together, the estimator's
@@ -82,8 +82,8 @@ def main():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)      # psi x 1.1 leaves the box at times
         for label, vmap in maps.items():
-            ens = fc.FuzzyEnsemble(pre.bank, pre.partition, fusion="validated", validity=vmap,
-                                   param_names=plant.param_names)
+            ens = fc.ValidatedEnsemble(pre.bank, pre.partition, vmap,
+                                       param_names=plant.param_names)
             results[f"map:{label}"] = {f"x{s:g}": rate(fails(ens, s)) for s in SCALES}
             print(label, {k: round(v["rate"] * 100, 2)
                           for k, v in results[f"map:{label}"].items()}, flush=True)

@@ -69,9 +69,9 @@ fig.savefig(os.path.join(out, "validity_map.png"), dpi=110)
 # The same bank, the same 1600 plants, one batched rollout each.
 
 grid = plant.default_space.grid(40)
-for fusion, kw in (("fcm", {"agreement_tol": 0.5, "agreement_units": "range"}),
-                   ("validated", {"validity": vmap})):
-    ens = fc.FuzzyEnsemble(pre.bank, part, fusion=fusion, **kw)
+for ens in (fc.FuzzyEnsemble(pre.bank, part, agreement_tol=0.5, agreement_units="range"),
+            fc.ValidatedEnsemble(pre.bank, part, vmap)):
+    fusion = ens.fusion
     ok = fc.swingup_success(fc.rollout(plant, ens, grid, [np.pi, 0.0], steps=400))
     print(f"fusion={fusion!r:12s}: {int((~ok).sum())} of {ok.size} plants fail "
           f"({100 * fc.failure_rate(ok):.2f} %)")

@@ -15,7 +15,12 @@ from .baselines import (
 )
 from .controller import ControllerIOSystem, create_controller_iosystem, is_stateful
 from .convert import as_plant, from_iosys, from_rhs, from_statespace, sample_system
-from .ensemble import FuzzyEnsemble, create_ensemble_iosystem, linearize_closed_loop
+from .ensemble import (
+    FuzzyEnsemble,
+    SwitchedEnsemble,
+    create_ensemble_iosystem,
+    linearize_closed_loop,
+)
 from .estimator import (
     RLS,
     BatchRLS,
@@ -61,7 +66,7 @@ from .refine import refine_ensemble
 from .rl.train import TrainingReport, train_policies
 from .safeio import __version__  # noqa: F401 (the package's version)
 from .sim import RolloutResult, rollout
-from .validity import ValidityMap, build_validity_map
+from .validity import ValidatedEnsemble, ValidityMap, build_validity_map
 
 __all__ = [
     "metrics",
@@ -88,6 +93,7 @@ __all__ = [
     "train_policies",
     "refine_ensemble",
     "ValidityMap",
+    "ValidatedEnsemble",
     "build_validity_map",
     "FerlArgument",
     "FerlDimension",
@@ -102,6 +108,7 @@ __all__ = [
     "RLS",
     "create_rls_estimator",
     "FuzzyEnsemble",
+    "SwitchedEnsemble",
     "create_ensemble_iosystem",
     "create_controller_iosystem",
     "ControllerIOSystem",

@@ -15,19 +15,10 @@ with the weights chosen by ``fusion``:
   (normalised) centres that contains :math:`\\psi` take part, their
   memberships renormalised; outside the convex hull of the centres, the
   nearest centre's policy (python-control's gain-scheduling semantics);
-* ``"nearest"``: the nearest centre's policy (the paper's baseline);
-* ``"validated"`` (beyond the paper): the policy a
-  :class:`~ferl_ctrl.ValidityMap` chooses from validation rollouts (the one
-  that succeeds most often on the validation plants nearest :math:`\\psi`),
-  alone.
+* ``"nearest"``: the nearest centre's policy (the paper's baseline).
 
-Switched fusion (beyond the paper): with ``region`` (a callable of the
-states, e.g. :func:`ferl_ctrl.models.pendulum.near_upright`), the weights of
-``fusion`` apply only to the states inside the region and those of
-``fusion_outside`` to the others, e.g. the nearest policy while the pendulum
-swings up (blending the swing-ups of neighbouring policies, whose energy
-pumping differs in timing, can cancel them) and the fuzzy blend while it
-balances (where blending local regulators is classical gain scheduling).
+Beyond the paper, two ensembles: :class:`SwitchedEnsemble` (one fusion inside
+a region of the states, another outside), :class:`~ferl_ctrl.ValidatedEnsemble`.
 
 Agreement (paper: "actions compared pairwise; when the difference is below a
 threshold the policies qualify; others are discarded"), made exact here:
@@ -51,9 +42,10 @@ from .fuzzy import FuzzyPartition, _memberships, _rel_sqdist_nearest
 from .params import as_param_array
 from .policy import PRECISIONS, Policy, PolicyBank, central_jacobian
 
-__all__ = ["FuzzyEnsemble", "create_ensemble_iosystem", "linearize_closed_loop"]
+__all__ = ["FuzzyEnsemble", "SwitchedEnsemble", "create_ensemble_iosystem",
+           "linearize_closed_loop"]
 
-FUSIONS = ("fcm", "hull", "nearest", "validated")
+FUSIONS = ("fcm", "hull", "nearest")
 
 
 class _Hull:
@@ -106,9 +98,8 @@ class FuzzyEnsemble:
         One policy per centre, in the partition's centre order.
     partition : FuzzyPartition
         Centres and memberships (eq. fc1).
-    fusion : {"fcm", "hull", "nearest", "validated"}, optional
-        Weighting (see the module doc); ``"fcm"`` is the paper's eq. combo;
-        ``"validated"`` needs ``validity``.
+    fusion : {"fcm", "hull", "nearest"}, optional
+        Weighting (see the module doc); ``"fcm"`` is the paper's eq. combo.
     agreement_tol : float or array_like, optional
         Agreement threshold per action; None disables the agreement rule.
     agreement_units : {"action", "range"}, optional
@@ -123,17 +114,6 @@ class FuzzyEnsemble:
     check_centers : bool, optional
         When every policy's metadata records a ``"center"`` dict, check it
         matches the partition's centre of the same index.
-    region : callable, optional
-        ``region(x) -> (N,) bool`` on the states given to :meth:`act`: where
-        ``fusion`` applies; ``fusion_outside`` applies elsewhere (None:
-        ``fusion`` everywhere, the paper).  Must be a pure function of ``x``
-        (no time, no memory), so the ensemble stays a static map.
-    fusion_outside : {"fcm", "hull", "nearest", "validated"}, optional
-        The weighting outside ``region`` (default ``"nearest"``).
-    validity : ValidityMap, optional
-        Which policy works where (:func:`ferl_ctrl.build_validity_map`), for
-        ``"validated"``; one column per policy of ``bank``, the partition's
-        parameter names.
     record : bool, optional
         Append the kept mask (N, K) of every :meth:`act` call to
         ``agreement_log`` (with agreement on), so a rollout shows who
@@ -166,21 +146,15 @@ class FuzzyEnsemble:
     >>> ens = fc.FuzzyEnsemble(bank, part)
     >>> ens.act(np.array([[0.1, 0.0]]), {"l": 7.0, "m": 1.5})     # 0.5 (-10) + 0.5 (-30)
     array([[-20.]])
-
-    Switched: the nearest policy far from upright, the blend near it.
-
-    >>> from ferl_ctrl.models import pendulum
-    >>> sw = fc.FuzzyEnsemble(bank, part, region=pendulum.near_upright(0.6))
-    >>> sw.act(np.array([[0.1, 0.0], [2.0, 0.0]]), {"l": 6.6, "m": 1.1})
-    array([[ -10.24390244],
-           [-200.        ]])
     """
+
+    FUSIONS = FUSIONS                     # the fusions a class accepts
+    _repr_fields = ()                     # a variant's own settings, shown by __repr__
 
     def __init__(self, bank, partition, fusion="fcm", agreement_tol=None, renormalize=True,
                  agreement_units="action", param_names=None, check_centers=True, record=False,
-                 precision="float32", region=None, fusion_outside="nearest", validity=None,
-                 dt=None, **kwargs):
-        no_extra_kwargs(kwargs, "FuzzyEnsemble")
+                 precision="float32", dt=None, **kwargs):
+        no_extra_kwargs(kwargs, type(self).__name__)
         self.precision = choice(precision, "precision", PRECISIONS)
         if not isinstance(bank, PolicyBank):
             if isinstance(bank, (list, tuple)) and all(isinstance(p, Policy) for p in bank):
@@ -194,13 +168,7 @@ class FuzzyEnsemble:
             raise FerlDimension(f"the bank has {len(bank)} policies but the partition "
                                 f"{partition.n_clusters} centres; they must match one to one")
         self.bank, self.partition = bank, partition
-        self.fusion = choice(fusion, "fusion", FUSIONS)
-        self.fusion_outside = choice(fusion_outside, "fusion_outside", FUSIONS)
-        if region is not None and not callable(region):
-            raise FerlArgument(f"region must be None or a callable region(x) -> (N,) bool, "
-                               f"got {_show(region)}")
-        self.region = region
-        self.validity, self._vperm = self._check_validity(validity, bank, partition)
+        self.fusion = choice(fusion, "fusion", self.FUSIONS)
         self.renormalize = bool(renormalize)
         self.n_act = bank.n_act
         choice(agreement_units, "agreement_units", ("action", "range"))
@@ -231,8 +199,7 @@ class FuzzyEnsemble:
         self._perm = np.array([param_names.index(n) for n in names])   # -> partition order
         if check_centers:
             self._check_centers()
-        hull = self.fusion == "hull" or (region is not None and self.fusion_outside == "hull")
-        self._hull = _Hull(partition.normalized_centers) if hull else None
+        self._hull = _Hull(partition.normalized_centers) if self.fusion == "hull" else None
         self._cache = {}                  # fusion -> (psi, weights) of its last call
         self._abuf = None
         self.record = bool(record)
@@ -301,22 +268,6 @@ class FuzzyEnsemble:
             f"of {len(out)} plants); the policies were trained inside it, so the action there "
             f"is an extrapolation (warned once until reset())", UserWarning, stacklevel=4)
 
-    def _check_validity(self, validity, bank, partition):
-        from .validity import check_validity_map
-
-        used = "validated" in (self.fusion,
-                               self.fusion_outside if self.region is not None else None)
-        if validity is None:
-            if used:
-                raise FerlArgument("fusion='validated' needs validity=, a ValidityMap of the "
-                                   "bank (ferl_ctrl.build_validity_map)")
-            return None, None
-        check_validity_map(validity, len(bank))
-        if sorted(validity.names) != sorted(partition.names):
-            raise FerlDimension(f"the validity map's parameters {list(validity.names)} must "
-                                f"be the partition's {list(partition.names)}")
-        return validity, np.array([partition.names.index(n) for n in validity.names])
-
     def reset(self, x0=None, psi0=None):
         """Clear ``agreement_log`` (called by :func:`ferl_ctrl.rollout` at t = 0).
 
@@ -365,8 +316,8 @@ class FuzzyEnsemble:
         """Fusion weights (N, K) before agreement, rows sum to 1.
 
         ``psi`` as for :meth:`act` (a dict, or columns in ``param_names``);
-        ``x``, the states, is needed only with a ``region`` (without it the
-        weights of ``fusion``, those inside the region, are returned).
+        ``x``, the states, matters only to a :class:`SwitchedEnsemble`
+        (without it, the weights of ``fusion``, those inside its region).
         """
         if x is None:
             return self._weights(self._psi(psi))
@@ -375,21 +326,12 @@ class FuzzyEnsemble:
             raise FerlDimension(f"states x must be one state (n_x,) or a batch (N, n_x), got "
                                 f"{_show(x)} of shape {xb.shape}")
         xb = xb.reshape(-1, xb.shape[-1])
-        return self._switch(xb, self._psi(psi, xb.shape[0]))
+        return self._schedule(xb, self._psi(psi, xb.shape[0]))
 
-    def _switch(self, xb, psi):
-        """Weights of ``fusion`` inside ``region``, of ``fusion_outside`` elsewhere, from
-        checked states (N, n_x) and parameters (N, d) in the partition's order."""
-        w = self._weights(psi)
-        if self.region is None:
-            return w
-        inside = np.asarray(self.region(xb))
-        if inside.shape != (xb.shape[0],) or inside.dtype != bool:
-            raise FerlDimension(f"region(x) must return a bool array of shape "
-                                f"({xb.shape[0]},), got {inside.dtype} {inside.shape}")
-        if inside.all():
-            return w
-        return np.where(inside[:, None], w, self._weights(psi, self.fusion_outside))
+    def _schedule(self, xb, psi):
+        """Weights (N, K) from checked states (N, n_x) and parameters (N, d) in the
+        partition's order; the variants' one hook (the states matter to switching)."""
+        return self._weights(psi)
 
     def _weights(self, psi, fusion=None):
         """Weights of ``fusion`` (default ``self.fusion``) from checked parameters in
@@ -399,18 +341,21 @@ class FuzzyEnsemble:
         if cached_psi is not None and cached_psi.shape == psi.shape and \
                 np.array_equal(cached_psi, psi):
             return cached_w
-        part = self.partition
         self._warn_outside(psi)
-        if fusion == "validated":
-            pick = self.validity._choose(psi[:, self._vperm])
-        else:        # normalised once; distances finite and exact for far points
-            z = part._unit(psi)
-            d2, pick = _rel_sqdist_nearest(z, part.normalized_centers)
+        w = self._fusion_weights(psi, fusion)
+        w.setflags(write=False)
+        self._cache[fusion] = (psi.copy(), w)
+        return w
+
+    def _fusion_weights(self, psi, fusion):
+        """Uncached weights of one fusion of :data:`FUSIONS` (a new array)."""
+        part = self.partition
+        z = part._unit(psi)       # normalised once; distances finite and exact for far points
+        d2, pick = _rel_sqdist_nearest(z, part.normalized_centers)
         if fusion == "fcm":
-            w = _memberships(d2, part.q)
-        else:
-            w = np.zeros((psi.shape[0], part.n_clusters))
-            w[np.arange(len(w)), pick] = 1.0
+            return _memberships(d2, part.q)
+        w = np.zeros((psi.shape[0], part.n_clusters))
+        w[np.arange(len(w)), pick] = 1.0
         if fusion == "hull":
             mask, inside = self._hull.vertex_mask(z)
             mu = _memberships(d2[inside], part.q) * mask[inside]
@@ -418,8 +363,6 @@ class FuzzyEnsemble:
             ok = tot[:, 0] > 0
             rows = np.flatnonzero(inside)[ok]
             w[rows] = mu[ok] / tot[ok]
-        w.setflags(write=False)
-        self._cache[fusion] = (psi.copy(), w)
         return w
 
     def _agree(self, a, w):
@@ -490,7 +433,7 @@ class FuzzyEnsemble:
         xb = xb[None] if single else xb
         if xb.ndim != 2:
             raise FerlDimension(f"states must have shape (N, n_x), got {xb.shape}")
-        w = self._switch(xb, self._psi(psi, xb.shape[0]))
+        w = self._schedule(xb, self._psi(psi, xb.shape[0]))
         return (single,) + self._combine(xb, w, precision or self.precision)
 
     def _combine(self, xb, w, precision):
@@ -574,7 +517,7 @@ class FuzzyEnsemble:
         array([[-20.]])
         """
         perm = np.array([list(param_names).index(n) for n in self.partition.names])
-        return lambda xb, pv: self._combine(xb, self._switch(xb, pv[:, perm]), "exact")[0]
+        return lambda xb, pv: self._combine(xb, self._schedule(xb, pv[:, perm]), "exact")[0]
 
     def __repr__(self):
         """Two or three lines: K and the fusion, the parameter box, the sample time.
@@ -591,9 +534,8 @@ class FuzzyEnsemble:
         """
         from .policy import _box_text
 
-        switched = "" if self.region is None else \
-            f", region={self.region!r}, fusion_outside={self.fusion_outside!r}"
-        lines = [f"FuzzyEnsemble(K={len(self.bank)}, fusion={self.fusion!r}{switched}, "
+        extra = "".join(f", {k}={getattr(self, k)!r}" for k in self._repr_fields)
+        lines = [f"{type(self).__name__}(K={len(self.bank)}, fusion={self.fusion!r}{extra}, "
                  f"agreement_tol={self.agreement_tol!r}, names={self.partition.names})"]
         space = self.partition.space
         if space is not None:
@@ -605,6 +547,61 @@ class FuzzyEnsemble:
         if self.dt is not None:
             lines.append(f"  dt = {self.dt:g} s")
         return "\n".join(lines)
+
+
+class SwitchedEnsemble(FuzzyEnsemble):
+    """One fusion inside a region of the states, another outside.
+
+    Beyond the paper: the weights of ``fusion`` inside ``region``, those of
+    ``fusion_outside`` elsewhere, before the agreement rule; e.g. the nearest
+    policy while the pendulum swings up (blended swing-ups, pumping energy
+    with different timings, can cancel) and the blend while it balances.
+
+    Parameters
+    ----------
+    bank, partition, **kwargs
+        As for :class:`FuzzyEnsemble` (``fusion``, ``agreement_tol``, ...).
+    region : callable
+        ``region(x) -> (N,) bool`` of the states (e.g.
+        :func:`ferl_ctrl.models.pendulum.near_upright`), pure in ``x`` (no
+        time, no memory), so the ensemble stays a static map.
+    fusion_outside : {"fcm", "hull", "nearest"}, optional
+        The weighting outside ``region``.
+
+    Examples
+    --------
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> from ferl_ctrl.models import pendulum
+    >>> part = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]],
+    ...                          space=fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5)))
+    >>> bank = fc.PolicyBank([fc.LinearPolicy([[100.0, 0.0]]), fc.LinearPolicy([[300.0, 0.0]])])
+    >>> sw = fc.SwitchedEnsemble(bank, part, pendulum.near_upright(0.6))    # nearest far out
+    >>> sw.act(np.array([[0.1, 0.0], [2.0, 0.0]]), {"l": 6.6, "m": 1.1})
+    array([[ -10.24390244],
+           [-200.        ]])
+    """
+
+    _repr_fields = ("region", "fusion_outside")
+
+    def __init__(self, bank, partition, region, fusion_outside="nearest", **kwargs):
+        super().__init__(bank, partition, **kwargs)
+        if not callable(region):
+            raise FerlArgument(f"region must be a callable region(x) -> (N,) bool, got "
+                               f"{_show(region)}")
+        self.region = region
+        self.fusion_outside = choice(fusion_outside, "fusion_outside", self.FUSIONS)
+        if self.fusion_outside == "hull" and self._hull is None:
+            self._hull = _Hull(self.partition.normalized_centers)
+
+    def _schedule(self, xb, psi):
+        w = super()._schedule(xb, psi)
+        inside = np.asarray(self.region(xb))
+        if inside.shape != (xb.shape[0],) or inside.dtype != bool:
+            raise FerlDimension(f"region(x) must return a bool array of shape "
+                                f"({xb.shape[0]},), got {inside.dtype} {inside.shape}")
+        if inside.all():
+            return w
+        return np.where(inside[:, None], w, self._weights(psi, self.fusion_outside))
 
 
 def create_ensemble_iosystem(ensemble, plant, scheduling="input", dt=None, name="ferl",

@@ -9,9 +9,9 @@ plants), the final offset of every policy of a bank run alone on the task
 :math:`\\psi` it then chooses the policy with the most successes among the
 :math:`k` validation plants nearest :math:`\\psi` (in the space's normalised
 coordinates), ties going to the smaller mean offset over those plants, and
-:class:`ferl_ctrl.FuzzyEnsemble` with ``fusion="validated"`` applies that
-policy alone: a switched gain schedule whose switching surface is learned
-from rollouts instead of drawn by the cluster geometry.  The map is a static
+:class:`~ferl_ctrl.ValidatedEnsemble` applies that policy alone: a switched gain
+schedule whose switching surface is learned from rollouts instead of drawn by
+the cluster geometry.  The map is a static
 function of :math:`\\psi`, so the ensemble stays a static map of the state
 for fixed parameters (scheduled on RLS estimates, it switches as they move).
 
@@ -44,11 +44,12 @@ half:
 import numpy as np
 
 from .checks import _show, finite_array, positive, positive_int
+from .ensemble import FUSIONS, FuzzyEnsemble
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import ParameterSpace, as_param_array
 
-__all__ = ["ValidityMap", "build_validity_map", "check_validity_map", "K_CANDIDATES",
-           "N_VALIDITY", "VALIDITY_SEED"]
+__all__ = ["ValidityMap", "ValidatedEnsemble", "build_validity_map", "check_validity_map",
+           "K_CANDIDATES", "N_VALIDITY", "VALIDITY_SEED"]
 
 K_CANDIDATES = (1, 2, 3, 5, 7, 10, 20)
 """Neighbour counts :meth:`ferl_ctrl.ValidityMap.select_k` tries by default."""
@@ -365,6 +366,49 @@ def check_validity_map(validity, n_policies):
         raise FerlDimension(f"the validity map has {validity.n_policies} policies, the bank "
                             f"{n_policies}; they must match one to one")
     return validity
+
+
+class ValidatedEnsemble(FuzzyEnsemble):
+    """The policy a validity map chooses at each plant, alone.
+
+    Beyond the paper: a :class:`~ferl_ctrl.FuzzyEnsemble` whose weights
+    (``fusion="validated"``) are one-hot on :meth:`ValidityMap.choose`.
+
+    Parameters
+    ----------
+    bank, partition, **kwargs
+        As for :class:`~ferl_ctrl.FuzzyEnsemble` (``agreement_tol``, ...),
+        less ``fusion``.
+    validity : ValidityMap
+        Which policy works where (:func:`build_validity_map`); one column
+        per policy of ``bank``, the partition's parameter names.
+
+    Examples
+    --------
+    >>> import numpy as np, ferl_ctrl as fc
+    >>> space = fc.ParameterSpace(l=(6.0, 8.0), m=(0.5, 2.5))
+    >>> part = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=space)
+    >>> bank = fc.PolicyBank([fc.LinearPolicy([[100.0, 0.0]]), fc.LinearPolicy([[300.0, 0.0]])])
+    >>> vmap = fc.ValidityMap([[7.0, 0.6], [7.0, 2.4]], [[0.01, 1.0], [2.0, 0.02]], space, k=1)
+    >>> fc.ValidatedEnsemble(bank, part, vmap).act(np.array([[0.1, 0.0]]), [7.0, 2.2])
+    array([[-30.]])
+    """
+
+    FUSIONS = FUSIONS + ("validated",)
+
+    def __init__(self, bank, partition, validity, **kwargs):
+        super().__init__(bank, partition, fusion="validated", **kwargs)
+        self.validity = check_validity_map(validity, len(self.bank))
+        names = self.partition.names
+        if sorted(validity.names) != sorted(names):
+            raise FerlDimension(f"the validity map's parameters {list(validity.names)} must "
+                                f"be the partition's {list(names)}")
+        self._vperm = np.array([names.index(n) for n in validity.names])
+
+    def _fusion_weights(self, psi, fusion):
+        if fusion == "validated":
+            return self.validity.weights(psi[:, self._vperm])
+        return super()._fusion_weights(psi, fusion)
 
 
 def _start_states(task, x0, n, rng):

@@ -1,4 +1,4 @@
-"""Switched fusion: the weights of ``fusion`` inside ``region``, of ``fusion_outside`` elsewhere."""
+"""SwitchedEnsemble: ``fusion``'s weights inside ``region``, ``fusion_outside``'s elsewhere."""
 
 import pickle
 
@@ -35,17 +35,21 @@ def _states(n=200, seed=0):
 
 
 @pytest.mark.parametrize("outside", ["nearest", "hull", "fcm"])
-def test_each_row_is_the_ensemble_of_its_region(part, bank, outside):
-    """An independent oracle: the two plain ensembles, row by row."""
+@pytest.mark.parametrize("kw", [{}, {"agreement_tol": 0.05, "agreement_units": "range"}])
+def test_each_row_is_the_ensemble_of_its_region(part, bank, outside, kw):
+    """An independent oracle, bit for bit (the removed ``region=``/``fusion_outside=``
+    flags' formula): the two plain ensembles, row by row, float32 and float64."""
     x = _states()
     psi = part.space.sample(len(x), seed=1)
     region = pendulum.near_upright(0.6)
-    sw = fc.FuzzyEnsemble(bank, part, region=region, fusion_outside=outside)
-    inside = fc.FuzzyEnsemble(bank, part).act(x, psi)
-    other = fc.FuzzyEnsemble(bank, part, fusion=outside).act(x, psi)
+    sw = fc.SwitchedEnsemble(bank, part, region, fusion_outside=outside, **kw)
+    inside, other = fc.FuzzyEnsemble(bank, part, **kw), fc.FuzzyEnsemble(bank, part,
+                                                                          fusion=outside, **kw)
     mask = np.abs(np.angle(np.exp(1j * x[:, 0]))) <= 0.6
     assert 0 < mask.sum() < len(mask)
-    np.testing.assert_array_equal(sw.act(x, psi), np.where(mask[:, None], inside, other))
+    for f in ("act", "act64"):
+        want = np.where(mask[:, None], getattr(inside, f)(x, psi), getattr(other, f)(x, psi))
+        assert getattr(sw, f)(x, psi).tobytes() == want.tobytes()
     w = sw.weights(psi, x)
     np.testing.assert_allclose(w.sum(axis=1), 1.0)
     np.testing.assert_array_equal(w[mask], part.memberships(psi)[mask])
@@ -54,8 +58,8 @@ def test_each_row_is_the_ensemble_of_its_region(part, bank, outside):
 
 def test_agreement_filter_and_explain_see_the_switched_weights(part, bank):
     x = _states(50, seed=2)
-    sw = fc.FuzzyEnsemble(bank, part, region=pendulum.near_upright(0.6), agreement_tol=0.05,
-                          agreement_units="range")
+    sw = fc.SwitchedEnsemble(bank, part, pendulum.near_upright(0.6), agreement_tol=0.05,
+                             agreement_units="range")
     inside = fc.FuzzyEnsemble(bank, part, agreement_tol=0.05, agreement_units="range")
     near = fc.FuzzyEnsemble(bank, part, fusion="nearest")
     mask = pendulum.near_upright(0.6)(x)
@@ -68,7 +72,7 @@ def test_agreement_filter_and_explain_see_the_switched_weights(part, bank):
 def test_block_and_linearisation_follow_the_region(plant, part, bank):
     """The python-control block (float64) switches like act; upright it linearises
     as the blend, far from upright as the nearest policy."""
-    sw = fc.FuzzyEnsemble(bank, part, region=pendulum.near_upright(0.6))
+    sw = fc.SwitchedEnsemble(bank, part, pendulum.near_upright(0.6))
     ctrl = fc.create_ensemble_iosystem(sw, plant, scheduling="fixed")
     for x0, ref in ((np.array([0.1, 0.2]), fc.FuzzyEnsemble(bank, part)),
                     (np.array([2.5, 0.0]), fc.FuzzyEnsemble(bank, part, fusion="nearest"))):
@@ -81,7 +85,7 @@ def test_block_and_linearisation_follow_the_region(plant, part, bank):
 
 
 def test_rollout_with_a_switched_ensemble_is_deterministic(plant, part, bank):
-    sw = fc.FuzzyEnsemble(bank, part, region=pendulum.near_upright())
+    sw = fc.SwitchedEnsemble(bank, part, pendulum.near_upright())
     psi = part.space.sample(5, seed=4)
     x0 = np.tile([np.pi, 0.0], (5, 1))
     a = fc.rollout(plant, sw, psi, x0, 40)
@@ -105,14 +109,17 @@ def test_near_upright_wraps_pickles_and_refuses_bad_input():
 
 def test_bad_region_and_fusion_outside_get_typed_errors(part, bank):
     with pytest.raises(TypeError, match="region.*'upright'"):
-        fc.FuzzyEnsemble(bank, part, region="upright")
+        fc.SwitchedEnsemble(bank, part, "upright")
     with pytest.raises(ValueError, match="fusion_outside.*'closest'"):
-        fc.FuzzyEnsemble(bank, part, region=pendulum.near_upright(), fusion_outside="closest")
-    bad = fc.FuzzyEnsemble(bank, part, region=lambda x: np.ones(len(x) + 1, bool))
+        fc.SwitchedEnsemble(bank, part, pendulum.near_upright(), fusion_outside="closest")
+    bad = fc.SwitchedEnsemble(bank, part, lambda x: np.ones(len(x) + 1, bool))
     with pytest.raises(fc.exceptions.FerlDimension, match=r"region\(x\).*\(3,\)"):
         bad.act(np.zeros((3, 2)), P)
-    floats = fc.FuzzyEnsemble(bank, part, region=lambda x: np.ones(len(x)))
+    floats = fc.SwitchedEnsemble(bank, part, lambda x: np.ones(len(x)))
     with pytest.raises(fc.exceptions.FerlDimension, match="bool"):
         floats.act(np.zeros((3, 2)), P)
-    assert "near_upright(0.6)" in repr(fc.FuzzyEnsemble(bank, part,
-                                                        region=pendulum.near_upright(0.6)))
+    assert repr(fc.SwitchedEnsemble(bank, part, pendulum.near_upright(0.6))).startswith(
+        "SwitchedEnsemble(K=4, fusion='fcm', region=near_upright(0.6), fusion_outside='nearest'")
+    with pytest.raises(TypeError, match="region"):
+        fc.FuzzyEnsemble(bank, part, region=pendulum.near_upright())     # no flag: the class
+

@@ -55,6 +55,10 @@ CALLS = {
     "RLS": lambda kw: fc.RLS(2, **kw),
     "create_rls_estimator": lambda kw: fc.create_rls_estimator(pendulum.RLS_MODEL, **kw),
     "FuzzyEnsemble": lambda kw: fc.FuzzyEnsemble(_ens().bank, _part(), **kw),
+    "SwitchedEnsemble": lambda kw: fc.SwitchedEnsemble(_ens().bank, _part(),
+                                                       pendulum.near_upright(), **kw),
+    "ValidatedEnsemble": lambda kw: fc.ValidatedEnsemble(_ens().bank, _part(), fc.ValidityMap(
+        [[7.0, 1.0]], [[0.0, 0.0]], pendulum.default_space(), k=1), **kw),
     "create_ensemble_iosystem": lambda kw: fc.create_ensemble_iosystem(_ens(), _plant(), **kw),
     "create_controller_iosystem": lambda kw: fc.create_controller_iosystem(
         fc.LinearPolicy([[1.0, 1.0]]), _plant(), **kw),

@@ -199,10 +199,11 @@ def test_fusion_rules_are_scored_on_the_selection_plants(tmp_path):
     psi = select.selection_plants(cfg)
     plant = pendulum.plant(u_max=50.0)
     x0 = np.tile([np.pi, 0.0], (len(psi), 1))
-    for rule, kw in (("ferl", {}), ("nearest", {"fusion": "nearest"}),
-                     ("ferl_switched-0.5", {"region": pendulum.near_upright(0.5)})):
-        ens = fc.FuzzyEnsemble(bank, part, agreement_tol=0.5, agreement_units="range",
-                               check_centers=False, **kw)
+    kw = {"agreement_tol": 0.5, "agreement_units": "range", "check_centers": False}
+    for rule, ens in (("ferl", fc.FuzzyEnsemble(bank, part, **kw)),
+                      ("nearest", fc.FuzzyEnsemble(bank, part, fusion="nearest", **kw)),
+                      ("ferl_switched-0.5", fc.SwitchedEnsemble(bank, part,
+                                                                pendulum.near_upright(0.5), **kw))):
         off = fc.metrics.final_offset(fc.rollout(plant, ens, psi, x0, 400), hold=5.0)
         assert res["rules"][rule]["failure"] == float(1.0 - np.mean(off <= 0.1))
     assert res["rules"]["ferl"]["p_vs_ferl"] == 1.0

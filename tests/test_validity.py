@@ -1,4 +1,4 @@
-"""ValidityMap and fusion="validated": choices against brute force, persistence, bad input."""
+"""ValidityMap and ValidatedEnsemble: choices against brute force, persistence, bad input."""
 
 import json
 
@@ -110,13 +110,12 @@ def test_validated_fusion_applies_the_chosen_policy_alone():
     part = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=plant.default_space)
     bank = _lqr_bank(plant, part)
     vmap, _, _ = _halves(k=1)
-    ens = fc.FuzzyEnsemble(bank, part, fusion="validated", validity=vmap)
+    ens = fc.ValidatedEnsemble(bank, part, vmap)
     x = np.array([[0.1, 0.0], [0.2, 0.1]])
     psi = np.array([[7.0, 0.7], [7.0, 2.3]])
     a = bank.act(x)
     np.testing.assert_allclose(ens.act(x, psi), np.stack([a[0, 0], a[1, 1]]))
-    rev = fc.FuzzyEnsemble(bank, part, fusion="validated", validity=vmap,
-                           param_names=("m", "l"))
+    rev = fc.ValidatedEnsemble(bank, part, vmap, param_names=("m", "l"))
     np.testing.assert_allclose(rev.act(x, psi[:, ::-1]), ens.act(x, psi))
     # python-control block: the same static map, scheduled on fixed parameters
     blk = fc.create_ensemble_iosystem(ens, plant, scheduling="fixed", params={"l": 7.0,
@@ -124,6 +123,13 @@ def test_validated_fusion_applies_the_chosen_policy_alone():
     y = blk.output(0.0, [], [0.2, 0.1])
     np.testing.assert_allclose(y, ens.act64(np.array([0.2, 0.1]), [7.0, 2.3]))
     assert isinstance(blk, ct.NonlinearIOSystem)
+    # the removed fusion="validated" flag's formula, bit for bit: one-hot weights of the map's
+    # choice through the ensemble's agreement rule and blend
+    agree = fc.ValidatedEnsemble(bank, part, vmap, agreement_tol=0.5, agreement_units="range")
+    plain = fc.FuzzyEnsemble(bank, part, agreement_tol=0.5, agreement_units="range")
+    for prec, got in (("float32", agree.act(x, psi)), ("exact", agree.act64(x, psi))):
+        assert got.tobytes() == plain._combine(x, vmap.weights(psi), prec)[0].tobytes()
+    assert repr(agree).startswith("ValidatedEnsemble(K=2, fusion='validated', agreement_tol")
 
 
 def test_build_validity_map_matches_single_rollouts():
@@ -186,17 +192,20 @@ def test_bad_input(make, err, match):
 def test_ensemble_rejects_a_missing_or_mismatched_map():
     part = fc.FuzzyPartition([[6.5, 1.0], [7.5, 2.0]], space=SPACE)
     bank = fc.PolicyBank([fc.LinearPolicy([[100.0, 0.0]]), fc.LinearPolicy([[300.0, 0.0]])])
-    with pytest.raises(fc.FerlArgument, match="needs validity"):
-        fc.FuzzyEnsemble(bank, part, fusion="validated")
+    with pytest.raises(fc.FerlValueError, match="'fcm', 'hull', 'nearest'.*'validated'"):
+        fc.FuzzyEnsemble(bank, part, fusion="validated")        # the fusion is its own class
     with pytest.raises(fc.FerlArgument, match="ValidityMap"):
-        fc.FuzzyEnsemble(bank, part, fusion="validated", validity={"k": 1})
+        fc.ValidatedEnsemble(bank, part, {"k": 1})
+    vmap = fc.ValidityMap([[7.0, 1.0]], [[0.1, 0.1]], SPACE, k=1)
+    with pytest.raises(TypeError, match="fusion"):
+        fc.ValidatedEnsemble(bank, part, vmap, fusion="hull")
     three = fc.ValidityMap([[7.0, 1.0]], [[0.1, 0.1, 0.1]], SPACE, k=1)
     with pytest.raises(fc.FerlDimension, match="3 policies"):
-        fc.FuzzyEnsemble(bank, part, fusion="validated", validity=three)
+        fc.ValidatedEnsemble(bank, part, three)
     other = fc.ValidityMap([[7.0, 1.0]], [[0.1, 0.1]], fc.ParameterSpace(l=(6, 8), c=(0, 1)),
                            k=1)
     with pytest.raises(fc.FerlDimension, match="partition's"):
-        fc.FuzzyEnsemble(bank, part, fusion="validated", validity=other)
+        fc.ValidatedEnsemble(bank, part, other)
 
 
 def test_failure_statistics_run_the_validated_fusion_only_with_a_map():
@@ -209,8 +218,8 @@ def test_failure_statistics_run_the_validated_fusion_only_with_a_map():
     cfg = FailureConfig(grid=3, steps=120, hold=1.0, methods=("ferl", "ferl_validated"))
     psi, off = evaluate_offsets(bank, part, None, cfg, validity=vmap)
     assert set(off) == {"ferl", "ferl_validated"}
-    ens = fc.FuzzyEnsemble(bank, part, fusion="validated", validity=vmap,
-                           agreement_tol=0.5, agreement_units="range", check_centers=False)
+    ens = fc.ValidatedEnsemble(bank, part, vmap, agreement_tol=0.5, agreement_units="range",
+                               check_centers=False)
     res = fc.rollout(plant, ens, psi, [np.pi, 0.0], 120)
     np.testing.assert_allclose(off["ferl_validated"], fc.metrics.final_offset(res, hold=1.0))
     _, plain = evaluate_offsets(bank, part, None, cfg)

@@ -13,7 +13,7 @@ fuzzy partition, plus a domain-randomisation policy), every plant of the
   pendulum swings up and the fuzzy blend (with the agreement rule) within
   ``upright_angle`` of upright (:func:`ferl_ctrl.models.pendulum.near_upright`);
 * ``"ferl_validated"`` -- beyond the paper: the policy the bank's
-  :class:`~ferl_ctrl.ValidityMap` chooses (``fusion="validated"``; only with a map);
+  :class:`~ferl_ctrl.ValidityMap` chooses (a ``ValidatedEnsemble``; only with a map);
 * ``"dr"`` -- the domain-randomisation policy;
 * ``"oracle"`` -- :class:`ferl_ctrl.EnergySwingUp` with the true parameters (what
   any controller within the torque limit could do; not in the paper).
@@ -362,23 +362,25 @@ def center_oracle_bank(partition, u_max=50.0):
 
 
 def _controllers(bank, partition, dr_policy, cfg, validity=None):
-    from ..ensemble import FuzzyEnsemble
+    from ..ensemble import FuzzyEnsemble, SwitchedEnsemble
     from ..models import pendulum
     from ..models.pendulum.swingup import EnergySwingUp
+    from ..validity import ValidatedEnsemble
 
     out = {}
     tol = cfg.agreement_tol
-    units = "range" if tol is not None else "action"
+    kw = {"agreement_tol": tol, "agreement_units": "range" if tol is not None else "action",
+          "check_centers": False, "param_names": ("l", "m")}
     for method, fusion in _ENSEMBLES.items():
-        if method in cfg.methods and bank is not None and \
-                (fusion != "validated" or validity is not None):
-            region = pendulum.near_upright(cfg.upright_angle) \
-                if method == "ferl_switched" else None
-            out[method] = FuzzyEnsemble(bank, partition, fusion=fusion, agreement_tol=tol,
-                                        agreement_units=units, check_centers=False,
-                                        param_names=("l", "m"), region=region,
-                                        fusion_outside="nearest",
-                                        validity=validity if fusion == "validated" else None)
+        if method not in cfg.methods or bank is None or fusion == "validated" and validity is None:
+            continue
+        if fusion == "validated":
+            out[method] = ValidatedEnsemble(bank, partition, validity, **kw)
+        elif method == "ferl_switched":
+            out[method] = SwitchedEnsemble(bank, partition, pendulum.near_upright(
+                cfg.upright_angle), fusion=fusion, **kw)
+        else:
+            out[method] = FuzzyEnsemble(bank, partition, fusion=fusion, **kw)
     if "dr" in cfg.methods and dr_policy is not None:
         out["dr"] = lambda x, psi: dr_policy(x)
     if "oracle" in cfg.methods:

@@ -970,6 +970,7 @@ def evaluate_task_bank(bank, partition, task, validity=None, plants=500, seed=HE
     from ..exceptions import FerlValueError
     from ..sim import rollout
     from ..stats import wilson_interval
+    from ..validity import ValidatedEnsemble
 
     n = positive_int(plants, "plants")
     space = partition.space if partition.space is not None else task.plant.default_space
@@ -977,16 +978,13 @@ def evaluate_task_bank(bank, partition, task, validity=None, plants=500, seed=HE
     psi = space.sample(n, rng)
     x0 = task.sample_x0(n, rng)
     ctrls, skipped = {}, {}
-    for method, fusion in (("ferl", "fcm"), ("ferl_hull", "hull"), ("nearest", "nearest"),
-                           ("ferl_validated", "validated")):
-        if fusion == "validated" and validity is None:
-            continue
+    for method, fusion in (("ferl", "fcm"), ("ferl_hull", "hull"), ("nearest", "nearest")):
         try:
-            ctrls[method] = FuzzyEnsemble(bank, partition, fusion=fusion, check_centers=False,
-                                          fusion_outside="nearest",
-                                          validity=validity if fusion == "validated" else None)
+            ctrls[method] = FuzzyEnsemble(bank, partition, fusion=fusion, check_centers=False)
         except FerlValueError as err:             # the hull needs d + 1 spanning centres
             skipped[method] = str(err)
+    if validity is not None:
+        ctrls["ferl_validated"] = ValidatedEnsemble(bank, partition, validity, check_centers=False)
     for k, pol in enumerate(bank):
         ctrls[f"single-{k}"] = (lambda x, _psi, pol=pol: pol(x))
     note = None

@@ -24,11 +24,11 @@ batched in one rollout per controller, with Wilson intervals, paired
 bootstrap intervals of the differences and exact McNemar tests; RLS options
 are chosen on validation profiles (their own seed), the rates reported on test
 profiles.  With the bank's :class:`~ferl_ctrl.ValidityMap` the same three
-FERL controllers are also run with ``fusion="validated"`` (``"ferl-validated+rls"``
-and its fixed-guess and true-parameter counterparts).  :func:`run_rls_settle`
-measures the estimation scenario of ``docs/guide/estimation.rst`` (time to 2 %
-after each step) on validation and test noise seeds.  :func:`reproduce` runs all three and writes
-``docs/results/time-varying/``.
+FERL controllers are also run as a :class:`~ferl_ctrl.ValidatedEnsemble`
+(``"ferl-validated+rls"`` and its fixed-guess and true-parameter counterparts).
+:func:`run_rls_settle` measures the estimation scenario of ``docs/guide/estimation.rst``
+(time to 2 % after each step) on validation and test noise seeds.  :func:`reproduce` runs all
+three and writes ``docs/results/time-varying/``.
 """
 
 import os
@@ -374,6 +374,7 @@ def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_op
     from ..models import pendulum
     from ..models.pendulum.swingup import EnergySwingUp
     from ..sim import rollout
+    from ..validity import ValidatedEnsemble
     from .pretrain import pendulum_box
 
     plant = pendulum.plant(u_max=cfg.u_max)
@@ -386,9 +387,11 @@ def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_op
     units = "range" if cfg.agreement_tol is not None else "action"
 
     def ens(fusion="fcm"):
-        return FuzzyEnsemble(bank, partition, fusion=fusion, agreement_tol=cfg.agreement_tol,
-                             agreement_units=units, check_centers=False,
-                             param_names=plant.param_names, validity=validity)
+        kw = {"agreement_tol": cfg.agreement_tol, "agreement_units": units,
+              "check_centers": False, "param_names": plant.param_names}
+        if fusion == "validated":
+            return ValidatedEnsemble(bank, partition, validity, **kw)
+        return FuzzyEnsemble(bank, partition, **kw)
 
     def est():
         return ModelEstimator(pendulum.RLS_MODEL, n_batch=n, forgetting=cfg.forgetting,
@@ -426,7 +429,7 @@ METHODS = ("ferl+rls", "ferl (fixed guess)", "ferl (true params)", "ferl-validat
            "ferl-validated (fixed guess)", "ferl-validated (true params)", "dr", "oracle+rls",
            "oracle (true params)")
 """Controllers of :func:`run_adaptation` (``dr`` only with a DR policy, ``ferl-validated``
--- the ensemble with ``fusion="validated"`` -- only with a validity map)."""
+-- a ``ValidatedEnsemble`` of the bank -- only with a validity map)."""
 
 
 def run_adaptation(config=None, bank=None, partition=None, dr_policy=None, out_dir=None,
@@ -452,7 +455,7 @@ def run_adaptation(config=None, bank=None, partition=None, dr_policy=None, out_d
         Writes ``adaptation.json`` and ``adaptation.png``.
     validity : ValidityMap, optional
         The bank's map: adds the ``ferl-validated`` controllers (the same
-        ensemble with ``fusion="validated"``; the RLS form chosen for FERL +
+        bank as a ``ValidatedEnsemble``; the RLS form chosen for FERL +
         RLS), their comparisons and goals.
 
     Returns

@@ -11,7 +11,7 @@ For one bank (``pendulum-c10`` by default):
    (:func:`~ferl_ctrl.experiments.failures.heldout_plants`, 1000 plants) and
    the paper's 1600-plant grid -- the methods ``"ferl"`` (the paper's fusion
    with the agreement rule), ``"nearest"``, ``"validated"``
-   (``FuzzyEnsemble(fusion="validated")``), ``"best_single"`` (the bank's
+   (:class:`~ferl_ctrl.ValidatedEnsemble`), ``"best_single"`` (the bank's
    policy that fails least *on the validation plants*, alone) and
    ``"oracle"`` are run in one batched rollout each;
 3. each method's failure carries a 95 % Wilson interval and its
