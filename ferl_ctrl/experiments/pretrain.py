@@ -29,7 +29,7 @@ import numpy as np
 
 from .. import pretrained
 from ..cells import VALIDATION
-from ..checks import positive, positive_int
+from ..checks import choice, positive, positive_int
 
 __all__ = ["PretrainConfig", "ALGOS", "check_box", "pendulum_box", "check_algo",
            "default_total_steps", "model_grid",
@@ -107,6 +107,13 @@ class PretrainConfig:
     """Stop an agent once its kept snapshot passes all its validation plants and this many
     evaluations have not beaten it (``settle_after`` of :class:`~ferl_ctrl.rl.DDPGConfig`;
     0: off)."""
+    budget: str = "agent"
+    """How a bank's lock-step group spends its steps: "agent" (each agent stops at
+    ``total_steps``) or "pooled" (the steps agents leave by stopping early go to those still
+    training; ``budget`` of :class:`~ferl_ctrl.rl.DDPGConfig`)."""
+    pool_cap: float = 2.0
+    """With budget "pooled": the most steps one agent may take, as a multiple of
+    ``total_steps``."""
     retries: int = 1
     """Rounds of retraining, with new seeds, the centres that fail a validation plant (0:
     none)."""
@@ -172,6 +179,10 @@ class PretrainConfig:
         self.validation = positive_int(self.validation, "validation", minimum=0)
         self.patience = positive_int(self.patience, "patience", minimum=0)
         self.settle_after = positive_int(self.settle_after, "settle_after", minimum=0)
+        from ..rl.ddpg import BUDGETS
+
+        choice(self.budget, "budget", BUDGETS)
+        self.pool_cap = positive(self.pool_cap, "pool_cap")
         self.success_margin = positive(self.success_margin, "success_margin", strict=False)
         self.retries = positive_int(self.retries, "retries", minimum=0)
         self.grid = positive_int(self.grid, "grid", 2)
@@ -348,7 +359,7 @@ def _agent_config(cfg, algo=None):
     """The learner's configuration of a bank: DDPGConfig or QLearningConfig (``algo``;
     None: the bank's), given every field of ``cfg`` that has a learner field's name
     (``total_steps``, ``seed``, and for DDPG ``updates_per_step``, ``patience``,
-    ``settle_after``, ``success_margin``, ``threads``)."""
+    ``settle_after``, ``budget``, ``pool_cap``, ``success_margin``, ``threads``)."""
     from dataclasses import fields
 
     from ..rl.ddpg import DDPGConfig
@@ -723,7 +734,7 @@ class _QOptions(argparse.Action):
 
 
 TRAINING = ("algo", "qlearning", "total_steps", "train_on", "validation", "retries",
-            "settle_after", "success_margin", "features")
+            "settle_after", "budget", "pool_cap", "success_margin", "features")
 """The :class:`PretrainConfig` fields that ``ferl train`` and the trials runner both expose."""
 REFINING = ("target_failure", "refine_budget", "refine_action", "refine_validation",
             "refine_check")
@@ -752,6 +763,7 @@ def add_bank_options(ap, *names):
           "algo": {"choices": list(ALGOS)}, "total_steps": {"type": int},
           "qlearning": {"type": _q_option, "action": _QOptions, "metavar": "KEY=VALUE"},
           "train_on": {"choices": ["center", "cell"]}, "success_margin": {"metavar": "SECONDS"},
+          "budget": {"choices": ["agent", "pooled"]},
           "features": {"type": str, "choices": sorted(FEATURES)},
           "target_failure": {"type": _share}, "refine_budget": {"type": int},
           "refine_action": {"choices": list(ACTIONS)}, "refine_check": {"type": int},

@@ -325,7 +325,8 @@ _DR_SHARED = ("u_max", "box", "fcm_seed")
 def _pretrain_config(cfg, kind, seed):
     """The bank settings of trial ``seed``: ``cfg.bank`` with that seed, or for a DR trial
     its learner settings, ``u_max``, ``box`` and ``fcm_seed`` with K x the steps and
-    validation plants (the rest the PretrainConfig defaults)."""
+    validation plants (the rest the PretrainConfig defaults; ``budget`` always "agent": a
+    DR seed is one agent, and the ensemble's pooled budget is the same K x steps)."""
     from ..rl.ddpg import DDPGConfig
 
     b = cfg.bank
@@ -335,7 +336,7 @@ def _pretrain_config(cfg, kind, seed):
     return PretrainConfig(**{**{n: getattr(b, n) for n in shared if hasattr(b, n)},
                              "n_clusters": 2, "seed": seed,
                              "total_steps": b.n_clusters * b.total_steps,
-                             "validation": b.n_clusters * b.validation})
+                             "validation": b.n_clusters * b.validation, "budget": "agent"})
 
 
 def _default_train(kind, bank_dir, pretrain_config, checkpoint_dir, executor, progress,

@@ -147,6 +147,15 @@ class DDPGConfig:
     Against failures that are late arrivals (the swing-up completes just after the deadline)."""
     seed: int = 0
     """Base seed (train_policies derives each agent's seed from it)."""
+    budget: str = "agent"
+    """How a lock-step group spends its steps: "agent" (each agent stops at ``total_steps``)
+    or "pooled" (the group shares K x ``total_steps``: the steps an agent leaves unspent by
+    stopping early go to the agents still training, each up to ``pool_cap`` x
+    ``total_steps``).  Pooled results depend on how agents are grouped (as with
+    ``fused_adam``), so DR seeds, which must each equal a run alone, refuse it."""
+    pool_cap: float = 2.0
+    """With ``budget="pooled"``: the most steps one agent may take, as a multiple of
+    ``total_steps`` (>= 1)."""
     checkpoint_every: int = 10
     """Episodes between checkpoints (when a checkpoint path is given)."""
     threads: int = 1
@@ -194,6 +203,11 @@ class DDPGConfig:
             raise FerlValueError(f"need gamma < 1 and tau <= 1, got {self.gamma}, {self.tau}")
         choice(self.noise, "noise", {"ou", "gaussian", "none"})
         choice(self.precision, "precision", PRECISIONS)
+        choice(self.budget, "budget", BUDGETS)
+        self.pool_cap = positive(self.pool_cap, "pool_cap")
+        if self.pool_cap < 1.0:
+            raise FerlValueError(f"pool_cap must be >= 1 (a multiple of total_steps), got "
+                                 f"{self.pool_cap!r}")
         self.actor_hidden = tuple(positive_int(h, "actor_hidden") for h in self.actor_hidden)
         self.critic_obs_hidden = tuple(positive_int(h, "critic_obs_hidden")
                                        for h in self.critic_obs_hidden)
@@ -207,6 +221,8 @@ class DDPGConfig:
 
 PRECISIONS = ("float32", "bfloat16")
 """Accepted ``DDPGConfig.precision`` values."""
+BUDGETS = ("agent", "pooled")
+"""Accepted ``DDPGConfig.budget`` values."""
 
 
 def snapshot_score(success_fraction, offsets, mean_return, hold_tol):
@@ -451,7 +467,7 @@ class LockstepDDPG(LockstepState):
         self.critic_opt = _Adam([self.p[n] for n in self.critic_names], cfg.critic_lr,
                                 fused=cfg.fused_adam)
 
-        cap = self.capacity = min(cfg.buffer_size, cfg.total_steps)
+        cap = self.capacity = min(cfg.buffer_size, self.max_steps)
         self.buf = {"obs": torch.zeros(K, cap, self.n_obs), "act": torch.zeros(K, cap, self.n_act),
                     "rew": torch.zeros(K, cap), "obs2": torch.zeros(K, cap, self.n_obs)}
         self.env = VecPlantEnv(task, params)
@@ -694,9 +710,24 @@ class LockstepDDPG(LockstepState):
 
     # ------------------------------------------------------------ driver
     @property
+    def max_steps(self):
+        """The most env steps one agent may take (``total_steps``; pooled: x ``pool_cap``)."""
+        cfg = self.cfg
+        return cfg.total_steps if cfg.budget == "agent" else int(cfg.pool_cap * cfg.total_steps)
+
+    @property
     def done(self):
-        """True when the budget is spent or no agent is left training."""
-        return len(self.active) == 0 or self.steps + self.task.steps > self.cfg.total_steps
+        """True when the budget is spent or no agent is left training.
+
+        ``budget="pooled"``: the group's K x ``total_steps`` would be exceeded by one
+        more episode of the agents still training, or they reach :attr:`max_steps`.
+        """
+        if len(self.active) == 0 or self.steps + self.task.steps > self.max_steps:
+            return True
+        if self.cfg.budget == "agent":
+            return False
+        spent = int(self.env_steps.sum())
+        return spent + len(self.active) * self.task.steps > self.K * self.cfg.total_steps
 
     def run(self, checkpoint=None, resume=True, progress=True):
         """Train until :attr:`done`; returns a :class:`~ferl_ctrl.rl.TrainResult`.
@@ -724,7 +755,7 @@ class LockstepDDPG(LockstepState):
         if progress:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=self.cfg.total_steps // self.task.steps, initial=self.episodes,
+            bar = tqdm(total=self.max_steps // self.task.steps, initial=self.episodes,
                        desc=f"DDPG x{self.K}", unit="ep", leave=False)
         try:
             while not self.done:

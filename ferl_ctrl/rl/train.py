@@ -563,6 +563,10 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
         raise FerlValueError(f"retry_below must be a fraction in [0, 1], got {retry_below!r}")
     t0 = time.perf_counter()
     config = config if config is not None else _default_config(algo)
+    if algo == "dr" and getattr(config, "budget", "agent") != "agent":
+        raise FerlValueError(f"DR seeds must each equal a run alone, so their group cannot "
+                             f"pool its budget; give DDPGConfig(budget='agent'), got "
+                             f"budget={config.budget!r}")
     bank, report = _train_once(task, centers, algo, config, seeds_per_center, executor,
                                checkpoint_dir, resume, progress, n_workers, space,
                                ray_address, validation, validation_seed, train_on, subset,
