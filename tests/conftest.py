@@ -94,3 +94,15 @@ def pytest_sessionfinish(session, exitstatus):
             tr.ensure_newline()
             tr.write_line(msg, red=True, bold=True)
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+@pytest.fixture
+def torch_one_thread():
+    """One torch thread for the test (direct ``train_episode()`` calls bypass ``run()``,
+    which sets ``config.threads``); the previous count is restored after it."""
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)

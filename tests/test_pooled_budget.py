@@ -3,7 +3,6 @@ still training, inside the lock-step group; "agent" (the default) is today's rul
 
 import numpy as np
 import pytest
-import torch
 
 import ferl_ctrl as fc
 from ferl_ctrl.models import pendulum
@@ -13,12 +12,7 @@ PARAMS = np.array([[6.0, 0.5], [7.0, 1.5], [8.0, 2.5]])
 EP = 30                                   # steps per episode of the test task
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 
 def _task():

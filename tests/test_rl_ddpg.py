@@ -14,14 +14,7 @@ from ferl_ctrl.models import pendulum
 from ferl_ctrl.rl import DDPGConfig, LockstepDDPG, train_ddpg
 from ferl_ctrl.rl.ddpg import _Adam
 
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Direct train_episode() calls bypass run(), which sets config.threads."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 
 def _short_task(steps=50, x0=(np.pi, 0.0)):

@@ -5,7 +5,6 @@ import json
 
 import numpy as np
 import pytest
-import torch
 
 import ferl_ctrl as fc
 from ferl_ctrl.models import pendulum
@@ -16,12 +15,7 @@ from ferl_ctrl.rl.ddpg_state import TIMING, progress_of
 PARAMS = np.array([[6.0, 0.5], [7.0, 1.5], [8.0, 2.5]])
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 
 def _task(steps=30):
