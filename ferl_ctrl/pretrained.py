@@ -8,7 +8,8 @@ the package) holding
 * ``partition.json`` — the :class:`ferl_ctrl.FuzzyPartition` the policies were
   trained for (centres, q, parameter box), absent for a single DR policy;
 * ``validity.json`` — optionally, the bank's :class:`ferl_ctrl.ValidityMap`
-  (which policy works where, from validation rollouts; ``fusion="validated"``);
+  (which policy works where, from validation rollouts; for
+  :class:`ferl_ctrl.ValidatedEnsemble`);
 * ``manifest.json`` — what was trained, how (task, algorithm, configuration,
   seeds, budget), the training report's figures, and the library versions.
 
