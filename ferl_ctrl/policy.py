@@ -257,7 +257,66 @@ class LinearPolicy(Policy):
         return u
 
 
-_ACTIVATIONS = ("relu", "tanh", "identity")
+_ACTIVATIONS = {   # name: (torch in place, torch differentiable, numpy in place)
+    "relu": (torch.relu_, torch.relu, lambda h: np.maximum(h, 0.0, out=h)),
+    "tanh": (torch.tanh_, torch.tanh, lambda h: np.tanh(h, out=h)),
+    "identity": (lambda h: h,) * 3,
+}
+
+
+def mlp_forward(x, layers, affine, hidden):
+    """The actor network: affine layers, an activation between them.
+
+    The one definition of the MLP actor: the DDPG trainer's stacked actor
+    (and critic branch), :class:`MLPPolicy` and :class:`PolicyBank` at each
+    precision pass their arithmetic (kernel, layout, dtype) as ``affine`` and
+    ``hidden``; the output head (``u_max tanh z`` or a clip) is theirs.
+
+    Parameters
+    ----------
+    x : array_like or torch.Tensor
+        Input of the first layer.
+    layers : iterable of tuple
+        Per layer, the arguments of ``affine`` after its input, e.g. ``(W, b)``.
+    affine : callable
+        ``affine(h, *layer)``: the layer's affine map of ``h``.
+    hidden : callable
+        The activation of every layer's output but the last.
+
+    Returns
+    -------
+    z : array_like or torch.Tensor
+        The last layer's output (before the head).
+
+    Examples
+    --------
+    >>> layers = [(np.array([[1.0], [-1.0]]), 0.5), (np.array([[2.0]]), 0.0)]
+    >>> mlp_forward(np.array([[2.0, 3.0]]), layers, lambda h, W, b: h @ W + b,
+    ...             lambda h: np.maximum(h, 0.0))                # relu(2 - 3 + 0.5) = 0
+    array([[0.]])
+    """
+    layers = iter(layers)
+    h = affine(x, *next(layers))
+    for layer in layers:
+        h = affine(hidden(h), *layer)
+    return h
+
+
+def _mm_into(h, W, out=None):
+    """The bank's folded layer ``W h`` into ``out`` (none: bfloat16's last, in float32)."""
+    if W.dim() == 2:
+        torch.mm(W, h, out=out.view(-1, h.shape[1]))
+        return out
+    return torch.bmm(W, h, out=out) if out is not None else torch.bmm(W, h.float())
+
+
+def _affine64(h, WT, b):
+    """The bank's float64 layer, biases added; the first: one matmul, viewed (K, N, out)."""
+    if h.ndim == 2:
+        return (h @ WT + b.reshape(-1)).reshape(len(h), *b.shape).transpose(1, 0, 2)
+    h = np.matmul(h, WT)
+    h += b
+    return h
 
 
 class MLPPolicy(Policy):
@@ -319,7 +378,7 @@ class MLPPolicy(Policy):
                     )
             Ws.append(W)
             bs.append(b)
-        self.hidden_activation = choice(hidden_activation, "hidden_activation", _ACTIVATIONS)
+        self.hidden_activation = choice(hidden_activation, "hidden_activation", (*_ACTIVATIONS,))
         self.output_activation = choice(output_activation, "output_activation",
                                         ("tanh", "identity"))
         if output_activation == "tanh" and u_max is None:
@@ -365,51 +424,25 @@ class MLPPolicy(Policy):
 
     def _act_obs(self, obs):
         with torch.inference_mode():
-            h = torch.as_tensor(np.ascontiguousarray(obs, dtype=np.float32))
-            for i, (W, b) in enumerate(zip(self.weights, self.biases)):
-                h = torch.addmm(b, h, W.T)
-                if i < len(self.weights) - 1:
-                    h = _apply(h, self.hidden_activation)
-            u = h.double().numpy()
-        out = self._out(u)
+            u = mlp_forward(torch.as_tensor(np.ascontiguousarray(obs, dtype=np.float32)),
+                            zip(self.weights, self.biases), lambda h, W, b: torch.addmm(b, h, W.T),
+                            _ACTIVATIONS[self.hidden_activation][0]).double().numpy()
+        out = self.u_max * np.tanh(u) if self.output_activation == "tanh" else self._clip(u)
         if not np.all(np.isfinite(out)):        # float32 overflow: redo in float64
             with torch.no_grad():
                 out = self._torch_act_obs(torch.as_tensor(np.asarray(obs, np.float64))).numpy()
         return out
 
-    def _out(self, z):
-        if self.output_activation == "tanh":
-            return self.u_max * np.tanh(z)
-        return self._clip(z)
-
     def _torch_act_obs(self, obs):
-        h = obs
-        for i, (W, b) in enumerate(zip(self.weights64, self.biases64)):
-            h = h @ torch.as_tensor(W).T + torch.as_tensor(b)
-            if i < len(self.weights64) - 1:
-                h = _apply(h, self.hidden_activation, inplace=False)
+        h = mlp_forward(obs, zip(self.weights64, self.biases64),
+                        lambda h, W, b: h @ torch.as_tensor(W).T + torch.as_tensor(b),
+                        _ACTIVATIONS[self.hidden_activation][1])
         if self.output_activation == "tanh":
             return torch.as_tensor(self.u_max) * torch.tanh(h)
         if self.u_max is not None:
             m = torch.as_tensor(self.u_max)
             h = torch.maximum(torch.minimum(h, m), -m)
         return h
-
-
-def _apply_np(h, name):
-    if name == "relu":
-        return np.maximum(h, 0.0, out=h)
-    if name == "tanh":
-        return np.tanh(h, out=h)
-    return h
-
-
-def _apply(h, name, inplace=True):
-    if name == "relu":
-        return torch.relu_(h) if inplace else torch.relu(h)
-    if name == "tanh":
-        return torch.tanh_(h) if inplace else torch.tanh(h)
-    return h
 
 
 class TabularPolicy(Policy):
@@ -525,19 +558,20 @@ class _MLPStack:
         self.tanh = pols[0].output_activation == "tanh"
         c = {"relu": 1.0, "identity": 1.0, "tanh": float(np.tanh(1.0))}[self.hidden]
         L = len(pols[0].weights64)
-        mats = []
+        mats, self.layers64 = [], []
         for i in range(L):
-            blocks = []
-            for p in pols:
-                W, b = p.weights64[i], p.biases64[i]
-                scale = 1.0 if i == 0 else 1.0 / c      # previous constant row holds c
-                blk = np.hstack([W, b[:, None] * scale])
-                if i < L - 1:                           # constant row: pre-activation 1
-                    one = np.zeros((1, blk.shape[1]))
-                    one[0, -1] = scale
-                    blk = np.vstack([blk, one])
-                blocks.append(blk)
-            mats.append(np.stack(blocks))
+            W = np.stack([p.weights64[i] for p in pols])                       # (K, out, in)
+            b = np.stack([p.biases64[i] for p in pols])                        # (K, out)
+            # float64, unfolded (row layout): the exact path (python-control, linearisation)
+            self.layers64.append((np.ascontiguousarray(np.concatenate(W).T), b) if i == 0 else
+                                 (np.ascontiguousarray(W.transpose(0, 2, 1)), b[:, None, :]))
+            scale = 1.0 if i == 0 else 1.0 / c          # previous constant row holds c
+            blk = np.concatenate([W, b[..., None] * scale], axis=2)
+            if i < L - 1:                               # constant row: pre-activation 1
+                one = np.zeros((K, 1, blk.shape[2]))
+                one[:, 0, -1] = scale
+                blk = np.concatenate([blk, one], axis=1)
+            mats.append(blk)
         self.W0 = torch.tensor(mats[0].reshape(-1, mats[0].shape[2]), dtype=torch.float32)
         self.Ws = [torch.tensor(m, dtype=torch.float32) for m in mats[1:]]
         self.rows = [m.shape[1] for m in mats]
@@ -545,29 +579,21 @@ class _MLPStack:
         self.u_max = np.stack(umax)[:, None, :]                             # (K, 1, n_act)
         self._n = None
         self.flops_per_row = 2.0 * K * sum(a * b for b, a in pols[0].layer_shapes)
-        # float64, unfolded (row layout): the exact path (python-control, linearisation)
-        self.W0_64 = np.ascontiguousarray(np.concatenate([p.weights64[0] for p in pols]).T)
-        self.b0_64 = np.concatenate([p.biases64[0] for p in pols])
-        self.h0 = pols[0].weights64[0].shape[0]
-        self.WT_64 = [np.ascontiguousarray(np.stack([p.weights64[i].T for p in pols]))
-                      for i in range(1, L)]
-        self.b_64 = [np.stack([p.biases64[i] for p in pols])[:, None, :] for i in range(1, L)]
-        self._bf16 = None
 
-    def _buffers(self, n):
+    def _layers(self, n, precision):
+        """Per layer (weights, output buffer) for n columns; the last n's kept."""
         if self._n != n:
             self._obs = np.ones((self.n_in + 1, n), dtype=np.float32)
             self._obs_t = torch.from_numpy(self._obs)
-            self._bufs = [torch.empty(self.K, r, n) for r in self.rows]
+            bufs = [torch.empty(self.K, r, n) for r in self.rows]
+            self._cache = {"float32": [(self.W0, bufs[0]), *zip(self.Ws, bufs[1:])]}
             self._n = n
-
-    def _buffers_bf16(self, n):
-        """bfloat16 copies of the inner layers and their outputs (built on first use)."""
-        if self._bf16 is None or self._bf16[0] != n:
-            Ws = [W.to(torch.bfloat16) for W in self.Ws[:-1]]
-            bufs = [torch.empty(self.K, r, n, dtype=torch.bfloat16) for r in self.rows[:-1]]
-            self._bf16 = (n, Ws, bufs)
-        return self._bf16[1], self._bf16[2]
+        if precision not in self._cache:   # bfloat16 inner layers, first and last float32
+            bufs = [torch.empty(self.K, r, n, dtype=torch.bfloat16) for r in self.rows[1:-1]]
+            self._cache[precision] = [self._cache["float32"][0],
+                                      *zip([W.to(torch.bfloat16) for W in self.Ws[:-1]], bufs),
+                                      *((W,) for W in self.Ws[-1:])]
+        return self._cache[precision]
 
     def act(self, obs, precision="float32"):
         """Actions (K, N, n_act) float64 from observations (N, n_in).
@@ -579,30 +605,13 @@ class _MLPStack:
         """
         if precision == "float64":
             return self._act64(obs)
-        n = obs.shape[0]
+        n, act = obs.shape[0], _ACTIVATIONS[self.hidden][0]
         with torch.inference_mode(), torch_threads(self.flops_per_row * n,
                                                    (id(self), n, precision)):
-            self._buffers(n)
+            layers = self._layers(n, precision)
             np.copyto(self._obs[: self.n_in], obs.T)
-            h = self._bufs[0]
-            torch.mm(self.W0, self._obs_t, out=h.view(-1, n))
-            if precision == "bfloat16":          # the inner layers in bfloat16, the last in float32
-                Ws, bufs = self._buffers_bf16(n)
-                _apply(h, self.hidden)
-                bufs[0].copy_(h)
-                h = bufs[0]
-                for W, out in zip(Ws, bufs[1:]):
-                    torch.bmm(W, h, out=out)
-                    h = out
-                    _apply(h, self.hidden)
-                h = h.float()
-                if len(self.Ws):
-                    h = torch.bmm(self.Ws[-1], h)
-            else:
-                for W, out in zip(self.Ws, self._bufs[1:]):
-                    _apply(h, self.hidden)
-                    torch.bmm(W, h, out=out)
-                    h = out
+            h = mlp_forward(self._obs_t, layers, _mm_into, act if precision == "float32"
+                            else lambda h: act(h).to(torch.bfloat16))
             if self.tanh:
                 torch.tanh_(h)
             z = h.transpose(1, 2).numpy().astype(np.float64)
@@ -610,14 +619,9 @@ class _MLPStack:
 
     def _act64(self, obs):
         """The exact path: float64 numpy, biases added (no folding), any N."""
-        n = obs.shape[0]
         with np.errstate(over="ignore", invalid="ignore"):
-            h = (np.asarray(obs, dtype=np.float64) @ self.W0_64 + self.b0_64)
-            h = h.reshape(n, self.K, self.h0).transpose(1, 0, 2)          # (K, N, h0)
-            for WT, b in zip(self.WT_64, self.b_64):
-                h = _apply_np(h, self.hidden)
-                h = np.matmul(h, WT)
-                h += b
+            h = mlp_forward(np.asarray(obs, dtype=np.float64), self.layers64, _affine64,
+                            _ACTIVATIONS[self.hidden][2])
             if self.tanh:
                 return np.tanh(h) * self.u_max
         return np.clip(h, -self.u_max, self.u_max)
@@ -776,18 +780,15 @@ class PolicyBank:
 
     def _act64(self, xb):
         """``act(xb, "float64")`` without the input checks (xb: finite (N, n_x) float)."""
-        if any(kind == "single" for kind, *_ in self._groups):
-            return self.act(xb, "float64")
         out = np.empty((len(self.policies), xb.shape[0], self.n_act))
         obs_cache = {}
         for kind, idx, obs_name, impl in self._groups:
             obs = obs_cache.get(obs_name)
             if obs is None:
                 obs = obs_cache[obs_name] = observe(obs_name, xb)
-            if kind == "mlp" and obs.shape[1] == impl.n_in:
-                out[idx] = impl._act64(obs)
-            else:
-                return self.act(xb, "float64")          # linear, or a width error: the full path
+            if kind != "mlp" or obs.shape[1] != impl.n_in:
+                return self.act(xb, "float64")    # not MLPs, or a width error: the full path
+            out[idx] = impl._act64(obs)
         if not np.isfinite(out).all():
             return self.act(xb, "float64")              # overflow: redo and report there
         return out

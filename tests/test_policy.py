@@ -238,3 +238,11 @@ def test_bad_states():
     bank = fc.PolicyBank([_mlp(0), _mlp(1)])
     with pytest.raises(fc.FerlDimension):
         bank.act(np.zeros((4, 3)))
+
+
+def test_one_layer_bank_in_bfloat16_and_pickled(states):
+    """bfloat16 runs the inner layers only: a one-layer MLP acts as in float32, pickled too."""
+    bank = fc.PolicyBank([_mlp(s, sizes=(3, 1)) for s in range(3)])
+    bank.act(states, "bfloat16")                                     # fills the layer cache
+    again = pickle.loads(pickle.dumps(bank))
+    np.testing.assert_array_equal(again.act(states, "bfloat16"), bank.act(states))

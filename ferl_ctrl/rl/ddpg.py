@@ -50,6 +50,7 @@ import torch
 
 from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
+from ..policy import mlp_forward
 from ..sim import Stepper
 from .ddpg_state import TIMELINE, TIMING, LockstepState
 from .envs import VecPlantEnv
@@ -264,21 +265,16 @@ def _linear(x, w, b):
 
 
 def _actor(p, obs, n_layers):
-    """Stacked actor: ReLU hidden layers, linear output z; returns (tanh z, z)."""
-    h = obs
-    for i in range(n_layers - 1):
-        h = torch.relu(_linear(h, p[f"actor.W{i}"], p[f"actor.b{i}"]))
-    z = _linear(h, p[f"actor.W{n_layers - 1}"], p[f"actor.b{n_layers - 1}"])
+    """Stacked actor (MLPPolicy's network, ReLU): linear output z; returns (tanh z, z)."""
+    z = mlp_forward(obs, [(p[f"actor.W{i}"], p[f"actor.b{i}"]) for i in range(n_layers)],
+                    _linear, torch.relu)
     return torch.tanh(z), z
 
 
 def _critic(p, obs, act, n_obs_layers):
     """Stacked two-branch critic (paper): obs 200 -> ReLU -> 100, act 100, sum, ReLU, linear."""
-    h = obs
-    for i in range(n_obs_layers):
-        h = _linear(h, p[f"critic.W{i}"], p[f"critic.b{i}"])
-        if i < n_obs_layers - 1:
-            h = torch.relu(h)
+    h = mlp_forward(obs, [(p[f"critic.W{i}"], p[f"critic.b{i}"]) for i in range(n_obs_layers)],
+                    _linear, torch.relu)
     h = torch.relu(h + _linear(act, p["critic.Wa"], p["critic.ba"]))
     return _linear(h, p["critic.Wq"], p["critic.bq"])[..., 0]
 
