@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import ferl_ctrl as fc
-from ferl_ctrl.estimator import time_to_tolerance
+from ferl_ctrl.metrics import time_to_tolerance
 from ferl_ctrl.models import pendulum
 
 DT, T_END = 0.05, 10.0

@@ -21,15 +21,9 @@ from .ensemble import (
     create_ensemble_iosystem,
     linearize_closed_loop,
 )
-from .estimator import (
-    RLS,
-    BatchRLS,
-    ChangeDetection,
-    EstimatorInTheLoop,
-    ModelEstimator,
-    RLSModel,
-    create_rls_estimator,
-)
+from .estimator import ModelEstimator, RLSModel
+from .estimator_block import create_rls_estimator
+from .estimator_loop import EstimatorInTheLoop
 from .exceptions import (
     FerlArgument,
     FerlDimension,
@@ -64,6 +58,7 @@ from .policy import (
 )
 from .refine import refine_ensemble
 from .rl.train import TrainingReport, train_policies
+from .rls import RLS, BatchRLS, ChangeDetection
 from .safeio import __version__  # noqa: F401 (the package's version)
 from .sim import RolloutResult, rollout
 from .validity import ValidatedEnsemble, ValidityMap, build_validity_map

@@ -11,6 +11,8 @@
   the rate is a :class:`Rate`, a float that prints as a percentage with its count.
 * :func:`~ferl_ctrl.tracking_rmse` - RMSE per axis and in 3-D, over consecutive time
   windows (the paper's table uses 15 s windows).
+* :func:`time_to_tolerance` - how long after each parameter step an estimator's
+  estimates take to stay within a relative tolerance of the truth.
 * :func:`final_offset` - the largest :math:`|\\operatorname{wrap}\\theta|` over the
   final window, so that success at any tolerance is
   :func:`success_within` ``(final_offset(...), tol)``.
@@ -39,6 +41,7 @@ import numpy as np
 from .angles import wrap_angle
 from .checks import _show, choice, finite_array, finite_scalar, no_extra_kwargs, positive
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
+from .rls import real_array
 from .stats import mann_whitney, summary_statistics  # noqa: F401 (re-exported)
 
 __all__ = [
@@ -54,6 +57,7 @@ __all__ = [
     "Rate",
     "failure_map",
     "tracking_rmse",
+    "time_to_tolerance",
     "summary_statistics",
     "mann_whitney",
 ]
@@ -510,3 +514,87 @@ def tracking_rmse(position, reference, time=None, window=15.0, start=0.0, axes=(
         out[name] = np.sqrt(per_axis[..., j, :])
     out["3d"] = np.sqrt(per_axis.sum(axis=-2))
     return out
+
+
+def time_to_tolerance(time, estimates, truth, events, tol=0.02, end=None):
+    """Time after each event until every relative error stays below tol.
+
+    .. math::
+
+        \\tau_i = \\min\\{\\tau \\ge 0 : |\\hat p_j(t)/p_j(t) - 1| < \\text{tol}
+        \\;\\forall j,\\; t \\in [t_i + \\tau, t_{i+1})\\}
+
+    Parameters
+    ----------
+    time : array_like, (T,)
+        Sample times.
+    estimates, truth : array_like, (T, d) or (N, T, d)
+        Estimated and true parameters at those times.
+    events : sequence of float
+        Times of the parameter steps; each window ends at the next event
+        (the last at ``end``, the end of the data by default).
+    tol : float, optional
+        Relative error bound (2 % by default).
+    end : float, optional
+        End of the last window.
+
+    Returns
+    -------
+    ndarray, (n_events,) or (N, n_events)
+        Seconds after each event; ``inf`` when the errors are not all below
+        ``tol`` by the end of its window.
+
+    Examples
+    --------
+    >>> t = np.arange(10) * 0.5
+    >>> truth = np.where(t < 2.0, 1.0, 1.5)[:, None]
+    >>> est = np.where(t < 2.5, 1.0, 1.5)[:, None]
+    >>> time_to_tolerance(t, est, truth, events=[0.0, 2.0])
+    array([0. , 0.5])
+    >>> time_to_tolerance(t, np.ones((10, 1)), truth, events=[0.0, 2.0]).tolist()
+    [0.0, inf]
+    """
+    t = real_array(time, "time", "a 1-D array of sample times")
+    if t.ndim != 1 or t.size == 0 or not np.all(np.isfinite(t)):
+        raise FerlDimension(f"time must be a non-empty finite 1-D array, got {_show(t)}")
+    est = real_array(estimates, "estimates")
+    tru = real_array(truth, "truth")
+    if est.ndim not in (2, 3) or tru.ndim not in (2, 3):
+        raise FerlDimension(
+            f"estimates and truth must be (T, d) or (N, T, d), got {est.shape} and {tru.shape}"
+        )
+    if not np.all(np.isfinite(tru)) or np.any(tru == 0):
+        raise FerlValueError(
+            f"truth must be finite and nonzero (the errors are relative), got {_show(tru)}"
+        )
+    tol = positive(tol, "tol")
+    ev = real_array(events, "events", "a sequence of event times")
+    if ev.ndim != 1:
+        raise FerlDimension(f"events must be a 1-D sequence of times, got shape {ev.shape}")
+    if not np.all(np.isfinite(ev)):
+        raise FerlValueError(f"events must be finite times, got {_show(ev)}")
+    if end is not None:
+        end = real_array(end, "end", "a real number")
+        if end.ndim != 0 or not np.isfinite(end):
+            raise FerlValueError(f"end must be a finite time, got {_show(end)}")
+    single = est.ndim == 2
+    est, tru = np.atleast_3d(est[None] if single else est), np.asarray(
+        tru[None] if tru.ndim == 2 else tru)
+    if est.shape[1] != t.shape[0] or tru.shape[-2:] != est.shape[-2:]:
+        raise FerlDimension(
+            f"estimates {est.shape} and truth {tru.shape} must be (N, T, d) with T = "
+            f"{t.shape[0]} samples"
+        )
+    err = np.max(np.abs(est / tru - 1.0), axis=-1)
+    edges = [float(e) for e in ev] + [t[-1] + 1e-9 if end is None else float(end)]
+    out = np.full((err.shape[0], len(ev)), np.inf)
+    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        sel = (t >= a - 1e-9) & (t < b)
+        ts = t[sel]
+        for n, e in enumerate(err[:, sel]):
+            bad = np.flatnonzero(~(e < tol))
+            if bad.size == 0:
+                out[n, i] = 0.0
+            elif bad[-1] < e.size - 1:
+                out[n, i] = ts[bad[-1] + 1] - a
+    return out[0] if single else out

@@ -444,7 +444,7 @@ def test_paper_scenario_with_a_persistently_exciting_controller(capsys):
 
 
 def test_time_to_tolerance_matches_the_local_oracle():
-    from ferl_ctrl.estimator import time_to_tolerance
+    from ferl_ctrl.metrics import time_to_tolerance
 
     res, hist, _ = scenario(True, n=2, controller=Excite())
     mine = np.stack(times_to_tol(res, hist), axis=1)
@@ -499,7 +499,7 @@ def test_wrong_shapes_and_keywords():
 # ---------------------------------------------------------------- double-summed regression
 def test_double_sum_regression_is_exact_on_noise_free_data():
     """phi . [psi', c1, c0] = y to 1e-9 when every sample obeys both equations."""
-    from ferl_ctrl.estimator import double_sum_step
+    from ferl_ctrl.summed_regression import double_sum_step
 
     rng = np.random.default_rng(3)
     N, dt = 4, 0.05
@@ -544,7 +544,7 @@ def test_double_regression_tracks_steps_noise_free():
     loop = fc.EstimatorInTheLoop(fc.EnergySwingUp(u_max=50.0), est, u_max=50.0)
     res = fc.rollout(pendulum.plant(u_max=50.0), loop, {"l": 7.0, "m": 2.0}, [np.pi, 0.0], 200,
                      schedule={"m": [(2.0, 3.0)], "l": [(4.0, 8.0)]})
-    tt = fc.estimator.time_to_tolerance(res.time[:-1], res.extra["estimates"],
+    tt = fc.metrics.time_to_tolerance(res.time[:-1], res.extra["estimates"],
                                         res.params[:, :-1], (2.0, 4.0))
     assert np.all(tt[0] <= 1.0)
     np.testing.assert_allclose(res.extra["estimates"][0, -1], [8.0, 3.0], rtol=1e-4)
@@ -692,7 +692,7 @@ def test_isolation_noise_free_reports_the_truth_of_the_changed_parameter():
 
 def test_isolation_settles_faster_than_the_plain_double_form():
     """16-bit noise, fixed seed: both steps within 2 % well inside 1 s (goal of issue 11)."""
-    from ferl_ctrl.estimator import time_to_tolerance
+    from ferl_ctrl.metrics import time_to_tolerance
 
     out = {}
     for iso in (False, True):

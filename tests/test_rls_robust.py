@@ -205,7 +205,7 @@ def _bad_inputs():
     est = fc.ModelEstimator(pendulum.RLS_MODEL)
     batch_est = fc.ModelEstimator(pendulum.RLS_MODEL, n_batch=2)
     batch_est.update(np.ones((2, 2)), np.zeros((2, 1)))
-    ttt = fc.estimator.time_to_tolerance
+    ttt = fc.metrics.time_to_tolerance
     t, ones = np.arange(3.0), np.ones((3, 1))
     return [
         # (call, error, words the message must contain)

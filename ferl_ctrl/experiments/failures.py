@@ -472,7 +472,8 @@ def evaluate_offsets(bank, partition, dr_policy=None, config=None, psi=None, sin
     {'ferl': [True, True], 'oracle': [True, True], 'single-0': [False, False],
      'single-1': [True, True], 'single-2': [True, True]}
     """
-    from ..estimator import EstimatorInTheLoop, ModelEstimator
+    from ..estimator import ModelEstimator
+    from ..estimator_loop import EstimatorInTheLoop
     from ..metrics import final_offset
     from ..models import pendulum
     from ..params import as_param_array

@@ -122,7 +122,8 @@ def run_time_varying(bank, partition, dr_policy=None, config=None, out_dir=None)
     ['time_varying.json', 'time_varying.png']
     """
     from ..ensemble import FuzzyEnsemble
-    from ..estimator import EstimatorInTheLoop, ModelEstimator
+    from ..estimator import ModelEstimator
+    from ..estimator_loop import EstimatorInTheLoop
     from ..metrics import final_offset, swingup_success
     from ..models import pendulum
     from ..models.pendulum.swingup import EnergySwingUp
@@ -369,7 +370,8 @@ def _adaptation_rollouts(cfg, bank, partition, dr_policy, profiles, seed, rls_op
                          methods, validity=None):
     """Success (N,) of each named method on the profiles (one rollout each)."""
     from ..ensemble import FuzzyEnsemble
-    from ..estimator import EstimatorInTheLoop, ModelEstimator
+    from ..estimator import ModelEstimator
+    from ..estimator_loop import EstimatorInTheLoop
     from ..metrics import swingup_success
     from ..models import pendulum
     from ..models.pendulum.swingup import EnergySwingUp
@@ -605,7 +607,9 @@ estimator's default form; none of them is a test of the goal."""
 
 
 def _settle(opts, noise, seed, n, t_end, scenario=PAPER_STEPS):
-    from ..estimator import EstimatorInTheLoop, ModelEstimator, time_to_tolerance
+    from ..estimator import ModelEstimator
+    from ..estimator_loop import EstimatorInTheLoop
+    from ..metrics import time_to_tolerance
     from ..models import pendulum
     from ..models.pendulum.swingup import EnergySwingUp
     from ..sim import rollout
