@@ -181,3 +181,17 @@ def test_readme_quotes_the_committed_hard_trials():
     assert f"the best single policy fails {med['best_single']:.2f} %, FERL {med['ferl']:.2f} % " \
            f"and the validated fusion {med['ferl_validated']:.2f} %, against " \
            f"{med['oracle']:.2f} % for the oracle with true parameters" in text
+
+
+def test_readme_quotes_the_hard_trials_goal_family():
+    """The README's goal-family figures are the committed summary's held-out goal."""
+    goal = json.loads((RESULTS / "hard-c10" / "summary.json").read_text())[
+        "sets"]["heldout"]["goal"]
+    text = " ".join((RESULTS.parents[1] / "README.md").read_text().split())
+    v, f = (goal["comparisons"][k] for k in ("ferl_validated-best_single", "ferl-best_single"))
+    assert (f"the validated fusion's saving against the best single policy passes "
+            f"({100 * v['median_difference']:.2f} pp, Holm p = {v['pvalue_holm']:.3g})") in text
+    assert (f"FERL's does not ({100 * f['median_difference']:.2f} pp, "
+            f"Holm p = {f['pvalue_holm']:.3g})") in text
+    assert v["pvalue_holm"] <= 0.05 < f["pvalue_holm"]
+    assert not goal["complete"] and "the goal is not met yet" in text
