@@ -31,6 +31,8 @@ import os
 
 import numpy as np
 
+from .trials import GOAL_FAMILY
+
 __all__ = ["BOXES", "collect", "verdicts", "rst_table", "short_table", "write_answer"]
 
 BOXES = (
@@ -174,8 +176,8 @@ def _goal_text(goal):
         parts.append(f"{_GOAL_NAMES[a]} minus {_GOAL_NAMES[b]} {100 * c['diff']:+.2f} pp "
                      f"({c['n']} pairs, Holm p = {c['holm']:.3g})")
     met = [_GOAL_NAMES[a] for a, ok in goal["met"].items() if ok]
-    missing = [f"{_GOAL_NAMES[a]} against {_GOAL_NAMES[b]}" for a in ("ferl", "ferl_validated")
-               for b in ("best_single", "dr") if f"{a}-{b}" not in goal["comparisons"]]
+    missing = [f"{_GOAL_NAMES[a]} against {_GOAL_NAMES[b]}" for a, b in GOAL_FAMILY
+               if f"{a}-{b}" not in goal["comparisons"]]
     verdict = (f"met by {' and '.join(met)}" if met else "not met") + \
         (f" (no paired trials yet for {' or '.join(missing)}; an untested comparison "
          f"counts as p = 1)" if missing else "")

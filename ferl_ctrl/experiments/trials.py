@@ -697,7 +697,7 @@ def goal_test(rates, margin=GOAL_MARGIN, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED
             comps[f"{a}-{b}"]["pvalue_holm"] = float(p)
     met = {}
     for a in dict.fromkeys(a for a, _ in GOAL_FAMILY):
-        recs = [comps.get(f"{a}-{b}") for b in ("best_single", "dr")]
+        recs = [comps.get(f"{a}-{b}") for c, b in GOAL_FAMILY if c == a]
         met[a] = all(c is not None and c["median_difference"] <= -margin
                      and c["pvalue_holm"] <= 0.05 for c in recs)
     return {"family": [list(p) for p in pairs], "complete": len(pairs) == len(GOAL_FAMILY),
