@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from ferl_ctrl.models import pendulum
-from ferl_ctrl.rl.ddpg import DDPGConfig, train_ddpg
+from ferl_ctrl.rl import DDPGConfig, train_ddpg
 
 PLANTS = {
     "nominal": ({"l": 9.81, "m": 1.0}, 30.0),

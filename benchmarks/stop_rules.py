@@ -12,7 +12,7 @@ less often* would have kept and spent.  Two steps:
 ``analyse``  each rule on those histories: env steps spent, evaluations run, and the
              agents whose kept snapshot would have a lower validation share than
              under today's rule.  Snapshots are ranked by (share, return), as
-             :func:`ferl_ctrl.rl.ddpg.snapshot_score` without its hold key (the
+             :func:`ferl_ctrl.rl.ddpg_config.snapshot_score` without its hold key (the
              histories do not record the per-plant offsets).
 
 These are validation plants (each centre's cell plants), never the test sets.

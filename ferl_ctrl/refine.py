@@ -212,7 +212,7 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     from .ensemble import FuzzyEnsemble
     from .fuzzy import FuzzyPartition
     from .policy import PolicyBank
-    from .rl.ddpg import DDPGConfig
+    from .rl.ddpg_config import DDPGConfig
     from .rl.task import Task
     from .rl.train import train_policies
 

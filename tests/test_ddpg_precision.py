@@ -33,17 +33,17 @@ def test_bfloat16_updates_keep_float32_weights_and_move_them_differently(task):
 
 
 def test_bfloat16_passes_run_in_bfloat16_and_losses_in_float32(task, monkeypatch):
-    from ferl_ctrl.rl import ddpg
+    from ferl_ctrl.rl import stacked
 
     seen = []
-    real = ddpg._linear
+    real = stacked.stacked_linear
 
     def spy(x, w, b):
         out = real(x, w, b)
         seen.append(out.dtype)
         return out
 
-    monkeypatch.setattr(ddpg, "_linear", spy)
+    monkeypatch.setattr(stacked, "stacked_linear", spy)
     tr = LockstepDDPG(task, [[7.0, 1.5]], [3], _cfg(precision="bfloat16"))
     tr.run(progress=False)
     assert torch.bfloat16 in seen                  # the update's passes

@@ -12,7 +12,7 @@ import torch
 import ferl_ctrl as fc
 from ferl_ctrl.models import pendulum
 from ferl_ctrl.rl import DDPGConfig, LockstepDDPG, train_ddpg
-from ferl_ctrl.rl.ddpg import _Adam
+from ferl_ctrl.rl.stacked import StackedAdam
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
@@ -47,7 +47,7 @@ def test_adam_matches_torch(fused):
     torch.manual_seed(0)
     p1 = torch.randn(3, 4, 5)
     p2 = p1.clone().requires_grad_()
-    ours = _Adam([p1], lr=1e-2, fused=fused)
+    ours = StackedAdam([p1], lr=1e-2, fused=fused)
     ref = torch.optim.Adam([p2], lr=1e-2)
     for _ in range(5):
         g = torch.randn(3, 4, 5)

@@ -138,7 +138,7 @@ def refine_bank(source, out_dir, budget=100_000, total_steps=50_000, action="add
     """
     from .. import pretrained
     from ..refine import refine_ensemble
-    from ..rl.ddpg import DDPGConfig
+    from ..rl.ddpg_config import DDPGConfig
     from ..validity import build_validity_map
 
     pre = pretrained.load_ref(source, "source")

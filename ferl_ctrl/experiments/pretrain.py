@@ -179,7 +179,7 @@ class PretrainConfig:
         self.validation = positive_int(self.validation, "validation", minimum=0)
         self.patience = positive_int(self.patience, "patience", minimum=0)
         self.settle_after = positive_int(self.settle_after, "settle_after", minimum=0)
-        from ..rl.ddpg import BUDGETS
+        from ..rl.ddpg_config import BUDGETS
 
         choice(self.budget, "budget", BUDGETS)
         self.pool_cap = positive(self.pool_cap, "pool_cap")
@@ -362,7 +362,7 @@ def _agent_config(cfg, algo=None):
     ``settle_after``, ``budget``, ``pool_cap``, ``success_margin``, ``threads``)."""
     from dataclasses import fields
 
-    from ..rl.ddpg import DDPGConfig
+    from ..rl.ddpg_config import DDPGConfig
     from ..rl.qlearning import QLearningConfig
 
     cls, opts = DDPGConfig, {}

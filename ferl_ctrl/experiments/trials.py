@@ -327,7 +327,7 @@ def _pretrain_config(cfg, kind, seed):
     its learner settings, ``u_max``, ``box`` and ``fcm_seed`` with K x the steps and
     validation plants (the rest the PretrainConfig defaults; ``budget`` always "agent": a
     DR seed is one agent, and the ensemble's pooled budget is the same K x steps)."""
-    from ..rl.ddpg import DDPGConfig
+    from ..rl.ddpg_config import DDPGConfig
 
     b = cfg.bank
     if kind != "dr":

@@ -5,15 +5,18 @@ fuzzy centre (times ``seeds_per_center``), K agents in lock-step in one
 process, and returns a :class:`ferl_ctrl.PolicyBank`.
 
 Modules: :mod:`~ferl_ctrl.rl.task` (what is learnt), :mod:`~ferl_ctrl.rl.envs`
-(Gymnasium environments), :mod:`~ferl_ctrl.rl.ddpg` (lock-step DDPG) and
-:mod:`~ferl_ctrl.rl.ddpg_state` (its checkpoint state and progress),
+(Gymnasium environments), :mod:`~ferl_ctrl.rl.ddpg` (lock-step DDPG), with
+:mod:`~ferl_ctrl.rl.ddpg_config` (its configuration), :mod:`~ferl_ctrl.rl.stacked` (its
+stacked networks and Adam) and :mod:`~ferl_ctrl.rl.ddpg_state` (its checkpoint state and
+progress),
 :mod:`~ferl_ctrl.rl.qlearning` (tabular), :mod:`~ferl_ctrl.rl.result` (what both
 return), :mod:`~ferl_ctrl.rl.train` (``train_policies`` and executors),
 :mod:`~ferl_ctrl.rl.checkpoint`,
 :mod:`~ferl_ctrl.rl.interop` (Stable-Baselines3, TorchScript, ONNX).
 """
 
-from .ddpg import DDPGConfig, LockstepDDPG, train_ddpg
+from .ddpg import LockstepDDPG, train_ddpg
+from .ddpg_config import DDPGConfig
 from .envs import PlantEnv, VecPlantEnv, make_env
 from .interop import (
     convert_to_bank,

@@ -20,9 +20,9 @@ with :math:`z` the actor's pre-tanh output (:math:`\\lambda` =
 ``DDPGConfig.pre_tanh_penalty``) and Polyak-averaged targets
 :math:`\\theta' \\leftarrow (1-\\tau)\\theta' + \\tau\\theta`.
 
-Adam is written out here (the same update as ``torch.optim.Adam``) because
-its state must live on the stacked tensors and be sliced when agents finish;
-Adam is elementwise, so one Adam over stacked parameters is exactly K Adams.
+The stacked networks and Adam are in :mod:`ferl_ctrl.rl.stacked`, the
+hyper-parameters in :mod:`ferl_ctrl.rl.ddpg_config`, the checkpoint state in
+:mod:`ferl_ctrl.rl.ddpg_state`.
 
 Examples
 --------
@@ -43,322 +43,20 @@ import contextlib
 import math
 import os
 import time
-from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
 
-from ..checks import choice, positive, positive_int
 from ..exceptions import FerlArgument, FerlDimension, FerlValueError
-from ..policy import mlp_forward
 from ..sim import Stepper
+from .ddpg_config import DDPGConfig, snapshot_score
 from .ddpg_state import TIMELINE, TIMING, LockstepState
 from .envs import VecPlantEnv
 from .result import TrainResult
+from .stacked import StackedAdam, actor, critic, init_agent, layer_shapes
 
-__all__ = ["DDPGConfig", "LockstepDDPG", "train_ddpg", "snapshot_score"]
+__all__ = ["LockstepDDPG", "train_ddpg"]
 
-
-@dataclass
-class DDPGConfig:
-    """Hyper-parameters of DDPG; the paper's values are the defaults.
-
-    Every field carries a one-line doc below; options beyond the paper are
-    off unless noted (see the "Training" section of the deviations page).
-
-    Examples
-    --------
-    >>> cfg = DDPGConfig(total_steps=20_000, batch_size=64)
-    >>> cfg.total_steps, cfg.actor_hidden, cfg.actor_lr, cfg.critic_lr
-    (20000, (200, 100), 0.0001, 0.001)
-    >>> DDPGConfig(**cfg.to_dict()) == cfg
-    True
-    >>> DDPGConfig(actor_lr=-1.0)
-    Traceback (most recent call last):
-    ...
-    ferl_ctrl.exceptions.FerlValueError: actor_lr must be finite and > 0, got -1.0
-    """
-
-    total_steps: int = 60_000
-    """Environment steps per agent (the budget)."""
-    actor_hidden: tuple = (200, 100)
-    """Actor hidden sizes (paper: 200 -> ReLU -> 100), then tanh scaled to u_max."""
-    critic_obs_hidden: tuple = (200, 100)
-    """Critic observation branch (paper: 200 -> ReLU -> 100)."""
-    critic_act_hidden: int = 100
-    """Critic action branch (paper: one dense layer of 100)."""
-    actor_lr: float = 1e-4
-    """Actor learning rate (paper)."""
-    critic_lr: float = 1e-3
-    """Critic learning rate (paper)."""
-    gamma: float = 0.99
-    """Discount factor (paper)."""
-    tau: float = 0.005
-    """Polyak factor of the target networks."""
-    batch_size: int = 128
-    """Minibatch size per agent (MATLAB's DDPG example value)."""
-    buffer_size: int = 1_000_000
-    """Replay capacity per agent (capped at total_steps)."""
-    learning_starts: int = 1000
-    """Steps collected before the first update."""
-    updates_per_step: int = 2
-    """Gradient updates per environment step (2: deviation, halves the steps to success)."""
-    noise: str = "ou"
-    """Exploration noise on the normalised action: "ou", "gaussian" or "none"."""
-    noise_sigma: float = 0.6
-    """Noise scale on the normalised action ("noise variance 0.6", see deviations)."""
-    noise_theta: float = 0.15
-    """Mean attraction of the Ornstein-Uhlenbeck process (per unit of noise_dt)."""
-    noise_dt: float = 1.0
-    """OU time step (1 = one agent step, MATLAB's convention)."""
-    noise_decay: float = 0.0
-    """Per-step multiplicative decay of noise_sigma (0: off)."""
-    pre_tanh_penalty: float = 1e-3
-    """Weight of the actor's squared pre-tanh output in its loss (0: off)."""
-    warmup_steps: int = 0
-    """Uniform random actions for this many steps at the start (0: off)."""
-    twin_critics: bool = False
-    """TD3's clipped double-Q (off)."""
-    target_noise: float = 0.0
-    """TD3's target policy smoothing noise std (0: off)."""
-    target_noise_clip: float = 0.5
-    """Clip of the target smoothing noise."""
-    policy_delay: int = 1
-    """Actor and target updates every this many critic updates (1: DDPG)."""
-    eval_every: int = 1
-    """Greedy evaluation every this many episodes."""
-    patience: int = 10
-    """Stop an agent once its evaluation success has been 100 % this many evaluations in a row."""
-    settle_after: int = 0
-    """Stop an agent once its kept snapshot passes every evaluation plant and this many
-    evaluations in a row have not beaten it (:func:`~ferl_ctrl.rl.ddpg.snapshot_score`;
-    0: off).  Most agents reach 100 % once and then drift, so ``patience``'s run of 100 %
-    evaluations rarely comes and they spend the rest of the budget on snapshots that are
-    never kept; see the "Training"
-    section of the deviations page for the measurements."""
-    hold_tol: float = 0.05
-    """Second key of the snapshot score: the share of evaluation plants held within this
-    angle over the success window (rad), after the success share and before the return, so
-    the kept policy holds the plant upright precisely (None: success share, then return)."""
-    success_margin: float = 0.0
-    """Seconds of head start the greedy evaluations ask for (0: the task's own test).  A
-    snapshot counts a plant as swung up only if it holds it over the task's success window
-    lengthened by this much, i.e. it arrives this much earlier than the test requires; the
-    success share, the kept snapshot, the retries and the report all use that stricter test.
-    Against failures that are late arrivals (the swing-up completes just after the deadline)."""
-    seed: int = 0
-    """Base seed (train_policies derives each agent's seed from it)."""
-    budget: str = "agent"
-    """How a lock-step group spends its steps: "agent" (each agent stops at ``total_steps``)
-    or "pooled" (the group shares K x ``total_steps``: the steps an agent leaves unspent by
-    stopping early go to the agents still training, each up to ``pool_cap`` x
-    ``total_steps``).  Pooled results depend on how agents are grouped (as with
-    ``fused_adam``), so DR seeds, which must each equal a run alone, refuse it."""
-    pool_cap: float = 2.0
-    """With ``budget="pooled"``: the most steps one agent may take, as a multiple of
-    ``total_steps`` (>= 1)."""
-    checkpoint_every: int = 10
-    """Episodes between checkpoints (when a checkpoint path is given)."""
-    threads: int = 1
-    """torch.set_num_threads while training (1: small nets gain nothing from more; None: as is)."""
-    fused_adam: bool = False
-    """torch's fused Adam kernel: faster, but results then depend on how agents are grouped."""
-    precision: str = "float32"
-    """Arithmetic of the gradient updates: "float32", or "bfloat16" (the networks' forward and
-    backward passes under ``torch.autocast`` in bfloat16, float32 master weights, losses and
-    Adam).  bfloat16 is faster only on CPUs with bfloat16 matrix instructions (AVX-512 BF16,
-    AMX) and far slower elsewhere; acting and the greedy evaluations stay in float32."""
-
-    def __post_init__(self):
-        for name in ("total_steps", "batch_size", "buffer_size", "policy_delay", "updates_per_step",
-                     "eval_every", "checkpoint_every", "critic_act_hidden"):
-            setattr(self, name, positive_int(getattr(self, name), name))
-        for name in ("learning_starts", "warmup_steps", "patience", "settle_after"):
-            setattr(self, name, positive_int(getattr(self, name), name, minimum=0))
-        for name in ("actor_lr", "critic_lr", "tau", "noise_dt"):
-            setattr(self, name, positive(getattr(self, name), name))
-        if self.hold_tol is not None:
-            self.hold_tol = positive(self.hold_tol, "hold_tol")
-        self.success_margin = positive(self.success_margin, "success_margin", strict=False)
-        for name in ("noise_sigma", "noise_theta", "noise_decay", "pre_tanh_penalty",
-                     "target_noise", "target_noise_clip", "gamma"):
-            setattr(self, name, positive(getattr(self, name), name, strict=False))
-        if self.learning_starts > self.total_steps:
-            raise FerlValueError(
-                f"total_steps={self.total_steps} is below learning_starts="
-                f"{self.learning_starts}: no gradient update would ever be made; give "
-                "total_steps >= learning_starts"
-            )
-        if self.batch_size > self.buffer_size:
-            raise FerlValueError(
-                f"batch_size={self.batch_size} exceeds buffer_size={self.buffer_size}; give "
-                "buffer_size >= batch_size"
-            )
-        if self.threads is not None:
-            self.threads = positive_int(self.threads, "threads")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or \
-                self.seed < 0:
-            raise FerlArgument(f"seed must be an int >= 0, got {self.seed!r}")
-        self.seed = int(self.seed)
-        if self.gamma >= 1.0 or self.tau > 1.0:
-            raise FerlValueError(f"need gamma < 1 and tau <= 1, got {self.gamma}, {self.tau}")
-        choice(self.noise, "noise", {"ou", "gaussian", "none"})
-        choice(self.precision, "precision", PRECISIONS)
-        choice(self.budget, "budget", BUDGETS)
-        self.pool_cap = positive(self.pool_cap, "pool_cap")
-        if self.pool_cap < 1.0:
-            raise FerlValueError(f"pool_cap must be >= 1 (a multiple of total_steps), got "
-                                 f"{self.pool_cap!r}")
-        self.actor_hidden = tuple(positive_int(h, "actor_hidden") for h in self.actor_hidden)
-        self.critic_obs_hidden = tuple(positive_int(h, "critic_obs_hidden")
-                                       for h in self.critic_obs_hidden)
-        if not self.critic_obs_hidden:
-            raise FerlValueError("critic_obs_hidden needs at least one layer")
-
-    def to_dict(self):
-        """The configuration as a JSON-ready dict."""
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
-
-
-PRECISIONS = ("float32", "bfloat16")
-"""Accepted ``DDPGConfig.precision`` values."""
-BUDGETS = ("agent", "pooled")
-"""Accepted ``DDPGConfig.budget`` values."""
-
-
-def snapshot_score(success_fraction, offsets, mean_return, hold_tol):
-    """The key snapshots and seeds are ranked by (larger is better), a tuple.
-
-    ``(success share, share held within hold_tol, mean return)``; without
-    ``hold_tol`` the middle key is left out.  ``offsets`` are the final offsets
-    on the evaluation plants (:meth:`ferl_ctrl.rl.Task.final_offset`).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> a = snapshot_score(1.0, np.array([0.02, 0.08]), -90.0, 0.05)
-    >>> b = snapshot_score(1.0, np.array([0.02, 0.03]), -95.0, 0.05)
-    >>> a < b                     # same success, b holds both plants within 0.05 rad
-    True
-    """
-    ret = float(mean_return) if np.isfinite(mean_return) else -np.inf
-    if hold_tol is None:
-        return (float(success_fraction), ret)
-    held = float(np.mean(np.asarray(offsets) <= hold_tol)) if np.size(offsets) else 0.0
-    return (float(success_fraction), held, ret)
-
-
-
-
-# ---------------------------------------------------------------- stacked networks
-def _linear(x, w, b):
-    """One stacked dense layer: x (K, B, in) @ w (K, in, out) + b (K, 1, out).
-
-    A stack of one goes through torch's batched kernel as a stack of two:
-    torch routes a batch of one matrix to another kernel whose rounding
-    differs, and an agent's arithmetic must not depend on how many agents
-    share its group (serial and parallel executors give bit-identical banks).
-    """
-    if x.shape[0] == 1:
-        return torch.baddbmm(b.expand(2, -1, -1), x.expand(2, -1, -1), w.expand(2, -1, -1))[:1]
-    return torch.baddbmm(b, x, w)
-
-
-def _actor(p, obs, n_layers):
-    """Stacked actor (MLPPolicy's network, ReLU): linear output z; returns (tanh z, z)."""
-    z = mlp_forward(obs, [(p[f"actor.W{i}"], p[f"actor.b{i}"]) for i in range(n_layers)],
-                    _linear, torch.relu)
-    return torch.tanh(z), z
-
-
-def _critic(p, obs, act, n_obs_layers):
-    """Stacked two-branch critic (paper): obs 200 -> ReLU -> 100, act 100, sum, ReLU, linear."""
-    h = mlp_forward(obs, [(p[f"critic.W{i}"], p[f"critic.b{i}"]) for i in range(n_obs_layers)],
-                    _linear, torch.relu)
-    h = torch.relu(h + _linear(act, p["critic.Wa"], p["critic.ba"]))
-    return _linear(h, p["critic.Wq"], p["critic.bq"])[..., 0]
-
-
-def _layer_sizes(cfg, n_obs, n_act):
-    actor = [n_obs, *cfg.actor_hidden, n_act]
-    shapes = {}
-    for i in range(len(actor) - 1):
-        shapes[f"actor.W{i}"] = (actor[i], actor[i + 1])
-        shapes[f"actor.b{i}"] = (1, actor[i + 1])
-    crit = [n_obs, *cfg.critic_obs_hidden]
-    for i in range(len(crit) - 1):
-        shapes[f"critic.W{i}"] = (crit[i], crit[i + 1])
-        shapes[f"critic.b{i}"] = (1, crit[i + 1])
-    shapes["critic.Wa"] = (n_act, crit[-1])
-    shapes["critic.ba"] = (1, crit[-1])
-    shapes["critic.Wq"] = (crit[-1], 1)
-    shapes["critic.bq"] = (1, 1)
-    return shapes
-
-
-def _init_agent(rng, shapes, n_critics):
-    """PyTorch's default nn.Linear init, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), from numpy."""
-    out = {}
-    fan_in = {}
-    for name, shape in shapes.items():
-        if ".W" in name:
-            fan_in[name.replace(".W", ".b")] = shape[0]
-    for c in range(n_critics if n_critics > 1 else 1):
-        for name, shape in shapes.items():
-            if c > 0 and not name.startswith("critic"):
-                continue
-            fi = shape[0] if ".W" in name else fan_in[name]
-            bound = 1.0 / math.sqrt(fi)
-            out.setdefault(name, []).append(rng.uniform(-bound, bound, shape))
-    return out
-
-
-class _Adam:
-    """Adam on stacked tensors (``torch.optim.Adam``'s update, sliceable).
-
-    By default the step is a handful of ``torch._foreach`` calls over all
-    tensors (instead of seven elementwise ops per tensor): elementwise, so an
-    agent's result does not depend on how many agents are stacked with it.
-    ``fused=True`` calls torch's fused CPU Adam kernel (``torch._fused_adam_``,
-    what ``torch.optim.Adam(fused=True)`` calls), about 3x faster again for
-    the optimiser step (~15 % of a whole update), but its vectorised loop
-    rounds the last elements of a tensor differently, so results then depend
-    on the group size.
-    """
-
-    def __init__(self, params, lr, betas=(0.9, 0.999), eps=1e-8, fused=False):
-        self.lr, self.betas, self.eps = lr, betas, eps
-        self.m = [torch.zeros_like(p) for p in params]
-        self.v = [torch.zeros_like(p) for p in params]
-        self.t = 0
-        self.fused = bool(fused) and hasattr(torch, "_fused_adam_")
-
-    @torch.no_grad()
-    def step(self, params, grads):
-        b1, b2 = self.betas
-        self.t += 1
-        if self.fused:
-            steps = [torch.tensor(float(self.t))] * len(params)
-            torch._fused_adam_(params, list(grads), self.m, self.v, [], steps, lr=self.lr,
-                               beta1=b1, beta2=b2, weight_decay=0.0, eps=self.eps,
-                               amsgrad=False, maximize=False)
-            return
-        bias1 = 1 - b1**self.t
-        bias2_sqrt = math.sqrt(1 - b2**self.t)
-        torch._foreach_lerp_(self.m, list(grads), 1 - b1)
-        torch._foreach_mul_(self.v, b2)
-        torch._foreach_addcmul_(self.v, list(grads), list(grads), value=1 - b2)
-        denom = torch._foreach_sqrt(self.v)
-        torch._foreach_div_(denom, bias2_sqrt)
-        torch._foreach_add_(denom, self.eps)
-        torch._foreach_addcdiv_(params, self.m, denom, value=-self.lr / bias1)
-
-    def keep(self, index, splits):
-        self.m = [m[s(index)] for m, s in zip(self.m, splits)]
-        self.v = [v[s(index)] for v, s in zip(self.v, splits)]
-
-
-# ---------------------------------------------------------------- the trainer
 class LockstepDDPG(LockstepState):
     """K DDPG agents trained in lock-step (see the module docstring).
 
@@ -414,7 +112,7 @@ class LockstepDDPG(LockstepState):
             )
         self.task = task
         self.eval_window = task.success_window + int(round(
-            getattr(cfg, "success_margin", 0.0) / task.dt))
+            cfg.success_margin / task.dt))
         if self.eval_window > task.steps + 1:
             raise FerlValueError(
                 f"success_margin={cfg.success_margin} s lengthens the success window to "
@@ -448,8 +146,8 @@ class LockstepDDPG(LockstepState):
         self.C = 2 if cfg.twin_critics else 1
         self.rngs = [np.random.default_rng(int(s)) for s in self.seeds]
 
-        shapes = _layer_sizes(cfg, self.n_obs, self.n_act)
-        per_agent = [_init_agent(r, shapes, self.C) for r in self.rngs]
+        shapes = layer_shapes(cfg, self.n_obs, self.n_act)
+        per_agent = [init_agent(r, shapes, self.C) for r in self.rngs]
         self.p = {}
         for name in shapes:
             arrs = [a for agent in per_agent for a in agent[name]]
@@ -458,9 +156,9 @@ class LockstepDDPG(LockstepState):
         self.critic_names = [n for n in shapes if n.startswith("critic")]
         self.target = {n: t.clone() for n, t in self.p.items()}
         self._leaves()
-        self.actor_opt = _Adam([self.p[n] for n in self.actor_names], cfg.actor_lr,
+        self.actor_opt = StackedAdam([self.p[n] for n in self.actor_names], cfg.actor_lr,
                                fused=cfg.fused_adam)
-        self.critic_opt = _Adam([self.p[n] for n in self.critic_names], cfg.critic_lr,
+        self.critic_opt = StackedAdam([self.p[n] for n in self.critic_names], cfg.critic_lr,
                                 fused=cfg.fused_adam)
 
         cap = self.capacity = min(cfg.buffer_size, self.max_steps)
@@ -537,7 +235,7 @@ class LockstepDDPG(LockstepState):
                 action = self.ep_warm[t]
             else:
                 with torch.no_grad():
-                    a, _ = _actor(self.p, torch.tensor(obs, dtype=torch.float32)[:, None],
+                    a, _ = actor(self.p, torch.tensor(obs, dtype=torch.float32)[:, None],
                                   self.n_actor)
                 action = a[:, 0].double().numpy()
                 if cfg.noise == "ou":
@@ -574,7 +272,7 @@ class LockstepDDPG(LockstepState):
 
     def _autocast(self):
         """Mixed precision of the updates' network passes (``DDPGConfig.precision``)."""
-        if getattr(self.cfg, "precision", "float32") == "bfloat16":
+        if self.cfg.precision == "bfloat16":
             return torch.autocast("cpu", dtype=torch.bfloat16)
         return contextlib.nullcontext()
 
@@ -588,15 +286,15 @@ class LockstepDDPG(LockstepState):
         r, o2 = self.buf["rew"][rows, idx], self.buf["obs2"][rows, idx]
         oc, ac, o2c = (x.repeat_interleave(self.C, 0) for x in (o, a, o2))
         with torch.no_grad(), self._autocast():
-            a2, _ = _actor(tg, o2, self.n_actor)
+            a2, _ = actor(tg, o2, self.n_actor)
             if self.ep_smooth is not None:
                 a2 = (a2 + (cfg.target_noise * self.ep_smooth[t]).clamp(
                     -cfg.target_noise_clip, cfg.target_noise_clip)).clamp(-1.0, 1.0)
-            q2 = _critic(tg, o2c, a2.repeat_interleave(self.C, 0), self.n_crit_obs).float()
+            q2 = critic(tg, o2c, a2.repeat_interleave(self.C, 0), self.n_crit_obs).float()
             q2 = q2.view(-1, self.C, q2.shape[-1]).amin(1)
             y = (r + cfg.gamma * q2).repeat_interleave(self.C, 0)
         with self._autocast():
-            q = _critic(p, oc, ac, self.n_crit_obs).float()
+            q = critic(p, oc, ac, self.n_crit_obs).float()
         critic_loss = ((q - y) ** 2).mean(1).sum()
         crit = [p[n] for n in self.critic_names]
         grads = torch.autograd.grad(critic_loss, crit)
@@ -607,8 +305,8 @@ class LockstepDDPG(LockstepState):
         act = [p[n] for n in self.actor_names]
         q1 = {n: p[n][:: self.C] for n in self.critic_names} if self.C > 1 else p
         with self._autocast():
-            a_pi, z = _actor(p, o, self.n_actor)
-            q_pi = _critic(q1, o, a_pi, self.n_crit_obs)
+            a_pi, z = actor(p, o, self.n_actor)
+            q_pi = critic(q1, o, a_pi, self.n_crit_obs)
         actor_loss = (-q_pi.float().mean(1)).sum()
         if cfg.pre_tanh_penalty > 0:
             actor_loss = actor_loss + cfg.pre_tanh_penalty * (z.float()**2).mean((1, 2)).sum()
@@ -640,7 +338,7 @@ class LockstepDDPG(LockstepState):
 
         def greedy(x, psi):
             obs = torch.tensor(task.observe(x), dtype=torch.float32).view(Ka, E, -1)
-            return _actor(self.p, obs, self.n_actor)[0].reshape(Ka * E, -1).double().numpy() \
+            return actor(self.p, obs, self.n_actor)[0].reshape(Ka * E, -1).double().numpy() \
                 * task.u_max
 
         loop = Stepper(task.plant, x, ev.reshape(Ka * E, -1), task.dt, terminate=False)

@@ -426,7 +426,7 @@ def _default_config(algo):
         from .qlearning import QLearningConfig
 
         return QLearningConfig()
-    from .ddpg import DDPGConfig
+    from .ddpg_config import DDPGConfig
 
     return DDPGConfig()
 
@@ -603,8 +603,8 @@ def train_policies(task, centers, algo="ddpg", config=None, seeds_per_center=1,
 
 
 def _best_seed(plant_ok, plant_off, best_return, hold_tol):
-    """Index of the best of S agents (rows) by :func:`~ferl_ctrl.rl.ddpg.snapshot_score`."""
-    from .ddpg import snapshot_score
+    """Index of the best of S agents (rows) by :func:`~ferl_ctrl.rl.ddpg_config.snapshot_score`."""
+    from .ddpg_config import snapshot_score
 
     scores = [snapshot_score(ok.mean(), off, ret, hold_tol)
               for ok, off, ret in zip(plant_ok, plant_off, best_return)]
