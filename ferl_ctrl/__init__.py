@@ -5,6 +5,7 @@ ParameterSpace -> fcm -> train_policies -> FuzzyEnsemble -> python-control block
 """
 
 from . import metrics, plotting, pretrained, rl, stats
+from .bank import PolicyBank
 from .baselines import (
     LQR,
     PID,
@@ -52,7 +53,6 @@ from .policy import (
     LinearPolicy,
     MLPPolicy,
     Policy,
-    PolicyBank,
     TabularPolicy,
     register_observation,
 )

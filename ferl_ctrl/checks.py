@@ -32,6 +32,12 @@ def _show(value, limit=60):
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+
+def _box_text(bounds, digits=3):
+    """``{"l": (6, 8), "m": (0.5, 2.5)}`` as ``"l in [6, 8], m in [0.5, 2.5]"`` (for reprs)."""
+    return ", ".join(f"{n} in [{float(lo):.{digits}g}, {float(hi):.{digits}g}]"
+                     for n, (lo, hi) in bounds.items())
+
 def real_check(value, name):
     """Raise :class:`~ferl_ctrl.FerlArgument` if ``value`` is complex, boolean or text.
 

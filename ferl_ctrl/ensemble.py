@@ -36,11 +36,12 @@ import warnings
 import control as ct
 import numpy as np
 
+from .bank import PRECISIONS, PolicyBank
 from .checks import _show, choice, finite_array, no_extra_kwargs, positive, signal_list
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .fuzzy import FuzzyPartition, _memberships, _rel_sqdist_nearest
 from .params import as_param_array
-from .policy import PRECISIONS, Policy, PolicyBank, central_jacobian
+from .policy import Policy, central_jacobian
 
 __all__ = ["FuzzyEnsemble", "SwitchedEnsemble", "create_ensemble_iosystem",
            "linearize_closed_loop"]
@@ -532,7 +533,7 @@ class FuzzyEnsemble:
           box: l in [6, 8], m in [0.5, 2.5]
           dt = 0.05 s
         """
-        from .policy import _box_text
+        from .checks import _box_text
 
         extra = "".join(f", {k}={getattr(self, k)!r}" for k in self._repr_fields)
         lines = [f"{type(self).__name__}(K={len(self.bank)}, fusion={self.fusion!r}{extra}, "

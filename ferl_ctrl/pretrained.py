@@ -41,9 +41,9 @@ from dataclasses import dataclass
 
 from . import _policy_io as io
 from . import safeio
+from .bank import PolicyBank
 from .exceptions import FerlArgument, FerlError, FerlValueError
 from .fuzzy import FuzzyPartition
-from .policy import PolicyBank
 
 __all__ = ["Pretrained", "available", "check_target", "load", "load_ref", "save", "root",
            "check_model_spec", "model_task", "MODEL_FORM", "SHIPPED_MODELS"]
@@ -244,7 +244,7 @@ class Pretrained:
         return None
 
     def __repr__(self):
-        from .policy import _box_text
+        from .checks import _box_text
 
         m = self.manifest if isinstance(self.manifest, dict) else {}
         algo = m.get("algo")

@@ -209,9 +209,9 @@ def refine_ensemble(task, partition, bank, target=0.005, budget=None, n_validati
     >>> history[-1]["failure"], history[-1]["action"]
     (0.45, 'budget spent')
     """
+    from .bank import PolicyBank
     from .ensemble import FuzzyEnsemble
     from .fuzzy import FuzzyPartition
-    from .policy import PolicyBank
     from .rl.ddpg_config import DDPGConfig
     from .rl.task import Task
     from .rl.train import train_policies

@@ -344,7 +344,7 @@ class ValidityMap:
 
     def __repr__(self):
         """Two lines: plants, policies, neighbours and tolerance; the parameter box."""
-        from .policy import _box_text
+        from .checks import _box_text
 
         return (f"ValidityMap(N={self.n_plants}, K={self.n_policies}, k={self.k}, "
                 f"tol={self.tol:g})\n  box: {_box_text(self.space.bounds)}")
@@ -512,7 +512,7 @@ def build_validity_map(task, bank, plants=N_VALIDITY, space=None, seed=VALIDITY_
     >>> vmap.choose(np.array([[7.0, 0.7], [7.0, 2.4]])).tolist()
     [0, 1]
     """
-    from .policy import PolicyBank
+    from .bank import PolicyBank
     from .rl.task import Task
     from .sim import rollout
 

@@ -102,11 +102,11 @@ def failure_anatomy(bank, partition, plants, u_max=50.0, steps=400, tol=0.1, hol
     0.1111111111111111
     """
     from ..angles import wrap_angle
+    from ..bank import PolicyBank
     from ..ensemble import FuzzyEnsemble
     from ..models import pendulum
     from ..models.pendulum.swingup import EnergySwingUp
     from ..params import as_param_array
-    from ..policy import PolicyBank
     from ..sim import rollout
 
     if not isinstance(bank, PolicyBank):

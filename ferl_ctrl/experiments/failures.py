@@ -344,8 +344,9 @@ def center_oracle_bank(partition, u_max=50.0):
     >>> bank[0](np.array([[np.pi, 0.0]])).tolist()      # hanging at rest: full torque
     [[50.0]]
     """
+    from ..bank import PolicyBank
     from ..models.pendulum.swingup import EnergySwingUp
-    from ..policy import CallablePolicy, PolicyBank
+    from ..policy import CallablePolicy
 
     order = [list(partition.names).index(n) for n in ("l", "m")]
     pols = []

@@ -624,9 +624,9 @@ def train_pendulum_dr_seeds(out_dirs, configs, checkpoint_dir=None, executor="se
     time shared by env steps (what the seed cost at the run's throughput), and
     ``lockstep`` records the run (its seeds and whole wall time).
     """
+    from ..bank import PolicyBank
     from ..exceptions import FerlValueError
     from ..models import pendulum
-    from ..policy import PolicyBank
     from ..rl.train import train_policies
 
     configs, out_dirs = list(configs), [os.fspath(d) for d in out_dirs]
@@ -682,7 +682,7 @@ def export_slung_load(bank_dir, out_root=None):
     list of str
         The names written.
     """
-    from ..policy import PolicyBank
+    from ..bank import PolicyBank
 
     bank = PolicyBank.load(bank_dir)
     names = []

@@ -221,8 +221,9 @@ def lqr_bank(L_values, plant=None, q=SlungLoadConfig.lqr_q, r=SlungLoadConfig.lq
     >>> len(bank), bank[0].K.shape, bank[0].metadata["algo"]
     (2, (3, 13), 'lqr')
     """
+    from ..bank import PolicyBank
     from ..models import slung_load as sl
-    from ..policy import LinearPolicy, PolicyBank
+    from ..policy import LinearPolicy
 
     plant = sl.tracking_plant() if plant is None else plant
     pols, x0 = [], sl.tracking_x0(plant.constants["reference"])
@@ -329,11 +330,11 @@ def run_slung_load(config=None, out_dir="out/slung_load"):
     -------
     SlungLoadResult
     """
+    from ..bank import PolicyBank
     from ..ensemble import FuzzyEnsemble
     from ..fuzzy import FuzzyPartition
     from ..metrics import tracking_rmse
     from ..models import slung_load as sl
-    from ..policy import PolicyBank
     from ..sim import rollout
 
     cfg = SlungLoadConfig() if config is None else config

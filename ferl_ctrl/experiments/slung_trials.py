@@ -144,7 +144,7 @@ def _check_identity(out_dir, config):
 
 def _train(config, out_dir, progress):
     """Train every trial's agents in one lock-step run; save each trial's bank."""
-    from ..policy import PolicyBank
+    from ..bank import PolicyBank
 
     bank, report = train_agents(config.flight(), repeats=config.n_trials,
                                 executor=config.executor, n_workers=config.n_workers,

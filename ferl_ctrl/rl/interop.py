@@ -49,8 +49,9 @@ import warnings
 import numpy as np
 import torch
 
+from ..bank import PolicyBank
 from ..exceptions import FerlArgument, FerlError, FerlValueError, require
-from ..policy import MLPPolicy, PolicyBank
+from ..policy import MLPPolicy
 
 __all__ = ["policy_from_sb3", "to_torchscript", "from_torchscript", "to_onnx", "from_onnx",
            "convert_to_bank"]

@@ -2,7 +2,7 @@
 
 Every weight tensor carries a leading agent axis ``(K, in, out)``; one layer of
 all K agents is one ``torch.baddbmm``.  The actor is the deployed
-:class:`~ferl_ctrl.MLPPolicy`'s network (:func:`ferl_ctrl.policy.mlp_forward`); the
+:class:`~ferl_ctrl.MLPPolicy`'s network (:func:`ferl_ctrl.mlp.mlp_forward`); the
 critic is the paper's two-branch network.  Adam is written out here (the same
 update as ``torch.optim.Adam``) because its state must live on the stacked
 tensors and be sliced when agents finish; Adam is elementwise, so one Adam over
@@ -13,7 +13,7 @@ import math
 
 import torch
 
-from ..policy import mlp_forward
+from ..mlp import mlp_forward
 
 __all__ = ["stacked_linear", "actor", "critic", "layer_shapes", "init_agent", "StackedAdam"]
 

@@ -194,7 +194,7 @@ class TrainingReport:
     def __repr__(self):
         """Four lines: learner and K, the centres' span, success, cost (all arrays stay
         attributes; :meth:`summary` is the one-line console form)."""
-        from ..policy import _box_text
+        from ..checks import _box_text
 
         K = len(self.chosen)
         c = np.asarray(self.centers, dtype=float).reshape(K, -1)
@@ -620,7 +620,7 @@ def _kept_steps(report):
 
 def _merge_retry(bank, report, new_bank, new, weak, config):
     """Append the retried agents of centres ``weak`` as extra seeds; keep the best."""
-    from ..policy import PolicyBank
+    from ..bank import PolicyBank
 
     K = len(report.chosen)
     n_new = new.seeds.shape[1]
@@ -664,7 +664,7 @@ def _train_once(task, centers, algo, config, seeds_per_center, executor, checkpo
                 train_on, subset, vseed_base=None, hard_plants=None, dr_seeds=None):
     """One training pass (see :func:`~ferl_ctrl.train_policies`; ``vseed_base``: the seed the
     validation plants derive from when ``config.seed`` is a retry's)."""
-    from ..policy import PolicyBank
+    from ..bank import PolicyBank
 
     t0 = time.perf_counter()
     from ..fuzzy import FuzzyPartition
