@@ -18,7 +18,8 @@ rollout controller                    python-control block
 ====================================  ================================================
 
 One module each: :mod:`~ferl_ctrl.baselines.pid`, :mod:`~ferl_ctrl.baselines.lqr` (fixed
-and gain-scheduled LQR, batched design); the two baselines that are one plant's physics live
+LQR), :mod:`~ferl_ctrl.baselines.gainsched` (gain-scheduled LQR),
+:mod:`~ferl_ctrl.baselines.lqr_design` (the batched design); the two baselines that are one plant's physics live
 next to their model: the pendulum's energy swing-up in
 :mod:`ferl_ctrl.models.pendulum.swingup`, the slung-load tracker in
 :mod:`ferl_ctrl.models.slung_load.tracker`.  Import those two from ``ferl_ctrl`` (or
@@ -35,15 +36,9 @@ Examples
 [True, True]
 """
 
-from .lqr import (
-    LQR,
-    GainScheduledLQR,
-    create_gainsched_lqr_iosystem,
-    create_lqr_iosystem,
-    dlqr_batch,
-    linearize_batch,
-    zoh_batch,
-)
+from .gainsched import GainScheduledLQR, create_gainsched_lqr_iosystem
+from .lqr import LQR, create_lqr_iosystem
+from .lqr_design import dlqr_batch, linearize_batch, zoh_batch
 from .pid import PID, create_pid_iosystem
 
 __all__ = [

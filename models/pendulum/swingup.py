@@ -71,7 +71,7 @@ than the 15 s before the success window.
 import numpy as np
 
 from ferl_ctrl.angles import wrap_angle
-from ferl_ctrl.baselines.lqr import _check_weight, dlqr_batch, zoh_batch
+from ferl_ctrl.baselines.lqr_design import _check_weight, dlqr_batch, zoh_batch
 from ferl_ctrl.checks import _show, batch, choice, finite_array, positive
 from ferl_ctrl.exceptions import FerlArgument, FerlDimension, FerlValueError
 from ferl_ctrl.policy import Policy
