@@ -57,7 +57,8 @@ from .policy import (
     register_observation,
 )
 from .refine import refine_ensemble
-from .rl.train import TrainingReport, train_policies
+from .rl.report import TrainingReport
+from .rl.train import train_policies
 from .rls import RLS, BatchRLS, ChangeDetection
 from .safeio import __version__  # noqa: F401 (the package's version)
 from .sim import RolloutResult, rollout

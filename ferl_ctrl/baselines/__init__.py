@@ -19,8 +19,8 @@ rollout controller                    python-control block
 
 One module each: :mod:`~ferl_ctrl.baselines.pid`, :mod:`~ferl_ctrl.baselines.lqr` (fixed
 LQR), :mod:`~ferl_ctrl.baselines.gainsched` (gain-scheduled LQR),
-:mod:`~ferl_ctrl.baselines.lqr_design` (the batched design); the two baselines that are one plant's physics live
-next to their model: the pendulum's energy swing-up in
+:mod:`~ferl_ctrl.baselines.lqr_design` (the batched design); the two baselines that are
+one plant's physics live next to their model: the pendulum's energy swing-up in
 :mod:`ferl_ctrl.models.pendulum.swingup`, the slung-load tracker in
 :mod:`ferl_ctrl.models.slung_load.tracker`.  Import those two from ``ferl_ctrl`` (or
 their model): this package stays below the models, so it does not import them.

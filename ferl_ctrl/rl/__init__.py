@@ -27,9 +27,10 @@ from .interop import (
     to_torchscript,
 )
 from .qlearning import QLearningConfig, train_qlearning
+from .report import TrainingReport
 from .result import TrainResult
 from .task import OBSERVATIONS, Task, observe
-from .train import TrainingReport, agent_seed, train_policies, training_status
+from .train import agent_seed, train_policies, training_status
 
 __all__ = [
     "DDPGConfig",
