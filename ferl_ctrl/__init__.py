@@ -16,12 +16,8 @@ from .baselines import (
 )
 from .controller import ControllerIOSystem, create_controller_iosystem, is_stateful
 from .convert import as_plant, from_iosys, from_rhs, from_statespace, sample_system
-from .ensemble import (
-    FuzzyEnsemble,
-    SwitchedEnsemble,
-    create_ensemble_iosystem,
-    linearize_closed_loop,
-)
+from .ensemble import FuzzyEnsemble, SwitchedEnsemble
+from .ensemble_block import create_ensemble_iosystem, linearize_closed_loop
 from .estimator import ModelEstimator, RLSModel
 from .estimator_block import create_rls_estimator
 from .estimator_loop import EstimatorInTheLoop
