@@ -15,7 +15,7 @@ from .baselines import (
     create_pid_iosystem,
 )
 from .controller import ControllerIOSystem, create_controller_iosystem, is_stateful
-from .convert import as_plant, from_iosys, from_rhs, from_statespace, sample_system
+from .convert import as_plant, from_iosys, from_rhs, from_statespace
 from .ensemble import FuzzyEnsemble, SwitchedEnsemble
 from .ensemble_block import create_ensemble_iosystem, linearize_closed_loop
 from .estimator import ModelEstimator, RLSModel
@@ -57,6 +57,7 @@ from .rl.report import TrainingReport
 from .rl.train import train_policies
 from .rls import RLS, BatchRLS, ChangeDetection
 from .safeio import __version__  # noqa: F401 (the package's version)
+from .sampling import sample_system
 from .sim import RolloutResult, rollout
 from .validity import ValidatedEnsemble, ValidityMap, build_validity_map
 
