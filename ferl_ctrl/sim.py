@@ -29,9 +29,9 @@ from .controller import is_stateful
 from .convert import as_plant
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .plant import Plant
+from .schedule import compile_schedule, evaluate_schedule
 
-__all__ = ["RolloutResult", "rollout", "Stepper", "evaluate_schedule", "RUNAWAY_LIMIT",
-           "RK4_FAR"]
+__all__ = ["RolloutResult", "rollout", "Stepper", "RUNAWAY_LIMIT", "RK4_FAR"]
 
 RUNAWAY_LIMIT = 1e10
 """A state component beyond this magnitude (in the plant's units) has run away: no
@@ -214,109 +214,6 @@ class RolloutResult:
                                    sysname=f"rollout[{i}]", params=params)
 
 
-def evaluate_schedule(schedule, t, base):
-    """Parameters in force at time ``t`` under ``schedule``.
-
-    Parameters
-    ----------
-    schedule : None, dict or callable
-        ``None``: ``base``.  Dict ``{name: [(t0, value), ...]}``: piecewise
-        constant; from ``t0`` on (inclusive) the parameter takes ``value``
-        (scalar or (N,)).  Callable ``f(t, base) -> (N, d) array``.
-    t : float
-    base : ndarray, shape (N, d)
-        Parameters at t = 0 (columns ``names`` order is the caller's).
-
-    Returns
-    -------
-    ndarray, shape (N, d)
-    """
-    if schedule is None:
-        return base
-    if callable(schedule):
-        out = schedule(t, base)
-        real_check(out, f"schedule(t={t})")
-        try:
-            out = np.asarray(out, dtype=float)
-        except (TypeError, ValueError) as err:
-            raise FerlArgument(f"schedule(t={t}) must return an array of parameters of shape "
-                               f"{base.shape}, got {_show(out)}") from err
-        if out.ndim == 1 and out.shape == base.shape[1:]:
-            out = np.broadcast_to(out, base.shape).copy()
-        if out.shape != base.shape or not np.all(np.isfinite(out)):
-            raise FerlDimension(
-                f"schedule(t={t}) must return finite parameters of shape {base.shape}, "
-                f"got {_show(out)} of shape {np.shape(out)}"
-            )
-        if np.any(out <= 0):
-            raise FerlValueError(f"schedule(t={t}) must return parameters > 0 (as a plant's "
-                                 f"parameters), got {_show(out[np.any(out <= 0, axis=1)][:1])}")
-        return out
-    raise FerlArgument(f"schedule must be None or a callable f(t, base) here (a dict "
-                       f"schedule is compiled by rollout), got {type(schedule).__name__}")
-
-
-def _compile_schedule(schedule, names, base):
-    """Turn a dict schedule into a callable; validate callables lazily."""
-    if schedule is None or callable(schedule):
-        return schedule
-    if not isinstance(schedule, dict):
-        raise FerlArgument(
-            f"schedule must be None, a dict {{name: [(t, value), ...]}} or a callable "
-            f"f(t, psi0), got {type(schedule).__name__}"
-        )
-    unknown = sorted(set(schedule) - set(names))
-    if unknown:
-        raise FerlDimension(f"schedule names {unknown} are not parameters {list(names)}")
-    events = []
-    for name, steps in schedule.items():
-        j = names.index(name)
-        if isinstance(steps, (str, bytes)) or not hasattr(steps, "__iter__"):
-            raise FerlArgument(f"schedule[{name!r}] must be a list of (time, value) pairs, "
-                               f"got {steps!r}")
-        for item in steps:
-            try:
-                t0, value = item
-            except (TypeError, ValueError) as err:
-                raise FerlArgument(
-                    f"schedule[{name!r}] entries must be (time, value) pairs, got {item!r}"
-                ) from err
-            if isinstance(t0, (bool, np.bool_)) or isinstance(t0, (str, bytes)):
-                raise FerlArgument(f"schedule[{name!r}] event time must be a real number, got "
-                                   f"{t0!r}")
-            try:
-                t0 = float(finite_array(t0, f"schedule[{name!r}] event time").reshape(()))
-            except FerlValueError as err:
-                raise FerlValueError(
-                    f"schedule[{name!r}] event time must be finite (an event at {t0!r} would "
-                    f"never fire), got {t0!r}"
-                ) from err
-            except ValueError as err:
-                raise FerlDimension(f"schedule[{name!r}] event time must be a scalar, got "
-                                    f"{_show(t0)}") from err
-            value = finite_array(value, f"schedule[{name!r}] value")
-            if np.any(value <= 0):
-                raise FerlValueError(
-                    f"schedule[{name!r}] values must be finite and > 0, got {_show(value)}"
-                )
-            if value.ndim > 1 or value.size not in (1, base.shape[0]):
-                raise FerlDimension(
-                    f"schedule[{name!r}] value must be a scalar or one per plant "
-                    f"({base.shape[0]},), got {_show(value)} of shape {value.shape}"
-                )
-            events.append((t0, j, np.broadcast_to(value.reshape(-1), base.shape[:1]).copy()))
-    events.sort(key=lambda e: e[0])
-
-    def f(t, psi0):
-        out = psi0.copy()
-        for t0, j, value in events:
-            if t >= t0 - 1e-9:
-                out[:, j] = value
-        return out
-
-    return f
-
-
 class Stepper:
     """N plants advanced together under zero-order-held actions.
 
@@ -337,7 +234,7 @@ class Stepper:
     dt : float, optional
         Sample time (``plant.dt`` by default).
     schedule : dict or callable, optional
-        Time-varying parameters (see :func:`~ferl_ctrl.sim.evaluate_schedule`).
+        Time-varying parameters (see :func:`~ferl_ctrl.schedule.evaluate_schedule`).
     terminate : bool, optional
         End a plant's episode when it leaves the model's valid region or runs
         away beyond ``RUNAWAY_LIMIT`` (``x0`` must be valid): its later states
@@ -382,7 +279,7 @@ class Stepper:
                                     f"must match (or one of them be a single row), {what} is off")
         self.x = self._x0 = np.repeat(xb, n, axis=0) if xb.shape[0] == 1 else xb.copy()
         self._base = np.repeat(pb, n, axis=0) if pb.shape[0] == 1 else pb
-        self._schedule = _compile_schedule(schedule, plant.param_names, self._base)
+        self._schedule = compile_schedule(schedule, plant.param_names, self._base)
         self.psi = evaluate_schedule(self._schedule, 0.0, self._base)
         self.k = 0
         self.alive = np.atleast_1d(plant.is_valid(self.x)) if self.terminate else np.ones(n, bool)
@@ -536,7 +433,7 @@ def rollout(plant, controller, params, x0, steps=None, dt=None, schedule=None, n
         Jacobian's eigenvalues at ``x0``, zero input and the initial
         parameters) is refused.
     schedule : dict or callable, optional
-        Time-varying parameters (see :func:`~ferl_ctrl.sim.evaluate_schedule`), e.g.
+        Time-varying parameters (see :func:`~ferl_ctrl.schedule.evaluate_schedule`), e.g.
         ``{"m": [(2.0, 3.0)]}`` steps the mass to 3 kg at t = 2 s.
     noise_std : array_like, optional
         Standard deviation of Gaussian measurement noise per state; the

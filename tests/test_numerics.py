@@ -15,7 +15,7 @@ import ferl_ctrl as fc
 from ferl_ctrl.baselines import dlqr_batch, zoh_batch
 from ferl_ctrl.fuzzy import memberships
 from ferl_ctrl.models import pendulum
-from ferl_ctrl.sim import evaluate_schedule
+from ferl_ctrl.schedule import evaluate_schedule
 
 torch.set_num_threads(1)
 NOM = {"l": 7.0, "m": 1.0}
