@@ -14,6 +14,7 @@ from .baselines import (
     create_lqr_iosystem,
     create_pid_iosystem,
 )
+from .change_detection import ChangeDetection
 from .controller import ControllerIOSystem, create_controller_iosystem, is_stateful
 from .convert import as_plant, from_iosys, from_rhs, from_statespace
 from .ensemble import FuzzyEnsemble, SwitchedEnsemble
@@ -55,7 +56,7 @@ from .policy import (
 from .refine import refine_ensemble
 from .rl.report import TrainingReport
 from .rl.train import train_policies
-from .rls import RLS, BatchRLS, ChangeDetection
+from .rls import RLS, BatchRLS
 from .safeio import __version__  # noqa: F401 (the package's version)
 from .sampling import sample_system
 from .sim import RolloutResult, rollout

@@ -23,18 +23,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .change_detection import ChangeDetection, as_detector
 from .change_isolation import ISOLATION_THRESHOLD, ChangeIsolation
 from .checks import _show, positive, positive_int
 from .exceptions import FerlArgument, FerlDimension, FerlError, FerlValueError
-from .rls import (
-    BatchRLS,
-    ChangeDetection,
-    as_detector,
-    as_theta,
-    as_vector,
-    real_array,
-    rls_step,
-)
+from .rls import BatchRLS, as_theta, as_vector, real_array, rls_step
 from .summed_regression import (
     DOUBLE_ANCHOR_WINDOW,
     augment_covariance,
