@@ -117,7 +117,8 @@ def plant_signals(plant, where="block"):
     (['theta', 'omega'], ['u'], ['l', 'm'])
     """
     from .convert import ACCEPTED_PLANTS
-    from .plant import Plant, _PlantIOSystem
+    from .plant import Plant
+    from .plant_iosys import PlantIOSystem
 
     if isinstance(plant, ct.InputOutputSystem) and not isinstance(plant.dt, bool) and \
             plant.dt == 0:
@@ -126,7 +127,7 @@ def plant_signals(plant, where="block"):
             f"discrete, so python-control cannot interconnect them; sample the plant first: "
             f"fc.sample_system(sys, dt) (zero-order hold, RK4 substeps, same names and params)"
             f" and interconnect the sampled system (or pass the fc.Plant)")
-    if isinstance(plant, _PlantIOSystem):
+    if isinstance(plant, PlantIOSystem):
         src = plant.plant
         dt = plant.dt if plant.dt not in (0, True) else src.dt
         return {"states": list(plant.output_labels[: src.n_states]),

@@ -38,7 +38,8 @@ import numpy as np
 from .checks import _show, positive, positive_int, system_name
 from .exceptions import FerlArgument, FerlDimension, FerlValueError
 from .params import ParameterSpace
-from .plant import Plant, _PlantIOSystem
+from .plant import Plant
+from .plant_iosys import PlantIOSystem
 from .sampling import SUBSTEPS, SampledIOSystem
 
 __all__ = ["as_plant", "from_iosys", "from_rhs", "from_statespace", "ACCEPTED_PLANTS"]
@@ -347,7 +348,7 @@ def from_iosys(sys, space=None, *, dt=None, substeps=SUBSTEPS, params=None, name
     if not isinstance(sys, ct.NonlinearIOSystem):
         raise FerlArgument(f"sys must be a python-control nonlinear system (ct.nlsys), got "
                            f"{type(sys).__name__}; accepted: {ACCEPTED_PLANTS}")
-    if isinstance(sys, (_PlantIOSystem, SampledIOSystem)):
+    if isinstance(sys, (PlantIOSystem, SampledIOSystem)):
         return as_plant(sys, dt=dt, space=space, param_names=param_names)
     what = f"{sys.name}.updfcn"
     if sys.updfcn is None or not callable(sys.updfcn) or \
@@ -594,12 +595,12 @@ def as_plant(plant, *, where="plant", dt=None, space=None, substeps=None, param_
     if unknown:
         raise FerlArgument(f"as_plant() got unknown keyword(s) {unknown}; accepted: "
                            f"where, dt, space, substeps, param_names, {', '.join(_OPTIONS)}")
-    if options and isinstance(plant, (Plant, _PlantIOSystem)):
+    if options and isinstance(plant, (Plant, PlantIOSystem)):
         raise FerlArgument(f"{where}: {sorted(options)} apply to a converted python-control "
                            f"system; {type(plant).__name__} {plant.name!r} already has them")
     if isinstance(plant, Plant):
         return plant
-    if isinstance(plant, _PlantIOSystem):
+    if isinstance(plant, PlantIOSystem):
         sys_dt = plant.dt if plant.dt not in (0, True) else None
         return _replace(plant.plant, dt=sys_dt, defaults=plant.params)
     if isinstance(plant, SampledIOSystem):

@@ -279,9 +279,9 @@ def _from_plant_system(plant, params, dt, where, param_names=None):
     """The Plant behind the system ``plant.to_iosys()`` made, with its parameters and dt as
     the defaults of ``params`` and ``dt``; anything else converted by
     :func:`ferl_ctrl.as_plant` (once, here)."""
-    from ..plant import _PlantIOSystem
+    from ..plant_iosys import PlantIOSystem
 
-    if not isinstance(plant, _PlantIOSystem):
+    if not isinstance(plant, PlantIOSystem):
         return _check_plant(plant, where, dt, param_names=param_names), params, dt
     params = dict(plant.params) if params is None else params
     dt = (plant.dt if plant.dt not in (0, True) else None) if dt is None else dt
