@@ -4,7 +4,7 @@ Every summary whose numbers come from :mod:`ferl_ctrl.stats` is rewritten from t
 records it was computed from:
 
 * the training-trials folders (``summary.json`` of format ``ferl-trials-summary/1``):
-  :func:`ferl_ctrl.experiments.trials.write_summary` on the trial JSONs under
+  :func:`ferl_ctrl.experiments.trial_summary.write_summary` on the trial JSONs under
   ``trials/`` (and the bank manifests under ``manifests/``), with the folder's own
   K, bootstrap resamples and seed; the figures are not redrawn (``plots=False``:
   they show the per-trial values, which do not change);
@@ -42,7 +42,8 @@ def trial_folders(results):
 def regenerate_trials(folder):
     """Rewrite ``summary.json`` / ``summary.md`` of one trials folder from its trial JSONs."""
     from ferl_ctrl.experiments.pretrain import PretrainConfig
-    from ferl_ctrl.experiments.trials import TrialsConfig, write_summary
+    from ferl_ctrl.experiments.trial_summary import write_summary
+    from ferl_ctrl.experiments.trials import TrialsConfig
 
     with open(os.path.join(folder, "summary.json")) as fh:
         old = json.load(fh)

@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from ferl_ctrl.experiments.trials import markdown
+from ferl_ctrl.experiments.trial_summary import markdown
 
 ROOT = os.path.join(os.path.dirname(__file__), "..", "docs", "results")
 SETS = [d for d in ("trials-c10", "trials-c10-cell", "trials-c10-retry", "refine-c10",

@@ -15,7 +15,7 @@ import pytest
 
 import ferl_ctrl as fc
 from ferl_ctrl import pretrained, stats
-from ferl_ctrl.experiments import failures, trials
+from ferl_ctrl.experiments import failures, trial_summary, trials
 from ferl_ctrl.experiments.pretrain import PretrainConfig
 from ferl_ctrl.metrics import failure_rate, success_within
 from ferl_ctrl.models import pendulum
@@ -147,7 +147,7 @@ def test_trial_offsets_recompute_the_failures(run):
     assert rec["validity"]["n_plants"] == 40 and rec["validity"]["k"] in range(1, 40)
     np.testing.assert_array_equal(rec["sets"]["heldout"]["plants"],
                                   failures.heldout_plants(6, failures.HELDOUT_SEED))
-    for s in trials.SETS:
+    for s in trial_summary.SETS:
         for r in rec["sets"][s]["methods"].values():
             off = np.array(r["final_offset"], dtype=float)        # null -> NaN: a failure
             assert r["failure"] == failure_rate(success_within(off, 0.1))
@@ -175,7 +175,7 @@ def test_summary_equals_the_stats_functions(run):
            for f in os.listdir(out / "trials") if f.startswith("dr-")}
     seeds = [0, 1, 2]
     assert summary["seeds"] == seeds and summary["trials"] == {"ferl": seeds, "dr": [0, 1]}
-    for s in trials.SETS:
+    for s in trial_summary.SETS:
         rates = {}
         for m in ("ferl", "ferl_hull", "nearest", "ferl_switched", "ferl_validated", "oracle"):
             rates[m] = np.array([recs[k]["sets"][s]["methods"][m]["failure"] for k in seeds])
@@ -221,7 +221,7 @@ def test_summary_takes_costs_from_the_committed_manifests(run, tmp_path):
     (copy / "manifests" / "pendulum-c4-s1.json").write_text(json.dumps(
         {"env_steps_total": 5000, "wall_time_s": 100.0, "refine_wall_time_s": 50.0,
          "pretrain": {"total_steps": 500}}))
-    summary = trials.write_summary(copy, _config(plots=False))
+    summary = trial_summary.write_summary(copy, _config(plots=False))
     cost = summary["cost"]["ferl"]
     assert cost["env_steps"]["values"] == [2000, 5000, 1998]
     assert cost["wall_time_s"]["values"] == [10.0, 150.0, 12.0]
@@ -237,18 +237,18 @@ def test_trials_evaluated_before_a_method_existed_pair_on_the_others(run):
     for k in (0, 1, 2):
         rec = _read(out / "trials" / f"c4-s{k}.json")
         if k == 1:
-            for s in trials.SETS:
+            for s in trial_summary.SETS:
                 del rec["sets"][s]["methods"]["ferl_switched"]
         recs["ferl"][k] = rec
-    summary = trials.summarize(recs, K, n_boot=500)
-    for s in trials.SETS:
+    summary = trial_summary.summarize(recs, K, n_boot=500)
+    for s in trial_summary.SETS:
         got = summary["sets"][s]["methods"]["ferl_switched"]
         vals = [recs["ferl"][k]["sets"][s]["methods"].get("ferl_switched", {}).get("failure")
                 for k in (0, 1, 2)]
         assert got["values"] == vals and vals[1] is None and got["n"] == 2
         assert summary["sets"][s]["comparisons"]["ferl_switched"]["n"] == 2
         assert summary["sets"][s]["comparisons"]["nearest"]["n"] == 3
-    assert "FERL switched" in trials.markdown(summary)
+    assert "FERL switched" in trial_summary.markdown(summary)
 
 
 def _row(md, *first_cells):
@@ -266,24 +266,24 @@ def _nums(cell):
 def test_markdown_numbers_equal_the_json(run):
     out, _, _ = run
     summary = _read(out / "summary.json")
-    md = trials.markdown(summary)
+    md = trial_summary.markdown(summary)
     assert md == (out / "summary.md").read_text()
-    for m in trials.SUMMARY_METHODS:
-        row = _row(md, trials._LABELS[m])
+    for m in trial_summary.SUMMARY_METHODS:
+        row = _row(md, trial_summary._LABELS[m])
         assert int(row[1]) == summary["sets"]["grid"]["methods"][m]["n"]
-        for cell, s in zip(row[2:], trials.SETS):
+        for cell, s in zip(row[2:], trial_summary.SETS):
             r = summary["sets"][s]["methods"][m]
             assert _nums(cell) == pytest.approx([100 * r["median"], 100 * r["low"],
                                                  100 * r["high"]], abs=0.005)
-    for s in trials.SETS:
+    for s in trial_summary.SETS:
         for m, c in summary["sets"][s]["comparisons"].items():
-            row = _row(md, trials._SET_LABELS[s], trials._LABELS[m])
+            row = _row(md, trial_summary._SET_LABELS[s], trial_summary._LABELS[m])
             assert int(row[2]) == c["n"]
             assert _nums(row[3]) == pytest.approx(
                 [100 * c["median_difference"], 100 * c["low"], 100 * c["high"]], abs=0.005)
             assert float(row[4]) == pytest.approx(c["pvalue"], rel=1e-3)
             assert float(row[5]) == pytest.approx(c["pvalue_holm"], rel=1e-3)
-        row = _row(md, trials._SET_LABELS[s], "FERL")
+        row = _row(md, trial_summary._SET_LABELS[s], "FERL")
         curve = summary["sets"][s]["methods"]["ferl"]["curve"]
         assert [float(x) for x in row[2:]] == pytest.approx(
             [100 * v for v in curve.values()], abs=0.005)
@@ -468,11 +468,11 @@ def test_banks_of_another_learner_are_refused(tmp_path):
 
 def test_cost_of_a_refined_bank_counts_both_stages():
     trained = {"env_steps_total": 300, "wall_time_s": 10.0, "pretrain": {"total_steps": 100}}
-    assert trials.manifest_cost(trained) == {"env_steps": 300, "wall_time_s": 10.0,
+    assert trial_summary.manifest_cost(trained) == {"env_steps": 300, "wall_time_s": 10.0,
                                      "steps_per_agent": 100}
     refined = dict(trained, env_steps_total=450, refine_wall_time_s=5.5)
-    assert trials.manifest_cost(refined)["wall_time_s"] == 15.5
-    assert trials.manifest_cost({"env_steps": [[100, 0], [50, 25]]}) == {
+    assert trial_summary.manifest_cost(refined)["wall_time_s"] == 15.5
+    assert trial_summary.manifest_cost({"env_steps": [[100, 0], [50, 25]]}) == {
         "env_steps": 175, "wall_time_s": None, "steps_per_agent": None}
 
 

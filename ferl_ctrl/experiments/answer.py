@@ -31,7 +31,7 @@ import os
 
 import numpy as np
 
-from .trials import GOAL_FAMILY
+from .trial_summary import GOAL_FAMILY
 
 __all__ = ["BOXES", "collect", "verdicts", "rst_table", "short_table", "write_answer"]
 
@@ -150,7 +150,7 @@ def collect(results_dir):
 
 
 def _goal(results_dir, box):
-    """The K = 10 trials' fusion goal (:func:`ferl_ctrl.experiments.trials.goal_test`) on
+    """The K = 10 trials' fusion goal (:func:`ferl_ctrl.experiments.trial_summary.goal_test`) on
     the held-out set, as the summary holds it; None before a summary carries one."""
     folder = box["trials"].get(10)
     summ = None if folder is None else _load(os.path.join(results_dir, folder, "summary.json"))

@@ -125,7 +125,7 @@ def _field(path, fn):
 def _bank_costs(results_dir, folder, kind, seeds, summary):
     """Env steps and wall time of each trial's bank: its manifest (a refined bank's wall
     time is both stages), else the summary's record."""
-    from .trials import manifest_cost
+    from .trial_summary import manifest_cost
 
     K = summary.get("n_clusters", 10)
     cost = summary.get("cost", {}).get(kind, {})

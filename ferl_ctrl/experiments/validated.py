@@ -146,8 +146,8 @@ def run_validated(bank="pendulum-c10", config=None, out_dir=None):
     from ..exceptions import FerlArgument
     from ..models import pendulum
     from ..validity import build_validity_map
-    from .failures import heldout_plants
-    from .trials import HELDOUT_SEED, manifest_cost
+    from .failures import HELDOUT_SEED, heldout_plants
+    from .trial_summary import manifest_cost
 
     cfg = config or ValidatedConfig()
     pre = pretrained.load_ref(bank) if isinstance(bank, (str, os.PathLike)) else bank
