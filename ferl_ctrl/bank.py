@@ -3,7 +3,7 @@
 :class:`PolicyBank` groups its policies by architecture: same-shape MLPs run as
 one :class:`~ferl_ctrl.mlp.MLPStack` (batched matmuls in float32, bfloat16 or exact
 float64), linear policies with the same observation as one stacked gain, any
-other policy on its own.  Persistence is data only (:mod:`ferl_ctrl._policy_io`):
+other policy on its own.  Persistence is data only (``ferl_ctrl._policy_io``):
 weights in safetensors, everything else in JSON, so loading never runs code.
 """
 

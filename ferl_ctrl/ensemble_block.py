@@ -1,8 +1,8 @@
 """The ensemble in python-control: its block and the linearised closed loop.
 
-:func:`create_ensemble_iosystem` makes a :class:`~ferl_ctrl.FuzzyEnsemble` (or any
+:func:`~ferl_ctrl.create_ensemble_iosystem` makes a :class:`~ferl_ctrl.FuzzyEnsemble` (or any
 ensemble over it) a static discrete ``ct.NonlinearIOSystem`` for ``ct.interconnect``,
-scheduled on its inputs or on fixed parameters; :func:`linearize_closed_loop`
+scheduled on its inputs or on fixed parameters; :func:`~ferl_ctrl.linearize_closed_loop`
 linearises the sampled loop of a plant and any static controller about an
 equilibrium, exactly (CasADi's Jacobian of the plant, autograd's of the policy).
 """

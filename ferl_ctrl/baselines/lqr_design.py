@@ -1,9 +1,10 @@
 """Batched LQR design: one LQR per plant for thousands of plants without a Python loop.
 
-:func:`linearize_batch` linearises a :class:`~ferl_ctrl.Plant` at many parameter
-vectors at once, :func:`zoh_batch` samples the linearisations with a vectorised
-scaling-and-squaring matrix exponential, and :func:`dlqr_batch` solves their
-discrete Riccati equations with the structure-preserving doubling algorithm
+:func:`~ferl_ctrl.baselines.linearize_batch` linearises a :class:`~ferl_ctrl.Plant` at
+many parameter vectors at once, :func:`~ferl_ctrl.baselines.zoh_batch` samples the
+linearisations with a vectorised scaling-and-squaring matrix exponential, and
+:func:`~ferl_ctrl.baselines.dlqr_batch` solves their discrete Riccati equations with the
+structure-preserving doubling algorithm
 (hand-written: python-control and scipy solve one Riccati equation per call, and
 :func:`scipy.linalg.expm` loops over a stack in Python).  The weight and index
 checks here are shared by :mod:`~ferl_ctrl.baselines.lqr` and

@@ -82,7 +82,7 @@ def summarize(trials, n_clusters, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED):
     ----------
     trials : dict
         ``{"ferl": {seed: trial record}, "dr": {seed: trial record}}`` (as
-        written by :func:`evaluate_trial`).
+        written by :func:`~ferl_ctrl.experiments.trials.evaluate_trial`).
     n_clusters : int
     n_boot, seed : optional
         Of the bootstrap intervals.
@@ -99,8 +99,9 @@ def summarize(trials, n_clusters, n_boot=N_BOOTSTRAP, seed=BOOTSTRAP_SEED):
 
     Examples
     --------
-    Five ensemble trials given as minimal records (:func:`evaluate_trial` writes
-    full ones), FERL failing less often than the nearest centre in every trial:
+    Five ensemble trials given as minimal records
+    (:func:`~ferl_ctrl.experiments.trials.evaluate_trial` writes full ones), FERL failing
+    less often than the nearest centre in every trial:
 
     >>> def record(failures):                  # the fields of a trial record read here
     ...     methods = {m: {"failure": f, "failure_vs_tol": {"0.1": f}}

@@ -497,7 +497,8 @@ def publish_trials(src, dest, config, banks=True):
     Every ``trials/*.json`` of K = ``config.bank.n_clusters`` (and the DR trials) is copied to
     ``dest/trials``, its bank's ``manifest.json`` to ``dest/manifests/NAME.json`` (the
     training cost the summary reads) and, with ``banks``, the bank folder to
-    ``dest/banks/NAME``; then :func:`write_summary` runs on ``dest`` with ``config``.  A
+    ``dest/banks/NAME``; then :func:`~ferl_ctrl.experiments.trial_summary.write_summary`
+    runs on ``dest`` with ``config``.  A
     trial already in ``dest`` must be the same file (else a typed error, nothing copied).
 
     Returns

@@ -88,7 +88,7 @@ class DDPGConfig:
     """Stop an agent once its evaluation success has been 100 % this many evaluations in a row."""
     settle_after: int = 0
     """Stop an agent once its kept snapshot passes every evaluation plant and this many
-    evaluations in a row have not beaten it (:func:`snapshot_score`;
+    evaluations in a row have not beaten it (:func:`~ferl_ctrl.rl.ddpg_config.snapshot_score`;
     0: off).  Most agents reach 100 % once and then drift, so ``patience``'s run of 100 %
     evaluations rarely comes and they spend the rest of the budget on snapshots that are
     never kept; see the "Training"

@@ -47,6 +47,9 @@ def critic(p, obs, act, n_obs_layers):
 
 
 def layer_shapes(cfg, n_obs, n_act):
+    """``{name: shape}`` of one agent's actor and critic tensors (``actor.W0``, ...,
+    ``critic.Wq``) for a :class:`~ferl_ctrl.rl.DDPGConfig` and the observation and action
+    sizes."""
     actor = [n_obs, *cfg.actor_hidden, n_act]
     shapes = {}
     for i in range(len(actor) - 1):

@@ -4,7 +4,7 @@ The paper trains one agent per cluster centre :math:`\\psi_k`
 (":math:`K` agents ... trained independently ... allows parallel
 training").  :func:`~ferl_ctrl.train_policies` trains the ``K x S`` agents (``S =
 seeds_per_center``) in lock-step groups (:mod:`ferl_ctrl.rl.ddpg`) and returns
-the :class:`ferl_ctrl.PolicyBank` with a :class:`~ferl_ctrl.TrainingReport`
+the :class:`ferl_ctrl.PolicyBank` with a :class:`~ferl_ctrl.rl.TrainingReport`
 (:mod:`ferl_ctrl.rl.report`).
 
 Cell validation (beyond the paper, which checks a policy at its centre only):
