@@ -232,7 +232,7 @@ def _evaluate(args):
 
 def _evaluate_task(args, pre):
     """``ferl evaluate`` of a bank with a task (``--model`` or a manifest's model)."""
-    from .experiments.pretrain import HELDOUT_SEED, evaluate_task_bank, task_markdown
+    from .experiments.task_bank import HELDOUT_SEED, evaluate_task_bank, task_markdown
 
     if pre.partition is None:
         raise FerlValueError(f"BANK {args.bank!r} has no partition.json, so no ensemble can "
@@ -596,7 +596,7 @@ def _grid(text):
 
 def _run(argv, user_paths):
     if argv[:1] == ["train"]:
-        from .experiments.pretrain import main as train_main
+        from .experiments.train_cli import main as train_main
 
         if not {"-h", "--help"} & set(argv[1:]):
             _check_train_args(argv[1:])

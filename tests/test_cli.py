@@ -140,10 +140,10 @@ def test_json_is_a_folder(tmp_path, capsys, no_evaluation):
 @pytest.mark.parametrize("command", [["evaluate", "pendulum-c10"], ["demo"],
                                      ["reproduce", "time-varying"], ["train"]])
 def test_out_is_a_file(command, tmp_path, capsys, no_evaluation, monkeypatch):
-    from ferl_ctrl.experiments import demo, pretrain
+    from ferl_ctrl.experiments import demo, train_cli
 
     monkeypatch.setattr(demo, "run_demo", lambda *a, **k: pytest.fail("demo ran"))
-    monkeypatch.setattr(pretrain, "main", lambda *a, **k: pytest.fail("training ran"))
+    monkeypatch.setattr(train_cli, "main", lambda *a, **k: pytest.fail("training ran"))
     afile = tmp_path / "afile"
     afile.write_text("x")
     for out in (afile, afile / "sub"):
@@ -170,21 +170,21 @@ def test_trials_dir_missing(tmp_path, capsys, no_evaluation):
 
 
 def test_ferl_error_from_train_is_one_line(monkeypatch, tmp_path, capsys):
-    from ferl_ctrl.experiments import pretrain
+    from ferl_ctrl.experiments import train_cli
 
     def bad(argv):
         raise fc.FerlValueError("total_steps=1 is less than one episode\n of 400 steps")
 
-    monkeypatch.setattr(pretrain, "main", bad)
+    monkeypatch.setattr(train_cli, "main", bad)
     assert main(["train", "--steps", "1", "--out", str(tmp_path / "t")]) == 2
     _one_line_error(capsys, "total_steps=1", "of 400 steps")
     assert not (tmp_path / "t").exists()
 
 
 def test_train_out_is_checked_before_training(monkeypatch, tmp_path, capsys):
-    from ferl_ctrl.experiments import pretrain
+    from ferl_ctrl.experiments import train_cli
 
-    monkeypatch.setattr(pretrain, "main", lambda *a, **k: pytest.fail("training ran"))
+    monkeypatch.setattr(train_cli, "main", lambda *a, **k: pytest.fail("training ran"))
     afile = tmp_path / "f"
     afile.write_text("")
     assert main(["train", "--out=" + str(afile)]) == 2

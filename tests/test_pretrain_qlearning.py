@@ -4,7 +4,8 @@ import numpy as np
 
 import ferl_ctrl as fc
 from ferl_ctrl import pretrained
-from ferl_ctrl.experiments.pretrain import PretrainConfig, main, train_pendulum_bank
+from ferl_ctrl.experiments.pretrain import PretrainConfig, train_pendulum_bank
+from ferl_ctrl.experiments.train_cli import main
 
 
 def test_qlearning_bank_is_tabular_and_recorded(tmp_path):

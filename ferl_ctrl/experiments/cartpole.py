@@ -6,7 +6,7 @@ pole mass ``m`` and pole length ``l``, one DDPG balance-and-recover policy per
 centre (:func:`ferl_ctrl.train_policies`, through ``ferl train --model
 ferl_ctrl.models.cartpole:task``'s own function), the validity map on
 validation plants (:data:`VALIDATION_SEED`), and the held-out comparison
-(:data:`~ferl_ctrl.experiments.pretrain.HELDOUT_SEED`, distinct from both) of
+(:data:`~ferl_ctrl.experiments.task_bank.HELDOUT_SEED`, distinct from both) of
 FERL, the hull and nearest fusions, the validated fusion, each policy alone and
 a per-plant discrete LQR designed on the true parameters, saturated at the force
 limit.
@@ -27,13 +27,8 @@ import numpy as np
 from .. import safeio
 from ..checks import positive_int
 from ..exceptions import FerlValueError
-from .pretrain import (
-    HELDOUT_SEED,
-    PretrainConfig,
-    evaluate_task_bank,
-    refined_per_center,
-    task_markdown,
-)
+from .pretrain import PretrainConfig, refined_per_center
+from .task_bank import HELDOUT_SEED, evaluate_task_bank, task_markdown
 
 __all__ = ["MODEL", "BANK", "VALIDATION_SEED", "N_VALIDATION", "N_HELDOUT",
            "train_bank", "refine_bank", "evaluate_bank", "plot_partition_3d", "plot_failures",
@@ -297,13 +292,13 @@ def evaluate_bank(bank=BANK, out_dir=None, plants=N_HELDOUT, seed=HELDOUT_SEED,
     plants : int, optional
     seed : int, optional
         Seed of the held-out plants and starts
-        (:data:`~ferl_ctrl.experiments.pretrain.HELDOUT_SEED`).
+        (:data:`~ferl_ctrl.experiments.task_bank.HELDOUT_SEED`).
     figures : bool, optional
 
     Returns
     -------
     dict
-        :func:`~ferl_ctrl.experiments.pretrain.evaluate_task_bank`'s result,
+        :func:`~ferl_ctrl.experiments.task_bank.evaluate_task_bank`'s result,
         with ``bank``, ``model``, ``goals`` (FERL within 2 percentage points of
         the per-plant LQR; the validated fusion no worse than FERL) and the
         bank's training figures.

@@ -805,7 +805,7 @@ def _check_budget(bank_dir, manifest, pcfg):
 def main(argv=None):
     """Command line of :func:`run_trials`."""
     from .cli_args import add_config_options
-    from .pretrain import REFINING, TRAINING, add_bank_options
+    from .train_cli import REFINING, TRAINING, add_bank_options
 
     ap = argparse.ArgumentParser(prog="ferl reproduce trials",
                                  description="Train and evaluate FERL/DR training trials; "
