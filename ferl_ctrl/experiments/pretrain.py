@@ -112,7 +112,8 @@ class PretrainConfig:
     """Seconds before the test's deadline by which validation asks each success to arrive
     (``success_margin`` of :class:`~ferl_ctrl.rl.DDPGConfig`; 0: the task's own test)."""
     threads: int = 1
-    """torch threads of the trainer."""
+    """torch threads of the trainer (``DDPGConfig.threads``; 2 suits a lock-step group alone
+    on two cores, 1 when anything else runs beside it)."""
     target_failure: float = None
     """Refine (:func:`ferl_ctrl.refine_ensemble`) until the validation failure is at most
     this, e.g. 0.5% or 0.005."""

@@ -51,7 +51,7 @@ class _QOptions(argparse.Action):
 
 
 TRAINING = ("algo", "qlearning", "total_steps", "train_on", "validation", "retries",
-            "settle_after", "budget", "pool_cap", "success_margin", "features")
+            "settle_after", "budget", "pool_cap", "success_margin", "features", "threads")
 """The :class:`~ferl_ctrl.experiments.pretrain.PretrainConfig` fields that ``ferl train`` and
 the trials runner both expose."""
 REFINING = ("target_failure", "refine_budget", "refine_action", "refine_validation",
