@@ -29,7 +29,7 @@
   check of that choice with the trained banks ``pendulum-c10-s*`` in ``DIR``) and
   ``hard-c10``,
   ``hard-c30`` (the training trials on that box, ``docs/results/hard-c{10,30}``,
-  resumable: eight ensemble trials and five DR seeds at K = 10, three trials at K = 30),
+  resumable: eight ensemble trials and eight DR seeds at K = 10, three trials at K = 30),
   ``hard-time-varying`` (random l, m profiles inside the hard box: FERL + RLS against the
   fixed guess and the true parameters, for the bank ``pendulum-c10-s0`` in
   ``--trials-dir``, ``docs/results/hard-c10/banks`` by default), ``which-controller``
@@ -72,10 +72,10 @@ REPRODUCE_TRIALS = {"10": ("--seeds", "0-9", "--dr-seeds", "0-9"), "30": ("--see
 """Seeds of ``ferl reproduce trials-cK``: the design of ``docs/results/trials-c{K}-v64``
 (ten ensemble trials and the ten-seed fair DR at K = 10, three trials at K = 30)."""
 
-REPRODUCE_HARD = {"10": ("--seeds", "0-7", "--dr-seeds", "0-4"), "30": ("--seeds", "0-2")}
+REPRODUCE_HARD = {"10": ("--seeds", "0-7", "--dr-seeds", "0-7"), "30": ("--seeds", "0-2")}
 """Seeds of ``ferl reproduce hard-cK``: the design of ``docs/results/hard-c{K}`` (eight
-ensemble trials, the fewest whose exact Wilcoxon tests can pass Holm over five comparisons,
-and five DR seeds at K = 10; three trials at K = 30)."""
+ensemble trials and eight DR seeds at K = 10, the fewest pairs whose exact Wilcoxon tests can
+pass Holm over the goal's four comparisons and over FERL's six; three trials at K = 30)."""
 
 REPRODUCE = ("failures-c10", "failures-c30", "trials-c10", "trials-c30", "time-varying",
              "validated-c10", "validated-c30", "validated-fresh", "slung-load",

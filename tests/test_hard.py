@@ -169,29 +169,44 @@ def test_confirmation_scores_each_policy_alone_on_the_selection_plants(tmp_path)
         hard.write_confirmation(str(tmp_path / "o2"), str(tmp_path / "out"))
 
 
+def _readme_text():
+    return " ".join((RESULTS.parents[1] / "README.md").read_text().split())
+
+
 def test_readme_quotes_the_committed_hard_trials():
     """The README's hard-box figures are the committed summary's held-out medians."""
     summ = json.loads((RESULTS / "hard-c10" / "summary.json").read_text())
     held = summ["sets"]["heldout"]
-    med = {m: 100 * held["methods"][m]["median"] for m in ("best_single", "ferl",
+    med = {m: 100 * held["methods"][m]["median"] for m in ("best_single", "dr", "ferl",
                                                            "ferl_validated", "oracle")}
-    text = " ".join((RESULTS.parents[1] / "README.md").read_text().split())
+    text = _readme_text()
     assert f"over {len(summ['seeds'])} training trials" in text
     assert f"median held-out failure of {held['n_plants']} plants" in text
-    assert f"the best single policy fails {med['best_single']:.2f} %, FERL {med['ferl']:.2f} % " \
-           f"and the validated fusion {med['ferl_validated']:.2f} %, against " \
-           f"{med['oracle']:.2f} % for the oracle with true parameters" in text
+    assert f"the best single policy fails {med['best_single']:.2f} %, DR {med['dr']:.2f} % " \
+           f"(one policy trained on the whole box with the ensemble's budget), FERL " \
+           f"{med['ferl']:.2f} % and the validated fusion {med['ferl_validated']:.2f} %, " \
+           f"against {med['oracle']:.2f} % for the oracle with true parameters" in text
+    comps = held["comparisons"]
+    v, b = comps["ferl_validated"], comps["best_single"]
+    assert f"p = {v['pvalue']:.2g}, Holm {v['pvalue_holm']:.2g} over {len(comps)} " \
+           f"comparisons" in text
+    assert f"(p = {b['pvalue']:.2g}, Holm {b['pvalue_holm']:.2g}" in text
 
 
 def test_readme_quotes_the_hard_trials_goal_family():
-    """The README's goal-family figures are the committed summary's held-out goal."""
+    """The README's goal-family figures and verdict are the committed summary's held-out
+    goal, whatever its outcome."""
     goal = json.loads((RESULTS / "hard-c10" / "summary.json").read_text())[
         "sets"]["heldout"]["goal"]
-    text = " ".join((RESULTS.parents[1] / "README.md").read_text().split())
-    v, f = (goal["comparisons"][k] for k in ("ferl_validated-best_single", "ferl-best_single"))
-    assert (f"the validated fusion's saving against the best single policy passes "
-            f"({100 * v['median_difference']:.2f} pp, Holm p = {v['pvalue_holm']:.3g})") in text
-    assert (f"FERL's does not ({100 * f['median_difference']:.2f} pp, "
-            f"Holm p = {f['pvalue_holm']:.3g})") in text
-    assert v["pvalue_holm"] <= 0.05 < f["pvalue_holm"]
-    assert not goal["complete"] and "the goal is not met yet" in text
+    text = _readme_text()
+    assert goal["complete"]
+    name = {"ferl": "FERL", "ferl_validated": "the validated fusion"}
+    for a in ("ferl_validated", "ferl"):
+        s, d = (goal["comparisons"][f"{a}-{b}"] for b in ("best_single", "dr"))
+        assert (f"{name[a]} minus the best single policy {100 * s['median_difference']:.2f} "
+                f"pp (Holm p = {s['pvalue_holm']:.3g}), minus DR "
+                f"{100 * d['median_difference']:.2f} pp (Holm p = {d['pvalue_holm']:.3g})"
+                ) in text
+    met = [name[a] for a in ("ferl_validated", "ferl") if goal["met"][a]]
+    verdict = f"so the goal is met by {' and '.join(met)}" if met else "so the goal is not met"
+    assert verdict in text
