@@ -32,7 +32,7 @@ def test_manifests_give_the_cost_and_a_refined_bank_counts_both_stages(tmp_path)
            _summary([3], [1], [100.0]))                  # the trial record: first stage only
     _write(os.path.join(root, "refine-c10-v64", "manifests", "pendulum-c10-s3.json"),
            {"env_steps_total": 700_000, "wall_time_s": 600.0, "refine_wall_time_s": 300.0,
-            "pretrain": {"total_steps": 60_000}})
+            "pretrain": {"agent": {"total_steps": 60_000}}})
     _write(os.path.join(root, "trials-c10-v64", "summary.json"),     # no manifests: summary
            _summary([0, 1, 2], [300_000, 500_000, 400_000], [60.0, 180.0, 120.0]))
     rows = {r["key"]: r for r in C.collect_costs(root)["rows"]}

@@ -17,7 +17,7 @@ from ferl_ctrl.experiments.pretrain import (
 
 
 def _cfg(seed):
-    return PretrainConfig(n_clusters=2, total_steps=1200, validation=2, seed=seed)
+    return PretrainConfig(n_clusters=2, agent={"total_steps": 1200, "seed": seed}, validation=2)
 
 
 def test_each_bank_of_the_run_is_the_bank_trained_alone(tmp_path):
@@ -41,8 +41,7 @@ def test_each_bank_of_the_run_is_the_bank_trained_alone(tmp_path):
 def test_configurations_must_differ_in_seed_only(tmp_path):
     with pytest.raises(fc.FerlValueError, match="differ only in seed"):
         train_pendulum_dr_seeds([tmp_path / "a", tmp_path / "b"],
-                                [_cfg(0), PretrainConfig(n_clusters=2, total_steps=1600,
-                                                         validation=2, seed=1)])
+                                [_cfg(0), _cfg(1).with_agent(total_steps=1600)])
     with pytest.raises(fc.FerlValueError, match="1 folders for 2 configurations"):
         train_pendulum_dr_seeds([tmp_path / "a"], [_cfg(0), _cfg(1)])
     assert not (tmp_path / "a").exists()
@@ -54,7 +53,7 @@ def test_the_trials_train_every_missing_dr_seed_in_one_run(tmp_path):
     stand, groups = StandIn(), []
 
     def train_dr(dirs, pcfgs, checkpoint_dir, executor, progress):
-        groups.append(([os.path.basename(d) for d in dirs], [p.seed for p in pcfgs],
+        groups.append(([os.path.basename(d) for d in dirs], [p.agent.seed for p in pcfgs],
                        os.path.basename(checkpoint_dir)))
         for d, p in zip(dirs, pcfgs):
             stand.train("dr", d, p, checkpoint_dir, executor, progress)
@@ -74,4 +73,4 @@ def test_the_trials_train_every_missing_dr_seed_in_one_run(tmp_path):
                               load=stand.load, train_dr=train_dr)
     assert len(groups) == 1 and again["trained"] == [] and again["evaluated"] == []
     rec = pretrained.load("x", path=str(tmp_path / "banks" / "pendulum-dr-s5")).manifest
-    assert rec["pretrain"]["seed"] == 5
+    assert rec["pretrain"]["agent"]["seed"] == 5

@@ -15,6 +15,7 @@ from ferl_ctrl.experiments.pretrain import PretrainConfig, check_box, pendulum_b
 from ferl_ctrl.models import pendulum
 
 BOX = {"l": [1.0, 8.0], "m": [0.5, 2.5]}
+SMALL = {"total_steps": 500, "learning_starts": 100}            # a stand-in bank's agent
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 
 
@@ -72,10 +73,10 @@ def test_a_bank_of_another_box_is_refused(tmp_path):
     space = pendulum.default_space()
     bank = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0) for _ in range(3)])
     part = fc.fcm(space.grid(8), 3, space=space, seed=0)
-    cfg = trials.TrialsConfig(PretrainConfig(n_clusters=3, total_steps=500, validation=3,
+    cfg = trials.TrialsConfig(PretrainConfig(n_clusters=3, agent=SMALL, validation=3,
                                              box=BOX),
                               seeds=(0,), grid=2, heldout=2, steps=50, hold=1.0, plots=False)
-    pcfg = PretrainConfig(n_clusters=3, total_steps=500, validation=3, seed=0)   # no box
+    pcfg = PretrainConfig(n_clusters=3, agent=SMALL, validation=3)   # no box
     bank_dir = tmp_path / "out" / "banks" / "pendulum-c3-s0"
     pretrained.save(bank_dir, bank, part, {"algo": "ddpg", "pretrain": asdict(pcfg)})
     with pytest.raises(FerlValueError, match="box"):
@@ -120,7 +121,7 @@ def _stand_in_bank(tmp_path, box):
     space = pendulum_box(box)
     part = fc.fcm(space.grid(8), 3, space=space, seed=0)
     bank = failures.center_oracle_bank(part)
-    pcfg = PretrainConfig(n_clusters=3, total_steps=500, validation=3, seed=0, box=box)
+    pcfg = PretrainConfig(n_clusters=3, agent=SMALL, validation=3, box=box)
     return bank, part, {"algo": "centre-oracle", "pretrain": asdict(pcfg)}
 
 

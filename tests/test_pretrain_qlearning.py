@@ -9,12 +9,13 @@ from ferl_ctrl.experiments.train_cli import main
 
 
 def test_qlearning_bank_is_tabular_and_recorded(tmp_path):
-    cfg = PretrainConfig(n_clusters=2, algo="qlearning", total_steps=800, validation=2, grid=6,
-                         retries=0, qlearning={"bins": [9, 7], "n_actions": 3})
+    cfg = PretrainConfig(n_clusters=2, algo="qlearning", validation=2, grid=6, retries=0,
+                         agent={"total_steps": 800, "bins": [9, 7], "n_actions": 3})
     pre = train_pendulum_bank(tmp_path / "bank", cfg, progress=False)
     again = pretrained.load("bank", path=tmp_path / "bank")
     assert again.manifest["algo"] == "qlearning"
-    assert again.manifest["pretrain"]["qlearning"] == {"bins": [9, 7], "n_actions": 3}
+    agent = again.manifest["pretrain"]["agent"]
+    assert (agent["bins"], agent["n_actions"], agent["total_steps"]) == ([9, 7], 3, 800)
     assert again.manifest["config"]["stop_on_success"] is False       # best table kept
     assert len(again.bank) == 2 and again.partition.n_clusters == 2
     for pol in again.bank:

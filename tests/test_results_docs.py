@@ -365,7 +365,7 @@ def test_seed_8_is_chosen_over_the_whole_pool_and_shipped():
                            "manifest.json")) as fh:
         shipped = json.load(fh)
     assert shipped["selection"]["source"] == "pendulum-c10-s8"
-    assert shipped["pretrain"]["seed"] == 8
+    assert shipped["pretrain"]["agent"]["seed"] == 8
     with open(os.path.join(ROOT, "trials-c10-v64", "manifests", "pendulum-c10-s8.json")) as fh:
         trial = json.load(fh)
     assert shipped["env_steps_total"] == trial["env_steps_total"]
@@ -416,7 +416,7 @@ def test_ferl_train_timing_of_the_training_page_is_the_manifest():
     share = float(log.split(f"retraining centres [{retried[0]}] (evaluation success [")[1]
                   .split("]")[0])
     assert f"swung up {100 * share:.1f} % of its evaluation plants" in flat
-    assert m["pretrain"]["seed"] == 4 and m["pretrain"]["n_clusters"] == 10
+    assert m["pretrain"]["agent"]["seed"] == 4 and m["pretrain"]["n_clusters"] == 10
     with open(os.path.join(ROOT, "trials-c10-v64", "manifests", "pendulum-c10-s4.json")) as fh:
         trial = json.load(fh)
     assert f"{trial['env_steps_total']:,}".replace(",", " ") + " steps" in flat
@@ -435,7 +435,7 @@ def test_training_page_describes_the_shipped_bank_manifest():
     short = [(i, round(64 * r["cell_success"])) for i, r in enumerate(per)
              if r["cell_success"] < 1]
     assert all(r["center_success"] for r in per)
-    text = (f"v64 seed {m['pretrain']['seed']}: every centre swung up, centres "
+    text = (f"v64 seed {m['pretrain']['agent']['seed']}: every centre swung up, centres "
             f"{' and '.join(retried)} retried, every cell 64/64 but "
             + ", ".join(f"centre {i}'s {n}/64" for i, n in short) + ")")
     assert text in flat
@@ -484,8 +484,8 @@ def test_shipped_c30_row_of_the_experiments_page_is_its_manifest():
                            "manifest.json")) as fh:
         m = json.load(fh)
     per = m["per_center"]
-    assert m["selection"]["source"] == f"pendulum-c30-s{m['pretrain']['seed']}"
-    assert f"trial seed {m['pretrain']['seed']} of the K = 30 trials" in flat
+    assert m["selection"]["source"] == f"pendulum-c30-s{m['pretrain']['agent']['seed']}"
+    assert f"trial seed {m['pretrain']['agent']['seed']} of the K = 30 trials" in flat
     retried = [str(i) for i, r in enumerate(per) if r.get("retries")]
     assert f"centres {', '.join(retried[:-1])} and {retried[-1]} were retried" in flat
     full = sum(r["cell_success"] == 1 for r in per)
@@ -919,8 +919,8 @@ def test_shipped_dr_row_of_the_experiments_page_is_its_manifest_and_selection():
     with open(os.path.join(ROOT, "select-c10", "selection-dr.json")) as fh:
         sel = json.load(fh)
     chosen = sel["chosen"]
-    assert m["selection"]["source"] == chosen == f"pendulum-dr-s{m['pretrain']['seed']}"
-    assert f"seed {m['pretrain']['seed']} of the fair DR" in flat
+    assert m["selection"]["source"] == chosen == f"pendulum-dr-s{m['pretrain']['agent']['seed']}"
+    assert f"seed {m['pretrain']['agent']['seed']} of the fair DR" in flat
     c = sel["candidates"]
     best = min(v["failure"] for v in c.values())
     assert (f"it fails {100 * c[chosen]['failure']:.2f} % of them, tied with the best "

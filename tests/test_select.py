@@ -102,7 +102,8 @@ def test_command_line_scores_folders_and_ships_the_choice(tmp_path, monkeypatch,
     runs = tmp_path / "banks"
     for s, gain in ((0, 0.0), (1, -5.0)):
         bank = fc.PolicyBank([fc.LinearPolicy([[gain, 0.0]], u_max=50.0)] * 2)
-        pretrained.save(runs / f"pendulum-c2-s{s}", bank, part, {"pretrain": {"seed": s}})
+        pretrained.save(runs / f"pendulum-c2-s{s}", bank, part,
+                        {"pretrain": {"agent": {"seed": s}}})
     shipped = tmp_path / "shipped"
     shipped.mkdir()
     monkeypatch.setattr(pretrained, "root", lambda: str(shipped))
@@ -147,7 +148,7 @@ def test_dr_banks_are_scored_alone_and_shipped(tmp_path, monkeypatch, capsys):
     for s, gain in ((0, 0.0), (1, -5.0)):
         pretrained.save(runs / f"pendulum-dr-s{s}",
                         fc.PolicyBank([fc.LinearPolicy([[gain, 0.0]], u_max=50.0)]), None,
-                        {"algo": "dr", "pretrain": {"seed": s}})
+                        {"algo": "dr", "pretrain": {"agent": {"seed": s}}})
     shipped = tmp_path / "shipped"
     shipped.mkdir()
     monkeypatch.setattr(pretrained, "root", lambda: str(shipped))

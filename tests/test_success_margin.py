@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ferl_ctrl.exceptions import FerlValueError
-from ferl_ctrl.experiments.pretrain import PretrainConfig, _agent_config
+from ferl_ctrl.experiments.pretrain import PretrainConfig
 from ferl_ctrl.experiments.trials import TrialsConfig, _pretrain_config
 from ferl_ctrl.models import pendulum
 from ferl_ctrl.rl import DDPGConfig, LockstepDDPG
@@ -62,10 +62,10 @@ def test_a_margin_longer_than_an_episode_is_refused_with_the_bound():
 
 
 def test_the_margin_reaches_the_trainer_from_the_bank_and_trial_settings():
-    assert _agent_config(PretrainConfig(success_margin=1.5)).success_margin == 1.5
-    assert PretrainConfig().success_margin == 0.0 == DDPGConfig().success_margin
-    cfg = TrialsConfig(PretrainConfig(success_margin=1.0), seeds=[0])
-    assert _pretrain_config(cfg, "ferl", 0).success_margin == 1.0
-    assert _pretrain_config(cfg, "dr", 0).success_margin == 1.0
+    assert PretrainConfig(agent={"success_margin": 1.5}).agent.success_margin == 1.5
+    assert PretrainConfig().agent.success_margin == 0.0 == DDPGConfig().success_margin
+    cfg = TrialsConfig(PretrainConfig(agent={"success_margin": 1.0}), seeds=[0])
+    assert _pretrain_config(cfg, "ferl", 0).agent.success_margin == 1.0
+    assert _pretrain_config(cfg, "dr", 0).agent.success_margin == 1.0
     with pytest.raises(ValueError, match="success_margin"):
-        PretrainConfig(success_margin=float("nan"))
+        PretrainConfig(agent={"success_margin": float("nan")})

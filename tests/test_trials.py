@@ -24,14 +24,20 @@ K = 4
 
 
 BANK = {f.name for f in fields(PretrainConfig)} - {"grid"}     # grid: the test grid's
+AGENT = {f.name for f in fields(fc.rl.DDPGConfig)} | {f.name for f in fields(fc.rl.QLearningConfig)}
 
 
 def _config(**kw):
-    """Small trials; keywords naming a PretrainConfig field go to the bank."""
+    """Small trials; keywords naming a PretrainConfig field go to the bank, those of its
+    learner's config (and the ``qlearning`` options) to the bank's agent."""
     base = dict(n_clusters=K, seeds=(0, 1, 2), dr_seeds=(0, 1), total_steps=500, validation=3,
                 grid=3, heldout=6, steps=200, hold=1.0, n_boot=500, validity_plants=40)
     base.update(kw)
-    bank = PretrainConfig(**{k: base.pop(k) for k in BANK & set(base)})
+    agent = {k: v for k in sorted(AGENT & set(base)) if (v := base.pop(k)) is not None}
+    agent.update(base.pop("qlearning", None) or {})
+    if base.get("algo") != "qlearning":
+        agent.setdefault("learning_starts", 100)
+    bank = PretrainConfig(**{k: base.pop(k) for k in BANK & set(base)}, agent=agent)
     return trials.TrialsConfig(bank, **base)
 
 
@@ -49,14 +55,14 @@ class StandIn:
         part = None if kind == "dr" else fc.fcm(space.grid(12), n, space=space,
                                                 seed=pcfg.fcm_seed)
         manifest = {"algo": "centre-oracle", "pretrain": asdict(pcfg),
-                    "env_steps_total": n * pcfg.total_steps - pcfg.seed,
-                    "wall_time_s": 10.0 + pcfg.seed}
+                    "env_steps_total": n * pcfg.agent.total_steps - pcfg.agent.seed,
+                    "wall_time_s": 10.0 + pcfg.agent.seed}
         pretrained.save(bank_dir, bank, part, manifest)
 
     @staticmethod
     def load(bank_dir):
         pre = pretrained.load("x", path=bank_dir)
-        seed = pre.manifest["pretrain"]["seed"]
+        seed = pre.manifest["pretrain"]["agent"]["seed"]
         rng = np.random.default_rng([seed, 99])
         if pre.partition is None:
             centres = np.array([[7.0, 1.5]])
@@ -103,10 +109,11 @@ def test_first_run_trains_and_evaluates_everything(run):
     # the DR policy gets the budget of one ensemble and K x the validation plants
     by_name = {name: (kind, pcfg, ck) for kind, name, pcfg, ck in stand.calls}
     kind, pcfg, ck = by_name["pendulum-dr-s1"]
-    assert kind == "dr" and pcfg.total_steps == K * 500 and pcfg.validation == K * 3
-    assert pcfg.seed == 1
+    assert kind == "dr" and pcfg.agent.total_steps == K * 500 and pcfg.validation == K * 3
+    assert pcfg.agent.seed == 1
     kind, pcfg, ck = by_name["pendulum-c4-s2"]
-    assert (pcfg.n_clusters, pcfg.total_steps, pcfg.validation, pcfg.seed) == (K, 500, 3, 2)
+    assert (pcfg.n_clusters, pcfg.agent.total_steps, pcfg.validation, pcfg.agent.seed) == \
+        (K, 500, 3, 2)
     assert ck == os.path.join(str(out), "checkpoints", "pendulum-c4-s2")
 
 
@@ -220,7 +227,7 @@ def test_summary_takes_costs_from_the_committed_manifests(run, tmp_path):
     (copy / "manifests").mkdir()
     (copy / "manifests" / "pendulum-c4-s1.json").write_text(json.dumps(
         {"env_steps_total": 5000, "wall_time_s": 100.0, "refine_wall_time_s": 50.0,
-         "pretrain": {"total_steps": 500}}))
+         "pretrain": {"agent": {"total_steps": 500}}}))
     summary = trial_summary.write_summary(copy, _config(plots=False))
     cost = summary["cost"]["ferl"]
     assert cost["env_steps"]["values"] == [2000, 5000, 1998]
@@ -435,23 +442,25 @@ def test_refine_from_refines_the_source_banks_and_accepts_a_larger_k(tmp_path):
 def test_qlearning_trials_config():
     cfg = _config(algo="qlearning", dr_seeds=(), total_steps=None,
                   qlearning={"bins": [9, 9], "n_actions": 3})
-    assert cfg.bank.total_steps == fc.rl.QLearningConfig.total_steps  # the learner's budget
-    assert _config(total_steps=None).bank.total_steps == 60_000      # DDPG's
+    assert isinstance(cfg.bank.agent, fc.rl.QLearningConfig)
+    assert cfg.bank.agent.total_steps == fc.rl.QLearningConfig.total_steps  # the learner's
+    assert not cfg.bank.agent.stop_on_success          # a bank chooses a snapshot on its cell
+    assert _config(total_steps=None).bank.agent.total_steps == 60_000      # DDPG's
     pcfg = trials._pretrain_config(cfg, "ferl", 2)
-    assert (pcfg.algo, pcfg.qlearning, pcfg.seed) == ("qlearning", {"bins": [9, 9],
-                                                                    "n_actions": 3}, 2)
+    assert (pcfg.algo, pcfg.agent.bins, pcfg.agent.n_actions, pcfg.agent.seed) == \
+        ("qlearning", (9, 9), 3, 2)
     with pytest.raises(fc.FerlValueError, match="DR trials and refinement"):
         _config(algo="qlearning")                                    # dr_seeds=(0, 1)
     with pytest.raises(fc.FerlValueError, match=r"algo must be one of \['ddpg', 'qlearning'\]"):
         _config(algo="sarsa", dr_seeds=())
-    with pytest.raises(fc.FerlValueError, match="unknown qlearning options.*'alpha'"):
+    with pytest.raises(fc.FerlValueError, match="bins_ is not a field of QLearningConfig"):
         _config(algo="qlearning", dr_seeds=(), qlearning={"bins_": [9, 9]})
-    with pytest.raises(fc.FerlValueError, match="total_steps and seed"):
-        _config(algo="qlearning", dr_seeds=(), qlearning={"seed": 3})
     with pytest.raises(fc.FerlValueError, match="n_actions"):
         _config(algo="qlearning", dr_seeds=(), qlearning={"n_actions": 1})
-    with pytest.raises(fc.FerlValueError, match="for algo='qlearning'"):
+    with pytest.raises(fc.FerlValueError, match="n_actions is not a field of DDPGConfig"):
         _config(qlearning={"n_actions": 3})
+    with pytest.raises(fc.FerlValueError, match="agent must be a QLearningConfig"):
+        PretrainConfig(algo="qlearning", agent=fc.rl.DDPGConfig())
 
 
 def test_banks_of_another_learner_are_refused(tmp_path):
@@ -459,7 +468,8 @@ def test_banks_of_another_learner_are_refused(tmp_path):
     part = fc.fcm(space.grid(6), 2, space=space, seed=0)
     bank = fc.PolicyBank([fc.LinearPolicy([[0.0, 0.0]], u_max=50.0)] * 2)
     pretrained.save(tmp_path / "pendulum-c2-s0", bank, part,
-                    {"algo": "ddpg", "pretrain": {"seed": 0, "total_steps": 400_000}})
+                    {"algo": "ddpg",
+                     "pretrain": {"agent": {"seed": 0, "total_steps": 400_000}}})
     cfg = trials.TrialsConfig(PretrainConfig(n_clusters=2, algo="qlearning"), seeds=(0,),
                               grid=3, heldout=4, banks_dir=str(tmp_path), plots=False)
     with pytest.raises(fc.FerlValueError, match="holds 'ddpg' policies.*algo='qlearning'"):
@@ -467,7 +477,8 @@ def test_banks_of_another_learner_are_refused(tmp_path):
 
 
 def test_cost_of_a_refined_bank_counts_both_stages():
-    trained = {"env_steps_total": 300, "wall_time_s": 10.0, "pretrain": {"total_steps": 100}}
+    trained = {"env_steps_total": 300, "wall_time_s": 10.0,
+               "pretrain": {"agent": {"total_steps": 100}}}
     assert trial_summary.manifest_cost(trained) == {"env_steps": 300, "wall_time_s": 10.0,
                                      "steps_per_agent": 100}
     refined = dict(trained, env_steps_total=450, refine_wall_time_s=5.5)

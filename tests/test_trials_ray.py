@@ -105,7 +105,7 @@ def test_a_finished_task_is_kept_when_a_later_one_fails(tmp_path, monkeypatch):
     stand = StandIn()
 
     def train(kind, bank_dir, pcfg, *rest):
-        if pcfg.seed == 1:
+        if pcfg.agent.seed == 1:
             raise RuntimeError("worker lost")
         stand.train(kind, bank_dir, pcfg, *rest)
 

@@ -80,8 +80,8 @@ def train_bank(out_dir, n_clusters=8, total_steps=30_000, seed=0, validation=16,
     from ..validity import build_validity_map
     from .pretrain import train_pendulum_bank
 
-    cfg = PretrainConfig(model=MODEL, n_clusters=n_clusters, total_steps=total_steps,
-                         seed=seed, validation=validation, retries=retries)
+    cfg = PretrainConfig(model=MODEL, n_clusters=n_clusters, validation=validation,
+                         retries=retries, agent={"total_steps": total_steps, "seed": seed})
     t0 = time.perf_counter()
     pre = train_pendulum_bank(out_dir, cfg, executor=executor, checkpoint_dir=checkpoint_dir,
                               progress=progress)
@@ -321,7 +321,7 @@ def evaluate_bank(bank=BANK, out_dir=None, plants=N_HELDOUT, seed=HELDOUT_SEED,
     man = pre.manifest
     res = {"bank": pre.name, "model": MODEL, **res, "goals": goals,
            "training": {"n_clusters": len(pre.bank),
-                        "total_steps": man.get("pretrain", {}).get("total_steps"),
+                        "total_steps": man["pretrain"]["agent"]["total_steps"],
                         "env_steps_total": man.get("env_steps_total"),
                         "wall_time_s": man.get("wall_time_s"),
                         "center_success": [r.get("center_success")

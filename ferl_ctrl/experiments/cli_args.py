@@ -52,8 +52,8 @@ def field_docs(cls):
     Examples
     --------
     >>> from ferl_ctrl.experiments.pretrain import PretrainConfig
-    >>> field_docs(PretrainConfig)["seed"]
-    'Base seed of the trainer (a training trial).'
+    >>> field_docs(PretrainConfig)["q"]
+    'Fuzzifier of fuzzy c-means.'
     """
     import ast
     import inspect
@@ -83,8 +83,9 @@ def add_config_options(ap, cls, options):
     options : dict
         ``{field: (flag, add_argument keywords)}``, in the order of the help.
         The option's ``dest`` is the field and its help the field's doc (plain
-        text) with the field's default; ``type`` defaults to the default's
-        type, a ``False`` default makes a switch.  An option not given is
+        text) with the field's default (a keyword ``note`` is added after it);
+        ``type`` defaults to the default's type, a ``False`` default makes a
+        switch.  An option not given is
         absent from the parsed namespace (``argparse.SUPPRESS``), so the
         config keeps its own default.
 
@@ -99,6 +100,7 @@ def add_config_options(ap, cls, options):
     defaults = {f.name: f.default for f in fields(cls) if f.default is not MISSING}
     for name, (flag, kw) in options.items():
         kw, default = dict(kw), defaults.get(name)
+        note = kw.pop("note", "")
         if default is False:
             kw.setdefault("action", "store_true")
         elif "action" not in kw and default is not None:
@@ -108,6 +110,6 @@ def add_config_options(ap, cls, options):
         doc = plain_text(docs[name]).rstrip(".").replace("%", "%%")
         shown = "" if default is None or isinstance(default, bool) else \
             f" (default {_shown(default)})"
-        ap.add_argument(flag, dest=name, default=argparse.SUPPRESS, **kw,
-                        help=(doc if doc[:2].isupper() else doc[:1].lower() + doc[1:]) + shown)
+        doc = doc if doc[:2].isupper() else doc[:1].lower() + doc[1:]
+        ap.add_argument(flag, dest=name, default=argparse.SUPPRESS, **kw, help=doc + shown + note)
     return list(options)

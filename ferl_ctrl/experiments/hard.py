@@ -225,14 +225,14 @@ def hard_trials_config(n_clusters=10, seeds=(0, 1, 2, 3, 4), dr_seeds=(), **kwar
     Examples
     --------
     >>> cfg = hard_trials_config(seeds="0-1")
-    >>> cfg.bank.box, cfg.bank.total_steps, cfg.bank.validation, cfg.seeds
+    >>> cfg.bank.box, cfg.bank.agent.total_steps, cfg.bank.validation, cfg.seeds
     ({'l': [1.0, 8.0], 'm': [0.5, 2.5]}, 40000, 64, (0, 1))
     """
     from .pretrain import PretrainConfig
     from .trials import TrialsConfig
 
-    bank = PretrainConfig(n_clusters=n_clusters, total_steps=HARD_STEPS, validation=64,
-                          box=HARD_BOX)
+    bank = PretrainConfig(n_clusters=n_clusters, agent={"total_steps": HARD_STEPS},
+                          validation=64, box=HARD_BOX)
     return TrialsConfig(bank, seeds=seeds, dr_seeds=dr_seeds, **kwargs)
 
 

@@ -30,29 +30,34 @@ from .. import pretrained
 from ..cells import VALIDATION
 from ..checks import choice, positive, positive_int
 
-__all__ = ["PretrainConfig", "ALGOS", "check_box", "pendulum_box", "check_algo",
-           "default_total_steps", "model_grid",
+__all__ = ["PretrainConfig", "ALGOS", "check_box", "pendulum_box", "check_agent", "model_grid",
            "train_pendulum_bank", "refine_pendulum_bank", "train_pendulum_dr",
            "export_slung_load"]
 
 @dataclass
 class PretrainConfig:
-    """Settings of a pendulum bank.
+    """Settings of a pendulum bank: the clustering, the cells, the refinement, and the
+    learner's own config as ``agent``.
 
-    The fields named as a field of the learner's config (:class:`~ferl_ctrl.rl.DDPGConfig`
-    or :class:`~ferl_ctrl.rl.QLearningConfig`: ``total_steps``, ``seed``, ...) are passed
-    to it; a :class:`~ferl_ctrl.experiments.trials.TrialsConfig` holds one as ``bank``.
-    The options of ``ferl train`` and of the trials runner are made from these fields.
+    Every setting of the learner (budget per agent ``total_steps``, base seed ``seed``,
+    ``updates_per_step``, the stop rules ``patience`` and ``settle_after``, ``budget``,
+    ``success_margin``, ``threads``, ...) lives in ``agent``, a
+    :class:`~ferl_ctrl.rl.DDPGConfig` or :class:`~ferl_ctrl.rl.QLearningConfig`; a
+    :class:`~ferl_ctrl.experiments.trials.TrialsConfig` holds one PretrainConfig as
+    ``bank``.  The options of ``ferl train`` and of the trials runner are made from the
+    fields of both.
 
     Examples
     --------
     >>> cfg = PretrainConfig()
-    >>> cfg.n_clusters, cfg.algo, cfg.total_steps, cfg.train_on
+    >>> cfg.n_clusters, cfg.algo, cfg.agent.total_steps, cfg.train_on
     (10, 'ddpg', 60000, 'center')
     >>> cfg = PretrainConfig(n_clusters=30, algo="qlearning", train_on="cell")
-    >>> cfg.total_steps, cfg.train_on                # the Q-learning budget
-    (400000, 'cell')
-    >>> PretrainConfig(total_steps=100)
+    >>> cfg.agent.total_steps, cfg.agent.stop_on_success   # the Q-learning budget
+    (400000, False)
+    >>> PretrainConfig(agent={"total_steps": 1200, "learning_starts": 400}).agent.total_steps
+    1200
+    >>> PretrainConfig(agent={"total_steps": 100, "learning_starts": 50})
     Traceback (most recent call last):
     ...
     ferl_ctrl.exceptions.FerlValueError: total_steps=100 is less than one 400-step ...
@@ -63,62 +68,37 @@ class PretrainConfig:
     u_max: float = 50.0
     """Torque limit of the pendulum in N m (the paper's simulations use 50; a model's task
     brings its own)."""
-    total_steps: int = None
-    """Environment steps per agent; the DR policy gets K x this (None: 60000 for DDPG,
-    400000 for Q-learning)."""
     algo: str = "ddpg"
     """Learner of the local policies: "ddpg" (the paper's main one) or "qlearning"
     (tabular, :func:`ferl_ctrl.rl.train_qlearning`; the paper's second)."""
-    qlearning: dict = None
-    """Further :class:`~ferl_ctrl.rl.QLearningConfig` fields when ``algo="qlearning"``
-    (e.g. ``{"bins": [41, 41], "n_actions": 9}``; None: its defaults); on the command
-    line KEY=VALUE with VALUE in JSON, e.g. bins=[41,41] or n_actions=9 (repeat for
-    several)."""
+    agent: object = None
+    """The learner's config: a :class:`~ferl_ctrl.rl.DDPGConfig` (algo "ddpg") or
+    :class:`~ferl_ctrl.rl.QLearningConfig` (algo "qlearning"), or a dict of its fields
+    (the others at their defaults); None: the learner's defaults, Q-learning's with
+    ``stop_on_success=False`` (a bank keeps training to choose a snapshot on its cell).
+    Its ``total_steps`` is the budget of one agent (the DR policy gets K x this) and its
+    ``seed`` the base seed of a training trial."""
     seeds_per_center: int = 1
     """Agents per centre, the best on its cell is kept."""
-    seed: int = 0
-    """Base seed of the trainer (a training trial)."""
     fcm_seed: int = 0
     """Seed of fuzzy c-means (kept fixed across trials: same partition, new policies)."""
     grid: int = 40
     """Plants per axis of the clustered grid (40: the paper's 1600)."""
     q: float = 2.0
     """Fuzzifier of fuzzy c-means."""
-    updates_per_step: int = 2
-    """Gradient updates per environment step (DDPGConfig's default; 1 is plain DDPG)."""
     validation: int = VALIDATION
     """Validation plants per centre drawn from its fuzzy cell (0: the centre only, the
     paper); the DR policy gets K x this."""
     train_on: str = "center"
     """Where each episode's plant comes from: "center" (the paper) or "cell"."""
-    patience: int = 10
-    """Stop an agent after this many evaluations in a row at 100 % validation success
-    (0: the whole budget)."""
-    settle_after: int = 0
-    """Stop an agent once its kept snapshot passes all its validation plants and this many
-    evaluations have not beaten it (``settle_after`` of :class:`~ferl_ctrl.rl.DDPGConfig`;
-    0: off)."""
-    budget: str = "agent"
-    """How a bank's lock-step group spends its steps: "agent" (each agent stops at
-    ``total_steps``) or "pooled" (the steps agents leave by stopping early go to those still
-    training; ``budget`` of :class:`~ferl_ctrl.rl.DDPGConfig`)."""
-    pool_cap: float = 2.0
-    """With budget "pooled": the most steps one agent may take, as a multiple of
-    ``total_steps``."""
     retries: int = 1
     """Rounds of retraining, with new seeds, the centres that fail a validation plant (0:
     none)."""
-    success_margin: float = 0.0
-    """Seconds before the test's deadline by which validation asks each success to arrive
-    (``success_margin`` of :class:`~ferl_ctrl.rl.DDPGConfig`; 0: the task's own test)."""
-    threads: int = 1
-    """torch threads of the trainer (``DDPGConfig.threads``; 2 suits a lock-step group alone
-    on two cores, 1 when anything else runs beside it)."""
     target_failure: float = None
     """Refine (:func:`ferl_ctrl.refine_ensemble`) until the validation failure is at most
     this, e.g. 0.5% or 0.005."""
     refine_budget: int = None
-    """Environment steps the refinement may spend (None: 4 x total_steps)."""
+    """Environment steps the refinement may spend (None: 4 x the agent's total_steps)."""
     refine_action: str = "auto"
     """Moves of the refinement: "auto" (per cell: focus, then retrain or add), "focus",
     "add" or "retrain" (see :func:`ferl_ctrl.refine_ensemble`)."""
@@ -158,28 +138,17 @@ class PretrainConfig:
                                      f"are used: leave {', '.join(bad)} out")
 
         self.n_clusters = positive_int(self.n_clusters, "n_clusters", 2)
-        self.algo, self.qlearning = check_algo(self.algo, self.qlearning)
-        if self.total_steps is None:
-            self.total_steps = default_total_steps(self.algo)
-        self.total_steps = positive_int(self.total_steps, "total_steps")
-        if self.total_steps < 400:
+        self.algo, self.agent = check_agent(self.algo, self.agent)
+        if self.agent.total_steps < 400:
             raise FerlValueError(
-                f"total_steps={self.total_steps} is less than one 400-step swing-up episode; "
-                "give at least 400"
+                f"total_steps={self.agent.total_steps} is less than one 400-step swing-up "
+                "episode; give at least 400"
             )
         self.seeds_per_center = positive_int(self.seeds_per_center, "seeds_per_center")
         self.validation = positive_int(self.validation, "validation", minimum=0)
-        self.patience = positive_int(self.patience, "patience", minimum=0)
-        self.settle_after = positive_int(self.settle_after, "settle_after", minimum=0)
-        from ..rl.ddpg_config import BUDGETS
-
-        choice(self.budget, "budget", BUDGETS)
-        self.pool_cap = positive(self.pool_cap, "pool_cap")
-        self.success_margin = positive(self.success_margin, "success_margin", strict=False)
         self.retries = positive_int(self.retries, "retries", minimum=0)
         self.grid = positive_int(self.grid, "grid", 2)
         self.u_max = positive(self.u_max, "u_max")
-        self.updates_per_step = positive_int(self.updates_per_step, "updates_per_step")
         self.refine_validation = positive_int(self.refine_validation, "refine_validation")
         if self.refine_check is not None:
             self.refine_check = positive_int(self.refine_check, "refine_check", minimum=0)
@@ -188,13 +157,10 @@ class PretrainConfig:
         self.features = check_features(self.features)
         from ..refine import ACTIONS
 
-        if self.refine_action not in ACTIONS:
-            raise FerlValueError(f"refine_action must be one of {list(ACTIONS)}, got "
-                                 f"{self.refine_action!r}")
+        choice(self.refine_action, "refine_action", ACTIONS)
         if self.refine_budget is not None:
             self.refine_budget = positive_int(self.refine_budget, "refine_budget", minimum=0)
-        if self.train_on not in ("center", "cell"):
-            raise FerlValueError(f"train_on must be 'center' or 'cell', got {self.train_on!r}")
+        choice(self.train_on, "train_on", ("center", "cell"))
         if self.target_failure is not None and not 0 <= self.target_failure < 1:
             raise FerlValueError(
                 f"target_failure is a share in [0, 1) (0.005 = 0.5 %), got {self.target_failure!r}"
@@ -203,9 +169,20 @@ class PretrainConfig:
             raise FerlValueError(f"refinement (target_failure) trains DDPG policies; it needs "
                                  f"algo='ddpg', got algo={self.algo!r}")
 
+    def with_agent(self, **changes):
+        """A copy whose agent has ``changes`` (e.g. ``seed=3``), everything else equal.
 
-ALGOS = ("ddpg", "qlearning")
-"""Learners a pendulum bank can be trained with."""
+        Examples
+        --------
+        >>> PretrainConfig().with_agent(seed=3, total_steps=2000).agent.seed
+        3
+        """
+        return replace(self, agent=replace(self.agent, **changes))
+
+    @property
+    def refine_steps(self):
+        """The refinement's budget: ``refine_budget``, or else 4 x the agent's total_steps."""
+        return 4 * self.agent.total_steps if self.refine_budget is None else self.refine_budget
 
 
 def check_box(box):
@@ -265,44 +242,52 @@ def pendulum_box(box=None):
     return ParameterSpace(l=tuple(box["l"]), m=tuple(box["m"]))
 
 
-def check_algo(algo, qlearning=None):
-    """``(algo, qlearning)`` checked: a name of :data:`ALGOS` and a dict of QLearningConfig
-    fields (only with ``"qlearning"``; ``total_steps`` and ``seed`` come from the caller's
-    own fields).
+ALGOS = ("ddpg", "qlearning")
+"""Learners a pendulum bank can be trained with."""
+
+
+def check_agent(algo, agent=None):
+    """``(algo, agent)`` checked: a name of :data:`ALGOS` and that learner's config.
+
+    ``agent`` may be the learner's config, a dict of its fields (the others at their
+    defaults) or None (the defaults; Q-learning's with ``stop_on_success=False``).
 
     Examples
     --------
-    >>> check_algo("ddpg")
-    ('ddpg', None)
-    >>> check_algo("qlearning", {"bins": [41, 41], "n_actions": 9})
-    ('qlearning', {'bins': [41, 41], 'n_actions': 9})
-    >>> check_algo("ddpg", {"bins": [41, 41]})
+    >>> check_agent("ddpg")[1].total_steps
+    60000
+    >>> check_agent("qlearning", {"bins": [41, 41], "n_actions": 9})[1].bins
+    (41, 41)
+    >>> check_agent("ddpg", {"bins": [41, 41]})
     Traceback (most recent call last):
     ...
-    ferl_ctrl.exceptions.FerlValueError: qlearning options are for algo='qlearning', ...
+    ferl_ctrl.exceptions.FerlValueError: bins is not a field of DDPGConfig (algo='ddpg'); ...
     """
-    from ..exceptions import FerlValueError
-
-    if algo not in ALGOS:
-        raise FerlValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
-    if qlearning is None:
-        return algo, None
-    if algo != "qlearning":
-        raise FerlValueError(f"qlearning options are for algo='qlearning', got algo={algo!r}")
-    if not isinstance(qlearning, dict):
-        raise FerlValueError(f"qlearning must be a dict of QLearningConfig fields, got "
-                             f"{type(qlearning).__name__}")
     from dataclasses import fields
 
+    from ..exceptions import FerlValueError
+    from ..rl.ddpg_config import DDPGConfig
     from ..rl.qlearning import QLearningConfig
 
-    known = {f.name for f in fields(QLearningConfig)} - {"total_steps", "seed"}
-    bad = sorted(set(qlearning) - known)
+    choice(algo, "algo", ALGOS)
+    cls = QLearningConfig if algo == "qlearning" else DDPGConfig
+    if isinstance(agent, cls):
+        return algo, agent
+    if agent is not None and not isinstance(agent, dict):
+        raise FerlValueError(f"agent must be a {cls.__name__} (algo={algo!r}), a dict of its "
+                             f"fields or None, got {type(agent).__name__}")
+    opts = {"stop_on_success": False} if cls is QLearningConfig else {}
+    opts.update(agent or {})
+    known = [f.name for f in fields(cls)]
+    bad = sorted(set(opts) - set(known))
     if bad:
-        raise FerlValueError(f"unknown qlearning options {bad}; accepted: {sorted(known)} "
-                             f"(total_steps and seed are set by the bank's own fields)")
-    QLearningConfig(**qlearning)                         # the values are checked there
-    return algo, dict(qlearning)
+        other = QLearningConfig if cls is DDPGConfig else DDPGConfig
+        hint = f"; it is a field of {other.__name__}: give algo=" \
+            f"{'qlearning' if other is QLearningConfig else 'ddpg'!r}" \
+            if set(bad) <= {f.name for f in fields(other)} else ""
+        raise FerlValueError(f"{', '.join(bad)} is not a field of {cls.__name__} "
+                             f"(algo={algo!r}){hint}; accepted: {known}")
+    return algo, cls(**opts)
 
 
 def model_grid(space, grid=40):
@@ -325,43 +310,11 @@ def model_grid(space, grid=40):
     return space.grid(grid if d <= 2 else max(2, int(round(1728 ** (1.0 / d)))))
 
 
-def default_total_steps(algo):
-    """Environment steps per agent when none are given: 60 000 (DDPG), 400 000 (Q-learning).
-
-    Examples
-    --------
-    >>> default_total_steps("ddpg"), default_total_steps("qlearning")
-    (60000, 400000)
-    """
-    if algo == "qlearning":
-        from ..rl.qlearning import QLearningConfig
-
-        return QLearningConfig.total_steps
-    return 60_000
-
-
 def _agreement(cfg):
     """The refined ensemble's agreement keywords (as the trials evaluate it)."""
     if cfg.refine_agreement is None:
         return {"agreement_tol": None}
     return {"agreement_tol": cfg.refine_agreement, "agreement_units": "range"}
-
-
-def _agent_config(cfg, algo=None):
-    """The learner's configuration of a bank: DDPGConfig or QLearningConfig (``algo``;
-    None: the bank's), given every field of ``cfg`` that has a learner field's name
-    (``total_steps``, ``seed``, and for DDPG ``updates_per_step``, ``patience``,
-    ``settle_after``, ``budget``, ``pool_cap``, ``success_margin``, ``threads``)."""
-    from dataclasses import fields
-
-    from ..rl.ddpg_config import DDPGConfig
-    from ..rl.qlearning import QLearningConfig
-
-    cls, opts = DDPGConfig, {}
-    if (algo or cfg.algo) == "qlearning":
-        cls, opts = QLearningConfig, {"stop_on_success": False, **(cfg.qlearning or {})}
-    return cls(**{f.name: getattr(cfg, f.name) for f in fields(cls) if hasattr(cfg, f.name)},
-               **opts)
 
 
 def _pretrain_dict(cfg):
@@ -438,7 +391,7 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
         features = get_feature_map(cfg.features, **kw)
     part = fcm(points, cfg.n_clusters, q=cfg.q, space=space, seed=cfg.fcm_seed,
                features=features)
-    bank, report = train_policies(task, part, algo=cfg.algo, config=_agent_config(cfg),
+    bank, report = train_policies(task, part, algo=cfg.algo, config=cfg.agent,
                                   seeds_per_center=cfg.seeds_per_center, executor=executor,
                                   checkpoint_dir=checkpoint_dir, progress=progress,
                                   validation=cfg.validation, train_on=cfg.train_on,
@@ -447,11 +400,11 @@ def train_pendulum_bank(out_dir, config=None, executor="serial", checkpoint_dir=
     if cfg.target_failure is not None:
         from ..refine import refine_ensemble
 
-        budget = cfg.refine_budget if cfg.refine_budget is not None else 4 * cfg.total_steps
+        budget = cfg.refine_steps
         bank, part, history = refine_ensemble(
             task, part, bank, target=cfg.target_failure, budget=budget,
             n_validation=cfg.refine_validation, n_check=cfg.refine_check,
-            config=_agent_config(cfg, "ddpg"),
+            config=cfg.agent,
             cell_validation=cfg.validation, action=cfg.refine_action, executor=executor,
             progress=progress, **_agreement(cfg))
         extra = {"refinement": history,
@@ -550,12 +503,12 @@ def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progre
                              f"asks for u_max={cfg.u_max}; pass --u-max {u_bank}")
     task = pendulum.swingup_task(u_max=cfg.u_max)
     target = 0.005 if cfg.target_failure is None else cfg.target_failure
-    budget = cfg.refine_budget if cfg.refine_budget is not None else 4 * cfg.total_steps
+    budget = cfg.refine_steps
     t0 = time.perf_counter()
     bank, part, history = refine_ensemble(
         task, pre.partition, pre.bank, target=target, budget=budget,
         n_validation=cfg.refine_validation, n_check=cfg.refine_check,
-        config=_agent_config(cfg, "ddpg"),
+        config=cfg.agent,
         cell_validation=cfg.validation, action=cfg.refine_action, executor=executor,
         progress=progress, **_agreement(cfg))
     manifest = dict(pre.manifest)
@@ -569,7 +522,7 @@ def refine_pendulum_bank(source, out_dir, config=None, executor="serial", progre
                                    else cfg.refine_check),
                        "validation": cfg.validation,
                        "action": cfg.refine_action, "agreement": cfg.refine_agreement,
-                       "seed": cfg.seed, "total_steps": cfg.total_steps},
+                       "seed": cfg.agent.seed, "total_steps": cfg.agent.total_steps},
         refine_wall_time_s=time.perf_counter() - t0,
         env_steps_total=int(pre.manifest.get("env_steps_total", 0))
         + int(history[-1]["env_steps"]),
@@ -598,7 +551,7 @@ def train_pendulum_dr_seeds(out_dirs, configs, checkpoint_dir=None, executor="se
     out_dirs : sequence of str
         One bank folder per configuration.
     configs : sequence of PretrainConfig
-        Equal but for ``seed``.
+        Equal but for the agent's ``seed``.
     checkpoint_dir : str, optional
         Resumable checkpoints of the whole run.
     executor : str, optional
@@ -625,9 +578,9 @@ def train_pendulum_dr_seeds(out_dirs, configs, checkpoint_dir=None, executor="se
     if not configs or len(configs) != len(out_dirs):
         raise FerlValueError(f"give one bank folder per configuration, got {len(out_dirs)} "
                              f"folders for {len(configs)} configurations")
-    base = replace(configs[0], seed=0)
+    base = configs[0].with_agent(seed=0)
     for c in configs:
-        if replace(c, seed=0) != base:
+        if c.with_agent(seed=0) != base:
             raise FerlValueError(f"the configurations of one DR run may differ only in seed; "
                                  f"{asdict(c)} differs from {asdict(configs[0])}")
         if c.algo != "ddpg":
@@ -636,14 +589,14 @@ def train_pendulum_dr_seeds(out_dirs, configs, checkpoint_dir=None, executor="se
     for d in out_dirs:
         pretrained.check_target(d)
     task = pendulum.swingup_task(u_max=base.u_max)
-    bank, report = train_policies(task, None, algo="dr", config=_agent_config(configs[0], "ddpg"),
+    bank, report = train_policies(task, None, algo="dr", config=configs[0].agent,
                                   space=pendulum_box(base.box), executor=executor,
                                   checkpoint_dir=checkpoint_dir, progress=progress,
                                   validation=base.validation,
-                                  dr_seeds=[c.seed for c in configs])
+                                  dr_seeds=[c.agent.seed for c in configs])
     kept = report.env_steps.sum(axis=1).astype(float)
     share = kept / kept.sum() if kept.sum() > 0 else np.full(len(kept), 1 / len(kept))
-    run = {"seeds": [int(c.seed) for c in configs], "wall_time_s": float(report.wall_time),
+    run = {"seeds": [int(c.agent.seed) for c in configs], "wall_time_s": float(report.wall_time),
            "executor": executor}
     extra = {"space": pendulum_box(base.box).bounds}
     if len(configs) > 1:

@@ -15,7 +15,8 @@ from .. import pretrained
 from . import pretrain
 from .pretrain import ALGOS, PretrainConfig
 
-__all__ = ["add_bank_options", "TRAINING", "REFINING", "failed_centres", "main"]
+__all__ = ["add_bank_options", "add_agent_options", "bank_config", "TRAINING", "AGENT",
+           "REFINING", "failed_centres", "main"]
 
 
 def _share(text):
@@ -50,10 +51,12 @@ class _QOptions(argparse.Action):
         setattr(namespace, self.dest, opts)
 
 
-TRAINING = ("algo", "qlearning", "total_steps", "train_on", "validation", "retries",
-            "settle_after", "budget", "pool_cap", "success_margin", "features", "threads")
+TRAINING = ("algo", "train_on", "validation", "retries", "features")
 """The :class:`~ferl_ctrl.experiments.pretrain.PretrainConfig` fields that ``ferl train`` and
 the trials runner both expose."""
+AGENT = ("total_steps", "settle_after", "budget", "pool_cap", "success_margin", "threads")
+"""The fields of the learner's config (:class:`~ferl_ctrl.rl.DDPGConfig`) that both expose
+(with ``--q-option`` for any :class:`~ferl_ctrl.rl.QLearningConfig` field)."""
 REFINING = ("target_failure", "refine_budget", "refine_action", "refine_validation",
             "refine_check")
 """The refinement fields, also exposed by both."""
@@ -64,8 +67,7 @@ def add_bank_options(ap, *names):
     ``names``, in this order.
 
     The one table of option names of a bank's settings (``n_clusters`` is
-    ``--clusters``, ``total_steps`` ``--steps``, ``qlearning`` ``--q-option``,
-    the others their field's name); help and default come from the field
+    ``--clusters``, the others their field's name); help and default come from the field
     (:func:`~ferl_ctrl.experiments.cli_args.add_config_options`).
 
     Returns
@@ -77,18 +79,53 @@ def add_bank_options(ap, *names):
     from ..refine import ACTIONS
     from .cli_args import add_config_options
 
-    flags = {"n_clusters": "--clusters", "total_steps": "--steps", "qlearning": "--q-option"}
     kw = {"model": {"type": str, "metavar": "package.module:function"},
-          "algo": {"choices": list(ALGOS)}, "total_steps": {"type": int},
-          "qlearning": {"type": _q_option, "action": _QOptions, "metavar": "KEY=VALUE"},
-          "train_on": {"choices": ["center", "cell"]}, "success_margin": {"metavar": "SECONDS"},
-          "budget": {"choices": ["agent", "pooled"]},
+          "algo": {"choices": list(ALGOS)},
+          "train_on": {"choices": ["center", "cell"]},
           "features": {"type": str, "choices": sorted(FEATURES)},
           "target_failure": {"type": _share}, "refine_budget": {"type": int},
           "refine_action": {"choices": list(ACTIONS)}, "refine_check": {"type": int},
           "box": {"type": str, "metavar": "l=LO:HI,m=LO:HI"}}
     return add_config_options(ap, PretrainConfig, {
-        n: (flags.get(n, "--" + n.replace("_", "-")), kw.get(n, {})) for n in names})
+        n: ("--clusters" if n == "n_clusters" else "--" + n.replace("_", "-"), kw.get(n, {}))
+        for n in names})
+
+
+def add_agent_options(ap, *names):
+    """Add the options of the learner's fields ``names`` (of
+    :class:`~ferl_ctrl.rl.DDPGConfig`; ``total_steps`` is ``--steps``), and ``--q-option``
+    for the fields of :class:`~ferl_ctrl.rl.QLearningConfig`.
+
+    Returns
+    -------
+    list of str
+        The fields added; the parsed ``--q-option`` pairs are ``q_options``
+        (see :func:`bank_config`).
+    """
+    from ..rl.ddpg_config import BUDGETS, DDPGConfig
+    from .cli_args import add_config_options
+
+    kw = {"total_steps": {"note": "; 400000 with --algo qlearning"},
+          "success_margin": {"metavar": "SECONDS"}, "budget": {"choices": list(BUDGETS)},
+          "threads": {"type": int}}
+    added = add_config_options(ap, DDPGConfig, {
+        n: ("--steps" if n == "total_steps" else "--" + n.replace("_", "-"), kw.get(n, {}))
+        for n in names})
+    ap.add_argument("--q-option", dest="q_options", type=_q_option, action=_QOptions,
+                    default=argparse.SUPPRESS, metavar="KEY=VALUE",
+                    help="with --algo qlearning: a field of QLearningConfig, VALUE in JSON, "
+                         "e.g. bins=[41,41] or n_actions=9 (repeat for several)")
+    return added
+
+
+def bank_config(args, banks, agent, **changes):
+    """The :class:`~ferl_ctrl.experiments.pretrain.PretrainConfig` of parsed options:
+    the bank fields ``banks`` and the learner fields ``agent`` found in ``args`` (with its
+    ``q_options``), then ``changes``."""
+    given = {n: getattr(args, n) for n in banks if hasattr(args, n)}
+    learner = {n: getattr(args, n) for n in agent if hasattr(args, n)}
+    learner.update(getattr(args, "q_options", None) or {})
+    return PretrainConfig(**{**given, **changes}, agent=learner or None)
 
 
 def main(argv=None):
@@ -98,8 +135,9 @@ def main(argv=None):
     ap = FerlArgumentParser(prog="ferl train", description=plain_text(__doc__.splitlines()[0]))
     names = add_bank_options(ap, "model", "n_clusters")
     ap.add_argument("--dr", action="store_true", help="train the DR baseline instead")
-    names += add_bank_options(ap, *TRAINING, "seeds_per_center", "seed", "u_max",
-                              "updates_per_step", "patience", *REFINING)
+    names += add_bank_options(ap, *TRAINING, "seeds_per_center", "u_max")
+    agent = add_agent_options(ap, *AGENT, "seed", "updates_per_step", "patience")
+    names += add_bank_options(ap, *REFINING)
     ap.add_argument("--from", dest="source", default=None, metavar="BANK",
                     help="refine this saved bank (folder or shipped name) instead of training "
                          "one; needs --target-failure")
@@ -122,7 +160,7 @@ def main(argv=None):
             ap.error(f"{', '.join(bad)} belong to the pendulum banks; with --model the "
                      f"task's own plant, force limits and box are used: leave "
                      f"{', '.join(bad)} out")
-    cfg = PretrainConfig(**{**given, "n_clusters": 2} if args.dr else given)
+    cfg = bank_config(args, names, agent, **({"n_clusters": 2} if args.dr else {}))
     if args.source is not None:
         if args.dr or cfg.target_failure is None:
             ap.error("--from refines a bank: give --target-failure, and not --dr")
@@ -154,7 +192,7 @@ def main(argv=None):
                       f"--keep-partial to keep it without training again, "
                       if args.checkpoint_dir else "")
             print(f"ferl: error: {len(failed)} of {n} policies fail their own centre "
-                  f"({where}{more}) after {cfg.total_steps} env steps per agent, so the "
+                  f"({where}{more}) after {cfg.agent.total_steps} env steps per agent, so the "
                   f"bank is partial and was not written to {args.out!r}; train longer "
                   f"(--steps) or with more agents per centre (--seeds-per-center), "
                   f"{resume}or give --keep-partial to keep a partial bank",

@@ -45,7 +45,7 @@ def manifest_cost(manifest):
     wall = manifest.get("wall_time_s")
     if wall is not None and manifest.get("refine_wall_time_s") is not None:
         wall = wall + manifest["refine_wall_time_s"]      # a refined bank: both stages
-    budget = (manifest.get("pretrain") or {}).get("total_steps")
+    budget = ((manifest.get("pretrain") or {}).get("agent") or {}).get("total_steps")
     return {"env_steps": None if steps is None else int(steps),
             "wall_time_s": None if wall is None else float(wall),
             "steps_per_agent": None if budget is None else int(budget)}

@@ -64,7 +64,7 @@ import re
 import sys
 import tempfile
 import time
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -96,12 +96,12 @@ class TrialsConfig:
     --------
     >>> from ferl_ctrl.experiments.pretrain import PretrainConfig
     >>> cfg = TrialsConfig(PretrainConfig(n_clusters=3), seeds="0-2", grid=2, heldout=4)
-    >>> cfg.seeds, cfg.bank.algo, cfg.bank.total_steps        # seeds may be given as text
+    >>> cfg.seeds, cfg.bank.algo, cfg.bank.agent.total_steps  # seeds may be given as text
     ((0, 1, 2), 'ddpg', 60000)
     >>> ev = cfg.evaluation()                        # what a stored trial must match
     >>> ev["grid"], ev["heldout"], ev["steps"], ev["tol"]
     (2, 4, 400, 0.1)
-    >>> TrialsConfig(PretrainConfig(algo="qlearning")).bank.total_steps
+    >>> TrialsConfig(PretrainConfig(algo="qlearning")).bank.agent.total_steps
     400000
     >>> TrialsConfig(PretrainConfig(algo="qlearning"), dr_seeds=(0,))
     Traceback (most recent call last):
@@ -311,20 +311,17 @@ _DR_SHARED = ("u_max", "box", "fcm_seed")
 
 
 def _pretrain_config(cfg, kind, seed):
-    """The bank settings of trial ``seed``: ``cfg.bank`` with that seed, or for a DR trial
-    its learner settings, ``u_max``, ``box`` and ``fcm_seed`` with K x the steps and
-    validation plants (the rest the PretrainConfig defaults; ``budget`` always "agent": a
+    """The bank settings of trial ``seed``: ``cfg.bank`` with that agent seed, or for a DR
+    trial its agent, ``u_max``, ``box`` and ``fcm_seed`` with K x the steps and validation
+    plants (the rest the PretrainConfig defaults; the agent's ``budget`` always "agent": a
     DR seed is one agent, and the ensemble's pooled budget is the same K x steps)."""
-    from ..rl.ddpg_config import DDPGConfig
-
     b = cfg.bank
     if kind != "dr":
-        return replace(b, seed=seed)
-    shared = {f.name for f in fields(DDPGConfig)}.union(_DR_SHARED)
-    return PretrainConfig(**{**{n: getattr(b, n) for n in shared if hasattr(b, n)},
-                             "n_clusters": 2, "seed": seed,
-                             "total_steps": b.n_clusters * b.total_steps,
-                             "validation": b.n_clusters * b.validation, "budget": "agent"})
+        return b.with_agent(seed=seed)
+    agent = replace(b.agent, seed=seed, total_steps=b.n_clusters * b.agent.total_steps,
+                    budget="agent")
+    return PretrainConfig(**{n: getattr(b, n) for n in _DR_SHARED}, n_clusters=2, agent=agent,
+                          validation=b.n_clusters * b.validation)
 
 
 def _default_train(kind, bank_dir, pretrain_config, checkpoint_dir, executor, progress,
@@ -794,18 +791,19 @@ def _check_budget(bank_dir, manifest, pcfg):
         raise FerlValueError(
             f"{bank_dir} was clustered with features={made.get('features')!r}, the trials ask "
             f"for features={pcfg.features!r}; use another --out folder")
+    agent = made.get("agent") or {}
     for key in ("seed", "total_steps"):
-        if key in made and made[key] != getattr(pcfg, key):
+        if key in agent and agent[key] != getattr(pcfg.agent, key):
             raise FerlValueError(
-                f"{bank_dir} was trained with {key}={made[key]}, the trials ask for "
-                f"{key}={getattr(pcfg, key)}; use another --out folder, or --evaluate-only "
-                f"to score the banks as they are")
+                f"{bank_dir} was trained with {key}={agent[key]}, the trials ask for "
+                f"{key}={getattr(pcfg.agent, key)}; use another --out folder, or "
+                f"--evaluate-only to score the banks as they are")
 
 
 def main(argv=None):
     """Command line of :func:`run_trials`."""
+    from . import train_cli as tc
     from .cli_args import add_config_options
-    from .train_cli import REFINING, TRAINING, add_bank_options
 
     ap = argparse.ArgumentParser(prog="ferl reproduce trials",
                                  description="Train and evaluate FERL/DR training trials; "
@@ -815,11 +813,12 @@ def main(argv=None):
     def trial(**options):                          # {field: (flag, add_argument keywords)}
         return add_config_options(ap, TrialsConfig, options)
 
-    banks = add_bank_options(ap, "n_clusters")
+    banks = tc.add_bank_options(ap, "n_clusters")
     names = trial(seeds=("--seeds", text), dr_seeds=("--dr-seeds", text))
-    banks += add_bank_options(ap, *TRAINING)
+    banks += tc.add_bank_options(ap, *tc.TRAINING)
+    agent = tc.add_agent_options(ap, *tc.AGENT)
     names += trial(refine_from=("--refine-from", {**text, "metavar": "DIR"}))
-    banks += add_bank_options(ap, *REFINING)
+    banks += tc.add_bank_options(ap, *tc.REFINING)
     names += trial(executor=("--executor", {"choices": ["serial", "processes", "ray"]}))
     ap.add_argument("--publish", default=None, metavar="DIR",
                     help="afterwards copy the finished trials, their manifests and banks "
@@ -827,19 +826,17 @@ def main(argv=None):
     names += trial(trial_executor=("--trial-executor", {"choices": list(TRIAL_EXECUTORS)}),
                    ray_address=("--ray-address", text), grid=("--grid", {}),
                    heldout=("--heldout", {}), heldout_seed=("--heldout-seed", {}))
-    banks += add_bank_options(ap, "box")
+    banks += tc.add_bank_options(ap, "box")
     names += trial(banks_dir=("--banks", text), evaluate_only=("--evaluate-only", {}))
     ap.add_argument("--quiet", action="store_true", help="no progress messages")
     ap.add_argument("--out", required=True, help="output folder")
     args = ap.parse_args(argv)
-    bank = {n: getattr(args, n) for n in banks if hasattr(args, n)}
     kw = {n: getattr(args, n) for n in names if hasattr(args, n)}
     if kw.get("evaluate_only"):                   # every bank found, unless seeds are given
         kw = {"seeds": None, "dr_seeds": None, **kw}
     try:
-        if "box" in bank:
-            bank["box"] = parse_box(bank["box"])
-        cfg = TrialsConfig(PretrainConfig(**bank), **kw)
+        box = {"box": parse_box(args.box)} if hasattr(args, "box") else {}
+        cfg = TrialsConfig(tc.bank_config(args, banks, agent, **box), **kw)
     except (FerlValueError, FerlArgument) as err:
         ap.error(str(err))
     res = run_trials(cfg, args.out, progress=not args.quiet)

@@ -165,7 +165,8 @@ def run_validated(bank="pendulum-c10", config=None, out_dir=None):
     steps = int(vmap.n_plants * vmap.n_policies * task.steps)
     made = pre.manifest.get("pretrain") or {}
     out = {"bank": pre.name, "config": asdict(cfg),
-           "trained": {"seed": made.get("seed"), "validation": made.get("validation"),
+           "trained": {"seed": (made.get("agent") or {}).get("seed"),
+                       "validation": made.get("validation"),
                        "n_clusters": len(pre.bank),
                        "refined_from": pre.manifest.get("refined_from")},
            "interval": "Wilson score, 95 %",
