@@ -194,7 +194,7 @@ def test_training_guide_quotes_the_settle_trial():
         new = load(f"docs/results/settle-c10/trials/c10-s{seed}.json")
         old = load(f"docs/results/trials-c10-v64/trials/c10-s{seed}.json")
         assert load(f"docs/results/settle-c10/manifests/pendulum-c10-s{seed}.json")[
-            "pretrain"]["settle_after"] == 10
+            "pretrain"]["agent"]["settle_after"] == 10
         assert f"took {new['cost']['env_steps']:,} env steps".replace(",", " ") in text
         assert f"against {old['cost']['env_steps']:,} for the same seed".replace(",", " ") \
             in text
