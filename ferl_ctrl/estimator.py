@@ -225,7 +225,7 @@ class ModelEstimator:
         when the model has the ``rls_angle_regression`` hook (the pendulum does),
         else ``"integral"``: the form that settled fastest with encoder noise on the
         validation scenarios of
-        :func:`ferl_ctrl.experiments.time_varying.choose_default_estimator`
+        :func:`ferl_ctrl.experiments.rls_settle.choose_default_estimator`
         (``docs/results/rls-default/choice.json``).
     param_bounds : dict or None, optional
         ``{name: (lo, hi)}`` clip of the physical estimates; default half the

@@ -217,7 +217,7 @@ def confirm_box(bank, box=HARD_BOX, n=2000, u_max=50.0, seed=BOX_SEED, steps=400
 
 
 def hard_trials_config(n_clusters=10, seeds=(0, 1, 2, 3, 4), dr_seeds=(), **kwargs):
-    """The :class:`~ferl_ctrl.experiments.trials.TrialsConfig` of the hard-family trials.
+    """The :class:`~ferl_ctrl.experiments.trials_config.TrialsConfig` of the hard-family trials.
 
     Its banks are trained on :data:`HARD_BOX` with :data:`HARD_STEPS` env steps per
     agent and 64 validation plants per cell; ``kwargs`` are further TrialsConfig fields.

@@ -43,7 +43,7 @@ class PretrainConfig:
     ``updates_per_step``, the stop rules ``patience`` and ``settle_after``, ``budget``,
     ``success_margin``, ``threads``, ...) lives in ``agent``, a
     :class:`~ferl_ctrl.rl.DDPGConfig` or :class:`~ferl_ctrl.rl.QLearningConfig`; a
-    :class:`~ferl_ctrl.experiments.trials.TrialsConfig` holds one PretrainConfig as
+    :class:`~ferl_ctrl.experiments.trials_config.TrialsConfig` holds one PretrainConfig as
     ``bank``.  The options of ``ferl train`` and of the trials runner are made from the
     fields of both.
 
