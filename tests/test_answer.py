@@ -38,6 +38,18 @@ def test_single_trials_tie_within_half_a_point():
     assert v["dr"].startswith("fails 2.0 pp")
 
 
+def test_one_lucky_trial_does_not_displace_a_controller_measured_over_many():
+    rows = answer.verdicts([_row("ferl_validated", 0.0015, 0.0005, 0.02, 400_000),
+                            _row("ferl", 0.023, 0.002, 0.08, 400_000),
+                            _row("ferl_k30", 0.001, None, None, 1_300_000, n=1),
+                            _row("ferl_k30b", 0.0315, None, None, 1_300_000, n=1)])
+    v = {r["method"]: r["verdict"] for r in rows}
+    assert v["ferl_validated"].startswith("recommended")
+    assert v["ferl"].startswith("tied")                 # its interval holds the best's median
+    assert v["ferl_k30"].startswith("tied") and "3.2x" in v["ferl_k30"]   # within 0.5 pp
+    assert v["ferl_k30b"] == "fails 3.0 pp more than the best (held-out medians)"
+
+
 def test_committed_answer_matches_the_committed_summaries(tmp_path):
     """which-controller.txt/.json are what the command writes from today's JSON."""
     answer.write_answer(str(RESULTS), out_dir=str(tmp_path))

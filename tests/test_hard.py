@@ -194,6 +194,26 @@ def test_readme_quotes_the_committed_hard_trials():
     assert f"(p = {b['pvalue']:.2g}, Holm {b['pvalue_holm']:.2g}" in text
 
 
+def test_readme_quotes_the_committed_k30_hard_trials():
+    """The README's K = 30 hard-box figures are the committed summary's held-out medians,
+    with the number of trials done of those ``ferl reproduce hard-c30`` runs."""
+    from ferl_ctrl.cli import REPRODUCE_HARD
+
+    summ = json.loads((RESULTS / "hard-c30" / "summary.json").read_text())
+    held = summ["sets"]["heldout"]
+    med = {m: 100 * held["methods"][m]["median"] for m in ("best_single", "ferl",
+                                                           "ferl_validated")}
+    planned = len(trials.parse_seeds(REPRODUCE_HARD["30"][1]))
+    n = len(summ["seeds"])
+    done = (f"{n} training trial{'s' if n > 1 else ''} of the {planned} planned"
+            + (", so no interval or test yet" if n < 2 else "")) if n < planned else \
+        f"{n} training trials"
+    assert (f"With 30 policies (`docs/results/hard-c30`, {done}) FERL fails "
+            f"{med['ferl']:.2f} % of the held-out plants, the validated fusion "
+            f"{med['ferl_validated']:.2f} % and the best single policy "
+            f"{med['best_single']:.2f} %") in _readme_text()
+
+
 def test_readme_quotes_the_hard_trials_goal_family():
     """The README's goal-family figures and verdict are the committed summary's held-out
     goal, whatever its outcome."""

@@ -7,7 +7,10 @@ interval), the paired comparison with FERL (Holm-adjusted exact Wilcoxon p on
 the held-out plants), the training cost of its bank, and a verdict derived from
 those numbers by a fixed rule (:func:`verdicts`):
 
-* the *best* learned controller is the one with the lowest held-out median;
+* the *best* learned controller is the one with the lowest held-out median among those
+  with at least two trials (any, if none has two): a one-trial row has no interval, so one
+  lucky trial cannot displace a controller measured over many; it is compared with the best
+  by the one-trial rule below;
 * a learned controller is *tied with the best* when its interval overlaps the
   best one's (with one trial, when its median is within 0.5 pp);
 * among the tied ones the cheapest (fewest training env steps per bank, then
@@ -235,7 +238,8 @@ def verdicts(rows):
                             "docs/results/validated-fresh)")
     if not learned:
         return rows
-    best = min(learned, key=lambda r: r["heldout"]["median"])
+    ranked = [r for r in learned if r["heldout"]["n"] > 1] or learned
+    best = min(ranked, key=lambda r: r["heldout"]["median"])
     tied = [r for r in learned if _tied(r["heldout"], best["heldout"])]
     cheapest = min(tied, key=lambda r: (np.nan_to_num(_steps(r), nan=np.inf),
                                         r["heldout"]["median"]))
@@ -256,7 +260,9 @@ def verdicts(rows):
                 "recommended: lowest failure, no other controller's interval overlaps")
         elif r in tied:
             ratio = _steps(r) / _steps(cheapest) if _steps(cheapest) else np.nan
-            r["verdict"] = (f"tied with the best (intervals overlap), at {ratio:.1f}x the "
+            why = "intervals overlap" if min(r["heldout"]["n"], best["heldout"]["n"]) > 1 \
+                else "within 0.5 pp, one trial: no interval yet"
+            r["verdict"] = (f"tied with the best ({why}), at {ratio:.1f}x the "
                             f"training" + (" (and its map's rollouts)"
                                            if r.get("validity_rollout_steps") else ""))
         else:
