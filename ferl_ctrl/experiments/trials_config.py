@@ -1,5 +1,7 @@
-"""The settings of a set of training trials (:class:`TrialsConfig`) and the parsers of
-their command-line spellings (:func:`parse_seeds`, :func:`parse_box`).
+"""The settings of a set of training trials and the parsers of their command-line spellings.
+
+:class:`TrialsConfig` holds them; :func:`parse_seeds` and :func:`parse_box` read ``0-4,7``
+and ``l=1:8,m=0.5:2.5``.
 
 :func:`ferl_ctrl.experiments.trials.run_trials` runs them; a TrialsConfig holds one
 :class:`~ferl_ctrl.experiments.pretrain.PretrainConfig` as ``bank`` and adds only which
