@@ -212,6 +212,31 @@ def test_readme_quotes_the_committed_k30_hard_trials():
             f"{med['ferl']:.2f} % of the held-out plants, the validated fusion "
             f"{med['ferl_validated']:.2f} % and the best single policy "
             f"{med['best_single']:.2f} %") in _readme_text()
+    def failing_cells(folder, K):
+        counts = []
+        for f in sorted((RESULTS / folder / "manifests").glob(f"pendulum-c{K}-s*.json")):
+            rows = json.loads(f.read_text())["per_center"]
+            counts.append(sum((r.get("cell_success") or 0) < 1 for r in rows))
+        return min(counts), max(counts)
+
+    lo30, hi30 = failing_cells("hard-c30", 30)
+    lo10, hi10 = failing_cells("hard-c10", 10)
+    assert (f"{lo30} to {hi30} of the 30 policies fail some plants of their own cell ({lo10} "
+            f"to {hi10} of the 10 at K = 10)") in _readme_text()
+    comps = held["comparisons"]            # FERL minus the method, over the paired trials
+    # the statistic is the sum of the positive ranks: 0 or n (n + 1) / 2 when every pair
+    # has the same sign
+    same_sign = {m: comps[m]["statistic"] in (0, n * (n + 1) / 2) and comps[m]["n_zero"] == 0
+                 for m in ("best_single", "ferl_validated")}
+    claim = (f"In each of the {n} trials FERL failed fewer held-out plants than the best "
+             f"single policy and the validated fusion fewer than FERL, but {n} pairs cannot "
+             f"reach an exact Wilcoxon p below {comps['best_single']['pvalue']:.2g}")
+    if claim in _readme_text():
+        assert same_sign["best_single"] and comps["best_single"]["median_difference"] < 0
+        assert same_sign["ferl_validated"] and comps["ferl_validated"]["median_difference"] > 0
+        assert min(comps[m]["pvalue"] for m in same_sign) == comps["best_single"]["pvalue"]
+    else:
+        assert n < planned, "the README should say how the completed K = 30 trials compare"
 
 
 def test_readme_quotes_the_hard_trials_goal_family():
