@@ -270,7 +270,8 @@ def check_agent(algo, agent=None):
     from ..rl.qlearning import QLearningConfig
 
     choice(algo, "algo", ALGOS)
-    cls = QLearningConfig if algo == "qlearning" else DDPGConfig
+    learners = {"ddpg": DDPGConfig, "qlearning": QLearningConfig}
+    cls = learners[algo]
     if isinstance(agent, cls):
         return algo, agent
     if agent is not None and not isinstance(agent, dict):
@@ -281,10 +282,9 @@ def check_agent(algo, agent=None):
     known = [f.name for f in fields(cls)]
     bad = sorted(set(opts) - set(known))
     if bad:
-        other = QLearningConfig if cls is DDPGConfig else DDPGConfig
-        hint = f"; it is a field of {other.__name__}: give algo=" \
-            f"{'qlearning' if other is QLearningConfig else 'ddpg'!r}" \
-            if set(bad) <= {f.name for f in fields(other)} else ""
+        (other, ocls), = [(a, c) for a, c in learners.items() if a != algo]
+        hint = f"; it is a field of {ocls.__name__}: give algo={other!r}" \
+            if set(bad) <= {f.name for f in fields(ocls)} else ""
         raise FerlValueError(f"{', '.join(bad)} is not a field of {cls.__name__} "
                              f"(algo={algo!r}){hint}; accepted: {known}")
     return algo, cls(**opts)

@@ -103,9 +103,10 @@ def add_agent_options(ap, *names):
         (see :func:`bank_config`).
     """
     from ..rl.ddpg_config import BUDGETS, DDPGConfig
+    from ..rl.qlearning import QLearningConfig
     from .cli_args import add_config_options
 
-    kw = {"total_steps": {"note": "; 400000 with --algo qlearning"},
+    kw = {"total_steps": {"note": f"; {QLearningConfig.total_steps} with --algo qlearning"},
           "success_margin": {"metavar": "SECONDS"}, "budget": {"choices": list(BUDGETS)},
           "threads": {"type": int}}
     added = add_config_options(ap, DDPGConfig, {
